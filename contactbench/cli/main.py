@@ -1,0 +1,42 @@
+"""The ``contactbench`` command: one module per command group, heavy imports inside them."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from contactbench.errors import ContactBenchError
+
+__all__ = ["main", "build_parser"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from contactbench import __version__
+    from contactbench.cli import task as task_cmd
+
+    parser = argparse.ArgumentParser(
+        prog="contactbench",
+        description="Analytical versus learned contact-state classification in planar assembly.",
+    )
+    parser.add_argument("--version", action="version", version=f"contactbench {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    task_cmd.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except ContactBenchError as exc:
+        print(f"contactbench: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # pragma: no cover - interactive
+        print("contactbench: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

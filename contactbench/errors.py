@@ -1,0 +1,26 @@
+"""The one exception family of contactbench."""
+
+from __future__ import annotations
+
+__all__ = ["ContactBenchError", "TaskError"]
+
+
+class ContactBenchError(ValueError):
+    """Any error that contactbench raises about its input.
+
+    A ``ValueError`` so that callers that guard against bad values catch it too.
+    """
+
+
+class TaskError(ContactBenchError):
+    """A task file that cannot be accepted.
+
+    The message names the file, the field (as a dotted path, ``block.vertices[2].at``),
+    what was expected and what was found.
+    """
+
+    def __init__(self, source: str, field: str, reason: str):
+        self.source = source
+        self.field = field
+        self.reason = reason
+        super().__init__(f"task {source}: {field}: {reason}")

@@ -1,0 +1,103 @@
+"""Planar rigid-body geometry, vectorized over batches.
+
+Conventions (DESIGN.md §2): SI units, world x right and y up, angles counter-clockwise.
+A *gripper pose* ``q = (x_r, y_r, phi_r)`` places the gripper frame; the peg frame sits at
+``grasp = (g_x, g_y, g_angle)`` in gripper coordinates. Every function broadcasts over
+leading dimensions and never loops in Python over samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "rotation",
+    "rotate",
+    "signed_area",
+    "outward_normals",
+    "convex_mask",
+    "peg_frame",
+    "gripper_pose",
+    "peg_vertices_world",
+    "point_segment_distance",
+]
+
+Array = NDArray[np.float64]
+
+
+def rotation(theta: ArrayLike) -> Array:
+    """Rotation matrices of angles ``theta`` [rad], shape ``(..., 2, 2)``."""
+    theta = np.asarray(theta, dtype=float)
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def rotate(theta: ArrayLike, v: ArrayLike) -> Array:
+    """Vectors ``v`` (``(..., 2)``) rotated by ``theta`` [rad] (broadcast)."""
+    theta = np.asarray(theta, dtype=float)[..., None]
+    v = np.asarray(v, dtype=float)
+    c, s = np.cos(theta), np.sin(theta)
+    return np.concatenate([c * v[..., :1] - s * v[..., 1:], s * v[..., :1] + c * v[..., 1:]], -1)
+
+
+def signed_area(vertices: ArrayLike) -> float:
+    """Signed area of a polygon ``(n, 2)`` [m²]: positive when counter-clockwise."""
+    v = np.asarray(vertices, dtype=float)
+    w = np.roll(v, -1, axis=0)
+    return 0.5 * float(np.sum(v[:, 0] * w[:, 1] - w[:, 0] * v[:, 1]))
+
+
+def outward_normals(vertices: ArrayLike) -> Array:
+    """Unit outward normals of the sides ``i -> i+1`` of a counter-clockwise polygon.
+
+    ``vertices`` has shape ``(..., n, 2)``; the result too (side ``i`` runs from vertex ``i``
+    to vertex ``i+1``). The interior is on the left of each side, so the normal is the
+    direction rotated clockwise by 90°.
+    """
+    v = np.asarray(vertices, dtype=float)
+    d = np.roll(v, -1, axis=-2) - v
+    n = np.stack([d[..., 1], -d[..., 0]], -1)
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def convex_mask(vertices: ArrayLike) -> NDArray[np.bool_]:
+    """Which vertices of a counter-clockwise polygon ``(n, 2)`` are convex (interior angle < 180°)."""
+    v = np.asarray(vertices, dtype=float)
+    a = v - np.roll(v, 1, axis=0)
+    b = np.roll(v, -1, axis=0) - v
+    return (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) > 0
+
+
+def peg_frame(q: ArrayLike, grasp: ArrayLike) -> tuple[Array, Array]:
+    """Peg frame ``(P_g (..., 2), theta (...))`` in world of gripper poses ``q (..., 3)``.
+
+    ``grasp = (g_x, g_y, g_angle)``: P_g and the peg's orientation in gripper coordinates.
+    """
+    q = np.asarray(q, dtype=float)
+    grasp = np.asarray(grasp, dtype=float)
+    origin = q[..., :2] + rotate(q[..., 2], grasp[..., :2])
+    return origin, q[..., 2] + grasp[..., 2]
+
+
+def gripper_pose(origin: ArrayLike, theta: ArrayLike, grasp: ArrayLike) -> Array:
+    """Gripper poses ``(..., 3)`` that put the peg frame at ``origin (..., 2)``, ``theta (...)``."""
+    origin = np.asarray(origin, dtype=float)
+    grasp = np.asarray(grasp, dtype=float)
+    phi = np.asarray(theta, dtype=float) - grasp[..., 2]
+    p = origin - rotate(phi, grasp[..., :2])
+    return np.concatenate([p, phi[..., None]], -1)
+
+
+def peg_vertices_world(q: ArrayLike, peg: ArrayLike, grasp: ArrayLike) -> Array:
+    """World coordinates ``(..., m, 2)`` of peg vertices ``peg (m, 2)`` (peg frame) at poses ``q (..., 3)``."""
+    origin, theta = peg_frame(q, grasp)
+    return origin[..., None, :] + rotate(theta[..., None], peg)
+
+
+def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:
+    """Euclidean distance [m] from points ``p`` to segments ``a``–``b`` (all ``(..., 2)``, broadcast)."""
+    p, a, b = (np.asarray(x, dtype=float) for x in (p, a, b))
+    d = b - a
+    s = np.clip(np.sum((p - a) * d, -1) / np.maximum(np.sum(d * d, -1), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(p - a - s[..., None] * d, axis=-1)

@@ -1,0 +1,504 @@
+"""The task model: two named polygons, the grasp, friction, uncertainty bounds and workspace.
+
+A task is one TOML file (the paper's ships as package data, ``Task.paper()``); every number
+of a task lives in its file and nowhere else. Loading validates the whole file and refuses
+a bad one with one :class:`~contactbench.errors.TaskError` that names the field.
+
+File form (see ``contactbench/tasks/paper.toml``)::
+
+    name, description
+    [block]  vertices = [{name, at = [x, y]}, ...]   counter-clockwise, world frame [m]
+             edges = {edge = [vertex, vertex], ...}  every side named once
+             passive = [feature, ...]                 take part in no basic contact
+    [peg]    same, in the peg frame (x_p along the axis, away from the gripper)
+    [grasp]  position = [x, y] (P_g in gripper coordinates) [m], angle_deg
+    [friction] mu
+    [uncertainty] shape, block_position, robot_position, robot_angle_deg,
+                  grasp_position, grasp_angle_deg, sensor_force, sensor_torque
+    [workspace] x = [lo, hi], y = [lo, hi], phi_deg = [lo, hi]   (sensed gripper pose)
+    [insertion] walls = [edge, edge], goal = [contact, ...]       (optional)
+    [states]  NAME = [contact, ...]                                (optional names)
+
+Angles are radians everywhere in the API; the file gives them in degrees in keys ending
+``_deg``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from contactbench.errors import TaskError
+from contactbench.geometry import convex_mask, outward_normals, signed_area
+
+if TYPE_CHECKING:  # pragma: no cover
+    from contactbench.catalogue import Geometry, State, StateGraph
+
+__all__ = ["Task", "Body", "BasicContact", "Bounds", "Workspace", "builtin_tasks"]
+
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """One rigid polygon with named features.
+
+    ``vertices`` is ``(n, 2)`` [m], counter-clockwise; side ``i`` runs from vertex ``i`` to
+    vertex ``i+1`` and is named ``edge_names[i]``; ``normals[i]`` is its unit outward normal.
+    """
+
+    name: str
+    vertex_names: tuple[str, ...]
+    vertices: NDArray[np.float64]
+    edge_names: tuple[str, ...]
+    passive: frozenset[str]
+
+    @cached_property
+    def convex(self) -> NDArray[np.bool_]:
+        """``(n,)`` bool: which vertices are convex."""
+        return convex_mask(self.vertices)
+
+    @cached_property
+    def normals(self) -> NDArray[np.float64]:
+        """``(n, 2)`` unit outward normals of the sides."""
+        return outward_normals(self.vertices)
+
+    def vertex_index(self, name: str) -> int:
+        return self.vertex_names.index(name)
+
+    def edge_index(self, name: str) -> int:
+        return self.edge_names.index(name)
+
+    @property
+    def features(self) -> tuple[str, ...]:
+        return self.vertex_names + self.edge_names
+
+
+@dataclass(frozen=True)
+class BasicContact:
+    """A vertex of one body on an edge of the other, named ``"<vertex>-<edge>"``.
+
+    ``kind`` 1: a convex peg vertex on a block edge; 2: a convex block vertex on a peg edge.
+    Indices refer to the vertex's and the edge's own bodies.
+    """
+
+    name: str
+    kind: int
+    vertex: str
+    edge: str
+    vertex_index: int
+    edge_index: int
+    passive: bool
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The uncertainty bounds of DESIGN.md §4 (SI, angles in radians, half-widths)."""
+
+    shape: float
+    block_position: float
+    robot_position: float
+    robot_angle: float
+    grasp_position: float
+    grasp_angle: float
+    sensor_force: float
+    sensor_torque: float
+
+
+@dataclass(frozen=True, eq=False)
+class Workspace:
+    """The box of sensed gripper configurations ``[x, y, phi]`` covered by the task."""
+
+    low: NDArray[np.float64]
+    high: NDArray[np.float64]
+
+    def contains(self, q: ArrayLike) -> NDArray[np.bool_]:
+        """``(...,)`` bool: which poses ``q (..., 3)`` [m, m, rad] lie in the box (closed)."""
+        q = np.asarray(q, dtype=float)
+        return np.all((q[..., :3] >= self.low) & (q[..., :3] <= self.high), axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class Task:
+    """An assembly task (DESIGN.md §3). Build with :meth:`paper` or :meth:`from_toml`."""
+
+    name: str
+    description: str
+    block: Body
+    peg: Body
+    grasp: NDArray[np.float64]
+    mu: float
+    bounds: Bounds
+    workspace: Workspace
+    walls: tuple[str, ...]
+    goal: frozenset[str]
+    state_names: dict[str, frozenset[str]]
+    source: str
+    text: str
+
+    # ----------------------------------------------------------------- loading
+    @classmethod
+    def paper(cls) -> "Task":
+        """The paper's peg-into-hole task (``contactbench/tasks/paper.toml``)."""
+        return cls.builtin("paper")
+
+    @classmethod
+    def builtin(cls, name: str) -> "Task":
+        """A task shipped with contactbench, by name (see :func:`builtin_tasks`)."""
+        from contactbench.registry import resolve
+
+        name = resolve(name, builtin_tasks(), "task")
+        text = resources.files("contactbench").joinpath(f"tasks/{name}.toml").read_text("utf-8")
+        return cls.from_text(text, source=f"{name}.toml")
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Task":
+        """Load and validate a task file."""
+        path = Path(path)
+        try:
+            text = path.read_text("utf-8")
+        except OSError as exc:
+            raise TaskError(str(path), "(file)", f"cannot be read: {exc.strerror or exc}") from None
+        return cls.from_text(text, source=str(path))
+
+    @classmethod
+    def from_text(cls, text: str, source: str = "<string>") -> "Task":
+        """Load and validate a task from the text of a TOML file."""
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise TaskError(source, "(file)", f"is not valid TOML: {exc}") from None
+        return _parse(data, source, text)
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "<dict>") -> "Task":
+        """Validate a task given as the parsed form of its TOML file (as ``tomllib`` returns it).
+
+        The task's text (what its catalogue cache is keyed by) is the dict's canonical JSON.
+        """
+        import json
+
+        return _parse(data, source, json.dumps(data, sort_keys=True, default=str))
+
+    @classmethod
+    def load(cls, task: "str | Path | Task | None") -> "Task":
+        """A task from a path, a built-in name, a Task, or ``None`` (the paper's)."""
+        if task is None:
+            return cls.paper()
+        if isinstance(task, Task):
+            return task
+        p = Path(task)
+        if p.suffix == ".toml" or p.exists():
+            return cls.from_toml(p)
+        return cls.builtin(str(task))
+
+    # ---------------------------------------------------------------- features
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the task file's text (what the catalogue cache is keyed by)."""
+        return hashlib.sha256(self.text.encode("utf-8")).hexdigest()
+
+    @cached_property
+    def all_contacts(self) -> tuple[BasicContact, ...]:
+        """Every basic contact of the geometry, passive ones included (type 1, then type 2)."""
+        out = []
+        for kind, vb, eb in ((1, self.peg, self.block), (2, self.block, self.peg)):
+            for vi, vname in enumerate(vb.vertex_names):
+                if not vb.convex[vi]:
+                    continue
+                for ei, ename in enumerate(eb.edge_names):
+                    passive = vname in vb.passive or ename in eb.passive
+                    out.append(BasicContact(f"{vname}-{ename}", kind, vname, ename, vi, ei, passive))
+        return tuple(out)
+
+    @cached_property
+    def contacts(self) -> tuple[BasicContact, ...]:
+        """The basic contacts that states are made of (no passive feature)."""
+        return tuple(c for c in self.all_contacts if not c.passive)
+
+    def contact(self, name: str) -> BasicContact:
+        """The basic contact of that name (passive ones included)."""
+        for c in self.all_contacts:
+            if c.name == name:
+                return c
+        from contactbench.registry import unknown
+
+        raise unknown(name, [c.name for c in self.all_contacts], "basic contact")
+
+    def nominal_geometry(self) -> "Geometry":
+        """The task's nominal geometry (no deviation)."""
+        from contactbench.catalogue import Geometry
+
+        return Geometry(self.block.vertices.copy(), self.peg.vertices.copy(), self.grasp.copy())
+
+    # ----------------------------------------------------------------- states
+    @cached_property
+    def states(self) -> "tuple[State, ...]":
+        """The contact-state catalogue (G-Nom's nodes), E0 first; see :mod:`contactbench.catalogue`."""
+        from contactbench.catalogue import catalogue
+
+        return catalogue(self).states
+
+    @cached_property
+    def graph(self) -> "StateGraph":
+        """G-Nom: the adjacency of the catalogue's states, computed from the geometry."""
+        from contactbench.catalogue import catalogue
+
+        return catalogue(self).graph
+
+    @property
+    def state_order(self) -> tuple[str, ...]:
+        """The catalogue's state names, in order (every classifier's ``classes_``)."""
+        return tuple(s.name for s in self.states)
+
+    def state(self, name: str) -> "State":
+        for s in self.states:
+            if s.name == name:
+                return s
+        from contactbench.registry import unknown
+
+        raise unknown(name, self.state_order, "state")
+
+    def __repr__(self) -> str:
+        return f"Task({self.name!r}, source={self.source!r})"
+
+
+def builtin_tasks() -> tuple[str, ...]:
+    """Names of the task files shipped with contactbench."""
+    folder = resources.files("contactbench").joinpath("tasks")
+    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
+
+
+# ---------------------------------------------------------------------- parsing
+_TOP = {"name": True, "description": False, "block": True, "peg": True, "grasp": True,
+        "friction": True, "uncertainty": True, "workspace": True, "insertion": False,
+        "states": False}
+_BODY = {"vertices": True, "edges": True, "passive": False}
+_GRASP = {"position": True, "angle_deg": True}
+_FRICTION = {"mu": True}
+_UNCERTAINTY = {k: True for k in ("shape", "block_position", "robot_position", "robot_angle_deg",
+                                  "grasp_position", "grasp_angle_deg", "sensor_force",
+                                  "sensor_torque")}
+_WORKSPACE = {"x": True, "y": True, "phi_deg": True}
+_INSERTION = {"walls": True, "goal": True}
+
+
+class _Reader:
+    """Typed access to the parsed TOML with one error shape: ``task SRC: FIELD: REASON``."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, field: str, reason: str) -> TaskError:
+        return TaskError(self.source, field, reason)
+
+    def table(self, value: Any, field: str, keys: dict[str, bool]) -> dict:
+        where = field or "(top level)"
+        if not isinstance(value, dict):
+            raise self.fail(where, f"expected a table, got {type(value).__name__} {value!r}")
+        for k in value:
+            if k not in keys:
+                raise self.fail(f"{field}.{k}" if field else k,
+                                f"unknown key; expected one of {sorted(keys)}")
+        for k, required in keys.items():
+            if required and k not in value:
+                raise self.fail(f"{field}.{k}" if field else k, "is missing")
+        return value
+
+    def number(self, value: Any, field: str, *, minimum: float | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(field, f"expected a number, got {type(value).__name__} {value!r}")
+        if not math.isfinite(value):
+            raise self.fail(field, f"expected a finite number, got {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.fail(field, f"must be >= {minimum:g}, got {value!r}")
+        return float(value)
+
+    def string(self, value: Any, field: str) -> str:
+        if not isinstance(value, str):
+            raise self.fail(field, f"expected a string, got {type(value).__name__} {value!r}")
+        return value
+
+    def strings(self, value: Any, field: str) -> list[str]:
+        if not isinstance(value, list):
+            raise self.fail(field, f"expected a list of strings, got {type(value).__name__} {value!r}")
+        return [self.string(v, f"{field}[{i}]") for i, v in enumerate(value)]
+
+    def pair(self, value: Any, field: str) -> tuple[float, float]:
+        if not isinstance(value, list) or len(value) != 2:
+            raise self.fail(field, f"expected a list of two numbers, got {value!r}")
+        return self.number(value[0], f"{field}[0]"), self.number(value[1], f"{field}[1]")
+
+    def interval(self, value: Any, field: str) -> tuple[float, float]:
+        lo, hi = self.pair(value, field)
+        if not lo < hi:
+            raise self.fail(field, f"expected [low, high] with low < high, got {value!r}")
+        return lo, hi
+
+
+def _body(r: _Reader, data: Any, field: str, taken: set[str]) -> Body:
+    data = r.table(data, field, _BODY)
+    verts = data["vertices"]
+    if not isinstance(verts, list) or len(verts) < 3:
+        raise r.fail(f"{field}.vertices", f"expected a list of at least 3 vertices, got {verts!r}")
+    names, coords = [], []
+    for i, v in enumerate(verts):
+        v = r.table(v, f"{field}.vertices[{i}]", {"name": True, "at": True})
+        name = _feature_name(r, v["name"], f"{field}.vertices[{i}].name", taken)
+        names.append(name)
+        coords.append(r.pair(v["at"], f"{field}.vertices[{i}].at"))
+    xy = np.array(coords, dtype=float)
+    _check_polygon(r, xy, f"{field}.vertices")
+    n = len(names)
+    sides = {frozenset((names[i], names[(i + 1) % n])): i for i in range(n)}
+    edges = r.table(data["edges"], f"{field}.edges", {k: False for k in data["edges"]}
+                    if isinstance(data["edges"], dict) else {})
+    edge_names: list[str | None] = [None] * n
+    for ename, ends in edges.items():
+        efield = f"{field}.edges.{ename}"
+        ename = _feature_name(r, ename, efield, taken)
+        ends = r.strings(ends, efield)
+        key = frozenset(ends)
+        if len(ends) != 2 or key not in sides:
+            raise r.fail(efield, f"expected two consecutive vertices of {field}, got {ends!r}")
+        if edge_names[sides[key]] is not None:
+            raise r.fail(efield, f"names the same side as {edge_names[sides[key]]!r}")
+        edge_names[sides[key]] = ename
+    for i, e in enumerate(edge_names):
+        if e is None:
+            raise r.fail(f"{field}.edges",
+                         f"the side {names[i]}–{names[(i + 1) % n]} has no name")
+    passive = r.strings(data.get("passive", []), f"{field}.passive")
+    for i, p in enumerate(passive):
+        if p not in names and p not in edge_names:
+            raise r.fail(f"{field}.passive[{i}]", f"{p!r} is not a feature of {field}")
+    return Body(field, tuple(names), xy, tuple(edge_names), frozenset(passive))  # type: ignore[arg-type]
+
+
+def _feature_name(r: _Reader, value: Any, field: str, taken: set[str]) -> str:
+    name = r.string(value, field)
+    if not _NAME.match(name):
+        raise r.fail(field, f"{name!r} is not a valid feature name (letters, digits, '_'; "
+                            "no '-', '+' or ',', which separate contact and state names)")
+    if name in taken:
+        raise r.fail(field, f"the name {name!r} is used twice")
+    taken.add(name)
+    return name
+
+
+def _check_polygon(r: _Reader, xy: NDArray[np.float64], field: str) -> None:
+    import shapely
+
+    ring = shapely.LinearRing(xy)
+    if len(np.unique(xy, axis=0)) != len(xy):
+        raise r.fail(field, "two vertices coincide")
+    if not ring.is_simple:
+        raise r.fail(field, "the polygon intersects itself")
+    if signed_area(xy) <= 0:
+        raise r.fail(field, "the vertices are clockwise; list them counter-clockwise "
+                            "(interior on the left)")
+
+
+def _parse(data: dict, source: str, text: str) -> Task:
+    r = _Reader(source)
+    r.table(data, "", _TOP)
+    name = r.string(data["name"], "name")
+    description = r.string(data.get("description", ""), "description")
+    taken: set[str] = set()
+    block = _body(r, data["block"], "block", taken)
+    peg = _body(r, data["peg"], "peg", taken)
+
+    g = r.table(data["grasp"], "grasp", _GRASP)
+    gx, gy = r.pair(g["position"], "grasp.position")
+    grasp = np.array([gx, gy, math.radians(r.number(g["angle_deg"], "grasp.angle_deg"))])
+    # P_r (the fingers' end) must hold the peg: it lies inside the peg, in peg coordinates.
+    c, s = math.cos(grasp[2]), math.sin(grasp[2])
+    pr = np.array([-(c * gx + s * gy), s * gx - c * gy])
+    import shapely
+
+    if not shapely.Polygon(peg.vertices).buffer(1e-12).contains(shapely.Point(pr)):
+        raise r.fail("grasp.position", f"the gripper point P_r lies outside the peg (at {pr.round(4).tolist()} "
+                                       "in peg coordinates); the grasp must hold the peg")
+
+    mu = r.number(r.table(data["friction"], "friction", _FRICTION)["mu"], "friction.mu", minimum=0)
+    u = r.table(data["uncertainty"], "uncertainty", _UNCERTAINTY)
+    val = {k: r.number(u[k], f"uncertainty.{k}", minimum=0) for k in _UNCERTAINTY}
+    bounds = Bounds(
+        shape=val["shape"], block_position=val["block_position"],
+        robot_position=val["robot_position"], robot_angle=math.radians(val["robot_angle_deg"]),
+        grasp_position=val["grasp_position"], grasp_angle=math.radians(val["grasp_angle_deg"]),
+        sensor_force=val["sensor_force"], sensor_torque=val["sensor_torque"],
+    )
+    w = r.table(data["workspace"], "workspace", _WORKSPACE)
+    xs, ys = r.interval(w["x"], "workspace.x"), r.interval(w["y"], "workspace.y")
+    ph = r.interval(w["phi_deg"], "workspace.phi_deg")
+    workspace = Workspace(np.array([xs[0], ys[0], math.radians(ph[0])]),
+                          np.array([xs[1], ys[1], math.radians(ph[1])]))
+
+    task = Task(name, description, block, peg, grasp, mu, bounds, workspace, (), frozenset(), {},
+                source, text)
+    known = {c.name: c for c in task.all_contacts}
+
+    def contact_list(value: Any, field: str) -> frozenset[str]:
+        names = r.strings(value, field)
+        for i, cname in enumerate(names):
+            if cname not in known:
+                from contactbench.registry import suggestion
+
+                raise r.fail(f"{field}[{i}]", f"{cname!r} is not a basic contact of this task"
+                                              f"{suggestion(cname, known)}")
+            if known[cname].passive:
+                raise r.fail(f"{field}[{i}]", f"{cname!r} touches a passive feature")
+        if len(set(names)) != len(names):
+            raise r.fail(field, "a contact is listed twice")
+        return frozenset(names)
+
+    walls: tuple[str, ...] = ()
+    goal: frozenset[str] = frozenset()
+    if "insertion" in data:
+        ins = r.table(data["insertion"], "insertion", _INSERTION)
+        walls = tuple(r.strings(ins["walls"], "insertion.walls"))
+        if len(walls) != 2 or any(wn not in block.edge_names for wn in walls):
+            raise r.fail("insertion.walls", f"expected two edges of the block, got {walls!r}")
+        goal = contact_list(ins["goal"], "insertion.goal")
+        import shapely
+
+        a, b = (shapely.LineString(block.vertices[[block.edge_index(wn), (block.edge_index(wn) + 1)
+                                                   % len(block.vertex_names)]]) for wn in walls)
+        hole = float(a.distance(b))
+        peg_width = float(np.ptp(peg.vertices[:, 1]))
+        if peg_width >= hole:
+            raise r.fail("insertion.walls", f"the peg ({peg_width * 1e3:.1f} mm wide) is not narrower "
+                                            f"than the hole between {walls[0]} and {walls[1]} "
+                                            f"({hole * 1e3:.1f} mm)")
+    names: dict[str, frozenset[str]] = {}
+    if "states" in data:
+        st = data["states"]
+        r.table(st, "states", {k: False for k in st} if isinstance(st, dict) else {})
+        seen: dict[frozenset[str], str] = {}
+        for sname, contacts in st.items():
+            field = f"states.{sname}"
+            if not _NAME.match(sname) or sname == "E0":
+                raise r.fail(field, f"{sname!r} is not a usable state name (letters, digits, '_'; "
+                                    "'E0' is free space)")
+            cs = contact_list(contacts, field)
+            if not cs:
+                raise r.fail(field, "lists no contact (free space is E0)")
+            if cs in seen:
+                raise r.fail(field, f"names the same contacts as {seen[cs]!r}")
+            seen[cs] = sname
+            names[sname] = cs
+    object.__setattr__(task, "walls", walls)
+    object.__setattr__(task, "goal", goal)
+    object.__setattr__(task, "state_names", names)
+    return task

@@ -1,0 +1,71 @@
+"""The command line: task show / task plot, errors, and a fast start."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from contactbench.cli.main import main
+
+
+def test_task_show_lists_the_catalogue(capsys, paper):
+    assert main(["task", "show"]) == 0
+    out = capsys.readouterr().out
+    for name in ("E0", "E1", "E2", "E3", "E4", "E5", "E6"):
+        assert f"\n  {name} = {{" in out
+    assert "E5 = {hv_1-pe_3, pv_1-he_4}" in out
+    assert "hv_2-pe_2+pv_1-he_3+pv_1-he_4+pv_2-he_3" in out
+    assert f"states ({len(paper.states)})" in out
+    assert "neighbours" in out
+
+
+def test_task_plot_writes_a_png(tmp_path, paper):
+    out = tmp_path / "task.png"
+    assert main(["task", "plot", "--out", str(out)]) == 0
+    import matplotlib.image
+
+    img = matplotlib.image.imread(out)
+    assert img.shape[0] > 500 and img.shape[1] > 1000
+
+
+def test_bad_task_file_is_one_clear_error(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text('name = "x"\n')
+    assert main(["task", "show", "--task", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "error: task" in err and "block: is missing" in err
+
+
+def test_unknown_builtin_task_suggests(capsys):
+    assert main(["task", "show", "--task", "chamferd"]) == 2
+    assert "did you mean 'chamfered'" in capsys.readouterr().err
+
+
+def test_help_does_not_import_heavy_libraries():
+    code = ("import sys; from contactbench.cli.main import build_parser; build_parser(); "
+            "heavy = [m for m in ('mlflow', 'torch', 'pybullet', 'matplotlib', 'sklearn') if m in sys.modules]; "
+            "print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_console_script_runs():
+    res = subprocess.run([sys.executable, "-m", "contactbench.cli.main", "--version"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and "contactbench" in res.stdout
+
+
+def test_subpackages_are_not_top_level_modules(tmp_path):
+    """Installed, the folders are contactbench.*; nothing named `datasets` is put at the top."""
+    code = ("import importlib, importlib.util, json; out = {}\n"
+            "for m in ('analytic', 'learned', 'datasets'):\n"
+            "    sub = importlib.import_module('contactbench.' + m)\n"
+            "    spec = importlib.util.find_spec(m)\n"
+            "    out[m] = spec is not None and spec.origin == sub.__file__\n"
+            "print(json.dumps(out))")
+    # run outside the checkout, so that only what is installed can be found
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                         check=True)
+    assert res.stdout.strip() == '{"analytic": false, "learned": false, "datasets": false}'

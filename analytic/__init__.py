@@ -1,6 +1,11 @@
 """Analytic contact-state classification: configuration domains DC and force domains DG.
 
-Not yet implemented (issue 3); the package exists so that the layout of DESIGN.md §1 holds.
+``AnalyticClassifier`` (the paper's classifier with the scikit-learn estimator contract),
+built on ``ConfigurationDomains`` (:mod:`.domains`) and ``ForceDomains`` (:mod:`.forces`).
 """
 
-__all__: list[str] = []
+from contactbench.analytic.classifier import OUTSIDE, AnalyticClassifier
+from contactbench.analytic.domains import ConfigurationDomains
+from contactbench.analytic.forces import ForceDomains, in_cone_plus_box
+
+__all__ = ["AnalyticClassifier", "ConfigurationDomains", "ForceDomains", "in_cone_plus_box", "OUTSIDE"]

@@ -46,13 +46,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.errors import TaskError
-from contactbench.geometry import gripper_pose, point_segment_distance, rotate
+from contactbench.geometry import gripper_pose, peg_frame, point_segment_distance, rotate
 
 if TYPE_CHECKING:  # pragma: no cover
     from contactbench.task import Task
 
 __all__ = ["Geometry", "Witness", "State", "StateGraph", "Catalogue", "catalogue",
-           "compute_catalogue", "contact_sets", "deviated_geometries", "state_key"]
+           "compute_catalogue", "contact_poses", "contacts_at", "contact_sets", "deviated_geometries", "state_key"]
 
 ALGORITHM_VERSION = 1
 CATALOGUE_SEED = 20250101
@@ -362,11 +362,31 @@ def _search(task: "Task", gi: int, g: Geometry) -> _Found:
     return _Found(gi, res["holds"][ok], res["q"][ok], res["clearance"][ok])
 
 
+def contact_poses(task: "Task", geometry: Geometry) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Poses where the search places the peg in contact on one geometry.
+
+    Returns ``holds (N, K)`` (which of ``task.all_contacts`` hold, never a passive one) and the
+    gripper poses ``q (N, 3)`` [m, m, rad]: exact contacts, no interpenetration, in the workspace.
+    """
+    found = _search(task, 0, geometry)
+    return found.holds, found.q
+
+
+def contacts_at(task: "Task", geometry: Geometry, q: NDArray) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Which of ``task.all_contacts`` hold at gripper poses ``q (N, 3)`` on a geometry, and
+    whether each pose is admissible (no interpenetration, in the workspace, no convex vertex
+    on a convex vertex, nothing passive touched)."""
+    q = np.asarray(q, dtype=float)
+    origin, theta = peg_frame(q, geometry.grasp)
+    res = _Probe(task, geometry).evaluate(origin, theta)
+    return res["holds"], res["ok"]
+
+
 def contact_sets(task: "Task", geometry: Geometry) -> set[frozenset[str]]:
     """Every contact set that the search realizes on one geometry (E0 excluded)."""
-    found = _search(task, 0, geometry)
+    holds, _ = contact_poses(task, geometry)
     names = np.array([c.name for c in task.all_contacts])
-    return {frozenset(names[row]) for row in np.unique(found.holds, axis=0)}
+    return {frozenset(names[row]) for row in np.unique(holds, axis=0)}
 
 
 # ------------------------------------------------------------------ adjacency
@@ -377,8 +397,7 @@ def _gap_gradients(probe: _Probe, q: NDArray, which: NDArray) -> NDArray:
     edge's body; θ is scaled by a characteristic length (the peg's size) for conditioning.
     """
     g = probe.g
-    origin = q[:2] + rotate(q[2] + g.grasp[2], g.grasp[:2])
-    theta = q[2] + g.grasp[2]
+    origin, theta = peg_frame(q, g.grasp)
     L = float(np.ptp(g.peg, axis=0).max())
 
     def gaps(o, th):
@@ -542,8 +561,8 @@ def _free_witness(task: "Task") -> Witness:
     for fy in (0.9, 0.75, 0.5, 0.25):
         for fx in (0.5, 0.25, 0.75, 0.1, 0.9):
             q = np.array([lo[0] + fx * (hi[0] - lo[0]), lo[1] + fy * (hi[1] - lo[1]), (lo[2] + hi[2]) / 2])
-            origin = q[:2] + rotate(q[2] + g.grasp[2], g.grasp[:2])
-            res = probe.evaluate(origin[None], np.array([q[2] + g.grasp[2]]))
+            origin, theta = peg_frame(q, g.grasp)
+            res = probe.evaluate(origin[None], np.array([theta]))
             if res["ok"][0] and not res["holds"].any():
                 return Witness(g, q)
     raise TaskError(task.source, "workspace", "holds no pose where the peg is free of the block")

@@ -21,6 +21,7 @@ __all__ = [
     "gripper_pose",
     "peg_vertices_world",
     "point_segment_distance",
+    "arc_support",
 ]
 
 Array = NDArray[np.float64]
@@ -101,3 +102,17 @@ def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:
     d = b - a
     s = np.clip(np.sum((p - a) * d, -1) / np.maximum(np.sum(d * d, -1), 1e-300), 0.0, 1.0)
     return np.linalg.norm(p - a - s[..., None] * d, axis=-1)
+
+
+def arc_support(vec: ArrayLike, half_angle: ArrayLike, u: ArrayLike) -> Array:
+    """Support of an arc of vectors in direction ``u``: ``max (R(d) vec)·u`` over ``|d| <= half_angle``.
+
+    ``vec`` and ``u`` are ``(..., 2)``, ``half_angle`` [rad] in ``[0, π]``; all broadcast.
+    Exact (closed form): the rotation brings ``vec`` as close to ``u`` as the arc allows.
+    """
+    vec, u = np.asarray(vec, dtype=float), np.asarray(u, dtype=float)
+    half = np.asarray(half_angle, dtype=float)
+    nv, nu = np.linalg.norm(vec, axis=-1), np.linalg.norm(u, axis=-1)
+    gap = np.abs(np.angle(np.exp(1j * (np.arctan2(u[..., 1], u[..., 0])
+                                       - np.arctan2(vec[..., 1], vec[..., 0])))))
+    return nv * nu * np.cos(np.maximum(gap - half, 0.0))

@@ -272,6 +272,15 @@ class Task:
     def __repr__(self) -> str:
         return f"Task({self.name!r}, source={self.source!r})"
 
+    def __eq__(self, other: object) -> bool:
+        # the file's text fixes everything but what a caller may replace (bounds, friction)
+        if not isinstance(other, Task):
+            return NotImplemented
+        return (self.text, self.bounds, self.mu) == (other.text, other.bounds, other.mu)
+
+    def __hash__(self) -> int:
+        return hash((self.sha256, self.bounds, self.mu))
+
 
 def builtin_tasks() -> tuple[str, ...]:
     """Names of the task files shipped with contactbench."""

@@ -1,0 +1,172 @@
+"""The analytic contact-state classifier (DESIGN.md §5): DC and DG tests, scikit-learn contract."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, ClassifierMixin
+
+from contactbench.analytic.domains import ConfigurationDomains
+from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, ForceDomains
+from contactbench.errors import ContactBenchError
+from contactbench.task import Task
+
+__all__ = ["AnalyticClassifier", "OUTSIDE", "check_features"]
+
+OUTSIDE = "outside"
+_MODELS: dict[tuple, tuple[ConfigurationDomains, ForceDomains]] = {}
+
+
+def check_features(X: ArrayLike, columns: int, who: str = "X") -> NDArray[np.float64]:
+    """``X`` as a float array ``(n_samples, >= columns)``; a ``ValueError`` naming the problem."""
+    try:
+        X = np.asarray(X, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ContactBenchError(f"{who} must be numeric, of shape (n_samples, {columns}): {exc}") from None
+    if X.ndim == 1 and X.shape[0] == columns:
+        X = X[None, :]
+    if X.ndim != 2 or X.shape[1] < columns:
+        raise ContactBenchError(f"{who} must have shape (n_samples, {columns}) "
+                                f"[x, y, phi, fx, fy, tau][:{columns}]; got shape {X.shape}")
+    if not np.all(np.isfinite(X[:, :columns])):
+        bad = np.argwhere(~np.isfinite(X[:, :columns]))[0]
+        raise ContactBenchError(f"{who} holds NaN or inf (first at row {bad[0]}, column {bad[1]})")
+    return X
+
+
+class AnalyticClassifier(ClassifierMixin, BaseEstimator):
+    """The paper's classifier: a state is a candidate when the sensed configuration is in its
+    DC and the sensed wrench is compatible with its DG.
+
+    Parameters
+    ----------
+    task : Task, path or built-in name, default None (the paper's task)
+    contact : {"conditioned", "paper"}, default "conditioned"
+        Where a type-2 contact point may be: located by the sensed configuration, or anywhere
+        on the peg edge (the paper's, whose DGr is invariant with phi).
+    block : {"per-vertex", "rigid"}, default "per-vertex"
+        The block's placement error: each vertex independently (the paper's bound), or one
+        rigid motion (tighter force domains; the configuration domains are the same).
+
+    Attributes
+    ----------
+    classes_ : ndarray of str
+        The catalogue's states in catalogue order (E0 first), seen in training or not.
+    prior_ : ndarray of shape (n_states,)
+        Frequencies of the training labels over ``classes_`` (the tie-break).
+
+    ``predict`` returns the unique candidate, else the candidate with the highest prior
+    (ties: catalogue order), else — no candidate — the state with the highest prior, and
+    ``"outside"`` for a sample outside the task's workspace. ``predict_proba`` spreads the
+    prior over the candidates (over all states when there is none, or outside).
+    """
+
+    def __init__(self, task: "Task | str | Path | None" = None, *, contact: str = "conditioned",
+                 block: str = "per-vertex"):
+        self.task = task
+        self.contact = contact
+        self.block = block
+
+    # ---------------------------------------------------------------- models
+    def _task(self) -> Task:
+        return Task.load(self.task)
+
+    def _models(self) -> tuple[ConfigurationDomains, ForceDomains]:
+        for name, value, allowed in (("contact", self.contact, CONTACT_MODES), ("block", self.block, BLOCK_MODES)):
+            if value not in allowed:
+                raise ContactBenchError(f"The {name!r} parameter of AnalyticClassifier must be one of "
+                                        f"{allowed}. Got {value!r} instead.")
+        task = self._task()
+        key = (task.sha256, repr(task.bounds), task.mu, self.contact, self.block)
+        if key not in _MODELS:
+            _MODELS[key] = (ConfigurationDomains(task), ForceDomains(task, contact=self.contact, block=self.block))
+        return _MODELS[key]
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """The catalogue's state names: the column order of every ``(N, S)`` answer."""
+        return self._task().state_order
+
+    def _state_contacts(self) -> list[frozenset[str]]:
+        return [s.contacts for s in self._task().states]
+
+    def inside(self, X: ArrayLike) -> NDArray[np.bool_]:
+        """``(N,)`` bool: which sensed configurations lie in the task's workspace."""
+        X = check_features(X, 3)
+        return self._task().workspace.contains(X[:, :3])
+
+    # ----------------------------------------------------------------- tests
+    def config_compatible(self, X: ArrayLike) -> NDArray[np.bool_]:
+        """``(N, S)`` bool: sensed configuration ``X[:, :3]`` [m, m, rad] in each state's DC."""
+        X = check_features(X, 3)
+        dc, _ = self._models()
+        per_contact = dc.contains(X[:, :3])
+        index = {c.name: i for i, c in enumerate(dc.contacts)}
+        out = np.ones((len(X), len(self.states)), dtype=bool)
+        for j, contacts in enumerate(self._state_contacts()):
+            for c in contacts:
+                out[:, j] &= per_contact[:, index[c]]
+        out &= self._task().workspace.contains(X[:, :3])[:, None]
+        return out
+
+    def force_compatible(self, X: ArrayLike) -> NDArray[np.bool_]:
+        """``(N, S)`` bool: sensed wrench ``X[:, 3:6]`` [N, N, N·m] compatible with each state's DG."""
+        X = check_features(X, 6)
+        _, fd = self._models()
+        out = fd.compatible(X, self._state_contacts())
+        out &= self._task().workspace.contains(X[:, :3])[:, None]
+        return out
+
+    def candidates(self, X: ArrayLike) -> NDArray[np.bool_]:
+        """``(N, S)`` bool: the analytic answer, DC and DG both hold (none outside the workspace)."""
+        X = check_features(X, 6)
+        conf = self.config_compatible(X)
+        _, fd = self._models()
+        return fd.compatible(X, self._state_contacts(), mask=conf)
+
+    # ------------------------------------------------------- estimator API
+    def fit(self, X: ArrayLike, y: ArrayLike | None = None) -> "AnalyticClassifier":
+        """Record the prior of the training labels over the catalogue (nothing else is learned)."""
+        X = check_features(X, 6)
+        self._models()
+        self.classes_ = np.array(self.states, dtype=object)
+        counts = np.zeros(len(self.classes_))
+        if y is not None:
+            y = np.asarray(y, dtype=object)
+            if len(y) != len(X):
+                raise ContactBenchError(f"X has {len(X)} rows but y has {len(y)}")
+            index = {s: i for i, s in enumerate(self.classes_)}
+            for label in y:
+                if label in index:
+                    counts[index[label]] += 1
+        self.prior_ = counts / counts.sum() if counts.sum() else np.full(len(counts), 1 / len(counts))
+        self.n_features_in_ = X.shape[1]
+        return self
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "prior_"):
+            from sklearn.exceptions import NotFittedError
+
+            raise NotFittedError("This AnalyticClassifier instance is not fitted yet; call 'fit' "
+                                 "(with the training labels, for the prior) before 'predict'.")
+
+    def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
+        """``(N, S)``: the prior restricted to the candidates and renormalised."""
+        self._check_fitted()
+        cand = self.candidates(X)
+        # a tiny floor lets candidates unseen in training share the mass when all priors are zero
+        weight = cand * (self.prior_ + 1e-12)
+        empty = ~cand.any(1)
+        weight[empty] = self.prior_ + 1e-12
+        return weight / weight.sum(1, keepdims=True)
+
+    def predict(self, X: ArrayLike) -> NDArray[np.object_]:
+        """The unique candidate, else the most frequent candidate in training, ``"outside"`` outside."""
+        self._check_fitted()
+        X = check_features(X, 6)
+        proba = self.predict_proba(X)
+        out = self.classes_[np.argmax(proba, axis=1)].astype(object)
+        out[~self._task().workspace.contains(X[:, :3])] = OUTSIDE
+        return out

@@ -1,0 +1,155 @@
+"""Configuration domains DC (and DCr) of basic contacts (DESIGN.md §5, the paper's §3, §5.1).
+
+A basic contact can take place at a sensed gripper configuration ``q = (x, y, phi)`` when the
+uncertainty region of its vertex and that of its edge meet in physical space. With the
+bounds of DESIGN.md §4 both regions are a core swept by the angular errors, dilated by the
+positional ones, so the test is *the sensed position lies within distance ``R`` of a convex
+set* ``Q(phi)``:
+
+* type 1 (peg vertex v on block edge a–b):  ``Q = conv{a, b} ⊕ −R(phi) K(v)``,
+* type 2 (block vertex w on peg edge v1–v2): ``Q = {w} ⊕ −R(phi) conv(K(v1) ∪ K(v2))``,
+
+where ``K(v) = {R(ψ)[g + R(g_angle + δ) v] : |ψ| <= robot angle, |δ| <= grasp angle}`` is the
+swept position of a peg point relative to P_r (``g`` the grasp position), and
+``R = 2·shape + block_position + grasp_position (+ robot_position for DC)``: the block
+feature moves within ``shape + block_position``, the peg feature within ``shape``, the peg
+in the gripper within ``grasp_position``, the robot within ``robot_position``.
+
+Because ``Q(phi)`` is ``Q(0)`` rotated, nothing is sliced: the test is exact at the sensed
+orientation. ``dist(p, Q) <= R`` is checked on ``N_DIRECTIONS`` directions ``u`` as
+``u·p <= h_Q(u) + R`` (a sound superset, within ``R (1/cos(π/N) - 1)`` ≈ 5 µm of the rounded
+set), with the support function of ``K`` tabulated once on ``N_TABLE`` directions and read
+conservatively. The block's placement enters each single contact the same way whether it is
+per-vertex or rigid (a rigid displacement is at most ``block_position`` at every point of an
+edge), so DC does not depend on the ``block`` option.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from contactbench.geometry import arc_support, point_segment_distance, rotate
+from contactbench.task import Task
+
+__all__ = ["ConfigurationDomains", "N_DIRECTIONS", "N_TABLE"]
+
+N_DIRECTIONS = 128
+N_TABLE = 4096
+N_DELTA = 801
+
+
+class ConfigurationDomains:
+    """DC (``robot=True``) or DCr (``robot=False``) of every basic contact of a task.
+
+    Parameters
+    ----------
+    task : Task
+    robot : bool
+        Include the robot's positioning error (source c): DC when True, DCr when False.
+    """
+
+    def __init__(self, task: Task, *, robot: bool = True):
+        b = task.bounds
+        self.task = task
+        self.contacts = task.contacts
+        self.radius = 2 * b.shape + b.block_position + b.grasp_position + (b.robot_position if robot else 0.0)
+        alpha_c = b.robot_angle if robot else 0.0
+        t = np.arange(N_TABLE) * (2 * np.pi / N_TABLE)
+        table_dirs = np.stack([np.cos(t), np.sin(t)], -1)                     # (T, 2)
+        g, g_angle = task.grasp[:2], task.grasp[2]
+        delta = np.linspace(-b.grasp_angle, b.grasp_angle, N_DELTA)
+        step = delta[1] - delta[0] if N_DELTA > 1 else 0.0
+        peg = task.peg.vertices
+        # h_K(v)(u) on the table: exact over ψ (closed form), sampled over δ with its error bound;
+        # reading between table entries adds at most r (1 - cos(Δ/2)) (the support is a max of
+        # sinusoids of amplitude <= r).
+        self._table = np.empty((len(peg), N_TABLE))
+        for i, v in enumerate(peg):
+            w = g + rotate(g_angle + delta, v)                                # (D, 2)
+            h = arc_support(w[:, None, :], alpha_c, table_dirs[None]).max(0)
+            r = np.linalg.norm(w, axis=-1).max()
+            self._table[i] = h + np.linalg.norm(v) * step / 2 + r * (1 - np.cos(np.pi / N_TABLE)) + 1e-12
+        self._stride = N_TABLE // N_DIRECTIONS
+        j = np.arange(N_DIRECTIONS) * self._stride
+        self.directions = table_dirs[j]                                        # (M, 2)
+        # per contact: the fixed part of the bound, and which table(s) to read
+        bv = task.block.vertices
+        fixed, kinds, tables = [], [], []
+        for c in self.contacts:
+            if c.kind == 1:
+                a, bb = bv[c.edge_index], bv[(c.edge_index + 1) % len(bv)]
+                fixed.append(np.maximum(self.directions @ a, self.directions @ bb))
+                tables.append((c.vertex_index, c.vertex_index))
+            else:
+                fixed.append(self.directions @ bv[c.vertex_index])
+                tables.append((c.edge_index, (c.edge_index + 1) % len(peg)))
+            kinds.append(c.kind)
+        self._fixed = np.array(fixed)                                          # (C, M)
+        self._kind = np.array(kinds)
+        self._tables = np.array(tables)                                        # (C, 2)
+        # A quick pre-test on the nominal contact segment in position space, at the sensed
+        # phi: type 1  a - R(phi) c(v) .. b - R(phi) c(v);  type 2  w - R(phi) c(v1) .. w - R(phi) c(v2),
+        # with c(v) = g + R(g_angle) v the nominal point of K(v). Q contains that segment and lies
+        # within rho of it, so distance <= R accepts, distance > R + rho rejects, and only the
+        # band between needs the directional test.
+        nominal = g + rotate(g_angle, peg)                                     # (V, 2)
+        samples = g + rotate(g_angle + delta[:, None], peg[None])              # (D, V, 2)
+        spin = np.linspace(-alpha_c, alpha_c, 65)
+        swept = rotate(spin[:, None, None], samples[None])                     # (S, D, V, 2)
+        rho_v = np.linalg.norm(swept - nominal, axis=-1).max(axis=(0, 1))
+        rho_v += np.linalg.norm(peg, axis=-1) * step + np.linalg.norm(nominal, axis=-1) * (spin[1] - spin[0] if len(spin) > 1 else 0)
+        self._seg_fixed = np.empty((len(self.contacts), 2, 2))                 # world part of the ends
+        self._seg_peg = np.empty((len(self.contacts), 2, 2))                   # rotating part of the ends
+        self._rho = np.empty(len(self.contacts))
+        for k, c in enumerate(self.contacts):
+            if c.kind == 1:
+                a, bb = bv[c.edge_index], bv[(c.edge_index + 1) % len(bv)]
+                self._seg_fixed[k] = [a, bb]
+                self._seg_peg[k] = [nominal[c.vertex_index]] * 2
+                self._rho[k] = rho_v[c.vertex_index]
+            else:
+                i, j = self._tables[k]
+                self._seg_fixed[k] = [bv[c.vertex_index]] * 2
+                self._seg_peg[k] = [nominal[i], nominal[j]]
+                self._rho[k] = max(rho_v[i], rho_v[j])
+
+    def _lookup(self, phi: NDArray) -> NDArray:
+        """``h_K(v)(-R(-phi) u_j)`` of every peg vertex: ``(V, N, M)``."""
+        f = (np.arange(N_DIRECTIONS) * self._stride + N_TABLE // 2)[None, :] - phi[:, None] * (N_TABLE / (2 * np.pi))
+        i0 = np.floor(f).astype(np.int64) % N_TABLE
+        i1 = (i0 + 1) % N_TABLE
+        return np.maximum(self._table[:, i0], self._table[:, i1])             # (V, N, M)
+
+    def nominal_distance(self, q: NDArray) -> NDArray:
+        """``(N, C)`` distance [m] from the sensed position to each contact's nominal C-segment."""
+        q = np.asarray(q, dtype=float)
+        p, phi = q[:, :2], q[:, 2]
+        ends = self._seg_fixed[None] - rotate(phi[:, None, None], self._seg_peg[None])  # (N, C, 2, 2)
+        return point_segment_distance(p[:, None, :], ends[:, :, 0], ends[:, :, 1])
+
+    def contains(self, q: NDArray) -> NDArray[np.bool_]:
+        """``(N, C)`` bool: which contacts' domains contain each sensed configuration.
+
+        ``q`` is ``(N, 3)`` [m, m, rad]; columns follow ``task.contacts``.
+        """
+        q = np.asarray(q, dtype=float)
+        d = self.nominal_distance(q)
+        out = d <= self.radius
+        band = ~out & (d <= self.radius + self._rho)
+        rows = np.flatnonzero(band.any(1))
+        if len(rows):
+            out[rows] |= band[rows] & self._directional(q[rows])
+        return out
+
+    def _directional(self, q: NDArray) -> NDArray[np.bool_]:
+        """The exact test ``u·p <= h_Q(u) + R`` on every direction, ``(N, C)``."""
+        p, phi = q[:, :2], q[:, 2]
+        up = p @ self.directions.T                                             # (N, M)
+        h = self._lookup(phi)
+        out = np.empty((len(q), len(self.contacts)), dtype=bool)
+        for k in range(len(self.contacts)):
+            i, j = self._tables[k]
+            hk = h[i] if i == j else np.maximum(h[i], h[j])
+            out[:, k] = (self._fixed[k] + hk + self.radius - up).min(1) >= 0
+        return out

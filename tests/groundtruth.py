@@ -1,0 +1,155 @@
+"""Ground truth for the soundness tests, written independently of the analytic classifier.
+
+It draws deviations inside the task's bounds, places the actual peg *exactly* in contact on
+the deviated geometry (the catalogue's geometric search: exact contacts, no
+interpenetration), applies forces inside the friction cones at the real contact points,
+computes the wrench on the peg in the actual gripper frame about P_r, and adds the robot's
+and the sensor's errors. Nothing here calls :mod:`contactbench.analytic`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from contactbench.catalogue import Geometry, contact_poses
+from contactbench.geometry import rotate
+
+
+
+def _disk(rng, n, radius, rim=False):
+    r = radius * (np.ones(n) if rim else np.sqrt(rng.uniform(0, 1, n)))
+    a = rng.uniform(0, 2 * np.pi, n)
+    return np.stack([r * np.cos(a), r * np.sin(a)], -1)
+
+
+def deviated(task, rng, *, rim=False):
+    """A geometry with per-vertex block deviations, peg shape deviations and a grasp error."""
+    b = task.bounds
+    block = task.block.vertices + _disk(rng, len(task.block.vertices), b.shape, rim) \
+        + _disk(rng, len(task.block.vertices), b.block_position, rim)
+    peg = task.peg.vertices + _disk(rng, len(task.peg.vertices), b.shape, rim)
+    g = task.grasp.copy()
+    g[:2] += _disk(rng, 1, b.grasp_position, rim)[0]
+    g[2] += b.grasp_angle * (rng.choice([-1, 1]) if rim else rng.uniform(-1, 1))
+    return Geometry(block, peg, g)
+
+
+def wrenches(task, geometry, holds, q, rng):
+    """True contact wrenches ``(N, 3)`` on the peg, actual gripper frame, torque about P_r.
+
+    Each holding contact carries a force of random magnitude inside its friction cone.
+    """
+    mu = task.mu
+    peg_w = geometry.peg_world(q)                                   # (N, np, 2)
+    nb, npg = len(geometry.block), len(geometry.peg)
+    out = np.zeros((len(q), 3))
+    for k, c in enumerate(task.all_contacts):
+        rows = np.flatnonzero(holds[:, k])
+        if not len(rows):
+            continue
+        if c.kind == 1:
+            a, b = geometry.block[c.edge_index], geometry.block[(c.edge_index + 1) % nb]
+            d = (b - a) / np.linalg.norm(b - a)
+            n = np.broadcast_to(np.array([d[1], -d[0]]), (len(rows), 2))   # out of the block
+            point = peg_w[rows, c.vertex_index]
+        else:
+            a, b = peg_w[rows, c.edge_index], peg_w[rows, (c.edge_index + 1) % npg]
+            d = (b - a) / np.linalg.norm(b - a, axis=-1, keepdims=True)
+            n = -np.stack([d[:, 1], -d[:, 0]], -1)                         # into the peg
+            point = np.broadcast_to(geometry.block[c.vertex_index], (len(rows), 2))
+        t = np.stack([-n[:, 1], n[:, 0]], -1)
+        f = (n + mu * rng.uniform(-1, 1, len(rows))[:, None] * t) * rng.uniform(0.5, 20, len(rows))[:, None]
+        lever = point - q[rows, :2]
+        out[rows, :2] += f
+        out[rows, 2] += lever[:, 0] * f[:, 1] - lever[:, 1] * f[:, 0]
+    # into the actual gripper frame (torque is frame-independent in the plane)
+    out[:, :2] = rotate(-q[:, 2], out[:, :2])
+    return out
+
+
+def samples(task, n_geometries, per_geometry, seed, *, rim=False):
+    """Sensed samples ``X (N, 6)``, true contact sets (tuples of names) and true configurations."""
+    rng = np.random.default_rng(seed)
+    b = task.bounds
+    names = np.array([c.name for c in task.all_contacts])
+    X, sets, truth = [], [], []
+    for _ in range(n_geometries):
+        g = deviated(task, rng, rim=rim)
+        holds, q = contact_poses(task, g)
+        if not len(q):
+            continue
+        # spread the draw over the contact sets found, so that rare states are represented
+        keys, inv = np.unique(holds, axis=0, return_inverse=True)
+        inv = inv.ravel()
+        pick = []
+        for k in range(len(keys)):
+            members = np.flatnonzero(inv == k)
+            pick.extend(rng.choice(members, min(len(members), max(1, per_geometry // len(keys))), replace=False))
+        pick = np.array(pick)
+        holds, q = holds[pick], q[pick]
+        w = wrenches(task, g, holds, q, rng)
+        sensed_q = q.copy()
+        sensed_q[:, :2] += _disk(rng, len(q), b.robot_position, rim)
+        sensed_q[:, 2] += b.robot_angle * (rng.choice([-1, 1], len(q)) if rim else rng.uniform(-1, 1, len(q)))
+        noise = rng.uniform(-1, 1, (len(q), 3)) * [b.sensor_force, b.sensor_force, b.sensor_torque]
+        X.append(np.concatenate([sensed_q, w + noise], 1))
+        sets.extend(frozenset(names[row]) for row in holds)
+        truth.append(q)
+    return np.concatenate(X), sets, np.concatenate(truth)
+
+
+def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0.75)):
+    """Sensed configurations on the outer edge of each type-1 contact's DC (closed form).
+
+    Every positional error is aligned with the edge's outward normal n (block edge moved out
+    by shape + block_position, the peg vertex, the grasp and the robot moved so that the
+    sensed P_r goes out along n), and the two angular errors take the values that carry the
+    vertex farthest along n (a fine search over the rectangle of angles). Each case is
+    checked on its own deviated geometry: the contact holds, alone, without
+    interpenetration. The sensed position is then pulled ``inward`` [m] along -n (the
+    numerical tolerance). Returns ``X (N, 3)`` sensed, the contact names, and the cases'
+    single-contact states.
+    """
+    from contactbench.catalogue import contacts_at
+
+    b = task.bounds
+    rB = b.shape + b.block_position
+    g, ga = task.grasp[:2], task.grasp[2]
+    psi = np.linspace(-b.robot_angle, b.robot_angle, 201)
+    dl = np.linspace(-b.grasp_angle, b.grasp_angle, 201)
+    lo, hi = task.workspace.low[2], task.workspace.high[2]
+    phis = np.linspace(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), orientations)
+    nb = len(task.block.vertices)
+    out, names = [], []
+    for c in task.contacts:
+        if c.kind != 1:
+            continue
+        a, e = task.block.vertices[c.edge_index], task.block.vertices[(c.edge_index + 1) % nb]
+        n = task.block.normals[c.edge_index]
+        v = task.peg.vertices[c.vertex_index]
+        for phi_s in phis:
+            # k(ψ, δ) = R(ψ)[g + R(ga + δ) v]; maximise (-R(-phi_s) n)·k
+            P, D = np.meshgrid(psi, dl, indexing="ij")
+            k = rotate(P, g + rotate(ga + D, v))
+            score = k @ rotate(-phi_s, -n)
+            i = np.unravel_index(np.argmax(score), score.shape)
+            ps, ds = P[i], D[i]
+            phi_a = phi_s + ps
+            block = task.block.vertices.copy()
+            block[[c.edge_index, (c.edge_index + 1) % nb]] += rB * n
+            peg = task.peg.vertices.copy()
+            peg[c.vertex_index] += rotate(-(phi_a + ga + ds), -b.shape * n)
+            grasp = np.array([*(g + rotate(-phi_a, -b.grasp_position * n)), ga + ds])
+            geom = Geometry(block, peg, grasp)
+            for s in along:
+                x_e = a + s * (e - a) + rB * n                       # on the moved edge
+                p_a = x_e - rotate(phi_a, grasp[:2]) - rotate(phi_a + grasp[2], peg[c.vertex_index])
+                q_a = np.array([*p_a, phi_a])
+                holds, ok = contacts_at(task, geom, q_a[None])
+                active = {cc.name for cc, h in zip(task.all_contacts, holds[0]) if h}
+                if not ok[0] or active != {c.name}:
+                    continue
+                p_s = p_a + (b.robot_position - inward) * n
+                out.append([*p_s, phi_s])
+                names.append(c.name)
+    return np.array(out), names

@@ -1,0 +1,226 @@
+"""The analytic DC/DG classifier: soundness, the fast path, the paper's situations, the API."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from contactbench import ContactBenchError
+from contactbench.analytic import AnalyticClassifier, ConfigurationDomains, ForceDomains, in_cone_plus_box
+from groundtruth import config_worst_cases, samples, wrenches
+
+CONFIG_BOUNDS = ["shape", "block_position", "robot_position", "robot_angle", "grasp_position", "grasp_angle"]
+
+
+@pytest.fixture(scope="module")
+def random_cases(paper):
+    """At least 10,000 sensed samples over the catalogue's states, deviations drawn in the bounds."""
+    X, sets, _ = samples(paper, 36, 400, seed=7)
+    index = {s.contacts: i for i, s in enumerate(paper.states)}
+    keep = np.array([s in index for s in sets]) & paper.workspace.contains(X[:, :3])
+    y = np.array([index[s] for s, k in zip(sets, keep) if k])
+    return X[keep], y
+
+
+@pytest.fixture(scope="module")
+def worst_cases(paper):
+    X, names = config_worst_cases(paper)
+    cols = [[c.name for c in paper.contacts].index(n) for n in names]
+    return X, np.array(cols)
+
+
+def test_sound_on_random_deviations(paper, random_cases):
+    X, y = random_cases
+    assert len(X) >= 10_000
+    assert len(set(y)) >= 30  # E1–E6 and most other states are represented
+    for name in ("E1", "E2", "E3", "E4", "E5", "E6"):
+        assert (y == paper.state_order.index(name)).sum() >= 50, name
+    cand = AnalyticClassifier(paper).candidates(X)
+    missed = ~cand[np.arange(len(y)), y]
+    assert missed.sum() == 0, [paper.state_order[i] for i in y[missed][:10]]
+
+
+def test_sound_on_configuration_worst_cases(paper, worst_cases):
+    X, cols = worst_cases
+    assert len(X) >= 50 and len(set(cols)) >= 5
+    inside = ConfigurationDomains(paper).contains(X)[np.arange(len(X)), cols]
+    assert inside.all()
+
+
+@pytest.mark.parametrize("bound", CONFIG_BOUNDS)
+def test_mutation_shrunk_bound_is_caught(paper, worst_cases, bound):
+    """With one bound shrunk by 5 % in the classifier (data still at the full bounds), misses appear."""
+    X, cols = worst_cases
+    b = paper.bounds
+    mutated = dataclasses.replace(paper, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 0.95}))
+    inside = ConfigurationDomains(mutated).contains(X)[np.arange(len(X)), cols]
+    assert (~inside).sum() > 0
+
+
+def _lp_in_cone_plus_box(w, G, box):
+    """Reference: is there λ >= 0 with |G^T λ - w| <= box (componentwise)?"""
+    n = len(G)
+    A = np.vstack([G.T, -G.T])
+    bnd = np.concatenate([w + box, box - w])
+    res = linprog(np.zeros(n), A_ub=A, b_ub=bnd, bounds=[(0, None)] * n, method="highs")
+    return res.status == 0
+
+
+def test_fast_force_test_equals_lp_near_the_boundary(paper, random_cases):
+    X, y = random_cases
+    fd = ForceDomains(paper)
+    rng = np.random.default_rng(3)
+    rows = rng.choice(len(X), 300, replace=False)
+    gens = fd.generators(X[rows])
+    index = {c.name: k for k, c in enumerate(fd.contacts)}
+    agree, n_in, n_out = 0, 0, 0
+    for r_i, r in enumerate(rows):
+        contacts = sorted(paper.states[y[r]].contacts)
+        G = np.concatenate([gens[index[c]][r_i] for c in contacts], 0)
+        # a point of the cone pushed out of it by about the box size: near the boundary
+        lam = rng.exponential(size=len(G))
+        base = lam @ G
+        base /= np.linalg.norm(base)
+        for _ in range(4):
+            w = base + rng.normal(size=3) * fd.box * rng.uniform(0.5, 3)
+            fast = bool(in_cone_plus_box(w[None], G[None], fd.box)[0])
+            ref = _lp_in_cone_plus_box(w, G, fd.box)
+            agree += fast == ref
+            n_in += ref
+            n_out += not ref
+    assert agree == 1200
+    assert n_in > 100 and n_out > 100  # both sides of the boundary were exercised
+
+
+def _dc_only(clf, X, names):
+    conf = clf.config_compatible(X)[0]
+    return {n for n, c in zip(clf.states, conf) if c and n in names}
+
+
+def test_paper_configuration_alone_identifies_e3_and_e4(paper):
+    clf = AnalyticClassifier(paper)
+    paper_states = {"E1", "E2", "E3", "E4", "E5", "E6"}
+    for name in ("E3", "E4"):
+        q = paper.state(name).witness.pose
+        assert _dc_only(clf, q[None], paper_states) == {name}
+
+
+def test_paper_force_resolves_e5_among_e1_e4_e5(paper):
+    clf = AnalyticClassifier(paper)
+    s = paper.state("E5")
+    q = s.witness.pose
+    assert {"E1", "E4", "E5"} <= _dc_only(clf, q[None], {"E1", "E4", "E5"})
+    names = [c.name for c in paper.all_contacts]
+    holds = np.zeros((500, len(names)), bool)
+    for c in s.contacts:
+        holds[:, names.index(c)] = True
+    qs = np.repeat(q[None], 500, 0)
+    X = np.concatenate([qs, wrenches(paper, s.witness.geometry, holds, qs, np.random.default_rng(0))], 1)
+    f = clf.force_compatible(X)
+    e1, e4, e5 = (clf.states.index(n) for n in ("E1", "E4", "E5"))
+    assert f[:, e5].all()
+    assert (f[:, e5] & ~f[:, e4] & ~f[:, e1]).any()   # the paper's picture C-3
+    assert (f[:, e5] & f[:, e4]).any()                # ... and C-2: not always resolvable
+
+
+def test_paper_contact_type2_force_domain_is_invariant_with_phi(paper):
+    fd = ForceDomains(paper, contact="paper", robot=False, sensor=False)
+    phis = np.linspace(-2.4, -0.7, 7)
+    X = np.stack([np.zeros(7), np.full(7, 0.1), phis, *np.zeros((3, 7))], 1)
+    gens = fd.generators(X)
+    for k, c in enumerate(fd.contacts):
+        spread = np.ptp(gens[k], axis=0).max()
+        if c.kind == 2:
+            assert spread < 1e-12, c.name
+        else:
+            assert spread > 1e-3, c.name   # type 1 turns with the gripper
+    cond = ForceDomains(paper, contact="conditioned", robot=False, sensor=False).generators(X)
+    k2 = next(k for k, c in enumerate(fd.contacts) if c.kind == 2)
+    assert np.ptp(cond[k2], axis=0).max() > 1e-6  # the conditioned point moves with the pose
+
+
+def test_opposite_single_domains_combine_to_every_direction(paper):
+    """Two single-contact DGr of opposite sign that overlap in the dual plane span every direction.
+
+    With ``contact="paper"`` the block's corners hv_1 and hv_2 may touch anywhere along the
+    peg's sides pe_3 and pe_2: both DGr hold forces along one line across the peg, in
+    opposite senses (opposite torque signs, overlapping dual points).
+    """
+    fd = ForceDomains(paper, contact="paper", robot=False, sensor=False)
+    index = {c.name: k for k, c in enumerate(fd.contacts)}
+    X = np.array([[0.0, 0.1, -np.pi / 2, 0, 0, 0]])
+    gens = fd.generators(X)
+    a, b = gens[index["hv_1-pe_3"]][0], gens[index["hv_2-pe_2"]][0]
+    d = np.random.default_rng(1).normal(size=(3000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    inside = lambda G: in_cone_plus_box(d, np.repeat(G[None], len(d), 0), np.zeros(3))  # noqa: E731
+    assert inside(a).mean() < 0.1 and inside(b).mean() < 0.1
+    assert inside(np.concatenate([a, b])).all()
+    # the overlap with opposite signs: a force across the peg along y_s through P_r (hv_1
+    # pushing on pe_3) and its opposite (hv_2 pushing on pe_2), one in each cone
+    f = np.array([[0.0, 1.0, 0.0]])
+    has = lambda G, w: bool(in_cone_plus_box(w, G[None], np.zeros(3))[0])  # noqa: E731
+    assert has(a, f) and has(b, -f) and not has(a, -f) and not has(b, f)
+
+
+# ---------------------------------------------------------------------------- API
+def test_estimator_contract(paper, random_cases):
+    from sklearn.base import clone
+
+    X, y = random_cases
+    names = np.array(paper.state_order, dtype=object)[y]
+    clf = AnalyticClassifier(paper)
+    assert clf.states == paper.state_order
+    assert clone(clf).get_params() == clf.get_params()
+    fitted = clf.fit(X[:2000], names[:2000])
+    assert fitted is clf
+    assert list(clf.classes_) == list(paper.state_order)
+    assert clf.prior_.sum() == pytest.approx(1)
+    proba = clf.predict_proba(X[:500])
+    assert proba.shape == (500, len(paper.states))
+    np.testing.assert_allclose(proba.sum(1), 1)
+    pred = clf.predict(X[:500])
+    cand = clf.candidates(X[:500])
+    unique = cand.sum(1) == 1
+    assert (pred[unique] == np.array(paper.state_order, dtype=object)[cand[unique].argmax(1)]).all()
+    # the prior's tie-break: among candidates, the most frequent training label
+    many = np.flatnonzero(cand.sum(1) > 1)
+    for r in many[:50]:
+        c = np.flatnonzero(cand[r])
+        assert pred[r] == clf.classes_[c[np.argmax(clf.prior_[c])]]
+    assert (pred == names[:500]).mean() > 0.3
+
+
+def test_outside_the_workspace(paper):
+    clf = AnalyticClassifier(paper).fit(np.zeros((1, 6)) + [0, 0.1, -1.5, 0, 0, 0], ["E0"])
+    X = np.array([[0.5, 0.1, -1.57, 0, 0, 0], [0.0, 0.2, -1.57, 0, 0, 0]])
+    assert not clf.candidates(X)[0].any()
+    assert list(clf.predict(X)) == ["outside", "E0"]
+    assert clf.inside(X).tolist() == [False, True]
+
+
+def test_bad_input_is_refused(paper):
+    clf = AnalyticClassifier(paper)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        clf.candidates(np.array([[0, 0.1, np.nan, 0, 0, 0]]))
+    with pytest.raises(ValueError, match=r"shape \(n_samples, 6\)"):
+        clf.candidates(np.zeros((3, 4)))
+    with pytest.raises(ContactBenchError, match="'contact' parameter of AnalyticClassifier"):
+        AnalyticClassifier(paper, contact="exact").candidates(np.zeros((1, 6)))
+    from sklearn.exceptions import NotFittedError
+
+    with pytest.raises(NotFittedError):
+        AnalyticClassifier(paper).predict(np.zeros((1, 6)))
+
+
+def test_options_change_the_domains(paper, random_cases):
+    X, y = random_cases
+    X = X[:3000]
+    base = AnalyticClassifier(paper).candidates(X).sum()
+    paper_contact = AnalyticClassifier(paper, contact="paper").candidates(X).sum()
+    rigid = AnalyticClassifier(paper, block="rigid").candidates(X).sum()
+    assert paper_contact >= base   # the conditioned contact point is the tighter
+    assert rigid <= base           # a rigid block tilts its edges less

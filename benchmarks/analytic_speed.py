@@ -1,0 +1,148 @@
+"""Speed, memory and tightness of the analytic classifier against a simple conservative reference.
+
+    python benchmarks/analytic_speed.py [--samples 100000] [--reference 300] [--out FILE.json]
+
+Samples come from the tests' independent ground truth (``tests/groundtruth.py``): deviated
+geometries inside the bounds, exact contacts, forces in the friction cones, robot and sensor
+errors. The reference is deliberately simple and conservative: a disk bound on each peg
+point's swept region for the configuration test, and one ``scipy.optimize.linprog``
+feasibility test of box ∩ cone per (sample, configuration-compatible state), on the same
+cone generators. It prints sample·state tests per second over the whole catalogue, the
+single-sample latency, the paper's figures for comparison, the mean candidate-set size and
+unique rate of both, and the peak memory; one core (set OMP/OPENBLAS threads to 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from groundtruth import samples  # noqa: E402
+
+from contactbench import Task  # noqa: E402
+from contactbench.analytic import AnalyticClassifier, ForceDomains  # noqa: E402
+from contactbench.geometry import point_segment_distance, rotate  # noqa: E402
+
+PAPER_US = {"configuration": (70, 400), "force": (50, 300)}  # per state, 1995 workstation
+
+
+def reference_candidates(task: Task, X: np.ndarray) -> np.ndarray:
+    """Disk-bound DC and an LP per (sample, state) on the same cone generators."""
+    from scipy.optimize import linprog
+
+    b = task.bounds
+    R = 2 * b.shape + b.block_position + b.grasp_position + b.robot_position
+    g, ga = task.grasp[:2], task.grasp[2]
+    peg, bv = task.peg.vertices, task.block.vertices
+    nominal = g + rotate(ga, peg)
+    rho = (np.linalg.norm(g) + np.linalg.norm(peg, axis=1)) * b.robot_angle + np.linalg.norm(peg, axis=1) * b.grasp_angle
+    p, phi = X[:, :2], X[:, 2]
+    ok = {}
+    for c in task.contacts:
+        if c.kind == 1:
+            pt = p + rotate(phi, nominal[c.vertex_index])
+            d = point_segment_distance(pt, bv[c.edge_index], bv[(c.edge_index + 1) % len(bv)])
+            ok[c.name] = d <= R + rho[c.vertex_index]
+        else:
+            i, j = c.edge_index, (c.edge_index + 1) % len(peg)
+            d = point_segment_distance(bv[c.vertex_index], p + rotate(phi, nominal[i]), p + rotate(phi, nominal[j]))
+            ok[c.name] = d <= R + max(rho[i], rho[j])
+    fd = ForceDomains(task)
+    gens = fd.generators(X)
+    index = {c.name: k for k, c in enumerate(fd.contacts)}
+    w = X[:, 3:6] / np.array([1, 1, fd.length])
+    out = np.zeros((len(X), len(task.states)), dtype=bool)
+    inside = task.workspace.contains(X[:, :3])
+    for j, s in enumerate(task.states):
+        conf = inside.copy()
+        for c in s.contacts:
+            conf &= ok[c]
+        for r in np.flatnonzero(conf):
+            if not s.contacts:
+                out[r, j] = np.all(np.abs(w[r]) <= fd.box)
+                continue
+            G = np.concatenate([gens[index[c]][r] for c in sorted(s.contacts)])
+            res = linprog(np.zeros(len(G)), A_ub=np.vstack([G.T, -G.T]),
+                          b_ub=np.concatenate([w[r] + fd.box, fd.box - w[r]]),
+                          bounds=[(0, None)] * len(G), method="highs")
+            out[r, j] = res.status == 0
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--samples", type=int, default=100_000)
+    ap.add_argument("--reference", type=int, default=300, help="samples for the slow reference")
+    ap.add_argument("--out", default=str(Path(__file__).with_name("results") / "analytic_speed.json"))
+    args = ap.parse_args()
+
+    task = Task.paper()
+    S = len(task.states)
+    t0 = time.perf_counter()
+    X, _, _ = samples(task, max(4, args.samples // 380), 400, seed=11)
+    X = X[task.workspace.contains(X[:, :3])]
+    reps = int(np.ceil(args.samples / len(X)))
+    X = np.tile(X, (reps, 1))[: args.samples]
+    gen_s = time.perf_counter() - t0
+    clf = AnalyticClassifier(task).fit(X[:10], None)
+    clf.candidates(X[:10])  # build the models outside the timings
+
+    t0 = time.perf_counter()
+    cand = clf.candidates(X)
+    t_cand = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    clf.config_compatible(X)
+    t_conf = time.perf_counter() - t0
+    n_force = min(len(X), 20_000)
+    t0 = time.perf_counter()
+    clf.force_compatible(X[:n_force])
+    t_force = time.perf_counter() - t0
+
+    single = []
+    for r in range(200):
+        t0 = time.perf_counter()
+        clf.candidates(X[r:r + 1])
+        single.append(time.perf_counter() - t0)
+
+    n_ref = min(args.reference, len(X))
+    t0 = time.perf_counter()
+    ref = reference_candidates(task, X[:n_ref])
+    t_ref = time.perf_counter() - t0
+    ours = cand[:n_ref]
+
+    result = {
+        "command": "python benchmarks/analytic_speed.py " + " ".join(sys.argv[1:]),
+        "samples": len(X), "states": S, "sample_generation_s": round(gen_s, 2),
+        "candidates_tests_per_s": round(len(X) * S / t_cand),
+        "config_tests_per_s": round(len(X) * S / t_conf),
+        "force_all_pairs_tests_per_s": round(n_force * S / t_force),
+        "single_sample_latency_us_median": round(1e6 * float(np.median(single)), 1),
+        "reference_tests_per_s": round(n_ref * S / t_ref),
+        "speedup_vs_reference": round((len(X) / t_cand) / (n_ref / t_ref), 1),
+        "paper_us_per_state": PAPER_US,
+        "mean_candidates": round(float(ours.sum(1).mean()), 3),
+        "unique_rate": round(float((ours.sum(1) == 1).mean()), 4),
+        "reference_mean_candidates": round(float(ref.sum(1).mean()), 3),
+        "reference_unique_rate": round(float((ref.sum(1) == 1).mean()), 4),
+        "ours_subset_of_reference": bool(np.all(ours <= ref)),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+    }
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(result, indent=2))
+    for k, v in result.items():
+        print(f"{k:>34}: {v}")
+
+
+if __name__ == "__main__":
+    main()

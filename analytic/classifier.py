@@ -16,7 +16,7 @@ from contactbench.task import Task
 __all__ = ["AnalyticClassifier", "OUTSIDE", "check_features"]
 
 OUTSIDE = "outside"
-_MODELS: dict[tuple, tuple[ConfigurationDomains, ForceDomains]] = {}
+_MODELS: dict[tuple, tuple[ConfigurationDomains, ForceDomains]] = {}  # built once per task and options
 
 
 def check_features(X: ArrayLike, columns: int, who: str = "X") -> NDArray[np.float64]:
@@ -79,7 +79,7 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
                 raise ContactBenchError(f"The {name!r} parameter of AnalyticClassifier must be one of "
                                         f"{allowed}. Got {value!r} instead.")
         task = self._task()
-        key = (task.sha256, repr(task.bounds), task.mu, self.contact, self.block)
+        key = (task, self.contact, self.block)  # a Task hashes by its text, bounds and friction
         if key not in _MODELS:
             _MODELS[key] = (ConfigurationDomains(task), ForceDomains(task, contact=self.contact, block=self.block))
         return _MODELS[key]

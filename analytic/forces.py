@@ -30,6 +30,7 @@ configuration (the smaller of the two supports bounds their intersection).
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from itertools import combinations
 
 import numpy as np
@@ -139,6 +140,7 @@ class ForceDomains:
                                          vertex=bv[c.vertex_index],
                                          cond_radius=b.shape + b.block_position + self.r_c))
         self._g = g
+        self._index = {c.name: k for k, c in enumerate(self.contacts)}
 
     # ------------------------------------------------------------- supports
     def _support(self, k: int, u: NDArray, q: NDArray) -> NDArray:
@@ -173,6 +175,10 @@ class ForceDomains:
             out.append(np.stack(gens, 1))
         return out
 
+    def state_generators(self, gens: list[NDArray], contacts) -> NDArray:
+        """The generators ``(N, n, 3)`` of a state's DGr: all its contacts' (``gens`` from :meth:`generators`)."""
+        return np.concatenate([gens[self._index[c]] for c in sorted(contacts)], axis=1)
+
     def compatible(self, X: NDArray, states, mask: NDArray | None = None) -> NDArray[np.bool_]:
         """``(N, S)`` bool: whether each measured wrench is compatible with each state's DG.
 
@@ -181,7 +187,6 @@ class ForceDomains:
         ``mask (N, S)``, if given, names the pairs to test; the others come back False.
         """
         X = np.asarray(X, dtype=float)
-        index = {c.name: i for i, c in enumerate(self.contacts)}
         S = len(states)
         mask = np.ones((len(X), S), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         out = np.zeros((len(X), S), dtype=bool)
@@ -200,12 +205,15 @@ class ForceDomains:
                 sel = np.flatnonzero(mask[rows, j])
                 if not len(sel):
                     continue
-                G = np.concatenate([gens[index[c]][sel] for c in sorted(states[j])], axis=1)
+                G = self.state_generators(gens, states[j])[sel]
                 out[rows[sel], j] = in_cone_plus_box(w[sel], G, self.box)
         return out
 
 
-_PAIRS: dict[int, tuple[NDArray, NDArray]] = {}
+@lru_cache(maxsize=None)
+def _pairs(m: int) -> tuple[NDArray, NDArray]:
+    """Index pairs ``i < j`` of ``m`` edge directions."""
+    return tuple(np.array(list(combinations(range(m), 2))).T)
 
 
 def in_cone_plus_box(w: NDArray, G: NDArray, box: NDArray, tol: float = 1e-12) -> NDArray[np.bool_]:
@@ -217,9 +225,7 @@ def in_cone_plus_box(w: NDArray, G: NDArray, box: NDArray, tol: float = 1e-12) -
     """
     n = G.shape[1]
     E = np.concatenate([G, np.broadcast_to(np.eye(3), (len(G), 3, 3))], axis=1)
-    if n not in _PAIRS:
-        _PAIRS[n] = tuple(np.array(list(combinations(range(n + 3), 2))).T)
-    i, j = _PAIRS[n]
+    i, j = _pairs(n + 3)
     A = np.cross(E[:, i], E[:, j])
     A = np.concatenate([A, -A], axis=1)                                        # (N, 2P, 3)
     na = np.sqrt(np.einsum("npk,npk->np", A, A))

@@ -60,7 +60,6 @@ def reference_candidates(task: Task, X: np.ndarray) -> np.ndarray:
             ok[c.name] = d <= R + max(rho[i], rho[j])
     fd = ForceDomains(task)
     gens = fd.generators(X)
-    index = {c.name: k for k, c in enumerate(fd.contacts)}
     w = X[:, 3:6] / np.array([1, 1, fd.length])
     out = np.zeros((len(X), len(task.states)), dtype=bool)
     inside = task.workspace.contains(X[:, :3])
@@ -72,7 +71,7 @@ def reference_candidates(task: Task, X: np.ndarray) -> np.ndarray:
             if not s.contacts:
                 out[r, j] = np.all(np.abs(w[r]) <= fd.box)
                 continue
-            G = np.concatenate([gens[index[c]][r] for c in sorted(s.contacts)])
+            G = fd.state_generators(gens, s.contacts)[r]
             res = linprog(np.zeros(len(G)), A_ub=np.vstack([G.T, -G.T]),
                           b_ub=np.concatenate([w[r] + fd.box, fd.box - w[r]]),
                           bounds=[(0, None)] * len(G), method="highs")

@@ -54,7 +54,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["Geometry", "Witness", "State", "StateGraph", "Catalogue", "catalogue",
            "compute_catalogue", "contact_poses", "contacts_at", "contact_sets", "deviated_geometries", "state_key"]
 
-ALGORITHM_VERSION = 1
+ALGORITHM_VERSION = 2  # 2: adjacency gradients place the peg frame with the grasp angle
 CATALOGUE_SEED = 20250101
 N_DEVIATED = 32
 SLICE_STEP = math.radians(0.5)

@@ -107,8 +107,8 @@ def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0
     vertex farthest along n (a fine search over the rectangle of angles). Each case is
     checked on its own deviated geometry: the contact holds, alone, without
     interpenetration. The sensed position is then pulled ``inward`` [m] along -n (the
-    numerical tolerance). Returns ``X (N, 3)`` sensed, the contact names, and the cases'
-    single-contact states.
+    numerical tolerance). Returns the sensed configurations ``X (N, 3)`` and, per row, the
+    name of the contact whose DC it tests.
     """
     from contactbench.catalogue import contacts_at
 

@@ -75,11 +75,9 @@ def test_fast_force_test_equals_lp_near_the_boundary(paper, random_cases):
     rng = np.random.default_rng(3)
     rows = rng.choice(len(X), 300, replace=False)
     gens = fd.generators(X[rows])
-    index = {c.name: k for k, c in enumerate(fd.contacts)}
     agree, n_in, n_out = 0, 0, 0
     for r_i, r in enumerate(rows):
-        contacts = sorted(paper.states[y[r]].contacts)
-        G = np.concatenate([gens[index[c]][r_i] for c in contacts], 0)
+        G = fd.state_generators(gens, paper.states[y[r]].contacts)[r_i]
         # a point of the cone pushed out of it by about the box size: near the boundary
         lam = rng.exponential(size=len(G))
         base = lam @ G
@@ -150,10 +148,9 @@ def test_opposite_single_domains_combine_to_every_direction(paper):
     opposite senses (opposite torque signs, overlapping dual points).
     """
     fd = ForceDomains(paper, contact="paper", robot=False, sensor=False)
-    index = {c.name: k for k, c in enumerate(fd.contacts)}
     X = np.array([[0.0, 0.1, -np.pi / 2, 0, 0, 0]])
     gens = fd.generators(X)
-    a, b = gens[index["hv_1-pe_3"]][0], gens[index["hv_2-pe_2"]][0]
+    a, b = (fd.state_generators(gens, {c})[0] for c in ("hv_1-pe_3", "hv_2-pe_2"))
     d = np.random.default_rng(1).normal(size=(3000, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     inside = lambda G: in_cone_plus_box(d, np.repeat(G[None], len(d), 0), np.zeros(3))  # noqa: E731

@@ -22,6 +22,7 @@ __all__ = [
     "peg_vertices_world",
     "point_segment_distance",
     "arc_support",
+    "convex_pieces",
 ]
 
 Array = NDArray[np.float64]
@@ -116,3 +117,37 @@ def arc_support(vec: ArrayLike, half_angle: ArrayLike, u: ArrayLike) -> Array:
     gap = np.abs(np.angle(np.exp(1j * (np.arctan2(u[..., 1], u[..., 0])
                                        - np.arctan2(vec[..., 1], vec[..., 0])))))
     return nv * nu * np.cos(np.maximum(gap - half, 0.0))
+
+
+def convex_pieces(vertices: ArrayLike, tol: float = 1e-12) -> list[Array]:
+    """A decomposition of a simple counter-clockwise polygon ``(n, 2)`` into convex pieces.
+
+    Each piece is ``(m, 2)``, counter-clockwise, its vertices among the polygon's; the pieces
+    tile the polygon. A constrained Delaunay triangulation (shapely) is merged greedily
+    (Hertel–Mehlhorn): two pieces sharing a side are joined while their union stays convex,
+    which is within four times the fewest pieces and gives one piece for a convex polygon.
+    """
+    import shapely
+
+    poly = shapely.Polygon(np.asarray(vertices, dtype=float))
+    pieces = list(shapely.get_parts(shapely.constrained_delaunay_triangles(poly)))
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(pieces)):
+            for j in range(i + 1, len(pieces)):
+                if shapely.intersection(pieces[i], pieces[j]).length <= tol:
+                    continue  # they share no side
+                union = shapely.union(pieces[i], pieces[j]).normalize()
+                if union.geom_type == "Polygon" and union.convex_hull.area - union.area <= tol * max(union.area, 1.0):
+                    pieces[i] = shapely.simplify(union, 0.0)
+                    del pieces[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    out = []
+    for piece in pieces:
+        ring = np.asarray(shapely.orient_polygons(piece).exterior.coords)[:-1]
+        out.append(ring)
+    return out

@@ -1,0 +1,200 @@
+"""The simulated planar cell: one PyBullet DIRECT world of one episode's actual geometry.
+
+* **Bodies**: the block and the peg are their deviated polygons extruded ``THICKNESS`` in z.
+  The block (static) is one body per convex piece
+  (:func:`contactbench.geometry.convex_pieces`): a mesh collision shape is its convex hull,
+  and PyBullet sets a collision margin only on a body's base, not on a link (measured: a
+  link keeps the default 1 mm). The peg hangs on a 3-DOF planar chain on a fixed base — prismatic x, prismatic y,
+  revolute z — whose joint positions are exactly the actual gripper pose ``(x_r, y_r, φ_r)``
+  (the revolute joint sits at P_r). The peg is a body of its own held at the last link by a
+  fixed constraint (PyBullet sets collision margins only on a base); its shape is placed at
+  the episode's grasp, and its pose is the actual gripper pose.
+* **Friction**: Bullet multiplies the two bodies' ``lateralFriction``; the block gets 1 and
+  the peg the task's μ, so the pair's coefficient is μ (tested by a sliding measurement).
+* **Margins**: every collision shape gets ``COLLISION_MARGIN``; the default margins would
+  leave about 2 mm between the meshes (see ``tests/test_cell.py`` for the measured gap).
+* **Control**: a generalized damper (Whitney's damping control, the paper's operators):
+  ``F = B (v_cmd − v)`` per joint, clipped at ``F_MAX``, applied as joint torques each step; in
+  contact the peg presses with ``B·v_cmd`` and slides along the constraints. No gravity in
+  the plane, nothing moved by hand after :meth:`Cell.reset`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from contactbench.catalogue import Geometry
+from contactbench.geometry import convex_pieces, rotate
+
+__all__ = ["Cell", "ContactPoints", "TIME_STEP", "DAMPING", "F_MAX", "COLLISION_MARGIN", "THICKNESS"]
+
+TIME_STEP = 1e-3                      # s
+THICKNESS = 0.02                      # m, extrusion of both bodies in z
+COLLISION_MARGIN = 1e-5               # m (NOTES.md: default margins leave ~2 mm)
+CONTACT_BREAKING = 5e-4              # m: Bullet keeps a drifting contact point this far (default 20 mm)
+DAMPING = np.array([400.0, 400.0, 5.0])   # N·s/m, N·s/m, N·m·s/rad
+F_MAX = np.array([40.0, 40.0, 4.0])       # N, N, N·m
+PEG_MASS = 1.0                        # kg
+CARRIAGE_MASS = 0.05                  # kg, each prismatic carriage
+BLOCK_FRICTION = 1.0                  # Bullet multiplies: pair coefficient = peg's = task's μ
+
+
+@dataclass(frozen=True)
+class ContactPoints:
+    """The peg's contact points of the last step, world frame.
+
+    ``position (n, 2)`` [m] on the peg; ``force (n, 2)`` [N] the force the block exerts on
+    the peg at each point (normal plus both friction components, z dropped); ``direction
+    (n, 2)`` the unit contact normal from the block toward the peg; ``normal (n,)`` [N] the
+    normal force's magnitude.
+    """
+
+    position: NDArray[np.float64]
+    force: NDArray[np.float64]
+    direction: NDArray[np.float64]
+    normal: NDArray[np.float64]
+
+
+def _prism(vertices_2d: NDArray) -> list[list[float]]:
+    h = THICKNESS / 2
+    return [[float(x), float(y), z] for z in (-h, h) for x, y in vertices_2d]
+
+
+class Cell:
+    """One episode's world. ``geometry`` is the actual (deviated) geometry; ``mu`` the task's.
+
+    Owns one PyBullet DIRECT client (``pybullet_utils.bullet_client``); :meth:`close` (or the
+    context manager) disconnects it. Worlds are never reused across episodes (NOTES.md:
+    restoring a state with contacts can diverge).
+    """
+
+    def __init__(self, geometry: Geometry, mu: float, *, time_step: float = TIME_STEP):
+        import pybullet
+        from pybullet_utils.bullet_client import BulletClient
+
+        self._pb = pybullet
+        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        self.geometry, self.mu, self.time_step = geometry, float(mu), float(time_step)
+        c = self.client
+        c.setPhysicsEngineParameter(fixedTimeStep=self.time_step, deterministicOverlappingPairs=1,
+                                     contactBreakingThreshold=CONTACT_BREAKING)
+        c.setGravity(0, 0, 0)
+        self.block = self._build_block(geometry.block)
+        self.chain, self.peg = self._build_peg(geometry)
+        self.joints = [0, 1, 2]
+
+    # ------------------------------------------------------------------ building
+    def _build_block(self, vertices: NDArray) -> list[int]:
+        """The static block: one body per convex piece (a mesh shape is its convex hull, and a
+        collision margin can be set only on a body's base)."""
+        c, pb = self.client, self._pb
+        bodies = []
+        for piece in convex_pieces(vertices):
+            shape = c.createCollisionShape(pb.GEOM_MESH, vertices=_prism(piece))
+            body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1)
+            c.changeDynamics(body, -1, lateralFriction=BLOCK_FRICTION)
+            c.changeDynamics(body, -1, collisionMargin=COLLISION_MARGIN)
+            c.changeDynamics(body, -1, restitution=0.0, spinningFriction=0.0, rollingFriction=0.0)
+            bodies.append(body)
+        return bodies
+
+    def _build_peg(self, g: Geometry) -> tuple[int, int]:
+        """The planar chain (no collision shapes) and the peg, a body of its own held by a
+        fixed constraint at the chain's last link: PyBullet sets a collision margin only on a
+        body's base (on a link, ``changeDynamics(collisionMargin=)`` is ignored, measured)."""
+        c, pb = self.client, self._pb
+        chain = c.createMultiBody(
+            baseMass=0, baseCollisionShapeIndex=-1,
+            linkMasses=[CARRIAGE_MASS] * 3,
+            linkCollisionShapeIndices=[-1] * 3, linkVisualShapeIndices=[-1] * 3,
+            linkPositions=[[0, 0, 0]] * 3, linkOrientations=[[0, 0, 0, 1]] * 3,
+            linkInertialFramePositions=[[0, 0, 0]] * 3, linkInertialFrameOrientations=[[0, 0, 0, 1]] * 3,
+            linkParentIndices=[0, 1, 2], linkJointTypes=[pb.JOINT_PRISMATIC, pb.JOINT_PRISMATIC, pb.JOINT_REVOLUTE],
+            linkJointAxis=[[1, 0, 0], [0, 1, 0], [0, 0, 1]])
+        for link in range(3):
+            c.changeDynamics(chain, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+        c.changeDynamics(chain, 2, localInertiaDiagonal=[1e-4] * 3)
+        # the default velocity motors would hold the joints: switch them off for torque control
+        c.setJointMotorControlArray(chain, [0, 1, 2], pb.VELOCITY_CONTROL, forces=[0, 0, 0])
+
+        # the peg's outline in the gripper frame (its body frame, origin P_r); the inertial
+        # frame stays at the body frame (an offset one wraps the hull in a compound shape)
+        outline = g.grasp[:2] + rotate(g.grasp[2], g.peg)
+        shape = c.createCollisionShape(pb.GEOM_MESH, vertices=_prism(outline))
+        peg = c.createMultiBody(baseMass=PEG_MASS, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1)
+        centroid = outline.mean(axis=0)
+        span = outline.max(axis=0) - outline.min(axis=0)
+        izz = PEG_MASS * (float(span @ span) / 12 + float(centroid @ centroid))  # about P_r
+        # one property per call: a call that also set localInertiaDiagonal was silently ignored
+        c.changeDynamics(peg, -1, lateralFriction=self.mu)
+        c.changeDynamics(peg, -1, collisionMargin=COLLISION_MARGIN)
+        c.changeDynamics(peg, -1, restitution=0.0, spinningFriction=0.0, rollingFriction=0.0)
+        c.changeDynamics(peg, -1, linearDamping=0.0, angularDamping=0.0)
+        c.changeDynamics(peg, -1, localInertiaDiagonal=[izz, izz, izz])
+        grip = c.createConstraint(chain, 2, peg, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0], [0, 0, 0])
+        c.changeConstraint(grip, maxForce=1e5)
+        return chain, peg
+
+    # ------------------------------------------------------------------- running
+    def reset(self, q: NDArray) -> None:
+        """Place the gripper at ``q = (x_r, y_r, φ_r)`` at rest (only at an episode's start)."""
+        q = np.asarray(q, dtype=float)
+        for j, v in zip(self.joints, q):
+            self.client.resetJointState(self.chain, j, float(v), 0.0)
+        self.client.resetBasePositionAndOrientation(
+            self.peg, [q[0], q[1], 0.0], self.client.getQuaternionFromEuler([0.0, 0.0, q[2]]))
+        self.client.resetBaseVelocity(self.peg, [0, 0, 0], [0, 0, 0])
+
+    def state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The chain's joint positions and velocities ``(3,)`` each: the commanded gripper's
+        pose and velocity [m, m, rad; per s] (the peg follows it through a stiff constraint)."""
+        s = self.client.getJointStates(self.chain, self.joints)
+        return np.array([r[0] for r in s]), np.array([r[1] for r in s])
+
+    def pose(self) -> NDArray[np.float64]:
+        """The actual gripper pose ``(x_r, y_r, φ_r)`` of the peg body [m, m, rad]."""
+        (x, y, _), quat = self.client.getBasePositionAndOrientation(self.peg)
+        return np.array([x, y, self.client.getEulerFromQuaternion(quat)[2]])
+
+    def step(self, command: NDArray, velocity: NDArray | None = None) -> NDArray[np.float64]:
+        """One time step under damping control toward the commanded velocity ``(3,)`` in C.
+
+        Returns the generalized force ``(3,)`` [N, N, N·m] the joints applied (world axes,
+        torque about P_r). ``velocity`` skips a query when the caller already holds it.
+        """
+        if velocity is None:
+            velocity = self.state()[1]
+        force = np.clip(DAMPING * (np.asarray(command, dtype=float) - velocity), -F_MAX, F_MAX)
+        self.client.setJointMotorControlArray(self.chain, self.joints, self._pb.TORQUE_CONTROL, forces=force.tolist())
+        self.client.stepSimulation()
+        return force
+
+    def contact_points(self) -> ContactPoints:
+        """The peg–block contact points of the last step (see :class:`ContactPoints`)."""
+        rows = [r for b in self.block for r in self.client.getContactPoints(bodyA=self.peg, bodyB=b)]
+        if not rows:
+            z = np.zeros((0, 2))
+            return ContactPoints(z, z, z, np.zeros(0))
+        pos = np.array([r[5][:2] for r in rows])
+        n = np.array([r[7] for r in rows])              # on B (block), pointing toward A (the peg)
+        fn = np.array([r[9] for r in rows])
+        f1, d1 = np.array([r[10] for r in rows]), np.array([r[11] for r in rows])
+        f2, d2 = np.array([r[12] for r in rows]), np.array([r[13] for r in rows])
+        # Bullet reports the friction impulses along its directions as acting on B: negated on A
+        force = fn[:, None] * n - f1[:, None] * d1 - f2[:, None] * d2
+        return ContactPoints(pos, force[:, :2], n[:, :2], fn)
+
+    def close(self) -> None:
+        try:
+            self.client.disconnect()
+        except Exception:  # pragma: no cover - already gone
+            pass
+
+    def __enter__(self) -> "Cell":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

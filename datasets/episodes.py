@@ -1,0 +1,207 @@
+"""Contact episodes: a script of the paper's operators run in the cell, sampled and labelled.
+
+An episode is drawn from its own random generator (seeded per episode, see
+:mod:`contactbench.datasets.generate`), always in the same order: the deviations
+(:func:`~contactbench.datasets.deviations.draw_deviations`), then the script, then the sensor
+noise of each sample. A **script** is a start pose above the block and a few *segments*,
+each a commanded generalized velocity ``(vx, vy, ω)`` in C held for a duration, executed by
+the cell's damping controller (the paper's operators: approach, push down, slide, rotate,
+push sideways). Scripts come in three kinds, drawn with ``KIND_WEIGHTS``:
+
+* ``tilted``: a tilted peg brought down over the hole toward one wall, pushed, slid against
+  the wall and straightened (E1, E2, E5, E6, the goal);
+* ``miss``: the peg lands on a top surface beside the hole and is slid into it (E3, E4, E5);
+* ``straight``: a nearly upright peg pushed to the bottom, then sideways and turned.
+
+Motions stay inside the workspace less the robot's error: a commanded component that would
+carry the actual pose within ``WORKSPACE_MARGIN`` of a face of the box is dropped.
+Every ``stride`` steps a sample is stored: the sensed pose (actual + the robot's error), the
+sensed wrench (the quasi-static contact wrench on the peg in the actual gripper frame about
+P_r, plus uniform sensor noise), the noise-free wrench, the wrist wrench (the controller's
+generalized force, negated and expressed in the gripper frame: what a wrist sensor reads,
+with the controller's and inertial effects), the geometric label and the command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+from contactbench.catalogue import Geometry
+from contactbench.geometry import gripper_pose, peg_vertices_world, rotate
+from contactbench.task import Task
+
+from contactbench.datasets.cell import TIME_STEP, Cell
+from contactbench.datasets.deviations import Deviations, draw_deviations
+from contactbench.datasets.labels import Labeller, contact_wrench
+
+__all__ = ["Segment", "Script", "draw_script", "run_episode", "EPISODE_COLUMNS", "KIND_WEIGHTS",
+           "WORKSPACE_MARGIN"]
+
+KIND_WEIGHTS = {"tilted": 0.5, "miss": 0.35, "straight": 0.15}
+SPEED = (0.02, 0.05)                     # m/s: commanded speeds (contact forces B·v: 8–20 N)
+APPROACH_SPEED = (0.04, 0.08)            # m/s: through free space
+TURN = (0.15, 0.4)                       # rad/s: commanded rotation speeds
+CLEARANCE = (0.004, 0.02)                # m: the peg's start height above the block's top
+WORKSPACE_MARGIN = np.array([0.002, 0.002, np.radians(1.0)])  # beyond the robot's error
+
+EPISODE_COLUMNS = ("episode", "step", "time", "x", "y", "phi", "fx", "fy", "tau",
+                   "true_x", "true_y", "true_phi", "true_fx", "true_fy", "true_tau",
+                   "wrist_fx", "wrist_fy", "wrist_tau", "contacts", "state", "cmd_vx", "cmd_vy", "cmd_w")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A commanded velocity ``(vx, vy, ω)`` [m/s, m/s, rad/s] held for ``duration`` [s]."""
+
+    operator: str
+    command: tuple[float, float, float]
+    duration: float
+
+
+@dataclass(frozen=True)
+class Script:
+    kind: str
+    start: NDArray[np.float64]        # actual gripper pose at the start (x_r, y_r, φ_r)
+    segments: tuple[Segment, ...]
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "start": self.start.tolist(),
+                "segments": [[s.operator, list(s.command), s.duration] for s in self.segments]}
+
+
+@dataclass(frozen=True)
+class _Hole:
+    left: float
+    right: float
+    top: float
+    bottom: float
+
+
+@lru_cache(maxsize=16)
+def _hole(task: Task) -> _Hole:
+    """The pocket of the nominal block (its convex hull less itself, the largest part)."""
+    import shapely
+
+    block = shapely.Polygon(task.block.vertices)
+    pocket = max(shapely.get_parts(block.convex_hull.difference(block)), key=lambda p: p.area)
+    x0, y0, x1, y1 = pocket.bounds
+    return _Hole(x0, x1, y1, y0)
+
+
+def _start_pose(task: Task, geometry: Geometry, tip_x: float, tilt: float, clearance: float) -> NDArray:
+    """Gripper pose with the peg tilted by ``tilt`` from pointing down, the centre of its
+    tip at ``tip_x``, and its lowest vertex ``clearance`` above the block's highest one."""
+    theta = -np.pi / 2 + tilt
+    q = gripper_pose(np.array([tip_x, 0.0]), theta, geometry.grasp)
+    low = peg_vertices_world(q, geometry.peg, geometry.grasp)[:, 1].min()
+    q[1] += geometry.block[:, 1].max() - low + clearance
+    return q
+
+
+def draw_script(task: Task, geometry: Geometry, rng: np.random.Generator) -> Script:
+    """A random script of operators for one episode (see the module docstring)."""
+    h = _hole(task)
+    width = h.right - h.left
+    centre = 0.5 * (h.left + h.right)
+    peg_width = float(np.ptp(task.peg.vertices[:, 1]))
+    kinds = list(KIND_WEIGHTS)
+    kind = kinds[rng.choice(len(kinds), p=np.array(list(KIND_WEIGHTS.values())))]
+    side = 1.0 if rng.uniform() < 0.8 else -1.0   # which wall; mostly the paper's (its E1–E6)
+    v = rng.uniform(*SPEED)
+    w = rng.uniform(*TURN)
+    clearance = rng.uniform(*CLEARANCE)
+    depth = h.top - h.bottom
+    segs: list[Segment] = []
+    fast = rng.uniform(*APPROACH_SPEED)
+    if kind == "tilted":
+        tilt = side * np.radians(rng.uniform(5.0, 40.0))
+        room = max(0.5 * width - 0.5 * peg_width * np.cos(tilt) - 0.004, 0.001)
+        tip_x = centre + side * rng.uniform(-0.5, 1.0) * room
+        start = _start_pose(task, geometry, tip_x, tilt, clearance)
+        segs += [Segment("approach", (0.0, -fast, 0.0), (clearance + rng.uniform(0.2, 0.6) * depth) / fast),
+                 Segment("slide", (side * v, -0.5 * v, 0.0), rng.uniform(0.3, 0.8)),
+                 Segment("push down", (0.3 * side * v, -v, 0.0), rng.uniform(0.3, 0.8)),
+                 Segment("rotate", (0.0, -0.3 * v, -np.sign(tilt) * w), abs(tilt) / w * rng.uniform(0.5, 1.3)),
+                 Segment("push down", (0.0, -v, 0.0), rng.uniform(0.2, 0.6))]
+    elif kind == "miss":
+        tilt = side * np.radians(rng.uniform(5.0, 30.0))
+        # the tip lands beside the hole, its centre outside the entrance by up to 0.6 peg widths
+        edge = h.left if side > 0 else h.right
+        tip_x = edge - side * rng.uniform(0.1, 0.6) * peg_width
+        start = _start_pose(task, geometry, tip_x, tilt, clearance)
+        segs += [Segment("approach", (0.0, -fast, 0.0), clearance / fast + rng.uniform(0.05, 0.2)),
+                 Segment("push down", (0.0, -v, 0.0), rng.uniform(0.1, 0.3)),
+                 Segment("slide", (side * v, -0.5 * v, 0.0), rng.uniform(0.6, 1.6)),
+                 Segment("push down", (0.3 * side * v, -v, 0.0), rng.uniform(0.3, 1.0)),
+                 Segment("rotate", (0.0, -0.3 * v, -np.sign(tilt) * w), abs(tilt) / w * rng.uniform(0.3, 1.2)),
+                 Segment("push down", (0.0, -v, 0.0), rng.uniform(0.2, 0.5))]
+    else:
+        tilt = np.radians(rng.uniform(-3.0, 3.0))
+        room = max(0.5 * (width - peg_width) - 0.004, 0.001)
+        tip_x = centre + rng.uniform(-1.0, 1.0) * room
+        start = _start_pose(task, geometry, tip_x, tilt, clearance)
+        turn = rng.choice([-1.0, 1.0]) * w
+        segs += [Segment("approach", (0.0, -fast, 0.0), (clearance + depth) / fast + rng.uniform(0.05, 0.2)),
+                 Segment("push sideways", (side * v, -0.3 * v, 0.0), rng.uniform(0.2, 0.6)),
+                 Segment("rotate", (0.0, -0.3 * v, turn), rng.uniform(0.1, 0.4)),
+                 Segment("push down", (0.0, -v, 0.0), rng.uniform(0.2, 0.5))]
+    return Script(kind, start, tuple(segs))
+
+
+def _guard(task: Task, q: NDArray, command: NDArray) -> NDArray:
+    """Drop command components that would leave the workspace less the robot's error."""
+    b = task.bounds
+    margin = WORKSPACE_MARGIN + np.array([b.robot_position, b.robot_position, b.robot_angle])
+    low, high = task.workspace.low + margin, task.workspace.high - margin
+    out = command.copy()
+    out[(q <= low) & (out < 0)] = 0.0
+    out[(q >= high) & (out > 0)] = 0.0
+    return out
+
+
+def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviations: str = "rigid",
+                rate: float = 50.0, states: dict[frozenset[str], str] | None = None) -> tuple[dict[str, NDArray], dict]:
+    """Simulate and label one episode.
+
+    Returns its columns (``EPISODE_COLUMNS`` but ``split``, one entry per stored sample) and
+    its metadata (the deviations drawn and the script run). ``rate`` [Hz] is the sampling
+    rate (a sample every ``round(1 / (rate · TIME_STEP))`` steps); ``states`` the catalogue's
+    contact sets by name, when the caller holds them.
+    """
+    dev: Deviations = draw_deviations(task, rng, deviations)
+    script = draw_script(task, dev.geometry, rng)
+    stride = max(1, int(round(1.0 / (rate * TIME_STEP))))
+    labeller = Labeller(task, dev.geometry, states=states)
+    b = task.bounds
+    noise_scale = np.array([b.sensor_force, b.sensor_force, b.sensor_torque])
+    rows: dict[str, list] = {c: [] for c in EPISODE_COLUMNS}
+    with Cell(dev.geometry, task.mu) as cell:
+        cell.reset(script.start)
+        step = 0
+        for seg in script.segments:
+            command = np.array(seg.command, float)
+            for _ in range(int(round(seg.duration / TIME_STEP))):
+                qj, vj = cell.state()
+                cmd = _guard(task, qj, command)
+                applied = cell.step(cmd, vj)
+                step += 1
+                if step % stride:
+                    continue
+                q = cell.pose()
+                pts = cell.contact_points()
+                true_w = contact_wrench(q, pts.position, pts.force)
+                wrist = -np.r_[rotate(-q[2], applied[:2]), applied[2]]
+                contacts, state = labeller.label(q, pts.position, pts.direction, pts.normal)
+                sensed_q = q + dev.robot
+                sensed_w = true_w + rng.uniform(-1.0, 1.0, 3) * noise_scale
+                for name, value in zip(EPISODE_COLUMNS, (
+                        episode, step, step * TIME_STEP, *sensed_q, *sensed_w, *q, *true_w, *wrist,
+                        contacts, state, *cmd)):
+                    rows[name].append(value)
+    columns = {k: np.asarray(v, dtype=object if k in ("contacts", "state") else None) for k, v in rows.items()}
+    meta = {"episode": episode, "deviations": dev.to_dict(), "script": script.to_dict()}
+    return columns, meta

@@ -1,0 +1,154 @@
+"""Labels from geometry (DESIGN.md §6): which basic contacts hold and carry force.
+
+At a sample, a basic contact *holds* when its vertex lies within ``TOLERANCE`` of its edge on
+the episode's actual (deviated) polygons at the actual pose. PyBullet's contact points are
+used only for the forces: each point goes to the nearest holding contact whose force
+direction agrees with the point's normal, and a contact *carries force* when its points'
+normal forces sum above ``FORCE_THRESHOLD``. A face on a face is its two vertex–edge
+contacts, sharing the face's points (PyBullet gives a flat peg one point mid-edge). The set
+of force-carrying contacts names the catalogue state; a set the catalogue lacks, a passive
+feature touched, or a force that no holding contact explains is ``other``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from contactbench.catalogue import Geometry
+from contactbench.geometry import outward_normals, peg_vertices_world, point_segment_distance, rotate
+from contactbench.task import Task
+
+__all__ = ["TOLERANCE", "FORCE_THRESHOLD", "OTHER", "UNEXPLAINED", "Labeller", "contact_wrench"]
+
+TOLERANCE = 1e-4          # m: a vertex this close to an edge is on it (measured resting gap: 0.01 mm)
+FORCE_THRESHOLD = 0.05    # N: normal force a contact must carry to count
+NORMAL_AGREEMENT = 0.5    # cos 60°: a point's normal and a contact's force direction must agree this well
+OTHER = "other"
+UNEXPLAINED = "?"         # the contacts text of a force no holding contact explains
+
+
+@dataclass(frozen=True)
+class _Frame:
+    holds: NDArray[np.bool_]        # (K,) which of task.all_contacts hold
+    where: NDArray[np.float64]      # (K, 2) their vertices, world
+    normal: NDArray[np.float64]     # (K, 2) direction of the force they exert on the peg, world
+
+
+class Labeller:
+    """Labels samples of one episode: its task and actual geometry are fixed."""
+
+    def __init__(self, task: Task, geometry: Geometry, tolerance: float = TOLERANCE,
+                 force_threshold: float = FORCE_THRESHOLD, states: dict[frozenset[str], str] | None = None):
+        self.task, self.geometry = task, geometry
+        self.tolerance, self.force_threshold = float(tolerance), float(force_threshold)
+        contacts = task.all_contacts
+        self.names = np.array([c.name for c in contacts])
+        self.kind = np.array([c.kind for c in contacts])
+        self.vi = np.array([c.vertex_index for c in contacts])
+        self.ei = np.array([c.edge_index for c in contacts])
+        self.passive = np.array([c.passive for c in contacts])
+        nb, npg = len(task.block.vertices), len(task.peg.vertices)
+        # the edges each contact touches, as (peg edge set, block edge set) bit masks
+        peg_edges = np.zeros((len(contacts), npg), bool)
+        block_edges = np.zeros((len(contacts), nb), bool)
+        for k, c in enumerate(contacts):
+            if c.kind == 1:
+                peg_edges[k, [c.vertex_index, (c.vertex_index - 1) % npg]] = True
+                block_edges[k, c.edge_index] = True
+            else:
+                block_edges[k, [c.vertex_index, (c.vertex_index - 1) % nb]] = True
+                peg_edges[k, c.edge_index] = True
+        self._peg_edges, self._block_edges = peg_edges, block_edges
+        self._block_normals = outward_normals(geometry.block)
+        # contact set -> state name (the catalogue's; passed in by workers that hold it already)
+        self._states = states if states is not None else {s.contacts: s.name for s in task.states}
+
+    def _frame(self, q: NDArray) -> _Frame:
+        g = self.geometry
+        pw = peg_vertices_world(q, g.peg, g.grasp)
+        bw = g.block
+        npg, nb = len(pw), len(bw)
+        t1 = self.kind == 1
+        vert = np.where(t1[:, None], pw[self.vi % npg], bw[self.vi % nb])
+        a = np.where(t1[:, None], bw[self.ei % nb], pw[self.ei % npg])
+        b = np.where(t1[:, None], bw[(self.ei + 1) % nb], pw[(self.ei + 1) % npg])
+        d = point_segment_distance(vert, a, b)
+        peg_normals = outward_normals(pw)
+        normal = np.where(t1[:, None], self._block_normals[self.ei % nb], -peg_normals[self.ei % npg])
+        return _Frame(d <= self.tolerance, vert, normal)
+
+    def holding(self, q: NDArray) -> tuple[str, ...]:
+        """The basic contacts (passive ones included) that hold geometrically at pose ``q (3,)``."""
+        return tuple(self.names[self._frame(np.asarray(q, float)).holds])
+
+    def label(self, q: NDArray, position: NDArray, normal: NDArray, normal_force: NDArray) -> tuple[str, str]:
+        """``(contacts, state)`` of the sample at actual gripper pose ``q (3,)``.
+
+        ``position (n, 2)``, ``normal (n, 2)`` (from the block toward the peg) and
+        ``normal_force (n,)`` [N] are PyBullet's contact points. ``contacts`` is the sorted,
+        comma-joined names of the force-carrying contacts (``"?"`` added for a force no
+        holding contact explains); ``state`` is the catalogue state or ``"other"``.
+        """
+        f = self._frame(np.asarray(q, float))
+        held = np.flatnonzero(f.holds)
+        carried = np.zeros(len(self.names))
+        unexplained = 0.0
+        if len(position) and len(held):
+            groups = self._faces(held)
+            # each element (a contact, or a face of several) has a segment: its vertices' span
+            seg_a = np.array([f.where[g[0]] for g in groups])
+            seg_b = np.array([f.where[g[-1]] for g in groups])
+            direction = np.array([f.normal[g[0]] for g in groups])
+            dist = point_segment_distance(position[:, None, :], seg_a[None], seg_b[None])   # (n, G)
+            agree = normal @ direction.T >= NORMAL_AGREEMENT
+            cost = np.where(agree, dist, dist + 1.0)   # a disagreeing normal only as a last resort
+            best = np.argmin(cost, axis=1)
+            far = dist[np.arange(len(position)), best] > max(10 * self.tolerance, 1e-3)
+            unexplained = float(normal_force[far].sum())
+            for gi, g in enumerate(groups):
+                carried[g] = normal_force[(best == gi) & ~far].sum()
+        elif len(position):
+            unexplained = float(normal_force.sum())
+        carrying = carried > self.force_threshold
+        names = sorted(self.names[carrying])
+        if unexplained > self.force_threshold:
+            return ",".join(names + [UNEXPLAINED]), OTHER
+        contacts = ",".join(names)
+        if np.any(carrying & self.passive):
+            return contacts, OTHER
+        return contacts, self._states.get(frozenset(names), OTHER)
+
+    def _faces(self, held: NDArray) -> list[NDArray]:
+        """Holding contacts grouped into faces: contacts that touch one peg edge and one block
+        edge in common (the edges then lie on each other); the others alone."""
+        pe, be = self._peg_edges[held], self._block_edges[held]
+        link = ((pe.astype(int) @ pe.T.astype(int)) > 0) & ((be.astype(int) @ be.T.astype(int)) > 0)
+        parent = list(range(len(held)))
+
+        def root(i: int) -> int:
+            while parent[i] != i:
+                i = parent[i]
+            return i
+
+        for i, j in zip(*np.nonzero(np.triu(link, 1))):
+            parent[root(j)] = root(i)
+        groups: dict[int, list[int]] = {}
+        for i in range(len(held)):
+            groups.setdefault(root(i), []).append(int(held[i]))
+        return [np.array(g) for g in groups.values()]
+
+
+def contact_wrench(q: NDArray, position: NDArray, force: NDArray) -> NDArray[np.float64]:
+    """The wrench ``(fx, fy, tau)`` the block exerts on the peg, in the gripper frame at pose
+    ``q (3,)``, torque about P_r [N, N, N·m], from contact forces ``force (n, 2)`` [N, world]
+    applied at ``position (n, 2)`` [m, world]."""
+    q = np.asarray(q, float)
+    if len(position) == 0:
+        return np.zeros(3)
+    r = position - q[:2]
+    f = force.sum(axis=0)
+    tau = float(np.sum(r[:, 0] * force[:, 1] - r[:, 1] * force[:, 0]))
+    return np.r_[rotate(-q[2], f), tau]

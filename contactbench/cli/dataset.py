@@ -1,0 +1,92 @@
+"""``contactbench generate`` and ``contactbench dataset info|plot``: contact-episode datasets."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["register", "info_text"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from contactbench.datasets.generate import DEFAULT_RATE, EPISODES_PER_SHARD
+
+    g = sub.add_parser("generate", help="simulate and label contact episodes into a Parquet dataset",
+                       description="Simulate contact episodes in the PyBullet cell and write a labelled dataset "
+                                   "(DIR/dataset.json + DIR/data/shard-*.parquet). Rerunning the same command "
+                                   "resumes an interrupted run.")
+    g.add_argument("--episodes", type=int, required=True, help="number of episodes")
+    g.add_argument("--seed", type=int, default=0, help="master seed (default: 0)")
+    g.add_argument("--out", required=True, metavar="DIR", help="the dataset folder (created)")
+    g.add_argument("--workers", type=int, default=1, help="processes (default: 1)")
+    g.add_argument("--task", default=None, metavar="FILE", help="a task file or built-in name (default: the paper's)")
+    g.add_argument("--rate", type=float, default=DEFAULT_RATE, metavar="HZ",
+                   help=f"samples per second of simulated time (default: {DEFAULT_RATE:g})")
+    g.add_argument("--deviations", choices=("rigid", "per-vertex"), default="rigid",
+                   help="block placement: one rigid motion (default) or every vertex on its own")
+    g.add_argument("--episodes-per-shard", type=int, default=EPISODES_PER_SHARD, help=argparse.SUPPRESS)
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.set_defaults(run=_generate)
+
+    p = sub.add_parser("dataset", help="inspect a dataset")
+    dsub = p.add_subparsers(dest="dataset_command", metavar="SUBCOMMAND")
+    dsub.required = True
+    info = dsub.add_parser("info", help="counts per state and split, transitions")
+    info.add_argument("path", metavar="DIR")
+    info.set_defaults(run=_info)
+    plot = dsub.add_parser("plot", help="one episode: the peg's path over the block, its states and wrench")
+    plot.add_argument("path", metavar="DIR")
+    plot.add_argument("--episode", type=int, required=True, metavar="K")
+    plot.add_argument("--out", default=None, metavar="FILE.png", help="default: DIR/episode-K.png")
+    plot.set_defaults(run=_plot)
+
+
+def _generate(args) -> int:
+    from contactbench.datasets import generate
+
+    ds = generate(args.out, args.episodes, args.seed, workers=args.workers, task=args.task, rate=args.rate,
+                  deviations=args.deviations, episodes_per_shard=args.episodes_per_shard, progress=not args.quiet)
+    print(info_text(ds))
+    return 0
+
+
+def info_text(ds) -> str:
+    """The text that ``contactbench dataset info`` prints."""
+    m = ds.meta
+    c = m["counts"]
+    lines = [f"dataset {ds.path}: task {m['task']['name']!r}, {m['episodes']} episodes, {m['rows']} samples "
+             f"at {m['rate']:g} Hz, deviations {m['deviations']}, seed {m['seed']}",
+             f"content_hash {m['content_hash']}", ""]
+    order = [s for s in ds.task.state_order if s in c["per_state"]] + \
+        [s for s in c["per_state"] if s not in ds.task.state_order]
+    splits = ("train", "val", "test")
+    lines.append(f"{'state':<40} {'all':>7} " + " ".join(f"{s:>7}" for s in splits))
+    for s in order:
+        lines.append(f"{s:<40} {c['per_state'][s]:>7} "
+                     + " ".join(f"{c['per_state_split'][sp].get(s, 0):>7}" for sp in splits))
+    lines.append(f"{'(all)':<40} {m['rows']:>7} " + " ".join(f"{c['per_split'].get(sp, 0):>7}" for sp in splits))
+    lines.append(f"other: {100 * c['other_share_of_contact_samples']:.2f} % of contact samples")
+    lines += ["", "transitions (from -> to: count), most frequent first:"]
+    for k, n in sorted(c["transitions"].items(), key=lambda kv: -kv[1])[:25]:
+        lines.append(f"  {k:<60} {n}")
+    return "\n".join(lines)
+
+
+def _info(args) -> int:
+    from contactbench.datasets import load
+
+    print(info_text(load(args.path)))
+    return 0
+
+
+def _plot(args) -> int:
+    from pathlib import Path
+
+    from contactbench.datasets import load
+    from contactbench.datasets.plotting import plot_episode
+
+    ds = load(args.path)
+    out = Path(args.out) if args.out else Path(args.path) / f"episode-{args.episode}.png"
+    plot_episode(ds, args.episode, out)
+    print(f"wrote {out}", file=sys.stderr)
+    return 0

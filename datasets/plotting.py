@@ -1,0 +1,81 @@
+"""Figure of one episode: the peg's path over the actual block, its states and its wrench."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.catalogue import Geometry
+from contactbench.geometry import peg_vertices_world
+
+__all__ = ["plot_episode"]
+
+
+def plot_episode(ds, episode: int, out: str | Path, *, outlines: int = 8) -> Path:
+    """Write a PNG of episode ``episode`` of dataset ``ds``: (a) the actual (deviated) block and
+    peg outlines along the path of P_r coloured by state, (b) the labelled state over time,
+    (c) the sensed wrench over time (forces [N] left axis, torque [N·m] right axis)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from contactbench.datasets.store import DatasetError
+
+    rows = ds.frame[ds.frame["episode"].to_numpy() == episode]
+    if rows.empty:
+        raise DatasetError(f"dataset {ds.path} has no episode {episode} (episodes 0..{ds.meta['episodes'] - 1})")
+    meta = next(m for m in ds.meta["episodes_meta"] if m["episode"] == episode)
+    geom = Geometry.from_dict(meta["deviations"])
+    t = rows["time"].to_numpy()
+    q = rows[["true_x", "true_y", "true_phi"]].to_numpy()
+    states = rows["state"].tolist()
+    order = [s for s in ds.task.state_order if s in set(states)] + sorted({s for s in states} - set(ds.task.state_order))
+    index = {s: i for i, s in enumerate(order)}
+    cmap = plt.get_cmap("tab20")
+    colour = {s: cmap(i % 20) for s, i in index.items()}
+
+    fig = plt.figure(figsize=(13, 7.5))
+    gs = fig.add_gridspec(2, 2, width_ratios=[1.1, 1.4])
+    ax = fig.add_subplot(gs[:, 0])
+    ax.fill(*geom.block.T, color="0.85", ec="0.3", lw=1)
+    ax.fill(*ds.task.block.vertices.T, fill=False, ec="0.3", lw=0.6, ls=":")
+    picks = np.linspace(0, len(rows) - 1, min(outlines, len(rows))).astype(int)
+    for i in picks:
+        pv = peg_vertices_world(q[i], geom.peg, geom.grasp)
+        ax.fill(*pv.T, fill=False, ec=colour[states[i]], lw=1.2)
+    ax.scatter(q[:, 0], q[:, 1], c=[colour[s] for s in states], s=6, zorder=3)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"episode {episode} ({meta['script']['kind']}, {meta['split']}): P_r path and peg outlines\n"
+                 "actual block filled, nominal dotted", fontsize=10)
+    handles = [plt.Line2D([], [], marker="o", ls="", color=colour[s], label=s) for s in order]
+    ax.legend(handles=handles, fontsize=7, loc="upper left", ncol=1, framealpha=0.8)
+
+    ax2 = fig.add_subplot(gs[0, 1])
+    ax2.scatter(t, [index[s] for s in states], c=[colour[s] for s in states], s=8)
+    ax2.set_yticks(range(len(order)), order, fontsize=7)
+    ax2.set_xlabel("time [s]")
+    ax2.set_title("labelled state", fontsize=10)
+    ax2.grid(alpha=0.3)
+
+    ax3 = fig.add_subplot(gs[1, 1], sharex=ax2)
+    ax3.plot(t, rows["fx"], label="fx [N]", lw=1)
+    ax3.plot(t, rows["fy"], label="fy [N]", lw=1)
+    ax3.set_ylabel("force [N]")
+    ax3.set_xlabel("time [s]")
+    ax4 = ax3.twinx()
+    ax4.plot(t, rows["tau"], color="C3", label="tau [N·m]", lw=1)
+    ax4.set_ylabel("torque about P_r [N·m]", color="C3")
+    lines = ax3.get_lines() + ax4.get_lines()
+    ax3.legend(lines, [ln.get_label() for ln in lines], fontsize=8, loc="upper left")
+    ax3.set_title("sensed wrench (gripper frame)", fontsize=10)
+    ax3.grid(alpha=0.3)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -21,6 +21,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +61,34 @@ class ContactPoints:
     normal: NDArray[np.float64]
 
 
+@contextlib.contextmanager
+def _silenced_stdio():
+    """Send file descriptors 1 and 2 to /dev/null for the duration (C-level prints included)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        _libc_flush()  # C stdio may hold the text in its buffer until after the fds are restored
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+
+
+def _libc_flush() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # pragma: no cover - no C library to flush
+        pass
+
+
 def _prism(vertices_2d: NDArray) -> list[list[float]]:
     h = THICKNESS / 2
     return [[float(x), float(y), z] for z in (-h, h) for x, y in vertices_2d]
@@ -72,11 +103,12 @@ class Cell:
     """
 
     def __init__(self, geometry: Geometry, mu: float, *, time_step: float = TIME_STEP):
-        import pybullet
-        from pybullet_utils.bullet_client import BulletClient
+        with _silenced_stdio():  # PyBullet's C code prints its build time and argv[0] at start
+            import pybullet
+            from pybullet_utils.bullet_client import BulletClient
 
-        self._pb = pybullet
-        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+            self._pb = pybullet
+            self.client = BulletClient(connection_mode=pybullet.DIRECT)
         self.geometry, self.mu, self.time_step = geometry, float(mu), float(time_step)
         c = self.client
         c.setPhysicsEngineParameter(fixedTimeStep=self.time_step, deterministicOverlappingPairs=1,

@@ -32,7 +32,7 @@ from contactbench.task import Task
 from contactbench.datasets.deviations import check_mode
 from contactbench.datasets.episodes import run_episode
 from contactbench.datasets.labels import FORCE_THRESHOLD, OTHER, TOLERANCE
-from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Dataset, content_hash,
+from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Dataset, DatasetError, content_hash,
                                          file_sha256, load, read_shard_meta, shard_name, write_json_atomic,
                                          write_shard)
 
@@ -105,8 +105,14 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
             "generator_version": GENERATOR_VERSION, "format_version": FORMAT_VERSION}
     run_key = json.dumps(args, sort_keys=True)
     _claim(out, args)
-    if (out / "dataset.json").exists():
-        return load(out)
+    recorded = _recorded_shards(out)
+    if recorded is not None:
+        try:
+            return load(out)
+        except DatasetError as exc:  # a damaged or missing shard: rebuild it, keep the others
+            if progress:
+                print(f"{exc}; rebuilding", file=sys.stderr)
+            (out / "dataset.json").unlink()
 
     splits = assign_splits(seed, episodes)
     n_shards = math.ceil(episodes / episodes_per_shard)
@@ -117,7 +123,8 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
         f = data / shard_name(k)
         if f.exists():
             got = read_shard_meta(f)
-            if got is not None and got[0] == run_key:
+            intact = recorded is None or recorded.get(f.name) == file_sha256(f)
+            if got is not None and got[0] == run_key and intact:
                 done[k] = got[1]
     todo = [e for k, r in enumerate(ranges) if k not in done for e in r]
     states = {s.contacts: s.name for s in task.states}
@@ -177,6 +184,17 @@ def _claim(out: Path, args: dict) -> None:
     if out.exists() and any(out.iterdir()):
         raise ContactBenchError(f"{out} exists and is not a contactbench dataset; choose another --out")
     write_json_atomic(marker, args)
+
+
+def _recorded_shards(out: Path) -> dict[str, str] | None:
+    """The shard hashes a finished run recorded in ``dataset.json`` (``None``: no such file)."""
+    try:
+        meta = json.loads((out / "dataset.json").read_text("utf-8"))
+        return {s["file"]: s["sha256"] for s in meta["shards"]}
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
 
 
 def transitions(frame) -> Counter:

@@ -1,0 +1,101 @@
+"""The PyBullet cell: friction, resting gap, wrench signs, and the geometric labeller."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from contactbench.datasets.cell import Cell
+from contactbench.datasets.labels import OTHER, TOLERANCE, Labeller, contact_wrench
+from contactbench.geometry import peg_vertices_world, rotate
+
+
+def _press_and_slide(task, mu: float, push: float = 0.02, slide: float = 0.02):
+    """A flat peg pressed onto the left top surface, then slid right while pressing."""
+    g = task.nominal_geometry()
+    top = g.block[:, 1].max()
+    with Cell(g, mu) as cell:
+        x0 = g.block[:, 0].min() + 0.06
+        low = peg_vertices_world(np.array([x0, 0.0, -np.pi / 2]), g.peg, g.grasp)[:, 1].min()
+        cell.reset([x0, top - low + 0.003, -np.pi / 2])
+        for _ in range(800):
+            cell.step([0.0, -push, 0.0])
+        q = cell.pose()
+        rest_gap = peg_vertices_world(q, g.peg, g.grasp)[:, 1].min() - top
+        for _ in range(600):
+            cell.step([slide, -push, 0.0])
+        q = cell.pose()
+        pts = cell.contact_points()
+        wrench = contact_wrench(q, pts.position, pts.force)
+        world = pts.force.sum(axis=0)
+    return rest_gap, world, wrench, q
+
+
+@pytest.mark.parametrize("mu", [0.1, 0.3])
+def test_sliding_friction_ratio_is_the_tasks_mu(paper, mu):
+    _, f, _, _ = _press_and_slide(paper, mu)
+    # sliding right: friction on the peg points left, the normal force up
+    assert f[1] > 5.0 and f[0] < 0.0
+    assert abs(-f[0] / f[1] - mu) < 0.02 * mu
+
+
+def test_resting_gap_is_below_the_labelling_tolerance(paper):
+    gap, f, _, _ = _press_and_slide(paper, paper.mu)
+    assert abs(gap) < TOLERANCE          # measured: 0.01 mm
+    assert abs(gap) < 2e-4               # the issue's cap on the tolerance
+
+
+def test_contact_wrench_is_in_the_gripper_frame_about_p_r(paper):
+    _, f_world, w, q = _press_and_slide(paper, paper.mu)
+    # at phi = -90° the gripper's x_s points down: the upward normal force is -fx_s
+    np.testing.assert_allclose(w[:2], rotate(-q[2], f_world), atol=1e-9)
+    assert w[0] < -5.0
+    # the same forces about another point change the torque by r × f
+    pts = np.array([[q[0] + 0.01, q[1] - 0.07]])
+    f = np.array([[0.0, 2.0]])
+    tau = contact_wrench(q, pts, f)[2]
+    assert tau == pytest.approx(0.01 * 2.0)
+
+
+def _synthetic_points(lab: Labeller, state, q, per_contact=True):
+    """Contact points at each contact's vertex (or one mid-face point), 1 N each."""
+    frame = lab._frame(q)
+    idx = [list(lab.names).index(c) for c in sorted(state.contacts)]
+    pos = frame.where[idx]
+    nrm = frame.normal[idx]
+    if not per_contact:
+        pos, nrm = pos.mean(axis=0, keepdims=True), nrm[:1]
+    return pos, nrm, np.ones(len(pos))
+
+
+@pytest.mark.parametrize("name", ["E1", "E2", "E3", "E4", "E5", "E6"])
+def test_labeller_names_each_paper_state_at_its_witness(paper, name):
+    state = paper.state(name)
+    w = state.witness
+    lab = Labeller(paper, w.geometry)
+    assert set(lab.holding(w.pose)) == set(state.contacts)
+    contacts, got = lab.label(w.pose, *_synthetic_points(lab, state, w.pose))
+    assert got == name
+    assert contacts == ",".join(sorted(state.contacts))
+
+
+def test_a_face_on_a_face_is_its_two_vertex_edge_contacts(paper):
+    goal = next(s for s in paper.states if s.contacts == paper.goal)
+    w = goal.witness
+    lab = Labeller(paper, w.geometry)
+    # PyBullet gives a flat peg one point mid-edge: both contacts still carry the force
+    contacts, got = lab.label(w.pose, *_synthetic_points(lab, goal, w.pose, per_contact=False))
+    assert got == goal.name
+    assert contacts.split(",") == sorted(paper.goal)
+
+
+def test_labeller_other_for_forces_nothing_explains_and_below_threshold(paper):
+    state = paper.state("E1")
+    w = state.witness
+    lab = Labeller(paper, w.geometry)
+    pos, nrm, fn = _synthetic_points(lab, state, w.pose)
+    far = pos + 0.02
+    contacts, got = lab.label(w.pose, np.r_[pos, far], np.r_[nrm, nrm], np.r_[fn, fn])
+    assert got == OTHER and contacts.endswith("?")
+    # a touch below the force threshold is no contact: free space
+    assert lab.label(w.pose, pos, nrm, fn * 0.01) == ("", "E0")

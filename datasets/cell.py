@@ -25,6 +25,7 @@ import contextlib
 import os
 import sys
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +44,7 @@ F_MAX = np.array([40.0, 40.0, 4.0])       # N, N, N·m
 PEG_MASS = 1.0                        # kg
 CARRIAGE_MASS = 0.05                  # kg, each prismatic carriage
 BLOCK_FRICTION = 1.0                  # Bullet multiplies: pair coefficient = peg's = task's μ
+_DAMPING, _F_MAX = DAMPING.tolist(), F_MAX.tolist()
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,12 @@ class Cell:
         self.block = self._build_block(geometry.block)
         self.chain, self.peg = self._build_peg(geometry)
         self.joints = [0, 1, 2]
+        # the per-step calls, bound once: BulletClient's attribute wrapper costs more than the call
+        cid = self.client._client
+        self._joint_states = partial(pybullet.getJointStates, self.chain, self.joints, physicsClientId=cid)
+        self._torques = partial(pybullet.setJointMotorControlArray, self.chain, self.joints, pybullet.TORQUE_CONTROL,
+                                physicsClientId=cid)
+        self._step = partial(pybullet.stepSimulation, physicsClientId=cid)
 
     # ------------------------------------------------------------------ building
     def _build_block(self, vertices: NDArray) -> list[int]:
@@ -191,18 +199,25 @@ class Cell:
         (x, y, _), quat = self.client.getBasePositionAndOrientation(self.peg)
         return np.array([x, y, self.client.getEulerFromQuaternion(quat)[2]])
 
-    def step(self, command: NDArray, velocity: NDArray | None = None) -> NDArray[np.float64]:
+    def step(self, command, low=None, high=None) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """One time step under damping control toward the commanded velocity ``(3,)`` in C.
 
-        Returns the generalized force ``(3,)`` [N, N, N·m] the joints applied (world axes,
-        torque about P_r). ``velocity`` skips a query when the caller already holds it.
+        A command component is dropped while the joint pose lies beyond ``low``/``high``
+        (``(3,)`` each) in its direction: the motion stays inside a box. Returns the command
+        executed and the generalized force ``(3,)`` [N, N, N·m] the joints applied (world
+        axes, torque about P_r). Plain floats: this runs every millisecond of simulated time.
         """
-        if velocity is None:
-            velocity = self.state()[1]
-        force = np.clip(DAMPING * (np.asarray(command, dtype=float) - velocity), -F_MAX, F_MAX)
-        self.client.setJointMotorControlArray(self.chain, self.joints, self._pb.TORQUE_CONTROL, forces=force.tolist())
-        self.client.stepSimulation()
-        return force
+        states = self._joint_states()
+        cmd, force = [], []
+        for i, (s, v) in enumerate(zip(states, command)):
+            if low is not None and ((v < 0 and s[0] <= low[i]) or (v > 0 and s[0] >= high[i])):
+                v = 0.0
+            f = _DAMPING[i] * (v - s[1])
+            cmd.append(v)
+            force.append(_F_MAX[i] if f > _F_MAX[i] else -_F_MAX[i] if f < -_F_MAX[i] else f)
+        self._torques(forces=force)
+        self._step()
+        return tuple(cmd), tuple(force)
 
     def contact_points(self) -> ContactPoints:
         """The peg–block contact points of the last step (see :class:`ContactPoints`)."""

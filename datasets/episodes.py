@@ -152,15 +152,11 @@ def draw_script(task: Task, geometry: Geometry, rng: np.random.Generator) -> Scr
     return Script(kind, start, tuple(segs))
 
 
-def _guard(task: Task, q: NDArray, command: NDArray) -> NDArray:
-    """Drop command components that would leave the workspace less the robot's error."""
+def _inner_box(task: Task) -> tuple[list[float], list[float]]:
+    """The workspace less the robot's error and ``WORKSPACE_MARGIN``: where motions stay."""
     b = task.bounds
     margin = WORKSPACE_MARGIN + np.array([b.robot_position, b.robot_position, b.robot_angle])
-    low, high = task.workspace.low + margin, task.workspace.high - margin
-    out = command.copy()
-    out[(q <= low) & (out < 0)] = 0.0
-    out[(q >= high) & (out > 0)] = 0.0
-    return out
+    return (task.workspace.low + margin).tolist(), (task.workspace.high - margin).tolist()
 
 
 def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviations: str = "rigid",
@@ -182,19 +178,18 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
     with Cell(dev.geometry, task.mu) as cell:
         cell.reset(script.start)
         step = 0
+        low, high = _inner_box(task)
         for seg in script.segments:
-            command = np.array(seg.command, float)
+            command = [float(v) for v in seg.command]
             for _ in range(int(round(seg.duration / TIME_STEP))):
-                qj, vj = cell.state()
-                cmd = _guard(task, qj, command)
-                applied = cell.step(cmd, vj)
+                cmd, applied = cell.step(command, low, high)
                 step += 1
                 if step % stride:
                     continue
                 q = cell.pose()
                 pts = cell.contact_points()
                 true_w = contact_wrench(q, pts.position, pts.force)
-                wrist = -np.r_[rotate(-q[2], applied[:2]), applied[2]]
+                wrist = -np.r_[rotate(-q[2], np.array(applied[:2])), applied[2]]
                 contacts, state = labeller.label(q, pts.position, pts.direction, pts.normal)
                 sensed_q = q + dev.robot
                 sensed_w = true_w + rng.uniform(-1.0, 1.0, 3) * noise_scale

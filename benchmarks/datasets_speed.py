@@ -1,6 +1,6 @@
 """Speed and memory of dataset generation against raw stepping of the same world in contact.
 
-    python benchmarks/datasets_speed.py [--episodes 40] [--out FILE.json]
+    python benchmarks/datasets_speed.py [--episodes 100] [--out FILE.json]
 
 In one run, on this machine:
 
@@ -75,7 +75,7 @@ def timed_generation(episodes: int, workers: int, seed: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--episodes", type=int, default=40)
+    ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--raw-steps", type=int, default=50_000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "datasets_speed.json"))
@@ -83,15 +83,21 @@ def main() -> None:
     task = Task.paper()
     task.states  # noqa: B018 - the catalogue is computed (or read from its cache) before timing
 
-    raw = raw_rate(task, args.raw_steps)
+    # the machine is shared and noisy: raw stepping is timed before, between and after the
+    # generations, and the ratio uses the fastest of the three (the conservative choice)
+    raws = [raw_rate(task, args.raw_steps)]
     one = timed_generation(args.episodes, 1, args.seed)
+    raws.append(raw_rate(task, args.raw_steps))
     two = timed_generation(args.episodes, 2, args.seed)
+    raws.append(raw_rate(task, args.raw_steps))
+    raw = max(raws)
     peak_mb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                   resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
     result = {
         "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count(), "platform": platform.platform()},
         "command": f"python benchmarks/datasets_speed.py --episodes {args.episodes}",
         "raw_steps_per_s_in_contact": raw,
+        "raw_runs_steps_per_s": raws,
         "generation_1_worker": one,
         "generation_2_workers": two,
         "generation_over_raw": one["steps_per_s"] / raw,
@@ -100,7 +106,7 @@ def main() -> None:
         "peak_rss_mb": peak_mb,
         "goals": {"generation_over_raw": 0.5, "two_over_one_worker": 1.7},
     }
-    print(f"raw stepSimulation in contact:     {raw:10.0f} steps/s")
+    print(f"raw stepSimulation in contact:     {raw:10.0f} steps/s (fastest of {', '.join(f'{r:.0f}' for r in raws)})")
     for r in (one, two):
         print(f"generation, {r['workers']} worker(s):          {r['steps_per_s']:10.0f} simulated steps/s, "
               f"{r['samples_per_s']:8.0f} labelled samples/s ({args.episodes} "

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.catalogue import Geometry
-from contactbench.geometry import outward_normals, peg_vertices_world, point_segment_distance, rotate
+from contactbench.geometry import outward_normals, peg_vertices_world, rotate
 from contactbench.task import Task
 
 __all__ = ["TOLERANCE", "FORCE_THRESHOLD", "OTHER", "UNEXPLAINED", "Labeller", "contact_wrench"]
@@ -61,23 +61,33 @@ class Labeller:
             else:
                 block_edges[k, [c.vertex_index, (c.vertex_index - 1) % nb]] = True
                 peg_edges[k, c.edge_index] = True
-        self._peg_edges, self._block_edges = peg_edges, block_edges
-        self._block_normals = outward_normals(geometry.block)
+        self._touch = [(set(np.flatnonzero(pe).tolist()), set(np.flatnonzero(be).tolist()))
+                       for pe, be in zip(peg_edges, block_edges)]
+        # what does not move with the peg, once: type-1 edges (block) and type-2 vertices (block)
+        bw, nb, npg = geometry.block, len(geometry.block), len(geometry.peg)
+        t1 = self.kind == 1
+        self._t1, self._t2 = np.flatnonzero(t1), np.flatnonzero(~t1)
+        self._t1_vertex = self.vi[t1]
+        self._t1_a, self._t1_b = bw[self.ei[t1]], bw[(self.ei[t1] + 1) % nb]
+        self._t1_normal = outward_normals(bw)[self.ei[t1]]
+        self._t2_vertex = bw[self.vi[~t1]]
+        self._t2_a, self._t2_b = self.ei[~t1], (self.ei[~t1] + 1) % npg
+        self._peg_normals = outward_normals(geometry.peg)[self.ei[~t1]]   # peg frame
         # contact set -> state name (the catalogue's; passed in by workers that hold it already)
         self._states = states if states is not None else {s.contacts: s.name for s in task.states}
 
     def _frame(self, q: NDArray) -> _Frame:
         g = self.geometry
         pw = peg_vertices_world(q, g.peg, g.grasp)
-        bw = g.block
-        npg, nb = len(pw), len(bw)
-        t1 = self.kind == 1
-        vert = np.where(t1[:, None], pw[self.vi % npg], bw[self.vi % nb])
-        a = np.where(t1[:, None], bw[self.ei % nb], pw[self.ei % npg])
-        b = np.where(t1[:, None], bw[(self.ei + 1) % nb], pw[(self.ei + 1) % npg])
-        d = point_segment_distance(vert, a, b)
-        peg_normals = outward_normals(pw)
-        normal = np.where(t1[:, None], self._block_normals[self.ei % nb], -peg_normals[self.ei % npg])
+        theta = q[2] + g.grasp[2]
+        k = len(self.names)
+        vert, normal, d = np.empty((k, 2)), np.empty((k, 2)), np.empty(k)
+        vert[self._t1] = pw[self._t1_vertex]
+        d[self._t1] = _distance(vert[self._t1], self._t1_a, self._t1_b)
+        normal[self._t1] = self._t1_normal
+        vert[self._t2] = self._t2_vertex
+        d[self._t2] = _distance(self._t2_vertex, pw[self._t2_a], pw[self._t2_b])
+        normal[self._t2] = -rotate(theta, self._peg_normals)
         return _Frame(d <= self.tolerance, vert, normal)
 
     def holding(self, q: NDArray) -> tuple[str, ...]:
@@ -92,6 +102,8 @@ class Labeller:
         comma-joined names of the force-carrying contacts (``"?"`` added for a force no
         holding contact explains); ``state`` is the catalogue state or ``"other"``.
         """
+        if len(normal_force) == 0 or normal_force.sum() <= self.force_threshold:
+            return "", self._states.get(frozenset(), "E0")   # no contact carries force: free space
         f = self._frame(np.asarray(q, float))
         held = np.flatnonzero(f.holds)
         carried = np.zeros(len(self.names))
@@ -102,7 +114,9 @@ class Labeller:
             seg_a = np.array([f.where[g[0]] for g in groups])
             seg_b = np.array([f.where[g[-1]] for g in groups])
             direction = np.array([f.normal[g[0]] for g in groups])
-            dist = point_segment_distance(position[:, None, :], seg_a[None], seg_b[None])   # (n, G)
+            n, G = len(position), len(groups)
+            dist = _distance(np.repeat(position, G, axis=0), np.tile(seg_a, (n, 1)),
+                             np.tile(seg_b, (n, 1))).reshape(n, G)
             agree = normal @ direction.T >= NORMAL_AGREEMENT
             cost = np.where(agree, dist, dist + 1.0)   # a disagreeing normal only as a last resort
             best = np.argmin(cost, axis=1)
@@ -121,24 +135,27 @@ class Labeller:
             return contacts, OTHER
         return contacts, self._states.get(frozenset(names), OTHER)
 
-    def _faces(self, held: NDArray) -> list[NDArray]:
+    def _faces(self, held: NDArray) -> list[list[int]]:
         """Holding contacts grouped into faces: contacts that touch one peg edge and one block
         edge in common (the edges then lie on each other); the others alone."""
-        pe, be = self._peg_edges[held], self._block_edges[held]
-        link = ((pe.astype(int) @ pe.T.astype(int)) > 0) & ((be.astype(int) @ be.T.astype(int)) > 0)
-        parent = list(range(len(held)))
+        groups: list[list[int]] = []
+        for k in map(int, held):
+            joined = [g for g in groups if any(self._touch[k][0] & self._touch[j][0]
+                                               and self._touch[k][1] & self._touch[j][1] for j in g)]
+            merged = [k] + [j for g in joined for j in g]
+            groups = [g for g in groups if g not in joined] + [sorted(merged)]
+        return groups
 
-        def root(i: int) -> int:
-            while parent[i] != i:
-                i = parent[i]
-            return i
 
-        for i, j in zip(*np.nonzero(np.triu(link, 1))):
-            parent[root(j)] = root(i)
-        groups: dict[int, list[int]] = {}
-        for i in range(len(held)):
-            groups.setdefault(root(i), []).append(int(held[i]))
-        return [np.array(g) for g in groups.values()]
+def _distance(p: NDArray, a: NDArray, b: NDArray) -> NDArray[np.float64]:
+    """Distances ``(k,)`` from points ``p`` to segments ``a``–``b`` (all ``(k, 2)``): the
+    lean form of :func:`contactbench.geometry.point_segment_distance` for one small batch."""
+    d = b - a
+    w = p - a
+    t = (w[:, 0] * d[:, 0] + w[:, 1] * d[:, 1]) / np.maximum(d[:, 0] ** 2 + d[:, 1] ** 2, 1e-300)
+    np.clip(t, 0.0, 1.0, out=t)
+    ex, ey = w[:, 0] - t * d[:, 0], w[:, 1] - t * d[:, 1]
+    return np.sqrt(ex * ex + ey * ey)
 
 
 def contact_wrench(q: NDArray, position: NDArray, force: NDArray) -> NDArray[np.float64]:

@@ -37,12 +37,18 @@ __all__ = ["Cell", "ContactPoints", "TIME_STEP", "DAMPING", "F_MAX", "COLLISION_
 
 TIME_STEP = 1e-3                      # s
 THICKNESS = 0.02                      # m, extrusion of both bodies in z
-COLLISION_MARGIN = 1e-5               # m (NOTES.md: default margins leave ~2 mm)
-CONTACT_BREAKING = 5e-4              # m: Bullet keeps a drifting contact point this far (default 20 mm)
+COLLISION_MARGIN = 1e-5               # m, the peg's (NOTES.md: default margins leave ~2 mm)
+BLOCK_MARGIN = 1e-4                   # m, the block's: rounds its corners, so a corner on a peg face
+#                                       gets the face's normal (with 1e-5, GJK/EPA kept stale normals)
+CONTACT_BREAKING = 2e-5              # m: Bullet keeps a contact point (and its normal) while it drifts
+#                                       less than this (default 20 mm: stale normals broke Coulomb's cone)
 DAMPING = np.array([400.0, 400.0, 5.0])   # N·s/m, N·s/m, N·m·s/rad
 F_MAX = np.array([40.0, 40.0, 4.0])       # N, N, N·m
-PEG_MASS = 1.0                        # kg
-CARRIAGE_MASS = 0.05                  # kg, each prismatic carriage
+# The damper is explicit (a torque per step), so each joint must carry enough inertia of its
+# own for B·dt/m < 1: a light link behind the peg's constraint chatters at F_MAX (measured).
+PEG_MASS = 0.2                        # kg, the peg body
+CARRIAGE_MASS = 0.5                   # kg, each link of the chain
+WRIST_INERTIA = 0.02                  # kg·m², the revolute link about P_r (B_rot·dt/I = 0.25)
 BLOCK_FRICTION = 1.0                  # Bullet multiplies: pair coefficient = peg's = task's μ
 _DAMPING, _F_MAX = DAMPING.tolist(), F_MAX.tolist()
 
@@ -114,7 +120,7 @@ class Cell:
         self.geometry, self.mu, self.time_step = geometry, float(mu), float(time_step)
         c = self.client
         c.setPhysicsEngineParameter(fixedTimeStep=self.time_step, deterministicOverlappingPairs=1,
-                                     contactBreakingThreshold=CONTACT_BREAKING)
+                                     contactBreakingThreshold=CONTACT_BREAKING, enableSAT=1)
         c.setGravity(0, 0, 0)
         self.block = self._build_block(geometry.block)
         self.chain, self.peg = self._build_peg(geometry)
@@ -136,7 +142,7 @@ class Cell:
             shape = c.createCollisionShape(pb.GEOM_MESH, vertices=_prism(piece))
             body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1)
             c.changeDynamics(body, -1, lateralFriction=BLOCK_FRICTION)
-            c.changeDynamics(body, -1, collisionMargin=COLLISION_MARGIN)
+            c.changeDynamics(body, -1, collisionMargin=BLOCK_MARGIN)
             c.changeDynamics(body, -1, restitution=0.0, spinningFriction=0.0, rollingFriction=0.0)
             bodies.append(body)
         return bodies
@@ -156,7 +162,7 @@ class Cell:
             linkJointAxis=[[1, 0, 0], [0, 1, 0], [0, 0, 1]])
         for link in range(3):
             c.changeDynamics(chain, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
-        c.changeDynamics(chain, 2, localInertiaDiagonal=[1e-4] * 3)
+        c.changeDynamics(chain, 2, localInertiaDiagonal=[WRIST_INERTIA] * 3)
         # the default velocity motors would hold the joints: switch them off for torque control
         c.setJointMotorControlArray(chain, [0, 1, 2], pb.VELOCITY_CONTROL, forces=[0, 0, 0])
 

@@ -6,10 +6,12 @@ An episode is drawn from its own random generator (seeded per episode, see
 noise of each sample. A **script** is a start pose above the block and a few *segments*,
 each a commanded generalized velocity ``(vx, vy, ω)`` in C held for a duration, executed by
 the cell's damping controller (the paper's operators: approach, push down, slide, rotate,
-push sideways). Scripts come in three kinds, drawn with ``KIND_WEIGHTS``:
+push sideways). Scripts come in four kinds, drawn with ``KIND_WEIGHTS``:
 
 * ``tilted``: a tilted peg brought down over the hole toward one wall, pushed, slid against
   the wall and straightened (E1, E2, E5, E6, the goal);
+* ``jam``: a peg tilted 20°–36° pushed into the hole toward one wall while the turn holds
+  its tilt (E4, E1, the two-point jam E5), then straightened;
 * ``miss``: the peg lands on a top surface beside the hole and is slid into it (E3, E4, E5);
 * ``straight``: a nearly upright peg pushed to the bottom, then sideways and turned.
 
@@ -41,7 +43,7 @@ from contactbench.datasets.labels import Labeller, contact_wrench
 __all__ = ["Segment", "Script", "draw_script", "run_episode", "EPISODE_COLUMNS", "KIND_WEIGHTS",
            "WORKSPACE_MARGIN"]
 
-KIND_WEIGHTS = {"tilted": 0.5, "miss": 0.35, "straight": 0.15}
+KIND_WEIGHTS = {"tilted": 0.35, "jam": 0.2, "miss": 0.3, "straight": 0.15}
 SPEED = (0.02, 0.05)                     # m/s: commanded speeds (contact forces B·v: 8–20 N)
 APPROACH_SPEED = (0.04, 0.08)            # m/s: through free space
 TURN = (0.15, 0.4)                       # rad/s: commanded rotation speeds
@@ -124,8 +126,22 @@ def draw_script(task: Task, geometry: Geometry, rng: np.random.Generator) -> Scr
         start = _start_pose(task, geometry, tip_x, tilt, clearance)
         segs += [Segment("approach", (0.0, -fast, 0.0), (clearance + rng.uniform(0.2, 0.6) * depth) / fast),
                  Segment("slide", (side * v, -0.5 * v, 0.0), rng.uniform(0.3, 0.8)),
-                 Segment("push down", (0.3 * side * v, -v, 0.0), rng.uniform(0.3, 0.8)),
+                 # turning against the wall's torque keeps the tilt: the way into a two-point jam
+                 Segment("push down", (0.3 * side * v, -v, np.sign(tilt) * rng.uniform(0.0, 0.6) * w),
+                         rng.uniform(0.3, 0.8)),
                  Segment("rotate", (0.0, -0.3 * v, -np.sign(tilt) * w), abs(tilt) / w * rng.uniform(0.5, 1.3)),
+                 Segment("push down", (0.0, -v, 0.0), rng.uniform(0.2, 0.6))]
+    elif kind == "jam":
+        # tilted enough for the two-point jam (E5 needs about 19°–37° nominally) and pushed
+        # down and toward the wall while the turn holds the tilt
+        tilt = side * np.radians(rng.uniform(20.0, 36.0))
+        room = max(0.5 * width - 0.5 * peg_width * np.cos(tilt) - 0.004, 0.001)
+        tip_x = centre + side * rng.uniform(-0.3, 0.7) * room
+        start = _start_pose(task, geometry, tip_x, tilt, clearance)
+        segs += [Segment("approach", (0.0, -fast, 0.0), (clearance + rng.uniform(0.05, 0.3) * depth) / fast),
+                 Segment("push down", (0.3 * side * v, -v, np.sign(tilt) * rng.uniform(0.0, 0.15)),
+                         rng.uniform(1.0, 2.0)),
+                 Segment("rotate", (0.0, -0.3 * v, -np.sign(tilt) * w), abs(tilt) / w * rng.uniform(0.5, 1.2)),
                  Segment("push down", (0.0, -v, 0.0), rng.uniform(0.2, 0.6))]
     elif kind == "miss":
         tilt = side * np.radians(rng.uniform(5.0, 30.0))

@@ -23,7 +23,7 @@ from contactbench.task import Task
 
 __all__ = ["TOLERANCE", "FORCE_THRESHOLD", "OTHER", "UNEXPLAINED", "Labeller", "contact_wrench"]
 
-TOLERANCE = 1e-4          # m: a vertex this close to an edge is on it (measured resting gap: 0.01 mm)
+TOLERANCE = 1.5e-4        # m: a vertex this close to an edge is on it (measured resting gap: 0.11 mm)
 FORCE_THRESHOLD = 0.05    # N: normal force a contact must carry to count
 NORMAL_AGREEMENT = 0.5    # cos 60°: a point's normal and a contact's force direction must agree this well
 OTHER = "other"
@@ -40,10 +40,11 @@ class _Frame:
 class Labeller:
     """Labels samples of one episode: its task and actual geometry are fixed."""
 
-    def __init__(self, task: Task, geometry: Geometry, tolerance: float = TOLERANCE,
+    def __init__(self, task: Task, geometry: Geometry, tolerance: float | None = None,
                  force_threshold: float = FORCE_THRESHOLD, states: dict[frozenset[str], str] | None = None):
         self.task, self.geometry = task, geometry
-        self.tolerance, self.force_threshold = float(tolerance), float(force_threshold)
+        self.tolerance = float(TOLERANCE if tolerance is None else tolerance)
+        self.force_threshold = float(force_threshold)
         contacts = task.all_contacts
         self.names = np.array([c.name for c in contacts])
         self.kind = np.array([c.kind for c in contacts])

@@ -99,3 +99,23 @@ def test_labeller_other_for_forces_nothing_explains_and_below_threshold(paper):
     assert got == OTHER and contacts.endswith("?")
     # a touch below the force threshold is no contact: free space
     assert lab.label(w.pose, pos, nrm, fn * 0.01) == ("", "E0")
+
+
+def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper):
+    """At a rotated pose, once the pressed peg is at rest, the wrist reading (the controller's
+    force negated, gripper frame) equals the quasi-static contact wrench: the signs agree."""
+    from contactbench.datasets.episodes import _start_pose
+
+    g = paper.nominal_geometry()
+    q0 = _start_pose(paper, g, g.block[:, 0].min() + 0.06, np.radians(20.0), 0.002)
+    with Cell(g, paper.mu) as cell:
+        cell.reset(q0)
+        for _ in range(1500):
+            _, applied = cell.step([0.0, -0.02, 0.0])
+        q = cell.pose()
+        pts = cell.contact_points()
+        contact = contact_wrench(q, pts.position, pts.force)
+    wrist = -np.r_[rotate(-q[2], np.array(applied[:2])), applied[2]]
+    assert abs(q[2] - q0[2]) < np.radians(5)       # still tilted
+    assert np.linalg.norm(contact[:2]) > 5.0
+    np.testing.assert_allclose(wrist, contact, atol=0.05)

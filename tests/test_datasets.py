@@ -168,7 +168,7 @@ def test_labels_agree_with_the_analytic_classifier(small, paper):
     cand = clf.candidates(f[list(SENSED)].to_numpy())
     col = np.array([clf.states.index(s) for s in f["state"]])
     share = cand[np.arange(len(f)), col].mean()
-    assert share >= 0.99, share
+    assert share >= 0.995, share   # measured on 200 episodes: 99.99 % (benchmarks/dataset_coverage.py)
 
 
 def test_a_second_task_generates_too(tmp_path, chamfered):
@@ -182,8 +182,9 @@ def test_cli_generate_info_plot(tmp_path, capsys):
     assert main(["generate", "--episodes", "2", "--seed", "5", "--out", str(out), "--quiet", "--rate", "25"]) == 0
     text = capsys.readouterr().out
     assert "content_hash" in text and "transitions" in text
-    assert main(["dataset", "info", str(out)]) == 0
-    assert "E0" in capsys.readouterr().out
+    assert main(["dataset", "info", str(out), "--analytic"]) == 0
+    text = capsys.readouterr().out
+    assert "E0" in text and "among the candidates" in text
     png = tmp_path / "ep.png"
     assert main(["dataset", "plot", str(out), "--episode", "1", "--out", str(png)]) == 0
     assert png.stat().st_size > 10_000

@@ -33,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     dsub.required = True
     info = dsub.add_parser("info", help="counts per state and split, transitions")
     info.add_argument("path", metavar="DIR")
+    info.add_argument("--analytic", action="store_true",
+                      help="also check the labels against the analytic classifier at the task's bounds")
     info.set_defaults(run=_info)
     plot = dsub.add_parser("plot", help="one episode: the peg's path over the block, its states and wrench")
     plot.add_argument("path", metavar="DIR")
@@ -75,8 +77,37 @@ def info_text(ds) -> str:
 def _info(args) -> int:
     from contactbench.datasets import load
 
-    print(info_text(load(args.path)))
+    ds = load(args.path)
+    print(info_text(ds))
+    if args.analytic:
+        print()
+        print(analytic_text(ds))
     return 0
+
+
+def analytic_text(ds) -> str:
+    """How the dataset's labels agree with the default analytic classifier (paper bounds)."""
+    from collections import Counter
+
+    import numpy as np
+
+    from contactbench.analytic import AnalyticClassifier
+    from contactbench.metrics import candidate_summary, label_columns
+
+    y = ds.y()
+    keep = np.isin(y, ds.task.state_order)
+    clf = AnalyticClassifier(ds.task)
+    cand = clf.candidates(ds.X()[keep])
+    s = candidate_summary(cand, y[keep], clf.states)
+    hit = cand[np.arange(keep.sum()), label_columns(y[keep], clf.states)]
+    misses = Counter(y[keep][~hit].tolist()).most_common(8)
+    lines = [f"analytic classifier (contact=conditioned, block=per-vertex) at the task's bounds, "
+             f"{int(keep.sum())} labelled samples:",
+             f"  labelled state among the candidates: {100 * s['soundness']:.3f} %"
+             + (f"  (misses: {', '.join(f'{k} {n}' for k, n in misses)})" if misses else ""),
+             f"  mean candidates {s['mean_candidates']:.2f}, unique {100 * s['unique_rate']:.1f} %, "
+             f"empty {100 * s['empty_rate']:.2f} %"]
+    return "\n".join(lines)
 
 
 def _plot(args) -> int:

@@ -65,10 +65,11 @@ def assign_splits(seed: int, episodes: int) -> list[str]:
 _WORKER: dict = {}
 
 
-def _init_worker(task_text: str, source: str, states: dict, settings: dict) -> None:
-    from threadpoolctl import threadpool_limits
+def _init_worker(task_text: str, source: str, states: dict, settings: dict, *, limit_threads: bool = True) -> None:
+    if limit_threads:  # a worker process: one BLAS thread for good
+        from threadpoolctl import threadpool_limits
 
-    threadpool_limits(1)
+        threadpool_limits(1)
     _WORKER.update(task=Task.from_text(task_text, source), states=states, settings=settings)
 
 
@@ -150,10 +151,13 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     with Progress(episodes, "episodes", enabled=progress, initial=initial) as bar:
         jobs = [(seed, e) for e in todo]
         if workers == 1 or len(todo) <= 1:
-            _init_worker(task.text, task.source, states, settings)
-            for job in jobs:
-                take(job[1], _episode(job))
-                bar.update()
+            from threadpoolctl import threadpool_limits
+
+            _init_worker(task.text, task.source, states, settings, limit_threads=False)
+            with threadpool_limits(1):   # the caller's process: only while generating
+                for job in jobs:
+                    take(job[1], _episode(job))
+                    bar.update()
         else:
             import multiprocessing
 

@@ -153,3 +153,64 @@ def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0
                 out.append([*p_s, phi_s])
                 names.append(c.name)
     return np.array(out), names
+
+
+def force_worst_cases(task, *, magnitude=10.0):
+    """Sensed samples on the edge of each single type-1 contact's DG (closed form), and of E0's.
+
+    For a contact at the middle of its block edge (shifted from the state's witness), the edge
+    is turned about that point by ``σ 2 asin(r / L)`` (its end vertices then move by
+    ``r = shape + block_position``, the per-vertex bound), the force lies on a friction-cone
+    edge of the *actual* normal (ratio exactly μ, side ``σ_f``), the sensed orientation is off
+    by ``σ_c · robot_angle``, and the sensor noise sits at one of the eight corners of its box:
+    every combination, so the aligned ones reach the domain's edge (within the gap between
+    ``2 asin(r/L)`` and the classifier's ``asin(2r/L)``, about 0.03°). E0's worst cases are the
+    zero wrench plus a box corner. Returns ``X (N, 6)`` and, per row, the state's name.
+    """
+    from contactbench.catalogue import contacts_at
+
+    b = task.bounds
+    r = b.shape + b.block_position
+    nb = len(task.block.vertices)
+    names_all = [c.name for c in task.all_contacts]
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    corners *= [b.sensor_force, b.sensor_force, b.sensor_torque]
+    X, names = [], []
+    singles = {next(iter(s.contacts)): s for s in task.states if len(s.contacts) == 1 and s.witness is not None}
+    for c in task.contacts:
+        if c.kind != 1 or c.name not in singles:
+            continue
+        state = singles[c.name]
+        w = state.witness
+        nominal = task.nominal_geometry()
+        a, e = nominal.block[c.edge_index], nominal.block[(c.edge_index + 1) % nb]
+        mid, length = (a + e) / 2, np.linalg.norm(e - a)
+        q0 = w.pose.copy()
+        q0[:2] += mid - nominal.peg_world(q0)[c.vertex_index]            # the vertex at the middle
+        for sigma in (-1.0, 1.0):
+            alpha = sigma * 2 * np.arcsin(r / length)
+            block = nominal.block.copy()
+            block[c.edge_index] = mid + rotate(alpha, a - mid)
+            block[(c.edge_index + 1) % nb] = mid + rotate(alpha, e - mid)
+            geom = Geometry(block, nominal.peg.copy(), nominal.grasp.copy())
+            holds, ok = contacts_at(task, geom, q0[None])
+            active = {n for n, h in zip(names_all, holds[0]) if h}
+            if not ok[0] or active != {c.name}:
+                continue
+            d = (block[(c.edge_index + 1) % nb] - block[c.edge_index]) / length
+            n = np.array([d[1], -d[0]])                                    # out of the block
+            point = geom.peg_world(q0)[c.vertex_index]
+            for sf in (-1.0, 1.0):
+                f = rotate(sf * np.arctan(task.mu), n) * magnitude
+                lever = point - q0[:2]
+                wrench = np.r_[rotate(-q0[2], f), lever[0] * f[1] - lever[1] * f[0]]
+                for sc in (-1.0, 1.0):
+                    sensed = q0 + [0.0, 0.0, sc * b.robot_angle]
+                    for noise in corners:
+                        X.append(np.r_[sensed, wrench + noise])
+                        names.append(state.name)
+    e0 = next(s for s in task.states if not s.contacts)
+    for noise in corners:
+        X.append(np.r_[e0.witness.pose, noise])
+        names.append(e0.name)
+    return np.array(X), names

@@ -221,3 +221,32 @@ def test_options_change_the_domains(paper, random_cases):
     rigid = AnalyticClassifier(paper, block="rigid").candidates(X).sum()
     assert paper_contact >= base   # the conditioned contact point is the tighter
     assert rigid <= base           # a rigid block tilts its edges less
+
+
+@pytest.fixture(scope="module")
+def force_cases(paper):
+    from groundtruth import force_worst_cases
+
+    X, names = force_worst_cases(paper)
+    return X, np.array([paper.state_order.index(n) for n in names])
+
+
+def test_sound_on_force_worst_cases(paper, force_cases):
+    X, cols = force_cases
+    assert len(X) >= 200 and len(set(cols)) >= 4
+    clf = AnalyticClassifier(paper)
+    assert clf.force_compatible(X)[np.arange(len(X)), cols].all()
+    assert clf.candidates(X)[np.arange(len(X)), cols].all()
+
+
+@pytest.mark.parametrize("bound", ["mu", "sensor_force", "sensor_torque"])
+def test_mutation_shrunk_force_bound_is_caught(paper, force_cases, bound):
+    """μ or a sensor bound shrunk by 5 % in the classifier: the force worst cases find misses."""
+    X, cols = force_cases
+    if bound == "mu":
+        mutated = dataclasses.replace(paper, mu=paper.mu * 0.95)
+    else:
+        b = paper.bounds
+        mutated = dataclasses.replace(paper, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 0.95}))
+    ok = AnalyticClassifier(mutated).force_compatible(X)[np.arange(len(X)), cols]
+    assert (~ok).sum() > 0

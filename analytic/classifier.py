@@ -15,24 +15,30 @@ from contactbench.task import Task
 
 __all__ = ["AnalyticClassifier", "OUTSIDE", "check_features"]
 
+SENSED_COLUMNS = ("x", "y", "phi", "fx", "fy", "tau")
+
 OUTSIDE = "outside"
 _MODELS: dict[tuple, tuple[ConfigurationDomains, ForceDomains]] = {}  # built once per task and options
 
 
 def check_features(X: ArrayLike, columns: int, who: str = "X") -> NDArray[np.float64]:
-    """``X`` as a float array ``(n_samples, >= columns)``; a ``ValueError`` naming the problem."""
+    """``X`` as a float array ``(n_samples, >= columns)``; a ``ValueError`` naming the problem.
+
+    scikit-learn's ``check_array`` gives its usual messages (sparse, complex, empty, NaN or
+    inf); a single sample of ``columns`` values is taken as a batch of one.
+    """
+    from sklearn.utils import check_array
+
     try:
-        X = np.asarray(X, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ContactBenchError(f"{who} must be numeric, of shape (n_samples, {columns}): {exc}") from None
-    if X.ndim == 1 and X.shape[0] == columns:
-        X = X[None, :]
-    if X.ndim != 2 or X.shape[1] < columns:
-        raise ContactBenchError(f"{who} must have shape (n_samples, {columns}) "
-                                f"[x, y, phi, fx, fy, tau][:{columns}]; got shape {X.shape}")
-    if not np.all(np.isfinite(X[:, :columns])):
-        bad = np.argwhere(~np.isfinite(X[:, :columns]))[0]
-        raise ContactBenchError(f"{who} holds NaN or inf (first at row {bad[0]}, column {bad[1]})")
+        X = check_array(X, dtype=np.float64, ensure_all_finite=True, ensure_2d=False, input_name=who)
+        if X.ndim == 1 and X.shape[0] == columns:
+            X = X[None, :]
+        X = check_array(X, dtype=np.float64, ensure_all_finite=True, input_name=who)
+    except ValueError as exc:
+        raise ContactBenchError(f"{who}: {exc}") from None
+    if X.shape[1] < columns:
+        raise ContactBenchError(f"{who} has n_features={X.shape[1]}; it must have shape (n_samples, {columns}): "
+                                f"the sensed columns {SENSED_COLUMNS[:columns]}")
     return X
 
 
@@ -134,6 +140,9 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         self.classes_ = np.array(self.states, dtype=object)
         counts = np.zeros(len(self.classes_))
         if y is not None:
+            from sklearn.utils.multiclass import check_classification_targets
+
+            check_classification_targets(y)
             y = np.asarray(y, dtype=object)
             if len(y) != len(X):
                 raise ContactBenchError(f"X has {len(X)} rows but y has {len(y)}")

@@ -156,6 +156,24 @@ class ForceDomains:
             h = np.minimum(h, arc_support(m, self.alpha_c, u) + s["cond_radius"] * nu)
         return h
 
+    def direction_cone(self, name: str, X: NDArray) -> tuple[NDArray, float]:
+        """The widened friction cone of a basic contact in the gripper frame at sensed
+        configurations ``X (N, >=3)``: its centre angle ``(N,)`` and half-angle [rad] (the
+        paper's direction condition, ``dc``)."""
+        k = self._index[name]
+        s = self._static[k]
+        q = np.asarray(X, dtype=float)[:, :3]
+        centre = s["normal"] - (q[:, 2] if s["kind"] == 1 else 0.0)
+        return np.broadcast_to(centre, (len(q),)).astype(float), float(s["half"])
+
+    def torque_range(self, name: str, X: NDArray, f: NDArray) -> tuple[NDArray, NDArray]:
+        """The torques ``(lo, hi)`` [N·m] about P_r of forces ``f (N, 2)`` (gripper frame)
+        whose line of action meets the contact point's region (the paper's ``cc``)."""
+        k = self._index[name]
+        q = np.asarray(X, dtype=float)[:, :3]
+        perp = _perp(np.asarray(f, dtype=float))
+        return -self._support(k, -perp, q), self._support(k, perp, q)
+
     def generators(self, X: NDArray) -> list[NDArray]:
         """Per contact, the generators ``(N, n, 3)`` of its wrench cone, torque scaled by ``1/length``."""
         q = np.asarray(X, dtype=float)[:, :3]

@@ -69,3 +69,26 @@ def test_subpackages_are_not_top_level_modules(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
                          check=True)
     assert res.stdout.strip() == '{"analytic": false, "learned": false, "datasets": false}'
+
+
+def test_analytic_plot_writes_the_papers_figures(tmp_path, capsys):
+    from contactbench.cli.main import main
+
+    out = tmp_path / "fig5.png"
+    assert main(["analytic", "plot", "--states", "E1,E4,E5", "--sample", "E5", "--out", str(out)]) == 0
+    assert out.stat().st_size > 50_000
+    other = tmp_path / "ch.png"
+    assert main(["analytic", "plot", "--task", "chamfered", "--states", "E0", "--phi", "-80",
+                 "--sample", "0,0.02,-90,-5,0.1,0.01", "--out", str(other)]) == 0
+    assert other.exists()
+    assert main(["analytic", "plot", "--sample", "1,2,3", "--out", str(tmp_path / "x.png")]) == 2
+    assert "six numbers" in capsys.readouterr().err
+    assert main(["analytic", "plot", "--states", "E9", "--out", str(tmp_path / "y.png")]) == 2
+
+
+def test_dual_point_is_the_papers_map():
+    import numpy as np
+
+    from contactbench.analytic.plotting import dual_point
+
+    np.testing.assert_allclose(dual_point(np.array([1.0, 2.0, 0.5])), [4.0, -2.0])

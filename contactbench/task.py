@@ -30,7 +30,7 @@ import math
 import re
 import tomllib
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -192,11 +192,14 @@ class Task:
 
     @classmethod
     def load(cls, task: "str | Path | Task | None") -> "Task":
-        """A task from a path, a built-in name, a Task, or ``None`` (the paper's)."""
+        """A task from a path, a built-in name, a Task, ``None`` (the paper's), or the text of
+        a task file (a string of several lines: how saved models record their task)."""
         if task is None:
             return cls.paper()
         if isinstance(task, Task):
             return task
+        if isinstance(task, str) and "\n" in task:
+            return _from_saved_text(task)
         p = Path(task)
         if p.suffix == ".toml" or p.exists():
             return cls.from_toml(p)
@@ -280,6 +283,11 @@ class Task:
 
     def __hash__(self) -> int:
         return hash((self.sha256, self.bounds, self.mu))
+
+
+@lru_cache(maxsize=32)
+def _from_saved_text(text: str) -> "Task":
+    return Task.from_text(text, source="<saved task>")
 
 
 def builtin_tasks() -> tuple[str, ...]:

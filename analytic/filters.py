@@ -1,0 +1,162 @@
+"""History filters over the catalogue (DESIGN.md §5 "History"): causal, online, per episode.
+
+A filter wraps a classifier that gives, for each sample, *emissions* over the catalogue: an
+:class:`~contactbench.analytic.AnalyticClassifier` gives its candidate sets (1 for a
+candidate, 0 otherwise); any other classifier (a hybrid, say) its ``predict_proba``.
+
+* ``keep``: the previous estimate while it is still a candidate (emission > 0), otherwise
+  the classifier's own answer;
+* ``graph``: the classifier's answer restricted to the G-Nom neighbours of the previous
+  estimate (itself included); when that leaves nothing, unrestricted;
+* ``hmm``: a forward filter ``b_t ∝ e_t ⊙ (b_{t-1} T)`` whose transitions ``T`` are counted
+  on the training labels (consecutive samples of an episode), smoothed by ``smoothing``
+  pseudo-counts on G-Nom's arcs and the diagonal, with ``floor`` on every other pair (a
+  transition never seen, even against G-Nom, is possible); the prior of an episode's first
+  sample is the training label frequency. When the posterior vanishes (no mass on any
+  emission) it is reset to the classifier's own probabilities. O(S²) per step.
+
+Each episode starts afresh; rows of an episode must be contiguous and in time order
+(``episode=None``: one episode). :meth:`HistoryFilter.stream` runs the same filter one
+sample at a time (``update(x) -> (state, probabilities)``) with the same numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, ClassifierMixin, clone
+
+__all__ = ["HistoryFilter", "FilterStream", "FILTER_MODES", "transition_matrix"]
+
+FILTER_MODES = ("keep", "graph", "hmm")
+
+
+def transition_matrix(labels: NDArray[np.int64], episode: NDArray[np.int64], adjacency: NDArray[np.bool_],
+                      smoothing: float, floor: float) -> NDArray[np.float64]:
+    """Row-stochastic ``(S, S)`` transitions from consecutive training labels of each episode
+    (``-1``: a row to skip), smoothed on G-Nom's arcs and the diagonal, floored elsewhere."""
+    S = len(adjacency)
+    counts = np.zeros((S, S))
+    same = (episode[1:] == episode[:-1]) & (labels[1:] >= 0) & (labels[:-1] >= 0)
+    np.add.at(counts, (labels[:-1][same], labels[1:][same]), 1.0)
+    allowed = adjacency | np.eye(S, dtype=bool)
+    counts += np.where(allowed, smoothing, floor)
+    return counts / counts.sum(axis=1, keepdims=True)
+
+
+class HistoryFilter(ClassifierMixin, BaseEstimator):
+    """A ``keep`` / ``graph`` / ``hmm`` filter over a classifier's emissions.
+
+    Parameters
+    ----------
+    classifier : estimator, default None (an ``AnalyticClassifier`` of ``task``)
+    mode : {"keep", "graph", "hmm"}
+    task : Task, path, name or None — used when ``classifier`` is None, and for G-Nom
+    smoothing : float, pseudo-counts on G-Nom arcs and the diagonal (hmm)
+    floor : float, pseudo-counts on every other pair (hmm)
+    """
+
+    def __init__(self, classifier=None, *, mode: str = "hmm", task=None, smoothing: float = 1.0,
+                 floor: float = 1e-3):
+        self.classifier = classifier
+        self.mode = mode
+        self.task = task
+        self.smoothing = smoothing
+        self.floor = floor
+
+    # --------------------------------------------------------------- fitting
+    def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None, **fit_params) -> "HistoryFilter":
+        from contactbench.analytic.classifier import AnalyticClassifier
+        from contactbench.learned.base import episodes_of
+        from contactbench.task import Task
+
+        if self.mode not in FILTER_MODES:
+            raise ValueError(f"mode must be one of {FILTER_MODES}, got {self.mode!r}")
+        base = self.classifier if self.classifier is not None else AnalyticClassifier(self.task)
+        self.classifier_ = clone(base).fit(X, y, **fit_params)
+        self.classes_ = np.asarray(self.classifier_.classes_, dtype=object)
+        task = Task.load(self.task if self.task is not None else getattr(self.classifier_, "task", None))
+        if tuple(self.classes_) != task.state_order:
+            raise ValueError("the classifier's classes_ must be the task's catalogue (give both the same task)")
+        self.adjacency_ = task.graph.matrix()
+        index = {s: i for i, s in enumerate(self.classes_)}
+        labels = np.array([index.get(v, -1) for v in np.asarray(y, dtype=object)], dtype=np.int64)
+        ep = episodes_of(episode, len(labels))
+        self.transitions_ = transition_matrix(labels, ep, self.adjacency_, float(self.smoothing), float(self.floor))
+        counts = np.bincount(labels[labels >= 0], minlength=len(self.classes_)).astype(float) + 1e-6
+        self.initial_ = counts / counts.sum()
+        return self
+
+    # ------------------------------------------------------------- emissions
+    def _emissions(self, X: NDArray) -> tuple[NDArray, NDArray]:
+        """``(E, P)``: emissions ``(N, S)`` and the classifier's own probabilities ``(N, S)``."""
+        own = self.classifier_.predict_proba(X)
+        if hasattr(self.classifier_, "candidates"):
+            return self.classifier_.candidates(X).astype(float), own
+        return own, own
+
+    # --------------------------------------------------------------- one step
+    def _step(self, state: NDArray | None, prev: int | None, e: NDArray, own: NDArray) -> tuple[NDArray, int]:
+        """One filter step: returns the probabilities over the catalogue and the estimate."""
+        if self.mode == "hmm":
+            predicted = self.initial_ if state is None else state @ self.transitions_
+            b = predicted * e
+            if b.sum() <= 0:          # the posterior vanished: start again from the classifier
+                b = own.copy()
+            b = b / b.sum()
+            return b, int(np.argmax(b))
+        if prev is None:
+            p = own
+        elif self.mode == "keep":
+            if e[prev] > 0:
+                p = np.zeros_like(own)
+                p[prev] = 1.0
+            else:
+                p = own
+        else:  # graph
+            allowed = self.adjacency_[prev].copy()
+            allowed[prev] = True
+            q = own * allowed * (e > 0)
+            p = q / q.sum() if q.sum() > 0 else own
+        return p, int(np.argmax(p))
+
+    def predict_proba(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.float64]:
+        from contactbench.learned.base import episodes_of
+
+        X = np.asarray(X, dtype=float)
+        ep = episodes_of(episode, len(X))
+        E, own = self._emissions(X)
+        out = np.empty_like(own)
+        state, prev = None, None
+        for i in range(len(X)):
+            if i and ep[i] != ep[i - 1]:
+                state, prev = None, None
+            p, prev = self._step(state, prev, E[i], own[i])
+            state = p
+            out[i] = p
+        return out
+
+    def predict(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray:
+        return self.classes_[np.argmax(self.predict_proba(X, episode=episode), axis=1)]
+
+    def stream(self) -> "FilterStream":
+        """An online filter for one episode at a time (see :class:`FilterStream`)."""
+        return FilterStream(self)
+
+
+class FilterStream:
+    """``update(x) -> (state, probabilities)`` per sample; ``reset()`` at a new episode."""
+
+    def __init__(self, model: HistoryFilter):
+        self.model = model
+        self.reset()
+
+    def reset(self) -> None:
+        self._state, self._prev = None, None
+
+    def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
+        x = np.asarray(x, dtype=float).reshape(1, -1)
+        E, own = self.model._emissions(x)
+        p, self._prev = self.model._step(self._state, self._prev, E[0], own[0])
+        self._state = p
+        return self.model.classes_[self._prev], p

@@ -1,0 +1,64 @@
+"""What every learned classifier shares: the classes over the catalogue, probabilities
+spread over them, and the checks of its inputs.
+
+With ``task`` given (a :class:`~contactbench.Task`, a task file or a built-in name),
+``classes_`` is the task's catalogue in catalogue order, states unseen in training included
+(their probability is zero), and a label outside the catalogue is refused. With
+``task=None`` the classes are the sorted labels seen in training (scikit-learn's usual
+behaviour; what its generic estimator checks exercise).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.utils.multiclass import check_classification_targets
+
+__all__ = ["CatalogueClassesMixin", "episodes_of"]
+
+
+class CatalogueClassesMixin:
+    """Mixin for classifiers with a ``task`` parameter (see the module docstring)."""
+
+    def _set_classes(self, y: ArrayLike) -> NDArray[np.int64]:
+        """Set ``classes_`` and return the label of each row as a column index of it."""
+        check_classification_targets(y)
+        y = np.asarray(y)
+        if self.task is None:
+            self.classes_, codes = np.unique(y, return_inverse=True)
+            return codes.ravel()
+        from contactbench.task import Task
+
+        states = Task.load(self.task).state_order
+        self.classes_ = np.array(states, dtype=object)
+        index = {s: i for i, s in enumerate(states)}
+        unknown = sorted({str(v) for v in y if v not in index})
+        if unknown:
+            raise ValueError(f"labels {unknown[:5]} are not states of the task's catalogue; drop other/outside "
+                             "rows before training")
+        return np.array([index[v] for v in y], dtype=np.int64)
+
+    def _full_proba(self, proba: NDArray, seen: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Probabilities ``(n, len(seen))`` over the seen class indices, spread over ``classes_``."""
+        out = np.zeros((len(proba), len(self.classes_)))
+        out[:, seen] = proba
+        return out
+
+    def predict(self, X: ArrayLike, **kwargs) -> NDArray:
+        proba = self.predict_proba(X, **kwargs)
+        return self.classes_[np.argmax(proba, axis=1)]
+
+
+def episodes_of(episode: ArrayLike | None, n: int) -> NDArray[np.int64]:
+    """The episode of each of ``n`` rows (``None``: one episode); rows of an episode must be
+    contiguous (each episode's rows in time order, one block per episode)."""
+    if episode is None:
+        return np.zeros(n, dtype=np.int64)
+    e = np.asarray(episode)
+    if e.shape != (n,):
+        raise ValueError(f"episode has shape {e.shape}, expected ({n},) (one episode per row)")
+    change = np.flatnonzero(e[1:] != e[:-1]) + 1
+    starts = np.r_[0, change]
+    if len(np.unique(e[starts])) != len(starts):
+        raise ValueError("the rows of each episode must be contiguous (sort by episode, then time)")
+    return np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n]))

@@ -1,0 +1,56 @@
+"""The feature transform every learned method shares (scikit-learn transformer).
+
+From the six sensed columns ``[x, y, phi, fx, fy, tau]`` it makes eight features:
+
+* the position ``x, y`` [m] and the orientation as ``cos phi, sin phi`` (no wrap-around);
+* the wrench as a **unit generalized force** ``(fx, fy, tau / L) / |w|`` with
+  ``|w| = sqrt(fx² + fy² + (tau / L)²)`` and ``L`` a characteristic length [m] (default: the
+  task's peg length, 0.12 m for the paper's), since only the wrench's direction tells the
+  contact (the paper's §4); and its size as ``log(|w| + eps)`` [log N], which separates free
+  space (sensor noise only) from contact.
+
+Columns past the sixth (e.g. the analytic candidate bits of a hybrid) pass through unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+__all__ = ["SensedFeatures", "FEATURE_NAMES", "DEFAULT_LENGTH", "EPS"]
+
+DEFAULT_LENGTH = 0.12   # m, the paper's peg length
+EPS = 1e-3              # N, keeps the log finite at a zero wrench
+FEATURE_NAMES = ("x", "y", "cos_phi", "sin_phi", "ufx", "ufy", "utau", "log_w")
+
+
+class SensedFeatures(TransformerMixin, BaseEstimator):
+    """``length`` [m]: the characteristic length that scales the torque (None: 0.12 m)."""
+
+    def __init__(self, length: float | None = None):
+        self.length = length
+
+    def fit(self, X: ArrayLike, y=None) -> "SensedFeatures":
+        X = validate_data(self, X, dtype=np.float64)
+        if X.shape[1] < 6:
+            raise ValueError(f"X has n_features={X.shape[1]}; the features need the 6 sensed columns "
+                             "[x, y, phi, fx, fy, tau]")
+        if self.length is not None and not self.length > 0:
+            raise ValueError(f"length must be positive, got {self.length}")
+        self.length_ = float(self.length or DEFAULT_LENGTH)
+        return self
+
+    def transform(self, X: ArrayLike) -> NDArray[np.float64]:
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        w = np.stack([X[:, 3], X[:, 4], X[:, 5] / self.length_], 1)
+        size = np.linalg.norm(w, axis=1)
+        unit = w / np.maximum(size, EPS)[:, None]
+        base = np.column_stack([X[:, 0], X[:, 1], np.cos(X[:, 2]), np.sin(X[:, 2]), unit, np.log(size + EPS)])
+        return np.column_stack([base, X[:, 6:]])
+
+    def get_feature_names_out(self, input_features=None):
+        extra = [f"extra_{i}" for i in range(self.n_features_in_ - 6)]
+        return np.array(list(FEATURE_NAMES) + extra, dtype=object)

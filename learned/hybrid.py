@@ -1,0 +1,85 @@
+"""Learned probabilities gated by the analytic candidates (the paper's companion idea: learn
+where the analysis is ambiguous).
+
+``mode="mask"``: the learned model's probabilities restricted to the analytic candidates
+and renormalised. When there are no candidates the learned answer stands; when the learned
+model puts no mass on any candidate (a state it never saw), the analytic prior over the
+candidates decides — so a hybrid never answers outside a non-empty candidate set.
+``mode="bits"``: the candidate bits (one per catalogue state) are appended to the sensed
+columns as extra features of the learned model (the shared feature transform passes them
+through).
+Keywords such as ``episode=`` and ``eval_set=`` go to the learned model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, ClassifierMixin, clone
+
+__all__ = ["HybridClassifier", "HYBRID_MODES"]
+
+HYBRID_MODES = ("mask", "bits")
+
+
+class HybridClassifier(ClassifierMixin, BaseEstimator):
+    """``learned``: a classifier with ``task`` set (its ``classes_`` the catalogue);
+    ``analytic``: default ``AnalyticClassifier(learned.task)``."""
+
+    def __init__(self, learned, analytic=None, *, mode: str = "mask"):
+        self.learned = learned
+        self.analytic = analytic
+        self.mode = mode
+
+    def _with_bits(self, X: NDArray) -> NDArray:
+        return np.column_stack([X[:, :6], self.analytic_.candidates(X).astype(float)])
+
+    def fit(self, X: ArrayLike, y: ArrayLike, **fit_params) -> "HybridClassifier":
+        from contactbench.analytic.classifier import AnalyticClassifier
+
+        if self.mode not in HYBRID_MODES:
+            raise ValueError(f"mode must be one of {HYBRID_MODES}, got {self.mode!r}")
+        if getattr(self.learned, "task", None) is None:
+            raise ValueError("the learned model needs task= so that its classes are the catalogue")
+        X = np.asarray(X, dtype=float)
+        analytic = self.analytic if self.analytic is not None else AnalyticClassifier(self.learned.task)
+        self.analytic_ = clone(analytic).fit(X, y)
+        if "eval_set" in fit_params and self.mode == "bits":
+            ev = list(fit_params["eval_set"])
+            ev[0] = self._with_bits(np.asarray(ev[0], dtype=float))
+            fit_params = {**fit_params, "eval_set": tuple(ev)}
+        inputs = self._with_bits(X) if self.mode == "bits" else X
+        self.learned_ = clone(self.learned).fit(inputs, y, **fit_params)
+        if tuple(self.learned_.classes_) != tuple(self.analytic_.classes_):
+            raise ValueError("the learned and analytic models must share the catalogue (the same task)")
+        self.classes_ = self.analytic_.classes_
+        return self
+
+    @property
+    def task(self):
+        """The task of the catalogue (the analytic model's once fitted)."""
+        return self.analytic_.task if hasattr(self, "analytic_") else getattr(self.learned, "task", None)
+
+    def candidates(self, X: ArrayLike) -> NDArray[np.bool_]:
+        """The analytic candidates ``(N, S)`` (what the gate uses)."""
+        return self.analytic_.candidates(X)
+
+    def predict_proba(self, X: ArrayLike, **predict_params) -> NDArray[np.float64]:
+        X = np.asarray(X, dtype=float)
+        cand = self.analytic_.candidates(X)
+        if self.mode == "bits":
+            return self.learned_.predict_proba(np.column_stack([X[:, :6], cand.astype(float)]), **predict_params)
+        p = self.learned_.predict_proba(X, **predict_params)
+        q = p * cand
+        mass = q.sum(axis=1)
+        empty = ~cand.any(axis=1)
+        blind = ~empty & (mass <= 0)          # candidates, but none the learned model believes in
+        if blind.any():
+            q[blind] = self.analytic_.predict_proba(X[blind])
+            mass[blind] = q[blind].sum(axis=1)
+        q[empty] = p[empty]
+        mass[empty] = p[empty].sum(axis=1)
+        return q / mass[:, None]
+
+    def predict(self, X: ArrayLike, **predict_params) -> NDArray:
+        return self.classes_[np.argmax(self.predict_proba(X, **predict_params), axis=1)]

@@ -1,0 +1,107 @@
+"""A multilayer perceptron on the shared features (torch, CPU, seeded, early stopping)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from contactbench.learned.base import CatalogueClassesMixin
+from contactbench.learned.features import SensedFeatures
+from contactbench.learned.training import holdout, seeded, train
+
+__all__ = ["MLPClassifier", "standardizer"]
+
+
+def standardizer(F: NDArray) -> tuple[NDArray, NDArray]:
+    """Mean and scale ``(d,)`` of training features (a constant column keeps scale 1)."""
+    mean, scale = F.mean(axis=0), F.std(axis=0)
+    return mean, np.where(scale > 1e-12, scale, 1.0)
+
+
+def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int):
+    import torch
+
+    layers, width = [], n_in
+    for h in hidden:
+        layers += [torch.nn.Linear(width, h), torch.nn.ReLU()]
+        width = h
+    layers.append(torch.nn.Linear(width, n_out))
+    return torch.nn.Sequential(*layers)
+
+
+class _Neural(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
+    """Shared parts of the torch classifiers: features, standardization, probabilities."""
+
+    def _transform(self, X: NDArray, fit: bool = False) -> NDArray:
+        if fit:
+            if self.features not in (None, "sensed"):
+                raise ValueError(f"features must be 'sensed' or None, got {self.features!r}")
+            self.features_ = SensedFeatures().fit(X) if self.features == "sensed" else None
+        F = self.features_.transform(X) if self.features_ is not None else np.asarray(X, float)
+        if fit:
+            self.mean_, self.scale_ = standardizer(F)
+        return (F - self.mean_) / self.scale_
+
+    def _val_codes(self, y_val) -> NDArray:
+        index = {c: i for i, c in enumerate(self.classes_)}
+        return np.array([index.get(v, -1) for v in y_val], dtype=np.int64)
+
+    def _proba_from_logits(self, logits) -> NDArray[np.float64]:
+        import torch
+
+        logits = logits.masked_fill(~torch.as_tensor(self.seen_), float("-inf"))  # unseen states: 0
+        return torch.softmax(logits, dim=1).double().numpy()
+
+
+class MLPClassifier(_Neural):
+    """Fully connected network ``hidden`` (ReLU) over the shared, standardized features.
+
+    ``fit(X, y, eval_set=(X_val, y_val))`` stops early on that set's loss; without it, on a
+    stratified ``validation_fraction`` of the training rows.
+    """
+
+    def __init__(self, task=None, *, features: str | None = "sensed", hidden: tuple[int, ...] = (128, 128),
+                 epochs: int = 60, batch_size: int = 256, lr: float = 1e-3, weight_decay: float = 1e-4,
+                 patience: int = 8, validation_fraction: float = 0.15, random_state: int = 0):
+        self.task = task
+        self.features = features
+        self.hidden = hidden
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.lr = lr
+        self.weight_decay = weight_decay
+        self.patience = patience
+        self.validation_fraction = validation_fraction
+        self.random_state = random_state
+
+    def fit(self, X: ArrayLike, y: ArrayLike, eval_set: tuple | None = None) -> "MLPClassifier":
+        X, y = validate_data(self, X, y, dtype=np.float64)
+        codes = self._set_classes(y)
+        F = self._transform(X, fit=True)
+        if eval_set is not None:
+            Xv = validate_data(self, eval_set[0], dtype=np.float64, reset=False)
+            cv = self._val_codes(eval_set[1])
+            Fv, cv = self._transform(Xv)[cv >= 0], cv[cv >= 0]
+            Ft, ct = F, codes
+        else:
+            tr, va = holdout(codes, self.validation_fraction, self.random_state)
+            Ft, ct, Fv, cv = F[tr], codes[tr], F[va], codes[va]
+        self.seen_ = np.isin(np.arange(len(self.classes_)), codes)
+        seeded(self.random_state)  # the initial weights too
+        self.module_ = _mlp(F.shape[1], tuple(self.hidden), len(self.classes_))
+        self.history_ = train(self.module_, Ft, ct, Fv, cv, n_classes=len(self.classes_), epochs=self.epochs,
+                              batch_size=self.batch_size, lr=self.lr, weight_decay=self.weight_decay,
+                              patience=self.patience, seed=self.random_state)
+        self.n_iter_ = self.history_["epochs_run"]
+        return self
+
+    def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
+        import torch
+
+        check_is_fitted(self, "module_")
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        with torch.no_grad():
+            logits = self.module_(torch.as_tensor(self._transform(X), dtype=torch.float32))
+        return self._proba_from_logits(logits)

@@ -1,0 +1,201 @@
+"""Model files without pickle: skops for scikit-learn models, torch ``state_dict`` for the
+neural ones (read back with ``weights_only=True``), a folder with a JSON manifest for the
+composite ones (hybrids, history filters).
+
+* ``save_model(model, path)`` writes ``path.skops``, ``path.pt`` or the folder ``path/``
+  (by the model's kind) and returns what it wrote;
+* ``load_model(path)`` reads any of them back and refuses a file that would need
+  unpickling: a skops file whose types are not scikit-learn's, numpy's, scipy's or
+  contactbench's, or a torch file holding pickled objects.
+
+A model's ``task`` is stored as its task file's text (``Task.load`` reads it back).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.errors import ContactBenchError
+
+__all__ = ["save_model", "load_model", "UnsafeModelFile", "TRUSTED_PREFIXES"]
+
+TRUSTED_PREFIXES = ("sklearn.", "numpy.", "scipy.", "contactbench.", "builtins.")
+_NEURAL = ("MLPClassifier", "SequenceClassifier")
+
+
+class UnsafeModelFile(ContactBenchError):
+    """A model file that would need unpickling (or holds untrusted types): refused."""
+
+
+def _portable_params(model) -> None:
+    """Replace every Task among the (nested) parameters by its file's text, in place."""
+    from contactbench.task import Task
+
+    for key, value in model.get_params(deep=True).items():
+        if isinstance(value, Task):
+            model.set_params(**{key: value.text})
+
+
+def save_model(model, path: str | Path) -> Path:
+    """Save a fitted model (see the module docstring); returns the file or folder written."""
+    import copy
+
+    from contactbench.analytic.filters import HistoryFilter
+    from contactbench.learned.hybrid import HybridClassifier
+
+    path = Path(path)
+    kind = type(model).__name__
+    model = copy.copy(model)
+    if kind in _NEURAL:
+        return _save_neural(model, path.with_suffix(".pt"))
+    if isinstance(model, (HybridClassifier, HistoryFilter)):
+        path.mkdir(parents=True, exist_ok=True)
+        parts = {}
+        if isinstance(model, HybridClassifier):
+            parts["analytic_"] = save_model(model.analytic_, path / "analytic").name
+            parts["learned_"] = save_model(model.learned_, path / "learned").name
+            manifest = {"kind": kind, "mode": model.mode, "parts": parts}
+        else:
+            parts["classifier_"] = save_model(model.classifier_, path / "classifier").name
+            for name in ("transitions_", "initial_", "adjacency_"):
+                np.save(path / f"{name}.npy", getattr(model, name), allow_pickle=False)
+            manifest = {"kind": kind, "mode": model.mode, "smoothing": model.smoothing, "floor": model.floor,
+                        "task": _task_text(model.task), "classes": [str(c) for c in model.classes_], "parts": parts}
+        (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
+        return path
+    import skops.io as sio
+
+    model = copy.deepcopy(model)
+    _portable_params(model)
+    out = path.with_suffix(".skops")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sio.dump(model, out)
+    return out
+
+
+def _task_text(task) -> str | None:
+    from contactbench.task import Task
+
+    return task.text if isinstance(task, Task) else task
+
+
+def _save_neural(model, out: Path) -> Path:
+    import torch
+
+    params = model.get_params(deep=False)
+    params["task"] = _task_text(params["task"])
+    params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in params.items()}
+    blob = {
+        "kind": type(model).__name__,
+        "params": json.dumps(params),
+        "classes": [str(c) for c in model.classes_],
+        "seen": torch.as_tensor(model.seen_),
+        "mean": torch.as_tensor(model.mean_),
+        "scale": torch.as_tensor(model.scale_),
+        "features_length": None if model.features_ is None else float(model.features_.length_),
+        "n_features_in": int(model.n_features_in_),
+        "in_dim": int(len(model.mean_)),
+        "state_dict": model.module_.state_dict(),
+        "history": json.dumps({k: v for k, v in model.history_.items()}),
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(blob, out)
+    return out
+
+
+def load_model(path: str | Path):
+    """Load a model saved by :func:`save_model` (a ``.skops`` or ``.pt`` file, or a folder)."""
+    path = Path(path)
+    if path.is_dir():
+        return _load_composite(path)
+    if not path.exists():
+        for suffix in (".skops", ".pt"):
+            if path.with_suffix(suffix).exists():
+                path = path.with_suffix(suffix)
+                break
+        else:
+            raise ContactBenchError(f"no model at {path}")
+    if path.suffix == ".pt":
+        return _load_neural(path)
+    if path.suffix == ".skops":
+        import skops.io as sio
+
+        try:
+            untrusted = sio.get_untrusted_types(file=path)
+        except Exception as exc:
+            raise UnsafeModelFile(f"{path} is not a skops file: {exc}") from None
+        bad = [t for t in untrusted if not t.startswith(TRUSTED_PREFIXES)]
+        if bad:
+            raise UnsafeModelFile(f"{path} holds types that are not trusted: {bad[:5]}; refused")
+        return sio.load(path, trusted=untrusted)
+    raise UnsafeModelFile(f"{path}: unknown model format {path.suffix!r} (expected .skops, .pt or a folder); "
+                          "pickle files are refused")
+
+
+def _load_neural(path: Path):
+    import pickle
+
+    import torch
+
+    from contactbench.learned.features import SensedFeatures
+    from contactbench.learned.mlp import MLPClassifier, _mlp
+    from contactbench.learned.sequence import GRUNet, SequenceClassifier
+
+    try:
+        blob = torch.load(path, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        raise UnsafeModelFile(f"{path} would need unpickling, refused: {str(exc).splitlines()[0]}") from None
+    except Exception as exc:
+        raise UnsafeModelFile(f"{path} is not a contactbench torch model: {exc}") from None
+    kinds = {"MLPClassifier": MLPClassifier, "SequenceClassifier": SequenceClassifier}
+    if not isinstance(blob, dict) or blob.get("kind") not in kinds:
+        raise UnsafeModelFile(f"{path} is not a contactbench torch model")
+    params = json.loads(blob["params"])
+    if "hidden" in params and isinstance(params["hidden"], list):
+        params["hidden"] = tuple(params["hidden"])
+    model = kinds[blob["kind"]](**params)
+    model.classes_ = np.array(blob["classes"], dtype=object if model.task is not None else None)
+    model.seen_ = blob["seen"].numpy()
+    model.mean_, model.scale_ = blob["mean"].numpy(), blob["scale"].numpy()
+    model.n_features_in_ = blob["n_features_in"]
+    if blob["features_length"] is None:
+        model.features_ = None
+    else:
+        model.features_ = SensedFeatures(length=blob["features_length"])
+        model.features_.length_ = blob["features_length"]
+        model.features_.n_features_in_ = blob["n_features_in"]
+    n_out = len(model.classes_)
+    if blob["kind"] == "MLPClassifier":
+        model.module_ = _mlp(blob["in_dim"], tuple(model.hidden), n_out)
+    else:
+        model.module_ = GRUNet(blob["in_dim"], int(model.hidden), n_out)
+    model.module_.load_state_dict(blob["state_dict"])
+    model.module_.eval()
+    model.history_ = json.loads(blob["history"])
+    model.n_iter_ = model.history_["epochs_run"]
+    return model
+
+
+def _load_composite(path: Path):
+    from contactbench.analytic.filters import HistoryFilter
+    from contactbench.learned.hybrid import HybridClassifier
+
+    manifest = json.loads((path / "manifest.json").read_text())
+    parts = {k: load_model(path / v) for k, v in manifest["parts"].items()}
+    if manifest["kind"] == "HybridClassifier":
+        model = HybridClassifier(parts["learned_"], parts["analytic_"], mode=manifest["mode"])
+        model.analytic_, model.learned_ = parts["analytic_"], parts["learned_"]
+        model.classes_ = model.analytic_.classes_
+        return model
+    if manifest["kind"] == "HistoryFilter":
+        model = HistoryFilter(parts["classifier_"], mode=manifest["mode"], task=manifest["task"],
+                              smoothing=manifest["smoothing"], floor=manifest["floor"])
+        model.classifier_ = parts["classifier_"]
+        model.classes_ = np.array(manifest["classes"], dtype=object)
+        for name in ("transitions_", "initial_", "adjacency_"):
+            setattr(model, name, np.load(path / f"{name}.npy", allow_pickle=False))
+        return model
+    raise UnsafeModelFile(f"{path}: unknown model kind {manifest['kind']!r}")

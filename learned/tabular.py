@@ -1,0 +1,171 @@
+"""scikit-learn classifiers on the shared features: the SVM and gradient-boosted trees.
+
+Both are pipelines ``SensedFeatures → (StandardScaler →) model`` behind the estimator
+contract of :mod:`contactbench.learned.base` (``classes_`` over the catalogue).
+``features=None`` skips the feature transform (raw columns; for generic checks).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from contactbench.learned.base import CatalogueClassesMixin
+from contactbench.learned.features import SensedFeatures
+
+__all__ = ["SVMClassifier", "HGBClassifier", "stratified_subsample", "SVM_MAX_TRAIN", "NYSTROEM_ABOVE"]
+
+SVM_MAX_TRAIN = 5000      # rows: above this the exact SVC is trained on a stratified subsample
+NYSTROEM_ABOVE = 200_000  # rows: above this, large="auto" switches to Nystroem + a linear model
+MIN_CLASS_ROWS = 3        # training rows a class needs to take part (stratified folds inside the models)
+
+
+def stratified_subsample(codes: NDArray[np.int64], n: int, seed: int, minimum: int = 1) -> NDArray[np.int64]:
+    """Row indices of a subsample of size about ``n`` that keeps every class's share (and at
+    least ``minimum`` rows of each class that has them)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for c in np.unique(codes):
+        rows = np.flatnonzero(codes == c)
+        k = max(minimum, int(round(n * len(rows) / len(codes))))
+        out.append(rng.choice(rows, min(k, len(rows)), replace=False))
+    return np.sort(np.concatenate(out))
+
+
+class _Constant:
+    """The model of a training set with a single class."""
+
+    def __init__(self, code: int):
+        self.classes_ = np.array([code])
+
+    def predict_proba(self, X):
+        return np.ones((len(X), 1))
+
+
+class _Tabular(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
+    def _features(self):
+        if self.features not in (None, "sensed"):
+            raise ValueError(f"features must be 'sensed' or None, got {self.features!r}")
+        return [SensedFeatures()] if self.features == "sensed" else []
+
+    def _fit_model(self, X: NDArray, codes: NDArray) -> None:
+        if len(np.unique(codes)) == 1:
+            self.model_ = _Constant(int(codes[0]))
+            return
+        self.model_ = self._build(len(X))
+        self.model_.fit(X, codes)
+
+    def fit(self, X: ArrayLike, y: ArrayLike) -> "_Tabular":
+        X, y = validate_data(self, X, y, dtype=np.float64)
+        codes = self._set_classes(y)
+        rows = self._rows(codes)
+        self._fit_model(X[rows], codes[rows])
+        return self
+
+    def _rows(self, codes: NDArray) -> NDArray:
+        return self._usable(codes)
+
+    def _usable(self, codes: NDArray) -> NDArray:
+        """Rows of the classes with at least ``MIN_CLASS_ROWS`` training rows: the stratified
+        splits inside the models (calibration folds, early stopping) need them. The others stay
+        in ``classes_`` with probability 0; their names are ``rare_classes_``."""
+        counts = np.bincount(codes, minlength=len(self.classes_))
+        rare = (counts > 0) & (counts < MIN_CLASS_ROWS)
+        self.rare_classes_ = self.classes_[rare]
+        return np.flatnonzero(~rare[codes]) if (~rare[codes]).any() else np.arange(len(codes))
+
+    def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
+        check_is_fitted(self, "model_")
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        return self._full_proba(self.model_.predict_proba(X), np.asarray(self.model_.classes_, dtype=np.int64))
+
+
+class SVMClassifier(_Tabular):
+    """RBF support-vector classifier with probabilities (Platt scaling on 3-fold decision values).
+
+    Exact ``SVC`` grows faster than quadratically with the training rows, so above
+    ``max_train`` rows ``large`` decides: ``"subsample"`` (a stratified subsample of
+    ``max_train`` rows), ``"nystroem"`` (``Nystroem(n_components)`` + logistic regression on
+    every row), or ``"auto"`` (subsample up to ``NYSTROEM_ABOVE`` rows, Nystroem beyond).
+    The choice made is ``strategy_`` and the rows used ``n_train_``.
+    """
+
+    def __init__(self, task=None, *, features: str | None = "sensed", C: float = 10.0, gamma: str | float = "scale",
+                 max_train: int = SVM_MAX_TRAIN, large: str = "auto", n_components: int = 500,
+                 random_state: int = 0):
+        self.task = task
+        self.features = features
+        self.C = C
+        self.gamma = gamma
+        self.max_train = max_train
+        self.large = large
+        self.n_components = n_components
+        self.random_state = random_state
+
+    def _strategy(self, n: int) -> str:
+        if self.large not in ("auto", "subsample", "nystroem"):
+            raise ValueError(f"large must be 'auto', 'subsample' or 'nystroem', got {self.large!r}")
+        if n <= self.max_train:
+            return "exact"
+        if self.large == "auto":
+            return "subsample" if n <= NYSTROEM_ABOVE else "nystroem"
+        return self.large
+
+    def _rows(self, codes: NDArray) -> NDArray:
+        usable = self._usable(codes)
+        self.strategy_ = self._strategy(len(usable))
+        if self.strategy_ == "subsample":
+            usable = usable[stratified_subsample(codes[usable], self.max_train, self.random_state, MIN_CLASS_ROWS)]
+        self.n_train_ = len(usable)
+        return usable
+
+    def _build(self, n: int):
+        from sklearn.svm import SVC
+
+        if self.strategy_ == "nystroem":
+            from sklearn.kernel_approximation import Nystroem
+            from sklearn.linear_model import LogisticRegression
+
+            return make_pipeline(*self._features(), StandardScaler(),
+                                 Nystroem(gamma=None if self.gamma == "scale" else self.gamma,
+                                          n_components=min(self.n_components, n), random_state=self.random_state),
+                                 LogisticRegression(C=self.C, max_iter=1000))
+        from sklearn.calibration import CalibratedClassifierCV
+
+        # Platt scaling fitted on cross-validated decision values, one SVC refitted on all rows
+        # (scikit-learn 1.9 deprecates SVC(probability=True) for this)
+        return make_pipeline(*self._features(), StandardScaler(),
+                             CalibratedClassifierCV(SVC(C=self.C, gamma=self.gamma, random_state=self.random_state),
+                                                    method="sigmoid", cv=MIN_CLASS_ROWS, ensemble=False))
+
+
+class HGBClassifier(_Tabular):
+    """``HistGradientBoostingClassifier`` on the shared features: a strong tabular baseline."""
+
+    def __init__(self, task=None, *, features: str | None = "sensed", max_iter: int = 200,
+                 learning_rate: float = 0.1, max_leaf_nodes: int = 31, early_stopping: str | bool = "auto",
+                 random_state: int = 0):
+        self.task = task
+        self.features = features
+        self.max_iter = max_iter
+        self.learning_rate = learning_rate
+        self.max_leaf_nodes = max_leaf_nodes
+        self.early_stopping = early_stopping
+        self.random_state = random_state
+
+    @property
+    def n_iter_(self) -> int:
+        """Boosting iterations run (1 for a single-class training set)."""
+        check_is_fitted(self, "model_")
+        return int(getattr(self.model_[-1], "n_iter_", 1)) if hasattr(self.model_, "steps") else 1
+
+    def _build(self, n: int):
+        from sklearn.ensemble import HistGradientBoostingClassifier
+
+        return make_pipeline(*self._features(), HistGradientBoostingClassifier(
+            max_iter=self.max_iter, learning_rate=self.learning_rate, max_leaf_nodes=self.max_leaf_nodes,
+            early_stopping=self.early_stopping, random_state=self.random_state))

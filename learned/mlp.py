@@ -52,7 +52,7 @@ class _Neural(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
         import torch
 
         logits = logits.masked_fill(~torch.as_tensor(self.seen_), float("-inf"))  # unseen states: 0
-        return torch.softmax(logits, dim=1).double().numpy()
+        return torch.softmax(logits.double(), dim=1).numpy()   # float64: rows sum to 1 to 1e-15
 
 
 class MLPClassifier(_Neural):

@@ -144,16 +144,21 @@ class SVMClassifier(_Tabular):
 
 
 class HGBClassifier(_Tabular):
-    """``HistGradientBoostingClassifier`` on the shared features: a strong tabular baseline."""
+    """``HistGradientBoostingClassifier`` on the shared features: a strong tabular baseline.
+
+    ``l2_regularization`` defaults to 1: without it the multiclass boosting diverged on our
+    datasets (training accuracy 0.37 on 200 episodes, against 1.00 with it).
+    """
 
     def __init__(self, task=None, *, features: str | None = "sensed", max_iter: int = 200,
-                 learning_rate: float = 0.1, max_leaf_nodes: int = 31, early_stopping: str | bool = "auto",
-                 random_state: int = 0):
+                 learning_rate: float = 0.1, max_leaf_nodes: int = 31, l2_regularization: float = 1.0,
+                 early_stopping: str | bool = "auto", random_state: int = 0):
         self.task = task
         self.features = features
         self.max_iter = max_iter
         self.learning_rate = learning_rate
         self.max_leaf_nodes = max_leaf_nodes
+        self.l2_regularization = l2_regularization
         self.early_stopping = early_stopping
         self.random_state = random_state
 
@@ -168,4 +173,4 @@ class HGBClassifier(_Tabular):
 
         return make_pipeline(*self._features(), HistGradientBoostingClassifier(
             max_iter=self.max_iter, learning_rate=self.learning_rate, max_leaf_nodes=self.max_leaf_nodes,
-            early_stopping=self.early_stopping, random_state=self.random_state))
+            l2_regularization=self.l2_regularization, early_stopping=self.early_stopping, random_state=self.random_state))

@@ -26,3 +26,24 @@ def paper_dict() -> dict:
     """A fresh, mutable copy of the paper's task file as parsed TOML."""
     text = resources.files("contactbench").joinpath("tasks/paper.toml").read_text("utf-8")
     return copy.deepcopy(tomllib.loads(text))
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """A small generated dataset of the paper's task (20 episodes, fixed seed)."""
+    from contactbench.datasets import generate
+
+    return generate(tmp_path_factory.mktemp("tiny") / "ds", 20, seed=5, progress=False)
+
+
+@pytest.fixture(scope="session")
+def tiny_splits(tiny_dataset):
+    """``{split: (X, y, episode)}`` of the tiny dataset, catalogue states only."""
+    out = {}
+    task = tiny_dataset.task
+    for split in ("train", "val", "test"):
+        f = tiny_dataset.rows(split)
+        f = f[f["state"].isin(task.state_order)]
+        out[split] = (f[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy(), f["state"].to_numpy(object),
+                      f["episode"].to_numpy())
+    return out

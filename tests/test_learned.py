@@ -1,0 +1,239 @@
+"""Learned classifiers, hybrids, history filters, streams and model files."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+
+from contactbench.analytic import AnalyticClassifier
+from contactbench.analytic.filters import HistoryFilter, transition_matrix
+from contactbench.learned import (HGBClassifier, HybridClassifier, MLPClassifier, SequenceClassifier,
+                                  SVMClassifier, load_model, save_model)
+from contactbench.learned.features import SensedFeatures
+from contactbench.learned.persistence import UnsafeModelFile
+
+FAST = {"mlp": dict(hidden=(64,), epochs=40), "gru": dict(hidden=32, epochs=20, window=4)}
+
+
+def _models(task):
+    return {
+        "svm": SVMClassifier(task, max_train=1500),
+        "hgb": HGBClassifier(task, max_iter=60),
+        "mlp": MLPClassifier(task, **FAST["mlp"]),
+        "gru": SequenceClassifier(task, **FAST["gru"]),
+        "hybrid-mlp": HybridClassifier(MLPClassifier(task, **FAST["mlp"])),
+        "hybrid-mlp-bits": HybridClassifier(MLPClassifier(task, **FAST["mlp"]), mode="bits"),
+        "hybrid-gru": HybridClassifier(SequenceClassifier(task, **FAST["gru"])),
+        "analytic+hmm": HistoryFilter(mode="hmm", task=task),
+        "analytic+graph": HistoryFilter(mode="graph", task=task),
+        "analytic+keep": HistoryFilter(mode="keep", task=task),
+    }
+
+
+HISTORY = {"gru", "hybrid-gru", "analytic+hmm", "analytic+graph", "analytic+keep"}
+
+
+def _kw(name, episode):
+    return {"episode": episode} if name in HISTORY else {}
+
+
+@pytest.fixture(scope="module")
+def fitted(paper, tiny_splits):
+    X, y, e = tiny_splits["train"]
+    out = {}
+    for name, model in _models(paper).items():
+        out[name] = model.fit(X, y, **_kw(name, e))
+    return out
+
+
+def test_every_method_fits_and_predicts_over_the_catalogue(paper, fitted, tiny_splits):
+    X, y, e = tiny_splits["test"]
+    majority = np.mean(y == max(set(y), key=list(y).count))
+    for name, model in fitted.items():
+        assert tuple(model.classes_) == paper.state_order, name
+        p = model.predict_proba(X, **_kw(name, e))
+        assert p.shape == (len(X), len(paper.state_order))
+        np.testing.assert_allclose(p.sum(axis=1), 1.0, atol=1e-9, err_msg=name)
+        pred = model.predict(X, **_kw(name, e))
+        assert set(pred) <= set(paper.state_order)
+        acc = np.mean(pred == y)
+        assert acc > majority, (name, acc, majority)   # each learns more than the majority class
+
+
+def test_hybrid_mask_never_leaves_nonempty_candidates(paper, fitted, tiny_splits):
+    X, _, e = tiny_splits["test"]
+    for name in ("hybrid-mlp", "hybrid-gru"):
+        model = fitted[name]
+        cand = model.candidates(X)
+        pred = model.predict(X, **_kw(name, e))
+        col = np.array([paper.state_order.index(s) for s in pred])
+        has = cand.any(axis=1)
+        assert cand[np.arange(len(X)), col][has].all(), name
+        # where there are no candidates, the learned answer stands
+        learned = model.learned_.predict(X, **_kw(name, e))
+        np.testing.assert_array_equal(pred[~has], learned[~has])
+
+
+def test_features_are_the_documented_ones():
+    X = np.array([[0.1, 0.2, -np.pi / 2, 3.0, 4.0, 0.12 * 12.0]])
+    F = SensedFeatures().fit(X).transform(X)
+    np.testing.assert_allclose(F[0, :4], [0.1, 0.2, 0.0, -1.0], atol=1e-12)
+    np.testing.assert_allclose(F[0, 4:7], np.array([3, 4, 12]) / 13.0)
+    np.testing.assert_allclose(F[0, 7], np.log(13.0 + 1e-3))
+    # extra columns (candidate bits) pass through
+    assert SensedFeatures().fit(np.c_[X, [[1.0]]]).transform(np.c_[X, [[1.0]]])[0, -1] == 1.0
+
+
+def test_label_outside_the_catalogue_is_refused(paper, tiny_splits):
+    X, y, _ = tiny_splits["train"]
+    bad = y.copy()
+    bad[0] = "other"
+    with pytest.raises(ValueError, match="not states of the task's catalogue"):
+        SVMClassifier(paper).fit(X, bad)
+
+
+def test_svm_size_strategy_is_chosen_and_recorded(paper, tiny_splits):
+    X, y, _ = tiny_splits["train"]
+    small = SVMClassifier(paper, max_train=10 * len(X)).fit(X, y)
+    assert small.strategy_ == "exact" and small.n_train_ <= len(X)
+    sub = SVMClassifier(paper, max_train=300).fit(X, y)
+    assert sub.strategy_ == "subsample" and sub.n_train_ < 0.5 * len(X)
+    ny = SVMClassifier(paper, max_train=300, large="nystroem", n_components=100).fit(X, y)
+    assert ny.strategy_ == "nystroem"
+    assert np.mean(ny.predict(X) == y) > 0.5
+
+
+class _Stub:
+    """A classifier whose candidates and probabilities are given (for the hand-made chain)."""
+
+    def __init__(self, task, cand):
+        self.task, self.cand = task, cand
+
+    def get_params(self, deep=True):
+        return {"task": self.task, "cand": self.cand}
+
+    def set_params(self, **p):
+        for k, v in p.items():
+            setattr(self, k, v)
+        return self
+
+    def fit(self, X, y):
+        self.classes_ = np.array(self.task.state_order, dtype=object)
+        return self
+
+    def candidates(self, X):
+        return self.cand[X[:, 0].astype(int)]
+
+    def predict_proba(self, X):
+        c = self.candidates(X).astype(float)
+        c[~c.any(1)] = 1.0
+        return c / c.sum(1, keepdims=True)
+
+
+def test_hmm_on_a_hand_made_chain(paper):
+    S = len(paper.state_order)
+    i = {s: paper.state_order.index(s) for s in ("E0", "E1", "E5", "E3")}
+    # training chain: E0 E0 E1 E1 E1 E5 | E0 E0 (two episodes)
+    y = np.array(["E0", "E0", "E1", "E1", "E1", "E5", "E0", "E0"], dtype=object)
+    ep = np.array([0, 0, 0, 0, 0, 0, 1, 1])
+    cand = np.zeros((6, S), dtype=bool)
+    cand[0, [i["E0"]]] = True                      # row kinds: 0 only E0
+    cand[1, [i["E1"], i["E5"]]] = True            # 1: E1 or E5
+    cand[2, [i["E3"]]] = True                      # 2: only E3 (never seen, not adjacent to E1)
+    # 3: no candidate at all
+    f = HistoryFilter(_Stub(paper, cand), mode="hmm", task=paper, smoothing=1.0, floor=1e-3)
+    X = np.zeros((len(y), 6))
+    f.fit(X, y, episode=ep)
+    A = paper.graph.matrix() | np.eye(S, dtype=bool)
+    counts = np.where(A, 1.0, 1e-3)
+    for a, b in [("E0", "E0"), ("E0", "E1"), ("E1", "E1"), ("E1", "E1"), ("E1", "E5"), ("E0", "E0")]:
+        counts[i[a], i[b]] += 1
+    T = counts / counts.sum(1, keepdims=True)
+    np.testing.assert_allclose(f.transitions_, T)
+    np.testing.assert_allclose(transition_matrix(np.array([i[s] for s in y]), ep, paper.graph.matrix(), 1.0, 1e-3), T)
+    # the known posterior of the sequence E0-only, then {E1, E5}, then {E1, E5}
+    seq = np.array([[0], [1], [1], [2], [3]]) * np.ones((1, 6))
+    post = f.predict_proba(seq)
+    b = f.initial_ * cand[0]
+    b = b / b.sum()
+    expect = [b]
+    for k in (1, 1):
+        b = (b @ T) * cand[k]
+        b = b / b.sum()
+        expect.append(b)
+    np.testing.assert_allclose(post[:3], np.array(expect), rtol=1e-12, atol=1e-15)
+    assert post[2, i["E1"]] > post[2, i["E5"]]     # E0 -> E1 was seen, E0 -> E5 was not
+    # a transition never seen (E1 -> E3): the floor lets the filter follow the evidence
+    assert np.argmax(post[3]) == i["E3"] and np.isfinite(post[3]).all()
+    # no candidate: the posterior vanishes and restarts from the classifier's own answer
+    np.testing.assert_allclose(post[4], np.full(S, 1.0 / S))
+
+
+def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
+    X, _, e = tiny_splits["test"]
+    first = e == e[0]
+    for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep"):
+        model = fitted[name]
+        batch = model.predict_proba(X[first], episode=e[first])
+        stream = model.stream()
+        online = np.array([stream.update(x)[1] for x in X[first]])
+        np.testing.assert_allclose(online, batch, rtol=1e-5, atol=1e-6, err_msg=name)
+        stream.reset()
+        state, p = stream.update(X[first][0])
+        assert state == model.classes_[np.argmax(batch[0])]
+
+
+def test_models_save_and_load_without_pickle(tmp_path, paper, fitted, tiny_splits):
+    X, _, e = tiny_splits["test"]
+    for name, model in fitted.items():
+        path = save_model(model, tmp_path / name)
+        again = load_model(path)
+        np.testing.assert_allclose(again.predict_proba(X, **_kw(name, e)), model.predict_proba(X, **_kw(name, e)),
+                                   rtol=1e-6, atol=1e-9, err_msg=name)
+    an = AnalyticClassifier(paper).fit(X, tiny_splits["test"][1])
+    assert (load_model(save_model(an, tmp_path / "analytic")).predict(X) == an.predict(X)).all()
+
+
+def test_a_file_that_needs_unpickling_is_refused(tmp_path, fitted):
+    import torch
+
+    evil = tmp_path / "evil.pt"
+    torch.save({"kind": "MLPClassifier", "payload": _Stub}, evil)   # a class: only pickle can carry it
+    with pytest.raises(UnsafeModelFile, match="unpickling"):
+        load_model(evil)
+    raw = tmp_path / "model.pkl"
+    raw.write_bytes(pickle.dumps(fitted["svm"]))
+    with pytest.raises(UnsafeModelFile, match="pickle files are refused"):
+        load_model(raw)
+
+
+# scikit-learn's estimator checks, with tiny settings; what cannot apply, and why
+NOT_APPLICABLE = {
+    "svm": {},
+    "hgb": {},
+    "mlp": {},
+    "gru": {"check_methods_sample_order_invariance": "a row's prediction depends on the rows before it in "
+                                                     "its episode (the model's history, by design)",
+            "check_methods_subset_invariance": "the same: a subset changes each row's history"},
+}
+
+
+@pytest.mark.parametrize("name", list(NOT_APPLICABLE))
+def test_scikit_learn_estimator_checks(name):
+    from sklearn.utils.estimator_checks import check_estimator
+
+    est = {"svm": SVMClassifier(features=None), "hgb": HGBClassifier(features=None, max_iter=20),
+           "mlp": MLPClassifier(features=None, epochs=40, hidden=(32,), lr=1e-2, patience=40),
+           "gru": SequenceClassifier(features=None, epochs=40, hidden=16, window=3, lr=1e-2, patience=40)}[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        results = check_estimator(est, on_fail=None, expected_failed_checks=NOT_APPLICABLE[name])
+    status = {}
+    for r in results:
+        status.setdefault(r["check_name"], set()).add(r["status"])
+    assert sorted(n for n, s in status.items() if "failed" in s) == []
+    assert {n for n, s in status.items() if "xfail" in s} == set(NOT_APPLICABLE[name])
+    assert sum(s == {"passed"} for s in status.values()) >= 40

@@ -18,11 +18,10 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 	touch $@
 
 demo: venv
-	$(BIN)/contactbench task show
-	$(BIN)/contactbench task plot --out contactbench-task.png
+	$(BIN)/contactbench demo --out contactbench-demo
 
 test: venv
 	$(BIN)/python -m pytest
 
 clean:
-	rm -rf $(VENV) contactbench-task.png
+	rm -rf $(VENV) contactbench-task.png contactbench-demo

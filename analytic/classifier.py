@@ -55,6 +55,8 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
     block : {"per-vertex", "rigid"}, default "per-vertex"
         The block's placement error: each vertex independently (the paper's bound), or one
         rigid motion (tighter force domains; the configuration domains are the same).
+    force : bool, default True
+        Use the force test; False gives the configuration test alone (``analytic-config``).
 
     Attributes
     ----------
@@ -70,10 +72,11 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
     """
 
     def __init__(self, task: "Task | str | Path | None" = None, *, contact: str = "conditioned",
-                 block: str = "per-vertex"):
+                 block: str = "per-vertex", force: bool = True):
         self.task = task
         self.contact = contact
         self.block = block
+        self.force = force
 
     # ---------------------------------------------------------------- models
     def _task(self) -> Task:
@@ -126,9 +129,12 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         return out
 
     def candidates(self, X: ArrayLike) -> NDArray[np.bool_]:
-        """``(N, S)`` bool: the analytic answer, DC and DG both hold (none outside the workspace)."""
+        """``(N, S)`` bool: the analytic answer, DC and DG both hold (none outside the workspace);
+        with ``force=False`` the configuration test alone."""
         X = check_features(X, 6)
         conf = self.config_compatible(X)
+        if not self.force:
+            return conf
         _, fd = self._models()
         return fd.compatible(X, self._state_contacts(), mask=conf)
 

@@ -13,6 +13,7 @@ __all__ = ["main", "build_parser"]
 def build_parser() -> argparse.ArgumentParser:
     from contactbench import __version__
     from contactbench.cli import analytic as analytic_cmd
+    from contactbench.cli import compare as compare_cmd
     from contactbench.cli import dataset as dataset_cmd
     from contactbench.cli import task as task_cmd
 
@@ -26,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     task_cmd.register(sub)
     dataset_cmd.register(sub)
     analytic_cmd.register(sub)
+    compare_cmd.register(sub)
     return parser
 
 

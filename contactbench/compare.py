@@ -1,0 +1,395 @@
+"""The comparison (DESIGN.md §7): every method on the same rows, scored on the test split.
+
+Rows: ``train`` trains, ``val`` tunes (early stopping of the neural models), ``test``
+scores; rows labelled ``other`` (or with a state outside the training task's catalogue) and
+rows whose sensed pose is outside the workspace neither train nor score — they are counted
+(``other_fraction``, ``outside_fraction``). The *ambiguous* rows are those where the default
+analytic classifier of the training task has more than one candidate. ``ood=`` scores the
+same fitted models on every episode of a second dataset (metrics prefixed ``ood_``).
+
+The results are written to ``out`` first — ``results.json``, ``report.md`` and its figures,
+the models under ``models/`` — through a temporary folder renamed at the end, and then
+logged to MLflow: one parent run (parameters, the dataset as its input with its
+``content_hash`` as digest, the report) and one nested run per method (parameters, metrics,
+figures, model files).
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+import shutil
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.errors import ContactBenchError
+from contactbench.methods import Method, Settings, resolve_methods
+
+__all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "EFFICIENCY_POINTS", "MIN_AMBIGUOUS",
+           "MIN_AMBIGUOUS_EPISODES", "METRIC_NAMES"]
+
+EFFICIENCY_POINTS = (0.1, 0.3, 1.0)   # shares of the training episodes for the data-efficiency curve
+MIN_AMBIGUOUS = 500
+MIN_AMBIGUOUS_EPISODES = 10
+METRIC_NAMES = ("accuracy", "contact_accuracy", "macro_f1", "ece", "ambiguity_resolution_accuracy",
+                "ambiguous_fraction", "ambiguous_count", "other_fraction", "outside_fraction", "latency_us",
+                "latency_single_us", "train_seconds")
+ANALYTIC_METRICS = ("soundness", "unique_rate", "mean_candidates", "empty_rate")
+
+
+@dataclass
+class ScoredRows:
+    """The rows of one split that take part, and the counts of those that do not."""
+
+    X: np.ndarray
+    y: np.ndarray
+    episode: np.ndarray
+    n_total: int
+    n_other: int
+    n_outside: int
+
+    def __len__(self) -> int:
+        return len(self.y)
+
+
+def scored_rows(frame, task) -> ScoredRows:
+    """Rows of a frame with a catalogue label and a sensed pose inside the workspace."""
+    from contactbench.datasets.store import SENSED
+
+    X = frame[list(SENSED)].to_numpy(dtype=np.float64)
+    y = frame["state"].to_numpy(dtype=object)
+    e = frame["episode"].to_numpy()
+    labelled = np.isin(y, task.state_order)
+    inside = task.workspace.contains(X[:, :3])
+    keep = labelled & inside
+    return ScoredRows(X[keep], y[keep], e[keep], len(y), int((~labelled).sum()), int((labelled & ~inside).sum()))
+
+
+@dataclass
+class Comparison:
+    """What :func:`compare` produced: per-method metrics, the paths written, the MLflow runs."""
+
+    out: Path
+    results: dict
+    parent_run_id: str | None = None
+    run_ids: dict = field(default_factory=dict)
+    tracking_uri: str | None = None
+
+    @property
+    def report(self) -> Path:
+        return self.out / "report.md"
+
+
+def _fit_kwargs(model, method: Method, part: ScoredRows, val: ScoredRows | None) -> dict:
+    """``episode=`` for history methods and ``eval_set=`` where the model's fit takes it."""
+    kw = {}
+    if method.history:
+        kw["episode"] = part.episode
+    inner = getattr(model, "learned", model)
+    if val is not None and len(val) and "eval_set" in inspect.signature(inner.fit).parameters:
+        kw["eval_set"] = (val.X, val.y, val.episode) if "episode" in inspect.signature(inner.fit).parameters \
+            else (val.X, val.y)
+    return kw
+
+
+def _predict(model, method: Method, rows: ScoredRows) -> tuple[np.ndarray, np.ndarray, float]:
+    kw = {"episode": rows.episode} if method.history else {}
+    t0 = time.perf_counter()
+    proba = model.predict_proba(rows.X, **kw)
+    seconds = time.perf_counter() - t0
+    pred = np.asarray(model.classes_, dtype=object)[np.argmax(proba, axis=1)]
+    return pred, proba, seconds
+
+
+def _single_latency(model, method: Method, x: np.ndarray, repeats: int = 20) -> float:
+    kw = {"episode": np.zeros(1, dtype=np.int64)} if method.history else {}
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        model.predict_proba(x[None, :], **kw)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e6)
+
+
+def _candidates_of(model):
+    """The analytic candidates behind an analytic method (a filter's inner classifier's)."""
+    inner = getattr(model, "classifier_", model)
+    return inner.candidates
+
+
+def _score(model, method: Method, rows: ScoredRows, ambiguous: np.ndarray, states, seed: int,
+           n_boot: int) -> tuple[dict, np.ndarray, np.ndarray]:
+    from contactbench.metrics import candidate_summary, prediction_metrics
+
+    pred, proba, seconds = _predict(model, method, rows)
+    m = prediction_metrics(rows.y, pred, proba, states, rows.episode, ambiguous, seed=seed, n_boot=n_boot)
+    m["latency_us"] = seconds / max(len(rows), 1) * 1e6
+    if method.analytic:
+        m.update(candidate_summary(_candidates_of(model)(rows.X), rows.y, states))
+    return m, pred, proba
+
+
+def _subset_episodes(part: ScoredRows, share: float, seed: int) -> ScoredRows:
+    eps = np.unique(part.episode)
+    rng = np.random.default_rng(seed)
+    k = max(1, int(round(share * len(eps))))
+    pick = np.sort(rng.permutation(eps)[:k])
+    m = np.isin(part.episode, pick)
+    return ScoredRows(part.X[m], part.y[m], part.episode[m], int(m.sum()), 0, 0)
+
+
+def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, out: str | Path = "comparison",
+            tracking_uri: str | None = None, experiment: str = "contactbench", settings: Settings | None = None,
+            efficiency: tuple[float, ...] | None = EFFICIENCY_POINTS, efficiency_methods=None,
+            store_folder: str | Path | None = None, n_boot: int = 1000, progress: bool = True,
+            log=print) -> Comparison:
+    """Train, tune and score ``methods`` on dataset ``data`` (see the module docstring).
+
+    ``efficiency``: shares of the training episodes for the data-efficiency curve (None: no
+    curve), run for ``efficiency_methods`` (default: every learned and hybrid method).
+    ``store_folder``: where the default sqlite store goes (default: the working folder).
+    """
+    from contactbench import __version__
+    from contactbench.analytic import AnalyticClassifier
+    from contactbench.datasets import load
+    from contactbench.learned.persistence import save_model
+    from contactbench.report import write_report
+
+    settings = settings or Settings()
+    chosen = resolve_methods(methods)
+    ds = load(data)
+    ood_ds = load(ood) if ood is not None else None
+    task = ds.task
+    states = task.state_order
+    out = Path(out)
+    stage = out.parent / f".{out.name}.partial-{os.getpid()}"
+    if stage.exists():
+        shutil.rmtree(stage)
+    stage.mkdir(parents=True)
+
+    parts = {s: scored_rows(ds.rows(s), task) for s in ("train", "val", "test")}
+    for s in ("train", "test"):
+        if not len(parts[s]):
+            raise ContactBenchError(f"dataset {ds.path}: the {s!r} split has no rows to {'train' if s == 'train' else 'score'} "
+                                    "(every row is other, outside, or the split is empty); generate more episodes")
+    train, val, test = parts["train"], parts["val"], parts["test"]
+    missing = sorted(set(test.y) - set(train.y))
+    if missing:
+        warnings.warn(f"states in the test split never seen in training: {', '.join(missing)}", stacklevel=2)
+    reference = AnalyticClassifier(task).fit(train.X, train.y)
+    t0 = time.perf_counter()
+    amb_test = reference.candidates(test.X).sum(axis=1) > 1
+    n_amb_eps = len(np.unique(test.episode[amb_test]))
+    meaningful = amb_test.sum() >= MIN_AMBIGUOUS and n_amb_eps >= MIN_AMBIGUOUS_EPISODES
+    if not meaningful:
+        warnings.warn(f"only {int(amb_test.sum())} ambiguous test samples from {n_amb_eps} episodes (fewer than "
+                      f"{MIN_AMBIGUOUS} from {MIN_AMBIGUOUS_EPISODES}): ambiguity-resolution accuracy is not "
+                      "meaningful", stacklevel=2)
+    ood_rows = amb_ood = None
+    if ood_ds is not None:
+        ood_rows = scored_rows(ood_ds.frame, task)
+        if not len(ood_rows):
+            raise ContactBenchError(f"dataset {ood_ds.path}: no row to score (none has a state of the training task)")
+        amb_ood = reference.candidates(ood_rows.X).sum(axis=1) > 1
+    log(f"rows: train {len(train)}, val {len(val)}, test {len(test)} ({int(amb_test.sum())} ambiguous from "
+        f"{n_amb_eps} episodes){'' if ood_rows is None else f', ood {len(ood_rows)}'} "
+        f"[{time.perf_counter() - t0:.1f} s]")
+
+    split_counts = {"other_fraction": test.n_other / max(test.n_total, 1),
+                    "outside_fraction": test.n_outside / max(test.n_total, 1)}
+    results: dict = {"dataset": str(ds.path), "content_hash": ds.content_hash, "task": task.name,
+                     "task_sha256": task.sha256, "version": __version__, "settings": settings.as_params(),
+                     "rows": {s: len(p) for s, p in parts.items()}, "ambiguous_count": int(amb_test.sum()),
+                     "ambiguous_episodes": n_amb_eps, "ambiguity_meaningful": bool(meaningful),
+                     "unseen_test_states": missing, "methods": {},
+                     "ood": None if ood_ds is None else {"dataset": str(ood_ds.path), "content_hash": ood_ds.content_hash,
+                                                         "rows": len(ood_rows), "deviations": ood_ds.meta["deviations"]}}
+    models_dir = stage / "models"
+    for method in chosen:
+        t0 = time.perf_counter()
+        model = method.build(task, settings)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", category=UserWarning)
+            model.fit(train.X, train.y, **_fit_kwargs(model, method, train, val))
+        train_seconds = time.perf_counter() - t0
+        m, pred, proba = _score(model, method, test, amb_test, states, settings.seed, n_boot)
+        m.update(split_counts)
+        m["train_seconds"] = train_seconds
+        m["latency_single_us"] = _single_latency(model, method, test.X[0])
+        entry = {"kind": method.kind, "description": method.description, "metrics": m,
+                 "params": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
+                            for k, v in _flat_params(model).items()},
+                 "recall": _recall(test.y, pred, states), "confusion_labels": _labels(test.y, pred, states)}
+        entry["confusion"] = _confusion(test.y, pred, entry["confusion_labels"])
+        entry["pair_accuracy"] = _pair_accuracy(reference, test, amb_test, pred)
+        if ood_rows is not None:
+            om, _, _ = _score(model, method, ood_rows, amb_ood, states, settings.seed, n_boot)
+            om["other_fraction"] = ood_rows.n_other / max(ood_rows.n_total, 1)
+            om["outside_fraction"] = ood_rows.n_outside / max(ood_rows.n_total, 1)
+            entry["metrics"].update({f"ood_{k}": v for k, v in om.items()})
+        entry["model"] = str(save_model(model, models_dir / method.name).relative_to(stage))
+        results["methods"][method.name] = entry
+        log(f"{method.name:<16} accuracy {m['accuracy']:.3f}  ambiguity-resolution "
+            f"{m['ambiguity_resolution_accuracy']:.3f}  train {train_seconds:6.1f} s")
+
+    results["efficiency"] = _efficiency(chosen, efficiency, efficiency_methods, task, settings, train, val, test,
+                                        amb_test, results, log)
+    (stage / "results.json").write_text(json.dumps(results, indent=1, default=_json_default))
+    write_report(stage, results)
+    # the finished folder replaces the old one in one step, so nothing half-written looks complete
+    if out.exists():
+        shutil.rmtree(out)
+    stage.rename(out)
+    comparison = Comparison(out, results)
+    _log_mlflow(comparison, ds, experiment, tracking_uri, store_folder, log)
+    return comparison
+
+
+def _efficiency(chosen, points, which, task, settings, train, val, test, amb_test, results, log) -> dict:
+    """Accuracy and ambiguity-resolution accuracy against the number of training episodes."""
+    if not points:
+        return {}
+    names = [m.name for m in chosen if m.kind != "analytic"] if which is None else list(which)
+    curve: dict = {"points": [], "methods": {}}
+    n_eps = len(np.unique(train.episode))
+    for share in points:
+        sub = _subset_episodes(train, share, settings.seed)
+        curve["points"].append(int(len(np.unique(sub.episode))))
+    for method in chosen:
+        m = results["methods"][method.name]["metrics"]
+        if method.analytic or method.name not in names:
+            curve["methods"][method.name] = {"flat": True, "accuracy": m["accuracy"],
+                                             "ambiguity_resolution_accuracy": m["ambiguity_resolution_accuracy"]}
+            continue
+        accs, aras = [], []
+        for share, k in zip(points, curve["points"]):
+            if k >= n_eps:  # all the episodes: the full run's numbers
+                accs.append(m["accuracy"])
+                aras.append(m["ambiguity_resolution_accuracy"])
+                continue
+            sub = _subset_episodes(train, share, settings.seed)
+            model = method.build(task, settings)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                model.fit(sub.X, sub.y, **_fit_kwargs(model, method, sub, val))
+            pred, _, _ = _predict(model, method, test)
+            right = pred == test.y
+            accs.append(float(right.mean()))
+            aras.append(float(right[amb_test].mean()) if amb_test.any() else float("nan"))
+        curve["methods"][method.name] = {"flat": False, "accuracy": accs, "ambiguity_resolution_accuracy": aras}
+        log(f"data efficiency {method.name:<16} " + ", ".join(f"{k} ep: {a:.3f}" for k, a in zip(curve["points"], accs)))
+    return curve
+
+
+def _flat_params(model) -> dict:
+    try:
+        params = model.get_params(deep=True)
+    except Exception:  # pragma: no cover
+        return {}
+    from contactbench.task import Task
+
+    return {k: (v.name if isinstance(v, Task) else v) for k, v in params.items()
+            if not hasattr(v, "get_params")}
+
+
+def _recall(y, pred, states) -> dict:
+    from contactbench.metrics import per_state_recall
+
+    return per_state_recall(y, pred, states)
+
+
+def _labels(y, pred, states) -> list[str]:
+    present = set(y) | set(pred)
+    return [s for s in states if s in present]
+
+
+def _confusion(y, pred, labels) -> list[list[int]]:
+    from contactbench.metrics import confusion
+
+    return confusion(y, pred, labels).tolist()
+
+
+def _pair_accuracy(reference, test: ScoredRows, amb: np.ndarray, pred) -> dict:
+    """Accuracy on the most frequent ambiguous candidate sets (where the ambiguity lies)."""
+    cand = reference.candidates(test.X[amb])
+    names = np.asarray(reference.classes_, dtype=object)
+    keys = ["|".join(names[row]) for row in cand]
+    out = {}
+    uniq, counts = np.unique(keys, return_counts=True) if keys else (np.array([]), np.array([]))
+    for k in uniq[np.argsort(-counts)][:8]:
+        m = np.array([kk == k for kk in keys])
+        out[str(k)] = {"count": int(m.sum()), "accuracy": float(np.mean(pred[amb][m] == test.y[amb][m]))}
+    return out
+
+
+def _json_default(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def _log_mlflow(comparison: Comparison, ds, experiment: str, tracking_uri, store_folder, log) -> None:
+    """Log the finished comparison to MLflow (see the module docstring)."""
+    import mlflow
+
+    from contactbench.tracking import open_store
+
+    t0 = time.perf_counter()
+    store = open_store(experiment, tracking_uri, store_folder)
+    res = comparison.results
+    out = comparison.out
+    with warnings.catch_warnings():  # schema hints about integer columns and source kinds
+        warnings.simplefilter("ignore")
+        # MLflow caps a digest at 36 characters: the content_hash's first 36 (the whole is a parameter)
+        dataset = mlflow.data.from_pandas(ds.frame, source=str(Path(ds.path).resolve()), targets="state",
+                                          name=f"{ds.task.name}-{ds.meta['episodes']}ep",
+                                          digest=ds.content_hash[:36])
+    with mlflow.start_run(run_name=f"compare {Path(ds.path).name}") as parent, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mlflow.log_params({"content_hash": ds.content_hash, "task": ds.task.name, "task_sha256": ds.task.sha256,
+                           "split": "train/val/test by episode (dataset)", "dataset_seed": ds.meta["seed"],
+                           "episodes": ds.meta["episodes"], "deviations": ds.meta["deviations"],
+                           "version": res["version"], "methods": ",".join(res["methods"]),
+                           **{f"settings.{k}": v for k, v in res["settings"].items()}})
+        if res["ood"]:
+            mlflow.log_params({"ood_content_hash": res["ood"]["content_hash"],
+                               "ood_deviations": res["ood"]["deviations"]})
+        mlflow.log_input(dataset, context="training")
+        mlflow.log_metrics({"ambiguous_count": res["ambiguous_count"], "ambiguous_episodes": res["ambiguous_episodes"]})
+        for f in sorted(out.iterdir()):
+            if f.is_file():
+                mlflow.log_artifact(str(f), artifact_path="report")
+        for name, entry in res["methods"].items():
+            with mlflow.start_run(run_name=name, nested=True) as child:
+                mlflow.log_params({"method": name, "kind": entry["kind"],
+                                   **{k: v for k, v in list(entry["params"].items())[:90]}})
+                mlflow.log_metrics({k: float(v) for k, v in entry["metrics"].items() if np.isfinite(v)})
+                mlflow.log_dict({"recall": entry["recall"], "labels": entry["confusion_labels"],
+                                 "confusion": entry["confusion"], "pair_accuracy": entry["pair_accuracy"]},
+                                "per_state.json")
+                figure = out / f"confusion-{name}.png"
+                if figure.exists():
+                    mlflow.log_artifact(str(figure), artifact_path="figures")
+                model_path = out / entry["model"]
+                if model_path.is_dir():
+                    mlflow.log_artifacts(str(model_path), artifact_path="model")
+                else:
+                    mlflow.log_artifact(str(model_path), artifact_path="model")
+                comparison.run_ids[name] = child.info.run_id
+        comparison.parent_run_id = parent.info.run_id
+    comparison.tracking_uri = store.tracking_uri
+    log(f"logged to MLflow {store.tracking_uri} (experiment {experiment!r}) [{time.perf_counter() - t0:.1f} s]")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit("use `contactbench compare`")

@@ -161,10 +161,15 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     from contactbench.learned.persistence import save_model
     from contactbench.report import write_report
 
+    from contactbench.tracking import open_store
+
     settings = settings or Settings()
     chosen = resolve_methods(methods)
     ds = load(data)
     ood_ds = load(ood) if ood is not None else None
+    # the store first (its sqlite migrations once, before any other work): an unusable one
+    # fails here, before anything is trained or written
+    store = open_store(experiment, tracking_uri, store_folder)
     task = ds.task
     states = task.state_order
     out = Path(out)
@@ -247,7 +252,7 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
         shutil.rmtree(out)
     stage.rename(out)
     comparison = Comparison(out, results)
-    _log_mlflow(comparison, ds, experiment, tracking_uri, store_folder, log)
+    _log_mlflow(comparison, ds, store, log)
     return comparison
 
 
@@ -338,14 +343,13 @@ def _json_default(o):
     return str(o)
 
 
-def _log_mlflow(comparison: Comparison, ds, experiment: str, tracking_uri, store_folder, log) -> None:
+def _log_mlflow(comparison: Comparison, ds, store, log) -> None:
     """Log the finished comparison to MLflow (see the module docstring)."""
     import mlflow
 
-    from contactbench.tracking import open_store
-
     t0 = time.perf_counter()
-    store = open_store(experiment, tracking_uri, store_folder)
+    mlflow.set_tracking_uri(store.tracking_uri)
+    mlflow.set_experiment(experiment_id=store.experiment_id)
     res = comparison.results
     out = comparison.out
     with warnings.catch_warnings():  # schema hints about integer columns and source kinds
@@ -388,7 +392,7 @@ def _log_mlflow(comparison: Comparison, ds, experiment: str, tracking_uri, store
                 comparison.run_ids[name] = child.info.run_id
         comparison.parent_run_id = parent.info.run_id
     comparison.tracking_uri = store.tracking_uri
-    log(f"logged to MLflow {store.tracking_uri} (experiment {experiment!r}) [{time.perf_counter() - t0:.1f} s]")
+    log(f"logged to MLflow {store.tracking_uri} (experiment {store.experiment!r}) [{time.perf_counter() - t0:.1f} s]")
 
 
 if __name__ == "__main__":  # pragma: no cover

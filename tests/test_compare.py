@@ -1,0 +1,91 @@
+"""The comparison: same rows for every method, MLflow runs, the report, errors."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from contactbench.cli.main import main
+from contactbench.compare import ANALYTIC_METRICS, METRIC_NAMES, compare
+from contactbench.datasets import DatasetError, generate
+from contactbench.errors import ContactBenchError
+from contactbench.methods import DEFAULT_METHODS, METHODS, Settings
+
+TINY = Settings(svm_max_train=600, hgb_max_iter=30, mlp_hidden=(32,), mlp_epochs=10, gru_window=4, gru_hidden=16,
+                gru_epochs=4)
+
+
+@pytest.fixture(scope="module")
+def run(tiny_dataset, tmp_path_factory):
+    import mlflow
+
+    base = tmp_path_factory.mktemp("cmp")
+    ood = generate(base / "ood", 3, seed=9, deviations="per-vertex", progress=False)
+    uri = f"sqlite:///{base / 'mlflow.db'}"
+    with pytest.warns(UserWarning):   # too few ambiguous samples in a tiny dataset: said, not hidden
+        c = compare(tiny_dataset.path, ood=ood.path, out=base / "report", tracking_uri=uri, experiment="t",
+                    settings=TINY, efficiency=(0.5, 1.0), n_boot=100, log=lambda *_: None)
+    yield c, uri
+    mlflow.set_tracking_uri(None)
+
+
+def test_one_parent_run_with_a_nested_run_per_method(run):
+    from mlflow.tracking import MlflowClient
+
+    c, uri = run
+    client = MlflowClient(tracking_uri=uri)
+    parent = client.get_run(c.parent_run_id)
+    assert parent.data.params["content_hash"] == c.results["content_hash"]
+    inputs = parent.inputs.dataset_inputs
+    assert len(inputs) == 1 and inputs[0].dataset.digest == c.results["content_hash"][:36]
+    children = client.search_runs([parent.info.experiment_id],
+                                  filter_string=f"tags.mlflow.parentRunId = '{c.parent_run_id}'")
+    assert sorted(r.data.tags["mlflow.runName"] for r in children) == sorted(DEFAULT_METHODS)
+    for r in children:
+        name = r.data.tags["mlflow.runName"]
+        expected = set(METRIC_NAMES) | {"accuracy_lo", "accuracy_hi"} | {f"ood_{m}" for m in ("accuracy",)}
+        if METHODS[name].analytic:
+            expected |= set(ANALYTIC_METRICS)
+        assert expected <= set(r.data.metrics), (name, expected - set(r.data.metrics))
+        # the report's numbers are the logged ones
+        logged = r.data.metrics
+        mine = c.results["methods"][name]["metrics"]
+        for k, v in mine.items():
+            if np.isfinite(v):
+                assert logged[k] == pytest.approx(v, rel=1e-12, abs=1e-12), (name, k)
+        arts = {a.path for a in client.list_artifacts(r.info.run_id)}
+        assert {"model", "per_state.json", "figures"} <= arts
+
+
+def test_report_and_results_agree(run):
+    c, _ = run
+    results = json.loads((c.out / "results.json").read_text())
+    report = c.report.read_text()
+    for name, e in results["methods"].items():
+        m = e["metrics"]
+        assert f"| `{name}` | {m['accuracy']:.3f} [{m['accuracy_lo']:.3f}, {m['accuracy_hi']:.3f}]" in report
+    for fig in ("accuracy.png", "efficiency.png", f"confusion-{DEFAULT_METHODS[0]}.png"):
+        assert (c.out / fig).stat().st_size > 5_000
+    assert "Where the ambiguity lies" in report and "not meaningful" in report
+    assert not list(c.out.parent.glob(".report.partial-*"))
+    # every method scored the same rows
+    assert len({e["metrics"]["ambiguous_count"] for e in results["methods"].values()}) == 1
+    eff = results["efficiency"]
+    assert eff["methods"]["analytic"]["flat"] and len(eff["methods"]["mlp"]["accuracy"]) == 2
+
+
+def test_errors_are_clear(tiny_dataset, tmp_path, capsys):
+    with pytest.raises(ContactBenchError, match="unknown method 'svn'.*did you mean 'svm'"):
+        compare(tiny_dataset.path, methods="svn", out=tmp_path / "x", tracking_uri=f"sqlite:///{tmp_path}/m.db")
+    with pytest.raises(DatasetError, match="no dataset"):
+        compare(tmp_path / "missing", out=tmp_path / "x", tracking_uri=f"sqlite:///{tmp_path}/m.db")
+    t0 = time.perf_counter()
+    with pytest.raises(ContactBenchError, match="tracking store 'http://127.0.0.1:9' cannot be used"):
+        compare(tiny_dataset.path, methods="analytic", out=tmp_path / "y", tracking_uri="http://127.0.0.1:9")
+    assert time.perf_counter() - t0 < 60
+    assert not (tmp_path / "y").exists()          # nothing was written for a failed run
+    assert main(["compare", "--data", str(tiny_dataset.path), "--methods", "nope"]) == 2
+    assert "Known: analytic-config" in capsys.readouterr().err

@@ -231,26 +231,50 @@ class ForceDomains:
 @lru_cache(maxsize=None)
 def _pairs(m: int) -> tuple[NDArray, NDArray]:
     """Index pairs ``i < j`` of ``m`` edge directions."""
-    return tuple(np.array(list(combinations(range(m), 2))).T)
+    return tuple(np.array(list(combinations(range(m), 2))).reshape(-1, 2).T)
 
 
 def in_cone_plus_box(w: NDArray, G: NDArray, box: NDArray, tol: float = 1e-12) -> NDArray[np.bool_]:
     """Whether points ``w (N, 3)`` lie in ``cone(G[i]) ⊕ box`` (``G (N, n, 3)``, box half-widths ``(3,)``).
 
     The H-form of the Minkowski sum: every facet normal is orthogonal to two edge directions
-    (generators or box axes), and a normal ``a`` bounds the sum by ``a·w <= h_box(a)`` exactly
-    when it is in the cone's polar (``a·g <= 0`` for every generator).
+    (generators or box axes), and a normal ``±a`` bounds the sum by ``±a·w <= h_box(a)``
+    exactly when it is in the cone's polar (``±a·g <= 0`` for every generator). The three
+    families are formed with what they share: for ``a = g_i × g_j`` the polar test needs the
+    triple products ``(g_i × g_j)·g_k``; for ``a = g_i × e_m`` it is ``−(g_i × g_k)_m``, read
+    from the same cross products; for ``a = ±e_r`` it is the generators' signs. Each ``a`` is
+    tested with both signs from one set of dot products.
     """
-    n = G.shape[1]
-    E = np.concatenate([G, np.broadcast_to(np.eye(3), (len(G), 3, 3))], axis=1)
-    i, j = _pairs(n + 3)
-    A = np.cross(E[:, i], E[:, j])
-    A = np.concatenate([A, -A], axis=1)                                        # (N, 2P, 3)
-    na = np.sqrt(np.einsum("npk,npk->np", A, A))
-    ng = np.sqrt(np.einsum("ngk,ngk->ng", G, G))                               # (N, n)
-    dots = np.matmul(A, G.transpose(0, 2, 1))                                  # (N, 2P, n)
-    polar = np.all(dots <= tol * na[..., None] * ng[:, None, :], axis=-1)
-    bound = np.abs(A) @ box
-    aw = np.matmul(A, w[:, :, None])[..., 0]
-    viol = aw > bound + tol * na * (1 + np.linalg.norm(w, axis=-1))[:, None]
-    return ~np.any(polar & viol & (na > 1e-12), axis=1)
+    N, n, _ = G.shape
+    gn = np.sqrt(np.einsum("ngk,ngk->ng", G, G))                             # (N, n)
+    wn = 1.0 + np.sqrt(np.einsum("nk,nk->n", w, w))                          # (N,)
+    bad = np.zeros(N, dtype=bool)
+    # (1) a = g_i × g_j
+    i, j = _pairs(n)
+    C = np.cross(G[:, i], G[:, j])                                           # (N, P, 3)
+    cn = np.sqrt(np.einsum("npk,npk->np", C, C))
+    T = np.matmul(C, G.transpose(0, 2, 1))                                   # (N, P, n)
+    slack = tol * cn[..., None] * gn[:, None, :]
+    pos, neg = np.all(T <= slack, axis=-1), np.all(T >= -slack, axis=-1)
+    aw = np.einsum("npk,nk->np", C, w)
+    bound = np.abs(C) @ box + tol * cn * wn[:, None]
+    bad |= np.any((cn > 1e-12) & ((pos & (aw > bound)) | (neg & (-aw > bound))), axis=1)
+    # (2) a = g_i × e_m: a·g_k = −(g_i × g_k)_m, a·w = (w × g_i)_m, |a| = sqrt(|g_i|² − g_im²)
+    am = np.sqrt(np.maximum(gn[..., None] ** 2 - G ** 2, 0.0))               # (N, n, 3)
+    D = np.zeros((N, n, n, 3))
+    D[:, i, j] = -C
+    D[:, j, i] = C
+    slack2 = tol * am[:, :, None, :] * gn[:, None, :, None]
+    pos2, neg2 = np.all(D <= slack2, axis=2), np.all(D >= -slack2, axis=2)   # (N, n, 3)
+    wg = np.cross(w[:, None, :], G)
+    ga = np.abs(G)
+    b2 = np.stack([ga[..., 2] * box[1] + ga[..., 1] * box[2],
+                   ga[..., 2] * box[0] + ga[..., 0] * box[2],
+                   ga[..., 1] * box[0] + ga[..., 0] * box[1]], -1) + tol * am * wn[:, None, None]
+    bad |= np.any((am > 1e-12) & ((pos2 & (wg > b2)) | (neg2 & (-wg > b2))), axis=(1, 2))
+    # (3) a = ±e_r
+    slack3 = tol * gn[..., None]
+    pos3, neg3 = np.all(G <= slack3, axis=1), np.all(G >= -slack3, axis=1)  # (N, 3)
+    b3 = box[None, :] + tol * wn[:, None]
+    bad |= np.any((pos3 & (w > b3)) | (neg3 & (-w > b3)), axis=1)
+    return ~bad

@@ -227,9 +227,10 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
         m.update(split_counts)
         m["train_seconds"] = train_seconds
         m["latency_single_us"] = _single_latency(model, method, test.X[0])
-        entry = {"kind": method.kind, "description": method.description, "metrics": m,
-                 "params": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
-                            for k, v in _flat_params(model).items()},
+        params = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
+                  for k, v in _flat_params(model).items()}
+        params.update(_fitted_facts(model))
+        entry = {"kind": method.kind, "description": method.description, "metrics": m, "params": params,
                  "recall": _recall(test.y, pred, states), "confusion_labels": _labels(test.y, pred, states)}
         entry["confusion"] = _confusion(test.y, pred, entry["confusion_labels"])
         entry["pair_accuracy"] = _pair_accuracy(reference, test, amb_test, pred)
@@ -301,6 +302,19 @@ def _flat_params(model) -> dict:
 
     return {k: (v.name if isinstance(v, Task) else v) for k, v in params.items()
             if not hasattr(v, "get_params")}
+
+
+def _fitted_facts(model) -> dict:
+    """What fitting chose: the SVM's strategy and rows, the neural models' epochs."""
+    inner = getattr(model, "learned_", getattr(model, "classifier_", model))
+    facts = {}
+    for attr in ("strategy_", "n_train_", "n_iter_"):
+        if hasattr(inner, attr):
+            facts[f"fitted.{attr.rstrip('_')}"] = getattr(inner, attr)
+    history = getattr(inner, "history_", None)
+    if history:
+        facts["fitted.best_epoch"] = history["best_epoch"]
+    return facts
 
 
 def _recall(y, pred, states) -> dict:

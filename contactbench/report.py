@@ -185,12 +185,13 @@ def write_report(out: Path, results: dict) -> Path:
                   "The most frequent candidate sets of the default analytic classifier on the ambiguous test "
                   "samples, and each method's accuracy on them:", ""]
         sets = list(first["pair_accuracy"])
-        lines += ["| candidate set | samples | " + " | ".join(f"`{n}`" for n in methods) + " |",
-                  "|---|---|" + "---|" * len(methods)]
+        lines += ["| candidate set | samples | best | " + " | ".join(f"`{n}`" for n in methods) + " |",
+                  "|---|---|---|" + "---|" * len(methods)]
         for s in sets:
             count = first["pair_accuracy"][s]["count"]
             accs = [_fmt(methods[n]["pair_accuracy"].get(s, {}).get("accuracy")) for n in methods]
-            lines.append(f"| {s.replace('|', ', ')} | {count} | " + " | ".join(accs) + " |")
+            best = max(methods, key=lambda n: methods[n]["pair_accuracy"].get(s, {}).get("accuracy", -1.0))
+            lines.append(f"| {s.replace('|', ', ')} | {count} | `{best}` | " + " | ".join(accs) + " |")
         lines.append("")
     if eff:
         lines += ["## Data efficiency", "", f"Training episodes: {results['efficiency']['points']}; "

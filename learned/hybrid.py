@@ -69,7 +69,10 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
         cand = self.analytic_.candidates(X)
         if self.mode == "bits":
             return self.learned_.predict_proba(np.column_stack([X[:, :6], cand.astype(float)]), **predict_params)
-        p = self.learned_.predict_proba(X, **predict_params)
+        return self._gate(self.learned_.predict_proba(X, **predict_params), cand, X)
+
+    def _gate(self, p: NDArray, cand: NDArray, X: NDArray) -> NDArray[np.float64]:
+        """The learned probabilities ``p`` restricted to the candidates (see the module docstring)."""
         q = p * cand
         mass = q.sum(axis=1)
         empty = ~cand.any(axis=1)
@@ -81,5 +84,32 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
         mass[empty] = p[empty].sum(axis=1)
         return q / mass[:, None]
 
+    def stream(self) -> "HybridStream":
+        """An online hybrid: the learned model's stream gated sample by sample."""
+        return HybridStream(self)
+
     def predict(self, X: ArrayLike, **predict_params) -> NDArray:
         return self.classes_[np.argmax(self.predict_proba(X, **predict_params), axis=1)]
+
+
+class HybridStream:
+    """``update(x) -> (state, probabilities)`` per sample; ``reset()`` at a new episode."""
+
+    def __init__(self, model: HybridClassifier):
+        from contactbench.learned.streaming import stream
+
+        self.model = model
+        self.inner = stream(model.learned_)
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
+        x = np.asarray(x, dtype=float).reshape(1, -1)
+        cand = self.model.analytic_.candidates(x)
+        if self.model.mode == "bits":
+            _, p = self.inner.update(np.r_[x[0, :6], cand[0].astype(float)])
+        else:
+            _, p = self.inner.update(x[0])
+            p = self.model._gate(p[None, :], cand, x)[0]
+        return self.model.classes_[int(np.argmax(p))], p

@@ -175,10 +175,13 @@ def test_hmm_on_a_hand_made_chain(paper):
 def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
     X, _, e = tiny_splits["test"]
     first = e == e[0]
-    for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep"):
+    from contactbench.learned.streaming import stream as stream_of
+
+    for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep", "hybrid-gru", "hybrid-mlp",
+                 "hybrid-mlp-bits", "svm"):
         model = fitted[name]
-        batch = model.predict_proba(X[first], episode=e[first])
-        stream = model.stream()
+        batch = model.predict_proba(X[first], **_kw(name, e[first]))
+        stream = stream_of(model)
         online = np.array([stream.update(x)[1] for x in X[first]])
         np.testing.assert_allclose(online, batch, rtol=1e-5, atol=1e-6, err_msg=name)
         stream.reset()

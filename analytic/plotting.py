@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.geometry import peg_vertices_world, rotate
+from contactbench.plotting import save_figure
 from contactbench.task import Task
 
 from contactbench.analytic.domains import ConfigurationDomains
@@ -272,9 +273,4 @@ def plot_domains(task: Task, X: NDArray, states: list[str], out: str | Path, *, 
     fig.suptitle(f"task {task.name!r}, contact={contact}, block={block}: sample x={X[0]:.4f} m, y={X[1]:.4f} m, "
                  f"φ={np.degrees(X[2]):.1f}°, f=({X[3]:.2f}, {X[4]:.2f}) N, τ={X[5]:.3f} N·m   "
                  "(dual regions: τ>0 filled, τ<0 hatched)", fontsize=10)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, tight=True)

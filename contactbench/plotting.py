@@ -12,7 +12,7 @@ from contactbench.geometry import peg_frame, rotate
 if TYPE_CHECKING:  # pragma: no cover
     from contactbench.task import Task
 
-__all__ = ["plot_task"]
+__all__ = ["plot_task", "save_figure"]
 
 
 def _label_polygon(ax, xy: np.ndarray, vnames, enames, passive, color: str, off: float) -> None:
@@ -104,8 +104,17 @@ def plot_task(task: "Task", out: str | Path, *, pose: np.ndarray | None = None) 
         ax.spines[sp].set_visible(False)
     ax.set_title(f"(b) G-Nom: {len(states)} states, {len(graph.edges)} arcs "
                  "(red: named states)", fontsize=10)
+    return save_figure(fig, out, dpi=130)
+
+
+def save_figure(fig, out: str | Path, *, dpi: int = 110, tight: bool = False) -> Path:
+    """Write a matplotlib figure as a PNG (its folder created), close it, return the path."""
+    import matplotlib.pyplot as plt
+
+    if tight:
+        fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=130)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out

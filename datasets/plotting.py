@@ -8,6 +8,7 @@ import numpy as np
 
 from contactbench.catalogue import Geometry
 from contactbench.geometry import peg_vertices_world
+from contactbench.plotting import save_figure
 
 __all__ = ["plot_episode"]
 
@@ -73,9 +74,4 @@ def plot_episode(ds, episode: int, out: str | Path, *, outlines: int = 8) -> Pat
     ax3.legend(lines, [ln.get_label() for ln in lines], fontsize=8, loc="upper left")
     ax3.set_title("sensed wrench (gripper frame)", fontsize=10)
     ax3.grid(alpha=0.3)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, tight=True)

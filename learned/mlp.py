@@ -48,6 +48,18 @@ class _Neural(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
         index = {c: i for i, c in enumerate(self.classes_)}
         return np.array([index.get(v, -1) for v in y_val], dtype=np.int64)
 
+    def _fit_module(self, build, codes: NDArray, inputs: NDArray, targets: NDArray, val_inputs: NDArray,
+                    val_targets: NDArray) -> "_Neural":
+        """Build the network (seeded: the initial weights too) and train it with early stopping."""
+        self.seen_ = np.isin(np.arange(len(self.classes_)), codes)
+        seeded(self.random_state)
+        self.module_ = build()
+        self.history_ = train(self.module_, inputs, targets, val_inputs, val_targets, n_classes=len(self.classes_),
+                              epochs=self.epochs, batch_size=self.batch_size, lr=self.lr,
+                              weight_decay=self.weight_decay, patience=self.patience, seed=self.random_state)
+        self.n_iter_ = self.history_["epochs_run"]
+        return self
+
     def _proba_from_logits(self, logits) -> NDArray[np.float64]:
         import torch
 
@@ -88,14 +100,8 @@ class MLPClassifier(_Neural):
         else:
             tr, va = holdout(codes, self.validation_fraction, self.random_state)
             Ft, ct, Fv, cv = F[tr], codes[tr], F[va], codes[va]
-        self.seen_ = np.isin(np.arange(len(self.classes_)), codes)
-        seeded(self.random_state)  # the initial weights too
-        self.module_ = _mlp(F.shape[1], tuple(self.hidden), len(self.classes_))
-        self.history_ = train(self.module_, Ft, ct, Fv, cv, n_classes=len(self.classes_), epochs=self.epochs,
-                              batch_size=self.batch_size, lr=self.lr, weight_decay=self.weight_decay,
-                              patience=self.patience, seed=self.random_state)
-        self.n_iter_ = self.history_["epochs_run"]
-        return self
+        return self._fit_module(lambda: _mlp(F.shape[1], tuple(self.hidden), len(self.classes_)),
+                                codes, Ft, ct, Fv, cv)
 
     def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
         import torch

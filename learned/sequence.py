@@ -17,7 +17,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.base import episodes_of
 from contactbench.learned.mlp import _Neural
-from contactbench.learned.training import holdout, seeded, train
+from contactbench.learned.training import holdout
 
 __all__ = ["SequenceClassifier", "SequenceStream", "GRUNet", "windows"]
 
@@ -83,14 +83,8 @@ class SequenceClassifier(_Neural):
         else:
             tr, va = holdout(codes, self.validation_fraction, self.random_state)
             Wt, ct, Wv, cv = W[tr], codes[tr], W[va], codes[va]
-        self.seen_ = np.isin(np.arange(len(self.classes_)), codes)
-        seeded(self.random_state)  # the initial weights too
-        self.module_ = GRUNet(W.shape[2], int(self.hidden), len(self.classes_))
-        self.history_ = train(self.module_, Wt, ct, Wv, cv, n_classes=len(self.classes_), epochs=self.epochs,
-                              batch_size=self.batch_size, lr=self.lr, weight_decay=self.weight_decay,
-                              patience=self.patience, seed=self.random_state)
-        self.n_iter_ = self.history_["epochs_run"]
-        return self
+        return self._fit_module(lambda: GRUNet(W.shape[2], int(self.hidden), len(self.classes_)),
+                                codes, Wt, ct, Wv, cv)
 
     def _proba_windows(self, W: NDArray) -> NDArray[np.float64]:
         with torch.no_grad():

@@ -44,6 +44,7 @@ __all__ = ["ForceDomains", "in_cone_plus_box", "CONTACT_MODES", "BLOCK_MODES"]
 CONTACT_MODES = ("conditioned", "paper")
 BLOCK_MODES = ("per-vertex", "rigid")
 CHUNK = 4096
+GROUP_BELOW = 64   # samples: below this, compatible() groups its H-form calls (single-sample latency)
 
 
 def _perp(e: NDArray) -> NDArray:
@@ -174,11 +175,15 @@ class ForceDomains:
         perp = _perp(np.asarray(f, dtype=float))
         return -self._support(k, -perp, q), self._support(k, perp, q)
 
-    def generators(self, X: NDArray) -> list[NDArray]:
-        """Per contact, the generators ``(N, n, 3)`` of its wrench cone, torque scaled by ``1/length``."""
+    def generators(self, X: NDArray, needed: set[str] | None = None) -> list[NDArray | None]:
+        """Per contact, the generators ``(N, n, 3)`` of its wrench cone, torque scaled by ``1/length``
+        (``None`` for a contact not in ``needed``, when given)."""
         q = np.asarray(X, dtype=float)[:, :3]
         out = []
         for k, s in enumerate(self._static):
+            if needed is not None and self.contacts[k].name not in needed:
+                out.append(None)
+                continue
             centre = s["normal"] - (q[:, 2] if s["kind"] == 1 else 0.0)
             centre = np.broadcast_to(centre, (len(q),))
             if s["half"] < math.pi / 2:
@@ -217,14 +222,26 @@ class ForceDomains:
         rows_all = np.flatnonzero(mask[:, busy].any(1)) if busy else np.zeros(0, int)
         for start in range(0, len(rows_all), CHUNK):
             rows = rows_all[start:start + CHUNK]
-            gens = self.generators(X[rows])
+            wanted = [j for j in busy if mask[rows, j].any()]
+            gens = self.generators(X[rows], needed=set().union(*(states[j] for j in wanted)))
             w = w_all[rows]
-            for j in busy:
+            if len(rows) > GROUP_BELOW:
+                for j in wanted:
+                    sel = np.flatnonzero(mask[rows, j])
+                    out[rows[sel], j] = in_cone_plus_box(w[sel], self.state_generators(gens, states[j])[sel],
+                                                         self.box)
+                continue
+            # few samples: the per-call cost dominates, so the pairs are grouped by their number of
+            # generators and tested in one H-form call per group rather than one per state
+            groups: dict[int, list] = {}
+            for j in wanted:
                 sel = np.flatnonzero(mask[rows, j])
-                if not len(sel):
-                    continue
                 G = self.state_generators(gens, states[j])[sel]
-                out[rows[sel], j] = in_cone_plus_box(w[sel], G, self.box)
+                groups.setdefault(G.shape[1], []).append((G, sel, j))
+            for items in groups.values():
+                sel = np.concatenate([s for _, s, _ in items])
+                cols = np.concatenate([np.full(len(s), j) for _, s, j in items])
+                out[rows[sel], cols] = in_cone_plus_box(w[sel], np.concatenate([g for g, _, _ in items]), self.box)
         return out
 
 

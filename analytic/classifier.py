@@ -170,7 +170,11 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
     def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
         """``(N, S)``: the prior restricted to the candidates and renormalised."""
         self._check_fitted()
-        cand = self.candidates(X)
+        return self.proba_from_candidates(self.candidates(X))
+
+    def proba_from_candidates(self, cand: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """``predict_proba`` of samples whose candidates ``(N, S)`` are already known."""
+        self._check_fitted()
         # a tiny floor lets candidates unseen in training share the mass when all priors are zero
         weight = cand * (self.prior_ + 1e-12)
         empty = ~cand.any(1)

@@ -90,6 +90,9 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
     # ------------------------------------------------------------- emissions
     def _emissions(self, X: NDArray) -> tuple[NDArray, NDArray]:
         """``(E, P)``: emissions ``(N, S)`` and the classifier's own probabilities ``(N, S)``."""
+        if hasattr(self.classifier_, "proba_from_candidates"):   # the analytic classifier: one test
+            cand = self.classifier_.candidates(X)
+            return cand.astype(float), self.classifier_.proba_from_candidates(cand)
         own = self.classifier_.predict_proba(X)
         if hasattr(self.classifier_, "candidates"):
             return self.classifier_.candidates(X).astype(float), own

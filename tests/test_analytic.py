@@ -289,3 +289,23 @@ def test_scikit_learn_estimator_checks(paper):
     # the listed ones really fail for the stated reason (so the list stays honest)
     xfailed = {n for n, s in status.items() if "xfail" in s}
     assert xfailed == set(SKLEARN_NOT_APPLICABLE)
+
+
+def test_force_plane_prefilter_never_rejects_a_compatible_wrench(paper, random_cases):
+    """The 2-D necessary condition run before the H-form: sound on every state, and it prunes."""
+    X, _ = random_cases
+    X = X[:3000].copy()
+    rng = np.random.default_rng(4)
+    X[:, 3:6] = rng.normal(size=(len(X), 3)) * [5.0, 5.0, 0.5]
+    fd = ForceDomains(paper)
+    wrong = pruned = 0
+    for s in paper.states:
+        if not s.contacts:
+            continue
+        G = fd.state_generators(fd.generators(X), s.contacts)
+        full = in_cone_plus_box(X[:, 3:6] / np.array([1.0, 1.0, fd.length]), G, fd.box)
+        pre = fd.force_plane_ok(s.contacts, X)
+        wrong += int(np.sum(full & ~pre))
+        pruned += int(np.sum(~pre))
+    assert wrong == 0
+    assert pruned > 0.3 * len(X) * (len(paper.states) - 1)

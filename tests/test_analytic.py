@@ -309,3 +309,19 @@ def test_force_plane_prefilter_never_rejects_a_compatible_wrench(paper, random_c
         pruned += int(np.sum(~pre))
     assert wrong == 0
     assert pruned > 0.3 * len(X) * (len(paper.states) - 1)
+
+
+def test_sound_on_deviations_at_their_bounds(paper):
+    """Every deviation on the rim of its bound (random directions), over every state the search
+    finds on those geometries — type-2 and multi-contact states included."""
+    X, sets, _ = samples(paper, 16, 300, seed=21, rim=True)
+    index = {s.contacts: i for i, s in enumerate(paper.states)}
+    keep = np.array([s in index for s in sets]) & paper.workspace.contains(X[:, :3])
+    y = np.array([index[s] for s, k in zip(sets, keep) if k])
+    X = X[keep]
+    assert len(set(y)) >= 25 and len(X) >= 3000
+    kinds = {paper.contact(c).kind for i in set(y) for c in paper.states[i].contacts}
+    assert kinds == {1, 2}
+    cand = AnalyticClassifier(paper).candidates(X)
+    missed = ~cand[np.arange(len(y)), y]
+    assert missed.sum() == 0, [paper.state_order[i] for i in y[missed][:10]]

@@ -20,7 +20,6 @@ import inspect
 import json
 import os
 import shutil
-import sys
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -408,6 +407,3 @@ def _log_mlflow(comparison: Comparison, ds, store, log) -> None:
     comparison.tracking_uri = store.tracking_uri
     log(f"logged to MLflow {store.tracking_uri} (experiment {store.experiment!r}) [{time.perf_counter() - t0:.1f} s]")
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit("use `contactbench compare`")

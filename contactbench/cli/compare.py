@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 __all__ = ["register"]
 
@@ -58,6 +57,3 @@ def _demo(args) -> int:
     run_demo(args.out, workers=args.workers, log=_log)
     return 0
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit("use the contactbench command")

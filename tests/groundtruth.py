@@ -99,7 +99,8 @@ def samples(task, n_geometries, per_geometry, seed, *, rim=False):
 
 
 def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0.75)):
-    """Sensed configurations on the outer edge of each type-1 contact's DC (closed form).
+    """Sensed configurations on the outer edge of each basic contact's DC (closed form):
+    type-1 contacts here, type-2 in :func:`_type2_config_worst_cases`.
 
     Every positional error is aligned with the edge's outward normal n (block edge moved out
     by shape + block_position, the peg vertex, the grasp and the robot moved so that the
@@ -150,6 +151,67 @@ def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0
                 if not ok[0] or active != {c.name}:
                     continue
                 p_s = p_a + (b.robot_position - inward) * n
+                out.append([*p_s, phi_s])
+                names.append(c.name)
+    X2, names2 = _type2_config_worst_cases(task, inward=inward, phis=phis, psi=psi, dl=dl,
+                                           along=(0.003, 0.5, 0.997))
+    if len(X2):
+        out.extend(X2.tolist())
+        names.extend(names2)
+    return np.array(out), names
+
+
+def _type2_config_worst_cases(task, *, inward, phis, psi, dl, along):
+    """The same for type-2 contacts (block vertex w on peg edge u1–u2), closed form.
+
+    With N the peg edge's outward normal in the world at the sensed orientation and
+    ``k(ψ, δ) = R(ψ)[g + R(g_angle + δ) p]`` for the contact point p on the edge, the angles
+    minimise ``k·R(−φ_s)N``; then the block vertex moves by ``+(shape + block_position) N``,
+    both edge vertices by ``−shape N`` and P_g by ``−grasp_position N`` (each in its own
+    frame), and the robot's error is ``+robot_position N``: the sensed P_r lands at distance R
+    from the domain's core, along N. Each case is checked on its own geometry (the contact
+    holds alone, no interpenetration). The domain's support along N is reached at an end of
+    the edge, so the contact points sit 0.3 % of the edge from each end (a vertex on a vertex
+    is a transition, not a state) and at its middle.
+    """
+    from contactbench.catalogue import contacts_at
+
+    b = task.bounds
+    rB = b.shape + b.block_position
+    g, ga = task.grasp[:2], task.grasp[2]
+    npg = len(task.peg.vertices)
+    out, names = [], []
+    for c in task.contacts:
+        if c.kind != 2:
+            continue
+        u1, u2 = task.peg.vertices[c.edge_index], task.peg.vertices[(c.edge_index + 1) % npg]
+        n_e = task.peg.normals[c.edge_index]
+        w = task.block.vertices[c.vertex_index]
+        for phi_s in phis:
+            N = rotate(phi_s + ga, n_e)
+            n_g = rotate(-phi_s, N)
+            for s in along:
+                p = (1 - s) * u1 + s * u2
+                P, D = np.meshgrid(psi, dl, indexing="ij")
+                k = rotate(P, g + rotate(ga + D, p))
+                i = np.unravel_index(np.argmin(k @ n_g), P.shape)
+                ps, ds = P[i], D[i]
+                phi_a, ga_a = phi_s + ps, ga + ds
+                block = task.block.vertices.copy()
+                block[c.vertex_index] = w + rB * N
+                peg = task.peg.vertices.copy()
+                d_p = rotate(-(phi_a + ga_a), N)
+                peg[[c.edge_index, (c.edge_index + 1) % npg]] -= b.shape * d_p
+                grasp = np.array([*(g - b.grasp_position * rotate(-phi_a, N)), ga_a])
+                geom = Geometry(block, peg, grasp)
+                point = p - b.shape * d_p
+                p_a = block[c.vertex_index] - rotate(phi_a, grasp[:2]) - rotate(phi_a + ga_a, point)
+                q_a = np.array([*p_a, phi_a])
+                holds, ok = contacts_at(task, geom, q_a[None])
+                active = {cc.name for cc, h in zip(task.all_contacts, holds[0]) if h}
+                if not ok[0] or active != {c.name}:
+                    continue
+                p_s = p_a + (b.robot_position - inward) * N
                 out.append([*p_s, phi_s])
                 names.append(c.name)
     return np.array(out), names

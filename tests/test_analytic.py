@@ -46,6 +46,8 @@ def test_sound_on_random_deviations(paper, random_cases):
 def test_sound_on_configuration_worst_cases(paper, worst_cases):
     X, cols = worst_cases
     assert len(X) >= 50 and len(set(cols)) >= 5
+    kinds = np.array([paper.contacts[c].kind for c in cols])
+    assert (kinds == 1).sum() >= 30 and (kinds == 2).sum() >= 20   # both types of basic contact
     inside = ConfigurationDomains(paper).contains(X)[np.arange(len(X)), cols]
     assert inside.all()
 
@@ -57,7 +59,8 @@ def test_mutation_shrunk_bound_is_caught(paper, worst_cases, bound):
     b = paper.bounds
     mutated = dataclasses.replace(paper, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 0.95}))
     inside = ConfigurationDomains(mutated).contains(X)[np.arange(len(X)), cols]
-    assert (~inside).sum() > 0
+    kinds = np.array([paper.contacts[c].kind for c in cols])
+    assert (~inside[kinds == 1]).sum() > 0 and (~inside[kinds == 2]).sum() > 0   # each type's cases bite
 
 
 def _lp_in_cone_plus_box(w, G, box):

@@ -218,7 +218,7 @@ def _type2_config_worst_cases(task, *, inward, phis, psi, dl, along):
 
 
 def force_worst_cases(task, *, magnitude=10.0):
-    """Sensed samples on the edge of each single type-1 contact's DG (closed form), and of E0's.
+    """Sensed samples on the edge of each single-contact state's DG (closed form), and of E0's.
 
     For a contact at the middle of its block edge (shifted from the state's witness), the edge
     is turned about that point by ``σ 2 asin(r / L)`` (its end vertices then move by
@@ -226,8 +226,11 @@ def force_worst_cases(task, *, magnitude=10.0):
     edge of the *actual* normal (ratio exactly μ, side ``σ_f``), the sensed orientation is off
     by ``σ_c · robot_angle``, and the sensor noise sits at one of the eight corners of its box:
     every combination, so the aligned ones reach the domain's edge (within the gap between
-    ``2 asin(r/L)`` and the classifier's ``asin(2r/L)``, about 0.03°). E0's worst cases are the
-    zero wrench plus a box corner. Returns ``X (N, 6)`` and, per row, the state's name.
+    ``2 asin(r/L)`` and the classifier's ``asin(2r/L)``, about 0.03°). A type-2 contact (a
+    block vertex at the middle of a peg edge) has its peg edge turned by ``σ 2 asin(shape/L)``
+    and the grasp angle at ``±grasp_angle``, with the same friction edges and box corners.
+    E0's worst cases are the zero wrench plus a box corner. Returns ``X (N, 6)`` and, per
+    row, the state's name.
     """
     from contactbench.catalogue import contacts_at
 
@@ -270,6 +273,40 @@ def force_worst_cases(task, *, magnitude=10.0):
                     sensed = q0 + [0.0, 0.0, sc * b.robot_angle]
                     for noise in corners:
                         X.append(np.r_[sensed, wrench + noise])
+                        names.append(state.name)
+    for c in task.contacts:   # type 2: a block vertex at the middle of a peg edge
+        if c.kind != 2 or c.name not in singles:
+            continue
+        state = singles[c.name]
+        nominal = task.nominal_geometry()
+        npg = len(nominal.peg)
+        u1, u2 = nominal.peg[c.edge_index], nominal.peg[(c.edge_index + 1) % npg]
+        mid, length = (u1 + u2) / 2, np.linalg.norm(u2 - u1)
+        w = nominal.block[c.vertex_index]
+        phi = state.witness.pose[2]
+        for sigma in (-1.0, 1.0):           # the edge turned about its middle (shape bound)
+            tilt = sigma * 2 * np.arcsin(b.shape / length)
+            peg = nominal.peg.copy()
+            peg[c.edge_index] = mid + rotate(tilt, u1 - mid)
+            peg[(c.edge_index + 1) % npg] = mid + rotate(tilt, u2 - mid)
+            for sd in (-1.0, 1.0):          # the peg turned in the gripper (grasp bound)
+                grasp = nominal.grasp + [0.0, 0.0, sd * b.grasp_angle]
+                theta = phi + grasp[2]
+                q = np.r_[w - rotate(phi, grasp[:2]) - rotate(theta, mid), phi]
+                geom = Geometry(nominal.block.copy(), peg, grasp)
+                holds, ok = contacts_at(task, geom, q[None])
+                active = {n for n, h in zip(names_all, holds[0]) if h}
+                if not ok[0] or active != {c.name}:
+                    continue
+                d = rotate(theta, peg[(c.edge_index + 1) % npg] - peg[c.edge_index])
+                d /= np.linalg.norm(d)
+                n = -np.array([d[1], -d[0]])                               # into the peg
+                for sf in (-1.0, 1.0):
+                    f = rotate(sf * np.arctan(task.mu), n) * magnitude
+                    lever = w - q[:2]
+                    wrench = np.r_[rotate(-q[2], f), lever[0] * f[1] - lever[1] * f[0]]
+                    for noise in corners:
+                        X.append(np.r_[q, wrench + noise])
                         names.append(state.name)
     e0 = next(s for s in task.states if not s.contacts)
     for noise in corners:

@@ -238,13 +238,15 @@ def force_cases(paper):
 
 def test_sound_on_force_worst_cases(paper, force_cases):
     X, cols = force_cases
-    assert len(X) >= 200 and len(set(cols)) >= 4
+    assert len(X) >= 500 and len(set(cols)) >= 10
+    kinds = {paper.contact(c).kind for i in set(cols) for c in paper.states[i].contacts}
+    assert kinds == {1, 2}
     clf = AnalyticClassifier(paper)
     assert clf.force_compatible(X)[np.arange(len(X)), cols].all()
     assert clf.candidates(X)[np.arange(len(X)), cols].all()
 
 
-@pytest.mark.parametrize("bound", ["mu", "sensor_force", "sensor_torque"])
+@pytest.mark.parametrize("bound", ["mu", "sensor_force", "sensor_torque", "grasp_angle", "shape"])
 def test_mutation_shrunk_force_bound_is_caught(paper, force_cases, bound):
     """μ or a sensor bound shrunk by 5 % in the classifier: the force worst cases find misses."""
     X, cols = force_cases

@@ -142,6 +142,19 @@ class ForceDomains:
                                          cond_radius=b.shape + b.block_position + self.r_c))
         self._g = g
         self._index = {c.name: k for k, c in enumerate(self.contacts)}
+        # the same numbers as arrays over contacts, for the batched generators
+        zero = np.zeros(2)
+        self._table = {
+            "kind1": np.array([s["kind"] == 1 for s in self._static]),
+            "normal": np.array([s["normal"] for s in self._static]),
+            "half": np.array([s["half"] for s in self._static]),
+            "radius": np.array([s["radius"] for s in self._static]),
+            "point": np.array([s.get("point", zero) for s in self._static]),
+            "end1": np.array([s["ends"][0] if "ends" in s else zero for s in self._static]),
+            "end2": np.array([s["ends"][1] if "ends" in s else zero for s in self._static]),
+            "vertex": np.array([s.get("vertex", zero) for s in self._static]),
+            "cond_radius": np.array([s.get("cond_radius", 0.0) for s in self._static]),
+        }
 
     # ------------------------------------------------------------- supports
     def _support(self, k: int, u: NDArray, q: NDArray) -> NDArray:
@@ -199,15 +212,25 @@ class ForceDomains:
 
     def generators(self, X: NDArray, needed: set[str] | None = None) -> list[NDArray | None]:
         """Per contact, the generators ``(N, n, 3)`` of its wrench cone, torque scaled by ``1/length``
-        (``None`` for a contact not in ``needed``, when given)."""
+        (``None`` for a contact not in ``needed``, when given): for each edge ``e`` of the widened
+        friction cone, ``(e, -h_D(-e⊥))`` and ``(e, h_D(e⊥))``. For a few samples the contacts
+        whose cone is narrower than a half-plane are computed together, as one batch over
+        contacts (the same numbers)."""
         q = np.asarray(X, dtype=float)[:, :3]
-        out = []
-        for k, s in enumerate(self._static):
-            if needed is not None and self.contacts[k].name not in needed:
-                out.append(None)
+        out: list[NDArray | None] = [None] * len(self._static)
+        todo = [k for k in range(len(self._static)) if needed is None or self.contacts[k].name in needed]
+        # batched over contacts where the per-call cost dominates (few samples); measured slower
+        # than the loop below for large batches, which move more memory at once
+        narrow = [k for k in todo if self._static[k]["half"] < math.pi / 2] if len(q) <= GROUP_BELOW else []
+        if narrow:
+            gens = self._narrow_generators(q, np.array(narrow))
+            for i, k in enumerate(narrow):
+                out[k] = gens[:, i]
+        for k in todo:
+            if out[k] is not None:
                 continue
-            centre = s["normal"] - (q[:, 2] if s["kind"] == 1 else 0.0)
-            centre = np.broadcast_to(centre, (len(q),))
+            s = self._static[k]
+            centre = np.broadcast_to(s["normal"] - (q[:, 2] if s["kind"] == 1 else 0.0), (len(q),))
             if s["half"] < math.pi / 2:
                 dirs = [_unit(centre - s["half"]), _unit(centre + s["half"])]
             else:  # the widened cone is a half-plane or more: any force direction
@@ -217,8 +240,33 @@ class ForceDomains:
                 p = _perp(e)
                 for t in (-self._support(k, -p, q), self._support(k, p, q)):
                     gens.append(np.concatenate([e, (t / self.length)[:, None]], -1))
-            out.append(np.stack(gens, 1))
+            out[k] = np.stack(gens, 1)
         return out
+
+    def _narrow_generators(self, q: NDArray, ks: NDArray) -> NDArray:
+        """Generators ``(N, K, 4, 3)`` of contacts ``ks`` (cones narrower than a half-plane)."""
+        t = self._table
+        kind1 = t["kind1"][ks]                                               # (K,)
+        centre = t["normal"][ks][None, :] - np.where(kind1, 1.0, 0.0)[None, :] * q[:, 2:3]   # (N, K)
+        half = t["half"][ks]
+        E = np.stack([_unit(centre - half), _unit(centre + half)], 2)        # (N, K, 2, 2)
+        P = _perp(E)
+        u = np.stack([-P, P], 3)                                             # (N, K, 2 dirs, 2 signs, 2)
+        nu = np.linalg.norm(u, axis=-1)
+        spin = self.task.bounds.grasp_angle
+        shape = (1, len(ks), 1, 1)
+        radius = t["radius"][ks].reshape(shape)
+        h1 = arc_support(t["point"][ks].reshape(*shape, 2), spin, u)
+        h2 = np.maximum(arc_support(t["end1"][ks].reshape(*shape, 2), spin, u),
+                        arc_support(t["end2"][ks].reshape(*shape, 2), spin, u))
+        h = u @ self._g + np.where(kind1.reshape(shape), h1, h2) + radius * nu
+        if self.contact == "conditioned":
+            m = rotate(-q[:, 2:3], t["vertex"][ks][None, :, :] - q[:, None, :2])   # (N, K, 2)
+            hc = arc_support(m[:, :, None, None, :], self.alpha_c, u) + t["cond_radius"][ks].reshape(shape) * nu
+            h = np.where(kind1.reshape(shape), h, np.minimum(h, hc))
+        torque = np.stack([-h[..., 0], h[..., 1]], -1) / self.length          # (N, K, 2 dirs, 2)
+        gens = np.concatenate([np.broadcast_to(E[:, :, :, None, :], (*torque.shape, 2)), torque[..., None]], -1)
+        return gens.reshape(len(q), len(ks), 4, 3)
 
     def state_generators(self, gens: list[NDArray], contacts) -> NDArray:
         """The generators ``(N, n, 3)`` of a state's DGr: all its contacts' (``gens`` from :meth:`generators`)."""

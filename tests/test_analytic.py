@@ -330,3 +330,13 @@ def test_sound_on_deviations_at_their_bounds(paper):
     cand = AnalyticClassifier(paper).candidates(X)
     missed = ~cand[np.arange(len(y)), y]
     assert missed.sum() == 0, [paper.state_order[i] for i in y[missed][:10]]
+
+
+@pytest.mark.parametrize("contact", ["conditioned", "paper"])
+def test_generators_of_few_samples_equal_the_batch_ones(paper, random_cases, contact):
+    """Few samples take the path batched over contacts; it gives the per-contact loop's numbers."""
+    X, _ = random_cases
+    fd = ForceDomains(paper, contact=contact)
+    few, many = fd.generators(X[:7]), fd.generators(X[:300])
+    for a, b in zip(few, many):
+        np.testing.assert_array_equal(a, b[:7])

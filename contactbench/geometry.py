@@ -100,9 +100,12 @@ def peg_vertices_world(q: ArrayLike, peg: ArrayLike, grasp: ArrayLike) -> Array:
 def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:
     """Euclidean distance [m] from points ``p`` to segments ``a``–``b`` (all ``(..., 2)``, broadcast)."""
     p, a, b = (np.asarray(x, dtype=float) for x in (p, a, b))
-    d = b - a
-    s = np.clip(np.sum((p - a) * d, -1) / np.maximum(np.sum(d * d, -1), 1e-300), 0.0, 1.0)
-    return np.linalg.norm(p - a - s[..., None] * d, axis=-1)
+    # component by component: a few small arrays, which matters when called per sample
+    dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    wx, wy = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
+    s = np.clip((wx * dx + wy * dy) / np.maximum(dx * dx + dy * dy, 1e-300), 0.0, 1.0)
+    ex, ey = wx - s * dx, wy - s * dy
+    return np.sqrt(ex * ex + ey * ey)
 
 
 def arc_support(vec: ArrayLike, half_angle: ArrayLike, u: ArrayLike) -> Array:

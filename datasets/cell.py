@@ -194,12 +194,6 @@ class Cell:
             self.peg, [q[0], q[1], 0.0], self.client.getQuaternionFromEuler([0.0, 0.0, q[2]]))
         self.client.resetBaseVelocity(self.peg, [0, 0, 0], [0, 0, 0])
 
-    def state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The chain's joint positions and velocities ``(3,)`` each: the commanded gripper's
-        pose and velocity [m, m, rad; per s] (the peg follows it through a stiff constraint)."""
-        s = self.client.getJointStates(self.chain, self.joints)
-        return np.array([r[0] for r in s]), np.array([r[1] for r in s])
-
     def pose(self) -> NDArray[np.float64]:
         """The actual gripper pose ``(x_r, y_r, φ_r)`` of the peg body [m, m, rad]."""
         (x, y, _), quat = self.client.getBasePositionAndOrientation(self.peg)

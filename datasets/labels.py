@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.catalogue import Geometry
-from contactbench.geometry import outward_normals, peg_vertices_world, rotate
+from contactbench.geometry import outward_normals, peg_vertices_world, point_segment_distance, rotate
 from contactbench.task import Task
 
 __all__ = ["TOLERANCE", "FORCE_THRESHOLD", "OTHER", "UNEXPLAINED", "Labeller", "contact_wrench"]
@@ -84,10 +84,10 @@ class Labeller:
         k = len(self.names)
         vert, normal, d = np.empty((k, 2)), np.empty((k, 2)), np.empty(k)
         vert[self._t1] = pw[self._t1_vertex]
-        d[self._t1] = _distance(vert[self._t1], self._t1_a, self._t1_b)
+        d[self._t1] = point_segment_distance(vert[self._t1], self._t1_a, self._t1_b)
         normal[self._t1] = self._t1_normal
         vert[self._t2] = self._t2_vertex
-        d[self._t2] = _distance(self._t2_vertex, pw[self._t2_a], pw[self._t2_b])
+        d[self._t2] = point_segment_distance(self._t2_vertex, pw[self._t2_a], pw[self._t2_b])
         normal[self._t2] = -rotate(theta, self._peg_normals)
         return _Frame(d <= self.tolerance, vert, normal)
 
@@ -115,9 +115,7 @@ class Labeller:
             seg_a = np.array([f.where[g[0]] for g in groups])
             seg_b = np.array([f.where[g[-1]] for g in groups])
             direction = np.array([f.normal[g[0]] for g in groups])
-            n, G = len(position), len(groups)
-            dist = _distance(np.repeat(position, G, axis=0), np.tile(seg_a, (n, 1)),
-                             np.tile(seg_b, (n, 1))).reshape(n, G)
+            dist = point_segment_distance(position[:, None, :], seg_a[None], seg_b[None])   # (n, G)
             agree = normal @ direction.T >= NORMAL_AGREEMENT
             cost = np.where(agree, dist, dist + 1.0)   # a disagreeing normal only as a last resort
             best = np.argmin(cost, axis=1)
@@ -146,17 +144,6 @@ class Labeller:
             merged = [k] + [j for g in joined for j in g]
             groups = [g for g in groups if g not in joined] + [sorted(merged)]
         return groups
-
-
-def _distance(p: NDArray, a: NDArray, b: NDArray) -> NDArray[np.float64]:
-    """Distances ``(k,)`` from points ``p`` to segments ``a``–``b`` (all ``(k, 2)``): the
-    lean form of :func:`contactbench.geometry.point_segment_distance` for one small batch."""
-    d = b - a
-    w = p - a
-    t = (w[:, 0] * d[:, 0] + w[:, 1] * d[:, 1]) / np.maximum(d[:, 0] ** 2 + d[:, 1] ** 2, 1e-300)
-    np.clip(t, 0.0, 1.0, out=t)
-    ex, ey = w[:, 0] - t * d[:, 0], w[:, 1] - t * d[:, 1]
-    return np.sqrt(ex * ex + ey * ey)
 
 
 def contact_wrench(q: NDArray, position: NDArray, force: NDArray) -> NDArray[np.float64]:

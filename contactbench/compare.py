@@ -126,11 +126,22 @@ def _score(model, method: Method, rows: ScoredRows, ambiguous: np.ndarray, state
            n_boot: int) -> tuple[dict, np.ndarray, np.ndarray]:
     from contactbench.metrics import candidate_summary, prediction_metrics
 
-    pred, proba, seconds = _predict(model, method, rows)
+    cand = None
+    if hasattr(model, "proba_from_candidates"):
+        # the analytic classifier: its predict_proba is these two steps; the candidates are kept
+        t0 = time.perf_counter()
+        cand = model.candidates(rows.X)
+        proba = model.proba_from_candidates(cand)
+        seconds = time.perf_counter() - t0
+        pred = np.asarray(model.classes_, dtype=object)[np.argmax(proba, axis=1)]
+    else:
+        pred, proba, seconds = _predict(model, method, rows)
     m = prediction_metrics(rows.y, pred, proba, states, rows.episode, ambiguous, seed=seed, n_boot=n_boot)
     m["latency_us"] = seconds / max(len(rows), 1) * 1e6
     if method.analytic:
-        m.update(candidate_summary(_candidates_of(model)(rows.X), rows.y, states))
+        if cand is None:
+            cand = _candidates_of(model)(rows.X)
+        m.update(candidate_summary(cand, rows.y, states))
     return m, pred, proba
 
 
@@ -146,8 +157,7 @@ def _subset_episodes(part: ScoredRows, share: float, seed: int) -> ScoredRows:
 def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, out: str | Path = "comparison",
             tracking_uri: str | None = None, experiment: str = "contactbench", settings: Settings | None = None,
             efficiency: tuple[float, ...] | None = EFFICIENCY_POINTS, efficiency_methods=None,
-            store_folder: str | Path | None = None, n_boot: int = 1000, progress: bool = True,
-            log=print) -> Comparison:
+            store_folder: str | Path | None = None, n_boot: int = 1000, log=print) -> Comparison:
     """Train, tune and score ``methods`` on dataset ``data`` (see the module docstring).
 
     ``efficiency``: shares of the training episodes for the data-efficiency curve (None: no
@@ -188,7 +198,9 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
         warnings.warn(f"states in the test split never seen in training: {', '.join(missing)}", stacklevel=2)
     reference = AnalyticClassifier(task).fit(train.X, train.y)
     t0 = time.perf_counter()
-    amb_test = reference.candidates(test.X).sum(axis=1) > 1
+    ref_cand = reference.candidates(test.X)
+    amb_test = ref_cand.sum(axis=1) > 1
+    amb_sets = _ambiguous_sets(reference.classes_, ref_cand[amb_test])
     n_amb_eps = len(np.unique(test.episode[amb_test]))
     meaningful = amb_test.sum() >= MIN_AMBIGUOUS and n_amb_eps >= MIN_AMBIGUOUS_EPISODES
     if not meaningful:
@@ -205,8 +217,6 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
         f"{n_amb_eps} episodes){'' if ood_rows is None else f', ood {len(ood_rows)}'} "
         f"[{time.perf_counter() - t0:.1f} s]")
 
-    split_counts = {"other_fraction": test.n_other / max(test.n_total, 1),
-                    "outside_fraction": test.n_outside / max(test.n_total, 1)}
     results: dict = {"dataset": str(ds.path), "content_hash": ds.content_hash, "task": task.name,
                      "task_sha256": task.sha256, "version": __version__, "settings": settings.as_params(),
                      "rows": {s: len(p) for s, p in parts.items()}, "ambiguous_count": int(amb_test.sum()),
@@ -223,7 +233,7 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
             model.fit(train.X, train.y, **_fit_kwargs(model, method, train, val))
         train_seconds = time.perf_counter() - t0
         m, pred, proba = _score(model, method, test, amb_test, states, settings.seed, n_boot)
-        m.update(split_counts)
+        m.update(_left_out(test))
         m["train_seconds"] = train_seconds
         m["latency_single_us"] = _single_latency(model, method, test.X[0])
         params = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
@@ -232,11 +242,10 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
         entry = {"kind": method.kind, "description": method.description, "metrics": m, "params": params,
                  "recall": _recall(test.y, pred, states), "confusion_labels": _labels(test.y, pred, states)}
         entry["confusion"] = _confusion(test.y, pred, entry["confusion_labels"])
-        entry["pair_accuracy"] = _pair_accuracy(reference, test, amb_test, pred)
+        entry["pair_accuracy"] = _pair_accuracy(amb_sets, test.y[amb_test], pred[amb_test])
         if ood_rows is not None:
             om, _, _ = _score(model, method, ood_rows, amb_ood, states, settings.seed, n_boot)
-            om["other_fraction"] = ood_rows.n_other / max(ood_rows.n_total, 1)
-            om["outside_fraction"] = ood_rows.n_outside / max(ood_rows.n_total, 1)
+            om.update(_left_out(ood_rows))
             entry["metrics"].update({f"ood_{k}": v for k, v in om.items()})
         entry["model"] = str(save_model(model, models_dir / method.name).relative_to(stage))
         results["methods"][method.name] = entry
@@ -261,11 +270,9 @@ def _efficiency(chosen, points, which, task, settings, train, val, test, amb_tes
     if not points:
         return {}
     names = [m.name for m in chosen if m.kind != "analytic"] if which is None else list(which)
-    curve: dict = {"points": [], "methods": {}}
     n_eps = len(np.unique(train.episode))
-    for share in points:
-        sub = _subset_episodes(train, share, settings.seed)
-        curve["points"].append(int(len(np.unique(sub.episode))))
+    subsets = [_subset_episodes(train, share, settings.seed) for share in points]
+    curve: dict = {"points": [int(len(np.unique(sub.episode))) for sub in subsets], "methods": {}}
     for method in chosen:
         m = results["methods"][method.name]["metrics"]
         if method.analytic or method.name not in names:
@@ -273,12 +280,11 @@ def _efficiency(chosen, points, which, task, settings, train, val, test, amb_tes
                                              "ambiguity_resolution_accuracy": m["ambiguity_resolution_accuracy"]}
             continue
         accs, aras = [], []
-        for share, k in zip(points, curve["points"]):
+        for sub, k in zip(subsets, curve["points"]):
             if k >= n_eps:  # all the episodes: the full run's numbers
                 accs.append(m["accuracy"])
                 aras.append(m["ambiguity_resolution_accuracy"])
                 continue
-            sub = _subset_episodes(train, share, settings.seed)
             model = method.build(task, settings)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -333,17 +339,25 @@ def _confusion(y, pred, labels) -> list[list[int]]:
     return confusion(y, pred, labels).tolist()
 
 
-def _pair_accuracy(reference, test: ScoredRows, amb: np.ndarray, pred) -> dict:
-    """Accuracy on the most frequent ambiguous candidate sets (where the ambiguity lies)."""
-    cand = reference.candidates(test.X[amb])
-    names = np.asarray(reference.classes_, dtype=object)
-    keys = ["|".join(names[row]) for row in cand]
-    out = {}
-    uniq, counts = np.unique(keys, return_counts=True) if keys else (np.array([]), np.array([]))
-    for k in uniq[np.argsort(-counts)][:8]:
-        m = np.array([kk == k for kk in keys])
-        out[str(k)] = {"count": int(m.sum()), "accuracy": float(np.mean(pred[amb][m] == test.y[amb][m]))}
-    return out
+def _ambiguous_sets(classes, cand: np.ndarray, top: int = 8) -> dict[str, np.ndarray]:
+    """The most frequent candidate sets among ambiguous rows, each with its row mask."""
+    names = np.asarray(classes, dtype=object)
+    keys = np.array(["|".join(names[row]) for row in cand], dtype=object)
+    if not len(keys):
+        return {}
+    uniq, counts = np.unique(keys, return_counts=True)
+    return {str(k): keys == k for k in uniq[np.argsort(-counts, kind="stable")][:top]}
+
+
+def _pair_accuracy(sets: dict[str, np.ndarray], y, pred) -> dict:
+    """Accuracy on each frequent ambiguous candidate set (where the ambiguity lies)."""
+    return {k: {"count": int(m.sum()), "accuracy": float(np.mean(pred[m] == y[m]))} for k, m in sets.items()}
+
+
+def _left_out(rows: ScoredRows) -> dict[str, float]:
+    """Shares of a split's rows that take no part: labelled ``other``, or sensed outside."""
+    return {"other_fraction": rows.n_other / max(rows.n_total, 1),
+            "outside_fraction": rows.n_outside / max(rows.n_total, 1)}
 
 
 def _json_default(o):

@@ -48,13 +48,22 @@ class _Neural(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
         index = {c: i for i, c in enumerate(self.classes_)}
         return np.array([index.get(v, -1) for v in y_val], dtype=np.int64)
 
-    def _fit_module(self, build, codes: NDArray, inputs: NDArray, targets: NDArray, val_inputs: NDArray,
-                    val_targets: NDArray) -> "_Neural":
-        """Build the network (seeded: the initial weights too) and train it with early stopping."""
+    def _fit_network(self, build, inputs: NDArray, codes: NDArray, eval_set: tuple | None, eval_inputs) -> "_Neural":
+        """Build the network (seeded: the initial weights too) and train it with early stopping
+        on ``eval_set`` (``eval_inputs(X_val, eval_set)`` makes its inputs; rows whose label is
+        not a class are dropped) or, without one, on a stratified holdout of the training rows."""
+        if eval_set is not None:
+            Xv = validate_data(self, eval_set[0], dtype=np.float64, reset=False)
+            cv = self._val_codes(eval_set[1])
+            keep = cv >= 0
+            train_in, train_codes, val_in, val_codes = inputs, codes, eval_inputs(Xv, eval_set)[keep], cv[keep]
+        else:
+            tr, va = holdout(codes, self.validation_fraction, self.random_state)
+            train_in, train_codes, val_in, val_codes = inputs[tr], codes[tr], inputs[va], codes[va]
         self.seen_ = np.isin(np.arange(len(self.classes_)), codes)
         seeded(self.random_state)
         self.module_ = build()
-        self.history_ = train(self.module_, inputs, targets, val_inputs, val_targets, n_classes=len(self.classes_),
+        self.history_ = train(self.module_, train_in, train_codes, val_in, val_codes, n_classes=len(self.classes_),
                               epochs=self.epochs, batch_size=self.batch_size, lr=self.lr,
                               weight_decay=self.weight_decay, patience=self.patience, seed=self.random_state)
         self.n_iter_ = self.history_["epochs_run"]
@@ -92,16 +101,8 @@ class MLPClassifier(_Neural):
         X, y = validate_data(self, X, y, dtype=np.float64)
         codes = self._set_classes(y)
         F = self._transform(X, fit=True)
-        if eval_set is not None:
-            Xv = validate_data(self, eval_set[0], dtype=np.float64, reset=False)
-            cv = self._val_codes(eval_set[1])
-            Fv, cv = self._transform(Xv)[cv >= 0], cv[cv >= 0]
-            Ft, ct = F, codes
-        else:
-            tr, va = holdout(codes, self.validation_fraction, self.random_state)
-            Ft, ct, Fv, cv = F[tr], codes[tr], F[va], codes[va]
-        return self._fit_module(lambda: _mlp(F.shape[1], tuple(self.hidden), len(self.classes_)),
-                                codes, Ft, ct, Fv, cv)
+        return self._fit_network(lambda: _mlp(F.shape[1], tuple(self.hidden), len(self.classes_)), F, codes,
+                                 eval_set, lambda Xv, _: self._transform(Xv))
 
     def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
         import torch

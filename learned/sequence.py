@@ -17,7 +17,6 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.base import episodes_of
 from contactbench.learned.mlp import _Neural
-from contactbench.learned.training import holdout
 
 __all__ = ["SequenceClassifier", "SequenceStream", "GRUNet", "windows"]
 
@@ -73,18 +72,12 @@ class SequenceClassifier(_Neural):
         X, y = validate_data(self, X, y, dtype=np.float64)
         codes = self._set_classes(y)
         W = windows(self._transform(X, fit=True), episodes_of(episode, len(X)), int(self.window))
-        if eval_set is not None:
-            Xv = validate_data(self, eval_set[0], dtype=np.float64, reset=False)
-            ev = eval_set[2] if len(eval_set) > 2 else None
-            cv = self._val_codes(eval_set[1])
-            Wv = windows(self._transform(Xv), episodes_of(ev, len(Xv)), int(self.window))[cv >= 0]
-            cv = cv[cv >= 0]
-            Wt, ct = W, codes
-        else:
-            tr, va = holdout(codes, self.validation_fraction, self.random_state)
-            Wt, ct, Wv, cv = W[tr], codes[tr], W[va], codes[va]
-        return self._fit_module(lambda: GRUNet(W.shape[2], int(self.hidden), len(self.classes_)),
-                                codes, Wt, ct, Wv, cv)
+
+        def eval_windows(Xv: NDArray, ev: tuple) -> NDArray:
+            return windows(self._transform(Xv), episodes_of(ev[2] if len(ev) > 2 else None, len(Xv)), int(self.window))
+
+        return self._fit_network(lambda: GRUNet(W.shape[2], int(self.hidden), len(self.classes_)), W, codes,
+                                 eval_set, eval_windows)
 
     def _proba_windows(self, W: NDArray) -> NDArray[np.float64]:
         with torch.no_grad():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,35 @@ __all__ = ["AnalyticClassifier", "OUTSIDE", "check_features"]
 SENSED_COLUMNS = ("x", "y", "phi", "fx", "fy", "tau")
 
 OUTSIDE = "outside"
-_MODELS: dict[tuple, tuple[ConfigurationDomains, ForceDomains]] = {}  # built once per task and options
+
+
+@dataclass(frozen=True)
+class _Model:
+    """What a classifier needs of its task and options, built once per (task, contact, block)."""
+
+    task: Task
+    dc: ConfigurationDomains
+    fd: ForceDomains
+    states: tuple[frozenset[str], ...]    # each state's basic contacts, catalogue order
+    members: NDArray[np.float64]          # (C, S): 1 where the state has the contact
+
+    @classmethod
+    def build(cls, task: Task, contact: str, block: str) -> "_Model":
+        dc = ConfigurationDomains(task)
+        states = tuple(s.contacts for s in task.states)
+        index = {c.name: i for i, c in enumerate(dc.contacts)}
+        members = np.zeros((len(dc.contacts), len(states)))
+        for j, contacts in enumerate(states):
+            members[[index[c] for c in contacts], j] = 1.0
+        return cls(task, dc, ForceDomains(task, contact=contact, block=block), states, members)
+
+    def config(self, X: NDArray) -> NDArray[np.bool_]:
+        """``(N, S)``: every contact of the state has the configuration in its DC, in the workspace."""
+        missed = (~self.dc.contains(X[:, :3])).astype(np.float64)            # (N, C)
+        return (missed @ self.members == 0) & self.task.workspace.contains(X[:, :3])[:, None]
+
+
+_MODELS: dict[tuple, _Model] = {}
 
 
 def check_features(X: ArrayLike, columns: int, who: str = "X") -> NDArray[np.float64]:
@@ -27,6 +56,11 @@ def check_features(X: ArrayLike, columns: int, who: str = "X") -> NDArray[np.flo
     scikit-learn's ``check_array`` gives its usual messages (sparse, complex, empty, NaN or
     inf); a single sample of ``columns`` values is taken as a batch of one.
     """
+    if isinstance(X, np.ndarray) and X.dtype == np.float64 and X.ndim in (1, 2):
+        # the common case, checked without check_array's cost (single-sample latency)
+        X2 = X[None, :] if X.ndim == 1 and X.shape[0] == columns else X
+        if X2.ndim == 2 and len(X2) and X2.shape[1] >= columns and np.isfinite(X2).all():
+            return X2
     from sklearn.utils import check_array
 
     try:
@@ -79,70 +113,53 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         self.force = force
 
     # ---------------------------------------------------------------- models
-    def _task(self) -> Task:
-        return Task.load(self.task)
-
-    def _models(self) -> tuple[ConfigurationDomains, ForceDomains]:
+    def _model(self) -> _Model:
         for name, value, allowed in (("contact", self.contact, CONTACT_MODES), ("block", self.block, BLOCK_MODES)):
             if value not in allowed:
                 raise ContactBenchError(f"The {name!r} parameter of AnalyticClassifier must be one of "
                                         f"{allowed}. Got {value!r} instead.")
-        task = self._task()
+        task = Task.load(self.task)
         key = (task, self.contact, self.block)  # a Task hashes by its text, bounds and friction
         if key not in _MODELS:
-            _MODELS[key] = (ConfigurationDomains(task), ForceDomains(task, contact=self.contact, block=self.block))
+            _MODELS[key] = _Model.build(task, self.contact, self.block)
         return _MODELS[key]
 
     @property
     def states(self) -> tuple[str, ...]:
         """The catalogue's state names: the column order of every ``(N, S)`` answer."""
-        return self._task().state_order
-
-    def _state_contacts(self) -> list[frozenset[str]]:
-        return [s.contacts for s in self._task().states]
+        return Task.load(self.task).state_order
 
     def inside(self, X: ArrayLike) -> NDArray[np.bool_]:
         """``(N,)`` bool: which sensed configurations lie in the task's workspace."""
         X = check_features(X, 3)
-        return self._task().workspace.contains(X[:, :3])
+        return Task.load(self.task).workspace.contains(X[:, :3])
 
     # ----------------------------------------------------------------- tests
     def config_compatible(self, X: ArrayLike) -> NDArray[np.bool_]:
         """``(N, S)`` bool: sensed configuration ``X[:, :3]`` [m, m, rad] in each state's DC."""
-        X = check_features(X, 3)
-        dc, _ = self._models()
-        per_contact = dc.contains(X[:, :3])
-        index = {c.name: i for i, c in enumerate(dc.contacts)}
-        out = np.ones((len(X), len(self.states)), dtype=bool)
-        for j, contacts in enumerate(self._state_contacts()):
-            for c in contacts:
-                out[:, j] &= per_contact[:, index[c]]
-        out &= self._task().workspace.contains(X[:, :3])[:, None]
-        return out
+        return self._model().config(check_features(X, 3))
 
     def force_compatible(self, X: ArrayLike) -> NDArray[np.bool_]:
         """``(N, S)`` bool: sensed wrench ``X[:, 3:6]`` [N, N, N·m] compatible with each state's DG."""
         X = check_features(X, 6)
-        _, fd = self._models()
-        out = fd.compatible(X, self._state_contacts())
-        out &= self._task().workspace.contains(X[:, :3])[:, None]
-        return out
+        m = self._model()
+        return m.fd.compatible(X, m.states) & m.task.workspace.contains(X[:, :3])[:, None]
 
     def candidates(self, X: ArrayLike) -> NDArray[np.bool_]:
         """``(N, S)`` bool: the analytic answer, DC and DG both hold (none outside the workspace);
         with ``force=False`` the configuration test alone."""
-        X = check_features(X, 6)
-        conf = self.config_compatible(X)
-        if not self.force:
-            return conf
-        _, fd = self._models()
-        return fd.compatible(X, self._state_contacts(), mask=conf)
+        return self._candidates(check_features(X, 6))
+
+    def _candidates(self, X: NDArray) -> NDArray[np.bool_]:
+        m = self._model()
+        conf = m.config(X)
+        return m.fd.compatible(X, m.states, mask=conf) if self.force else conf
 
     # ------------------------------------------------------- estimator API
     def fit(self, X: ArrayLike, y: ArrayLike | None = None) -> "AnalyticClassifier":
         """Record the prior of the training labels over the catalogue (nothing else is learned)."""
         X = check_features(X, 6)
-        self._models()
+        self._model()
         self.classes_ = np.array(self.states, dtype=object)
         counts = np.zeros(len(self.classes_))
         if y is not None:
@@ -185,7 +202,7 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         """The unique candidate, else the most frequent candidate in training, ``"outside"`` outside."""
         self._check_fitted()
         X = check_features(X, 6)
-        proba = self.predict_proba(X)
+        proba = self.proba_from_candidates(self._candidates(X))
         out = self.classes_[np.argmax(proba, axis=1)].astype(object)
-        out[~self._task().workspace.contains(X[:, :3])] = OUTSIDE
+        out[~self._model().task.workspace.contains(X[:, :3])] = OUTSIDE
         return out

@@ -37,6 +37,7 @@ __all__ = ["ConfigurationDomains", "N_DIRECTIONS", "N_TABLE"]
 N_DIRECTIONS = 128
 N_TABLE = 4096
 N_DELTA = 801
+CHUNK = 8192   # samples per pass of contains()
 
 
 class ConfigurationDomains:
@@ -114,13 +115,6 @@ class ConfigurationDomains:
                 self._seg_peg[k] = [nominal[i], nominal[j]]
                 self._rho[k] = max(rho_v[i], rho_v[j])
 
-    def _lookup(self, phi: NDArray) -> NDArray:
-        """``h_K(v)(-R(-phi) u_j)`` of every peg vertex: ``(V, N, M)``."""
-        f = (np.arange(N_DIRECTIONS) * self._stride + N_TABLE // 2)[None, :] - phi[:, None] * (N_TABLE / (2 * np.pi))
-        i0 = np.floor(f).astype(np.int64) % N_TABLE
-        i1 = (i0 + 1) % N_TABLE
-        return np.maximum(self._table[:, i0], self._table[:, i1])             # (V, N, M)
-
     def nominal_distance(self, q: NDArray) -> NDArray:
         """``(N, C)`` distance [m] from the sensed position to each contact's nominal C-segment."""
         q = np.asarray(q, dtype=float)
@@ -134,22 +128,27 @@ class ConfigurationDomains:
         ``q`` is ``(N, 3)`` [m, m, rad]; columns follow ``task.contacts``.
         """
         q = np.asarray(q, dtype=float)
+        if len(q) > CHUNK:  # bounded temporaries: faster than one pass over a large batch
+            return np.concatenate([self.contains(q[k:k + CHUNK]) for k in range(0, len(q), CHUNK)])
         d = self.nominal_distance(q)
         out = d <= self.radius
         band = ~out & (d <= self.radius + self._rho)
-        rows = np.flatnonzero(band.any(1))
+        rows, ks = np.nonzero(band)
         if len(rows):
-            out[rows] |= band[rows] & self._directional(q[rows])
+            out[rows, ks] = self._directional(q[rows], ks)
         return out
 
-    def _directional(self, q: NDArray) -> NDArray[np.bool_]:
-        """The exact test ``u·p <= h_Q(u) + R`` on every direction, ``(N, C)``."""
+    def _directional(self, q: NDArray, ks: NDArray) -> NDArray[np.bool_]:
+        """The exact test ``u·p <= h_Q(u) + R`` on every direction of each pair (configuration
+        ``q[m]``, contact ``ks[m]``): ``(M,)`` bool."""
         p, phi = q[:, :2], q[:, 2]
-        up = p @ self.directions.T                                             # (N, M)
-        h = self._lookup(phi)
-        out = np.empty((len(q), len(self.contacts)), dtype=bool)
-        for k in range(len(self.contacts)):
-            i, j = self._tables[k]
-            hk = h[i] if i == j else np.maximum(h[i], h[j])
-            out[:, k] = (self._fixed[k] + hk + self.radius - up).min(1) >= 0
-        return out
+        up = p @ self.directions.T                                             # (M, D)
+        # h_K(v)(-R(-phi) u_j) read from the table, conservatively between entries
+        f = (np.arange(N_DIRECTIONS) * self._stride + N_TABLE // 2)[None, :] - phi[:, None] * (N_TABLE / (2 * np.pi))
+        i0 = np.floor(f).astype(np.int64) % N_TABLE
+        i1 = (i0 + 1) % N_TABLE
+        h = np.full_like(up, -np.inf)
+        for side in range(2):   # a type-2 contact reads both ends of the peg edge
+            v = self._tables[ks, side][:, None]
+            h = np.maximum(h, np.maximum(self._table[v, i0], self._table[v, i1]))
+        return (self._fixed[ks] + h + self.radius - up).min(1) >= 0

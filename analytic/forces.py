@@ -31,20 +31,20 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from itertools import combinations
 
 import numpy as np
 from numpy.typing import NDArray
 
+from contactbench.analytic.cones import in_cone_plus_box, in_plane_projection
 from contactbench.geometry import arc_support, rotate
 from contactbench.task import Task
 
-__all__ = ["ForceDomains", "in_cone_plus_box", "CONTACT_MODES", "BLOCK_MODES"]
+__all__ = ["ForceDomains", "CONTACT_MODES", "BLOCK_MODES"]
 
 CONTACT_MODES = ("conditioned", "paper")
 BLOCK_MODES = ("per-vertex", "rigid")
 CHUNK = 4096
-GROUP_BELOW = 64   # samples: below this, compatible() groups its H-form calls (single-sample latency)
+GROUP_BELOW = 64   # samples: up to this, compatible() makes one H-form call (single-sample latency)
 
 
 def _perp(e: NDArray) -> NDArray:
@@ -280,6 +280,7 @@ class ForceDomains:
         ``mask (N, S)``, if given, names the pairs to test; the others come back False.
         """
         X = np.asarray(X, dtype=float)
+        states = tuple(frozenset(c) for c in states)
         S = len(states)
         mask = np.ones((len(X), S), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         out = np.zeros((len(X), S), dtype=bool)
@@ -288,85 +289,70 @@ class ForceDomains:
         if free:
             zero = np.all(np.abs(w_all) <= self.box + 1e-12, axis=1)
             out[:, free] = zero[:, None] & mask[:, free]
-        busy = [j for j, c in enumerate(states) if c]
-        mask = mask.copy()
-        for j in busy if len(X) > GROUP_BELOW else ():   # a cheap necessary condition first (batches)
-            if mask[:, j].any():
-                rows = np.flatnonzero(mask[:, j])
-                mask[rows[~self.force_plane_ok(states[j], X[rows])], j] = False
-        rows_all = np.flatnonzero(mask[:, busy].any(1)) if busy else np.zeros(0, int)
+        order, subs = _by_size(states)
+        rows_all = np.flatnonzero(mask[:, order].any(1)) if order else np.zeros(0, int)
+        if len(rows_all) <= GROUP_BELOW:
+            if len(rows_all):
+                sub = out[rows_all]
+                self._compatible_few(X[rows_all], w_all[rows_all], states, mask[rows_all], order, sub)
+                out[rows_all] = sub
+            return out
         for start in range(0, len(rows_all), CHUNK):
             rows = rows_all[start:start + CHUNK]
-            wanted = [j for j in busy if mask[rows, j].any()]
+            todo = mask[rows]
+            live = todo.any(0)
+            wanted = [j for j in order if live[j]]
             gens = self.generators(X[rows], needed=set().union(*(states[j] for j in wanted)))
-            w = w_all[rows]
-            if len(rows) > GROUP_BELOW:
-                for j in wanted:
-                    sel = np.flatnonzero(mask[rows, j])
-                    out[rows[sel], j] = in_cone_plus_box(w[sel], self.state_generators(gens, states[j])[sel],
-                                                         self.box)
-                continue
-            # few samples: the per-call cost dominates, so the pairs are grouped by their number of
-            # generators and tested in one H-form call per group rather than one per state
-            groups: dict[int, list] = {}
+            w, o = w_all[rows], out[rows]
             for j in wanted:
-                sel = np.flatnonzero(mask[rows, j])
+                # a state's cone contains each sub-state's: a wrench compatible with one of them
+                # (tested earlier, sizes ascending) is compatible, with no test of its own
+                sel = todo[:, j]
+                if subs[j]:
+                    known = sel & o[:, subs[j]].any(1)
+                    o[known, j] = True
+                    sel = sel & ~known
+                sel = np.flatnonzero(sel)
+                if len(sel):  # a cheap necessary condition first
+                    sel = sel[self.force_plane_ok(states[j], X[rows[sel]])]
+                if not len(sel):
+                    continue
                 G = self.state_generators(gens, states[j])[sel]
-                groups.setdefault(G.shape[1], []).append((G, sel, j))
-            for items in groups.values():
-                sel = np.concatenate([s for _, s, _ in items])
-                cols = np.concatenate([np.full(len(s), j) for _, s, j in items])
-                out[rows[sel], cols] = in_cone_plus_box(w[sel], np.concatenate([g for g, _, _ in items]), self.box)
+                if G.shape[1] > 4:  # multi-contact: the torque planes reject most of the rest for less
+                    keep = in_plane_projection(w[sel], G, self.box, (1, 2))
+                    keep[keep] = in_plane_projection(w[sel[keep]], G[keep], self.box, (0, 2))
+                    sel, G = sel[keep], G[keep]
+                o[sel, j] = in_cone_plus_box(w[sel], G, self.box)
+            out[rows] = o
         return out
 
+    def _compatible_few(self, X: NDArray, w: NDArray, states, todo: NDArray, order: list[int],
+                        out: NDArray) -> None:
+        """:meth:`compatible` of a few samples, whose cost is numpy's per-call overhead: every
+        pair in one H-form call, each state's generators padded to the largest count by
+        repeating its first (a repeated generator leaves a cone unchanged)."""
+        live = todo.any(0)
+        wanted = [j for j in order if live[j]]
+        if not wanted:
+            return
+        needed = sorted(set().union(*(states[j] for j in wanted)))
+        gens = self.generators(X, needed=set(needed))
+        flat = np.concatenate([gens[self._index[c]] for c in needed], axis=1)   # (R, total, 3)
+        span, start = {}, 0
+        for c in needed:
+            n = gens[self._index[c]].shape[1]
+            span[c], start = list(range(start, start + n)), start + n
+        lists = [[i for c in sorted(states[j]) for i in span[c]] for j in wanted]
+        n = max(map(len, lists))
+        index = np.array([row + row[:1] * (n - len(row)) for row in lists])      # (W, n)
+        r, k = np.nonzero(todo[:, wanted])
+        out[r, np.asarray(wanted)[k]] = in_cone_plus_box(w[r], flat[r[:, None], index[k]], self.box)
 
-@lru_cache(maxsize=None)
-def _pairs(m: int) -> tuple[NDArray, NDArray]:
-    """Index pairs ``i < j`` of ``m`` edge directions."""
-    return tuple(np.array(list(combinations(range(m), 2))).reshape(-1, 2).T)
 
-
-def in_cone_plus_box(w: NDArray, G: NDArray, box: NDArray, tol: float = 1e-12) -> NDArray[np.bool_]:
-    """Whether points ``w (N, 3)`` lie in ``cone(G[i]) ⊕ box`` (``G (N, n, 3)``, box half-widths ``(3,)``).
-
-    The H-form of the Minkowski sum: every facet normal is orthogonal to two edge directions
-    (generators or box axes), and a normal ``±a`` bounds the sum by ``±a·w <= h_box(a)``
-    exactly when it is in the cone's polar (``±a·g <= 0`` for every generator). The three
-    families are formed with what they share: for ``a = g_i × g_j`` the polar test needs the
-    triple products ``(g_i × g_j)·g_k``; for ``a = g_i × e_m`` it is ``−(g_i × g_k)_m``, read
-    from the same cross products; for ``a = ±e_r`` it is the generators' signs. Each ``a`` is
-    tested with both signs from one set of dot products.
-    """
-    N, n, _ = G.shape
-    gn = np.sqrt(np.einsum("ngk,ngk->ng", G, G))                             # (N, n)
-    wn = 1.0 + np.sqrt(np.einsum("nk,nk->n", w, w))                          # (N,)
-    bad = np.zeros(N, dtype=bool)
-    # (1) a = g_i × g_j
-    i, j = _pairs(n)
-    C = np.cross(G[:, i], G[:, j])                                           # (N, P, 3)
-    cn = np.sqrt(np.einsum("npk,npk->np", C, C))
-    T = np.matmul(C, G.transpose(0, 2, 1))                                   # (N, P, n)
-    slack = tol * cn[..., None] * gn[:, None, :]
-    pos, neg = np.all(T <= slack, axis=-1), np.all(T >= -slack, axis=-1)
-    aw = np.einsum("npk,nk->np", C, w)
-    bound = np.abs(C) @ box + tol * cn * wn[:, None]
-    bad |= np.any((cn > 1e-12) & ((pos & (aw > bound)) | (neg & (-aw > bound))), axis=1)
-    # (2) a = g_i × e_m: a·g_k = −(g_i × g_k)_m, a·w = (w × g_i)_m, |a| = sqrt(|g_i|² − g_im²)
-    am = np.sqrt(np.maximum(gn[..., None] ** 2 - G ** 2, 0.0))               # (N, n, 3)
-    D = np.zeros((N, n, n, 3))
-    D[:, i, j] = -C
-    D[:, j, i] = C
-    slack2 = tol * am[:, :, None, :] * gn[:, None, :, None]
-    pos2, neg2 = np.all(D <= slack2, axis=2), np.all(D >= -slack2, axis=2)   # (N, n, 3)
-    wg = np.cross(w[:, None, :], G)
-    ga = np.abs(G)
-    b2 = np.stack([ga[..., 2] * box[1] + ga[..., 1] * box[2],
-                   ga[..., 2] * box[0] + ga[..., 0] * box[2],
-                   ga[..., 1] * box[0] + ga[..., 0] * box[1]], -1) + tol * am * wn[:, None, None]
-    bad |= np.any((am > 1e-12) & ((pos2 & (wg > b2)) | (neg2 & (-wg > b2))), axis=(1, 2))
-    # (3) a = ±e_r
-    slack3 = tol * gn[..., None]
-    pos3, neg3 = np.all(G <= slack3, axis=1), np.all(G >= -slack3, axis=1)  # (N, 3)
-    b3 = box[None, :] + tol * wn[:, None]
-    bad |= np.any((pos3 & (w > b3)) | (neg3 & (-w > b3)), axis=1)
-    return ~bad
+@lru_cache(maxsize=64)
+def _by_size(states: tuple[frozenset, ...]) -> tuple[list[int], list[list[int]]]:
+    """The contact states (not free space) by ascending number of contacts, and for each state
+    the others whose contacts are a proper subset of its own."""
+    order = sorted((j for j, c in enumerate(states) if c), key=lambda j: len(states[j]))
+    subs = [[i for i in order if states[i] < c] if c else [] for c in states]
+    return order, subs

@@ -43,7 +43,7 @@ def _wrench_of_dual(p: NDArray, sign: float) -> NDArray:
 
 def _in_cone(G: NDArray, w: NDArray, tol: float = 1e-12) -> NDArray[np.bool_]:
     """Whether points ``w (N, 3)`` lie in the cone of generators ``G (n, 3)``: one cone, its
-    facets formed once (the same H-form as :func:`~contactbench.analytic.forces.in_cone_plus_box`
+    facets formed once (the same H-form as :func:`~contactbench.analytic.cones.in_cone_plus_box`
     with an empty box)."""
     from itertools import combinations
 

@@ -155,11 +155,7 @@ class Task:
     @classmethod
     def builtin(cls, name: str) -> "Task":
         """A task shipped with contactbench, by name (see :func:`builtin_tasks`)."""
-        from contactbench.registry import resolve
-
-        name = resolve(name, builtin_tasks(), "task")
-        text = resources.files("contactbench").joinpath(f"tasks/{name}.toml").read_text("utf-8")
-        return cls.from_text(text, source=f"{name}.toml")
+        return _builtin(name)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Task":
@@ -173,12 +169,9 @@ class Task:
 
     @classmethod
     def from_text(cls, text: str, source: str = "<string>") -> "Task":
-        """Load and validate a task from the text of a TOML file."""
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise TaskError(source, "(file)", f"is not valid TOML: {exc}") from None
-        return _parse(data, source, text)
+        """Load and validate a task from the text of a TOML file (parsed once per text: a
+        classifier given a task by name or path reloads it on every call)."""
+        return _from_text(text, source)
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "<dict>") -> "Task":
@@ -199,7 +192,7 @@ class Task:
         if isinstance(task, Task):
             return task
         if isinstance(task, str) and "\n" in task:
-            return _from_saved_text(task)
+            return cls.from_text(task, source="<saved task>")
         p = Path(task)
         if p.suffix == ".toml" or p.exists():
             return cls.from_toml(p)
@@ -285,9 +278,22 @@ class Task:
         return hash((self.sha256, self.bounds, self.mu))
 
 
+@lru_cache(maxsize=None)
+def _builtin(name: str) -> "Task":
+    from contactbench.registry import resolve
+
+    name = resolve(name, builtin_tasks(), "task")
+    text = resources.files("contactbench").joinpath(f"tasks/{name}.toml").read_text("utf-8")
+    return Task.from_text(text, source=f"{name}.toml")
+
+
 @lru_cache(maxsize=32)
-def _from_saved_text(text: str) -> "Task":
-    return Task.from_text(text, source="<saved task>")
+def _from_text(text: str, source: str) -> "Task":
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise TaskError(source, "(file)", f"is not valid TOML: {exc}") from None
+    return _parse(data, source, text)
 
 
 def builtin_tasks() -> tuple[str, ...]:

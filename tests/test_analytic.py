@@ -10,6 +10,7 @@ from scipy.optimize import linprog
 
 from contactbench import ContactBenchError
 from contactbench.analytic import AnalyticClassifier, ConfigurationDomains, ForceDomains, in_cone_plus_box
+from contactbench.analytic.cones import in_plane_projection
 from groundtruth import config_worst_cases, samples, wrenches
 
 CONFIG_BOUNDS = ["shape", "block_position", "robot_position", "robot_angle", "grasp_position", "grasp_angle"]
@@ -296,24 +297,55 @@ def test_scikit_learn_estimator_checks(paper):
     assert xfailed == set(SKLEARN_NOT_APPLICABLE)
 
 
-def test_force_plane_prefilter_never_rejects_a_compatible_wrench(paper, random_cases):
-    """The 2-D necessary condition run before the H-form: sound on every state, and it prunes."""
+def test_prefilters_never_reject_a_compatible_wrench(paper, random_cases):
+    """The 2-D necessary conditions run before the H-form (the force plane, and the two torque
+    planes of multi-contact states): sound on every state, and each prunes."""
     X, _ = random_cases
     X = X[:3000].copy()
     rng = np.random.default_rng(4)
     X[:, 3:6] = rng.normal(size=(len(X), 3)) * [5.0, 5.0, 0.5]
     fd = ForceDomains(paper)
-    wrong = pruned = 0
+    w = X[:, 3:6] / np.array([1.0, 1.0, fd.length])
+    wrong = dict.fromkeys(["force", (1, 2), (0, 2)], 0)
+    pruned = dict.fromkeys(wrong, 0)
     for s in paper.states:
         if not s.contacts:
             continue
         G = fd.state_generators(fd.generators(X), s.contacts)
-        full = in_cone_plus_box(X[:, 3:6] / np.array([1.0, 1.0, fd.length]), G, fd.box)
-        pre = fd.force_plane_ok(s.contacts, X)
-        wrong += int(np.sum(full & ~pre))
-        pruned += int(np.sum(~pre))
-    assert wrong == 0
-    assert pruned > 0.3 * len(X) * (len(paper.states) - 1)
+        full = in_cone_plus_box(w, G, fd.box)
+        for key in wrong:
+            pre = fd.force_plane_ok(s.contacts, X) if key == "force" else in_plane_projection(w, G, fd.box, key)
+            wrong[key] += int(np.sum(full & ~pre))
+            pruned[key] += int(np.sum(~pre))
+    assert all(v == 0 for v in wrong.values()), wrong
+    assert pruned["force"] > 0.3 * len(X) * (len(paper.states) - 1)
+    assert min(pruned.values()) > 0.1 * len(X) * (len(paper.states) - 1), pruned
+
+
+@pytest.mark.parametrize("contact", ["conditioned", "paper"])
+def test_force_test_equals_an_lp_on_every_path(paper, random_cases, contact):
+    """``compatible`` as a whole — the sub-state shortcut, the prefilters and the H-form of a
+    batch, and the one padded call of a single sample — answers as an LP on the same cones."""
+    X, y = random_cases
+    rng = np.random.default_rng(8)
+    X = X[rng.choice(len(X), 100, replace=False)].copy()   # over GROUP_BELOW: the batch path
+    X[::2, 3:6] += rng.normal(size=(50, 3)) * [0.3, 0.3, 0.01]
+    fd = ForceDomains(paper, contact=contact)
+    states = [s.contacts for s in paper.states]
+    batch = fd.compatible(X, states)
+    single = np.concatenate([fd.compatible(X[r:r + 1], states) for r in range(len(X))])
+    gens = fd.generators(X)
+    w = X[:, 3:6] / np.array([1.0, 1.0, fd.length])
+    lp = np.zeros_like(batch)
+    for j, s in enumerate(states):
+        if not s:
+            lp[:, j] = np.all(np.abs(w) <= fd.box + 1e-12, axis=1)
+            continue
+        G = fd.state_generators(gens, s)
+        lp[:, j] = [_lp_in_cone_plus_box(w[r], G[r], fd.box) for r in range(len(X))]
+    assert 0.05 < lp.mean() < 0.95
+    np.testing.assert_array_equal(batch, lp)
+    np.testing.assert_array_equal(single, lp)
 
 
 def test_sound_on_deviations_at_their_bounds(paper):

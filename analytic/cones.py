@@ -81,23 +81,32 @@ def in_plane_projection(w: NDArray, G: NDArray, box: NDArray, axes: tuple[int, i
     coordinate plane ``axes`` lies in the projection of ``cone(G) ⊕ box`` (the cone of the
     projected generators ⊕ the box's two half-widths), tested exactly in 2-D.
 
-    Sound by construction (a projection of a member is a member of the projection) and with a
-    relative tolerance ``tol`` on the side of acceptance; it costs ``O(n²)`` per sample against
-    the full test's ``O(n³)``, so it goes first where most pairs are rejected.
+    In the plane the cone is a wedge between two extreme generators, or, when no open
+    half-plane holds them all, the whole plane (accepted); the wedge ⊕ box is bounded by its
+    two shifted edges and the box's sides. Sound (a projection of a member is a member of the
+    projection), with a relative tolerance ``tol`` on the side of acceptance; ``O(n)`` per
+    sample against the full test's ``O(n³)``, so it goes first where most pairs are rejected.
     """
     a, b = axes
     hx, hy = G[..., a], G[..., b]                                               # (N, n)
     hn = np.sqrt(hx * hx + hy * hy)
     live = hn > 1e-12
-    hx, hy = hx / np.where(live, hn, 1.0), hy / np.where(live, hn, 1.0)
-    px, py = w[:, a:a + 1], w[:, b:b + 1]                                       # (N, 1)
+    ux, uy = np.where(live, hx / np.where(live, hn, 1.0), 0.0), np.where(live, hy / np.where(live, hn, 1.0), 0.0)
+    mx, my = ux.sum(1), uy.sum(1)
+    # angles from the mean direction: in a wedge narrower than π the mean lies inside it
+    rel = np.angle(np.exp(1j * (np.arctan2(uy, ux) - np.arctan2(my, mx)[:, None])))
+    rel = np.where(live, rel, 0.0)
+    lo, hi = rel.argmin(1)[:, None], rel.argmax(1)[:, None]
+    spread = np.take_along_axis(rel, hi, 1)[:, 0] - np.take_along_axis(rel, lo, 1)[:, 0]
+    wedge = (spread < np.pi - 1e-9) & (np.hypot(mx, my) > 1e-9)
+    r1x, r1y = np.take_along_axis(ux, lo, 1)[:, 0], np.take_along_axis(uy, lo, 1)[:, 0]   # clockwise edge
+    r2x, r2y = np.take_along_axis(ux, hi, 1)[:, 0], np.take_along_axis(uy, hi, 1)[:, 0]   # counter-clockwise
+    px, py = w[:, a], w[:, b]
+    bx, by = box[a], box[b]
     slack = tol * (1.0 + np.abs(px) + np.abs(py))
-    # normals (hy_k, -hx_k) and their opposites; in the polar when no generator is on their side
-    M = hy[:, :, None] * hx[:, None, :] - hx[:, :, None] * hy[:, None, :]      # (N, n, n)
-    d = hy * px - hx * py
-    h = np.abs(hy) * box[a] + np.abs(hx) * box[b] + slack
-    bad = np.any(live & (((M.max(-1) <= 1e-12) & (d > h)) | ((M.min(-1) >= -1e-12) & (-d > h))), axis=1)
-    # the box's own axes
-    for c, p, half in ((hx, px, box[a]), (hy, py, box[b])):
-        bad |= ((c.max(1) <= 1e-12) & (p[:, 0] > half + slack[:, 0])) | ((c.min(1) >= -1e-12) & (-p[:, 0] > half + slack[:, 0]))
-    return ~bad
+    out1 = r1y * px - r1x * py > np.abs(r1y) * bx + np.abs(r1x) * by + slack     # beyond the clockwise edge
+    out2 = r2x * py - r2y * px > np.abs(r2y) * bx + np.abs(r2x) * by + slack     # beyond the other
+    # a side of the box bounds the sum where the whole wedge lies on the other side of it
+    outx = ((np.maximum(r1x, r2x) <= 0) & (px > bx + slack)) | ((np.minimum(r1x, r2x) >= 0) & (-px > bx + slack))
+    outy = ((np.maximum(r1y, r2y) <= 0) & (py > by + slack)) | ((np.minimum(r1y, r2y) >= 0) & (-py > by + slack))
+    return ~(wedge & (out1 | out2 | outx | outy))

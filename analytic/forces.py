@@ -180,28 +180,6 @@ class ForceDomains:
         centre = s["normal"] - (q[:, 2] if s["kind"] == 1 else 0.0)
         return np.broadcast_to(centre, (len(q),)).astype(float), float(s["half"])
 
-    def force_plane_ok(self, contacts, X: NDArray, tol: float = 1e-9) -> NDArray[np.bool_]:
-        """A necessary condition for a state's DG test: the measured force ``X[:, 3:5]`` lies in
-        the conic hull of its contacts' widened friction wedges ⊕ the sensor's force box — the
-        projection of ``cone ⊕ box`` on the force plane, in exact 2-D H-form (normals ⊥ to a
-        wedge edge, or a box axis, that lie in the hull's polar). Sound: it never rejects a
-        wrench the full test accepts; it rejects most of the others at a fraction of the cost."""
-        X = np.asarray(X, dtype=float)
-        edges = []
-        for name in sorted(contacts):
-            centre, half = self.direction_cone(name, X)
-            if half >= math.pi / 2:
-                return np.ones(len(X), dtype=bool)
-            edges += [_unit(centre - half), _unit(centre + half)]
-        E = np.stack(edges, 1)                                                  # (N, m, 2)
-        f, b = X[:, 3:5], self.box[:2]
-        slack = tol * (1.0 + np.abs(f).sum(axis=1))
-        A = np.concatenate([np.stack([E[..., 1], -E[..., 0]], -1), np.stack([-E[..., 1], E[..., 0]], -1),
-                            np.broadcast_to(np.array([[1.0, 0], [-1, 0], [0, 1], [0, -1]]), (len(X), 4, 2))], 1)
-        polar = np.all(np.matmul(A, E.transpose(0, 2, 1)) <= 1e-12, axis=-1)  # (N, 2m + 4)
-        viol = np.einsum("nak,nk->na", A, f) > np.abs(A) @ b + slack[:, None]
-        return ~np.any(polar & viol, axis=1)
-
     def torque_range(self, name: str, X: NDArray, f: NDArray) -> tuple[NDArray, NDArray]:
         """The torques ``(lo, hi)`` [N·m] about P_r of forces ``f (N, 2)`` (gripper frame)
         whose line of action meets the contact point's region (the paper's ``cc``)."""
@@ -313,14 +291,14 @@ class ForceDomains:
                     o[known, j] = True
                     sel = sel & ~known
                 sel = np.flatnonzero(sel)
-                if len(sel):  # a cheap necessary condition first
-                    sel = sel[self.force_plane_ok(states[j], X[rows[sel]])]
                 if not len(sel):
                     continue
                 G = self.state_generators(gens, states[j])[sel]
-                if G.shape[1] > 4:  # multi-contact: the torque planes reject most of the rest for less
-                    keep = in_plane_projection(w[sel], G, self.box, (1, 2))
-                    keep[keep] = in_plane_projection(w[sel[keep]], G[keep], self.box, (0, 2))
+                # cheap necessary conditions first: the projections on the force plane (one
+                # generator per friction-cone edge suffices) and, for multi-contact states, on
+                # the two torque planes reject most pairs for a fraction of the H-form's cost
+                for axes in ((0, 1), (1, 2), (0, 2)) if G.shape[1] > 4 else ((0, 1),):
+                    keep = in_plane_projection(w[sel], G[:, ::2] if axes == (0, 1) else G, self.box, axes)
                     sel, G = sel[keep], G[keep]
                 o[sel, j] = in_cone_plus_box(w[sel], G, self.box)
             out[rows] = o

@@ -116,10 +116,13 @@ def arc_support(vec: ArrayLike, half_angle: ArrayLike, u: ArrayLike) -> Array:
     """
     vec, u = np.asarray(vec, dtype=float), np.asarray(u, dtype=float)
     half = np.asarray(half_angle, dtype=float)
-    nv, nu = np.linalg.norm(vec, axis=-1), np.linalg.norm(u, axis=-1)
-    gap = np.abs(np.angle(np.exp(1j * (np.arctan2(u[..., 1], u[..., 0])
-                                       - np.arctan2(vec[..., 1], vec[..., 0])))))
-    return nv * nu * np.cos(np.maximum(gap - half, 0.0))
+    # with gap the angle between vec and u: |vec||u| when gap <= half, else
+    # |vec||u| cos(gap - half) = (vec·u) cos(half) + |vec × u| sin(half) (no inverse trigonometry)
+    dot = vec[..., 0] * u[..., 0] + vec[..., 1] * u[..., 1]
+    cross = np.abs(vec[..., 0] * u[..., 1] - vec[..., 1] * u[..., 0])
+    full = np.sqrt((vec[..., 0] ** 2 + vec[..., 1] ** 2) * (u[..., 0] ** 2 + u[..., 1] ** 2))
+    c, s = np.cos(half), np.sin(half)
+    return np.where(dot >= full * c, full, dot * c + cross * s)
 
 
 def convex_pieces(vertices: ArrayLike, tol: float = 1e-12) -> list[Array]:

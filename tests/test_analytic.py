@@ -306,19 +306,22 @@ def test_prefilters_never_reject_a_compatible_wrench(paper, random_cases):
     X[:, 3:6] = rng.normal(size=(len(X), 3)) * [5.0, 5.0, 0.5]
     fd = ForceDomains(paper)
     w = X[:, 3:6] / np.array([1.0, 1.0, fd.length])
-    wrong = dict.fromkeys(["force", (1, 2), (0, 2)], 0)
+    wrong = dict.fromkeys([(0, 1), (1, 2), (0, 2)], 0)
     pruned = dict.fromkeys(wrong, 0)
     for s in paper.states:
         if not s.contacts:
             continue
         G = fd.state_generators(fd.generators(X), s.contacts)
         full = in_cone_plus_box(w, G, fd.box)
-        for key in wrong:
-            pre = fd.force_plane_ok(s.contacts, X) if key == "force" else in_plane_projection(w, G, fd.box, key)
-            wrong[key] += int(np.sum(full & ~pre))
-            pruned[key] += int(np.sum(~pre))
+        for axes in wrong:
+            pre = in_plane_projection(w, G, fd.box, axes)
+            wrong[axes] += int(np.sum(full & ~pre))
+            pruned[axes] += int(np.sum(~pre))
+        # one generator per friction-cone edge gives the same force-plane answer
+        np.testing.assert_array_equal(in_plane_projection(w, G[:, ::2], fd.box, (0, 1)),
+                                      in_plane_projection(w, G, fd.box, (0, 1)))
     assert all(v == 0 for v in wrong.values()), wrong
-    assert pruned["force"] > 0.3 * len(X) * (len(paper.states) - 1)
+    assert pruned[(0, 1)] > 0.3 * len(X) * (len(paper.states) - 1)
     assert min(pruned.values()) > 0.1 * len(X) * (len(paper.states) - 1), pruned
 
 

@@ -313,3 +313,177 @@ def force_worst_cases(task, *, magnitude=10.0):
         X.append(np.r_[e0.witness.pose, noise])
         names.append(e0.name)
     return np.array(X), names
+
+
+# ------------------------------------------------------------ multi-contact states
+def _contact_features(task, geometry, q, name):
+    """World contact point, unit normal on the peg (the force direction) and the C-space
+    outward direction of one basic contact holding at gripper pose ``q``."""
+    c = task.contact(name)
+    peg_w = geometry.peg_world(q[None])[0]
+    nb, npg = len(geometry.block), len(geometry.peg)
+    if c.kind == 1:
+        a, b = geometry.block[c.edge_index], geometry.block[(c.edge_index + 1) % nb]
+        d = (b - a) / np.linalg.norm(b - a)
+        n = np.array([d[1], -d[0]])                                        # out of the block
+        return peg_w[c.vertex_index], n, n
+    a, b = peg_w[c.edge_index], peg_w[(c.edge_index + 1) % npg]
+    d = (b - a) / np.linalg.norm(b - a)
+    n = -np.array([d[1], -d[0]])                                           # into the peg
+    return geometry.block[c.vertex_index].copy(), n, n
+
+
+def _reach(dev, u, r):
+    """Largest ``s >= 0`` with ``|dev_i + s u| <= r`` for every row of ``dev (k, 2)``."""
+    du = dev @ u
+    return float(np.min(-du + np.sqrt(np.maximum(du ** 2 - np.sum(dev ** 2, axis=1) + r ** 2, 0.0))))
+
+
+def _involved(task, contacts):
+    nb, npg = len(task.block.vertices), len(task.peg.vertices)
+    vb, vp = set(), set()
+    for name in contacts:
+        c = task.contact(name)
+        if c.kind == 1:
+            vb |= {c.edge_index, (c.edge_index + 1) % nb}
+            vp.add(c.vertex_index)
+        else:
+            vb.add(c.vertex_index)
+            vp |= {c.edge_index, (c.edge_index + 1) % npg}
+    return sorted(vb), sorted(vp)
+
+
+def multi_config_worst_cases(task, *, inward=1e-5):
+    """Sensed configurations on the edge of each multi-contact state's DC (closed form).
+
+    From the state's witness (a geometry inside the bounds and a pose where exactly its
+    contacts hold), every positional deviation is a translation along one direction ``u``,
+    as far as what is left of its bound allows: the state's block features by ``s_b u``, its
+    peg features by ``−s_p u`` in the peg, P_g by ``−s_g u`` in the gripper, so the actual
+    P_r moves by ``(s_b + s_p + s_g) u`` with every contact still exact; the robot's error is
+    ``robot_position · u`` on top. ``u`` runs over ± each contact's C-space normal (there
+    the sensed P_r reaches distance ``R`` from that contact's core when the witness is
+    nominal) and their pairwise bisectors; the grasp angle and the robot's angle take their
+    extremes and zero. Each case is checked on its own geometry (exactly the state's
+    contacts, no interpenetration); sensed poses outside the workspace (where the classifier
+    answers ``outside`` by design) are left out. Returns ``X (N, 3)`` and, per row, the
+    state's name.
+    """
+    from contactbench.catalogue import Geometry, contacts_at
+
+    b = task.bounds
+    rB = b.shape + b.block_position
+    nom = task.nominal_geometry()
+    names_all = [c.name for c in task.all_contacts]
+    X, names = [], []
+    for state in task.states:
+        if len(state.contacts) < 2 or state.witness is None:
+            continue
+        gw, qw = state.witness.geometry, state.witness.pose
+        origin, theta = peg_frame_of(qw, gw.grasp)
+        normals = [_contact_features(task, gw, qw, n)[2] for n in sorted(state.contacts)]
+        dirs = [s * n for n in normals for s in (-1, 1)]
+        for i in range(len(normals)):
+            for j in range(i + 1, len(normals)):
+                for si in (-1, 1):
+                    for sj in (-1, 1):
+                        m = si * normals[i] + sj * normals[j]
+                        if np.linalg.norm(m) > 1e-6:
+                            dirs.append(m / np.linalg.norm(m))
+        vb, vp = _involved(task, state.contacts)
+        angles = sorted({gw.grasp[2], nom.grasp[2] - b.grasp_angle, nom.grasp[2] + b.grasp_angle})
+        for u in dirs:
+            s_b = _reach(gw.block[vb] - nom.block[vb], u, rB)
+            u_p = -rotate(-theta, u)                                          # in the peg frame
+            s_p = _reach(gw.peg[vp] - nom.peg[vp], u_p, b.shape)
+            block = gw.block.copy()
+            block[vb] += s_b * u
+            peg = gw.peg.copy()
+            peg[vp] += s_p * u_p
+            o = origin + (s_b + s_p) * u                                       # the peg follows
+            for ga in angles:
+                phi_a = theta - ga
+                u_g = -rotate(-phi_a, u)                                      # in the gripper frame
+                s_g = _reach((gw.grasp[:2] - nom.grasp[:2])[None], u_g, b.grasp_position)
+                grasp = np.array([*(gw.grasp[:2] + s_g * u_g), ga])
+                p_a = o - rotate(phi_a, grasp[:2])
+                geom = Geometry(block, peg, grasp)
+                holds, ok = contacts_at(task, geom, np.array([[*p_a, phi_a]]))
+                if not ok[0] or {n for n, h in zip(names_all, holds[0]) if h} != set(state.contacts):
+                    continue
+                p_s = p_a + (b.robot_position - inward) * u
+                for psi in (-b.robot_angle, 0.0, b.robot_angle):
+                    if task.workspace.contains(np.r_[p_s, phi_a + psi]):
+                        X.append([*p_s, phi_a + psi])
+                        names.append(state.name)
+    return np.array(X), names
+
+
+def multi_force_worst_cases(task, *, magnitude=10.0):
+    """Sensed samples on the edge of each multi-contact state's DG (closed form).
+
+    At the state's witness every contact's force lies on an edge of its friction cone (ratio
+    exactly μ, each side: every combination), the contacts pushing equally or one of them
+    ten times harder than the others; the grasp angle is at either extreme (the peg held
+    where it is, so the gripper frame and P_r turn) and P_g is moved across the total force
+    (both ways, as far as its bound allows: the torque about P_r at its extreme for the
+    shared grasp error), the sensed orientation is off by
+    ``±robot_angle`` and the sensor noise sits at each corner of its box. Sensed poses
+    outside the workspace are left out. Returns ``X (N, 6)`` and, per row, the state's name.
+    """
+    from itertools import product
+
+    from contactbench.catalogue import Geometry, contacts_at
+
+    b = task.bounds
+    nom = task.nominal_geometry()
+    names_all = [c.name for c in task.all_contacts]
+    corners = np.array(list(product((-1, 1), repeat=3)), float) * [b.sensor_force, b.sensor_force, b.sensor_torque]
+    X, names = [], []
+    for state in task.states:
+        k = len(state.contacts)
+        if k < 2 or state.witness is None:
+            continue
+        gw, qw = state.witness.geometry, state.witness.pose
+        origin, theta = peg_frame_of(qw, gw.grasp)
+        feats = [_contact_features(task, gw, qw, n) for n in sorted(state.contacts)]
+        points = np.array([f[0] for f in feats])
+        normals = np.array([f[1] for f in feats])
+        weights = [np.ones(k)] + [np.where(np.arange(k) == i, 10.0, 1.0) for i in range(k)]
+        for ga in (nom.grasp[2] - b.grasp_angle, nom.grasp[2] + b.grasp_angle):
+            phi_a = theta - ga
+            grasp = np.array([*gw.grasp[:2], ga])
+            p_a = origin - rotate(phi_a, grasp[:2])
+            holds, ok = contacts_at(task, Geometry(gw.block, gw.peg, grasp), np.array([[*p_a, phi_a]]))
+            if not ok[0] or {n for n, h in zip(names_all, holds[0]) if h} != set(state.contacts):
+                continue
+            for sides in product((-1.0, 1.0), repeat=k):
+                f = rotate(np.array(sides) * np.arctan(task.mu), normals)          # (k, 2) unit
+                for wgt in weights:
+                    F = magnitude * (wgt @ f)
+                    # P_g moved in the gripper across the total force, as far as the bound allows:
+                    # the lever of every contact shifts alike, the torque by up to grasp_position |F|
+                    perp = np.array([-F[1], F[0]]) / max(np.linalg.norm(F), 1e-12)
+                    for sg in (-1.0, 1.0):
+                        u_g = rotate(-phi_a, sg * perp)
+                        s_g = _reach((gw.grasp[:2] - nom.grasp[:2])[None], u_g, b.grasp_position)
+                        g2 = np.array([*(gw.grasp[:2] + s_g * u_g), ga])
+                        p_g = origin - rotate(phi_a, g2[:2])
+                        holds, ok = contacts_at(task, Geometry(gw.block, gw.peg, g2), np.array([[*p_g, phi_a]]))
+                        if not ok[0] or {n for n, h in zip(names_all, holds[0]) if h} != set(state.contacts):
+                            continue
+                        lever = points - p_g
+                        tau = magnitude * (wgt @ (lever[:, 0] * f[:, 1] - lever[:, 1] * f[:, 0]))
+                        wrench = np.r_[rotate(-phi_a, F), tau]
+                        for psi in (-b.robot_angle, b.robot_angle):
+                            if not task.workspace.contains(np.r_[p_g, phi_a + psi]):
+                                continue
+                            for noise in corners:
+                                X.append(np.r_[p_g, phi_a + psi, wrench + noise])
+                                names.append(state.name)
+    return np.array(X), names
+
+
+def peg_frame_of(q, grasp):
+    """The peg frame ``(origin (2,), theta)`` in world of one gripper pose."""
+    return q[:2] + rotate(q[2], grasp[:2]), q[2] + grasp[2]

@@ -64,6 +64,38 @@ def test_mutation_shrunk_bound_is_caught(paper, worst_cases, bound):
     assert (~inside[kinds == 1]).sum() > 0 and (~inside[kinds == 2]).sum() > 0   # each type's cases bite
 
 
+@pytest.fixture(scope="module")
+def multi_cases(paper):
+    """The closed-form worst cases of the multi-contact states (configuration and force)."""
+    from groundtruth import multi_config_worst_cases, multi_force_worst_cases
+
+    Xc, nc = multi_config_worst_cases(paper)
+    Xf, nf = multi_force_worst_cases(paper)
+    return (Xc, np.array([paper.state_order.index(n) for n in nc]),
+            Xf, np.array([paper.state_order.index(n) for n in nf]))
+
+
+def test_sound_on_multi_contact_worst_cases(paper, multi_cases):
+    """Every multi-contact state of the catalogue, pushed to its DC's edge (aligned translations)
+    and to its friction edges (every side, grasp and box corner): zero misses."""
+    Xc, cc, Xf, cf = multi_cases
+    multi = {i for i, s in enumerate(paper.states) if len(s.contacts) >= 2}
+    assert set(cc) == multi and set(cf) == multi
+    clf = AnalyticClassifier(paper)
+    assert clf.config_compatible(Xc)[np.arange(len(Xc)), cc].all()
+    assert clf.candidates(Xf)[np.arange(len(Xf)), cf].all()
+
+
+@pytest.mark.parametrize("bound", CONFIG_BOUNDS)
+def test_mutation_is_caught_by_multi_contact_cases(paper, multi_cases, bound):
+    """The multi-contact configuration cases reach their domains' edges: each configuration
+    bound shrunk by 5 % in the classifier misses some of them."""
+    Xc, cc, _, _ = multi_cases
+    b = paper.bounds
+    mutated = dataclasses.replace(paper, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 0.95}))
+    assert (~AnalyticClassifier(mutated).config_compatible(Xc)[np.arange(len(Xc)), cc]).sum() > 0
+
+
 def _lp_in_cone_plus_box(w, G, box):
     """Reference: is there λ >= 0 with |G^T λ - w| <= box (componentwise)?"""
     n = len(G)

@@ -25,8 +25,14 @@ def _pairs(m: int) -> tuple[NDArray, NDArray]:
     return tuple(np.array(list(combinations(range(m), 2))).reshape(-1, 2).T)
 
 
-def in_cone_plus_box(w: NDArray, G: NDArray, box: NDArray, tol: float = 1e-12) -> NDArray[np.bool_]:
+def in_cone_plus_box(w: NDArray, G: NDArray, box: NDArray, tol: float = 1e-12, *,
+                     planes_tested: bool = False) -> NDArray[np.bool_]:
     """Whether points ``w (N, 3)`` lie in ``cone(G[i]) ⊕ box`` (``G (N, n, 3)``, box half-widths ``(3,)``).
+
+    ``planes_tested=True`` says the caller has already found every point inside the three
+    coordinate-plane projections (:func:`in_plane_projection`): those are exactly the
+    facets whose normal lies in a coordinate plane — the families ``g_i × e_m`` and ``e_r``
+    below — so only ``g_i × g_j`` is left.
 
     Exact, up to a relative tolerance ``tol`` on each facet (on the side of acceptance). The
     families of facet normals: ``a = g_i × g_j``, whose polar test needs the triple products
@@ -52,10 +58,12 @@ def in_cone_plus_box(w: NDArray, G: NDArray, box: NDArray, tol: float = 1e-12) -
     aw = cx * wx + cy * wy + cz * wz
     bound = np.abs(cx) * bx + np.abs(cy) * by + np.abs(cz) * bz + tol * cn * wn
     live = cn > 1e-12
-    T = cx[..., None] * gx[:, None, :] + cy[..., None] * gy[:, None, :] + cz[..., None] * gz[:, None, :]
+    T = np.matmul(np.stack([cx, cy, cz], -1), U.transpose(0, 2, 1))             # (N, P, n)
     slack = (tol * cn)[..., None]
     bad = np.any(live & ((np.all(T <= slack, axis=-1) & (aw > bound))
                          | (np.all(T >= -slack, axis=-1) & (-aw > bound))), axis=1)
+    if planes_tested:
+        return ~bad
     # (2) a = g_i × e_m: a·g_k = −(g_i × g_k)_m, a·w = (w × g_i)_m, |a| = sqrt(1 − g_im²)
     D = np.zeros((3, N, n, n))
     for m, c in enumerate((cx, cy, cz)):
@@ -89,23 +97,22 @@ def in_plane_projection(w: NDArray, G: NDArray, box: NDArray, axes: tuple[int, i
     """
     a, b = axes
     hx, hy = G[..., a], G[..., b]                                               # (N, n)
-    hn = np.sqrt(hx * hx + hy * hy)
-    live = hn > 1e-12
-    ux, uy = np.where(live, hx / np.where(live, hn, 1.0), 0.0), np.where(live, hy / np.where(live, hn, 1.0), 0.0)
-    mx, my = ux.sum(1), uy.sum(1)
-    # angles from the mean direction: in a wedge narrower than π the mean lies inside it
-    rel = np.angle(np.exp(1j * (np.arctan2(uy, ux) - np.arctan2(my, mx)[:, None])))
+    live = hx * hx + hy * hy > 1e-24
+    # angles from the generators' sum: inside the wedge when they fit in an open half-plane;
+    # when they do not, the angles spread over π or more from any reference (no wedge)
+    rel = (np.arctan2(hy, hx) - np.arctan2(hy.sum(1), hx.sum(1))[:, None] + np.pi) % (2 * np.pi) - np.pi
     rel = np.where(live, rel, 0.0)
-    lo, hi = rel.argmin(1)[:, None], rel.argmax(1)[:, None]
-    spread = np.take_along_axis(rel, hi, 1)[:, 0] - np.take_along_axis(rel, lo, 1)[:, 0]
-    wedge = (spread < np.pi - 1e-9) & (np.hypot(mx, my) > 1e-9)
-    r1x, r1y = np.take_along_axis(ux, lo, 1)[:, 0], np.take_along_axis(uy, lo, 1)[:, 0]   # clockwise edge
-    r2x, r2y = np.take_along_axis(ux, hi, 1)[:, 0], np.take_along_axis(uy, hi, 1)[:, 0]   # counter-clockwise
+    rows = np.arange(len(rel))
+    lo, hi = rel.argmin(1), rel.argmax(1)
+    wedge = rel[rows, hi] - rel[rows, lo] < np.pi - 1e-9
+    r1x, r1y = hx[rows, lo], hy[rows, lo]                                       # clockwise edge
+    r2x, r2y = hx[rows, hi], hy[rows, hi]                                       # counter-clockwise
     px, py = w[:, a], w[:, b]
     bx, by = box[a], box[b]
     slack = tol * (1.0 + np.abs(px) + np.abs(py))
-    out1 = r1y * px - r1x * py > np.abs(r1y) * bx + np.abs(r1x) * by + slack     # beyond the clockwise edge
-    out2 = r2x * py - r2y * px > np.abs(r2y) * bx + np.abs(r2x) * by + slack     # beyond the other
+    n1, n2 = np.hypot(r1x, r1y), np.hypot(r2x, r2y)
+    out1 = r1y * px - r1x * py > np.abs(r1y) * bx + np.abs(r1x) * by + slack * n1   # beyond the clockwise edge
+    out2 = r2x * py - r2y * px > np.abs(r2y) * bx + np.abs(r2x) * by + slack * n2   # beyond the other
     # a side of the box bounds the sum where the whole wedge lies on the other side of it
     outx = ((np.maximum(r1x, r2x) <= 0) & (px > bx + slack)) | ((np.minimum(r1x, r2x) >= 0) & (-px > bx + slack))
     outy = ((np.maximum(r1y, r2y) <= 0) & (py > by + slack)) | ((np.minimum(r1y, r2y) >= 0) & (-py > by + slack))

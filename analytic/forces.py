@@ -294,13 +294,14 @@ class ForceDomains:
                 if not len(sel):
                     continue
                 G = self.state_generators(gens, states[j])[sel]
-                # cheap necessary conditions first: the projections on the force plane (one
-                # generator per friction-cone edge suffices) and, for multi-contact states, on
-                # the two torque planes reject most pairs for a fraction of the H-form's cost
-                for axes in ((0, 1), (1, 2), (0, 2)) if G.shape[1] > 4 else ((0, 1),):
+                # the projections on the force plane (one generator per friction-cone edge
+                # suffices) and on the two torque planes first: exact in 2-D at O(n) per pair,
+                # they reject most pairs and are the H-form's facets with a normal in a
+                # coordinate plane, so only its facets g_i × g_j remain for the survivors
+                for axes in ((0, 1), (1, 2), (0, 2)):
                     keep = in_plane_projection(w[sel], G[:, ::2] if axes == (0, 1) else G, self.box, axes)
                     sel, G = sel[keep], G[keep]
-                o[sel, j] = in_cone_plus_box(w[sel], G, self.box)
+                o[sel, j] = in_cone_plus_box(w[sel], G, self.box, planes_tested=True)
             out[rows] = o
         return out
 

@@ -4,8 +4,9 @@ A measured wrench ``w`` is compatible with a force domain when its sensor box me
 cone, i.e. when ``w`` lies in ``cone(G) ⊕ box``. That set is a polyhedron whose facet
 normals are each orthogonal to two edge directions (generators or box axes); a normal ``±a``
 bounds it by ``±a·w <= h_box(a)`` exactly when it lies in the cone's polar (``±a·g <= 0``
-for every generator). :func:`in_cone_plus_box` forms the three families of normals from
-what they share and tests all samples at once.
+for every generator). :func:`in_cone_plus_box` tests every candidate normal of all samples
+at once; :func:`in_plane_projection` is the same test on a coordinate plane, a cheap
+necessary condition that goes first.
 """
 
 from __future__ import annotations
@@ -29,58 +30,40 @@ def in_cone_plus_box(w: NDArray, G: NDArray, box: NDArray, tol: float = 1e-12, *
                      planes_tested: bool = False) -> NDArray[np.bool_]:
     """Whether points ``w (N, 3)`` lie in ``cone(G[i]) ⊕ box`` (``G (N, n, 3)``, box half-widths ``(3,)``).
 
-    ``planes_tested=True`` says the caller has already found every point inside the three
-    coordinate-plane projections (:func:`in_plane_projection`): those are exactly the
-    facets whose normal lies in a coordinate plane — the families ``g_i × e_m`` and ``e_r``
-    below — so only ``g_i × g_j`` is left.
-
     Exact, up to a relative tolerance ``tol`` on each facet (on the side of acceptance). The
-    families of facet normals: ``a = g_i × g_j``, whose polar test needs the triple products
-    ``(g_i × g_j)·g_k``; ``a = g_i × e_m``, whose polar test ``a·g_k = −(g_i × g_k)_m`` reads the
-    same cross products; ``a = ±e_r``, whose polar test is the generators' signs. Each ``a`` is
-    tested with both signs from one set of dot products. The generators are scaled to unit
-    length first (a cone does not change), and the arithmetic runs on one array per
-    component, which numpy streams far faster than trailing axes of length 3.
+    candidate facet normals are ``g_i × g_j`` (pairs of generators), ``g_i × e_m`` (a
+    generator and a box axis) and ``e_r`` (the box's sides), each with both signs, and all
+    are tested at once: one product with the generators for the polar test, one with ``w``.
+    The generators are scaled to unit length first (a cone does not change).
+
+    ``planes_tested=True`` says the caller has already found every point inside the three
+    coordinate-plane projections (:func:`in_plane_projection`). Those are exactly the facets
+    whose normal lies in a coordinate plane — the families ``g_i × e_m`` and ``e_r`` — so
+    only ``g_i × g_j`` is left to test.
     """
     N, n, _ = G.shape
     gn = np.sqrt(np.einsum("ngk,ngk->ng", G, G))
     U = G / np.where(gn > 0, gn, 1.0)[..., None]
     gx, gy, gz = (np.ascontiguousarray(U[..., r]) for r in range(3))          # (N, n) each
-    wx, wy, wz = (w[:, r:r + 1] for r in range(3))                            # (N, 1) each
-    bx, by, bz = (float(v) for v in box)
-    wn = 1.0 + np.sqrt(wx * wx + wy * wy + wz * wz)
-    # (1) a = g_i × g_j
     i, j = _pairs(n)
-    cx = gy[:, i] * gz[:, j] - gz[:, i] * gy[:, j]                             # (N, P)
-    cy = gz[:, i] * gx[:, j] - gx[:, i] * gz[:, j]
-    cz = gx[:, i] * gy[:, j] - gy[:, i] * gx[:, j]
-    cn = np.sqrt(cx * cx + cy * cy + cz * cz)
-    aw = cx * wx + cy * wy + cz * wz
-    bound = np.abs(cx) * bx + np.abs(cy) * by + np.abs(cz) * bz + tol * cn * wn
-    live = cn > 1e-12
-    T = np.matmul(np.stack([cx, cy, cz], -1), U.transpose(0, 2, 1))             # (N, P, n)
-    slack = (tol * cn)[..., None]
-    bad = np.any(live & ((np.all(T <= slack, axis=-1) & (aw > bound))
-                         | (np.all(T >= -slack, axis=-1) & (-aw > bound))), axis=1)
-    if planes_tested:
-        return ~bad
-    # (2) a = g_i × e_m: a·g_k = −(g_i × g_k)_m, a·w = (w × g_i)_m, |a| = sqrt(1 − g_im²)
-    D = np.zeros((3, N, n, n))
-    for m, c in enumerate((cx, cy, cz)):
-        D[m][:, i, j] = -c
-        D[m][:, j, i] = c
-    g = np.stack([gx, gy, gz])                                                  # (3, N, n)
-    wg = np.stack([wy * gz - wz * gy, wz * gx - wx * gz, wx * gy - wy * gx])
-    ga = np.abs(g)
-    am = np.sqrt(np.maximum(1.0 - ga * ga, 0.0))
-    b2 = np.stack([ga[2] * by + ga[1] * bz, ga[2] * bx + ga[0] * bz, ga[1] * bx + ga[0] * by]) + tol * am * wn
-    slack2 = tol * am[..., None]
-    bad |= np.any((am > 1e-12) & ((np.all(D <= slack2, axis=-1) & (wg > b2))
-                                  | (np.all(D >= -slack2, axis=-1) & (-wg > b2))), axis=(0, 2))
-    # (3) a = ±e_r
-    b3 = np.asarray(box, dtype=float)[None, :] + tol * wn
-    bad |= np.any((np.all(g <= tol, axis=-1).T & (w > b3)) | (np.all(g >= -tol, axis=-1).T & (-w > b3)), axis=1)
-    return ~bad
+    P = len(i)
+    A = np.zeros((N, P if planes_tested else P + 3 * n + 3, 3))
+    A[:, :P, 0] = gy[:, i] * gz[:, j] - gz[:, i] * gy[:, j]                    # g_i × g_j
+    A[:, :P, 1] = gz[:, i] * gx[:, j] - gx[:, i] * gz[:, j]
+    A[:, :P, 2] = gx[:, i] * gy[:, j] - gy[:, i] * gx[:, j]
+    if not planes_tested:
+        axis = A[:, P:P + 3 * n].reshape(N, 3, n, 3)                           # [m, i]: g_i × e_m
+        axis[:, 0, :, 1], axis[:, 0, :, 2] = gz, -gy
+        axis[:, 1, :, 0], axis[:, 1, :, 2] = -gz, gx
+        axis[:, 2, :, 0], axis[:, 2, :, 1] = gy, -gx
+        A[:, P + 3 * n:] = np.eye(3)                                           # e_r
+    an = np.sqrt(np.einsum("nqk,nqk->nq", A, A))
+    T = np.matmul(A, U.transpose(0, 2, 1))                                     # (N, Q, n): a·g_k
+    aw = np.matmul(A, w[:, :, None])[..., 0]
+    bound = np.abs(A) @ np.asarray(box, dtype=float) + tol * an * (1.0 + np.sqrt(np.einsum("nk,nk->n", w, w)))[:, None]
+    slack = (tol * an)[..., None]
+    bad = (an > 1e-12) & ((np.all(T <= slack, axis=-1) & (aw > bound)) | (np.all(T >= -slack, axis=-1) & (-aw > bound)))
+    return ~np.any(bad, axis=1)
 
 
 def in_plane_projection(w: NDArray, G: NDArray, box: NDArray, axes: tuple[int, int],

@@ -44,7 +44,7 @@ __all__ = ["ForceDomains", "CONTACT_MODES", "BLOCK_MODES"]
 CONTACT_MODES = ("conditioned", "paper")
 BLOCK_MODES = ("per-vertex", "rigid")
 CHUNK = 4096
-GROUP_BELOW = 64   # samples: up to this, compatible() makes one H-form call (single-sample latency)
+GROUP_BELOW = 32   # samples: up to this, compatible() makes one H-form call (measured crossover)
 
 
 def _perp(e: NDArray) -> NDArray:

@@ -246,9 +246,11 @@ class ForceDomains:
         gens = np.concatenate([np.broadcast_to(E[:, :, :, None, :], (*torque.shape, 2)), torque[..., None]], -1)
         return gens.reshape(len(q), len(ks), 4, 3)
 
-    def state_generators(self, gens: list[NDArray], contacts) -> NDArray:
-        """The generators ``(N, n, 3)`` of a state's DGr: all its contacts' (``gens`` from :meth:`generators`)."""
-        return np.concatenate([gens[self._index[c]] for c in sorted(contacts)], axis=1)
+    def state_generators(self, gens: list[NDArray], contacts, rows: NDArray | None = None) -> NDArray:
+        """The generators ``(N, n, 3)`` of a state's DGr: all its contacts' (``gens`` from
+        :meth:`generators`), of the samples ``rows`` only when given."""
+        parts = [gens[self._index[c]] for c in sorted(contacts)]
+        return np.concatenate(parts if rows is None else [p[rows] for p in parts], axis=1)
 
     def compatible(self, X: NDArray, states, mask: NDArray | None = None) -> NDArray[np.bool_]:
         """``(N, S)`` bool: whether each measured wrench is compatible with each state's DG.
@@ -293,7 +295,7 @@ class ForceDomains:
                 sel = np.flatnonzero(sel)
                 if not len(sel):
                     continue
-                G = self.state_generators(gens, states[j])[sel]
+                G = self.state_generators(gens, states[j], sel)
                 # the projections on the force plane (one generator per friction-cone edge
                 # suffices) and on the two torque planes first: exact in 2-D at O(n) per pair,
                 # they reject most pairs and are the H-form's facets with a normal in a

@@ -1,6 +1,6 @@
 """Speed, memory and tightness of the analytic classifier against a simple conservative reference.
 
-    python benchmarks/analytic_speed.py [--samples 100000] [--reference 300] [--out FILE.json]
+    python benchmarks/analytic_speed.py [--samples 100000] [--reference 600] [--out FILE.json]
 
 Samples come from the tests' independent ground truth (``tests/groundtruth.py``): deviated
 geometries inside the bounds, exact contacts, forces in the friction cones, robot and sensor
@@ -35,6 +35,7 @@ from contactbench.analytic import AnalyticClassifier, ForceDomains  # noqa: E402
 from contactbench.geometry import point_segment_distance, rotate  # noqa: E402
 
 PAPER_US = {"configuration": (70, 400), "force": (50, 300)}  # per state, 1995 workstation
+GOALS = {"candidates_tests_per_s": 1_000_000, "speedup_vs_reference": 1000, "single_sample_latency_us_median": 100}
 
 
 def reference_candidates(task: Task, X: np.ndarray) -> np.ndarray:
@@ -82,7 +83,7 @@ def reference_candidates(task: Task, X: np.ndarray) -> np.ndarray:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=100_000)
-    ap.add_argument("--reference", type=int, default=300, help="samples for the slow reference")
+    ap.add_argument("--reference", type=int, default=600, help="samples for the slow reference")
     ap.add_argument("--out", default=str(Path(__file__).with_name("results") / "analytic_speed.json"))
     args = ap.parse_args()
 
@@ -137,6 +138,8 @@ def main() -> None:
         "ours_subset_of_reference": bool(np.all(ours <= ref)),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
     }
+    result["goals_met"] = {k: (result[k] <= v if k.endswith("_us_median") else result[k] >= v)
+                           for k, v in GOALS.items()}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=2))
     for k, v in result.items():

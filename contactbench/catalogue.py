@@ -603,7 +603,7 @@ def _cached(sha: str, text: str, source: str) -> Catalogue:
 
     task = Task.from_text(text, source=source)
     folder = _cache_dir()
-    path = folder / f"catalogue-{sha[:16]}-v{ALGORITHM_VERSION}.json" if folder else None
+    path = _cache_path(sha)
     if path is not None and path.exists():
         try:
             return _from_json(json.loads(path.read_text("utf-8")))
@@ -620,6 +620,17 @@ def _cached(sha: str, text: str, source: str) -> Catalogue:
         except OSError:
             pass  # an unwritable cache only costs time
     return cat
+
+
+def _cache_path(sha: str) -> Path | None:
+    folder = _cache_dir()
+    return folder / f"catalogue-{sha[:16]}-v{ALGORITHM_VERSION}.json" if folder else None
+
+
+def is_cached(task: "Task") -> bool:
+    """Whether the task's catalogue is on disk, so that loading it computes nothing."""
+    path = _cache_path(task.sha256)
+    return path is not None and path.exists()
 
 
 def catalogue(task: "Task") -> Catalogue:

@@ -199,7 +199,7 @@ class Task:
         return cls.builtin(str(task))
 
     # ---------------------------------------------------------------- features
-    @property
+    @cached_property
     def sha256(self) -> str:
         """SHA-256 of the task file's text (what the catalogue cache is keyed by)."""
         return hashlib.sha256(self.text.encode("utf-8")).hexdigest()

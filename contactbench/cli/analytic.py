@@ -53,10 +53,9 @@ def _sample(task, spec: str | None, states: list[str]):
 
 def _plot(args) -> int:
     from contactbench.analytic.plotting import plot_domains
-    from contactbench.task import Task
+    from contactbench.cli.task import load_task
 
-    task = Task.load(args.task)
-    print(f"computing the state catalogue of {task.name!r} (cached after the first run) ...", file=sys.stderr)
+    task = load_task(args.task)
     states = [s.strip() for s in args.states.split(",") if s.strip()]
     for s in states:
         task.state(s)

@@ -23,12 +23,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     plot.set_defaults(run=_plot)
 
 
-def _load(spec):
+def load_task(spec):
+    """The task named by a ``--task`` argument, its catalogue ready (saying so when it must
+    be computed: the first run on a task takes a while)."""
+    from contactbench.catalogue import is_cached
     from contactbench.task import Task
 
     task = Task.load(spec)
-    print(f"computing the state catalogue of {task.name!r} (cached after the first run) ...",
-          file=sys.stderr, flush=True)
+    if not is_cached(task):
+        print(f"computing the state catalogue of {task.name!r} (cached after the first run) ...",
+              file=sys.stderr, flush=True)
     task.states  # noqa: B018 - computed once, cached on disk
     return task
 
@@ -89,13 +93,13 @@ def _nominal(task, state) -> bool:
 
 
 def _show(args) -> int:
-    print(show_text(_load(args.task)))
+    print(show_text(load_task(args.task)))
     return 0
 
 
 def _plot(args) -> int:
     from contactbench.plotting import plot_task
 
-    out = plot_task(_load(args.task), args.out)
+    out = plot_task(load_task(args.task), args.out)
     print(f"wrote {out}")
     return 0

@@ -90,13 +90,23 @@ def in_plane_projection(w: NDArray, G: NDArray, box: NDArray, axes: tuple[int, i
     wedge = rel[rows, hi] - rel[rows, lo] < np.pi - 1e-9
     r1x, r1y = hx[rows, lo], hy[rows, lo]                                       # clockwise edge
     r2x, r2y = hx[rows, hi], hy[rows, hi]                                       # counter-clockwise
-    px, py = w[:, a], w[:, b]
-    bx, by = box[a], box[b]
+    return ~(wedge & ~_in_wedge_plus_box(w[:, a], w[:, b], (r1x, r1y), (r2x, r2y), box[a], box[b], tol))
+
+
+def _in_wedge_plus_box(px: NDArray, py: NDArray, r1: tuple[NDArray, NDArray], r2: tuple[NDArray, NDArray],
+                      bx: float, by: float, tol: float = 1e-9) -> NDArray[np.bool_]:
+    """Whether plane points ``(px, py)`` lie in the wedge from ray ``r1`` counter-clockwise to
+    ray ``r2`` (narrower than π; any lengths) ⊕ the box ``[±bx] × [±by]``, with a relative
+    tolerance ``tol`` on the side of acceptance. All arguments broadcast.
+
+    The sum is bounded by the wedge's two edges, each shifted out by the box's support, and by
+    the box's sides where the whole wedge lies on the other side of them.
+    """
+    (r1x, r1y), (r2x, r2y) = r1, r2
     slack = tol * (1.0 + np.abs(px) + np.abs(py))
     n1, n2 = np.hypot(r1x, r1y), np.hypot(r2x, r2y)
     out1 = r1y * px - r1x * py > np.abs(r1y) * bx + np.abs(r1x) * by + slack * n1   # beyond the clockwise edge
     out2 = r2x * py - r2y * px > np.abs(r2y) * bx + np.abs(r2x) * by + slack * n2   # beyond the other
-    # a side of the box bounds the sum where the whole wedge lies on the other side of it
     outx = ((np.maximum(r1x, r2x) <= 0) & (px > bx + slack)) | ((np.minimum(r1x, r2x) >= 0) & (-px > bx + slack))
     outy = ((np.maximum(r1y, r2y) <= 0) & (py > by + slack)) | ((np.minimum(r1y, r2y) >= 0) & (-py > by + slack))
-    return ~(wedge & (out1 | out2 | outx | outy))
+    return ~(out1 | out2 | outx | outy)

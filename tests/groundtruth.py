@@ -22,11 +22,43 @@ def _disk(rng, n, radius, rim=False):
     return np.stack([r * np.cos(a), r * np.sin(a)], -1)
 
 
-def deviated(task, rng, *, rim=False):
-    """A geometry with per-vertex block deviations, peg shape deviations and a grasp error."""
+def _rigid_motion(vertices, rng, bound, rim=False):
+    """The vertices moved by one random rigid motion that displaces none of them more than
+    ``bound`` [m] (at the bound when ``rim``): a rotation about their centroid and a
+    translation, scaled by the largest factor that keeps the farthest vertex within the bound
+    (bisection between a factor that fits and one that does not; the result always fits)."""
+    c = vertices.mean(0)
+    reach = np.linalg.norm(vertices - c, axis=1).max()
+    alpha = rng.uniform(-1, 1) * 2 * np.arcsin(min(1.0, bound / (2 * reach)))
+    t = _disk(rng, 1, bound)[0]
+
+    def moved(lam):
+        return c + rotate(lam * alpha, vertices - c) + lam * t
+
+    def fits(lam):
+        return np.linalg.norm(moved(lam) - vertices, axis=1).max() <= bound
+
+    lo, hi = 0.0, 1.0
+    if fits(hi) and not rim:
+        return moved(hi)
+    while fits(hi) and hi < 1e3:       # on the rim: grow until the bound is crossed
+        lo, hi = hi, 2 * hi
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    return moved(lo)
+
+
+def deviated(task, rng, *, rim=False, block="per-vertex"):
+    """A geometry with block deviations (each vertex on its own, or one rigid motion of the
+    whole block), per-vertex shape deviations of both parts and a grasp error."""
     b = task.bounds
-    block = task.block.vertices + _disk(rng, len(task.block.vertices), b.shape, rim) \
-        + _disk(rng, len(task.block.vertices), b.block_position, rim)
+    nb = len(task.block.vertices)
+    shape = _disk(rng, nb, b.shape, rim)
+    if block == "rigid":
+        block = _rigid_motion(task.block.vertices, rng, b.block_position, rim) + shape
+    else:
+        block = task.block.vertices + shape + _disk(rng, nb, b.block_position, rim)
     peg = task.peg.vertices + _disk(rng, len(task.peg.vertices), b.shape, rim)
     g = task.grasp.copy()
     g[:2] += _disk(rng, 1, b.grasp_position, rim)[0]
@@ -67,14 +99,15 @@ def wrenches(task, geometry, holds, q, rng):
     return out
 
 
-def samples(task, n_geometries, per_geometry, seed, *, rim=False):
-    """Sensed samples ``X (N, 6)``, true contact sets (tuples of names) and true configurations."""
+def samples(task, n_geometries, per_geometry, seed, *, rim=False, block="per-vertex"):
+    """Sensed samples ``X (N, 6)``, true contact sets (tuples of names) and true configurations;
+    ``block`` is how the block's placement deviates (see :func:`deviated`)."""
     rng = np.random.default_rng(seed)
     b = task.bounds
     names = np.array([c.name for c in task.all_contacts])
     X, sets, truth = [], [], []
     for _ in range(n_geometries):
-        g = deviated(task, rng, rim=rim)
+        g = deviated(task, rng, rim=rim, block=block)
         holds, q = contact_poses(task, g)
         if not len(q):
             continue

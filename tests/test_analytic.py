@@ -16,14 +16,19 @@ from groundtruth import config_worst_cases, samples, wrenches
 CONFIG_BOUNDS = ["shape", "block_position", "robot_position", "robot_angle", "grasp_position", "grasp_angle"]
 
 
+def _catalogued(task, X, sets):
+    """The samples whose true contact set is a catalogue state and that lie in the workspace,
+    with the state's column."""
+    index = {s.contacts: i for i, s in enumerate(task.states)}
+    keep = np.array([s in index for s in sets]) & task.workspace.contains(X[:, :3])
+    return X[keep], np.array([index[s] for s, k in zip(sets, keep) if k])
+
+
 @pytest.fixture(scope="module")
 def random_cases(paper):
     """At least 10,000 sensed samples over the catalogue's states, deviations drawn in the bounds."""
     X, sets, _ = samples(paper, 36, 400, seed=7)
-    index = {s.contacts: i for i, s in enumerate(paper.states)}
-    keep = np.array([s in index for s in sets]) & paper.workspace.contains(X[:, :3])
-    y = np.array([index[s] for s, k in zip(sets, keep) if k])
-    return X[keep], y
+    return _catalogued(paper, X, sets)
 
 
 @pytest.fixture(scope="module")
@@ -383,20 +388,41 @@ def test_force_test_equals_an_lp_on_every_path(paper, random_cases, contact):
     np.testing.assert_array_equal(single, lp)
 
 
-def test_sound_on_deviations_at_their_bounds(paper):
+@pytest.fixture(scope="module")
+def rim_cases(paper):
+    X, sets, _ = samples(paper, 16, 300, seed=21, rim=True)
+    return _catalogued(paper, X, sets)
+
+
+def test_sound_on_deviations_at_their_bounds(paper, rim_cases):
     """Every deviation on the rim of its bound (random directions), over every state the search
     finds on those geometries — type-2 and multi-contact states included."""
-    X, sets, _ = samples(paper, 16, 300, seed=21, rim=True)
-    index = {s.contacts: i for i, s in enumerate(paper.states)}
-    keep = np.array([s in index for s in sets]) & paper.workspace.contains(X[:, :3])
-    y = np.array([index[s] for s, k in zip(sets, keep) if k])
-    X = X[keep]
+    X, y = rim_cases
     assert len(set(y)) >= 25 and len(X) >= 3000
     kinds = {paper.contact(c).kind for i in set(y) for c in paper.states[i].contacts}
     assert kinds == {1, 2}
     cand = AnalyticClassifier(paper).candidates(X)
     missed = ~cand[np.arange(len(y)), y]
     assert missed.sum() == 0, [paper.state_order[i] for i in y[missed][:10]]
+
+
+@pytest.mark.parametrize("rim", [False, True])
+def test_rigid_option_is_sound_on_rigid_deviations(paper, rim):
+    """``block="rigid"`` on blocks moved by one rigid motion (plus per-vertex shape error),
+    inside the bounds and on their rim: zero misses, with both contact options."""
+    X, sets, _ = samples(paper, 10, 300, seed=13, rim=rim, block="rigid")
+    X, y = _catalogued(paper, X, sets)
+    assert len(set(y)) >= 25 and len(X) >= 2000
+    for contact in ("conditioned", "paper"):
+        cand = AnalyticClassifier(paper, contact=contact, block="rigid").candidates(X)
+        assert cand[np.arange(len(y)), y].all(), contact
+
+
+def test_rigid_option_relies_on_a_rigid_block(paper, rim_cases):
+    """The rigid model is tighter than per-vertex deviations allow: on blocks whose vertices
+    move each on its own (at their bounds) it misses some samples, the default none."""
+    X, y = rim_cases
+    assert (~AnalyticClassifier(paper, block="rigid").candidates(X)[np.arange(len(y)), y]).sum() > 0
 
 
 @pytest.mark.parametrize("contact", ["conditioned", "paper"])

@@ -262,7 +262,8 @@ def force_worst_cases(task, *, magnitude=10.0):
     ``2 asin(r/L)`` and the classifier's ``asin(2r/L)``, about 0.03°). A type-2 contact (a
     block vertex at the middle of a peg edge) has its peg edge turned by ``σ 2 asin(shape/L)``
     and the grasp angle at ``±grasp_angle``, with the same friction edges and box corners.
-    E0's worst cases are the zero wrench plus a box corner. Returns ``X (N, 6)`` and, per
+    E0's worst cases are the zero wrench plus a box corner. Sensed poses outside the
+    workspace (answered ``outside`` by design) are left out. Returns ``X (N, 6)`` and, per
     row, the state's name.
     """
     from contactbench.catalogue import contacts_at
@@ -304,6 +305,8 @@ def force_worst_cases(task, *, magnitude=10.0):
                 wrench = np.r_[rotate(-q0[2], f), lever[0] * f[1] - lever[1] * f[0]]
                 for sc in (-1.0, 1.0):
                     sensed = q0 + [0.0, 0.0, sc * b.robot_angle]
+                    if not task.workspace.contains(sensed):
+                        continue
                     for noise in corners:
                         X.append(np.r_[sensed, wrench + noise])
                         names.append(state.name)

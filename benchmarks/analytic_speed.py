@@ -9,7 +9,8 @@ point's swept region for the configuration test, and one ``scipy.optimize.linpro
 feasibility test of box ∩ cone per (sample, configuration-compatible state), on the same
 cone generators. It prints sample·state tests per second over the whole catalogue, the
 single-sample latency, the paper's figures for comparison, the mean candidate-set size and
-unique rate of both, and the peak memory; one core (set OMP/OPENBLAS threads to 1).
+unique rate of both (and the mean candidate-set size of the classifier's variants on the
+same samples), and the peak memory; one core (set OMP/OPENBLAS threads to 1).
 """
 
 from __future__ import annotations
@@ -140,6 +141,13 @@ def main() -> None:
     }
     result["goals_met"] = {k: (result[k] <= v if k.endswith("_us_median") else result[k] >= v)
                            for k, v in GOALS.items()}
+    # the variants on the same samples: where the model allows, a variant is tighter
+    variants = {"configuration only": dict(force=False), "contact=paper": dict(contact="paper"),
+                "block=rigid (samples drawn per-vertex)": dict(block="rigid")}
+    result["mean_candidates_by_variant"] = {"default": result["mean_candidates"]}
+    for name, kw in variants.items():
+        c = AnalyticClassifier(task, **kw).candidates(X[:n_ref])
+        result["mean_candidates_by_variant"][name] = round(float(c.sum(1).mean()), 3)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=2))
     for k, v in result.items():

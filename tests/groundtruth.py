@@ -353,8 +353,9 @@ def force_worst_cases(task, *, magnitude=10.0):
 
 # ------------------------------------------------------------ multi-contact states
 def _contact_features(task, geometry, q, name):
-    """World contact point, unit normal on the peg (the force direction) and the C-space
-    outward direction of one basic contact holding at gripper pose ``q``."""
+    """World contact point and unit contact normal (the direction of the force on the peg) of
+    one basic contact holding at gripper pose ``q``; up to its sign, the normal is also the
+    direction in which P_r leaves the contact, the C-space normal."""
     c = task.contact(name)
     peg_w = geometry.peg_world(q[None])[0]
     nb, npg = len(geometry.block), len(geometry.peg)
@@ -362,11 +363,11 @@ def _contact_features(task, geometry, q, name):
         a, b = geometry.block[c.edge_index], geometry.block[(c.edge_index + 1) % nb]
         d = (b - a) / np.linalg.norm(b - a)
         n = np.array([d[1], -d[0]])                                        # out of the block
-        return peg_w[c.vertex_index], n, n
+        return peg_w[c.vertex_index], n
     a, b = peg_w[c.edge_index], peg_w[(c.edge_index + 1) % npg]
     d = (b - a) / np.linalg.norm(b - a)
     n = -np.array([d[1], -d[0]])                                           # into the peg
-    return geometry.block[c.vertex_index].copy(), n, n
+    return geometry.block[c.vertex_index].copy(), n
 
 
 def _reach(dev, u, r):
@@ -417,7 +418,7 @@ def multi_config_worst_cases(task, *, inward=1e-5):
             continue
         gw, qw = state.witness.geometry, state.witness.pose
         origin, theta = peg_frame_of(qw, gw.grasp)
-        normals = [_contact_features(task, gw, qw, n)[2] for n in sorted(state.contacts)]
+        normals = [_contact_features(task, gw, qw, n)[1] for n in sorted(state.contacts)]
         dirs = [s * n for n in normals for s in (-1, 1)]
         for i in range(len(normals)):
             for j in range(i + 1, len(normals)):

@@ -21,7 +21,6 @@ Prints the counts, the time and the peak memory, and writes them to JSON.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import resource
@@ -35,20 +34,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from groundtruth import (config_worst_cases, force_worst_cases, multi_config_worst_cases,  # noqa: E402
-                         multi_force_worst_cases, samples)
+from groundtruth import (CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases,  # noqa: E402
+                         force_worst_cases, multi_config_worst_cases, multi_force_worst_cases, samples, shrunk)
 
 from contactbench import Task  # noqa: E402
 from contactbench.analytic import AnalyticClassifier, ConfigurationDomains  # noqa: E402
-
-CONFIG_BOUNDS = ("shape", "block_position", "robot_position", "robot_angle", "grasp_position", "grasp_angle")
-FORCE_BOUNDS = ("mu", "sensor_force", "sensor_torque", "grasp_angle", "shape")
-
-
-def _catalogued(task: Task, X: np.ndarray, sets: list) -> tuple[np.ndarray, np.ndarray]:
-    index = {s.contacts: i for i, s in enumerate(task.states)}
-    keep = np.array([s in index for s in sets]) & task.workspace.contains(X[:, :3])
-    return X[keep], np.array([index[s] for s, k in zip(sets, keep) if k], dtype=int)
 
 
 def _misses(task: Task, cand: np.ndarray, y: np.ndarray) -> dict:
@@ -58,20 +48,13 @@ def _misses(task: Task, cand: np.ndarray, y: np.ndarray) -> dict:
             "misses_per_state": per_state}
 
 
-def _shrunk(task: Task, bound: str) -> Task:
-    if bound == "mu":
-        return dataclasses.replace(task, mu=task.mu * 0.95)
-    b = task.bounds
-    return dataclasses.replace(task, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 0.95}))
-
-
 def sweep(task: Task, geometries: int, per_geometry: int, seed: int) -> dict:
     out: dict = {"random": {}, "worst_cases": {}, "mutation": {}}
     for block in ("per-vertex", "rigid"):
         for rim in (False, True):
             X, sets, _ = samples(task, geometries, per_geometry, seed + 2 * rim + 4 * (block == "rigid"),
                                  rim=rim, block=block)
-            X, y = _catalogued(task, X, sets)
+            X, y = catalogued(task, X, sets)
             for contact in ("conditioned", "paper"):
                 cand = AnalyticClassifier(task, contact=contact, block=block).candidates(X)
                 out["random"][f"{block}, {'rim' if rim else 'inside'}, {contact}"] = _misses(task, cand, y)
@@ -100,7 +83,7 @@ def sweep(task: Task, geometries: int, per_geometry: int, seed: int) -> dict:
         "force": {"single_contact_cases": len(Xf), "multi_contact_cases": len(Xmf), "misses": force_misses(task)},
     }
     for bound in sorted(set(CONFIG_BOUNDS) | set(FORCE_BOUNDS)):
-        t = _shrunk(task, bound)
+        t = shrunk(task, bound)
         row = {}
         if bound in CONFIG_BOUNDS:
             row["configuration (single, multi)"] = config_misses(t)

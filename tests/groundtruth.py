@@ -9,11 +9,55 @@ and the sensor's errors. Nothing here calls :mod:`contactbench.analytic`.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from contactbench.catalogue import Geometry, contact_poses
-from contactbench.geometry import rotate
+from contactbench.catalogue import Geometry, contact_poses, contacts_at
+from contactbench.geometry import peg_frame, rotate
 
+# the bounds the configuration domains and the force domains depend on (the mutation tests)
+CONFIG_BOUNDS = ("shape", "block_position", "robot_position", "robot_angle", "grasp_position", "grasp_angle")
+FORCE_BOUNDS = ("mu", "sensor_force", "sensor_torque", "grasp_angle", "shape")
+
+
+def shrunk(task, bound, factor=0.95):
+    """The task with one of its nine bounds (or μ) scaled by ``factor``."""
+    if bound == "mu":
+        return dataclasses.replace(task, mu=task.mu * factor)
+    b = task.bounds
+    return dataclasses.replace(task, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * factor}))
+
+
+def catalogued(task, X, sets):
+    """The samples whose true contact set is a catalogue state and that lie in the workspace,
+    and each one's state column."""
+    index = {s.contacts: i for i, s in enumerate(task.states)}
+    keep = np.array([s in index for s in sets]) & task.workspace.contains(X[:, :3])
+    return X[keep], np.array([index[s] for s, k in zip(sets, keep) if k], dtype=int)
+
+
+def contact_geometry(geometry, contact, q):
+    """World contact points and unit contact normals ``(N, 2)`` (the direction of the force on
+    the peg) of one basic contact at gripper poses ``q (N, 3)``; up to its sign, the normal is
+    also the direction in which P_r leaves the contact (its C-space normal)."""
+    peg_w = geometry.peg_world(q)
+    nb, npg = len(geometry.block), len(geometry.peg)
+    c = contact
+    if c.kind == 1:
+        a, b = geometry.block[c.edge_index], geometry.block[(c.edge_index + 1) % nb]
+        d = (b - a) / np.linalg.norm(b - a)
+        return peg_w[:, c.vertex_index], np.broadcast_to(np.array([d[1], -d[0]]), (len(q), 2))  # out of the block
+    a, b = peg_w[:, c.edge_index], peg_w[:, (c.edge_index + 1) % npg]
+    d = (b - a) / np.linalg.norm(b - a, axis=-1, keepdims=True)
+    return np.broadcast_to(geometry.block[c.vertex_index], (len(q), 2)), -np.stack([d[:, 1], -d[:, 0]], -1)  # into the peg
+
+
+def _holds_exactly(task, geometry, q, contacts):
+    """Whether exactly ``contacts`` hold at the gripper pose ``q (3,)``, admissibly (no
+    interpenetration, in the workspace)."""
+    holds, ok = contacts_at(task, geometry, np.asarray(q, dtype=float)[None])
+    return bool(ok[0]) and {c.name for c, h in zip(task.all_contacts, holds[0]) if h} == set(contacts)
 
 
 def _disk(rng, n, radius, rim=False):
@@ -72,23 +116,12 @@ def wrenches(task, geometry, holds, q, rng):
     Each holding contact carries a force of random magnitude inside its friction cone.
     """
     mu = task.mu
-    peg_w = geometry.peg_world(q)                                   # (N, np, 2)
-    nb, npg = len(geometry.block), len(geometry.peg)
     out = np.zeros((len(q), 3))
     for k, c in enumerate(task.all_contacts):
         rows = np.flatnonzero(holds[:, k])
         if not len(rows):
             continue
-        if c.kind == 1:
-            a, b = geometry.block[c.edge_index], geometry.block[(c.edge_index + 1) % nb]
-            d = (b - a) / np.linalg.norm(b - a)
-            n = np.broadcast_to(np.array([d[1], -d[0]]), (len(rows), 2))   # out of the block
-            point = peg_w[rows, c.vertex_index]
-        else:
-            a, b = peg_w[rows, c.edge_index], peg_w[rows, (c.edge_index + 1) % npg]
-            d = (b - a) / np.linalg.norm(b - a, axis=-1, keepdims=True)
-            n = -np.stack([d[:, 1], -d[:, 0]], -1)                         # into the peg
-            point = np.broadcast_to(geometry.block[c.vertex_index], (len(rows), 2))
+        point, n = contact_geometry(geometry, c, q[rows])
         t = np.stack([-n[:, 1], n[:, 0]], -1)
         f = (n + mu * rng.uniform(-1, 1, len(rows))[:, None] * t) * rng.uniform(0.5, 20, len(rows))[:, None]
         lever = point - q[rows, :2]
@@ -144,8 +177,6 @@ def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0
     numerical tolerance). Returns the sensed configurations ``X (N, 3)`` and, per row, the
     name of the contact whose DC it tests.
     """
-    from contactbench.catalogue import contacts_at
-
     b = task.bounds
     rB = b.shape + b.block_position
     g, ga = task.grasp[:2], task.grasp[2]
@@ -179,9 +210,7 @@ def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0
                 x_e = a + s * (e - a) + rB * n                       # on the moved edge
                 p_a = x_e - rotate(phi_a, grasp[:2]) - rotate(phi_a + grasp[2], peg[c.vertex_index])
                 q_a = np.array([*p_a, phi_a])
-                holds, ok = contacts_at(task, geom, q_a[None])
-                active = {cc.name for cc, h in zip(task.all_contacts, holds[0]) if h}
-                if not ok[0] or active != {c.name}:
+                if not _holds_exactly(task, geom, q_a, {c.name}):
                     continue
                 p_s = p_a + (b.robot_position - inward) * n
                 out.append([*p_s, phi_s])
@@ -207,8 +236,6 @@ def _type2_config_worst_cases(task, *, inward, phis, psi, dl, along):
     the edge, so the contact points sit 0.3 % of the edge from each end (a vertex on a vertex
     is a transition, not a state) and at its middle.
     """
-    from contactbench.catalogue import contacts_at
-
     b = task.bounds
     rB = b.shape + b.block_position
     g, ga = task.grasp[:2], task.grasp[2]
@@ -240,9 +267,7 @@ def _type2_config_worst_cases(task, *, inward, phis, psi, dl, along):
                 point = p - b.shape * d_p
                 p_a = block[c.vertex_index] - rotate(phi_a, grasp[:2]) - rotate(phi_a + ga_a, point)
                 q_a = np.array([*p_a, phi_a])
-                holds, ok = contacts_at(task, geom, q_a[None])
-                active = {cc.name for cc, h in zip(task.all_contacts, holds[0]) if h}
-                if not ok[0] or active != {c.name}:
+                if not _holds_exactly(task, geom, q_a, {c.name}):
                     continue
                 p_s = p_a + (b.robot_position - inward) * N
                 out.append([*p_s, phi_s])
@@ -266,12 +291,9 @@ def force_worst_cases(task, *, magnitude=10.0):
     workspace (answered ``outside`` by design) are left out. Returns ``X (N, 6)`` and, per
     row, the state's name.
     """
-    from contactbench.catalogue import contacts_at
-
     b = task.bounds
     r = b.shape + b.block_position
     nb = len(task.block.vertices)
-    names_all = [c.name for c in task.all_contacts]
     corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
     corners *= [b.sensor_force, b.sensor_force, b.sensor_torque]
     X, names = [], []
@@ -292,9 +314,7 @@ def force_worst_cases(task, *, magnitude=10.0):
             block[c.edge_index] = mid + rotate(alpha, a - mid)
             block[(c.edge_index + 1) % nb] = mid + rotate(alpha, e - mid)
             geom = Geometry(block, nominal.peg.copy(), nominal.grasp.copy())
-            holds, ok = contacts_at(task, geom, q0[None])
-            active = {n for n, h in zip(names_all, holds[0]) if h}
-            if not ok[0] or active != {c.name}:
+            if not _holds_exactly(task, geom, q0, {c.name}):
                 continue
             d = (block[(c.edge_index + 1) % nb] - block[c.edge_index]) / length
             n = np.array([d[1], -d[0]])                                    # out of the block
@@ -330,9 +350,7 @@ def force_worst_cases(task, *, magnitude=10.0):
                 theta = phi + grasp[2]
                 q = np.r_[w - rotate(phi, grasp[:2]) - rotate(theta, mid), phi]
                 geom = Geometry(nominal.block.copy(), peg, grasp)
-                holds, ok = contacts_at(task, geom, q[None])
-                active = {n for n, h in zip(names_all, holds[0]) if h}
-                if not ok[0] or active != {c.name}:
+                if not _holds_exactly(task, geom, q, {c.name}):
                     continue
                 d = rotate(theta, peg[(c.edge_index + 1) % npg] - peg[c.edge_index])
                 d /= np.linalg.norm(d)
@@ -352,24 +370,6 @@ def force_worst_cases(task, *, magnitude=10.0):
 
 
 # ------------------------------------------------------------ multi-contact states
-def _contact_features(task, geometry, q, name):
-    """World contact point and unit contact normal (the direction of the force on the peg) of
-    one basic contact holding at gripper pose ``q``; up to its sign, the normal is also the
-    direction in which P_r leaves the contact, the C-space normal."""
-    c = task.contact(name)
-    peg_w = geometry.peg_world(q[None])[0]
-    nb, npg = len(geometry.block), len(geometry.peg)
-    if c.kind == 1:
-        a, b = geometry.block[c.edge_index], geometry.block[(c.edge_index + 1) % nb]
-        d = (b - a) / np.linalg.norm(b - a)
-        n = np.array([d[1], -d[0]])                                        # out of the block
-        return peg_w[c.vertex_index], n
-    a, b = peg_w[c.edge_index], peg_w[(c.edge_index + 1) % npg]
-    d = (b - a) / np.linalg.norm(b - a)
-    n = -np.array([d[1], -d[0]])                                           # into the peg
-    return geometry.block[c.vertex_index].copy(), n
-
-
 def _reach(dev, u, r):
     """Largest ``s >= 0`` with ``|dev_i + s u| <= r`` for every row of ``dev (k, 2)``."""
     du = dev @ u
@@ -406,19 +406,16 @@ def multi_config_worst_cases(task, *, inward=1e-5):
     answers ``outside`` by design) are left out. Returns ``X (N, 3)`` and, per row, the
     state's name.
     """
-    from contactbench.catalogue import Geometry, contacts_at
-
     b = task.bounds
     rB = b.shape + b.block_position
     nom = task.nominal_geometry()
-    names_all = [c.name for c in task.all_contacts]
     X, names = [], []
     for state in task.states:
         if len(state.contacts) < 2 or state.witness is None:
             continue
         gw, qw = state.witness.geometry, state.witness.pose
-        origin, theta = peg_frame_of(qw, gw.grasp)
-        normals = [_contact_features(task, gw, qw, n)[1] for n in sorted(state.contacts)]
+        origin, theta = peg_frame(qw, gw.grasp)
+        normals = [contact_geometry(gw, task.contact(n), qw[None])[1][0] for n in sorted(state.contacts)]
         dirs = [s * n for n in normals for s in (-1, 1)]
         for i in range(len(normals)):
             for j in range(i + 1, len(normals)):
@@ -445,8 +442,7 @@ def multi_config_worst_cases(task, *, inward=1e-5):
                 grasp = np.array([*(gw.grasp[:2] + s_g * u_g), ga])
                 p_a = o - rotate(phi_a, grasp[:2])
                 geom = Geometry(block, peg, grasp)
-                holds, ok = contacts_at(task, geom, np.array([[*p_a, phi_a]]))
-                if not ok[0] or {n for n, h in zip(names_all, holds[0]) if h} != set(state.contacts):
+                if not _holds_exactly(task, geom, [*p_a, phi_a], state.contacts):
                     continue
                 p_s = p_a + (b.robot_position - inward) * u
                 for psi in (-b.robot_angle, 0.0, b.robot_angle):
@@ -470,11 +466,8 @@ def multi_force_worst_cases(task, *, magnitude=10.0):
     """
     from itertools import product
 
-    from contactbench.catalogue import Geometry, contacts_at
-
     b = task.bounds
     nom = task.nominal_geometry()
-    names_all = [c.name for c in task.all_contacts]
     corners = np.array(list(product((-1, 1), repeat=3)), float) * [b.sensor_force, b.sensor_force, b.sensor_torque]
     X, names = [], []
     for state in task.states:
@@ -482,17 +475,16 @@ def multi_force_worst_cases(task, *, magnitude=10.0):
         if k < 2 or state.witness is None:
             continue
         gw, qw = state.witness.geometry, state.witness.pose
-        origin, theta = peg_frame_of(qw, gw.grasp)
-        feats = [_contact_features(task, gw, qw, n) for n in sorted(state.contacts)]
-        points = np.array([f[0] for f in feats])
-        normals = np.array([f[1] for f in feats])
+        origin, theta = peg_frame(qw, gw.grasp)
+        feats = [contact_geometry(gw, task.contact(n), qw[None]) for n in sorted(state.contacts)]
+        points = np.array([p[0] for p, _ in feats])
+        normals = np.array([n[0] for _, n in feats])
         weights = [np.ones(k)] + [np.where(np.arange(k) == i, 10.0, 1.0) for i in range(k)]
         for ga in (nom.grasp[2] - b.grasp_angle, nom.grasp[2] + b.grasp_angle):
             phi_a = theta - ga
             grasp = np.array([*gw.grasp[:2], ga])
             p_a = origin - rotate(phi_a, grasp[:2])
-            holds, ok = contacts_at(task, Geometry(gw.block, gw.peg, grasp), np.array([[*p_a, phi_a]]))
-            if not ok[0] or {n for n, h in zip(names_all, holds[0]) if h} != set(state.contacts):
+            if not _holds_exactly(task, Geometry(gw.block, gw.peg, grasp), [*p_a, phi_a], state.contacts):
                 continue
             for sides in product((-1.0, 1.0), repeat=k):
                 f = rotate(np.array(sides) * np.arctan(task.mu), normals)          # (k, 2) unit
@@ -506,8 +498,7 @@ def multi_force_worst_cases(task, *, magnitude=10.0):
                         s_g = _reach((gw.grasp[:2] - nom.grasp[:2])[None], u_g, b.grasp_position)
                         g2 = np.array([*(gw.grasp[:2] + s_g * u_g), ga])
                         p_g = origin - rotate(phi_a, g2[:2])
-                        holds, ok = contacts_at(task, Geometry(gw.block, gw.peg, g2), np.array([[*p_g, phi_a]]))
-                        if not ok[0] or {n for n, h in zip(names_all, holds[0]) if h} != set(state.contacts):
+                        if not _holds_exactly(task, Geometry(gw.block, gw.peg, g2), [*p_g, phi_a], state.contacts):
                             continue
                         lever = points - p_g
                         tau = magnitude * (wgt @ (lever[:, 0] * f[:, 1] - lever[:, 1] * f[:, 0]))
@@ -519,8 +510,3 @@ def multi_force_worst_cases(task, *, magnitude=10.0):
                                 X.append(np.r_[p_g, phi_a + psi, wrench + noise])
                                 names.append(state.name)
     return np.array(X), names
-
-
-def peg_frame_of(q, grasp):
-    """The peg frame ``(origin (2,), theta)`` in world of one gripper pose."""
-    return q[:2] + rotate(q[2], grasp[:2]), q[2] + grasp[2]

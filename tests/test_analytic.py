@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from scipy.optimize import linprog
@@ -11,24 +9,15 @@ from scipy.optimize import linprog
 from contactbench import ContactBenchError
 from contactbench.analytic import AnalyticClassifier, ConfigurationDomains, ForceDomains, in_cone_plus_box
 from contactbench.analytic.cones import in_plane_projection
-from groundtruth import config_worst_cases, samples, wrenches
+from groundtruth import CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases, samples, shrunk, wrenches
 
-CONFIG_BOUNDS = ["shape", "block_position", "robot_position", "robot_angle", "grasp_position", "grasp_angle"]
-
-
-def _catalogued(task, X, sets):
-    """The samples whose true contact set is a catalogue state and that lie in the workspace,
-    with the state's column."""
-    index = {s.contacts: i for i, s in enumerate(task.states)}
-    keep = np.array([s in index for s in sets]) & task.workspace.contains(X[:, :3])
-    return X[keep], np.array([index[s] for s, k in zip(sets, keep) if k])
 
 
 @pytest.fixture(scope="module")
 def random_cases(paper):
     """At least 10,000 sensed samples over the catalogue's states, deviations drawn in the bounds."""
     X, sets, _ = samples(paper, 36, 400, seed=7)
-    return _catalogued(paper, X, sets)
+    return catalogued(paper, X, sets)
 
 
 @pytest.fixture(scope="module")
@@ -62,8 +51,7 @@ def test_sound_on_configuration_worst_cases(paper, worst_cases):
 def test_mutation_shrunk_bound_is_caught(paper, worst_cases, bound):
     """With one bound shrunk by 5 % in the classifier (data still at the full bounds), misses appear."""
     X, cols = worst_cases
-    b = paper.bounds
-    mutated = dataclasses.replace(paper, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 0.95}))
+    mutated = shrunk(paper, bound)
     inside = ConfigurationDomains(mutated).contains(X)[np.arange(len(X)), cols]
     kinds = np.array([paper.contacts[c].kind for c in cols])
     assert (~inside[kinds == 1]).sum() > 0 and (~inside[kinds == 2]).sum() > 0   # each type's cases bite
@@ -96,8 +84,7 @@ def test_mutation_is_caught_by_multi_contact_cases(paper, multi_cases, bound):
     """The multi-contact configuration cases reach their domains' edges: each configuration
     bound shrunk by 5 % in the classifier misses some of them."""
     Xc, cc, _, _ = multi_cases
-    b = paper.bounds
-    mutated = dataclasses.replace(paper, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 0.95}))
+    mutated = shrunk(paper, bound)
     assert (~AnalyticClassifier(mutated).config_compatible(Xc)[np.arange(len(Xc)), cc]).sum() > 0
 
 
@@ -284,16 +271,11 @@ def test_sound_on_force_worst_cases(paper, force_cases):
     assert clf.candidates(X)[np.arange(len(X)), cols].all()
 
 
-@pytest.mark.parametrize("bound", ["mu", "sensor_force", "sensor_torque", "grasp_angle", "shape"])
+@pytest.mark.parametrize("bound", FORCE_BOUNDS)
 def test_mutation_shrunk_force_bound_is_caught(paper, force_cases, bound):
     """μ or a sensor bound shrunk by 5 % in the classifier: the force worst cases find misses."""
     X, cols = force_cases
-    if bound == "mu":
-        mutated = dataclasses.replace(paper, mu=paper.mu * 0.95)
-    else:
-        b = paper.bounds
-        mutated = dataclasses.replace(paper, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 0.95}))
-    ok = AnalyticClassifier(mutated).force_compatible(X)[np.arange(len(X)), cols]
+    ok = AnalyticClassifier(shrunk(paper, bound)).force_compatible(X)[np.arange(len(X)), cols]
     assert (~ok).sum() > 0
 
 
@@ -391,7 +373,7 @@ def test_force_test_equals_an_lp_on_every_path(paper, random_cases, contact):
 @pytest.fixture(scope="module")
 def rim_cases(paper):
     X, sets, _ = samples(paper, 16, 300, seed=21, rim=True)
-    return _catalogued(paper, X, sets)
+    return catalogued(paper, X, sets)
 
 
 def test_sound_on_deviations_at_their_bounds(paper, rim_cases):
@@ -411,7 +393,7 @@ def test_rigid_option_is_sound_on_rigid_deviations(paper, rim):
     """``block="rigid"`` on blocks moved by one rigid motion (plus per-vertex shape error),
     inside the bounds and on their rim: zero misses, with both contact options."""
     X, sets, _ = samples(paper, 10, 300, seed=13, rim=rim, block="rigid")
-    X, y = _catalogued(paper, X, sets)
+    X, y = catalogued(paper, X, sets)
     assert len(set(y)) >= 25 and len(X) >= 2000
     for contact in ("conditioned", "paper"):
         cand = AnalyticClassifier(paper, contact=contact, block="rigid").candidates(X)

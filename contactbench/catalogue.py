@@ -601,19 +601,17 @@ def _from_json(d: dict) -> Catalogue:
 def _cached(sha: str, text: str, source: str) -> Catalogue:
     from contactbench.task import Task
 
-    task = Task.from_text(text, source=source)
-    folder = _cache_dir()
     path = _cache_path(sha)
     if path is not None and path.exists():
         try:
             return _from_json(json.loads(path.read_text("utf-8")))
         except (ValueError, KeyError, TypeError):
             pass  # a damaged cache file is recomputed and replaced
-    cat = compute_catalogue(task)
+    cat = compute_catalogue(Task.from_text(text, source=source))
     if path is not None:
         try:
-            folder.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
             with os.fdopen(fd, "w", encoding="utf-8") as fh:
                 json.dump(_to_json(cat), fh)
             os.replace(tmp, path)

@@ -12,11 +12,10 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from contactbench.analytic.domains import ConfigurationDomains
 from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, ForceDomains
 from contactbench.errors import ContactBenchError
+from contactbench.schema import check_sensed
 from contactbench.task import Task
 
-__all__ = ["AnalyticClassifier", "OUTSIDE", "check_features"]
-
-SENSED_COLUMNS = ("x", "y", "phi", "fx", "fy", "tau")
+__all__ = ["AnalyticClassifier", "OUTSIDE"]
 
 OUTSIDE = "outside"
 
@@ -48,32 +47,6 @@ class _Model:
 
 
 _MODELS: dict[tuple, _Model] = {}
-
-
-def check_features(X: ArrayLike, columns: int, who: str = "X") -> NDArray[np.float64]:
-    """``X`` as a float array ``(n_samples, >= columns)``; a ``ValueError`` naming the problem.
-
-    scikit-learn's ``check_array`` gives its usual messages (sparse, complex, empty, NaN or
-    inf); a single sample of ``columns`` values is taken as a batch of one.
-    """
-    if isinstance(X, np.ndarray) and X.dtype == np.float64 and X.ndim in (1, 2):
-        # the common case, checked without check_array's cost (single-sample latency)
-        X2 = X[None, :] if X.ndim == 1 and X.shape[0] == columns else X
-        if X2.ndim == 2 and len(X2) and X2.shape[1] >= columns and np.isfinite(X2).all():
-            return X2
-    from sklearn.utils import check_array
-
-    try:
-        X = check_array(X, dtype=np.float64, ensure_all_finite=True, ensure_2d=False, input_name=who)
-        if X.ndim == 1 and X.shape[0] == columns:
-            X = X[None, :]
-        X = check_array(X, dtype=np.float64, ensure_all_finite=True, input_name=who)
-    except ValueError as exc:
-        raise ContactBenchError(f"{who}: {exc}") from None
-    if X.shape[1] < columns:
-        raise ContactBenchError(f"{who} has n_features={X.shape[1]}; it must have shape (n_samples, {columns}): "
-                                f"the sensed columns {SENSED_COLUMNS[:columns]}")
-    return X
 
 
 class AnalyticClassifier(ClassifierMixin, BaseEstimator):
@@ -131,24 +104,24 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
 
     def inside(self, X: ArrayLike) -> NDArray[np.bool_]:
         """``(N,)`` bool: which sensed configurations lie in the task's workspace."""
-        X = check_features(X, 3)
+        X = check_sensed(X, 3)
         return Task.load(self.task).workspace.contains(X[:, :3])
 
     # ----------------------------------------------------------------- tests
     def config_compatible(self, X: ArrayLike) -> NDArray[np.bool_]:
         """``(N, S)`` bool: sensed configuration ``X[:, :3]`` [m, m, rad] in each state's DC."""
-        return self._model().config(check_features(X, 3))
+        return self._model().config(check_sensed(X, 3))
 
     def force_compatible(self, X: ArrayLike) -> NDArray[np.bool_]:
         """``(N, S)`` bool: sensed wrench ``X[:, 3:6]`` [N, N, N·m] compatible with each state's DG."""
-        X = check_features(X, 6)
+        X = check_sensed(X, 6)
         m = self._model()
         return m.fd.compatible(X, m.states) & m.task.workspace.contains(X[:, :3])[:, None]
 
     def candidates(self, X: ArrayLike) -> NDArray[np.bool_]:
         """``(N, S)`` bool: the analytic answer, DC and DG both hold (none outside the workspace);
         with ``force=False`` the configuration test alone."""
-        return self._candidates(check_features(X, 6))
+        return self._candidates(check_sensed(X, 6))
 
     def _candidates(self, X: NDArray) -> NDArray[np.bool_]:
         m = self._model()
@@ -158,7 +131,7 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
     # ------------------------------------------------------- estimator API
     def fit(self, X: ArrayLike, y: ArrayLike | None = None) -> "AnalyticClassifier":
         """Record the prior of the training labels over the catalogue (nothing else is learned)."""
-        X = check_features(X, 6)
+        X = check_sensed(X, 6)
         self._model()
         self.classes_ = np.array(self.states, dtype=object)
         counts = np.zeros(len(self.classes_))
@@ -201,7 +174,7 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
     def predict(self, X: ArrayLike) -> NDArray[np.object_]:
         """The unique candidate, else the most frequent candidate in training, ``"outside"`` outside."""
         self._check_fitted()
-        X = check_features(X, 6)
+        X = check_sensed(X, 6)
         proba = self.proba_from_candidates(self._candidates(X))
         out = self.classes_[np.argmax(proba, axis=1)].astype(object)
         out[~self._model().task.workspace.contains(X[:, :3])] = OUTSIDE

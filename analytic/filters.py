@@ -26,6 +26,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
 
+from contactbench.analytic.classifier import AnalyticClassifier
+from contactbench.schema import episodes_of
+from contactbench.task import Task
+
 __all__ = ["HistoryFilter", "FilterStream", "FILTER_MODES", "transition_matrix"]
 
 FILTER_MODES = ("keep", "graph", "hmm")
@@ -66,10 +70,6 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
 
     # --------------------------------------------------------------- fitting
     def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None, **fit_params) -> "HistoryFilter":
-        from contactbench.analytic.classifier import AnalyticClassifier
-        from contactbench.learned.base import episodes_of
-        from contactbench.task import Task
-
         if self.mode not in FILTER_MODES:
             raise ValueError(f"mode must be one of {FILTER_MODES}, got {self.mode!r}")
         base = self.classifier if self.classifier is not None else AnalyticClassifier(self.task)
@@ -124,8 +124,6 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         return p, int(np.argmax(p))
 
     def predict_proba(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.float64]:
-        from contactbench.learned.base import episodes_of
-
         X = np.asarray(X, dtype=float)
         ep = episodes_of(episode, len(X))
         E, own = self._emissions(X)

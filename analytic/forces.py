@@ -33,6 +33,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from contactbench.analytic.cones import in_cone_plus_box, in_plane_projection
@@ -56,36 +57,22 @@ def _unit(angle: NDArray) -> NDArray:
 
 
 def rigid_rotation_bound(vertices: NDArray, displacement: float) -> float:
-    """Largest rotation [rad] of a rigid motion that moves no vertex more than ``displacement``.
+    """Largest rotation [rad] of a rigid motion that moves no vertex more than ``displacement`` [m].
 
-    About the centre of the smallest enclosing circle (radius ``r``) a rotation by ``a``
-    moves the farthest vertex by ``2 r sin(a/2)``; no centre does better. The circle is found
-    by trying the circles through two or three hull vertices (a polygon has few).
+    About the centre of the smallest enclosing circle (radius ``r``, shapely's
+    ``minimum_bounding_radius``) a rotation by ``a`` moves the farthest vertex by
+    ``2 r sin(a/2)``; no centre does better.
+
+    Examples
+    --------
+    >>> square = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])   # r = √2
+    >>> round(math.degrees(rigid_rotation_bound(square, 0.01)), 4)
+    0.4051
     """
-    from scipy.spatial import ConvexHull
-
-    pts = vertices[ConvexHull(vertices).vertices]
-    best = np.inf
-    n = len(pts)
-    cands = []
-    for i in range(n):
-        for j in range(i + 1, n):
-            cands.append(((pts[i] + pts[j]) / 2, np.linalg.norm(pts[i] - pts[j]) / 2))
-            for k in range(j + 1, n):
-                a, b, c = pts[i], pts[j], pts[k]
-                d = 2 * (a[0] * (b[1] - c[1]) + b[0] * (c[1] - a[1]) + c[0] * (a[1] - b[1]))
-                if abs(d) < 1e-15:
-                    continue
-                ux = ((a @ a) * (b[1] - c[1]) + (b @ b) * (c[1] - a[1]) + (c @ c) * (a[1] - b[1])) / d
-                uy = ((a @ a) * (c[0] - b[0]) + (b @ b) * (a[0] - c[0]) + (c @ c) * (b[0] - a[0])) / d
-                u = np.array([ux, uy])
-                cands.append((u, np.linalg.norm(a - u)))
-    for centre, r in cands:
-        if np.all(np.linalg.norm(pts - centre, axis=1) <= r * (1 + 1e-12) + 1e-15):
-            best = min(best, r)
-    if displacement >= 2 * best:
+    r = float(shapely.minimum_bounding_radius(shapely.MultiPoint(np.asarray(vertices, dtype=float))))
+    if displacement >= 2 * r:
         return math.pi
-    return 2 * math.asin(displacement / (2 * best))
+    return 2 * math.asin(displacement / (2 * r))
 
 
 class ForceDomains:

@@ -4,7 +4,7 @@
                                             [--tasks paper,chamfered] [--out FILE.json]
 
 The test suite's checks, at a larger scale and on every task shipped. For each task, from the
-tests' independent ground truth (``tests/groundtruth.py``):
+tests' independent ground truth (``contactbench.testing``):
 
 * random deviations inside the bounds and deviations on the rim of every bound, with the
   block's vertices moving each on their own (classified with ``block="per-vertex"``) and
@@ -31,14 +31,13 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from groundtruth import (CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases,  # noqa: E402
+from contactbench.testing import (CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases,
                          force_worst_cases, multi_config_worst_cases, multi_force_worst_cases, samples, shrunk)
 
-from contactbench import Task  # noqa: E402
-from contactbench.analytic import AnalyticClassifier, ConfigurationDomains  # noqa: E402
+from contactbench import Task
+from contactbench.analytic import AnalyticClassifier, ConfigurationDomains
 
 
 def _misses(task: Task, cand: np.ndarray, y: np.ndarray) -> dict:

@@ -2,7 +2,7 @@
 
     python benchmarks/analytic_speed.py [--samples 100000] [--reference 600] [--out FILE.json]
 
-Samples come from the tests' independent ground truth (``tests/groundtruth.py``): deviated
+Samples come from the tests' independent ground truth (``contactbench.testing``): deviated
 geometries inside the bounds, exact contacts, forces in the friction cones, robot and sensor
 errors. The reference is deliberately simple and conservative: a disk bound on each peg
 point's swept region for the configuration test, and one ``scipy.optimize.linprog``
@@ -26,14 +26,13 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from groundtruth import samples  # noqa: E402
+from contactbench.testing import samples
 
-from contactbench import Task  # noqa: E402
-from contactbench.analytic import AnalyticClassifier, ForceDomains  # noqa: E402
-from contactbench.geometry import point_segment_distance, rotate  # noqa: E402
+from contactbench import Task
+from contactbench.analytic import AnalyticClassifier, ForceDomains
+from contactbench.geometry import point_segment_distance, rotate
 
 PAPER_US = {"configuration": (70, 400), "force": (50, 300)}  # per state, 1995 workstation
 GOALS = {"candidates_tests_per_s": 1_000_000, "speedup_vs_reference": 1000, "single_sample_latency_us_median": 100}

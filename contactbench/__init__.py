@@ -1,6 +1,6 @@
 """contactbench: analytical versus learned contact-state classification in planar assembly.
 
-The core: the task model (:class:`Task`), its contact-state catalogue and G-Nom
+The foundation: the task model (:class:`Task`), its contact-state catalogue and G-Nom
 (:mod:`contactbench.catalogue`), and the command line. Subpackages:
 ``contactbench.analytic`` (configuration and force domains), ``contactbench.learned``
 (learned classifiers) and ``contactbench.datasets`` (the simulated cell and datasets).

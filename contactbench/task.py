@@ -21,11 +21,20 @@ File form (see ``contactbench/tasks/paper.toml``)::
 
 Angles are radians everywhere in the API; the file gives them in degrees in keys ending
 ``_deg``.
+
+**Identity.** A task is its fields, not its file: :meth:`Task.to_json` is the one canonical
+serialisation of every field a caller can replace (``dataclasses.replace(task, bounds=...)``,
+``mu=``, the polygons, the grasp, the workspace, the named states), :meth:`Task.from_json` its
+inverse, and :attr:`Task.digest` its SHA-256. Equality, hashing, the catalogue cache, the
+generation workers, a dataset's resume key and saved models all go through them, so a task
+with replaced bounds stays itself across processes and files.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import json
 import math
 import re
 import tomllib
@@ -33,16 +42,16 @@ from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
 
+from contactbench.catalogue import State, StateGraph, catalogue
 from contactbench.errors import TaskError
-from contactbench.geometry import convex_mask, outward_normals, signed_area
-
-if TYPE_CHECKING:  # pragma: no cover
-    from contactbench.catalogue import Geometry, State, StateGraph
+from contactbench.geometry import Geometry, convex_mask, outward_normals, signed_area
+from contactbench.names import resolve, suggestion, unknown
 
 __all__ = ["Task", "Body", "BasicContact", "Bounds", "Workspace", "builtin_tasks"]
 
@@ -177,20 +186,20 @@ class Task:
     def from_dict(cls, data: dict, source: str = "<dict>") -> "Task":
         """Validate a task given as the parsed form of its TOML file (as ``tomllib`` returns it).
 
-        The task's text (what its catalogue cache is keyed by) is the dict's canonical JSON.
+        The task's text is the dict's JSON.
         """
-        import json
-
         return _parse(data, source, json.dumps(data, sort_keys=True, default=str))
 
     @classmethod
     def load(cls, task: "str | Path | Task | None") -> "Task":
-        """A task from a path, a built-in name, a Task, ``None`` (the paper's), or the text of
-        a task file (a string of several lines: how saved models record their task)."""
+        """A task from a path, a built-in name, a Task, ``None`` (the paper's), its
+        :meth:`to_json` form, or the text of a task file (a string of several lines)."""
         if task is None:
             return cls.paper()
         if isinstance(task, Task):
             return task
+        if isinstance(task, str) and task.lstrip().startswith("{"):
+            return cls.from_json(task)
         if isinstance(task, str) and "\n" in task:
             return cls.from_text(task, source="<saved task>")
         p = Path(task)
@@ -198,11 +207,41 @@ class Task:
             return cls.from_toml(p)
         return cls.builtin(str(task))
 
-    # ---------------------------------------------------------------- features
+    # ---------------------------------------------------------------- identity
+    def to_dict(self) -> dict[str, Any]:
+        """Every field of the task as plain JSON values, SI units, angles in radians."""
+        def body(b: Body) -> dict:
+            return {"name": b.name, "vertex_names": list(b.vertex_names), "vertices": b.vertices.tolist(),
+                    "edge_names": list(b.edge_names), "passive": sorted(b.passive)}
+
+        return {"format": TASK_FORMAT, "name": self.name, "description": self.description,
+                "block": body(self.block), "peg": body(self.peg), "grasp": self.grasp.tolist(), "mu": self.mu,
+                "bounds": dataclasses.asdict(self.bounds),
+                "workspace": {"low": self.workspace.low.tolist(), "high": self.workspace.high.tolist()},
+                "walls": list(self.walls), "goal": sorted(self.goal),
+                "states": {k: sorted(v) for k, v in self.state_names.items()}}
+
+    def to_json(self) -> str:
+        """The canonical serialisation (see the module docstring): :meth:`from_json` gives back
+        an equal task, bit for bit, in any process."""
+        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+
+    @classmethod
+    def from_json(cls, text: str, source: str | None = None) -> "Task":
+        """The task that :meth:`to_json` wrote."""
+        return _from_json(text, source)
+
+    @cached_property
+    def digest(self) -> str:
+        """SHA-256 of :meth:`to_json`: the task's identity (replaced bounds and μ included)."""
+        return hashlib.sha256(self.to_json().encode("utf-8")).hexdigest()
+
     @cached_property
     def sha256(self) -> str:
-        """SHA-256 of the task file's text (what the catalogue cache is keyed by)."""
+        """SHA-256 of the task file's text alone (provenance; the identity is :attr:`digest`)."""
         return hashlib.sha256(self.text.encode("utf-8")).hexdigest()
+
+    # ---------------------------------------------------------------- features
 
     @cached_property
     def all_contacts(self) -> tuple[BasicContact, ...]:
@@ -227,29 +266,21 @@ class Task:
         for c in self.all_contacts:
             if c.name == name:
                 return c
-        from contactbench.registry import unknown
-
         raise unknown(name, [c.name for c in self.all_contacts], "basic contact")
 
     def nominal_geometry(self) -> "Geometry":
         """The task's nominal geometry (no deviation)."""
-        from contactbench.catalogue import Geometry
-
         return Geometry(self.block.vertices.copy(), self.peg.vertices.copy(), self.grasp.copy())
 
     # ----------------------------------------------------------------- states
     @cached_property
     def states(self) -> "tuple[State, ...]":
         """The contact-state catalogue (G-Nom's nodes), E0 first; see :mod:`contactbench.catalogue`."""
-        from contactbench.catalogue import catalogue
-
         return catalogue(self).states
 
     @cached_property
     def graph(self) -> "StateGraph":
         """G-Nom: the adjacency of the catalogue's states, computed from the geometry."""
-        from contactbench.catalogue import catalogue
-
         return catalogue(self).graph
 
     @property
@@ -261,27 +292,47 @@ class Task:
         for s in self.states:
             if s.name == name:
                 return s
-        from contactbench.registry import unknown
-
         raise unknown(name, self.state_order, "state")
 
     def __repr__(self) -> str:
         return f"Task({self.name!r}, source={self.source!r})"
 
     def __eq__(self, other: object) -> bool:
-        # the file's text fixes everything but what a caller may replace (bounds, friction)
         if not isinstance(other, Task):
             return NotImplemented
-        return (self.text, self.bounds, self.mu) == (other.text, other.bounds, other.mu)
+        return self.digest == other.digest
 
     def __hash__(self) -> int:
-        return hash((self.sha256, self.bounds, self.mu))
+        return hash(self.digest)
+
+
+TASK_FORMAT = 1   # the version of to_json's form
+
+
+@lru_cache(maxsize=32)
+def _from_json(text: str, source: str | None) -> Task:
+    try:
+        d = json.loads(text)
+        if d.get("format") != TASK_FORMAT:
+            raise TaskError(source or "<json>", "format", f"expected {TASK_FORMAT}, got {d.get('format')!r}")
+
+        def body(b: dict) -> Body:
+            return Body(b["name"], tuple(b["vertex_names"]), np.array(b["vertices"], dtype=float),
+                        tuple(b["edge_names"]), frozenset(b["passive"]))
+
+        w = d["workspace"]
+        return Task(d["name"], d["description"], body(d["block"]), body(d["peg"]), np.array(d["grasp"], dtype=float),
+                    float(d["mu"]), Bounds(**d["bounds"]), Workspace(np.array(w["low"], float), np.array(w["high"], float)),
+                    tuple(d["walls"]), frozenset(d["goal"]), {k: frozenset(v) for k, v in d["states"].items()},
+                    source or f"<task {d['name']}>", text)
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        if isinstance(exc, TaskError):
+            raise
+        raise TaskError(source or "<json>", "(file)", f"is not a task's JSON form: {exc!r}") from None
 
 
 @lru_cache(maxsize=None)
 def _builtin(name: str) -> "Task":
-    from contactbench.registry import resolve
-
     name = resolve(name, builtin_tasks(), "task")
     text = resources.files("contactbench").joinpath(f"tasks/{name}.toml").read_text("utf-8")
     return Task.from_text(text, source=f"{name}.toml")
@@ -420,8 +471,6 @@ def _feature_name(r: _Reader, value: Any, field: str, taken: set[str]) -> str:
 
 
 def _check_polygon(r: _Reader, xy: NDArray[np.float64], field: str) -> None:
-    import shapely
-
     ring = shapely.LinearRing(xy)
     if len(np.unique(xy, axis=0)) != len(xy):
         raise r.fail(field, "two vertices coincide")
@@ -447,8 +496,6 @@ def _parse(data: dict, source: str, text: str) -> Task:
     # P_r (the fingers' end) must hold the peg: it lies inside the peg, in peg coordinates.
     c, s = math.cos(grasp[2]), math.sin(grasp[2])
     pr = np.array([-(c * gx + s * gy), s * gx - c * gy])
-    import shapely
-
     if not shapely.Polygon(peg.vertices).buffer(1e-12).contains(shapely.Point(pr)):
         raise r.fail("grasp.position", f"the gripper point P_r lies outside the peg (at {pr.round(4).tolist()} "
                                        "in peg coordinates); the grasp must hold the peg")
@@ -476,8 +523,6 @@ def _parse(data: dict, source: str, text: str) -> Task:
         names = r.strings(value, field)
         for i, cname in enumerate(names):
             if cname not in known:
-                from contactbench.registry import suggestion
-
                 raise r.fail(f"{field}[{i}]", f"{cname!r} is not a basic contact of this task"
                                               f"{suggestion(cname, known)}")
             if known[cname].passive:
@@ -494,8 +539,6 @@ def _parse(data: dict, source: str, text: str) -> Task:
         if len(walls) != 2 or any(wn not in block.edge_names for wn in walls):
             raise r.fail("insertion.walls", f"expected two edges of the block, got {walls!r}")
         goal = contact_list(ins["goal"], "insertion.goal")
-        import shapely
-
         a, b = (shapely.LineString(block.vertices[[block.edge_index(wn), (block.edge_index(wn) + 1)
                                                    % len(block.vertex_names)]]) for wn in walls)
         hole = float(a.distance(b))

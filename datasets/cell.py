@@ -30,7 +30,7 @@ from functools import partial
 import numpy as np
 from numpy.typing import NDArray
 
-from contactbench.catalogue import Geometry
+from contactbench.geometry import Geometry
 from contactbench.geometry import convex_pieces, rotate
 
 __all__ = ["Cell", "ContactPoints", "TIME_STEP", "DAMPING", "F_MAX", "COLLISION_MARGIN", "THICKNESS"]

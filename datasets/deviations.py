@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from contactbench.catalogue import Geometry
+from contactbench.geometry import Geometry
 from contactbench.errors import ContactBenchError
 from contactbench.geometry import convex_mask, rotate, signed_area
 from contactbench.task import Task

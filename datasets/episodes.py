@@ -32,7 +32,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from contactbench.catalogue import Geometry
+from contactbench.geometry import Geometry
 from contactbench.geometry import gripper_pose, peg_vertices_world, rotate
 from contactbench.task import Task
 

@@ -65,12 +65,13 @@ def assign_splits(seed: int, episodes: int) -> list[str]:
 _WORKER: dict = {}
 
 
-def _init_worker(task_text: str, source: str, states: dict, settings: dict, *, limit_threads: bool = True) -> None:
+def _init_worker(task_json: str, source: str, states: dict, settings: dict, *, limit_threads: bool = True) -> None:
+    """A worker's state: the task rebuilt from its canonical form (replaced bounds included)."""
     if limit_threads:  # a worker process: one BLAS thread for good
         from threadpoolctl import threadpool_limits
 
         threadpool_limits(1)
-    _WORKER.update(task=Task.from_text(task_text, source), states=states, settings=settings)
+    _WORKER.update(task=Task.from_json(task_json, source), states=states, settings=settings)
 
 
 def _episode(args: tuple[int, int]) -> tuple[dict, dict]:
@@ -102,7 +103,7 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     episodes, seed, workers = int(episodes), int(seed), int(workers)
     out = Path(out)
     args = {"episodes": episodes, "seed": seed, "rate": float(rate), "deviations": deviations,
-            "episodes_per_shard": int(episodes_per_shard), "task_sha256": task.sha256,
+            "episodes_per_shard": int(episodes_per_shard), "task_digest": task.digest,
             "generator_version": GENERATOR_VERSION, "format_version": FORMAT_VERSION}
     run_key = json.dumps(args, sort_keys=True)
     _claim(out, args)
@@ -153,7 +154,7 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
         if workers == 1 or len(todo) <= 1:
             from threadpoolctl import threadpool_limits
 
-            _init_worker(task.text, task.source, states, settings, limit_threads=False)
+            _init_worker(task.to_json(), task.source, states, settings, limit_threads=False)
             with threadpool_limits(1):   # the caller's process: only while generating
                 for job in jobs:
                     take(job[1], _episode(job))
@@ -165,7 +166,7 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
             with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                                     initargs=(task.text, task.source, states, settings)) as pool:
+                                     initargs=(task.to_json(), task.source, states, settings)) as pool:
                 for job, result in zip(jobs, pool.map(_episode, jobs, chunksize=1)):
                     take(job[1], result)
                     bar.update()
@@ -233,7 +234,8 @@ def _finish(out: Path, task: Task, args: dict, ranges: list[range], done: dict[i
     meta = {
         "format_version": FORMAT_VERSION,
         "generator_version": GENERATOR_VERSION,
-        "task": {"name": task.name, "source": task.source, "sha256": task.sha256, "text": task.text},
+        "task": {"name": task.name, "source": task.source, "digest": task.digest, "sha256": task.sha256,
+                 "text": task.text, "json": task.to_json()},
         "bounds": {**{k: getattr(b, k) for k in b.__dataclass_fields__}, "mu": task.mu},
         "seed": args["seed"], "episodes": args["episodes"], "rate": args["rate"], "deviations": args["deviations"],
         "episodes_per_shard": args["episodes_per_shard"],

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from contactbench.catalogue import Geometry
+from contactbench.geometry import Geometry
 from contactbench.geometry import outward_normals, peg_vertices_world, point_segment_distance, rotate
 from contactbench.task import Task
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from contactbench.catalogue import Geometry
-from contactbench.geometry import peg_vertices_world
+from contactbench.datasets.store import DatasetError
+from contactbench.geometry import Geometry, peg_vertices_world
 from contactbench.plotting import save_figure
 
 __all__ = ["plot_episode"]
@@ -22,7 +22,6 @@ def plot_episode(ds, episode: int, out: str | Path, *, outlines: int = 8) -> Pat
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from contactbench.datasets.store import DatasetError
 
     rows = ds.frame[ds.frame["episode"].to_numpy() == episode]
     if rows.empty:

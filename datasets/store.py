@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -26,12 +24,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.errors import ContactBenchError
+from contactbench.files import atomic_write, file_sha256, write_text_atomic
+from contactbench.schema import SENSED
+from contactbench.task import Task
 
 __all__ = ["FORMAT_VERSION", "COLUMNS", "SENSED", "SPLITS", "Dataset", "DatasetError", "load", "content_hash",
            "shard_name", "write_json_atomic", "write_shard", "read_shard_meta", "file_sha256"]
 
 FORMAT_VERSION = 1
-SENSED = ("x", "y", "phi", "fx", "fy", "tau")
 SPLITS = ("train", "val", "test")
 _INT = ("episode", "step")
 _STR = ("contacts", "state", "split")
@@ -48,33 +48,9 @@ def shard_name(index: int) -> str:
     return f"shard-{index:05d}.parquet"
 
 
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _atomic(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_json_atomic(path: Path, obj: dict) -> None:
-    """Write ``obj`` as JSON to ``path`` through a temporary file and a rename."""
-    def write(tmp: str) -> None:
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(obj, f, indent=1, sort_keys=False)
-            f.write("\n")
-    _atomic(path, write)
+    """Write ``obj`` as JSON to ``path``, whole or not at all (:func:`~contactbench.files.atomic_write`)."""
+    write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=False) + "\n")
 
 
 def write_shard(path: Path, columns: dict[str, NDArray], episodes_meta: list[dict], run_key: str) -> None:
@@ -94,7 +70,7 @@ def write_shard(path: Path, columns: dict[str, NDArray], episodes_meta: list[dic
             arrays.append(pa.array(np.asarray(col, dtype=np.float64)))
     meta = {META_KEY: json.dumps(episodes_meta).encode(), b"contactbench.run": run_key.encode()}
     table = pa.Table.from_arrays(arrays, names=list(COLUMNS)).replace_schema_metadata(meta)
-    _atomic(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
 
 def read_shard_meta(path: Path) -> tuple[str, list[dict]] | None:
@@ -138,11 +114,13 @@ class Dataset:
     frame: "object"
 
     @cached_property
-    def task(self):
-        """The task the dataset was generated on (from the text stored in its metadata)."""
-        from contactbench.task import Task
-
-        return Task.from_text(self.meta["task"]["text"], source=self.meta["task"]["source"])
+    def task(self) -> Task:
+        """The task the dataset was generated on (its canonical form in the metadata: replaced
+        bounds included; datasets written before it carry the file's text)."""
+        t = self.meta["task"]
+        if "json" in t:
+            return Task.from_json(t["json"], source=t["source"])
+        return Task.from_text(t["text"], source=t["source"])
 
     @property
     def content_hash(self) -> str:

@@ -14,7 +14,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.utils.multiclass import check_classification_targets
 
-__all__ = ["CatalogueClassesMixin", "episodes_of"]
+from contactbench.schema import episodes_of
+from contactbench.task import Task
+
+__all__ = ["CatalogueClassesMixin", "episodes_of"]   # episodes_of: contactbench.schema's, for older imports
 
 
 class CatalogueClassesMixin:
@@ -27,8 +30,6 @@ class CatalogueClassesMixin:
         if self.task is None:
             self.classes_, codes = np.unique(y, return_inverse=True)
             return codes.ravel()
-        from contactbench.task import Task
-
         states = Task.load(self.task).state_order
         self.classes_ = np.array(states, dtype=object)
         index = {s: i for i, s in enumerate(states)}
@@ -47,18 +48,3 @@ class CatalogueClassesMixin:
     def predict(self, X: ArrayLike, **kwargs) -> NDArray:
         proba = self.predict_proba(X, **kwargs)
         return self.classes_[np.argmax(proba, axis=1)]
-
-
-def episodes_of(episode: ArrayLike | None, n: int) -> NDArray[np.int64]:
-    """The episode of each of ``n`` rows (``None``: one episode); rows of an episode must be
-    contiguous (each episode's rows in time order, one block per episode)."""
-    if episode is None:
-        return np.zeros(n, dtype=np.int64)
-    e = np.asarray(episode)
-    if e.shape != (n,):
-        raise ValueError(f"episode has shape {e.shape}, expected ({n},) (one episode per row)")
-    change = np.flatnonzero(e[1:] != e[:-1]) + 1
-    starts = np.r_[0, change]
-    if len(np.unique(e[starts])) != len(starts):
-        raise ValueError("the rows of each episode must be contiguous (sort by episode, then time)")
-    return np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n]))

@@ -17,6 +17,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
 
+from contactbench.analytic.classifier import AnalyticClassifier
+from contactbench.learned.streaming import stream
+
 __all__ = ["HybridClassifier", "HYBRID_MODES"]
 
 HYBRID_MODES = ("mask", "bits")
@@ -35,8 +38,6 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
         return np.column_stack([X[:, :6], self.analytic_.candidates(X).astype(float)])
 
     def fit(self, X: ArrayLike, y: ArrayLike, **fit_params) -> "HybridClassifier":
-        from contactbench.analytic.classifier import AnalyticClassifier
-
         if self.mode not in HYBRID_MODES:
             raise ValueError(f"mode must be one of {HYBRID_MODES}, got {self.mode!r}")
         if getattr(self.learned, "task", None) is None:
@@ -96,7 +97,6 @@ class HybridStream:
     """``update(x) -> (state, probabilities)`` per sample; ``reset()`` at a new episode."""
 
     def __init__(self, model: HybridClassifier):
-        from contactbench.learned.streaming import stream
 
         self.model = model
         self.inner = stream(model.learned_)

@@ -8,17 +8,26 @@ composite ones (hybrids, history filters).
   unpickling: a skops file whose types are not scikit-learn's, numpy's, scipy's or
   contactbench's, or a torch file holding pickled objects.
 
-A model's ``task`` is stored as its task file's text (``Task.load`` reads it back).
+A model's ``task`` is stored in its canonical form (:meth:`~contactbench.Task.to_json`:
+replaced bounds and μ included; ``Task.load`` reads it back, and older files' task text too).
 """
 
 from __future__ import annotations
 
+import copy
 import json
+import pickle
 from pathlib import Path
 
 import numpy as np
 
+from contactbench.analytic.filters import HistoryFilter
 from contactbench.errors import ContactBenchError
+from contactbench.learned.features import SensedFeatures
+from contactbench.learned.hybrid import HybridClassifier
+from contactbench.learned.mlp import MLPClassifier, _mlp
+from contactbench.learned.sequence import SequenceClassifier, gru_net
+from contactbench.task import Task
 
 __all__ = ["save_model", "load_model", "UnsafeModelFile", "TRUSTED_PREFIXES"]
 
@@ -31,21 +40,14 @@ class UnsafeModelFile(ContactBenchError):
 
 
 def _portable_params(model) -> None:
-    """Replace every Task among the (nested) parameters by its file's text, in place."""
-    from contactbench.task import Task
-
+    """Replace every Task among the (nested) parameters by its canonical form, in place."""
     for key, value in model.get_params(deep=True).items():
         if isinstance(value, Task):
-            model.set_params(**{key: value.text})
+            model.set_params(**{key: value.to_json()})
 
 
 def save_model(model, path: str | Path) -> Path:
     """Save a fitted model (see the module docstring); returns the file or folder written."""
-    import copy
-
-    from contactbench.analytic.filters import HistoryFilter
-    from contactbench.learned.hybrid import HybridClassifier
-
     path = Path(path)
     kind = type(model).__name__
     model = copy.copy(model)
@@ -77,9 +79,7 @@ def save_model(model, path: str | Path) -> Path:
 
 
 def _task_text(task) -> str | None:
-    from contactbench.task import Task
-
-    return task.text if isinstance(task, Task) else task
+    return task.to_json() if isinstance(task, Task) else task
 
 
 def _save_neural(model, out: Path) -> Path:
@@ -136,13 +136,7 @@ def load_model(path: str | Path):
 
 
 def _load_neural(path: Path):
-    import pickle
-
     import torch
-
-    from contactbench.learned.features import SensedFeatures
-    from contactbench.learned.mlp import MLPClassifier, _mlp
-    from contactbench.learned.sequence import GRUNet, SequenceClassifier
 
     try:
         blob = torch.load(path, weights_only=True)
@@ -171,7 +165,7 @@ def _load_neural(path: Path):
     if blob["kind"] == "MLPClassifier":
         model.module_ = _mlp(blob["in_dim"], tuple(model.hidden), n_out)
     else:
-        model.module_ = GRUNet(blob["in_dim"], int(model.hidden), n_out)
+        model.module_ = gru_net(blob["in_dim"], int(model.hidden), n_out)
     model.module_.load_state_dict(blob["state_dict"])
     model.module_.eval()
     model.history_ = json.loads(blob["history"])
@@ -180,9 +174,6 @@ def _load_neural(path: Path):
 
 
 def _load_composite(path: Path):
-    from contactbench.analytic.filters import HistoryFilter
-    from contactbench.learned.hybrid import HybridClassifier
-
     manifest = json.loads((path / "manifest.json").read_text())
     parts = {k: load_model(path / v) for k, v in manifest["parts"].items()}
     if manifest["kind"] == "HybridClassifier":

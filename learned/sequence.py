@@ -9,16 +9,16 @@ an episode must be contiguous and in time order; ``episode=None`` means one epis
 from __future__ import annotations
 
 from collections import deque
+from functools import lru_cache
 
 import numpy as np
-import torch
 from numpy.typing import ArrayLike, NDArray
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from contactbench.learned.base import episodes_of
 from contactbench.learned.mlp import _Neural
+from contactbench.schema import episodes_of
 
-__all__ = ["SequenceClassifier", "SequenceStream", "GRUNet", "windows"]
+__all__ = ["SequenceClassifier", "SequenceStream", "gru_net", "windows"]
 
 
 def windows(F: NDArray, episode: NDArray[np.int64], window: int) -> NDArray:
@@ -31,17 +31,35 @@ def windows(F: NDArray, episode: NDArray[np.int64], window: int) -> NDArray:
     return F[idx]
 
 
-class GRUNet(torch.nn.Module):
-    """A one-layer GRU read at the window's last step, then a linear layer to the logits."""
+@lru_cache(maxsize=None)
+def _gru_class():
+    import torch   # here, so that importing the model (or the CLI) does not load torch
 
-    def __init__(self, n_in: int, hidden: int, n_out: int):
-        super().__init__()
-        self.gru = torch.nn.GRU(n_in, hidden, batch_first=True)
-        self.head = torch.nn.Linear(hidden, n_out)
+    class GRUNet(torch.nn.Module):
+        """A one-layer GRU read at the window's last step, then a linear layer to the logits."""
 
-    def forward(self, x):
-        out, _ = self.gru(x)
-        return self.head(out[:, -1])
+        def __init__(self, n_in: int, hidden: int, n_out: int):
+            super().__init__()
+            self.gru = torch.nn.GRU(n_in, hidden, batch_first=True)
+            self.head = torch.nn.Linear(hidden, n_out)
+
+        def forward(self, x):
+            out, _ = self.gru(x)
+            return self.head(out[:, -1])
+
+    GRUNet.__module__, GRUNet.__qualname__ = __name__, "GRUNet"   # picklable as this module's GRUNet
+    return GRUNet
+
+
+def __getattr__(name: str):
+    if name == "GRUNet":   # the network class, made (with torch imported) on first use
+        return _gru_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def gru_net(n_in: int, hidden: int, n_out: int):
+    """The GRU network (a ``torch.nn.Module``): ``(batch, window, n_in)`` inputs, ``n_out`` logits."""
+    return _gru_class()(n_in, hidden, n_out)
 
 
 class SequenceClassifier(_Neural):
@@ -76,10 +94,12 @@ class SequenceClassifier(_Neural):
         def eval_windows(Xv: NDArray, ev: tuple) -> NDArray:
             return windows(self._transform(Xv), episodes_of(ev[2] if len(ev) > 2 else None, len(Xv)), int(self.window))
 
-        return self._fit_network(lambda: GRUNet(W.shape[2], int(self.hidden), len(self.classes_)), W, codes,
+        return self._fit_network(lambda: gru_net(W.shape[2], int(self.hidden), len(self.classes_)), W, codes,
                                  eval_set, eval_windows)
 
     def _proba_windows(self, W: NDArray) -> NDArray[np.float64]:
+        import torch
+
         with torch.no_grad():
             return self._proba_from_logits(self.module_(torch.as_tensor(W, dtype=torch.float32)))
 

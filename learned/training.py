@@ -19,10 +19,12 @@ __all__ = ["train", "seeded", "holdout"]
 
 
 def seeded(seed: int) -> None:
+    """Seed torch's generator (the networks' initial weights). Nothing in contactbench draws
+    from numpy's global generator — every draw has its own ``np.random.default_rng`` — so the
+    caller's global numpy state is left alone."""
     import torch
 
     torch.manual_seed(int(seed))
-    np.random.seed(int(seed) % (2**32))
 
 
 def holdout(codes: NDArray[np.int64], fraction: float, seed: int) -> tuple[NDArray, NDArray]:

@@ -9,7 +9,7 @@ from scipy.optimize import linprog
 from contactbench import ContactBenchError
 from contactbench.analytic import AnalyticClassifier, ConfigurationDomains, ForceDomains, in_cone_plus_box
 from contactbench.analytic.cones import in_plane_projection
-from groundtruth import CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases, samples, shrunk, wrenches
+from contactbench.testing import CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases, samples, shrunk, wrenches
 
 
 
@@ -60,7 +60,7 @@ def test_mutation_shrunk_bound_is_caught(paper, worst_cases, bound):
 @pytest.fixture(scope="module")
 def multi_cases(paper):
     """The closed-form worst cases of the multi-contact states (configuration and force)."""
-    from groundtruth import multi_config_worst_cases, multi_force_worst_cases
+    from contactbench.testing import multi_config_worst_cases, multi_force_worst_cases
 
     Xc, nc = multi_config_worst_cases(paper)
     Xf, nf = multi_force_worst_cases(paper)
@@ -255,7 +255,7 @@ def test_options_change_the_domains(paper, random_cases):
 
 @pytest.fixture(scope="module")
 def force_cases(paper):
-    from groundtruth import force_worst_cases
+    from contactbench.testing import force_worst_cases
 
     X, names = force_worst_cases(paper)
     return X, np.array([paper.state_order.index(n) for n in names])

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import shapely
 
-from contactbench.catalogue import Geometry, compute_catalogue, contact_sets
+from contactbench.catalogue import compute_catalogue, contact_sets
+from contactbench.geometry import Geometry
 
 PAPER_TABLE = {
     "E1": {"pv_1-he_4"},
@@ -138,19 +139,31 @@ def test_second_task_catalogue(chamfered):
 def test_disk_cache_round_trips(tmp_path, monkeypatch, paper):
     import json
 
-    from contactbench import catalogue as cat
+    from contactbench.catalogue import cache
 
+    stored = cache._to_json(cache.catalogue(paper))      # the session's, from memory
     monkeypatch.setenv("CONTACTBENCH_CACHE", str(tmp_path))
-    cat._cached.cache_clear()
-    try:
-        stored = cat._to_json(cat.catalogue(paper))  # in memory, from the session's catalogue
-        cat._cached.cache_clear()
-        path = tmp_path / f"catalogue-{paper.sha256[:16]}-v{cat.ALGORITHM_VERSION}.json"
-        stored["states"][1]["witness"]["pose"][0] += 1e-3  # mark the file: is it what is read?
-        path.write_text(json.dumps(stored))
-        back = cat.catalogue(paper)
-        assert back.states[1].witness.pose[0] == pytest.approx(paper.states[1].witness.pose[0] + 1e-3)
-        assert [s.contacts for s in back.states] == [s.contacts for s in paper.states]
-        assert back.graph == paper.graph
-    finally:
-        cat._cached.cache_clear()
+    monkeypatch.setattr(cache, "_MEMORY", {})
+    path = tmp_path / f"catalogue-{cache.catalogue_key(paper)[:16]}-v{cache.ALGORITHM_VERSION}.json"
+    stored["states"][1]["witness"]["pose"][0] += 1e-3      # mark the file: is it what is read?
+    path.write_text(json.dumps(stored))
+    assert cache.is_cached(paper)
+    back = cache.catalogue(paper)
+    assert back.states[1].witness.pose[0] == pytest.approx(paper.states[1].witness.pose[0] + 1e-3)
+    assert [s.contacts for s in back.states] == [s.contacts for s in paper.states]
+    assert back.graph == paper.graph
+
+
+def test_catalogue_key_follows_what_the_catalogue_reads(paper):
+    """Replaced deviation bounds get their own catalogue; μ and the sensor box do not change it."""
+    import dataclasses
+
+    from contactbench.catalogue import catalogue_key
+
+    b = paper.bounds
+    assert catalogue_key(dataclasses.replace(paper, mu=0.3)) == catalogue_key(paper)
+    assert catalogue_key(dataclasses.replace(paper, bounds=dataclasses.replace(b, sensor_force=1.0))) == \
+        catalogue_key(paper)
+    for bound in ("shape", "block_position"):
+        wider = dataclasses.replace(paper, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 2}))
+        assert catalogue_key(wider) != catalogue_key(paper)

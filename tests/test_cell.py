@@ -5,48 +5,29 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from contactbench.datasets.calibration import press_and_slide
 from contactbench.datasets.cell import Cell
 from contactbench.datasets.labels import OTHER, TOLERANCE, Labeller, contact_wrench
 from contactbench.geometry import peg_vertices_world, rotate
 
 
-def _press_and_slide(task, mu: float, push: float = 0.02, slide: float = 0.02):
-    """A flat peg pressed onto the left top surface, then slid right while pressing."""
-    g = task.nominal_geometry()
-    top = g.block[:, 1].max()
-    with Cell(g, mu) as cell:
-        x0 = g.block[:, 0].min() + 0.06
-        low = peg_vertices_world(np.array([x0, 0.0, -np.pi / 2]), g.peg, g.grasp)[:, 1].min()
-        cell.reset([x0, top - low + 0.003, -np.pi / 2])
-        for _ in range(800):
-            cell.step([0.0, -push, 0.0])
-        q = cell.pose()
-        rest_gap = peg_vertices_world(q, g.peg, g.grasp)[:, 1].min() - top
-        for _ in range(600):
-            cell.step([slide, -push, 0.0])
-        q = cell.pose()
-        pts = cell.contact_points()
-        wrench = contact_wrench(q, pts.position, pts.force)
-        world = pts.force.sum(axis=0)
-    return rest_gap, world, wrench, q
-
-
 @pytest.mark.parametrize("mu", [0.1, 0.3])
 def test_sliding_friction_ratio_is_the_tasks_mu(paper, mu):
-    _, f, _, _ = _press_and_slide(paper, mu)
+    f = press_and_slide(paper.nominal_geometry(), mu).force_world
     # sliding right: friction on the peg points left, the normal force up
     assert f[1] > 5.0 and f[0] < 0.0
     assert abs(-f[0] / f[1] - mu) < 0.02 * mu
 
 
 def test_resting_gap_is_below_the_labelling_tolerance(paper):
-    gap, f, _, _ = _press_and_slide(paper, paper.mu)
+    gap = press_and_slide(paper.nominal_geometry(), paper.mu).rest_gap
     assert abs(gap) < TOLERANCE          # measured: 0.01 mm
     assert abs(gap) < 2e-4               # the issue's cap on the tolerance
 
 
 def test_contact_wrench_is_in_the_gripper_frame_about_p_r(paper):
-    _, f_world, w, q = _press_and_slide(paper, paper.mu)
+    m = press_and_slide(paper.nominal_geometry(), paper.mu)
+    f_world, w, q = m.force_world, m.wrench, m.pose
     # at phi = -90° the gripper's x_s points down: the upward normal force is -fx_s
     np.testing.assert_allclose(w[:2], rotate(-q[2], f_world), atol=1e-9)
     assert w[0] < -5.0

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from contactbench.cli.main import main
-from contactbench.compare import ANALYTIC_METRICS, METRIC_NAMES, compare
+from contactbench.comparison.compare import ANALYTIC_METRICS, METRIC_NAMES, compare
 from contactbench.datasets import DatasetError, generate
 from contactbench.errors import ContactBenchError
-from contactbench.methods import DEFAULT_METHODS, METHODS, Settings
+from contactbench.comparison.methods import DEFAULT_METHODS, METHODS, Settings
 
 TINY = Settings(svm_max_train=600, hgb_max_iter=30, mlp_hidden=(32,), mlp_epochs=10, gru_window=4, gru_hidden=16,
                 gru_epochs=4)

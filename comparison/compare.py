@@ -27,8 +27,17 @@ from pathlib import Path
 
 import numpy as np
 
+from contactbench import __version__
+from contactbench.analytic import AnalyticClassifier
+from contactbench.comparison.methods import Method, Settings, resolve_methods
+from contactbench.comparison.metrics import candidate_summary, confusion, per_state_recall, prediction_metrics
+from contactbench.comparison.report import write_report
+from contactbench.comparison.tracking import log_comparison, open_store
+from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
-from contactbench.methods import Method, Settings, resolve_methods
+from contactbench.learned.persistence import save_model
+from contactbench.schema import SENSED
+from contactbench.task import Task
 
 __all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "EFFICIENCY_POINTS", "MIN_AMBIGUOUS",
            "MIN_AMBIGUOUS_EPISODES", "METRIC_NAMES"]
@@ -59,8 +68,6 @@ class ScoredRows:
 
 def scored_rows(frame, task) -> ScoredRows:
     """Rows of a frame with a catalogue label and a sensed pose inside the workspace."""
-    from contactbench.datasets.store import SENSED
-
     X = frame[list(SENSED)].to_numpy(dtype=np.float64)
     y = frame["state"].to_numpy(dtype=object)
     e = frame["episode"].to_numpy()
@@ -124,8 +131,6 @@ def _candidates_of(model):
 
 def _score(model, method: Method, rows: ScoredRows, ambiguous: np.ndarray, states, seed: int,
            n_boot: int) -> tuple[dict, np.ndarray, np.ndarray]:
-    from contactbench.metrics import candidate_summary, prediction_metrics
-
     cand = None
     if hasattr(model, "proba_from_candidates"):
         # the analytic classifier: its predict_proba is these two steps; the candidates are kept
@@ -164,14 +169,6 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     curve), run for ``efficiency_methods`` (default: every learned and hybrid method).
     ``store_folder``: where the default sqlite store goes (default: the working folder).
     """
-    from contactbench import __version__
-    from contactbench.analytic import AnalyticClassifier
-    from contactbench.datasets import load
-    from contactbench.learned.persistence import save_model
-    from contactbench.report import write_report
-
-    from contactbench.tracking import open_store
-
     settings = settings or Settings()
     chosen = resolve_methods(methods)
     ds = load(data)
@@ -218,7 +215,7 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
         f"[{time.perf_counter() - t0:.1f} s]")
 
     results: dict = {"dataset": str(ds.path), "content_hash": ds.content_hash, "task": task.name,
-                     "task_sha256": task.sha256, "version": __version__, "settings": settings.as_params(),
+                     "task_sha256": task.sha256, "task_digest": task.digest, "version": __version__, "settings": settings.as_params(),
                      "rows": {s: len(p) for s, p in parts.items()}, "ambiguous_count": int(amb_test.sum()),
                      "ambiguous_episodes": n_amb_eps, "ambiguity_meaningful": bool(meaningful),
                      "unseen_test_states": missing, "methods": {},
@@ -261,7 +258,7 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
         shutil.rmtree(out)
     stage.rename(out)
     comparison = Comparison(out, results)
-    _log_mlflow(comparison, ds, store, log)
+    log_comparison(comparison, ds, store, log)
     return comparison
 
 
@@ -303,8 +300,6 @@ def _flat_params(model) -> dict:
         params = model.get_params(deep=True)
     except Exception:  # pragma: no cover
         return {}
-    from contactbench.task import Task
-
     return {k: (v.name if isinstance(v, Task) else v) for k, v in params.items()
             if not hasattr(v, "get_params")}
 
@@ -323,8 +318,6 @@ def _fitted_facts(model) -> dict:
 
 
 def _recall(y, pred, states) -> dict:
-    from contactbench.metrics import per_state_recall
-
     return per_state_recall(y, pred, states)
 
 
@@ -334,8 +327,6 @@ def _labels(y, pred, states) -> list[str]:
 
 
 def _confusion(y, pred, labels) -> list[list[int]]:
-    from contactbench.metrics import confusion
-
     return confusion(y, pred, labels).tolist()
 
 
@@ -368,56 +359,3 @@ def _json_default(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     return str(o)
-
-
-def _log_mlflow(comparison: Comparison, ds, store, log) -> None:
-    """Log the finished comparison to MLflow (see the module docstring)."""
-    import mlflow
-
-    t0 = time.perf_counter()
-    mlflow.set_tracking_uri(store.tracking_uri)
-    mlflow.set_experiment(experiment_id=store.experiment_id)
-    res = comparison.results
-    out = comparison.out
-    with warnings.catch_warnings():  # schema hints about integer columns and source kinds
-        warnings.simplefilter("ignore")
-        # MLflow caps a digest at 36 characters: the content_hash's first 36 (the whole is a parameter)
-        dataset = mlflow.data.from_pandas(ds.frame, source=str(Path(ds.path).resolve()), targets="state",
-                                          name=f"{ds.task.name}-{ds.meta['episodes']}ep",
-                                          digest=ds.content_hash[:36])
-    with mlflow.start_run(run_name=f"compare {Path(ds.path).name}") as parent, warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        mlflow.log_params({"content_hash": ds.content_hash, "task": ds.task.name, "task_sha256": ds.task.sha256,
-                           "split": "train/val/test by episode (dataset)", "dataset_seed": ds.meta["seed"],
-                           "episodes": ds.meta["episodes"], "deviations": ds.meta["deviations"],
-                           "version": res["version"], "methods": ",".join(res["methods"]),
-                           **{f"settings.{k}": v for k, v in res["settings"].items()}})
-        if res["ood"]:
-            mlflow.log_params({"ood_content_hash": res["ood"]["content_hash"],
-                               "ood_deviations": res["ood"]["deviations"]})
-        mlflow.log_input(dataset, context="training")
-        mlflow.log_metrics({"ambiguous_count": res["ambiguous_count"], "ambiguous_episodes": res["ambiguous_episodes"]})
-        for f in sorted(out.iterdir()):
-            if f.is_file():
-                mlflow.log_artifact(str(f), artifact_path="report")
-        for name, entry in res["methods"].items():
-            with mlflow.start_run(run_name=name, nested=True) as child:
-                mlflow.log_params({"method": name, "kind": entry["kind"],
-                                   **{k: v for k, v in list(entry["params"].items())[:90]}})
-                mlflow.log_metrics({k: float(v) for k, v in entry["metrics"].items() if np.isfinite(v)})
-                mlflow.log_dict({"recall": entry["recall"], "labels": entry["confusion_labels"],
-                                 "confusion": entry["confusion"], "pair_accuracy": entry["pair_accuracy"]},
-                                "per_state.json")
-                figure = out / f"confusion-{name}.png"
-                if figure.exists():
-                    mlflow.log_artifact(str(figure), artifact_path="figures")
-                model_path = out / entry["model"]
-                if model_path.is_dir():
-                    mlflow.log_artifacts(str(model_path), artifact_path="model")
-                else:
-                    mlflow.log_artifact(str(model_path), artifact_path="model")
-                comparison.run_ids[name] = child.info.run_id
-        comparison.parent_run_id = parent.info.run_id
-    comparison.tracking_uri = store.tracking_uri
-    log(f"logged to MLflow {store.tracking_uri} (experiment {store.experiment!r}) [{time.perf_counter() - t0:.1f} s]")
-

@@ -1,10 +1,13 @@
-"""Ground truth for the soundness tests, written independently of the analytic classifier.
+"""The independent ground truth of the analytic classifier's soundness (public, as
+``sklearn.utils.estimator_checks`` is for scikit-learn's contract): the tests and
+``benchmarks/analytic_soundness.py`` use it, and so can a user checking another model.
 
 It draws deviations inside the task's bounds, places the actual peg *exactly* in contact on
 the deviated geometry (the catalogue's geometric search: exact contacts, no
 interpenetration), applies forces inside the friction cones at the real contact points,
 computes the wrench on the peg in the actual gripper frame about P_r, and adds the robot's
-and the sensor's errors. Nothing here calls :mod:`contactbench.analytic`.
+and the sensor's errors. Nothing here imports :mod:`contactbench.analytic` (or any
+classifier): a contract in ``pyproject.toml`` forbids it, checked by ``tests/test_layers.py``.
 """
 
 from __future__ import annotations
@@ -13,8 +16,8 @@ import dataclasses
 
 import numpy as np
 
-from contactbench.catalogue import Geometry, contact_poses, contacts_at
-from contactbench.geometry import peg_frame, rotate
+from contactbench.catalogue import contact_poses, contacts_at
+from contactbench.geometry import Geometry, peg_frame, rotate
 
 # the bounds the configuration domains and the force domains depend on (the mutation tests)
 CONFIG_BOUNDS = ("shape", "block_position", "robot_position", "robot_angle", "grasp_position", "grasp_angle")
@@ -22,7 +25,11 @@ FORCE_BOUNDS = ("mu", "sensor_force", "sensor_torque", "grasp_angle", "shape")
 
 
 def shrunk(task, bound, factor=0.95):
-    """The task with one of its nine bounds (or μ) scaled by ``factor``."""
+    """The task with one of its nine bounds (or μ) scaled by ``factor``.
+
+    A shrunk ``shape`` or ``block_position`` bound is a task of its own catalogue (fewer
+    deviated geometries realise fewer states); compare its classifier's answers by state name.
+    """
     if bound == "mu":
         return dataclasses.replace(task, mu=task.mu * factor)
     b = task.bounds

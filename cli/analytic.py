@@ -6,6 +6,8 @@ import argparse
 import math
 import sys
 
+from contactbench.cli.lazy import Choices, Help, library
+
 __all__ = ["register"]
 
 
@@ -24,8 +26,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="the sensed sample: a state (its witness, with 5 N along each contact normal) or six "
                            "numbers in m, m, deg, N, N, N·m (default: the last state's witness)")
     plot.add_argument("--phi", type=float, default=None, metavar="DEG", help="override the sample's orientation")
-    plot.add_argument("--contact", choices=("conditioned", "paper"), default="conditioned")
-    plot.add_argument("--block", choices=("per-vertex", "rigid"), default="per-vertex")
+    for flag, name, what, default in (("--contact", "CONTACT_MODES", "where a type-2 contact point can be", "conditioned"),
+                                      ("--block", "BLOCK_MODES", "the block's placement model", "per-vertex")):
+        modes = library("analytic.forces", name)
+        plot.add_argument(flag, choices=Choices(modes), default=default, metavar="MODE",
+                          help=Help(lambda modes=modes, what=what: f"{what}: {' or '.join(modes())} (default: %(default)s)"))
     plot.add_argument("--out", required=True, metavar="FILE.png")
     plot.set_defaults(run=_plot)
 

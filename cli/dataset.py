@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from contactbench.cli.lazy import Choices, library
+
 __all__ = ["register", "info_text"]
 
 
@@ -22,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--task", default=None, metavar="FILE", help="a task file or built-in name (default: the paper's)")
     g.add_argument("--rate", type=float, default=DEFAULT_RATE, metavar="HZ",
                    help=f"samples per second of simulated time (default: {DEFAULT_RATE:g})")
-    g.add_argument("--deviations", choices=("rigid", "per-vertex"), default="rigid",
+    g.add_argument("--deviations", choices=Choices(library("datasets.deviations", "DEVIATION_MODES")), default="rigid", metavar="MODE",
                    help="block placement: one rigid motion (default) or every vertex on its own")
     g.add_argument("--episodes-per-shard", type=int, default=EPISODES_PER_SHARD, help=argparse.SUPPRESS)
     g.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -92,7 +94,7 @@ def analytic_text(ds) -> str:
     import numpy as np
 
     from contactbench.analytic import AnalyticClassifier
-    from contactbench.metrics import candidate_summary, label_columns
+    from contactbench.comparison.metrics import candidate_summary, label_columns
 
     y = ds.y()
     keep = np.isin(y, ds.task.state_order)

@@ -19,7 +19,10 @@ import os
 import time
 from pathlib import Path
 
-from contactbench.methods import Settings
+from contactbench.comparison.compare import Comparison, compare
+from contactbench.comparison.methods import Settings
+from contactbench.comparison.report import terminal_table
+from contactbench.datasets import generate
 
 __all__ = ["run_demo", "EPISODES", "OOD_EPISODES", "RATE", "SEED", "SETTINGS", "EFFICIENCY"]
 
@@ -32,12 +35,8 @@ SETTINGS = Settings(svm_max_train=3000, hgb_max_iter=150, mlp_hidden=(128, 128),
 EFFICIENCY = (0.1, 0.3, 1.0)
 
 
-def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = None, log=print) -> "object":
+def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = None, log=print) -> Comparison:
     """Generate, compare, report and log (see the module docstring); returns the Comparison."""
-    from contactbench.compare import compare
-    from contactbench.datasets import generate
-    from contactbench.report import terminal_table
-
     out = Path(out)
     workers = workers or max(1, min(2, os.cpu_count() or 1))
     phases = {}

@@ -4,19 +4,24 @@ from __future__ import annotations
 
 import argparse
 
+from contactbench.cli.lazy import Help, library
+
 __all__ = ["register"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    from contactbench.methods import DEFAULT_METHODS, METHODS
+def _methods_help() -> str:
+    default, known = library("comparison.methods", "DEFAULT_METHODS")(), library("comparison.methods", "METHODS")()
+    return f"comma-separated (default: {','.join(default)}); known: {', '.join(known)}"
 
+
+def register(sub: argparse._SubParsersAction) -> None:
     c = sub.add_parser("compare", help="train and compare the classifiers on a dataset, with MLflow tracking",
                        description="Train on the train split, tune on val, score on test: every method on the same "
                                    "rows. Writes OUT/report.md (+ figures, results.json, models) and logs to MLflow.")
     c.add_argument("--data", required=True, metavar="DIR", help="a dataset folder (contactbench generate)")
     c.add_argument("--ood", default=None, metavar="DIR", help="a second dataset scored with the same models (ood_)")
     c.add_argument("--methods", default=None, metavar="A,B,...",
-                   help=f"comma-separated (default: {','.join(DEFAULT_METHODS)}); known: {', '.join(METHODS)}")
+                   help=Help(_methods_help))
     c.add_argument("--out", default="comparison", metavar="DIR", help="where the report goes (default: ./comparison)")
     c.add_argument("--tracking-uri", default=None, metavar="URI",
                    help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
@@ -37,13 +42,13 @@ def _log(msg: str) -> None:
 
 
 def _compare(args) -> int:
-    from contactbench.compare import compare
-    from contactbench.methods import resolve_methods
-    from contactbench.report import terminal_table
+    from contactbench.comparison.compare import EFFICIENCY_POINTS, compare
+    from contactbench.comparison.methods import resolve_methods
+    from contactbench.comparison.report import terminal_table
 
     resolve_methods(args.methods)  # unknown names fail before any work
     c = compare(args.data, ood=args.ood, methods=args.methods, out=args.out, tracking_uri=args.tracking_uri,
-                experiment=args.experiment, efficiency=None if args.no_efficiency else (0.1, 0.3, 1.0), log=_log)
+                experiment=args.experiment, efficiency=None if args.no_efficiency else EFFICIENCY_POINTS, log=_log)
     print()
     print(terminal_table(c.results))
     print(f"\nreport: {c.report.resolve()}")
@@ -52,7 +57,7 @@ def _compare(args) -> int:
 
 
 def _demo(args) -> int:
-    from contactbench.demo import run_demo
+    from contactbench.comparison.demo import run_demo
 
     run_demo(args.out, workers=args.workers, log=_log)
     return 0

@@ -1,6 +1,6 @@
 """The comparison's report: ``report.md``, its figures, and the terminal table.
 
-Everything is drawn from ``results.json`` (what :func:`contactbench.compare.compare`
+Everything is drawn from ``results.json`` (what :func:`contactbench.comparison.compare.compare`
 measured), so the report's numbers are the logged ones.
 """
 

@@ -1,0 +1,158 @@
+"""The methods a comparison can run (DESIGN.md §7), by name, and the sizes they are built with.
+
+Each method is built from the training dataset's task, so its ``classes_`` is that task's
+catalogue and the analytic gate of a hybrid is that task's model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+from contactbench.analytic import AnalyticClassifier
+from contactbench.analytic.filters import HistoryFilter
+from contactbench.errors import ContactBenchError
+from contactbench.learned.hybrid import HybridClassifier
+from contactbench.learned.mlp import MLPClassifier
+from contactbench.learned.sequence import SequenceClassifier
+from contactbench.learned.tabular import HGBClassifier, SVMClassifier
+from contactbench.names import unknown
+from contactbench.task import Task
+
+__all__ = ["Method", "Settings", "METHODS", "method", "resolve_methods", "DEFAULT_METHODS"]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Sizes of the learned methods (the comparison's defaults; the demo fixes smaller ones)."""
+
+    svm_max_train: int = 5000
+    hgb_max_iter: int = 200
+    mlp_hidden: tuple[int, ...] = (128, 128)
+    mlp_epochs: int = 60
+    gru_window: int = 8
+    gru_hidden: int = 64
+    gru_epochs: int = 40
+    seed: int = 0
+
+    def as_params(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+@dataclass(frozen=True)
+class Method:
+    """A method of the comparison: how to build it, and what it can do.
+
+    ``kind`` is ``"analytic"``, ``"learned"`` or ``"hybrid"``. The capabilities say how the
+    comparison calls the built model, instead of asking the model (``hasattr``):
+    ``history`` — ``fit``/``predict_proba`` take ``episode=``; ``candidates`` — the model (or
+    the analytic classifier inside it, ``analytic_model(model)``) gives the analytic candidate
+    sets, scored as such; ``eval_set`` — ``fit`` takes ``eval_set=`` (early stopping on the
+    validation split); ``probabilities`` — ``predict_proba`` is a calibrated distribution
+    (scored with ECE), not only a spread over a candidate set.
+    """
+
+    name: str
+    kind: str
+    description: str
+    build: Callable[[Task, Settings], object]
+    history: bool = False
+    candidates: bool = False
+    eval_set: bool = False
+    probabilities: bool = True
+
+    @property
+    def analytic(self) -> bool:
+        return self.kind == "analytic"
+
+    def analytic_model(self, model) -> AnalyticClassifier:
+        """The analytic classifier whose candidates a ``candidates`` method answers with."""
+        if isinstance(model, AnalyticClassifier):
+            return model
+        if isinstance(model, HistoryFilter):
+            return model.classifier_
+        if isinstance(model, HybridClassifier):
+            return model.analytic_
+        raise ContactBenchError(f"method {self.name!r} has no analytic candidates")
+
+
+def _analytic(**kw):
+    def build(task: Task, s: Settings):
+        return AnalyticClassifier(task, **kw)
+    return build
+
+
+def _filter(mode: str):
+    def build(task: Task, s: Settings):
+        return HistoryFilter(mode=mode, task=task)
+    return build
+
+
+def _svm(task, s):
+    return SVMClassifier(task, max_train=s.svm_max_train, random_state=s.seed)
+
+
+def _hgb(task, s):
+    return HGBClassifier(task, max_iter=s.hgb_max_iter, random_state=s.seed)
+
+
+def _mlp(task, s):
+    return MLPClassifier(task, hidden=tuple(s.mlp_hidden), epochs=s.mlp_epochs, random_state=s.seed)
+
+
+def _gru(task, s):
+    return SequenceClassifier(task, window=s.gru_window, hidden=s.gru_hidden, epochs=s.gru_epochs,
+                              random_state=s.seed)
+
+
+def _hybrid(inner, mode="mask"):
+    def build(task, s):
+        return HybridClassifier(inner(task, s), mode=mode)
+    return build
+
+
+_ANALYTIC = dict(candidates=True, probabilities=False)
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("analytic-config", "analytic", "configuration test alone (DC)", _analytic(force=False), **_ANALYTIC),
+    Method("analytic", "analytic", "DC and DG, contact=conditioned, block=per-vertex", _analytic(), **_ANALYTIC),
+    Method("analytic-paper", "analytic", "DC and DG, contact=paper", _analytic(contact="paper"), **_ANALYTIC),
+    Method("analytic-rigid", "analytic", "DC and DG, block=rigid", _analytic(block="rigid"), **_ANALYTIC),
+    Method("analytic+keep", "analytic", "analytic, keep the previous estimate while a candidate",
+           _filter("keep"), history=True, **_ANALYTIC),
+    Method("analytic+graph", "analytic", "analytic, restricted to G-Nom neighbours of the previous estimate",
+           _filter("graph"), history=True, **_ANALYTIC),
+    Method("analytic+hmm", "analytic", "analytic candidates as emissions of a forward filter", _filter("hmm"),
+           history=True, **_ANALYTIC),
+    Method("svm", "learned", "RBF SVM on the shared features", _svm),
+    Method("hgb", "learned", "histogram gradient-boosted trees on the shared features", _hgb),
+    Method("mlp", "learned", "MLP (torch) on the shared features", _mlp, eval_set=True),
+    Method("gru", "learned", "GRU over the last samples of the episode", _gru, history=True, eval_set=True),
+    Method("hybrid-mlp", "hybrid", "MLP probabilities masked by the analytic candidates", _hybrid(_mlp),
+           eval_set=True),
+    Method("hybrid-gru", "hybrid", "GRU probabilities masked by the analytic candidates", _hybrid(_gru),
+           history=True, eval_set=True),
+    Method("hybrid-mlp-bits", "hybrid", "MLP with the analytic candidate bits as features",
+           _hybrid(_mlp, "bits"), eval_set=True),
+    Method("hybrid-hgb", "hybrid", "HGB probabilities masked by the analytic candidates", _hybrid(_hgb)),
+)}
+
+DEFAULT_METHODS = tuple(m for m in METHODS if m != "hybrid-hgb")
+
+
+def method(name: str) -> Method:
+    """The method of that name; an unknown name is an error with the close match."""
+    if name not in METHODS:
+        raise unknown(name, list(METHODS), "method")
+    return METHODS[name]
+
+
+def resolve_methods(names) -> list[Method]:
+    """Methods by name (a list or a comma-separated string; None: ``DEFAULT_METHODS``)."""
+    if names is None:
+        names = DEFAULT_METHODS
+    if isinstance(names, str):
+        names = [n.strip() for n in names.split(",") if n.strip()]
+    out = [method(n) for n in names]
+    if not out:
+        raise ContactBenchError("no method to compare")
+    return out

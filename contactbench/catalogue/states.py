@@ -1,0 +1,80 @@
+"""The catalogue's records: states, their witnesses, and G-Nom (the states' adjacency)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from contactbench.geometry import Geometry
+
+__all__ = ["Witness", "State", "StateGraph", "Catalogue", "state_key"]
+
+
+@dataclass(frozen=True, eq=False)
+class Witness:
+    """A geometry and a gripper pose ``(x, y, phi)`` [m, m, rad] where a state holds."""
+
+    geometry: Geometry
+    pose: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class State:
+    """A contact state: its name, its basic contacts and a witness (``None`` for none)."""
+
+    name: str
+    contacts: frozenset[str]
+    witness: Witness | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def key(self) -> str:
+        """The generated name: sorted contact names joined with ``+`` (``""`` for E0)."""
+        return state_key(self.contacts)
+
+
+def state_key(contacts: Iterable[str]) -> str:
+    """Stable name of a contact set: its sorted contact names joined with ``+``."""
+    return "+".join(sorted(contacts))
+
+
+@dataclass(frozen=True)
+class StateGraph:
+    """G-Nom: undirected adjacency between the catalogue's states.
+
+    Examples
+    --------
+    >>> g = StateGraph(("E0", "E1", "E5"), frozenset({frozenset(("E0", "E1")), frozenset(("E1", "E5"))}))
+    >>> g.neighbours("E1"), g.adjacent("E0", "E5")
+    (('E0', 'E5'), False)
+    """
+
+    states: tuple[str, ...]
+    edges: frozenset[frozenset[str]]
+
+    def adjacent(self, a: str, b: str) -> bool:
+        """Whether states ``a`` and ``b`` (names) are joined by an arc of G-Nom."""
+        return frozenset((a, b)) in self.edges
+
+    def neighbours(self, name: str) -> tuple[str, ...]:
+        """The states adjacent to ``name``, in catalogue order."""
+        return tuple(s for s in self.states if s != name and self.adjacent(name, s))
+
+    def matrix(self) -> NDArray[np.bool_]:
+        """``(S, S)`` bool adjacency in catalogue order (diagonal False)."""
+        index = {s: i for i, s in enumerate(self.states)}
+        m = np.zeros((len(self.states),) * 2, dtype=bool)
+        for e in self.edges:
+            a, b = sorted(e, key=index.__getitem__)
+            m[index[a], index[b]] = m[index[b], index[a]] = True
+        return m
+
+
+@dataclass(frozen=True)
+class Catalogue:
+    """A task's states (E0 first) and G-Nom over them."""
+
+    states: tuple[State, ...]
+    graph: StateGraph

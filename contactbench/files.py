@@ -1,0 +1,57 @@
+"""Writing files safely: whole or not at all, with the permissions the umask gives.
+
+Every file contactbench writes (dataset shards and metadata, the catalogue cache, results)
+goes through :func:`atomic_write`: the content is written to a temporary file in the target's
+folder and renamed over the target, so a reader never sees half a file and an interrupted
+write leaves the old file (or none). The temporary file is created private (``0600``) by
+:func:`tempfile.mkstemp`; it is given the mode an ordinary ``open`` would (``0666`` less the
+umask) before the rename, so a colleague can read a shared dataset.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+__all__ = ["atomic_write", "write_text_atomic", "file_sha256", "default_mode"]
+
+
+def default_mode() -> int:
+    """The mode ``open(path, "w")`` gives a new file under the current umask (e.g. ``0o644``)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
+    """Make ``path`` by ``write(tmp)`` on a temporary file of the same folder, then a rename.
+
+    ``write`` receives the temporary file's path and fills it (``pyarrow`` writers take a
+    path). The folder is created when missing. Returns ``path``.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.chmod(tmp, default_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """:func:`atomic_write` of a UTF-8 text."""
+    return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()

@@ -1,0 +1,35 @@
+"""The layer contract (DESIGN.md §1, pyproject.toml [tool.importlinter]) holds, and has teeth."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("lint_imports", ROOT / "tools" / "lint_imports.py")
+lint_imports = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(lint_imports)
+
+
+def test_every_layer_contract_is_kept(tmp_path):
+    done = lint_imports.check(lint_imports.mirror(tmp_path))
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "0 broken" in done.stdout
+
+
+@pytest.mark.parametrize("module, bad", [
+    ("analytic/filters.py", "from contactbench.learned.base import CatalogueClassesMixin"),   # analytic -> learned
+    ("datasets/labels.py", "from contactbench.learned import features"),                       # datasets -> learned
+    ("task.py", "from contactbench.analytic import classifier"),                               # foundation -> analytic
+    ("learned/hybrid.py", "from contactbench.comparison import metrics"),                      # learned -> comparison
+    ("testing.py", "from contactbench.analytic import domains"),                               # oracle -> classifier
+])
+def test_an_upward_import_breaks_the_contract(tmp_path, module, bad):
+    """The same check fails on a copy with one forbidden import added, even inside a function."""
+    tree = lint_imports.mirror(tmp_path)
+    f = tree / "contactbench" / module
+    f.write_text(f.read_text("utf-8") + f"\n\ndef _late():\n    {bad}\n", "utf-8")
+    done = lint_imports.check(tree)
+    assert done.returncode != 0 and "BROKEN" in done.stdout.upper(), done.stdout

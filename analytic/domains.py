@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from contactbench.geometry import arc_support, point_segment_distance, rotate
+from contactbench.geometry import arc_support, contact_features, point_segment_distance, rotate
 from contactbench.task import Task
 
 __all__ = ["ConfigurationDomains", "N_DIRECTIONS", "N_TABLE"]
@@ -75,20 +75,16 @@ class ConfigurationDomains:
         j = np.arange(N_DIRECTIONS) * self._stride
         self.directions = table_dirs[j]                                        # (M, 2)
         # per contact: the fixed part of the bound, and which table(s) to read
-        bv = task.block.vertices
-        fixed, kinds, tables = [], [], []
-        for c in self.contacts:
-            if c.kind == 1:
-                a, bb = bv[c.edge_index], bv[(c.edge_index + 1) % len(bv)]
-                fixed.append(np.maximum(self.directions @ a, self.directions @ bb))
-                tables.append((c.vertex_index, c.vertex_index))
-            else:
-                fixed.append(self.directions @ bv[c.vertex_index])
-                tables.append((c.edge_index, (c.edge_index + 1) % len(peg)))
-            kinds.append(c.kind)
-        self._fixed = np.array(fixed)                                          # (C, M)
-        self._kind = np.array(kinds)
-        self._tables = np.array(tables)                                        # (C, 2)
+        f = contact_features(self.contacts, task.block.vertices, peg)
+        one = f.type1
+        # the block's part of each contact's support: its edge (type 1) or its vertex (type 2)
+        u = self.directions
+        # one matrix-vector product per contact, at construction (a matrix product rounds differently)
+        self._fixed = np.array([np.maximum(u @ a, u @ b) if o else u @ p
+                                for o, a, b, p in zip(one, f.edge_a, f.edge_b, f.point)])          # (C, M)
+        self._kind = f.kind
+        # the peg vertices whose swept support is read: the vertex (type 1) or the edge's ends (type 2)
+        self._tables = np.stack([np.where(one, f.vertex, f.edge), np.where(one, f.vertex, f.edge_end)], 1)   # (C, 2)
         # A quick pre-test on the nominal contact segment in position space, at the sensed
         # phi: type 1  a - R(phi) c(v) .. b - R(phi) c(v);  type 2  w - R(phi) c(v1) .. w - R(phi) c(v2),
         # with c(v) = g + R(g_angle) v the nominal point of K(v). Q contains that segment and lies
@@ -100,20 +96,11 @@ class ConfigurationDomains:
         swept = rotate(spin[:, None, None], samples[None])                     # (S, D, V, 2)
         rho_v = np.linalg.norm(swept - nominal, axis=-1).max(axis=(0, 1))
         rho_v += np.linalg.norm(peg, axis=-1) * step + np.linalg.norm(nominal, axis=-1) * (spin[1] - spin[0] if len(spin) > 1 else 0)
-        self._seg_fixed = np.empty((len(self.contacts), 2, 2))                 # world part of the ends
-        self._seg_peg = np.empty((len(self.contacts), 2, 2))                   # rotating part of the ends
-        self._rho = np.empty(len(self.contacts))
-        for k, c in enumerate(self.contacts):
-            if c.kind == 1:
-                a, bb = bv[c.edge_index], bv[(c.edge_index + 1) % len(bv)]
-                self._seg_fixed[k] = [a, bb]
-                self._seg_peg[k] = [nominal[c.vertex_index]] * 2
-                self._rho[k] = rho_v[c.vertex_index]
-            else:
-                i, j = self._tables[k]
-                self._seg_fixed[k] = [bv[c.vertex_index]] * 2
-                self._seg_peg[k] = [nominal[i], nominal[j]]
-                self._rho[k] = max(rho_v[i], rho_v[j])
+        i, j = self._tables[:, 0], self._tables[:, 1]
+        self._seg_fixed = np.where(one[:, None, None], np.stack([f.edge_a, f.edge_b], 1),
+                                   np.stack([f.point, f.point], 1))            # (C, 2, 2) world part of the ends
+        self._seg_peg = np.stack([nominal[i], nominal[j]], 1)                  # (C, 2, 2) rotating part of the ends
+        self._rho = np.maximum(rho_v[i], rho_v[j])                             # (C,)
 
     def nominal_distance(self, q: NDArray) -> NDArray:
         """``(N, C)`` distance [m] from the sensed position to each contact's nominal C-segment."""

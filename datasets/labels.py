@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.geometry import Geometry
-from contactbench.geometry import outward_normals, peg_vertices_world, point_segment_distance, rotate
+from contactbench.geometry import contact_features, peg_vertices_world, point_segment_distance, rotate
 from contactbench.task import Task
 
 __all__ = ["TOLERANCE", "FORCE_THRESHOLD", "OTHER", "UNEXPLAINED", "Labeller", "contact_wrench"]
@@ -46,10 +46,9 @@ class Labeller:
         self.tolerance = float(TOLERANCE if tolerance is None else tolerance)
         self.force_threshold = float(force_threshold)
         contacts = task.all_contacts
+        features = contact_features(contacts, geometry.block, geometry.peg)   # the episode's actual polygons
         self.names = np.array([c.name for c in contacts])
-        self.kind = np.array([c.kind for c in contacts])
-        self.vi = np.array([c.vertex_index for c in contacts])
-        self.ei = np.array([c.edge_index for c in contacts])
+        self.kind, self.vi, self.ei = features.kind, features.vertex, features.edge
         self.passive = np.array([c.passive for c in contacts])
         nb, npg = len(task.block.vertices), len(task.peg.vertices)
         # the edges each contact touches, as (peg edge set, block edge set) bit masks
@@ -65,15 +64,14 @@ class Labeller:
         self._touch = [(set(np.flatnonzero(pe).tolist()), set(np.flatnonzero(be).tolist()))
                        for pe, be in zip(peg_edges, block_edges)]
         # what does not move with the peg, once: type-1 edges (block) and type-2 vertices (block)
-        bw, nb, npg = geometry.block, len(geometry.block), len(geometry.peg)
-        t1 = self.kind == 1
+        t1 = features.type1
         self._t1, self._t2 = np.flatnonzero(t1), np.flatnonzero(~t1)
-        self._t1_vertex = self.vi[t1]
-        self._t1_a, self._t1_b = bw[self.ei[t1]], bw[(self.ei[t1] + 1) % nb]
-        self._t1_normal = outward_normals(bw)[self.ei[t1]]
-        self._t2_vertex = bw[self.vi[~t1]]
-        self._t2_a, self._t2_b = self.ei[~t1], (self.ei[~t1] + 1) % npg
-        self._peg_normals = outward_normals(geometry.peg)[self.ei[~t1]]   # peg frame
+        self._t1_vertex = features.vertex[t1]
+        self._t1_a, self._t1_b = features.edge_a[t1], features.edge_b[t1]
+        self._t1_normal = features.normal[t1]
+        self._t2_vertex = features.point[~t1]
+        self._t2_a, self._t2_b = features.edge[~t1], features.edge_end[~t1]
+        self._peg_normals = features.normal[~t1]   # peg frame
         # contact set -> state name (the catalogue's; passed in by workers that hold it already)
         self._states = states if states is not None else {s.contacts: s.name for s in task.states}
 

@@ -191,3 +191,22 @@ def test_cli_generate_info_plot(tmp_path, capsys):
     assert main(["dataset", "plot", str(out), "--episode", "7"]) == 2
     assert "no episode 7" in capsys.readouterr().err
     assert main(["dataset", "info", str(tmp_path / "missing")]) == 2
+
+
+def test_written_files_follow_the_umask(tmp_path):
+    """Atomic writes (shards, dataset.json, the catalogue cache) get the mode a plain open()
+    would: 0644 under umask 022, not mkstemp's private 0600."""
+    import os
+    import stat
+
+    from contactbench.files import write_text_atomic
+
+    old = os.umask(0o022)
+    try:
+        f = write_text_atomic(tmp_path / "a" / "x.json", "{}")
+        g = tmp_path / "plain.txt"
+        g.write_text("{}")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(f.stat().st_mode) == stat.S_IMODE(g.stat().st_mode) == 0o644
+    assert f.read_text() == "{}" and not list(f.parent.glob(".*.tmp"))

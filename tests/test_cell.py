@@ -8,7 +8,7 @@ import pytest
 from contactbench.datasets.calibration import press_and_slide
 from contactbench.datasets.cell import Cell
 from contactbench.datasets.labels import OTHER, TOLERANCE, Labeller, contact_wrench
-from contactbench.geometry import peg_vertices_world, rotate
+from contactbench.geometry import rotate
 
 
 @pytest.mark.parametrize("mu", [0.1, 0.3])

@@ -196,7 +196,6 @@ def test_cli_generate_info_plot(tmp_path, capsys):
 def test_written_files_follow_the_umask(tmp_path):
     """Atomic writes (shards, dataset.json, the catalogue cache) get the mode a plain open()
     would: 0644 under umask 022, not mkstemp's private 0600."""
-    import os
     import stat
 
     from contactbench.files import write_text_atomic

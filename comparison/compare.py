@@ -16,7 +16,6 @@ figures, model files).
 
 from __future__ import annotations
 
-import inspect
 import json
 import os
 import shutil
@@ -92,15 +91,14 @@ class Comparison:
         return self.out / "report.md"
 
 
-def _fit_kwargs(model, method: Method, part: ScoredRows, val: ScoredRows | None) -> dict:
-    """``episode=`` for history methods and ``eval_set=`` where the model's fit takes it."""
+def _fit_kwargs(method: Method, part: ScoredRows, val: ScoredRows | None) -> dict:
+    """``episode=`` for history methods and ``eval_set=`` (with the episodes, for history
+    methods) for those that stop early on the validation split."""
     kw = {}
     if method.history:
         kw["episode"] = part.episode
-    inner = getattr(model, "learned", model)
-    if val is not None and len(val) and "eval_set" in inspect.signature(inner.fit).parameters:
-        kw["eval_set"] = (val.X, val.y, val.episode) if "episode" in inspect.signature(inner.fit).parameters \
-            else (val.X, val.y)
+    if method.eval_set and val is not None and len(val):
+        kw["eval_set"] = (val.X, val.y, val.episode) if method.history else (val.X, val.y)
     return kw
 
 
@@ -123,16 +121,10 @@ def _single_latency(model, method: Method, x: np.ndarray, repeats: int = 20) -> 
     return float(np.median(times) * 1e6)
 
 
-def _candidates_of(model):
-    """The analytic candidates behind an analytic method (a filter's inner classifier's)."""
-    inner = getattr(model, "classifier_", model)
-    return inner.candidates
-
-
 def _score(model, method: Method, rows: ScoredRows, ambiguous: np.ndarray, states, seed: int,
            n_boot: int) -> tuple[dict, np.ndarray, np.ndarray]:
     cand = None
-    if hasattr(model, "proba_from_candidates"):
+    if method.candidates and not method.history:
         # the analytic classifier: its predict_proba is these two steps; the candidates are kept
         t0 = time.perf_counter()
         cand = model.candidates(rows.X)
@@ -145,7 +137,7 @@ def _score(model, method: Method, rows: ScoredRows, ambiguous: np.ndarray, state
     m["latency_us"] = seconds / max(len(rows), 1) * 1e6
     if method.analytic:
         if cand is None:
-            cand = _candidates_of(model)(rows.X)
+            cand = method.analytic_model(model).candidates(rows.X)
         m.update(candidate_summary(cand, rows.y, states))
     return m, pred, proba
 
@@ -227,7 +219,7 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
         model = method.build(task, settings)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", category=UserWarning)
-            model.fit(train.X, train.y, **_fit_kwargs(model, method, train, val))
+            model.fit(train.X, train.y, **_fit_kwargs(method, train, val))
         train_seconds = time.perf_counter() - t0
         m, pred, proba = _score(model, method, test, amb_test, states, settings.seed, n_boot)
         m.update(_left_out(test))
@@ -285,7 +277,7 @@ def _efficiency(chosen, points, which, task, settings, train, val, test, amb_tes
             model = method.build(task, settings)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                model.fit(sub.X, sub.y, **_fit_kwargs(model, method, sub, val))
+                model.fit(sub.X, sub.y, **_fit_kwargs(method, sub, val))
             pred, _, _ = _predict(model, method, test)
             right = pred == test.y
             accs.append(float(right.mean()))

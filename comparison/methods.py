@@ -48,8 +48,7 @@ class Method:
     ``history`` — ``fit``/``predict_proba`` take ``episode=``; ``candidates`` — the model (or
     the analytic classifier inside it, ``analytic_model(model)``) gives the analytic candidate
     sets, scored as such; ``eval_set`` — ``fit`` takes ``eval_set=`` (early stopping on the
-    validation split); ``probabilities`` — ``predict_proba`` is a calibrated distribution
-    (scored with ECE), not only a spread over a candidate set.
+    validation split).
     """
 
     name: str
@@ -59,7 +58,6 @@ class Method:
     history: bool = False
     candidates: bool = False
     eval_set: bool = False
-    probabilities: bool = True
 
     @property
     def analytic(self) -> bool:
@@ -111,7 +109,7 @@ def _hybrid(inner, mode="mask"):
     return build
 
 
-_ANALYTIC = dict(candidates=True, probabilities=False)
+_ANALYTIC = dict(candidates=True)
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("analytic-config", "analytic", "configuration test alone (DC)", _analytic(force=False), **_ANALYTIC),
     Method("analytic", "analytic", "DC and DG, contact=conditioned, block=per-vertex", _analytic(), **_ANALYTIC),

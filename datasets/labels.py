@@ -48,7 +48,6 @@ class Labeller:
         contacts = task.all_contacts
         features = contact_features(contacts, geometry.block, geometry.peg)   # the episode's actual polygons
         self.names = np.array([c.name for c in contacts])
-        self.kind, self.vi, self.ei = features.kind, features.vertex, features.edge
         self.passive = np.array([c.passive for c in contacts])
         nb, npg = len(task.block.vertices), len(task.peg.vertices)
         # the edges each contact touches, as (peg edge set, block edge set) bit masks

@@ -14,10 +14,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.utils.multiclass import check_classification_targets
 
-from contactbench.schema import episodes_of
 from contactbench.task import Task
 
-__all__ = ["CatalogueClassesMixin", "episodes_of"]   # episodes_of: contactbench.schema's, for older imports
+__all__ = ["CatalogueClassesMixin"]
 
 
 class CatalogueClassesMixin:

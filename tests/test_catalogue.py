@@ -167,3 +167,18 @@ def test_catalogue_key_follows_what_the_catalogue_reads(paper):
     for bound in ("shape", "block_position"):
         wider = dataclasses.replace(paper, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * 2}))
         assert catalogue_key(wider) != catalogue_key(paper)
+
+
+def test_contact_features_in_the_world_hold_at_each_witness(paper):
+    """At a state's witness (its geometry and pose), each of its contacts' vertex lies on its
+    edge's segment and the normal is a unit vector perpendicular to the edge, in the world."""
+    from contactbench.geometry import contact_features, point_segment_distance
+
+    index = {c.name: k for k, c in enumerate(paper.all_contacts)}
+    for s in paper.states[1:]:
+        g = s.witness.geometry
+        point, a, b, normal = contact_features(paper.all_contacts, g.block, g.peg).in_world(s.witness.pose, g.grasp)
+        k = [index[c] for c in s.contacts]
+        assert point_segment_distance(point[k], a[k], b[k]).max() < 1e-8
+        np.testing.assert_allclose(np.linalg.norm(normal[k], axis=-1), 1.0)
+        assert np.abs(np.sum(normal[k] * (b[k] - a[k]), -1)).max() < 1e-12

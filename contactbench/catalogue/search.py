@@ -52,7 +52,7 @@ def deviated_geometries(task: "Task", n: int = N_DEVIATED, seed: int = CATALOGUE
                             task.peg.vertices + b.shape * rim(ap), task.grasp.copy()))
     return out
 
-# ------------------------------------------------------------ pose evaluation
+
 class Probe:
     """Contacts, collisions and workspace tests of peg poses on one geometry."""
 
@@ -65,7 +65,6 @@ class Probe:
         self.shrunk = np.asarray(shrunk.exterior.coords)[:-1]
         contacts = task.all_contacts
         self.features = contact_features(contacts, bv, pv)
-        self.kind, self.vi, self.ei = self.features.kind, self.features.vertex, self.features.edge
         self.passive = np.array([c.passive for c in contacts])
         self.names = [c.name for c in contacts]
         self.pconvex = np.flatnonzero(task.peg.convex)
@@ -82,7 +81,7 @@ class Probe:
         """
         n = len(t)
         q = gripper_pose(t, theta, self.g.grasp)
-        holds = np.zeros((n, len(self.kind)), dtype=bool)
+        holds = np.zeros((n, len(self.names)), dtype=bool)
         clearance = np.zeros(n)
         ok = self.task.workspace.contains(q)
         polys = shapely.polygons(t[ok, None, :] + rotate(theta[ok, None], self.shrunk))
@@ -91,7 +90,7 @@ class Probe:
         pw = t[:, None, :] + rotate(theta[:, None], self.g.peg)          # (M, np, 2)
         f = self.features
         one, two = f.type1, ~f.type1
-        dist = np.empty((len(t), len(self.kind)))
+        dist = np.empty((len(t), len(self.names)))
         dist[:, one] = point_segment_distance(pw[:, f.vertex[one]], f.edge_a[one], f.edge_b[one])
         dist[:, two] = point_segment_distance(f.point[two], pw[:, f.edge[two]], pw[:, f.edge_end[two]])
         vv = np.linalg.norm(pw[:, self.pconvex, None, :] - self.g.block[None, None, self.bconvex, :], axis=-1)
@@ -159,6 +158,7 @@ class Found:
 
 
 def search(task: "Task", gi: int, g: Geometry) -> Found:
+    """The accepted contact poses of geometry ``g`` (index ``gi`` among the catalogue's)."""
     probe = Probe(task, g)
     active = np.flatnonzero(~probe.passive)
     lo, hi = task.workspace.low[2] + g.grasp[2], task.workspace.high[2] + g.grasp[2]

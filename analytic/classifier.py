@@ -12,6 +12,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from contactbench.analytic.domains import ConfigurationDomains
 from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, ForceDomains
 from contactbench.errors import ContactBenchError
+from contactbench.params import OneOf, check_params
 from contactbench.schema import check_sensed
 from contactbench.task import Task
 
@@ -76,7 +77,20 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
     (ties: catalogue order), else — no candidate — the state with the highest prior, and
     ``"outside"`` for a sample outside the task's workspace. ``predict_proba`` spreads the
     prior over the candidates (over all states when there is none, or outside).
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> X = np.stack([example_sample(task, "E1"), example_sample(task, "E5")])   # [m, m, rad, N, N, N·m]
+    >>> clf = AnalyticClassifier(task).fit(X, ["E1", "E5"])
+    >>> clf.predict(X).tolist(), clf.candidates(X).sum(axis=1).tolist()   # E1's sample is ambiguous
+    (['E1', 'E5'], [7, 2])
     """
+
+    _parameter_constraints = {"contact": OneOf(CONTACT_MODES), "block": OneOf(BLOCK_MODES),
+                              "force": OneOf((True, False))}
 
     def __init__(self, task: "Task | str | Path | None" = None, *, contact: str = "conditioned",
                  block: str = "per-vertex", force: bool = True):
@@ -87,10 +101,7 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
 
     # ---------------------------------------------------------------- models
     def _model(self) -> _Model:
-        for name, value, allowed in (("contact", self.contact, CONTACT_MODES), ("block", self.block, BLOCK_MODES)):
-            if value not in allowed:
-                raise ContactBenchError(f"The {name!r} parameter of AnalyticClassifier must be one of "
-                                        f"{allowed}. Got {value!r} instead.")
+        check_params(self)
         task = Task.load(self.task)
         key = (task, self.contact, self.block)  # a Task hashes by its text, bounds and friction
         if key not in _MODELS:

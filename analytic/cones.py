@@ -40,6 +40,32 @@ def in_cone_plus_box(w: NDArray, G: NDArray, box: NDArray, tol: float = 1e-12, *
     coordinate-plane projections (:func:`in_plane_projection`). Those are exactly the facets
     whose normal lies in a coordinate plane — the families ``g_i × e_m`` and ``e_r`` — so
     only ``g_i × g_j`` is left to test.
+
+    Parameters
+    ----------
+    w : ndarray of shape (N, 3)
+        Wrenches ``(fx, fy, tau / length)`` [N], gripper frame.
+    G : ndarray of shape (N, n, 3)
+        Each sample's cone generators, in ``w``'s units.
+    box : ndarray of shape (3,)
+        The sensor box's half-widths, in ``w``'s units (zeros: the bare cone).
+    tol : float
+        Relative tolerance of each facet test.
+    planes_tested : bool
+        See above.
+
+    Returns
+    -------
+    ndarray of shape (N,), bool
+
+    Examples
+    --------
+    >>> G = np.array([[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]]])      # the positive octant
+    >>> w = np.array([[0.5, 0.5, 0.5], [-0.1, 0.5, 0.5]])
+    >>> in_cone_plus_box(w, np.repeat(G, 2, axis=0), np.zeros(3)).tolist()
+    [True, False]
+    >>> in_cone_plus_box(w, np.repeat(G, 2, axis=0), np.full(3, 0.2)).tolist()   # within the box
+    [True, True]
     """
     N, n, _ = G.shape
     gn = np.sqrt(np.einsum("ngk,ngk->ng", G, G))
@@ -77,6 +103,24 @@ def in_plane_projection(w: NDArray, G: NDArray, box: NDArray, axes: tuple[int, i
     two shifted edges and the box's sides. Sound (a projection of a member is a member of the
     projection), with a relative tolerance ``tol`` on the side of acceptance; ``O(n)`` per
     sample against the full test's ``O(n³)``, so it goes first where most pairs are rejected.
+
+    Parameters
+    ----------
+    w : ndarray of shape (N, 3)
+        Wrenches, as in :func:`in_cone_plus_box`.
+    G : ndarray of shape (N, n, 3)
+        Each sample's cone generators.
+    box : ndarray of shape (3,)
+        The box's half-widths.
+    axes : (int, int)
+        The coordinate plane, e.g. ``(0, 1)`` (the force plane).
+    tol : float
+        Relative tolerance, on the side of acceptance.
+
+    Returns
+    -------
+    ndarray of shape (N,), bool
+        False only where the full test would be False.
     """
     a, b = axes
     hx, hy = G[..., a], G[..., b]                                               # (N, n)

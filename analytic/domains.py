@@ -48,6 +48,16 @@ class ConfigurationDomains:
     task : Task
     robot : bool
         Include the robot's positioning error (source c): DC when True, DCr when False.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> task = Task.paper()
+    >>> dc = ConfigurationDomains(task)
+    >>> q = task.state("E1").witness.pose[None]           # (1, 3) [m, m, rad], world
+    >>> (pv_he,) = task.state("E1").contacts
+    >>> bool(dc.contains(q)[0, [c.name for c in dc.contacts].index(pv_he)])
+    True
     """
 
     def __init__(self, task: Task, *, robot: bool = True):

@@ -25,9 +25,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.utils.validation import check_is_fitted
 
 from contactbench.analytic.classifier import AnalyticClassifier
-from contactbench.schema import episodes_of
+from contactbench.params import Number, OneOf, check_params
+from contactbench.schema import check_sensed, episodes_of
 from contactbench.task import Task
 
 __all__ = ["HistoryFilter", "FilterStream", "FILTER_MODES", "transition_matrix"]
@@ -37,8 +39,32 @@ FILTER_MODES = ("keep", "graph", "hmm")
 
 def transition_matrix(labels: NDArray[np.int64], episode: NDArray[np.int64], adjacency: NDArray[np.bool_],
                       smoothing: float, floor: float) -> NDArray[np.float64]:
-    """Row-stochastic ``(S, S)`` transitions from consecutive training labels of each episode
-    (``-1``: a row to skip), smoothed on G-Nom's arcs and the diagonal, floored elsewhere."""
+    """Transition probabilities counted on training episodes, smoothed on G-Nom.
+
+    Parameters
+    ----------
+    labels : ndarray of shape (N,), int
+        State indices of consecutive samples (``-1``: a row to skip).
+    episode : ndarray of shape (N,), int
+        The episode of each row; no transition is counted across episodes.
+    adjacency : ndarray of shape (S, S), bool
+        G-Nom.
+    smoothing : float
+        Pseudo-counts added on G-Nom's arcs and on the diagonal.
+    floor : float
+        Pseudo-counts added on every other pair.
+
+    Returns
+    -------
+    ndarray of shape (S, S)
+        Row-stochastic: ``[i, j]`` is P(state j at t+1 | state i at t).
+
+    Examples
+    --------
+    >>> adjacency = np.array([[False, True], [True, False]])
+    >>> transition_matrix(np.array([0, 0, 1]), np.zeros(3, int), adjacency, 1.0, 0.0).tolist()
+    [[0.5, 0.5], [0.5, 0.5]]
+    """
     S = len(adjacency)
     counts = np.zeros((S, S))
     same = (episode[1:] == episode[:-1]) & (labels[1:] >= 0) & (labels[:-1] >= 0)
@@ -58,7 +84,23 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
     task : Task, path, name or None — used when ``classifier`` is None, and for G-Nom
     smoothing : float, pseudo-counts on G-Nom arcs and the diagonal (hmm)
     floor : float, pseudo-counts on every other pair (hmm)
+
+    ``fit(X, y, episode)`` and ``predict(X, episode)`` take the episode of each row (rows of
+    an episode contiguous, in time order); the estimate at a row uses that row and the rows
+    before it in its episode only.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> X = np.stack([example_sample(task, "E1"), example_sample(task, "E5"), example_sample(task, "E1")])
+    >>> hmm = HistoryFilter(mode="hmm", task=task).fit(X, ["E1", "E5", "E1"], episode=[0, 0, 0])
+    >>> hmm.predict(X, episode=[0, 0, 1]).tolist()
+    ['E1', 'E5', 'E1']
     """
+
+    _parameter_constraints = {"mode": OneOf(FILTER_MODES), "smoothing": Number(low=0), "floor": Number(low=0)}
 
     def __init__(self, classifier=None, *, mode: str = "hmm", task=None, smoothing: float = 1.0,
                  floor: float = 1e-3):
@@ -70,8 +112,7 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
 
     # --------------------------------------------------------------- fitting
     def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None, **fit_params) -> "HistoryFilter":
-        if self.mode not in FILTER_MODES:
-            raise ValueError(f"mode must be one of {FILTER_MODES}, got {self.mode!r}")
+        check_params(self)
         base = self.classifier if self.classifier is not None else AnalyticClassifier(self.task)
         self.classifier_ = clone(base).fit(X, y, **fit_params)
         self.classes_ = np.asarray(self.classifier_.classes_, dtype=object)
@@ -124,7 +165,8 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         return p, int(np.argmax(p))
 
     def predict_proba(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.float64]:
-        X = np.asarray(X, dtype=float)
+        check_is_fitted(self, "classifier_")
+        X = check_sensed(X)
         ep = episodes_of(episode, len(X))
         E, own = self._emissions(X)
         out = np.empty_like(own)
@@ -138,7 +180,8 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         return out
 
     def predict(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray:
-        return self.classes_[np.argmax(self.predict_proba(X, episode=episode), axis=1)]
+        p = self.predict_proba(X, episode=episode)
+        return self.classes_[np.argmax(p, axis=1)]
 
     def stream(self) -> "FilterStream":
         """An online filter for one episode at a time (see :class:`FilterStream`)."""
@@ -146,7 +189,20 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
 
 
 class FilterStream:
-    """``update(x) -> (state, probabilities)`` per sample; ``reset()`` at a new episode."""
+    """``update(x) -> (state, probabilities)`` per sample; ``reset()`` at a new episode.
+
+    The same numbers as :meth:`HistoryFilter.predict_proba` on the episode's rows in order.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> X = np.stack([example_sample(task, "E1"), example_sample(task, "E5")])
+    >>> stream = HistoryFilter(task=task).fit(X, ["E1", "E5"]).stream()
+    >>> [stream.update(x)[0] for x in X]
+    ['E1', 'E5']
+    """
 
     def __init__(self, model: HistoryFilter):
         self.model = model

@@ -37,7 +37,7 @@ import shapely
 from numpy.typing import NDArray
 
 from contactbench.analytic.cones import in_cone_plus_box, in_plane_projection
-from contactbench.geometry import arc_support, rotate
+from contactbench.geometry import arc_support, contact_features, rotate
 from contactbench.task import Task
 
 __all__ = ["ForceDomains", "CONTACT_MODES", "BLOCK_MODES"]
@@ -89,6 +89,15 @@ class ForceDomains:
         Include the robot's error (source c): DG when True, DGr when False.
     sensor : bool
         Include the sensor box in the test (DG) or test the bare cone (DGr).
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> X = example_sample(task, "E1")[None]              # (1, 6), gripper frame, torque about P_r
+    >>> ForceDomains(task).compatible(X, [task.state(s).contacts for s in ("E0", "E1", "E5")]).tolist()
+    [[False, True, True]]
     """
 
     def __init__(self, task: Task, *, contact: str = "conditioned", block: str = "per-vertex",
@@ -101,31 +110,28 @@ class ForceDomains:
         self.alpha_c = b.robot_angle if robot else 0.0
         self.r_c = b.robot_position if robot else 0.0
         friction = math.atan(task.mu)
-        bv, pv = task.block.vertices, task.peg.vertices
         g, ga = task.grasp[:2], task.grasp[2]
-        rigid = rigid_rotation_bound(bv, b.block_position) if block == "rigid" else 0.0
+        rigid = rigid_rotation_bound(task.block.vertices, b.block_position) if block == "rigid" else 0.0
+        f = contact_features(self.contacts, task.block.vertices, task.peg.vertices)
+        lengths = np.linalg.norm(f.edge_b - f.edge_a, axis=1)
         self._static = []
-        for c in self.contacts:
-            if c.kind == 1:
-                a, e = bv[c.edge_index], bv[(c.edge_index + 1) % len(bv)]
-                length = np.linalg.norm(e - a)
+        for k in range(len(self.contacts)):
+            if f.kind[k] == 1:
                 spread = b.shape if block == "rigid" else b.shape + b.block_position
-                tilt = math.asin(min(1.0, 2 * spread / length)) + rigid
-                n = task.block.normals[c.edge_index]
+                tilt = math.asin(min(1.0, 2 * spread / lengths[k])) + rigid
+                n = f.normal[k]
                 self._static.append(dict(kind=1, normal=math.atan2(n[1], n[0]),
                                          half=friction + tilt + self.alpha_c,
-                                         point=rotate(ga, pv[c.vertex_index]), spin=b.grasp_angle,
+                                         point=rotate(ga, f.point[k]), spin=b.grasp_angle,
                                          radius=b.grasp_position + b.shape))
             else:
-                u1, u2 = pv[c.edge_index], pv[(c.edge_index + 1) % len(pv)]
-                length = np.linalg.norm(u2 - u1)
-                tilt = math.asin(min(1.0, 2 * b.shape / length)) + b.grasp_angle
-                n = -rotate(ga, task.peg.normals[c.edge_index])   # the block pushes into the peg
+                tilt = math.asin(min(1.0, 2 * b.shape / lengths[k])) + b.grasp_angle
+                n = -rotate(ga, f.normal[k])   # the block pushes into the peg
                 self._static.append(dict(kind=2, normal=math.atan2(n[1], n[0]),
                                          half=friction + tilt,
-                                         ends=(rotate(ga, u1), rotate(ga, u2)), spin=b.grasp_angle,
+                                         ends=(rotate(ga, f.edge_a[k]), rotate(ga, f.edge_b[k])), spin=b.grasp_angle,
                                          radius=b.grasp_position + b.shape,
-                                         vertex=bv[c.vertex_index],
+                                         vertex=f.point[k],
                                          cond_radius=b.shape + b.block_position + self.r_c))
         self._g = g
         self._index = {c.name: k for k, c in enumerate(self.contacts)}

@@ -17,20 +17,40 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from contactbench.geometry import peg_vertices_world, rotate
+from contactbench.geometry import contact_features, peg_vertices_world, rotate
 from contactbench.plotting import save_figure
 from contactbench.task import Task
 
+from contactbench.analytic.cones import in_cone_plus_box
 from contactbench.analytic.domains import ConfigurationDomains
 from contactbench.analytic.forces import ForceDomains
 
 __all__ = ["plot_domains", "example_sample", "dual_point"]
 
+PLOT_CHUNK = 4096   # grid points per call of the cone test (bounded temporaries)
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
 
 def dual_point(w: NDArray) -> NDArray:
-    """The paper's dual representation ``[fy/τ, −fx/τ]`` [1/m] of wrenches ``w (..., 3)``."""
+    """The paper's dual representation of wrenches: the pole ``p = [fy/τ, −fx/τ]`` of the
+    force's line of action, which is the set of points ``r`` (relative to P_r, gripper frame)
+    with ``p · r = 1`` (from ``r × f = τ``).
+
+    Parameters
+    ----------
+    w : ndarray of shape (..., 3)
+        Wrenches ``(fx, fy, tau)`` [N, N, N·m].
+
+    Returns
+    -------
+    ndarray of shape (..., 2), [1/m]
+        ``[fy/τ, −fx/τ]`` (infinite where τ = 0).
+
+    Examples
+    --------
+    >>> dual_point(np.array([0.0, 1.0, 0.5])).tolist()
+    [2.0, -0.0]
+    """
     w = np.asarray(w, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.stack([w[..., 1] / w[..., 2], -w[..., 0] / w[..., 2]], -1)
@@ -41,43 +61,41 @@ def _wrench_of_dual(p: NDArray, sign: float) -> NDArray:
     return sign * np.stack([-p[:, 1], p[:, 0], np.ones(len(p))], -1)
 
 
-def _in_cone(G: NDArray, w: NDArray, tol: float = 1e-12) -> NDArray[np.bool_]:
-    """Whether points ``w (N, 3)`` lie in the cone of generators ``G (n, 3)``: one cone, its
-    facets formed once (the same H-form as :func:`~contactbench.analytic.cones.in_cone_plus_box`
-    with an empty box)."""
-    from itertools import combinations
-
-    i, j = np.array(list(combinations(range(len(G)), 2))).T
-    A = np.cross(G[i], G[j])
-    A = np.concatenate([A, -A])
-    norm = np.linalg.norm(A, axis=1)
-    keep = (norm > 1e-12) & np.all(A @ G.T <= tol * norm[:, None] * np.linalg.norm(G, axis=1)[None], axis=1)
-    A = A[keep] / norm[keep, None]
-    if not len(A):  # the generators span every direction
-        return np.ones(len(w), dtype=bool)
-    return np.all(w @ A.T <= tol * (1 + np.linalg.norm(w, axis=1))[:, None], axis=1)
+def _in_cone(G: NDArray, w: NDArray) -> NDArray[np.bool_]:
+    """Whether points ``w (N, 3)`` lie in the cone of generators ``G (n, 3)``: the classifier's
+    own test, :func:`~contactbench.analytic.cones.in_cone_plus_box` with an empty box, in
+    chunks (it forms every sample's facets, and the grid shares one cone)."""
+    return np.concatenate([in_cone_plus_box(w[k:k + PLOT_CHUNK], np.broadcast_to(G, (len(w[k:k + PLOT_CHUNK]), *G.shape)),
+                                            np.zeros(3)) for k in range(0, len(w), PLOT_CHUNK)])
 
 
 def example_sample(task: Task, state: str, force: float = 5.0) -> NDArray:
-    """A sensed sample ``(6,)`` at a state's witness: every contact pushes ``force`` [N] along
-    its normal at its contact point (no errors), gripper frame, torque about P_r."""
+    """A sensed sample at a state's witness, free of errors.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    state : str
+        The state's name.
+    force : float, [N]
+        What every contact of the state pushes along its normal, at its contact point.
+
+    Returns
+    -------
+    ndarray of shape (6,)
+        ``[x, y, phi, fx, fy, tau]`` [m, m, rad, N, N, N·m]: the witness pose (world) and the
+        wrench in the gripper frame, torque about P_r.
+    """
     s = task.state(state)
     w = s.witness
     g, q = w.geometry, w.pose
-    pw = g.peg_world(q[None])[0]
-    nb, npg = len(g.block), len(g.peg)
-    total = np.zeros(3)
-    for name in s.contacts:
-        c = task.contact(name)
-        if c.kind == 1:
-            a, b = g.block[c.edge_index], g.block[(c.edge_index + 1) % nb]
-            n, point = np.array([b[1] - a[1], a[0] - b[0]]), pw[c.vertex_index]
-        else:
-            a, b = pw[c.edge_index], pw[(c.edge_index + 1) % npg]
-            n, point = -np.array([b[1] - a[1], a[0] - b[0]]), g.block[c.vertex_index]
-        f = force * n / np.linalg.norm(n)
-        r = point - q[:2]
-        total += [f[0], f[1], r[0] * f[1] - r[1] * f[0]]
+    features = contact_features([task.contact(name) for name in s.contacts], g.block, g.peg)
+    point, _, _, normal = features.in_world(q, g.grasp)
+    # the force on the peg: along the block's outward normal (type 1), into the peg (type 2)
+    f = force * np.where(features.type1[:, None], normal, -normal)
+    r = point - q[:2]
+    total = np.r_[f.sum(axis=0), np.sum(r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0])]
     return np.r_[q, rotate(-q[2], total[:2]), total[2]]
 
 
@@ -196,8 +214,30 @@ def _dual_axes(ax, extent, title):
 
 def plot_domains(task: Task, X: NDArray, states: list[str], out: str | Path, *, contact: str = "conditioned",
                  block: str = "per-vertex", extent: float | None = None, n: int = 301) -> Path:
-    """Write the figure described in the module docstring for the sensed sample ``X (6,)``
-    [m, m, rad, N, N, N·m] and the named ``states``; returns the path."""
+    """Write the figure described in the module docstring.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    X : ndarray of shape (6,)
+        The sensed sample ``[x, y, phi, fx, fy, tau]`` [m, m, rad, N, N, N·m].
+    states : list of str
+        The states drawn (the first two single-contact ones in panels c–e).
+    out : str or Path
+        The PNG file.
+    contact, block : str
+        As in :class:`~contactbench.analytic.forces.ForceDomains`.
+    extent : float, optional, [1/m]
+        Half-width of the dual-plane panels (default: from the nearest contact).
+    n : int
+        Grid points per side of the dual-plane panels.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -20,7 +20,13 @@ __all__ = ["atomic_write", "write_text_atomic", "file_sha256", "default_mode"]
 
 
 def default_mode() -> int:
-    """The mode ``open(path, "w")`` gives a new file under the current umask (e.g. ``0o644``)."""
+    """The mode ``open(path, "w")`` gives a new file under the current umask.
+
+    Returns
+    -------
+    int
+        ``0o666`` less the umask (``0o644`` under the usual ``022``).
+    """
     umask = os.umask(0)
     os.umask(umask)
     return 0o666 & ~umask
@@ -29,8 +35,26 @@ def default_mode() -> int:
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     """Make ``path`` by ``write(tmp)`` on a temporary file of the same folder, then a rename.
 
-    ``write`` receives the temporary file's path and fills it (``pyarrow`` writers take a
-    path). The folder is created when missing. Returns ``path``.
+    Parameters
+    ----------
+    path : str or Path
+        The file to make (its folder is created when missing).
+    write : callable
+        ``write(tmp)`` receives the temporary file's path and fills it (``pyarrow`` writers
+        take a path).
+
+    Returns
+    -------
+    Path
+        ``path``. On any exception in ``write`` the temporary file is removed and ``path`` is
+        left as it was.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> atomic_write(folder / "a.txt", lambda tmp: Path(tmp).write_text("hi")).read_text()
+    'hi'
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -47,11 +71,35 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """:func:`atomic_write` of a UTF-8 text."""
+    """:func:`atomic_write` of a UTF-8 text.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to make.
+    text : str
+        Its whole content.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def file_sha256(path: str | Path) -> str:
-    """SHA-256 (hex) of a file's bytes."""
+    """SHA-256 of a file's bytes.
+
+    Parameters
+    ----------
+    path : str or Path
+        A readable file.
+
+    Returns
+    -------
+    str
+        The digest, 64 hexadecimal digits.
+    """
     with open(path, "rb") as f:
         return hashlib.file_digest(f, "sha256").hexdigest()

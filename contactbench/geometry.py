@@ -37,14 +37,43 @@ Array = NDArray[np.float64]
 
 
 def rotation(theta: ArrayLike) -> Array:
-    """Rotation matrices of angles ``theta`` [rad], shape ``(..., 2, 2)``."""
+    """Rotation matrices of angles ``theta``.
+
+    Parameters
+    ----------
+    theta : array_like of shape (...), [rad]
+        Counter-clockwise angles.
+
+    Returns
+    -------
+    ndarray of shape (..., 2, 2)
+        ``[[cos, -sin], [sin, cos]]`` for each angle.
+    """
     theta = np.asarray(theta, dtype=float)
     c, s = np.cos(theta), np.sin(theta)
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
 def rotate(theta: ArrayLike, v: ArrayLike) -> Array:
-    """Vectors ``v`` (``(..., 2)``) rotated by ``theta`` [rad] (broadcast)."""
+    """Vectors rotated counter-clockwise.
+
+    Parameters
+    ----------
+    theta : array_like of shape (...), [rad]
+        Angles; broadcast against ``v``'s leading dimensions.
+    v : array_like of shape (..., 2)
+        Vectors (any unit).
+
+    Returns
+    -------
+    ndarray of shape (..., 2)
+        ``R(theta) v``, in ``v``'s unit.
+
+    Examples
+    --------
+    >>> rotate(np.pi / 2, [1.0, 0.0]).round(12).tolist()
+    [0.0, 1.0]
+    """
     theta = np.asarray(theta, dtype=float)[..., None]
     v = np.asarray(v, dtype=float)
     c, s = np.cos(theta), np.sin(theta)
@@ -52,7 +81,23 @@ def rotate(theta: ArrayLike, v: ArrayLike) -> Array:
 
 
 def signed_area(vertices: ArrayLike) -> float:
-    """Signed area of a polygon ``(n, 2)`` [m²]: positive when counter-clockwise."""
+    """Signed area of a polygon.
+
+    Parameters
+    ----------
+    vertices : array_like of shape (n, 2), [m]
+        The polygon's vertices in order.
+
+    Returns
+    -------
+    float, [m²]
+        Positive when the vertices run counter-clockwise.
+
+    Examples
+    --------
+    >>> signed_area([[0, 0], [1, 0], [0, 1]])
+    0.5
+    """
     v = np.asarray(vertices, dtype=float)
     w = np.roll(v, -1, axis=0)
     return 0.5 * float(np.sum(v[:, 0] * w[:, 1] - w[:, 0] * v[:, 1]))
@@ -61,9 +106,19 @@ def signed_area(vertices: ArrayLike) -> float:
 def outward_normals(vertices: ArrayLike) -> Array:
     """Unit outward normals of the sides ``i -> i+1`` of a counter-clockwise polygon.
 
-    ``vertices`` has shape ``(..., n, 2)``; the result too (side ``i`` runs from vertex ``i``
-    to vertex ``i+1``). The interior is on the left of each side, so the normal is the
-    direction rotated clockwise by 90°.
+    The interior is on the left of each side, so the normal is the side's direction rotated
+    clockwise by 90°.
+
+    Parameters
+    ----------
+    vertices : array_like of shape (..., n, 2), [m]
+        Counter-clockwise polygons (in any frame).
+
+    Returns
+    -------
+    ndarray of shape (..., n, 2)
+        Row ``i``: the unit outward normal of the side from vertex ``i`` to ``i+1``, in the
+        polygon's frame.
     """
     v = np.asarray(vertices, dtype=float)
     d = np.roll(v, -1, axis=-2) - v
@@ -72,7 +127,18 @@ def outward_normals(vertices: ArrayLike) -> Array:
 
 
 def convex_mask(vertices: ArrayLike) -> NDArray[np.bool_]:
-    """Which vertices of a counter-clockwise polygon ``(n, 2)`` are convex (interior angle < 180°)."""
+    """Which vertices of a counter-clockwise polygon are convex.
+
+    Parameters
+    ----------
+    vertices : array_like of shape (n, 2), [m]
+        A counter-clockwise polygon.
+
+    Returns
+    -------
+    ndarray of shape (n,), bool
+        True where the interior angle is below 180°.
+    """
     v = np.asarray(vertices, dtype=float)
     a = v - np.roll(v, 1, axis=0)
     b = np.roll(v, -1, axis=0) - v
@@ -80,9 +146,21 @@ def convex_mask(vertices: ArrayLike) -> NDArray[np.bool_]:
 
 
 def peg_frame(q: ArrayLike, grasp: ArrayLike) -> tuple[Array, Array]:
-    """Peg frame ``(P_g (..., 2), theta (...))`` in world of gripper poses ``q (..., 3)``.
+    """The peg frame in the world at gripper poses.
 
-    ``grasp = (g_x, g_y, g_angle)``: P_g and the peg's orientation in gripper coordinates.
+    Parameters
+    ----------
+    q : array_like of shape (..., 3), [m, m, rad]
+        Gripper poses ``(x_r, y_r, phi_r)`` in the world.
+    grasp : array_like of shape (3,), [m, m, rad]
+        ``(g_x, g_y, g_angle)``: P_g and the peg's orientation in gripper coordinates.
+
+    Returns
+    -------
+    origin : ndarray of shape (..., 2), [m]
+        P_g in the world.
+    theta : ndarray of shape (...), [rad]
+        The peg frame's orientation in the world.
     """
     q = np.asarray(q, dtype=float)
     grasp = np.asarray(grasp, dtype=float)
@@ -91,7 +169,22 @@ def peg_frame(q: ArrayLike, grasp: ArrayLike) -> tuple[Array, Array]:
 
 
 def gripper_pose(origin: ArrayLike, theta: ArrayLike, grasp: ArrayLike) -> Array:
-    """Gripper poses ``(..., 3)`` that put the peg frame at ``origin (..., 2)``, ``theta (...)``."""
+    """The gripper poses that put the peg frame at a given place (the inverse of :func:`peg_frame`).
+
+    Parameters
+    ----------
+    origin : array_like of shape (..., 2), [m]
+        P_g in the world.
+    theta : array_like of shape (...), [rad]
+        The peg frame's orientation in the world.
+    grasp : array_like of shape (3,), [m, m, rad]
+        The peg frame in gripper coordinates.
+
+    Returns
+    -------
+    ndarray of shape (..., 3), [m, m, rad]
+        Gripper poses ``(x_r, y_r, phi_r)``.
+    """
     origin = np.asarray(origin, dtype=float)
     grasp = np.asarray(grasp, dtype=float)
     phi = np.asarray(theta, dtype=float) - grasp[..., 2]
@@ -100,13 +193,44 @@ def gripper_pose(origin: ArrayLike, theta: ArrayLike, grasp: ArrayLike) -> Array
 
 
 def peg_vertices_world(q: ArrayLike, peg: ArrayLike, grasp: ArrayLike) -> Array:
-    """World coordinates ``(..., m, 2)`` of peg vertices ``peg (m, 2)`` (peg frame) at poses ``q (..., 3)``."""
+    """World coordinates of the peg's vertices at gripper poses.
+
+    Parameters
+    ----------
+    q : array_like of shape (..., 3), [m, m, rad]
+        Gripper poses.
+    peg : array_like of shape (m, 2), [m]
+        Peg vertices in the peg frame.
+    grasp : array_like of shape (3,), [m, m, rad]
+        The peg frame in gripper coordinates.
+
+    Returns
+    -------
+    ndarray of shape (..., m, 2), [m]
+        The vertices in the world.
+    """
     origin, theta = peg_frame(q, grasp)
     return origin[..., None, :] + rotate(theta[..., None], peg)
 
 
 def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:
-    """Euclidean distance [m] from points ``p`` to segments ``a``–``b`` (all ``(..., 2)``, broadcast)."""
+    """Euclidean distance from points to segments.
+
+    Parameters
+    ----------
+    p, a, b : array_like of shape (..., 2), [m]
+        Points, and the segments' ends; broadcast together.
+
+    Returns
+    -------
+    ndarray of shape (...), [m]
+        The distance from each point to the nearest point of its segment.
+
+    Examples
+    --------
+    >>> float(point_segment_distance([0.5, 1.0], [0.0, 0.0], [1.0, 0.0]))
+    1.0
+    """
     p, a, b = (np.asarray(x, dtype=float) for x in (p, a, b))
     # component by component: a few small arrays, which matters when called per sample
     dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
@@ -119,8 +243,21 @@ def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:
 def arc_support(vec: ArrayLike, half_angle: ArrayLike, u: ArrayLike) -> Array:
     """Support of an arc of vectors in direction ``u``: ``max (R(d) vec)·u`` over ``|d| <= half_angle``.
 
-    ``vec`` and ``u`` are ``(..., 2)``, ``half_angle`` [rad] in ``[0, π]``; all broadcast.
     Exact (closed form): the rotation brings ``vec`` as close to ``u`` as the arc allows.
+
+    Parameters
+    ----------
+    vec : array_like of shape (..., 2)
+        The arc's middle vector (e.g. a lever arm [m]).
+    half_angle : array_like of shape (...), [rad]
+        The arc's half-width, in ``[0, π]``.
+    u : array_like of shape (..., 2)
+        Directions (need not be unit); all three broadcast.
+
+    Returns
+    -------
+    ndarray of shape (...)
+        The support, in the unit of ``|vec| |u|``.
     """
     vec, u = np.asarray(vec, dtype=float), np.asarray(u, dtype=float)
     half = np.asarray(half_angle, dtype=float)
@@ -134,12 +271,28 @@ def arc_support(vec: ArrayLike, half_angle: ArrayLike, u: ArrayLike) -> Array:
 
 
 def convex_pieces(vertices: ArrayLike, tol: float = 1e-12) -> list[Array]:
-    """A decomposition of a simple counter-clockwise polygon ``(n, 2)`` into convex pieces.
+    """A decomposition of a simple counter-clockwise polygon into convex pieces.
 
-    Each piece is ``(m, 2)``, counter-clockwise, its vertices among the polygon's; the pieces
-    tile the polygon. A constrained Delaunay triangulation (shapely) is merged greedily
-    (Hertel–Mehlhorn): two pieces sharing a side are joined while their union stays convex,
-    which is within four times the fewest pieces and gives one piece for a convex polygon.
+    A constrained Delaunay triangulation (shapely) is merged greedily (Hertel–Mehlhorn): two
+    pieces sharing a side are joined while their union stays convex, which is within four
+    times the fewest pieces and gives one piece for a convex polygon.
+
+    Parameters
+    ----------
+    vertices : array_like of shape (n, 2), [m]
+        A simple, counter-clockwise polygon.
+    tol : float
+        Relative tolerance of the convexity and shared-side tests.
+
+    Returns
+    -------
+    list of ndarray of shape (m, 2), [m]
+        Counter-clockwise pieces whose vertices are among the polygon's; they tile it.
+
+    Examples
+    --------
+    >>> len(convex_pieces([[0, 0], [2, 0], [2, 2], [1, 1], [0, 2]]))   # a notched square
+    2
     """
     poly = shapely.Polygon(np.asarray(vertices, dtype=float))
     pieces = list(shapely.get_parts(shapely.constrained_delaunay_triangles(poly)))
@@ -232,6 +385,17 @@ class ContactFeatures:
         The edge's ends (world for type 1, peg frame for type 2).
     normal : ndarray of shape (K, 2)
         The edge's unit outward normal, in the edge body's frame.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> task = Task.paper()
+    >>> f = contact_features(task.all_contacts, task.block.vertices, task.peg.vertices)
+    >>> len(f.kind) == len(task.all_contacts), sorted(set(f.kind.tolist()))
+    (True, [1, 2])
+    >>> point, a, b, normal = f.in_world(task.state("E1").witness.pose, task.grasp)
+    >>> point.shape == (len(task.all_contacts), 2)   # one world point per contact
+    True
     """
 
     kind: NDArray[np.int64]
@@ -267,18 +431,29 @@ class ContactFeatures:
 
 
 def contact_features(contacts: Sequence[_Contact], block: ArrayLike, peg: ArrayLike) -> ContactFeatures:
-    """The :class:`ContactFeatures` of ``contacts`` on the polygons ``block (nb, 2)`` (world)
-    and ``peg (np, 2)`` (peg frame), both counter-clockwise [m].
+    """The features of basic contacts on one geometry, as arrays over the contacts.
 
-    ``contacts`` are a task's :class:`~contactbench.task.BasicContact` (anything with ``kind``,
-    ``vertex_index`` and ``edge_index``).
+    Parameters
+    ----------
+    contacts : sequence of BasicContact
+        A task's :class:`~contactbench.task.BasicContact` (anything with ``kind``,
+        ``vertex_index`` and ``edge_index``).
+    block : array_like of shape (nb, 2), [m]
+        The block's vertices, world frame, counter-clockwise.
+    peg : array_like of shape (np, 2), [m]
+        The peg's vertices, peg frame, counter-clockwise.
+
+    Returns
+    -------
+    ContactFeatures
+        With ``K = len(contacts)`` rows.
 
     Examples
     --------
     >>> from contactbench import Task
     >>> task = Task.paper()
     >>> f = contact_features([task.contact("pv_1-he_4")], task.block.vertices, task.peg.vertices)
-    >>> f.kind.tolist(), f.point.tolist(), f.normal.round(6).tolist()   # pv_1 on the hole's right wall
+    >>> f.kind.tolist(), f.point.tolist(), (f.normal.round(6) + 0.0).tolist()   # pv_1 on the hole's right wall
     ([1], [[0.0, 0.04]], [[-1.0, 0.0]])
     """
     block, peg = np.asarray(block, dtype=float), np.asarray(peg, dtype=float)

@@ -35,7 +35,19 @@ def _label_polygon(ax, xy: np.ndarray, vnames, enames, passive, color: str, off:
 def plot_task(task: "Task", out: str | Path, *, pose: np.ndarray | None = None) -> Path:
     """Draw the nominal geometry with every feature named, and G-Nom; write a PNG.
 
-    ``pose`` is the gripper pose of the drawn peg [m, m, rad]; by default E0's witness.
+    Parameters
+    ----------
+    task : Task
+        The task drawn.
+    out : str or Path
+        The PNG file to write.
+    pose : ndarray of shape (3,), [m, m, rad], optional
+        The gripper pose of the drawn peg (world frame); by default E0's witness.
+
+    Returns
+    -------
+    Path
+        ``out``.
     """
     import matplotlib
 
@@ -108,7 +120,24 @@ def plot_task(task: "Task", out: str | Path, *, pose: np.ndarray | None = None) 
 
 
 def save_figure(fig, out: str | Path, *, dpi: int = 110, tight: bool = False) -> Path:
-    """Write a matplotlib figure as a PNG (its folder created), close it, return the path."""
+    """Write a matplotlib figure as a PNG and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    out : str or Path
+        The PNG file (its folder is created when missing).
+    dpi : int
+        Resolution [dots per inch].
+    tight : bool
+        Apply ``tight_layout`` first.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
     import matplotlib.pyplot as plt
 
     if tight:

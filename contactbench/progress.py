@@ -13,6 +13,31 @@ __all__ = ["Progress"]
 
 
 class Progress:
+    """A progress bar over ``total`` units of work, drawn on ``stream`` (standard error).
+
+    Parameters
+    ----------
+    total : int
+        The units of work.
+    unit : str
+        Their name, for the line ("episodes").
+    enabled : bool
+        False draws nothing (the count is still kept).
+    stream : file-like, optional
+        Where to draw (default: ``sys.stderr``).
+    initial : int
+        Units already done (a resumed run).
+
+    Examples
+    --------
+    >>> import io
+    >>> out = io.StringIO()
+    >>> with Progress(2, "episodes", stream=out) as p:
+    ...     p.update(); p.update()
+    >>> " ".join(out.getvalue().splitlines()[-1].split()[:3])
+    '[##############################] 2/2 episodes'
+    """
+
     def __init__(self, total: int, unit: str, *, enabled: bool = True, stream=None, initial: int = 0):
         self.total, self.unit, self.enabled = int(total), unit, enabled
         self.stream = stream or sys.stderr
@@ -22,6 +47,7 @@ class Progress:
         self._tty = hasattr(self.stream, "isatty") and self.stream.isatty()
 
     def update(self, n: int = 1) -> None:
+        """Count ``n`` more units done (and redraw when due)."""
         self.done += n
         if not self.enabled:
             return

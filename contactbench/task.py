@@ -62,8 +62,15 @@ _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 class Body:
     """One rigid polygon with named features.
 
-    ``vertices`` is ``(n, 2)`` [m], counter-clockwise; side ``i`` runs from vertex ``i`` to
-    vertex ``i+1`` and is named ``edge_names[i]``; ``normals[i]`` is its unit outward normal.
+    ``vertices`` is ``(n, 2)`` [m], counter-clockwise (block: world frame; peg: peg frame);
+    side ``i`` runs from vertex ``i`` to vertex ``i+1`` and is named ``edge_names[i]``;
+    ``normals[i]`` is its unit outward normal.
+
+    Examples
+    --------
+    >>> peg = Task.paper().peg
+    >>> peg.vertices.shape, peg.vertex_names[peg.vertex_index(peg.vertex_names[1])] == peg.vertex_names[1]
+    ((4, 2), True)
     """
 
     name: str
@@ -83,13 +90,16 @@ class Body:
         return outward_normals(self.vertices)
 
     def vertex_index(self, name: str) -> int:
+        """The index of the vertex named ``name`` (a ``ValueError`` if none)."""
         return self.vertex_names.index(name)
 
     def edge_index(self, name: str) -> int:
+        """The index of the side named ``name`` (a ``ValueError`` if none)."""
         return self.edge_names.index(name)
 
     @property
     def features(self) -> tuple[str, ...]:
+        """Every feature name: the vertices', then the sides'."""
         return self.vertex_names + self.edge_names
 
 
@@ -99,6 +109,12 @@ class BasicContact:
 
     ``kind`` 1: a convex peg vertex on a block edge; 2: a convex block vertex on a peg edge.
     Indices refer to the vertex's and the edge's own bodies.
+
+    Examples
+    --------
+    >>> c = Task.paper().contact("pv_1-he_4")
+    >>> c.kind, c.vertex, c.edge
+    (1, 'pv_1', 'he_4')
     """
 
     name: str
@@ -112,7 +128,25 @@ class BasicContact:
 
 @dataclass(frozen=True)
 class Bounds:
-    """The uncertainty bounds of DESIGN.md §4 (SI, angles in radians, half-widths)."""
+    """The uncertainty bounds of DESIGN.md §4 (SI, angles in radians, half-widths).
+
+    Attributes
+    ----------
+    shape, block_position, robot_position, grasp_position : float, [m]
+        The shape error of every vertex, the block's placement, the sensed P_r, P_g.
+    robot_angle, grasp_angle : float, [rad]
+        The sensed gripper angle's error, the grasp angle's.
+    sensor_force : float, [N]
+        The F/T sensor's force error on each axis.
+    sensor_torque : float, [N·m]
+        Its torque error.
+
+    Examples
+    --------
+    >>> b = Task.paper().bounds
+    >>> b.shape, b.sensor_force
+    (0.003, 0.1)
+    """
 
     shape: float
     block_position: float
@@ -126,7 +160,16 @@ class Bounds:
 
 @dataclass(frozen=True, eq=False)
 class Workspace:
-    """The box of sensed gripper configurations ``[x, y, phi]`` covered by the task."""
+    """The box of sensed gripper configurations ``[x, y, phi]`` covered by the task.
+
+    ``low`` and ``high`` are ``(3,)`` [m, m, rad], world frame.
+
+    Examples
+    --------
+    >>> w = Task.paper().workspace
+    >>> w.contains(np.stack([w.low, w.high + 1.0])).tolist()
+    [True, False]
+    """
 
     low: NDArray[np.float64]
     high: NDArray[np.float64]
@@ -139,7 +182,19 @@ class Workspace:
 
 @dataclass(frozen=True, eq=False)
 class Task:
-    """An assembly task (DESIGN.md §3). Build with :meth:`paper` or :meth:`from_toml`."""
+    """An assembly task (DESIGN.md §3). Build with :meth:`paper`, :meth:`load` or :meth:`from_toml`.
+
+    Two tasks are equal when their :attr:`digest` is: the geometry, μ, the bounds and every
+    other field, whatever the file text.
+
+    Examples
+    --------
+    >>> task = Task.paper()
+    >>> task.name, task.state_order[:3]
+    ('paper', ('E0', 'E1', 'E2'))
+    >>> Task.from_json(task.to_json()) == task
+    True
+    """
 
     name: str
     description: str
@@ -348,7 +403,18 @@ def _from_text(text: str, source: str) -> "Task":
 
 
 def builtin_tasks() -> tuple[str, ...]:
-    """Names of the task files shipped with contactbench."""
+    """Names of the task files shipped with contactbench.
+
+    Returns
+    -------
+    tuple of str
+        Each accepted by :meth:`Task.load` / :meth:`Task.builtin`.
+
+    Examples
+    --------
+    >>> "paper" in builtin_tasks()
+    True
+    """
     folder = resources.files("contactbench").joinpath("tasks")
     return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
 

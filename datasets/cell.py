@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from contactbench.geometry import Geometry
 from contactbench.geometry import convex_pieces, rotate
 
-__all__ = ["Cell", "ContactPoints", "TIME_STEP", "DAMPING", "F_MAX", "COLLISION_MARGIN", "THICKNESS"]
+__all__ = ["Cell", "ContactPoints", "wrist_wrench", "TIME_STEP", "DAMPING", "F_MAX", "COLLISION_MARGIN", "THICKNESS"]
 
 TIME_STEP = 1e-3                      # s
 THICKNESS = 0.02                      # m, extrusion of both bodies in z
@@ -100,6 +100,15 @@ def _libc_flush() -> None:
 def _prism(vertices_2d: NDArray) -> list[list[float]]:
     h = THICKNESS / 2
     return [[float(x), float(y), z] for z in (-h, h) for x, y in vertices_2d]
+
+
+def wrist_wrench(q: NDArray, applied) -> NDArray[np.float64]:
+    """What a wrist F/T sensor between the joints and the peg reads: the joints' generalized
+    force ``applied (3,)`` [N, N, N·m] (world axes, torque about P_r, as :meth:`Cell.step`
+    returns it) negated and expressed in the gripper frame at pose ``q (3,)``. At rest it
+    equals the contact wrench; while the peg accelerates it carries the controller's and the
+    inertial forces too."""
+    return -np.r_[rotate(-q[2], np.array(applied[:2], dtype=float)), applied[2]]
 
 
 class Cell:

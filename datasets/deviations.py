@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from contactbench.geometry import Geometry
 from contactbench.errors import ContactBenchError
+from contactbench.params import OneOf, check_arguments
 from contactbench.geometry import convex_mask, rotate, signed_area
 from contactbench.task import Task
 
@@ -62,8 +63,7 @@ class Deviations:
 
 
 def check_mode(mode: str) -> str:
-    if mode not in DEVIATION_MODES:
-        raise ContactBenchError(f"unknown deviations mode {mode!r}; known: {', '.join(DEVIATION_MODES)}")
+    check_arguments("draw_deviations", {"mode": OneOf(DEVIATION_MODES)}, mode=mode)
     return mode
 
 

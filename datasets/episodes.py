@@ -33,10 +33,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.geometry import Geometry
-from contactbench.geometry import gripper_pose, peg_vertices_world, rotate
+from contactbench.geometry import gripper_pose, peg_vertices_world
 from contactbench.task import Task
 
-from contactbench.datasets.cell import TIME_STEP, Cell
+from contactbench.datasets.cell import TIME_STEP, Cell, wrist_wrench
 from contactbench.datasets.deviations import Deviations, draw_deviations
 from contactbench.datasets.labels import Labeller, contact_wrench
 
@@ -205,7 +205,7 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
                 q = cell.pose()
                 pts = cell.contact_points()
                 true_w = contact_wrench(q, pts.position, pts.force)
-                wrist = -np.r_[rotate(-q[2], np.array(applied[:2])), applied[2]]
+                wrist = wrist_wrench(q, applied)
                 contacts, state = labeller.label(q, pts.position, pts.direction, pts.normal)
                 sensed_q = q + dev.robot
                 sensed_w = true_w + rng.uniform(-1.0, 1.0, 3) * noise_scale

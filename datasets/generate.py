@@ -26,10 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.errors import ContactBenchError
+from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
 
-from contactbench.datasets.deviations import check_mode
+from contactbench.datasets.deviations import DEVIATION_MODES
 from contactbench.datasets.episodes import run_episode
 from contactbench.datasets.labels import FORCE_THRESHOLD, OTHER, TOLERANCE
 from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Dataset, DatasetError, content_hash,
@@ -43,6 +44,9 @@ GENERATOR_VERSION = "1"
 EPISODES_PER_SHARD = 25
 SPLIT_FRACTIONS = {"train": 0.7, "val": 0.15, "test": 0.15}
 DEFAULT_RATE = 50.0   # Hz
+_CONSTRAINTS = {"episodes": Number(low=1, integer=True), "seed": Number(low=0, integer=True),
+                "rate": Number(low=0, open_low=True), "deviations": OneOf(DEVIATION_MODES),
+                "workers": Number(low=1, integer=True), "episodes_per_shard": Number(low=1, integer=True)}
 
 
 def assign_splits(seed: int, episodes: int) -> list[str]:
@@ -93,13 +97,8 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     ``workers``: processes. Returns the loaded :class:`~contactbench.datasets.store.Dataset`.
     """
     task = Task.load(task)
-    check_mode(deviations)
-    if int(episodes) < 1:
-        raise ContactBenchError(f"--episodes must be at least 1, got {episodes}")
-    if not rate > 0:
-        raise ContactBenchError(f"--rate must be positive, got {rate}")
-    if int(workers) < 1:
-        raise ContactBenchError(f"--workers must be at least 1, got {workers}")
+    check_arguments("generate", _CONSTRAINTS, episodes=episodes, seed=seed, rate=rate, deviations=deviations,
+                    workers=workers, episodes_per_shard=episodes_per_shard)
     episodes, seed, workers = int(episodes), int(seed), int(workers)
     out = Path(out)
     args = {"episodes": episodes, "seed": seed, "rate": float(rate), "deviations": deviations,
@@ -184,10 +183,10 @@ def _claim(out: Path, args: dict) -> None:
         if old != args:
             diff = sorted(k for k in args if old is None or old.get(k) != args[k])
             raise ContactBenchError(f"{out} holds a dataset generated with other arguments ({', '.join(diff)} "
-                                    "differ); choose another --out or delete the folder")
+                                    "differ); choose another output folder or delete this one")
         return
     if out.exists() and any(out.iterdir()):
-        raise ContactBenchError(f"{out} exists and is not a contactbench dataset; choose another --out")
+        raise ContactBenchError(f"{out} exists and is not a contactbench dataset; choose another output folder")
     write_json_atomic(marker, args)
 
 

@@ -19,6 +19,8 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from contactbench.params import Number, check_params
+
 __all__ = ["SensedFeatures", "FEATURE_NAMES", "DEFAULT_LENGTH", "EPS"]
 
 DEFAULT_LENGTH = 0.12   # m, the paper's peg length
@@ -29,6 +31,8 @@ FEATURE_NAMES = ("x", "y", "cos_phi", "sin_phi", "ufx", "ufy", "utau", "log_w")
 class SensedFeatures(TransformerMixin, BaseEstimator):
     """``length`` [m]: the characteristic length that scales the torque (None: 0.12 m)."""
 
+    _parameter_constraints = {"length": (None, Number(low=0, open_low=True))}
+
     def __init__(self, length: float | None = None):
         self.length = length
 
@@ -37,8 +41,7 @@ class SensedFeatures(TransformerMixin, BaseEstimator):
         if X.shape[1] < 6:
             raise ValueError(f"X has n_features={X.shape[1]}; the features need the 6 sensed columns "
                              "[x, y, phi, fx, fy, tau]")
-        if self.length is not None and not self.length > 0:
-            raise ValueError(f"length must be positive, got {self.length}")
+        check_params(self)
         self.length_ = float(self.length or DEFAULT_LENGTH)
         return self
 

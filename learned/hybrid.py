@@ -16,9 +16,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted
 
 from contactbench.analytic.classifier import AnalyticClassifier
 from contactbench.learned.streaming import stream
+from contactbench.params import OneOf, check_params
+from contactbench.schema import check_sensed
 
 __all__ = ["HybridClassifier", "HYBRID_MODES"]
 
@@ -29,6 +33,8 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
     """``learned``: a classifier with ``task`` set (its ``classes_`` the catalogue);
     ``analytic``: default ``AnalyticClassifier(learned.task)``."""
 
+    _parameter_constraints = {"mode": OneOf(HYBRID_MODES)}
+
     def __init__(self, learned, analytic=None, *, mode: str = "mask"):
         self.learned = learned
         self.analytic = analytic
@@ -38,11 +44,11 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
         return np.column_stack([X[:, :6], self.analytic_.candidates(X).astype(float)])
 
     def fit(self, X: ArrayLike, y: ArrayLike, **fit_params) -> "HybridClassifier":
-        if self.mode not in HYBRID_MODES:
-            raise ValueError(f"mode must be one of {HYBRID_MODES}, got {self.mode!r}")
+        check_params(self)
         if getattr(self.learned, "task", None) is None:
             raise ValueError("the learned model needs task= so that its classes are the catalogue")
-        X = np.asarray(X, dtype=float)
+        X = check_sensed(X)
+        check_classification_targets(y)
         analytic = self.analytic if self.analytic is not None else AnalyticClassifier(self.learned.task)
         self.analytic_ = clone(analytic).fit(X, y)
         if "eval_set" in fit_params and self.mode == "bits":
@@ -66,7 +72,8 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
         return self.analytic_.candidates(X)
 
     def predict_proba(self, X: ArrayLike, **predict_params) -> NDArray[np.float64]:
-        X = np.asarray(X, dtype=float)
+        check_is_fitted(self, "learned_")
+        X = check_sensed(X)
         cand = self.analytic_.candidates(X)
         if self.mode == "bits":
             return self.learned_.predict_proba(np.column_stack([X[:, :6], cand.astype(float)]), **predict_params)
@@ -90,7 +97,8 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
         return HybridStream(self)
 
     def predict(self, X: ArrayLike, **predict_params) -> NDArray:
-        return self.classes_[np.argmax(self.predict_proba(X, **predict_params), axis=1)]
+        p = self.predict_proba(X, **predict_params)
+        return self.classes_[np.argmax(p, axis=1)]
 
 
 class HybridStream:

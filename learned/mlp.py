@@ -5,19 +5,15 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.base import CatalogueClassesMixin
 from contactbench.learned.features import SensedFeatures
 from contactbench.learned.training import holdout, seeded, train
+from contactbench.params import Number, OneOf, check_params
 
-__all__ = ["MLPClassifier", "standardizer"]
-
-
-def standardizer(F: NDArray) -> tuple[NDArray, NDArray]:
-    """Mean and scale ``(d,)`` of training features (a constant column keeps scale 1)."""
-    mean, scale = F.mean(axis=0), F.std(axis=0)
-    return mean, np.where(scale > 1e-12, scale, 1.0)
+__all__ = ["MLPClassifier"]
 
 
 def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int):
@@ -34,15 +30,18 @@ def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int):
 class _Neural(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
     """Shared parts of the torch classifiers: features, standardization, probabilities."""
 
+    _parameter_constraints = {"features": (None, OneOf(("sensed",))), "epochs": Number(low=1, integer=True),
+                              "batch_size": Number(low=1, integer=True), "lr": Number(low=0, open_low=True),
+                              "weight_decay": Number(low=0), "patience": Number(low=1, integer=True),
+                              "validation_fraction": Number(low=0, high=1)}
+
     def _transform(self, X: NDArray, fit: bool = False) -> NDArray:
         if fit:
-            if self.features not in (None, "sensed"):
-                raise ValueError(f"features must be 'sensed' or None, got {self.features!r}")
             self.features_ = SensedFeatures().fit(X) if self.features == "sensed" else None
         F = self.features_.transform(X) if self.features_ is not None else np.asarray(X, float)
         if fit:
-            self.mean_, self.scale_ = standardizer(F)
-        return (F - self.mean_) / self.scale_
+            self.scaler_ = StandardScaler().fit(F)   # a constant column keeps scale 1
+        return self.scaler_.transform(F)
 
     def _val_codes(self, y_val) -> NDArray:
         index = {c: i for i, c in enumerate(self.classes_)}
@@ -98,6 +97,7 @@ class MLPClassifier(_Neural):
         self.random_state = random_state
 
     def fit(self, X: ArrayLike, y: ArrayLike, eval_set: tuple | None = None) -> "MLPClassifier":
+        check_params(self)
         X, y = validate_data(self, X, y, dtype=np.float64)
         codes = self._set_classes(y)
         F = self._transform(X, fit=True)

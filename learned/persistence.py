@@ -20,6 +20,8 @@ import pickle
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
+from sklearn.preprocessing import StandardScaler
 
 from contactbench.analytic.filters import HistoryFilter
 from contactbench.errors import ContactBenchError
@@ -93,11 +95,12 @@ def _save_neural(model, out: Path) -> Path:
         "params": json.dumps(params),
         "classes": [str(c) for c in model.classes_],
         "seen": torch.as_tensor(model.seen_),
-        "mean": torch.as_tensor(model.mean_),
-        "scale": torch.as_tensor(model.scale_),
+        "mean": torch.as_tensor(model.scaler_.mean_),
+        "scale": torch.as_tensor(model.scaler_.scale_),
+        "n_samples_seen": int(model.scaler_.n_samples_seen_),
         "features_length": None if model.features_ is None else float(model.features_.length_),
         "n_features_in": int(model.n_features_in_),
-        "in_dim": int(len(model.mean_)),
+        "in_dim": int(len(model.scaler_.mean_)),
         "state_dict": model.module_.state_dict(),
         "history": json.dumps({k: v for k, v in model.history_.items()}),
     }
@@ -153,7 +156,7 @@ def _load_neural(path: Path):
     model = kinds[blob["kind"]](**params)
     model.classes_ = np.array(blob["classes"], dtype=object if model.task is not None else None)
     model.seen_ = blob["seen"].numpy()
-    model.mean_, model.scale_ = blob["mean"].numpy(), blob["scale"].numpy()
+    model.scaler_ = _fitted_scaler(blob["mean"].numpy(), blob["scale"].numpy(), blob["n_samples_seen"])
     model.n_features_in_ = blob["n_features_in"]
     if blob["features_length"] is None:
         model.features_ = None
@@ -171,6 +174,15 @@ def _load_neural(path: Path):
     model.history_ = json.loads(blob["history"])
     model.n_iter_ = model.history_["epochs_run"]
     return model
+
+
+def _fitted_scaler(mean: NDArray, scale: NDArray, n_samples_seen: int) -> StandardScaler:
+    """The ``StandardScaler`` that ``fit`` made, from its learned attributes (a weights-only
+    torch file holds tensors, not objects)."""
+    scaler = StandardScaler()
+    scaler.mean_, scaler.scale_ = mean, scale   # var_ is not needed to transform
+    scaler.n_samples_seen_, scaler.n_features_in_ = n_samples_seen, len(mean)
+    return scaler
 
 
 def _load_composite(path: Path):

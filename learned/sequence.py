@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.mlp import _Neural
+from contactbench.params import Number, check_params
 from contactbench.schema import episodes_of
 
 __all__ = ["SequenceClassifier", "SequenceStream", "gru_net", "windows"]
@@ -68,6 +69,9 @@ class SequenceClassifier(_Neural):
     ``fit(X, y, episode=..., eval_set=(X_val, y_val, episode_val))``; ``predict(X, episode=...)``.
     """
 
+    _parameter_constraints = {**_Neural._parameter_constraints, "window": Number(low=1, integer=True),
+                              "hidden": Number(low=1, integer=True)}
+
     def __init__(self, task=None, *, features: str | None = "sensed", window: int = 8, hidden: int = 64,
                  epochs: int = 40, batch_size: int = 256, lr: float = 2e-3, weight_decay: float = 1e-4,
                  patience: int = 6, validation_fraction: float = 0.15, random_state: int = 0):
@@ -85,8 +89,7 @@ class SequenceClassifier(_Neural):
 
     def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
             eval_set: tuple | None = None) -> "SequenceClassifier":
-        if int(self.window) < 1:
-            raise ValueError(f"window must be at least 1, got {self.window}")
+        check_params(self)
         X, y = validate_data(self, X, y, dtype=np.float64)
         codes = self._set_classes(y)
         W = windows(self._transform(X, fit=True), episodes_of(episode, len(X)), int(self.window))

@@ -10,12 +10,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.dummy import DummyClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.base import CatalogueClassesMixin
 from contactbench.learned.features import SensedFeatures
+from contactbench.params import Number, OneOf, check_params
 
 __all__ = ["SVMClassifier", "HGBClassifier", "stratified_subsample", "SVM_MAX_TRAIN", "NYSTROEM_ABOVE"]
 
@@ -26,7 +28,11 @@ MIN_CLASS_ROWS = 3        # training rows a class needs to take part (stratified
 
 def stratified_subsample(codes: NDArray[np.int64], n: int, seed: int, minimum: int = 1) -> NDArray[np.int64]:
     """Row indices of a subsample of size about ``n`` that keeps every class's share (and at
-    least ``minimum`` rows of each class that has them)."""
+    least ``minimum`` rows of each class that has them).
+
+    Not ``train_test_split(stratify=...)``: that allots a rare class its rounded share, which
+    can be zero rows, and the calibration folds of the SVM need ``minimum`` rows of each class.
+    """
     rng = np.random.default_rng(seed)
     out = []
     for c in np.unique(codes):
@@ -36,30 +42,19 @@ def stratified_subsample(codes: NDArray[np.int64], n: int, seed: int, minimum: i
     return np.sort(np.concatenate(out))
 
 
-class _Constant:
-    """The model of a training set with a single class."""
-
-    def __init__(self, code: int):
-        self.classes_ = np.array([code])
-
-    def predict_proba(self, X):
-        return np.ones((len(X), 1))
-
-
 class _Tabular(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
     def _features(self):
-        if self.features not in (None, "sensed"):
-            raise ValueError(f"features must be 'sensed' or None, got {self.features!r}")
         return [SensedFeatures()] if self.features == "sensed" else []
 
     def _fit_model(self, X: NDArray, codes: NDArray) -> None:
         if len(np.unique(codes)) == 1:
-            self.model_ = _Constant(int(codes[0]))
+            self.model_ = DummyClassifier(strategy="prior").fit(X, codes)   # probability 1 for it
             return
         self.model_ = self._build(len(X))
         self.model_.fit(X, codes)
 
     def fit(self, X: ArrayLike, y: ArrayLike) -> "_Tabular":
+        check_params(self)
         X, y = validate_data(self, X, y, dtype=np.float64)
         codes = self._set_classes(y)
         rows = self._rows(codes)
@@ -94,6 +89,12 @@ class SVMClassifier(_Tabular):
     The choice made is ``strategy_`` and the rows used ``n_train_``.
     """
 
+    _parameter_constraints = {"features": (None, OneOf(("sensed",))), "C": Number(low=0, open_low=True),
+                              "gamma": (OneOf(("scale", "auto")), Number(low=0, open_low=True)),
+                              "max_train": Number(low=MIN_CLASS_ROWS, integer=True),
+                              "large": OneOf(("auto", "subsample", "nystroem")),
+                              "n_components": Number(low=1, integer=True)}
+
     def __init__(self, task=None, *, features: str | None = "sensed", C: float = 10.0, gamma: str | float = "scale",
                  max_train: int = SVM_MAX_TRAIN, large: str = "auto", n_components: int = 500,
                  random_state: int = 0):
@@ -107,8 +108,6 @@ class SVMClassifier(_Tabular):
         self.random_state = random_state
 
     def _strategy(self, n: int) -> str:
-        if self.large not in ("auto", "subsample", "nystroem"):
-            raise ValueError(f"large must be 'auto', 'subsample' or 'nystroem', got {self.large!r}")
         if n <= self.max_train:
             return "exact"
         if self.large == "auto":
@@ -149,6 +148,10 @@ class HGBClassifier(_Tabular):
     ``l2_regularization`` defaults to 1: without it the multiclass boosting diverged on our
     datasets (training accuracy 0.37 on 200 episodes, against 1.00 with it).
     """
+
+    _parameter_constraints = {"features": (None, OneOf(("sensed",))), "max_iter": Number(low=1, integer=True),
+                              "learning_rate": Number(low=0, open_low=True),
+                              "max_leaf_nodes": Number(low=2, integer=True), "l2_regularization": Number(low=0)}
 
     def __init__(self, task=None, *, features: str | None = "sensed", max_iter: int = 200,
                  learning_rate: float = 0.1, max_leaf_nodes: int = 31, l2_regularization: float = 1.0,

@@ -28,7 +28,12 @@ def seeded(seed: int) -> None:
 
 
 def holdout(codes: NDArray[np.int64], fraction: float, seed: int) -> tuple[NDArray, NDArray]:
-    """Stratified split of row indices into (train, validation)."""
+    """Stratified split of row indices into (train, validation): ``fraction`` of each class
+    (rounded) to validation, a class of one row kept in training.
+
+    Not ``train_test_split(stratify=...)``: it refuses a class with a single row, and small
+    training sets (the data-efficiency subsets) have them.
+    """
     rng = np.random.default_rng(seed)
     train, val = [], []
     for c in np.unique(codes):

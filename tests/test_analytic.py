@@ -9,6 +9,8 @@ from scipy.optimize import linprog
 from contactbench import ContactBenchError
 from contactbench.analytic import AnalyticClassifier, ConfigurationDomains, ForceDomains, in_cone_plus_box
 from contactbench.analytic.cones import in_plane_projection
+from contactbench.analytic.filters import HistoryFilter
+from estimator_checks import SIX_COLUMNS, assert_checks
 from contactbench.testing import CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases, samples, shrunk, wrenches
 
 
@@ -279,41 +281,12 @@ def test_mutation_shrunk_force_bound_is_caught(paper, force_cases, bound):
     assert (~ok).sum() > 0
 
 
-# scikit-learn's generic checks feed 1–5 random features and integer labels; the analytic
-# classifier is defined on the six sensed columns and on the catalogue's states, so these
-# cannot apply (each fails on the first call with "X has n_features=k; it must have shape
-# (n_samples, 6)"). Every other check runs and passes.
-_SIX_COLUMNS = "the check feeds fewer than the 6 sensed columns [x, y, phi, fx, fy, tau]"
-SKLEARN_NOT_APPLICABLE = {name: _SIX_COLUMNS for name in (
-    "check_fit_score_takes_y", "check_estimators_overwrite_params", "check_dont_overwrite_parameters",
-    "check_estimators_fit_returns_self", "check_readonly_memmap_input", "check_n_features_in_after_fitting",
-    "check_positive_only_tag_during_fit", "check_estimators_dtypes", "check_pipeline_consistency",
-    "check_estimators_nan_inf", "check_estimators_pickle", "check_f_contiguous_array_estimator",
-    "check_classifier_data_not_an_array", "check_classifiers_one_label", "check_classifiers_classes",
-    "check_classifiers_train", "check_supervised_y_2d", "check_methods_sample_order_invariance",
-    "check_methods_subset_invariance", "check_dict_unchanged", "check_fit_idempotent",
-    "check_fit_check_is_fitted", "check_n_features_in", "check_fit2d_predict1d", "check_requires_y_none")}
-
-
 def test_scikit_learn_estimator_checks(paper):
-    import warnings
+    assert_checks(AnalyticClassifier(paper), SIX_COLUMNS, min_passed=20)
 
-    from sklearn.utils.estimator_checks import check_estimator
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        results = check_estimator(AnalyticClassifier(paper), on_fail=None,
-                                  expected_failed_checks=SKLEARN_NOT_APPLICABLE)
-    status = {}
-    for r in results:
-        status.setdefault(r["check_name"], set()).add(r["status"])
-    failed = sorted(n for n, s in status.items() if "failed" in s)
-    assert failed == [], failed                      # a check that should pass does not
-    passed = [n for n, s in status.items() if s == {"passed"}]
-    assert len(passed) >= 20
-    # the listed ones really fail for the stated reason (so the list stays honest)
-    xfailed = {n for n, s in status.items() if "xfail" in s}
-    assert xfailed == set(SKLEARN_NOT_APPLICABLE)
+def test_the_history_filter_passes_scikit_learn_estimator_checks(paper):
+    assert_checks(HistoryFilter(task=paper), SIX_COLUMNS, min_passed=20)
 
 
 def test_prefilters_never_reject_a_compatible_wrench(paper, random_cases):

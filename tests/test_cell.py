@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from contactbench.datasets.calibration import press_and_slide
-from contactbench.datasets.cell import Cell
+from contactbench.datasets.cell import Cell, wrist_wrench
 from contactbench.datasets.labels import OTHER, TOLERANCE, Labeller, contact_wrench
 from contactbench.geometry import rotate
 
@@ -38,12 +38,29 @@ def test_contact_wrench_is_in_the_gripper_frame_about_p_r(paper):
     assert tau == pytest.approx(0.01 * 2.0)
 
 
-def _synthetic_points(lab: Labeller, state, q, per_contact=True):
-    """Contact points at each contact's vertex (or one mid-face point), 1 N each."""
-    frame = lab._frame(q)
-    idx = [list(lab.names).index(c) for c in sorted(state.contacts)]
-    pos = frame.where[idx]
-    nrm = frame.normal[idx]
+def _outward(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Unit outward normal of the side a -> b of a counter-clockwise polygon."""
+    d = b - a
+    return np.array([d[1], -d[0]]) / np.hypot(*d)
+
+
+def _synthetic_points(task, geometry, state, q, per_contact=True):
+    """PyBullet-like contact points of ``state`` at pose ``q``, worked out here from the
+    polygons (not by the labeller): at each contact's vertex, normal from the block toward
+    the peg, 1 N each; or one mid-face point."""
+    peg = geometry.peg_world(q)
+    pos, nrm = [], []
+    for name in sorted(state.contacts):
+        c = task.contact(name)
+        if c.kind == 1:      # a peg vertex on a block side: the block's outward normal
+            n = len(geometry.block)
+            pos.append(peg[c.vertex_index])
+            nrm.append(_outward(geometry.block[c.edge_index], geometry.block[(c.edge_index + 1) % n]))
+        else:                # a block vertex on a peg side: into the peg
+            n = len(peg)
+            pos.append(geometry.block[c.vertex_index])
+            nrm.append(-_outward(peg[c.edge_index], peg[(c.edge_index + 1) % n]))
+    pos, nrm = np.array(pos), np.array(nrm)
     if not per_contact:
         pos, nrm = pos.mean(axis=0, keepdims=True), nrm[:1]
     return pos, nrm, np.ones(len(pos))
@@ -55,7 +72,7 @@ def test_labeller_names_each_paper_state_at_its_witness(paper, name):
     w = state.witness
     lab = Labeller(paper, w.geometry)
     assert set(lab.holding(w.pose)) == set(state.contacts)
-    contacts, got = lab.label(w.pose, *_synthetic_points(lab, state, w.pose))
+    contacts, got = lab.label(w.pose, *_synthetic_points(paper, w.geometry, state, w.pose))
     assert got == name
     assert contacts == ",".join(sorted(state.contacts))
 
@@ -65,7 +82,7 @@ def test_a_face_on_a_face_is_its_two_vertex_edge_contacts(paper):
     w = goal.witness
     lab = Labeller(paper, w.geometry)
     # PyBullet gives a flat peg one point mid-edge: both contacts still carry the force
-    contacts, got = lab.label(w.pose, *_synthetic_points(lab, goal, w.pose, per_contact=False))
+    contacts, got = lab.label(w.pose, *_synthetic_points(paper, w.geometry, goal, w.pose, per_contact=False))
     assert got == goal.name
     assert contacts.split(",") == sorted(paper.goal)
 
@@ -74,7 +91,7 @@ def test_labeller_other_for_forces_nothing_explains_and_below_threshold(paper):
     state = paper.state("E1")
     w = state.witness
     lab = Labeller(paper, w.geometry)
-    pos, nrm, fn = _synthetic_points(lab, state, w.pose)
+    pos, nrm, fn = _synthetic_points(paper, w.geometry, state, w.pose)
     far = pos + 0.02
     contacts, got = lab.label(w.pose, np.r_[pos, far], np.r_[nrm, nrm], np.r_[fn, fn])
     assert got == OTHER and contacts.endswith("?")
@@ -96,7 +113,7 @@ def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper):
         q = cell.pose()
         pts = cell.contact_points()
         contact = contact_wrench(q, pts.position, pts.force)
-    wrist = -np.r_[rotate(-q[2], np.array(applied[:2])), applied[2]]
+    wrist = wrist_wrench(q, applied)   # the function the episodes record the wrist columns with
     assert abs(q[2] - q0[2]) < np.radians(5)       # still tilted
     assert np.linalg.norm(contact[:2]) > 5.0
     np.testing.assert_allclose(wrist, contact, atol=0.05)

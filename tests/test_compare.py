@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 
+from contactbench.analytic import AnalyticClassifier
 from contactbench.cli.main import main
 from contactbench.comparison.compare import ANALYTIC_METRICS, METRIC_NAMES, compare
 from contactbench.datasets import DatasetError, generate
@@ -71,10 +72,24 @@ def test_report_and_results_agree(run):
         assert (c.out / fig).stat().st_size > 5_000
     assert "Where the ambiguity lies" in report and "not meaningful" in report
     assert not list(c.out.parent.glob(".report.partial-*"))
-    # every method scored the same rows
-    assert len({e["metrics"]["ambiguous_count"] for e in results["methods"].values()}) == 1
     eff = results["efficiency"]
     assert eff["methods"]["analytic"]["flat"] and len(eff["methods"]["mlp"]["accuracy"]) == 2
+
+
+def test_every_method_scored_the_test_split(run, tiny_splits, tiny_dataset):
+    """Counted from the dataset, not from the comparison's own bookkeeping: each method's
+    confusion rows are the test split's true-state counts, and its ambiguous rows are those
+    with several analytic candidates."""
+    c, _ = run
+    X, y, _ = tiny_splits["test"]
+    truth = dict(zip(*np.unique(y, return_counts=True)))
+    Xt, yt, _ = tiny_splits["train"]
+    ambiguous = int((AnalyticClassifier(tiny_dataset.task).fit(Xt, yt).candidates(X).sum(axis=1) > 1).sum())
+    assert c.results["rows"]["test"] == len(y)
+    for name, e in c.results["methods"].items():
+        rows = dict(zip(e["confusion_labels"], np.asarray(e["confusion"]).sum(axis=1)))
+        assert {s: n for s, n in rows.items() if n} == truth, name
+        assert e["metrics"]["ambiguous_count"] == ambiguous, name
 
 
 def test_errors_are_clear(tiny_dataset, tmp_path, capsys):

@@ -8,7 +8,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -16,7 +15,7 @@ import pytest
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.cli.main import main
-from contactbench.datasets import SENSED, DatasetError, generate, load
+from contactbench.datasets import SENSED, Dataset, DatasetError, generate, load
 from contactbench.datasets.deviations import draw_deviations
 from contactbench.datasets.generate import assign_splits
 from contactbench.datasets.store import COLUMNS, content_hash
@@ -26,7 +25,7 @@ SEED = 11
 
 
 @pytest.fixture(scope="module")
-def small(tmp_path_factory) -> "Dataset":  # noqa: F821
+def small(tmp_path_factory) -> Dataset:
     return generate(tmp_path_factory.mktemp("ds") / "small", 8, SEED, episodes_per_shard=3, progress=False)
 
 
@@ -90,11 +89,31 @@ def test_deviations_stay_inside_the_bounds(paper):
             assert np.linalg.norm(g.grasp[:2] - paper.grasp[:2]) <= b.grasp_position + 1e-12
             assert abs(g.grasp[2] - paper.grasp[2]) <= b.grasp_angle + 1e-12
             assert np.hypot(*d.robot[:2]) <= b.robot_position + 1e-12 and abs(d.robot[2]) <= b.robot_angle
-    # rigid: the block's placement is one motion, so its shape error alone is per vertex
-    d = draw_deviations(paper, np.random.default_rng(1), "rigid")
     with pytest.raises(ContactBenchError, match="per-vertex"):
         draw_deviations(paper, rng, "wobbly")
-    assert d.mode == "rigid"
+
+
+def _rigid_fit_rms(nominal: np.ndarray, moved: np.ndarray) -> float:
+    """RMS residual [m] of the least-squares rigid motion nominal -> moved (Kabsch, 2-D)."""
+    a, b = nominal - nominal.mean(0), moved - moved.mean(0)
+    u, _, vt = np.linalg.svd(a.T @ b)
+    r = (u @ vt).T
+    if np.linalg.det(r) < 0:
+        u[:, -1] *= -1
+        r = (u @ vt).T
+    return float(np.sqrt(np.mean(np.sum((a @ r.T - b) ** 2, axis=1))))
+
+
+def test_the_block_modes_differ_as_documented(paper):
+    """rigid: one motion plus the shape error, so the best rigid fit leaves at most the shape
+    error (in RMS); per-vertex: the vertices move independently by up to shape + placement,
+    which no rigid motion explains."""
+    b, nominal = paper.bounds, paper.block.vertices
+    rms = {mode: [_rigid_fit_rms(nominal, draw_deviations(paper, np.random.default_rng(i), mode).geometry.block)
+                  for i in range(100)] for mode in ("rigid", "per-vertex")}
+    assert max(rms["rigid"]) <= b.shape + 1e-12
+    assert np.mean(np.array(rms["per-vertex"]) > b.shape) > 0.9
+    assert all(draw_deviations(paper, np.random.default_rng(0), m).mode == m for m in rms)
 
 
 def test_same_seed_same_hash_whatever_the_workers(tmp_path, small):

@@ -13,6 +13,7 @@ from contactbench.analytic.filters import HistoryFilter, transition_matrix
 from contactbench.learned import (HGBClassifier, HybridClassifier, MLPClassifier, SequenceClassifier,
                                   SVMClassifier, load_model, save_model)
 from contactbench.learned.features import SensedFeatures
+from estimator_checks import CATALOGUE_LABELS, SIX_COLUMNS, assert_checks
 from contactbench.learned.persistence import UnsafeModelFile
 
 FAST = {"mlp": dict(hidden=(64,), epochs=40), "gru": dict(hidden=32, epochs=20, window=4)}
@@ -222,6 +223,11 @@ NOT_APPLICABLE = {
                                                      "its episode (the model's history, by design)",
             "check_methods_subset_invariance": "the same: a subset changes each row's history"},
 }
+
+
+def test_the_hybrid_passes_scikit_learn_estimator_checks(paper):
+    hybrid = HybridClassifier(MLPClassifier(paper, hidden=(16,), epochs=5))
+    assert_checks(hybrid, {**SIX_COLUMNS, **CATALOGUE_LABELS}, min_passed=20)
 
 
 @pytest.mark.parametrize("name", list(NOT_APPLICABLE))

@@ -55,8 +55,23 @@ def make_or_break_pairs(task: "Task", geometries: list[Geometry], states: list[S
                         poses: dict[frozenset[str], dict[int, NDArray]]) -> set[frozenset[str]]:
     """Pairs ``{A, B}`` of states with ``A ⊂ B`` whose extra contacts can open together.
 
-    ``poses[B]`` maps geometry indices (into ``geometries``) to a gripper pose ``(3,)`` where
-    exactly ``B``'s contacts hold, tried in the mapping's order (the clearest first).
+    Parameters
+    ----------
+    task : Task
+        The task.
+    geometries : list of Geometry
+        The searched geometries.
+    states : list of State
+        The candidate states.
+    poses : dict
+        ``poses[B]`` maps geometry indices (into ``geometries``) to a gripper pose ``(3,)``
+        [m, m, rad] where exactly ``B``'s contacts hold, tried in the mapping's order (the
+        clearest first).
+
+    Returns
+    -------
+    set of frozenset of str
+        The adjacent pairs, by state key.
     """
     probes = [Probe(task, g) for g in geometries]
     cidx = {c.name: i for i, c in enumerate(task.all_contacts)}
@@ -93,7 +108,23 @@ def _can_break(grad_keep: NDArray, grad_break: NDArray) -> bool:
 
 def vertex_on_vertex_pairs(task: "Task", geometries: list[Geometry], index: dict[frozenset, int],
                             names: list[str]) -> set[frozenset[str]]:
-    """Pairs of states joined through a convex-vertex-on-convex-vertex configuration."""
+    """Pairs of states joined through a convex-vertex-on-convex-vertex configuration.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    geometries : list of Geometry
+        The searched geometries.
+    index : dict
+        Contact set → the state's index.
+    names : list of str
+        The states' keys, by index.
+
+    Returns
+    -------
+    set of frozenset of str
+        The adjacent pairs, by state key."""
     contacts = task.all_contacts
     cname = np.array([c.name for c in contacts])
     out: set[frozenset[str]] = set()

@@ -30,7 +30,18 @@ WITNESS_CLEARANCE = 1e-3  # m: clearance beyond which a nominal witness is prefe
 
 
 def compute_catalogue(task: "Task") -> Catalogue:
-    """Compute the catalogue and G-Nom from the geometry (no cache)."""
+    """Compute the catalogue and G-Nom from the geometry (no cache).
+
+    Parameters
+    ----------
+    task : Task
+        The task: its nominal geometry and the geometries deviated within its bounds are
+        searched.
+
+    Returns
+    -------
+    Catalogue
+        The states (E0 first, the task's named states by their names) and G-Nom."""
     geometries = [task.nominal_geometry()] + deviated_geometries(task)
     found = [search(task, gi, g) for gi, g in enumerate(geometries)]
     cname = np.array([c.name for c in task.all_contacts])

@@ -34,7 +34,14 @@ _MEMORY: dict[str, Catalogue] = {}
 
 
 def cache_dir() -> Path | None:
-    """The folder of the disk cache, or ``None`` when ``CONTACTBENCH_CACHE`` switches it off."""
+    """The folder of the disk cache.
+
+    Returns
+    -------
+    Path or None
+        ``CONTACTBENCH_CACHE`` (or the user cache folder by default); ``None`` when that
+        variable switches the disk cache off.
+    """
     env = os.environ.get("CONTACTBENCH_CACHE")
     if env is not None and env.lower() in ("", "0", "off", "no", "false"):
         return None
@@ -45,7 +52,17 @@ def cache_dir() -> Path | None:
 
 
 def catalogue_key(task: "Task") -> str:
-    """SHA-256 (hex) of everything the catalogue of ``task`` is computed from."""
+    """SHA-256 (hex) of everything the catalogue of ``task`` is computed from.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits: equal for tasks whose catalogue is the same."""
     d = task.to_dict()
     d.pop("mu")
     d["bounds"] = {k: d["bounds"][k] for k in _USED_BOUNDS}
@@ -77,14 +94,35 @@ def _from_json(d: dict) -> Catalogue:
 
 
 def is_cached(task: "Task") -> bool:
-    """Whether the task's catalogue is in memory or on disk, so that loading it computes nothing."""
+    """Whether the task's catalogue is in memory or on disk, so that loading it computes nothing.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+
+    Returns
+    -------
+    bool
+    """
     key = catalogue_key(task)
     path = _cache_path(key)
     return key in _MEMORY or (path is not None and path.exists())
 
 
 def catalogue(task: "Task") -> Catalogue:
-    """The task's catalogue and G-Nom (E0 first), cached in memory and on disk."""
+    """The task's catalogue and G-Nom (E0 first), cached in memory and on disk.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+
+    Returns
+    -------
+    Catalogue
+        Computed by :func:`~contactbench.catalogue.build.compute_catalogue` once per
+        :func:`catalogue_key`."""
     key = catalogue_key(task)
     if key in _MEMORY:
         return _MEMORY[key]

@@ -40,7 +40,22 @@ TOL_PENETRATION = 1e-8  # m: deeper overlap than this is interpenetration
 
 
 def deviated_geometries(task: "Task", n: int = N_DEVIATED, seed: int = CATALOGUE_SEED) -> list[Geometry]:
-    """``n`` geometries with every vertex on the rim of its per-vertex bound (seeded)."""
+    """Geometries with every vertex on the rim of its per-vertex bound (the worst cases).
+
+    Parameters
+    ----------
+    task : Task
+        The task (its nominal polygons and bounds).
+    n : int
+        How many.
+    seed : int
+        The seed of the directions drawn.
+
+    Returns
+    -------
+    list of Geometry
+        Block vertices moved by ``shape + block_position``, peg vertices by ``shape`` [m].
+    """
     rng = np.random.default_rng(seed)
     b = task.bounds
     out = []
@@ -54,7 +69,24 @@ def deviated_geometries(task: "Task", n: int = N_DEVIATED, seed: int = CATALOGUE
 
 
 class Probe:
-    """Contacts, collisions and workspace tests of peg poses on one geometry."""
+    """Contacts, collisions and workspace tests of peg poses on one geometry.
+
+    Parameters
+    ----------
+    task : Task
+        The task (its contacts and workspace).
+    geometry : Geometry
+        The polygons tested.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> task = Task.paper()
+    >>> w = task.state("E1").witness
+    >>> holds, ok = contacts_at(task, w.geometry, w.pose[None])
+    >>> sorted(np.array([c.name for c in task.all_contacts])[holds[0]]) == sorted(task.state("E1").contacts), ok.tolist()
+    (True, [True])
+    """
 
     def __init__(self, task: "Task", geometry: Geometry):
         self.task, self.g = task, geometry
@@ -134,7 +166,20 @@ def _intersect(a0, a1, b0, b1):
 
 
 def parallel_orientations(g: Geometry, lo: float, hi: float) -> NDArray:
-    """Peg orientations in ``[lo, hi]`` where some peg side is parallel to some block side."""
+    """Peg orientations where some peg side is parallel to some block side.
+
+    Parameters
+    ----------
+    g : Geometry
+        The polygons.
+    lo, hi : float, [rad]
+        The range of peg-frame orientations (world).
+
+    Returns
+    -------
+    ndarray of shape (m,), [rad]
+        The orientations, sorted and unique.
+    """
     ang = lambda v: np.arctan2(v[:, 1], v[:, 0])  # noqa: E731
     ab = ang(np.roll(g.block, -1, 0) - g.block)
     ap = ang(np.roll(g.peg, -1, 0) - g.peg)
@@ -149,7 +194,27 @@ def parallel_orientations(g: Geometry, lo: float, hi: float) -> NDArray:
 # ---------------------------------------------------------------- the search
 @dataclass
 class Found:
-    """Accepted candidate poses on one geometry."""
+    """Accepted candidate poses on one geometry.
+
+    Attributes
+    ----------
+    geometry : int
+        The geometry's index among the catalogue's.
+    holds : ndarray of shape (N, K), bool
+        Which of ``task.all_contacts`` hold at each pose.
+    q : ndarray of shape (N, 3), [m, m, rad]
+        Gripper poses.
+    clearance : ndarray of shape (N,), [m]
+        How far each pose is from touching anything else.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> task = Task.paper()
+    >>> found = search(task, 0, task.nominal_geometry())
+    >>> found.holds.shape[1] == len(task.all_contacts), found.q.shape[1]
+    (True, 3)
+    """
 
     geometry: int
     holds: NDArray
@@ -158,7 +223,21 @@ class Found:
 
 
 def search(task: "Task", gi: int, g: Geometry) -> Found:
-    """The accepted contact poses of geometry ``g`` (index ``gi`` among the catalogue's)."""
+    """The accepted contact poses of one geometry.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    gi : int
+        The geometry's index among the catalogue's (recorded in the result).
+    g : Geometry
+        The polygons searched.
+
+    Returns
+    -------
+    Found
+    """
     probe = Probe(task, g)
     active = np.flatnonzero(~probe.passive)
     lo, hi = task.workspace.low[2] + g.grasp[2], task.workspace.high[2] + g.grasp[2]
@@ -242,17 +321,44 @@ def search(task: "Task", gi: int, g: Geometry) -> Found:
 def contact_poses(task: "Task", geometry: Geometry) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Poses where the search places the peg in contact on one geometry.
 
-    Returns ``holds (N, K)`` (which of ``task.all_contacts`` hold, never a passive one) and the
-    gripper poses ``q (N, 3)`` [m, m, rad]: exact contacts, no interpenetration, in the workspace.
+    Parameters
+    ----------
+    task : Task
+        The task.
+    geometry : Geometry
+        The polygons searched.
+
+    Returns
+    -------
+    holds : ndarray of shape (N, K), bool
+        Which of ``task.all_contacts`` hold (never a passive one).
+    q : ndarray of shape (N, 3), [m, m, rad]
+        Gripper poses: exact contacts, no interpenetration, in the workspace.
     """
     found = search(task, 0, geometry)
     return found.holds, found.q
 
 
 def contacts_at(task: "Task", geometry: Geometry, q: NDArray) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-    """Which of ``task.all_contacts`` hold at gripper poses ``q (N, 3)`` on a geometry, and
-    whether each pose is admissible (no interpenetration, in the workspace, no convex vertex
-    on a convex vertex, nothing passive touched)."""
+    """Which basic contacts hold at gripper poses on a geometry, and whether each pose is admissible.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    geometry : Geometry
+        The polygons.
+    q : ndarray of shape (N, 3), [m, m, rad]
+        Gripper poses (world).
+
+    Returns
+    -------
+    holds : ndarray of shape (N, K), bool
+        Which of ``task.all_contacts`` hold.
+    ok : ndarray of shape (N,), bool
+        No interpenetration, in the workspace, no convex vertex on a convex vertex, nothing
+        passive touched.
+    """
     q = np.asarray(q, dtype=float)
     origin, theta = peg_frame(q, geometry.grasp)
     res = Probe(task, geometry).evaluate(origin, theta)
@@ -260,7 +366,20 @@ def contacts_at(task: "Task", geometry: Geometry, q: NDArray) -> tuple[NDArray[n
 
 
 def contact_sets(task: "Task", geometry: Geometry) -> set[frozenset[str]]:
-    """Every contact set that the search realizes on one geometry (E0 excluded)."""
+    """Every contact set that the search realizes on one geometry.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    geometry : Geometry
+        The polygons searched.
+
+    Returns
+    -------
+    set of frozenset of str
+        Basic-contact names of each set (free space excluded).
+    """
     holds, _ = contact_poses(task, geometry)
     names = np.array([c.name for c in task.all_contacts])
     return {frozenset(names[row]) for row in np.unique(holds, axis=0)}

@@ -15,7 +15,15 @@ __all__ = ["Witness", "State", "StateGraph", "Catalogue", "state_key"]
 
 @dataclass(frozen=True, eq=False)
 class Witness:
-    """A geometry and a gripper pose ``(x, y, phi)`` [m, m, rad] where a state holds."""
+    """A geometry and a gripper pose ``(x, y, phi)`` [m, m, rad] (world) where a state holds.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> w = Task.paper().state("E1").witness
+    >>> w.pose.shape, w.geometry.block.shape[1]
+    ((3,), 2)
+    """
 
     geometry: Geometry
     pose: NDArray[np.float64]
@@ -23,7 +31,14 @@ class Witness:
 
 @dataclass(frozen=True)
 class State:
-    """A contact state: its name, its basic contacts and a witness (``None`` for none)."""
+    """A contact state: its name, its basic contacts and a witness (``None`` for none).
+
+    Examples
+    --------
+    >>> s = State("E5", frozenset({"pv_1-he_4", "bv_2-pe_1"}))
+    >>> s.key
+    'bv_2-pe_1+pv_1-he_4'
+    """
 
     name: str
     contacts: frozenset[str]
@@ -36,7 +51,23 @@ class State:
 
 
 def state_key(contacts: Iterable[str]) -> str:
-    """Stable name of a contact set: its sorted contact names joined with ``+``."""
+    """Stable name of a contact set.
+
+    Parameters
+    ----------
+    contacts : iterable of str
+        Basic-contact names.
+
+    Returns
+    -------
+    str
+        The sorted names joined with ``+`` (``""`` for free space).
+
+    Examples
+    --------
+    >>> state_key(["pv_1-he_4", "bv_2-pe_1"])
+    'bv_2-pe_1+pv_1-he_4'
+    """
     return "+".join(sorted(contacts))
 
 
@@ -74,7 +105,16 @@ class StateGraph:
 
 @dataclass(frozen=True)
 class Catalogue:
-    """A task's states (E0 first) and G-Nom over them."""
+    """A task's states (E0 first) and G-Nom over them.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> from contactbench.catalogue import catalogue
+    >>> cat = catalogue(Task.paper())
+    >>> cat.states[0].name, len(cat.states), cat.graph.adjacent("E0", "E1")
+    ('E0', 45, True)
+    """
 
     states: tuple[State, ...]
     graph: StateGraph

@@ -16,7 +16,6 @@ figures, model files).
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import time
@@ -31,6 +30,7 @@ from contactbench.analytic import AnalyticClassifier
 from contactbench.comparison.methods import Method, Settings, resolve_methods
 from contactbench.comparison.metrics import candidate_summary, confusion, per_state_recall, prediction_metrics
 from contactbench.comparison.report import write_report
+from contactbench.comparison.results import ComparisonResults, EfficiencyCurve, MethodResult
 from contactbench.comparison.tracking import log_comparison, open_store
 from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
@@ -81,7 +81,7 @@ class Comparison:
     """What :func:`compare` produced: per-method metrics, the paths written, the MLflow runs."""
 
     out: Path
-    results: dict
+    results: ComparisonResults
     parent_run_id: str | None = None
     run_ids: dict = field(default_factory=dict)
     tracking_uri: str | None = None
@@ -168,82 +168,21 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     # the store first (its sqlite migrations once, before any other work): an unusable one
     # fails here, before anything is trained or written
     store = open_store(experiment, tracking_uri, store_folder)
-    task = ds.task
-    states = task.state_order
     out = Path(out)
     stage = out.parent / f".{out.name}.partial-{os.getpid()}"
     if stage.exists():
         shutil.rmtree(stage)
     stage.mkdir(parents=True)
 
-    parts = {s: scored_rows(ds.rows(s), task) for s in ("train", "val", "test")}
-    for s in ("train", "test"):
-        if not len(parts[s]):
-            raise ContactBenchError(f"dataset {ds.path}: the {s!r} split has no rows to {'train' if s == 'train' else 'score'} "
-                                    "(every row is other, outside, or the split is empty); generate more episodes")
-    train, val, test = parts["train"], parts["val"], parts["test"]
-    missing = sorted(set(test.y) - set(train.y))
-    if missing:
-        warnings.warn(f"states in the test split never seen in training: {', '.join(missing)}", stacklevel=2)
-    reference = AnalyticClassifier(task).fit(train.X, train.y)
-    t0 = time.perf_counter()
-    ref_cand = reference.candidates(test.X)
-    amb_test = ref_cand.sum(axis=1) > 1
-    amb_sets = _ambiguous_sets(reference.classes_, ref_cand[amb_test])
-    n_amb_eps = len(np.unique(test.episode[amb_test]))
-    meaningful = amb_test.sum() >= MIN_AMBIGUOUS and n_amb_eps >= MIN_AMBIGUOUS_EPISODES
-    if not meaningful:
-        warnings.warn(f"only {int(amb_test.sum())} ambiguous test samples from {n_amb_eps} episodes (fewer than "
-                      f"{MIN_AMBIGUOUS} from {MIN_AMBIGUOUS_EPISODES}): ambiguity-resolution accuracy is not "
-                      "meaningful", stacklevel=2)
-    ood_rows = amb_ood = None
-    if ood_ds is not None:
-        ood_rows = scored_rows(ood_ds.frame, task)
-        if not len(ood_rows):
-            raise ContactBenchError(f"dataset {ood_ds.path}: no row to score (none has a state of the training task)")
-        amb_ood = reference.candidates(ood_rows.X).sum(axis=1) > 1
-    log(f"rows: train {len(train)}, val {len(val)}, test {len(test)} ({int(amb_test.sum())} ambiguous from "
-        f"{n_amb_eps} episodes){'' if ood_rows is None else f', ood {len(ood_rows)}'} "
-        f"[{time.perf_counter() - t0:.1f} s]")
-
-    results: dict = {"dataset": str(ds.path), "content_hash": ds.content_hash, "task": task.name,
-                     "task_sha256": task.sha256, "task_digest": task.digest, "version": __version__, "settings": settings.as_params(),
-                     "rows": {s: len(p) for s, p in parts.items()}, "ambiguous_count": int(amb_test.sum()),
-                     "ambiguous_episodes": n_amb_eps, "ambiguity_meaningful": bool(meaningful),
-                     "unseen_test_states": missing, "methods": {},
-                     "ood": None if ood_ds is None else {"dataset": str(ood_ds.path), "content_hash": ood_ds.content_hash,
-                                                         "rows": len(ood_rows), "deviations": ood_ds.meta["deviations"]}}
-    models_dir = stage / "models"
+    setup = _Setup.of(ds, ood_ds, log)
+    results = setup.results(ds, ood_ds, settings)
     for method in chosen:
-        t0 = time.perf_counter()
-        model = method.build(task, settings)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", category=UserWarning)
-            model.fit(train.X, train.y, **_fit_kwargs(method, train, val))
-        train_seconds = time.perf_counter() - t0
-        m, pred, proba = _score(model, method, test, amb_test, states, settings.seed, n_boot)
-        m.update(_left_out(test))
-        m["train_seconds"] = train_seconds
-        m["latency_single_us"] = _single_latency(model, method, test.X[0])
-        params = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
-                  for k, v in _flat_params(model).items()}
-        params.update(_fitted_facts(model))
-        entry = {"kind": method.kind, "description": method.description, "metrics": m, "params": params,
-                 "recall": _recall(test.y, pred, states), "confusion_labels": _labels(test.y, pred, states)}
-        entry["confusion"] = _confusion(test.y, pred, entry["confusion_labels"])
-        entry["pair_accuracy"] = _pair_accuracy(amb_sets, test.y[amb_test], pred[amb_test])
-        if ood_rows is not None:
-            om, _, _ = _score(model, method, ood_rows, amb_ood, states, settings.seed, n_boot)
-            om.update(_left_out(ood_rows))
-            entry["metrics"].update({f"ood_{k}": v for k, v in om.items()})
-        entry["model"] = str(save_model(model, models_dir / method.name).relative_to(stage))
-        results["methods"][method.name] = entry
+        results.methods[method.name] = _run_method(method, setup, settings, n_boot, stage)
+        m = results.methods[method.name].metrics
         log(f"{method.name:<16} accuracy {m['accuracy']:.3f}  ambiguity-resolution "
-            f"{m['ambiguity_resolution_accuracy']:.3f}  train {train_seconds:6.1f} s")
-
-    results["efficiency"] = _efficiency(chosen, efficiency, efficiency_methods, task, settings, train, val, test,
-                                        amb_test, results, log)
-    (stage / "results.json").write_text(json.dumps(results, indent=1, default=_json_default))
+            f"{m['ambiguity_resolution_accuracy']:.3f}  train {m['train_seconds']:6.1f} s")
+    results.efficiency = _efficiency(chosen, efficiency, efficiency_methods, setup, settings, results, log)
+    results.write(stage / "results.json")
     write_report(stage, results)
     # the finished folder replaces the old one in one step, so nothing half-written looks complete
     if out.exists():
@@ -254,36 +193,130 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     return comparison
 
 
-def _efficiency(chosen, points, which, task, settings, train, val, test, amb_test, results, log) -> dict:
+@dataclass
+class _Setup:
+    """The rows every method sees, and the reference analytic classifier's ambiguity."""
+
+    task: Task
+    train: ScoredRows
+    val: ScoredRows
+    test: ScoredRows
+    ambiguous: np.ndarray                 # (n_test,) bool: several reference candidates
+    ambiguous_sets: dict                  # the most frequent candidate sets -> row masks
+    ambiguous_episodes: int
+    meaningful: bool
+    unseen: list
+    ood: ScoredRows | None = None
+    ood_ambiguous: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, ds, ood_ds, log) -> "_Setup":
+        task = ds.task
+        parts = {s: scored_rows(ds.rows(s), task) for s in ("train", "val", "test")}
+        for s in ("train", "test"):
+            if not len(parts[s]):
+                raise ContactBenchError(f"dataset {ds.path}: the {s!r} split has no rows to "
+                                        f"{'train' if s == 'train' else 'score'} (every row is other, outside, "
+                                        "or the split is empty); generate more episodes")
+        train, val, test = parts["train"], parts["val"], parts["test"]
+        missing = sorted(set(test.y) - set(train.y))
+        if missing:
+            warnings.warn(f"states in the test split never seen in training: {', '.join(missing)}", stacklevel=3)
+        reference = AnalyticClassifier(task).fit(train.X, train.y)
+        t0 = time.perf_counter()
+        ref_cand = reference.candidates(test.X)
+        amb = ref_cand.sum(axis=1) > 1
+        n_eps = len(np.unique(test.episode[amb]))
+        meaningful = amb.sum() >= MIN_AMBIGUOUS and n_eps >= MIN_AMBIGUOUS_EPISODES
+        if not meaningful:
+            warnings.warn(f"only {int(amb.sum())} ambiguous test samples from {n_eps} episodes (fewer than "
+                          f"{MIN_AMBIGUOUS} from {MIN_AMBIGUOUS_EPISODES}): ambiguity-resolution accuracy is not "
+                          "meaningful", stacklevel=3)
+        setup = cls(task, train, val, test, amb, _ambiguous_sets(reference.classes_, ref_cand[amb]), n_eps,
+                    bool(meaningful), missing)
+        if ood_ds is not None:
+            setup.ood = scored_rows(ood_ds.frame, task)
+            if not len(setup.ood):
+                raise ContactBenchError(f"dataset {ood_ds.path}: no row to score (none has a state of the "
+                                        "training task)")
+            setup.ood_ambiguous = reference.candidates(setup.ood.X).sum(axis=1) > 1
+        log(f"rows: train {len(train)}, val {len(val)}, test {len(test)} ({int(amb.sum())} ambiguous from "
+            f"{n_eps} episodes){'' if setup.ood is None else f', ood {len(setup.ood)}'} "
+            f"[{time.perf_counter() - t0:.1f} s]")
+        return setup
+
+    def results(self, ds, ood_ds, settings: Settings) -> ComparisonResults:
+        """The run's facts, with no method scored yet."""
+        return ComparisonResults(
+            dataset=str(ds.path), content_hash=ds.content_hash, task=self.task.name, task_sha256=self.task.sha256,
+            task_digest=self.task.digest, version=__version__, settings=settings.as_params(),
+            rows={"train": len(self.train), "val": len(self.val), "test": len(self.test)},
+            ambiguous_count=int(self.ambiguous.sum()), ambiguous_episodes=self.ambiguous_episodes,
+            ambiguity_meaningful=self.meaningful, unseen_test_states=self.unseen,
+            ood=None if ood_ds is None else {"dataset": str(ood_ds.path), "content_hash": ood_ds.content_hash,
+                                             "rows": len(self.ood), "deviations": ood_ds.meta["deviations"]})
+
+
+def _run_method(method: Method, setup: _Setup, settings: Settings, n_boot: int, stage: Path) -> MethodResult:
+    """Fit one method on the training rows and score it on the test rows (and the OOD rows)."""
+    states, test = setup.task.state_order, setup.test
+    t0 = time.perf_counter()
+    model = method.build(setup.task, settings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=UserWarning)
+        model.fit(setup.train.X, setup.train.y, **_fit_kwargs(method, setup.train, setup.val))
+    train_seconds = time.perf_counter() - t0
+    m, pred, _ = _score(model, method, test, setup.ambiguous, states, settings.seed, n_boot)
+    m.update(_left_out(test))
+    m["train_seconds"] = train_seconds
+    m["latency_single_us"] = _single_latency(model, method, test.X[0])
+    params = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
+              for k, v in _flat_params(model).items()}
+    params.update(_fitted_facts(model))
+    labels = _labels(test.y, pred, states)
+    if setup.ood is not None:
+        om, _, _ = _score(model, method, setup.ood, setup.ood_ambiguous, states, settings.seed, n_boot)
+        om.update(_left_out(setup.ood))
+        m.update({f"ood_{k}": v for k, v in om.items()})
+    return MethodResult(
+        method.name, method.kind, method.description, metrics=m, params=params,
+        recall=per_state_recall(test.y, pred, states), confusion_labels=labels,
+        confusion=confusion(test.y, pred, labels).tolist(),
+        pair_accuracy=_pair_accuracy(setup.ambiguous_sets, test.y[setup.ambiguous], pred[setup.ambiguous]),
+        model=str(save_model(model, stage / "models" / method.name).relative_to(stage)))
+
+
+def _efficiency(chosen, points, which, setup: _Setup, settings, results: ComparisonResults, log) -> EfficiencyCurve:
     """Accuracy and ambiguity-resolution accuracy against the number of training episodes."""
     if not points:
-        return {}
+        return EfficiencyCurve()
     names = [m.name for m in chosen if m.kind != "analytic"] if which is None else list(which)
+    train, test, amb = setup.train, setup.test, setup.ambiguous
     n_eps = len(np.unique(train.episode))
     subsets = [_subset_episodes(train, share, settings.seed) for share in points]
-    curve: dict = {"points": [int(len(np.unique(sub.episode))) for sub in subsets], "methods": {}}
+    curve = EfficiencyCurve([int(len(np.unique(sub.episode))) for sub in subsets])
     for method in chosen:
-        m = results["methods"][method.name]["metrics"]
+        m = results.methods[method.name].metrics
         if method.analytic or method.name not in names:
-            curve["methods"][method.name] = {"flat": True, "accuracy": m["accuracy"],
-                                             "ambiguity_resolution_accuracy": m["ambiguity_resolution_accuracy"]}
+            curve.methods[method.name] = {"flat": True, "accuracy": m["accuracy"],
+                                          "ambiguity_resolution_accuracy": m["ambiguity_resolution_accuracy"]}
             continue
         accs, aras = [], []
-        for sub, k in zip(subsets, curve["points"]):
+        for sub, k in zip(subsets, curve.points):
             if k >= n_eps:  # all the episodes: the full run's numbers
                 accs.append(m["accuracy"])
                 aras.append(m["ambiguity_resolution_accuracy"])
                 continue
-            model = method.build(task, settings)
+            model = method.build(setup.task, settings)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                model.fit(sub.X, sub.y, **_fit_kwargs(method, sub, val))
+                model.fit(sub.X, sub.y, **_fit_kwargs(method, sub, setup.val))
             pred, _, _ = _predict(model, method, test)
             right = pred == test.y
             accs.append(float(right.mean()))
-            aras.append(float(right[amb_test].mean()) if amb_test.any() else float("nan"))
-        curve["methods"][method.name] = {"flat": False, "accuracy": accs, "ambiguity_resolution_accuracy": aras}
-        log(f"data efficiency {method.name:<16} " + ", ".join(f"{k} ep: {a:.3f}" for k, a in zip(curve["points"], accs)))
+            aras.append(float(right[amb].mean()) if amb.any() else float("nan"))
+        curve.methods[method.name] = {"flat": False, "accuracy": accs, "ambiguity_resolution_accuracy": aras}
+        log(f"data efficiency {method.name:<16} " + ", ".join(f"{k} ep: {a:.3f}" for k, a in zip(curve.points, accs)))
     return curve
 
 
@@ -309,17 +342,9 @@ def _fitted_facts(model) -> dict:
     return facts
 
 
-def _recall(y, pred, states) -> dict:
-    return per_state_recall(y, pred, states)
-
-
 def _labels(y, pred, states) -> list[str]:
     present = set(y) | set(pred)
     return [s for s in states if s in present]
-
-
-def _confusion(y, pred, labels) -> list[list[int]]:
-    return confusion(y, pred, labels).tolist()
 
 
 def _ambiguous_sets(classes, cand: np.ndarray, top: int = 8) -> dict[str, np.ndarray]:
@@ -341,13 +366,3 @@ def _left_out(rows: ScoredRows) -> dict[str, float]:
     """Shares of a split's rows that take no part: labelled ``other``, or sensed outside."""
     return {"other_fraction": rows.n_other / max(rows.n_total, 1),
             "outside_fraction": rows.n_outside / max(rows.n_total, 1)}
-
-
-def _json_default(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)

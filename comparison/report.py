@@ -1,7 +1,8 @@
 """The comparison's report: ``report.md``, its figures, and the terminal table.
 
-Everything is drawn from ``results.json`` (what :func:`contactbench.comparison.compare.compare`
-measured), so the report's numbers are the logged ones.
+Everything is drawn from the :class:`~contactbench.comparison.results.ComparisonResults` that
+:func:`contactbench.comparison.compare.compare` measured (``results.json``), so the report's
+numbers are the logged ones.
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+
+from contactbench.comparison.results import ComparisonResults
 
 __all__ = ["write_report", "terminal_table", "TABLE_METRICS"]
 
@@ -27,37 +30,37 @@ def _interval(m: dict, key: str) -> str:
     return f"{_fmt(m.get(key))} [{_fmt(m.get(key + '_lo'))}, {_fmt(m.get(key + '_hi'))}]"
 
 
-def terminal_table(results: dict) -> str:
+def terminal_table(results: ComparisonResults) -> str:
     """The method × metric table printed at the end of a comparison."""
     head = f"{'method':<17}{'accuracy [95% CI]':>26}{'ambiguity-res. [95% CI]':>27}{'contact':>9}{'F1':>7}" \
            f"{'ECE':>7}{'train s':>9}{'µs/sample':>11}"
-    if any("ood_accuracy" in e["metrics"] for e in results["methods"].values()):
+    if any("ood_accuracy" in e.metrics for e in results.methods.values()):
         head += f"{'ood acc':>9}{'ood amb':>9}"
     lines = [head, "-" * len(head)]
-    for name, e in results["methods"].items():
-        m = e["metrics"]
+    for name, e in results.methods.items():
+        m = e.metrics
         row = (f"{name:<17}{_interval(m, 'accuracy'):>26}{_interval(m, 'ambiguity_resolution_accuracy'):>27}"
                f"{_fmt(m['contact_accuracy']):>9}{_fmt(m['macro_f1']):>7}{_fmt(m['ece']):>7}"
                f"{_fmt(m['train_seconds'], 1):>9}{_fmt(m['latency_us'], 1):>11}")
         if "ood_accuracy" in m:
             row += f"{_fmt(m['ood_accuracy']):>9}{_fmt(m['ood_ambiguity_resolution_accuracy']):>9}"
         lines.append(row)
-    note = "" if results["ambiguity_meaningful"] else "  (fewer than 500 ambiguous samples from 10 episodes: not meaningful)"
-    lines.append(f"ambiguous test samples: {results['ambiguous_count']} from {results['ambiguous_episodes']} episodes{note}")
+    note = "" if results.ambiguity_meaningful else "  (fewer than 500 ambiguous samples from 10 episodes: not meaningful)"
+    lines.append(f"ambiguous test samples: {results.ambiguous_count} from {results.ambiguous_episodes} episodes{note}")
     return "\n".join(lines)
 
 
-def _bars(out: Path, results: dict) -> str:
+def _bars(out: Path, results: ComparisonResults) -> str:
     import matplotlib.pyplot as plt
 
-    names = list(results["methods"])
+    names = list(results.methods)
     fig, ax = plt.subplots(figsize=(max(8, 0.7 * len(names) + 3), 4.5))
     x = np.arange(len(names))
     for k, (key, label) in enumerate((("accuracy", "accuracy"),
                                       ("ambiguity_resolution_accuracy", "ambiguity-resolution accuracy"))):
-        vals = np.array([results["methods"][n]["metrics"][key] for n in names], dtype=float)
-        lo = np.array([results["methods"][n]["metrics"][key + "_lo"] for n in names], dtype=float)
-        hi = np.array([results["methods"][n]["metrics"][key + "_hi"] for n in names], dtype=float)
+        vals = np.array([results.methods[n].metrics[key] for n in names], dtype=float)
+        lo = np.array([results.methods[n].metrics[key + "_lo"] for n in names], dtype=float)
+        hi = np.array([results.methods[n].metrics[key + "_hi"] for n in names], dtype=float)
         err = np.nan_to_num(np.stack([vals - lo, hi - vals]), nan=0.0)
         ax.bar(x + (k - 0.5) * 0.38, vals, 0.38, yerr=err, capsize=2, label=label)
     ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
@@ -72,13 +75,13 @@ def _bars(out: Path, results: dict) -> str:
     return "accuracy.png"
 
 
-def _confusions(out: Path, results: dict) -> list[str]:
+def _confusions(out: Path, results: ComparisonResults) -> list[str]:
     import matplotlib.pyplot as plt
 
     files = []
-    for name, e in results["methods"].items():
-        labels = e["confusion_labels"]
-        c = np.array(e["confusion"], dtype=float)
+    for name, e in results.methods.items():
+        labels = e.confusion_labels
+        c = np.array(e.confusion, dtype=float)
         rows = c.sum(axis=1, keepdims=True)
         share = np.divide(c, rows, out=np.zeros_like(c), where=rows > 0)
         n = len(labels)
@@ -98,17 +101,17 @@ def _confusions(out: Path, results: dict) -> list[str]:
     return files
 
 
-def _efficiency(out: Path, results: dict) -> str | None:
+def _efficiency(out: Path, results: ComparisonResults) -> str | None:
     import matplotlib.pyplot as plt
 
-    curve = results.get("efficiency") or {}
+    curve = results.efficiency
     if not curve:
         return None
-    pts = curve["points"]
+    pts = curve.points
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
     for ax, key, title in ((axes[0], "accuracy", "accuracy"),
                            (axes[1], "ambiguity_resolution_accuracy", "ambiguity-resolution accuracy")):
-        for i, (name, c) in enumerate(curve["methods"].items()):
+        for i, (name, c) in enumerate(curve.methods.items()):
             col = f"C{i % 10}"
             if c["flat"]:
                 ax.axhline(c[key], color=col, ls="--", lw=1, label=f"{name} (no training)")
@@ -129,7 +132,7 @@ def _efficiency(out: Path, results: dict) -> str | None:
     return "efficiency.png"
 
 
-def write_report(out: Path, results: dict) -> Path:
+def write_report(out: Path, results: ComparisonResults) -> Path:
     """Write ``out/report.md`` and its PNGs from ``results``; returns the report's path."""
     import matplotlib
 
@@ -138,30 +141,30 @@ def write_report(out: Path, results: dict) -> Path:
     bars = _bars(out, results)
     confusions = _confusions(out, results)
     eff = _efficiency(out, results)
-    methods = results["methods"]
-    lines = [f"# contactbench comparison: {results['task']}", "",
-             f"Dataset `{results['dataset']}` (content_hash `{results['content_hash'][:16]}…`), "
-             f"contactbench {results['version']}. Rows: train {results['rows']['train']}, "
-             f"val {results['rows']['val']}, test {results['rows']['test']} (other and outside rows neither train "
+    methods = results.methods
+    lines = [f"# contactbench comparison: {results.task}", "",
+             f"Dataset `{results.dataset}` (content_hash `{results.content_hash[:16]}…`), "
+             f"contactbench {results.version}. Rows: train {results.rows['train']}, "
+             f"val {results.rows['val']}, test {results.rows['test']} (other and outside rows neither train "
              "nor score)."]
-    if results.get("ood"):
-        o = results["ood"]
+    if results.ood:
+        o = results.ood
         lines.append(f"Out-of-distribution: `{o['dataset']}` ({o['rows']} rows, deviations {o['deviations']}), "
                      "scored with the same fitted models (`ood_` metrics).")
-    note = "" if results["ambiguity_meaningful"] else \
+    note = "" if results.ambiguity_meaningful else \
         " **Fewer than 500 ambiguous samples from 10 episodes: the ambiguity-resolution figures are not meaningful.**"
     lines += [f"Ambiguous test samples (the default analytic classifier has more than one candidate): "
-              f"{results['ambiguous_count']} from {results['ambiguous_episodes']} episodes.{note}"]
-    if results.get("unseen_test_states"):
-        lines.append(f"States in the test split never seen in training: {', '.join(results['unseen_test_states'])}.")
+              f"{results.ambiguous_count} from {results.ambiguous_episodes} episodes.{note}"]
+    if results.unseen_test_states:
+        lines.append(f"States in the test split never seen in training: {', '.join(results.unseen_test_states)}.")
     lines += ["", "## Methods and metrics (test split, 95 % bootstrap intervals over episodes)", ""]
     cols = ["method", "accuracy", "ambiguity-resolution accuracy", "contact accuracy", "macro F1", "ECE",
             "other", "outside", "train s", "µs/sample", "µs single"]
-    if any("ood_accuracy" in e["metrics"] for e in methods.values()):
+    if any("ood_accuracy" in e.metrics for e in methods.values()):
         cols += ["ood accuracy", "ood ambiguity-res."]
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for name, e in methods.items():
-        m = e["metrics"]
+        m = e.metrics
         row = [f"`{name}`", _interval(m, "accuracy"), _interval(m, "ambiguity_resolution_accuracy"),
                _fmt(m["contact_accuracy"]), _fmt(m["macro_f1"]), _fmt(m["ece"]), _fmt(m["other_fraction"], 4),
                _fmt(m["outside_fraction"], 4), _fmt(m["train_seconds"], 1), _fmt(m["latency_us"], 1),
@@ -170,37 +173,37 @@ def write_report(out: Path, results: dict) -> Path:
             row += [_interval(m, "ood_accuracy") if "ood_accuracy" in m else "–",
                     _interval(m, "ood_ambiguity_resolution_accuracy") if "ood_accuracy" in m else "–"]
         lines.append("| " + " | ".join(row) + " |")
-    analytic = {n: e for n, e in methods.items() if e["kind"] == "analytic"}
+    analytic = {n: e for n, e in methods.items() if e.kind == "analytic"}
     if analytic:
         lines += ["", "## The analytic methods' candidate sets (test split)", "",
                   "| method | soundness | unique rate | mean candidates | empty rate |", "|---|---|---|---|---|"]
         for n, e in analytic.items():
-            m = e["metrics"]
+            m = e.metrics
             lines.append(f"| `{n}` | {_fmt(m.get('soundness'), 4)} | {_fmt(m.get('unique_rate'))} | "
                          f"{_fmt(m.get('mean_candidates'), 2)} | {_fmt(m.get('empty_rate'), 4)} |")
     lines += ["", f"![accuracy]({bars})", ""]
     first = next(iter(methods.values()))
-    if first["pair_accuracy"]:
+    if first.pair_accuracy:
         lines += ["## Where the ambiguity lies", "",
                   "The most frequent candidate sets of the default analytic classifier on the ambiguous test "
                   "samples, and each method's accuracy on them:", ""]
-        sets = list(first["pair_accuracy"])
+        sets = list(first.pair_accuracy)
         lines += ["| candidate set | samples | best | " + " | ".join(f"`{n}`" for n in methods) + " |",
                   "|---|---|---|" + "---|" * len(methods)]
         for s in sets:
-            count = first["pair_accuracy"][s]["count"]
-            accs = [_fmt(methods[n]["pair_accuracy"].get(s, {}).get("accuracy")) for n in methods]
-            best = max(methods, key=lambda n: methods[n]["pair_accuracy"].get(s, {}).get("accuracy", -1.0))
+            count = first.pair_accuracy[s]["count"]
+            accs = [_fmt(methods[n].pair_accuracy.get(s, {}).get("accuracy")) for n in methods]
+            best = max(methods, key=lambda n: methods[n].pair_accuracy.get(s, {}).get("accuracy", -1.0))
             lines.append(f"| {s.replace('|', ', ')} | {count} | `{best}` | " + " | ".join(accs) + " |")
         lines.append("")
     if eff:
-        lines += ["## Data efficiency", "", f"Training episodes: {results['efficiency']['points']}; "
+        lines += ["## Data efficiency", "", f"Training episodes: {results.efficiency.points}; "
                   "the analytic methods need no training (dashed).", "", f"![efficiency]({eff})", ""]
     lines += ["## Per-state recall (test split)", ""]
-    states = [s for s in next(iter(methods.values()))["confusion_labels"]]
+    states = list(first.confusion_labels)
     lines += ["| state | " + " | ".join(f"`{n}`" for n in methods) + " |", "|---|" + "---|" * len(methods)]
     for s in states:
-        lines.append(f"| {s} | " + " | ".join(_fmt(methods[n]["recall"].get(s)) for n in methods) + " |")
+        lines.append(f"| {s} | " + " | ".join(_fmt(methods[n].recall.get(s)) for n in methods) + " |")
     lines += ["", "## Confusion matrices", ""] + [f"![{f}]({f})" for f in confusions] + [""]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

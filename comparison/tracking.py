@@ -132,27 +132,26 @@ def _log(comparison, ds, store: Store, log) -> None:
         log_params({"content_hash": ds.content_hash, "task": ds.task.name, "task_digest": ds.task.digest,
                            "split": "train/val/test by episode (dataset)", "dataset_seed": ds.meta["seed"],
                            "episodes": ds.meta["episodes"], "deviations": ds.meta["deviations"],
-                           "version": res["version"], "methods": ",".join(res["methods"]),
-                           **{f"settings.{k}": v for k, v in res["settings"].items()}})
-        if res["ood"]:
-            log_params({"ood_content_hash": res["ood"]["content_hash"],
-                               "ood_deviations": res["ood"]["deviations"]})
+                    "version": res.version, "methods": ",".join(res.methods),
+                    **{f"settings.{k}": v for k, v in res.settings.items()}})
+        if res.ood:
+            log_params({"ood_content_hash": res.ood["content_hash"], "ood_deviations": res.ood["deviations"]})
         mlflow.log_input(dataset, context="training")
-        mlflow.log_metrics({"ambiguous_count": res["ambiguous_count"], "ambiguous_episodes": res["ambiguous_episodes"]})
+        mlflow.log_metrics({"ambiguous_count": res.ambiguous_count, "ambiguous_episodes": res.ambiguous_episodes})
         for f in sorted(out.iterdir()):
             if f.is_file():
                 mlflow.log_artifact(str(f), artifact_path="report")
-        for name, entry in res["methods"].items():
+        for name, entry in res.methods.items():
             with mlflow.start_run(run_name=name, nested=True) as child:
-                log_params({"method": name, "kind": entry["kind"], **entry["params"]})
-                mlflow.log_metrics({k: float(v) for k, v in entry["metrics"].items() if np.isfinite(v)})
-                mlflow.log_dict({"recall": entry["recall"], "labels": entry["confusion_labels"],
-                                 "confusion": entry["confusion"], "pair_accuracy": entry["pair_accuracy"]},
+                log_params({"method": name, "kind": entry.kind, **entry.params})
+                mlflow.log_metrics({k: float(v) for k, v in entry.metrics.items() if np.isfinite(v)})
+                mlflow.log_dict({"recall": entry.recall, "labels": entry.confusion_labels,
+                                 "confusion": entry.confusion, "pair_accuracy": entry.pair_accuracy},
                                 "per_state.json")
                 figure = out / f"confusion-{name}.png"
                 if figure.exists():
                     mlflow.log_artifact(str(figure), artifact_path="figures")
-                model_path = out / entry["model"]
+                model_path = out / entry.model
                 if model_path.is_dir():
                     mlflow.log_artifacts(str(model_path), artifact_path="model")
                 else:

@@ -200,12 +200,7 @@ def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0
         n = task.block.normals[c.edge_index]
         v = task.peg.vertices[c.vertex_index]
         for phi_s in phis:
-            # k(ψ, δ) = R(ψ)[g + R(ga + δ) v]; maximise (-R(-phi_s) n)·k
-            P, D = np.meshgrid(psi, dl, indexing="ij")
-            k = rotate(P, g + rotate(ga + D, v))
-            score = k @ rotate(-phi_s, -n)
-            i = np.unravel_index(np.argmax(score), score.shape)
-            ps, ds = P[i], D[i]
+            ps, ds = _farthest_angles(g, ga, v, rotate(-phi_s, -n), psi, dl)
             phi_a = phi_s + ps
             block = task.block.vertices.copy()
             block[[c.edge_index, (c.edge_index + 1) % nb]] += rB * n
@@ -228,6 +223,16 @@ def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0
         out.extend(X2.tolist())
         names.extend(names2)
     return np.array(out), names
+
+
+def _farthest_angles(g, ga, v, direction, psi, dl) -> tuple[float, float]:
+    """The robot-angle error ψ and grasp-angle error δ (from the grids ``psi``, ``dl``) that
+    carry the peg point ``v`` (peg frame) farthest along ``direction`` (gripper frame):
+    ``argmax over (ψ, δ) of R(ψ)[g + R(ga + δ) v] · direction``."""
+    P, D = np.meshgrid(psi, dl, indexing="ij")
+    k = rotate(P, g + rotate(ga + D, v))
+    i = np.unravel_index(np.argmax(k @ direction), P.shape)
+    return P[i], D[i]
 
 
 def _type2_config_worst_cases(task, *, inward, phis, psi, dl, along):
@@ -259,10 +264,7 @@ def _type2_config_worst_cases(task, *, inward, phis, psi, dl, along):
             n_g = rotate(-phi_s, N)
             for s in along:
                 p = (1 - s) * u1 + s * u2
-                P, D = np.meshgrid(psi, dl, indexing="ij")
-                k = rotate(P, g + rotate(ga + D, p))
-                i = np.unravel_index(np.argmin(k @ n_g), P.shape)
-                ps, ds = P[i], D[i]
+                ps, ds = _farthest_angles(g, ga, p, -n_g, psi, dl)
                 phi_a, ga_a = phi_s + ps, ga + ds
                 block = task.block.vertices.copy()
                 block[c.vertex_index] = w + rB * N

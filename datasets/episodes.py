@@ -39,6 +39,7 @@ from contactbench.task import Task
 from contactbench.datasets.cell import TIME_STEP, Cell, wrist_wrench
 from contactbench.datasets.deviations import Deviations, draw_deviations
 from contactbench.datasets.labels import Labeller, contact_wrench
+from contactbench.datasets.store import COLUMNS
 
 __all__ = ["Segment", "Script", "draw_script", "run_episode", "EPISODE_COLUMNS", "KIND_WEIGHTS",
            "WORKSPACE_MARGIN"]
@@ -50,9 +51,7 @@ TURN = (0.15, 0.4)                       # rad/s: commanded rotation speeds
 CLEARANCE = (0.004, 0.02)                # m: the peg's start height above the block's top
 WORKSPACE_MARGIN = np.array([0.002, 0.002, np.radians(1.0)])  # beyond the robot's error
 
-EPISODE_COLUMNS = ("episode", "step", "time", "x", "y", "phi", "fx", "fy", "tau",
-                   "true_x", "true_y", "true_phi", "true_fx", "true_fy", "true_tau",
-                   "wrist_fx", "wrist_fy", "wrist_tau", "contacts", "state", "cmd_vx", "cmd_vy", "cmd_w")
+EPISODE_COLUMNS = tuple(c for c in COLUMNS if c != "split")   # the split is the generator's to assign
 
 
 @dataclass(frozen=True)

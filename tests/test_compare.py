@@ -14,6 +14,8 @@ from contactbench.comparison.compare import ANALYTIC_METRICS, METRIC_NAMES, comp
 from contactbench.datasets import DatasetError, generate
 from contactbench.errors import ContactBenchError
 from contactbench.comparison.methods import DEFAULT_METHODS, METHODS, Settings
+from contactbench.comparison.report import terminal_table
+from contactbench.comparison.results import ComparisonResults
 
 TINY = Settings(svm_max_train=600, hgb_max_iter=30, mlp_hidden=(32,), mlp_epochs=10, gru_window=4, gru_hidden=16,
                 gru_epochs=4)
@@ -39,9 +41,9 @@ def test_one_parent_run_with_a_nested_run_per_method(run):
     c, uri = run
     client = MlflowClient(tracking_uri=uri)
     parent = client.get_run(c.parent_run_id)
-    assert parent.data.params["content_hash"] == c.results["content_hash"]
+    assert parent.data.params["content_hash"] == c.results.content_hash
     inputs = parent.inputs.dataset_inputs
-    assert len(inputs) == 1 and inputs[0].dataset.digest == c.results["content_hash"][:36]
+    assert len(inputs) == 1 and inputs[0].dataset.digest == c.results.content_hash[:36]
     children = client.search_runs([parent.info.experiment_id],
                                   filter_string=f"tags.mlflow.parentRunId = '{c.parent_run_id}'")
     assert sorted(r.data.tags["mlflow.runName"] for r in children) == sorted(DEFAULT_METHODS)
@@ -53,7 +55,7 @@ def test_one_parent_run_with_a_nested_run_per_method(run):
         assert expected <= set(r.data.metrics), (name, expected - set(r.data.metrics))
         # the report's numbers are the logged ones
         logged = r.data.metrics
-        mine = c.results["methods"][name]["metrics"]
+        mine = c.results.methods[name].metrics
         for k, v in mine.items():
             if np.isfinite(v):
                 assert logged[k] == pytest.approx(v, rel=1e-12, abs=1e-12), (name, k)
@@ -76,6 +78,14 @@ def test_report_and_results_agree(run):
     assert eff["methods"]["analytic"]["flat"] and len(eff["methods"]["mlp"]["accuracy"]) == 2
 
 
+def test_results_json_reads_back_as_the_typed_results(run):
+    c, _ = run
+    back = ComparisonResults.read(c.out / "results.json")
+    assert json.dumps(back.to_dict(), sort_keys=True) == json.dumps(c.results.to_dict(), sort_keys=True)
+    assert list(back.methods) == list(c.results.methods) and back.efficiency.points == c.results.efficiency.points
+    assert terminal_table(back) == terminal_table(c.results)
+
+
 def test_every_method_scored_the_test_split(run, tiny_splits, tiny_dataset):
     """Counted from the dataset, not from the comparison's own bookkeeping: each method's
     confusion rows are the test split's true-state counts, and its ambiguous rows are those
@@ -85,11 +95,11 @@ def test_every_method_scored_the_test_split(run, tiny_splits, tiny_dataset):
     truth = dict(zip(*np.unique(y, return_counts=True)))
     Xt, yt, _ = tiny_splits["train"]
     ambiguous = int((AnalyticClassifier(tiny_dataset.task).fit(Xt, yt).candidates(X).sum(axis=1) > 1).sum())
-    assert c.results["rows"]["test"] == len(y)
-    for name, e in c.results["methods"].items():
-        rows = dict(zip(e["confusion_labels"], np.asarray(e["confusion"]).sum(axis=1)))
+    assert c.results.rows["test"] == len(y)
+    for name, e in c.results.methods.items():
+        rows = dict(zip(e.confusion_labels, np.asarray(e.confusion).sum(axis=1)))
         assert {s: n for s, n in rows.items() if n} == truth, name
-        assert e["metrics"]["ambiguous_count"] == ambiguous, name
+        assert e.metrics["ambiguous_count"] == ambiguous, name
 
 
 def test_errors_are_clear(tiny_dataset, tmp_path, capsys):

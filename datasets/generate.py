@@ -40,7 +40,7 @@ from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Datase
 __all__ = ["generate", "GENERATOR_VERSION", "EPISODES_PER_SHARD", "SPLIT_FRACTIONS", "DEFAULT_RATE",
            "assign_splits", "transitions"]
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"   # 2: E0 is "no contact carries force" (labels.FORCE_THRESHOLD 1 µN, was 0.05 N)
 EPISODES_PER_SHARD = 25
 SPLIT_FRACTIONS = {"train": 0.7, "val": 0.15, "test": 0.15}
 DEFAULT_RATE = 50.0   # Hz

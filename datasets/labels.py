@@ -8,6 +8,19 @@ normal forces sum above ``FORCE_THRESHOLD``. A face on a face is its two vertex�
 contacts, sharing the face's points (PyBullet gives a flat peg one point mid-edge). The set
 of force-carrying contacts names the catalogue state; a set the catalogue lacks, a passive
 feature touched, or a force that no holding contact explains is ``other``.
+
+**Free space (E0) has one definition**: no contact carries force — the true contact wrench is
+zero. ``FORCE_THRESHOLD`` is therefore PyBullet's numerical zero (1 µN), not a sensing
+threshold: the sensor model (DESIGN.md §4) says a sensed wrench is the true one plus an error
+inside the sensor box, so a row is free space for the analytic E0 test (the sensed wrench in
+the box) exactly when its true wrench is zero, and the likelihood
+(:mod:`contactbench.analytic.likelihood`) gives E0 the noise's density. A real contact carrying
+less force than the sensor can tell from noise (its true wrench inside the sensor box: a
+*faint* contact, :func:`faint`) keeps the label of its contacts — the physical truth, and
+compatible with that state's DG — while the sensed wrench may also be compatible with E0; the
+comparison counts such rows apart. (Until generator version 2 the threshold was 0.05 N, and
+rows with up to 0.036 N and 0.0011 N·m of real contact wrench were labelled E0, which the
+analytic E0 test rejected when the torque exceeded the box.)
 """
 
 from __future__ import annotations
@@ -21,10 +34,10 @@ from contactbench.geometry import Geometry
 from contactbench.geometry import contact_features, peg_vertices_world, point_segment_distance, rotate
 from contactbench.task import Task
 
-__all__ = ["TOLERANCE", "FORCE_THRESHOLD", "OTHER", "UNEXPLAINED", "Labeller", "contact_wrench"]
+__all__ = ["TOLERANCE", "FORCE_THRESHOLD", "OTHER", "UNEXPLAINED", "Labeller", "contact_wrench", "faint"]
 
 TOLERANCE = 1.5e-4        # m: a vertex this close to an edge is on it (measured resting gap: 0.11 mm)
-FORCE_THRESHOLD = 0.05    # N: normal force a contact must carry to count
+FORCE_THRESHOLD = 1e-6    # N: PyBullet's numerical zero; any real normal force makes a contact
 NORMAL_AGREEMENT = 0.5    # cos 60°: a point's normal and a contact's force direction must agree this well
 OTHER = "other"
 UNEXPLAINED = "?"         # the contacts text of a force no holding contact explains
@@ -154,3 +167,26 @@ def contact_wrench(q: NDArray, position: NDArray, force: NDArray) -> NDArray[np.
     f = force.sum(axis=0)
     tau = float(np.sum(r[:, 0] * force[:, 1] - r[:, 1] * force[:, 0]))
     return np.r_[rotate(-q[2], f), tau]
+
+
+def faint(true_wrench: NDArray, task: Task) -> NDArray[np.bool_]:
+    """Which rows are a *faint* contact: force carried (not E0), but a true contact wrench
+    inside the sensor box, so that the force sensor cannot tell it from free space.
+
+    Parameters
+    ----------
+    true_wrench : ndarray of shape (N, 3)
+        The true contact wrench ``(fx, fy, tau)`` [N, N, N·m], gripper frame (the dataset's
+        ``true_fx, true_fy, true_tau``).
+    task : Task
+        Its ``bounds.sensor_force`` and ``bounds.sensor_torque`` are the box.
+
+    Returns
+    -------
+    ndarray of shape (N,), bool
+        True where the wrench is non-zero and inside the box (rows of E0 have a zero wrench).
+    """
+    w = np.abs(np.asarray(true_wrench, dtype=float))
+    box = np.array([task.bounds.sensor_force, task.bounds.sensor_force, task.bounds.sensor_torque])
+    return (w.max(axis=1) > 0) & np.all(w <= box, axis=1)
+

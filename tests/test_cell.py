@@ -95,8 +95,9 @@ def test_labeller_other_for_forces_nothing_explains_and_below_threshold(paper):
     far = pos + 0.02
     contacts, got = lab.label(w.pose, np.r_[pos, far], np.r_[nrm, nrm], np.r_[fn, fn])
     assert got == OTHER and contacts.endswith("?")
-    # a touch below the force threshold is no contact: free space
-    assert lab.label(w.pose, pos, nrm, fn * 0.01) == ("", "E0")
+    # free space is no force at all (PyBullet's numerical zero); a faint touch is a contact
+    assert lab.label(w.pose, pos, nrm, fn * 1e-7) == ("", "E0")
+    assert lab.label(w.pose, pos, nrm, fn * 0.01) == (",".join(sorted(state.contacts)), "E1")
 
 
 def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper):

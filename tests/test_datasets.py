@@ -181,13 +181,17 @@ def test_unknown_format_version_and_other_arguments_are_refused(tmp_path, small)
 
 
 def test_labels_agree_with_the_analytic_classifier(small, paper):
-    """At the paper's bounds, the labelled state is among the analytic candidates."""
+    """Drawn inside the bounds, every labelled state is among the analytic candidates: E0
+    included, since E0 means a zero true wrench (labels.py) and the noise stays in the box."""
     f = small.frame[small.frame["state"] != "other"]
     clf = AnalyticClassifier(paper)
     cand = clf.candidates(f[list(SENSED)].to_numpy())
     col = np.array([clf.states.index(s) for s in f["state"]])
-    share = cand[np.arange(len(f)), col].mean()
-    assert share >= 0.995, share   # measured on 200 episodes: 99.99 % (benchmarks/dataset_coverage.py)
+    missed = f[~cand[np.arange(len(f)), col]]
+    assert len(missed) == 0, missed[["episode", "step", "state", "fx", "fy", "tau"]]
+    e0 = f["state"] == "E0"
+    assert np.abs(f.loc[e0, ["true_fx", "true_fy", "true_tau"]].to_numpy()).max() <= 1e-5   # one definition of E0
+    assert (f["state"] == "E0").sum() > 100 and (~e0).sum() > 100
 
 
 def test_a_second_task_generates_too(tmp_path, chamfered):

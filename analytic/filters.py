@@ -1,8 +1,19 @@
 """History filters over the catalogue (DESIGN.md §5 "History"): causal, online, per episode.
 
-A filter wraps a classifier that gives, for each sample, *emissions* over the catalogue: an
-:class:`~contactbench.analytic.AnalyticClassifier` gives its candidate sets (1 for a
-candidate, 0 otherwise); any other classifier (a hybrid, say) its ``predict_proba``.
+A filter wraps a classifier that gives, for each sample, *emissions* over the catalogue,
+chosen by ``emission``:
+
+* ``"candidates"`` (the hard emissions of the first release, kept for continuity): an
+  :class:`~contactbench.analytic.AnalyticClassifier` gives its candidate sets (1 for a
+  candidate, 0 otherwise), a classifier with ``candidates`` (a hybrid) those too, and any
+  other classifier its ``predict_proba``;
+* ``"likelihood"``: the analytic classifier's candidates weighted by the observation model
+  ``p(w | state, q)`` of :mod:`~contactbench.analytic.likelihood` (sensor noise and a force
+  prior fitted on the training rows): free space is told from a faint contact, and a
+  sub-state from its superset (``analytic+bayes``);
+* ``"posterior"``: the classifier's ``predict_proba`` divided by the training label
+  frequencies — a scaled likelihood, as in hybrid HMM/ANN speech recognisers — masked by the
+  classifier's analytic candidates when it has them (``hybrid-mlp+hmm``).
 
 * ``keep``: the previous estimate while it is still a candidate (emission > 0), otherwise
   the classifier's own answer;
@@ -28,13 +39,16 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.utils.validation import check_is_fitted
 
 from contactbench.analytic.classifier import AnalyticClassifier
+from contactbench.analytic.likelihood import WrenchLikelihood
 from contactbench.params import Number, OneOf, check_params
 from contactbench.schema import check_sensed, episodes_of
 from contactbench.task import Task
 
-__all__ = ["HistoryFilter", "FilterStream", "FILTER_MODES", "transition_matrix"]
+__all__ = ["HistoryFilter", "FilterStream", "FILTER_MODES", "EMISSIONS", "transition_matrix"]
 
 FILTER_MODES = ("keep", "graph", "hmm")
+EMISSIONS = ("candidates", "likelihood", "posterior")
+PRIOR_FLOOR = 1e-3   # the smallest training frequency a posterior is divided by (unseen states)
 
 
 def transition_matrix(labels: NDArray[np.int64], episode: NDArray[np.int64], adjacency: NDArray[np.bool_],
@@ -84,6 +98,9 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
     task : Task, path, name or None — used when ``classifier`` is None, and for G-Nom
     smoothing : float, pseudo-counts on G-Nom arcs and the diagonal (hmm)
     floor : float, pseudo-counts on every other pair (hmm)
+    emission : {"candidates", "likelihood", "posterior"}, see the module docstring
+    classifier_history : bool, the classifier takes ``episode=`` in ``fit`` and ``predict_proba``
+        (a sequence model inside a hybrid)
 
     ``fit(X, y, episode)`` and ``predict(X, episode)`` take the episode of each row (rows of
     an episode contiguous, in time order); the estimate at a row uses that row and the rows
@@ -100,20 +117,25 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
     ['E1', 'E5', 'E1']
     """
 
-    _parameter_constraints = {"mode": OneOf(FILTER_MODES), "smoothing": Number(low=0), "floor": Number(low=0)}
+    _parameter_constraints = {"mode": OneOf(FILTER_MODES), "smoothing": Number(low=0), "floor": Number(low=0),
+                              "emission": OneOf(EMISSIONS), "classifier_history": OneOf((True, False))}
 
     def __init__(self, classifier=None, *, mode: str = "hmm", task=None, smoothing: float = 1.0,
-                 floor: float = 1e-3):
+                 floor: float = 1e-3, emission: str = "candidates", classifier_history: bool = False):
         self.classifier = classifier
         self.mode = mode
         self.task = task
         self.smoothing = smoothing
         self.floor = floor
+        self.emission = emission
+        self.classifier_history = classifier_history
 
     # --------------------------------------------------------------- fitting
     def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None, **fit_params) -> "HistoryFilter":
         check_params(self)
         base = self.classifier if self.classifier is not None else AnalyticClassifier(self.task)
+        if self.classifier_history:
+            fit_params = {**fit_params, "episode": episode}
         self.classifier_ = clone(base).fit(X, y, **fit_params)
         self.classes_ = np.asarray(self.classifier_.classes_, dtype=object)
         task = Task.load(self.task if self.task is not None else getattr(self.classifier_, "task", None))
@@ -126,18 +148,37 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         self.transitions_ = transition_matrix(labels, ep, self.adjacency_, float(self.smoothing), float(self.floor))
         counts = np.bincount(labels[labels >= 0], minlength=len(self.classes_)).astype(float) + 1e-6
         self.initial_ = counts / counts.sum()
+        self.likelihood_ = None
+        if self.emission == "likelihood":
+            if not isinstance(self.classifier_, AnalyticClassifier):
+                raise ValueError("emission='likelihood' needs an AnalyticClassifier (the observation model's cones)")
+            self.likelihood_ = WrenchLikelihood(self.classifier_.task, contact=self.classifier_.contact,
+                                                block=self.classifier_.block).fit(X, y)
         return self
 
     # ------------------------------------------------------------- emissions
-    def _emissions(self, X: NDArray) -> tuple[NDArray, NDArray]:
-        """``(E, P)``: emissions ``(N, S)`` and the classifier's own probabilities ``(N, S)``."""
-        if hasattr(self.classifier_, "proba_from_candidates"):   # the analytic classifier: one test
+    def _emissions(self, X: NDArray, episode: NDArray | None = None) -> tuple[NDArray, NDArray]:
+        """``(E, P)``: emissions ``(N, S)`` (up to a factor per row) and the classifier's own
+        probabilities ``(N, S)``."""
+        if isinstance(self.classifier_, AnalyticClassifier):   # one candidate test for both
             cand = self.classifier_.candidates(X)
-            return cand.astype(float), self.classifier_.proba_from_candidates(cand)
-        own = self.classifier_.predict_proba(X)
-        if hasattr(self.classifier_, "candidates"):
-            return self.classifier_.candidates(X).astype(float), own
-        return own, own
+            own = self.classifier_.proba_from_candidates(cand)
+            if self.emission == "likelihood":
+                ll = self.likelihood_.log_likelihood(X, cand)
+                top = ll.max(axis=1, keepdims=True)
+                return np.exp(ll - np.where(np.isfinite(top), top, 0.0)), own
+            return cand.astype(float), own
+        kw = {"episode": episode} if self.classifier_history else {}
+        own = self.classifier_.predict_proba(X, **kw)
+        return self._learned_emissions(X, own), own
+
+    def _learned_emissions(self, X: NDArray, own: NDArray) -> NDArray:
+        """The emissions of a classifier other than the analytic one, from its probabilities."""
+        cand = self.classifier_.candidates(X) if hasattr(self.classifier_, "candidates") else None
+        if self.emission == "posterior":
+            scaled = own / np.maximum(self.initial_, PRIOR_FLOOR)
+            return scaled if cand is None else scaled * cand
+        return own if cand is None else cand.astype(float)
 
     # --------------------------------------------------------------- one step
     def _step(self, state: NDArray | None, prev: int | None, e: NDArray, own: NDArray) -> tuple[NDArray, int]:
@@ -168,7 +209,7 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         check_is_fitted(self, "classifier_")
         X = check_sensed(X)
         ep = episodes_of(episode, len(X))
-        E, own = self._emissions(X)
+        E, own = self._emissions(X, ep)
         out = np.empty_like(own)
         state, prev = None, None
         for i in range(len(X)):
@@ -206,14 +247,21 @@ class FilterStream:
 
     def __init__(self, model: HistoryFilter):
         self.model = model
+        self._inner = model.classifier_.stream() if model.classifier_history else None
         self.reset()
 
     def reset(self) -> None:
         self._state, self._prev = None, None
+        if self._inner is not None:
+            self._inner.reset()
 
     def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
         x = np.asarray(x, dtype=float).reshape(1, -1)
-        E, own = self.model._emissions(x)
+        if self._inner is not None:   # a history classifier runs its own stream underneath
+            own = np.asarray(self._inner.update(x[0])[1], dtype=float)[None]
+            E = self.model._learned_emissions(x, own)
+        else:
+            E, own = self.model._emissions(x)
         p, self._prev = self.model._step(self._state, self._prev, E[0], own[0])
         self._state = p
         return self.model.classes_[self._prev], p

@@ -80,9 +80,17 @@ def _analytic(**kw):
     return build
 
 
-def _filter(mode: str):
+def _filter(mode: str, emission: str = "candidates"):
     def build(task: Task, s: Settings):
-        return HistoryFilter(mode=mode, task=task)
+        return HistoryFilter(mode=mode, task=task, emission=emission)
+    return build
+
+
+def _hybrid_hmm(inner, history: bool = False):
+    """An HMM over a hybrid's posterior divided by the training prior (a scaled likelihood)."""
+    def build(task, s):
+        return HistoryFilter(HybridClassifier(inner(task, s)), mode="hmm", task=task, emission="posterior",
+                             classifier_history=history)
     return build
 
 
@@ -119,8 +127,10 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            _filter("keep"), history=True, **_ANALYTIC),
     Method("analytic+graph", "analytic", "analytic, restricted to G-Nom neighbours of the previous estimate",
            _filter("graph"), history=True, **_ANALYTIC),
-    Method("analytic+hmm", "analytic", "analytic candidates as emissions of a forward filter", _filter("hmm"),
-           history=True, **_ANALYTIC),
+    Method("analytic+hmm", "analytic", "forward filter with hard emissions (the analytic candidates, 0/1)",
+           _filter("hmm"), history=True, **_ANALYTIC),
+    Method("analytic+bayes", "analytic", "forward filter with the observation model's likelihood as emissions",
+           _filter("hmm", "likelihood"), history=True, **_ANALYTIC),
     Method("svm", "learned", "RBF SVM on the shared features", _svm),
     Method("hgb", "learned", "histogram gradient-boosted trees on the shared features", _hgb),
     Method("mlp", "learned", "MLP (torch) on the shared features", _mlp, eval_set=True),
@@ -132,6 +142,10 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("hybrid-mlp-bits", "hybrid", "MLP with the analytic candidate bits as features",
            _hybrid(_mlp, "bits"), eval_set=True),
     Method("hybrid-hgb", "hybrid", "HGB probabilities masked by the analytic candidates", _hybrid(_hgb)),
+    Method("hybrid-mlp+hmm", "hybrid", "forward filter over hybrid-mlp's posterior / training prior",
+           _hybrid_hmm(_mlp), history=True, eval_set=True),
+    Method("hybrid-gru+hmm", "hybrid", "forward filter over hybrid-gru's posterior / training prior",
+           _hybrid_hmm(_gru, history=True), history=True, eval_set=True),
 )}
 
 DEFAULT_METHODS = tuple(m for m in METHODS if m != "hybrid-hgb")

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from sklearn.preprocessing import StandardScaler
 
 from contactbench.analytic.filters import HistoryFilter
+from contactbench.analytic.likelihood import WrenchLikelihood
 from contactbench.errors import ContactBenchError
 from contactbench.learned.features import SensedFeatures
 from contactbench.learned.hybrid import HybridClassifier
@@ -67,7 +68,11 @@ def save_model(model, path: str | Path) -> Path:
             for name in ("transitions_", "initial_", "adjacency_"):
                 np.save(path / f"{name}.npy", getattr(model, name), allow_pickle=False)
             manifest = {"kind": kind, "mode": model.mode, "smoothing": model.smoothing, "floor": model.floor,
+                        "emission": model.emission, "classifier_history": model.classifier_history,
                         "task": _task_text(model.task), "classes": [str(c) for c in model.classes_], "parts": parts}
+            if model.likelihood_ is not None:   # its magnitude prior (the solid angles are recomputed)
+                manifest["likelihood"] = {"log_median": model.likelihood_.log_median_,
+                                          "log_spread": model.likelihood_.log_spread_}
         (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
         return path
     import skops.io as sio
@@ -195,8 +200,16 @@ def _load_composite(path: Path):
         return model
     if manifest["kind"] == "HistoryFilter":
         model = HistoryFilter(parts["classifier_"], mode=manifest["mode"], task=manifest["task"],
-                              smoothing=manifest["smoothing"], floor=manifest["floor"])
+                              smoothing=manifest["smoothing"], floor=manifest["floor"],
+                              emission=manifest.get("emission", "candidates"),
+                              classifier_history=manifest.get("classifier_history", False))
         model.classifier_ = parts["classifier_"]
+        model.likelihood_ = None
+        if "likelihood" in manifest:
+            c = model.classifier_
+            model.likelihood_ = WrenchLikelihood(c.task, contact=c.contact, block=c.block)
+            model.likelihood_.log_median_ = manifest["likelihood"]["log_median"]
+            model.likelihood_.log_spread_ = manifest["likelihood"]["log_spread"]
         model.classes_ = np.array(manifest["classes"], dtype=object)
         for name in ("transitions_", "initial_", "adjacency_"):
             setattr(model, name, np.load(path / f"{name}.npy", allow_pickle=False))

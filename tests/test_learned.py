@@ -31,10 +31,16 @@ def _models(task):
         "analytic+hmm": HistoryFilter(mode="hmm", task=task),
         "analytic+graph": HistoryFilter(mode="graph", task=task),
         "analytic+keep": HistoryFilter(mode="keep", task=task),
+        "analytic+bayes": HistoryFilter(mode="hmm", task=task, emission="likelihood"),
+        "hybrid-mlp+hmm": HistoryFilter(HybridClassifier(MLPClassifier(task, **FAST["mlp"])), task=task,
+                                        emission="posterior"),
+        "hybrid-gru+hmm": HistoryFilter(HybridClassifier(SequenceClassifier(task, **FAST["gru"])), task=task,
+                                        emission="posterior", classifier_history=True),
     }
 
 
-HISTORY = {"gru", "hybrid-gru", "analytic+hmm", "analytic+graph", "analytic+keep"}
+HISTORY = {"gru", "hybrid-gru", "analytic+hmm", "analytic+graph", "analytic+keep", "analytic+bayes",
+           "hybrid-mlp+hmm", "hybrid-gru+hmm"}
 
 
 def _kw(name, episode):
@@ -179,7 +185,7 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
     from contactbench.learned.streaming import stream as stream_of
 
     for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep", "hybrid-gru", "hybrid-mlp",
-                 "hybrid-mlp-bits", "svm"):
+                 "hybrid-mlp-bits", "svm", "analytic+bayes", "hybrid-mlp+hmm", "hybrid-gru+hmm"):
         model = fitted[name]
         batch = model.predict_proba(X[first], **_kw(name, e[first]))
         stream = stream_of(model)
@@ -188,6 +194,25 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
         stream.reset()
         state, p = stream.update(X[first][0])
         assert state == model.classes_[np.argmax(batch[0])]
+
+
+def test_history_methods_are_causal(fitted, tiny_splits):
+    """The estimate at sample t does not change when any later sample of its episode changes
+    (here: every sample after t replaced by another episode's samples, and by noise)."""
+    X, _, e = tiny_splits["test"]
+    ep = e == e[0]
+    Xe = X[ep]
+    t = len(Xe) // 2
+    rng = np.random.default_rng(0)
+    other = X[~ep][:len(Xe) - t - 1] if (~ep).sum() >= len(Xe) - t - 1 else Xe[::-1][:len(Xe) - t - 1]
+    noisy = Xe[t + 1:] + rng.normal(size=Xe[t + 1:].shape) * [0.002, 0.002, 0.02, 2.0, 2.0, 0.05]
+    for name in sorted(HISTORY):
+        model = fitted[name]
+        base = model.predict_proba(Xe, episode=np.zeros(len(Xe), int))[:t + 1]
+        for tail in (other, noisy):
+            changed = np.concatenate([Xe[:t + 1], tail])
+            again = model.predict_proba(changed, episode=np.zeros(len(changed), int))[:t + 1]
+            np.testing.assert_allclose(again, base, rtol=1e-9, atol=1e-12, err_msg=name)
 
 
 def test_models_save_and_load_without_pickle(tmp_path, paper, fitted, tiny_splits):

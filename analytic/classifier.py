@@ -12,7 +12,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from contactbench.analytic.domains import ConfigurationDomains
 from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, ForceDomains
 from contactbench.errors import ContactBenchError
-from contactbench.params import OneOf, check_params
+from contactbench.params import Number, OneOf, check_params
 from contactbench.schema import check_sensed
 from contactbench.task import Task
 
@@ -50,6 +50,22 @@ class _Model:
 _MODELS: dict[tuple, _Model] = {}
 
 
+def _sample_keys(X: NDArray, n: int, seed: int) -> NDArray[np.float64]:
+    """``(N, n)`` numbers in [0, 1) fixed by each sample's six values and ``seed``: a random
+    order of the states per sample that is the same in any batch (a hash, not a generator)."""
+    bits = np.ascontiguousarray(X[:, :6], dtype=np.float64).view(np.uint64)
+    h = np.full(len(X), np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(1), dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        for k in range(6):
+            h = (h ^ bits[:, k]) * np.uint64(0xBF58476D1CE4E5B9)
+            h ^= h >> np.uint64(31)
+        cols = (h[:, None] + np.arange(1, n + 1, dtype=np.uint64)[None, :] * np.uint64(0x94D049BB133111EB))
+        cols ^= cols >> np.uint64(29)
+        cols *= np.uint64(0xBF58476D1CE4E5B9)
+        cols ^= cols >> np.uint64(32)
+    return (cols >> np.uint64(11)).astype(np.float64) / float(1 << 53)
+
+
 class AnalyticClassifier(ClassifierMixin, BaseEstimator):
     """The paper's classifier: a state is a candidate when the sensed configuration is in its
     DC and the sensed wrench is compatible with its DG.
@@ -65,6 +81,14 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         rigid motion (tighter force domains; the configuration domains are the same).
     force : bool, default True
         Use the force test; False gives the configuration test alone (``analytic-config``).
+    tie_break : {"prior", "uniform"}, default "prior"
+        Among several candidates: the most frequent in training (the prior), or ``"uniform"``
+        — every candidate equally likely (``predict_proba``) and a random choice among them
+        (``predict``), drawn from the sample's own values and ``random_state`` so that a
+        sample gets the same answer in any batch or stream (``analytic-uniform``: what the
+        analysis alone gives, without the training prior).
+    random_state : int, default 0
+        The uniform tie-break's seed.
 
     Attributes
     ----------
@@ -90,14 +114,17 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
     """
 
     _parameter_constraints = {"contact": OneOf(CONTACT_MODES), "block": OneOf(BLOCK_MODES),
+                              "tie_break": OneOf(("prior", "uniform")), "random_state": Number(low=0, integer=True),
                               "force": OneOf((True, False))}
 
     def __init__(self, task: "Task | str | Path | None" = None, *, contact: str = "conditioned",
-                 block: str = "per-vertex", force: bool = True):
+                 block: str = "per-vertex", force: bool = True, tie_break: str = "prior", random_state: int = 0):
         self.task = task
         self.contact = contact
         self.block = block
         self.force = force
+        self.tie_break = tie_break
+        self.random_state = random_state
 
     # ---------------------------------------------------------------- models
     def _model(self) -> _Model:
@@ -169,13 +196,22 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
                                  "(with the training labels, for the prior) before 'predict'.")
 
     def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
-        """``(N, S)``: the prior restricted to the candidates and renormalised."""
+        """``(N, S)``: the prior (or, ``tie_break="uniform"``, equal weights) restricted to the
+        candidates and renormalised."""
         self._check_fitted()
-        return self.proba_from_candidates(self.candidates(X))
+        X = check_sensed(X, 6)
+        return self.proba_from_candidates(self._candidates(X), X)
 
-    def proba_from_candidates(self, cand: NDArray[np.bool_]) -> NDArray[np.float64]:
-        """``predict_proba`` of samples whose candidates ``(N, S)`` are already known."""
+    def proba_from_candidates(self, cand: NDArray[np.bool_], X: NDArray | None = None) -> NDArray[np.float64]:
+        """``predict_proba`` of samples whose candidates ``(N, S)`` are already known (``X``,
+        the samples, breaks uniform ties; without it they go to catalogue order)."""
         self._check_fitted()
+        if self.tie_break == "uniform":
+            weight = cand.astype(float)
+            if X is not None:   # a per-sample random order of the states, below any real difference
+                weight *= 1.0 + 1e-9 * _sample_keys(X, len(self.classes_), self.random_state)
+            weight[~cand.any(1)] = 1.0
+            return weight / weight.sum(1, keepdims=True)
         # a tiny floor lets candidates unseen in training share the mass when all priors are zero
         weight = cand * (self.prior_ + 1e-12)
         empty = ~cand.any(1)
@@ -183,10 +219,11 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         return weight / weight.sum(1, keepdims=True)
 
     def predict(self, X: ArrayLike) -> NDArray[np.object_]:
-        """The unique candidate, else the most frequent candidate in training, ``"outside"`` outside."""
+        """The unique candidate, else the most frequent candidate in training (or a random one,
+        ``tie_break="uniform"``), ``"outside"`` outside."""
         self._check_fitted()
         X = check_sensed(X, 6)
-        proba = self.proba_from_candidates(self._candidates(X))
+        proba = self.proba_from_candidates(self._candidates(X), X)
         out = self.classes_[np.argmax(proba, axis=1)].astype(object)
         out[~self._model().task.workspace.contains(X[:, :3])] = OUTSIDE
         return out

@@ -162,7 +162,7 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         probabilities ``(N, S)``."""
         if isinstance(self.classifier_, AnalyticClassifier):   # one candidate test for both
             cand = self.classifier_.candidates(X)
-            own = self.classifier_.proba_from_candidates(cand)
+            own = self.classifier_.proba_from_candidates(cand, X)
             if self.emission == "likelihood":
                 ll = self.likelihood_.log_likelihood(X, cand)
                 top = ll.max(axis=1, keepdims=True)

@@ -15,6 +15,7 @@ def build_parser() -> argparse.ArgumentParser:
     from contactbench.cli import analytic as analytic_cmd
     from contactbench.cli import compare as compare_cmd
     from contactbench.cli import dataset as dataset_cmd
+    from contactbench.cli import study as study_cmd
     from contactbench.cli import task as task_cmd
 
     parser = argparse.ArgumentParser(
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     dataset_cmd.register(sub)
     analytic_cmd.register(sub)
     compare_cmd.register(sub)
+    study_cmd.register(sub)
     return parser
 
 

@@ -38,7 +38,7 @@ from contactbench.learned.persistence import save_model
 from contactbench.schema import SENSED
 from contactbench.task import Task
 
-__all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "EFFICIENCY_POINTS", "MIN_AMBIGUOUS",
+__all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_kwargs", "predict_rows", "EFFICIENCY_POINTS", "MIN_AMBIGUOUS",
            "MIN_AMBIGUOUS_EPISODES", "METRIC_NAMES"]
 
 EFFICIENCY_POINTS = (0.1, 0.3, 1.0)   # shares of the training episodes for the data-efficiency curve
@@ -60,6 +60,7 @@ class ScoredRows:
     n_total: int
     n_other: int
     n_outside: int
+    step: np.ndarray | None = None      # the rows' steps in their episodes (for per-row records)
 
     def __len__(self) -> int:
         return len(self.y)
@@ -73,7 +74,9 @@ def scored_rows(frame, task) -> ScoredRows:
     labelled = np.isin(y, task.state_order)
     inside = task.workspace.contains(X[:, :3])
     keep = labelled & inside
-    return ScoredRows(X[keep], y[keep], e[keep], len(y), int((~labelled).sum()), int((labelled & ~inside).sum()))
+    step = frame["step"].to_numpy() if "step" in frame else np.zeros(len(y), dtype=np.int64)
+    return ScoredRows(X[keep], y[keep], e[keep], len(y), int((~labelled).sum()), int((labelled & ~inside).sum()),
+                      step[keep])
 
 
 @dataclass
@@ -91,7 +94,7 @@ class Comparison:
         return self.out / "report.md"
 
 
-def _fit_kwargs(method: Method, part: ScoredRows, val: ScoredRows | None) -> dict:
+def fit_kwargs(method: Method, part: ScoredRows, val: ScoredRows | None) -> dict:
     """``episode=`` for history methods and ``eval_set=`` (with the episodes, for history
     methods) for those that stop early on the validation split."""
     kw = {}
@@ -102,7 +105,7 @@ def _fit_kwargs(method: Method, part: ScoredRows, val: ScoredRows | None) -> dic
     return kw
 
 
-def _predict(model, method: Method, rows: ScoredRows) -> tuple[np.ndarray, np.ndarray, float]:
+def predict_rows(model, method: Method, rows: ScoredRows) -> tuple[np.ndarray, np.ndarray, float]:
     kw = {"episode": rows.episode} if method.history else {}
     t0 = time.perf_counter()
     proba = model.predict_proba(rows.X, **kw)
@@ -128,11 +131,11 @@ def _score(model, method: Method, rows: ScoredRows, ambiguous: np.ndarray, state
         # the analytic classifier: its predict_proba is these two steps; the candidates are kept
         t0 = time.perf_counter()
         cand = model.candidates(rows.X)
-        proba = model.proba_from_candidates(cand)
+        proba = model.proba_from_candidates(cand, rows.X)
         seconds = time.perf_counter() - t0
         pred = np.asarray(model.classes_, dtype=object)[np.argmax(proba, axis=1)]
     else:
-        pred, proba, seconds = _predict(model, method, rows)
+        pred, proba, seconds = predict_rows(model, method, rows)
     m = prediction_metrics(rows.y, pred, proba, states, rows.episode, ambiguous, seed=seed, n_boot=n_boot)
     m["latency_us"] = seconds / max(len(rows), 1) * 1e6
     if method.analytic:
@@ -148,7 +151,8 @@ def _subset_episodes(part: ScoredRows, share: float, seed: int) -> ScoredRows:
     k = max(1, int(round(share * len(eps))))
     pick = np.sort(rng.permutation(eps)[:k])
     m = np.isin(part.episode, pick)
-    return ScoredRows(part.X[m], part.y[m], part.episode[m], int(m.sum()), 0, 0)
+    return ScoredRows(part.X[m], part.y[m], part.episode[m], int(m.sum()), 0, 0,
+                      None if part.step is None else part.step[m])
 
 
 def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, out: str | Path = "comparison",
@@ -174,7 +178,7 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
         shutil.rmtree(stage)
     stage.mkdir(parents=True)
 
-    setup = _Setup.of(ds, ood_ds, log)
+    setup = Setup.of(ds, ood_ds, log)
     results = setup.results(ds, ood_ds, settings)
     for method in chosen:
         results.methods[method.name] = _run_method(method, setup, settings, n_boot, stage)
@@ -194,8 +198,9 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
 
 
 @dataclass
-class _Setup:
-    """The rows every method sees, and the reference analytic classifier's ambiguity."""
+class Setup:
+    """The rows every method sees, and the reference analytic classifier's ambiguity (the
+    default analytic classifier of the training task, fitted on the training rows)."""
 
     task: Task
     train: ScoredRows
@@ -206,11 +211,12 @@ class _Setup:
     ambiguous_episodes: int
     meaningful: bool
     unseen: list
+    candidates: np.ndarray | None = None  # (n_test, S) bool: the reference candidates
     ood: ScoredRows | None = None
     ood_ambiguous: np.ndarray | None = None
 
     @classmethod
-    def of(cls, ds, ood_ds, log) -> "_Setup":
+    def of(cls, ds, ood_ds, log) -> "Setup":
         task = ds.task
         parts = {s: scored_rows(ds.rows(s), task) for s in ("train", "val", "test")}
         for s in ("train", "test"):
@@ -233,7 +239,7 @@ class _Setup:
                           f"{MIN_AMBIGUOUS} from {MIN_AMBIGUOUS_EPISODES}): ambiguity-resolution accuracy is not "
                           "meaningful", stacklevel=3)
         setup = cls(task, train, val, test, amb, _ambiguous_sets(reference.classes_, ref_cand[amb]), n_eps,
-                    bool(meaningful), missing)
+                    bool(meaningful), missing, ref_cand)
         if ood_ds is not None:
             setup.ood = scored_rows(ood_ds.frame, task)
             if not len(setup.ood):
@@ -257,14 +263,14 @@ class _Setup:
                                              "rows": len(self.ood), "deviations": ood_ds.meta["deviations"]})
 
 
-def _run_method(method: Method, setup: _Setup, settings: Settings, n_boot: int, stage: Path) -> MethodResult:
+def _run_method(method: Method, setup: Setup, settings: Settings, n_boot: int, stage: Path) -> MethodResult:
     """Fit one method on the training rows and score it on the test rows (and the OOD rows)."""
     states, test = setup.task.state_order, setup.test
     t0 = time.perf_counter()
     model = method.build(setup.task, settings)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=UserWarning)
-        model.fit(setup.train.X, setup.train.y, **_fit_kwargs(method, setup.train, setup.val))
+        model.fit(setup.train.X, setup.train.y, **fit_kwargs(method, setup.train, setup.val))
     train_seconds = time.perf_counter() - t0
     m, pred, _ = _score(model, method, test, setup.ambiguous, states, settings.seed, n_boot)
     m.update(_left_out(test))
@@ -286,7 +292,7 @@ def _run_method(method: Method, setup: _Setup, settings: Settings, n_boot: int, 
         model=str(save_model(model, stage / "models" / method.name).relative_to(stage)))
 
 
-def _efficiency(chosen, points, which, setup: _Setup, settings, results: ComparisonResults, log) -> EfficiencyCurve:
+def _efficiency(chosen, points, which, setup: Setup, settings, results: ComparisonResults, log) -> EfficiencyCurve:
     """Accuracy and ambiguity-resolution accuracy against the number of training episodes."""
     if not points:
         return EfficiencyCurve()
@@ -310,8 +316,8 @@ def _efficiency(chosen, points, which, setup: _Setup, settings, results: Compari
             model = method.build(setup.task, settings)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                model.fit(sub.X, sub.y, **_fit_kwargs(method, sub, setup.val))
-            pred, _, _ = _predict(model, method, test)
+                model.fit(sub.X, sub.y, **fit_kwargs(method, sub, setup.val))
+            pred, _, _ = predict_rows(model, method, test)
             right = pred == test.y
             accs.append(float(right.mean()))
             aras.append(float(right[amb].mean()) if amb.any() else float("nan"))

@@ -121,6 +121,8 @@ _ANALYTIC = dict(candidates=True)
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("analytic-config", "analytic", "configuration test alone (DC)", _analytic(force=False), **_ANALYTIC),
     Method("analytic", "analytic", "DC and DG, contact=conditioned, block=per-vertex", _analytic(), **_ANALYTIC),
+    Method("analytic-uniform", "analytic", "DC and DG, ties broken uniformly at random (no training prior)",
+           _analytic(tie_break="uniform"), **_ANALYTIC),
     Method("analytic-paper", "analytic", "DC and DG, contact=paper", _analytic(contact="paper"), **_ANALYTIC),
     Method("analytic-rigid", "analytic", "DC and DG, block=rigid", _analytic(block="rigid"), **_ANALYTIC),
     Method("analytic+keep", "analytic", "analytic, keep the previous estimate while a candidate",

@@ -15,7 +15,8 @@ from numpy.typing import NDArray
 from contactbench.errors import ContactBenchError
 
 __all__ = ["label_columns", "soundness", "candidate_summary", "expected_calibration_error", "bootstrap_interval",
-           "prediction_metrics", "per_state_recall", "confusion"]
+           "prediction_metrics", "per_state_recall", "confusion", "balanced_accuracy", "detection_scores",
+           "detection_delays", "separating_metrics", "recall_with_counts", "reliability"]
 
 
 def label_columns(y: Sequence[str], states: Sequence[str]) -> NDArray[np.int64]:
@@ -125,3 +126,138 @@ def confusion(y: Sequence[str], pred: Sequence[str], labels: Sequence[str]) -> N
     from sklearn.metrics import confusion_matrix
 
     return confusion_matrix(np.asarray(y, dtype=object), np.asarray(pred, dtype=object), labels=list(labels))
+
+
+# ------------------------------------------------------------- metrics that separate
+def balanced_accuracy(y: Sequence[str], pred: Sequence[str]) -> float:
+    """Mean recall over the true states present in ``y`` (NaN without rows)."""
+    y = np.asarray(y, dtype=object)
+    pred = np.asarray(pred, dtype=object)
+    if not len(y):
+        return float("nan")
+    return float(np.mean([np.mean(pred[y == s] == s) for s in sorted(set(y.tolist()))]))
+
+
+def detection_scores(y: Sequence[str], pred: Sequence[str], positive: Sequence[str]) -> dict[str, float]:
+    """Precision, recall and F1 of detecting the states ``positive`` (a row is positive when
+    its state is one of them; a prediction of another positive state counts as detected).
+
+    Returns
+    -------
+    dict
+        ``precision``, ``recall``, ``f1`` (NaN where undefined: no positive row or prediction)
+        and ``support`` (positive rows).
+    """
+    truth = np.isin(np.asarray(y, dtype=object), list(positive))
+    said = np.isin(np.asarray(pred, dtype=object), list(positive))
+    tp = float((truth & said).sum())
+    precision = tp / said.sum() if said.any() else float("nan")
+    recall = tp / truth.sum() if truth.any() else float("nan")
+    f1 = 2 * precision * recall / (precision + recall) if precision + recall > 0 else float("nan")
+    return {"precision": float(precision), "recall": float(recall), "f1": float(f1), "support": float(truth.sum())}
+
+
+def detection_delays(y: Sequence[str], pred: Sequence[str], episode: NDArray, step_ms: float,
+                     hold: int = 3) -> tuple[NDArray[np.float64], int]:
+    """How long a method takes to follow each true state change.
+
+    For every change of the true state inside an episode (row ``i`` where ``y[i] != y[i-1]``),
+    the delay is the time from ``i`` to the first row ``j >= i`` from which the estimate equals
+    the new state for ``hold`` consecutive rows, all before the next change.
+
+    Parameters
+    ----------
+    y, pred : sequence of str, shape (N,)
+        True and estimated states of consecutive rows.
+    episode : ndarray of shape (N,)
+        Their episodes (rows of an episode contiguous, in time order).
+    step_ms : float, [ms]
+        The time between rows.
+    hold : int
+        Rows the estimate must hold the new state.
+
+    Returns
+    -------
+    delays : ndarray, [ms]
+        One per detected change.
+    missed : int
+        Changes never detected before the next change (or the episode's end).
+    """
+    y = np.asarray(y, dtype=object)
+    pred = np.asarray(pred, dtype=object)
+    episode = np.asarray(episode)
+    change = np.flatnonzero((y[1:] != y[:-1]) & (episode[1:] == episode[:-1])) + 1
+    # the end of each segment: the next change or the episode's end
+    boundary = np.r_[np.flatnonzero((y[1:] != y[:-1]) | (episode[1:] != episode[:-1])) + 1, len(y)]
+    right = pred == y
+    # run[k]: consecutive correct rows starting at k (within the array; cut at segment ends below)
+    run = np.zeros(len(y) + 1, dtype=np.int64)
+    for k in range(len(y) - 1, -1, -1):
+        run[k] = run[k + 1] + 1 if right[k] else 0
+    delays, missed = [], 0
+    for i in change:
+        end = boundary[np.searchsorted(boundary, i, side="right")]
+        ok = np.flatnonzero(np.minimum(run[i:end], end - np.arange(i, end)) >= hold)
+        if len(ok):
+            delays.append(ok[0] * step_ms)
+        else:
+            missed += 1
+    return np.asarray(delays, dtype=float), missed
+
+
+def separating_metrics(y: Sequence[str], pred: Sequence[str], episode: NDArray, hard: NDArray[np.bool_],
+                       seen: Sequence[str], multi: Sequence[str], step_ms: float) -> dict[str, float]:
+    """The metrics that separate methods (issue 12 §3), on scored rows.
+
+    ``hard``: rows in contact whose analytic candidate set has more than one state;
+    ``seen``: the states that occur in training; ``multi``: the two-contact states.
+    Returns ``balanced_accuracy``, ``hard_ambiguity_accuracy`` (+ ``_count``, ``_episodes``,
+    ``_balanced``), ``seen_accuracy``, the detection scores of E5, E6 and any two-contact
+    state (``e5_recall``, ``e5_precision``, ``e5_f1``, ...) and the detection delays
+    (``delay_median_ms``, ``delay_p95_ms``, ``delay_missed_share``, ``changes``).
+    """
+    y = np.asarray(y, dtype=object)
+    pred = np.asarray(pred, dtype=object)
+    hard = np.asarray(hard, dtype=bool)
+    right = y == pred
+    out = {"balanced_accuracy": balanced_accuracy(y, pred)}
+    out["hard_ambiguity_accuracy"] = float(right[hard].mean()) if hard.any() else float("nan")
+    out["hard_ambiguity_count"] = float(hard.sum())
+    out["hard_ambiguity_episodes"] = float(len(np.unique(np.asarray(episode)[hard])))
+    out["hard_ambiguity_balanced"] = balanced_accuracy(y[hard], pred[hard])
+    in_seen = np.isin(y, list(seen))
+    out["seen_accuracy"] = float(right[in_seen].mean()) if in_seen.any() else float("nan")
+    for key, positive in (("e5", ["E5"]), ("e6", ["E6"]), ("two_contact", list(multi))):
+        for k, v in detection_scores(y, pred, positive).items():
+            out[f"{key}_{k}"] = v
+    delays, missed = detection_delays(y, pred, episode, step_ms)
+    changes = len(delays) + missed
+    out["changes"] = float(changes)
+    out["delay_median_ms"] = float(np.median(delays)) if len(delays) else float("nan")
+    out["delay_p95_ms"] = float(np.quantile(delays, 0.95)) if len(delays) else float("nan")
+    out["delay_missed_share"] = missed / changes if changes else float("nan")
+    return out
+
+
+def recall_with_counts(y: Sequence[str], pred: Sequence[str], states: Sequence[str]) -> dict[str, dict]:
+    """``{state: {"recall", "count"}}`` of each state present in ``y`` (catalogue order)."""
+    y = np.asarray(y, dtype=object)
+    pred = np.asarray(pred, dtype=object)
+    return {s: {"recall": float(np.mean(pred[y == s] == s)), "count": int(np.sum(y == s))}
+            for s in states if np.any(y == s)}
+
+
+def reliability(proba: NDArray[np.float64], y_idx: NDArray[np.int64], bins: int = 15) -> dict[str, list]:
+    """The reliability diagram's points: per equal-width confidence bin, its mean confidence,
+    its accuracy and its rows (bins without rows left out)."""
+    conf = proba.max(axis=1)
+    right = proba.argmax(axis=1) == y_idx
+    which = np.clip(np.digitize(conf, np.linspace(0.0, 1.0, bins + 1)[1:-1]), 0, bins - 1)
+    out = {"confidence": [], "accuracy": [], "count": []}
+    for b in range(bins):
+        m = which == b
+        if m.any():
+            out["confidence"].append(float(conf[m].mean()))
+            out["accuracy"].append(float(right[m].mean()))
+            out["count"].append(int(m.sum()))
+    return out

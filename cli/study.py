@@ -1,0 +1,63 @@
+"""``contactbench study``: the seeded study of every method (see contactbench.comparison.study)."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    s = sub.add_parser("study", help="run (or resume) the seeded study: datasets x seeds x methods, paired statistics",
+                       description="Run every method on several datasets and seeds; per-row predictions, one MLflow "
+                                   "run per cell, and OUT/study.json + OUT/study.md with paired bootstrap intervals. "
+                                   "Rerunning the same command resumes; no finished cell is recomputed.")
+    s.add_argument("--config", default=None, metavar="FILE",
+                   help="a study configuration (TOML; default: the built-in defaults)")
+    s.add_argument("--out", default="study", metavar="DIR", help="the study folder (default: ./study)")
+    s.add_argument("--tasks", default=None, metavar="A,B", help="override the configuration's tasks")
+    s.add_argument("--seeds", default=None, metavar="1,2,...", help="override its dataset seeds")
+    s.add_argument("--episodes", type=int, default=None, help="override its episodes per dataset")
+    s.add_argument("--methods", default=None, metavar="A,B,...", help="override its methods")
+    s.add_argument("--tracking-uri", default=None, metavar="URI",
+                   help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///OUT/mlflow.db)")
+    s.add_argument("--results", default=None, metavar="DIR",
+                   help="also copy study.json and study.md there (e.g. benchmarks/results)")
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.set_defaults(run=_study)
+
+
+def _list(text: str | None, cast=str):
+    return None if text is None else [cast(v.strip()) for v in text.split(",") if v.strip()]
+
+
+def _study(args) -> int:
+    import resource
+    import shutil
+    import time
+    from pathlib import Path
+
+    from contactbench.comparison.study import StudyConfig, run_study
+
+    base = StudyConfig.from_toml(args.config).to_dict() if args.config else StudyConfig().to_dict()
+    for key, value in (("tasks", _list(args.tasks)), ("dataset_seeds", _list(args.seeds, int)),
+                       ("episodes", args.episodes), ("methods", _list(args.methods))):
+        if value is not None:
+            base[key] = value
+    config = StudyConfig.from_dict(base)
+    t0 = time.perf_counter()
+    run_study(config, args.out, tracking_uri=args.tracking_uri, log=lambda m: print(m, flush=True),
+              progress=not args.quiet)
+    # peak resident memory [KiB on Linux] of this process and of its finished children (workers)
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    out = Path(args.out)
+    print(f"study: {out / 'study.md'} [{time.perf_counter() - t0:.0f} s this run; peak resident memory "
+          f"{own / 1024:.0f} MiB (largest worker {children / 1024:.0f} MiB)]")
+    if args.results:
+        dest = Path(args.results)
+        dest.mkdir(parents=True, exist_ok=True)
+        for name in ("study.json", "study.md"):
+            shutil.copyfile(out / name, dest / name)
+        print(f"study: copied to {dest}")
+    return 0

@@ -1,0 +1,178 @@
+"""Paired statistics over episodes: every method is scored on the same rows, so compare them
+on the same resampled episodes.
+
+A metric here is a ratio of per-episode sums (accuracy: right rows / rows; on a subset of rows:
+the same sums over that subset; balanced accuracy: a mean over states of such ratios), so one
+bootstrap draw — a multiset of episodes — is a weighted sum, and all methods share the draws.
+Across dataset seeds the draws are stratified (episodes resampled within each seed) and the
+metric is the mean over seeds.
+
+* :func:`paired_bootstrap` gives, per method, the metric's interval, its difference to the
+  best method (interval and a two-sided bootstrap p-value), and the probability of being best
+  (the share of draws in which the method scores highest, ties shared).
+* :func:`holm` adjusts the p-values of the comparisons to the best (Holm–Bonferroni).
+
+Intervals are percentile intervals and cannot pass 1; a metric that is 1 on every draw is
+reported ``saturated`` instead of given an interval of zero width without comment.
+
+Examples
+--------
+>>> rng = np.random.default_rng(0)
+>>> episode = np.repeat(np.arange(40), 10)
+>>> a = rng.random(400) < 0.9
+>>> b = a & (rng.random(400) < 0.8)          # b is right only where a is, and less often
+>>> out = paired_bootstrap({"a": a, "b": b}, [episode], n_boot=500)
+>>> out["best"], out["methods"]["b"]["significant"]
+('a', True)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["paired_bootstrap", "holm", "episode_sums"]
+
+
+def episode_sums(correct: NDArray[np.bool_], episode: NDArray, groups: NDArray | None = None,
+                 episodes: NDArray | None = None) -> tuple[NDArray, NDArray]:
+    """Per-episode (and per-group) sums of right rows and of rows.
+
+    Parameters
+    ----------
+    correct : ndarray of shape (N,), bool
+    episode : ndarray of shape (N,)
+    groups : ndarray of shape (N,), int, optional
+        A group per row (the true state's index, for balanced accuracy).
+    episodes : ndarray, optional
+        The episodes to index by (default: ``np.unique(episode)``), so that several methods
+        share the indexing.
+
+    Returns
+    -------
+    hits, rows : ndarray of shape (E,) or (E, G)
+    """
+    episodes = np.unique(episode) if episodes is None else episodes
+    e = np.searchsorted(episodes, episode)
+    if groups is None:
+        return (np.bincount(e, weights=correct.astype(float), minlength=len(episodes)),
+                np.bincount(e, minlength=len(episodes)).astype(float))
+    g = np.asarray(groups)
+    G = int(g.max()) + 1 if len(g) else 1
+    hits = np.zeros((len(episodes), G))
+    rows = np.zeros((len(episodes), G))
+    np.add.at(hits, (e, g), correct.astype(float))
+    np.add.at(rows, (e, g), 1.0)
+    return hits, rows
+
+
+def _ratio(hits: NDArray, rows: NDArray, balanced: bool) -> NDArray:
+    """The metric of summed counts: accuracy, or (``balanced``) the mean over groups (the last
+    axis) of the groups' accuracies, over the groups with rows."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = hits / rows
+        if not balanced:
+            return r
+        r = np.where(rows > 0, r, 0.0)
+        return r.sum(axis=-1) / (rows > 0).sum(axis=-1)
+
+
+def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.bool_]]], episodes: Sequence[NDArray],
+                     *, groups: Sequence[NDArray] | None = None, n_boot: int = 1000, seed: int = 0,
+                     level: float = 0.95) -> dict:
+    """Paired, episode-level bootstrap of one metric for several methods on the same rows.
+
+    Parameters
+    ----------
+    correct : dict
+        Method name → per-row correctness, one array per dataset seed (or one array).
+    episodes : sequence of ndarray
+        Per dataset seed, the episode of each row (the same rows for every method).
+    groups : sequence of ndarray, optional
+        Per seed, a group per row: the metric is then the mean over groups of the group's
+        accuracy (balanced accuracy with the true state as group).
+    n_boot : int
+        Draws.
+    seed : int
+        The draws' seed.
+    level : float
+        The intervals' level.
+
+    Returns
+    -------
+    dict
+        ``best`` (the method with the highest point value; ties: the first), ``level``,
+        ``methods``: name → ``value``, ``lo``, ``hi``, ``saturated``, ``p_best`` and, but for
+        the best, ``diff`` (method − best), ``diff_lo``, ``diff_hi``, ``p`` (two-sided),
+        ``p_holm`` and ``significant`` (``p_holm < 1 − level``).
+    """
+    names = list(correct)
+    per_seed = {n: (list(v) if isinstance(v, (list, tuple)) else [v]) for n, v in correct.items()}
+    n_seeds = len(episodes)
+    rng = np.random.default_rng(seed)
+    values = {n: np.zeros(n_boot) for n in names}
+    point = {n: 0.0 for n in names}
+    for k in range(n_seeds):
+        eps = np.unique(episodes[k])
+        draws = rng.integers(0, len(eps), size=(n_boot, len(eps)))
+        W = np.zeros((n_boot, len(eps)))
+        np.add.at(W, (np.repeat(np.arange(n_boot), len(eps)), draws.ravel()), 1.0)
+        for n in names:
+            hits, rows = episode_sums(per_seed[n][k], episodes[k], None if groups is None else groups[k], eps)
+            point[n] += float(_ratio(hits.sum(axis=0), rows.sum(axis=0), groups is not None)) / n_seeds
+            values[n] += _ratio(W @ hits, W @ rows, groups is not None) / n_seeds
+    q = [(1 - level) / 2, 1 - (1 - level) / 2]
+    best = max(names, key=lambda n: (point[n], -names.index(n)))
+    stack = np.stack([values[n] for n in names])                       # (M, n_boot)
+    top = stack.max(axis=0)
+    winners = np.isclose(stack, top[None, :], rtol=0, atol=1e-12)
+    p_best = (winners / winners.sum(axis=0, keepdims=True)).mean(axis=1)
+    out = {"best": best, "level": level, "methods": {}}
+    for i, n in enumerate(names):
+        v = values[n]
+        lo, hi = (float(x) for x in np.nanquantile(v, q))
+        e = {"value": point[n], "lo": lo, "hi": hi, "saturated": bool(np.nanmin(v) >= 1.0 - 1e-12),
+             "p_best": float(p_best[i])}
+        if n != best:
+            d = v - values[best]
+            e["diff"] = point[n] - point[best]
+            e["diff_lo"], e["diff_hi"] = (float(x) for x in np.nanquantile(d, q))
+            # two-sided, and never below what n_boot draws can show: (2k + 1) / (n_boot + 1)
+            k = min(np.sum(d >= 0), np.sum(d <= 0))
+            e["p"] = float(min(1.0, (2 * k + 1) / (n_boot + 1)))
+        out["methods"][n] = e
+    others = [n for n in names if n != best]
+    for n, p in zip(others, holm([out["methods"][n]["p"] for n in others])):
+        out["methods"][n]["p_holm"] = p
+        out["methods"][n]["significant"] = bool(p < 1 - level)
+    return out
+
+
+def holm(p: Sequence[float]) -> list[float]:
+    """Holm–Bonferroni adjusted p-values (same order as ``p``).
+
+    Parameters
+    ----------
+    p : sequence of float
+        Unadjusted p-values of a family of comparisons.
+
+    Returns
+    -------
+    list of float
+
+    Examples
+    --------
+    >>> holm([0.01, 0.04, 0.03])
+    [0.03, 0.06, 0.06]
+    """
+    p = np.asarray(p, dtype=float)
+    order = np.argsort(p)
+    m = len(p)
+    adjusted = np.empty(m)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        adjusted[i] = running
+    return [float(round(a, 12)) for a in adjusted]

@@ -1,0 +1,481 @@
+"""The study: every method on several datasets, seeds and tasks, with paired statistics.
+
+A comparison (:mod:`~contactbench.comparison.compare`) answers on one dataset; the study asks
+whether the answer survives more data and other seeds. Its configuration
+(:class:`StudyConfig`, a TOML file) names the tasks, the dataset seeds and sizes, the methods
+and the training seeds. The work is split into *cells* — one (task, dataset seed, method,
+training seed) — and each finished cell leaves two files in ``OUT/cells/<task>/s<seed>/``:
+
+* ``<method>-t<training seed>.parquet``: the per-row predictions on the test split (episode,
+  step, true state, prediction, the three most probable states and their probabilities, the
+  reference analytic candidate set), so that anyone can rescore the study without rerunning;
+* ``<method>-t<training seed>.json``: the cell's metrics and timings (written last: a cell
+  is finished when its JSON exists).
+
+A killed study rerun with the same command resumes: datasets resume their generation, and no
+finished cell is recomputed. Every cell is an MLflow run nested under one parent run of the
+study (kept across resumes). Stochastic methods (learned and hybrid) run with every training
+seed on the first dataset seed of each task, with the first training seed elsewhere.
+
+:func:`aggregate` reads the cells back (the Parquet files only) and gives, per task and metric,
+each method's value over the dataset seeds with its paired, episode-level bootstrap against
+the best method (:mod:`~contactbench.comparison.statistics`), written as ``study.json`` and
+``study.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import tomllib
+import warnings
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.comparison.compare import Setup, fit_kwargs, predict_rows
+from contactbench.comparison.methods import DEFAULT_METHODS, Settings, method
+from contactbench.comparison.metrics import separating_metrics
+from contactbench.comparison.statistics import paired_bootstrap
+from contactbench.comparison.tracking import open_store
+from contactbench.datasets import generate
+from contactbench.errors import ContactBenchError
+from contactbench.files import atomic_write, write_text_atomic
+from contactbench.params import Number, OneOf, check_arguments
+from contactbench.progress import Progress
+from contactbench.task import Task
+
+__all__ = ["StudyConfig", "run_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
+
+HEADLINE_METRICS = ("accuracy", "balanced_accuracy", "hard_ambiguity_accuracy", "hard_ambiguity_balanced",
+                    "e5_recall", "e6_recall", "two_contact_recall")
+STOCHASTIC_KINDS = ("learned", "hybrid")
+TOP = 3   # the most probable states kept per row
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What a study runs.
+
+    Attributes
+    ----------
+    tasks : tuple of str
+        Task files or built-in names.
+    dataset_seeds : tuple of int
+        One dataset per task and seed.
+    episodes : int
+        Episodes per dataset (70 % train, 15 % val, 15 % test).
+    training_seeds : tuple of int
+        Seeds of the stochastic methods (all on each task's first dataset seed).
+    methods : tuple of str
+        Method names (:data:`~contactbench.comparison.methods.METHODS`).
+    settings : Settings
+        The learned methods' sizes.
+    rate : float, [Hz]
+        Samples per second of the datasets.
+    deviations : str
+        The datasets' block placement (``rigid`` or ``per-vertex``).
+    n_boot : int
+        Bootstrap draws of the aggregate.
+    workers : int
+        Generation processes.
+
+    Examples
+    --------
+    >>> c = StudyConfig.from_dict({"tasks": ["paper"], "dataset_seeds": [1, 2], "episodes": 20})
+    >>> c.dataset_seeds, c.settings.seed
+    ((1, 2), 0)
+    """
+
+    tasks: tuple = ("paper",)
+    dataset_seeds: tuple = (1, 2, 3, 4, 5)
+    episodes: int = 700
+    training_seeds: tuple = (0, 1, 2)
+    methods: tuple = DEFAULT_METHODS
+    settings: Settings = field(default_factory=Settings)
+    rate: float = 50.0
+    deviations: str = "rigid"
+    n_boot: int = 1000
+    workers: int = 2
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "StudyConfig":
+        """A configuration from plain data (a TOML file's tables); unknown keys are errors."""
+        d = dict(d)
+        known = {f.name for f in fields(cls)}
+        extra = sorted(set(d) - known)
+        if extra:
+            raise ContactBenchError(f"study configuration: unknown keys {extra}; known: {sorted(known)}")
+        s = d.pop("settings", {}) or {}
+        s_known = {f.name for f in fields(Settings)}
+        if set(s) - s_known:
+            raise ContactBenchError(f"study configuration: unknown settings {sorted(set(s) - s_known)}; "
+                                    f"known: {sorted(s_known)}")
+        s = {k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()}
+        d = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+        config = cls(**d, settings=Settings(**s))
+        check_arguments("study", {"episodes": Number(low=7, integer=True), "rate": Number(low=0, open_low=True),
+                                  "deviations": OneOf(("rigid", "per-vertex")), "n_boot": Number(low=10, integer=True),
+                                  "workers": Number(low=1, integer=True)},
+                        episodes=config.episodes, rate=config.rate, deviations=config.deviations,
+                        n_boot=config.n_boot, workers=config.workers)
+        for name in config.methods:
+            method(name)             # an unknown name fails here, with the close match
+        for t in config.tasks:
+            Task.load(t)
+        if not config.dataset_seeds or not config.training_seeds:
+            raise ContactBenchError("study configuration: dataset_seeds and training_seeds need one seed at least")
+        return config
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "StudyConfig":
+        """Read a configuration file (its top-level keys and a ``[settings]`` table)."""
+        try:
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ContactBenchError(f"study configuration {path}: cannot be read: {exc.strerror or exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ContactBenchError(f"study configuration {path}: not valid TOML: {exc}") from None
+        return cls.from_dict(data.get("study", data) if "study" in data and len(data) == 1 else data)
+
+    def to_dict(self) -> dict:
+        """Plain data (the inverse of :meth:`from_dict`)."""
+        d = asdict(self)
+        d["settings"] = self.settings.as_params()
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+    def training_seeds_for(self, method_name: str, dataset_seed: int) -> tuple:
+        """The training seeds a method runs with on a dataset seed."""
+        if method(method_name).kind in STOCHASTIC_KINDS and dataset_seed == self.dataset_seeds[0]:
+            return tuple(self.training_seeds)
+        return (self.training_seeds[0],)
+
+
+def _task_label(task: str) -> str:
+    return Path(task).stem if task.endswith(".toml") else task
+
+
+def _cell_name(method_name: str, training_seed: int) -> str:
+    return f"{method_name}-t{training_seed}"
+
+
+def cell_rows(setup: Setup, pred: np.ndarray, proba: np.ndarray, classes) -> "object":
+    """The per-row record of a cell's test predictions (a pandas frame, see the module docstring)."""
+    import pandas as pd
+
+    classes = np.asarray(classes, dtype=object)
+    order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
+    rows = {"episode": setup.test.episode, "step": setup.test.step, "true": setup.test.y.astype(str),
+            "pred": np.asarray(pred, dtype=object).astype(str)}
+    for k in range(TOP):
+        rows[f"top{k + 1}"] = classes[order[:, k]].astype(str)
+        rows[f"p{k + 1}"] = proba[np.arange(len(proba)), order[:, k]]
+    names = np.asarray(setup.task.state_order, dtype=object)
+    rows["candidates"] = np.array(["|".join(names[c]) for c in setup.candidates], dtype=object)
+    return pd.DataFrame(rows)
+
+
+def _write_parquet(frame, path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    atomic_write(path, lambda tmp: pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), tmp))
+
+
+def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None = None,
+              experiment: str = "contactbench-study", log=print, progress: bool = True) -> dict:
+    """Run (or resume) a study in folder ``out``; returns :func:`aggregate`'s results.
+
+    ``out/config.json`` records the configuration: a folder of another configuration is
+    refused (choose another folder), the same one resumes.
+    """
+    import mlflow
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    marker = out / "config.json"
+    if marker.exists():
+        old = json.loads(marker.read_text("utf-8"))
+        if old != config.to_dict():
+            diff = sorted(k for k in config.to_dict() if old.get(k) != config.to_dict()[k])
+            raise ContactBenchError(f"{out} holds a study of another configuration ({', '.join(diff)} differ); "
+                                    "choose another output folder or delete this one")
+    else:
+        write_text_atomic(marker, json.dumps(config.to_dict(), indent=1))
+    store = open_store(experiment, tracking_uri, out)
+    mlflow.set_tracking_uri(store.tracking_uri)
+    mlflow.set_experiment(experiment_id=store.experiment_id)
+    parent_file = out / "mlflow-parent-run"
+    parent_id = parent_file.read_text().strip() if parent_file.exists() else None
+    cells = [(t, s, m, ts) for t in config.tasks for s in config.dataset_seeds for m in config.methods
+             for ts in config.training_seeds_for(m, s)]
+    done = sum((out / "cells" / _task_label(t) / f"s{s}" / f"{_cell_name(m, ts)}.json").exists()
+               for t, s, m, ts in cells)
+    log(f"study: {len(cells)} cells ({done} finished before), {len(config.tasks)} task(s) × "
+        f"{len(config.dataset_seeds)} dataset seeds × {len(config.methods)} methods")
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        parent = mlflow.start_run(run_id=parent_id) if parent_id else mlflow.start_run(run_name=f"study {out.name}")
+    with parent, Progress(len(cells), "cells", enabled=progress, initial=done) as bar:
+        if not parent_id:
+            write_text_atomic(parent_file, parent.info.run_id)
+            mlflow.log_params({f"study.{k}": (json.dumps(v) if isinstance(v, (list, dict)) else v)
+                               for k, v in config.to_dict().items()})
+        for task_name in config.tasks:
+            for seed in config.dataset_seeds:
+                todo = [(m, ts) for m in config.methods for ts in config.training_seeds_for(m, seed)
+                        if not (out / "cells" / _task_label(task_name) / f"s{seed}" / f"{_cell_name(m, ts)}.json").exists()]
+                if not todo:
+                    continue
+                ds = generate(out / "data" / f"{_task_label(task_name)}-s{seed}", config.episodes, seed,
+                              task=task_name, rate=config.rate, deviations=config.deviations,
+                              workers=config.workers, progress=progress)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    setup = Setup.of(ds, None, lambda *_: None)
+                for method_name, training_seed in todo:
+                    _run_cell(config, setup, ds, task_name, seed, method_name, training_seed, out)
+                    bar.update()
+    log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
+    results = aggregate(out, config)
+    write_text_atomic(out / "study.json", json.dumps(results, indent=1))
+    write_text_atomic(out / "study.md", render_markdown(results))
+    return results
+
+
+def _run_cell(config: StudyConfig, setup: Setup, ds, task_name: str, seed: int, method_name: str,
+              training_seed: int, out: Path) -> None:
+    """Fit one method with one training seed on one dataset; write its rows and metrics; log it."""
+    import mlflow
+
+    m = method(method_name)
+    settings = Settings(**{**asdict(config.settings), "seed": int(training_seed)})
+    folder = out / "cells" / _task_label(task_name) / f"s{seed}"
+    name = _cell_name(method_name, training_seed)
+    t0 = time.perf_counter()
+    model = m.build(setup.task, settings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.fit(setup.train.X, setup.train.y, **fit_kwargs(m, setup.train, setup.val))
+    train_seconds = time.perf_counter() - t0
+    pred, proba, predict_seconds = predict_rows(model, m, setup.test)
+    frame = cell_rows(setup, pred, proba, model.classes_)
+    _write_parquet(frame, folder / f"{name}.parquet")
+    metrics = score_rows(frame, setup.task, set(setup.train.y), 1000.0 / float(ds.meta["rate"]))
+    metrics.update(train_seconds=train_seconds, latency_us=predict_seconds / max(len(frame), 1) * 1e6)
+    record = {"task": setup.task.name, "dataset_seed": seed, "method": method_name, "kind": m.kind,
+              "training_seed": training_seed, "content_hash": ds.content_hash, "rows": len(frame),
+              "rate": float(ds.meta["rate"]), "seen_states": sorted(set(setup.train.y)),
+              "pid": os.getpid(), "metrics": metrics}
+    with mlflow.start_run(run_name=f"{_task_label(task_name)} s{seed} {name}", nested=True), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mlflow.log_params({"task": setup.task.name, "dataset_seed": seed, "method": method_name,
+                           "training_seed": training_seed, "content_hash": ds.content_hash})
+        mlflow.log_metrics({k: float(v) for k, v in metrics.items() if np.isfinite(v)})
+        mlflow.log_artifact(str(folder / f"{name}.parquet"), artifact_path="predictions")
+    write_text_atomic(folder / f"{name}.json", json.dumps(record, indent=1))
+
+
+def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
+    """Every metric of one cell from its per-row record (what :func:`aggregate` recomputes)."""
+    y = frame["true"].to_numpy(object)
+    pred = frame["pred"].to_numpy(object)
+    n_cand = frame["candidates"].str.count(r"\|").to_numpy() + (frame["candidates"].str.len().to_numpy() > 0)
+    hard = (n_cand > 1) & (y != "E0")
+    multi = [s.name for s in task.states if len(s.contacts) == 2]
+    out = {"accuracy": float(np.mean(y == pred)) if len(y) else float("nan")}
+    out.update(separating_metrics(y, pred, frame["episode"].to_numpy(), hard, seen, multi, step_ms))
+    return out
+
+
+def _cells(out: Path, label: str) -> list[dict]:
+    """The finished cells' records of one task (its folder)."""
+    return [json.loads(p.read_text("utf-8")) for p in sorted((out / "cells" / label).glob("s*/*.json"))]
+
+
+def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
+    """The study's results from its cells' files: per task and headline metric, the paired
+    bootstrap over the dataset seeds (the first training seed of each method), the mean of
+    every metric over dataset seeds, and the spread over training seeds.
+
+    Returns
+    -------
+    dict
+        ``tasks``: task → ``methods`` (name → kind), ``dataset_seeds``, ``test_episodes``
+        (per seed), ``test_rows``, ``metrics`` (metric → :func:`paired_bootstrap`'s result),
+        ``means`` (name → metric → mean over seeds), ``training_spread`` (name → accuracy
+        values over training seeds); and ``config``.
+    """
+    import pandas as pd
+
+    out = Path(out)
+    config = config or StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")))
+    results: dict = {"config": config.to_dict(), "tasks": {}}
+    for task_name in config.tasks:
+        label = _task_label(task_name)
+        task = Task.load(task_name)
+        mine = _cells(out, label)
+        first = config.training_seeds[0]
+        methods = [m for m in config.methods
+                   if all(any(r["method"] == m and r["dataset_seed"] == s and r["training_seed"] == first for r in mine)
+                          for s in config.dataset_seeds)]
+        if not methods:
+            continue
+        frames = {(m, s): pd.read_parquet(out / "cells" / label / f"s{s}" / f"{_cell_name(m, first)}.parquet")
+                  for m in methods for s in config.dataset_seeds}
+        ref = {s: frames[(methods[0], s)] for s in config.dataset_seeds}
+        episodes = [ref[s]["episode"].to_numpy() for s in config.dataset_seeds]
+        y = {s: ref[s]["true"].to_numpy(object) for s in config.dataset_seeds}
+        n_cand = {s: ref[s]["candidates"].str.count(r"\|").to_numpy() + (ref[s]["candidates"].str.len().to_numpy() > 0)
+                  for s in config.dataset_seeds}
+        hard = {s: (n_cand[s] > 1) & (y[s] != "E0") for s in config.dataset_seeds}
+        multi = [st.name for st in task.states if len(st.contacts) == 2]
+        subsets = {"accuracy": {s: np.ones(len(y[s]), bool) for s in config.dataset_seeds},
+                   "balanced_accuracy": {s: np.ones(len(y[s]), bool) for s in config.dataset_seeds},
+                   "hard_ambiguity_accuracy": hard, "hard_ambiguity_balanced": hard,
+                   "e5_recall": {s: y[s] == "E5" for s in config.dataset_seeds},
+                   "e6_recall": {s: y[s] == "E6" for s in config.dataset_seeds},
+                   "two_contact_recall": {s: np.isin(y[s], multi) for s in config.dataset_seeds}}
+        index = {st: i for i, st in enumerate(task.state_order)}
+        stats = {}
+        for metric, rows in subsets.items():
+            seeds = [s for s in config.dataset_seeds if rows[s].any()]
+            if not seeds:
+                continue
+            balanced = metric.endswith("balanced") or metric == "balanced_accuracy"
+            correct = {}
+            for m in methods:
+                per = []
+                for s in seeds:
+                    p = frames[(m, s)]["pred"].to_numpy(object)
+                    # any two-contact state is detected by any two-contact estimate; elsewhere the state itself
+                    ok = np.isin(p, multi) if metric == "two_contact_recall" else p == y[s]
+                    per.append(ok[rows[s]])
+                correct[m] = per
+            groups = [np.array([index[v] for v in y[s][rows[s]]]) for s in seeds] if balanced else None
+            stats[metric] = paired_bootstrap(correct, [episodes[config.dataset_seeds.index(s)][rows[s]] for s in seeds],
+                                             groups=groups, n_boot=config.n_boot, seed=0)
+            stats[metric]["rows"] = int(sum(rows[s].sum() for s in seeds))
+            stats[metric]["seeds"] = len(seeds)
+        means = {}
+        for m in methods:
+            # every metric recomputed from the per-row files (the cells' JSON keep the timings)
+            per_seed = []
+            for s in config.dataset_seeds:
+                rec = next(r for r in mine if r["method"] == m and r["dataset_seed"] == s and r["training_seed"] == first)
+                per_seed.append({**score_rows(frames[(m, s)], task, rec["seen_states"], 1000.0 / rec["rate"]),
+                                 "train_seconds": rec["metrics"]["train_seconds"],
+                                 "latency_us": rec["metrics"]["latency_us"]})
+            means[m] = {k: float(np.nanmean([p[k] for p in per_seed])) if any(np.isfinite(p[k]) for p in per_seed)
+                        else float("nan") for k in per_seed[0]}
+        spread = {}
+        for m in methods:
+            vals = sorted((r["training_seed"], r["metrics"]["accuracy"], r["metrics"]["hard_ambiguity_accuracy"])
+                          for r in mine if r["method"] == m and r["dataset_seed"] == config.dataset_seeds[0])
+            if len(vals) > 1:
+                spread[m] = {"training_seeds": [v[0] for v in vals], "accuracy": [v[1] for v in vals],
+                             "hard_ambiguity_accuracy": [v[2] for v in vals]}
+        results["tasks"][label] = {
+            "task": task.name, "methods": {m: method(m).kind for m in methods},
+            "dataset_seeds": list(config.dataset_seeds),
+            "test_episodes": [int(len(np.unique(e))) for e in episodes],
+            "test_rows": int(sum(len(v) for v in y.values())),
+            "unseen_test_states": {str(s): sorted(set(y[s]) - set(next(
+                r for r in mine if r["method"] == methods[0] and r["dataset_seed"] == s)["seen_states"]))
+                for s in config.dataset_seeds},
+            "metrics": stats, "means": means, "training_spread": spread}
+    return results
+
+
+def _fmt(v, digits=3) -> str:
+    return "–" if v is None or not np.isfinite(v) else f"{v:.{digits}f}"
+
+
+METRIC_TEXT = {
+    "accuracy": "share of test rows whose state is right",
+    "balanced_accuracy": "mean over true states of their recall (every state weighs the same)",
+    "hard_ambiguity_accuracy": "accuracy on the rows in contact whose analytic candidate set has more than one "
+                               "state: where the analysis alone cannot decide",
+    "hard_ambiguity_balanced": "the same, as a mean over the true states of those rows",
+    "e5_recall": "share of the jam's (E5) rows recognised as E5",
+    "e6_recall": "share of E6's rows recognised as E6",
+    "two_contact_recall": "share of the rows of any two-contact state recognised as some two-contact state",
+}
+
+
+def render_markdown(results: dict) -> str:
+    """The study's report: the question and the answer first, then one table per metric."""
+    c = results["config"]
+    lines = ["# contactbench study", "",
+             "**The question**: which classifier resolves ambiguous contact states best, and how sure are we?", "",
+             f"Settings: tasks {', '.join(c['tasks'])}; dataset seeds {c['dataset_seeds']} of {c['episodes']} episodes "
+             f"each (15 % test); training seeds {c['training_seeds']} for the learned and hybrid methods on the first "
+             f"dataset seed; {c['n_boot']} paired bootstrap draws of test episodes (stratified by dataset seed). "
+             "Intervals are 95 % percentile intervals; \"Δ best\" is the method's value minus the best method's, with "
+             "its interval and its Holm-adjusted p-value over the comparisons with the best; P(best) is the share of "
+             "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*.", ""]
+    for label, t in results["tasks"].items():
+        lines += [f"## Task `{label}`", "",
+                  f"Test episodes per dataset seed: {t['test_episodes']} ({t['test_rows']} rows in all). "
+                  "Test states never seen in training, per dataset seed: "
+                  + ("; ".join(f"{s}: {', '.join(v)}" for s, v in t["unseen_test_states"].items() if v) or "none") + ".",
+                  "",
+                  "### The answer", ""]
+        for metric in HEADLINE_METRICS:
+            s = t["metrics"].get(metric)
+            if not s:
+                continue
+            best = s["best"]
+            b = s["methods"][best]
+            tied = [n for n, e in s["methods"].items() if n != best and not e.get("significant", False)]
+            verdict = ("no other method is significantly worse" if len(tied) == len(s["methods"]) - 1 else
+                       f"not significantly better than {', '.join(f'`{n}`' for n in tied)}" if tied else
+                       "significantly better than every other method")
+            lines.append(f"- **{metric}** ({s['rows']} rows): best `{best}` {_fmt(b['value'])} "
+                         f"[{_fmt(b['lo'])}, {_fmt(b['hi'])}]{' (saturated)' if b['saturated'] else ''}, "
+                         f"P(best) {b['p_best']:.2f}; {verdict}.")
+        families = {}
+        for n, kind in t["methods"].items():
+            families.setdefault(kind, []).append(n)
+        acc = t["metrics"].get("hard_ambiguity_accuracy")
+        if acc:
+            lines += ["", "Where each family stands on hard-ambiguity accuracy (its best member): " + "; ".join(
+                f"{kind} `{max(ns, key=lambda n: acc['methods'][n]['value'])}` "
+                f"{_fmt(max(acc['methods'][n]['value'] for n in ns))}" for kind, ns in families.items()) + "."]
+        lines += ["", "### Tables", ""]
+        for metric in HEADLINE_METRICS:
+            s = t["metrics"].get(metric)
+            if not s:
+                continue
+            lines += [f"**{metric}**: {METRIC_TEXT[metric]}. Rows: {s['rows']} over {s['seeds']} dataset seeds.", "",
+                      "| method | value [95 %] | Δ best [95 %] | p (Holm) | P(best) |", "|---|---|---|---|---|"]
+            for n, e in sorted(s["methods"].items(), key=lambda kv: -kv[1]["value"]):
+                sat = " *saturated*" if e["saturated"] else ""
+                if n == s["best"]:
+                    delta, p = "best", "–"
+                else:
+                    delta = f"{e['diff']:+.3f} [{e['diff_lo']:+.3f}, {e['diff_hi']:+.3f}]"
+                    p = f"{e['p_holm']:.3g}{' *' if e['significant'] else ''}"
+                lines.append(f"| `{n}` | {_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}]{sat} | {delta} | {p} | "
+                             f"{e['p_best']:.2f} |")
+            lines.append("")
+        lines += ["**Detection delay and jam detection** (mean over dataset seeds): the time from a true state "
+                  "change to the first of 3 consecutive right estimates (median and 95th percentile, ms), the share "
+                  "of changes never followed before the next one, and F1 of E5 and of any two-contact state.", "",
+                  "| method | delay median ms | delay p95 ms | missed changes | E5 F1 | two-contact F1 | seen-state accuracy |",
+                  "|---|---|---|---|---|---|---|"]
+        for n, mm in t["means"].items():
+            lines.append(f"| `{n}` | {_fmt(mm.get('delay_median_ms'), 0)} | {_fmt(mm.get('delay_p95_ms'), 0)} | "
+                         f"{_fmt(mm.get('delay_missed_share'))} | {_fmt(mm.get('e5_f1'))} | "
+                         f"{_fmt(mm.get('two_contact_f1'))} | {_fmt(mm.get('seen_accuracy'))} |")
+        if t["training_spread"]:
+            lines += ["", "**Training seeds** (first dataset seed): accuracy and hard-ambiguity accuracy per seed.", "",
+                      "| method | seeds | accuracy | hard-ambiguity accuracy |", "|---|---|---|---|"]
+            for n, sp in t["training_spread"].items():
+                lines.append(f"| `{n}` | {sp['training_seeds']} | {', '.join(_fmt(v) for v in sp['accuracy'])} | "
+                             f"{', '.join(_fmt(v) for v in sp['hard_ambiguity_accuracy'])} |")
+        lines.append("")
+    return "\n".join(lines) + "\n"

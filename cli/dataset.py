@@ -27,6 +27,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--deviations", choices=Choices(library("datasets.deviations", "DEVIATION_MODES")), default="rigid", metavar="MODE",
                    help="block placement: one rigid motion (default) or every vertex on its own")
     g.add_argument("--episodes-per-shard", type=int, default=EPISODES_PER_SHARD, help=argparse.SUPPRESS)
+    m = g.add_argument_group("departures from the analytic model's assumptions (default: none)")
+    m.add_argument("--noise", choices=Choices(library("datasets.conditions", "NOISE_MODELS")), default="uniform",
+                   help="F/T sensor error: uniform in the sensor box, or gaussian")
+    m.add_argument("--noise-sigma", type=float, default=0.5, metavar="SHARE",
+                   help="gaussian sigma as a share of the box (0.5: the box is 2 sigma)")
+    m.add_argument("--bias", type=float, default=0.0, metavar="K",
+                   help="a constant sensor offset per episode, up to K times the box")
+    m.add_argument("--sensed", choices=Choices(library("datasets.conditions", "SENSED_WRENCHES")), default="contact",
+                   help="the sensed wrench: the contact wrench, or the wrist reading")
+    m.add_argument("--deviation-scale", type=float, default=1.0, metavar="K",
+                   help="deviations drawn in K times the bounds (1.5: beyond the model)")
+    m.add_argument("--sim-mu", type=float, default=None, metavar="MU", help="the simulation's friction (default: the task's)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(run=_generate)
 
@@ -47,9 +59,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _generate(args) -> int:
     from contactbench.datasets import generate
+    from contactbench.datasets.conditions import Conditions
 
+    conditions = Conditions(noise=args.noise, noise_sigma=args.noise_sigma, bias=args.bias, sensed=args.sensed,
+                            deviation_scale=args.deviation_scale, mu=args.sim_mu)
     ds = generate(args.out, args.episodes, args.seed, workers=args.workers, task=args.task, rate=args.rate,
-                  deviations=args.deviations, episodes_per_shard=args.episodes_per_shard, progress=not args.quiet)
+                  deviations=args.deviations, episodes_per_shard=args.episodes_per_shard, conditions=conditions,
+                  progress=not args.quiet)
     print(info_text(ds))
     return 0
 
@@ -59,7 +75,8 @@ def info_text(ds) -> str:
     m = ds.meta
     c = m["counts"]
     lines = [f"dataset {ds.path}: task {m['task']['name']!r}, {m['episodes']} episodes, {m['rows']} samples "
-             f"at {m['rate']:g} Hz, deviations {m['deviations']}, seed {m['seed']}",
+             f"at {m['rate']:g} Hz, deviations {m['deviations']}, seed {m['seed']}"
+             + (f", conditions {','.join(f'{k}={v}' for k, v in m['conditions'].items())}" if m.get("conditions") else ""),
              f"content_hash {m['content_hash']}", ""]
     order = [s for s in ds.task.state_order if s in c["per_state"]] + \
         [s for s in c["per_state"] if s not in ds.task.state_order]

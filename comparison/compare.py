@@ -158,12 +158,13 @@ def _subset_episodes(part: ScoredRows, share: float, seed: int) -> ScoredRows:
 def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, out: str | Path = "comparison",
             tracking_uri: str | None = None, experiment: str = "contactbench", settings: Settings | None = None,
             efficiency: tuple[float, ...] | None = EFFICIENCY_POINTS, efficiency_methods=None,
-            store_folder: str | Path | None = None, n_boot: int = 1000, log=print) -> Comparison:
+            store_folder: str | Path | None = None, n_boot: int = 1000, note: str = "", log=print) -> Comparison:
     """Train, tune and score ``methods`` on dataset ``data`` (see the module docstring).
 
     ``efficiency``: shares of the training episodes for the data-efficiency curve (None: no
     curve), run for ``efficiency_methods`` (default: every learned and hybrid method).
     ``store_folder``: where the default sqlite store goes (default: the working folder).
+    ``note``: a sentence the report opens with (the demo says that it is a demo).
     """
     settings = settings or Settings()
     chosen = resolve_methods(methods)
@@ -180,6 +181,7 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
 
     setup = Setup.of(ds, ood_ds, log)
     results = setup.results(ds, ood_ds, settings)
+    results.note = note
     for method in chosen:
         results.methods[method.name] = _run_method(method, setup, settings, n_boot, stage)
         m = results.methods[method.name].metrics

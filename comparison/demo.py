@@ -33,6 +33,8 @@ SEED = 0
 SETTINGS = Settings(svm_max_train=3000, hgb_max_iter=150, mlp_hidden=(128, 128), mlp_epochs=40,
                     gru_window=8, gru_hidden=48, gru_epochs=15, seed=SEED)
 EFFICIENCY = (0.1, 0.3, 1.0)
+NOTE = ("A small demo: one dataset of 80 episodes (about 12 test episodes). Its numbers show that everything runs; "
+        "they do not rank the methods — the seeded study does (benchmarks/results/study.md).")
 
 
 def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = None, log=print) -> Comparison:
@@ -49,12 +51,13 @@ def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = Non
         f"{workers} workers): {phases['generate']:.1f} s")
     t0 = time.perf_counter()
     comparison = compare(data.path, ood=ood.path, out=out / "report", store_folder=out, settings=SETTINGS,
-                         efficiency=EFFICIENCY, experiment="contactbench-demo", log=log)
+                         efficiency=EFFICIENCY, experiment="contactbench-demo", note=NOTE, log=log)
     phases["compare"] = time.perf_counter() - t0
     log(f"[compare] train, score, report and log: {phases['compare']:.1f} s")
     log("")
     log(terminal_table(comparison.results))
     log("")
+    log(NOTE)
     log(f"report: {comparison.report.resolve()}")
     log(f"MLflow: mlflow ui --backend-store-uri {comparison.tracking_uri}")
     log(f"total: {sum(phases.values()):.1f} s")

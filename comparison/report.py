@@ -147,6 +147,8 @@ def write_report(out: Path, results: ComparisonResults) -> Path:
              f"contactbench {results.version}. Rows: train {results.rows['train']}, "
              f"val {results.rows['val']}, test {results.rows['test']} (other and outside rows neither train "
              "nor score)."]
+    if results.note:
+        lines[2:2] = [f"> **{results.note}**", ""]
     if results.ood:
         o = results.ood
         lines.append(f"Out-of-distribution: `{o['dataset']}` ({o['rows']} rows, deviations {o['deviations']}), "

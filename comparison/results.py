@@ -126,6 +126,7 @@ class ComparisonResults:
     methods: dict = field(default_factory=dict)          # name -> MethodResult, in run order
     ood: dict | None = None
     efficiency: EfficiencyCurve = field(default_factory=EfficiencyCurve)
+    note: str = ""                                        # said first in the report (the demo's caveat)
 
     def to_dict(self) -> dict:
         """The JSON form of ``results.json``."""

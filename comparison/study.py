@@ -41,6 +41,7 @@ from contactbench.comparison.metrics import separating_metrics
 from contactbench.comparison.statistics import paired_bootstrap
 from contactbench.comparison.tracking import open_store
 from contactbench.datasets import generate
+from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write, write_text_atomic
 from contactbench.params import Number, OneOf, check_arguments
@@ -81,6 +82,12 @@ class StudyConfig:
         Bootstrap draws of the aggregate.
     workers : int
         Generation processes.
+    conditions : tuple of dict
+        Each a named departure from the model's assumptions (``{"name": ..., "tasks": [...],
+        **Conditions fields}``, :mod:`~contactbench.datasets.conditions`): one more dataset per
+        task named (default: the study's first task), with the first dataset seed, on which every
+        method is trained and scored (the first training seed). A finished study can be given
+        more conditions (appended): nothing else reruns.
 
     Examples
     --------
@@ -99,6 +106,7 @@ class StudyConfig:
     deviations: str = "rigid"
     n_boot: int = 1000
     workers: int = 2
+    conditions: tuple = ()
 
     @classmethod
     def from_dict(cls, d: dict) -> "StudyConfig":
@@ -115,6 +123,13 @@ class StudyConfig:
                                     f"known: {sorted(s_known)}")
         s = {k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()}
         d = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+        d["conditions"] = tuple(dict(c) for c in d.get("conditions", ()))
+        for c in d["conditions"]:
+            if not str(c.get("name", "")).strip() or "@" in c["name"] or "/" in c["name"]:
+                raise ContactBenchError(f"study configuration: every condition needs a name (no '@' or '/'), got {c}")
+            if "tasks" in c:
+                c["tasks"] = list(c["tasks"])
+            Conditions.from_dict({k: v for k, v in c.items() if k not in ("name", "tasks")})   # its fields, checked
         config = cls(**d, settings=Settings(**s))
         check_arguments("study", {"episodes": Number(low=7, integer=True), "rate": Number(low=0, open_low=True),
                                   "deviations": OneOf(("rigid", "per-vertex")), "n_boot": Number(low=10, integer=True),
@@ -144,13 +159,39 @@ class StudyConfig:
         """Plain data (the inverse of :meth:`from_dict`)."""
         d = asdict(self)
         d["settings"] = self.settings.as_params()
+        d["conditions"] = [dict(c) for c in self.conditions]
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
-    def training_seeds_for(self, method_name: str, dataset_seed: int) -> tuple:
-        """The training seeds a method runs with on a dataset seed."""
-        if method(method_name).kind in STOCHASTIC_KINDS and dataset_seed == self.dataset_seeds[0]:
+    def training_seeds_for(self, method_name: str, dataset_seed: int, condition: str | None = None) -> tuple:
+        """The training seeds a method runs with on a dataset seed (under a condition: the first)."""
+        if condition is None and method(method_name).kind in STOCHASTIC_KINDS and dataset_seed == self.dataset_seeds[0]:
             return tuple(self.training_seeds)
         return (self.training_seeds[0],)
+
+    def groups(self) -> list[tuple[str, str, str | None, tuple]]:
+        """``(label, task, condition name, dataset seeds)`` of every group of cells: each task
+        under the model's conditions, then each task under each condition."""
+        out = [(_task_label(t), t, None, tuple(self.dataset_seeds)) for t in self.tasks]
+        out += [(f"{_task_label(t)}@{c['name']}", t, c["name"], (self.dataset_seeds[0],))
+                for c in self.conditions for t in c.get("tasks", self.tasks[:1])]
+        return out
+
+    def condition(self, name: str | None) -> Conditions:
+        """The :class:`~contactbench.datasets.conditions.Conditions` of a condition's name."""
+        if name is None:
+            return Conditions()
+        c = next(c for c in self.conditions if c["name"] == name)
+        return Conditions.from_dict({k: v for k, v in c.items() if k not in ("name", "tasks")})
+
+    def extends(self, old: dict) -> bool:
+        """Whether this configuration is ``old`` (a recorded ``to_dict``) or ``old`` with more
+        conditions appended (fields added to the configuration since count as their defaults)."""
+        new = self.to_dict()
+        default = StudyConfig().to_dict()
+        old = {**{k: v for k, v in default.items() if k not in old}, **old}
+        same = all(old[k] == new[k] for k in new if k != "conditions")
+        n = len(old["conditions"])
+        return same and new["conditions"][:n] == old["conditions"]
 
 
 def _task_label(task: str) -> str:
@@ -198,23 +239,24 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     marker = out / "config.json"
     if marker.exists():
         old = json.loads(marker.read_text("utf-8"))
-        if old != config.to_dict():
+        if not config.extends(old):
             diff = sorted(k for k in config.to_dict() if old.get(k) != config.to_dict()[k])
             raise ContactBenchError(f"{out} holds a study of another configuration ({', '.join(diff)} differ); "
-                                    "choose another output folder or delete this one")
-    else:
-        write_text_atomic(marker, json.dumps(config.to_dict(), indent=1))
+                                    "choose another output folder or delete this one (a study may only be "
+                                    "given more conditions)")
+    write_text_atomic(marker, json.dumps(config.to_dict(), indent=1))
     store = open_store(experiment, tracking_uri, out)
     mlflow.set_tracking_uri(store.tracking_uri)
     mlflow.set_experiment(experiment_id=store.experiment_id)
     parent_file = out / "mlflow-parent-run"
     parent_id = parent_file.read_text().strip() if parent_file.exists() else None
-    cells = [(t, s, m, ts) for t in config.tasks for s in config.dataset_seeds for m in config.methods
-             for ts in config.training_seeds_for(m, s)]
-    done = sum((out / "cells" / _task_label(t) / f"s{s}" / f"{_cell_name(m, ts)}.json").exists()
-               for t, s, m, ts in cells)
+    cells = [(label, s, m, ts) for label, _, cond, seeds in config.groups() for s in seeds for m in config.methods
+             for ts in config.training_seeds_for(m, s, cond)]
+    done = sum((out / "cells" / label / f"s{s}" / f"{_cell_name(m, ts)}.json").exists()
+               for label, s, m, ts in cells)
     log(f"study: {len(cells)} cells ({done} finished before), {len(config.tasks)} task(s) × "
-        f"{len(config.dataset_seeds)} dataset seeds × {len(config.methods)} methods")
+        f"{len(config.dataset_seeds)} dataset seeds × {len(config.methods)} methods, "
+        f"{len(config.conditions)} condition(s)")
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -224,20 +266,20 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
             write_text_atomic(parent_file, parent.info.run_id)
             mlflow.log_params({f"study.{k}": (json.dumps(v) if isinstance(v, (list, dict)) else v)
                                for k, v in config.to_dict().items()})
-        for task_name in config.tasks:
-            for seed in config.dataset_seeds:
-                todo = [(m, ts) for m in config.methods for ts in config.training_seeds_for(m, seed)
-                        if not (out / "cells" / _task_label(task_name) / f"s{seed}" / f"{_cell_name(m, ts)}.json").exists()]
+        for label, task_name, cond, seeds in config.groups():
+            for seed in seeds:
+                todo = [(m, ts) for m in config.methods for ts in config.training_seeds_for(m, seed, cond)
+                        if not (out / "cells" / label / f"s{seed}" / f"{_cell_name(m, ts)}.json").exists()]
                 if not todo:
                     continue
-                ds = generate(out / "data" / f"{_task_label(task_name)}-s{seed}", config.episodes, seed,
+                ds = generate(out / "data" / f"{label}-s{seed}", config.episodes, seed,
                               task=task_name, rate=config.rate, deviations=config.deviations,
-                              workers=config.workers, progress=progress)
+                              conditions=config.condition(cond), workers=config.workers, progress=progress)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     setup = Setup.of(ds, None, lambda *_: None)
                 for method_name, training_seed in todo:
-                    _run_cell(config, setup, ds, task_name, seed, method_name, training_seed, out)
+                    _run_cell(config, setup, ds, label, seed, method_name, training_seed, out)
                     bar.update()
     log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
     results = aggregate(out, config)
@@ -246,14 +288,14 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     return results
 
 
-def _run_cell(config: StudyConfig, setup: Setup, ds, task_name: str, seed: int, method_name: str,
+def _run_cell(config: StudyConfig, setup: Setup, ds, label: str, seed: int, method_name: str,
               training_seed: int, out: Path) -> None:
     """Fit one method with one training seed on one dataset; write its rows and metrics; log it."""
     import mlflow
 
     m = method(method_name)
     settings = Settings(**{**asdict(config.settings), "seed": int(training_seed)})
-    folder = out / "cells" / _task_label(task_name) / f"s{seed}"
+    folder = out / "cells" / label / f"s{seed}"
     name = _cell_name(method_name, training_seed)
     t0 = time.perf_counter()
     model = m.build(setup.task, settings)
@@ -266,14 +308,15 @@ def _run_cell(config: StudyConfig, setup: Setup, ds, task_name: str, seed: int, 
     _write_parquet(frame, folder / f"{name}.parquet")
     metrics = score_rows(frame, setup.task, set(setup.train.y), 1000.0 / float(ds.meta["rate"]))
     metrics.update(train_seconds=train_seconds, latency_us=predict_seconds / max(len(frame), 1) * 1e6)
-    record = {"task": setup.task.name, "dataset_seed": seed, "method": method_name, "kind": m.kind,
+    record = {"task": setup.task.name, "group": label, "conditions": ds.meta.get("conditions", {}), "dataset_seed": seed, "method": method_name, "kind": m.kind,
               "training_seed": training_seed, "content_hash": ds.content_hash, "rows": len(frame),
               "rate": float(ds.meta["rate"]), "seen_states": sorted(set(setup.train.y)),
               "pid": os.getpid(), "metrics": metrics}
-    with mlflow.start_run(run_name=f"{_task_label(task_name)} s{seed} {name}", nested=True), warnings.catch_warnings():
+    with mlflow.start_run(run_name=f"{label} s{seed} {name}", nested=True), warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        mlflow.log_params({"task": setup.task.name, "dataset_seed": seed, "method": method_name,
-                           "training_seed": training_seed, "content_hash": ds.content_hash})
+        mlflow.log_params({"task": setup.task.name, "group": label, "dataset_seed": seed, "method": method_name,
+                           "training_seed": training_seed, "content_hash": ds.content_hash,
+                           "conditions": json.dumps(ds.meta.get("conditions", {}))})
         mlflow.log_metrics({k: float(v) for k, v in metrics.items() if np.isfinite(v)})
         mlflow.log_artifact(str(folder / f"{name}.parquet"), artifact_path="predictions")
     write_text_atomic(folder / f"{name}.json", json.dumps(record, indent=1))
@@ -287,6 +330,9 @@ def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
     hard = (n_cand > 1) & (y != "E0")
     multi = [s.name for s in task.states if len(s.contacts) == 2]
     out = {"accuracy": float(np.mean(y == pred)) if len(y) else float("nan")}
+    cand = frame["candidates"].to_numpy(object)
+    # the reference analytic classifier's soundness on these rows: its candidates hold the truth
+    out["analytic_soundness"] = float(np.mean([t in c.split("|") for t, c in zip(y, cand)])) if len(y) else float("nan")
     out.update(separating_metrics(y, pred, frame["episode"].to_numpy(), hard, seen, multi, step_ms))
     return out
 
@@ -314,35 +360,35 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
     out = Path(out)
     config = config or StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")))
     results: dict = {"config": config.to_dict(), "tasks": {}}
-    for task_name in config.tasks:
-        label = _task_label(task_name)
+    for label, task_name, cond, dataset_seeds in config.groups():
+        dataset_seeds = list(dataset_seeds)
         task = Task.load(task_name)
         mine = _cells(out, label)
         first = config.training_seeds[0]
         methods = [m for m in config.methods
                    if all(any(r["method"] == m and r["dataset_seed"] == s and r["training_seed"] == first for r in mine)
-                          for s in config.dataset_seeds)]
+                          for s in dataset_seeds)]
         if not methods:
             continue
         frames = {(m, s): pd.read_parquet(out / "cells" / label / f"s{s}" / f"{_cell_name(m, first)}.parquet")
-                  for m in methods for s in config.dataset_seeds}
-        ref = {s: frames[(methods[0], s)] for s in config.dataset_seeds}
-        episodes = [ref[s]["episode"].to_numpy() for s in config.dataset_seeds]
-        y = {s: ref[s]["true"].to_numpy(object) for s in config.dataset_seeds}
+                  for m in methods for s in dataset_seeds}
+        ref = {s: frames[(methods[0], s)] for s in dataset_seeds}
+        episodes = [ref[s]["episode"].to_numpy() for s in dataset_seeds]
+        y = {s: ref[s]["true"].to_numpy(object) for s in dataset_seeds}
         n_cand = {s: ref[s]["candidates"].str.count(r"\|").to_numpy() + (ref[s]["candidates"].str.len().to_numpy() > 0)
-                  for s in config.dataset_seeds}
-        hard = {s: (n_cand[s] > 1) & (y[s] != "E0") for s in config.dataset_seeds}
+                  for s in dataset_seeds}
+        hard = {s: (n_cand[s] > 1) & (y[s] != "E0") for s in dataset_seeds}
         multi = [st.name for st in task.states if len(st.contacts) == 2]
-        subsets = {"accuracy": {s: np.ones(len(y[s]), bool) for s in config.dataset_seeds},
-                   "balanced_accuracy": {s: np.ones(len(y[s]), bool) for s in config.dataset_seeds},
+        subsets = {"accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},
+                   "balanced_accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},
                    "hard_ambiguity_accuracy": hard, "hard_ambiguity_balanced": hard,
-                   "e5_recall": {s: y[s] == "E5" for s in config.dataset_seeds},
-                   "e6_recall": {s: y[s] == "E6" for s in config.dataset_seeds},
-                   "two_contact_recall": {s: np.isin(y[s], multi) for s in config.dataset_seeds}}
+                   "e5_recall": {s: y[s] == "E5" for s in dataset_seeds},
+                   "e6_recall": {s: y[s] == "E6" for s in dataset_seeds},
+                   "two_contact_recall": {s: np.isin(y[s], multi) for s in dataset_seeds}}
         index = {st: i for i, st in enumerate(task.state_order)}
         stats = {}
         for metric, rows in subsets.items():
-            seeds = [s for s in config.dataset_seeds if rows[s].any()]
+            seeds = [s for s in dataset_seeds if rows[s].any()]
             if not seeds:
                 continue
             balanced = metric.endswith("balanced") or metric == "balanced_accuracy"
@@ -356,37 +402,38 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
                     per.append(ok[rows[s]])
                 correct[m] = per
             groups = [np.array([index[v] for v in y[s][rows[s]]]) for s in seeds] if balanced else None
-            stats[metric] = paired_bootstrap(correct, [episodes[config.dataset_seeds.index(s)][rows[s]] for s in seeds],
+            stats[metric] = paired_bootstrap(correct, [episodes[dataset_seeds.index(s)][rows[s]] for s in seeds],
                                              groups=groups, n_boot=config.n_boot, seed=0)
             stats[metric]["rows"] = int(sum(rows[s].sum() for s in seeds))
             stats[metric]["seeds"] = len(seeds)
-        means = {}
+        means, by_seed = {}, {}
         for m in methods:
             # every metric recomputed from the per-row files (the cells' JSON keep the timings)
             per_seed = []
-            for s in config.dataset_seeds:
+            for s in dataset_seeds:
                 rec = next(r for r in mine if r["method"] == m and r["dataset_seed"] == s and r["training_seed"] == first)
                 per_seed.append({**score_rows(frames[(m, s)], task, rec["seen_states"], 1000.0 / rec["rate"]),
                                  "train_seconds": rec["metrics"]["train_seconds"],
                                  "latency_us": rec["metrics"]["latency_us"]})
+            by_seed[m] = {str(s): p for s, p in zip(dataset_seeds, per_seed)}
             means[m] = {k: float(np.nanmean([p[k] for p in per_seed])) if any(np.isfinite(p[k]) for p in per_seed)
                         else float("nan") for k in per_seed[0]}
         spread = {}
         for m in methods:
             vals = sorted((r["training_seed"], r["metrics"]["accuracy"], r["metrics"]["hard_ambiguity_accuracy"])
-                          for r in mine if r["method"] == m and r["dataset_seed"] == config.dataset_seeds[0])
+                          for r in mine if r["method"] == m and r["dataset_seed"] == dataset_seeds[0])
             if len(vals) > 1:
                 spread[m] = {"training_seeds": [v[0] for v in vals], "accuracy": [v[1] for v in vals],
                              "hard_ambiguity_accuracy": [v[2] for v in vals]}
         results["tasks"][label] = {
             "task": task.name, "methods": {m: method(m).kind for m in methods},
-            "dataset_seeds": list(config.dataset_seeds),
+            "dataset_seeds": dataset_seeds, "condition": cond, "conditions": config.condition(cond).to_dict(),
             "test_episodes": [int(len(np.unique(e))) for e in episodes],
             "test_rows": int(sum(len(v) for v in y.values())),
             "unseen_test_states": {str(s): sorted(set(y[s]) - set(next(
                 r for r in mine if r["method"] == methods[0] and r["dataset_seed"] == s)["seen_states"]))
-                for s in config.dataset_seeds},
-            "metrics": stats, "means": means, "training_spread": spread}
+                for s in dataset_seeds},
+            "metrics": stats, "means": means, "by_seed": by_seed, "training_spread": spread}
     return results
 
 
@@ -418,6 +465,8 @@ def render_markdown(results: dict) -> str:
              "its interval and its Holm-adjusted p-value over the comparisons with the best; P(best) is the share of "
              "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*.", ""]
     for label, t in results["tasks"].items():
+        if t.get("condition"):
+            continue
         lines += [f"## Task `{label}`", "",
                   f"Test episodes per dataset seed: {t['test_episodes']} ({t['test_rows']} rows in all). "
                   "Test states never seen in training, per dataset seed: "
@@ -478,4 +527,81 @@ def render_markdown(results: dict) -> str:
                 lines.append(f"| `{n}` | {sp['training_seeds']} | {', '.join(_fmt(v) for v in sp['accuracy'])} | "
                              f"{', '.join(_fmt(v) for v in sp['hard_ambiguity_accuracy'])} |")
         lines.append("")
+    lines += _conditions_section(results)
     return "\n".join(lines) + "\n"
+
+
+def _conditions_section(results: dict) -> list[str]:
+    """The model's assumptions broken: per task, each condition's dataset (the first dataset
+    seed) beside the same seed under the model's conditions."""
+    groups = results["tasks"]
+    broken = {label: t for label, t in groups.items() if t.get("condition")}
+    if not broken:
+        return []
+    lines = ["## The model's assumptions broken on purpose", "",
+             "Each condition is a dataset of the first dataset seed simulated away from what the analytic model "
+             "assumes (the conditions are listed with their fields); every method is trained and scored on it. "
+             "`analytic soundness` is the share of test rows whose true state is among the default analytic "
+             "classifier's candidates (1 by construction under the model's conditions). Cells: accuracy / "
+             "hard-ambiguity accuracy, with the accuracy's 95 % paired bootstrap interval.", ""]
+    for base_label, base in groups.items():
+        if base.get("condition"):
+            continue
+        mine = {label: t for label, t in broken.items() if label.split("@", 1)[0] == base_label}
+        if not mine:
+            continue
+        s0 = str(base["dataset_seeds"][0])
+        cols = ["model"] + [label.split("@", 1)[1] for label in mine]
+        lines += [f"**Task `{base_label}`**, dataset seed {s0}. Conditions: " + "; ".join(
+            f"`{label.split('@', 1)[1]}` = {t['conditions']}" for label, t in mine.items()) + ".", "",
+            "| | " + " | ".join(f"`{c}`" for c in cols) + " |", "|---|" + "---|" * len(cols)]
+        first = next(iter(base["methods"]))
+        row = [_fmt(base["by_seed"][first][s0]["analytic_soundness"], 4)]
+        row += [_fmt(t["means"][next(iter(t["methods"]))]["analytic_soundness"], 4) for t in mine.values()]
+        lines.append("| analytic soundness | " + " | ".join(row) + " |")
+        for n in base["methods"]:
+            cells = [f"{_fmt(base['by_seed'][n][s0]['accuracy'])} / {_fmt(base['by_seed'][n][s0]['hard_ambiguity_accuracy'])}"]
+            for t in mine.values():
+                if n not in t["methods"]:
+                    cells.append("–")
+                    continue
+                e = t["metrics"]["accuracy"]["methods"][n]
+                cells.append(f"{_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}] / "
+                             f"{_fmt(t['means'][n]['hard_ambiguity_accuracy'])}")
+            lines.append(f"| `{n}` | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
+README_BEGIN = "<!-- study results: generated by `python tools/readme_results.py` from benchmarks/results/study.json -->"
+README_END = "<!-- study results: end -->"
+README_METRICS = ("accuracy", "hard_ambiguity_accuracy", "hard_ambiguity_balanced", "e5_recall")
+
+
+def readme_section(results: dict | None) -> str:
+    """The README's results section (between :data:`README_BEGIN` and :data:`README_END`),
+    made from a committed ``study.json``; without one it says that the study has not run."""
+    if not results:
+        return ("The seeded study (`contactbench study --config benchmarks/study.toml`) has not been run to the end "
+                "on this revision: there are no committed results to quote yet.\n")
+    c = results["config"]
+    lines = [f"From `benchmarks/results/study.json` ({len(c['dataset_seeds'])} dataset seeds × {c['episodes']} "
+             "episodes per task, 15 % test; 95 % paired episode-bootstrap intervals; `*`: significantly below the "
+             "best after Holm's correction; the full tables, the delays and the training-seed spread are in "
+             "`benchmarks/results/study.md`). Made by "
+             "`contactbench study --config benchmarks/study.toml --out study --results benchmarks/results`.", ""]
+    for label, t in results["tasks"].items():
+        shown = [m for m in README_METRICS if m in t["metrics"]]
+        lines += [f"**Task `{label}`** ({t['test_rows']} test rows):", "",
+                  "| method | " + " | ".join(shown) + " |", "|---|" + "---|" * len(shown)]
+        order = sorted(t["methods"], key=lambda n: -t["metrics"]["accuracy"]["methods"][n]["value"])
+        for n in order:
+            cells = []
+            for m in shown:
+                e = t["metrics"][m]["methods"][n]
+                star = " *" if e.get("significant") else ""
+                best = " **best**" if t["metrics"][m]["best"] == n else ""
+                cells.append(f"{_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}]{star}{best}")
+            lines.append(f"| `{n}` | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)

@@ -37,6 +37,7 @@ from contactbench.geometry import gripper_pose, peg_vertices_world
 from contactbench.task import Task
 
 from contactbench.datasets.cell import TIME_STEP, Cell, wrist_wrench
+from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.deviations import Deviations, draw_deviations
 from contactbench.datasets.labels import Labeller, contact_wrench
 from contactbench.datasets.store import COLUMNS
@@ -175,22 +176,27 @@ def _inner_box(task: Task) -> tuple[list[float], list[float]]:
 
 
 def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviations: str = "rigid",
-                rate: float = 50.0, states: dict[frozenset[str], str] | None = None) -> tuple[dict[str, NDArray], dict]:
+                rate: float = 50.0, states: dict[frozenset[str], str] | None = None,
+                conditions: Conditions | dict | None = None) -> tuple[dict[str, NDArray], dict]:
     """Simulate and label one episode.
 
     Returns its columns (``EPISODE_COLUMNS`` but ``split``, one entry per stored sample) and
     its metadata (the deviations drawn and the script run). ``rate`` [Hz] is the sampling
     rate (a sample every ``round(1 / (rate · TIME_STEP))`` steps); ``states`` the catalogue's
-    contact sets by name, when the caller holds them.
+    contact sets by name, when the caller holds them; ``conditions`` the departures from the
+    model (:mod:`~contactbench.datasets.conditions`; default: none).
     """
-    dev: Deviations = draw_deviations(task, rng, deviations)
+    conditions = conditions if isinstance(conditions, Conditions) else Conditions.from_dict(conditions)
+    dev: Deviations = draw_deviations(conditions.drawing_task(task), rng, deviations)
     script = draw_script(task, dev.geometry, rng)
     stride = max(1, int(round(1.0 / (rate * TIME_STEP))))
     labeller = Labeller(task, dev.geometry, states=states)
     b = task.bounds
     noise_scale = np.array([b.sensor_force, b.sensor_force, b.sensor_torque])
+    # drawn only when asked for, so that the model's own conditions draw what they always drew
+    bias = rng.uniform(-1.0, 1.0, 3) * noise_scale * conditions.bias if conditions.bias else np.zeros(3)
     rows: dict[str, list] = {c: [] for c in EPISODE_COLUMNS}
-    with Cell(dev.geometry, task.mu) as cell:
+    with Cell(dev.geometry, task.mu if conditions.mu is None else conditions.mu) as cell:
         cell.reset(script.start)
         step = 0
         low, high = _inner_box(task)
@@ -207,11 +213,14 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
                 wrist = wrist_wrench(q, applied)
                 contacts, state = labeller.label(q, pts.position, pts.direction, pts.normal)
                 sensed_q = q + dev.robot
-                sensed_w = true_w + rng.uniform(-1.0, 1.0, 3) * noise_scale
+                measured = wrist if conditions.sensed == "wrist" else true_w
+                sensed_w = measured + conditions.noise_draw(rng, noise_scale) + bias
                 for name, value in zip(EPISODE_COLUMNS, (
                         episode, step, step * TIME_STEP, *sensed_q, *sensed_w, *q, *true_w, *wrist,
                         contacts, state, *cmd)):
                     rows[name].append(value)
     columns = {k: np.asarray(v, dtype=object if k in ("contacts", "state") else None) for k, v in rows.items()}
     meta = {"episode": episode, "deviations": dev.to_dict(), "script": script.to_dict()}
+    if not conditions.is_default():
+        meta["bias"] = bias.tolist()
     return columns, meta

@@ -30,6 +30,7 @@ from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
 
+from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.deviations import DEVIATION_MODES
 from contactbench.datasets.episodes import run_episode
 from contactbench.datasets.labels import FORCE_THRESHOLD, OTHER, TOLERANCE
@@ -88,13 +89,15 @@ def _episode(args: tuple[int, int]) -> tuple[dict, dict]:
 # --------------------------------------------------------------- generation
 def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1, task: "str | Path | Task | None" = None,
              rate: float = DEFAULT_RATE, deviations: str = "rigid", episodes_per_shard: int = EPISODES_PER_SHARD,
-             progress: bool = True) -> Dataset:
+             conditions: Conditions | None = None, progress: bool = True) -> Dataset:
     """Generate (or resume, or reopen) a dataset of ``episodes`` episodes in folder ``out``.
 
     ``task``: a task file, a built-in name or a :class:`~contactbench.Task` (default: the
     paper's); ``rate`` [Hz]: samples per second of simulated time; ``deviations``:
     ``"rigid"`` or ``"per-vertex"`` (see :mod:`~contactbench.datasets.deviations`);
-    ``workers``: processes. Returns the loaded :class:`~contactbench.datasets.store.Dataset`.
+    ``workers``: processes; ``conditions``: the simulation's departures from the model
+    (:class:`~contactbench.datasets.conditions.Conditions`; default: none). Returns the loaded
+    :class:`~contactbench.datasets.store.Dataset`.
     """
     task = Task.load(task)
     check_arguments("generate", _CONSTRAINTS, episodes=episodes, seed=seed, rate=rate, deviations=deviations,
@@ -104,6 +107,9 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     args = {"episodes": episodes, "seed": seed, "rate": float(rate), "deviations": deviations,
             "episodes_per_shard": int(episodes_per_shard), "task_digest": task.digest,
             "generator_version": GENERATOR_VERSION, "format_version": FORMAT_VERSION}
+    conditions = conditions or Conditions()
+    if not conditions.is_default():   # absent for the model's conditions: older datasets still resume
+        args["conditions"] = conditions.to_dict()
     run_key = json.dumps(args, sort_keys=True)
     _claim(out, args)
     recorded = _recorded_shards(out)
@@ -129,7 +135,7 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
                 done[k] = got[1]
     todo = [e for k, r in enumerate(ranges) if k not in done for e in r]
     states = {s.contacts: s.name for s in task.states}
-    settings = {"rate": float(rate), "deviations": deviations}
+    settings = {"rate": float(rate), "deviations": deviations, "conditions": conditions.to_dict()}
     pending: dict[int, dict[int, tuple[dict, dict]]] = {}
     shard_of = {e: k for k, r in enumerate(ranges) for e in r}
     initial = episodes - len(todo)
@@ -237,6 +243,7 @@ def _finish(out: Path, task: Task, args: dict, ranges: list[range], done: dict[i
                  "text": task.text, "json": task.to_json()},
         "bounds": {**{k: getattr(b, k) for k in b.__dataclass_fields__}, "mu": task.mu},
         "seed": args["seed"], "episodes": args["episodes"], "rate": args["rate"], "deviations": args["deviations"],
+        "conditions": args.get("conditions", {}),
         "episodes_per_shard": args["episodes_per_shard"],
         "labels": {"tolerance": TOLERANCE, "force_threshold": FORCE_THRESHOLD},
         "columns": list(COLUMNS),

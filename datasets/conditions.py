@@ -1,0 +1,105 @@
+"""How a dataset's simulation departs from the analytic model's assumptions, on purpose.
+
+By default the cell is built to the model (DESIGN.md §4): F/T noise uniform in exactly the
+sensor box, deviations uniform in exactly the bounds, the task's μ, and the sensed wrench the
+quasi-static contact wrench. Soundness of the analytic classifier then holds by
+construction. :class:`Conditions` breaks one assumption at a time:
+
+* ``noise="gaussian"`` with ``noise_sigma`` (σ as a share of the box's half-width: 0.5 makes
+  the box 2σ, 1/3 makes it 3σ) instead of the uniform box;
+* ``bias``: a constant sensor offset per episode, uniform in ``±bias ×`` the box on each axis
+  (a drifting or badly zeroed sensor);
+* ``sensed="wrist"``: the sensed wrench is the wrist reading (the controller's generalized
+  force, with the inertial and control effects), not the contact wrench;
+* ``deviation_scale``: the geometric and robot deviations drawn in the bounds times this
+  (1.5: beyond what the model allows);
+* ``mu``: the simulation's friction coefficient, against the task's (the model's).
+
+The labels stay the geometric truth in every case. Default conditions draw exactly what the
+generator drew before they existed (same random numbers, same content hash).
+
+Examples
+--------
+>>> Conditions().is_default(), Conditions(noise="gaussian", noise_sigma=0.5).name()
+(True, 'noise=gaussian,noise_sigma=0.5')
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from contactbench.params import Number, OneOf, check_arguments
+from contactbench.task import Task
+
+__all__ = ["Conditions", "NOISE_MODELS", "SENSED_WRENCHES"]
+
+NOISE_MODELS = ("uniform", "gaussian")
+SENSED_WRENCHES = ("contact", "wrist")
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """A dataset's departures from the model (see the module docstring).
+
+    Attributes
+    ----------
+    noise : {"uniform", "gaussian"}
+    noise_sigma : float
+        Gaussian σ as a share of the sensor box's half-widths.
+    bias : float
+        Per-episode sensor offset, as a multiple of the box (0: none).
+    sensed : {"contact", "wrist"}
+    deviation_scale : float
+        Multiplies every deviation bound used to draw the episode's geometry and robot error.
+    mu : float or None
+        The simulation's μ (None: the task's).
+    """
+
+    noise: str = "uniform"
+    noise_sigma: float = 0.5
+    bias: float = 0.0
+    sensed: str = "contact"
+    deviation_scale: float = 1.0
+    mu: float | None = None
+
+    def __post_init__(self):
+        check_arguments("Conditions", {"noise": OneOf(NOISE_MODELS), "noise_sigma": Number(low=0, open_low=True),
+                                       "bias": Number(low=0), "sensed": OneOf(SENSED_WRENCHES),
+                                       "deviation_scale": Number(low=0), "mu": (None, Number(low=0))},
+                        **asdict(self))
+
+    def is_default(self) -> bool:
+        """Whether these are the model's own assumptions."""
+        return self == Conditions()
+
+    def to_dict(self) -> dict:
+        """The fields that differ from the defaults (plain data)."""
+        default = Conditions()
+        return {k: v for k, v in asdict(self).items() if v != getattr(default, k)}
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "Conditions":
+        """The inverse of :meth:`to_dict` (``None``: the defaults)."""
+        return cls(**(d or {}))
+
+    def name(self) -> str:
+        """A short label, e.g. ``noise=gaussian,noise_sigma=0.5`` (``model`` for the defaults)."""
+        return ",".join(f"{k}={v}" for k, v in self.to_dict().items()) or "model"
+
+    def drawing_task(self, task: Task) -> Task:
+        """The task whose bounds the episode's deviations are drawn in."""
+        if self.deviation_scale == 1.0:
+            return task
+        b = task.bounds
+        scaled = dataclasses.replace(b, **{k: getattr(b, k) * self.deviation_scale for k in (
+            "shape", "block_position", "robot_position", "robot_angle", "grasp_position", "grasp_angle")})
+        return dataclasses.replace(task, bounds=scaled)
+
+    def noise_draw(self, rng: np.random.Generator, box: np.ndarray) -> np.ndarray:
+        """One sample's sensor error ``(3,)`` [N, N, N·m] for the box half-widths ``box``."""
+        if self.noise == "uniform":
+            return rng.uniform(-1.0, 1.0, 3) * box
+        return rng.normal(size=3) * box * self.noise_sigma

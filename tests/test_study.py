@@ -1,0 +1,186 @@
+"""The study on a tiny configuration: cells, per-row files, resume, MLflow, the aggregate."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from contactbench.cli.main import main
+from contactbench.comparison.metrics import detection_delays, detection_scores, balanced_accuracy
+from contactbench.comparison.statistics import holm, paired_bootstrap
+from contactbench.comparison.study import StudyConfig, score_rows
+from contactbench.datasets import load
+from contactbench.errors import ContactBenchError
+from contactbench.task import Task
+
+TINY = """
+tasks = ["paper"]
+dataset_seeds = [3, 4]
+episodes = 10
+training_seeds = [0, 1]
+methods = ["analytic", "analytic-uniform", "analytic+bayes", "mlp"]
+n_boot = 200
+workers = 1
+
+[settings]
+mlp_hidden = [16]
+mlp_epochs = 3
+"""
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    base = tmp_path_factory.mktemp("study")
+    (base / "tiny.toml").write_text(TINY)
+    out = base / "out"
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet",
+                 "--results", str(base / "results")]) == 0
+    return base, out
+
+
+def _cells(out):
+    return sorted((out / "cells" / "paper").glob("s*/*.json"))
+
+
+def test_every_cell_leaves_its_rows_and_metrics(study):
+    base, out = study
+    config = StudyConfig.from_toml(base / "tiny.toml")
+    # mlp with both training seeds on the first dataset seed, with the first elsewhere
+    assert len(_cells(out)) == 2 * 3 + 2 + 1
+    for path in _cells(out):
+        record = json.loads(path.read_text())
+        rows = pd.read_parquet(path.with_suffix(".parquet"))
+        ds = load(out / "data" / f"paper-s{record['dataset_seed']}")
+        test = ds.rows("test")
+        test = test[test["state"].isin(ds.task.state_order)]
+        assert len(rows) == len(test) == record["rows"]
+        assert (rows["true"].to_numpy() == test["state"].to_numpy()).all()
+        assert {"episode", "step", "pred", "top1", "p1", "candidates"} <= set(rows.columns)
+        assert (rows["top1"] == rows["pred"]).all()
+        # anyone can rescore the study from the rows alone
+        again = score_rows(rows, Task.paper(), record["seen_states"], 1000.0 / record["rate"])
+        for k, v in again.items():
+            assert v == pytest.approx(record["metrics"][k], nan_ok=True), k
+    assert config.training_seeds_for("mlp", 3) == (0, 1) and config.training_seeds_for("mlp", 4) == (0,)
+    assert (base / "results" / "study.md").read_text() == (out / "study.md").read_text()
+
+
+def test_the_aggregate_answers_first_and_is_paired(study):
+    _, out = study
+    results = json.loads((out / "study.json").read_text())
+    t = results["tasks"]["paper"]
+    assert set(t["methods"]) == {"analytic", "analytic-uniform", "analytic+bayes", "mlp"}
+    acc = t["metrics"]["accuracy"]
+    assert acc["best"] in t["methods"] and acc["seeds"] == 2
+    for name, e in acc["methods"].items():
+        assert e["lo"] <= e["value"] <= e["hi"] <= 1.0
+        if name != acc["best"]:
+            assert e["diff"] <= 0 and e["diff_lo"] <= e["diff"] <= e["diff_hi"] and 0 < e["p_holm"] <= 1
+    assert sum(e["p_best"] for e in acc["methods"].values()) == pytest.approx(1.0)
+    report = (out / "study.md").read_text()
+    assert report.index("The question") < report.index("The answer") < report.index("### Tables")
+    assert "mlp" in t["training_spread"] and len(t["training_spread"]["mlp"]["accuracy"]) == 2
+
+
+def test_a_killed_study_resumes_without_recomputing_finished_cells(study):
+    base, out = study
+    victim = out / "cells" / "paper" / "s4" / "analytic+bayes-t0.json"
+    before = {p: p.stat().st_mtime_ns for p in _cells(out) if p != victim}
+    saved = json.loads(victim.read_text())
+    victim.unlink()                    # as if killed after the rows, before the metrics
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in _cells(out) if p != victim} == before
+    assert json.loads(victim.read_text())["metrics"]["accuracy"] == saved["metrics"]["accuracy"]
+
+
+def test_one_parent_run_and_a_run_per_cell(study):
+    from mlflow.tracking import MlflowClient
+
+    _, out = study
+    client = MlflowClient(tracking_uri=f"sqlite:///{out / 'mlflow.db'}")
+    parent = (out / "mlflow-parent-run").read_text().strip()
+    exp = client.get_run(parent).info.experiment_id
+    children = client.search_runs([exp], filter_string=f"tags.mlflow.parentRunId = '{parent}'")
+    assert len(children) == len(_cells(out)) + 1      # the resumed cell ran twice
+    assert all("accuracy" in r.data.metrics for r in children)
+
+
+def test_another_configuration_in_the_same_folder_is_refused(study, tmp_path):
+    base, out = study
+    other = tmp_path / "other.toml"
+    other.write_text(TINY.replace("episodes = 10", "episodes = 12"))
+    assert main(["study", "--config", str(other), "--out", str(out), "--quiet"]) == 2
+    with pytest.raises(ContactBenchError, match="unknown keys"):
+        StudyConfig.from_dict({"episode": 3})
+    with pytest.raises(ContactBenchError, match="did you mean 'mlp'"):
+        StudyConfig.from_dict({"methods": ["mpl"]})
+
+
+# ------------------------------------------------------------- the statistics, by hand
+def test_paired_bootstrap_finds_a_paired_difference_that_unpaired_intervals_hide():
+    rng = np.random.default_rng(0)
+    episode = np.repeat(np.arange(30), 20)
+    hardness = np.repeat(rng.random(30), 20)               # episodes differ a lot
+    base = rng.random(600) > hardness * 0.8
+    better = base | (rng.random(600) < 0.05)               # the same rows right, and a few more
+    out = paired_bootstrap({"base": base, "better": better}, [episode], n_boot=1000)
+    b = out["methods"]["base"]
+    assert out["best"] == "better" and b["significant"] and b["diff_hi"] < 0
+    assert b["hi"] > out["methods"]["better"]["lo"]          # the unpaired intervals overlap
+    same = paired_bootstrap({"a": base, "b": base.copy()}, [episode], n_boot=200)
+    assert not same["methods"]["b"]["significant"] and same["methods"]["b"]["p_holm"] == 1.0
+    assert paired_bootstrap({"all": np.ones(600, bool), "x": base}, [episode], n_boot=50)["methods"]["all"]["saturated"]
+
+
+def test_holm_by_hand():
+    assert holm([0.01, 0.04, 0.03]) == [0.03, 0.06, 0.06]
+    assert holm([0.5]) == [0.5]
+
+
+def test_detection_delay_and_scores_by_hand():
+    y = np.array(["E0"] * 5 + ["E1"] * 6 + ["E5"] * 2 + ["E1"] * 4, dtype=object)
+    p = np.array(["E0"] * 7 + ["E1"] * 4 + ["E1"] * 2 + ["E1"] * 4, dtype=object)
+    delays, missed = detection_delays(y, p, np.zeros(len(y)), 20.0)
+    assert delays.tolist() == [40.0, 0.0] and missed == 1        # E5 is never followed
+    d = detection_scores(y, p, ["E5"])
+    assert d["recall"] == 0.0 and np.isnan(d["precision"]) and d["support"] == 2
+    assert balanced_accuracy(y, p) == pytest.approx((1 + 8 / 10 + 0) / 3)
+
+
+def test_the_readme_quotes_the_committed_study_and_nothing_else(study):
+    from pathlib import Path
+
+    from contactbench.comparison.study import README_BEGIN, README_END, readme_section
+
+    root = Path(__file__).resolve().parents[1]
+    committed = root / "benchmarks" / "results" / "study.json"
+    expected = readme_section(json.loads(committed.read_text()) if committed.exists() else None)
+    readme = (root / "README.md").read_text()
+    assert readme.split(README_BEGIN, 1)[1].split(README_END, 1)[0] == "\n" + expected
+    # and the section renders a real study's numbers
+    _, out = study
+    text = readme_section(json.loads((out / "study.json").read_text()))
+    assert "| `analytic` |" in text and "hard_ambiguity_accuracy" in text
+
+
+def test_a_study_can_be_given_more_conditions(study):
+    """Appending a condition adds its cells and the robustness table; nothing else reruns."""
+    base, out = study
+    before = {p: p.stat().st_mtime_ns for p in _cells(out)}
+    extended = base / "more.toml"
+    extended.write_text(TINY + '\n[[conditions]]\nname = "gaussian"\nnoise = "gaussian"\nnoise_sigma = 0.5\n')
+    assert main(["study", "--config", str(extended), "--out", str(out), "--quiet"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in _cells(out)} == before
+    cells = sorted((out / "cells" / "paper@gaussian").glob("s3/*.json"))
+    assert len(cells) == 4                                     # one per method, the first seeds
+    assert json.loads(cells[0].read_text())["conditions"] == {"noise": "gaussian"}
+    report = (out / "study.md").read_text()
+    assert "assumptions broken" in report and "`gaussian`" in report
+    results = json.loads((out / "study.json").read_text())
+    assert results["tasks"]["paper@gaussian"]["means"]["analytic"]["analytic_soundness"] < 1.0
+    assert results["tasks"]["paper"]["by_seed"]["analytic"]["3"]["analytic_soundness"] == 1.0
+    # but a changed configuration is still refused
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 2

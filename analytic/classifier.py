@@ -13,7 +13,7 @@ from contactbench.analytic.domains import ConfigurationDomains
 from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, ForceDomains
 from contactbench.errors import ContactBenchError
 from contactbench.params import Number, OneOf, check_params
-from contactbench.schema import check_sensed
+from contactbench.schema import check_labels, check_sensed
 from contactbench.task import Task
 
 __all__ = ["AnalyticClassifier", "OUTSIDE"]
@@ -177,13 +177,12 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
             from sklearn.utils.multiclass import check_classification_targets
 
             check_classification_targets(y)
-            y = np.asarray(y, dtype=object)
+            y = check_labels(y, self.states)
             if len(y) != len(X):
                 raise ContactBenchError(f"X has {len(X)} rows but y has {len(y)}")
             index = {s: i for i, s in enumerate(self.classes_)}
             for label in y:
-                if label in index:
-                    counts[index[label]] += 1
+                counts[index[label]] += 1
         self.prior_ = counts / counts.sum() if counts.sum() else np.full(len(counts), 1 / len(counts))
         self.n_features_in_ = X.shape[1]
         return self

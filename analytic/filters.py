@@ -41,7 +41,7 @@ from sklearn.utils.validation import check_is_fitted
 from contactbench.analytic.classifier import AnalyticClassifier
 from contactbench.analytic.likelihood import WrenchLikelihood
 from contactbench.params import Number, OneOf, check_params
-from contactbench.schema import check_sensed, episodes_of
+from contactbench.schema import check_sensed, episodes_of, warn_if_several_episodes
 from contactbench.task import Task
 
 __all__ = ["HistoryFilter", "FilterStream", "FILTER_MODES", "EMISSIONS", "transition_matrix"]
@@ -144,6 +144,7 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         self.adjacency_ = task.graph.matrix()
         index = {s: i for i, s in enumerate(self.classes_)}
         labels = np.array([index.get(v, -1) for v in np.asarray(y, dtype=object)], dtype=np.int64)
+        warn_if_several_episodes(check_sensed(X), episode, "HistoryFilter.fit")
         ep = episodes_of(episode, len(labels))
         self.transitions_ = transition_matrix(labels, ep, self.adjacency_, float(self.smoothing), float(self.floor))
         counts = np.bincount(labels[labels >= 0], minlength=len(self.classes_)).astype(float) + 1e-6
@@ -208,6 +209,7 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
     def predict_proba(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.float64]:
         check_is_fitted(self, "classifier_")
         X = check_sensed(X)
+        warn_if_several_episodes(X, episode, "HistoryFilter.predict_proba")
         ep = episodes_of(episode, len(X))
         E, own = self._emissions(X, ep)
         out = np.empty_like(own)

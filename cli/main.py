@@ -33,9 +33,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _ours(filename: str) -> bool:
+    """Whether a warning was raised by contactbench's own code (not by a library)."""
+    from pathlib import Path
+
+    import contactbench
+
+    root = Path(contactbench.__file__).resolve().parent.parent   # the folder of every layer
+    path = Path(filename).resolve()
+    return path.is_relative_to(root) and "site-packages" not in path.parts
+
+
+def _library_of(filename: str) -> str:
+    """The library a file belongs to (its folder under site-packages), or the file's name."""
+    parts = filename.replace("\\", "/").split("/")
+    if "site-packages" in parts and parts.index("site-packages") + 1 < len(parts):
+        return parts[parts.index("site-packages") + 1]
+    return parts[-1]
+
+
 def _warning_line(message, category, filename, lineno, line=None) -> str:
-    # a warning is news for the user, not a traceback: one line, no source
-    return f"contactbench: warning: {message}\n"
+    # a warning is news for the user, not a traceback: one line, no source; a library's own
+    # warning is named as such, never passed off as contactbench's
+    if _ours(filename):
+        return f"contactbench: warning: {message}\n"
+    return f"warning from {_library_of(filename)} ({category.__name__}): {message}\n"
 
 
 def main(argv: list[str] | None = None) -> int:

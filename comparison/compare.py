@@ -162,7 +162,8 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     """Train, tune and score ``methods`` on dataset ``data`` (see the module docstring).
 
     ``efficiency``: shares of the training episodes for the data-efficiency curve (None: no
-    curve), run for ``efficiency_methods`` (default: every learned and hybrid method).
+    curve), run for ``efficiency_methods`` (default: every method; the analytic ones learn
+    their tie-break prior, and the filters their transitions, from the training rows).
     ``store_folder``: where the default sqlite store goes (default: the working folder).
     ``note``: a sentence the report opens with (the demo says that it is a demo).
     """
@@ -237,9 +238,10 @@ class Setup:
         n_eps = len(np.unique(test.episode[amb]))
         meaningful = amb.sum() >= MIN_AMBIGUOUS and n_eps >= MIN_AMBIGUOUS_EPISODES
         if not meaningful:
-            warnings.warn(f"only {int(amb.sum())} ambiguous test samples from {n_eps} episodes (fewer than "
-                          f"{MIN_AMBIGUOUS} from {MIN_AMBIGUOUS_EPISODES}): ambiguity-resolution accuracy is not "
-                          "meaningful", stacklevel=3)
+            short = [f"{int(amb.sum())} ambiguous test samples (fewer than {MIN_AMBIGUOUS})"] if amb.sum() < MIN_AMBIGUOUS else []
+            short += [f"ambiguous samples in {n_eps} test episodes (fewer than {MIN_AMBIGUOUS_EPISODES})"] \
+                if n_eps < MIN_AMBIGUOUS_EPISODES else []
+            warnings.warn(f"only {' and '.join(short)}: ambiguity-resolution accuracy is not meaningful", stacklevel=3)
         setup = cls(task, train, val, test, amb, _ambiguous_sets(reference.classes_, ref_cand[amb]), n_eps,
                     bool(meaningful), missing, ref_cand)
         if ood_ds is not None:
@@ -260,7 +262,9 @@ class Setup:
             task_digest=self.task.digest, version=__version__, settings=settings.as_params(),
             rows={"train": len(self.train), "val": len(self.val), "test": len(self.test)},
             ambiguous_count=int(self.ambiguous.sum()), ambiguous_episodes=self.ambiguous_episodes,
-            ambiguity_meaningful=self.meaningful, unseen_test_states=self.unseen,
+            ambiguity_meaningful=self.meaningful, unseen_test_states=self.unseen, states=list(self.task.state_order),
+            state_rows={split: {str(k): int(v) for k, v in zip(*np.unique(part.y, return_counts=True))}
+                        for split, part in (("train", self.train), ("test", self.test))},
             ood=None if ood_ds is None else {"dataset": str(ood_ds.path), "content_hash": ood_ds.content_hash,
                                              "rows": len(self.ood), "deviations": ood_ds.meta["deviations"]})
 
@@ -295,17 +299,20 @@ def _run_method(method: Method, setup: Setup, settings: Settings, n_boot: int, s
 
 
 def _efficiency(chosen, points, which, setup: Setup, settings, results: ComparisonResults, log) -> EfficiencyCurve:
-    """Accuracy and ambiguity-resolution accuracy against the number of training episodes."""
+    """Accuracy and ambiguity-resolution accuracy against the number of training episodes.
+
+    Every method is refitted on the same subsets, the analytic ones too: their tie-break prior
+    (and a filter's transitions) are learned from the training rows."""
     if not points:
         return EfficiencyCurve()
-    names = [m.name for m in chosen if m.kind != "analytic"] if which is None else list(which)
+    names = [m.name for m in chosen] if which is None else list(which)
     train, test, amb = setup.train, setup.test, setup.ambiguous
     n_eps = len(np.unique(train.episode))
     subsets = [_subset_episodes(train, share, settings.seed) for share in points]
     curve = EfficiencyCurve([int(len(np.unique(sub.episode))) for sub in subsets])
     for method in chosen:
         m = results.methods[method.name].metrics
-        if method.analytic or method.name not in names:
+        if method.name not in names:
             curve.methods[method.name] = {"flat": True, "accuracy": m["accuracy"],
                                           "ambiguity_resolution_accuracy": m["ambiguity_resolution_accuracy"]}
             continue

@@ -166,7 +166,14 @@ def resolve_methods(names) -> list[Method]:
         names = DEFAULT_METHODS
     if isinstance(names, str):
         names = [n.strip() for n in names.split(",") if n.strip()]
-    out = [method(n) for n in names]
+    names = list(names)
+    unique = list(dict.fromkeys(names))
+    if len(unique) < len(names):
+        import warnings
+
+        twice = sorted({n for n in names if names.count(n) > 1})
+        warnings.warn(f"methods named more than once run once: {', '.join(twice)}", UserWarning, stacklevel=2)
+    out = [method(n) for n in unique]
     if not out:
         raise ContactBenchError("no method to compare")
     return out

@@ -64,8 +64,11 @@ def _bars(out: Path, results: ComparisonResults) -> str:
         err = np.nan_to_num(np.stack([vals - lo, hi - vals]), nan=0.0)
         ax.bar(x + (k - 0.5) * 0.38, vals, 0.38, yerr=err, capsize=2, label=label)
     ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
-    ax.set_ylim(0, 1.02)
-    ax.set_ylabel("share of test samples")
+    # the axis starts near the lowest interval, not at 0, so that 0.89 and 0.95 look different
+    lows = [results.methods[n].metrics[k + "_lo"] for n in names for k in ("accuracy", "ambiguity_resolution_accuracy")]
+    lows = [v for v in lows if v is not None and math.isfinite(v)]
+    ax.set_ylim(max(0.0, min(lows, default=0.0) - 0.03), 1.005)
+    ax.set_ylabel("share of test samples (axis does not start at 0)")
     ax.set_title("accuracy and ambiguity-resolution accuracy (95 % bootstrap intervals over episodes)", fontsize=10)
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(axis="y", alpha=0.3)
@@ -79,9 +82,13 @@ def _confusions(out: Path, results: ComparisonResults) -> list[str]:
     import matplotlib.pyplot as plt
 
     files = []
+    used = {s for e in results.methods.values() for s in e.confusion_labels}
+    order = results.states or sorted(used)
+    labels = [s for s in order if s in used]           # one label set for every method
     for name, e in results.methods.items():
-        labels = e.confusion_labels
-        c = np.array(e.confusion, dtype=float)
+        c = np.zeros((len(labels), len(labels)))
+        at = [labels.index(s) for s in e.confusion_labels]
+        c[np.ix_(at, at)] = np.array(e.confusion, dtype=float)
         rows = c.sum(axis=1, keepdims=True)
         share = np.divide(c, rows, out=np.zeros_like(c), where=rows > 0)
         n = len(labels)
@@ -91,7 +98,10 @@ def _confusions(out: Path, results: ComparisonResults) -> list[str]:
         ax.set_yticks(range(n), labels, fontsize=6)
         ax.set_xlabel("predicted")
         ax.set_ylabel("true")
-        ax.set_title(f"{name}: confusion (row shares)", fontsize=9)
+        for i, j in zip(*np.nonzero(c)):               # the counts, where there are any
+            ax.text(j, i, f"{int(c[i, j])}", ha="center", va="center", fontsize=4,
+                    color="white" if share[i, j] > 0.5 else "black")
+        ax.set_title(f"{name}: confusion (colour: row share; numbers: rows)", fontsize=9)
         fig.colorbar(im, ax=ax, fraction=0.04)
         fig.tight_layout()
         f = f"confusion-{name}.png"
@@ -99,6 +109,15 @@ def _confusions(out: Path, results: ComparisonResults) -> list[str]:
         plt.close(fig)
         files.append(f)
     return files
+
+
+def _style(i: int) -> tuple[str, tuple[str, str]]:
+    """A distinct colour (tab20) and a line style and marker for the ``i``-th line."""
+    import matplotlib
+
+    colours = matplotlib.colormaps["tab20"].colors
+    styles = (("-", "o"), ("--", "s"), ("-.", "^"), (":", "D"))
+    return colours[i % len(colours)], styles[(i // len(colours) + i) % len(styles)]
 
 
 def _efficiency(out: Path, results: ComparisonResults) -> str | None:
@@ -112,17 +131,18 @@ def _efficiency(out: Path, results: ComparisonResults) -> str | None:
     for ax, key, title in ((axes[0], "accuracy", "accuracy"),
                            (axes[1], "ambiguity_resolution_accuracy", "ambiguity-resolution accuracy")):
         for i, (name, c) in enumerate(curve.methods.items()):
-            col = f"C{i % 10}"
+            col, style = _style(i)
             if c["flat"]:
-                ax.axhline(c[key], color=col, ls="--", lw=1, label=f"{name} (no training)")
+                ax.axhline(c[key], color=col, ls=":", lw=1, label=f"{name} (not refitted)")
             else:
-                ax.plot(pts, c[key], "o-", color=col, label=name)
+                ax.plot(pts, c[key], marker=style[1], ls=style[0], color=col, label=name)
         ax.set_xscale("log")
         ax.set_xticks(pts, [str(p) for p in pts])
         ax.minorticks_off()
         ax.set_xlabel("training episodes")
         ax.set_ylabel(title)
-        ax.set_ylim(0, 1.02)
+        finite = [v for c in curve.methods.values() for v in np.atleast_1d(c[key]) if np.isfinite(v)]
+        ax.set_ylim(max(0.0, min(finite, default=0.0) - 0.03), 1.005)
         ax.grid(alpha=0.3)
         ax.set_title(f"{title} against training episodes (test split)", fontsize=10)
     axes[1].legend(fontsize=7, loc="lower right", ncol=2)
@@ -164,6 +184,15 @@ def write_report(out: Path, results: ComparisonResults) -> Path:
             "other", "outside", "train s", "µs/sample", "µs single"]
     if any("ood_accuracy" in e.metrics for e in methods.values()):
         cols += ["ood accuracy", "ood ambiguity-res."]
+    lines += ["Columns: *accuracy* — share of test rows whose state is right; *ambiguity-resolution accuracy* — "
+              "accuracy on the ambiguous rows (the default analytic classifier has more than one candidate; free "
+              "space included); *contact accuracy* — accuracy on the rows in contact (true state not E0); "
+              "*macro F1* — mean F1 over the states present; *ECE* — expected calibration error of the highest "
+              "probability over 15 bins (for the analytic methods, of their prior spread over the candidates: "
+              "how well the training frequencies calibrate a set-valued answer); *other* / *outside* — shares of the "
+              "test split left out (label `other`; sensed pose outside the workspace); *train s* — fitting time; "
+              "*µs/sample* — batch prediction time per row; *µs single* — one row alone (median of 20).", "",
+              f"Settings of the learned methods: {results.settings}.", ""]
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for name, e in methods.items():
         m = e.metrics
@@ -195,17 +224,27 @@ def write_report(out: Path, results: ComparisonResults) -> Path:
         for s in sets:
             count = first.pair_accuracy[s]["count"]
             accs = [_fmt(methods[n].pair_accuracy.get(s, {}).get("accuracy")) for n in methods]
-            best = max(methods, key=lambda n: methods[n].pair_accuracy.get(s, {}).get("accuracy", -1.0))
-            lines.append(f"| {s.replace('|', ', ')} | {count} | `{best}` | " + " | ".join(accs) + " |")
+            scores = {n: methods[n].pair_accuracy.get(s, {}).get("accuracy", -1.0) for n in methods}
+            top = max(scores.values())
+            tied = [n for n, v in scores.items() if v >= top - 1e-12]
+            best = f"`{tied[0]}`" if len(tied) == 1 else f"{len(tied)} tied"
+            lines.append(f"| {s.replace('|', ', ')} | {count} | {best} | " + " | ".join(accs) + " |")
         lines.append("")
     if eff:
         lines += ["## Data efficiency", "", f"Training episodes: {results.efficiency.points}; "
-                  "the analytic methods need no training (dashed).", "", f"![efficiency]({eff})", ""]
-    lines += ["## Per-state recall (test split)", ""]
-    states = list(first.confusion_labels)
-    lines += ["| state | " + " | ".join(f"`{n}`" for n in methods) + " |", "|---|" + "---|" * len(methods)]
+                  "every method is refitted on the same training subsets (the analytic ones learn their tie-break "
+                  "prior, the filters their transitions, from the training rows).", "", f"![efficiency]({eff})", ""]
+    lines += ["## Per-state recall (test split)", "",
+              "Each state's recall, and (second column) its test rows and the training rows it was learned from.",
+              ""]
+    test_rows = results.state_rows.get("test", {})
+    train_rows = results.state_rows.get("train", {})
+    states = [s for s in (results.states or first.confusion_labels) if s in test_rows] or list(first.recall)
+    lines += ["| state | test / train rows | " + " | ".join(f"`{n}`" for n in methods) + " |",
+              "|---|---|" + "---|" * len(methods)]
     for s in states:
-        lines.append(f"| {s} | " + " | ".join(_fmt(methods[n].recall.get(s)) for n in methods) + " |")
+        lines.append(f"| {s} | {test_rows.get(s, '–')} / {train_rows.get(s, 0)} | "
+                     + " | ".join(_fmt(methods[n].recall.get(s)) for n in methods) + " |")
     lines += ["", "## Confusion matrices", ""] + [f"![{f}]({f})" for f in confusions] + [""]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -127,6 +127,8 @@ class ComparisonResults:
     ood: dict | None = None
     efficiency: EfficiencyCurve = field(default_factory=EfficiencyCurve)
     note: str = ""                                        # said first in the report (the demo's caveat)
+    states: list = field(default_factory=list)            # the catalogue, in order (the labels' order)
+    state_rows: dict = field(default_factory=dict)        # split -> state -> rows (train and test)
 
     def to_dict(self) -> dict:
         """The JSON form of ``results.json``."""

@@ -9,12 +9,15 @@ episode's rows are contiguous and in time order.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from contactbench.errors import ContactBenchError
 
-__all__ = ["SENSED", "SENSED_UNITS", "check_sensed", "episodes_of"]
+__all__ = ["SENSED", "SENSED_UNITS", "check_sensed", "check_labels", "episodes_of", "warn_if_several_episodes",
+           "EPISODE_JUMP"]
 
 SENSED = ("x", "y", "phi", "fx", "fy", "tau")
 SENSED_UNITS = ("m", "m", "rad", "N", "N", "N·m")
@@ -96,3 +99,71 @@ def episodes_of(episode: ArrayLike | None, n: int) -> NDArray[np.int64]:
     if len(np.unique(e[starts])) != len(starts):
         raise ContactBenchError("episode: the rows of each episode must be contiguous (sort by episode, then time)")
     return np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n]))
+
+
+def check_labels(y: ArrayLike, states: Sequence[str]) -> NDArray[np.object_]:
+    """Training labels checked against a catalogue: one rule for every classifier.
+
+    Parameters
+    ----------
+    y : array_like of shape (N,)
+        State names.
+    states : sequence of str
+        The catalogue (a task's ``state_order``).
+
+    Returns
+    -------
+    ndarray of shape (N,), object
+        ``y``.
+
+    Raises
+    ------
+    ContactBenchError
+        For a label that is not a state: ``other`` rows (and any other name) cannot be learned
+        from; ``Dataset.X(split, trainable=True)`` and ``Dataset.y(split, trainable=True)`` give
+        the rows that can.
+
+    Examples
+    --------
+    >>> check_labels(["E0", "other"], ["E0", "E1"])
+    Traceback (most recent call last):
+    ...
+    contactbench.errors.ContactBenchError: labels ['other'] are not states of the task's catalogue: drop those rows before training (a dataset's X(split, trainable=True) and y(split, trainable=True) keep only the rows a classifier can learn from)
+    """
+    y = np.asarray(y, dtype=object)
+    known = set(states)
+    unknown = sorted({str(v) for v in y.tolist() if v not in known})
+    if unknown:
+        raise ContactBenchError(f"labels {unknown[:5]} are not states of the task's catalogue: drop those rows before "
+                                "training (a dataset's X(split, trainable=True) and y(split, trainable=True) keep "
+                                "only the rows a classifier can learn from)")
+    return y
+
+
+EPISODE_JUMP = 0.01   # m: a sensed position jump between consecutive rows no motion makes (one sample is ~0.5 mm)
+
+
+def warn_if_several_episodes(X: NDArray, episode: ArrayLike | None, who: str) -> None:
+    """Warn when ``episode=None`` (one episode) is given rows that look like several: the
+    sensed position jumps by more than ``EPISODE_JUMP`` between consecutive rows.
+
+    Parameters
+    ----------
+    X : ndarray of shape (N, >=2)
+        Sensed samples (their first two columns: the position [m]).
+    episode : array_like or None
+        What the caller passed; only ``None`` is checked.
+    who : str
+        The method, for the message.
+    """
+    if episode is not None or len(X) < 2:
+        return
+    jumps = np.flatnonzero(np.hypot(*(X[1:, :2] - X[:-1, :2]).T) > EPISODE_JUMP)
+    if len(jumps):
+        import warnings
+
+        warnings.warn(f"{who}: episode=None treats all {len(X)} rows as one episode, but the sensed position jumps "
+                      f"by more than {EPISODE_JUMP * 1e3:.0f} mm between {len(jumps)} pairs of consecutive rows "
+                      f"(first after row {jumps[0]}): pass episode= so that history does not run across episodes",
+                      UserWarning, stacklevel=3)
+

@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
+import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from itertools import groupby
@@ -45,6 +47,7 @@ GENERATOR_VERSION = "2"   # 2: E0 is "no contact carries force" (labels.FORCE_TH
 EPISODES_PER_SHARD = 25
 SPLIT_FRACTIONS = {"train": 0.7, "val": 0.15, "test": 0.15}
 DEFAULT_RATE = 50.0   # Hz
+WATCHDOG_SECONDS = 0.5   # how often a worker checks that its parent is alive
 _CONSTRAINTS = {"episodes": Number(low=1, integer=True), "seed": Number(low=0, integer=True),
                 "rate": Number(low=0, open_low=True), "deviations": OneOf(DEVIATION_MODES),
                 "workers": Number(low=1, integer=True), "episodes_per_shard": Number(low=1, integer=True)}
@@ -70,8 +73,35 @@ def assign_splits(seed: int, episodes: int) -> list[str]:
 _WORKER: dict = {}
 
 
-def _init_worker(task_json: str, source: str, states: dict, settings: dict, *, limit_threads: bool = True) -> None:
+def _die_with_parent(parent: int) -> None:
+    """End this worker when its parent dies (``kill -9`` included), on every platform: Linux's
+    parent-death signal where there is one, and a watchdog thread that polls the parent's pid
+    (a process whose parent died is re-parented, so ``getppid`` changes)."""
+    import threading
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):   # pragma: no cover - no prctl: the watchdog does it
+            pass
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(WATCHDOG_SECONDS)
+
+    threading.Thread(target=watch, name="contactbench-parent-watchdog", daemon=True).start()
+
+
+def _init_worker(task_json: str, source: str, states: dict, settings: dict, limit_threads: bool = True,
+                 parent: int | None = None) -> None:
     """A worker's state: the task rebuilt from its canonical form (replaced bounds included)."""
+    if parent is not None:
+        _die_with_parent(parent)
     if limit_threads:  # a worker process: one BLAS thread for good
         from threadpoolctl import threadpool_limits
 
@@ -171,7 +201,8 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
             with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                                     initargs=(task.to_json(), task.source, states, settings)) as pool:
+                                     initargs=(task.to_json(), task.source, states, settings, True,
+                                               os.getpid())) as pool:
                 for job, result in zip(jobs, pool.map(_episode, jobs, chunksize=1)):
                     take(job[1], result)
                     bar.update()

@@ -134,20 +134,55 @@ class Dataset:
             raise DatasetError(f"unknown split {split!r}; the splits are {', '.join(SPLITS)}")
         return self.frame[self.frame["split"].to_numpy() == split]
 
-    def X(self, split: str | None = None) -> NDArray[np.float64]:
-        """The six sensed columns ``(n, 6)`` = ``[x, y, phi, fx, fy, tau]`` of a split."""
-        return self.rows(split)[list(SENSED)].to_numpy(dtype=np.float64)
+    def trainable(self, split: str | None = None):
+        """The rows of a split a classifier can learn from and be scored on: a catalogue state
+        (not ``other``) and a sensed pose inside the task's workspace."""
+        f = self.rows(split)
+        keep = f["state"].isin(self.task.state_order).to_numpy() & \
+            self.task.workspace.contains(f[["x", "y", "phi"]].to_numpy(dtype=np.float64))
+        return f[keep]
 
-    def y(self, split: str | None = None) -> NDArray[np.object_]:
-        """The state labels ``(n,)`` of a split (catalogue names, or ``"other"``)."""
-        return self.rows(split)["state"].to_numpy(dtype=object)
+    def _part(self, split: str | None, trainable: bool):
+        return self.trainable(split) if trainable else self.rows(split)
 
-    def episode(self, split: str | None = None) -> NDArray[np.int64]:
+    def X(self, split: str | None = None, *, trainable: bool = False) -> NDArray[np.float64]:
+        """The six sensed columns ``(n, 6)`` = ``[x, y, phi, fx, fy, tau]`` of a split
+        (``trainable``: of its :meth:`trainable` rows only)."""
+        return self._part(split, trainable)[list(SENSED)].to_numpy(dtype=np.float64)
+
+    def y(self, split: str | None = None, *, trainable: bool = False) -> NDArray[np.object_]:
+        """The state labels ``(n,)`` of a split (catalogue names, or ``"other"``; ``trainable``:
+        catalogue names only)."""
+        return self._part(split, trainable)["state"].to_numpy(dtype=object)
+
+    def episode(self, split: str | None = None, *, trainable: bool = False) -> NDArray[np.int64]:
         """The episode of each row ``(n,)`` of a split (rows of an episode are contiguous)."""
-        return self.rows(split)["episode"].to_numpy(dtype=np.int64)
+        return self._part(split, trainable)["episode"].to_numpy(dtype=np.int64)
 
     def __repr__(self) -> str:
         return f"Dataset({str(self.path)!r}, episodes={self.meta['episodes']}, rows={len(self.frame)})"
+
+
+_CONDITION_FLAGS = {"noise": "--noise", "noise_sigma": "--noise-sigma", "bias": "--bias", "sensed": "--sensed",
+                    "deviation_scale": "--deviation-scale", "mu": "--sim-mu"}
+
+
+def generate_command(path: str | Path, meta: dict) -> str:
+    """The ``contactbench generate`` command that made a dataset, from its ``dataset.json``
+    (the same arguments resume or repair it)."""
+    import shlex
+
+    task = meta["task"]
+    source = task.get("source", "")
+    where = source if source and Path(source).is_file() and "site-packages" not in source \
+        and "/contactbench/tasks/" not in source else task["name"]
+    words = ["contactbench", "generate", "--episodes", str(meta["episodes"]), "--seed", str(meta["seed"]),
+             "--out", str(path), "--task", where, "--rate", f"{meta['rate']:g}", "--deviations", meta["deviations"]]
+    if meta.get("episodes_per_shard", 25) != 25:
+        words += ["--episodes-per-shard", str(meta["episodes_per_shard"])]
+    for k, v in (meta.get("conditions") or {}).items():
+        words += [_CONDITION_FLAGS[k], str(v)]
+    return shlex.join(words)
 
 
 def load(path: str | Path, *, verify: bool = True) -> Dataset:
@@ -177,11 +212,12 @@ def load(path: str | Path, *, verify: bool = True) -> Dataset:
     for shard in meta["shards"]:
         file = path / "data" / shard["file"]
         if not file.exists():
-            raise DatasetError(f"dataset {path}: shard data/{shard['file']} is missing; rerun the generate "
-                               "command that made it to restore it")
+            raise DatasetError(f"dataset {path}: shard data/{shard['file']} is missing; rerunning the command that "
+                               f"made it restores it (nothing else is recomputed): {generate_command(path, meta)}")
         if verify and file_sha256(file) != shard["sha256"]:
             raise DatasetError(f"dataset {path}: shard data/{shard['file']} is corrupted (its SHA-256 does not "
-                               "match dataset.json); delete it and rerun the generate command to rebuild it")
+                               "match dataset.json); rerunning the command that made it rebuilds that shard alone: "
+                               f"{generate_command(path, meta)}")
         try:
             tables.append(pq.read_table(file).to_pandas())
         except Exception as exc:

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.utils.multiclass import check_classification_targets
 
+from contactbench.schema import check_labels, check_sensed
 from contactbench.task import Task
 
 __all__ = ["CatalogueClassesMixin"]
@@ -21,6 +22,11 @@ __all__ = ["CatalogueClassesMixin"]
 
 class CatalogueClassesMixin:
     """Mixin for classifiers with a ``task`` parameter (see the module docstring)."""
+
+    def _sensed(self, X: ArrayLike) -> ArrayLike:
+        """``X`` checked as sensed samples (NaN, inf, shape: one message naming ``X``, the
+        analytic classifier's) when the model reads the sensed columns; as given otherwise."""
+        return check_sensed(X) if getattr(self, "features", None) == "sensed" else X
 
     def _set_classes(self, y: ArrayLike) -> NDArray[np.int64]:
         """Set ``classes_`` and return the label of each row as a column index of it."""
@@ -32,10 +38,7 @@ class CatalogueClassesMixin:
         states = Task.load(self.task).state_order
         self.classes_ = np.array(states, dtype=object)
         index = {s: i for i, s in enumerate(states)}
-        unknown = sorted({str(v) for v in y if v not in index})
-        if unknown:
-            raise ValueError(f"labels {unknown[:5]} are not states of the task's catalogue; drop other/outside "
-                             "rows before training")
+        check_labels(y, states)
         return np.array([index[v] for v in y], dtype=np.int64)
 
     def _full_proba(self, proba: NDArray, seen: NDArray[np.int64]) -> NDArray[np.float64]:

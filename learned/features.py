@@ -20,12 +20,29 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.params import Number, check_params
+from contactbench.schema import check_sensed
 
 __all__ = ["SensedFeatures", "FEATURE_NAMES", "DEFAULT_LENGTH", "EPS"]
 
 DEFAULT_LENGTH = 0.12   # m, the paper's peg length
 EPS = 1e-3              # N, keeps the log finite at a zero wrench
 FEATURE_NAMES = ("x", "y", "cos_phi", "sin_phi", "ufx", "ufy", "utau", "log_w")
+
+
+def _warn_if_not_si(X: NDArray) -> None:
+    """Warn when the sensed columns look standardized (every column with mean ~0 and standard
+    deviation ~1): the features take cos/sin of phi [rad] and the wrench's norm [N], which a
+    scaler in front (``make_pipeline(StandardScaler(), ...)``) silently breaks. Positions in
+    metres vary by centimetres, so SI data never looks like this."""
+    if len(X) < 20:
+        return
+    mean, std = X[:, :6].mean(axis=0), X[:, :6].std(axis=0)
+    if np.all(np.abs(mean) < 0.1) and np.all((std > 0.8) & (std < 1.25)):
+        import warnings
+
+        warnings.warn("the sensed columns look standardized (mean 0, standard deviation 1): the features expect SI "
+                      "units [m, m, rad, N, N, N·m]; drop the scaler in front (the models scale their own features)",
+                      UserWarning, stacklevel=3)
 
 
 class SensedFeatures(TransformerMixin, BaseEstimator):
@@ -37,7 +54,8 @@ class SensedFeatures(TransformerMixin, BaseEstimator):
         self.length = length
 
     def fit(self, X: ArrayLike, y=None) -> "SensedFeatures":
-        X = validate_data(self, X, dtype=np.float64)
+        X = validate_data(self, check_sensed(X), dtype=np.float64)
+        _warn_if_not_si(X)
         if X.shape[1] < 6:
             raise ValueError(f"X has n_features={X.shape[1]}; the features need the 6 sensed columns "
                              "[x, y, phi, fx, fy, tau]")
@@ -47,7 +65,7 @@ class SensedFeatures(TransformerMixin, BaseEstimator):
 
     def transform(self, X: ArrayLike) -> NDArray[np.float64]:
         check_is_fitted(self)
-        X = validate_data(self, X, dtype=np.float64, reset=False)
+        X = validate_data(self, check_sensed(X), dtype=np.float64, reset=False)
         w = np.stack([X[:, 3], X[:, 4], X[:, 5] / self.length_], 1)
         size = np.linalg.norm(w, axis=1)
         unit = w / np.maximum(size, EPS)[:, None]

@@ -98,7 +98,7 @@ class MLPClassifier(_Neural):
 
     def fit(self, X: ArrayLike, y: ArrayLike, eval_set: tuple | None = None) -> "MLPClassifier":
         check_params(self)
-        X, y = validate_data(self, X, y, dtype=np.float64)
+        X, y = validate_data(self, self._sensed(X), y, dtype=np.float64)
         codes = self._set_classes(y)
         F = self._transform(X, fit=True)
         return self._fit_network(lambda: _mlp(F.shape[1], tuple(self.hidden), len(self.classes_)), F, codes,
@@ -108,7 +108,7 @@ class MLPClassifier(_Neural):
         import torch
 
         check_is_fitted(self, "module_")
-        X = validate_data(self, X, dtype=np.float64, reset=False)
+        X = validate_data(self, self._sensed(X), dtype=np.float64, reset=False)
         with torch.no_grad():
             logits = self.module_(torch.as_tensor(self._transform(X), dtype=torch.float32))
         return self._proba_from_logits(logits)

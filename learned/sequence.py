@@ -17,7 +17,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.mlp import _Neural
 from contactbench.params import Number, check_params
-from contactbench.schema import episodes_of
+from contactbench.schema import episodes_of, warn_if_several_episodes
 
 __all__ = ["SequenceClassifier", "SequenceStream", "gru_net", "windows"]
 
@@ -90,8 +90,10 @@ class SequenceClassifier(_Neural):
     def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
             eval_set: tuple | None = None) -> "SequenceClassifier":
         check_params(self)
-        X, y = validate_data(self, X, y, dtype=np.float64)
+        X, y = validate_data(self, self._sensed(X), y, dtype=np.float64)
         codes = self._set_classes(y)
+        if self.features == "sensed":
+            warn_if_several_episodes(X, episode, "SequenceClassifier.fit")
         W = windows(self._transform(X, fit=True), episodes_of(episode, len(X)), int(self.window))
 
         def eval_windows(Xv: NDArray, ev: tuple) -> NDArray:
@@ -108,7 +110,9 @@ class SequenceClassifier(_Neural):
 
     def predict_proba(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.float64]:
         check_is_fitted(self, "module_")
-        X = validate_data(self, X, dtype=np.float64, reset=False)
+        X = validate_data(self, self._sensed(X), dtype=np.float64, reset=False)
+        if self.features == "sensed":
+            warn_if_several_episodes(X, episode, "SequenceClassifier.predict_proba")
         return self._proba_windows(windows(self._transform(X), episodes_of(episode, len(X)), int(self.window)))
 
     def stream(self) -> "SequenceStream":

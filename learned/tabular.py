@@ -55,7 +55,7 @@ class _Tabular(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
 
     def fit(self, X: ArrayLike, y: ArrayLike) -> "_Tabular":
         check_params(self)
-        X, y = validate_data(self, X, y, dtype=np.float64)
+        X, y = validate_data(self, self._sensed(X), y, dtype=np.float64)
         codes = self._set_classes(y)
         rows = self._rows(codes)
         self._fit_model(X[rows], codes[rows])
@@ -75,7 +75,7 @@ class _Tabular(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
 
     def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
         check_is_fitted(self, "model_")
-        X = validate_data(self, X, dtype=np.float64, reset=False)
+        X = validate_data(self, self._sensed(X), dtype=np.float64, reset=False)
         return self._full_proba(self.model_.predict_proba(X), np.asarray(self.model_.classes_, dtype=np.int64))
 
 

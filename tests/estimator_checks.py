@@ -19,10 +19,9 @@ SIX_COLUMNS = {name: _SIX_COLUMNS for name in (
     "check_methods_subset_invariance", "check_dict_unchanged", "check_fit_idempotent",
     "check_fit_check_is_fitted", "check_n_features_in", "check_fit2d_predict1d", "check_requires_y_none")}
 
-# a learned model built with task= has the catalogue as its classes and refuses other labels
-# (the analytic classifier only counts them out of its prior); these checks label with
-# integers on six or more columns, so only the hybrid meets them
-_CATALOGUE_LABELS = "the check's labels are integers, not catalogue states, and the learned part refuses them"
+# every classifier built with a task has the catalogue as its classes and refuses other labels
+# (schema.check_labels); these checks label with integers on six or more columns
+_CATALOGUE_LABELS = "the check's labels are integers, not catalogue states, and every classifier refuses them"
 CATALOGUE_LABELS = {name: _CATALOGUE_LABELS for name in ("check_dtype_object", "check_fit2d_1sample")}
 
 

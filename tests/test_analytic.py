@@ -10,7 +10,7 @@ from contactbench import ContactBenchError
 from contactbench.analytic import AnalyticClassifier, ConfigurationDomains, ForceDomains, in_cone_plus_box
 from contactbench.analytic.cones import in_plane_projection
 from contactbench.analytic.filters import HistoryFilter
-from estimator_checks import SIX_COLUMNS, assert_checks
+from estimator_checks import CATALOGUE_LABELS, SIX_COLUMNS, assert_checks
 from contactbench.testing import CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases, samples, shrunk, wrenches
 
 
@@ -282,11 +282,11 @@ def test_mutation_shrunk_force_bound_is_caught(paper, force_cases, bound):
 
 
 def test_scikit_learn_estimator_checks(paper):
-    assert_checks(AnalyticClassifier(paper), SIX_COLUMNS, min_passed=20)
+    assert_checks(AnalyticClassifier(paper), {**SIX_COLUMNS, **CATALOGUE_LABELS}, min_passed=20)
 
 
 def test_the_history_filter_passes_scikit_learn_estimator_checks(paper):
-    assert_checks(HistoryFilter(task=paper), SIX_COLUMNS, min_passed=20)
+    assert_checks(HistoryFilter(task=paper), {**SIX_COLUMNS, **CATALOGUE_LABELS}, min_passed=20)
 
 
 def test_prefilters_never_reject_a_compatible_wrench(paper, random_cases):

@@ -90,3 +90,25 @@ def test_dual_point_is_the_papers_map():
     from contactbench.analytic.plotting import dual_point
 
     np.testing.assert_allclose(dual_point(np.array([1.0, 2.0, 0.5])), [4.0, -2.0])
+
+
+def test_warnings_name_their_source():
+    from contactbench.cli import main as cli_main
+    import contactbench.comparison.compare as ours
+
+    mine = cli_main._warning_line("x", UserWarning, ours.__file__, 1)
+    theirs = cli_main._warning_line("old API", DeprecationWarning,
+                                    "/venv/lib/python3.11/site-packages/sqlalchemy/orm/strategies.py", 1)
+    assert mine == "contactbench: warning: x\n"
+    assert theirs == "warning from sqlalchemy (DeprecationWarning): old API\n"
+
+
+def test_a_method_named_twice_runs_once():
+    import warnings
+
+    from contactbench.comparison.methods import resolve_methods
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        assert [m.name for m in resolve_methods("analytic,svm,analytic")] == ["analytic", "svm"]
+    assert any("more than once" in str(w.message) for w in seen)

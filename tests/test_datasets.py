@@ -126,6 +126,44 @@ def test_same_seed_same_hash_whatever_the_workers(tmp_path, small):
         small.content_hash
 
 
+def _children(pid: int) -> set[int]:
+    """The live child processes of ``pid`` (Linux /proc)."""
+    out = set()
+    for task in os.listdir(f"/proc/{pid}/task"):
+        try:
+            out |= {int(c) for c in open(f"/proc/{pid}/task/{task}/children").read().split()}
+        except OSError:
+            pass
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process tree from /proc")
+def test_workers_die_with_a_killed_parent(tmp_path):
+    cmd = [sys.executable, "-m", "contactbench.cli.main", "generate", "--episodes", "40", "--seed", "3",
+           "--out", str(tmp_path / "orphans"), "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    workers: set[int] = set()
+    while time.time() < deadline and len(workers) < 2 and proc.poll() is None:
+        workers = {c for c in _children(proc.pid) if "python" in open(f"/proc/{c}/cmdline").read()}
+        time.sleep(0.05)
+    assert len(workers) >= 2, "the workers did not start"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 5
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.05)
+    assert not any(_alive(w) for w in workers), "workers outlived their parent"
+
+
 def test_resume_after_sigkill_gives_the_same_hash(tmp_path, small):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "contactbench.cli.main", "generate", "--episodes", "8", "--seed", str(SEED),
@@ -155,9 +193,15 @@ def test_corrupted_or_truncated_shard_is_named_and_rebuilt(tmp_path, small):
     data = bytearray(shard.read_bytes())
     data[len(data) // 2] ^= 0xFF
     shard.write_bytes(bytes(data))
-    with pytest.raises(DatasetError, match="shard-00001.parquet is corrupted"):
+    with pytest.raises(DatasetError, match="shard-00001.parquet is corrupted") as info:
         load(out)
-    assert generate(out, 8, SEED, episodes_per_shard=3, progress=False).content_hash == small.content_hash
+    # the message prints the command that repairs it: run it as printed
+    import shlex
+
+    command = str(info.value).rsplit(": ", 1)[1]
+    assert command.startswith("contactbench generate ") and "--episodes-per-shard 3" in command
+    assert main(shlex.split(command)[1:] + ["--quiet"]) == 0
+    assert load(out).content_hash == small.content_hash
     shard.write_bytes(shard.read_bytes()[:100])
     with pytest.raises(DatasetError, match="shard-00001.parquet"):
         load(out)
@@ -232,3 +276,22 @@ def test_written_files_follow_the_umask(tmp_path):
         os.umask(old)
     assert stat.S_IMODE(f.stat().st_mode) == stat.S_IMODE(g.stat().st_mode) == 0o644
     assert f.read_text() == "{}" and not list(f.parent.glob(".*.tmp"))
+
+
+def test_trainable_rows_train_every_classifier_and_other_labels_are_refused_alike(small, paper):
+    from contactbench.learned import SVMClassifier
+
+    X, y = small.X("train", trainable=True), small.y("train", trainable=True)
+    assert len(X) == len(y) == len(small.episode("train", trainable=True)) > 0
+    assert set(y) <= set(paper.state_order)
+    raw = small.y("train")
+    assert len(raw) >= len(y)
+    SVMClassifier(paper, max_train=300).fit(X, y)
+    AnalyticClassifier(paper).fit(X, y)
+    bad = np.r_[y[:-1], ["other"]].astype(object)
+    messages = []
+    for clf in (SVMClassifier(paper, max_train=300), AnalyticClassifier(paper)):
+        with pytest.raises(ContactBenchError, match=r"labels \['other'\].*trainable=True") as info:
+            clf.fit(X, bad)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]

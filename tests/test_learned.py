@@ -252,7 +252,11 @@ NOT_APPLICABLE = {
 
 def test_the_hybrid_passes_scikit_learn_estimator_checks(paper):
     hybrid = HybridClassifier(MLPClassifier(paper, hidden=(16,), epochs=5))
-    assert_checks(hybrid, {**SIX_COLUMNS, **CATALOGUE_LABELS}, min_passed=20)
+    # the hybrid's fit passes keyword arguments on (eval_set), so scikit-learn also feeds it
+    # sample weights with integer labels: refused for the labels, like the checks above
+    labels = CATALOGUE_LABELS["check_dtype_object"]
+    assert_checks(hybrid, {**SIX_COLUMNS, **CATALOGUE_LABELS, "check_classifiers_one_label_sample_weights": labels},
+                  min_passed=20)
 
 
 @pytest.mark.parametrize("name", list(NOT_APPLICABLE))
@@ -271,3 +275,29 @@ def test_scikit_learn_estimator_checks(name):
     assert sorted(n for n, s in status.items() if "failed" in s) == []
     assert {n for n, s in status.items() if "xfail" in s} == set(NOT_APPLICABLE[name])
     assert sum(s == {"passed"} for s in status.values()) >= 40
+
+
+def test_traps_are_said(paper, tiny_splits):
+    """A scaler in front of the sensed features, and history without episodes, are warned about."""
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    X, y, e = tiny_splits["train"]
+    with pytest.warns(UserWarning, match="look standardized"):
+        make_pipeline(StandardScaler(), SVMClassifier(paper, max_train=500)).fit(X, y)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")            # SI input: no warning
+        SVMClassifier(paper, max_train=500).fit(X, y)
+    gru = SequenceClassifier(paper, **FAST["gru"]).fit(X, y, episode=e)
+    with pytest.warns(UserWarning, match="episode=None treats all"):
+        gru.predict(X)
+    with pytest.warns(UserWarning, match="episode=None treats all"):
+        HistoryFilter(task=paper).fit(X, y).predict(X)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gru.predict(X, episode=e)
+    bad = X.copy()
+    bad[3, 4] = np.nan
+    for model in (HGBClassifier(paper, max_iter=5), MLPClassifier(paper, **FAST["mlp"])):
+        with pytest.raises(ValueError, match="^X: Input X contains NaN"):
+            model.fit(bad, y)

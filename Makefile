@@ -9,8 +9,20 @@ BIN := $(VENV)/bin
 
 venv: $(VENV)/.installed
 
+# torch: the CPU build. Where pip can find the pinned torch without an index (a local wheel,
+# as on CI), it installs that; elsewhere it fetches the CPU build from PyTorch's own index
+# first, so that PyPI's CUDA build (gigabytes) is never downloaded.
+TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
+
 $(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
+	@torch=$$(grep -E '^torch==' constraints.txt); \
+	if $(BIN)/python -m pip install --quiet --dry-run --no-index --no-deps "$$torch" >/dev/null 2>&1; then \
+	  echo "torch: $$torch from a local wheel"; \
+	else \
+	  echo "torch: $$torch (CPU build) from $(TORCH_CPU_INDEX)"; \
+	  $(BIN)/python -m pip install --quiet "$$torch" --index-url $(TORCH_CPU_INDEX) || exit 1; \
+	fi
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]'
 	@if $(BIN)/python -m pip list 2>/dev/null | grep -qi '^nvidia-'; then \
 	  echo "error: CUDA packages (nvidia-*) were installed; torch must be the CPU build (see README)" >&2; \

@@ -27,9 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
     c.add_argument("--experiment", default="contactbench", metavar="NAME", help="MLflow experiment")
     c.add_argument("--no-efficiency", action="store_true", help="skip the data-efficiency curve")
+    c.add_argument("--settings", default=None, metavar="FILE",
+                   help="the learned methods' sizes, a TOML file of Settings fields (e.g. svm_max_train = 3000, "
+                        "gru_epochs = 15); default: the comparison's defaults")
     c.set_defaults(run=_compare)
 
-    d = sub.add_parser("demo", help="generate a small dataset, compare every method, report (a few minutes)",
+    d = sub.add_parser("demo", help="generate a small dataset, compare every method, report (about two minutes on 2 cores)",
                        description="The README's main job: two small datasets, the whole comparison, the report "
                                    "and the MLflow store, all in --out.")
     d.add_argument("--out", default="contactbench-demo", metavar="DIR", help="default: ./contactbench-demo")
@@ -43,12 +46,14 @@ def _log(msg: str) -> None:
 
 def _compare(args) -> int:
     from contactbench.comparison.compare import EFFICIENCY_POINTS, compare
-    from contactbench.comparison.methods import resolve_methods
+    from contactbench.comparison.methods import Settings, resolve_methods
     from contactbench.comparison.report import terminal_table
 
     resolve_methods(args.methods)  # unknown names fail before any work
+    settings = Settings.from_toml(args.settings) if args.settings else None
     c = compare(args.data, ood=args.ood, methods=args.methods, out=args.out, tracking_uri=args.tracking_uri,
-                experiment=args.experiment, efficiency=None if args.no_efficiency else EFFICIENCY_POINTS, log=_log)
+                experiment=args.experiment, efficiency=None if args.no_efficiency else EFFICIENCY_POINTS,
+                settings=settings, log=_log)
     print()
     print(terminal_table(c.results))
     print(f"\nreport: {c.report.resolve()}")

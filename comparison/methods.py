@@ -6,11 +6,14 @@ catalogue and the analytic gate of a hybrid is that task's model.
 
 from __future__ import annotations
 
+import tomllib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.filters import HistoryFilter
+from contactbench.analytic.particles import ParticleFilter
 from contactbench.errors import ContactBenchError
 from contactbench.learned.hybrid import HybridClassifier
 from contactbench.learned.mlp import MLPClassifier
@@ -33,10 +36,25 @@ class Settings:
     gru_window: int = 8
     gru_hidden: int = 64
     gru_epochs: int = 40
+    particles: int = 1000
     seed: int = 0
 
     def as_params(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_toml(cls, path) -> "Settings":
+        """Settings from a TOML file of its fields (others are errors)."""
+        try:
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ContactBenchError(f"settings {path}: cannot be read: {exc.strerror or exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ContactBenchError(f"settings {path}: not valid TOML: {exc}") from None
+        known = {f.name for f in fields(cls)}
+        if set(data) - known:
+            raise ContactBenchError(f"settings {path}: unknown keys {sorted(set(data) - known)}; known: {sorted(known)}")
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
 
 
 @dataclass(frozen=True)
@@ -69,7 +87,7 @@ class Method:
             return model
         if isinstance(model, HistoryFilter):
             return model.classifier_
-        if isinstance(model, HybridClassifier):
+        if isinstance(model, (HybridClassifier, ParticleFilter)):
             return model.analytic_
         raise ContactBenchError(f"method {self.name!r} has no analytic candidates")
 
@@ -92,6 +110,10 @@ def _hybrid_hmm(inner, history: bool = False):
         return HistoryFilter(HybridClassifier(inner(task, s)), mode="hmm", task=task, emission="posterior",
                              classifier_history=history)
     return build
+
+
+def _particles(task: Task, s: Settings):
+    return ParticleFilter(task, n_particles=s.particles, random_state=s.seed)
 
 
 def _svm(task, s):
@@ -133,6 +155,8 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            _filter("hmm"), history=True, **_ANALYTIC),
     Method("analytic+bayes", "analytic", "forward filter with the observation model's likelihood as emissions",
            _filter("hmm", "likelihood"), history=True, **_ANALYTIC),
+    Method("analytic+particles", "analytic", "particle filter over (contact formation, geometric deviations)",
+           _particles, history=True),
     Method("svm", "learned", "RBF SVM on the shared features", _svm),
     Method("hgb", "learned", "histogram gradient-boosted trees on the shared features", _hgb),
     Method("mlp", "learned", "MLP (torch) on the shared features", _mlp, eval_set=True),

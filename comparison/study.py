@@ -189,6 +189,8 @@ class StudyConfig:
         new = self.to_dict()
         default = StudyConfig().to_dict()
         old = {**{k: v for k, v in default.items() if k not in old}, **old}
+        # settings added since: their defaults (the training seed is the cell's, not a setting)
+        old["settings"] = {**default["settings"], **old["settings"]}
         same = all(old[k] == new[k] for k in new if k != "conditions")
         n = len(old["conditions"])
         return same and new["conditions"][:n] == old["conditions"]

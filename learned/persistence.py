@@ -25,6 +25,7 @@ from sklearn.preprocessing import StandardScaler
 
 from contactbench.analytic.filters import HistoryFilter
 from contactbench.analytic.likelihood import WrenchLikelihood
+from contactbench.analytic.particles import ParticleFilter
 from contactbench.errors import ContactBenchError
 from contactbench.learned.features import SensedFeatures
 from contactbench.learned.hybrid import HybridClassifier
@@ -56,6 +57,17 @@ def save_model(model, path: str | Path) -> Path:
     model = copy.copy(model)
     if kind in _NEURAL:
         return _save_neural(model, path.with_suffix(".pt"))
+    if isinstance(model, ParticleFilter):
+        path.mkdir(parents=True, exist_ok=True)
+        for name in ("transitions_", "initial_"):
+            np.save(path / f"{name}.npy", getattr(model, name), allow_pickle=False)
+        params = {k: v for k, v in model.get_params(deep=False).items() if k != "task"}
+        manifest = {"kind": kind, "params": params, "task": _task_text(Task.load(model.task)),
+                    "parts": {"analytic_": save_model(model.analytic_, path / "analytic").name},
+                    "likelihood": {"log_median": model.likelihood_.log_median_,
+                                   "log_spread": model.likelihood_.log_spread_}}
+        (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
+        return path
     if isinstance(model, (HybridClassifier, HistoryFilter)):
         path.mkdir(parents=True, exist_ok=True)
         parts = {}
@@ -197,6 +209,18 @@ def _load_composite(path: Path):
         model = HybridClassifier(parts["learned_"], parts["analytic_"], mode=manifest["mode"])
         model.analytic_, model.learned_ = parts["analytic_"], parts["learned_"]
         model.classes_ = model.analytic_.classes_
+        return model
+    if manifest["kind"] == "ParticleFilter":
+        task = Task.from_json(manifest["task"])
+        model = ParticleFilter(task, **manifest["params"])
+        model.analytic_ = parts["analytic_"]
+        model.classes_ = np.asarray(task.state_order, dtype=object)
+        for name in ("transitions_", "initial_"):
+            setattr(model, name, np.load(path / f"{name}.npy", allow_pickle=False))
+        model.likelihood_ = WrenchLikelihood(task)
+        model.likelihood_.log_median_ = manifest["likelihood"]["log_median"]
+        model.likelihood_.log_spread_ = manifest["likelihood"]["log_spread"]
+        model._geometry(task)
         return model
     if manifest["kind"] == "HistoryFilter":
         model = HistoryFilter(parts["classifier_"], mode=manifest["mode"], task=manifest["task"],

@@ -75,7 +75,9 @@ def test_report_and_results_agree(run):
     assert "Where the ambiguity lies" in report and "not meaningful" in report
     assert not list(c.out.parent.glob(".report.partial-*"))
     eff = results["efficiency"]
-    assert eff["methods"]["analytic"]["flat"] and len(eff["methods"]["mlp"]["accuracy"]) == 2
+    # every method is refitted on the subsets, the analytic ones too (their prior is learned)
+    assert not eff["methods"]["analytic"]["flat"] and len(eff["methods"]["analytic"]["accuracy"]) == 2
+    assert len(eff["methods"]["mlp"]["accuracy"]) == 2
 
 
 def test_results_json_reads_back_as_the_typed_results(run):
@@ -114,3 +116,12 @@ def test_errors_are_clear(tiny_dataset, tmp_path, capsys):
     assert not (tmp_path / "y").exists()          # nothing was written for a failed run
     assert main(["compare", "--data", str(tiny_dataset.path), "--methods", "nope"]) == 2
     assert "Known: analytic-config" in capsys.readouterr().err
+
+
+def test_compare_takes_the_settings_from_a_file(tmp_path):
+    (tmp_path / "s.toml").write_text("svm_max_train = 1234\ngru_epochs = 3\nmlp_hidden = [16, 8]\n")
+    s = Settings.from_toml(tmp_path / "s.toml")
+    assert (s.svm_max_train, s.gru_epochs, s.mlp_hidden) == (1234, 3, (16, 8))
+    (tmp_path / "bad.toml").write_text("svm_cap = 3\n")
+    with pytest.raises(ContactBenchError, match="unknown keys.*svm_cap"):
+        Settings.from_toml(tmp_path / "bad.toml")

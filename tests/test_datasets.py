@@ -295,3 +295,12 @@ def test_trainable_rows_train_every_classifier_and_other_labels_are_refused_alik
             clf.fit(X, bad)
         messages.append(str(info.value))
     assert messages[0] == messages[1]
+
+
+def test_the_episode_plot_says_what_a_state_name_means(paper):
+    from contactbench.datasets.plotting import _state_label
+
+    assert _state_label(paper, "E0") == "E0: free space"
+    assert _state_label(paper, "E3") == "E3: " + " + ".join(sorted(paper.state("E3").contacts))
+    generated = next(s.name for s in paper.states if "+" in s.name)
+    assert _state_label(paper, generated) == generated      # the name is its contacts already

@@ -1,0 +1,113 @@
+"""The particle filter (analytic+particles): streaming cost, state accuracy, calibration.
+
+    python benchmarks/particle_filter.py [--episodes 80] [--seed 0]
+
+On a generated dataset (the demo's size and seed by default) it fits the filter on the train
+split and streams the test episodes: the median and 95th percentile of ``update`` [ms per
+sample] at 250, 1,000 and 2,000 particles; state accuracy and hard-ambiguity accuracy (rows
+in contact with more than one analytic candidate) beside ``analytic`` and ``analytic+bayes``;
+and the calibration by-product — the error of the relative peg–block placement at each test
+episode's last sample, against the prior's (what contact can observe; the deviations one by
+one are not identifiable). Peak resident memory of the process. On this machine; writes
+``benchmarks/results/particle_filter.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.analytic import AnalyticClassifier
+from contactbench.analytic.particles import ParticleFilter
+from contactbench.comparison.compare import scored_rows
+from contactbench.comparison.methods import Settings, method
+from contactbench.datasets import generate
+from contactbench.geometry import rotate
+
+RESULTS = Path(__file__).resolve().parent / "results" / "particle_filter.json"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=80)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=2, progress=False)
+    task = ds.task
+    train, test = scored_rows(ds.rows("train"), task), scored_rows(ds.rows("test"), task)
+    hard = (AnalyticClassifier(task).fit(train.X, train.y).candidates(test.X).sum(axis=1) > 1) & (test.y != "E0")
+    out = {"command": f"python benchmarks/particle_filter.py --episodes {args.episodes} --seed {args.seed}",
+           "test_rows": int(len(test)), "hard_rows": int(hard.sum()), "speed": {}, "accuracy": {}}
+    for n in (250, 1000, 2000):
+        pf = ParticleFilter(task, n_particles=n).fit(train.X, train.y, episode=train.episode)
+        s, times = pf.stream(), []
+        for i, x in enumerate(test.X[:600]):
+            if i and test.episode[i] != test.episode[i - 1]:
+                s.reset()
+            t0 = time.perf_counter()
+            s.update(x)
+            times.append(time.perf_counter() - t0)
+        out["speed"][str(n)] = {"median_ms": float(np.median(times) * 1e3), "p95_ms": float(np.quantile(times, 0.95) * 1e3)}
+        print(f"{n} particles: {out['speed'][str(n)]}", flush=True)
+    for name in ("analytic", "analytic+bayes", "analytic+particles"):
+        m = method(name)
+        model = m.build(task, Settings())
+        model.fit(train.X, train.y, **({"episode": train.episode} if m.history else {}))
+        pred = model.predict(test.X, **({"episode": test.episode} if m.history else {}))
+        ok = pred == test.y
+        out["accuracy"][name] = {"accuracy": float(ok.mean()), "hard_ambiguity_accuracy": float(ok[hard].mean()),
+                                 "e5_recall": float(ok[test.y == "E5"].mean()) if (test.y == "E5").any() else None}
+        print(name, out["accuracy"][name], flush=True)
+    # calibration: the relative placement at each test episode's last sample, against the prior's
+    pf = ParticleFilter(task, n_particles=1000).fit(train.X, train.y, episode=train.episode)
+    meta = {m["episode"]: m for m in ds.meta["episodes_meta"]}
+    errors, prior_errors, fit = [], [], {"estimate": [], "nominal": [], "recorded": []}
+    index = {st: i for i, st in enumerate(task.state_order)}
+    for ep in np.unique(test.episode):
+        rows = test.episode == ep
+        s = pf.stream()
+        for x in test.X[rows]:
+            s.update(x)
+        # how well each geometry explains the episode's true contacts: the RMS residual [m] of the
+        # labelled state's contacts, with the filter's final deviations, none, and the recorded ones
+        contact = rows & (test.y != "E0")
+        d = meta[int(ep)]["deviations"]
+        B, N = np.array(d["block"]), task.block.vertices
+        turn = np.arctan2(*(B[1] - B[0])[::-1]) - np.arctan2(*(N[1] - N[0])[::-1])
+        recorded = np.r_[B.mean(axis=0) - N.mean(axis=0), turn, np.array(d["grasp"]) - task.grasp, d["robot"]]
+        for key, dev in (("estimate", s.deviations), ("nominal", np.zeros(9)), ("recorded", recorded)):
+            r2 = [pf.residual2(x, dev[None], np.array([index[y]]))[0] for x, y in zip(test.X[contact], test.y[contact])]
+            if r2:
+                fit[key].append(float(np.sqrt(np.mean(r2))))
+        phi = test.X[rows][-1, 2]
+        d = meta[int(ep)]["deviations"]
+        shift = np.array(d["block"]).mean(axis=0) - task.block.vertices.mean(axis=0)
+        g, r = np.array(d["grasp"]) - task.grasp, np.array(d["robot"])
+        truth = rotate(phi - r[2], g[:2]) - r[:2] - shift
+        errors.append(float(np.linalg.norm(s.relative_placement(phi) - truth)))
+        p = pf.prior_particles(np.random.default_rng(int(ep)))
+        prior = rotate(phi - p[:, 8], p[:, 3:5]) - p[:, 6:8] - p[:, 0:2]
+        prior_errors.append(float(np.linalg.norm(prior.mean(axis=0) - truth)))
+    out["calibration"] = {"episodes": len(errors), "relative_placement_error_mm": float(np.mean(errors) * 1e3),
+                          "prior_error_mm": float(np.mean(prior_errors) * 1e3),
+                          "contact_residual_rms_mm": {k: float(np.mean(v) * 1e3) for k, v in fit.items()},
+                          "note": "relative placement: mean over test episodes of |estimate - truth| at the last "
+                                  "sample, the prior's estimate being its mean (zero offset); contact residual: the "
+                                  "RMS distance of the labelled state's contacts' vertices to their edges over an "
+                                  "episode's contact rows, under the filter's final deviations, under none "
+                                  "(nominal) and under the recorded ones (block as a rigid shift and turn)"}
+    out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(out["calibration"], flush=True)
+    RESULTS.write_text(json.dumps(out, indent=1))
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""The particle filter over (contact formation, geometric deviations)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from contactbench.analytic.particles import DEVIATION_NAMES, ParticleFilter
+from contactbench.analytic.plotting import example_sample
+from contactbench.learned.persistence import load_model, save_model
+
+
+@pytest.fixture(scope="module")
+def fitted(paper, tiny_splits):
+    X, y, e = tiny_splits["train"]
+    return ParticleFilter(paper, n_particles=300).fit(X, y, episode=e)
+
+
+def test_the_residual_is_zero_on_the_true_geometry_and_grows_off_it(paper, fitted):
+    """At a state's witness (nominal geometry, no errors) a particle with zero deviations
+    explains the configuration exactly; moving the block by 2 mm costs that residual."""
+    x = example_sample(paper, "E5")
+    states = np.full(2, paper.state_order.index("E5"))
+    dev = np.zeros((2, len(DEVIATION_NAMES)))
+    w = paper.state("E5").witness
+    if np.allclose(w.geometry.block, paper.block.vertices):   # the witness is on the nominal geometry
+        dev[1, 0] = 0.002
+        r2 = fitted.residual2(x, dev, states)
+        assert r2[0] == pytest.approx(0.0, abs=1e-12)
+        assert r2[1] > 1e-6
+    free = fitted.residual2(x, dev, np.zeros(2, int))
+    assert (free == 0).all()                                      # free space has no contact to explain
+
+
+def test_stream_gives_the_batch_numbers_and_sums_to_one(fitted, tiny_splits):
+    X, _, e = tiny_splits["test"]
+    first = e == e[0]
+    batch = fitted.predict_proba(X[first], episode=e[first])
+    np.testing.assert_allclose(batch.sum(axis=1), 1.0)
+    s = fitted.stream()
+    online = np.array([s.update(x)[1] for x in X[first]])
+    np.testing.assert_allclose(online, batch)
+    assert s.deviations.shape == (len(DEVIATION_NAMES),)
+
+
+def test_it_beats_chance_and_its_calibration_stays_in_the_bounds(paper, fitted, tiny_splits):
+    X, y, e = tiny_splits["test"]
+    pred = fitted.predict(X, episode=e)
+    assert np.mean(pred == y) > 0.8
+    s = fitted.stream()
+    for x in X[e == e[0]]:
+        s.update(x)
+    b = paper.bounds
+    reach = b.block_position + b.grasp_position + b.robot_position
+    assert np.linalg.norm(s.relative_placement(X[e == e[0]][-1, 2])) <= reach + 1e-9
+    # how well it calibrates is measured, not asserted: benchmarks/particle_filter.py
+
+
+def test_model_file_round_trip(tmp_path, fitted, tiny_splits):
+    X, _, e = tiny_splits["test"]
+    again = load_model(save_model(fitted, tmp_path / "pf"))
+    np.testing.assert_allclose(again.predict_proba(X[:50], episode=e[:50]), fitted.predict_proba(X[:50], episode=e[:50]))

@@ -87,7 +87,7 @@ class StudyConfig:
         **Conditions fields}``, :mod:`~contactbench.datasets.conditions`): one more dataset per
         task named (default: the study's first task), with the first dataset seed, on which every
         method is trained and scored (the first training seed). A finished study can be given
-        more conditions (appended): nothing else reruns.
+        more conditions, or more methods (appended): nothing else reruns.
 
     Examples
     --------
@@ -185,15 +185,16 @@ class StudyConfig:
 
     def extends(self, old: dict) -> bool:
         """Whether this configuration is ``old`` (a recorded ``to_dict``) or ``old`` with more
-        conditions appended (fields added to the configuration since count as their defaults)."""
+        conditions or more methods appended (fields added to the configuration since count as
+        their defaults)."""
         new = self.to_dict()
         default = StudyConfig().to_dict()
         old = {**{k: v for k, v in default.items() if k not in old}, **old}
         # settings added since: their defaults (the training seed is the cell's, not a setting)
         old["settings"] = {**default["settings"], **old["settings"]}
-        same = all(old[k] == new[k] for k in new if k != "conditions")
-        n = len(old["conditions"])
-        return same and new["conditions"][:n] == old["conditions"]
+        same = all(old[k] == new[k] for k in new if k not in ("conditions", "methods"))
+        grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods"))
+        return same and grown
 
 
 def _task_label(task: str) -> str:
@@ -245,7 +246,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
             diff = sorted(k for k in config.to_dict() if old.get(k) != config.to_dict()[k])
             raise ContactBenchError(f"{out} holds a study of another configuration ({', '.join(diff)} differ); "
                                     "choose another output folder or delete this one (a study may only be "
-                                    "given more conditions)")
+                                    "given more conditions or methods)")
     write_text_atomic(marker, json.dumps(config.to_dict(), indent=1))
     store = open_store(experiment, tracking_uri, out)
     mlflow.set_tracking_uri(store.tracking_uri)

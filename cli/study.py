@@ -23,6 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///OUT/mlflow.db)")
     s.add_argument("--results", default=None, metavar="DIR",
                    help="also copy study.json and study.md there (e.g. benchmarks/results)")
+    s.add_argument("--report-only", action="store_true",
+                   help="run nothing: aggregate the finished cells of OUT (a partial study says so) and write the report")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(run=_study)
 
@@ -33,12 +35,17 @@ def _list(text: str | None, cast=str):
 
 def _study(args) -> int:
     import resource
-    import shutil
     import time
     from pathlib import Path
 
-    from contactbench.comparison.study import StudyConfig, run_study
+    from contactbench.comparison.study import StudyConfig, report_study, run_study
 
+    if args.report_only:
+        results = report_study(args.out)
+        cells = results["cells"]
+        print(f"study: {Path(args.out) / 'study.md'} ({cells['finished']} of {cells['total']} cells finished)")
+        _copy(args)
+        return 0
     base = StudyConfig.from_toml(args.config).to_dict() if args.config else StudyConfig().to_dict()
     for key, value in (("tasks", _list(args.tasks)), ("dataset_seeds", _list(args.seeds, int)),
                        ("episodes", args.episodes), ("methods", _list(args.methods))):
@@ -54,10 +61,17 @@ def _study(args) -> int:
     out = Path(args.out)
     print(f"study: {out / 'study.md'} [{time.perf_counter() - t0:.0f} s this run; peak resident memory "
           f"{own / 1024:.0f} MiB (largest worker {children / 1024:.0f} MiB)]")
+    _copy(args)
+    return 0
+
+
+def _copy(args) -> None:
+    import shutil
+    from pathlib import Path
+
     if args.results:
         dest = Path(args.results)
         dest.mkdir(parents=True, exist_ok=True)
         for name in ("study.json", "study.md"):
-            shutil.copyfile(out / name, dest / name)
+            shutil.copyfile(Path(args.out) / name, dest / name)
         print(f"study: copied to {dest}")
-    return 0

@@ -48,7 +48,7 @@ from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
 
-__all__ = ["StudyConfig", "run_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
+__all__ = ["StudyConfig", "run_study", "report_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
 
 HEADLINE_METRICS = ("accuracy", "balanced_accuracy", "hard_ambiguity_accuracy", "hard_ambiguity_balanced",
                     "e5_recall", "e6_recall", "two_contact_recall")
@@ -169,12 +169,19 @@ class StudyConfig:
         return (self.training_seeds[0],)
 
     def groups(self) -> list[tuple[str, str, str | None, tuple]]:
-        """``(label, task, condition name, dataset seeds)`` of every group of cells: each task
-        under the model's conditions, then each task under each condition."""
-        out = [(_task_label(t), t, None, tuple(self.dataset_seeds)) for t in self.tasks]
-        out += [(f"{_task_label(t)}@{c['name']}", t, c["name"], (self.dataset_seeds[0],))
-                for c in self.conditions for t in c.get("tasks", self.tasks[:1])]
+        """``(label, task, condition name, dataset seeds)`` of every group of cells, in the
+        order they run: each task under the model's conditions followed by its conditions."""
+        out = []
+        for t in self.tasks:
+            out.append((_task_label(t), t, None, tuple(self.dataset_seeds)))
+            out += [(f"{_task_label(t)}@{c['name']}", t, c["name"], (self.dataset_seeds[0],))
+                    for c in self.conditions if t in c.get("tasks", self.tasks[:1])]
         return out
+
+    def cells(self) -> list[tuple[str, int, str, int]]:
+        """Every cell ``(group label, dataset seed, method, training seed)``, in run order."""
+        return [(label, s, m, ts) for label, _, cond, seeds in self.groups() for s in seeds for m in self.methods
+                for ts in self.training_seeds_for(m, s, cond)]
 
     def condition(self, name: str | None) -> Conditions:
         """The :class:`~contactbench.datasets.conditions.Conditions` of a condition's name."""
@@ -253,8 +260,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     mlflow.set_experiment(experiment_id=store.experiment_id)
     parent_file = out / "mlflow-parent-run"
     parent_id = parent_file.read_text().strip() if parent_file.exists() else None
-    cells = [(label, s, m, ts) for label, _, cond, seeds in config.groups() for s in seeds for m in config.methods
-             for ts in config.training_seeds_for(m, s, cond)]
+    cells = config.cells()
     done = sum((out / "cells" / label / f"s{s}" / f"{_cell_name(m, ts)}.json").exists()
                for label, s, m, ts in cells)
     log(f"study: {len(cells)} cells ({done} finished before), {len(config.tasks)} task(s) × "
@@ -286,6 +292,18 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
                     bar.update()
     log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
     results = aggregate(out, config)
+    write_text_atomic(out / "study.json", json.dumps(results, indent=1))
+    write_text_atomic(out / "study.md", render_markdown(results))
+    return results
+
+
+def report_study(out: str | Path) -> dict:
+    """Aggregate the finished cells of a study folder (running nothing) and write
+    ``study.json`` and ``study.md``; returns the results."""
+    out = Path(out)
+    if not (out / "config.json").exists():
+        raise ContactBenchError(f"no study at {out} (no config.json)")
+    results = aggregate(out)
     write_text_atomic(out / "study.json", json.dumps(results, indent=1))
     write_text_atomic(out / "study.md", render_markdown(results))
     return results
@@ -362,7 +380,10 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
 
     out = Path(out)
     config = config or StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")))
-    results: dict = {"config": config.to_dict(), "tasks": {}}
+    finished = [c for c in config.cells()
+                if (out / "cells" / c[0] / f"s{c[1]}" / f"{_cell_name(c[2], c[3])}.json").exists()]
+    results: dict = {"config": config.to_dict(), "tasks": {},
+                     "cells": {"finished": len(finished), "total": len(config.cells())}}
     for label, task_name, cond, dataset_seeds in config.groups():
         dataset_seeds = list(dataset_seeds)
         task = Task.load(task_name)
@@ -467,6 +488,11 @@ def render_markdown(results: dict) -> str:
              "Intervals are 95 % percentile intervals; \"Δ best\" is the method's value minus the best method's, with "
              "its interval and its Holm-adjusted p-value over the comparisons with the best; P(best) is the share of "
              "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*.", ""]
+    cells = results.get("cells", {})
+    if cells and cells["finished"] < cells["total"]:
+        lines += [f"**Incomplete**: {cells['finished']} of {cells['total']} cells are finished; a method appears in a "
+                  "group only when every dataset seed of that group is finished for it (rerun the same command to "
+                  "finish the study).", ""]
     for label, t in results["tasks"].items():
         if t.get("condition"):
             continue

@@ -184,3 +184,18 @@ def test_a_study_can_be_given_more_conditions(study):
     assert results["tasks"]["paper"]["by_seed"]["analytic"]["3"]["analytic_soundness"] == 1.0
     # but a changed configuration is still refused
     assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 2
+
+
+def test_a_partial_study_is_reported_as_such(study, tmp_path):
+    import shutil
+
+    _, out = study
+    partial = tmp_path / "partial"
+    shutil.copytree(out, partial)
+    for p in (partial / "cells" / "paper" / "s4").glob("mlp-*"):
+        p.unlink()                                   # mlp has not finished its second dataset seed
+    assert main(["study", "--out", str(partial), "--report-only"]) == 0
+    results = json.loads((partial / "study.json").read_text())
+    assert results["cells"]["finished"] < results["cells"]["total"]
+    assert "mlp" not in results["tasks"]["paper"]["methods"] and "analytic" in results["tasks"]["paper"]["methods"]
+    assert "**Incomplete**" in (partial / "study.md").read_text()

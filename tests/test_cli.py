@@ -112,3 +112,16 @@ def test_a_method_named_twice_runs_once():
         warnings.simplefilter("always")
         assert [m.name for m in resolve_methods("analytic,svm,analytic")] == ["analytic", "svm"]
     assert any("more than once" in str(w.message) for w in seen)
+
+
+def test_the_readme_and_the_help_say_the_same_demo_time():
+    import re
+    from pathlib import Path
+
+    from contactbench.cli.main import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    demo_help = next(c.help for c in sub._choices_actions if c.dest == "demo")
+    said = re.search(r"\((about [^)]*?) on 2 cores\)", demo_help).group(1)
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert f"({said} on 2 cores" in readme

@@ -6,15 +6,14 @@ catalogue and the analytic gate of a hybrid is that task's model.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.filters import HistoryFilter
 from contactbench.analytic.particles import ParticleFilter
 from contactbench.errors import ContactBenchError
+from contactbench.files import read_toml
 from contactbench.learned.hybrid import HybridClassifier
 from contactbench.learned.mlp import MLPClassifier
 from contactbench.learned.sequence import SequenceClassifier
@@ -45,12 +44,7 @@ class Settings:
     @classmethod
     def from_toml(cls, path) -> "Settings":
         """Settings from a TOML file of its fields (others are errors)."""
-        try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ContactBenchError(f"settings {path}: cannot be read: {exc.strerror or exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ContactBenchError(f"settings {path}: not valid TOML: {exc}") from None
+        data = read_toml(path, "settings")
         known = {f.name for f in fields(cls)}
         if set(data) - known:
             raise ContactBenchError(f"settings {path}: unknown keys {sorted(set(data) - known)}; known: {sorted(known)}")

@@ -28,7 +28,6 @@ from __future__ import annotations
 import json
 import os
 import time
-import tomllib
 import warnings
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -43,7 +42,7 @@ from contactbench.comparison.tracking import open_store
 from contactbench.datasets import generate
 from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
-from contactbench.files import atomic_write, write_text_atomic
+from contactbench.files import atomic_write, read_toml, write_text_atomic
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
@@ -147,12 +146,7 @@ class StudyConfig:
     @classmethod
     def from_toml(cls, path: str | Path) -> "StudyConfig":
         """Read a configuration file (its top-level keys and a ``[settings]`` table)."""
-        try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ContactBenchError(f"study configuration {path}: cannot be read: {exc.strerror or exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ContactBenchError(f"study configuration {path}: not valid TOML: {exc}") from None
+        data = read_toml(path, "study configuration")
         return cls.from_dict(data.get("study", data) if "study" in data and len(data) == 1 else data)
 
     def to_dict(self) -> dict:

@@ -13,10 +13,13 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["atomic_write", "write_text_atomic", "file_sha256", "default_mode"]
+from contactbench.errors import ContactBenchError
+
+__all__ = ["atomic_write", "write_text_atomic", "file_sha256", "default_mode", "read_toml"]
 
 
 def default_mode() -> int:
@@ -103,3 +106,26 @@ def file_sha256(path: str | Path) -> str:
     """
     with open(path, "rb") as f:
         return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    """A TOML file's data, or a :class:`~contactbench.errors.ContactBenchError` naming it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What the file is, for the message ("settings", "study configuration").
+
+    Returns
+    -------
+    dict
+    """
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ContactBenchError(f"{what} {path}: cannot be read: {exc.strerror or exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ContactBenchError(f"{what} {path}: not valid TOML: {exc}") from None
+

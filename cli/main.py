@@ -15,6 +15,7 @@ def build_parser() -> argparse.ArgumentParser:
     from contactbench.cli import analytic as analytic_cmd
     from contactbench.cli import compare as compare_cmd
     from contactbench.cli import dataset as dataset_cmd
+    from contactbench.cli import robot as robot_cmd
     from contactbench.cli import study as study_cmd
     from contactbench.cli import task as task_cmd
 
@@ -30,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     analytic_cmd.register(sub)
     compare_cmd.register(sub)
     study_cmd.register(sub)
+    robot_cmd.register(sub)
     return parser
 
 

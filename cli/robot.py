@@ -1,0 +1,92 @@
+"""``contactbench train``, ``classify`` and ``export``: from simulated data to a robot's logs."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+__all__ = ["register"]
+
+
+def _triple(text: str) -> tuple[float, float, float]:
+    try:
+        dx, dy, dphi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected DX,DY,DPHI_DEG (metres, metres, degrees), got {text!r}") from None
+    return dx, dy, math.radians(dphi)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    t = sub.add_parser("train", help="fit one method on a dataset and write a model folder",
+                       description="Fit one method on the train split's trainable rows (early stopping on val) and "
+                                   "write OUT/ (model files + manifest.json: method, task digest, content_hash, "
+                                   "version, training accuracy).")
+    t.add_argument("--data", required=True, metavar="DIR")
+    t.add_argument("--method", required=True, metavar="NAME", help="a method name (see contactbench compare --help)")
+    t.add_argument("--out", default="model", metavar="DIR", help="the model folder (default: ./model)")
+    t.add_argument("--settings", default=None, metavar="FILE", help="the learned methods' sizes (TOML)")
+    t.set_defaults(run=_train)
+
+    c = sub.add_parser("classify", help="label a robot log (CSV or Parquet) with a trained model",
+                       description="Read a log in the robot-log schema (time, trial, x, y, phi, fx, fy, tau; the "
+                                   "wrench in the sensor frame about its origin; see the README) and write it back "
+                                   "with state, the top states and probabilities, the analytic candidates.")
+    c.add_argument("--model", required=True, metavar="DIR", help="a folder written by contactbench train")
+    c.add_argument("--log", required=True, metavar="FILE")
+    c.add_argument("--out", default=None, metavar="FILE", help="default: LOG with .states before its suffix")
+    c.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
+                   help="the sensor frame in the gripper frame (default: at P_r, aligned)")
+    c.add_argument("--bias", type=int, default=0, metavar="K", help="subtract each trial's mean wrench over its "
+                                                                    "first K samples (free space)")
+    c.add_argument("--angles", choices=("rad", "deg"), default="rad", help="the unit of phi")
+    c.add_argument("--skip-bad", action="store_true", help="drop NaN/inf rows (and say how many)")
+    c.add_argument("--plot", default=None, metavar="FILE.png", help="a timeline of the first trial")
+    c.set_defaults(run=_classify)
+
+    e = sub.add_parser("export", help="write a dataset in the robot-log schema",
+                       description="The inverse of classify's reader: a dataset as a robot log (CSV or Parquet).")
+    e.add_argument("--data", required=True, metavar="DIR")
+    e.add_argument("--out", required=True, metavar="FILE")
+    e.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG")
+    e.add_argument("--split", default=None, choices=("train", "val", "test"))
+    e.set_defaults(run=_export)
+
+
+def _train(args) -> int:
+    from contactbench.comparison.logs import train
+    from contactbench.comparison.methods import Settings, method
+
+    method(args.method)   # an unknown name fails before any work
+    out = train(args.data, args.method, args.out, settings=Settings.from_toml(args.settings) if args.settings else None)
+    print(f"model: {out}")
+    return 0
+
+
+def _classify(args) -> int:
+    from pathlib import Path
+
+    from contactbench.comparison.logs import classify_log, plot_trial
+    from contactbench.files import atomic_write
+
+    frame, dropped = classify_log(args.model, args.log, sensor_pose=args.sensor_pose, bias=args.bias,
+                                  angles=args.angles, skip_bad=args.skip_bad)
+    log = Path(args.log)
+    out = Path(args.out) if args.out else log.with_name(f"{log.stem}.states{log.suffix}")
+    if out.suffix.lower() in (".parquet", ".pq"):
+        atomic_write(out, lambda tmp: frame.to_parquet(tmp, index=False))
+    else:
+        atomic_write(out, lambda tmp: frame.to_csv(tmp, index=False))
+    if dropped:
+        print(f"dropped {dropped} rows with NaN or inf values")
+    print(f"classified {len(frame)} rows: {out}")
+    if args.plot:
+        print(f"wrote {plot_trial(frame, args.plot)}")
+    return 0
+
+
+def _export(args) -> int:
+    from contactbench.datasets import load
+    from contactbench.datasets.robotlog import export_log
+
+    print(f"wrote {export_log(load(args.data), args.out, sensor_pose=args.sensor_pose, split=args.split)}")
+    return 0

@@ -1,0 +1,131 @@
+"""Train one method for use outside a comparison, and classify robot logs with it.
+
+:func:`train` fits a method of :data:`~contactbench.comparison.methods.METHODS` on a dataset's
+trainable rows and writes a model folder: the model files of
+:mod:`~contactbench.learned.persistence` and ``manifest.json`` (method, task digest, the
+dataset's ``content_hash``, the package version, training accuracy). :func:`classify_log` reads
+a robot log (:mod:`~contactbench.datasets.robotlog`) and answers every row: the state, the most
+probable states with their probabilities, the analytic candidate set, and — for a history
+method — the estimate of the filter run over each trial.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from contactbench import __version__
+from contactbench.analytic import AnalyticClassifier
+from contactbench.comparison.methods import Settings, method
+from contactbench.datasets import load
+from contactbench.datasets.robotlog import read_log
+from contactbench.errors import ContactBenchError
+from contactbench.files import write_text_atomic
+from contactbench.learned.persistence import load_model, save_model
+from contactbench.task import Task
+
+__all__ = ["train", "load_trained", "classify_log", "TOP"]
+
+TOP = 3   # the most probable states written per row
+
+
+def train(data: str | Path, method_name: str, out: str | Path, *, settings: Settings | None = None) -> Path:
+    """Fit ``method_name`` on the train split of dataset ``data`` (trainable rows; early stopping
+    on val where the method has it) and write the model folder ``out``; returns ``out``."""
+    m = method(method_name)
+    ds = load(data)
+    task = ds.task
+    X, y, e = ds.X("train", trainable=True), ds.y("train", trainable=True), ds.episode("train", trainable=True)
+    if not len(y):
+        raise ContactBenchError(f"dataset {ds.path}: no trainable row in its train split")
+    kw = {"episode": e} if m.history else {}
+    if m.eval_set:
+        Xv, yv, ev = ds.X("val", trainable=True), ds.y("val", trainable=True), ds.episode("val", trainable=True)
+        if len(yv):
+            kw["eval_set"] = (Xv, yv, ev) if m.history else (Xv, yv)
+    t0 = time.perf_counter()
+    model = m.build(task, settings or Settings()).fit(X, y, **kw)
+    seconds = time.perf_counter() - t0
+    pred = model.predict(X, **({"episode": e} if m.history else {}))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    saved = save_model(model, out / "model")
+    manifest = {"method": m.name, "kind": m.kind, "history": m.history, "task": task.name, "task_digest": task.digest,
+                "task_json": task.to_json(), "dataset": str(ds.path), "content_hash": ds.content_hash,
+                "version": __version__, "model": saved.name, "train_rows": int(len(y)),
+                "train_accuracy": float(np.mean(pred == y)), "train_seconds": seconds,
+                "settings": (settings or Settings()).as_params()}
+    write_text_atomic(out / "manifest.json", json.dumps(manifest, indent=1))
+    return out
+
+
+def load_trained(path: str | Path) -> tuple[object, dict]:
+    """A model folder written by :func:`train`: ``(model, manifest)``."""
+    path = Path(path)
+    if not (path / "manifest.json").exists():
+        raise ContactBenchError(f"{path} is not a trained model folder (no manifest.json); make one with "
+                                "`contactbench train`")
+    manifest = json.loads((path / "manifest.json").read_text("utf-8"))
+    return load_model(path / manifest["model"]), manifest
+
+
+def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
+                 skip_bad: bool = False):
+    """Answer every row of a robot log with a trained model (see the module docstring).
+
+    Returns the log's frame (its columns kept) with ``state``, ``top1..3``, ``p1..3``,
+    ``candidates`` and, for a history method, ``filtered`` (the filter over each trial; then
+    ``state`` is the filtered estimate too), plus the number of rows dropped as bad.
+    """
+    model, manifest = load_trained(model_dir)
+    task = Task.from_json(manifest["task_json"])
+    read = read_log(log, sensor_pose=sensor_pose, bias=bias, angles=angles, skip_bad=skip_bad)
+    X = read.sensed
+    frame = read.frame.copy()
+    kw = {"episode": read.trial} if manifest["history"] else {}
+    proba = model.predict_proba(X, **kw)
+    classes = np.asarray(model.classes_, dtype=object)
+    order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
+    frame["state"] = classes[order[:, 0]]
+    for k in range(TOP):
+        frame[f"top{k + 1}"] = classes[order[:, k]]
+        frame[f"p{k + 1}"] = proba[np.arange(len(proba)), order[:, k]]
+    cand = AnalyticClassifier(task).fit(X[:1], [task.state_order[0]]).candidates(X)
+    names = np.asarray(task.state_order, dtype=object)
+    frame["candidates"] = ["|".join(names[c]) for c in cand]
+    outside = ~task.workspace.contains(X[:, :3])
+    frame.loc[outside, "state"] = "outside"
+    if manifest["history"]:
+        frame["filtered"] = frame["state"]
+    return frame, read.dropped
+
+
+def plot_trial(frame, out: str | Path, trial=None) -> Path:
+    """A timeline of one trial of a classified log: the state over time above the wrench (as
+    logged, sensor frame); the first trial by default. Returns the PNG's path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from contactbench.plotting import save_figure
+
+    trials = frame["trial"].to_numpy() if "trial" in frame.columns else np.zeros(len(frame), dtype=np.int64)
+    trial = trials[0] if trial is None else trial
+    f = frame[trials == trial]
+    order = list(dict.fromkeys(f["state"]))
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    a1.scatter(f["time"], [order.index(s) for s in f["state"]], s=6)
+    a1.set_yticks(range(len(order)), order, fontsize=7)
+    a1.set_title(f"trial {trial}: estimated state", fontsize=10)
+    a1.grid(alpha=0.3)
+    for c in ("fx", "fy"):
+        a2.plot(f["time"], f[c], lw=1, label=f"{c} [N]")
+    a2.set_ylabel("force as logged [N]")
+    a2.set_xlabel("time [s]")
+    a2.legend(fontsize=8, loc="upper left")
+    a2.grid(alpha=0.3)
+    return save_figure(fig, out, tight=True)

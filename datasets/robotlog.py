@@ -1,0 +1,198 @@
+"""Robot logs: the schema a real cell writes, read into the sensed columns, and written back.
+
+**The schema** (CSV or Parquet; extra columns pass through):
+
+* ``time`` [s], increasing within a trial; ``trial`` (optional: one trial when absent);
+* ``x``, ``y`` [m], ``phi`` [rad] (or degrees with ``angles="deg"``): the gripper pose P_r in
+  the task's world frame;
+* ``fx``, ``fy`` [N], ``tau`` [N·m]: the wrench the environment exerts on the peg as the sensor
+  reports it, **in the sensor's frame, about the sensor's origin**.
+
+The sensor frame sits at ``sensor_pose = (dx, dy, dphi)`` in the gripper frame (metres,
+metres, radians; default: at P_r, aligned). contactbench's sensed wrench is in the gripper
+frame about P_r (DESIGN.md §2), so with ``p = (dx, dy)``::
+
+    f_gripper = R(dphi) f_sensor,      tau_P_r = tau_sensor + p × f_gripper
+
+(the moment of a force about P_r is its moment about the sensor's origin plus ``p × f``).
+``bias=K`` subtracts each trial's mean wrench over its first ``K`` samples (in the sensor
+frame, before the conversion), taken as free space — a sensor that was not zeroed.
+
+Examples
+--------
+>>> import pandas as pd
+>>> log = pd.DataFrame({"time": [0.0, 0.02], "x": [0.0, 0.0], "y": [0.1, 0.1], "phi": [-1.57, -1.57],
+...                     "fx": [1.0, 1.0], "fy": [0.0, 0.0], "tau": [0.0, 0.0]})
+>>> X = read_log(log, sensor_pose=(0.0, 0.05, 0.0)).sensed
+>>> X[0, 3:].round(3).tolist()          # 1 N along x_s at 5 cm along y_s: -0.05 N·m about P_r
+[1.0, 0.0, -0.05]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from contactbench.errors import ContactBenchError
+from contactbench.files import atomic_write
+from contactbench.geometry import rotate
+from contactbench.params import OneOf, check_arguments
+from contactbench.schema import SENSED
+
+__all__ = ["LOG_COLUMNS", "RobotLog", "read_log", "to_sensor_frame", "from_sensor_frame", "export_log", "LogError"]
+
+LOG_COLUMNS = ("time", "x", "y", "phi", "fx", "fy", "tau")   # and "trial", optional
+
+
+class LogError(ContactBenchError):
+    """A robot log that cannot be read: the message names the column or the rows."""
+
+
+@dataclass
+class RobotLog:
+    """A read log: the original frame (extra columns kept), the sensed samples in
+    contactbench's frames ``(N, 6)``, each row's trial, and the rows dropped as bad."""
+
+    frame: object
+    sensed: NDArray[np.float64]
+    trial: NDArray
+    dropped: int = 0
+
+
+def from_sensor_frame(wrench: NDArray, sensor_pose) -> NDArray[np.float64]:
+    """Wrenches ``(N, 3)`` in the sensor frame about its origin → gripper frame about P_r."""
+    dx, dy, dphi = (float(v) for v in sensor_pose)
+    f = rotate(dphi, np.asarray(wrench, dtype=float)[:, :2])
+    tau = wrench[:, 2] + dx * f[:, 1] - dy * f[:, 0]
+    return np.c_[f, tau]
+
+
+def to_sensor_frame(wrench: NDArray, sensor_pose) -> NDArray[np.float64]:
+    """The inverse of :func:`from_sensor_frame`."""
+    dx, dy, dphi = (float(v) for v in sensor_pose)
+    w = np.asarray(wrench, dtype=float)
+    tau = w[:, 2] - (dx * w[:, 1] - dy * w[:, 0])
+    return np.c_[rotate(-dphi, w[:, :2]), tau]
+
+
+def _frame_of(log):
+    import pandas as pd
+
+    if isinstance(log, pd.DataFrame):
+        return log.copy()
+    path = Path(log)
+    if not path.exists():
+        raise LogError(f"no log at {path}")
+    if path.suffix.lower() in (".parquet", ".pq"):
+        return pd.read_parquet(path)
+    if path.suffix.lower() in (".csv", ".txt"):
+        return pd.read_csv(path)
+    raise LogError(f"{path}: a log is a .csv or .parquet file, got {path.suffix!r}")
+
+
+def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
+             skip_bad: bool = False) -> RobotLog:
+    """Read a robot log (a path or a pandas DataFrame) into the sensed columns.
+
+    Parameters
+    ----------
+    log : str, Path or DataFrame
+        The log, in the schema of the module docstring.
+    sensor_pose : (float, float, float)
+        The sensor frame in the gripper frame [m, m, rad].
+    bias : int
+        Subtract each trial's mean wrench over its first ``bias`` samples (0: none).
+    angles : {"rad", "deg"}
+        The unit of ``phi``.
+    skip_bad : bool
+        Drop rows with NaN or inf (and say how many) instead of refusing the log.
+
+    Returns
+    -------
+    RobotLog
+
+    Raises
+    ------
+    LogError
+        A missing column, NaN/inf rows (listed), time not increasing within a trial, angles
+        that look like degrees while ``angles="rad"``.
+    """
+    check_arguments("read_log", {"angles": OneOf(("rad", "deg"))}, angles=angles)
+    f = _frame_of(log)
+    missing = [c for c in LOG_COLUMNS if c not in f.columns]
+    if missing:
+        raise LogError(f"the log has no column {', '.join(repr(c) for c in missing)}; the schema's columns are "
+                       f"{', '.join(LOG_COLUMNS)} (and trial, optional)")
+    values = f[list(LOG_COLUMNS)].apply(lambda c: c.astype(float)).to_numpy()
+    bad = ~np.isfinite(values).all(axis=1)
+    dropped = int(bad.sum())
+    if dropped and not skip_bad:
+        rows = np.flatnonzero(bad)
+        raise LogError(f"{dropped} rows have NaN or inf values (rows {rows[:10].tolist()}"
+                       f"{' …' if dropped > 10 else ''}); fix them or drop them (skip_bad / --skip-bad)")
+    f, values = f[~bad].reset_index(drop=True), values[~bad]
+    trial = f["trial"].to_numpy() if "trial" in f.columns else np.zeros(len(f), dtype=np.int64)
+    time = values[:, 0]
+    same = trial[1:] == trial[:-1]
+    back = np.flatnonzero(same & (np.diff(time) <= 0))
+    if len(back):
+        raise LogError(f"time does not increase within a trial at rows {(back + 1)[:10].tolist()} "
+                       "(sort each trial by time, or give each trial its own 'trial' value)")
+    phi = values[:, 3]
+    if angles == "rad" and len(phi) and np.abs(phi).max() > 2 * np.pi:
+        raise LogError(f"phi reaches {np.abs(phi).max():.1f}, more than 2π: it looks like degrees; say so "
+                       "(angles='deg' / --angles deg)")
+    if angles == "deg":
+        phi = np.radians(phi)
+    wrench = values[:, 4:7].copy()
+    if bias:
+        for t in np.unique(trial):
+            rows = np.flatnonzero(trial == t)
+            wrench[rows] -= wrench[rows[:int(bias)]].mean(axis=0)
+    sensed = np.c_[values[:, 1:3], phi, from_sensor_frame(wrench, sensor_pose)]
+    return RobotLog(f, sensed, trial, dropped)
+
+
+def export_log(ds, out: str | Path, *, sensor_pose=(0.0, 0.0, 0.0), bias=(0.0, 0.0, 0.0), split: str | None = None,
+               angles: str = "rad") -> Path:
+    """Write a dataset in the robot-log schema (the inverse of :func:`read_log`).
+
+    Parameters
+    ----------
+    ds : Dataset
+        A contactbench dataset.
+    out : str or Path
+        A ``.csv`` or ``.parquet`` file.
+    sensor_pose : (float, float, float)
+        The sensor frame in the gripper frame [m, m, rad] the log is written in.
+    bias : (float, float, float)
+        A constant offset [N, N, N·m] added to every wrench, in the sensor frame (an unzeroed
+        sensor).
+    split : str, optional
+        Only that split's episodes.
+    angles : {"rad", "deg"}
+
+    Returns
+    -------
+    Path
+        ``out``. Beside the schema's columns it keeps ``state`` (the label) and ``step``.
+    """
+    import pandas as pd
+
+    rows = ds.rows(split)
+    w = to_sensor_frame(rows[list(SENSED[3:])].to_numpy(dtype=float), sensor_pose) + np.asarray(bias, dtype=float)
+    phi = rows["phi"].to_numpy(dtype=float)
+    log = pd.DataFrame({"trial": rows["episode"].to_numpy(), "time": rows["time"].to_numpy(dtype=float),
+                        "x": rows["x"].to_numpy(dtype=float), "y": rows["y"].to_numpy(dtype=float),
+                        "phi": np.degrees(phi) if angles == "deg" else phi,
+                        "fx": w[:, 0], "fy": w[:, 1], "tau": w[:, 2],
+                        "state": rows["state"].to_numpy(dtype=object), "step": rows["step"].to_numpy()})
+    out = Path(out)
+    if out.suffix.lower() in (".parquet", ".pq"):
+        return atomic_write(out, lambda tmp: log.to_parquet(tmp, index=False))
+    if out.suffix.lower() == ".csv":
+        return atomic_write(out, lambda tmp: log.to_csv(tmp, index=False, float_format="%.17g"))
+    raise LogError(f"{out}: export writes .csv or .parquet, got {out.suffix!r}")

@@ -1,0 +1,79 @@
+"""Robot logs: the schema, the frames, bad logs, and train → classify end to end."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from contactbench.analytic import AnalyticClassifier
+from contactbench.cli.main import main
+from contactbench.datasets.robotlog import LogError, export_log, from_sensor_frame, read_log, to_sensor_frame
+
+POSE = (0.01, 0.12, math.radians(20.0))     # a sensor 12 cm up the fingers, 1 cm aside, turned 20°
+
+
+def test_the_frame_conversion_is_a_rigid_change_of_frame():
+    rng = np.random.default_rng(0)
+    w = rng.normal(size=(50, 3))
+    np.testing.assert_allclose(from_sensor_frame(to_sensor_frame(w, POSE), POSE), w, atol=1e-12)
+    # a pure force through the sensor's origin has no torque there, and p × f about P_r
+    f = np.array([[0.0, 2.0, 0.0]])
+    got = from_sensor_frame(f, (0.05, 0.0, 0.0))
+    assert got[0, 2] == pytest.approx(0.05 * 2.0)
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("model") / "analytic"
+    assert main(["train", "--data", str(tiny_dataset.path), "--method", "analytic", "--out", str(out)]) == 0
+    return out
+
+
+def test_classify_an_exported_log_gives_the_classifier_s_answers(tiny_dataset, trained, tmp_path, paper):
+    log = tmp_path / "log.csv"
+    assert main(["export", "--data", str(tiny_dataset.path), "--out", str(log), "--split", "test",
+                 "--sensor-pose", "0.01,0.12,20"]) == 0
+    out = tmp_path / "states.csv"
+    assert main(["classify", "--model", str(trained), "--log", str(log), "--out", str(out),
+                 "--sensor-pose", "0.01,0.12,20", "--plot", str(tmp_path / "t.png")]) == 0
+    got = pd.read_csv(out)
+    rows = tiny_dataset.rows("test")
+    X, y = tiny_dataset.X("train", trainable=True), tiny_dataset.y("train", trainable=True)
+    expected = AnalyticClassifier(paper).fit(X, y).predict(rows[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy())
+    assert (got["state"].to_numpy() == expected).all()
+    assert {"top1", "p1", "candidates", "step", "trial"} <= set(got.columns)      # extra columns pass through
+    assert (tmp_path / "t.png").stat().st_size > 5_000
+
+
+def test_a_biased_sensor_is_zeroed_on_each_trial_s_free_start(tiny_dataset, trained, tmp_path):
+    log = tmp_path / "biased.parquet"
+    export_log(tiny_dataset, log, sensor_pose=POSE, bias=(0.8, -0.5, 0.02), split="test")
+    plain = read_log(pd.read_parquet(log).assign(fx=lambda f: f.fx - 0.8, fy=lambda f: f.fy + 0.5,
+                                                 tau=lambda f: f.tau - 0.02), sensor_pose=POSE).sensed
+    zeroed = read_log(log, sensor_pose=POSE, bias=5).sensed
+    # the first samples are free space: the bias comes out up to the noise's mean over 5 samples
+    assert np.abs(zeroed[:, 3:5] - plain[:, 3:5]).max() < 0.1
+    raw = read_log(log, sensor_pose=POSE).sensed
+    assert np.abs(raw[:, 3:5] - plain[:, 3:5]).max() > 0.4
+
+
+def test_bad_logs_are_named_and_nothing_is_written(tmp_path, trained):
+    good = pd.DataFrame({"time": [0.0, 0.02, 0.04], "x": [0.0] * 3, "y": [0.1] * 3, "phi": [-1.5] * 3,
+                         "fx": [0.0] * 3, "fy": [0.0] * 3, "tau": [0.0] * 3})
+    with pytest.raises(LogError, match="no column 'tau'"):
+        read_log(good.drop(columns="tau"))
+    with pytest.raises(LogError, match=r"1 rows have NaN or inf values \(rows \[1\]"):
+        read_log(good.assign(fx=[0.0, np.nan, 0.0]))
+    assert read_log(good.assign(fx=[0.0, np.inf, 0.0]), skip_bad=True).dropped == 1
+    with pytest.raises(LogError, match="time does not increase within a trial at rows \\[2\\]"):
+        read_log(good.assign(time=[0.0, 0.02, 0.01]))
+    with pytest.raises(LogError, match="looks like degrees"):
+        read_log(good.assign(phi=[-90.0] * 3))
+    assert read_log(good.assign(phi=[-90.0] * 3), angles="deg").sensed[0, 2] == pytest.approx(-math.pi / 2)
+    path = tmp_path / "bad.csv"
+    good.assign(fx=[0.0, np.nan, 0.0]).to_csv(path, index=False)
+    assert main(["classify", "--model", str(trained), "--log", str(path)]) == 2
+    assert not (tmp_path / "bad.states.csv").exists()

@@ -241,10 +241,10 @@ class FilterStream:
     >>> from contactbench import Task
     >>> from contactbench.analytic.plotting import example_sample
     >>> task = Task.paper()
-    >>> X = np.stack([example_sample(task, "E1"), example_sample(task, "E5")])
-    >>> stream = HistoryFilter(task=task).fit(X, ["E1", "E5"]).stream()
+    >>> X = np.stack([example_sample(task, "E5")] * 3)          # a jam, held
+    >>> stream = HistoryFilter(task=task).fit(X, ["E5"] * 3, episode=[0, 0, 0]).stream()
     >>> [stream.update(x)[0] for x in X]
-    ['E1', 'E5']
+    ['E5', 'E5', 'E5']
     """
 
     def __init__(self, model: HistoryFilter):

@@ -28,7 +28,8 @@ import numpy as np
 from contactbench import __version__
 from contactbench.analytic import AnalyticClassifier
 from contactbench.comparison.methods import Method, Settings, resolve_methods
-from contactbench.comparison.metrics import candidate_summary, confusion, per_state_recall, prediction_metrics
+from contactbench.comparison.metrics import (candidate_summary, confusion, label_columns, per_state_recall,
+                                             prediction_metrics, reliability)
 from contactbench.comparison.report import write_report
 from contactbench.comparison.results import ComparisonResults, EfficiencyCurve, MethodResult
 from contactbench.comparison.tracking import log_comparison, open_store
@@ -278,7 +279,7 @@ def _run_method(method: Method, setup: Setup, settings: Settings, n_boot: int, s
         warnings.simplefilter("ignore", category=UserWarning)
         model.fit(setup.train.X, setup.train.y, **fit_kwargs(method, setup.train, setup.val))
     train_seconds = time.perf_counter() - t0
-    m, pred, _ = _score(model, method, test, setup.ambiguous, states, settings.seed, n_boot)
+    m, pred, proba = _score(model, method, test, setup.ambiguous, states, settings.seed, n_boot)
     m.update(_left_out(test))
     m["train_seconds"] = train_seconds
     m["latency_single_us"] = _single_latency(model, method, test.X[0])
@@ -295,7 +296,8 @@ def _run_method(method: Method, setup: Setup, settings: Settings, n_boot: int, s
         recall=per_state_recall(test.y, pred, states), confusion_labels=labels,
         confusion=confusion(test.y, pred, labels).tolist(),
         pair_accuracy=_pair_accuracy(setup.ambiguous_sets, test.y[setup.ambiguous], pred[setup.ambiguous]),
-        model=str(save_model(model, stage / "models" / method.name).relative_to(stage)))
+        model=str(save_model(model, stage / "models" / method.name).relative_to(stage)),
+        reliability=reliability(proba, label_columns(test.y, states)))
 
 
 def _efficiency(chosen, points, which, setup: Setup, settings, results: ComparisonResults, log) -> EfficiencyCurve:

@@ -111,6 +111,36 @@ def _confusions(out: Path, results: ComparisonResults) -> list[str]:
     return files
 
 
+def _reliability(out: Path, results: ComparisonResults) -> str | None:
+    """Reliability diagrams: per family, each method's accuracy against its confidence (the
+    diagonal is perfect calibration); the legend gives each method's ECE."""
+    import matplotlib.pyplot as plt
+
+    families = {}
+    for name, e in results.methods.items():
+        if e.reliability and e.reliability.get("confidence"):
+            families.setdefault(e.kind, []).append(name)
+    if not families:
+        return None
+    fig, axes = plt.subplots(1, len(families), figsize=(4.6 * len(families), 4.3), squeeze=False)
+    for ax, (kind, names) in zip(axes[0], families.items()):
+        ax.plot([0, 1], [0, 1], color="0.6", lw=0.8, ls=":")
+        for i, name in enumerate(names):
+            col, (ls, marker) = _style(i)
+            r = results.methods[name].reliability
+            ax.plot(r["confidence"], r["accuracy"], ls=ls, marker=marker, ms=3, color=col,
+                    label=f"{name} (ECE {results.methods[name].metrics.get('ece', float('nan')):.3f})")
+        ax.set_xlabel("confidence (highest probability)")
+        ax.set_ylabel("accuracy in the bin")
+        ax.set_title(f"{kind} methods", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(out / "reliability.png", dpi=110)
+    plt.close(fig)
+    return "reliability.png"
+
+
 def _style(i: int) -> tuple[str, tuple[str, str]]:
     """A distinct colour (tab20) and a line style and marker for the ``i``-th line."""
     import matplotlib
@@ -161,6 +191,7 @@ def write_report(out: Path, results: ComparisonResults) -> Path:
     bars = _bars(out, results)
     confusions = _confusions(out, results)
     eff = _efficiency(out, results)
+    calib = _reliability(out, results)
     methods = results.methods
     lines = [f"# contactbench comparison: {results.task}", "",
              f"Dataset `{results.dataset}` (content_hash `{results.content_hash[:16]}…`), "
@@ -213,6 +244,11 @@ def write_report(out: Path, results: ComparisonResults) -> Path:
             lines.append(f"| `{n}` | {_fmt(m.get('soundness'), 4)} | {_fmt(m.get('unique_rate'))} | "
                          f"{_fmt(m.get('mean_candidates'), 2)} | {_fmt(m.get('empty_rate'), 4)} |")
     lines += ["", f"![accuracy]({bars})", ""]
+    if calib:
+        lines += ["## Calibration", "",
+                  "Reliability diagrams (15 equal-width confidence bins). For the analytic methods the probability "
+                  "is the training prior spread over the candidates, so their curve says how well training "
+                  "frequencies calibrate a set-valued answer.", "", f"![reliability]({calib})", ""]
     first = next(iter(methods.values()))
     if first.pair_accuracy:
         lines += ["## Where the ambiguity lies", "",

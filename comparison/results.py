@@ -76,6 +76,7 @@ class MethodResult:
     confusion: list = field(default_factory=list)
     pair_accuracy: dict = field(default_factory=dict)
     model: str | None = None
+    reliability: dict = field(default_factory=dict)    # the reliability diagram's bins (metrics.reliability)
 
     def to_dict(self) -> dict:
         """The JSON form (``name`` is the key it is stored under, so it is left out)."""

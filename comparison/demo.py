@@ -49,6 +49,8 @@ def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = Non
     phases["generate"] = time.perf_counter() - t0
     log(f"[generate] {EPISODES} + {OOD_EPISODES} episodes ({len(data.frame)} + {len(ood.frame)} samples, "
         f"{workers} workers): {phases['generate']:.1f} s")
+    log(f"[settings] {SETTINGS.as_params()} (compare's defaults: {Settings().as_params()}; "
+        "compare --settings FILE takes either)")
     t0 = time.perf_counter()
     comparison = compare(data.path, ood=ood.path, out=out / "report", store_folder=out, settings=SETTINGS,
                          efficiency=EFFICIENCY, experiment="contactbench-demo", note=NOTE, log=log)

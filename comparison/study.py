@@ -592,6 +592,20 @@ def _conditions_section(results: dict) -> list[str]:
                 cells.append(f"{_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}] / "
                              f"{_fmt(t['means'][n]['hard_ambiguity_accuracy'])}")
             lines.append(f"| `{n}` | " + " | ".join(cells) + " |")
+        lines += ["", "What each family keeps (the best member's accuracy under the condition, and its change from the "
+                  "model's conditions on the same seed):", ""]
+        for label, t in mine.items():
+            parts = []
+            for kind in dict.fromkeys(base["methods"].values()):
+                names = [n for n, k in base["methods"].items() if k == kind and n in t["methods"]]
+                if not names:
+                    continue
+                best = max(names, key=lambda n: t["metrics"]["accuracy"]["methods"][n]["value"])
+                now = t["metrics"]["accuracy"]["methods"][best]["value"]
+                before = base["by_seed"][best][s0]["accuracy"]
+                parts.append(f"{kind} `{best}` {_fmt(now)} ({now - before:+.3f})")
+            soundness = t["means"][next(iter(t["methods"]))]["analytic_soundness"]
+            lines.append(f"- `{label.split('@', 1)[1]}` (analytic soundness {_fmt(soundness, 4)}): " + "; ".join(parts) + ".")
         lines.append("")
     return lines
 

@@ -68,15 +68,22 @@ def episode_sums(correct: NDArray[np.bool_], episode: NDArray, groups: NDArray |
     return hits, rows
 
 
-def _ratio(hits: NDArray, rows: NDArray, balanced: bool) -> NDArray:
+def _ratio(hits: NDArray, rows: NDArray, balanced: bool, fill: NDArray | None = None) -> NDArray:
     """The metric of summed counts: accuracy, or (``balanced``) the mean over groups (the last
-    axis) of the groups' accuracies, over the groups with rows."""
+    axis) of the groups' accuracies. A group a bootstrap draw happens to leave out keeps its
+    accuracy on all the rows (``fill``), so that every draw averages over the same groups as
+    the point value (averaging over the groups a draw holds biases the intervals upward: the
+    rare groups it drops are the hard ones)."""
     with np.errstate(invalid="ignore", divide="ignore"):
         r = hits / rows
         if not balanced:
             return r
-        r = np.where(rows > 0, r, 0.0)
-        return r.sum(axis=-1) / (rows > 0).sum(axis=-1)
+        if fill is None:
+            r = np.where(rows > 0, r, 0.0)
+            return r.sum(axis=-1) / (rows > 0).sum(axis=-1)
+        present = np.isfinite(fill)
+        r = np.where(rows > 0, r, fill)
+        return np.where(present, r, 0.0).sum(axis=-1) / present.sum()
 
 
 def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.bool_]]], episodes: Sequence[NDArray],
@@ -121,8 +128,11 @@ def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.
         np.add.at(W, (np.repeat(np.arange(n_boot), len(eps)), draws.ravel()), 1.0)
         for n in names:
             hits, rows = episode_sums(per_seed[n][k], episodes[k], None if groups is None else groups[k], eps)
-            point[n] += float(_ratio(hits.sum(axis=0), rows.sum(axis=0), groups is not None)) / n_seeds
-            values[n] += _ratio(W @ hits, W @ rows, groups is not None) / n_seeds
+            balanced = groups is not None
+            with np.errstate(invalid="ignore", divide="ignore"):
+                fill = hits.sum(axis=0) / rows.sum(axis=0) if balanced else None   # NaN: a group with no row
+            point[n] += float(_ratio(hits.sum(axis=0), rows.sum(axis=0), balanced)) / n_seeds
+            values[n] += _ratio(W @ hits, W @ rows, balanced, fill) / n_seeds
     q = [(1 - level) / 2, 1 - (1 - level) / 2]
     best = max(names, key=lambda n: (point[n], -names.index(n)))
     stack = np.stack([values[n] for n in names])                       # (M, n_boot)

@@ -627,18 +627,29 @@ def readme_section(results: dict | None) -> str:
              "best after Holm's correction; the full tables, the delays and the training-seed spread are in "
              "`benchmarks/results/study.md`). Made by "
              "`contactbench study --config benchmarks/study.toml --out study --results benchmarks/results`.", ""]
+    cells = results.get("cells", {})
+    if cells and cells["finished"] < cells["total"]:
+        lines += [f"**Incomplete**: {cells['finished']} of {cells['total']} cells finished; a task or method missing "
+                  "below has not finished every dataset seed.", ""]
     for label, t in results["tasks"].items():
+        if t.get("condition"):
+            continue
         shown = [m for m in README_METRICS if m in t["metrics"]]
         lines += [f"**Task `{label}`** ({t['test_rows']} test rows):", "",
                   "| method | " + " | ".join(shown) + " |", "|---|" + "---|" * len(shown)]
         order = sorted(t["methods"], key=lambda n: -t["metrics"]["accuracy"]["methods"][n]["value"])
         for n in order:
-            cells = []
+            row = []
             for m in shown:
                 e = t["metrics"][m]["methods"][n]
                 star = " *" if e.get("significant") else ""
                 best = " **best**" if t["metrics"][m]["best"] == n else ""
-                cells.append(f"{_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}]{star}{best}")
-            lines.append(f"| `{n}` | " + " | ".join(cells) + " |")
+                row.append(f"{_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}]{star}{best}")
+            lines.append(f"| `{n}` | " + " | ".join(row) + " |")
         lines.append("")
+    broken = [label for label, t in results["tasks"].items() if t.get("condition")]
+    if broken:
+        lines += ["Under broken assumptions (" + ", ".join(f"`{b}`" for b in broken) + "), analytic soundness and every "
+                  "method's accuracy are in `benchmarks/results/study.md`, section \"The model's assumptions broken on "
+                  "purpose\".", ""]
     return "\n".join(lines)

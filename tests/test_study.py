@@ -199,3 +199,15 @@ def test_a_partial_study_is_reported_as_such(study, tmp_path):
     assert results["cells"]["finished"] < results["cells"]["total"]
     assert "mlp" not in results["tasks"]["paper"]["methods"] and "analytic" in results["tasks"]["paper"]["methods"]
     assert "**Incomplete**" in (partial / "study.md").read_text()
+
+
+def test_balanced_intervals_hold_their_point_value_with_a_rare_hard_state():
+    """A draw that leaves out a rare (and hard) state must not average over the easy ones only."""
+    rng = np.random.default_rng(2)
+    episode = np.repeat(np.arange(40), 10)
+    groups = np.where(rng.random(400) < 0.5, 0, 1)
+    groups[episode < 2] = 2                                   # a state seen in two episodes only
+    right = np.where(groups == 2, rng.random(400) < 0.1, rng.random(400) < 0.95)
+    out = paired_bootstrap({"m": right, "n": right.copy()}, [episode], groups=[groups], n_boot=500)
+    e = out["methods"]["m"]
+    assert e["lo"] <= e["value"] <= e["hi"]

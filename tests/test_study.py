@@ -211,3 +211,6 @@ def test_balanced_intervals_hold_their_point_value_with_a_rare_hard_state():
     out = paired_bootstrap({"m": right, "n": right.copy()}, [episode], groups=[groups], n_boot=500)
     e = out["methods"]["m"]
     assert e["lo"] <= e["value"] <= e["hi"]
+    # dropping the rare state in a draw would put the upper end far above the point (0.93 against
+    # 0.67 here, measured with that rule): the interval stays about centred on the point
+    assert e["hi"] - e["value"] < 2 * (e["value"] - e["lo"])

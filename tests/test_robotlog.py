@@ -77,3 +77,23 @@ def test_bad_logs_are_named_and_nothing_is_written(tmp_path, trained):
     good.assign(fx=[0.0, np.nan, 0.0]).to_csv(path, index=False)
     assert main(["classify", "--model", str(trained), "--log", str(path)]) == 2
     assert not (tmp_path / "bad.states.csv").exists()
+
+
+def test_the_reference_log_converts_back_to_the_simulator_s_wrench():
+    """tests/data/reference-log.csv: four simulated episodes written in the robot-log schema with
+    the sensor 12 cm up the fingers, 1 cm aside, turned 20°, and a different bias per trial
+    (columns gripper_* and bias_* keep what the conversion must undo)."""
+    from pathlib import Path
+
+    path = Path(__file__).parent / "data" / "reference-log.csv"
+    log = pd.read_csv(path)
+    truth = log[["gripper_fx", "gripper_fy", "gripper_tau"]].to_numpy()
+    # with the biases known, the conversion is exact
+    known = log.assign(fx=log.fx - log.bias_fx, fy=log.fy - log.bias_fy, tau=log.tau - log.bias_tau)
+    np.testing.assert_allclose(read_log(known, sensor_pose=POSE).sensed[:, 3:], truth, atol=1e-12)
+    # zeroed on each trial's first 5 samples (free space): the bias comes out up to the noise's mean
+    read = read_log(path, sensor_pose=POSE, bias=5)
+    assert (log.groupby("trial").head(5)["state"] == "E0").all()
+    assert np.abs(read.sensed[:, 3:5] - truth[:, :2]).max() < 0.1
+    assert np.abs(read_log(path, sensor_pose=POSE).sensed[:, 3:5] - truth[:, :2]).max() > 0.3   # the bias is real
+    assert {"state", "gripper_fx"} <= set(read.frame.columns)                                 # extra columns pass

@@ -349,7 +349,18 @@ def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
     # the reference analytic classifier's soundness on these rows: its candidates hold the truth
     out["analytic_soundness"] = float(np.mean([t in c.split("|") for t, c in zip(y, cand)])) if len(y) else float("nan")
     out.update(separating_metrics(y, pred, frame["episode"].to_numpy(), hard, seen, multi, step_ms))
+    # ECE of the top-1 probability (the record keeps it as p1): calibration, from the rows alone
+    out["ece"] = _ece(frame["p1"].to_numpy(dtype=float), y == pred)
     return out
+
+
+def _ece(confidence: np.ndarray, right: np.ndarray, bins: int = 15) -> float:
+    """Expected calibration error over equal-width bins of the top-1 probability."""
+    if not len(right):
+        return float("nan")
+    which = np.clip(np.digitize(confidence, np.linspace(0.0, 1.0, bins + 1)[1:-1]), 0, bins - 1)
+    return float(sum(np.mean(which == b) * abs(right[which == b].mean() - confidence[which == b].mean())
+                     for b in range(bins) if np.any(which == b)))
 
 
 def _cells(out: Path, label: str) -> list[dict]:
@@ -536,13 +547,17 @@ def render_markdown(results: dict) -> str:
             lines.append("")
         lines += ["**Detection delay and jam detection** (mean over dataset seeds): the time from a true state "
                   "change to the first of 3 consecutive right estimates (median and 95th percentile, ms), the share "
-                  "of changes never followed before the next one, and F1 of E5 and of any two-contact state.", "",
-                  "| method | delay median ms | delay p95 ms | missed changes | E5 F1 | two-contact F1 | seen-state accuracy |",
-                  "|---|---|---|---|---|---|---|"]
+                  "of changes never followed before the next one (a state held for fewer than 3 samples cannot be "
+                  "followed), F1 of E5 and of any two-contact state, accuracy on the states seen in training, and the "
+                  "expected calibration error of the top-1 probability (15 bins; for the analytic methods, of the "
+                  "training prior spread over the candidates).", "",
+                  "| method | delay median ms | delay p95 ms | missed changes | E5 F1 | two-contact F1 | seen-state accuracy "
+                  "| ECE |",
+                  "|---|---|---|---|---|---|---|---|"]
         for n, mm in t["means"].items():
             lines.append(f"| `{n}` | {_fmt(mm.get('delay_median_ms'), 0)} | {_fmt(mm.get('delay_p95_ms'), 0)} | "
                          f"{_fmt(mm.get('delay_missed_share'))} | {_fmt(mm.get('e5_f1'))} | "
-                         f"{_fmt(mm.get('two_contact_f1'))} | {_fmt(mm.get('seen_accuracy'))} |")
+                         f"{_fmt(mm.get('two_contact_f1'))} | {_fmt(mm.get('seen_accuracy'))} | {_fmt(mm.get('ece'))} |")
         if t["training_spread"]:
             lines += ["", "**Training seeds** (first dataset seed): accuracy and hard-ambiguity accuracy per seed.", "",
                       "| method | seeds | accuracy | hard-ambiguity accuracy |", "|---|---|---|---|"]

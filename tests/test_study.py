@@ -214,3 +214,13 @@ def test_balanced_intervals_hold_their_point_value_with_a_rare_hard_state():
     # dropping the rare state in a draw would put the upper end far above the point (0.93 against
     # 0.67 here, measured with that rule): the interval stays about centred on the point
     assert e["hi"] - e["value"] < 2 * (e["value"] - e["lo"])
+
+
+def test_the_study_s_ece_is_the_comparison_s():
+    from contactbench.comparison.metrics import expected_calibration_error
+    from contactbench.comparison.study import _ece
+
+    rng = np.random.default_rng(0)
+    p = rng.dirichlet(np.ones(5), 300)
+    y = rng.integers(0, 5, 300)
+    assert _ece(p.max(axis=1), p.argmax(axis=1) == y) == pytest.approx(expected_calibration_error(p, y))

@@ -133,6 +133,7 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
     # --------------------------------------------------------------- fitting
     def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None, **fit_params) -> "HistoryFilter":
         check_params(self)
+        X = check_sensed(X)
         base = self.classifier if self.classifier is not None else AnalyticClassifier(self.task)
         if self.classifier_history:
             fit_params = {**fit_params, "episode": episode}
@@ -144,7 +145,7 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         self.adjacency_ = task.graph.matrix()
         index = {s: i for i, s in enumerate(self.classes_)}
         labels = np.array([index.get(v, -1) for v in np.asarray(y, dtype=object)], dtype=np.int64)
-        warn_if_several_episodes(check_sensed(X), episode, "HistoryFilter.fit")
+        warn_if_several_episodes(X, episode, "HistoryFilter.fit")
         ep = episodes_of(episode, len(labels))
         self.transitions_ = transition_matrix(labels, ep, self.adjacency_, float(self.smoothing), float(self.floor))
         counts = np.bincount(labels[labels >= 0], minlength=len(self.classes_)).astype(float) + 1e-6

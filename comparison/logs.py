@@ -93,7 +93,7 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     for k in range(TOP):
         frame[f"top{k + 1}"] = classes[order[:, k]]
         frame[f"p{k + 1}"] = proba[np.arange(len(proba)), order[:, k]]
-    cand = AnalyticClassifier(task).fit(X[:1], [task.state_order[0]]).candidates(X)
+    cand = AnalyticClassifier(task).candidates(X)   # the candidates need no fit (only the prior does)
     names = np.asarray(task.state_order, dtype=object)
     frame["candidates"] = ["|".join(names[c]) for c in cand]
     outside = ~task.workspace.contains(X[:, :3])

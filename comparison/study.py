@@ -206,6 +206,18 @@ def _cell_name(method_name: str, training_seed: int) -> str:
     return f"{method_name}-t{training_seed}"
 
 
+def _cell_file(out: Path, label: str, seed: int, method_name: str, training_seed: int, suffix: str = ".json") -> Path:
+    """A cell's file: its record (``.json``, written last: the cell is finished) or its rows."""
+    return out / "cells" / label / f"s{seed}" / f"{_cell_name(method_name, training_seed)}{suffix}"
+
+
+def _hard_rows(frame) -> np.ndarray:
+    """``(N,)`` bool: rows in contact whose reference candidate set has more than one state."""
+    c = frame["candidates"]
+    n_cand = c.str.count(r"\|").to_numpy() + (c.str.len().to_numpy() > 0)
+    return (n_cand > 1) & (frame["true"].to_numpy(object) != "E0")
+
+
 def cell_rows(setup: Setup, pred: np.ndarray, proba: np.ndarray, classes) -> "object":
     """The per-row record of a cell's test predictions (a pandas frame, see the module docstring)."""
     import pandas as pd
@@ -255,8 +267,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     parent_file = out / "mlflow-parent-run"
     parent_id = parent_file.read_text().strip() if parent_file.exists() else None
     cells = config.cells()
-    done = sum((out / "cells" / label / f"s{s}" / f"{_cell_name(m, ts)}.json").exists()
-               for label, s, m, ts in cells)
+    done = sum(_cell_file(out, *c).exists() for c in cells)
     log(f"study: {len(cells)} cells ({done} finished before), {len(config.tasks)} task(s) × "
         f"{len(config.dataset_seeds)} dataset seeds × {len(config.methods)} methods, "
         f"{len(config.conditions)} condition(s)")
@@ -272,7 +283,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
         for label, task_name, cond, seeds in config.groups():
             for seed in seeds:
                 todo = [(m, ts) for m in config.methods for ts in config.training_seeds_for(m, seed, cond)
-                        if not (out / "cells" / label / f"s{seed}" / f"{_cell_name(m, ts)}.json").exists()]
+                        if not _cell_file(out, label, seed, m, ts).exists()]
                 if not todo:
                     continue
                 ds = generate(out / "data" / f"{label}-s{seed}", config.episodes, seed,
@@ -310,8 +321,8 @@ def _run_cell(config: StudyConfig, setup: Setup, ds, label: str, seed: int, meth
 
     m = method(method_name)
     settings = Settings(**{**asdict(config.settings), "seed": int(training_seed)})
-    folder = out / "cells" / label / f"s{seed}"
-    name = _cell_name(method_name, training_seed)
+    record_file = _cell_file(out, label, seed, method_name, training_seed)
+    rows_file = record_file.with_suffix(".parquet")
     t0 = time.perf_counter()
     model = m.build(setup.task, settings)
     with warnings.catch_warnings():
@@ -320,29 +331,28 @@ def _run_cell(config: StudyConfig, setup: Setup, ds, label: str, seed: int, meth
     train_seconds = time.perf_counter() - t0
     pred, proba, predict_seconds = predict_rows(model, m, setup.test)
     frame = cell_rows(setup, pred, proba, model.classes_)
-    _write_parquet(frame, folder / f"{name}.parquet")
+    _write_parquet(frame, rows_file)
     metrics = score_rows(frame, setup.task, set(setup.train.y), 1000.0 / float(ds.meta["rate"]))
     metrics.update(train_seconds=train_seconds, latency_us=predict_seconds / max(len(frame), 1) * 1e6)
     record = {"task": setup.task.name, "group": label, "conditions": ds.meta.get("conditions", {}), "dataset_seed": seed, "method": method_name, "kind": m.kind,
               "training_seed": training_seed, "content_hash": ds.content_hash, "rows": len(frame),
               "rate": float(ds.meta["rate"]), "seen_states": sorted(set(setup.train.y)),
               "pid": os.getpid(), "metrics": metrics}
-    with mlflow.start_run(run_name=f"{label} s{seed} {name}", nested=True), warnings.catch_warnings():
+    with mlflow.start_run(run_name=f"{label} s{seed} {_cell_name(method_name, training_seed)}", nested=True), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         mlflow.log_params({"task": setup.task.name, "group": label, "dataset_seed": seed, "method": method_name,
                            "training_seed": training_seed, "content_hash": ds.content_hash,
                            "conditions": json.dumps(ds.meta.get("conditions", {}))})
         mlflow.log_metrics({k: float(v) for k, v in metrics.items() if np.isfinite(v)})
-        mlflow.log_artifact(str(folder / f"{name}.parquet"), artifact_path="predictions")
-    write_text_atomic(folder / f"{name}.json", json.dumps(record, indent=1))
+        mlflow.log_artifact(str(rows_file), artifact_path="predictions")
+    write_text_atomic(record_file, json.dumps(record, indent=1))
 
 
 def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
     """Every metric of one cell from its per-row record (what :func:`aggregate` recomputes)."""
     y = frame["true"].to_numpy(object)
     pred = frame["pred"].to_numpy(object)
-    n_cand = frame["candidates"].str.count(r"\|").to_numpy() + (frame["candidates"].str.len().to_numpy() > 0)
-    hard = (n_cand > 1) & (y != "E0")
+    hard = _hard_rows(frame)
     multi = [s.name for s in task.states if len(s.contacts) == 2]
     out = {"accuracy": float(np.mean(y == pred)) if len(y) else float("nan")}
     cand = frame["candidates"].to_numpy(object)
@@ -385,8 +395,7 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
 
     out = Path(out)
     config = config or StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")))
-    finished = [c for c in config.cells()
-                if (out / "cells" / c[0] / f"s{c[1]}" / f"{_cell_name(c[2], c[3])}.json").exists()]
+    finished = [c for c in config.cells() if _cell_file(out, *c).exists()]
     results: dict = {"config": config.to_dict(), "tasks": {},
                      "cells": {"finished": len(finished), "total": len(config.cells())}}
     for label, task_name, cond, dataset_seeds in config.groups():
@@ -399,14 +408,12 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
                           for s in dataset_seeds)]
         if not methods:
             continue
-        frames = {(m, s): pd.read_parquet(out / "cells" / label / f"s{s}" / f"{_cell_name(m, first)}.parquet")
+        frames = {(m, s): pd.read_parquet(_cell_file(out, label, s, m, first, ".parquet"))
                   for m in methods for s in dataset_seeds}
         ref = {s: frames[(methods[0], s)] for s in dataset_seeds}
         episodes = [ref[s]["episode"].to_numpy() for s in dataset_seeds]
         y = {s: ref[s]["true"].to_numpy(object) for s in dataset_seeds}
-        n_cand = {s: ref[s]["candidates"].str.count(r"\|").to_numpy() + (ref[s]["candidates"].str.len().to_numpy() > 0)
-                  for s in dataset_seeds}
-        hard = {s: (n_cand[s] > 1) & (y[s] != "E0") for s in dataset_seeds}
+        hard = {s: _hard_rows(ref[s]) for s in dataset_seeds}
         multi = [st.name for st in task.states if len(st.contacts) == 2]
         subsets = {"accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},
                    "balanced_accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},

@@ -27,7 +27,7 @@ import numpy as np
 
 from contactbench import __version__
 from contactbench.analytic import AnalyticClassifier
-from contactbench.comparison.methods import Method, Settings, resolve_methods
+from contactbench.comparison.methods import METHODS, Method, Settings, resolve_methods
 from contactbench.comparison.metrics import (candidate_summary, confusion, label_columns, per_state_recall,
                                              prediction_metrics, reliability)
 from contactbench.comparison.report import write_report
@@ -39,7 +39,7 @@ from contactbench.learned.persistence import save_model
 from contactbench.schema import SENSED
 from contactbench.task import Task
 
-__all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_kwargs", "predict_rows", "EFFICIENCY_POINTS", "MIN_AMBIGUOUS",
+__all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_kwargs", "fit_method", "fitted_facts", "subset_episodes", "predict_rows", "EFFICIENCY_POINTS", "MIN_AMBIGUOUS",
            "MIN_AMBIGUOUS_EPISODES", "METRIC_NAMES"]
 
 EFFICIENCY_POINTS = (0.1, 0.3, 1.0)   # shares of the training episodes for the data-efficiency curve
@@ -106,6 +106,33 @@ def fit_kwargs(method: Method, part: ScoredRows, val: ScoredRows | None) -> dict
     return kw
 
 
+def fit_method(method: Method, task: Task, settings: Settings, train: ScoredRows, val: ScoredRows | None,
+               shared: dict | None = None) -> tuple[object, float]:
+    """Build and fit a method on ``train`` (``val`` for early stopping); returns the model and
+    its training time in seconds.
+
+    ``shared`` (a dict kept across the methods of one training set) holds fitted learners by
+    name: a method built on a learner (``Method.learner``) takes it from there, or fits it and
+    leaves it there, and a learner's own method leaves its model there. The model is then the
+    same as if fitted alone (the learner's fit is seeded and sees the same rows); its time
+    counts the learner's fit, measured once.
+    """
+    learner, learner_seconds = None, 0.0
+    if method.learner is not None and shared is not None:
+        if method.learner not in shared:
+            shared[method.learner] = fit_method(METHODS[method.learner], task, settings, train, val)
+        learner, learner_seconds = shared[method.learner]
+    t0 = time.perf_counter()
+    model = method.build(task, settings, learner=learner)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=UserWarning)
+        model.fit(train.X, train.y, **fit_kwargs(method, train, val))
+    seconds = time.perf_counter() - t0 + learner_seconds
+    if shared is not None and method.learner is None and any(m.learner == method.name for m in METHODS.values()):
+        shared[method.name] = (model, seconds)
+    return model, seconds
+
+
 def predict_rows(model, method: Method, rows: ScoredRows) -> tuple[np.ndarray, np.ndarray, float]:
     kw = {"episode": rows.episode} if method.history else {}
     t0 = time.perf_counter()
@@ -146,7 +173,8 @@ def _score(model, method: Method, rows: ScoredRows, ambiguous: np.ndarray, state
     return m, pred, proba
 
 
-def _subset_episodes(part: ScoredRows, share: float, seed: int) -> ScoredRows:
+def subset_episodes(part: ScoredRows, share: float, seed: int) -> ScoredRows:
+    """The rows of a seeded random ``share`` of the episodes of ``part`` (at least one)."""
     eps = np.unique(part.episode)
     rng = np.random.default_rng(seed)
     k = max(1, int(round(share * len(eps))))
@@ -184,8 +212,9 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     setup = Setup.of(ds, ood_ds, log)
     results = setup.results(ds, ood_ds, settings)
     results.note = note
+    shared: dict = {}     # learners fitted once for the methods built on them
     for method in chosen:
-        results.methods[method.name] = _run_method(method, setup, settings, n_boot, stage)
+        results.methods[method.name] = _run_method(method, setup, settings, n_boot, stage, shared)
         m = results.methods[method.name].metrics
         log(f"{method.name:<16} accuracy {m['accuracy']:.3f}  ambiguity-resolution "
             f"{m['ambiguity_resolution_accuracy']:.3f}  train {m['train_seconds']:6.1f} s")
@@ -270,22 +299,18 @@ class Setup:
                                              "rows": len(self.ood), "deviations": ood_ds.meta["deviations"]})
 
 
-def _run_method(method: Method, setup: Setup, settings: Settings, n_boot: int, stage: Path) -> MethodResult:
+def _run_method(method: Method, setup: Setup, settings: Settings, n_boot: int, stage: Path,
+                shared: dict) -> MethodResult:
     """Fit one method on the training rows and score it on the test rows (and the OOD rows)."""
     states, test = setup.task.state_order, setup.test
-    t0 = time.perf_counter()
-    model = method.build(setup.task, settings)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", category=UserWarning)
-        model.fit(setup.train.X, setup.train.y, **fit_kwargs(method, setup.train, setup.val))
-    train_seconds = time.perf_counter() - t0
+    model, train_seconds = fit_method(method, setup.task, settings, setup.train, setup.val, shared)
     m, pred, proba = _score(model, method, test, setup.ambiguous, states, settings.seed, n_boot)
     m.update(_left_out(test))
     m["train_seconds"] = train_seconds
     m["latency_single_us"] = _single_latency(model, method, test.X[0])
     params = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
               for k, v in _flat_params(model).items()}
-    params.update(_fitted_facts(model))
+    params.update(fitted_facts(model))
     labels = _labels(test.y, pred, states)
     if setup.ood is not None:
         om, _, _ = _score(model, method, setup.ood, setup.ood_ambiguous, states, settings.seed, n_boot)
@@ -310,8 +335,9 @@ def _efficiency(chosen, points, which, setup: Setup, settings, results: Comparis
     names = [m.name for m in chosen] if which is None else list(which)
     train, test, amb = setup.train, setup.test, setup.ambiguous
     n_eps = len(np.unique(train.episode))
-    subsets = [_subset_episodes(train, share, settings.seed) for share in points]
+    subsets = [subset_episodes(train, share, settings.seed) for share in points]
     curve = EfficiencyCurve([int(len(np.unique(sub.episode))) for sub in subsets])
+    shared: list[dict] = [{} for _ in subsets]     # per subset: learners fitted once
     for method in chosen:
         m = results.methods[method.name].metrics
         if method.name not in names:
@@ -319,15 +345,14 @@ def _efficiency(chosen, points, which, setup: Setup, settings, results: Comparis
                                           "ambiguity_resolution_accuracy": m["ambiguity_resolution_accuracy"]}
             continue
         accs, aras = [], []
-        for sub, k in zip(subsets, curve.points):
+        for sub, k, fitted in zip(subsets, curve.points, shared):
             if k >= n_eps:  # all the episodes: the full run's numbers
                 accs.append(m["accuracy"])
                 aras.append(m["ambiguity_resolution_accuracy"])
                 continue
-            model = method.build(setup.task, settings)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                model.fit(sub.X, sub.y, **fit_kwargs(method, sub, setup.val))
+                model, _ = fit_method(method, setup.task, settings, sub, setup.val, fitted)
             pred, _, _ = predict_rows(model, method, test)
             right = pred == test.y
             accs.append(float(right.mean()))
@@ -346,9 +371,12 @@ def _flat_params(model) -> dict:
             if not hasattr(v, "get_params")}
 
 
-def _fitted_facts(model) -> dict:
-    """What fitting chose: the SVM's strategy and rows, the neural models' epochs."""
-    inner = getattr(model, "learned_", getattr(model, "classifier_", model))
+def fitted_facts(model) -> dict:
+    """What fitting chose: the SVM's strategy and rows, the neural models' epochs (and whether
+    they stopped on the validation loss, ``converged``, or at the epoch cap)."""
+    inner = model
+    while hasattr(inner, "learned_") or hasattr(inner, "classifier_"):   # a filter's hybrid, a hybrid's learner
+        inner = inner.learned_ if hasattr(inner, "learned_") else inner.classifier_
     facts = {}
     for attr in ("strategy_", "n_train_", "n_iter_"):
         if hasattr(inner, attr):
@@ -356,6 +384,7 @@ def _fitted_facts(model) -> dict:
     history = getattr(inner, "history_", None)
     if history:
         facts["fitted.best_epoch"] = history["best_epoch"]
+        facts["fitted.converged"] = bool(history.get("converged", False))
     return facts
 
 

@@ -6,8 +6,11 @@ catalogue and the analytic gate of a hybrid is that task's model.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
+
+from sklearn.frozen import FrozenEstimator
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.filters import HistoryFilter
@@ -26,7 +29,14 @@ __all__ = ["Method", "Settings", "METHODS", "method", "resolve_methods", "DEFAUL
 
 @dataclass(frozen=True)
 class Settings:
-    """Sizes of the learned methods (the comparison's defaults; the demo fixes smaller ones)."""
+    """Sizes of the learned methods (the comparison's defaults; the demo fixes smaller ones).
+
+    ``params`` maps a learner (``svm``, ``hgb``, ``mlp``, ``gru``, ``gru-episode``) or a
+    filter method (``analytic+hmm``, ``analytic+bayes``, ``hybrid-mlp+hmm``, ...) to
+    estimator parameters set on top of the sizes: what the study's validation search chose
+    (:mod:`~contactbench.comparison.tuning`), or a user's own. A learner's parameters hold in
+    every method built on it (``mlp``'s in ``hybrid-mlp`` and ``hybrid-mlp+hmm``).
+    """
 
     svm_max_train: int = 5000
     hgb_max_iter: int = 200
@@ -37,9 +47,18 @@ class Settings:
     gru_epochs: int = 40
     particles: int = 1000
     seed: int = 0
+    params: dict = field(default_factory=dict)
 
     def as_params(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+    def of(self, name: str, **sizes) -> dict:
+        """The keyword arguments of learner or method ``name``: ``sizes``, then its ``params``."""
+        return {**sizes, **self.params.get(name, {})}
+
+    def with_params(self, name: str, values: dict) -> "Settings":
+        """These settings with ``values`` as the parameters of ``name`` (replacing its own)."""
+        return Settings(**{**asdict(self), "params": {**self.params, name: dict(values)}})
 
     @classmethod
     def from_toml(cls, path) -> "Settings":
@@ -60,7 +79,9 @@ class Method:
     ``history`` — ``fit``/``predict_proba`` take ``episode=``; ``candidates`` — the model (or
     the analytic classifier inside it, ``analytic_model(model)``) gives the analytic candidate
     sets, scored as such; ``eval_set`` — ``fit`` takes ``eval_set=`` (early stopping on the
-    validation split).
+    validation split). ``learner`` names the method whose fitted model this one contains
+    unchanged (``mlp`` in ``hybrid-mlp``): ``build(task, settings, learner=fitted)`` uses that
+    fitted model as is, so that a comparison fits it once for all the methods built on it.
     """
 
     name: str
@@ -70,6 +91,7 @@ class Method:
     history: bool = False
     candidates: bool = False
     eval_set: bool = False
+    learner: str | None = None
 
     @property
     def analytic(self) -> bool:
@@ -87,49 +109,60 @@ class Method:
 
 
 def _analytic(**kw):
-    def build(task: Task, s: Settings):
+    def build(task: Task, s: Settings, learner=None):
         return AnalyticClassifier(task, **kw)
     return build
 
 
-def _filter(mode: str, emission: str = "candidates"):
-    def build(task: Task, s: Settings):
-        return HistoryFilter(mode=mode, task=task, emission=emission)
+def _filter(name: str, mode: str, emission: str = "candidates"):
+    def build(task: Task, s: Settings, learner=None):
+        return HistoryFilter(mode=mode, task=task, emission=emission, **s.of(name))
     return build
 
 
-def _hybrid_hmm(inner, history: bool = False):
+def _inner(inner, task, s, learner):
+    """The learned model inside a hybrid: ``learner`` (fitted, kept as is) or a new one."""
+    return FrozenEstimator(learner) if learner is not None else inner(task, s)
+
+
+def _hybrid_hmm(name: str, inner, history: bool = False):
     """An HMM over a hybrid's posterior divided by the training prior (a scaled likelihood)."""
-    def build(task, s):
-        return HistoryFilter(HybridClassifier(inner(task, s)), mode="hmm", task=task, emission="posterior",
-                             classifier_history=history)
+    def build(task, s, learner=None):
+        return HistoryFilter(HybridClassifier(_inner(inner, task, s, learner)), mode="hmm", task=task,
+                             emission="posterior", classifier_history=history, **s.of(name))
     return build
 
 
-def _particles(task: Task, s: Settings):
-    return ParticleFilter(task, n_particles=s.particles, random_state=s.seed)
+def _particles(task: Task, s: Settings, learner=None):
+    return ParticleFilter(task, **s.of("analytic+particles", n_particles=s.particles, random_state=s.seed))
 
 
-def _svm(task, s):
-    return SVMClassifier(task, max_train=s.svm_max_train, random_state=s.seed)
+def _svm(task, s, learner=None):
+    return SVMClassifier(task, **s.of("svm", max_train=s.svm_max_train, random_state=s.seed))
 
 
-def _hgb(task, s):
-    return HGBClassifier(task, max_iter=s.hgb_max_iter, random_state=s.seed)
+def _hgb(task, s, learner=None):
+    return HGBClassifier(task, **s.of("hgb", max_iter=s.hgb_max_iter, random_state=s.seed))
 
 
-def _mlp(task, s):
-    return MLPClassifier(task, hidden=tuple(s.mlp_hidden), epochs=s.mlp_epochs, random_state=s.seed)
+def _mlp(task, s, learner=None):
+    return MLPClassifier(task, **s.of("mlp", hidden=tuple(s.mlp_hidden), epochs=s.mlp_epochs, random_state=s.seed))
 
 
-def _gru(task, s):
-    return SequenceClassifier(task, window=s.gru_window, hidden=s.gru_hidden, epochs=s.gru_epochs,
-                              random_state=s.seed)
+def _gru(task, s, learner=None):
+    return SequenceClassifier(task, **s.of("gru", window=s.gru_window, hidden=s.gru_hidden, epochs=s.gru_epochs,
+                                           random_state=s.seed))
+
+
+def _gru_episode(task, s, learner=None):
+    """The GRU over the whole causal history of the episode (no window)."""
+    return SequenceClassifier(task, **s.of("gru-episode", window=None, hidden=s.gru_hidden, epochs=s.gru_epochs,
+                                           random_state=s.seed))
 
 
 def _hybrid(inner, mode="mask"):
-    def build(task, s):
-        return HybridClassifier(inner(task, s), mode=mode)
+    def build(task, s, learner=None):
+        return HybridClassifier(_inner(inner, task, s, learner), mode=mode)
     return build
 
 
@@ -142,30 +175,35 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("analytic-paper", "analytic", "DC and DG, contact=paper", _analytic(contact="paper"), **_ANALYTIC),
     Method("analytic-rigid", "analytic", "DC and DG, block=rigid", _analytic(block="rigid"), **_ANALYTIC),
     Method("analytic+keep", "analytic", "analytic, keep the previous estimate while a candidate",
-           _filter("keep"), history=True, **_ANALYTIC),
+           _filter("analytic+keep", "keep"), history=True, **_ANALYTIC),
     Method("analytic+graph", "analytic", "analytic, restricted to G-Nom neighbours of the previous estimate",
-           _filter("graph"), history=True, **_ANALYTIC),
+           _filter("analytic+graph", "graph"), history=True, **_ANALYTIC),
     Method("analytic+hmm", "analytic", "forward filter with hard emissions (the analytic candidates, 0/1)",
-           _filter("hmm"), history=True, **_ANALYTIC),
+           _filter("analytic+hmm", "hmm"), history=True, **_ANALYTIC),
     Method("analytic+bayes", "analytic", "forward filter with the observation model's likelihood as emissions",
-           _filter("hmm", "likelihood"), history=True, **_ANALYTIC),
+           _filter("analytic+bayes", "hmm", "likelihood"), history=True, **_ANALYTIC),
     Method("analytic+particles", "analytic", "particle filter over (contact formation, geometric deviations)",
            _particles, history=True),
     Method("svm", "learned", "RBF SVM on the shared features", _svm),
     Method("hgb", "learned", "histogram gradient-boosted trees on the shared features", _hgb),
     Method("mlp", "learned", "MLP (torch) on the shared features", _mlp, eval_set=True),
     Method("gru", "learned", "GRU over the last samples of the episode", _gru, history=True, eval_set=True),
-    Method("hybrid-mlp", "hybrid", "MLP probabilities masked by the analytic candidates", _hybrid(_mlp),
-           eval_set=True),
-    Method("hybrid-gru", "hybrid", "GRU probabilities masked by the analytic candidates", _hybrid(_gru),
+    Method("gru-episode", "learned", "GRU over the whole causal history of the episode", _gru_episode,
            history=True, eval_set=True),
+    Method("hybrid-mlp", "hybrid", "MLP probabilities masked by the analytic candidates", _hybrid(_mlp),
+           eval_set=True, learner="mlp"),
+    Method("hybrid-gru", "hybrid", "GRU probabilities masked by the analytic candidates", _hybrid(_gru),
+           history=True, eval_set=True, learner="gru"),
     Method("hybrid-mlp-bits", "hybrid", "MLP with the analytic candidate bits as features",
            _hybrid(_mlp, "bits"), eval_set=True),
-    Method("hybrid-hgb", "hybrid", "HGB probabilities masked by the analytic candidates", _hybrid(_hgb)),
+    Method("hybrid-gru-bits", "hybrid", "GRU over the whole history of the features and the analytic candidate bits",
+           _hybrid(_gru_episode, "bits"), history=True, eval_set=True),
+    Method("hybrid-hgb", "hybrid", "HGB probabilities masked by the analytic candidates", _hybrid(_hgb),
+           learner="hgb"),
     Method("hybrid-mlp+hmm", "hybrid", "forward filter over hybrid-mlp's posterior / training prior",
-           _hybrid_hmm(_mlp), history=True, eval_set=True),
+           _hybrid_hmm("hybrid-mlp+hmm", _mlp), history=True, eval_set=True, learner="mlp"),
     Method("hybrid-gru+hmm", "hybrid", "forward filter over hybrid-gru's posterior / training prior",
-           _hybrid_hmm(_gru, history=True), history=True, eval_set=True),
+           _hybrid_hmm("hybrid-gru+hmm", _gru, history=True), history=True, eval_set=True, learner="gru"),
 )}
 
 DEFAULT_METHODS = tuple(m for m in METHODS if m != "hybrid-hgb")
@@ -187,8 +225,6 @@ def resolve_methods(names) -> list[Method]:
     names = list(names)
     unique = list(dict.fromkeys(names))
     if len(unique) < len(names):
-        import warnings
-
         twice = sorted({n for n in names if names.count(n) > 1})
         warnings.warn(f"methods named more than once run once: {', '.join(twice)}", UserWarning, stacklevel=2)
     out = [method(n) for n in unique]

@@ -34,11 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
-from contactbench.comparison.compare import Setup, fit_kwargs, predict_rows
+from contactbench.comparison.compare import Setup, fit_method, fitted_facts, predict_rows
 from contactbench.comparison.methods import DEFAULT_METHODS, Settings, method
 from contactbench.comparison.metrics import separating_metrics
 from contactbench.comparison.statistics import paired_bootstrap
 from contactbench.comparison.tracking import open_store
+from contactbench.comparison.tuning import TuningConfig, tune
 from contactbench.datasets import generate
 from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
@@ -81,6 +82,10 @@ class StudyConfig:
         Bootstrap draws of the aggregate.
     workers : int
         Generation processes.
+    tuning : dict
+        The validation search (a ``[tuning]`` table, :class:`~contactbench.comparison.tuning.TuningConfig`):
+        run first, on the first task's first dataset seed; its choices hold for every cell of
+        the study (``OUT/tuning/<task>.json``). Empty: the settings as they are.
     conditions : tuple of dict
         Each a named departure from the model's assumptions (``{"name": ..., "tasks": [...],
         **Conditions fields}``, :mod:`~contactbench.datasets.conditions`): one more dataset per
@@ -106,6 +111,7 @@ class StudyConfig:
     n_boot: int = 1000
     workers: int = 2
     conditions: tuple = ()
+    tuning: dict = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d: dict) -> "StudyConfig":
@@ -129,6 +135,8 @@ class StudyConfig:
             if "tasks" in c:
                 c["tasks"] = list(c["tasks"])
             Conditions.from_dict({k: v for k, v in c.items() if k not in ("name", "tasks")})   # its fields, checked
+        if d.get("tuning"):
+            TuningConfig.from_dict(d["tuning"])     # its keys and grids, checked
         config = cls(**d, settings=Settings(**s))
         check_arguments("study", {"episodes": Number(low=7, integer=True), "rate": Number(low=0, open_low=True),
                                   "deviations": OneOf(("rigid", "per-vertex")), "n_boot": Number(low=10, integer=True),
@@ -154,6 +162,7 @@ class StudyConfig:
         d = asdict(self)
         d["settings"] = self.settings.as_params()
         d["conditions"] = [dict(c) for c in self.conditions]
+        d["tuning"] = TuningConfig.from_dict(self.tuning).to_dict() if self.tuning else {}
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
     def training_seeds_for(self, method_name: str, dataset_seed: int, condition: str | None = None) -> tuple:
@@ -280,26 +289,60 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
             write_text_atomic(parent_file, parent.info.run_id)
             mlflow.log_params({f"study.{k}": (json.dumps(v) if isinstance(v, (list, dict)) else v)
                                for k, v in config.to_dict().items()})
+        settings = _tuned_settings(config, out, progress, log)
         for label, task_name, cond, seeds in config.groups():
             for seed in seeds:
                 todo = [(m, ts) for m in config.methods for ts in config.training_seeds_for(m, seed, cond)
                         if not _cell_file(out, label, seed, m, ts).exists()]
                 if not todo:
                     continue
-                ds = generate(out / "data" / f"{label}-s{seed}", config.episodes, seed,
-                              task=task_name, rate=config.rate, deviations=config.deviations,
-                              conditions=config.condition(cond), workers=config.workers, progress=progress)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    setup = Setup.of(ds, None, lambda *_: None)
+                ds, setup = _dataset(config, out, label, task_name, cond, seed, progress)
+                shared: dict = {}    # per training seed: learners fitted once for the hybrids on them
                 for method_name, training_seed in todo:
-                    _run_cell(config, setup, ds, label, seed, method_name, training_seed, out)
+                    _run_cell(settings, setup, ds, label, seed, method_name, training_seed, out,
+                              shared.setdefault(training_seed, {}))
                     bar.update()
     log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
     results = aggregate(out, config)
     write_text_atomic(out / "study.json", json.dumps(results, indent=1))
     write_text_atomic(out / "study.md", render_markdown(results))
     return results
+
+
+def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: str | None, seed: int,
+             progress: bool):
+    """A group's dataset of one seed (generated, or resumed, under ``out/data``) and its rows."""
+    ds = generate(out / "data" / f"{label}-s{seed}", config.episodes, seed, task=task_name, rate=config.rate,
+                  deviations=config.deviations, conditions=config.condition(cond), workers=config.workers,
+                  progress=progress)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return ds, Setup.of(ds, None, lambda *_: None)
+
+
+def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log) -> Settings:
+    """The settings of every cell: the configuration's, with the validation search's choices
+    (run here, or read back when finished) when the study has a ``[tuning]`` table."""
+    import mlflow
+
+    if not config.tuning:
+        return config.settings
+    label, task_name, cond, seeds = config.groups()[0]
+    record = out / "tuning" / f"{label}.json"
+    record.parent.mkdir(parents=True, exist_ok=True)
+    finished = record.exists() and all("best" in e for e in json.loads(record.read_text("utf-8"))["names"].values())
+    _, setup = _dataset(config, out, label, task_name, cond, seeds[0], progress)
+    settings, results = tune(TuningConfig.from_dict(config.tuning), setup, config.settings, record, log)
+    if not finished:
+        with mlflow.start_run(run_name=f"tuning {label} s{seeds[0]}", nested=True), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            key = {name: name.replace("+", "_") for name in results["names"]}   # MLflow keys refuse '+'
+            mlflow.log_params({f"{key[name]}.{k}": v for name, e in results["names"].items() for k, v in e["best"].items()})
+            mlflow.log_metrics({f"{key[name]}.{k}": e[k] for name, e in results["names"].items()
+                                for k in ("best_score", "default_score", "seconds")})
+            mlflow.log_artifact(str(record), artifact_path="tuning")
+    log(f"study: tuning {'read back' if finished else 'done'} [{results['seconds']:.0f} s of fits]")
+    return settings
 
 
 def report_study(out: str | Path) -> dict:
@@ -314,21 +357,18 @@ def report_study(out: str | Path) -> dict:
     return results
 
 
-def _run_cell(config: StudyConfig, setup: Setup, ds, label: str, seed: int, method_name: str,
-              training_seed: int, out: Path) -> None:
+def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_name: str,
+              training_seed: int, out: Path, shared: dict) -> None:
     """Fit one method with one training seed on one dataset; write its rows and metrics; log it."""
     import mlflow
 
     m = method(method_name)
-    settings = Settings(**{**asdict(config.settings), "seed": int(training_seed)})
+    settings = Settings(**{**asdict(base), "seed": int(training_seed)})
     record_file = _cell_file(out, label, seed, method_name, training_seed)
     rows_file = record_file.with_suffix(".parquet")
-    t0 = time.perf_counter()
-    model = m.build(setup.task, settings)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        model.fit(setup.train.X, setup.train.y, **fit_kwargs(m, setup.train, setup.val))
-    train_seconds = time.perf_counter() - t0
+        model, train_seconds = fit_method(m, setup.task, settings, setup.train, setup.val, shared)
     pred, proba, predict_seconds = predict_rows(model, m, setup.test)
     frame = cell_rows(setup, pred, proba, model.classes_)
     _write_parquet(frame, rows_file)
@@ -337,7 +377,8 @@ def _run_cell(config: StudyConfig, setup: Setup, ds, label: str, seed: int, meth
     record = {"task": setup.task.name, "group": label, "conditions": ds.meta.get("conditions", {}), "dataset_seed": seed, "method": method_name, "kind": m.kind,
               "training_seed": training_seed, "content_hash": ds.content_hash, "rows": len(frame),
               "rate": float(ds.meta["rate"]), "seen_states": sorted(set(setup.train.y)),
-              "pid": os.getpid(), "metrics": metrics}
+              "pid": os.getpid(), "params": base.params, "fitted": {k.removeprefix("fitted."): v for k, v in fitted_facts(model).items()},
+              "metrics": metrics}
     with mlflow.start_run(run_name=f"{label} s{seed} {_cell_name(method_name, training_seed)}", nested=True), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         mlflow.log_params({"task": setup.task.name, "group": label, "dataset_seed": seed, "method": method_name,
@@ -470,7 +511,27 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
                 r for r in mine if r["method"] == methods[0] and r["dataset_seed"] == s)["seen_states"]))
                 for s in dataset_seeds},
             "metrics": stats, "means": means, "by_seed": by_seed, "training_spread": spread}
+    results["tuning"] = _tuning_summary(out, config)
     return results
+
+
+def _tuning_summary(out: Path, config: StudyConfig) -> dict:
+    """The validation search's choices (name → ``best``, ``best_score``, ``default_score``,
+    ``trials``, ``seconds``) with its rows and its configuration; empty without one."""
+    if not config.tuning:
+        return {}
+    label = config.groups()[0][0]
+    record = out / "tuning" / f"{label}.json"
+    if not record.exists():
+        return {}
+    r = json.loads(record.read_text("utf-8"))
+    names = {n: {"best": e["best"], "best_score": e["best_score"], "default_score": e["default_score"],
+                 "default": e["trials"][0]["params"], "trials": len(e["trials"]), "seconds": e["seconds"],
+                 "fitted": e["trials"][int(np.argmax([t["score"] for t in e["trials"]]))]["fitted"]}
+             for n, e in r["names"].items() if "best" in e}
+    return {"task": label, "dataset_seed": config.dataset_seeds[0], "rows": r.get("rows", {}),
+            "select": r["config"]["select"], "trials": r["config"]["trials"], "episodes": r["config"]["episodes"],
+            "names": names, "seconds": float(sum(e["seconds"] for e in names.values()))}
 
 
 def _fmt(v, digits=3) -> str:
@@ -573,7 +634,34 @@ def render_markdown(results: dict) -> str:
                              f"{', '.join(_fmt(v) for v in sp['hard_ambiguity_accuracy'])} |")
         lines.append("")
     lines += _conditions_section(results)
+    lines += _tuning_section(results.get("tuning") or {})
     return "\n".join(lines) + "\n"
+
+
+def _tuning_section(t: dict) -> list[str]:
+    """The validation search: what each name tried and chose, on which rows, at what cost."""
+    if not t:
+        return []
+    rows = t.get("rows", {})
+    lines = ["## The validation search", "",
+             f"Before the cells, on task `{t['task']}`, dataset seed {t['dataset_seed']}: up to {t['trials']} candidates "
+             f"per method drawn from its grid (`[tuning]` in the configuration), each fitted on "
+             f"{rows.get('train_episodes', '?')} training episodes ({rows.get('train', '?')} rows) with early stopping on "
+             f"the validation split, and scored there by `{t['select']}` ({rows.get('val_hard', '?')} hard-ambiguity "
+             f"rows of {rows.get('val', '?')}). The best candidate holds for every cell, on every task and condition "
+             f"(a learner's choice in the hybrids built on it). {t['seconds']:.0f} s of fits in all.", "",
+             "| method | first candidate | its score | chosen | score | trials | seconds | epochs (converged) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for n, e in t["names"].items():
+        f = e.get("fitted", {})
+        epochs = f"{f['n_iter']} ({'yes' if f.get('converged') else 'no: the cap'})" if "n_iter" in f else "–"
+        lines.append(f"| `{n}` | {_params(e['default'])} | {_fmt(e['default_score'], 4)} | {_params(e['best'])} | "
+                     f"{_fmt(e['best_score'], 4)} | {e['trials']} | {e['seconds']:.0f} | {epochs} |")
+    return lines + [""]
+
+
+def _params(p: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in p.items()) or "–"
 
 
 def _conditions_section(results: dict) -> list[str]:

@@ -23,7 +23,7 @@ from typing import Any
 
 from contactbench.errors import ContactBenchError
 
-__all__ = ["ParameterError", "OneOf", "Number", "check_params", "check_arguments"]
+__all__ = ["ParameterError", "OneOf", "Number", "InstanceOf", "check_params", "check_arguments"]
 
 
 class ParameterError(ContactBenchError):
@@ -89,6 +89,25 @@ class Number:
         if self.high is not None:
             return f"{what} <= {self.high:g}"
         return what
+
+
+@dataclass(frozen=True)
+class InstanceOf:
+    """The value is an instance of ``kind`` (a type).
+
+    Examples
+    --------
+    >>> InstanceOf(dict).accepts({"E5": 2.0}), InstanceOf(dict).describe()
+    (True, 'a dict')
+    """
+
+    kind: type
+
+    def accepts(self, value: Any) -> bool:
+        return isinstance(value, self.kind)
+
+    def describe(self) -> str:
+        return f"a {self.kind.__name__}"
 
 
 def _check(owner: str, constraints: dict, values: dict) -> None:

@@ -8,7 +8,9 @@ candidates decides — so a hybrid never answers outside a non-empty candidate s
 ``mode="bits"``: the candidate bits (one per catalogue state) are appended to the sensed
 columns as extra features of the learned model (the shared feature transform passes them
 through).
-Keywords such as ``episode=`` and ``eval_set=`` go to the learned model.
+Keywords such as ``episode=`` and ``eval_set=`` go to the learned model. A learned model
+already fitted can be given as ``sklearn.frozen.FrozenEstimator(model)``: it is used as is
+(``learned_`` is then the model itself), so that several hybrids share one fit.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.frozen import FrozenEstimator
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted
 
@@ -57,6 +60,8 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
             fit_params = {**fit_params, "eval_set": tuple(ev)}
         inputs = self._with_bits(X) if self.mode == "bits" else X
         self.learned_ = clone(self.learned).fit(inputs, y, **fit_params)
+        if isinstance(self.learned_, FrozenEstimator):
+            self.learned_ = self.learned_.estimator
         if tuple(self.learned_.classes_) != tuple(self.analytic_.classes_):
             raise ValueError("the learned and analytic models must share the catalogue (the same task)")
         self.classes_ = self.analytic_.classes_

@@ -10,8 +10,8 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.base import CatalogueClassesMixin
 from contactbench.learned.features import SensedFeatures
-from contactbench.learned.training import holdout, seeded, train
-from contactbench.params import Number, OneOf, check_params
+from contactbench.learned.training import balanced_weights, holdout, seeded, train
+from contactbench.params import InstanceOf, Number, OneOf, check_params
 
 __all__ = ["MLPClassifier"]
 
@@ -33,7 +33,8 @@ class _Neural(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
     _parameter_constraints = {"features": (None, OneOf(("sensed",))), "epochs": Number(low=1, integer=True),
                               "batch_size": Number(low=1, integer=True), "lr": Number(low=0, open_low=True),
                               "weight_decay": Number(low=0), "patience": Number(low=1, integer=True),
-                              "validation_fraction": Number(low=0, high=1)}
+                              "validation_fraction": Number(low=0, high=1),
+                              "class_weight": (None, InstanceOf(dict), OneOf(("balanced",)))}
 
     def _transform(self, X: NDArray, fit: bool = False) -> NDArray:
         if fit:
@@ -64,9 +65,19 @@ class _Neural(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
         self.module_ = build()
         self.history_ = train(self.module_, train_in, train_codes, val_in, val_codes, n_classes=len(self.classes_),
                               epochs=self.epochs, batch_size=self.batch_size, lr=self.lr,
-                              weight_decay=self.weight_decay, patience=self.patience, seed=self.random_state)
+                              weight_decay=self.weight_decay, patience=self.patience, seed=self.random_state,
+                              class_weight=self._class_weights(train_codes))
         self.n_iter_ = self.history_["epochs_run"]
         return self
+
+    def _class_weights(self, codes: NDArray) -> NDArray | None:
+        """Per-class loss weights of ``class_weight``: None, ``"balanced"`` (the inverse of the
+        training share, scikit-learn's rule) or a dict label → weight (others 1)."""
+        if self.class_weight is None:
+            return None
+        if isinstance(self.class_weight, str):
+            return balanced_weights(codes, len(self.classes_))
+        return np.array([float(self.class_weight.get(c, 1.0)) for c in self.classes_])
 
     def _proba_from_logits(self, logits) -> NDArray[np.float64]:
         import torch
@@ -79,12 +90,15 @@ class MLPClassifier(_Neural):
     """Fully connected network ``hidden`` (ReLU) over the shared, standardized features.
 
     ``fit(X, y, eval_set=(X_val, y_val))`` stops early on that set's loss; without it, on a
-    stratified ``validation_fraction`` of the training rows.
+    stratified ``validation_fraction`` of the training rows. ``class_weight="balanced"``
+    weighs each state's loss by the inverse of its training share (rare states such as the
+    jams count as much as free space).
     """
 
     def __init__(self, task=None, *, features: str | None = "sensed", hidden: tuple[int, ...] = (128, 128),
                  epochs: int = 60, batch_size: int = 256, lr: float = 1e-3, weight_decay: float = 1e-4,
-                 patience: int = 8, validation_fraction: float = 0.15, random_state: int = 0):
+                 patience: int = 8, validation_fraction: float = 0.15, class_weight: str | None = None,
+                 random_state: int = 0):
         self.task = task
         self.features = features
         self.hidden = hidden
@@ -94,6 +108,7 @@ class MLPClassifier(_Neural):
         self.weight_decay = weight_decay
         self.patience = patience
         self.validation_fraction = validation_fraction
+        self.class_weight = class_weight
         self.random_state = random_state
 
     def fit(self, X: ArrayLike, y: ArrayLike, eval_set: tuple | None = None) -> "MLPClassifier":

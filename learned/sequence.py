@@ -1,8 +1,11 @@
-"""A causal sequence model: a GRU over the last ``window`` samples of the same episode.
+"""A causal sequence model: a GRU over the last ``window`` samples of the same episode, or
+over the whole history of the episode (``window=None``).
 
-Row ``i`` is classified from the rows ``i - window + 1 .. i`` of its own episode (never a
-later one); at an episode's start the window is filled by repeating its first row. Rows of
-an episode must be contiguous and in time order; ``episode=None`` means one episode.
+With a window, row ``i`` is classified from the rows ``i - window + 1 .. i`` of its own
+episode (never a later one); at an episode's start the window is filled by repeating its
+first row. With ``window=None`` the GRU runs over the episode from its first row, and row
+``i`` is read from its state after row ``i`` (trained on whole episodes). Rows of an episode
+must be contiguous and in time order; ``episode=None`` means one episode.
 :meth:`SequenceClassifier.stream` gives the same numbers one sample at a time.
 """
 
@@ -16,10 +19,11 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.mlp import _Neural
+from contactbench.learned.training import IGNORE, seeded, train
 from contactbench.params import Number, check_params
 from contactbench.schema import episodes_of, warn_if_several_episodes
 
-__all__ = ["SequenceClassifier", "SequenceStream", "gru_net", "windows"]
+__all__ = ["SequenceClassifier", "SequenceStream", "gru_net", "windows", "padded_episodes"]
 
 
 def windows(F: NDArray, episode: NDArray[np.int64], window: int) -> NDArray:
@@ -32,12 +36,25 @@ def windows(F: NDArray, episode: NDArray[np.int64], window: int) -> NDArray:
     return F[idx]
 
 
+def padded_episodes(F: NDArray, episode: NDArray[np.int64]) -> tuple[NDArray, NDArray[np.int64], NDArray[np.int64]]:
+    """``(E, T, d)`` the rows of each of the ``E`` (contiguous) episodes, zero-padded at the
+    end to the longest ``T``; with each episode's first row index and length ``(E,)``."""
+    n = len(F)
+    starts = np.r_[0, np.flatnonzero(episode[1:] != episode[:-1]) + 1] if n else np.zeros(0, np.int64)
+    lengths = np.diff(np.r_[starts, n])
+    out = np.zeros((len(starts), int(lengths.max()) if n else 0, F.shape[1]), dtype=F.dtype)
+    for k, (a, m) in enumerate(zip(starts, lengths)):
+        out[k, :m] = F[a:a + m]
+    return out, starts, lengths
+
+
 @lru_cache(maxsize=None)
 def _gru_class():
     import torch   # here, so that importing the model (or the CLI) does not load torch
 
     class GRUNet(torch.nn.Module):
-        """A one-layer GRU read at the window's last step, then a linear layer to the logits."""
+        """A one-layer GRU, then a linear layer to the logits: read at the window's last step
+        (``forward``) or at every step of an episode (``steps``)."""
 
         def __init__(self, n_in: int, hidden: int, n_out: int):
             super().__init__()
@@ -47,6 +64,11 @@ def _gru_class():
         def forward(self, x):
             out, _ = self.gru(x)
             return self.head(out[:, -1])
+
+        def steps(self, x, h=None):
+            """``(batch, T, n_out)`` logits at every step, and the GRU's last state."""
+            out, h = self.gru(x, h)
+            return self.head(out), h
 
     GRUNet.__module__, GRUNet.__qualname__ = __name__, "GRUNet"   # picklable as this module's GRUNet
     return GRUNet
@@ -64,17 +86,24 @@ def gru_net(n_in: int, hidden: int, n_out: int):
 
 
 class SequenceClassifier(_Neural):
-    """GRU (``hidden`` units) over windows of ``window`` standardized feature rows.
+    """GRU (``hidden`` units) over windows of ``window`` standardized feature rows, or over
+    the whole causal history of the episode (``window=None``: mini-batches of
+    ``episodes_per_batch`` whole episodes, trained in chunks of ``chunk`` steps with the
+    state carried across them, see :func:`~contactbench.learned.training.train`).
 
     ``fit(X, y, episode=..., eval_set=(X_val, y_val, episode_val))``; ``predict(X, episode=...)``.
+    Without ``eval_set``, early stopping holds out ``validation_fraction`` of the training
+    rows (windowed) or of the training episodes (``window=None``).
     """
 
-    _parameter_constraints = {**_Neural._parameter_constraints, "window": Number(low=1, integer=True),
-                              "hidden": Number(low=1, integer=True)}
+    _parameter_constraints = {**_Neural._parameter_constraints, "window": (None, Number(low=1, integer=True)),
+                              "hidden": Number(low=1, integer=True),
+                              "episodes_per_batch": Number(low=1, integer=True), "chunk": Number(low=1, integer=True)}
 
-    def __init__(self, task=None, *, features: str | None = "sensed", window: int = 8, hidden: int = 64,
+    def __init__(self, task=None, *, features: str | None = "sensed", window: int | None = 8, hidden: int = 64,
                  epochs: int = 40, batch_size: int = 256, lr: float = 2e-3, weight_decay: float = 1e-4,
-                 patience: int = 6, validation_fraction: float = 0.15, random_state: int = 0):
+                 patience: int = 6, validation_fraction: float = 0.15, class_weight: str | None = None,
+                 episodes_per_batch: int = 32, chunk: int = 25, random_state: int = 0):
         self.task = task
         self.features = features
         self.window = window
@@ -85,6 +114,9 @@ class SequenceClassifier(_Neural):
         self.weight_decay = weight_decay
         self.patience = patience
         self.validation_fraction = validation_fraction
+        self.class_weight = class_weight
+        self.episodes_per_batch = episodes_per_batch
+        self.chunk = chunk
         self.random_state = random_state
 
     def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
@@ -94,13 +126,59 @@ class SequenceClassifier(_Neural):
         codes = self._set_classes(y)
         if self.features == "sensed":
             warn_if_several_episodes(X, episode, "SequenceClassifier.fit")
-        W = windows(self._transform(X, fit=True), episodes_of(episode, len(X)), int(self.window))
+        episode = episodes_of(episode, len(X))
+        if self.window is None:
+            return self._fit_episodes(self._transform(X, fit=True), codes, episode, eval_set)
+        W = windows(self._transform(X, fit=True), episode, int(self.window))
 
         def eval_windows(Xv: NDArray, ev: tuple) -> NDArray:
             return windows(self._transform(Xv), episodes_of(ev[2] if len(ev) > 2 else None, len(Xv)), int(self.window))
 
         return self._fit_network(lambda: gru_net(W.shape[2], int(self.hidden), len(self.classes_)), W, codes,
                                  eval_set, eval_windows)
+
+    def _fit_episodes(self, F: NDArray, codes: NDArray, episode: NDArray, eval_set: tuple | None):
+        """Train on whole episodes: inputs ``(E, T, d)``, labels ``(E, T)`` padded with ``IGNORE``."""
+        P, starts, lengths = padded_episodes(F, episode)
+        labels = np.full(P.shape[:2], IGNORE, dtype=np.int64)
+        for k, (a, m) in enumerate(zip(starts, lengths)):
+            labels[k, :m] = codes[a:a + m]
+        if eval_set is None:
+            rng = np.random.default_rng(self.random_state)
+            order = rng.permutation(len(P))
+            k = int(round(self.validation_fraction * len(P))) if len(P) > 1 else 0
+            val, tr = np.sort(order[:k]), np.sort(order[k:])
+            train_in, train_codes, val_in, val_codes = P[tr], labels[tr], P[val], labels[val]
+        else:
+            Xv = validate_data(self, eval_set[0], dtype=np.float64, reset=False)
+            cv = self._val_codes(eval_set[1])
+            Pv, sv, lv = padded_episodes(self._transform(Xv), episodes_of(eval_set[2] if len(eval_set) > 2 else None,
+                                                                          len(Xv)))
+            val_codes = np.full(Pv.shape[:2], IGNORE, dtype=np.int64)
+            for k, (a, m) in enumerate(zip(sv, lv)):
+                val_codes[k, :m] = np.where(cv[a:a + m] >= 0, cv[a:a + m], IGNORE)
+            train_in, train_codes, val_in = P, labels, Pv
+        self.seen_ = np.isin(np.arange(len(self.classes_)), codes)
+        seeded(self.random_state)
+        net = gru_net(P.shape[2], int(self.hidden), len(self.classes_))
+        self.module_ = net
+        self.history_ = train(net, train_in, train_codes, val_in, val_codes, n_classes=len(self.classes_),
+                              epochs=self.epochs, batch_size=int(self.episodes_per_batch), lr=self.lr,
+                              weight_decay=self.weight_decay, patience=self.patience, seed=self.random_state,
+                              class_weight=self._class_weights(train_codes), chunk=int(self.chunk))
+        self.n_iter_ = self.history_["epochs_run"]
+        return self
+
+    def _proba_episodes(self, F: NDArray, episode: NDArray) -> NDArray[np.float64]:
+        import torch
+
+        P, starts, lengths = padded_episodes(F, episode)
+        out = np.empty((len(F), len(self.classes_)))
+        with torch.no_grad():
+            logits, _ = self.module_.steps(torch.as_tensor(P, dtype=torch.float32))
+        for k, (a, m) in enumerate(zip(starts, lengths)):
+            out[a:a + m] = self._proba_from_logits(logits[k, :m])
+        return out
 
     def _proba_windows(self, W: NDArray) -> NDArray[np.float64]:
         import torch
@@ -113,6 +191,8 @@ class SequenceClassifier(_Neural):
         X = validate_data(self, self._sensed(X), dtype=np.float64, reset=False)
         if self.features == "sensed":
             warn_if_several_episodes(X, episode, "SequenceClassifier.predict_proba")
+        if self.window is None:
+            return self._proba_episodes(self._transform(X), episodes_of(episode, len(X)))
         return self._proba_windows(windows(self._transform(X), episodes_of(episode, len(X)), int(self.window)))
 
     def stream(self) -> "SequenceStream":
@@ -129,14 +209,24 @@ class SequenceStream:
         self.reset()
 
     def reset(self) -> None:
-        self._rows: deque = deque(maxlen=int(self.model.window))
+        self._rows: deque = deque(maxlen=int(self.model.window or 1))
+        self._state = None   # the GRU's state over the episode so far (window=None)
 
     def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
         x = np.asarray(x, dtype=np.float64).reshape(1, -1)
         f = self.model._transform(x)[0]
+        if self.model.window is None:
+            import torch
+
+            with torch.no_grad():
+                logits, self._state = self.model.module_.steps(torch.as_tensor(f[None, None], dtype=torch.float32),
+                                                               self._state)
+            p = self.model._proba_from_logits(logits[0])[0]
+            return self.model.classes_[int(np.argmax(p))], p
         if not self._rows:
             self._rows.extend([f] * int(self.model.window))
         else:
             self._rows.append(f)
         p = self.model._proba_windows(np.asarray(self._rows)[None])[0]
         return self.model.classes_[int(np.argmax(p))], p
+

@@ -17,7 +17,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.base import CatalogueClassesMixin
 from contactbench.learned.features import SensedFeatures
-from contactbench.params import Number, OneOf, check_params
+from contactbench.params import InstanceOf, Number, OneOf, check_params
 
 __all__ = ["SVMClassifier", "HGBClassifier", "stratified_subsample", "SVM_MAX_TRAIN", "NYSTROEM_ABOVE"]
 
@@ -64,6 +64,14 @@ class _Tabular(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
     def _rows(self, codes: NDArray) -> NDArray:
         return self._usable(codes)
 
+    def _model_class_weight(self):
+        """``class_weight`` for the inner model, whose labels are column indices of ``classes_``:
+        None, ``"balanced"`` (the inverse of each state's training share) or label → weight."""
+        if not isinstance(self.class_weight, dict):
+            return self.class_weight
+        index = {c: i for i, c in enumerate(self.classes_)}
+        return {index[c]: float(w) for c, w in self.class_weight.items() if c in index}
+
     def _usable(self, codes: NDArray) -> NDArray:
         """Rows of the classes with at least ``MIN_CLASS_ROWS`` training rows: the stratified
         splits inside the models (calibration folds, early stopping) need them. The others stay
@@ -86,18 +94,21 @@ class SVMClassifier(_Tabular):
     ``max_train`` rows ``large`` decides: ``"subsample"`` (a stratified subsample of
     ``max_train`` rows), ``"nystroem"`` (``Nystroem(n_components)`` + logistic regression on
     every row), or ``"auto"`` (subsample up to ``NYSTROEM_ABOVE`` rows, Nystroem beyond).
-    The choice made is ``strategy_`` and the rows used ``n_train_``.
+    The choice made is ``strategy_`` and the rows used ``n_train_``. ``class_weight``
+    (None, ``"balanced"`` or a dict state → weight) weighs the states' errors in the SVM's
+    fit; the Platt calibration that gives the probabilities is fitted on the unweighted labels.
     """
 
     _parameter_constraints = {"features": (None, OneOf(("sensed",))), "C": Number(low=0, open_low=True),
                               "gamma": (OneOf(("scale", "auto")), Number(low=0, open_low=True)),
                               "max_train": Number(low=MIN_CLASS_ROWS, integer=True),
                               "large": OneOf(("auto", "subsample", "nystroem")),
-                              "n_components": Number(low=1, integer=True)}
+                              "n_components": Number(low=1, integer=True),
+                              "class_weight": (None, InstanceOf(dict), OneOf(("balanced",)))}
 
     def __init__(self, task=None, *, features: str | None = "sensed", C: float = 10.0, gamma: str | float = "scale",
                  max_train: int = SVM_MAX_TRAIN, large: str = "auto", n_components: int = 500,
-                 random_state: int = 0):
+                 class_weight: str | dict | None = None, random_state: int = 0):
         self.task = task
         self.features = features
         self.C = C
@@ -105,6 +116,7 @@ class SVMClassifier(_Tabular):
         self.max_train = max_train
         self.large = large
         self.n_components = n_components
+        self.class_weight = class_weight
         self.random_state = random_state
 
     def _strategy(self, n: int) -> str:
@@ -132,30 +144,32 @@ class SVMClassifier(_Tabular):
             return make_pipeline(*self._features(), StandardScaler(),
                                  Nystroem(gamma=None if self.gamma == "scale" else self.gamma,
                                           n_components=min(self.n_components, n), random_state=self.random_state),
-                                 LogisticRegression(C=self.C, max_iter=1000))
+                                 LogisticRegression(C=self.C, max_iter=1000, class_weight=self._model_class_weight()))
         from sklearn.calibration import CalibratedClassifierCV
 
         # Platt scaling fitted on cross-validated decision values, one SVC refitted on all rows
         # (scikit-learn 1.9 deprecates SVC(probability=True) for this)
         return make_pipeline(*self._features(), StandardScaler(),
-                             CalibratedClassifierCV(SVC(C=self.C, gamma=self.gamma, random_state=self.random_state),
+                             CalibratedClassifierCV(SVC(C=self.C, gamma=self.gamma, class_weight=self._model_class_weight(),
+                                                               random_state=self.random_state),
                                                     method="sigmoid", cv=MIN_CLASS_ROWS, ensemble=False))
 
 
 class HGBClassifier(_Tabular):
     """``HistGradientBoostingClassifier`` on the shared features: a strong tabular baseline.
 
-    ``l2_regularization`` defaults to 1: without it the multiclass boosting diverged on our
+    ``class_weight`` as the SVM's. ``l2_regularization`` defaults to 1: without it the multiclass boosting diverged on our
     datasets (training accuracy 0.37 on 200 episodes, against 1.00 with it).
     """
 
     _parameter_constraints = {"features": (None, OneOf(("sensed",))), "max_iter": Number(low=1, integer=True),
                               "learning_rate": Number(low=0, open_low=True),
-                              "max_leaf_nodes": Number(low=2, integer=True), "l2_regularization": Number(low=0)}
+                              "max_leaf_nodes": Number(low=2, integer=True), "l2_regularization": Number(low=0),
+                              "class_weight": (None, InstanceOf(dict), OneOf(("balanced",)))}
 
     def __init__(self, task=None, *, features: str | None = "sensed", max_iter: int = 200,
                  learning_rate: float = 0.1, max_leaf_nodes: int = 31, l2_regularization: float = 1.0,
-                 early_stopping: str | bool = "auto", random_state: int = 0):
+                 early_stopping: str | bool = "auto", class_weight: str | dict | None = None, random_state: int = 0):
         self.task = task
         self.features = features
         self.max_iter = max_iter
@@ -163,6 +177,7 @@ class HGBClassifier(_Tabular):
         self.max_leaf_nodes = max_leaf_nodes
         self.l2_regularization = l2_regularization
         self.early_stopping = early_stopping
+        self.class_weight = class_weight
         self.random_state = random_state
 
     @property
@@ -176,4 +191,5 @@ class HGBClassifier(_Tabular):
 
         return make_pipeline(*self._features(), HistGradientBoostingClassifier(
             max_iter=self.max_iter, learning_rate=self.learning_rate, max_leaf_nodes=self.max_leaf_nodes,
-            l2_regularization=self.l2_regularization, early_stopping=self.early_stopping, random_state=self.random_state))
+            l2_regularization=self.l2_regularization, early_stopping=self.early_stopping,
+            class_weight=self._model_class_weight(), random_state=self.random_state))

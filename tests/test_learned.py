@@ -16,7 +16,8 @@ from contactbench.learned.features import SensedFeatures
 from estimator_checks import CATALOGUE_LABELS, SIX_COLUMNS, assert_checks
 from contactbench.learned.persistence import UnsafeModelFile
 
-FAST = {"mlp": dict(hidden=(64,), epochs=40), "gru": dict(hidden=32, epochs=20, window=4)}
+FAST = {"mlp": dict(hidden=(64,), epochs=40), "gru": dict(hidden=32, epochs=20, window=4),
+        "gru-episode": dict(hidden=32, epochs=30, window=None, episodes_per_batch=4, chunk=10, lr=1e-2)}
 
 
 def _models(task):
@@ -28,6 +29,8 @@ def _models(task):
         "hybrid-mlp": HybridClassifier(MLPClassifier(task, **FAST["mlp"])),
         "hybrid-mlp-bits": HybridClassifier(MLPClassifier(task, **FAST["mlp"]), mode="bits"),
         "hybrid-gru": HybridClassifier(SequenceClassifier(task, **FAST["gru"])),
+        "gru-episode": SequenceClassifier(task, **FAST["gru-episode"]),
+        "hybrid-gru-bits": HybridClassifier(SequenceClassifier(task, **FAST["gru-episode"]), mode="bits"),
         "analytic+hmm": HistoryFilter(mode="hmm", task=task),
         "analytic+graph": HistoryFilter(mode="graph", task=task),
         "analytic+keep": HistoryFilter(mode="keep", task=task),
@@ -39,7 +42,7 @@ def _models(task):
     }
 
 
-HISTORY = {"gru", "hybrid-gru", "analytic+hmm", "analytic+graph", "analytic+keep", "analytic+bayes",
+HISTORY = {"gru", "hybrid-gru", "gru-episode", "hybrid-gru-bits", "analytic+hmm", "analytic+graph", "analytic+keep", "analytic+bayes",
            "hybrid-mlp+hmm", "hybrid-gru+hmm"}
 
 
@@ -241,7 +244,9 @@ def test_a_file_that_needs_unpickling_is_refused(tmp_path, fitted):
 
 # scikit-learn's estimator checks, with tiny settings; what cannot apply, and why
 NOT_APPLICABLE = {
-    "svm": {},
+    "svm": {"check_class_weight_classifiers": "the probabilities (and predict, their argmax) are Platt-calibrated "
+                                              "on the unweighted labels, which undoes an extreme weighting "
+                                              "(1000 : 0.0001); the weights move the SVM's boundary only"},
     "hgb": {},
     "mlp": {},
     "gru": {"check_methods_sample_order_invariance": "a row's prediction depends on the rows before it in "

@@ -28,6 +28,16 @@ workers = 1
 [settings]
 mlp_hidden = [16]
 mlp_epochs = 3
+
+[tuning]
+trials = 2
+episodes = 5
+
+[tuning.grid.mlp]
+lr = [1e-3, 3e-2]
+
+[tuning.grid."analytic+bayes"]
+smoothing = [1.0, 30.0]
 """
 
 
@@ -104,8 +114,13 @@ def test_one_parent_run_and_a_run_per_cell(study):
     parent = (out / "mlflow-parent-run").read_text().strip()
     exp = client.get_run(parent).info.experiment_id
     children = client.search_runs([exp], filter_string=f"tags.mlflow.parentRunId = '{parent}'")
-    assert len(children) == len(_cells(out)) + 1      # the resumed cell ran twice
-    assert all("accuracy" in r.data.metrics for r in children)
+    tuning = [r for r in children if r.info.run_name.startswith("tuning")]
+    cells = [r for r in children if not r.info.run_name.startswith("tuning")]
+    assert len(cells) == len(_cells(out)) + 1      # the resumed cell ran twice
+    assert all("accuracy" in r.data.metrics for r in cells)
+    # the search is logged once (not again on resume): its choices and scores
+    assert len(tuning) == 1
+    assert "mlp.lr" in tuning[0].data.params and "analytic_bayes.best_score" in tuning[0].data.metrics
 
 
 def test_another_configuration_in_the_same_folder_is_refused(study, tmp_path):
@@ -224,3 +239,27 @@ def test_the_study_s_ece_is_the_comparison_s():
     p = rng.dirichlet(np.ones(5), 300)
     y = rng.integers(0, 5, 300)
     assert _ece(p.max(axis=1), p.argmax(axis=1) == y) == pytest.approx(expected_calibration_error(p, y))
+
+
+def test_the_validation_search_chooses_on_validation_and_every_cell_uses_it(study):
+    base, out = study
+    record = json.loads((out / "tuning" / "paper.json").read_text())
+    assert record["rows"]["train_episodes"] == 5
+    for name, grid in (("mlp", [1e-3, 3e-2]), ("analytic+bayes", [1.0, 30.0])):
+        e = record["names"][name]
+        key = next(iter(e["best"]))
+        assert [t["params"][key] for t in e["trials"]] == grid       # the whole (small) grid, in order
+        scores = [t["score"] for t in e["trials"]]
+        assert e["best"] == e["trials"][int(np.argmax(scores))]["params"]
+        assert e["best_score"] == max(scores) and e["default_score"] == scores[0]
+        for path in _cells(out):
+            cell = json.loads(path.read_text())
+            assert cell["params"][name] == e["best"]
+    results = json.loads((out / "study.json").read_text())
+    assert results["tuning"]["names"]["mlp"]["best"] == record["names"]["mlp"]["best"]
+    assert "## The validation search" in (out / "study.md").read_text()
+    # the chosen smoothing is the filter's: a cell's model is built with it
+    from contactbench.comparison.methods import Settings, method
+    chosen = record["names"]["analytic+bayes"]["best"]["smoothing"]
+    model = method("analytic+bayes").build(Task.paper(), Settings(params={"analytic+bayes": {"smoothing": chosen}}))
+    assert model.smoothing == chosen

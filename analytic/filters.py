@@ -101,6 +101,11 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
     emission : {"candidates", "likelihood", "posterior"}, see the module docstring
     classifier_history : bool, the classifier takes ``episode=`` in ``fit`` and ``predict_proba``
         (a sequence model inside a hybrid)
+    occam : float in [0, 1], with ``emission="likelihood"``: the exponent of the cones' solid
+        angles in the likelihood (1: the derivation's; see :class:`~contactbench.analytic.likelihood.WrenchLikelihood`)
+    configuration : bool, with ``emission="likelihood"``: weigh each candidate by the density of
+        the sensed configuration over its configuration domain too (``1 / vol(DC_S)``, see
+        :mod:`~contactbench.analytic.likelihood`)
 
     ``fit(X, y, episode)`` and ``predict(X, episode)`` take the episode of each row (rows of
     an episode contiguous, in time order); the estimate at a row uses that row and the rows
@@ -118,10 +123,12 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
     """
 
     _parameter_constraints = {"mode": OneOf(FILTER_MODES), "smoothing": Number(low=0), "floor": Number(low=0),
-                              "emission": OneOf(EMISSIONS), "classifier_history": OneOf((True, False))}
+                              "emission": OneOf(EMISSIONS), "classifier_history": OneOf((True, False)),
+                              "configuration": OneOf((True, False)), "occam": Number(low=0, high=1)}
 
     def __init__(self, classifier=None, *, mode: str = "hmm", task=None, smoothing: float = 1.0,
-                 floor: float = 1e-3, emission: str = "candidates", classifier_history: bool = False):
+                 floor: float = 1e-3, emission: str = "candidates", classifier_history: bool = False,
+                 configuration: bool = False, occam: float = 1.0):
         self.classifier = classifier
         self.mode = mode
         self.task = task
@@ -129,6 +136,8 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         self.floor = floor
         self.emission = emission
         self.classifier_history = classifier_history
+        self.configuration = configuration
+        self.occam = occam
 
     # --------------------------------------------------------------- fitting
     def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None, **fit_params) -> "HistoryFilter":
@@ -155,7 +164,9 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
             if not isinstance(self.classifier_, AnalyticClassifier):
                 raise ValueError("emission='likelihood' needs an AnalyticClassifier (the observation model's cones)")
             self.likelihood_ = WrenchLikelihood(self.classifier_.task, contact=self.classifier_.contact,
-                                                block=self.classifier_.block).fit(X, y)
+                                                block=self.classifier_.block,
+                                                configuration=bool(self.configuration),
+                                                occam=float(self.occam)).fit(X, y)
         return self
 
     # ------------------------------------------------------------- emissions

@@ -46,8 +46,23 @@ What follows from (1):
 ``Ω_S`` is the solid angle of the state's bare cone at its witness (a per-state constant; the
 cones move little with the sensed configuration where the state is a candidate), measured as
 ``4π`` times the share of ``resolution`` evenly spread directions (a Fibonacci sphere) inside
-the cone, floored at half a direction's share. The configuration enters as the hard DC test
-(the analytic candidates); no density over configurations is claimed.
+the cone, floored at half a direction's share.
+
+The configuration
+-----------------
+By default the configuration enters as the hard DC test only (the candidates), which makes
+every compatible state equally likely to have produced ``q``. That favours the states with
+large configuration domains: a two-contact state such as the jam E5 lives on a thinner set
+(two constraints held up to the uncertainty) than either of its one-contact sub-states, and
+the wrench's Occam factor above favours the sub-states as well. With ``configuration=True``
+the sensed configuration gets its own density, uniform over the state's domain::
+
+    p(q | S) = 1[q ∈ DC_S] / vol(DC_S)                                            (2)
+
+so that ``p(q, w | S) = p(q | S) · p(w | S, q)``: where the configuration is compatible with
+the thin superset, its small volume pays for its wider cone. ``vol(DC_S)`` is measured as the
+share of ``volume_samples`` configurations drawn uniformly (seeded) in the task's workspace that
+the analytic configuration test accepts for S (floored at one sample), E0's included.
 """
 
 from __future__ import annotations
@@ -63,7 +78,7 @@ from contactbench.params import Number, OneOf, check_arguments
 from contactbench.schema import check_sensed
 from contactbench.task import Task
 
-__all__ = ["WrenchLikelihood", "NOISE_MODELS", "DEFAULT_FORCE_MEDIAN", "DEFAULT_FORCE_LOG_SPREAD",
+__all__ = ["WrenchLikelihood", "configuration_volumes", "NOISE_MODELS", "DEFAULT_FORCE_MEDIAN", "DEFAULT_FORCE_LOG_SPREAD",
            "fibonacci_sphere", "solid_angle"]
 
 NOISE_MODELS = ("uniform", "gaussian")
@@ -72,6 +87,8 @@ DEFAULT_FORCE_LOG_SPREAD = 1.0  # its standard deviation of log r
 MIN_FIT_ROWS = 10               # contact rows needed to fit the magnitude prior
 CHUNK = 4096                    # directions per cone test (bounded temporaries)
 _SOLID_ANGLES: dict[tuple, NDArray[np.float64]] = {}   # (task, contact, block, resolution) -> Ω
+_VOLUMES: dict[tuple, NDArray[np.float64]] = {}        # (task, contact, block, samples) -> vol(DC_S) share
+VOLUME_SAMPLES = 200_000                              # configurations drawn to measure vol(DC_S)
 
 
 def fibonacci_sphere(m: int) -> NDArray[np.float64]:
@@ -139,6 +156,40 @@ def solid_angle(G: NDArray, directions: NDArray) -> float:
     return 4 * math.pi * max(inside, 0.5) / len(directions)
 
 
+def configuration_volumes(task: Task, contact: str = "conditioned", block: str = "per-vertex",
+                          samples: int = VOLUME_SAMPLES, seed: int = 0) -> NDArray[np.float64]:
+    """``vol(DC_S)`` of every state as a share of the task's workspace: the share of ``samples``
+    configurations drawn uniformly (seeded) in the workspace box that the analytic
+    configuration test accepts, floored at one sample.
+
+    Parameters
+    ----------
+    task : Task
+        Its catalogue and workspace.
+    contact, block : str
+        The configuration test's options, as in :class:`~contactbench.analytic.AnalyticClassifier`.
+    samples : int
+        Configurations drawn.
+    seed : int
+        Their seed.
+
+    Returns
+    -------
+    ndarray of shape (n_states,)
+        Shares in (0, 1], in catalogue order.
+    """
+    from contactbench.analytic.classifier import AnalyticClassifier   # the classifier imports nothing of this module
+
+    clf = AnalyticClassifier(task, contact=contact, block=block)
+    rng = np.random.default_rng(seed)
+    low, high = task.workspace.low, task.workspace.high
+    hits = np.zeros(len(task.states))
+    for start in range(0, samples, 50_000):
+        q = low + (high - low) * rng.random((min(50_000, samples - start), 3))
+        hits += clf.config_compatible(np.c_[q, np.zeros((len(q), 3))]).sum(axis=0)
+    return np.maximum(hits, 1.0) / samples
+
+
 class WrenchLikelihood:
     """``log p(w | state, q)`` for every catalogue state (see the module docstring).
 
@@ -152,6 +203,13 @@ class WrenchLikelihood:
         The sensor error: uniform in the box, or Gaussian with ``2σ`` the box.
     resolution : int
         Directions on the sphere used to measure each cone's solid angle.
+    configuration : bool
+        Add the configuration's density (2) of the module docstring.
+    occam : float
+        The exponent ``α`` of the solid angle in (1), ``Ω_S^-α``: 1 is the derivation's uniform
+        direction prior; below 1 the extra contact of a superset pays less for its wider cone
+        (the directions of real contact wrenches are not uniform over the cone: they gather
+        where the motion pushes). 0 drops the Occam factor.
 
     Attributes
     ----------
@@ -159,6 +217,8 @@ class WrenchLikelihood:
         ``Ω_S`` of each state (NaN for E0).
     log_median_, log_spread_ : float
         The magnitude prior: ``log r ~ N(log_median_, log_spread_²)``, r in N.
+    volume_ : ndarray of shape (n_states,) or None
+        ``vol(DC_S)`` as a share of the workspace (with ``configuration=True``).
 
     Examples
     --------
@@ -173,12 +233,15 @@ class WrenchLikelihood:
     """
 
     def __init__(self, task: Task, *, contact: str = "conditioned", block: str = "per-vertex",
-                 noise: str = "uniform", resolution: int = 20000):
+                 noise: str = "uniform", resolution: int = 20000, configuration: bool = False, occam: float = 1.0):
         check_arguments("WrenchLikelihood", {"contact": OneOf(CONTACT_MODES), "block": OneOf(BLOCK_MODES),
-                                             "noise": OneOf(NOISE_MODELS), "resolution": Number(low=100, integer=True)},
-                        contact=contact, block=block, noise=noise, resolution=resolution)
+                                             "noise": OneOf(NOISE_MODELS), "resolution": Number(low=100, integer=True),
+                                             "occam": Number(low=0, high=1)},
+                        contact=contact, block=block, noise=noise, resolution=resolution, occam=occam)
         self.task = Task.load(task)
         self.contact, self.block, self.noise, self.resolution = contact, block, noise, resolution
+        self.configuration = bool(configuration)
+        self.occam = float(occam)
         self.fd = ForceDomains(self.task, contact=contact, block=block)
         b = self.fd.box                                   # (3,) half-widths, scaled units [N]
         if noise == "uniform":
@@ -192,6 +255,12 @@ class WrenchLikelihood:
         if key not in _SOLID_ANGLES:
             _SOLID_ANGLES[key] = self._solid_angles()
         self.solid_angle_ = _SOLID_ANGLES[key]
+        self.volume_ = None
+        if self.configuration:
+            vkey = (self.task, contact, block, VOLUME_SAMPLES)
+            if vkey not in _VOLUMES:
+                _VOLUMES[vkey] = configuration_volumes(self.task, contact, block, VOLUME_SAMPLES)
+            self.volume_ = _VOLUMES[vkey]
         self.log_median_, self.log_spread_ = math.log(DEFAULT_FORCE_MEDIAN), DEFAULT_FORCE_LOG_SPREAD
 
     def _solid_angles(self) -> NDArray[np.float64]:
@@ -262,10 +331,12 @@ class WrenchLikelihood:
         w = self.scaled(X)
         r2 = np.einsum("nk,nk->n", w, w) + self.rho2
         contact = (self.log_magnitude_prior(np.sqrt(r2)) - np.log(r2))[:, None] \
-            - np.log(self.solid_angle_)[None, :]
+            - self.occam * np.log(self.solid_angle_)[None, :]
         if self.noise == "uniform":
             e0 = np.full(len(X), self._log_e0_peak)
         else:
             e0 = self._log_e0_peak - 0.5 * np.sum((w / self.sigma) ** 2, axis=1)
         contact[:, 0] = e0
+        if self.volume_ is not None:
+            contact = contact - np.log(self.volume_)[None, :]
         return np.where(np.asarray(candidates, dtype=bool), contact, -np.inf)

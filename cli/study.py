@@ -25,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also copy study.json and study.md there (e.g. benchmarks/results)")
     s.add_argument("--report-only", action="store_true",
                    help="run nothing: aggregate the finished cells of OUT (a partial study says so) and write the report")
+    s.add_argument("--tune-only", action="store_true",
+                   help="run the configuration's validation search ([tuning]) alone, and stop (OUT/tuning/TASK.json)")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(run=_study)
 
@@ -35,6 +37,7 @@ def _list(text: str | None, cast=str):
 
 def _study(args) -> int:
     import resource
+    import sys
     import time
     from pathlib import Path
 
@@ -52,14 +55,18 @@ def _study(args) -> int:
         if value is not None:
             base[key] = value
     config = StudyConfig.from_dict(base)
+    if args.tune_only and not config.tuning:
+        print("contactbench: error: --tune-only needs a configuration with a [tuning] table", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     run_study(config, args.out, tracking_uri=args.tracking_uri, log=lambda m: print(m, flush=True),
-              progress=not args.quiet)
+              progress=not args.quiet, tune_only=args.tune_only)
     # peak resident memory [KiB on Linux] of this process and of its finished children (workers)
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     out = Path(args.out)
-    print(f"study: {out / 'study.md'} [{time.perf_counter() - t0:.0f} s this run; peak resident memory "
+    what = out / "tuning" if args.tune_only else out / "study.md"
+    print(f"study: {what} [{time.perf_counter() - t0:.0f} s this run; peak resident memory "
           f"{own / 1024:.0f} MiB (largest worker {children / 1024:.0f} MiB)]")
     _copy(args)
     return 0
@@ -73,5 +80,8 @@ def _copy(args) -> None:
         dest = Path(args.results)
         dest.mkdir(parents=True, exist_ok=True)
         for name in ("study.json", "study.md"):
-            shutil.copyfile(Path(args.out) / name, dest / name)
+            if (Path(args.out) / name).exists() and not getattr(args, "tune_only", False):
+                shutil.copyfile(Path(args.out) / name, dest / name)
+        for record in sorted((Path(args.out) / "tuning").glob("*.json")):   # the validation search, every trial
+            shutil.copyfile(record, dest / f"tuning-{record.name}")
         print(f"study: copied to {dest}")

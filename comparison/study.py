@@ -29,7 +29,7 @@ import json
 import os
 import time
 import warnings
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +38,8 @@ from contactbench.comparison.compare import Setup, fit_method, fitted_facts, pre
 from contactbench.comparison.methods import DEFAULT_METHODS, Settings, method
 from contactbench.comparison.metrics import separating_metrics
 from contactbench.comparison.statistics import paired_bootstrap
-from contactbench.comparison.tracking import open_store
+from contactbench.comparison.tracking import open_store, point_mlflow
+from contactbench.comparison.transfer import fit_transfer, transferable
 from contactbench.comparison.tuning import TuningConfig, tune
 from contactbench.datasets import generate
 from contactbench.datasets.conditions import Conditions
@@ -53,6 +54,7 @@ __all__ = ["StudyConfig", "run_study", "report_study", "aggregate", "cell_rows",
 HEADLINE_METRICS = ("accuracy", "balanced_accuracy", "hard_ambiguity_accuracy", "hard_ambiguity_balanced",
                     "e5_recall", "e6_recall", "two_contact_recall")
 STOCHASTIC_KINDS = ("learned", "hybrid")
+_CONDITION_KEYS = ("name", "tasks", "transfer")   # a condition's keys that are not dataset Conditions
 TOP = 3   # the most probable states kept per row
 
 
@@ -81,7 +83,9 @@ class StudyConfig:
     n_boot : int
         Bootstrap draws of the aggregate.
     workers : int
-        Generation processes.
+        Generation processes; above 1, also the processes the cells run in (each takes one
+        group's dataset seed at a time, with one torch thread; the MLflow runs are logged by
+        the study's process as they finish).
     tuning : dict
         The validation search (a ``[tuning]`` table, :class:`~contactbench.comparison.tuning.TuningConfig`):
         run first, on the first task's first dataset seed; its choices hold for every cell of
@@ -90,8 +94,11 @@ class StudyConfig:
         Each a named departure from the model's assumptions (``{"name": ..., "tasks": [...],
         **Conditions fields}``, :mod:`~contactbench.datasets.conditions`): one more dataset per
         task named (default: the study's first task), with the first dataset seed, on which every
-        method is trained and scored (the first training seed). A finished study can be given
-        more conditions, or more methods (appended): nothing else reruns.
+        method is trained and scored (the first training seed). With ``transfer = TASK`` the
+        dataset is of that new task, and every method is trained on the study task's dataset
+        (the same seed) and scored on the new one, its analytic parts rebuilt for the new task
+        (:mod:`~contactbench.comparison.transfer`). A finished study can be given more
+        conditions, or more methods (appended): nothing else reruns.
 
     Examples
     --------
@@ -134,7 +141,9 @@ class StudyConfig:
                 raise ContactBenchError(f"study configuration: every condition needs a name (no '@' or '/'), got {c}")
             if "tasks" in c:
                 c["tasks"] = list(c["tasks"])
-            Conditions.from_dict({k: v for k, v in c.items() if k not in ("name", "tasks")})   # its fields, checked
+            Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})   # its fields, checked
+            if "transfer" in c:
+                Task.load(c["transfer"])
         if d.get("tuning"):
             TuningConfig.from_dict(d["tuning"])     # its keys and grids, checked
         config = cls(**d, settings=Settings(**s))
@@ -153,9 +162,13 @@ class StudyConfig:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "StudyConfig":
-        """Read a configuration file (its top-level keys and a ``[settings]`` table)."""
-        data = read_toml(path, "study configuration")
-        return cls.from_dict(data.get("study", data) if "study" in data and len(data) == 1 else data)
+        """Read a configuration file (its top-level keys and a ``[settings]`` table).
+
+        ``base = "other.toml"`` (a path relative to the file) starts from that file's
+        configuration: keys given here replace its keys, the ``[settings]`` and ``[tuning]``
+        tables are merged key by key, and ``[[conditions]]`` given here follow the base's.
+        """
+        return cls.from_dict(_read_config(Path(path)))
 
     def to_dict(self) -> dict:
         """Plain data (the inverse of :meth:`from_dict`)."""
@@ -181,17 +194,28 @@ class StudyConfig:
                     for c in self.conditions if t in c.get("tasks", self.tasks[:1])]
         return out
 
+    def methods_for(self, condition: str | None) -> list[str]:
+        """The methods of a group: all, but under a transfer condition those that can move."""
+        if self.transfer(condition) is None:
+            return list(self.methods)
+        return [m for m in self.methods if transferable(method(m))]
+
     def cells(self) -> list[tuple[str, int, str, int]]:
         """Every cell ``(group label, dataset seed, method, training seed)``, in run order."""
-        return [(label, s, m, ts) for label, _, cond, seeds in self.groups() for s in seeds for m in self.methods
-                for ts in self.training_seeds_for(m, s, cond)]
+        return [(label, s, m, ts) for label, _, cond, seeds in self.groups() for s in seeds
+                for m in self.methods_for(cond) for ts in self.training_seeds_for(m, s, cond)]
 
     def condition(self, name: str | None) -> Conditions:
         """The :class:`~contactbench.datasets.conditions.Conditions` of a condition's name."""
         if name is None:
             return Conditions()
         c = next(c for c in self.conditions if c["name"] == name)
-        return Conditions.from_dict({k: v for k, v in c.items() if k not in ("name", "tasks")})
+        return Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})
+
+    def transfer(self, name: str | None) -> str | None:
+        """The new task of a transfer condition (its test rows' task), else None."""
+        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
+        return c.get("transfer")
 
     def extends(self, old: dict) -> bool:
         """Whether this configuration is ``old`` (a recorded ``to_dict``) or ``old`` with more
@@ -205,6 +229,23 @@ class StudyConfig:
         same = all(old[k] == new[k] for k in new if k not in ("conditions", "methods"))
         grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods"))
         return same and grown
+
+
+def _read_config(path: Path, seen: tuple = ()) -> dict:
+    """A configuration file's data, its ``base`` chain merged in (see ``StudyConfig.from_toml``)."""
+    if path.resolve() in seen:
+        raise ContactBenchError(f"study configuration {path}: its 'base' chain returns to itself")
+    data = read_toml(path, "study configuration")
+    data = data.get("study", data) if "study" in data and len(data) == 1 else data
+    if "base" not in data:
+        return data
+    base = _read_config(path.parent / str(data.pop("base")), seen + (path.resolve(),))
+    merged = {**base, **data}
+    for table in ("settings", "tuning"):
+        if table in base and table in data:
+            merged[table] = {**base[table], **data[table]}
+    merged["conditions"] = list(base.get("conditions", [])) + list(data.get("conditions", []))
+    return merged
 
 
 def _task_label(task: str) -> str:
@@ -251,8 +292,10 @@ def _write_parquet(frame, path: Path) -> None:
 
 
 def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None = None,
-              experiment: str = "contactbench-study", log=print, progress: bool = True) -> dict:
-    """Run (or resume) a study in folder ``out``; returns :func:`aggregate`'s results.
+              experiment: str = "contactbench-study", log=print, progress: bool = True,
+              tune_only: bool = False) -> dict:
+    """Run (or resume) a study in folder ``out``; returns :func:`aggregate`'s results
+    (``tune_only``: run the validation search alone and return ``{"tuning": its summary}``).
 
     ``out/config.json`` records the configuration: a folder of another configuration is
     refused (choose another folder), the same one resumes.
@@ -271,7 +314,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
                                     "given more conditions or methods)")
     write_text_atomic(marker, json.dumps(config.to_dict(), indent=1))
     store = open_store(experiment, tracking_uri, out)
-    mlflow.set_tracking_uri(store.tracking_uri)
+    point_mlflow(store.tracking_uri)
     mlflow.set_experiment(experiment_id=store.experiment_id)
     parent_file = out / "mlflow-parent-run"
     parent_id = parent_file.read_text().strip() if parent_file.exists() else None
@@ -290,23 +333,123 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
             mlflow.log_params({f"study.{k}": (json.dumps(v) if isinstance(v, (list, dict)) else v)
                                for k, v in config.to_dict().items()})
         settings = _tuned_settings(config, out, progress, log)
-        for label, task_name, cond, seeds in config.groups():
-            for seed in seeds:
-                todo = [(m, ts) for m in config.methods for ts in config.training_seeds_for(m, seed, cond)
-                        if not _cell_file(out, label, seed, m, ts).exists()]
-                if not todo:
-                    continue
-                ds, setup = _dataset(config, out, label, task_name, cond, seed, progress)
-                shared: dict = {}    # per training seed: learners fitted once for the hybrids on them
-                for method_name, training_seed in todo:
-                    _run_cell(settings, setup, ds, label, seed, method_name, training_seed, out,
-                              shared.setdefault(training_seed, {}))
+        if tune_only:
+            return {"tuning": _tuning_summary(out, config)}
+        _log_unlogged(out, config)        # cells finished by a worker of a killed run
+        units = [(label, task_name, cond, seed, todo) for label, task_name, cond, seeds in config.groups()
+                 for seed in seeds
+                 if (todo := [(m, ts) for m in config.methods_for(cond) for ts in config.training_seeds_for(m, seed, cond)
+                              if not _cell_file(out, label, seed, m, ts).exists()])]
+        if config.workers > 1 and len(units) > 1:
+            _run_parallel(config, settings, units, out, bar, progress)
+        else:
+            for unit in units:
+                for record_file in _run_unit(config, settings, out, *unit, progress=progress):
+                    _log_cell(out, record_file)
                     bar.update()
     log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
     results = aggregate(out, config)
     write_text_atomic(out / "study.json", json.dumps(results, indent=1))
     write_text_atomic(out / "study.md", render_markdown(results))
     return results
+
+
+def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, task_name: str, cond: str | None,
+              seed: int, todo: list, progress: bool = False):
+    """The cells ``todo`` of one group's dataset seed, one after the other; yields each finished
+    cell's record file (its rows and record written)."""
+    target = config.transfer(cond)
+    ds, setup = _dataset(config, out, label, target or task_name, cond, seed, progress)
+    source = None
+    if target is not None:
+        # trained on the study task's rows (its dataset of this seed), scored on the new task's
+        _, trained = _dataset(config, out, _task_label(task_name), task_name, None, seed, progress)
+        setup = replace(setup, train=trained.train, val=trained.val)
+        source = trained.task
+    shared: dict = {}    # per training seed: learners fitted once for the hybrids on them
+    for method_name, training_seed in todo:
+        yield _run_cell(settings, setup, ds, label, seed, method_name, training_seed, out,
+                        shared.setdefault(training_seed, {}), source)
+
+
+def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tuple) -> list[str]:
+    """A worker process's job: one unit's cells (see :func:`_run_parallel`)."""
+    return [str(p) for p in _run_unit(config, settings, out, *unit)]
+
+
+def _one_thread() -> None:
+    """A cell worker's start: one thread for torch (two workers share the machine's cores)."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Path, bar, progress: bool) -> None:
+    """Run the units (one group's dataset seed each) in ``config.workers`` processes, a unit at a
+    time per process. Datasets are generated here first (a unit's generation uses the
+    configuration's generation workers); the MLflow runs are logged here as units finish."""
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    os.environ.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")   # inherited by the workers only
+    try:
+        with ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"), initializer=_one_thread) as pool:
+            pending, queue = set(), list(units)
+            while queue or pending:
+                while queue and len(pending) < config.workers:
+                    label, task_name, cond, seed, _ = unit = queue.pop(0)
+                    target = config.transfer(cond)
+                    _dataset(config, out, label, target or task_name, cond, seed, progress)
+                    pending.add(pool.submit(_unit_in_worker, config, settings, out, unit))
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    for record_file in f.result():
+                        _log_cell(out, Path(record_file))
+                        bar.update()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _logged_file(out: Path) -> Path:
+    return out / "mlflow-logged-cells"
+
+
+def _log_cell(out: Path, record_file: Path) -> None:
+    """The MLflow run of a finished cell (nested under the study's run), from its files; the
+    cell is then listed in ``OUT/mlflow-logged-cells``."""
+    import mlflow
+
+    r = json.loads(record_file.read_text("utf-8"))
+    with mlflow.start_run(run_name=f"{r['group']} s{r['dataset_seed']} {_cell_name(r['method'], r['training_seed'])}",
+                          nested=True), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mlflow.log_params({"task": r["task"], "group": r["group"], "dataset_seed": r["dataset_seed"],
+                           "method": r["method"], "training_seed": r["training_seed"],
+                           "content_hash": r["content_hash"], "conditions": json.dumps(r.get("conditions", {})),
+                           "trained_on": r.get("trained_on", r["task"])})
+        mlflow.log_metrics({k: float(v) for k, v in r["metrics"].items() if np.isfinite(v)})
+        mlflow.log_artifact(str(record_file.with_suffix(".parquet")), artifact_path="predictions")
+    with open(_logged_file(out), "a", encoding="utf-8") as f:
+        f.write(str(record_file.relative_to(out)) + "\n")
+
+
+def _log_unlogged(out: Path, config: StudyConfig) -> None:
+    """Log the finished cells that no MLflow run holds yet (a run killed between a worker's
+    cell and its logging; studies from before the list are taken as logged)."""
+    listed = _logged_file(out)
+    finished = [_cell_file(out, *c) for c in config.cells() if _cell_file(out, *c).exists()]
+    if not listed.exists():
+        listed.write_text("".join(str(p.relative_to(out)) + "\n" for p in finished), encoding="utf-8")
+        return
+    logged = set(listed.read_text("utf-8").split())
+    for p in finished:
+        if str(p.relative_to(out)) not in logged:
+            _log_cell(out, p)
 
 
 def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: str | None, seed: int,
@@ -358,17 +501,19 @@ def report_study(out: str | Path) -> dict:
 
 
 def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_name: str,
-              training_seed: int, out: Path, shared: dict) -> None:
-    """Fit one method with one training seed on one dataset; write its rows and metrics; log it."""
-    import mlflow
-
+              training_seed: int, out: Path, shared: dict, source: Task | None = None) -> Path:
+    """Fit one method with one training seed on one dataset; write its rows and its record
+    (last: the cell is finished); returns the record's file. The MLflow run is :func:`_log_cell`'s."""
     m = method(method_name)
     settings = Settings(**{**asdict(base), "seed": int(training_seed)})
     record_file = _cell_file(out, label, seed, method_name, training_seed)
     rows_file = record_file.with_suffix(".parquet")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        model, train_seconds = fit_method(m, setup.task, settings, setup.train, setup.val, shared)
+        if source is None:
+            model, train_seconds = fit_method(m, setup.task, settings, setup.train, setup.val, shared)
+        else:   # trained on the source task, used on this one
+            model, train_seconds = fit_transfer(m, source, setup.task, settings, setup.train, setup.val, shared)
     pred, proba, predict_seconds = predict_rows(model, m, setup.test)
     frame = cell_rows(setup, pred, proba, model.classes_)
     _write_parquet(frame, rows_file)
@@ -377,16 +522,11 @@ def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_na
     record = {"task": setup.task.name, "group": label, "conditions": ds.meta.get("conditions", {}), "dataset_seed": seed, "method": method_name, "kind": m.kind,
               "training_seed": training_seed, "content_hash": ds.content_hash, "rows": len(frame),
               "rate": float(ds.meta["rate"]), "seen_states": sorted(set(setup.train.y)),
-              "pid": os.getpid(), "params": base.params, "fitted": {k.removeprefix("fitted."): v for k, v in fitted_facts(model).items()},
+              "pid": os.getpid(), "params": base.params,
+              "trained_on": (source or setup.task).name, "fitted": {k.removeprefix("fitted."): v for k, v in fitted_facts(model).items()},
               "metrics": metrics}
-    with mlflow.start_run(run_name=f"{label} s{seed} {_cell_name(method_name, training_seed)}", nested=True), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        mlflow.log_params({"task": setup.task.name, "group": label, "dataset_seed": seed, "method": method_name,
-                           "training_seed": training_seed, "content_hash": ds.content_hash,
-                           "conditions": json.dumps(ds.meta.get("conditions", {}))})
-        mlflow.log_metrics({k: float(v) for k, v in metrics.items() if np.isfinite(v)})
-        mlflow.log_artifact(str(rows_file), artifact_path="predictions")
     write_text_atomic(record_file, json.dumps(record, indent=1))
+    return record_file
 
 
 def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
@@ -441,7 +581,7 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
                      "cells": {"finished": len(finished), "total": len(config.cells())}}
     for label, task_name, cond, dataset_seeds in config.groups():
         dataset_seeds = list(dataset_seeds)
-        task = Task.load(task_name)
+        task = Task.load(config.transfer(cond) or task_name)
         mine = _cells(out, label)
         first = config.training_seeds[0]
         methods = [m for m in config.methods
@@ -504,7 +644,9 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
                              "hard_ambiguity_accuracy": [v[2] for v in vals]}
         results["tasks"][label] = {
             "task": task.name, "methods": {m: method(m).kind for m in methods},
-            "dataset_seeds": dataset_seeds, "condition": cond, "conditions": config.condition(cond).to_dict(),
+            "dataset_seeds": dataset_seeds, "condition": cond,
+            "conditions": {**config.condition(cond).to_dict(),
+                           **({"transfer": task.name} if config.transfer(cond) else {})},
             "test_episodes": [int(len(np.unique(e))) for e in episodes],
             "test_rows": int(sum(len(v) for v in y.values())),
             "unseen_test_states": {str(s): sorted(set(y[s]) - set(next(
@@ -675,7 +817,11 @@ def _conditions_section(results: dict) -> list[str]:
              "Each condition is a dataset of the first dataset seed simulated away from what the analytic model "
              "assumes (the conditions are listed with their fields); every method is trained and scored on it. "
              "`analytic soundness` is the share of test rows whose true state is among the default analytic "
-             "classifier's candidates (1 by construction under the model's conditions). Cells: accuracy / "
+             "classifier's candidates (1 by construction under the model's conditions). A `transfer` condition is "
+             "another task: every method is trained on this task's dataset and scored on the new task's, the "
+             "analytic models (and the hybrids' gates) rebuilt on its geometry, the learned models answering "
+             "over its catalogue by state name (the candidate-bit hybrids cannot move and are left out). "
+             "Cells: accuracy / "
              "hard-ambiguity accuracy, with the accuracy's 95 % paired bootstrap interval.", ""]
     for base_label, base in groups.items():
         if base.get("condition"):

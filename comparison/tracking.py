@@ -47,6 +47,21 @@ def resolve_tracking_uri(tracking_uri: str | None, folder: str | Path | None = N
     return f"sqlite:///{base / 'mlflow.db'}", (base / "mlartifacts").as_uri()
 
 
+def point_mlflow(uri: str) -> None:
+    """Make ``uri`` mlflow's tracking store in this process, leaving ``$MLFLOW_TRACKING_URI`` as
+    the user set it: mlflow's ``set_tracking_uri`` also writes the variable (for its
+    subprocesses), and a second comparison or study in the same process would then take the
+    first one's store for the user's choice."""
+    import mlflow
+
+    saved = os.environ.get("MLFLOW_TRACKING_URI")
+    mlflow.set_tracking_uri(uri)
+    if saved is None:
+        os.environ.pop("MLFLOW_TRACKING_URI", None)
+    else:
+        os.environ["MLFLOW_TRACKING_URI"] = saved
+
+
 def open_store(experiment: str, tracking_uri: str | None = None, folder: str | Path | None = None) -> Store:
     """Point mlflow at the store, migrate a new database, and get or create the experiment.
 
@@ -58,7 +73,7 @@ def open_store(experiment: str, tracking_uri: str | None = None, folder: str | P
     from mlflow.tracking import MlflowClient
 
     uri, default_artifacts = resolve_tracking_uri(tracking_uri, folder)
-    mlflow.set_tracking_uri(uri)
+    point_mlflow(uri)
     # probe without MLflow's long retry loop: an unreachable server should fail in seconds
     probe = {"MLFLOW_HTTP_REQUEST_MAX_RETRIES": "0", "MLFLOW_HTTP_REQUEST_TIMEOUT": "10"}
     saved = {k: os.environ.get(k) for k in probe}
@@ -117,7 +132,7 @@ def _log(comparison, ds, store: Store, log) -> None:
     import mlflow
 
     t0 = time.perf_counter()
-    mlflow.set_tracking_uri(store.tracking_uri)
+    point_mlflow(store.tracking_uri)
     mlflow.set_experiment(experiment_id=store.experiment_id)
     res = comparison.results
     out = comparison.out

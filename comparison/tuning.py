@@ -55,6 +55,8 @@ class TuningConfig:
         order (a filter after the learner it is built on).
     trials : int
         Candidates per name (the budget).
+    trials_per_name : dict
+        Name → its own number of candidates (a cheap filter can try its whole grid).
     episodes : int
         Training episodes of the search's fits (a seeded subset; all when fewer).
     select : str
@@ -70,9 +72,13 @@ class TuningConfig:
     """
 
     def __init__(self, grid: dict, trials: int = 8, episodes: int = 160, select: str = "hard_ambiguity_accuracy",
-                 seed: int = 0):
+                 seed: int = 0, trials_per_name: dict | None = None):
         self.grid = {k: {p: list(v) for p, v in g.items()} for k, g in grid.items()}
         self.trials = trials
+        self.trials_per_name = dict(trials_per_name or {})
+        unknown = sorted(set(self.trials_per_name) - set(self.grid))
+        if unknown:
+            raise ContactBenchError(f"tuning: trials_per_name names {unknown}, which have no grid")
         self.episodes = episodes
         self.select = select
         self.seed = seed
@@ -90,23 +96,24 @@ class TuningConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "TuningConfig":
         """From a ``[tuning]`` table (``grid`` a table of tables); unknown keys are errors."""
-        known = {"grid", "trials", "episodes", "select", "seed"}
+        known = {"grid", "trials", "episodes", "select", "seed", "trials_per_name"}
         if set(d) - known:
             raise ContactBenchError(f"tuning: unknown keys {sorted(set(d) - known)}; known: {sorted(known)}")
         return cls(**d)
 
     def to_dict(self) -> dict:
         return {"grid": self.grid, "trials": self.trials, "episodes": self.episodes, "select": self.select,
-                "seed": self.seed}
+                "seed": self.seed, "trials_per_name": self.trials_per_name}
 
     def candidates(self, name: str) -> list[dict]:
         """The candidates of ``name`` in the order they are tried (``"none"`` made None)."""
         grid = self.grid[name]
+        trials = int(self.trials_per_name.get(name, self.trials))
         size = int(np.prod([len(v) for v in grid.values()]))
-        if size <= self.trials:
+        if size <= trials:
             points = list(ParameterGrid(grid))
         else:
-            points = list(ParameterSampler(grid, self.trials, random_state=self.seed))
+            points = list(ParameterSampler(grid, trials, random_state=self.seed))
             first = {p: v[0] for p, v in grid.items()}
             if first not in points:                 # the grid's first point (the default) always runs
                 points = [first] + points[:-1]

@@ -81,6 +81,7 @@ def save_model(model, path: str | Path) -> Path:
                 np.save(path / f"{name}.npy", getattr(model, name), allow_pickle=False)
             manifest = {"kind": kind, "mode": model.mode, "smoothing": model.smoothing, "floor": model.floor,
                         "emission": model.emission, "classifier_history": model.classifier_history,
+                        "configuration": bool(model.configuration), "occam": float(model.occam),
                         "task": _task_text(model.task), "classes": [str(c) for c in model.classes_], "parts": parts}
             if model.likelihood_ is not None:   # its magnitude prior (the solid angles are recomputed)
                 manifest["likelihood"] = {"log_median": model.likelihood_.log_median_,
@@ -226,12 +227,15 @@ def _load_composite(path: Path):
         model = HistoryFilter(parts["classifier_"], mode=manifest["mode"], task=manifest["task"],
                               smoothing=manifest["smoothing"], floor=manifest["floor"],
                               emission=manifest.get("emission", "candidates"),
-                              classifier_history=manifest.get("classifier_history", False))
+                              classifier_history=manifest.get("classifier_history", False),
+                              configuration=manifest.get("configuration", False),
+                              occam=manifest.get("occam", 1.0))
         model.classifier_ = parts["classifier_"]
         model.likelihood_ = None
         if "likelihood" in manifest:
             c = model.classifier_
-            model.likelihood_ = WrenchLikelihood(c.task, contact=c.contact, block=c.block)
+            model.likelihood_ = WrenchLikelihood(c.task, contact=c.contact, block=c.block,
+                                                 configuration=bool(model.configuration), occam=float(model.occam))
             model.likelihood_.log_median_ = manifest["likelihood"]["log_median"]
             model.likelihood_.log_spread_ = manifest["likelihood"]["log_spread"]
         model.classes_ = np.array(manifest["classes"], dtype=object)

@@ -94,3 +94,29 @@ def test_gaussian_noise_gives_e0_a_gaussian_density(paper):
     assert m.log_likelihood(X, cand)[0, 0] == pytest.approx(expected)
     with pytest.raises(ValueError, match="noise"):
         WrenchLikelihood(paper, noise="laplace")
+
+
+def test_the_occam_exponent_and_the_configuration_density(paper):
+    """occam=0 drops the solid angles (contact states then differ by nothing but their support);
+    the configuration density makes a thin superset's domain pay for the extra contact less."""
+    from contactbench.analytic.likelihood import configuration_volumes
+
+    X = np.r_[paper.state("E5").witness.pose, 0.5, 0.2, 0.0][None]
+    cand = np.ones((1, len(paper.states)), dtype=bool)
+    full = WrenchLikelihood(paper).fit().log_likelihood(X, cand)[0]
+    flat = WrenchLikelihood(paper, occam=0.0).fit().log_likelihood(X, cand)[0]
+    half = WrenchLikelihood(paper, occam=0.5).fit().log_likelihood(X, cand)[0]
+    e1, e5 = paper.state_order.index("E1"), paper.state_order.index("E5")
+    assert flat[e1] == pytest.approx(flat[e5])
+    omega = WrenchLikelihood(paper).solid_angle_
+    assert full[e1] - full[e5] == pytest.approx(np.log(omega[e5] / omega[e1]))
+    assert half[e1] - half[e5] == pytest.approx(0.5 * np.log(omega[e5] / omega[e1]))
+    vol = configuration_volumes(paper, samples=20000)
+    assert vol[0] == 1.0                                     # E0: the whole workspace
+    assert vol[e5] < min(vol[e1], vol[paper.state_order.index("E4")])   # two constraints: thinner
+    # (2): the configuration's density adds -log vol(DC_S) to each state
+    with_q = WrenchLikelihood(paper, configuration=True).fit()
+    conf = with_q.log_likelihood(X, cand)[0]
+    assert conf[e5] - conf[e1] == pytest.approx(full[e5] - full[e1] + np.log(with_q.volume_[e1] / with_q.volume_[e5]))
+    with pytest.raises(ValueError, match="occam"):
+        WrenchLikelihood(paper, occam=2.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -16,6 +17,7 @@ from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
 from contactbench.task import Task
 
+WIDE = Path(__file__).parents[1] / "benchmarks" / "tasks" / "paper-wide.toml"
 TINY = """
 tasks = ["paper"]
 dataset_seeds = [3, 4]
@@ -29,6 +31,10 @@ workers = 1
 mlp_hidden = [16]
 mlp_epochs = 3
 
+[[conditions]]
+name = "wide"
+transfer = "WIDE"
+
 [tuning]
 trials = 2
 episodes = 5
@@ -38,7 +44,7 @@ lr = [1e-3, 3e-2]
 
 [tuning.grid."analytic+bayes"]
 smoothing = [1.0, 30.0]
-"""
+""".replace("WIDE", str(WIDE))
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +122,7 @@ def test_one_parent_run_and_a_run_per_cell(study):
     children = client.search_runs([exp], filter_string=f"tags.mlflow.parentRunId = '{parent}'")
     tuning = [r for r in children if r.info.run_name.startswith("tuning")]
     cells = [r for r in children if not r.info.run_name.startswith("tuning")]
-    assert len(cells) == len(_cells(out)) + 1      # the resumed cell ran twice
+    assert len(cells) == len(list((out / "cells").glob("*/s*/*.json"))) + 1      # the resumed cell ran twice
     assert all("accuracy" in r.data.metrics for r in cells)
     # the search is logged once (not again on resume): its choices and scores
     assert len(tuning) == 1
@@ -263,3 +269,85 @@ def test_the_validation_search_chooses_on_validation_and_every_cell_uses_it(stud
     chosen = record["names"]["analytic+bayes"]["best"]["smoothing"]
     model = method("analytic+bayes").build(Task.paper(), Settings(params={"analytic+bayes": {"smoothing": chosen}}))
     assert model.smoothing == chosen
+
+
+def test_a_transfer_condition_trains_on_the_study_task_and_scores_on_the_new_one(study):
+    """Every method is trained on the paper rows and scored on the wider hole's test rows; the
+    analytic candidates are the new task's."""
+    _, out = study
+    wide = Task.load(WIDE)
+    cells = sorted((out / "cells" / "paper@wide").glob("s3/*.json"))
+    assert {json.loads(p.read_text())["method"] for p in cells} == {"analytic", "analytic-uniform",
+                                                                   "analytic+bayes", "mlp"}
+    for path in cells:
+        record = json.loads(path.read_text())
+        assert record["trained_on"] == "paper" and record["task"] == "paper-wide"
+        rows = pd.read_parquet(path.with_suffix(".parquet"))
+        test = load(out / "data" / "paper@wide-s3").rows("test")
+        assert (rows["true"].to_numpy() == test[test["state"].isin(wide.state_order)]["state"].to_numpy()).all()
+        # the predictions are states of the new catalogue
+        assert set(rows["pred"]) <= set(wide.state_order)
+    # the mlp's training states are the paper's (its seen states), the rows the new task's
+    mlp = json.loads((out / "cells" / "paper@wide" / "s3" / "mlp-t0.json").read_text())
+    paper_mlp = json.loads((out / "cells" / "paper" / "s3" / "mlp-t0.json").read_text())
+    assert mlp["seen_states"] == paper_mlp["seen_states"]
+    results = json.loads((out / "study.json").read_text())
+    assert results["tasks"]["paper@wide"]["conditions"] == {"transfer": "paper-wide"}
+    assert "`wide`" in (out / "study.md").read_text()
+
+
+def test_a_transferred_model_answers_over_the_new_catalogue(paper, tiny_splits):
+    from contactbench.comparison.compare import ScoredRows
+    from contactbench.comparison.methods import Settings, method
+    from contactbench.comparison.transfer import fit_transfer, transferable
+
+    wide = Task.load(WIDE)
+    X, y, e = tiny_splits["train"]
+    rows = ScoredRows(X, y, e, len(y), 0, 0)
+    settings = Settings(mlp_hidden=(16,), mlp_epochs=3)
+    shared = {}
+    mlp, _ = fit_transfer(method("mlp"), paper, wide, settings, rows, None, shared)
+    hybrid, _ = fit_transfer(method("hybrid-mlp"), paper, wide, settings, rows, None, shared)
+    assert tuple(mlp.classes_) == tuple(hybrid.classes_) == wide.state_order
+    Xt = tiny_splits["test"][0]
+    p = mlp.predict_proba(Xt)
+    assert np.allclose(p.sum(axis=1), 1.0)
+    # the hybrid's gate is the new task's analytic model: it never answers outside its candidates
+    cand = hybrid.candidates(Xt)
+    pred = np.asarray([wide.state_order.index(s) for s in hybrid.predict(Xt)])
+    has = cand.any(axis=1)
+    assert cand[np.arange(len(pred)), pred][has].all()
+    assert hybrid.analytic_.task.name == "paper-wide"
+    assert not transferable(method("hybrid-mlp-bits"))
+    with pytest.raises(ContactBenchError, match="candidate bits"):
+        fit_transfer(method("hybrid-mlp-bits"), paper, wide, settings, rows, None)
+
+
+def test_cells_in_worker_processes_give_the_same_rows_and_one_run_each(study, tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    _, out = study
+    config = tmp_path / "parallel.toml"
+    config.write_text('tasks = ["paper"]\ndataset_seeds = [3, 4]\nepisodes = 10\ntraining_seeds = [0]\n'
+                      'methods = ["analytic", "analytic-uniform"]\nn_boot = 50\nworkers = 2\n')
+    other = tmp_path / "out"
+    for seed in (3, 4):     # the same datasets (their generation is tested elsewhere)
+        import shutil
+        shutil.copytree(out / "data" / f"paper-s{seed}", other / "data" / f"paper-s{seed}")
+    assert main(["study", "--config", str(config), "--out", str(other), "--quiet"]) == 0
+    for seed in (3, 4):
+        for name in ("analytic", "analytic-uniform"):
+            mine = pd.read_parquet(other / "cells" / "paper" / f"s{seed}" / f"{name}-t0.parquet")
+            theirs = pd.read_parquet(out / "cells" / "paper" / f"s{seed}" / f"{name}-t0.parquet")
+            pd.testing.assert_frame_equal(mine, theirs)
+            assert json.loads((other / "cells" / "paper" / f"s{seed}" / f"{name}-t0.json").read_text())["pid"] > 0
+    pids = {json.loads(p.read_text())["pid"] for p in (other / "cells" / "paper").glob("s*/*.json")}
+    import os
+    assert os.getpid() not in pids                            # computed in worker processes
+    client = MlflowClient(tracking_uri=f"sqlite:///{other / 'mlflow.db'}")
+    parent = (other / "mlflow-parent-run").read_text().strip()
+    exp = client.get_run(parent).info.experiment_id
+    runs = client.search_runs([exp], filter_string=f"tags.mlflow.parentRunId = '{parent}'")
+    assert len(runs) == 4 and len((other / "mlflow-logged-cells").read_text().split()) == 4
+    # mlflow did not leave the first study's store in the environment for the second to take
+    assert os.environ.get("MLFLOW_TRACKING_URI") is None

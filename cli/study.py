@@ -82,6 +82,9 @@ def _copy(args) -> None:
         for name in ("study.json", "study.md"):
             if (Path(args.out) / name).exists() and not getattr(args, "tune_only", False):
                 shutil.copyfile(Path(args.out) / name, dest / name)
+        if not getattr(args, "tune_only", False):
+            for figure in sorted(Path(args.out).glob("study-*.png")):
+                shutil.copyfile(figure, dest / figure.name)
         for record in sorted((Path(args.out) / "tuning").glob("*.json")):   # the validation search, every trial
             shutil.copyfile(record, dest / f"tuning-{record.name}")
         print(f"study: copied to {dest}")

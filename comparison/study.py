@@ -38,6 +38,7 @@ from contactbench.comparison.compare import Setup, fit_method, fitted_facts, pre
 from contactbench.comparison.methods import DEFAULT_METHODS, Settings, method
 from contactbench.comparison.metrics import separating_metrics
 from contactbench.comparison.statistics import paired_bootstrap
+from contactbench.comparison.study_figures import write_figures
 from contactbench.comparison.tracking import open_store, point_mlflow
 from contactbench.comparison.transfer import fit_transfer, transferable
 from contactbench.comparison.tuning import TuningConfig, tune
@@ -348,10 +349,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
                     _log_cell(out, record_file)
                     bar.update()
     log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
-    results = aggregate(out, config)
-    write_text_atomic(out / "study.json", json.dumps(results, indent=1))
-    write_text_atomic(out / "study.md", render_markdown(results))
-    return results
+    return _write_outputs(out, aggregate(out, config))
 
 
 def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, task_name: str, cond: str | None,
@@ -494,7 +492,12 @@ def report_study(out: str | Path) -> dict:
     out = Path(out)
     if not (out / "config.json").exists():
         raise ContactBenchError(f"no study at {out} (no config.json)")
-    results = aggregate(out)
+    return _write_outputs(out, aggregate(out))
+
+
+def _write_outputs(out: Path, results: dict) -> dict:
+    """``study.json``, the figures and ``study.md`` (which shows them) from the aggregate."""
+    results["figures"] = write_figures(results, out)
     write_text_atomic(out / "study.json", json.dumps(results, indent=1))
     write_text_atomic(out / "study.md", render_markdown(results))
     return results
@@ -738,6 +741,8 @@ def render_markdown(results: dict) -> str:
             lines += ["", "Where each family stands on hard-ambiguity accuracy (its best member): " + "; ".join(
                 f"{kind} `{max(ns, key=lambda n: acc['methods'][n]['value'])}` "
                 f"{_fmt(max(acc['methods'][n]['value'] for n in ns))}" for kind, ns in families.items()) + "."]
+        if f"study-{label}.png" in results.get("figures", []):
+            lines += ["", f"![each method's value and interval, task {label}](study-{label}.png)"]
         lines += ["", "### Tables", ""]
         for metric in HEADLINE_METRICS:
             s = t["metrics"].get(metric)
@@ -848,6 +853,9 @@ def _conditions_section(results: dict) -> list[str]:
                 cells.append(f"{_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}] / "
                              f"{_fmt(t['means'][n]['hard_ambiguity_accuracy'])}")
             lines.append(f"| `{n}` | " + " | ".join(cells) + " |")
+        if f"study-{base_label}-conditions.png" in results.get("figures", []):
+            lines += ["", f"![accuracy change per method and condition, task {base_label}]"
+                          f"(study-{base_label}-conditions.png)"]
         lines += ["", "What each family keeps (the best member's accuracy under the condition, and its change from the "
                   "model's conditions on the same seed):", ""]
         for label, t in mine.items():

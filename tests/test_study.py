@@ -351,3 +351,13 @@ def test_cells_in_worker_processes_give_the_same_rows_and_one_run_each(study, tm
     assert len(runs) == 4 and len((other / "mlflow-logged-cells").read_text().split()) == 4
     # mlflow did not leave the first study's store in the environment for the second to take
     assert os.environ.get("MLFLOW_TRACKING_URI") is None
+
+
+def test_the_report_draws_its_figures_and_shows_them(study):
+    base, out = study
+    results = json.loads((out / "study.json").read_text())
+    assert results["figures"] == ["study-paper.png", "study-paper-conditions.png"]
+    report = (out / "study.md").read_text()
+    for name in results["figures"]:
+        assert (out / name).stat().st_size > 5000 and f"({name})" in report
+        assert (base / "results" / name).exists()          # copied with --results

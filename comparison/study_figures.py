@@ -1,0 +1,125 @@
+"""The study's figures, drawn from its aggregate (``study.json``): what a reader looks at first.
+
+* ``study-<task>.png`` — per task, each method's value and 95 % paired-bootstrap interval for
+  the headline metrics, best first, coloured by family, with the best method's interval shaded
+  (a method whose interval overlaps it is not necessarily tied: the paired test in the table
+  decides);
+* ``study-conditions.png`` — per task with conditions, each method's accuracy change from the
+  model's conditions on the same dataset seed, one column per condition.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_figures", "FIGURE_METRICS"]
+
+FIGURE_METRICS = ("hard_ambiguity_accuracy", "accuracy", "e5_recall")
+OFF_AXIS = 0.2   # methods further below the best than this are drawn at the axis' edge
+FAMILY_COLOURS = {"analytic": "tab:blue", "learned": "tab:orange", "hybrid": "tab:green"}
+
+
+def _forest(ax, stats: dict, kinds: dict, title: str) -> None:
+    order = sorted(stats["methods"], key=lambda n: stats["methods"][n]["value"])
+    y = np.arange(len(order))
+    vals = np.array([stats["methods"][n]["value"] for n in order])
+    lo = np.array([stats["methods"][n]["lo"] for n in order])
+    hi = np.array([stats["methods"][n]["hi"] for n in order])
+    best = stats["methods"][stats["best"]]
+    ax.axvspan(best["lo"], best["hi"], color="0.9", zorder=0)
+    for k, n in enumerate(order):
+        colour = FAMILY_COLOURS.get(kinds.get(n, ""), "0.4")
+        marker = "D" if n == stats["best"] else "o"
+        significant = stats["methods"][n].get("significant", False)
+        ax.errorbar(vals[k], y[k], xerr=[[vals[k] - lo[k]], [hi[k] - vals[k]]], fmt=marker, color=colour,
+                    ms=5, capsize=2, mfc=colour if (significant or n == stats["best"]) else "white")
+    ax.set_yticks(y, order, fontsize=7)
+    # the axis shows the methods within OFF_AXIS of the best; one far below (a uniform
+    # tie-break at 0.3) is drawn at the left edge with its value, so the close ones stay apart
+    near = vals >= best["value"] - OFF_AXIS
+    left = float(np.nanmin(lo[near & np.isfinite(lo)])) if (near & np.isfinite(lo)).any() else 0.0
+    right = float(np.nanmax(hi[np.isfinite(hi)])) if np.isfinite(hi).any() else 1.0
+    margin = 0.06 * max(right - left, 0.01)
+    ax.set_xlim(left - margin, min(1.0, right) + margin / 2)
+    for k in np.flatnonzero(~near):
+        ax.plot(left - margin * 0.6, y[k], marker="<", color=FAMILY_COLOURS.get(kinds.get(order[k], ""), "0.4"), ms=6)
+        ax.annotate(f"{vals[k]:.3f}", (left - margin * 0.6, y[k]), xytext=(6, 0), textcoords="offset points",
+                    va="center", fontsize=6)
+    ax.set_title(title, fontsize=9)
+    ax.grid(axis="x", alpha=0.3)
+    ax.tick_params(axis="x", labelsize=7)
+
+
+def write_figures(results: dict, out: str | Path) -> list[str]:
+    """Draw the figures of the module docstring into ``out``; returns their file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    out = Path(out)
+    names = []
+    for label, t in results.get("tasks", {}).items():
+        if t.get("condition"):
+            continue
+        metrics = [m for m in FIGURE_METRICS if t["metrics"].get(m)]
+        if not metrics:
+            continue
+        fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 0.28 * len(t["methods"]) + 1.8))
+        for ax, metric in zip(np.atleast_1d(axes), metrics):
+            s = t["metrics"][metric]
+            _forest(ax, s, t["methods"], f"{metric} ({s['rows']} rows, {s['seeds']} seeds)")
+        handles = [Line2D([], [], marker="o", ls="", color=c, label=k) for k, c in FAMILY_COLOURS.items()]
+        handles += [Line2D([], [], marker="o", ls="", color="0.3", mfc="white",
+                           label="not significantly below the best (Holm)")]
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
+        fig.suptitle(f"task {label}: value and 95 % paired episode-bootstrap interval (axes do not start at 0; "
+                     f"'<': more than {OFF_AXIS} below the best, its value written); the shade is the best "
+                     "method's interval", fontsize=9)
+        fig.tight_layout(rect=(0, 0.05, 1, 0.95))
+        name = f"study-{label}.png"
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        names.append(name)
+    names += _conditions_figure(results, out, plt)
+    return names
+
+
+def _conditions_figure(results: dict, out: Path, plt) -> list[str]:
+    groups = results.get("tasks", {})
+    names = []
+    for base_label, base in groups.items():
+        if base.get("condition"):
+            continue
+        mine = {label: t for label, t in groups.items() if t.get("condition") and label.split("@", 1)[0] == base_label}
+        if not mine:
+            continue
+        s0 = str(base["dataset_seeds"][0])
+        methods = list(base["methods"])
+        delta = np.full((len(methods), len(mine)), np.nan)
+        for j, t in enumerate(mine.values()):
+            for i, n in enumerate(methods):
+                if n in t["methods"]:
+                    delta[i, j] = t["metrics"]["accuracy"]["methods"][n]["value"] - base["by_seed"][n][s0]["accuracy"]
+        fig, ax = plt.subplots(figsize=(1.1 * len(mine) + 3.5, 0.3 * len(methods) + 1.6))
+        bound = max(0.05, float(np.nanmax(np.abs(delta)))) if np.isfinite(delta).any() else 0.05
+        im = ax.imshow(delta, cmap="RdBu", vmin=-bound, vmax=bound, aspect="auto")
+        for i in range(len(methods)):
+            for j in range(len(mine)):
+                text = "–" if not np.isfinite(delta[i, j]) else f"{delta[i, j]:+.3f}"
+                dark = np.isfinite(delta[i, j]) and abs(delta[i, j]) > 0.6 * bound
+                ax.text(j, i, text, ha="center", va="center", fontsize=6, color="white" if dark else "black")
+        ax.set_xticks(range(len(mine)), [label.split("@", 1)[1] for label in mine], rotation=30, ha="right", fontsize=7)
+        ax.set_yticks(range(len(methods)), methods, fontsize=7)
+        fig.colorbar(im, ax=ax, fraction=0.04, label="accuracy change")
+        ax.set_title(f"task {base_label}, dataset seed {s0}: accuracy under each condition minus under the model's",
+                     fontsize=8)
+        fig.tight_layout()
+        name = f"study-{base_label}-conditions.png"
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        names.append(name)
+    return names

@@ -16,6 +16,14 @@ def _triple(text: str) -> tuple[float, float, float]:
     return dx, dy, math.radians(dphi)
 
 
+def _pair(text: str) -> tuple[float, float]:
+    try:
+        dx, dy = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected DX,DY (metres), got {text!r}") from None
+    return dx, dy
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser("train", help="fit one method on a dataset and write a model folder",
                        description="Fit one method on the train split's trainable rows (early stopping on val) and "
@@ -25,13 +33,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--method", required=True, metavar="NAME", help="a method name (see contactbench compare --help)")
     t.add_argument("--out", default="model", metavar="DIR", help="the model folder (default: ./model)")
     t.add_argument("--settings", default=None, metavar="FILE", help="the learned methods' sizes (TOML)")
+    t.add_argument("--register", default=None, metavar="NAME",
+                   help="also log the model to MLflow as a registered pyfunc model NAME (models:/NAME/VERSION)")
+    t.add_argument("--tracking-uri", default=None, metavar="URI",
+                   help="MLflow store for --register (default: $MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
     t.set_defaults(run=_train)
 
     c = sub.add_parser("classify", help="label a robot log (CSV or Parquet) with a trained model",
                        description="Read a log in the robot-log schema (time, trial, x, y, phi, fx, fy, tau; the "
                                    "wrench in the sensor frame about its origin; see the README) and write it back "
                                    "with state, the top states and probabilities, the analytic candidates.")
-    c.add_argument("--model", required=True, metavar="DIR", help="a folder written by contactbench train")
+    c.add_argument("--model", required=True, metavar="DIR|models:/NAME/V",
+                   help="a folder written by contactbench train, or a registered model")
+    c.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
     c.add_argument("--log", required=True, metavar="FILE")
     c.add_argument("--out", default=None, metavar="FILE", help="default: LOG with .states before its suffix")
     c.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
@@ -40,6 +54,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                                                                     "first K samples (free space)")
     c.add_argument("--angles", choices=("rad", "deg"), default="rad", help="the unit of phi")
     c.add_argument("--skip-bad", action="store_true", help="drop NaN/inf rows (and say how many)")
+    c.add_argument("--peg-mass", type=float, default=0.0, metavar="KG",
+                   help="remove the peg's weight (gravity along the world's -y) from the wrench")
+    c.add_argument("--peg-com", type=_pair, default=(0.0, 0.0), metavar="DX,DY",
+                   help="the peg's centre of mass in the gripper frame [m] (with --peg-mass)")
+    c.add_argument("--task", default=None, metavar="FILE|NAME",
+                   help="the cell's task: refused when the model was trained for another one")
     c.add_argument("--plot", default=None, metavar="FILE.png", help="a timeline of the first trial")
     c.set_defaults(run=_classify)
 
@@ -59,6 +79,11 @@ def _train(args) -> int:
     method(args.method)   # an unknown name fails before any work
     out = train(args.data, args.method, args.out, settings=Settings.from_toml(args.settings) if args.settings else None)
     print(f"model: {out}")
+    if args.register:
+        from contactbench.comparison.pyfunc import register
+
+        uri, version = register(out, args.register, tracking_uri=args.tracking_uri)
+        print(f"registered: models:/{args.register}/{version} ({uri})")
     return 0
 
 
@@ -68,8 +93,11 @@ def _classify(args) -> int:
     from contactbench.comparison.logs import classify_log, plot_trial
     from contactbench.files import atomic_write
 
-    frame, dropped = classify_log(args.model, args.log, sensor_pose=args.sensor_pose, bias=args.bias,
-                                  angles=args.angles, skip_bad=args.skip_bad)
+    from contactbench.comparison.pyfunc import model_folder
+
+    frame, dropped = classify_log(model_folder(args.model, tracking_uri=args.tracking_uri), args.log, sensor_pose=args.sensor_pose, bias=args.bias,
+                                  angles=args.angles, skip_bad=args.skip_bad, peg_mass=args.peg_mass,
+                                  peg_com=args.peg_com, task=args.task)
     log = Path(args.log)
     out = Path(args.out) if args.out else log.with_name(f"{log.stem}.states{log.suffix}")
     if out.suffix.lower() in (".parquet", ".pq"):

@@ -21,7 +21,7 @@ from contactbench import __version__
 from contactbench.analytic import AnalyticClassifier
 from contactbench.comparison.methods import Settings, method
 from contactbench.datasets import load
-from contactbench.datasets.robotlog import read_log
+from contactbench.datasets.robotlog import LogError, read_log
 from contactbench.errors import ContactBenchError
 from contactbench.files import write_text_atomic
 from contactbench.learned.persistence import load_model, save_model
@@ -73,16 +73,27 @@ def load_trained(path: str | Path) -> tuple[object, dict]:
 
 
 def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
-                 skip_bad: bool = False):
+                 skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0), task=None):
     """Answer every row of a robot log with a trained model (see the module docstring).
+
+    ``task`` (a task, file or name), when given, is the cell's: a model trained for another
+    task (another digest) is refused before the log is read. The reading options are
+    :func:`~contactbench.datasets.robotlog.read_log`'s.
 
     Returns the log's frame (its columns kept) with ``state``, ``top1..3``, ``p1..3``,
     ``candidates`` and, for a history method, ``filtered`` (the filter over each trial; then
     ``state`` is the filtered estimate too), plus the number of rows dropped as bad.
     """
     model, manifest = load_trained(model_dir)
+    if task is not None:
+        cell = Task.load(task)
+        if cell.digest != manifest["task_digest"]:
+            raise LogError(f"the model was trained for task {manifest['task']!r} (digest {manifest['task_digest'][:12]}), "
+                           f"not for this cell's task {cell.name!r} (digest {cell.digest[:12]}): train one on a "
+                           "dataset of this task")
     task = Task.from_json(manifest["task_json"])
-    read = read_log(log, sensor_pose=sensor_pose, bias=bias, angles=angles, skip_bad=skip_bad)
+    read = read_log(log, sensor_pose=sensor_pose, bias=bias, angles=angles, skip_bad=skip_bad, peg_mass=peg_mass,
+                    peg_com=peg_com)
     X = read.sensed
     frame = read.frame.copy()
     kw = {"episode": read.trial} if manifest["history"] else {}

@@ -15,8 +15,13 @@ frame about P_r (DESIGN.md §2), so with ``p = (dx, dy)``::
     f_gripper = R(dphi) f_sensor,      tau_P_r = tau_sensor + p × f_gripper
 
 (the moment of a force about P_r is its moment about the sensor's origin plus ``p × f``).
-``bias=K`` subtracts each trial's mean wrench over its first ``K`` samples (in the sensor
-frame, before the conversion), taken as free space — a sensor that was not zeroed.
+``peg_mass=m`` with ``peg_com=(cx, cy)`` (the peg's centre of mass in the gripper frame [m])
+removes the peg's weight, which the sensor reports with the contact wrench: gravity
+``g = (0, -m G)`` along the world's -y is ``R(-phi) g`` in the gripper frame, with the moment
+``c × R(-phi) g`` about P_r, and it changes with the gripper's angle. ``bias=K`` then
+subtracts each trial's mean remaining wrench over its first ``K`` samples, taken as free
+space — a sensor that was not zeroed (a constant offset in the sensor frame is a constant in
+the gripper frame too, the sensor being fixed to the gripper).
 
 Examples
 --------
@@ -42,9 +47,10 @@ from contactbench.geometry import rotate
 from contactbench.params import OneOf, check_arguments
 from contactbench.schema import SENSED
 
-__all__ = ["LOG_COLUMNS", "RobotLog", "read_log", "to_sensor_frame", "from_sensor_frame", "export_log", "LogError"]
+__all__ = ["LOG_COLUMNS", "RobotLog", "read_log", "weight_wrench", "to_sensor_frame", "from_sensor_frame", "export_log", "LogError"]
 
 LOG_COLUMNS = ("time", "x", "y", "phi", "fx", "fy", "tau")   # and "trial", optional
+GRAVITY = 9.81   # m/s², along the world's -y
 
 
 class LogError(ContactBenchError):
@@ -93,8 +99,18 @@ def _frame_of(log):
     raise LogError(f"{path}: a log is a .csv or .parquet file, got {path.suffix!r}")
 
 
+def weight_wrench(phi: NDArray, peg_mass: float, peg_com=(0.0, 0.0)) -> NDArray[np.float64]:
+    """``(N, 3)`` the peg's weight as a wrench on the peg, in the gripper frame about P_r, at
+    gripper angles ``phi (N,)`` [rad]: ``peg_mass`` [kg] at ``peg_com`` [m, gripper frame]."""
+    phi = np.asarray(phi, dtype=float)
+    g = np.tile([0.0, -float(peg_mass) * GRAVITY], (len(phi), 1))
+    f = rotate(-phi, g)
+    cx, cy = (float(v) for v in peg_com)
+    return np.c_[f, cx * f[:, 1] - cy * f[:, 0]]
+
+
 def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
-             skip_bad: bool = False) -> RobotLog:
+             skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0)) -> RobotLog:
     """Read a robot log (a path or a pandas DataFrame) into the sensed columns.
 
     Parameters
@@ -109,6 +125,10 @@ def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "
         The unit of ``phi``.
     skip_bad : bool
         Drop rows with NaN or inf (and say how many) instead of refusing the log.
+    peg_mass : float, [kg]
+        The peg's mass, whose weight is removed from the wrench (0: none).
+    peg_com : (float, float), [m]
+        The peg's centre of mass in the gripper frame.
 
     Returns
     -------
@@ -147,12 +167,16 @@ def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "
                        "(angles='deg' / --angles deg)")
     if angles == "deg":
         phi = np.radians(phi)
-    wrench = values[:, 4:7].copy()
+    if peg_mass < 0:
+        raise LogError(f"peg_mass must be >= 0 kg, got {peg_mass}")
+    wrench = from_sensor_frame(values[:, 4:7], sensor_pose)
+    if peg_mass:
+        wrench = wrench - weight_wrench(phi, peg_mass, peg_com)
     if bias:
         for t in np.unique(trial):
             rows = np.flatnonzero(trial == t)
             wrench[rows] -= wrench[rows[:int(bias)]].mean(axis=0)
-    sensed = np.c_[values[:, 1:3], phi, from_sensor_frame(wrench, sensor_pose)]
+    sensed = np.c_[values[:, 1:3], phi, wrench]
     return RobotLog(f, sensed, trial, dropped)
 
 

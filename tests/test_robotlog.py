@@ -77,6 +77,31 @@ def test_bad_logs_are_named_and_nothing_is_written(tmp_path, trained):
     good.assign(fx=[0.0, np.nan, 0.0]).to_csv(path, index=False)
     assert main(["classify", "--model", str(trained), "--log", str(path)]) == 2
     assert not (tmp_path / "bad.states.csv").exists()
+    # a model trained for another task than the cell's
+    good.to_csv(path, index=False)
+    assert main(["classify", "--model", str(trained), "--log", str(path), "--task", "chamfered"]) == 2
+    assert not (tmp_path / "bad.states.csv").exists()
+    assert main(["classify", "--model", str(trained), "--log", str(path), "--task", "paper"]) == 0
+
+
+def test_the_peg_s_weight_is_removed_at_every_gripper_angle():
+    """A 0.5 kg peg whose centre of mass is 6 cm out along the gripper's x axis: the logged
+    wrench is the contact wrench plus its weight, which turns with phi; --peg-mass removes it."""
+    from contactbench.datasets.robotlog import weight_wrench
+
+    phi = np.radians([-90.0, -60.0, -120.0, -45.0])
+    contact = np.array([[0.0, 0.0, 0.0], [1.0, -0.5, 0.01], [0.3, 0.2, -0.02], [0.0, 0.0, 0.0]])
+    w = weight_wrench(phi, 0.5, (0.06, 0.0))
+    # at phi = -90° the gripper's x axis points down: the weight pulls along +x, no moment
+    assert w[0] == pytest.approx([0.5 * 9.81, 0.0, 0.0], abs=1e-12)
+    assert np.linalg.norm(w[:, :2], axis=1) == pytest.approx([0.5 * 9.81] * 4)
+    log = pd.DataFrame({"time": np.arange(4) * 0.02, "x": 0.0, "y": 0.1, "phi": phi,
+                        "fx": (contact + w)[:, 0], "fy": (contact + w)[:, 1], "tau": (contact + w)[:, 2]})
+    read = read_log(log, peg_mass=0.5, peg_com=(0.06, 0.0))
+    assert read.sensed[:, 3:] == pytest.approx(contact, abs=1e-12)
+    assert not np.allclose(read_log(log).sensed[:, 3:], contact)
+    with pytest.raises(LogError, match="peg_mass"):
+        read_log(log, peg_mass=-1.0)
 
 
 def test_the_reference_log_converts_back_to_the_simulator_s_wrench():

@@ -63,6 +63,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--plot", default=None, metavar="FILE.png", help="a timeline of the first trial")
     c.set_defaults(run=_classify)
 
+    st = sub.add_parser("stream", help="classify a live stream of log rows (stdin, or UDP) with a trained model",
+                        description="Read rows of the robot-log schema from standard input (CSV with a header) or "
+                                    "from UDP datagrams (one CSV row each, --columns order; END stops) and write one "
+                                    "line per row: time, trial, state, its probability, the latency [µs]. A summary "
+                                    "(rows, rate, latency percentiles) goes to standard error.")
+    st.add_argument("--model", required=True, metavar="DIR|models:/NAME/V")
+    st.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
+    st.add_argument("--udp", default=None, metavar="HOST:PORT", help="listen for datagrams instead of reading stdin")
+    st.add_argument("--columns", default=",".join(("time", "trial", "x", "y", "phi", "fx", "fy", "tau")),
+                    metavar="A,B,...", help="the order of a datagram's values")
+    st.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG")
+    st.add_argument("--bias", type=int, default=0, metavar="K",
+                    help="subtract each trial's mean wrench over its first K samples (the mean so far until K)")
+    st.add_argument("--angles", choices=("rad", "deg"), default="rad")
+    st.add_argument("--peg-mass", type=float, default=0.0, metavar="KG")
+    st.add_argument("--peg-com", type=_pair, default=(0.0, 0.0), metavar="DX,DY")
+    st.add_argument("--task", default=None, metavar="FILE|NAME")
+    st.set_defaults(run=_stream)
+
     e = sub.add_parser("export", help="write a dataset in the robot-log schema",
                        description="The inverse of classify's reader: a dataset as a robot log (CSV or Parquet).")
     e.add_argument("--data", required=True, metavar="DIR")
@@ -109,6 +128,41 @@ def _classify(args) -> int:
     print(f"classified {len(frame)} rows: {out}")
     if args.plot:
         print(f"wrote {plot_trial(frame, args.plot)}")
+    return 0
+
+
+def _stream(args) -> int:
+    import sys
+
+    import numpy as np
+
+    from contactbench.comparison.pyfunc import model_folder
+    from contactbench.comparison.stream import OUTPUT_COLUMNS, classify_stream, stdin_rows, udp_rows
+    from contactbench.datasets.robotlog import LiveConverter
+
+    converter = LiveConverter(sensor_pose=args.sensor_pose, bias=args.bias, angles=args.angles,
+                              peg_mass=args.peg_mass, peg_com=args.peg_com)
+    if args.udp:
+        host, _, port = args.udp.rpartition(":")
+        rows = udp_rows(host or "127.0.0.1", int(port), tuple(c.strip() for c in args.columns.split(",")),
+                        ready=lambda p: print(f"stream: listening on udp {host or '127.0.0.1'}:{p}", file=sys.stderr,
+                                              flush=True))
+    else:
+        rows = stdin_rows(sys.stdin)
+    latencies, bad = [], 0
+    print(",".join(OUTPUT_COLUMNS), flush=True)
+    for answer in classify_stream(model_folder(args.model, tracking_uri=args.tracking_uri), rows, converter,
+                                  task=args.task):
+        latencies.append(answer["latency_us"])
+        bad += answer["state"] == "bad"
+        print(",".join(str(answer[c]) for c in OUTPUT_COLUMNS), flush=True)
+        if answer["state"] == "bad":
+            print(f"stream: row {len(latencies)}: {answer['error']}", file=sys.stderr, flush=True)
+    if latencies:
+        lat = np.asarray(latencies)
+        print(f"stream: {len(lat)} rows ({bad} bad); latency median {np.median(lat):.0f} µs, 99th percentile "
+              f"{np.percentile(lat, 99):.0f} µs, max {lat.max():.0f} µs: at most {1e6 / np.percentile(lat, 99):.0f} "
+              "rows/s at the 99th percentile", file=sys.stderr)
     return 0
 
 

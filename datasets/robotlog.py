@@ -47,7 +47,7 @@ from contactbench.geometry import rotate
 from contactbench.params import OneOf, check_arguments
 from contactbench.schema import SENSED
 
-__all__ = ["LOG_COLUMNS", "RobotLog", "read_log", "weight_wrench", "to_sensor_frame", "from_sensor_frame", "export_log", "LogError"]
+__all__ = ["LOG_COLUMNS", "RobotLog", "read_log", "weight_wrench", "LiveConverter", "to_sensor_frame", "from_sensor_frame", "export_log", "LogError"]
 
 LOG_COLUMNS = ("time", "x", "y", "phi", "fx", "fy", "tau")   # and "trial", optional
 GRAVITY = 9.81   # m/s², along the world's -y
@@ -178,6 +178,55 @@ def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "
             wrench[rows] -= wrench[rows[:int(bias)]].mean(axis=0)
     sensed = np.c_[values[:, 1:3], phi, wrench]
     return RobotLog(f, sensed, trial, dropped)
+
+
+class LiveConverter:
+    """One log row at a time into the sensed columns, as :func:`read_log` converts a whole log:
+    the same frames, units, weight and per-trial bias (over a trial's first ``bias`` samples;
+    until it has them, the mean of those it has). For streams (``contactbench stream``).
+
+    ``convert(row)`` takes a mapping with the schema's columns (``trial`` optional) and returns
+    ``(trial, sensed (6,))``; a row that :func:`read_log` would refuse raises :class:`LogError`
+    naming the value.
+    """
+
+    def __init__(self, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad", peg_mass: float = 0.0,
+                 peg_com=(0.0, 0.0)):
+        check_arguments("LiveConverter", {"angles": OneOf(("rad", "deg"))}, angles=angles)
+        if peg_mass < 0:
+            raise LogError(f"peg_mass must be >= 0 kg, got {peg_mass}")
+        self.sensor_pose, self.bias, self.angles = sensor_pose, int(bias), angles
+        self.peg_mass, self.peg_com = float(peg_mass), peg_com
+        self._trial, self._time, self._first = None, None, []
+
+    def convert(self, row) -> tuple[object, NDArray[np.float64]]:
+        missing = [c for c in LOG_COLUMNS if c not in row]
+        if missing:
+            raise LogError(f"the row has no {', '.join(repr(c) for c in missing)}")
+        try:
+            t, x, y, phi, fx, fy, tau = (float(row[c]) for c in LOG_COLUMNS)
+        except (TypeError, ValueError):
+            raise LogError(f"a value of the row is not a number: {dict(row)}") from None
+        if not np.isfinite([t, x, y, phi, fx, fy, tau]).all():
+            raise LogError(f"the row has NaN or inf values: {dict(row)}")
+        trial = row.get("trial", 0)
+        if trial != self._trial:
+            self._trial, self._time, self._first = trial, None, []
+        if self._time is not None and t <= self._time:
+            raise LogError(f"time {t} does not increase within trial {trial} (the previous row's was {self._time})")
+        self._time = t
+        if self.angles == "rad" and abs(phi) > 2 * np.pi:
+            raise LogError(f"phi = {phi} is more than 2π: it looks like degrees (--angles deg)")
+        if self.angles == "deg":
+            phi = float(np.radians(phi))
+        w = from_sensor_frame(np.array([[fx, fy, tau]]), self.sensor_pose)[0]
+        if self.peg_mass:
+            w = w - weight_wrench(np.array([phi]), self.peg_mass, self.peg_com)[0]
+        if self.bias:
+            if len(self._first) < self.bias:
+                self._first.append(w)
+            w = w - np.mean(self._first, axis=0)
+        return trial, np.array([x, y, phi, *w])
 
 
 def export_log(ds, out: str | Path, *, sensor_pose=(0.0, 0.0, 0.0), bias=(0.0, 0.0, 0.0), split: str | None = None,

@@ -122,3 +122,63 @@ def test_the_reference_log_converts_back_to_the_simulator_s_wrench():
     assert np.abs(read.sensed[:, 3:5] - truth[:, :2]).max() < 0.1
     assert np.abs(read_log(path, sensor_pose=POSE).sensed[:, 3:5] - truth[:, :2]).max() > 0.3   # the bias is real
     assert {"state", "gripper_fx"} <= set(read.frame.columns)                                 # extra columns pass
+
+
+def test_a_stream_gives_classify_s_states_row_by_row(tiny_dataset, tmp_path):
+    """stdin: the exported log's rows through the model's online form give the batch states
+    (a history method: the filter restarts at each trial); UDP on 127.0.0.1 gives the same."""
+    import io
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    from contactbench.comparison.stream import classify_stream, stdin_rows
+    from contactbench.datasets.robotlog import LiveConverter
+
+    model = tmp_path / "hmm"
+    assert main(["train", "--data", str(tiny_dataset.path), "--method", "analytic+hmm", "--out", str(model)]) == 0
+    log = tmp_path / "log.csv"
+    assert main(["export", "--data", str(tiny_dataset.path), "--out", str(log), "--split", "test",
+                 "--sensor-pose", "0.01,0.12,20"]) == 0
+    batch = tmp_path / "batch.csv"
+    assert main(["classify", "--model", str(model), "--log", str(log), "--out", str(batch),
+                 "--sensor-pose", "0.01,0.12,20"]) == 0
+    expected = pd.read_csv(batch)["state"].tolist()
+    answers = list(classify_stream(model, stdin_rows(io.StringIO(log.read_text())),
+                                   LiveConverter(sensor_pose=POSE)))
+    assert [a["state"] for a in answers] == expected
+    assert all(a["latency_us"] > 0 for a in answers)
+    # a bad row is answered 'bad' and the stream goes on
+    rows = list(stdin_rows(io.StringIO(log.read_text())))[:3]
+    rows[1] = {**rows[1], "fx": "nan"}
+    out = list(classify_stream(model, rows, LiveConverter(sensor_pose=POSE)))
+    assert [a["state"] == "bad" for a in out] == [False, True, False] and "NaN" in out[1]["error"]
+
+    # UDP: the command in a subprocess, datagrams from here
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "contactbench.cli.main", "stream", "--model", str(model),
+                             "--udp", f"127.0.0.1:{port}", "--sensor-pose", "0.01,0.12,20"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        listening = ""
+        while "listening" not in listening and time.monotonic() < deadline:
+            listening = proc.stderr.readline()
+        assert "listening" in listening
+        frame = pd.read_csv(log).head(60)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as udp:
+            for row in frame[["time", "trial", "x", "y", "phi", "fx", "fy", "tau"]].itertuples(index=False):
+                udp.sendto(",".join(repr(float(v)) if not isinstance(v, (int, np.integer)) else str(v)
+                                    for v in row).encode(), ("127.0.0.1", port))
+                time.sleep(0.002)
+            udp.sendto(b"END", ("127.0.0.1", port))
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    lines = stdout.strip().splitlines()
+    assert lines[0] == "time,trial,state,p,latency_us" and len(lines) == 61
+    assert [line.split(",")[2] for line in lines[1:]] == expected[:60]
+    assert "rows/s at the 99th percentile" in stderr

@@ -1,0 +1,92 @@
+"""The sustained rate of ``contactbench stream`` per method, against a 1 kHz force sensor.
+
+    python benchmarks/stream_rate.py [--episodes 40] [--seed 0] [--rows 2000]
+
+Trains each method (``contactbench train``, the demo's sizes) on a generated dataset, exports
+its test split as a robot log with the sensor at an offset (``contactbench export``), and feeds
+the log's rows one at a time to the stream (:func:`contactbench.comparison.stream.classify_stream`:
+the row's conversion from the sensor frame and the model's online update, as the command runs
+them): rows per second sustained, and the median, 99th percentile and maximum latency per row
+[µs]. A method keeps up with a 1 kHz sensor when its 99th percentile is under 1,000 µs. The
+whole command through a pipe (CSV parsing and printing included) is timed for one method.
+On this machine (2 cores, shared: the numbers are upper bounds on the cost); peak resident
+memory of the process. Writes ``benchmarks/results/stream_rate.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.comparison.demo import SETTINGS
+from contactbench.comparison.logs import train
+from contactbench.comparison.stream import classify_stream, stdin_rows
+from contactbench.datasets import generate
+from contactbench.datasets.robotlog import LiveConverter, export_log
+
+RESULTS = Path(__file__).resolve().parent / "results" / "stream_rate.json"
+NAMES = ("analytic", "analytic+hmm", "analytic+bayes", "analytic+particles", "svm", "hgb", "mlp", "gru",
+         "hybrid-mlp", "hybrid-gru+hmm", "hybrid-mlp+hmm")
+SENSOR = (0.01, 0.12, np.radians(20.0))
+RATE_HZ = 1000.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=40)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rows", type=int, default=2000, help="streamed rows per method")
+    args = ap.parse_args()
+    out = {"command": f"python benchmarks/stream_rate.py --episodes {args.episodes} --seed {args.seed} "
+                      f"--rows {args.rows}", "sensor_hz": RATE_HZ, "methods": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        ds = generate(tmp / "ds", args.episodes, args.seed, workers=2, progress=False)
+        log = export_log(ds, tmp / "log.csv", sensor_pose=SENSOR, split="test")
+        text = log.read_text()
+        rows = list(stdin_rows(io.StringIO(text)))
+        rows = (rows * (args.rows // max(len(rows), 1) + 1))[:args.rows]
+        # repeated trials must keep time increasing: give each repetition its own trial
+        n_log = len(list(stdin_rows(io.StringIO(text))))
+        rows = [{**r, "trial": f"{k // n_log}-{r.get('trial', 0)}"} for k, r in enumerate(rows)]
+        out["rows"] = len(rows)
+        for name in NAMES:
+            model = train(ds.path, name, tmp / name, settings=SETTINGS)
+            t0 = time.perf_counter()
+            lat = np.array([a["latency_us"] for a in classify_stream(model, rows, LiveConverter(sensor_pose=SENSOR))])
+            wall = time.perf_counter() - t0
+            p99 = float(np.percentile(lat, 99))
+            out["methods"][name] = {"rows_per_s": len(lat) / wall, "latency_median_us": float(np.median(lat)),
+                                    "latency_p99_us": p99, "latency_max_us": float(lat.max()),
+                                    "keeps_up_with_1khz": bool(p99 < 1e6 / RATE_HZ)}
+            m = out["methods"][name]
+            print(f"{name:<20} {m['rows_per_s']:8.0f} rows/s  median {m['latency_median_us']:7.0f} µs  "
+                  f"p99 {p99:7.0f} µs  {'keeps up' if m['keeps_up_with_1khz'] else 'too slow'} at 1 kHz", flush=True)
+        # the command end to end, through a pipe, for the cheapest history method
+        t0 = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "contactbench.cli.main", "stream", "--model",
+                               str(tmp / "analytic+hmm"), "--sensor-pose", "0.01,0.12,20"],
+                              input=text, capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t0
+        lines = len(done.stdout.strip().splitlines()) - 1
+        out["command_pipe"] = {"method": "analytic+hmm", "rows": lines, "seconds": wall,
+                               "rows_per_s_with_startup": lines / wall, "summary": done.stderr.strip().splitlines()[-1]}
+    out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    # the machine's load while measuring: the rates are this process's share of 2 cores
+    out["load_average_1min_at_end"] = os.getloadavg()[0]
+    RESULTS.write_text(json.dumps(out, indent=1))
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()

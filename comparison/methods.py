@@ -155,9 +155,12 @@ def _gru(task, s, learner=None):
 
 
 def _gru_episode(task, s, learner=None):
-    """The GRU over the whole causal history of the episode (no window)."""
+    """The GRU over the whole causal history of the episode (no window). Its learning rate is
+    5e-3: trained in chunks of whole episodes it makes fewer updates per epoch than the windowed
+    GRU, and at 2e-3 it needed more epochs to the same validation loss (measured on paper-s1:
+    33 epochs to a validation loss of 0.074 at 5e-3)."""
     return SequenceClassifier(task, **s.of("gru-episode", window=None, hidden=s.gru_hidden, epochs=s.gru_epochs,
-                                           random_state=s.seed))
+                                           lr=5e-3, random_state=s.seed))
 
 
 def _hybrid(inner, mode="mask"):

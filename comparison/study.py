@@ -87,6 +87,9 @@ class StudyConfig:
         Generation processes; above 1, also the processes the cells run in (each takes one
         group's dataset seed at a time, with one torch thread; the MLflow runs are logged by
         the study's process as they finish).
+    base_only : tuple of str
+        Methods run under the model's conditions only, not under ``conditions`` (an expensive
+        method the study's time cannot afford on every condition; the report shows "–").
     tuning : dict
         The validation search (a ``[tuning]`` table, :class:`~contactbench.comparison.tuning.TuningConfig`):
         run first, on the first task's first dataset seed; its choices hold for every cell of
@@ -119,6 +122,7 @@ class StudyConfig:
     n_boot: int = 1000
     workers: int = 2
     conditions: tuple = ()
+    base_only: tuple = ()
     tuning: dict = field(default_factory=dict)
 
     @classmethod
@@ -155,6 +159,9 @@ class StudyConfig:
                         n_boot=config.n_boot, workers=config.workers)
         for name in config.methods:
             method(name)             # an unknown name fails here, with the close match
+        if set(config.base_only) - set(config.methods):
+            raise ContactBenchError(f"study configuration: base_only names methods the study does not run: "
+                                    f"{sorted(set(config.base_only) - set(config.methods))}")
         for t in config.tasks:
             Task.load(t)
         if not config.dataset_seeds or not config.training_seeds:
@@ -196,10 +203,14 @@ class StudyConfig:
         return out
 
     def methods_for(self, condition: str | None) -> list[str]:
-        """The methods of a group: all, but under a transfer condition those that can move."""
-        if self.transfer(condition) is None:
+        """The methods of a group: all under the model's conditions; under a condition, all but
+        ``base_only``, and under a transfer condition only those that can move."""
+        if condition is None:
             return list(self.methods)
-        return [m for m in self.methods if transferable(method(m))]
+        names = [m for m in self.methods if m not in self.base_only]
+        if self.transfer(condition) is None:
+            return names
+        return [m for m in names if transferable(method(m))]
 
     def cells(self) -> list[tuple[str, int, str, int]]:
         """Every cell ``(group label, dataset seed, method, training seed)``, in run order."""
@@ -227,9 +238,11 @@ class StudyConfig:
         old = {**{k: v for k, v in default.items() if k not in old}, **old}
         # settings added since: their defaults (the training seed is the cell's, not a setting)
         old["settings"] = {**default["settings"], **old["settings"]}
-        same = all(old[k] == new[k] for k in new if k not in ("conditions", "methods"))
-        grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods"))
-        return same and grown
+        same = all(old[k] == new[k] for k in new if k not in ("conditions", "methods", "base_only"))
+        grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods", "base_only"))
+        # a method may join base_only only as it joins the study (no cell of it under a condition)
+        added = set(new["base_only"][len(old["base_only"]):])
+        return same and grown and not (added & set(old["methods"]))
 
 
 def _read_config(path: Path, seen: tuple = ()) -> dict:
@@ -828,6 +841,9 @@ def _conditions_section(results: dict) -> list[str]:
              "over its catalogue by state name (the candidate-bit hybrids cannot move and are left out). "
              "Cells: accuracy / "
              "hard-ambiguity accuracy, with the accuracy's 95 % paired bootstrap interval.", ""]
+    if results.get("config", {}).get("base_only"):
+        lines[-1:] = [f"Run under the model's conditions only (the study's `base_only`, for its cost; \"–\" below): "
+                      + ", ".join(f"`{n}`" for n in results["config"]["base_only"]) + ".", ""]
     for base_label, base in groups.items():
         if base.get("condition"):
             continue
@@ -879,6 +895,12 @@ README_END = "<!-- study results: end -->"
 README_METRICS = ("accuracy", "hard_ambiguity_accuracy", "hard_ambiguity_balanced", "e5_recall")
 
 
+def _committed_config(c: dict) -> str:
+    """The committed configuration file a study's configuration comes from: the one with the
+    validation search (``benchmarks/study-tuned.toml``) or the one without (``study.toml``)."""
+    return "benchmarks/study-tuned.toml" if c.get("tuning") else "benchmarks/study.toml"
+
+
 def readme_section(results: dict | None) -> str:
     """The README's results section (between :data:`README_BEGIN` and :data:`README_END`),
     made from a committed ``study.json``; without one it says that the study has not run."""
@@ -889,8 +911,8 @@ def readme_section(results: dict | None) -> str:
     lines = [f"From `benchmarks/results/study.json` ({len(c['dataset_seeds'])} dataset seeds × {c['episodes']} "
              "episodes per task, 15 % test; 95 % paired episode-bootstrap intervals; `*`: significantly below the "
              "best after Holm's correction; the full tables, the delays and the training-seed spread are in "
-             "`benchmarks/results/study.md`). Made by "
-             "`contactbench study --config benchmarks/study.toml --out study --results benchmarks/results`.", ""]
+             f"`benchmarks/results/study.md`). Made by `contactbench study --config {_committed_config(c)} --out study "
+             "--results benchmarks/results`.", ""]
     cells = results.get("cells", {})
     if cells and cells["finished"] < cells["total"]:
         lines += [f"**Incomplete**: {cells['finished']} of {cells['total']} cells finished; a task or method missing "

@@ -361,3 +361,20 @@ def test_the_report_draws_its_figures_and_shows_them(study):
     for name in results["figures"]:
         assert (out / name).stat().st_size > 5000 and f"({name})" in report
         assert (base / "results" / name).exists()          # copied with --results
+
+
+def test_a_base_only_method_runs_under_the_model_s_conditions_only(study):
+    from contactbench.comparison.study import run_study
+
+    base, out = study
+    before = {p: p.stat().st_mtime_ns for p in out.glob("cells/*/s*/*.json")}
+    current = json.loads((out / "config.json").read_text())           # as the earlier tests left it
+    grown = {**current, "methods": current["methods"] + ["analytic+graph"], "base_only": ["analytic+graph"]}
+    run_study(StudyConfig.from_dict(grown), out, progress=False, log=lambda *_: None)
+    assert {p: p.stat().st_mtime_ns for p in before} == before                 # nothing reran
+    assert (out / "cells" / "paper" / "s3" / "analytic+graph-t0.json").exists()
+    assert not list(out.glob("cells/paper@*/s3/analytic+graph-t0.json"))
+    # a method already run under conditions cannot be made base-only afterwards
+    refused = {**grown, "base_only": ["analytic+graph", "mlp"]}
+    with pytest.raises(ContactBenchError, match="another configuration"):
+        run_study(StudyConfig.from_dict(refused), out, progress=False, log=lambda *_: None)

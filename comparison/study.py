@@ -39,7 +39,7 @@ from contactbench.comparison.methods import DEFAULT_METHODS, Settings, method
 from contactbench.comparison.metrics import separating_metrics
 from contactbench.comparison.statistics import paired_bootstrap
 from contactbench.comparison.study_figures import write_figures
-from contactbench.comparison.tracking import open_store, point_mlflow
+from contactbench.comparison.tracking import environ, open_store, point_mlflow
 from contactbench.comparison.transfer import fit_transfer, transferable
 from contactbench.comparison.tuning import TuningConfig, tune
 from contactbench.datasets import generate
@@ -402,9 +402,7 @@ def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Pat
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")}
-    os.environ.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")   # inherited by the workers only
-    try:
+    with environ(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1"):   # inherited by the workers only
         with ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"), initializer=_one_thread) as pool:
             pending, queue = set(), list(units)
             while queue or pending:
@@ -418,12 +416,6 @@ def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Pat
                     for record_file in f.result():
                         _log_cell(out, Path(record_file))
                         bar.update()
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def _logged_file(out: Path) -> Path:
@@ -842,7 +834,7 @@ def _conditions_section(results: dict) -> list[str]:
              "Cells: accuracy / "
              "hard-ambiguity accuracy, with the accuracy's 95 % paired bootstrap interval.", ""]
     if results.get("config", {}).get("base_only"):
-        lines[-1:] = [f"Run under the model's conditions only (the study's `base_only`, for its cost; \"–\" below): "
+        lines[-1:] = ["Run under the model's conditions only (the study's `base_only`, for its cost; \"–\" below): "
                       + ", ".join(f"`{n}`" for n in results["config"]["base_only"]) + ".", ""]
     for base_label, base in groups.items():
         if base.get("condition"):

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from contactbench.plotting import save_figure
+
 __all__ = ["write_figures", "FIGURE_METRICS"]
 
 FIGURE_METRICS = ("hard_ambiguity_accuracy", "accuracy", "e5_recall")
@@ -81,8 +83,7 @@ def write_figures(results: dict, out: str | Path) -> list[str]:
                      "method's interval", fontsize=9)
         fig.tight_layout(rect=(0, 0.05, 1, 0.95))
         name = f"study-{label}.png"
-        fig.savefig(out / name, dpi=110)
-        plt.close(fig)
+        save_figure(fig, out / name)
         names.append(name)
     names += _conditions_figure(results, out, plt)
     return names
@@ -117,9 +118,7 @@ def _conditions_figure(results: dict, out: Path, plt) -> list[str]:
         fig.colorbar(im, ax=ax, fraction=0.04, label="accuracy change")
         ax.set_title(f"task {base_label}, dataset seed {s0}: accuracy under each condition minus under the model's",
                      fontsize=8)
-        fig.tight_layout()
         name = f"study-{base_label}-conditions.png"
-        fig.savefig(out / name, dpi=110)
-        plt.close(fig)
+        save_figure(fig, out / name, tight=True)
         names.append(name)
     return names

@@ -13,6 +13,7 @@ telemetry is switched off (``MLFLOW_DISABLE_TELEMETRY``) unless the caller set i
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 import time
 import warnings
 from dataclasses import dataclass
@@ -70,15 +71,37 @@ def open_store(experiment: str, tracking_uri: str | None = None, folder: str | P
     # a research run should not phone home: MLflow's usage telemetry is off unless asked for
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     import mlflow
-    from mlflow.tracking import MlflowClient
 
     uri, default_artifacts = resolve_tracking_uri(tracking_uri, folder)
     point_mlflow(uri)
     # probe without MLflow's long retry loop: an unreachable server should fail in seconds
     probe = {"MLFLOW_HTTP_REQUEST_MAX_RETRIES": "0", "MLFLOW_HTTP_REQUEST_TIMEOUT": "10"}
-    saved = {k: os.environ.get(k) for k in probe}
-    for k, v in probe.items():
-        os.environ.setdefault(k, v)
+    with environ(**{k: os.environ.get(k, v) for k, v in probe.items()}):
+        found = _experiment(uri, experiment, default_artifacts)
+    mlflow.set_experiment(experiment_id=found.experiment_id)
+    return Store(uri, experiment, found.experiment_id, found.artifact_location)
+
+
+@contextmanager
+def environ(**values: str):
+    """Set environment variables for the duration of a block, then put back what was there."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _experiment(uri: str, experiment: str, default_artifacts):
+    """The experiment of that name in the store, created when missing (its artifacts beside a
+    sqlite file unless given)."""
+    from mlflow.tracking import MlflowClient
+
     try:
         client = MlflowClient(tracking_uri=uri)
         found = client.get_experiment_by_name(experiment)
@@ -91,14 +114,7 @@ def open_store(experiment: str, tracking_uri: str | None = None, folder: str | P
     except Exception as exc:  # mlflow raises many kinds (connection, REST, SQL)
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ContactBenchError(f"the MLflow tracking store {uri!r} cannot be used: {first}") from None
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    mlflow.set_experiment(experiment_id=found.experiment_id)
-    return Store(uri, experiment, found.experiment_id, found.artifact_location)
+    return found
 
 
 def log_comparison(comparison, ds, store: Store, log=print) -> bool:

@@ -188,7 +188,8 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
     from contactbench.learned.streaming import stream as stream_of
 
     for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep", "hybrid-gru", "hybrid-mlp",
-                 "hybrid-mlp-bits", "svm", "analytic+bayes", "hybrid-mlp+hmm", "hybrid-gru+hmm"):
+                 "hybrid-mlp-bits", "svm", "analytic+bayes", "hybrid-mlp+hmm", "hybrid-gru+hmm", "gru-episode",
+                 "hybrid-gru-bits"):
         model = fitted[name]
         batch = model.predict_proba(X[first], **_kw(name, e[first]))
         stream = stream_of(model)

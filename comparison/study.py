@@ -231,18 +231,19 @@ class StudyConfig:
 
     def extends(self, old: dict) -> bool:
         """Whether this configuration is ``old`` (a recorded ``to_dict``) or ``old`` with more
-        conditions or more methods appended (fields added to the configuration since count as
-        their defaults)."""
+        conditions or more methods appended, or fewer ``base_only`` methods: every cell of
+        ``old`` is a cell of this one (fields added to the configuration since count as their
+        defaults)."""
         new = self.to_dict()
         default = StudyConfig().to_dict()
         old = {**{k: v for k, v in default.items() if k not in old}, **old}
         # settings added since: their defaults (the training seed is the cell's, not a setting)
         old["settings"] = {**default["settings"], **old["settings"]}
         same = all(old[k] == new[k] for k in new if k not in ("conditions", "methods", "base_only"))
-        grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods", "base_only"))
-        # a method may join base_only only as it joins the study (no cell of it under a condition)
-        added = set(new["base_only"][len(old["base_only"]):])
-        return same and grown and not (added & set(old["methods"]))
+        grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods"))
+        # and every cell of the old study is one of the new (a method may leave base_only, and
+        # join it only as it joins the study)
+        return same and grown and set(StudyConfig.from_dict(old).cells()) <= set(self.cells())
 
 
 def _read_config(path: Path, seen: tuple = ()) -> dict:
@@ -711,6 +712,11 @@ def render_markdown(results: dict) -> str:
              "Intervals are 95 % percentile intervals; \"Δ best\" is the method's value minus the best method's, with "
              "its interval and its Holm-adjusted p-value over the comparisons with the best; P(best) is the share of "
              "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*.", ""]
+    tuned = results.get("tuning") or {}
+    if tuned:
+        lines += [f"Every learned method and every filter ran with the parameters its validation search chose first "
+                  f"({', '.join(f'`{n}`' for n in tuned['names'])}; on `{tuned['task']}`, scored by `{tuned['select']}`; "
+                  "section \"The validation search\" at the end): the baselines are tuned with one budget.", ""]
     cells = results.get("cells", {})
     if cells and cells["finished"] < cells["total"]:
         lines += [f"**Incomplete**: {cells['finished']} of {cells['total']} cells are finished; a method appears in a "
@@ -802,11 +808,14 @@ def _tuning_section(t: dict) -> list[str]:
              f"the validation split, and scored there by `{t['select']}` ({rows.get('val_hard', '?')} hard-ambiguity "
              f"rows of {rows.get('val', '?')}). The best candidate holds for every cell, on every task and condition "
              f"(a learner's choice in the hybrids built on it). {t['seconds']:.0f} s of fits in all.", "",
-             "| method | first candidate | its score | chosen | score | trials | seconds | epochs (converged) |",
+             "| method | first candidate | its score | chosen | score | trials | seconds | epochs (converged) of the chosen |",
              "|---|---|---|---|---|---|---|---|"]
     for n, e in t["names"].items():
         f = e.get("fitted", {})
-        epochs = f"{f['n_iter']} ({'yes' if f.get('converged') else 'no: the cap'})" if "n_iter" in f else "–"
+        if "converged" in f:          # the neural models: stopped on the validation loss, or at the cap
+            epochs = f"{f['n_iter']} ({'yes' if f['converged'] else 'no: the cap'})"
+        else:                         # boosting: its iterations (its own early stopping), or nothing
+            epochs = f"{f['n_iter']} iterations" if "n_iter" in f else "–"
         lines.append(f"| `{n}` | {_params(e['default'])} | {_fmt(e['default_score'], 4)} | {_params(e['best'])} | "
                      f"{_fmt(e['best_score'], 4)} | {e['trials']} | {e['seconds']:.0f} | {epochs} |")
     return lines + [""]

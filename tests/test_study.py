@@ -378,3 +378,8 @@ def test_a_base_only_method_runs_under_the_model_s_conditions_only(study):
     refused = {**grown, "base_only": ["analytic+graph", "mlp"]}
     with pytest.raises(ContactBenchError, match="another configuration"):
         run_study(StudyConfig.from_dict(refused), out, progress=False, log=lambda *_: None)
+    # leaving base_only adds its cells under the conditions, and reruns nothing
+    before = {p: p.stat().st_mtime_ns for p in out.glob("cells/*/s*/*.json")}
+    run_study(StudyConfig.from_dict({**grown, "base_only": []}), out, progress=False, log=lambda *_: None)
+    assert {p: p.stat().st_mtime_ns for p in before} == before
+    assert (out / "cells" / "paper@wide" / "s3" / "analytic+graph-t0.json").exists()

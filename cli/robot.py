@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--method", required=True, metavar="NAME", help="a method name (see contactbench compare --help)")
     t.add_argument("--out", default="model", metavar="DIR", help="the model folder (default: ./model)")
     t.add_argument("--settings", default=None, metavar="FILE", help="the learned methods' sizes (TOML)")
+    t.add_argument("--study-settings", default=None, metavar="STUDY.json",
+                   help="the sizes and validation-search choices a study ran with (e.g. "
+                        "benchmarks/results/study.json); instead of --settings")
     t.add_argument("--register", default=None, metavar="NAME",
                    help="also log the model to MLflow as a registered pyfunc model NAME (models:/NAME/VERSION)")
     t.add_argument("--tracking-uri", default=None, metavar="URI",
@@ -94,9 +97,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _train(args) -> int:
     from contactbench.comparison.logs import train
     from contactbench.comparison.methods import Settings, method
+    from contactbench.errors import ContactBenchError
 
     method(args.method)   # an unknown name fails before any work
-    out = train(args.data, args.method, args.out, settings=Settings.from_toml(args.settings) if args.settings else None)
+    if args.settings and args.study_settings:
+        raise ContactBenchError("give --settings or --study-settings, not both")
+    if args.study_settings:
+        from contactbench.comparison.study import study_settings
+
+        settings = study_settings(args.study_settings)
+    else:
+        settings = Settings.from_toml(args.settings) if args.settings else None
+    out = train(args.data, args.method, args.out, settings=settings)
     print(f"model: {out}")
     if args.register:
         from contactbench.comparison.pyfunc import register

@@ -50,7 +50,7 @@ from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
 
-__all__ = ["StudyConfig", "run_study", "report_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
+__all__ = ["StudyConfig", "study_settings", "run_study", "report_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
 
 HEADLINE_METRICS = ("accuracy", "balanced_accuracy", "hard_ambiguity_accuracy", "hard_ambiguity_balanced",
                     "e5_recall", "e6_recall", "two_contact_recall")
@@ -261,6 +261,23 @@ def _read_config(path: Path, seen: tuple = ()) -> dict:
             merged[table] = {**base[table], **data[table]}
     merged["conditions"] = list(base.get("conditions", [])) + list(data.get("conditions", []))
     return merged
+
+
+def study_settings(results: str | Path | dict) -> Settings:
+    """The settings a finished study's cells ran with: its configuration's sizes and its
+    validation search's choices, from its ``study.json`` (a path or its data) — what
+    ``contactbench train --study-settings`` fits a model with."""
+    if not isinstance(results, dict):
+        path = Path(results)
+        if not path.exists():
+            raise ContactBenchError(f"no study results at {path}")
+        results = json.loads(path.read_text("utf-8"))
+    if "config" not in results:
+        raise ContactBenchError("not a study's results (no 'config'): give its study.json")
+    settings = StudyConfig.from_dict(results["config"]).settings
+    for name, e in (results.get("tuning") or {}).get("names", {}).items():
+        settings = settings.with_params(name, {**settings.params.get(name, {}), **e["best"]})
+    return settings
 
 
 def _task_label(task: str) -> str:

@@ -383,3 +383,21 @@ def test_a_base_only_method_runs_under_the_model_s_conditions_only(study):
     run_study(StudyConfig.from_dict({**grown, "base_only": []}), out, progress=False, log=lambda *_: None)
     assert {p: p.stat().st_mtime_ns for p in before} == before
     assert (out / "cells" / "paper@wide" / "s3" / "analytic+graph-t0.json").exists()
+
+
+def test_a_model_is_trained_with_the_settings_a_study_ran_with(study, tiny_dataset, tmp_path):
+    from contactbench.comparison.logs import load_trained
+    from contactbench.comparison.study import study_settings
+
+    _, out = study
+    results = json.loads((out / "study.json").read_text())
+    settings = study_settings(out / "study.json")
+    assert settings.params["mlp"] == results["tuning"]["names"]["mlp"]["best"]
+    assert settings.mlp_epochs == 3 and settings.mlp_hidden == (16,)      # the study's sizes
+    model_dir = tmp_path / "mlp"
+    assert main(["train", "--data", str(tiny_dataset.path), "--method", "mlp", "--out", str(model_dir),
+                 "--study-settings", str(out / "study.json")]) == 0
+    model, manifest = load_trained(model_dir)
+    assert model.lr == results["tuning"]["names"]["mlp"]["best"]["lr"] and manifest["settings"]["mlp_epochs"] == 3
+    with pytest.raises(ContactBenchError, match="no study results"):
+        study_settings(tmp_path / "missing.json")

@@ -571,6 +571,25 @@ def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
     return out
 
 
+def _reliability(frames: list, bins: int = 15) -> dict:
+    """The reliability diagram of the top-1 probability over a group's test rows (all dataset
+    seeds pooled): per equal-width bin, its mean probability, its accuracy and its rows."""
+    import pandas as pd
+
+    f = pd.concat(frames, ignore_index=True)
+    confidence = f["p1"].to_numpy(dtype=float)
+    right = f["true"].to_numpy(object) == f["pred"].to_numpy(object)
+    which = np.clip(np.digitize(confidence, np.linspace(0.0, 1.0, bins + 1)[1:-1]), 0, bins - 1)
+    out = {"confidence": [], "accuracy": [], "rows": []}
+    for b in range(bins):
+        m = which == b
+        if m.any():
+            out["confidence"].append(float(confidence[m].mean()))
+            out["accuracy"].append(float(right[m].mean()))
+            out["rows"].append(int(m.sum()))
+    return out
+
+
 def _ece(confidence: np.ndarray, right: np.ndarray, bins: int = 15) -> float:
     """Expected calibration error over equal-width bins of the top-1 probability."""
     if not len(right):
@@ -678,7 +697,8 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
             "unseen_test_states": {str(s): sorted(set(y[s]) - set(next(
                 r for r in mine if r["method"] == methods[0] and r["dataset_seed"] == s)["seen_states"]))
                 for s in dataset_seeds},
-            "metrics": stats, "means": means, "by_seed": by_seed, "training_spread": spread}
+            "metrics": stats, "means": means, "by_seed": by_seed, "training_spread": spread,
+            "reliability": {m: _reliability([frames[(m, s)] for s in dataset_seeds]) for m in methods}}
     results["tuning"] = _tuning_summary(out, config)
     return results
 
@@ -771,6 +791,9 @@ def render_markdown(results: dict) -> str:
                 f"{_fmt(max(acc['methods'][n]['value'] for n in ns))}" for kind, ns in families.items()) + "."]
         if f"study-{label}.png" in results.get("figures", []):
             lines += ["", f"![each method's value and interval, task {label}](study-{label}.png)"]
+        if f"study-{label}-reliability.png" in results.get("figures", []):
+            lines += ["", f"![reliability of each method's top-1 probability, task {label}]"
+                          f"(study-{label}-reliability.png)"]
         lines += ["", "### Tables", ""]
         for metric in HEADLINE_METRICS:
             s = t["metrics"].get(metric)

@@ -4,7 +4,11 @@
   the headline metrics, best first, coloured by family, with the best method's interval shaded
   (a method whose interval overlaps it is not necessarily tied: the paired test in the table
   decides);
-* ``study-conditions.png`` — per task with conditions, each method's accuracy change from the
+* ``study-<task>-reliability.png`` — per task, the reliability diagram of each method's top-1
+  probability over the test rows of every dataset seed (accuracy against mean probability per
+  bin; the diagonal is calibration; a set-valued analytic method's probability is its
+  training prior spread over its candidates);
+* ``study-<task>-conditions.png`` — per task with conditions, each method's accuracy change from the
   model's conditions on the same dataset seed, one column per condition.
 """
 
@@ -85,8 +89,33 @@ def write_figures(results: dict, out: str | Path) -> list[str]:
         name = f"study-{label}.png"
         save_figure(fig, out / name)
         names.append(name)
+        if t.get("reliability"):
+            names.append(_reliability_figure(label, t, out, plt))
     names += _conditions_figure(results, out, plt)
     return names
+
+
+def _reliability_figure(label: str, t: dict, out: Path, plt) -> str:
+    kinds = list(dict.fromkeys(t["methods"].values()))
+    fig, axes = plt.subplots(1, len(kinds), figsize=(4.2 * len(kinds), 4.2), squeeze=False)
+    for ax, kind in zip(axes[0], kinds):
+        names = [n for n, k in t["methods"].items() if k == kind]
+        for i, n in enumerate(names):
+            r = t["reliability"][n]
+            ece = t["means"].get(n, {}).get("ece", float("nan"))
+            ax.plot(r["confidence"], r["accuracy"], marker="o", ms=3, lw=1, color=plt.cm.tab10(i % 10),
+                    ls=("-", "--", ":")[i // 10 % 3], label=f"{n} (ECE {ece:.3f})")
+        ax.plot([0, 1], [0, 1], color="0.6", lw=0.8)
+        ax.set_xlabel("mean top-1 probability in the bin")
+        ax.set_ylabel("accuracy in the bin")
+        ax.set_title(f"{kind} methods", fontsize=9)
+        ax.legend(fontsize=6, loc="upper left")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"task {label}: reliability of the top-1 probability (15 bins, every dataset seed's test rows)",
+                 fontsize=9)
+    name = f"study-{label}-reliability.png"
+    save_figure(fig, out / name, tight=True)
+    return name
 
 
 def _conditions_figure(results: dict, out: Path, plt) -> list[str]:

@@ -356,7 +356,9 @@ def test_cells_in_worker_processes_give_the_same_rows_and_one_run_each(study, tm
 def test_the_report_draws_its_figures_and_shows_them(study):
     base, out = study
     results = json.loads((out / "study.json").read_text())
-    assert results["figures"] == ["study-paper.png", "study-paper-conditions.png"]
+    assert results["figures"] == ["study-paper.png", "study-paper-reliability.png", "study-paper-conditions.png"]
+    r = results["tasks"]["paper"]["reliability"]["mlp"]
+    assert sum(r["rows"]) == results["tasks"]["paper"]["test_rows"] and all(0 <= a <= 1 for a in r["accuracy"])
     report = (out / "study.md").read_text()
     for name in results["figures"]:
         assert (out / name).stat().st_size > 5000 and f"({name})" in report

@@ -81,7 +81,10 @@ def _free_port() -> int:
 def test_mlflow_models_serve_answers_a_post(registered, tiny_dataset):
     base, uri, _ = registered
     port = _free_port()
-    env = {**os.environ, "MLFLOW_TRACKING_URI": uri, "MLFLOW_DISABLE_TELEMETRY": "true"}
+    # mlflow starts its server (uvicorn) from PATH: the environment's bin first, as when activated
+    bin_dir = str(Path(sys.executable).parent)
+    env = {**os.environ, "MLFLOW_TRACKING_URI": uri, "MLFLOW_DISABLE_TELEMETRY": "true",
+           "PATH": bin_dir + os.pathsep + os.environ.get("PATH", "")}
     server = subprocess.Popen([str(Path(sys.executable).parent / "mlflow"), "models", "serve", "-m",
                                "models:/contact-hmm/1", "--env-manager", "local", "--host", "127.0.0.1",
                                "--port", str(port), "--workers", "1"],

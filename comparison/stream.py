@@ -4,7 +4,8 @@
 of a history method, one sample at a time; the filter restarts at each new trial) over rows
 converted as :func:`~contactbench.datasets.robotlog.read_log` converts a log
 (:class:`~contactbench.datasets.robotlog.LiveConverter`). Each answer carries its latency: the
-time from the row's arrival to its state, conversion included. A row that a log reader would
+time from the row's arrival to its state, conversion included; the model answers one
+made-up sample before the first row, so that its loading does not fall on that row. A row that a log reader would
 refuse is answered ``bad`` with the reason, and the stream goes on.
 
 The stream runs on one thread (numpy's BLAS, OpenMP and torch limited to one while it runs):
@@ -74,6 +75,11 @@ def _one_thread():
 
 def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapping]) -> Iterator[dict]:
     online = stream(model)
+    # warm up before the first row arrives: lazy imports and caches (the likelihood's solid
+    # angles, torch's first call) would otherwise land on it (measured: 0.6 s)
+    centre = (trained.workspace.low + trained.workspace.high) / 2
+    online.update(np.r_[centre, 0.0, 0.0, 0.0])
+    online.reset()
     classes = np.asarray(model.classes_, dtype=object)
     current = object()
     for row in rows:

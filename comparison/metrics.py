@@ -248,16 +248,22 @@ def recall_with_counts(y: Sequence[str], pred: Sequence[str], states: Sequence[s
 
 
 def reliability(proba: NDArray[np.float64], y_idx: NDArray[np.int64], bins: int = 15) -> dict[str, list]:
-    """The reliability diagram's points: per equal-width confidence bin, its mean confidence,
-    its accuracy and its rows (bins without rows left out)."""
-    conf = proba.max(axis=1)
-    right = proba.argmax(axis=1) == y_idx
-    which = np.clip(np.digitize(conf, np.linspace(0.0, 1.0, bins + 1)[1:-1]), 0, bins - 1)
+    """The reliability diagram's points of probabilities ``(N, S)`` against the true columns
+    ``y_idx``: see :func:`reliability_bins` (the confidence is the top probability)."""
+    return reliability_bins(proba.max(axis=1), proba.argmax(axis=1) == y_idx, bins)
+
+
+def reliability_bins(confidence: NDArray[np.float64], right: NDArray[np.bool_], bins: int = 15) -> dict[str, list]:
+    """Per equal-width confidence bin: its mean confidence, its accuracy and its rows
+    (``confidence``, ``accuracy``, ``count``; bins without rows left out)."""
+    confidence = np.asarray(confidence, dtype=float)
+    right = np.asarray(right, dtype=bool)
+    which = np.clip(np.digitize(confidence, np.linspace(0.0, 1.0, bins + 1)[1:-1]), 0, bins - 1)
     out = {"confidence": [], "accuracy": [], "count": []}
     for b in range(bins):
         m = which == b
         if m.any():
-            out["confidence"].append(float(conf[m].mean()))
+            out["confidence"].append(float(confidence[m].mean()))
             out["accuracy"].append(float(right[m].mean()))
             out["count"].append(int(m.sum()))
     return out

@@ -36,7 +36,7 @@ import numpy as np
 
 from contactbench.comparison.compare import Setup, fit_method, fitted_facts, predict_rows
 from contactbench.comparison.methods import DEFAULT_METHODS, Settings, method
-from contactbench.comparison.metrics import separating_metrics
+from contactbench.comparison.metrics import reliability_bins, separating_metrics
 from contactbench.comparison.statistics import paired_bootstrap
 from contactbench.comparison.study_figures import write_figures
 from contactbench.comparison.tracking import environ, open_store, point_mlflow
@@ -573,30 +573,19 @@ def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
 
 def _reliability(frames: list, bins: int = 15) -> dict:
     """The reliability diagram of the top-1 probability over a group's test rows (all dataset
-    seeds pooled): per equal-width bin, its mean probability, its accuracy and its rows."""
+    seeds pooled): per equal-width bin, its mean probability, its accuracy and its rows (``count``)."""
     import pandas as pd
 
     f = pd.concat(frames, ignore_index=True)
-    confidence = f["p1"].to_numpy(dtype=float)
-    right = f["true"].to_numpy(object) == f["pred"].to_numpy(object)
-    which = np.clip(np.digitize(confidence, np.linspace(0.0, 1.0, bins + 1)[1:-1]), 0, bins - 1)
-    out = {"confidence": [], "accuracy": [], "rows": []}
-    for b in range(bins):
-        m = which == b
-        if m.any():
-            out["confidence"].append(float(confidence[m].mean()))
-            out["accuracy"].append(float(right[m].mean()))
-            out["rows"].append(int(m.sum()))
-    return out
+    return reliability_bins(f["p1"].to_numpy(dtype=float), f["true"].to_numpy(object) == f["pred"].to_numpy(object), bins)
 
 
 def _ece(confidence: np.ndarray, right: np.ndarray, bins: int = 15) -> float:
     """Expected calibration error over equal-width bins of the top-1 probability."""
     if not len(right):
         return float("nan")
-    which = np.clip(np.digitize(confidence, np.linspace(0.0, 1.0, bins + 1)[1:-1]), 0, bins - 1)
-    return float(sum(np.mean(which == b) * abs(right[which == b].mean() - confidence[which == b].mean())
-                     for b in range(bins) if np.any(which == b)))
+    r = reliability_bins(confidence, right, bins)
+    return float(sum(n / len(right) * abs(a - c) for c, a, n in zip(r["confidence"], r["accuracy"], r["count"])))
 
 
 def _cells(out: Path, label: str) -> list[dict]:

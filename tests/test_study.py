@@ -358,7 +358,7 @@ def test_the_report_draws_its_figures_and_shows_them(study):
     results = json.loads((out / "study.json").read_text())
     assert results["figures"] == ["study-paper.png", "study-paper-reliability.png", "study-paper-conditions.png"]
     r = results["tasks"]["paper"]["reliability"]["mlp"]
-    assert sum(r["rows"]) == results["tasks"]["paper"]["test_rows"] and all(0 <= a <= 1 for a in r["accuracy"])
+    assert sum(r["count"]) == results["tasks"]["paper"]["test_rows"] and all(0 <= a <= 1 for a in r["accuracy"])
     report = (out / "study.md").read_text()
     for name in results["figures"]:
         assert (out / name).stat().st_size > 5000 and f"({name})" in report

@@ -24,6 +24,20 @@ def _pair(text: str) -> tuple[float, float]:
     return dx, dy
 
 
+def _reading_options(p: argparse.ArgumentParser, *, bias: str) -> None:
+    """How a log's rows are read (classify and stream): frames, bias, units, weight, the cell's task."""
+    p.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
+                   help="the sensor frame in the gripper frame (default: at P_r, aligned)")
+    p.add_argument("--bias", type=int, default=0, metavar="K", help=bias)
+    p.add_argument("--angles", choices=("rad", "deg"), default="rad", help="the unit of phi")
+    p.add_argument("--peg-mass", type=float, default=0.0, metavar="KG",
+                   help="remove the peg's weight (gravity along the world's -y) from the wrench")
+    p.add_argument("--peg-com", type=_pair, default=(0.0, 0.0), metavar="DX,DY",
+                   help="the peg's centre of mass in the gripper frame [m] (with --peg-mass)")
+    p.add_argument("--task", default=None, metavar="FILE|NAME",
+                   help="the cell's task: refused when the model was trained for another one")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser("train", help="fit one method on a dataset and write a model folder",
                        description="Fit one method on the train split's trainable rows (early stopping on val) and "
@@ -51,18 +65,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
     c.add_argument("--log", required=True, metavar="FILE")
     c.add_argument("--out", default=None, metavar="FILE", help="default: LOG with .states before its suffix")
-    c.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
-                   help="the sensor frame in the gripper frame (default: at P_r, aligned)")
-    c.add_argument("--bias", type=int, default=0, metavar="K", help="subtract each trial's mean wrench over its "
-                                                                    "first K samples (free space)")
-    c.add_argument("--angles", choices=("rad", "deg"), default="rad", help="the unit of phi")
+    _reading_options(c, bias="subtract each trial's mean wrench over its first K samples (free space)")
     c.add_argument("--skip-bad", action="store_true", help="drop NaN/inf rows (and say how many)")
-    c.add_argument("--peg-mass", type=float, default=0.0, metavar="KG",
-                   help="remove the peg's weight (gravity along the world's -y) from the wrench")
-    c.add_argument("--peg-com", type=_pair, default=(0.0, 0.0), metavar="DX,DY",
-                   help="the peg's centre of mass in the gripper frame [m] (with --peg-mass)")
-    c.add_argument("--task", default=None, metavar="FILE|NAME",
-                   help="the cell's task: refused when the model was trained for another one")
     c.add_argument("--plot", default=None, metavar="FILE.png", help="a timeline of the first trial")
     c.set_defaults(run=_classify)
 
@@ -76,13 +80,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     st.add_argument("--udp", default=None, metavar="HOST:PORT", help="listen for datagrams instead of reading stdin")
     st.add_argument("--columns", default=",".join(("time", "trial", "x", "y", "phi", "fx", "fy", "tau")),
                     metavar="A,B,...", help="the order of a datagram's values")
-    st.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG")
-    st.add_argument("--bias", type=int, default=0, metavar="K",
-                    help="subtract each trial's mean wrench over its first K samples (the mean so far until K)")
-    st.add_argument("--angles", choices=("rad", "deg"), default="rad")
-    st.add_argument("--peg-mass", type=float, default=0.0, metavar="KG")
-    st.add_argument("--peg-com", type=_pair, default=(0.0, 0.0), metavar="DX,DY")
-    st.add_argument("--task", default=None, metavar="FILE|NAME")
+    _reading_options(st, bias="subtract each trial's mean wrench over its first K samples (the mean so far "
+                              "until K)")
     st.set_defaults(run=_stream)
 
     e = sub.add_parser("export", help="write a dataset in the robot-log schema",

@@ -39,7 +39,7 @@ from contactbench.learned.persistence import save_model
 from contactbench.schema import SENSED
 from contactbench.task import Task
 
-__all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_kwargs", "fit_method", "fitted_facts", "subset_episodes", "predict_rows", "EFFICIENCY_POINTS", "MIN_AMBIGUOUS",
+__all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_kwargs", "fit_method", "shared_learner", "fitted_facts", "subset_episodes", "predict_rows", "EFFICIENCY_POINTS", "MIN_AMBIGUOUS",
            "MIN_AMBIGUOUS_EPISODES", "METRIC_NAMES"]
 
 EFFICIENCY_POINTS = (0.1, 0.3, 1.0)   # shares of the training episodes for the data-efficiency curve
@@ -117,11 +117,7 @@ def fit_method(method: Method, task: Task, settings: Settings, train: ScoredRows
     same as if fitted alone (the learner's fit is seeded and sees the same rows); its time
     counts the learner's fit, measured once.
     """
-    learner, learner_seconds = None, 0.0
-    if method.learner is not None and shared is not None:
-        if method.learner not in shared:
-            shared[method.learner] = fit_method(METHODS[method.learner], task, settings, train, val)
-        learner, learner_seconds = shared[method.learner]
+    learner, learner_seconds = shared_learner(method, task, settings, train, val, shared)
     t0 = time.perf_counter()
     model = method.build(task, settings, learner=learner)
     with warnings.catch_warnings():
@@ -131,6 +127,17 @@ def fit_method(method: Method, task: Task, settings: Settings, train: ScoredRows
     if shared is not None and method.learner is None and any(m.learner == method.name for m in METHODS.values()):
         shared[method.name] = (model, seconds)
     return model, seconds
+
+
+def shared_learner(method: Method, task: Task, settings: Settings, train: ScoredRows, val: ScoredRows | None,
+                   shared: dict | None) -> tuple[object | None, float]:
+    """The fitted learner a method is built on (``Method.learner``) and its fit's seconds,
+    from ``shared`` or fitted there on first use; ``(None, 0.0)`` without one."""
+    if method.learner is None or shared is None:
+        return None, 0.0
+    if method.learner not in shared:
+        shared[method.learner] = fit_method(METHODS[method.learner], task, settings, train, val)
+    return shared[method.learner]
 
 
 def predict_rows(model, method: Method, rows: ScoredRows) -> tuple[np.ndarray, np.ndarray, float]:

@@ -80,7 +80,6 @@ def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapp
     centre = (trained.workspace.low + trained.workspace.high) / 2
     online.update(np.r_[centre, 0.0, 0.0, 0.0])
     online.reset()
-    classes = np.asarray(model.classes_, dtype=object)
     current = object()
     for row in rows:
         t0 = time.perf_counter()
@@ -94,7 +93,7 @@ def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapp
             online.reset()
             current = trial
         state, p = online.update(x)
-        prob = float(p[list(classes).index(state)]) if state in classes else float("nan")
+        prob = float(p.max())             # the stream's state is its most probable one
         if not trained.workspace.contains(x[None, :3])[0]:
             state = "outside"
         yield {"time": row["time"], "trial": trial, "state": str(state), "p": prob,

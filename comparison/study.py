@@ -41,7 +41,7 @@ from contactbench.comparison.statistics import paired_bootstrap
 from contactbench.comparison.study_figures import write_figures
 from contactbench.comparison.tracking import environ, open_store, point_mlflow
 from contactbench.comparison.transfer import fit_transfer, transferable
-from contactbench.comparison.tuning import TuningConfig, tune
+from contactbench.comparison.tuning import TuningConfig, finished_choices, tune, with_choices
 from contactbench.datasets import generate
 from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
@@ -274,10 +274,8 @@ def study_settings(results: str | Path | dict) -> Settings:
         results = json.loads(path.read_text("utf-8"))
     if "config" not in results:
         raise ContactBenchError("not a study's results (no 'config'): give its study.json")
-    settings = StudyConfig.from_dict(results["config"]).settings
-    for name, e in (results.get("tuning") or {}).get("names", {}).items():
-        settings = settings.with_params(name, {**settings.params.get(name, {}), **e["best"]})
-    return settings
+    return with_choices(StudyConfig.from_dict(results["config"]).settings,
+                        {n: e["best"] for n, e in (results.get("tuning") or {}).get("names", {}).items()})
 
 
 def _task_label(task: str) -> str:
@@ -494,18 +492,21 @@ def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log) -> Sett
     label, task_name, cond, seeds = config.groups()[0]
     record = out / "tuning" / f"{label}.json"
     record.parent.mkdir(parents=True, exist_ok=True)
-    finished = record.exists() and all("best" in e for e in json.loads(record.read_text("utf-8"))["names"].values())
+    tuning = TuningConfig.from_dict(config.tuning)
+    chosen = finished_choices(tuning, record)
+    if chosen is not None:        # read back: no dataset to load, nothing to log again
+        log("study: tuning read back")
+        return with_choices(config.settings, chosen)
     _, setup = _dataset(config, out, label, task_name, cond, seeds[0], progress)
-    settings, results = tune(TuningConfig.from_dict(config.tuning), setup, config.settings, record, log)
-    if not finished:
-        with mlflow.start_run(run_name=f"tuning {label} s{seeds[0]}", nested=True), warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            key = {name: name.replace("+", "_") for name in results["names"]}   # MLflow keys refuse '+'
-            mlflow.log_params({f"{key[name]}.{k}": v for name, e in results["names"].items() for k, v in e["best"].items()})
-            mlflow.log_metrics({f"{key[name]}.{k}": e[k] for name, e in results["names"].items()
-                                for k in ("best_score", "default_score", "seconds")})
-            mlflow.log_artifact(str(record), artifact_path="tuning")
-    log(f"study: tuning {'read back' if finished else 'done'} [{results['seconds']:.0f} s of fits]")
+    settings, results = tune(tuning, setup, config.settings, record, log)
+    with mlflow.start_run(run_name=f"tuning {label} s{seeds[0]}", nested=True), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        key = {name: name.replace("+", "_") for name in results["names"]}   # MLflow keys refuse '+'
+        mlflow.log_params({f"{key[name]}.{k}": v for name, e in results["names"].items() for k, v in e["best"].items()})
+        mlflow.log_metrics({f"{key[name]}.{k}": e[k] for name, e in results["names"].items()
+                            for k in ("best_score", "default_score", "seconds")})
+        mlflow.log_artifact(str(record), artifact_path="tuning")
+    log(f"study: tuning done [{results['seconds']:.0f} s of fits]")
     return settings
 
 

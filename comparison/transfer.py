@@ -17,8 +17,8 @@ import warnings
 
 import numpy as np
 
-from contactbench.comparison.compare import ScoredRows, fit_kwargs, fit_method
-from contactbench.comparison.methods import METHODS, Method, Settings
+from contactbench.comparison.compare import ScoredRows, fit_kwargs, fit_method, shared_learner
+from contactbench.comparison.methods import Method, Settings
 from contactbench.errors import ContactBenchError
 from contactbench.learned.transfer import OnTask
 from contactbench.task import Task
@@ -49,12 +49,8 @@ def fit_transfer(method: Method, source: Task, target: Task, settings: Settings,
     if method.kind == "learned":
         model, seconds = fit_method(method, source, settings, train, val, shared)
         return OnTask(model, target).fit(), seconds
-    learner, learner_seconds = None, 0.0
-    if method.learner is not None:
-        if method.learner not in shared:
-            shared[method.learner] = fit_method(METHODS[method.learner], source, settings, train, val)
-        fitted, learner_seconds = shared[method.learner]
-        learner = OnTask(fitted, target).fit()
+    fitted, learner_seconds = shared_learner(method, source, settings, train, val, shared)
+    learner = OnTask(fitted, target).fit() if fitted is not None else None
     rows = _known(train, target)
     t0 = time.perf_counter()
     model = method.build(target, settings, learner=learner)

@@ -39,7 +39,7 @@ from contactbench.errors import ContactBenchError
 from contactbench.files import write_text_atomic
 from contactbench.params import Number, OneOf, check_arguments
 
-__all__ = ["TuningConfig", "tune", "SELECT", "NONE"]
+__all__ = ["TuningConfig", "tune", "with_choices", "finished_choices", "SELECT", "NONE"]
 
 SELECT = ("hard_ambiguity_accuracy", "accuracy", "balanced_accuracy")
 NONE = "none"     # TOML has no null: "none" in a grid stands for Python's None
@@ -120,6 +120,32 @@ class TuningConfig:
         return [{p: (None if v == NONE else v) for p, v in sorted(c.items())} for c in points]
 
 
+def _read_record(config: TuningConfig, record: Path) -> dict:
+    """The search record of ``config`` at ``record`` (empty when there is none yet); a record of
+    another configuration is refused."""
+    done = json.loads(record.read_text("utf-8")) if record.exists() else {}
+    if done.get("config", config.to_dict()) != config.to_dict():
+        raise ContactBenchError(f"{record} holds a search of another tuning configuration; delete it to search again")
+    return done
+
+
+def finished_choices(config: TuningConfig, record: Path) -> dict | None:
+    """The choices (name → best parameters) of a finished search of ``config``, or None when
+    the record is missing or unfinished (a record of another configuration is refused)."""
+    names = _read_record(config, record).get("names", {})
+    if set(names) != set(config.grid) or not all("best" in e for e in names.values()):
+        return None
+    return {n: e["best"] for n, e in names.items()}
+
+
+def with_choices(settings: Settings, choices: dict) -> Settings:
+    """``settings`` with a search's choices (name → its best parameters) on top of each
+    name's own parameters."""
+    for name, best in choices.items():
+        settings = settings.with_params(name, {**settings.params.get(name, {}), **best})
+    return settings
+
+
 def _score(select: str, y: np.ndarray, pred: np.ndarray, hard: np.ndarray) -> float:
     if select == "accuracy":
         return float(np.mean(pred == y))
@@ -132,9 +158,7 @@ def tune(config: TuningConfig, setup: Setup, settings: Settings, record: Path, l
     """Run (or resume) the search on one dataset's splits; returns the settings with the chosen
     parameters and the record (name → ``trials`` list, ``best`` parameters, ``best_score``,
     ``default_score`` — the first candidate's — and ``seconds``), also written to ``record``."""
-    done = json.loads(record.read_text("utf-8")) if record.exists() else {}
-    if done.get("config", config.to_dict()) != config.to_dict():
-        raise ContactBenchError(f"{record} holds a search of another tuning configuration; delete it to search again")
+    done = _read_record(config, record)
     results = {"config": config.to_dict(), "names": done.get("names", {})}
     share = min(1.0, config.episodes / max(len(np.unique(setup.train.episode)), 1))
     train = subset_episodes(setup.train, share, config.seed) if share < 1 else setup.train
@@ -170,7 +194,7 @@ def tune(config: TuningConfig, setup: Setup, settings: Settings, record: Path, l
         best = int(np.argmax(scores))           # the first of equal scores
         entry.update(best=entry["trials"][best]["params"], best_score=scores[best], default_score=scores[0],
                      seconds=float(sum(t["seconds"] for t in entry["trials"])))
-        settings = settings.with_params(name, {**settings.params.get(name, {}), **entry["best"]})
+        settings = with_choices(settings, {name: entry["best"]})
         write_text_atomic(record, json.dumps(results, indent=1, default=str))
     results["seconds"] = float(sum(e.get("seconds", 0.0) for e in results["names"].values()))
     return settings, results

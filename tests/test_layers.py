@@ -33,3 +33,17 @@ def test_an_upward_import_breaks_the_contract(tmp_path, module, bad):
     f.write_text(f.read_text("utf-8") + f"\n\ndef _late():\n    {bad}\n", "utf-8")
     done = lint_imports.check(tree)
     assert done.returncode != 0 and "BROKEN" in done.stdout.upper(), done.stdout
+
+
+def test_plain_lint_imports_in_the_repository_root_keeps_every_contract():
+    """What a contributor types: the links under contactbench/ show it the mapped subpackages."""
+    import subprocess
+    import sys
+
+    lint = Path(sys.executable).with_name("lint-imports")
+    done = subprocess.run([str(lint), "--no-cache"], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "0 broken" in done.stdout and "Missing layer" not in done.stdout + done.stderr
+    for name in ("analytic", "learned", "datasets", "comparison", "cli"):
+        link = ROOT / "contactbench" / name
+        assert link.is_symlink() and link.resolve() == (ROOT / name).resolve()

@@ -15,6 +15,7 @@ def build_parser() -> argparse.ArgumentParser:
     from contactbench.cli import analytic as analytic_cmd
     from contactbench.cli import compare as compare_cmd
     from contactbench.cli import dataset as dataset_cmd
+    from contactbench.cli import plan as plan_cmd
     from contactbench.cli import robot as robot_cmd
     from contactbench.cli import study as study_cmd
     from contactbench.cli import task as task_cmd
@@ -32,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare_cmd.register(sub)
     study_cmd.register(sub)
     robot_cmd.register(sub)
+    plan_cmd.register(sub)
     return parser
 
 

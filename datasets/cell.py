@@ -208,22 +208,25 @@ class Cell:
         (x, y, _), quat = self.client.getBasePositionAndOrientation(self.peg)
         return np.array([x, y, self.client.getEulerFromQuaternion(quat)[2]])
 
-    def step(self, command, low=None, high=None) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def step(self, command, low=None, high=None, f_max=None) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """One time step under damping control toward the commanded velocity ``(3,)`` in C.
 
         A command component is dropped while the joint pose lies beyond ``low``/``high``
-        (``(3,)`` each) in its direction: the motion stays inside a box. Returns the command
-        executed and the generalized force ``(3,)`` [N, N, N·m] the joints applied (world
-        axes, torque about P_r). Plain floats: this runs every millisecond of simulated time.
+        (``(3,)`` each) in its direction: the motion stays inside a box. ``f_max (3,)`` [N, N,
+        N·m] replaces ``F_MAX`` as the damper's saturation per joint (an operator's force
+        limit). Returns the command executed and the generalized force ``(3,)`` [N, N, N·m]
+        the joints applied (world axes, torque about P_r). Plain floats: this runs every
+        millisecond of simulated time.
         """
         states = self._joint_states()
         cmd, force = [], []
+        limit = _F_MAX if f_max is None else f_max
         for i, (s, v) in enumerate(zip(states, command)):
             if low is not None and ((v < 0 and s[0] <= low[i]) or (v > 0 and s[0] >= high[i])):
                 v = 0.0
             f = _DAMPING[i] * (v - s[1])
             cmd.append(v)
-            force.append(_F_MAX[i] if f > _F_MAX[i] else -_F_MAX[i] if f < -_F_MAX[i] else f)
+            force.append(limit[i] if f > limit[i] else -limit[i] if f < -limit[i] else f)
         self._torques(forces=force)
         self._step()
         return tuple(cmd), tuple(force)
@@ -242,6 +245,17 @@ class Cell:
         # Bullet reports the friction impulses along its directions as acting on B: negated on A
         force = fn[:, None] * n - f1[:, None] * d1 - f2[:, None] * d2
         return ContactPoints(pos, force[:, :2], n[:, :2], fn)
+
+    def contact_force(self) -> float:
+        """The magnitude [N] of the block's resultant force on the peg in the last step (normal
+        and friction, every contact point): what a force limit watches at every step."""
+        fx = fy = 0.0
+        for b in self.block:
+            for r in self.client.getContactPoints(bodyA=self.peg, bodyB=b):
+                n, d1, d2 = r[7], r[11], r[13]
+                fx += r[9] * n[0] - r[10] * d1[0] - r[12] * d2[0]
+                fy += r[9] * n[1] - r[10] * d1[1] - r[12] * d2[1]
+        return (fx * fx + fy * fy) ** 0.5
 
     def close(self) -> None:
         try:

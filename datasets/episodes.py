@@ -42,8 +42,8 @@ from contactbench.datasets.deviations import Deviations, draw_deviations
 from contactbench.datasets.labels import Labeller, contact_wrench
 from contactbench.datasets.store import COLUMNS
 
-__all__ = ["Segment", "Script", "draw_script", "run_episode", "EPISODE_COLUMNS", "KIND_WEIGHTS",
-           "WORKSPACE_MARGIN"]
+__all__ = ["Segment", "Script", "draw_script", "run_episode", "observe", "Observation", "draw_bias", "noise_box",
+           "inner_box", "EPISODE_COLUMNS", "KIND_WEIGHTS", "WORKSPACE_MARGIN"]
 
 KIND_WEIGHTS = {"tilted": 0.35, "jam": 0.2, "miss": 0.3, "straight": 0.15}
 SPEED = (0.02, 0.05)                     # m/s: commanded speeds (contact forces B·v: 8–20 N)
@@ -168,7 +168,47 @@ def draw_script(task: Task, geometry: Geometry, rng: np.random.Generator) -> Scr
     return Script(kind, start, tuple(segs))
 
 
-def _inner_box(task: Task) -> tuple[list[float], list[float]]:
+@dataclass(frozen=True)
+class Observation:
+    """One sample of the cell: ``pose (3,)`` the actual gripper pose, ``wrench (3,)`` the
+    quasi-static contact wrench on the peg (gripper frame, about P_r), ``wrist (3,)`` the wrist
+    reading, ``sensed (6,)`` what the robot senses (pose plus its error, wrench plus the sensor's),
+    and the geometric label (``contacts`` text, ``state`` name)."""
+
+    pose: NDArray[np.float64]
+    wrench: NDArray[np.float64]
+    wrist: NDArray[np.float64]
+    sensed: NDArray[np.float64]
+    contacts: str
+    state: str
+
+
+def noise_box(task: Task) -> NDArray[np.float64]:
+    """The F/T sensor box's half-widths ``(3,)`` [N, N, N·m]."""
+    b = task.bounds
+    return np.array([b.sensor_force, b.sensor_force, b.sensor_torque])
+
+
+def draw_bias(task: Task, conditions: Conditions, rng: np.random.Generator) -> NDArray[np.float64]:
+    """An episode's constant sensor offset ``(3,)`` (zero, and nothing drawn, by default)."""
+    return rng.uniform(-1.0, 1.0, 3) * noise_box(task) * conditions.bias if conditions.bias else np.zeros(3)
+
+
+def observe(cell: Cell, labeller: Labeller, dev: Deviations, conditions: Conditions, rng: np.random.Generator,
+            applied, bias: NDArray) -> Observation:
+    """Sense and label the cell after a step (``applied``: the joints' force that step, as
+    :meth:`Cell.step` returns it); draws the sample's sensor noise from ``rng``."""
+    q = cell.pose()
+    pts = cell.contact_points()
+    true_w = contact_wrench(q, pts.position, pts.force)
+    wrist = wrist_wrench(q, applied)
+    contacts, state = labeller.label(q, pts.position, pts.direction, pts.normal)
+    measured = wrist if conditions.sensed == "wrist" else true_w
+    sensed_w = measured + conditions.noise_draw(rng, noise_box(labeller.task)) + bias
+    return Observation(q, true_w, wrist, np.r_[q + dev.robot, sensed_w], contacts, state)
+
+
+def inner_box(task: Task) -> tuple[list[float], list[float]]:
     """The workspace less the robot's error and ``WORKSPACE_MARGIN``: where motions stay."""
     b = task.bounds
     margin = WORKSPACE_MARGIN + np.array([b.robot_position, b.robot_position, b.robot_angle])
@@ -191,15 +231,13 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
     script = draw_script(task, dev.geometry, rng)
     stride = max(1, int(round(1.0 / (rate * TIME_STEP))))
     labeller = Labeller(task, dev.geometry, states=states)
-    b = task.bounds
-    noise_scale = np.array([b.sensor_force, b.sensor_force, b.sensor_torque])
     # drawn only when asked for, so that the model's own conditions draw what they always drew
-    bias = rng.uniform(-1.0, 1.0, 3) * noise_scale * conditions.bias if conditions.bias else np.zeros(3)
+    bias = draw_bias(task, conditions, rng)
     rows: dict[str, list] = {c: [] for c in EPISODE_COLUMNS}
     with Cell(dev.geometry, task.mu if conditions.mu is None else conditions.mu) as cell:
         cell.reset(script.start)
         step = 0
-        low, high = _inner_box(task)
+        low, high = inner_box(task)
         for seg in script.segments:
             command = [float(v) for v in seg.command]
             for _ in range(int(round(seg.duration / TIME_STEP))):
@@ -207,17 +245,10 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
                 step += 1
                 if step % stride:
                     continue
-                q = cell.pose()
-                pts = cell.contact_points()
-                true_w = contact_wrench(q, pts.position, pts.force)
-                wrist = wrist_wrench(q, applied)
-                contacts, state = labeller.label(q, pts.position, pts.direction, pts.normal)
-                sensed_q = q + dev.robot
-                measured = wrist if conditions.sensed == "wrist" else true_w
-                sensed_w = measured + conditions.noise_draw(rng, noise_scale) + bias
+                o = observe(cell, labeller, dev, conditions, rng, applied, bias)
                 for name, value in zip(EPISODE_COLUMNS, (
-                        episode, step, step * TIME_STEP, *sensed_q, *sensed_w, *q, *true_w, *wrist,
-                        contacts, state, *cmd)):
+                        episode, step, step * TIME_STEP, *o.sensed[:3], *o.sensed[3:], *o.pose, *o.wrench,
+                        *o.wrist, o.contacts, o.state, *cmd)):
                     rows[name].append(value)
     columns = {k: np.asarray(v, dtype=object if k in ("contacts", "state") else None) for k, v in rows.items()}
     meta = {"episode": episode, "deviations": dev.to_dict(), "script": script.to_dict()}

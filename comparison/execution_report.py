@@ -1,0 +1,76 @@
+"""The report of plan execution: ``execution.md`` with its figures (see
+:mod:`~contactbench.comparison.execution_scores` for what each number means)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from contactbench.files import write_text_atomic
+
+from contactbench.comparison.execution_figures import plot_execution, plot_g_plan
+from contactbench.comparison.execution_scores import LOWER, UPPER
+from contactbench.comparison.plan import Plan
+
+__all__ = ["write_report", "DEMO_EPISODES"]
+
+DEMO_EPISODES = 50    # fewer episodes per method: the report says it is a demonstration
+
+
+def _f(v, digits: int = 3) -> str:
+    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}f}"
+
+
+def _iv(pair, digits: int = 3) -> str:
+    return f"[{_f(pair[0], digits)}, {_f(pair[1], digits)}]"
+
+
+def write_report(out: str | Path, scores: dict, plan: Plan) -> Path:
+    """Write ``OUT/execution.md``, ``OUT/execution.png`` and ``OUT/g-plan.png``; returns the report."""
+    out = Path(out)
+    plot_execution(scores, out / "execution.png")
+    plot_g_plan(plan, out / "g-plan.png")
+    n = scores["episodes"]
+    lines = [f"# Plan execution: task `{scores['task']}`", ""]
+    if n < DEMO_EPISODES:
+        lines += [f"**A demonstration, not a result**: {n} episodes per method; the intervals are wide and "
+                  "no ranking should be read from it.", ""]
+    lines += [f"{n} episodes per method, seed {scores['seed']}: the same deviations, start and sensor noise for "
+              f"every method (paired). Plan `{Path(scores['plan']).name}`; control at {_f(scores['rate'], 0)} Hz"
+              + ("; test movements on" if scores.get("test_move") else "") + ".", "",
+              f"Command: `{scores['command']}`", "",
+              "![success rate and time to goal](execution.png)", "",
+              "| method | success [95 %] | Δ to oracle [95 %] | gap closed | time to goal [s] | wrong periods "
+              "| wrong-operator periods | peak force [N] | jams (recovered) | test moves |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for m, r in scores["methods"].items():
+        d = r.get("to_oracle")
+        delta = "–" if d is None else f"{d['difference']:+.3f} {_iv(d['interval'])}{' *' if d['significant'] else ''}"
+        lines.append(f"| `{m}` | {_f(r['success_rate'])} {_iv(r['success_interval'])} | {delta} "
+                     f"| {_f(r.get('gap_closed'), 2)} | {_f(r['time_to_goal'], 2)} {_iv(r['time_interval'], 2)} "
+                     f"| {_f(r['wrong_periods'], 1)} | {_f(r['wrong_operator_periods'], 1)} | {_f(r['peak_force'], 1)} "
+                     f"| {_f(r['jams_entered'], 2)} ({_f(r['jams_recovered'], 2)}) | {_f(r['test_moves'], 2)} |")
+    lines += ["", f"`*`: the difference to `{UPPER}` is significant after Holm's correction (paired bootstrap "
+              f"over episodes, {scores['n_boot']} draws). **Gap closed**: the share of the success-rate gap between "
+              f"`{LOWER}` (configuration only, the lower bound) and `{UPPER}` (the true state, the upper bound) "
+              "that the method closes. Wrong periods: control periods acted on a wrongly identified state (per "
+              "episode); wrong-operator periods: those whose operator differs from the plan's for the true state. "
+              "Peak force: the largest control-period mean of the block's force on the peg. A jam: two or more "
+              "contacts outside the goal, the peg still (≤ 1 mm, 1°) for the goal's hold time.", ""]
+    gap = scores.get("gap")
+    if gap is not None:
+        lines += [f"The oracle succeeds in {_f(scores['methods'][UPPER]['success_rate'])} of the episodes, "
+                  f"`{LOWER}` in {_f(scores['methods'][LOWER]['success_rate'])}: a gap of {_f(gap)}.", ""]
+    lines += ["## Outcomes and start situations", "",
+              "| method | success | timeout | force limit | tilted | jam-prone | miss | straight |", "|---|---|---|---|---|---|---|---|"]
+    for m, r in scores["methods"].items():
+        o, k = r["outcomes"], r["by_start"]
+        lines.append(f"| `{m}` | {o.get('success', 0)} | {o.get('timeout', 0)} | {o.get('force', 0)} | "
+                     + " | ".join(_f(k.get(x)) for x in ("tilted", "jam", "miss", "straight")) + " |")
+    meta = plan.meta
+    lines += ["", "## The plan", "",
+              f"Made by `contactbench plan` ({meta.get('batch')} search episodes, {meta.get('sweeps')} sweeps, "
+              f"{meta.get('evaluate')} evaluation episodes of seed {meta.get('seed')}, executed by the oracle): "
+              f"the oracle held the goal in {_f(meta.get('evaluation_success'))} of the evaluation episodes.", "",
+              "![G-Plan](g-plan.png)", ""]
+    return write_text_atomic(out / "execution.md", "\n".join(lines) + "\n")

@@ -1,0 +1,227 @@
+"""``contactbench execute``: every method executes the same plan on the same episodes.
+
+:func:`run_execution` trains each method once on a dataset's train split (a model folder of
+:func:`~contactbench.comparison.logs.train`, or a folder the user gives), runs it over episodes
+``0..N-1`` of the seed under the plan (:func:`~contactbench.comparison.execution.execute_episodes`,
+in worker processes of one thread each), and scores them
+(:mod:`~contactbench.comparison.execution_scores`).
+
+Folder ``OUT``:
+
+* ``execution-run.json``: the run's arguments; another run with other arguments is refused;
+* ``dataset/``: the training dataset, when none is given (generated with ``data_seed``);
+* ``models/METHOD/``: the trained model folders (kept: a resumed run does not train again);
+* ``episodes/METHOD.parquet``: one row per episode (written atomically when the method's last
+  episode is done: an interrupted run loses at most the methods in progress);
+* ``execution.json``, ``execution.md``, ``execution.png``: the scores, the report, the figure.
+
+MLflow: a parent run per execution (the plan, the seed, the episode count; the report and
+figure as artifacts) and a nested run per method (its scores; its episodes as a Parquet file).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from contactbench.comparison.execution import ORACLE, execute_episodes
+from contactbench.comparison.execution_report import write_report
+from contactbench.comparison.execution_scores import LOWER, UPPER, summarize
+from contactbench.comparison.logs import train
+from contactbench.comparison.methods import Settings, method
+from contactbench.comparison.plan import Plan
+from contactbench.comparison.tracking import open_store
+from contactbench.datasets import generate, load
+from contactbench.errors import ContactBenchError
+from contactbench.files import atomic_write, file_sha256, write_text_atomic
+from contactbench.progress import Progress
+
+__all__ = ["run_execution", "DEFAULT_TRAIN_EPISODES", "CHUNK"]
+
+DEFAULT_TRAIN_EPISODES = 200
+CHUNK = 10          # episodes per worker job
+
+
+def _methods(names) -> list[str]:
+    names = [n.strip() for n in (names.split(",") if isinstance(names, str) else names) if n.strip()]
+    out = list(dict.fromkeys([UPPER, LOWER, *names]))
+    for n in out:
+        if n != ORACLE:
+            method(n)      # an unknown name is an error with the close match, before any work
+    return out
+
+
+def _chunk(args) -> list[dict]:
+    plan_path, name, model_dir, episodes, seed, test_move = args
+    import torch
+
+    torch.set_num_threads(1)
+    return execute_episodes(Plan.load(plan_path), name, episodes, seed, model_dir=model_dir, test_move=test_move)
+
+
+def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: str | Path,
+                  data: str | Path | None = None, models: dict[str, str] | None = None,
+                  settings: Settings | None = None, test_move: bool = False, workers: int | None = None,
+                  train_episodes: int = DEFAULT_TRAIN_EPISODES, data_seed: int = 1,
+                  tracking_uri: str | None = None, results: str | Path | None = None, progress: bool = True,
+                  log=print) -> dict:
+    """Run the execution comparison (see the module docstring); returns the scores.
+
+    ``methods``: names of the registry (``oracle`` and ``analytic-config``, the bounds, are
+    always added); ``models``: a model folder per method instead of training it; ``data``: the
+    training dataset (default: ``train_episodes`` episodes generated into ``OUT/dataset``);
+    ``results``: a folder that also receives the scores, the report and the figure.
+    """
+    out = Path(out)
+    plan_path = Path(plan).resolve()
+    the_plan = Plan.load(plan_path)
+    names = _methods(methods)
+    models = dict(models or {})
+    if episodes < 1:
+        raise ContactBenchError(f"--episodes must be at least 1, got {episodes}")
+    workers = workers or min(2, os.cpu_count() or 1)
+    args = {"plan_digest": the_plan.task.digest + ":" + str(hash_file(plan_path)), "episodes": episodes,
+            "seed": seed, "test_move": bool(test_move), "data": str(data) if data else None,
+            "train_episodes": train_episodes if data is None else None, "data_seed": data_seed if data is None else None}
+    out.mkdir(parents=True, exist_ok=True)
+    run_file = out / "execution-run.json"
+    if run_file.exists():
+        before = json.loads(run_file.read_text("utf-8"))
+        changed = sorted(k for k in args if before.get(k) != args[k])
+        if changed:
+            raise ContactBenchError(f"{out} holds an execution with other arguments ({', '.join(changed)}); "
+                                    "give another --out")
+    else:
+        write_text_atomic(run_file, json.dumps(args, indent=1, sort_keys=True) + "\n")
+    t0 = time.perf_counter()
+    needs_model = [n for n in names if n != ORACLE and n not in models]
+    if needs_model:
+        if data is None:
+            data = out / "dataset"
+            log(f"execute: training dataset of {train_episodes} episodes (seed {data_seed}) in {data}")
+            generate(data, train_episodes, data_seed, task=the_plan.task, workers=workers, rate=the_plan.rate,
+                     progress=progress)
+        ds = load(data)
+        if ds.task.digest != the_plan.task.digest:
+            raise ContactBenchError(f"dataset {data} is of task {ds.task.name!r}, the plan of {the_plan.task.name!r}")
+        if abs(float(ds.meta["rate"]) - the_plan.rate) > 1e-9:
+            raise ContactBenchError(f"dataset {data} was sampled at {ds.meta['rate']:g} Hz, the plan controls at "
+                                    f"{the_plan.rate:g} Hz: a history method would see another time step")
+        for n in needs_model:
+            folder = out / "models" / n
+            if not (folder / "manifest.json").exists():
+                t1 = time.perf_counter()
+                train(data, n, folder, settings=settings)
+                log(f"execute: trained {n} [{time.perf_counter() - t1:.0f} s]")
+            models[n] = str(folder)
+    frames = _run_episodes(out, plan_path, names, models, episodes, seed, test_move, workers, progress)
+    records = pd.concat([frames[n] for n in names], ignore_index=True)
+    scores = summarize(records)
+    scores.update({"task": the_plan.task.name, "plan": str(plan_path), "seed": seed, "test_move": bool(test_move),
+                   "rate": the_plan.rate, "seconds": time.perf_counter() - t0,
+                   "command": "contactbench execute " + _command(plan, names, episodes, seed, test_move)})
+    write_text_atomic(out / "execution.json", json.dumps(scores, indent=1, sort_keys=True, default=_plain) + "\n")
+    report = write_report(out, scores, the_plan)
+    _track(out, scores, records, plan_path, tracking_uri, log)
+    if results is not None:
+        _copy_results(out, Path(results), the_plan.task.name)
+    log(f"execute: {len(names)} methods × {episodes} episodes [{time.perf_counter() - t0:.0f} s]; report {report}")
+    return scores
+
+
+def hash_file(path: Path) -> str:
+    return file_sha256(path)[:16]
+
+
+def _plain(v):
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    raise TypeError(type(v))
+
+
+def _command(plan, names, episodes, seed, test_move) -> str:
+    chosen = [n for n in names if n not in (UPPER, LOWER)]
+    return (f"--plan {plan} --method {','.join(chosen) or LOWER} --episodes {episodes} --seed {seed}"
+            + (" --test-move" if test_move else ""))
+
+
+def _run_episodes(out: Path, plan_path: Path, names, models, episodes, seed, test_move, workers,
+                  progress) -> dict[str, pd.DataFrame]:
+    """Each method's episode records, from its file or run now in the pool."""
+    folder = out / "episodes"
+    folder.mkdir(exist_ok=True)
+    frames, todo = {}, []
+    for n in names:
+        f = folder / f"{n}.parquet"
+        if f.exists():
+            frames[n] = pd.read_parquet(f)
+        else:
+            todo.append(n)
+    if not todo:
+        return frames
+    jobs = [(str(plan_path), n, models.get(n), list(range(a, min(a + CHUNK, episodes))), seed, test_move)
+            for n in todo for a in range(0, episodes, CHUNK)]
+    got: dict[str, list] = {n: [] for n in todo}
+    left = {n: sum(1 for j in jobs if j[1] == n) for n in todo}
+    with Progress(len(todo) * episodes, "episodes", enabled=progress) as bar, \
+            ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(_chunk, j): j[1] for j in jobs}
+        for fut in as_completed(futures):
+            n = futures[fut]
+            rows = fut.result()
+            got[n] += rows
+            bar.update(len(rows))
+            left[n] -= 1
+            if not left[n]:
+                frame = pd.DataFrame(got[n]).sort_values("episode", ignore_index=True)
+                atomic_write(folder / f"{n}.parquet", lambda tmp, fr=frame: fr.to_parquet(tmp, index=False))
+                frames[n] = frame
+    return frames
+
+
+def _track(out: Path, scores: dict, records: pd.DataFrame, plan_path: Path, tracking_uri, log) -> None:
+    import warnings
+
+    import mlflow
+
+    open_store("contactbench-execution", tracking_uri, out)
+    flat = ("success_rate", "time_to_goal", *("wrong_periods", "wrong_operator_periods", "peak_force",
+                                              "jams_entered", "jams_recovered", "test_moves", "safe_periods"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with mlflow.start_run(run_name=f"execute {scores['task']} seed {scores['seed']}"):
+            mlflow.log_params({"task": scores["task"], "seed": scores["seed"], "episodes": scores["episodes"],
+                               "test_move": scores["test_move"], "plan": str(plan_path),
+                               "methods": ",".join(scores["methods"])})
+            mlflow.log_artifact(str(plan_path), artifact_path="plan")
+            for f in ("execution.json", "execution.md", "execution.png"):
+                if (out / f).exists():
+                    mlflow.log_artifact(str(out / f))
+            for m, row in scores["methods"].items():
+                with mlflow.start_run(run_name=m, nested=True):
+                    mlflow.log_param("method", m)
+                    metrics = {k: float(row[k]) for k in flat if k in row and np.isfinite(row[k])}
+                    if "to_oracle" in row:
+                        metrics["success_to_oracle"] = row["to_oracle"]["difference"]
+                    if np.isfinite(row.get("gap_closed", np.nan)):
+                        metrics["gap_closed"] = row["gap_closed"]
+                    mlflow.log_metrics(metrics)
+                    mlflow.log_artifact(str(out / "episodes" / f"{m}.parquet"), artifact_path="episodes")
+    log(f"execute: tracked in {mlflow.get_tracking_uri()}")
+
+
+def _copy_results(out: Path, results: Path, task: str) -> None:
+    import shutil
+
+    results.mkdir(parents=True, exist_ok=True)
+    for f, name in (("execution.json", f"execution-{task}.json"), ("execution.md", f"execution-{task}.md"),
+                    ("execution.png", f"execution-{task}.png"), ("g-plan.png", f"g-plan-{task}.png")):
+        if (out / f).exists():
+            shutil.copyfile(out / f, results / name)

@@ -1,0 +1,262 @@
+"""Plan execution: operators as data, the control loop, the policy's rules, the planner, the
+scores and the command end to end."""
+
+from __future__ import annotations
+
+import copy
+import json
+import tomllib
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from contactbench.cli.main import main
+from contactbench.comparison.control import OUTCOMES, Trace, goal_state, jams, run_control
+from contactbench.comparison.execution import OracleIdentifier, Policy, score_trace
+from contactbench.comparison.execution_scores import summarize
+from contactbench.comparison.nodes import Tracker, node, state_of
+from contactbench.comparison.operators import DEFAULT_OPERATORS, OperatorSet
+from contactbench.comparison.plan import Plan
+from contactbench.comparison.planner import make_plan
+from contactbench.errors import ContactBenchError
+
+
+@pytest.fixture
+def ops_dict() -> dict:
+    return copy.deepcopy(tomllib.loads(DEFAULT_OPERATORS.read_text("utf-8")))
+
+
+@pytest.fixture(scope="module")
+def ops() -> OperatorSet:
+    return OperatorSet.load()
+
+
+class Constant:
+    """A chooser that runs one operator whatever it sees."""
+
+    def __init__(self, op):
+        self.op = op
+
+    def reset(self):
+        pass
+
+    def choose(self, obs):
+        return self.op, obs.state, "plan", True, node(obs.state, "")
+
+
+# ------------------------------------------------------------------ operators
+def test_operators_are_read_from_data_and_commanded_in_their_frame(ops):
+    down = np.radians(-90.0)
+    np.testing.assert_allclose(ops["retract"].world(down), [0.0, 0.03, 0.0], atol=1e-12)  # back along the axis
+    # a world-frame operator does not turn with the gripper
+    np.testing.assert_allclose(ops["down"].world(down + 0.5), ops["down"].world(down))
+    # a gripper-frame one does
+    tilted = ops["retract"].world(down + np.radians(30.0))
+    assert tilted[0] < -0.01 and tilted[1] > 0.02
+    assert ops.safe.operator == "retract" and ops.limits.timeout > 0
+
+
+def test_a_bad_operator_file_is_an_error_naming_the_field(ops_dict):
+    bad = copy.deepcopy(ops_dict)
+    bad["operators"]["down"]["velocity"] = [0.0, -0.03]
+    with pytest.raises(ContactBenchError, match="operators.down.velocity"):
+        OperatorSet.from_dict(bad)
+    bad = copy.deepcopy(ops_dict)
+    bad["safe"]["operator"] = "retrakt"
+    with pytest.raises(ContactBenchError, match="retract"):
+        OperatorSet.from_dict(bad)
+    bad = copy.deepcopy(ops_dict)
+    bad["operators"]["down"]["frame"] = "tool"
+    with pytest.raises(ContactBenchError, match="frame"):
+        OperatorSet.from_dict(bad)
+
+
+# -------------------------------------------------------------------- nodes
+def test_the_tracker_confirms_states_and_lets_a_stalled_operator_give_way():
+    t = Tracker(min_hold=1, stall=3, stalls=1, confirm=2)
+    seen = []
+    for s in ["E0", "E3", "E0", "E3", "E3", "E3", "E3", "E3", "E3", "E3", "E3"]:
+        key, due = t.observe(s)
+        if due:
+            t.decide(key)
+        t.tick()
+        seen.append((key, due))
+    assert seen[1] == ("E0||0", False)                     # one period of E3 is flicker
+    assert seen[4] == ("E3|E0|0", True)                    # two in a row: confirmed, decided anew
+    assert seen[7] == ("E3|E0|1", True)                    # 3 periods unchanged: the operator gives way
+    assert seen[10] == ("E3|E0|1", True) and t.exhausted   # past `stalls`: the chooser must retreat
+    assert state_of("E3|E0|1") == "E3"
+
+
+# ---------------------------------------------------------------- the loop
+def test_the_same_episode_gives_the_same_trace_and_ends_with_an_outcome(paper, ops):
+    a = run_control(paper, 3, 7, Constant("down"), ops)
+    b = run_control(paper, 3, 7, Constant("down"), ops)
+    assert a.outcome in OUTCOMES and a.state == b.state and a.force == b.force
+    np.testing.assert_array_equal(np.asarray(a.pose), np.asarray(b.pose))
+    c = run_control(paper, 4, 7, Constant("down"), ops)
+    assert c.pose[0].tolist() != a.pose[0].tolist()        # another episode, another start
+
+
+def test_the_force_limit_ends_an_episode(paper, ops_dict):
+    ops_dict["limits"]["contact_force"] = 2.0               # N: below what a push of 15 N gives
+    tr = run_control(paper, 0, 0, Constant("down"), OperatorSet.from_dict(ops_dict))
+    assert tr.outcome == "force" and tr.force[-1] > 2.0 and max(tr.force[:-1], default=0) <= 2.0
+
+
+def test_a_jam_is_counted_and_its_recovery(paper):
+    tr = Trace(0, "jam")
+    still = np.zeros(3)
+    for k in range(30):
+        tr.time.append(k * 0.02)
+        jammed = 5 <= k < 20
+        tr.state.append("E5" if jammed else "E0" if k < 5 else "E6")
+        tr.contacts.append(2 if jammed else 0)
+        tr.pose.append(still if jammed else np.array([0.0, -0.001 * (k + 1), 0.0]))
+    entered, recovered = jams(tr, goal_state(paper), hold_periods=5)
+    assert (entered, recovered) == (1, 1)
+
+
+# ---------------------------------------------------------------- the policy
+def _plan(paper, ops, policy) -> Plan:
+    return Plan(paper, ops, policy, goal_state(paper), 50.0, {}, {})
+
+
+class Obs:
+    def __init__(self, state, sensed):
+        self.state, self.sensed = state, np.asarray(sensed, float)
+
+
+class Fixed:
+    """An identifier with a fixed answer."""
+
+    def __init__(self, classes, p):
+        self.classes, self.p = classes, np.asarray(p, float)
+
+    def reset(self):
+        pass
+
+    def __call__(self, obs):
+        return self.classes[int(np.argmax(self.p))], self.classes, self.p
+
+
+def test_unplanned_or_outside_states_get_the_safe_operator_then_a_retry(paper, ops):
+    plan = _plan(paper, ops, {"E0": "down"})
+    inside = [0.0, 0.1, np.radians(-90), 0, 0, 0]
+    pol = Policy(plan, OracleIdentifier())
+    pol.reset()
+    assert pol.choose(Obs("E3", inside))[:3] == ("retract", "E3", "safe")
+    modes = [pol.choose(Obs("E0", inside))[2] for _ in range(ops.safe.periods + 3)]
+    assert modes[:ops.safe.periods - 1] == ["safe"] * (ops.safe.periods - 1) and modes[-1] == "plan"
+    pol.reset()
+    assert pol.choose(Obs("E0", [5.0, 0.1, np.radians(-90), 0, 0, 0]))[1] == "outside"
+
+
+def test_a_test_movement_when_the_two_best_states_call_for_different_operators(paper, ops):
+    plan = _plan(paper, ops, {"E1": "down", "E5": "turn+", "E6": "down"})
+    x = [0.0, 0.1, np.radians(-90), 0, 0, 0]
+    differ = Policy(plan, Fixed(["E1", "E5"], [0.6, 0.4]), test_move=True)
+    differ.reset()
+    assert differ.choose(Obs("E1", x))[0] == ops.test_move.operator
+    same = Policy(plan, Fixed(["E1", "E6"], [0.6, 0.4]), test_move=True)
+    same.reset()
+    assert same.choose(Obs("E1", x))[0] == "down"
+    off = Policy(plan, Fixed(["E1", "E5"], [0.6, 0.4]))
+    off.reset()
+    assert off.choose(Obs("E1", x))[0] == "down"
+
+
+def test_a_plan_file_round_trips_and_a_bad_one_is_refused(paper, ops, tmp_path):
+    plan = _plan(paper, ops, {"E0": "down", "E3": "slide+x"})
+    back = Plan.load(plan.save(tmp_path / "p.json"))
+    assert back.policy == plan.policy and back.task == paper and back.operator("E3|E0|0") == "slide+x"
+    d = json.loads((tmp_path / "p.json").read_text())
+    d["policy"]["E3"] = "slyde"
+    (tmp_path / "q.json").write_text(json.dumps(d))
+    with pytest.raises(ContactBenchError, match="slide"):
+        Plan.load(tmp_path / "q.json")
+    (tmp_path / "r.json").write_text(json.dumps({"format_version": 99}))
+    with pytest.raises(ContactBenchError, match="format_version"):
+        Plan.load(tmp_path / "r.json")
+
+
+def test_the_oracle_s_scores_of_an_episode(paper, ops):
+    plan = _plan(paper, ops, {s.name: "down" for s in paper.states})
+    tr = run_control(paper, 1, 0, Policy(plan, OracleIdentifier()), ops)
+    s = score_trace(tr, plan)
+    assert s["wrong_periods"] == 0 and s["wrong_operator_periods"] == 0
+    assert s["success"] == (tr.outcome == "success")
+    assert np.isnan(s["time_to_goal"]) != s["success"]
+
+
+# ---------------------------------------------------------------- the planner
+def test_the_planner_keeps_an_operator_only_when_it_wins_episodes(paper, ops_dict):
+    # three candidates, a small batch: the search must not get worse than where it starts
+    keep = {"down", "slide+x", "down-x turn+", "retract", "press"}
+    ops_dict["operators"] = {k: v for k, v in ops_dict["operators"].items() if k in keep}
+    ops = OperatorSet.from_dict(ops_dict)
+    plan = make_plan(paper, operators=ops, batch=6, sweeps=1, entries=2, evaluate=4, workers=1, progress=False,
+                     log=lambda *_: None)
+    assert set(plan.policy.values()) <= keep - {"retract", "press"}
+    for step in plan.meta["search"]:
+        assert step["successes"][1] > step["successes"][0]
+    assert all(0 <= d["success"] <= 1 and d["visits"] >= 1 for d in plan.states.values())
+    assert "E0" in plan.states and 0 <= plan.meta["evaluation_success"] <= 1
+    again = make_plan(paper, operators=ops, batch=6, sweeps=1, entries=2, evaluate=4, workers=2, progress=False,
+                      log=lambda *_: None)
+    assert again.policy == plan.policy and again.states == plan.states     # whatever the workers
+
+
+# ---------------------------------------------------------------- the scores
+def test_paired_scores_and_the_gap_closed():
+    rng = np.random.default_rng(0)
+    n = 80
+    oracle = rng.random(n) < 0.95
+    lower = oracle & (rng.random(n) < 0.5)
+    half = np.where(rng.random(n) < 0.5, oracle, lower)
+    rows = []
+    for m, ok in (("oracle", oracle), ("analytic-config", lower), ("mid", half), ("twin", oracle)):
+        for e in range(n):
+            rows.append({"method": m, "episode": e, "kind": "tilted", "outcome": "success" if ok[e] else "timeout",
+                         "success": bool(ok[e]), "time_to_goal": 2.0 if ok[e] else np.nan, "end_time": 2.0,
+                         "wrong_periods": 0, "wrong_operator_periods": 0, "safe_periods": 0, "test_moves": 0,
+                         "peak_force": 10.0, "jams_entered": 0, "jams_recovered": 0, "periods": 100})
+    s = summarize(pd.DataFrame(rows), n_boot=500)
+    m = s["methods"]
+    assert m["twin"]["to_oracle"]["difference"] == 0 and not m["twin"]["to_oracle"]["significant"]
+    assert m["analytic-config"]["to_oracle"]["significant"] and m["analytic-config"]["gap_closed"] == 0
+    assert m["oracle"]["gap_closed"] == 1 and 0 < m["mid"]["gap_closed"] < 1
+    lo, hi = m["mid"]["success_interval"]
+    assert lo <= m["mid"]["success_rate"] <= hi
+
+
+# ---------------------------------------------------------------- end to end
+def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_dataset, tmp_path):
+    plan = _plan(paper, ops, {s.name: "down" for s in paper.states})
+    path = plan.save(tmp_path / "plan.json")
+    runs = []
+    for out in ("a", "b"):
+        code = main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "3", "--seed", "2",
+                     "--data", str(tiny_dataset.path), "--out", str(tmp_path / out), "--workers", "1", "--quiet"])
+        assert code == 0
+        runs.append(json.loads((tmp_path / out / "execution.json").read_text()))
+        for f in ("execution.md", "execution.png", "g-plan.png", "episodes/oracle.parquet"):
+            assert (tmp_path / out / f).exists()
+    assert set(runs[0]["methods"]) == {"oracle", "analytic-config", "analytic"}
+    a = pd.read_parquet(tmp_path / "a" / "episodes" / "analytic.parquet")
+    b = pd.read_parquet(tmp_path / "b" / "episodes" / "analytic.parquet")
+    pd.testing.assert_frame_equal(a, b)
+    assert runs[0]["methods"]["oracle"]["wrong_periods"] == 0
+    assert "demonstration" in (tmp_path / "a" / "execution.md").read_text()
+
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path / 'a' / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("contactbench-execution")
+    found = client.search_runs([exp.experiment_id])
+    parents = [r for r in found if "mlflow.parentRunId" not in r.data.tags]
+    assert len(parents) == 1 and len(found) == 4
+    # another run's arguments in the same folder are refused
+    assert main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "4", "--seed", "2",
+                 "--data", str(tiny_dataset.path), "--out", str(tmp_path / "a"), "--quiet"]) == 2

@@ -16,20 +16,31 @@ __all__ = ["plot_g_plan", "plot_execution", "MIN_ARC"]
 MIN_ARC = 0.05     # arcs taken by fewer than this share of a state's departures are not drawn
 
 
-def _layers(plan: Plan, start: str = "E0") -> dict[str, int]:
-    """Each state's depth from ``start`` over G-Plan's arcs (the goal below the deepest)."""
+def _layers(plan: Plan, start: str = "E0", per_row: int = 6) -> dict[str, int]:
+    """A row per state: its depth from ``start`` over G-Plan's arcs, rows of at most ``per_row``
+    boxes (the busiest first), the states no arc reaches in one row, the goal in the last."""
     depth = {start: 0}
     todo = deque([start])
     while todo:
         s = todo.popleft()
-        for n, p in plan.states.get(s, {}).get("next", {}).items():
-            if p >= MIN_ARC and n not in depth and (n in plan.states or n == plan.goal):
+        for n, p in sorted(plan.states.get(s, {}).get("next", {}).items(), key=lambda kv: -kv[1]):
+            if n not in depth and n in plan.states:
                 depth[n] = depth[s] + 1
                 todo.append(n)
+    last = max(depth.values()) + 1
     for s in plan.states:
-        depth.setdefault(s, max(depth.values()) + 1)
-    depth[plan.goal] = max(v for k, v in depth.items() if k != plan.goal) + 1
-    return depth
+        depth.setdefault(s, last)
+    rows, out = {}, {}
+    for s in sorted(depth, key=lambda s: (depth[s], -plan.states.get(s, {}).get("visits", 0), s)):
+        rows.setdefault(depth[s], []).append(s)
+    r = 0
+    for d in sorted(rows):
+        for i in range(0, len(rows[d]), per_row):
+            for s in rows[d][i:i + per_row]:
+                out[s] = r
+            r += 1
+    out[plan.goal] = r
+    return out
 
 
 def plot_g_plan(plan: Plan, out: str | Path) -> Path:
@@ -42,17 +53,17 @@ def plot_g_plan(plan: Plan, out: str | Path) -> Path:
 
     depth = _layers(plan)
     rows: dict[int, list[str]] = {}
-    for s, d in sorted(depth.items(), key=lambda kv: (kv[1], -plan.states.get(kv[0], {}).get("visits", 0))):
+    for s, d in depth.items():
         rows.setdefault(d, []).append(s)
     pos = {}
     width = max(len(v) for v in rows.values())
     for d, names in rows.items():
         for i, s in enumerate(names):
             pos[s] = ((i + 0.5) * width / len(names), -d)
-    fig, ax = plt.subplots(figsize=(max(8.0, 2.3 * width), 1.5 * (len(rows) + 1)))
+    fig, ax = plt.subplots(figsize=(max(8.0, 2.6 * width), 1.3 * (len(rows) + 1)))
     for s, info in plan.states.items():
         for n, p in info.get("next", {}).items():
-            if p < MIN_ARC or n not in pos:
+            if p < MIN_ARC or n not in pos or n == s:
                 continue
             ax.annotate("", xy=pos[n], xytext=pos[s],
                         arrowprops={"arrowstyle": "->", "lw": 0.5 + 3 * p, "color": "0.45", "alpha": 0.7,

@@ -222,6 +222,6 @@ def _copy_results(out: Path, results: Path, task: str) -> None:
 
     results.mkdir(parents=True, exist_ok=True)
     for f, name in (("execution.json", f"execution-{task}.json"), ("execution.md", f"execution-{task}.md"),
-                    ("execution.png", f"execution-{task}.png"), ("g-plan.png", f"g-plan-{task}.png")):
+                    ("execution.png", f"execution-{task}.png")):
         if (out / f).exists():
             shutil.copyfile(out / f, results / name)

@@ -19,7 +19,7 @@ made from it.
 Examples
 --------
 >>> ops = OperatorSet.load()
->>> ops["retract"].world(-1.5707963267948966).round(3)[1]   # peg pointing down: up
+>>> round(float(ops["retract"].world(-1.5707963267948966)[1]), 3)   # peg pointing down: up
 0.03
 >>> ops.safe.operator, ops.limits.timeout
 ('retract', 10.0)

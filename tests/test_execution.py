@@ -72,6 +72,16 @@ def test_a_bad_operator_file_is_an_error_naming_the_field(ops_dict):
         OperatorSet.from_dict(bad)
 
 
+def test_the_examples_of_operators_and_nodes_run():
+    import doctest
+
+    from contactbench.comparison import nodes, operators
+
+    for module in (operators, nodes):
+        result = doctest.testmod(module, verbose=False)
+        assert result.attempted and not result.failed
+
+
 # -------------------------------------------------------------------- nodes
 def test_the_tracker_confirms_states_and_lets_a_stalled_operator_give_way():
     t = Tracker(min_hold=1, stall=3, stalls=1, confirm=2)
@@ -260,3 +270,15 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
     # another run's arguments in the same folder are refused
     assert main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "4", "--seed", "2",
                  "--data", str(tiny_dataset.path), "--out", str(tmp_path / "a"), "--quiet"]) == 2
+
+
+def test_the_readme_quotes_the_committed_execution_and_nothing_else():
+    from pathlib import Path
+
+    from contactbench.comparison.execution_report import README_BEGIN, README_END, readme_section
+
+    root = Path(__file__).resolve().parents[1]
+    committed = root / "benchmarks" / "results" / "execution-paper.json"
+    expected = readme_section(json.loads(committed.read_text()) if committed.exists() else None)
+    readme = (root / "README.md").read_text()
+    assert readme.split(README_BEGIN, 1)[1].split(README_END, 1)[0] == "\n" + expected

@@ -15,6 +15,7 @@ from contactbench.comparison.plan import Plan
 __all__ = ["write_report", "DEMO_EPISODES"]
 
 DEMO_EPISODES = 50    # fewer episodes per method: the report says it is a demonstration
+ORACLE_GOAL = 0.95    # below it the report says the planner, not the classifiers, is the bottleneck
 
 
 def _f(v, digits: int = 3) -> str:
@@ -54,13 +55,19 @@ def write_report(out: str | Path, scores: dict, plan: Plan) -> Path:
               f"over episodes, {scores['n_boot']} draws). **Gap closed**: the share of the success-rate gap between "
               f"`{LOWER}` (configuration only, the lower bound) and `{UPPER}` (the true state, the upper bound) "
               "that the method closes. Wrong periods: control periods acted on a wrongly identified state (per "
-              "episode); wrong-operator periods: those whose operator differs from the plan's for the true state. "
+              "episode); wrong-operator periods: those whose operator differs from the plan's for the true state (the "
+              "oracle's own come from the wait before a new state is confirmed, `confirm` in the operator file). "
               "Peak force: the largest control-period mean of the block's force on the peg. A jam: two or more "
               "contacts outside the goal, the peg still (≤ 1 mm, 1°) for the goal's hold time.", ""]
     gap = scores.get("gap")
     if gap is not None:
         lines += [f"The oracle succeeds in {_f(scores['methods'][UPPER]['success_rate'])} of the episodes, "
-                  f"`{LOWER}` in {_f(scores['methods'][LOWER]['success_rate'])}: a gap of {_f(gap)}.", ""]
+                  f"`{LOWER}` in {_f(scores['methods'][LOWER]['success_rate'])}: a gap of {_f(gap)}. A gap closed "
+                  "above 1 is a method that succeeds more often than the oracle: the plan is not the best one for "
+                  "the true state, so the plan, not the classifier, limits those methods.", ""]
+        if scores["methods"][UPPER]["success_rate"] < ORACLE_GOAL:
+            lines += [f"**The oracle is below {ORACLE_GOAL:.0%}**: the planner is the bottleneck of this "
+                      "comparison, not the classifiers.", ""]
     lines += ["## Outcomes and start situations", "",
               "| method | success | timeout | force limit | tilted | jam-prone | miss | straight |", "|---|---|---|---|---|---|---|---|"]
     for m, r in scores["methods"].items():

@@ -59,11 +59,15 @@ def _methods(names) -> list[str]:
 
 
 def _chunk(args) -> list[dict]:
+    """A worker's job: one method over a few episodes, on one thread (OpenMP, BLAS and torch:
+    HGB's per-row OpenMP threads beside a second worker ran 2 threads per core, measured)."""
     plan_path, name, model_dir, episodes, seed, test_move = args
     import torch
+    from threadpoolctl import threadpool_limits
 
     torch.set_num_threads(1)
-    return execute_episodes(Plan.load(plan_path), name, episodes, seed, model_dir=model_dir, test_move=test_move)
+    with threadpool_limits(limits=1):
+        return execute_episodes(Plan.load(plan_path), name, episodes, seed, model_dir=model_dir, test_move=test_move)
 
 
 def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: str | Path,
@@ -125,7 +129,7 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     records = pd.concat([frames[n] for n in names], ignore_index=True)
     scores = summarize(records)
     scores.update({"task": the_plan.task.name, "plan": str(plan_path), "seed": seed, "test_move": bool(test_move),
-                   "rate": the_plan.rate, "seconds": time.perf_counter() - t0,
+                   "rate": the_plan.rate, "invocation_seconds": time.perf_counter() - t0,   # a resumed run counts only its own work
                    "command": "contactbench execute " + _command(plan, names, episodes, seed, test_move)})
     write_text_atomic(out / "execution.json", json.dumps(scores, indent=1, sort_keys=True, default=_plain) + "\n")
     report = write_report(out, scores, the_plan)

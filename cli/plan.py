@@ -100,5 +100,6 @@ def _execute(args) -> int:
     run_execution(args.plan, methods, episodes=args.episodes, seed=args.seed, out=args.out, data=args.data,
                   models=_models(args.model, methods), settings=settings, test_move=args.test_move,
                   workers=args.workers, train_episodes=args.train_episodes, data_seed=args.data_seed,
-                  tracking_uri=args.tracking_uri, results=args.results, progress=not args.quiet)
+                  tracking_uri=args.tracking_uri, results=args.results, progress=not args.quiet,
+                  settings_source=args.study_settings)
     return 0

@@ -96,8 +96,7 @@ def readme_section(scores: dict | None) -> str:
     lines = [f"From `benchmarks/results/execution-paper.json` ({scores['episodes']} episodes per method, seed "
              f"{scores['seed']}, the same episodes for every method; 95 % bootstrap intervals over episodes; `*`: "
              f"significantly below the oracle after Holm's correction; the full table is in "
-             f"`benchmarks/results/execution-paper.md`). Made by `{scores['command']}` (see below for the "
-             "training set).", "",
+             f"`benchmarks/results/execution-paper.md`). Made by `{scores['command']}`.", "",
              "| method | success [95 %] | Δ to oracle | gap closed | time to goal [s] | wrong periods | peak force [N] |",
              "|---|---|---|---|---|---|---|"]
     rows = sorted(scores["methods"].items(), key=lambda kv: -kv[1]["success_rate"])

@@ -75,13 +75,14 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
                   settings: Settings | None = None, test_move: bool = False, workers: int | None = None,
                   train_episodes: int = DEFAULT_TRAIN_EPISODES, data_seed: int = 1,
                   tracking_uri: str | None = None, results: str | Path | None = None, progress: bool = True,
-                  log=print) -> dict:
+                  settings_source: str | None = None, log=print) -> dict:
     """Run the execution comparison (see the module docstring); returns the scores.
 
     ``methods``: names of the registry (``oracle`` and ``analytic-config``, the bounds, are
     always added); ``models``: a model folder per method instead of training it; ``data``: the
     training dataset (default: ``train_episodes`` episodes generated into ``OUT/dataset``);
-    ``results``: a folder that also receives the scores, the report and the figure.
+    ``results``: a folder that also receives the scores, the report and the figure;
+    ``settings_source``: the file ``settings`` came from, for the recorded command.
     """
     out = Path(out)
     plan_path = Path(plan).resolve()
@@ -130,7 +131,9 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     scores = summarize(records)
     scores.update({"task": the_plan.task.name, "plan": str(plan_path), "seed": seed, "test_move": bool(test_move),
                    "rate": the_plan.rate, "invocation_seconds": time.perf_counter() - t0,   # a resumed run counts only its own work
-                   "command": "contactbench execute " + _command(plan, names, episodes, seed, test_move)})
+                   "command": "contactbench execute " + _command(plan, names, episodes, seed, test_move)
+                   + (f" --data {data}" if args["data"] else f" --train-episodes {train_episodes} --data-seed {data_seed}")
+                   + (f" --study-settings {settings_source}" if settings_source else "")})
     write_text_atomic(out / "execution.json", json.dumps(scores, indent=1, sort_keys=True, default=_plain) + "\n")
     report = write_report(out, scores, the_plan)
     _track(out, scores, records, plan_path, tracking_uri, log)

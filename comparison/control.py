@@ -64,7 +64,7 @@ class Chooser(Protocol):
 @dataclass
 class Trace:
     """One episode: a row per control period (``time`` [s] at its start, the true ``state``, the
-    ``identified`` state, the ``operator`` run, the chooser's ``mode``, the period's peak contact
+    ``identified`` state, the ``operator`` run, the chooser's ``mode``, the period's
     mean contact ``force`` [N], the actual ``pose (3,)``), and its ``outcome``."""
 
     episode: int
@@ -178,7 +178,7 @@ def jams(trace: Trace, goal: str, hold_periods: int) -> tuple[int, int]:
             j = k
             while j < len(jam) and jam[j]:
                 j += 1
-            if j < len(jam) and state[j:].tolist() and (state[j:] != s).any():
+            if j < len(jam) and (state[j:] != s).any():
                 recovered += 1
             k = j
         else:

@@ -126,7 +126,6 @@ def score_trace(trace: Trace, plan: Plan) -> dict:
     known = state != "other"
     # the operator run against the plan's for the true state (same previous state and stalls)
     oracle_op = np.asarray([plan.operator(k) or safe for k in _true_nodes(trace)])
-    # a decision's operator against the one the oracle would choose for the true node
     hold = max(1, int(round(plan.operators.limits.hold * plan.rate)))
     entered, recovered = jams(trace, goal, hold)
     success = trace.outcome == "success"

@@ -1,13 +1,13 @@
 """The nodes a plan is keyed on, and when a chooser decides anew.
 
-A plan's **node** is ``"STATE|PREVIOUS|STALLS"``: the (identified or true) state, confirmed when
-seen ``confirm`` control periods in a row (contacts flicker at a boundary: a state seen for one
-period does not change the operator), the different confirmed state before it (``""`` at the start), and how many times its operator has run ``stall``
-seconds without the state changing. Why not the state alone: G-Nom's states do not say where in
-their configuration domain the peg is, and a plan over states alone cycled at a contact
-boundary (E3 → E0 → E3 every control period, measured) or rose forever in free space; the
-previous state tells the two sides of a boundary apart, and the stall count lets an operator
-that does not progress give way to another, the way an executor would retry.
+A **node** is ``"STATE|PREVIOUS|STALLS"``: the (identified or true) state, confirmed when seen
+``confirm`` control periods in a row (contacts flicker at a boundary: a state seen for one
+period does not change the operator), the different confirmed state before it (``""`` at the
+start), and how many times its operator has run ``stall`` seconds without the state changing.
+The plan itself holds one operator per state (:meth:`~contactbench.comparison.plan.Plan.operator`
+reads the state of a node); the confirmation and the stall count are what keep a plan over
+states from cycling at a contact boundary (E3 → E0 → E3 every control period, measured) or
+pushing forever in one state.
 
 :class:`Tracker` follows one episode: every sample, the node and whether a decision is due —
 at the first sample; then, once the last choice has run its ``hold`` periods (``min_hold`` by

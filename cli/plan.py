@@ -16,9 +16,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", default="paper", help="a built-in task name or a task TOML (default: paper)")
     p.add_argument("--out", required=True, metavar="PLAN.json", help="the plan file to write")
     p.add_argument("--operators", default=None, metavar="FILE", help="an operator file (default: the shipped set)")
-    p.add_argument("--batch", type=int, default=60, help="search episodes (default 60)")
-    p.add_argument("--sweeps", type=int, default=2, help="search sweeps (default 2)")
-    p.add_argument("--entries", type=int, default=10, help="states searched per sweep (default 10)")
+    p.add_argument("--batch", type=int, default=200, help="search episodes (default 200)")
+    p.add_argument("--sweeps", type=int, default=3, help="search sweeps (default 3)")
+    p.add_argument("--entries", type=int, default=None,
+                   help="slots (state, rank) searched per sweep (default: all that failed episodes ran)")
+    p.add_argument("--start", default=None, metavar="PLAN.json", help="start the search from this plan's operators")
     p.add_argument("--evaluate", type=int, default=200, help="evaluation episodes for G-Plan's estimates (default 200)")
     p.add_argument("--seed", type=int, default=None, help="the rollouts' seed (default: the planner's, 1000000)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: 2 or fewer cores)")
@@ -59,12 +61,14 @@ def _plan(args) -> int:
     from pathlib import Path
 
     from contactbench.comparison.execution_figures import plot_g_plan
+    from contactbench.comparison.plan import Plan
     from contactbench.comparison.planner import PLAN_SEED, make_plan
 
     t0 = time.perf_counter()
     plan = make_plan(args.task, operators=args.operators, batch=args.batch, sweeps=args.sweeps,
                      entries=args.entries, evaluate=args.evaluate, seed=PLAN_SEED if args.seed is None else args.seed,
-                     workers=args.workers, progress=not args.quiet)
+                     start=Plan.load(args.start) if args.start else None, workers=args.workers,
+                     progress=not args.quiet)
     out = plan.save(args.out)
     figure = plot_g_plan(plan, Path(out).with_suffix(".png"))
     print(f"plan: {out} and {figure}: {len(plan.policy)} states planned; the oracle held the goal in "

@@ -31,41 +31,55 @@ pushes; *recovered* when the state then changes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from contactbench.datasets.cell import F_MAX, TIME_STEP, Cell
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.deviations import draw_deviations
-from contactbench.datasets.episodes import Observation, draw_script, inner_box, observe
+from contactbench.datasets.episodes import Observation, draw_script, inner_box, observe, steps_per_sample
 from contactbench.datasets.labels import Labeller
 from contactbench.task import Task
 
 from contactbench.comparison.operators import OperatorSet
 
-__all__ = ["Chooser", "Trace", "run_control", "episode_rngs", "goal_state", "jams", "JAM_MOTION", "OUTCOMES"]
+__all__ = ["Choice", "Chooser", "Trace", "run_control", "episode_rngs", "goal_state", "jams", "JAM_MOTION", "OUTCOMES"]
 
 JAM_MOTION = (0.001, np.radians(1.0))    # m, rad: a jam moves less than this over `hold` seconds
 OUTCOMES = ("success", "force", "timeout")
 
 
+class Choice(NamedTuple):
+    """A chooser's answer for one control period: the ``operator`` to run, the ``identified``
+    state of this sample, the ``mode`` (``plan``, ``safe``, ``test``, ``goal``), whether it was
+    ``decided`` anew (not held), the confirmed state it ``acted`` on and the ``rank`` of the
+    operator among that state's (its stall count, :mod:`~contactbench.comparison.tracker`)."""
+
+    operator: str
+    identified: str
+    mode: str
+    decided: bool
+    acted: str
+    rank: int = 0
+
+
 class Chooser(Protocol):
     """What acts in the loop: ``reset()`` at an episode's start, then ``choose(obs)`` every
-    control period, returning ``(operator, identified state, mode, decided, node)``
-    (``decided``: the operator was chosen anew this period, not held; ``node`` the plan node it
-    was chosen for, :mod:`~contactbench.comparison.nodes`)."""
+    control period, returning a :class:`Choice`."""
 
     def reset(self) -> None: ...
 
-    def choose(self, obs: Observation) -> tuple[str, str, str, bool, str]: ...
+    def choose(self, obs: Observation) -> Choice: ...
 
 
 @dataclass
 class Trace:
     """One episode: a row per control period (``time`` [s] at its start, the true ``state``, the
-    ``identified`` state, the ``operator`` run, the chooser's ``mode``, the period's
-    mean contact ``force`` [N], the actual ``pose (3,)``), and its ``outcome``."""
+    ``identified`` state, the ``operator`` run, the chooser's ``mode``, whether it was
+    ``decided`` anew, the confirmed state it ``acted`` on and the operator's ``rank`` there, the
+    period's mean contact ``force`` [N], the actual ``pose (3,)``, the number of basic
+    ``contacts``), and its ``outcome``."""
 
     episode: int
     kind: str
@@ -77,7 +91,8 @@ class Trace:
     force: list[float] = field(default_factory=list)
     pose: list[np.ndarray] = field(default_factory=list)
     decided: list[bool] = field(default_factory=list)
-    node: list[str] = field(default_factory=list)
+    acted: list[str] = field(default_factory=list)
+    rank: list[int] = field(default_factory=list)
     contacts: list[int] = field(default_factory=list)
     outcome: str = "timeout"
     end_time: float = 0.0
@@ -109,7 +124,7 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
     rng, _ = episode_rngs(seed, episode)
     dev = draw_deviations(conditions.drawing_task(task), rng, "rigid")
     script = draw_script(task, dev.geometry, rng)
-    stride = max(1, int(round(1.0 / (rate * TIME_STEP))))
+    stride = steps_per_sample(rate)
     period = stride * TIME_STEP
     hold = max(1, int(round(operators.limits.hold / period)))
     limit = operators.limits.contact_force
@@ -132,8 +147,8 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
             if in_goal > hold:
                 trace.outcome, trace.end_time = "success", t
                 return trace
-            name, identified, mode, decided, key = chooser.choose(obs)
-            op = operators[name]
+            choice = Choice(*chooser.choose(obs))
+            op = operators[choice.operator]
             command = op.world(obs.pose[2]).tolist()
             f_max = (op.force_limit, op.force_limit, float(F_MAX[2]))
             total = 0.0
@@ -143,11 +158,12 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
             peak = total / stride
             trace.time.append(t)
             trace.state.append(obs.state)
-            trace.identified.append(identified)
-            trace.operator.append(name)
-            trace.mode.append(mode)
-            trace.decided.append(bool(decided))
-            trace.node.append(key)
+            trace.identified.append(choice.identified)
+            trace.operator.append(choice.operator)
+            trace.mode.append(choice.mode)
+            trace.decided.append(bool(choice.decided))
+            trace.acted.append(choice.acted)
+            trace.rank.append(int(choice.rank))
             trace.force.append(peak)
             trace.pose.append(obs.pose)
             trace.contacts.append(0 if not obs.contacts else obs.contacts.count(",") + 1)

@@ -6,6 +6,9 @@ the numbers of its batch ``predict_proba``, one sample at a time) identifies the
 sensed sample, and :class:`Policy` picks the operator:
 
 * the plan's operator for the identified state (ambiguity: the most probable state's);
+* a stall (:mod:`~contactbench.comparison.tracker`: the state unchanged, the peg not moving):
+  the state's next operator in the plan; past the limit of stalls, the safe operator, then a
+  retry;
 * ``outside`` (a sensed pose outside the task's workspace), ``other`` or a state outside
   G-Plan: the **safe operator** (retract) for its ``periods``, then identify again and retry;
 * with ``test_move``, when the two most probable states' operators differ and the second holds
@@ -26,9 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from contactbench.comparison.control import Trace, goal_state, jams, run_control
+from contactbench.comparison.control import Choice, Trace, goal_state, jams, run_control
 from contactbench.comparison.logs import load_trained
-from contactbench.comparison.nodes import node
 from contactbench.comparison.plan import Plan
 from contactbench.errors import ContactBenchError
 from contactbench.learned.streaming import stream
@@ -79,40 +81,43 @@ class Policy:
     def reset(self) -> None:
         self.identify.reset()
         self.tracker.reset()
-        self.op, self.mode, self.key, self.tested = None, None, None, None
+        self.op, self.mode, self.tested = None, None, None
+        self.acted, self.rank = None, 0
 
-    def choose(self, obs) -> tuple[str, str, str, bool, str]:
+    def choose(self, obs) -> Choice:
         state, classes, p = self.identify(obs)      # every sample reaches the stream, retreats included
-        if not self.workspace.contains(obs.sensed[None, :3])[0]:
+        pose = obs.sensed[:3]
+        if not self.workspace.contains(pose[None, :])[0]:
             state = "outside"
-        key, decided = self.tracker.observe(state)
+        confirmed, decided = self.tracker.observe(state, pose)
         if decided:
-            self.key = key
-            self._decide(self.tracker.state, key, classes, p)
+            self._decide(confirmed, pose, classes, p)
         self.tracker.tick()
-        return self.op, state, self.mode, decided, self.key
+        return Choice(self.op, state, self.mode, decided, self.acted, self.rank)
 
-    def _decide(self, state: str, key: str, classes, p) -> None:
+    def _decide(self, state: str, pose, classes, p) -> None:
+        if self.mode == "safe" and self.tracker.exhausted:
+            self.tracker.retreated()                 # retract, then retry
+        self.acted, self.rank = state, self.tracker.rank
         if state == self.plan.goal:
             self.op, self.mode = self.ops.goal, "goal"
-            self.tracker.decide(key)
+            self.tracker.decide(pose)
             return
         op = None
         if state not in ("outside", "other") and not self.tracker.exhausted:
-            op = self.plan.operator(key)
+            op = self.plan.operator(state, self.rank)
         if op is None:
             self.op, self.mode = self.ops.safe.operator, "safe"
-            self.tracker.decide(key, self.ops.safe.periods, again=True)
+            self.tracker.decide(pose, self.ops.safe.periods, again=True)
             return
-        if self.test_move and self.tested != key and len(p) > 1:
+        if self.test_move and self.tested != (state, self.rank) and len(p) > 1:
             second = np.argsort(p)[::-1][1]
-            if p[second] >= self.ops.test_move.threshold and self.plan.operator(
-                    node(classes[second], self.tracker.previous)) != op:
-                self.op, self.mode, self.tested = self.ops.test_move.operator, "test", key
-                self.tracker.decide(key, self.ops.test_move.periods, again=True)
+            if p[second] >= self.ops.test_move.threshold and self.plan.operator(classes[second]) != op:
+                self.op, self.mode, self.tested = self.ops.test_move.operator, "test", (state, self.rank)
+                self.tracker.decide(pose, self.ops.test_move.periods, again=True)
                 return
         self.op, self.mode = op, "plan"
-        self.tracker.decide(key)
+        self.tracker.decide(pose)
 
 
 def score_trace(trace: Trace, plan: Plan) -> dict:
@@ -124,8 +129,8 @@ def score_trace(trace: Trace, plan: Plan) -> dict:
     mode = np.asarray(trace.mode)
     acting = mode != "safe"
     known = state != "other"
-    # the operator run against the plan's for the true state (same previous state and stalls)
-    oracle_op = np.asarray([plan.operator(k) or safe for k in _true_nodes(trace)])
+    # the operator run against the plan's for the true state (at the same stall count)
+    oracle_op = np.asarray([plan.operator(s, r) or safe for s, r in zip(trace.state, trace.rank)])
     hold = max(1, int(round(plan.operators.limits.hold * plan.rate)))
     entered, recovered = jams(trace, goal, hold)
     success = trace.outcome == "success"
@@ -139,15 +144,6 @@ def score_trace(trace: Trace, plan: Plan) -> dict:
             "test_moves": int(np.sum((mode == "test") & np.r_[True, mode[:-1] != "test"])) if len(mode) else 0,
             "peak_force": float(max(trace.force, default=0.0)),
             "jams_entered": entered, "jams_recovered": recovered}
-
-
-def _true_nodes(trace: Trace) -> list[str]:
-    """Each period's node with the true state in place of the identified one."""
-    out = []
-    for s, key in zip(trace.state, trace.node):
-        _, previous, stalls = key.split("|")
-        out.append(node(s, previous, int(stalls)))
-    return out
 
 
 def _identifier(method: str, model_dir: str | Path | None):

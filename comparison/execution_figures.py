@@ -44,7 +44,8 @@ def _layers(plan: Plan, start: str = "E0", per_row: int = 6) -> dict[str, int]:
 
 
 def plot_g_plan(plan: Plan, out: str | Path) -> Path:
-    """G-Plan: a box per state reached (its operator and estimated success probability), the
+    """G-Plan: a box per state reached (its operators, each stall's after the arrow, and its
+    estimated success probability), the
     goal the terminal node at the bottom, arcs as wide as their share of departures."""
     import matplotlib
 
@@ -73,7 +74,7 @@ def plot_g_plan(plan: Plan, out: str | Path) -> Path:
         if s == plan.goal:
             text, color = f"{s}\n(goal)", "#b7e1b0"
         else:
-            op = plan.policy.get(s, plan.operators.safe.operator + " (safe)")
+            op = " → ".join(plan.policy.get(s, [plan.operators.safe.operator + " (safe)"]))
             text = f"{s}\n{op}\nP={info.get('success', float('nan')):.2f}  n={info.get('visits', 0)}"
             color = "#dde8f7" if s in plan.policy else "#f4d6d6"
         ax.text(x, y, text, ha="center", va="center", fontsize=7,

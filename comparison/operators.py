@@ -38,7 +38,7 @@ from contactbench.errors import ContactBenchError
 from contactbench.geometry import rotate
 from contactbench.names import unknown
 
-from contactbench.comparison.nodes import Tracker
+from contactbench.comparison.tracker import Tracker
 
 __all__ = ["Operator", "OperatorSet", "Limits", "SafeAction", "TestMove", "DEFAULT_OPERATORS"]
 
@@ -70,9 +70,10 @@ class Operator:
 class Limits:
     """``contact_force`` [N] ends an episode as a failure; ``timeout`` [s]; ``hold`` [s] the
     goal must hold for success; ``min_hold`` [s] the shortest run of a chosen operator;
-    ``stall`` [s] how long an operator may leave the state unchanged before another is chosen,
-    at most ``stalls`` times in one state (then the safe operator); ``confirm`` [s] how long a
-    new state must be identified before it is acted on."""
+    ``stall`` [s] how long an operator may leave the state unchanged, with the peg moving less
+    than ``stall_motion`` [m] and ``stall_turn`` [deg], before the state's next operator is
+    chosen, at most ``stalls`` times in one state (then the safe operator, then a retry);
+    ``confirm`` [s] how long a new state must be identified before it is acted on."""
 
     contact_force: float
     timeout: float
@@ -81,13 +82,16 @@ class Limits:
     stall: float
     stalls: int
     confirm: float
+    stall_motion: float
+    stall_turn: float
 
     def tracker(self, rate: float):
-        """A :class:`~contactbench.comparison.nodes.Tracker` of these limits at ``rate`` [Hz]."""
+        """A :class:`~contactbench.comparison.tracker.Tracker` of these limits at ``rate`` [Hz]."""
         def n(seconds: float) -> int:
             return max(1, int(round(seconds * rate)))
 
-        return Tracker(n(self.min_hold), n(self.stall), self.stalls, n(self.confirm))
+        return Tracker(n(self.min_hold), n(self.stall), self.stalls, n(self.confirm),
+                       (self.stall_motion, float(np.radians(self.stall_turn))))
 
 
 @dataclass(frozen=True)
@@ -156,7 +160,8 @@ class OperatorSet:
         limits = Limits(positive(lim, "contact_force", "limits"), positive(lim, "timeout", "limits"),
                         positive(lim, "hold", "limits"), positive(lim, "min_hold", "limits"),
                         positive(lim, "stall", "limits"), int(positive(lim, "stalls", "limits")),
-                        positive(lim, "confirm", "limits"))
+                        positive(lim, "confirm", "limits"), positive(lim, "stall_motion", "limits"),
+                        positive(lim, "stall_turn", "limits"))
         for field, table in (("safe", safe), ("test_move", test), ("goal", data["goal"])):
             if table.get("operator") not in ops:
                 raise unknown(str(table.get("operator")), list(ops), f"operator ({field}.operator in {source})")

@@ -42,7 +42,7 @@ from contactbench.datasets.deviations import Deviations, draw_deviations
 from contactbench.datasets.labels import Labeller, contact_wrench
 from contactbench.datasets.store import COLUMNS
 
-__all__ = ["Segment", "Script", "draw_script", "run_episode", "observe", "Observation", "draw_bias", "noise_box",
+__all__ = ["Segment", "Script", "draw_script", "run_episode", "steps_per_sample", "observe", "Observation", "draw_bias", "noise_box",
            "inner_box", "EPISODE_COLUMNS", "KIND_WEIGHTS", "WORKSPACE_MARGIN"]
 
 KIND_WEIGHTS = {"tilted": 0.35, "jam": 0.2, "miss": 0.3, "straight": 0.15}
@@ -215,6 +215,12 @@ def inner_box(task: Task) -> tuple[list[float], list[float]]:
     return (task.workspace.low + margin).tolist(), (task.workspace.high - margin).tolist()
 
 
+def steps_per_sample(rate: float) -> int:
+    """Simulation steps per sample (or per control period) at ``rate`` [Hz]:
+    ``round(1 / (rate · TIME_STEP))``, at least 1."""
+    return max(1, int(round(1.0 / (rate * TIME_STEP))))
+
+
 def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviations: str = "rigid",
                 rate: float = 50.0, states: dict[frozenset[str], str] | None = None,
                 conditions: Conditions | dict | None = None) -> tuple[dict[str, NDArray], dict]:
@@ -229,7 +235,7 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
     conditions = conditions if isinstance(conditions, Conditions) else Conditions.from_dict(conditions)
     dev: Deviations = draw_deviations(conditions.drawing_task(task), rng, deviations)
     script = draw_script(task, dev.geometry, rng)
-    stride = max(1, int(round(1.0 / (rate * TIME_STEP))))
+    stride = steps_per_sample(rate)
     labeller = Labeller(task, dev.geometry, states=states)
     # drawn only when asked for, so that the model's own conditions draw what they always drew
     bias = draw_bias(task, conditions, rng)

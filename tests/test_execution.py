@@ -15,9 +15,9 @@ from contactbench.cli.main import main
 from contactbench.comparison.control import OUTCOMES, Trace, goal_state, jams, run_control
 from contactbench.comparison.execution import OracleIdentifier, Policy, score_trace
 from contactbench.comparison.execution_scores import summarize
-from contactbench.comparison.nodes import Tracker, node, state_of
 from contactbench.comparison.operators import DEFAULT_OPERATORS, OperatorSet
 from contactbench.comparison.plan import Plan
+from contactbench.comparison.tracker import Tracker
 from contactbench.comparison.planner import make_plan
 from contactbench.errors import ContactBenchError
 
@@ -42,7 +42,7 @@ class Constant:
         pass
 
     def choose(self, obs):
-        return self.op, obs.state, "plan", True, node(obs.state, "")
+        return self.op, obs.state, "plan", True, obs.state
 
 
 # ------------------------------------------------------------------ operators
@@ -72,31 +72,56 @@ def test_a_bad_operator_file_is_an_error_naming_the_field(ops_dict):
         OperatorSet.from_dict(bad)
 
 
-def test_the_examples_of_operators_and_nodes_run():
+def test_the_examples_of_operators_and_the_tracker_run():
     import doctest
 
-    from contactbench.comparison import nodes, operators
+    from contactbench.comparison import operators, tracker
 
-    for module in (operators, nodes):
+    for module in (operators, tracker):
         result = doctest.testmod(module, verbose=False)
         assert result.attempted and not result.failed
 
 
-# -------------------------------------------------------------------- nodes
-def test_the_tracker_confirms_states_and_lets_a_stalled_operator_give_way():
-    t = Tracker(min_hold=1, stall=3, stalls=1, confirm=2)
+# ------------------------------------------------------------------ the tracker
+def _follow(t: Tracker, samples) -> list[tuple[str, bool]]:
     seen = []
-    for s in ["E0", "E3", "E0", "E3", "E3", "E3", "E3", "E3", "E3", "E3", "E3"]:
-        key, due = t.observe(s)
+    for state, pose in samples:
+        confirmed, due = t.observe(state, pose)
         if due:
-            t.decide(key)
+            t.decide(pose)
         t.tick()
-        seen.append((key, due))
-    assert seen[1] == ("E0||0", False)                     # one period of E3 is flicker
-    assert seen[4] == ("E3|E0|0", True)                    # two in a row: confirmed, decided anew
-    assert seen[7] == ("E3|E0|1", True)                    # 3 periods unchanged: the operator gives way
-    assert seen[10] == ("E3|E0|1", True) and t.exhausted   # past `stalls`: the chooser must retreat
-    assert state_of("E3|E0|1") == "E3"
+        seen.append((confirmed, due))
+    return seen
+
+
+def test_the_tracker_confirms_states_and_counts_a_stall_only_when_the_peg_does_not_move():
+    still = np.array([0.0, 0.05, -1.57])
+    t = Tracker(min_hold=1, stall=3, stalls=1, confirm=2, motion=(0.001, 0.01))
+    seen = _follow(t, [("E0", still)] + [("E3", still), ("E0", still)] + [("E3", still)] * 8)
+    assert seen[1] == ("E0", False)                        # one period of E3 is flicker
+    assert seen[4] == ("E3", True) and t.rank == 1         # two in a row: confirmed, decided anew
+    assert seen[7] == ("E3", True)                         # 3 periods still: the operator gives way
+    assert seen[10] == ("E3", True) and t.exhausted        # past `stalls`: the chooser must retreat
+    t.retreated()
+    assert not t.exhausted and t.rank == 0                 # then it retries
+    # a peg still moving in one state (falling toward the hole) has not stalled
+    falling = Tracker(min_hold=1, stall=3, stalls=1, confirm=2, motion=(0.001, 0.01))
+    seen = _follow(falling, [("E0", still - [0.0, 0.002 * k, 0.0]) for k in range(20)])
+    assert [due for _, due in seen] == [True] + [False] * 19 and falling.stalled == 0
+
+
+def test_a_stalled_state_runs_its_next_operator_then_retreats_then_retries(paper, ops):
+    plan = _plan(paper, ops, {"E3": ["down", "slide+x"]})
+    still = [0.0, 0.1, np.radians(-90), 0, 0, 0]
+    pol = Policy(plan, OracleIdentifier())
+    pol.reset()
+    stall = max(1, round(ops.limits.stall * plan.rate))
+    runs = [pol.choose(Obs("E3", still)).operator for _ in range((ops.limits.stalls + 1) * stall + ops.safe.periods + 2)]
+    assert runs[:stall] == ["down"] * stall
+    assert runs[stall:2 * stall] == ["slide+x"] * stall            # the first stall: the next operator
+    assert runs[2 * stall:3 * stall] == ["slide+x"] * stall        # its last one, again
+    assert runs[3 * stall:3 * stall + ops.safe.periods] == ["retract"] * ops.safe.periods
+    assert runs[-1] == "down"                                      # retract, then retry
 
 
 # ---------------------------------------------------------------- the loop
@@ -180,9 +205,12 @@ def test_a_test_movement_when_the_two_best_states_call_for_different_operators(p
 def test_a_plan_file_round_trips_and_a_bad_one_is_refused(paper, ops, tmp_path):
     plan = _plan(paper, ops, {"E0": "down", "E3": "slide+x"})
     back = Plan.load(plan.save(tmp_path / "p.json"))
-    assert back.policy == plan.policy and back.task == paper and back.operator("E3|E0|0") == "slide+x"
+    assert back.policy == plan.policy and back.task == paper and back.operator("E3") == "slide+x"
+    ranked = _plan(paper, ops, {"E3": ["slide+x", "turn+"]})
+    assert [ranked.operator("E3", r) for r in range(3)] == ["slide+x", "turn+", "turn+"]
+    assert ranked.operator("E5") is None
     d = json.loads((tmp_path / "p.json").read_text())
-    d["policy"]["E3"] = "slyde"
+    d["policy"]["E3"] = ["slyde"]
     (tmp_path / "q.json").write_text(json.dumps(d))
     with pytest.raises(ContactBenchError, match="slide"):
         Plan.load(tmp_path / "q.json")
@@ -208,7 +236,7 @@ def test_the_planner_keeps_an_operator_only_when_it_wins_episodes(paper, ops_dic
     ops = OperatorSet.from_dict(ops_dict)
     plan = make_plan(paper, operators=ops, batch=6, sweeps=1, entries=2, evaluate=4, workers=1, progress=False,
                      log=lambda *_: None)
-    assert set(plan.policy.values()) <= keep - {"retract", "press"}
+    assert {op for ranked in plan.policy.values() for op in ranked} <= keep - {"retract", "press"}
     for step in plan.meta["search"]:
         assert step["successes"][1] > step["successes"][0]
     assert all(0 <= d["success"] <= 1 and d["visits"] >= 1 for d in plan.states.values())

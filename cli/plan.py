@@ -10,9 +10,10 @@ __all__ = ["register"]
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="make a plan (an operator per state, G-Plan) by rollouts in the cell",
-                       description="Choose an operator per contact state by rollouts in the simulated cell (the "
-                                   "oracle executing, deviations drawn from the task's model) and write the plan "
-                                   "(JSON) and its G-Plan figure (PLAN.png).")
+                       description="Choose ranked operators per contact state by rollouts in the simulated cell "
+                                   "(the oracle executing, deviations drawn from the task's model) and write the plan "
+                                   "(JSON) and its G-Plan figure (PLAN.png). The search is saved after each sweep "
+                                   "(PLAN.search.json): rerunning a stopped command resumes it.")
     p.add_argument("--task", default="paper", help="a built-in task name or a task TOML (default: paper)")
     p.add_argument("--out", required=True, metavar="PLAN.json", help="the plan file to write")
     p.add_argument("--operators", default=None, metavar="FILE", help="an operator file (default: the shipped set)")
@@ -65,11 +66,13 @@ def _plan(args) -> int:
     from contactbench.comparison.planner import PLAN_SEED, make_plan
 
     t0 = time.perf_counter()
+    checkpoint = Path(args.out).with_suffix(".search.json")     # a stopped search resumes from it
     plan = make_plan(args.task, operators=args.operators, batch=args.batch, sweeps=args.sweeps,
                      entries=args.entries, evaluate=args.evaluate, seed=PLAN_SEED if args.seed is None else args.seed,
-                     start=Plan.load(args.start) if args.start else None, workers=args.workers,
-                     progress=not args.quiet)
+                     start=Plan.load(args.start) if args.start else None, checkpoint=checkpoint,
+                     workers=args.workers, progress=not args.quiet)
     out = plan.save(args.out)
+    checkpoint.unlink(missing_ok=True)
     figure = plot_g_plan(plan, Path(out).with_suffix(".png"))
     print(f"plan: {out} and {figure}: {len(plan.policy)} states planned; the oracle held the goal in "
           f"{plan.meta['evaluation_success']:.3f} of {args.evaluate} evaluation episodes "

@@ -83,7 +83,8 @@ def plot_g_plan(plan: Plan, out: str | Path) -> Path:
     ax.set_ylim(-max(rows) - 0.7, 0.7)
     ax.axis("off")
     m = plan.meta
-    ax.set_title(f"G-Plan of task {plan.task.name!r}: operator per state and estimated success probability "
+    ax.set_title(f"G-Plan of task {plan.task.name!r}: operators per state (after →: at a stall) and estimated "
+                 "success probability P "
                  f"(share of {m.get('evaluate', '?')} evaluation episodes reaching the state that then held the goal)",
                  fontsize=9)
     return save_figure(fig, out, tight=True)

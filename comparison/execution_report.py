@@ -79,7 +79,14 @@ def write_report(out: str | Path, scores: dict, plan: Plan) -> Path:
               f"Made by `contactbench plan` ({meta.get('batch')} search episodes, {meta.get('sweeps')} sweeps, "
               f"{meta.get('evaluate')} evaluation episodes of seed {meta.get('seed')}, executed by the oracle): "
               f"the oracle held the goal in {_f(meta.get('evaluation_success'))} of the evaluation episodes.", "",
-              "![G-Plan](g-plan.png)", ""]
+              "![G-Plan](g-plan.png)", "",
+              "| state | operators (the first; after each stall) | evaluation episodes reaching it | success from it |",
+              "|---|---|---|---|"]
+    for state, info in sorted(plan.states.items(), key=lambda kv: -kv[1].get("visits", 0)):
+        ranked = plan.policy.get(state)
+        ops = " → ".join(f"`{o}`" for o in ranked) if ranked else f"`{plan.operators.safe.operator}` (safe)"
+        lines.append(f"| `{state}` | {ops} | {info.get('visits', 0)} | {_f(info.get('success'), 2)} |")
+    lines.append("")
     return write_text_atomic(out / "execution.md", "\n".join(lines) + "\n")
 
 
@@ -99,6 +106,11 @@ def readme_section(scores: dict | None) -> str:
              f"`benchmarks/results/execution-paper.md`). Made by `{scores['command']}`.", "",
              "| method | success [95 %] | Δ to oracle | gap closed | time to goal [s] | wrong periods | peak force [N] |",
              "|---|---|---|---|---|---|---|"]
+    oracle = scores["methods"].get(UPPER)
+    if oracle is not None:
+        lines[0] += (f" The oracle succeeds in {_f(oracle['success_rate'])} {_iv(oracle['success_interval'])} of the "
+                     f"episodes, {'meeting' if oracle['success_rate'] >= ORACLE_GOAL else 'short of'} the goal of "
+                     f"{ORACLE_GOAL:.0%} (below it the plan, not the classifier, limits the comparison).")
     rows = sorted(scores["methods"].items(), key=lambda kv: -kv[1]["success_rate"])
     for m, r in rows:
         d = r.get("to_oracle")

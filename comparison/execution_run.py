@@ -13,7 +13,8 @@ Folder ``OUT``:
 * ``models/METHOD/``: the trained model folders (kept: a resumed run does not train again);
 * ``episodes/METHOD.parquet``: one row per episode (written atomically when the method's last
   episode is done: an interrupted run loses at most the methods in progress);
-* ``execution.json``, ``execution.md``, ``execution.png``: the scores, the report, the figure.
+* ``execution.json``, ``execution.md``, ``execution.png``, ``g-plan.png``: the scores, the report,
+  the figures (``--results`` copies them as ``execution-TASK*``).
 
 MLflow: a parent run per execution (the plan, the seed, the episode count; the report and
 figure as artifacts) and a nested run per method (its scores; its episodes as a Parquet file).
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
@@ -225,10 +227,16 @@ def _track(out: Path, scores: dict, records: pd.DataFrame, plan_path: Path, trac
 
 
 def _copy_results(out: Path, results: Path, task: str) -> None:
-    import shutil
-
+    """Copy the scores, report and figures to ``results`` under the task's names (the report's
+    figure links renamed with them)."""
     results.mkdir(parents=True, exist_ok=True)
-    for f, name in (("execution.json", f"execution-{task}.json"), ("execution.md", f"execution-{task}.md"),
-                    ("execution.png", f"execution-{task}.png")):
+    names = {"execution.json": f"execution-{task}.json", "execution.png": f"execution-{task}.png",
+             "g-plan.png": f"execution-{task}-g-plan.png"}
+    for f, name in names.items():
         if (out / f).exists():
             shutil.copyfile(out / f, results / name)
+    if (out / "execution.md").exists():
+        text = (out / "execution.md").read_text(encoding="utf-8")
+        for f, name in names.items():
+            text = text.replace(f"]({f})", f"]({name})")
+        write_text_atomic(results / f"execution-{task}.md", text)

@@ -19,10 +19,12 @@ flicker, and no hand-made frontier analysis for a new task.
   and a rank: the operator run there after that many stalls (:mod:`~contactbench.comparison.tracker`).
   In each sweep, the slots the batch's *failed* episodes ran are taken by how many failed
   episodes ran them, ``entries`` of them at most; for a slot, every candidate operator is first
-  tried on the failed episodes that ran it, and those that turn some into successes are then
-  tried on the successful episodes that ran it (an episode that never ran the slot cannot
-  change: the cell is deterministic for an episode). The candidate with the most successes
-  overall is kept, if it wins by at least one episode (then by the shorter mean episode).
+  tried on the failed episodes that ran it; those that turn some into successes are then tried,
+  the one that rescues most first, on the successful episodes that ran it, each abandoned as
+  soon as it has lost more of them than it can afford (an episode that never ran the slot
+  cannot change: the cell is deterministic for an episode). The candidate with the most
+  successes overall is kept, if it wins by at least one episode. A ``checkpoint`` saves the
+  search after each sweep (a stopped search resumes).
 * **G-Plan and its estimates**: the final plan is run on ``evaluate`` fresh episodes; G-Plan
   is every state they reach, with the share of each next state, and each state's success
   probability is the share of the episodes reaching it that then held the goal.
@@ -34,14 +36,17 @@ the safe operator.
 
 from __future__ import annotations
 
+import json
 import os
 from collections import Counter, defaultdict
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
+from pathlib import Path
 
 import numpy as np
 
 from contactbench.errors import ContactBenchError
+from contactbench.files import write_text_atomic
 from contactbench.progress import Progress
 from contactbench.task import Task
 
@@ -76,20 +81,20 @@ def _job(args) -> dict:
     return rollout(Plan.from_dict(plan_dict), episode, seed)
 
 
-def _score(results: dict[int, dict]) -> tuple[int, float]:
-    """Successes, then minus the mean episode length: larger is better."""
-    return (sum(r["success"] for r in results.values()),
-            -float(np.mean([r["end_time"] for r in results.values()])) if results else 0.0)
+def _successes(results: dict[int, dict]) -> int:
+    return sum(r["success"] for r in results.values())
 
 
 def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | None = None, batch: int = 200,
               sweeps: int = 3, entries: int | None = None, evaluate: int = 200, seed: int = PLAN_SEED,
-              rate: float = 50.0, start: Plan | None = None, workers: int | None = None, progress: bool = True,
-              log=print) -> Plan:
+              rate: float = 50.0, start: Plan | None = None, checkpoint: str | Path | None = None,
+              workers: int | None = None, progress: bool = True, log=print) -> Plan:
     """Plan ``task`` (see the module docstring): ``batch`` search episodes, ``sweeps`` sweeps of
     at most ``entries`` slots each (all the failed episodes ran, by default), from ``start``'s
     operators if given, then ``evaluate`` fresh episodes for G-Plan and its estimates.
-    Deterministic for a seed (the order of the pool's answers does not matter)."""
+    Deterministic for a seed (the order of the pool's answers does not matter). With
+    ``checkpoint`` (a JSON file), the search is saved after each sweep and a rerun with the same
+    arguments resumes after the last sweep saved."""
     task = Task.load(task)
     ops = operators if isinstance(operators, OperatorSet) else OperatorSet.load(operators)
     goal = goal_state(task)
@@ -106,7 +111,8 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
             if state in policy:
                 policy[state] = [ops[op].name for op in ranked][:ranks]
     meta = {"batch": batch, "sweeps": sweeps, "entries": entries, "evaluate": evaluate, "seed": seed,
-            "candidates": candidates, "initial": candidates[0], "start": start is not None, "search": []}
+            "candidates": candidates, "initial": candidates[0], "start": start is not None,
+            "start_policy": policy if start is not None else None, "task": task.digest, "search": []}
 
     def plan_of(p: dict) -> Plan:
         return Plan(task, ops, {s: list(v) for s, v in p.items()}, goal, rate, {}, {})
@@ -118,14 +124,27 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
             ranked.pop()
         return {**p, state: ranked}
 
+    resume = _read_checkpoint(checkpoint, meta)
+    if resume:
+        policy, meta["search"] = resume["policy"], resume["search"]
+        log(f"plan: resuming after sweep {resume['sweeps_done']} ({checkpoint})")
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_one_thread) as pool:
         def run(p: dict, episodes, s: int) -> dict[int, dict]:
             d = plan_of(p).to_dict()
             return dict(zip(episodes, pool.map(_job, [(d, e, s) for e in episodes], chunksize=1)))
 
+        def run_until(p: dict, episodes, s: int, budget: int) -> dict[int, dict] | None:
+            """The episodes' results, or None once more than ``budget`` of them have failed."""
+            out, chunk = {}, 4 * workers
+            for a in range(0, len(episodes), chunk):
+                out.update(run(p, episodes[a:a + chunk], s))
+                if sum(not r["success"] for r in out.values()) > budget:
+                    return None
+            return out
+
         current = run(policy, list(range(batch)), seed)
-        log(f"plan: the starting plan: {_score(current)[0]}/{batch} episodes succeed")
-        for sweep in range(sweeps):
+        log(f"plan: the starting plan: {_successes(current)}/{batch} episodes succeed")
+        for sweep in range(resume["sweeps_done"] if resume else 0, sweeps):
             failed = Counter(slot for r in current.values() if not r["success"] for slot in r["slots"])
             order = sorted(failed, key=lambda slot: (-failed[slot], slot))[:entries]
             with Progress(len(order), f"slots (sweep {sweep + 1})", enabled=progress) as bar:
@@ -134,32 +153,35 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
                     lost = [e for e in ran if not current[e]["success"]]
                     won = [e for e in ran if current[e]["success"]]
                     was = plan_of(policy).operator(state, rank)
-                    base = _score({e: current[e] for e in ran})
-                    best, best_score, best_runs = was, base, None
+                    rescues = {}
                     for op in candidates:
-                        if op == was:
-                            continue
-                        trial = with_slot(policy, state, rank, op)
-                        runs = run(trial, lost, seed)
-                        if not any(r["success"] for r in runs.values()):
-                            continue
-                        runs.update(run(trial, won, seed))
-                        score = _score(runs)
-                        if score[0] > best_score[0] or (score[0] == best_score[0] and best_runs is not None
-                                                        and score[1] > best_score[1]):
-                            best, best_score, best_runs = op, score, runs
-                    if best_runs is not None and best_score[0] > base[0]:
+                        if op != was:
+                            runs = run(with_slot(policy, state, rank, op), lost, seed)
+                            if any(r["success"] for r in runs.values()):
+                                rescues[op] = runs
+                    best, best_total, best_runs = was, len(won), None
+                    for op in sorted(rescues, key=lambda o: -_successes(rescues[o])):
+                        rescued = _successes(rescues[op])
+                        budget = rescued + len(won) - best_total - 1    # losses it may afford and still win
+                        if budget < 0:
+                            break
+                        more = run_until(with_slot(policy, state, rank, op), won, seed, budget)
+                        if more is not None:
+                            best, best_runs = op, {**rescues[op], **more}
+                            best_total = _successes(best_runs)
+                    if best_runs is not None:
                         meta["search"].append({"sweep": sweep + 1, "state": state, "rank": rank, "was": was,
-                                               "now": best, "successes": [base[0], best_score[0]],
+                                               "now": best, "successes": [len(won), best_total],
                                                "episodes": len(ran)})
                         policy = with_slot(policy, state, rank, best)
                         current.update(best_runs)
                     bar.update()
-            log(f"plan: sweep {sweep + 1}: {_score(current)[0]}/{batch} episodes succeed")
+            log(f"plan: sweep {sweep + 1}: {_successes(current)}/{batch} episodes succeed")
+            _write_checkpoint(checkpoint, meta, policy, sweep + 1)
         final = run(policy, list(range(evaluate)), seed + 1)
     states = _g_plan(final, goal)
     meta["evaluation_success"] = float(np.mean([r["success"] for r in final.values()]))
-    meta["batch_success"] = _score(current)[0] / batch
+    meta["batch_success"] = _successes(current) / batch
     used = {s: ranked for s, ranked in policy.items() if s in states}
     return Plan(task, ops, used, goal, rate, states, meta)
 
@@ -185,6 +207,28 @@ def _g_plan(results: dict[int, dict], goal: str) -> dict[str, dict]:
         out[s] = {"visits": int(visits[s]), "success": wins[s] / visits[s],
                   "next": {b: c / total for b, c in sorted(nxt[s].items())} if total else {}}
     return out
+
+
+def _write_checkpoint(path, meta: dict, policy: dict, sweeps_done: int) -> None:
+    if path is not None:
+        write_text_atomic(Path(path), json.dumps({"arguments": _arguments(meta), "sweeps_done": sweeps_done,
+                                                  "policy": policy, "search": meta["search"]}, indent=1) + "\n")
+
+
+def _read_checkpoint(path, meta: dict) -> dict | None:
+    """A checkpoint made with the same arguments, or None (none yet, or another search's: it is
+    then started afresh and overwritten)."""
+    if path is None or not Path(path).exists():
+        return None
+    try:
+        saved = json.loads(Path(path).read_text(encoding="utf-8"))
+    except json.JSONDecodeError:
+        return None
+    return saved if saved.get("arguments") == _arguments(meta) else None
+
+
+def _arguments(meta: dict) -> dict:
+    return {k: meta[k] for k in ("batch", "entries", "seed", "candidates", "initial", "start_policy", "task")}
 
 
 def _one_thread() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 import tomllib
 
 import numpy as np
@@ -229,7 +230,7 @@ def test_the_oracle_s_scores_of_an_episode(paper, ops):
 
 
 # ---------------------------------------------------------------- the planner
-def test_the_planner_keeps_an_operator_only_when_it_wins_episodes(paper, ops_dict):
+def test_the_planner_keeps_an_operator_only_when_it_wins_episodes(paper, ops_dict, tmp_path):
     # three candidates, a small batch: the search must not get worse than where it starts
     keep = {"down", "slide+x", "down-x turn+", "retract", "press"}
     ops_dict["operators"] = {k: v for k, v in ops_dict["operators"].items() if k in keep}
@@ -244,6 +245,21 @@ def test_the_planner_keeps_an_operator_only_when_it_wins_episodes(paper, ops_dic
     again = make_plan(paper, operators=ops, batch=6, sweeps=1, entries=2, evaluate=4, workers=2, progress=False,
                       log=lambda *_: None)
     assert again.policy == plan.policy and again.states == plan.states     # whatever the workers
+    # the search is saved after each sweep; the same call again resumes after it
+    said = []
+    resumed = make_plan(paper, operators=ops, batch=6, sweeps=1, entries=2, evaluate=4, workers=1, progress=False,
+                        checkpoint=tmp_path / "search.json", log=said.append)
+    again = make_plan(paper, operators=ops, batch=6, sweeps=1, entries=2, evaluate=4, workers=1, progress=False,
+                      checkpoint=tmp_path / "search.json", log=said.append)
+    assert resumed.policy == plan.policy == again.policy and any("resuming after sweep 1" in m for m in said)
+    # a warm start keeps the start plan's operators where it does not search
+    warm = make_plan(paper, operators=ops, batch=2, sweeps=0, evaluate=2, start=plan, workers=1, progress=False,
+                     log=lambda *_: None)
+    assert warm.meta["start"] and all(warm.policy[s] == plan.policy.get(s, [plan.meta["initial"]])
+                                      for s in warm.policy)
+    with pytest.raises(ContactBenchError, match="chamfered"):
+        make_plan("chamfered", operators=ops, batch=2, sweeps=0, evaluate=2, start=plan, workers=1,
+                  progress=False, log=lambda *_: None)
 
 
 # ---------------------------------------------------------------- the scores
@@ -276,7 +292,8 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
     runs = []
     for out in ("a", "b"):
         code = main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "3", "--seed", "2",
-                     "--data", str(tiny_dataset.path), "--out", str(tmp_path / out), "--workers", "1", "--quiet"])
+                     "--data", str(tiny_dataset.path), "--out", str(tmp_path / out), "--workers", "1", "--quiet",
+                     "--results", str(tmp_path / "results")])
         assert code == 0
         runs.append(json.loads((tmp_path / out / "execution.json").read_text()))
         for f in ("execution.md", "execution.png", "g-plan.png", "episodes/oracle.parquet"):
@@ -287,6 +304,10 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
     pd.testing.assert_frame_equal(a, b)
     assert runs[0]["methods"]["oracle"]["wrong_periods"] == 0
     assert "demonstration" in (tmp_path / "a" / "execution.md").read_text()
+    # the copies under the task's names, the report's figures linked under theirs
+    report = (tmp_path / "results" / "execution-paper.md").read_text()
+    figures = re.findall(r"!\[[^]]*\]\(([^)]+)\)", report)
+    assert len(figures) == 2 and all((tmp_path / "results" / f).exists() for f in figures)
 
     from mlflow.tracking import MlflowClient
 

@@ -91,7 +91,7 @@ class Limits:
             return max(1, int(round(seconds * rate)))
 
         return Tracker(n(self.min_hold), n(self.stall), self.stalls, n(self.confirm),
-                       (self.stall_motion, float(np.radians(self.stall_turn))))
+                       motion=(self.stall_motion, float(np.radians(self.stall_turn))))
 
 
 @dataclass(frozen=True)

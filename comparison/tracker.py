@@ -43,8 +43,9 @@ __all__ = ["Tracker"]
 class Tracker:
     """One episode's confirmed state, stall count and decision times (see the module docstring)."""
 
-    def __init__(self, min_hold: int, stall: int, stalls: int, confirm: int = 1,
-                 motion: tuple[float, float] = (0.002, np.radians(2.0))):
+    def __init__(self, min_hold: int, stall: int, stalls: int, confirm: int = 1, *, motion: tuple[float, float]):
+        """Periods ``min_hold``, ``stall``, ``confirm``; ``motion`` (m, rad): what a stalled peg
+        moves less than (the operator file's ``stall_motion`` and ``stall_turn``)."""
         self.min_hold, self.stall, self.stalls = max(1, int(min_hold)), max(1, int(stall)), int(stalls)
         self.confirm = max(1, int(confirm))
         self.motion = (float(motion[0]), float(motion[1]))

@@ -36,9 +36,10 @@ from contactbench.errors import ContactBenchError
 from contactbench.learned.streaming import stream
 
 __all__ = ["Policy", "OracleIdentifier", "StreamIdentifier", "execute_episodes", "score_trace", "ORACLE",
-           "EPISODE_FIELDS"]
+           "EPISODE_FIELDS", "NOT_PLANNED"]
 
 ORACLE = "oracle"
+NOT_PLANNED = ("outside", "other")     # never the plan's: the safe operator
 EPISODE_FIELDS = ("method", "episode", "kind", "outcome", "success", "time_to_goal", "end_time", "periods",
                   "wrong_periods", "wrong_operator_periods", "safe_periods", "test_moves", "peak_force",
                   "jams_entered", "jams_recovered")
@@ -104,7 +105,7 @@ class Policy:
             self.tracker.decide(pose)
             return
         op = None
-        if state not in ("outside", "other") and not self.tracker.exhausted:
+        if state not in NOT_PLANNED and not self.tracker.exhausted:
             op = self.plan.operator(state, self.rank)
         if op is None:
             self.op, self.mode = self.ops.safe.operator, "safe"
@@ -131,7 +132,7 @@ def score_trace(trace: Trace, plan: Plan) -> dict:
     known = state != "other"
     # the operator run against the plan's for the true state (at the same stall count)
     oracle_op = np.asarray([plan.operator(s, r) or safe for s, r in zip(trace.state, trace.rank)])
-    hold = max(1, int(round(plan.operators.limits.hold * plan.rate)))
+    hold = plan.operators.limits.periods(plan.operators.limits.hold, plan.rate)
     entered, recovered = jams(trace, goal, hold)
     success = trace.outcome == "success"
     return {"kind": trace.kind, "outcome": trace.outcome, "success": bool(success),

@@ -85,12 +85,15 @@ class Limits:
     stall_motion: float
     stall_turn: float
 
+    @staticmethod
+    def periods(seconds: float, rate: float) -> int:
+        """Control periods at ``rate`` [Hz] in ``seconds``, at least one."""
+        return max(1, int(round(seconds * rate)))
+
     def tracker(self, rate: float):
         """A :class:`~contactbench.comparison.tracker.Tracker` of these limits at ``rate`` [Hz]."""
-        def n(seconds: float) -> int:
-            return max(1, int(round(seconds * rate)))
-
-        return Tracker(n(self.min_hold), n(self.stall), self.stalls, n(self.confirm),
+        return Tracker(self.periods(self.min_hold, rate), self.periods(self.stall, rate), self.stalls,
+                       self.periods(self.confirm, rate),
                        motion=(self.stall_motion, float(np.radians(self.stall_turn))))
 
 

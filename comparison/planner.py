@@ -55,10 +55,9 @@ from contactbench.comparison.execution import OracleIdentifier, Policy
 from contactbench.comparison.operators import OperatorSet
 from contactbench.comparison.plan import Plan
 
-__all__ = ["make_plan", "rollout", "PLAN_SEED", "NOT_PLANNED"]
+__all__ = ["make_plan", "rollout", "PLAN_SEED"]
 
 PLAN_SEED = 1_000_000
-NOT_PLANNED = ("other", "outside")
 
 
 def rollout(plan: Plan, episode: int, seed: int) -> dict:
@@ -115,7 +114,7 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
             "start_policy": policy if start is not None else None, "task": task.digest, "search": []}
 
     def plan_of(p: dict) -> Plan:
-        return Plan(task, ops, {s: list(v) for s, v in p.items()}, goal, rate, {}, {})
+        return Plan(task, ops, p, goal, rate, {}, {})      # Plan copies the lists
 
     def with_slot(p: dict, state: str, rank: int, op: str) -> dict:
         ranked = list(p[state]) + [p[state][-1]] * (rank + 1 - len(p[state]))

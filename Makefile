@@ -1,6 +1,8 @@
 # The two commands of a fresh machine (see README.md):
 #   make demo   set up a virtual environment from constraints.txt and run the main job
 #   make test   set up the same environment and run the test suite
+# Python 3.11 only: pybullet, the simulator, publishes wheels for CPython up to 3.11, and torch is
+# pinned to a version built for it. Another interpreter: make demo PYTHON=/path/to/python3.11
 PYTHON ?= python3.11
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -15,6 +17,10 @@ venv: $(VENV)/.installed
 TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 
 $(VENV)/.installed: pyproject.toml constraints.txt
+	@found=$$($(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null); \
+	if [ "$$found" != "3.11" ]; then \
+	  echo "error: PYTHON=$(PYTHON) is $${found:-not a Python interpreter}; contactbench needs Python 3.11 (pybullet has no wheels past 3.11). Install it and run: make $(MAKECMDGOALS) PYTHON=python3.11" >&2; \
+	  exit 1; fi
 	$(PYTHON) -m venv $(VENV)
 	@torch=$$(grep -E '^torch==' constraints.txt); \
 	if $(BIN)/python -m pip install --quiet --dry-run --no-index --no-deps "$$torch" >/dev/null 2>&1; then \

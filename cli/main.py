@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from contactbench.errors import ContactBenchError
@@ -64,12 +65,28 @@ def _warning_line(message, category, filename, lineno, line=None) -> str:
     return f"warning from {_library_of(filename)} ({category.__name__}): {message}\n"
 
 
+_NUMBER_LIST = re.compile(r"^-[0-9.eE+-]*(,[-+0-9.eE]*)+$")
+
+
+def _joined_number_lists(argv: list[str]) -> list[str]:
+    """``--opt -0.012,0.008,15`` as ``--opt=-0.012,0.008,15``: argparse takes a value that starts
+    with ``-`` for an option unless it is one plain number, and a comma-separated list of numbers
+    (a sensor offset left of P_r) is never an option's name."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NUMBER_LIST.match(arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     import warnings
 
     warnings.formatwarning = _warning_line
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_joined_number_lists(sys.argv[1:] if argv is None else list(argv)))
     try:
         return int(args.run(args) or 0)
     except ContactBenchError as exc:

@@ -67,6 +67,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--out", default=None, metavar="FILE", help="default: LOG with .states before its suffix")
     _reading_options(c, bias="subtract each trial's mean wrench over its first K samples (free space)")
     c.add_argument("--skip-bad", action="store_true", help="drop NaN/inf rows (and say how many)")
+    c.add_argument("--prefix", default="", metavar="P",
+                   help="put P before the names of the added columns (e.g. pred_); needed when the log already "
+                        "has a column of that name, such as an exported log's true state")
     c.add_argument("--plot", default=None, metavar="FILE.png", help="a timeline of the first trial")
     c.set_defaults(run=_classify)
 
@@ -127,7 +130,7 @@ def _classify(args) -> int:
 
     frame, dropped = classify_log(model_folder(args.model, tracking_uri=args.tracking_uri), args.log, sensor_pose=args.sensor_pose, bias=args.bias,
                                   angles=args.angles, skip_bad=args.skip_bad, peg_mass=args.peg_mass,
-                                  peg_com=args.peg_com, task=args.task)
+                                  peg_com=args.peg_com, task=args.task, prefix=args.prefix)
     log = Path(args.log)
     out = Path(args.out) if args.out else log.with_name(f"{log.stem}.states{log.suffix}")
     if out.suffix.lower() in (".parquet", ".pq"):
@@ -138,7 +141,7 @@ def _classify(args) -> int:
         print(f"dropped {dropped} rows with NaN or inf values")
     print(f"classified {len(frame)} rows: {out}")
     if args.plot:
-        print(f"wrote {plot_trial(frame, args.plot)}")
+        print(f"wrote {plot_trial(frame, args.plot, column=args.prefix + 'state')}")
     return 0
 
 

@@ -73,18 +73,7 @@ def _study(args) -> int:
 
 
 def _copy(args) -> None:
-    import shutil
-    from pathlib import Path
-
     if args.results:
-        dest = Path(args.results)
-        dest.mkdir(parents=True, exist_ok=True)
-        for name in ("study.json", "study.md"):
-            if (Path(args.out) / name).exists() and not getattr(args, "tune_only", False):
-                shutil.copyfile(Path(args.out) / name, dest / name)
-        if not getattr(args, "tune_only", False):
-            for figure in sorted(Path(args.out).glob("study-*.png")):
-                shutil.copyfile(figure, dest / figure.name)
-        for record in sorted((Path(args.out) / "tuning").glob("*.json")):   # the validation search, every trial
-            shutil.copyfile(record, dest / f"tuning-{record.name}")
-        print(f"study: copied to {dest}")
+        from contactbench.comparison.study import copy_results
+
+        print(f"study: copied to {copy_results(args.out, args.results, tune_only=args.tune_only)}")

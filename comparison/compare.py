@@ -3,9 +3,13 @@
 Rows: ``train`` trains, ``val`` tunes (early stopping of the neural models), ``test``
 scores; rows labelled ``other`` (or with a state outside the training task's catalogue) and
 rows whose sensed pose is outside the workspace neither train nor score — they are counted
-(``other_fraction``, ``outside_fraction``). The *ambiguous* rows are those where the default
-analytic classifier of the training task has more than one candidate. ``ood=`` scores the
-same fitted models on every episode of a second dataset (metrics prefixed ``ood_``).
+(``other_fraction``, ``outside_fraction``). The *hard-ambiguity* rows
+(:func:`~contactbench.comparison.metrics.hard_ambiguous`, the study's definition) are those in
+contact where the default analytic classifier of the training task has more than one
+candidate. ``ood=`` scores the same fitted models on every episode of a second dataset (metrics
+prefixed ``ood_``). The intervals, the differences to the best method and P(best) come from one
+paired bootstrap over the test episodes
+(:func:`~contactbench.comparison.statistics.paired_bootstrap`), as in the study.
 
 The results are written to ``out`` first — ``results.json``, ``report.md`` and its figures,
 the models under ``models/`` — through a temporary folder renamed at the end, and then
@@ -28,26 +32,27 @@ import numpy as np
 from contactbench import __version__
 from contactbench.analytic import AnalyticClassifier
 from contactbench.comparison.methods import METHODS, Method, Settings, resolve_methods
-from contactbench.comparison.metrics import (candidate_summary, confusion, label_columns, per_state_recall,
-                                             prediction_metrics, reliability)
+from contactbench.comparison.metrics import (candidate_summary, confusion, hard_ambiguous, label_columns,
+                                             per_state_recall, prediction_metrics, reliability)
 from contactbench.comparison.report import write_report
 from contactbench.comparison.results import ComparisonResults, EfficiencyCurve, MethodResult
+from contactbench.comparison.statistics import MIN_EPISODES, MIN_SUBSET_ROWS, paired_bootstrap
 from contactbench.comparison.tracking import log_comparison, open_store
 from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
+from contactbench.files import recorded_path
 from contactbench.learned.persistence import save_model
 from contactbench.schema import SENSED
 from contactbench.task import Task
 
-__all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_kwargs", "fit_method", "shared_learner", "fitted_facts", "subset_episodes", "predict_rows", "EFFICIENCY_POINTS", "MIN_AMBIGUOUS",
-           "MIN_AMBIGUOUS_EPISODES", "METRIC_NAMES"]
+__all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_kwargs", "fit_method", "shared_learner",
+           "fitted_facts", "subset_episodes", "predict_rows", "EFFICIENCY_POINTS", "METRIC_NAMES", "PAIRED_METRICS"]
 
 EFFICIENCY_POINTS = (0.1, 0.3, 1.0)   # shares of the training episodes for the data-efficiency curve
-MIN_AMBIGUOUS = 500
-MIN_AMBIGUOUS_EPISODES = 10
-METRIC_NAMES = ("accuracy", "contact_accuracy", "macro_f1", "ece", "ambiguity_resolution_accuracy",
-                "ambiguous_fraction", "ambiguous_count", "other_fraction", "outside_fraction", "latency_us",
+METRIC_NAMES = ("accuracy", "contact_accuracy", "macro_f1", "ece", "hard_ambiguity_accuracy",
+                "hard_ambiguity_fraction", "hard_ambiguity_count", "other_fraction", "outside_fraction", "latency_us",
                 "latency_single_us", "train_seconds")
+PAIRED_METRICS = ("accuracy", "hard_ambiguity_accuracy")   # bootstrapped together: intervals, Δ best, P(best)
 ANALYTIC_METRICS = ("soundness", "unique_rate", "mean_candidates", "empty_rate")
 
 
@@ -159,8 +164,7 @@ def _single_latency(model, method: Method, x: np.ndarray, repeats: int = 20) -> 
     return float(np.median(times) * 1e6)
 
 
-def _score(model, method: Method, rows: ScoredRows, ambiguous: np.ndarray, states, seed: int,
-           n_boot: int) -> tuple[dict, np.ndarray, np.ndarray]:
+def _score(model, method: Method, rows: ScoredRows, hard: np.ndarray, states) -> tuple[dict, np.ndarray, np.ndarray]:
     cand = None
     if method.candidates and not method.history:
         # the analytic classifier: its predict_proba is these two steps; the candidates are kept
@@ -171,7 +175,7 @@ def _score(model, method: Method, rows: ScoredRows, ambiguous: np.ndarray, state
         pred = np.asarray(model.classes_, dtype=object)[np.argmax(proba, axis=1)]
     else:
         pred, proba, seconds = predict_rows(model, method, rows)
-    m = prediction_metrics(rows.y, pred, proba, states, rows.episode, ambiguous, seed=seed, n_boot=n_boot)
+    m = prediction_metrics(rows.y, pred, proba, states, hard)
     m["latency_us"] = seconds / max(len(rows), 1) * 1e6
     if method.analytic:
         if cand is None:
@@ -217,14 +221,16 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     stage.mkdir(parents=True)
 
     setup = Setup.of(ds, ood_ds, log)
-    results = setup.results(ds, ood_ds, settings)
+    results = setup.results(ds, ood_ds, settings, out)
     results.note = note
     shared: dict = {}     # learners fitted once for the methods built on them
+    right: dict = {}      # name -> (test rows right, OOD rows right or None)
     for method in chosen:
-        results.methods[method.name] = _run_method(method, setup, settings, n_boot, stage, shared)
+        results.methods[method.name], right[method.name] = _run_method(method, setup, settings, stage, shared)
         m = results.methods[method.name].metrics
-        log(f"{method.name:<16} accuracy {m['accuracy']:.3f}  ambiguity-resolution "
-            f"{m['ambiguity_resolution_accuracy']:.3f}  train {m['train_seconds']:6.1f} s")
+        log(f"{method.name:<16} accuracy {m['accuracy']:.3f}  hard-ambiguity "
+            f"{m['hard_ambiguity_accuracy']:.3f}  train {m['train_seconds']:6.1f} s")
+    results.paired = _paired(setup, right, results, n_boot, settings.seed)
     results.efficiency = _efficiency(chosen, efficiency, efficiency_methods, setup, settings, results, log)
     results.write(stage / "results.json")
     write_report(stage, results)
@@ -246,14 +252,14 @@ class Setup:
     train: ScoredRows
     val: ScoredRows
     test: ScoredRows
-    ambiguous: np.ndarray                 # (n_test,) bool: several reference candidates
-    ambiguous_sets: dict                  # the most frequent candidate sets -> row masks
-    ambiguous_episodes: int
+    hard: np.ndarray                      # (n_test,) bool: the hard-ambiguity rows (metrics.hard_ambiguous)
+    hard_sets: dict                       # their most frequent candidate sets -> row masks
+    hard_episodes: int
     meaningful: bool
     unseen: list
     candidates: np.ndarray | None = None  # (n_test, S) bool: the reference candidates
     ood: ScoredRows | None = None
-    ood_ambiguous: np.ndarray | None = None
+    ood_hard: np.ndarray | None = None
 
     @classmethod
     def of(cls, ds, ood_ds, log) -> "Setup":
@@ -271,47 +277,51 @@ class Setup:
         reference = AnalyticClassifier(task).fit(train.X, train.y)
         t0 = time.perf_counter()
         ref_cand = reference.candidates(test.X)
-        amb = ref_cand.sum(axis=1) > 1
-        n_eps = len(np.unique(test.episode[amb]))
-        meaningful = amb.sum() >= MIN_AMBIGUOUS and n_eps >= MIN_AMBIGUOUS_EPISODES
+        hard = hard_ambiguous(ref_cand.sum(axis=1), test.y)
+        n_eps = len(np.unique(test.episode[hard]))
+        meaningful = hard.sum() >= MIN_SUBSET_ROWS and n_eps >= MIN_EPISODES
         if not meaningful:
-            short = [f"{int(amb.sum())} ambiguous test samples (fewer than {MIN_AMBIGUOUS})"] if amb.sum() < MIN_AMBIGUOUS else []
-            short += [f"ambiguous samples in {n_eps} test episodes (fewer than {MIN_AMBIGUOUS_EPISODES})"] \
-                if n_eps < MIN_AMBIGUOUS_EPISODES else []
-            warnings.warn(f"only {' and '.join(short)}: ambiguity-resolution accuracy is not meaningful", stacklevel=3)
-        setup = cls(task, train, val, test, amb, _ambiguous_sets(reference.classes_, ref_cand[amb]), n_eps,
+            short = [f"{int(hard.sum())} hard-ambiguity test rows (fewer than {MIN_SUBSET_ROWS})"] \
+                if hard.sum() < MIN_SUBSET_ROWS else []
+            short += [f"hard-ambiguity rows in {n_eps} test episodes (fewer than {MIN_EPISODES})"] \
+                if n_eps < MIN_EPISODES else []
+            warnings.warn(f"only {' and '.join(short)}: hard-ambiguity accuracy is not meaningful", stacklevel=3)
+        setup = cls(task, train, val, test, hard, _candidate_sets(reference.classes_, ref_cand[hard]), n_eps,
                     bool(meaningful), missing, ref_cand)
         if ood_ds is not None:
             setup.ood = scored_rows(ood_ds.frame, task)
             if not len(setup.ood):
                 raise ContactBenchError(f"dataset {ood_ds.path}: no row to score (none has a state of the "
                                         "training task)")
-            setup.ood_ambiguous = reference.candidates(setup.ood.X).sum(axis=1) > 1
-        log(f"rows: train {len(train)}, val {len(val)}, test {len(test)} ({int(amb.sum())} ambiguous from "
+            setup.ood_hard = hard_ambiguous(reference.candidates(setup.ood.X).sum(axis=1), setup.ood.y)
+        log(f"rows: train {len(train)}, val {len(val)}, test {len(test)} ({int(hard.sum())} hard-ambiguity rows from "
             f"{n_eps} episodes){'' if setup.ood is None else f', ood {len(setup.ood)}'} "
             f"[{time.perf_counter() - t0:.1f} s]")
         return setup
 
-    def results(self, ds, ood_ds, settings: Settings) -> ComparisonResults:
-        """The run's facts, with no method scored yet."""
+    def results(self, ds, ood_ds, settings: Settings, out: Path) -> ComparisonResults:
+        """The run's facts, with no method scored yet; the datasets recorded relative to ``out``,
+        the folder ``results.json`` is written to."""
         return ComparisonResults(
-            dataset=str(ds.path), content_hash=ds.content_hash, task=self.task.name, task_sha256=self.task.sha256,
+            dataset=recorded_path(ds.path, out), content_hash=ds.content_hash, task=self.task.name, task_sha256=self.task.sha256,
             task_digest=self.task.digest, version=__version__, settings=settings.as_params(),
             rows={"train": len(self.train), "val": len(self.val), "test": len(self.test)},
-            ambiguous_count=int(self.ambiguous.sum()), ambiguous_episodes=self.ambiguous_episodes,
-            ambiguity_meaningful=self.meaningful, unseen_test_states=self.unseen, states=list(self.task.state_order),
+            test_episodes=int(len(np.unique(self.test.episode))),
+            hard_ambiguity_count=int(self.hard.sum()), hard_ambiguity_episodes=self.hard_episodes,
+            hard_ambiguity_meaningful=self.meaningful, unseen_test_states=self.unseen, states=list(self.task.state_order),
             state_rows={split: {str(k): int(v) for k, v in zip(*np.unique(part.y, return_counts=True))}
                         for split, part in (("train", self.train), ("test", self.test))},
-            ood=None if ood_ds is None else {"dataset": str(ood_ds.path), "content_hash": ood_ds.content_hash,
+            ood=None if ood_ds is None else {"dataset": recorded_path(ood_ds.path, out), "content_hash": ood_ds.content_hash,
                                              "rows": len(self.ood), "deviations": ood_ds.meta["deviations"]})
 
 
-def _run_method(method: Method, setup: Setup, settings: Settings, n_boot: int, stage: Path,
-                shared: dict) -> MethodResult:
-    """Fit one method on the training rows and score it on the test rows (and the OOD rows)."""
+def _run_method(method: Method, setup: Setup, settings: Settings, stage: Path,
+                shared: dict) -> tuple[MethodResult, tuple]:
+    """Fit one method on the training rows and score it on the test rows (and the OOD rows);
+    returns its result and which test (and OOD) rows it got right, for the paired bootstrap."""
     states, test = setup.task.state_order, setup.test
     model, train_seconds = fit_method(method, setup.task, settings, setup.train, setup.val, shared)
-    m, pred, proba = _score(model, method, test, setup.ambiguous, states, settings.seed, n_boot)
+    m, pred, proba = _score(model, method, test, setup.hard, states)
     m.update(_left_out(test))
     m["train_seconds"] = train_seconds
     m["latency_single_us"] = _single_latency(model, method, test.X[0])
@@ -319,28 +329,54 @@ def _run_method(method: Method, setup: Setup, settings: Settings, n_boot: int, s
               for k, v in _flat_params(model).items()}
     params.update(fitted_facts(model))
     labels = _labels(test.y, pred, states)
+    ood_right = None
     if setup.ood is not None:
-        om, _, _ = _score(model, method, setup.ood, setup.ood_ambiguous, states, settings.seed, n_boot)
+        om, ood_pred, _ = _score(model, method, setup.ood, setup.ood_hard, states)
         om.update(_left_out(setup.ood))
         m.update({f"ood_{k}": v for k, v in om.items()})
-    return MethodResult(
+        ood_right = ood_pred == setup.ood.y
+    result = MethodResult(
         method.name, method.kind, method.description, metrics=m, params=params,
         recall=per_state_recall(test.y, pred, states), confusion_labels=labels,
         confusion=confusion(test.y, pred, labels).tolist(),
-        pair_accuracy=_pair_accuracy(setup.ambiguous_sets, test.y[setup.ambiguous], pred[setup.ambiguous]),
+        pair_accuracy=_pair_accuracy(setup.hard_sets, test.y[setup.hard], pred[setup.hard]),
         model=str(save_model(model, stage / "models" / method.name).relative_to(stage)),
         reliability=reliability(proba, label_columns(test.y, states)))
+    return result, (pred == test.y, ood_right)
+
+
+def _paired(setup: Setup, right: dict, results: ComparisonResults, n_boot: int, seed: int) -> dict:
+    """The paired bootstrap of :data:`PAIRED_METRICS` over the test episodes (and, with an OOD
+    dataset, over its episodes: ``ood_`` keys), every method on the same draws; each method's
+    ``_lo``/``_hi`` interval bounds are written into its metrics. Returns metric → the
+    bootstrap's result (with ``rows``)."""
+    out = {}
+    parts = [("", setup.test, setup.hard, 0)]
+    if setup.ood is not None:
+        parts.append(("ood_", setup.ood, setup.ood_hard, 1))
+    for prefix, rows, hard, k in parts:
+        for metric, subset in zip(PAIRED_METRICS, (np.ones(len(rows), bool), hard)):
+            if not subset.any():
+                continue
+            stats = paired_bootstrap({n: r[k][subset] for n, r in right.items()}, [rows.episode[subset]],
+                                     n_boot=n_boot, seed=seed)
+            stats["rows"] = int(subset.sum())
+            out[prefix + metric] = stats
+            for n, e in stats["methods"].items():
+                results.methods[n].metrics[f"{prefix}{metric}_lo"] = e["lo"]
+                results.methods[n].metrics[f"{prefix}{metric}_hi"] = e["hi"]
+    return out
 
 
 def _efficiency(chosen, points, which, setup: Setup, settings, results: ComparisonResults, log) -> EfficiencyCurve:
-    """Accuracy and ambiguity-resolution accuracy against the number of training episodes.
+    """Accuracy and hard-ambiguity accuracy against the number of training episodes.
 
     Every method is refitted on the same subsets, the analytic ones too: their tie-break prior
     (and a filter's transitions) are learned from the training rows."""
     if not points:
         return EfficiencyCurve()
     names = [m.name for m in chosen] if which is None else list(which)
-    train, test, amb = setup.train, setup.test, setup.ambiguous
+    train, test, amb = setup.train, setup.test, setup.hard
     n_eps = len(np.unique(train.episode))
     subsets = [subset_episodes(train, share, settings.seed) for share in points]
     curve = EfficiencyCurve([int(len(np.unique(sub.episode))) for sub in subsets])
@@ -349,13 +385,13 @@ def _efficiency(chosen, points, which, setup: Setup, settings, results: Comparis
         m = results.methods[method.name].metrics
         if method.name not in names:
             curve.methods[method.name] = {"flat": True, "accuracy": m["accuracy"],
-                                          "ambiguity_resolution_accuracy": m["ambiguity_resolution_accuracy"]}
+                                          "hard_ambiguity_accuracy": m["hard_ambiguity_accuracy"]}
             continue
         accs, aras = [], []
         for sub, k, fitted in zip(subsets, curve.points, shared):
             if k >= n_eps:  # all the episodes: the full run's numbers
                 accs.append(m["accuracy"])
-                aras.append(m["ambiguity_resolution_accuracy"])
+                aras.append(m["hard_ambiguity_accuracy"])
                 continue
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -364,7 +400,7 @@ def _efficiency(chosen, points, which, setup: Setup, settings, results: Comparis
             right = pred == test.y
             accs.append(float(right.mean()))
             aras.append(float(right[amb].mean()) if amb.any() else float("nan"))
-        curve.methods[method.name] = {"flat": False, "accuracy": accs, "ambiguity_resolution_accuracy": aras}
+        curve.methods[method.name] = {"flat": False, "accuracy": accs, "hard_ambiguity_accuracy": aras}
         log(f"data efficiency {method.name:<16} " + ", ".join(f"{k} ep: {a:.3f}" for k, a in zip(curve.points, accs)))
     return curve
 
@@ -400,8 +436,8 @@ def _labels(y, pred, states) -> list[str]:
     return [s for s in states if s in present]
 
 
-def _ambiguous_sets(classes, cand: np.ndarray, top: int = 8) -> dict[str, np.ndarray]:
-    """The most frequent candidate sets among ambiguous rows, each with its row mask."""
+def _candidate_sets(classes, cand: np.ndarray, top: int = 8) -> dict[str, np.ndarray]:
+    """The most frequent candidate sets among the rows of ``cand``, each with its row mask."""
     names = np.asarray(classes, dtype=object)
     keys = np.array(["|".join(names[row]) for row in cand], dtype=object)
     if not len(keys):
@@ -411,7 +447,7 @@ def _ambiguous_sets(classes, cand: np.ndarray, top: int = 8) -> dict[str, np.nda
 
 
 def _pair_accuracy(sets: dict[str, np.ndarray], y, pred) -> dict:
-    """Accuracy on each frequent ambiguous candidate set (where the ambiguity lies)."""
+    """Accuracy on each frequent hard-ambiguity candidate set (where the ambiguity lies)."""
     return {k: {"count": int(m.sum()), "accuracy": float(np.mean(pred[m] == y[m]))} for k, m in sets.items()}
 
 

@@ -3,7 +3,7 @@
 Sizes (fixed, so that every run on every machine does the same work):
 
 * dataset: ``EPISODES`` episodes of the paper's task at ``RATE`` Hz, seed ``SEED``, rigid
-  deviations (about 12 test episodes and a few thousand ambiguous test samples);
+  deviations (about 12 test episodes and about a thousand hard-ambiguity test rows);
 * out-of-distribution: ``OOD_EPISODES`` episodes with ``deviations="per-vertex"`` (the
   paper's worst case), seed ``SEED + 1``;
 * learned methods: ``SETTINGS`` (the SVM's training cap, epochs, sizes);

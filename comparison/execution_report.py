@@ -111,6 +111,13 @@ def readme_section(scores: dict | None) -> str:
         lines[0] += (f" The oracle succeeds in {_f(oracle['success_rate'])} {_iv(oracle['success_interval'])} of the "
                      f"episodes, {'meeting' if oracle['success_rate'] >= ORACLE_GOAL else 'short of'} the goal of "
                      f"{ORACLE_GOAL:.0%} (below it the plan, not the classifier, limits the comparison).")
+    compared = {m: r["to_oracle"] for m, r in scores["methods"].items() if r.get("to_oracle") is not None}
+    same = [m for m, d in compared.items() if not d["significant"]]
+    below = [m for m, d in compared.items() if d["significant"]]
+    lines[0] += (f" Not significantly different from the oracle: {', '.join(f'`{m}`' for m in same) or 'none'}; "
+                 f"significantly below it: {', '.join(f'`{m}`' for m in below) or 'none'}. The intervals are over "
+                 "episodes of one training set and one training seed: they leave out the spread over training data "
+                 "and seeds.")
     rows = sorted(scores["methods"].items(), key=lambda kv: -kv[1]["success_rate"])
     for m, r in rows:
         d = r.get("to_oracle")

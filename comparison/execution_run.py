@@ -42,7 +42,7 @@ from contactbench.comparison.plan import Plan
 from contactbench.comparison.tracking import open_store
 from contactbench.datasets import generate, load
 from contactbench.errors import ContactBenchError
-from contactbench.files import atomic_write, file_sha256, write_text_atomic
+from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_text_atomic
 from contactbench.progress import Progress
 
 __all__ = ["run_execution", "DEFAULT_TRAIN_EPISODES", "CHUNK"]
@@ -131,7 +131,7 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     frames = _run_episodes(out, plan_path, names, models, episodes, seed, test_move, workers, progress)
     records = pd.concat([frames[n] for n in names], ignore_index=True)
     scores = summarize(records)
-    scores.update({"task": the_plan.task.name, "plan": str(plan_path), "seed": seed, "test_move": bool(test_move),
+    scores.update({"task": the_plan.task.name, "plan": recorded_path(plan_path, out), "seed": seed, "test_move": bool(test_move),
                    "rate": the_plan.rate, "invocation_seconds": time.perf_counter() - t0,   # a resumed run counts only its own work
                    "command": "contactbench execute " + _command(plan, names, episodes, seed, test_move)
                    + (f" --data {data}" if args["data"] else f" --train-episodes {train_episodes} --data-seed {data_seed}")
@@ -233,7 +233,11 @@ def _copy_results(out: Path, results: Path, task: str) -> None:
     names = {"execution.json": f"execution-{task}.json", "execution.png": f"execution-{task}.png",
              "g-plan.png": f"execution-{task}-g-plan.png"}
     for f, name in names.items():
-        if (out / f).exists():
+        if f == "execution.json" and (out / f).exists():   # its plan recorded from its new folder
+            scores = json.loads((out / f).read_text("utf-8"))
+            scores["plan"] = recorded_path(resolve_recorded(scores["plan"], out), results)
+            write_text_atomic(results / name, json.dumps(scores, indent=1, sort_keys=True) + "\n")
+        elif (out / f).exists():
             shutil.copyfile(out / f, results / name)
     if (out / "execution.md").exists():
         text = (out / "execution.md").read_text(encoding="utf-8")

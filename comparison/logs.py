@@ -23,13 +23,19 @@ from contactbench.comparison.methods import Settings, method
 from contactbench.datasets import load
 from contactbench.datasets.robotlog import LogError, read_log
 from contactbench.errors import ContactBenchError
-from contactbench.files import write_text_atomic
+from contactbench.files import recorded_path, write_text_atomic
 from contactbench.learned.persistence import load_model, save_model
 from contactbench.task import Task
 
-__all__ = ["train", "load_trained", "classify_log", "TOP"]
+__all__ = ["train", "load_trained", "classify_log", "output_columns", "TOP"]
 
 TOP = 3   # the most probable states written per row
+
+
+def output_columns(history: bool, prefix: str = "") -> list[str]:
+    """The columns :func:`classify_log` adds to a log, in order (each with ``prefix``)."""
+    names = ["state", *(f"{c}{k + 1}" for k in range(TOP) for c in ("top", "p")), "candidates"]
+    return [prefix + n for n in names + (["filtered"] if history else [])]
 
 
 def train(data: str | Path, method_name: str, out: str | Path, *, settings: Settings | None = None) -> Path:
@@ -50,11 +56,11 @@ def train(data: str | Path, method_name: str, out: str | Path, *, settings: Sett
     model = m.build(task, settings or Settings()).fit(X, y, **kw)
     seconds = time.perf_counter() - t0
     pred = model.predict(X, **({"episode": e} if m.history else {}))
-    out = Path(out)
+    out = Path(out)   # the manifest records the dataset relative to its folder
     out.mkdir(parents=True, exist_ok=True)
     saved = save_model(model, out / "model")
     manifest = {"method": m.name, "kind": m.kind, "history": m.history, "task": task.name, "task_digest": task.digest,
-                "task_json": task.to_json(), "dataset": str(ds.path), "content_hash": ds.content_hash,
+                "task_json": task.to_json(), "dataset": recorded_path(ds.path, out), "content_hash": ds.content_hash,
                 "version": __version__, "model": saved.name, "train_rows": int(len(y)),
                 "train_accuracy": float(np.mean(pred == y)), "train_seconds": seconds,
                 "settings": (settings or Settings()).as_params()}
@@ -73,7 +79,7 @@ def load_trained(path: str | Path) -> tuple[object, dict]:
 
 
 def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
-                 skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0), task=None):
+                 skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0), task=None, prefix: str = ""):
     """Answer every row of a robot log with a trained model (see the module docstring).
 
     ``task`` (a task, file or name), when given, is the cell's: a model trained for another
@@ -82,7 +88,10 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
 
     Returns the log's frame (its columns kept) with ``state``, ``top1..3``, ``p1..3``,
     ``candidates`` and, for a history method, ``filtered`` (the filter over each trial; then
-    ``state`` is the filtered estimate too), plus the number of rows dropped as bad.
+    ``state`` is the filtered estimate too), each name preceded by ``prefix``, plus the number
+    of rows dropped as bad. An added column never replaces one of the log's: a log that already
+    has one (a log exported from a dataset carries the true ``state``) is refused, naming the
+    clash and ``prefix``, before the model runs.
     """
     model, manifest = load_trained(model_dir)
     if task is not None:
@@ -94,29 +103,37 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     task = Task.from_json(manifest["task_json"])
     read = read_log(log, sensor_pose=sensor_pose, bias=bias, angles=angles, skip_bad=skip_bad, peg_mass=peg_mass,
                     peg_com=peg_com)
+    added = output_columns(manifest["history"], prefix)
+    clash = [c for c in added if c in read.frame.columns]
+    if clash:
+        raise LogError(f"the log already has the column(s) {', '.join(repr(c) for c in clash)} that classify "
+                       "writes; nothing replaces a column of the log: give the added columns a prefix "
+                       "(prefix='pred_' / --prefix pred_)")
     X = read.sensed
     frame = read.frame.copy()
     kw = {"episode": read.trial} if manifest["history"] else {}
     proba = model.predict_proba(X, **kw)
     classes = np.asarray(model.classes_, dtype=object)
     order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
-    frame["state"] = classes[order[:, 0]]
+    state = classes[order[:, 0]]
+    state[~task.workspace.contains(X[:, :3])] = "outside"
+    values = [state]
     for k in range(TOP):
-        frame[f"top{k + 1}"] = classes[order[:, k]]
-        frame[f"p{k + 1}"] = proba[np.arange(len(proba)), order[:, k]]
+        values += [classes[order[:, k]], proba[np.arange(len(proba)), order[:, k]]]
     cand = AnalyticClassifier(task).candidates(X)   # the candidates need no fit (only the prior does)
     names = np.asarray(task.state_order, dtype=object)
-    frame["candidates"] = ["|".join(names[c]) for c in cand]
-    outside = ~task.workspace.contains(X[:, :3])
-    frame.loc[outside, "state"] = "outside"
+    values.append(["|".join(names[c]) for c in cand])
     if manifest["history"]:
-        frame["filtered"] = frame["state"]
+        values.append(state)
+    for column, v in zip(added, values):
+        frame[column] = v
     return frame, read.dropped
 
 
-def plot_trial(frame, out: str | Path, trial=None) -> Path:
-    """A timeline of one trial of a classified log: the state over time above the wrench (as
-    logged, sensor frame); the first trial by default. Returns the PNG's path."""
+def plot_trial(frame, out: str | Path, trial=None, column: str = "state") -> Path:
+    """A timeline of one trial of a classified log: the estimated state (``column``) over time
+    above the wrench (as logged, sensor frame); the first trial by default. Returns the PNG's
+    path."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -127,9 +144,9 @@ def plot_trial(frame, out: str | Path, trial=None) -> Path:
     trials = frame["trial"].to_numpy() if "trial" in frame.columns else np.zeros(len(frame), dtype=np.int64)
     trial = trials[0] if trial is None else trial
     f = frame[trials == trial]
-    order = list(dict.fromkeys(f["state"]))
+    order = list(dict.fromkeys(f[column]))
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    a1.scatter(f["time"], [order.index(s) for s in f["state"]], s=6)
+    a1.scatter(f["time"], [order.index(s) for s in f[column]], s=6)
     a1.set_yticks(range(len(order)), order, fontsize=7)
     a1.set_title(f"trial {trial}: estimated state", fontsize=10)
     a1.grid(alpha=0.3)

@@ -14,9 +14,9 @@ from numpy.typing import NDArray
 
 from contactbench.errors import ContactBenchError
 
-__all__ = ["label_columns", "soundness", "candidate_summary", "expected_calibration_error", "bootstrap_interval",
+__all__ = ["label_columns", "soundness", "candidate_summary", "expected_calibration_error", "hard_ambiguous",
            "prediction_metrics", "per_state_recall", "confusion", "balanced_accuracy", "detection_scores",
-           "detection_delays", "separating_metrics", "recall_with_counts", "reliability"]
+           "detection_delays", "separating_metrics", "recall_with_counts", "reliability", "reliability_bins"]
 
 
 def label_columns(y: Sequence[str], states: Sequence[str]) -> NDArray[np.int64]:
@@ -51,66 +51,62 @@ def candidate_summary(candidates: NDArray[np.bool_], y: Sequence[str] | None = N
 
 
 # ------------------------------------------------------------- predictions
-def expected_calibration_error(proba: NDArray[np.float64], y_idx: NDArray[np.int64], bins: int = 15) -> float:
-    """ECE: the mean over equal-width confidence bins of |accuracy − confidence|, weighted by
-    the bins' shares (confidence = the highest probability of a row)."""
-    if len(y_idx) == 0:
+def expected_calibration_error(confidence: NDArray[np.float64], right: NDArray[np.bool_], bins: int = 15) -> float:
+    """ECE: the mean over equal-width confidence bins (:func:`reliability_bins`) of
+    |accuracy − confidence|, weighted by the bins' shares of the rows; NaN without rows.
+
+    ``confidence`` is each row's top probability, ``right`` whether its top state is the true one.
+
+    Examples
+    --------
+    >>> expected_calibration_error(np.array([0.9, 0.9, 0.6, 0.6]), np.array([True, True, True, False]), bins=10)
+    0.1
+    """
+    right = np.asarray(right, dtype=bool)
+    if not len(right):
         return float("nan")
-    conf = proba.max(axis=1)
-    right = proba.argmax(axis=1) == y_idx
-    edges = np.linspace(0.0, 1.0, bins + 1)
-    which = np.clip(np.digitize(conf, edges[1:-1]), 0, bins - 1)
-    total = 0.0
-    for b in range(bins):
-        m = which == b
-        if m.any():
-            total += m.mean() * abs(right[m].mean() - conf[m].mean())
-    return float(total)
+    r = reliability_bins(confidence, right, bins)
+    return float(round(sum(n / len(right) * abs(a - c) for c, a, n in zip(r["confidence"], r["accuracy"], r["count"])),
+                       15))
 
 
-def bootstrap_interval(correct: NDArray[np.bool_], episode: NDArray, *, n: int = 1000, seed: int = 0,
-                       level: float = 0.95) -> tuple[float, float]:
-    """A percentile bootstrap interval of the accuracy, resampling whole episodes (rows of an
-    episode are not independent). ``(nan, nan)`` without rows."""
-    if len(correct) == 0:
-        return float("nan"), float("nan")
-    eps, inv = np.unique(episode, return_inverse=True)
-    hits = np.bincount(inv, weights=correct.astype(float), minlength=len(eps))
-    counts = np.bincount(inv, minlength=len(eps)).astype(float)
-    rng = np.random.default_rng(seed)
-    draws = rng.integers(0, len(eps), size=(n, len(eps)))
-    acc = hits[draws].sum(axis=1) / np.maximum(counts[draws].sum(axis=1), 1.0)
-    lo, hi = np.quantile(acc, [(1 - level) / 2, 1 - (1 - level) / 2])
-    return float(lo), float(hi)
+def hard_ambiguous(n_candidates: NDArray[np.integer], y: Sequence[str], free: str = "E0") -> NDArray[np.bool_]:
+    """``(N,)`` bool: the **hard-ambiguity** rows, where the analysis alone cannot decide — in
+    contact (the true state is not free space) and with more than one state among the reference
+    analytic classifier's candidates (``n_candidates``, per row). Free-space rows are left out:
+    their ambiguity is trivial (a near-zero wrench), and counting them made the earlier
+    "ambiguity-resolution accuracy" equal plain accuracy on small datasets. The comparison and
+    the study both score ``hard_ambiguity_accuracy`` on these rows."""
+    return (np.asarray(n_candidates) > 1) & (np.asarray(y, dtype=object) != free)
 
 
 def prediction_metrics(y: Sequence[str], pred: Sequence[str], proba: NDArray[np.float64] | None,
-                       states: Sequence[str], episode: NDArray, ambiguous: NDArray[np.bool_], *,
-                       free: str = "E0", seed: int = 0, n_boot: int = 1000) -> dict[str, float]:
-    """The prediction metrics of DESIGN.md §7 on scored rows (catalogue labels only):
-    ``accuracy`` (with ``accuracy_lo/hi``), ``contact_accuracy`` (rows not in free space),
-    ``macro_f1`` (over the states present in ``y``), ``ece``, and on the ``ambiguous`` rows
-    ``ambiguity_resolution_accuracy`` (with ``_lo/_hi``), ``ambiguous_count`` and
-    ``ambiguous_fraction``."""
-    from sklearn.metrics import f1_score
+                       states: Sequence[str], hard: NDArray[np.bool_], *, free: str = "E0") -> dict[str, float]:
+    """The prediction metrics of one method on scored rows (catalogue labels only):
+    ``accuracy``, ``contact_accuracy`` (rows not in free space), ``macro_f1`` (over the states
+    present in ``y``), ``ece``, and on the :func:`hard_ambiguous` rows ``hard`` the
+    ``hard_ambiguity_accuracy``, ``hard_ambiguity_count`` and ``hard_ambiguity_fraction``.
+    The intervals are the comparison's paired bootstrap's
+    (:func:`~contactbench.comparison.statistics.paired_bootstrap`), over all methods at once."""
+    from sklearn.metrics import accuracy_score, f1_score
 
     y = np.asarray(y, dtype=object)
     pred = np.asarray(pred, dtype=object)
     correct = y == pred
     out: dict[str, float] = {}
-    out["accuracy"] = float(correct.mean()) if len(y) else float("nan")
-    out["accuracy_lo"], out["accuracy_hi"] = bootstrap_interval(correct, episode, n=n_boot, seed=seed)
+    out["accuracy"] = float(accuracy_score(y, pred)) if len(y) else float("nan")
     contact = y != free
     out["contact_accuracy"] = float(correct[contact].mean()) if contact.any() else float("nan")
     present = sorted(set(y.tolist()))
     out["macro_f1"] = float(f1_score(y, pred, labels=present, average="macro", zero_division=0)) if len(y) else float("nan")
-    out["ece"] = expected_calibration_error(proba, label_columns(y, states)) if proba is not None else float("nan")
-    amb = np.asarray(ambiguous, dtype=bool)
-    out["ambiguous_count"] = float(amb.sum())
-    out["ambiguous_fraction"] = float(amb.mean()) if len(amb) else float("nan")
-    out["ambiguity_resolution_accuracy"] = float(correct[amb].mean()) if amb.any() else float("nan")
-    lo, hi = bootstrap_interval(correct[amb], np.asarray(episode)[amb], n=n_boot, seed=seed)
-    out["ambiguity_resolution_accuracy_lo"], out["ambiguity_resolution_accuracy_hi"] = lo, hi
+    if proba is not None and len(y):
+        out["ece"] = expected_calibration_error(proba.max(axis=1), proba.argmax(axis=1) == label_columns(y, states))
+    else:
+        out["ece"] = float("nan")
+    hard = np.asarray(hard, dtype=bool)
+    out["hard_ambiguity_count"] = float(hard.sum())
+    out["hard_ambiguity_fraction"] = float(hard.mean()) if len(hard) else float("nan")
+    out["hard_ambiguity_accuracy"] = float(correct[hard].mean()) if hard.any() else float("nan")
     return out
 
 

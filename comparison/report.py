@@ -13,11 +13,14 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.comparison.results import ComparisonResults
+from contactbench.comparison.statistics import MIN_EPISODES, MIN_SUBSET_ROWS, sample_warnings
 
 __all__ = ["write_report", "terminal_table", "TABLE_METRICS"]
 
-TABLE_METRICS = ("accuracy", "ambiguity_resolution_accuracy", "contact_accuracy", "macro_f1", "ece",
+TABLE_METRICS = ("accuracy", "hard_ambiguity_accuracy", "contact_accuracy", "macro_f1", "ece",
                  "train_seconds", "latency_us", "latency_single_us")
+HARD_TEXT = ("accuracy on the rows in contact whose default analytic candidate set holds more than one state "
+             "(where the analysis alone cannot decide; free space left out), the study's definition")
 
 
 def _fmt(v, digits=3) -> str:
@@ -32,21 +35,23 @@ def _interval(m: dict, key: str) -> str:
 
 def terminal_table(results: ComparisonResults) -> str:
     """The method × metric table printed at the end of a comparison."""
-    head = f"{'method':<17}{'accuracy [95% CI]':>26}{'ambiguity-res. [95% CI]':>27}{'contact':>9}{'F1':>7}" \
+    head = f"{'method':<17}{'accuracy [95% CI]':>26}{'hard-ambiguity [95% CI]':>27}{'contact':>9}{'F1':>7}" \
            f"{'ECE':>7}{'train s':>9}{'µs/sample':>11}"
     if any("ood_accuracy" in e.metrics for e in results.methods.values()):
-        head += f"{'ood acc':>9}{'ood amb':>9}"
+        head += f"{'ood acc':>9}{'ood hard':>9}"
     lines = [head, "-" * len(head)]
     for name, e in results.methods.items():
         m = e.metrics
-        row = (f"{name:<17}{_interval(m, 'accuracy'):>26}{_interval(m, 'ambiguity_resolution_accuracy'):>27}"
+        row = (f"{name:<17}{_interval(m, 'accuracy'):>26}{_interval(m, 'hard_ambiguity_accuracy'):>27}"
                f"{_fmt(m['contact_accuracy']):>9}{_fmt(m['macro_f1']):>7}{_fmt(m['ece']):>7}"
                f"{_fmt(m['train_seconds'], 1):>9}{_fmt(m['latency_us'], 1):>11}")
         if "ood_accuracy" in m:
-            row += f"{_fmt(m['ood_accuracy']):>9}{_fmt(m['ood_ambiguity_resolution_accuracy']):>9}"
+            row += f"{_fmt(m['ood_accuracy']):>9}{_fmt(m.get('ood_hard_ambiguity_accuracy')):>9}"
         lines.append(row)
-    note = "" if results.ambiguity_meaningful else "  (fewer than 500 ambiguous samples from 10 episodes: not meaningful)"
-    lines.append(f"ambiguous test samples: {results.ambiguous_count} from {results.ambiguous_episodes} episodes{note}")
+    note = "" if results.hard_ambiguity_meaningful else \
+        f"  (fewer than {MIN_SUBSET_ROWS} rows or {MIN_EPISODES} episodes: not meaningful)"
+    lines.append(f"hard-ambiguity test rows: {results.hard_ambiguity_count} from {results.hard_ambiguity_episodes} "
+                 f"episodes{note}")
     return "\n".join(lines)
 
 
@@ -57,19 +62,19 @@ def _bars(out: Path, results: ComparisonResults) -> str:
     fig, ax = plt.subplots(figsize=(max(8, 0.7 * len(names) + 3), 4.5))
     x = np.arange(len(names))
     for k, (key, label) in enumerate((("accuracy", "accuracy"),
-                                      ("ambiguity_resolution_accuracy", "ambiguity-resolution accuracy"))):
+                                      ("hard_ambiguity_accuracy", "hard-ambiguity accuracy"))):
         vals = np.array([results.methods[n].metrics[key] for n in names], dtype=float)
-        lo = np.array([results.methods[n].metrics[key + "_lo"] for n in names], dtype=float)
-        hi = np.array([results.methods[n].metrics[key + "_hi"] for n in names], dtype=float)
+        lo = np.array([results.methods[n].metrics.get(key + "_lo", np.nan) for n in names], dtype=float)
+        hi = np.array([results.methods[n].metrics.get(key + "_hi", np.nan) for n in names], dtype=float)
         err = np.nan_to_num(np.stack([vals - lo, hi - vals]), nan=0.0)
         ax.bar(x + (k - 0.5) * 0.38, vals, 0.38, yerr=err, capsize=2, label=label)
     ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
     # the axis starts near the lowest interval, not at 0, so that 0.89 and 0.95 look different
-    lows = [results.methods[n].metrics[k + "_lo"] for n in names for k in ("accuracy", "ambiguity_resolution_accuracy")]
+    lows = [results.methods[n].metrics.get(k + "_lo") for n in names for k in ("accuracy", "hard_ambiguity_accuracy")]
     lows = [v for v in lows if v is not None and math.isfinite(v)]
     ax.set_ylim(max(0.0, min(lows, default=0.0) - 0.03), 1.005)
     ax.set_ylabel("share of test samples (axis does not start at 0)")
-    ax.set_title("accuracy and ambiguity-resolution accuracy (95 % bootstrap intervals over episodes)", fontsize=10)
+    ax.set_title("accuracy and hard-ambiguity accuracy (95 % paired bootstrap intervals over episodes)", fontsize=10)
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
@@ -79,29 +84,30 @@ def _bars(out: Path, results: ComparisonResults) -> str:
 
 
 def _confusions(out: Path, results: ComparisonResults) -> list[str]:
+    """One confusion matrix per method over the states that occur in its test rows (as truth or
+    as its answer) — not the whole catalogue, whose rows are mostly empty — coloured by the row's
+    share and written with counts."""
     import matplotlib.pyplot as plt
 
     files = []
-    used = {s for e in results.methods.values() for s in e.confusion_labels}
-    order = results.states or sorted(used)
-    labels = [s for s in order if s in used]           # one label set for every method
     for name, e in results.methods.items():
-        c = np.zeros((len(labels), len(labels)))
-        at = [labels.index(s) for s in e.confusion_labels]
-        c[np.ix_(at, at)] = np.array(e.confusion, dtype=float)
+        labels = list(e.confusion_labels)
+        c = np.array(e.confusion, dtype=float).reshape(len(labels), len(labels))
         rows = c.sum(axis=1, keepdims=True)
         share = np.divide(c, rows, out=np.zeros_like(c), where=rows > 0)
         n = len(labels)
-        fig, ax = plt.subplots(figsize=(2.5 + 0.28 * n, 2 + 0.28 * n))
+        side = 2.8 + 0.42 * n
+        fig, ax = plt.subplots(figsize=(side + 1.2, side))
         im = ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
-        ax.set_xticks(range(n), labels, rotation=90, fontsize=6)
-        ax.set_yticks(range(n), labels, fontsize=6)
+        ax.set_xticks(range(n), labels, rotation=60, ha="right", fontsize=8)
+        ax.set_yticks(range(n), [f"{s} ({int(r)})" for s, r in zip(labels, rows[:, 0])], fontsize=8)
         ax.set_xlabel("predicted")
-        ax.set_ylabel("true")
+        ax.set_ylabel("true (test rows)")
         for i, j in zip(*np.nonzero(c)):               # the counts, where there are any
-            ax.text(j, i, f"{int(c[i, j])}", ha="center", va="center", fontsize=4,
+            ax.text(j, i, f"{int(c[i, j])}", ha="center", va="center", fontsize=7,
                     color="white" if share[i, j] > 0.5 else "black")
-        ax.set_title(f"{name}: confusion (colour: row share; numbers: rows)", fontsize=9)
+        ax.set_title(f"{name}: confusion over the {n} states that occur\n(colour: share of the true state's rows; "
+                     "numbers: rows)", fontsize=9)
         fig.colorbar(im, ax=ax, fraction=0.04)
         fig.tight_layout()
         f = f"confusion-{name}.png"
@@ -109,6 +115,15 @@ def _confusions(out: Path, results: ComparisonResults) -> list[str]:
         plt.close(fig)
         files.append(f)
     return files
+
+
+def top_confusions(e, k: int = 5) -> list[tuple[str, str, int]]:
+    """A method's ``k`` most frequent errors ``(true, predicted, rows)`` on the test split."""
+    labels = list(e.confusion_labels)
+    c = np.array(e.confusion, dtype=np.int64).reshape(len(labels), len(labels))
+    np.fill_diagonal(c, 0)
+    order = np.argsort(-c, axis=None, kind="stable")[:k]
+    return [(labels[i], labels[j], int(c[i, j])) for i, j in zip(*np.unravel_index(order, c.shape)) if c[i, j] > 0]
 
 
 def _reliability(out: Path, results: ComparisonResults) -> str | None:
@@ -122,7 +137,9 @@ def _reliability(out: Path, results: ComparisonResults) -> str | None:
             families.setdefault(e.kind, []).append(name)
     if not families:
         return None
-    fig, axes = plt.subplots(1, len(families), figsize=(4.6 * len(families), 4.3), squeeze=False)
+    most = max(len(v) for v in families.values())
+    fig, axes = plt.subplots(1, len(families), figsize=(4.8 * len(families), 4.6 + 0.18 * (most + 1) // 2),
+                             squeeze=False)
     for ax, (kind, names) in zip(axes[0], families.items()):
         ax.plot([0, 1], [0, 1], color="0.6", lw=0.8, ls=":")
         for i, name in enumerate(names):
@@ -133,8 +150,11 @@ def _reliability(out: Path, results: ComparisonResults) -> str | None:
         ax.set_xlabel("confidence (highest probability)")
         ax.set_ylabel("accuracy in the bin")
         ax.set_title(f"{kind} methods", fontsize=10)
+        ax.set_xlim(0, 1.02)
+        ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=6, loc="upper left")
+        # below the axes, where it covers no curve
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
     fig.tight_layout()
     fig.savefig(out / "reliability.png", dpi=110)
     plt.close(fig)
@@ -142,44 +162,129 @@ def _reliability(out: Path, results: ComparisonResults) -> str | None:
 
 
 def _style(i: int) -> tuple[str, tuple[str, str]]:
-    """A distinct colour (tab20) and a line style and marker for the ``i``-th line."""
+    """A distinct colour (tab10, saturated enough to read as text) and a line style and marker
+    for the ``i``-th line; the style changes every ten lines."""
     import matplotlib
 
-    colours = matplotlib.colormaps["tab20"].colors
+    colours = matplotlib.colormaps["tab10"].colors
     styles = (("-", "o"), ("--", "s"), ("-.", "^"), (":", "D"))
-    return colours[i % len(colours)], styles[(i // len(colours) + i) % len(styles)]
+    return colours[i % len(colours)], styles[(i // len(colours)) % len(styles)]
 
 
 def _efficiency(out: Path, results: ComparisonResults) -> str | None:
+    """The data-efficiency curves as small multiples: one column per family (analytic, learned,
+    hybrid, ...), one row per metric, so each panel holds a few lines that can be told apart,
+    each labelled at its end."""
     import matplotlib.pyplot as plt
 
     curve = results.efficiency
     if not curve:
         return None
     pts = curve.points
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
-    for ax, key, title in ((axes[0], "accuracy", "accuracy"),
-                           (axes[1], "ambiguity_resolution_accuracy", "ambiguity-resolution accuracy")):
-        for i, (name, c) in enumerate(curve.methods.items()):
-            col, style = _style(i)
-            if c["flat"]:
-                ax.axhline(c[key], color=col, ls=":", lw=1, label=f"{name} (not refitted)")
-            else:
-                ax.plot(pts, c[key], marker=style[1], ls=style[0], color=col, label=name)
-        ax.set_xscale("log")
-        ax.set_xticks(pts, [str(p) for p in pts])
-        ax.minorticks_off()
-        ax.set_xlabel("training episodes")
-        ax.set_ylabel(title)
-        finite = [v for c in curve.methods.values() for v in np.atleast_1d(c[key]) if np.isfinite(v)]
-        ax.set_ylim(max(0.0, min(finite, default=0.0) - 0.03), 1.005)
-        ax.grid(alpha=0.3)
-        ax.set_title(f"{title} against training episodes (test split)", fontsize=10)
-    axes[1].legend(fontsize=7, loc="lower right", ncol=2)
+    families: dict = {}
+    for name in curve.methods:
+        families.setdefault(results.methods[name].kind if name in results.methods else "other", []).append(name)
+    metrics = (("accuracy", "accuracy"), ("hard_ambiguity_accuracy", "hard-ambiguity accuracy"))
+    finite = {key: [v for c in curve.methods.values() for v in np.atleast_1d(c.get(key, np.nan)) if np.isfinite(v)]
+              for key, _ in metrics}
+    fig, axes = plt.subplots(len(metrics), len(families), figsize=(4.3 * len(families), 3.4 * len(metrics)),
+                             sharex=True, squeeze=False)
+    for col, (kind, names) in enumerate(families.items()):
+        for row, (key, title) in enumerate(metrics):
+            ax = axes[row, col]
+            low = max(0.0, min(finite[key], default=0.0) - 0.03)
+            ends = []
+            for i, name in enumerate(names):
+                c = curve.methods[name]
+                colour, style = _style(i)
+                values = [c[key]] * len(pts) if c["flat"] else c[key]
+                ax.plot(pts, values, marker=None if c["flat"] else style[1], ls=":" if c["flat"] else style[0],
+                        color=colour, lw=1.2)
+                if np.isfinite(values[-1]):
+                    ends.append((values[-1], name + (" (not refitted)" if c["flat"] else ""), colour))
+            # direct labels at the lines' ends, spread apart where the lines end close together
+            for (v, text, colour), at in zip(ends, _spread([e[0] for e in ends], 0.055 * (1.005 - low), low, 1.005)):
+                ax.annotate(text, (pts[-1], v), xytext=(pts[-1] * 1.15, at), textcoords="data", va="center",
+                            fontsize=6, color=colour, arrowprops={"arrowstyle": "-", "color": colour, "lw": 0.5})
+            ax.set_xscale("log")
+            ax.set_xticks(pts, [str(p) for p in pts])
+            ax.minorticks_off()
+            ax.set_xlim(pts[0] * 0.8, pts[-1] * 4.0)      # room for the labels at the right
+            ax.set_ylim(low, 1.005)
+            ax.grid(alpha=0.3)
+            ax.set_title(f"{kind}: {title}", fontsize=9)
+            if row == len(metrics) - 1:
+                ax.set_xlabel("training episodes")
+            if col == 0:
+                ax.set_ylabel(f"{title} (test split)")
+    fig.suptitle("data efficiency: every method refitted on the same training subsets (one test split, no interval: "
+                 "a demo of the trend)", fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "efficiency.png", dpi=110)
     plt.close(fig)
     return "efficiency.png"
+
+
+def _answer(results: ComparisonResults) -> list[str]:
+    """The report's first screen: for accuracy and hard-ambiguity accuracy, the best method with
+    its interval and P(best), every other method's paired difference to it, and what the sample
+    size allows one to say."""
+    lines = ["## The answer", "",
+             "**The question**: which method names the contact state best on these test episodes, and how sure "
+             "can we be?", ""]
+    for w in sample_warnings(results.test_episodes, results.hard_ambiguity_count, results.hard_ambiguity_episodes,
+                             results.unseen_test_states):
+        lines += [w, ""]
+    for metric, label in (("accuracy", "accuracy"), ("hard_ambiguity_accuracy", "hard-ambiguity accuracy")):
+        s = results.paired.get(metric)
+        if not s:
+            continue
+        best, b = s["best"], s["methods"][s["best"]]
+        others = [n for n in s["methods"] if n != best]
+        below = [n for n in others if s["methods"][n]["significant"]]
+        tied = [n for n in others if n not in below]
+        verdict = (f"with {s['episodes']} test episodes nothing is called significant" if s["few_episodes"] else
+                   "significantly better than every other method" if not tied else
+                   f"not significantly better than {', '.join(f'`{n}`' for n in tied)}")
+        lines.append(f"- **{label}** ({s['rows']} rows, {s['episodes']} episodes): best `{best}` {_fmt(b['value'])} "
+                     f"[{_fmt(b['lo'])}, {_fmt(b['hi'])}]{' (saturated)' if b['saturated'] else ''}, "
+                     f"P(best) {b['p_best']:.2f}; {verdict}.")
+    first = results.paired.get("accuracy")
+    if first:
+        hard = results.paired.get("hard_ambiguity_accuracy", {"methods": {}})
+        lines += ["", "Each method against the best of each metric: the paired difference (method − best) over the "
+                      "same resampled test episodes, its 95 % interval, and P(best), the share of draws in which the "
+                      "method scores highest; `*`: below the best after Holm's correction.", "",
+                  "| method | accuracy | Δ best [95 %] | P(best) | hard-ambiguity accuracy | Δ best [95 %] | P(best) |",
+                  "|---|---|---|---|---|---|---|"]
+
+        def cells(s: dict, n: str) -> str:
+            e = s["methods"].get(n)
+            if e is None:
+                return "– | – | –"
+            delta = "best" if n == s["best"] else (f"{e['diff']:+.3f} [{_fmt(e['diff_lo'])}, {_fmt(e['diff_hi'])}]"
+                                                   + (" *" if e["significant"] else ""))
+            return f"{_fmt(e['value'])} | {delta} | {e['p_best']:.2f}"
+
+        for n in sorted(first["methods"], key=lambda n: -first["methods"][n]["value"]):
+            lines.append(f"| `{n}` | {cells(first, n)} | {cells(hard, n)} |")
+    return lines + [""]
+
+
+def _spread(values: list[float], gap: float, low: float, high: float) -> list[float]:
+    """Label heights for lines ending at ``values``: each as near its line's end as it can be
+    while no two labels are closer than ``gap``, kept within ``[low, high]`` where room allows."""
+    order = np.argsort(values, kind="stable")
+    at = np.array(values, dtype=float)[order]
+    for k in range(1, len(at)):                      # push up from the lowest
+        at[k] = max(at[k], at[k - 1] + gap)
+    if len(at):                                      # then down from the highest, under the top
+        at[-1] = min(at[-1], high)
+        for k in range(len(at) - 2, -1, -1):
+            at[k] = min(at[k], at[k + 1] - gap)
+    out = np.empty(len(at))
+    out[order] = at
+    return out.tolist()
 
 
 def write_report(out: Path, results: ComparisonResults) -> Path:
@@ -193,31 +298,28 @@ def write_report(out: Path, results: ComparisonResults) -> Path:
     eff = _efficiency(out, results)
     calib = _reliability(out, results)
     methods = results.methods
-    lines = [f"# contactbench comparison: {results.task}", "",
-             f"Dataset `{results.dataset}` (content_hash `{results.content_hash[:16]}…`), "
-             f"contactbench {results.version}. Rows: train {results.rows['train']}, "
-             f"val {results.rows['val']}, test {results.rows['test']} (other and outside rows neither train "
-             "nor score)."]
+    lines = [f"# contactbench comparison: {results.task}", ""]
     if results.note:
-        lines[2:2] = [f"> **{results.note}**", ""]
+        lines += [f"> **{results.note}**", ""]
+    lines += _answer(results)
+    lines += ["## The data", "",
+              f"Dataset `{results.dataset}` (content_hash `{results.content_hash[:16]}…`), "
+              f"contactbench {results.version}. Rows: train {results.rows['train']}, "
+              f"val {results.rows['val']}, test {results.rows['test']} from {results.test_episodes} episodes (other "
+              "and outside rows neither train nor score)."]
     if results.ood:
         o = results.ood
         lines.append(f"Out-of-distribution: `{o['dataset']}` ({o['rows']} rows, deviations {o['deviations']}), "
                      "scored with the same fitted models (`ood_` metrics).")
-    note = "" if results.ambiguity_meaningful else \
-        " **Fewer than 500 ambiguous samples from 10 episodes: the ambiguity-resolution figures are not meaningful.**"
-    lines += [f"Ambiguous test samples (the default analytic classifier has more than one candidate): "
-              f"{results.ambiguous_count} from {results.ambiguous_episodes} episodes.{note}"]
-    if results.unseen_test_states:
-        lines.append(f"States in the test split never seen in training: {', '.join(results.unseen_test_states)}.")
-    lines += ["", "## Methods and metrics (test split, 95 % bootstrap intervals over episodes)", ""]
-    cols = ["method", "accuracy", "ambiguity-resolution accuracy", "contact accuracy", "macro F1", "ECE",
+    lines += [f"Hard-ambiguity test rows (in contact, with more than one default analytic candidate): "
+              f"{results.hard_ambiguity_count} from {results.hard_ambiguity_episodes} episodes."]
+    lines += ["", "## Methods and metrics (test split, 95 % paired bootstrap intervals over episodes)", ""]
+    cols = ["method", "accuracy", "hard-ambiguity accuracy", "contact accuracy", "macro F1", "ECE",
             "other", "outside", "train s", "µs/sample", "µs single"]
     if any("ood_accuracy" in e.metrics for e in methods.values()):
-        cols += ["ood accuracy", "ood ambiguity-res."]
-    lines += ["Columns: *accuracy* — share of test rows whose state is right; *ambiguity-resolution accuracy* — "
-              "accuracy on the ambiguous rows (the default analytic classifier has more than one candidate; free "
-              "space included); *contact accuracy* — accuracy on the rows in contact (true state not E0); "
+        cols += ["ood accuracy", "ood hard-ambiguity"]
+    lines += ["Columns: *accuracy* — share of test rows whose state is right; *hard-ambiguity accuracy* — "
+              f"{HARD_TEXT}; *contact accuracy* — accuracy on the rows in contact (true state not E0); "
               "*macro F1* — mean F1 over the states present; *ECE* — expected calibration error of the highest "
               "probability over 15 bins (for the analytic methods, of their prior spread over the candidates: "
               "how well the training frequencies calibrate a set-valued answer); *other* / *outside* — shares of the "
@@ -227,13 +329,13 @@ def write_report(out: Path, results: ComparisonResults) -> Path:
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for name, e in methods.items():
         m = e.metrics
-        row = [f"`{name}`", _interval(m, "accuracy"), _interval(m, "ambiguity_resolution_accuracy"),
+        row = [f"`{name}`", _interval(m, "accuracy"), _interval(m, "hard_ambiguity_accuracy"),
                _fmt(m["contact_accuracy"]), _fmt(m["macro_f1"]), _fmt(m["ece"]), _fmt(m["other_fraction"], 4),
                _fmt(m["outside_fraction"], 4), _fmt(m["train_seconds"], 1), _fmt(m["latency_us"], 1),
                _fmt(m["latency_single_us"], 0)]
         if "ood accuracy" in cols:
             row += [_interval(m, "ood_accuracy") if "ood_accuracy" in m else "–",
-                    _interval(m, "ood_ambiguity_resolution_accuracy") if "ood_accuracy" in m else "–"]
+                    _interval(m, "ood_hard_ambiguity_accuracy") if "ood_accuracy" in m else "–"]
         lines.append("| " + " | ".join(row) + " |")
     analytic = {n: e for n, e in methods.items() if e.kind == "analytic"}
     if analytic:
@@ -252,8 +354,8 @@ def write_report(out: Path, results: ComparisonResults) -> Path:
     first = next(iter(methods.values()))
     if first.pair_accuracy:
         lines += ["## Where the ambiguity lies", "",
-                  "The most frequent candidate sets of the default analytic classifier on the ambiguous test "
-                  "samples, and each method's accuracy on them:", ""]
+                  "The most frequent candidate sets of the default analytic classifier on the hard-ambiguity test "
+                  "rows, and each method's accuracy on them:", ""]
         sets = list(first.pair_accuracy)
         lines += ["| candidate set | samples | best | " + " | ".join(f"`{n}`" for n in methods) + " |",
                   "|---|---|---|" + "---|" * len(methods)]
@@ -281,6 +383,12 @@ def write_report(out: Path, results: ComparisonResults) -> Path:
     for s in states:
         lines.append(f"| {s} | {test_rows.get(s, '–')} / {train_rows.get(s, 0)} | "
                      + " | ".join(_fmt(methods[n].recall.get(s)) for n in methods) + " |")
+    lines += ["", "## The errors that remain", "",
+              "Each method's most frequent confusions on the test split (true → predicted, rows):", "",
+              "| method | most frequent errors |", "|---|---|"]
+    for n, e in methods.items():
+        errors = top_confusions(e)
+        lines.append(f"| `{n}` | " + ("; ".join(f"{t} → {p} ({k})" for t, p, k in errors) or "none") + " |")
     lines += ["", "## Confusion matrices", ""] + [f"![{f}]({f})" for f in confusions] + [""]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

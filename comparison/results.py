@@ -97,7 +97,7 @@ class EfficiencyCurve:
     """Accuracy against the number of training episodes.
 
     ``points``: the episodes of each training subset; ``methods``: name → ``{"flat",
-    "accuracy", "ambiguity_resolution_accuracy"}`` (lists over ``points``, or one number when
+    "accuracy", "hard_ambiguity_accuracy"}`` (lists over ``points``, or one number when
     ``flat``: a method that was not retrained).
     """
 
@@ -120,9 +120,10 @@ class ComparisonResults:
     version: str
     settings: dict
     rows: dict
-    ambiguous_count: int
-    ambiguous_episodes: int
-    ambiguity_meaningful: bool
+    test_episodes: int
+    hard_ambiguity_count: int                             # the hard-ambiguity test rows (metrics.hard_ambiguous)
+    hard_ambiguity_episodes: int
+    hard_ambiguity_meaningful: bool
     unseen_test_states: list
     methods: dict = field(default_factory=dict)          # name -> MethodResult, in run order
     ood: dict | None = None
@@ -130,6 +131,7 @@ class ComparisonResults:
     note: str = ""                                        # said first in the report (the demo's caveat)
     states: list = field(default_factory=list)            # the catalogue, in order (the labels' order)
     state_rows: dict = field(default_factory=dict)        # split -> state -> rows (train and test)
+    paired: dict = field(default_factory=dict)            # metric -> statistics.paired_bootstrap's result
 
     def to_dict(self) -> dict:
         """The JSON form of ``results.json``."""

@@ -13,7 +13,8 @@ metric is the mean over seeds.
 * :func:`holm` adjusts the p-values of the comparisons to the best (Holm–Bonferroni).
 
 Intervals are percentile intervals and cannot pass 1; a metric that is 1 on every draw is
-reported ``saturated`` instead of given an interval of zero width without comment.
+reported ``saturated`` instead of given an interval of zero width without comment, and a metric
+whose rows lie in one episode gets no interval (NaN): there is nothing to resample.
 
 Examples
 --------
@@ -33,7 +34,12 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["paired_bootstrap", "holm", "episode_sums"]
+__all__ = ["paired_bootstrap", "holm", "episode_sums", "sample_warnings", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
+
+# Fewer test episodes than this cannot support a finding: a bootstrap over a handful of clusters
+# understates the spread (its draws repeat the same few episodes), so nothing is called significant.
+MIN_EPISODES = 20
+MIN_SUBSET_ROWS = 500   # a subset metric (hard ambiguity) on fewer rows is not meaningful
 
 
 def episode_sums(correct: NDArray[np.bool_], episode: NDArray, groups: NDArray | None = None,
@@ -68,27 +74,30 @@ def episode_sums(correct: NDArray[np.bool_], episode: NDArray, groups: NDArray |
     return hits, rows
 
 
-def _ratio(hits: NDArray, rows: NDArray, balanced: bool, fill: NDArray | None = None) -> NDArray:
-    """The metric of summed counts: accuracy, or (``balanced``) the mean over groups (the last
-    axis) of the groups' accuracies. A group a bootstrap draw happens to leave out keeps its
-    accuracy on all the rows (``fill``), so that every draw averages over the same groups as
-    the point value (averaging over the groups a draw holds biases the intervals upward: the
-    rare groups it drops are the hard ones)."""
+def _ratio(hits: NDArray, rows: NDArray, balanced: bool) -> NDArray:
+    """The metric of summed counts: accuracy, or (``balanced``) the mean over the groups (the
+    last axis) that have rows of the groups' accuracies.
+
+    A bootstrap draw is scored as the metric would score that set of episodes: a group the draw
+    leaves out is left out of its mean, as ``sklearn.metrics.balanced_accuracy_score`` leaves out
+    a class with no sample. Keeping a left-out group at its accuracy on all the rows instead
+    (the rule of earlier releases) took the group's variation out of the interval: a group seen
+    in one episode has that one accuracy in every draw that holds it, so a method right or wrong
+    on whole groups got an interval of zero width although its value changes with the test
+    episodes. The price is honest: with a rare, hard group the draws that miss it score higher,
+    and the interval's upper end shows how much the value rests on those few episodes.
+    """
     with np.errstate(invalid="ignore", divide="ignore"):
         r = hits / rows
         if not balanced:
             return r
-        if fill is None:
-            r = np.where(rows > 0, r, 0.0)
-            return r.sum(axis=-1) / (rows > 0).sum(axis=-1)
-        present = np.isfinite(fill)
-        r = np.where(rows > 0, r, fill)
-        return np.where(present, r, 0.0).sum(axis=-1) / present.sum()
+        r = np.where(rows > 0, r, 0.0)
+        return r.sum(axis=-1) / (rows > 0).sum(axis=-1)
 
 
 def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.bool_]]], episodes: Sequence[NDArray],
                      *, groups: Sequence[NDArray] | None = None, n_boot: int = 1000, seed: int = 0,
-                     level: float = 0.95) -> dict:
+                     level: float = 0.95, min_episodes: int = MIN_EPISODES) -> dict:
     """Paired, episode-level bootstrap of one metric for several methods on the same rows.
 
     Parameters
@@ -106,14 +115,18 @@ def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.
         The draws' seed.
     level : float
         The intervals' level.
+    min_episodes : int
+        The fewest episodes (over all seeds) whose resampling can support a finding: with fewer,
+        the intervals are still given but no difference is called significant (``few_episodes``).
 
     Returns
     -------
     dict
         ``best`` (the method with the highest point value; ties: the first), ``level``,
+        ``episodes`` (the resampled episodes, all seeds), ``few_episodes``,
         ``methods``: name → ``value``, ``lo``, ``hi``, ``saturated``, ``p_best`` and, but for
         the best, ``diff`` (method − best), ``diff_lo``, ``diff_hi``, ``p`` (two-sided),
-        ``p_holm`` and ``significant`` (``p_holm < 1 − level``).
+        ``p_holm`` and ``significant`` (``p_holm < 1 − level``, and enough episodes).
     """
     names = list(correct)
     per_seed = {n: (list(v) if isinstance(v, (list, tuple)) else [v]) for n, v in correct.items()}
@@ -129,26 +142,28 @@ def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.
         for n in names:
             hits, rows = episode_sums(per_seed[n][k], episodes[k], None if groups is None else groups[k], eps)
             balanced = groups is not None
-            with np.errstate(invalid="ignore", divide="ignore"):
-                fill = hits.sum(axis=0) / rows.sum(axis=0) if balanced else None   # NaN: a group with no row
             point[n] += float(_ratio(hits.sum(axis=0), rows.sum(axis=0), balanced)) / n_seeds
-            values[n] += _ratio(W @ hits, W @ rows, balanced, fill) / n_seeds
+            values[n] += _ratio(W @ hits, W @ rows, balanced) / n_seeds
     q = [(1 - level) / 2, 1 - (1 - level) / 2]
     best = max(names, key=lambda n: (point[n], -names.index(n)))
     stack = np.stack([values[n] for n in names])                       # (M, n_boot)
     top = stack.max(axis=0)
     winners = np.isclose(stack, top[None, :], rtol=0, atol=1e-12)
     p_best = (winners / winners.sum(axis=0, keepdims=True)).mean(axis=1)
-    out = {"best": best, "level": level, "methods": {}}
+    n_episodes = int(sum(len(np.unique(e)) for e in episodes))
+    few = n_episodes < min_episodes
+    out = {"best": best, "level": level, "episodes": n_episodes, "few_episodes": few, "methods": {}}
+    nan2 = (float("nan"), float("nan"))
     for i, n in enumerate(names):
+        # one episode has no spread to resample: no interval rather than one of zero width
         v = values[n]
-        lo, hi = (float(x) for x in np.nanquantile(v, q))
-        e = {"value": point[n], "lo": lo, "hi": hi, "saturated": bool(np.nanmin(v) >= 1.0 - 1e-12),
+        lo, hi = (float(x) for x in np.nanquantile(v, q)) if n_episodes > 1 else nan2
+        e = {"value": point[n], "lo": lo, "hi": hi, "saturated": bool(n_episodes > 1 and np.nanmin(v) >= 1.0 - 1e-12),
              "p_best": float(p_best[i])}
         if n != best:
             d = v - values[best]
             e["diff"] = point[n] - point[best]
-            e["diff_lo"], e["diff_hi"] = (float(x) for x in np.nanquantile(d, q))
+            e["diff_lo"], e["diff_hi"] = (float(x) for x in np.nanquantile(d, q)) if n_episodes > 1 else nan2
             # two-sided, and never below what n_boot draws can show: (2k + 1) / (n_boot + 1)
             k = min(np.sum(d >= 0), np.sum(d <= 0))
             e["p"] = float(min(1.0, (2 * k + 1) / (n_boot + 1)))
@@ -156,7 +171,27 @@ def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.
     others = [n for n in names if n != best]
     for n, p in zip(others, holm([out["methods"][n]["p"] for n in others])):
         out["methods"][n]["p_holm"] = p
-        out["methods"][n]["significant"] = bool(p < 1 - level)
+        out["methods"][n]["significant"] = bool(p < 1 - level) and not few
+    return out
+
+
+def sample_warnings(test_episodes: int, subset_rows: int, subset_episodes: int, unseen: Sequence[str],
+                    subset: str = "hard-ambiguity") -> list[str]:
+    """The sentences a report opens with when its test split cannot support what it shows:
+    too few test episodes (:data:`MIN_EPISODES`: no difference is then called significant), a
+    subset metric on too few rows or episodes, test states never seen in training. Empty when
+    none applies. Used by the comparison's report and the study's, so both say the same."""
+    out = []
+    if test_episodes < MIN_EPISODES:
+        out.append(f"**Small test split**: {test_episodes} test episodes (fewer than {MIN_EPISODES}). Intervals from "
+                   "so few episodes understate the spread, and no difference is called significant: these numbers "
+                   "show that the methods run, not which is best.")
+    if subset_rows < MIN_SUBSET_ROWS or subset_episodes < MIN_EPISODES:
+        out.append(f"**The {subset} subset is small**: {subset_rows} rows from {subset_episodes} episodes (fewer "
+                   f"than {MIN_SUBSET_ROWS} rows or {MIN_EPISODES} episodes): its figures are not meaningful.")
+    if len(unseen):
+        out.append(f"**States in the test split never seen in training**: {', '.join(unseen)} (a learned model "
+                   "cannot name a state it never saw; the analytic candidates can).")
     return out
 
 

@@ -36,8 +36,9 @@ import numpy as np
 
 from contactbench.comparison.compare import Setup, fit_method, fitted_facts, predict_rows
 from contactbench.comparison.methods import DEFAULT_METHODS, Settings, method
-from contactbench.comparison.metrics import reliability_bins, separating_metrics
-from contactbench.comparison.statistics import paired_bootstrap
+from contactbench.comparison.metrics import (expected_calibration_error, hard_ambiguous, reliability_bins,
+                                             separating_metrics)
+from contactbench.comparison.statistics import paired_bootstrap, sample_warnings
 from contactbench.comparison.study_figures import write_figures
 from contactbench.comparison.tracking import environ, open_store, point_mlflow
 from contactbench.comparison.transfer import fit_transfer, transferable
@@ -45,12 +46,12 @@ from contactbench.comparison.tuning import TuningConfig, finished_choices, tune,
 from contactbench.datasets import generate
 from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
-from contactbench.files import atomic_write, read_toml, write_text_atomic
+from contactbench.files import atomic_write, read_toml, recorded_path, resolve_recorded, write_text_atomic
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
 
-__all__ = ["StudyConfig", "study_settings", "run_study", "report_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
+__all__ = ["copy_results", "StudyConfig", "study_settings", "run_study", "report_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
 
 HEADLINE_METRICS = ("accuracy", "balanced_accuracy", "hard_ambiguity_accuracy", "hard_ambiguity_balanced",
                     "e5_recall", "e6_recall", "two_contact_recall")
@@ -126,9 +127,15 @@ class StudyConfig:
     tuning: dict = field(default_factory=dict)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "StudyConfig":
-        """A configuration from plain data (a TOML file's tables); unknown keys are errors."""
-        d = dict(d)
+    def from_dict(cls, d: dict, root: str | Path | None = None) -> "StudyConfig":
+        """A configuration from plain data (a TOML file's tables); unknown keys are errors.
+
+        Task files (``tasks`` entries and a condition's ``transfer`` ending in ``.toml``) that
+        are relative paths are read relative to ``root`` — the folder of the file that recorded
+        them (a configuration file, a study's ``config.json`` or ``study.json``) — and held as
+        absolute paths; without ``root``, relative to the working folder.
+        """
+        d = _task_paths(dict(d), lambda t: str(resolve_recorded(t, root if root is not None else ".")))
         known = {f.name for f in fields(cls)}
         extra = sorted(set(d) - known)
         if extra:
@@ -178,12 +185,14 @@ class StudyConfig:
         """
         return cls.from_dict(_read_config(Path(path)))
 
-    def to_dict(self) -> dict:
-        """Plain data (the inverse of :meth:`from_dict`)."""
+    def to_dict(self, relative_to: str | Path | None = None) -> dict:
+        """Plain data (the inverse of :meth:`from_dict`); task files as absolute paths, or
+        relative to the folder ``relative_to`` (where the file that records them lives)."""
         d = asdict(self)
         d["settings"] = self.settings.as_params()
         d["conditions"] = [dict(c) for c in self.conditions]
         d["tuning"] = TuningConfig.from_dict(self.tuning).to_dict() if self.tuning else {}
+        d = _task_paths(d, (lambda t: recorded_path(t, relative_to)) if relative_to is not None else str)
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
     def training_seeds_for(self, method_name: str, dataset_seed: int, condition: str | None = None) -> tuple:
@@ -229,12 +238,12 @@ class StudyConfig:
         c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
         return c.get("transfer")
 
-    def extends(self, old: dict) -> bool:
-        """Whether this configuration is ``old`` (a recorded ``to_dict``) or ``old`` with more
-        conditions or more methods appended, or fewer ``base_only`` methods: every cell of
-        ``old`` is a cell of this one (fields added to the configuration since count as their
-        defaults)."""
-        new = self.to_dict()
+    def extends(self, old: dict, root: str | Path) -> bool:
+        """Whether this configuration is ``old`` (a ``to_dict`` recorded in the folder ``root``)
+        or ``old`` with more conditions or more methods appended, or fewer ``base_only`` methods:
+        every cell of ``old`` is a cell of this one (fields added to the configuration since
+        count as their defaults)."""
+        new = self.to_dict(relative_to=root)
         default = StudyConfig().to_dict()
         old = {**{k: v for k, v in default.items() if k not in old}, **old}
         # settings added since: their defaults (the training seed is the cell's, not a setting)
@@ -243,15 +252,33 @@ class StudyConfig:
         grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods"))
         # and every cell of the old study is one of the new (a method may leave base_only, and
         # join it only as it joins the study)
-        return same and grown and set(StudyConfig.from_dict(old).cells()) <= set(self.cells())
+        return same and grown and set(StudyConfig.from_dict(old, root).cells()) <= set(self.cells())
+
+
+def _is_task_file(task: str) -> bool:
+    return str(task).endswith(".toml")
+
+
+def _task_paths(d: dict, convert) -> dict:
+    """``d`` (a configuration's data) with ``convert`` applied to every task file it names:
+    the ``tasks`` entries and the conditions' ``transfer`` that end in ``.toml``."""
+    d = dict(d)
+    if "tasks" in d:
+        d["tasks"] = [convert(t) if _is_task_file(t) else t for t in d["tasks"]]
+    if "conditions" in d:
+        d["conditions"] = [{**c, **({"transfer": convert(c["transfer"])} if _is_task_file(c.get("transfer", "")) else {})}
+                           for c in d["conditions"]]
+    return d
 
 
 def _read_config(path: Path, seen: tuple = ()) -> dict:
-    """A configuration file's data, its ``base`` chain merged in (see ``StudyConfig.from_toml``)."""
+    """A configuration file's data, its ``base`` chain merged in (see ``StudyConfig.from_toml``);
+    task files named relative to the file that names them (as ``base`` is), held absolute."""
     if path.resolve() in seen:
         raise ContactBenchError(f"study configuration {path}: its 'base' chain returns to itself")
     data = read_toml(path, "study configuration")
     data = data.get("study", data) if "study" in data and len(data) == 1 else data
+    data = _task_paths(data, lambda t: str(resolve_recorded(t, path.parent)))
     if "base" not in data:
         return data
     base = _read_config(path.parent / str(data.pop("base")), seen + (path.resolve(),))
@@ -265,16 +292,17 @@ def _read_config(path: Path, seen: tuple = ()) -> dict:
 
 def study_settings(results: str | Path | dict) -> Settings:
     """The settings a finished study's cells ran with: its configuration's sizes and its
-    validation search's choices, from its ``study.json`` (a path or its data) — what
-    ``contactbench train --study-settings`` fits a model with."""
+    validation search's choices, from its ``study.json`` (a path, from any working folder, or
+    its data) — what ``contactbench train --study-settings`` fits a model with."""
+    root = None
     if not isinstance(results, dict):
         path = Path(results)
         if not path.exists():
             raise ContactBenchError(f"no study results at {path}")
-        results = json.loads(path.read_text("utf-8"))
+        results, root = json.loads(path.read_text("utf-8")), path.parent
     if "config" not in results:
         raise ContactBenchError("not a study's results (no 'config'): give its study.json")
-    return with_choices(StudyConfig.from_dict(results["config"]).settings,
+    return with_choices(StudyConfig.from_dict(results["config"], root).settings,
                         {n: e["best"] for n, e in (results.get("tuning") or {}).get("names", {}).items()})
 
 
@@ -292,10 +320,10 @@ def _cell_file(out: Path, label: str, seed: int, method_name: str, training_seed
 
 
 def _hard_rows(frame) -> np.ndarray:
-    """``(N,)`` bool: rows in contact whose reference candidate set has more than one state."""
+    """``(N,)`` bool: a cell record's :func:`~contactbench.comparison.metrics.hard_ambiguous` rows."""
     c = frame["candidates"]
     n_cand = c.str.count(r"\|").to_numpy() + (c.str.len().to_numpy() > 0)
-    return (n_cand > 1) & (frame["true"].to_numpy(object) != "E0")
+    return hard_ambiguous(n_cand, frame["true"].to_numpy(object))
 
 
 def cell_rows(setup: Setup, pred: np.ndarray, proba: np.ndarray, classes) -> "object":
@@ -337,12 +365,13 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     marker = out / "config.json"
     if marker.exists():
         old = json.loads(marker.read_text("utf-8"))
-        if not config.extends(old):
-            diff = sorted(k for k in config.to_dict() if old.get(k) != config.to_dict()[k])
+        if not config.extends(old, out):
+            new = config.to_dict(relative_to=out)
+            diff = sorted(k for k in new if old.get(k) != new[k])
             raise ContactBenchError(f"{out} holds a study of another configuration ({', '.join(diff)} differ); "
                                     "choose another output folder or delete this one (a study may only be "
                                     "given more conditions or methods)")
-    write_text_atomic(marker, json.dumps(config.to_dict(), indent=1))
+    write_text_atomic(marker, json.dumps(config.to_dict(relative_to=out), indent=1))
     store = open_store(experiment, tracking_uri, out)
     point_mlflow(store.tracking_uri)
     mlflow.set_experiment(experiment_id=store.experiment_id)
@@ -361,7 +390,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
         if not parent_id:
             write_text_atomic(parent_file, parent.info.run_id)
             mlflow.log_params({f"study.{k}": (json.dumps(v) if isinstance(v, (list, dict)) else v)
-                               for k, v in config.to_dict().items()})
+                               for k, v in config.to_dict(relative_to=out).items()})
         settings = _tuned_settings(config, out, progress, log)
         if tune_only:
             return {"tuning": _tuning_summary(out, config)}
@@ -519,6 +548,27 @@ def report_study(out: str | Path) -> dict:
     return _write_outputs(out, aggregate(out))
 
 
+def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) -> Path:
+    """Copy a study's results to ``dest`` (e.g. ``benchmarks/results``): ``study.json`` (its
+    task files recorded relative to ``dest``), ``study.md``, the figures and every validation
+    search record (``tuning-TASK.json``; with ``tune_only``, those alone). Returns ``dest``."""
+    import shutil
+
+    out, dest = Path(out), Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    if not tune_only:
+        if (out / "study.json").exists():
+            results = json.loads((out / "study.json").read_text("utf-8"))
+            results["config"] = StudyConfig.from_dict(results["config"], out).to_dict(relative_to=dest)
+            write_text_atomic(dest / "study.json", json.dumps(results, indent=1))
+        for f in [out / "study.md", *sorted(out.glob("study-*.png"))]:
+            if f.exists():
+                shutil.copyfile(f, dest / f.name)
+    for record in sorted((out / "tuning").glob("*.json")):   # the validation search, every trial
+        shutil.copyfile(record, dest / f"tuning-{record.name}")
+    return dest
+
+
 def _write_outputs(out: Path, results: dict) -> dict:
     """``study.json``, the figures and ``study.md`` (which shows them) from the aggregate."""
     results["figures"] = write_figures(results, out)
@@ -568,7 +618,7 @@ def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
     out["analytic_soundness"] = float(np.mean([t in c.split("|") for t, c in zip(y, cand)])) if len(y) else float("nan")
     out.update(separating_metrics(y, pred, frame["episode"].to_numpy(), hard, seen, multi, step_ms))
     # ECE of the top-1 probability (the record keeps it as p1): calibration, from the rows alone
-    out["ece"] = _ece(frame["p1"].to_numpy(dtype=float), y == pred)
+    out["ece"] = expected_calibration_error(frame["p1"].to_numpy(dtype=float), y == pred)
     return out
 
 
@@ -579,14 +629,6 @@ def _reliability(frames: list, bins: int = 15) -> dict:
 
     f = pd.concat(frames, ignore_index=True)
     return reliability_bins(f["p1"].to_numpy(dtype=float), f["true"].to_numpy(object) == f["pred"].to_numpy(object), bins)
-
-
-def _ece(confidence: np.ndarray, right: np.ndarray, bins: int = 15) -> float:
-    """Expected calibration error over equal-width bins of the top-1 probability."""
-    if not len(right):
-        return float("nan")
-    r = reliability_bins(confidence, right, bins)
-    return float(sum(n / len(right) * abs(a - c) for c, a, n in zip(r["confidence"], r["accuracy"], r["count"])))
 
 
 def _cells(out: Path, label: str) -> list[dict]:
@@ -610,9 +652,9 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
     import pandas as pd
 
     out = Path(out)
-    config = config or StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")))
+    config = config or StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")), out)
     finished = [c for c in config.cells() if _cell_file(out, *c).exists()]
-    results: dict = {"config": config.to_dict(), "tasks": {},
+    results: dict = {"config": config.to_dict(relative_to=out), "tasks": {},
                      "cells": {"finished": len(finished), "total": len(config.cells())}}
     for label, task_name, cond, dataset_seeds in config.groups():
         dataset_seeds = list(dataset_seeds)
@@ -756,8 +798,13 @@ def render_markdown(results: dict) -> str:
                   f"Test episodes per dataset seed: {t['test_episodes']} ({t['test_rows']} rows in all). "
                   "Test states never seen in training, per dataset seed: "
                   + ("; ".join(f"{s}: {', '.join(v)}" for s, v in t["unseen_test_states"].items() if v) or "none") + ".",
-                  "",
-                  "### The answer", ""]
+                  ""]
+        hard = t["metrics"].get("hard_ambiguity_accuracy", {})
+        warnings = sample_warnings(sum(t["test_episodes"]), hard.get("rows", 0), hard.get("episodes", 0),
+                                   sorted({v for vs in t["unseen_test_states"].values() for v in vs}))
+        for w in warnings:
+            lines += [w, ""]
+        lines += ["### The answer", ""]
         for metric in HEADLINE_METRICS:
             s = t["metrics"].get(metric)
             if not s:
@@ -765,11 +812,15 @@ def render_markdown(results: dict) -> str:
             best = s["best"]
             b = s["methods"][best]
             tied = [n for n, e in s["methods"].items() if n != best and not e.get("significant", False)]
-            verdict = ("no other method is significantly worse" if len(tied) == len(s["methods"]) - 1 else
+            n_eps = s.get("episodes", 0)
+            verdict = (f"nothing is called significant on {n_eps} episode{'s' if n_eps != 1 else ''}"
+                       if s.get("few_episodes") else
+                       "no other method is significantly worse" if len(tied) == len(s["methods"]) - 1 else
                        f"not significantly better than {', '.join(f'`{n}`' for n in tied)}" if tied else
                        "significantly better than every other method")
+            interval = f"[{_fmt(b['lo'])}, {_fmt(b['hi'])}]" if np.isfinite(b["lo"]) else "(no interval: one episode)"
             lines.append(f"- **{metric}** ({s['rows']} rows): best `{best}` {_fmt(b['value'])} "
-                         f"[{_fmt(b['lo'])}, {_fmt(b['hi'])}]{' (saturated)' if b['saturated'] else ''}, "
+                         f"{interval}{' (saturated)' if b['saturated'] else ''}, "
                          f"P(best) {b['p_best']:.2f}; {verdict}.")
         families = {}
         for n, kind in t["methods"].items():

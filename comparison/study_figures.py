@@ -28,32 +28,45 @@ FAMILY_COLOURS = {"analytic": "tab:blue", "learned": "tab:orange", "hybrid": "ta
 
 
 def _forest(ax, stats: dict, kinds: dict, title: str) -> None:
+    from matplotlib.ticker import MaxNLocator
+
     order = sorted(stats["methods"], key=lambda n: stats["methods"][n]["value"])
     y = np.arange(len(order))
     vals = np.array([stats["methods"][n]["value"] for n in order])
     lo = np.array([stats["methods"][n]["lo"] for n in order])
     hi = np.array([stats["methods"][n]["hi"] for n in order])
     best = stats["methods"][stats["best"]]
-    ax.axvspan(best["lo"], best["hi"], color="0.9", zorder=0)
+    if np.isfinite(best["lo"]):
+        ax.axvspan(best["lo"], best["hi"], color="0.9", zorder=0)
     for k, n in enumerate(order):
         colour = FAMILY_COLOURS.get(kinds.get(n, ""), "0.4")
         marker = "D" if n == stats["best"] else "o"
         significant = stats["methods"][n].get("significant", False)
-        ax.errorbar(vals[k], y[k], xerr=[[vals[k] - lo[k]], [hi[k] - vals[k]]], fmt=marker, color=colour,
+        # no interval (its rows in one episode): the marker alone
+        err = [[vals[k] - lo[k]], [hi[k] - vals[k]]] if np.isfinite(lo[k]) else None
+        ax.errorbar(vals[k], y[k], xerr=err, fmt=marker, color=colour,
                     ms=5, capsize=2, mfc=colour if (significant or n == stats["best"]) else "white")
     ax.set_yticks(y, order, fontsize=7)
     # the axis shows the methods within OFF_AXIS of the best; one far below (a uniform
-    # tie-break at 0.3) is drawn at the left edge with its value, so the close ones stay apart
+    # tie-break at 0.3) is drawn at the left edge with its value, so the close ones stay apart.
+    # Its span covers the near values and their intervals, at least 0.02 wide, and never passes
+    # 1 by more than the margin (a saturated metric at 1 on every draw).
     near = vals >= best["value"] - OFF_AXIS
-    left = float(np.nanmin(lo[near & np.isfinite(lo)])) if (near & np.isfinite(lo)).any() else 0.0
-    right = float(np.nanmax(hi[np.isfinite(hi)])) if np.isfinite(hi).any() else 1.0
-    margin = 0.06 * max(right - left, 0.01)
+    ends = np.r_[vals[near], lo[near], hi[near]]
+    ends = ends[np.isfinite(ends)]
+    left, right = (float(ends.min()), float(ends.max())) if len(ends) else (0.0, 1.0)
+    if right - left < 0.02:
+        left, right = min(left, right - 0.02), right
+    margin = 0.06 * (right - left)
     ax.set_xlim(left - margin, min(1.0, right) + margin / 2)
     for k in np.flatnonzero(~near):
         ax.plot(left - margin * 0.6, y[k], marker="<", color=FAMILY_COLOURS.get(kinds.get(order[k], ""), "0.4"), ms=6)
         ax.annotate(f"{vals[k]:.3f}", (left - margin * 0.6, y[k]), xytext=(6, 0), textcoords="offset points",
                     va="center", fontsize=6)
+    if not np.isfinite(lo).any():
+        title += "\nno interval: its rows lie in one episode"
     ax.set_title(title, fontsize=9)
+    ax.xaxis.set_major_locator(MaxNLocator(5))
     ax.grid(axis="x", alpha=0.3)
     ax.tick_params(axis="x", labelsize=7)
 
@@ -77,8 +90,10 @@ def write_figures(results: dict, out: str | Path) -> list[str]:
         fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 0.28 * len(t["methods"]) + 1.8))
         for ax, metric in zip(np.atleast_1d(axes), metrics):
             s = t["metrics"][metric]
-            _forest(ax, s, t["methods"], f"{metric} ({s['rows']} rows, {s['seeds']} seeds)")
-        handles = [Line2D([], [], marker="o", ls="", color=c, label=k) for k, c in FAMILY_COLOURS.items()]
+            _forest(ax, s, t["methods"], f"{metric} ({s['rows']} rows, {s['seeds']} seed{'s' * (s['seeds'] != 1)})")
+        present = set(t["methods"].values())
+        handles = [Line2D([], [], marker="o", ls="", color=c, label=k) for k, c in FAMILY_COLOURS.items()
+                   if k in present]
         handles += [Line2D([], [], marker="o", ls="", color="0.3", mfc="white",
                            label="not significantly below the best (Holm)")]
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
@@ -97,7 +112,8 @@ def write_figures(results: dict, out: str | Path) -> list[str]:
 
 def _reliability_figure(label: str, t: dict, out: Path, plt) -> str:
     kinds = list(dict.fromkeys(t["methods"].values()))
-    fig, axes = plt.subplots(1, len(kinds), figsize=(4.2 * len(kinds), 4.2), squeeze=False)
+    most = max(sum(k == kind for k in t["methods"].values()) for kind in kinds)
+    fig, axes = plt.subplots(1, len(kinds), figsize=(4.4 * len(kinds), 4.4 + 0.16 * (most + 1) // 2), squeeze=False)
     for ax, kind in zip(axes[0], kinds):
         names = [n for n, k in t["methods"].items() if k == kind]
         for i, n in enumerate(names):
@@ -109,7 +125,10 @@ def _reliability_figure(label: str, t: dict, out: Path, plt) -> str:
         ax.set_xlabel("mean top-1 probability in the bin")
         ax.set_ylabel("accuracy in the bin")
         ax.set_title(f"{kind} methods", fontsize=9)
-        ax.legend(fontsize=6, loc="upper left")
+        # below the axes, where it covers no curve
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
+        ax.set_xlim(0, 1.02)
+        ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
     fig.suptitle(f"task {label}: reliability of the top-1 probability (15 bins, every dataset seed's test rows)",
                  fontsize=9)

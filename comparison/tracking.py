@@ -168,7 +168,8 @@ def _log(comparison, ds, store: Store, log) -> None:
         if res.ood:
             log_params({"ood_content_hash": res.ood["content_hash"], "ood_deviations": res.ood["deviations"]})
         mlflow.log_input(dataset, context="training")
-        mlflow.log_metrics({"ambiguous_count": res.ambiguous_count, "ambiguous_episodes": res.ambiguous_episodes})
+        mlflow.log_metrics({"hard_ambiguity_count": res.hard_ambiguity_count,
+                            "hard_ambiguity_episodes": res.hard_ambiguity_episodes})
         for f in sorted(out.iterdir()):
             if f.is_file():
                 mlflow.log_artifact(str(f), artifact_path="report")

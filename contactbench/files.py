@@ -19,7 +19,59 @@ from pathlib import Path
 
 from contactbench.errors import ContactBenchError
 
-__all__ = ["atomic_write", "write_text_atomic", "file_sha256", "default_mode", "read_toml"]
+__all__ = ["atomic_write", "write_text_atomic", "file_sha256", "default_mode", "read_toml", "recorded_path",
+           "resolve_recorded"]
+
+
+def recorded_path(path: str | Path, folder: str | Path) -> str:
+    """``path`` as a file kept in ``folder`` records it.
+
+    Relative to that folder, with ``/`` separators, so a result stays right on another machine,
+    in another clone, or copied with its folder (a path on another drive, where no relative path
+    exists, stays absolute).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file recorded.
+    folder : str or Path
+        The folder of the file that records it.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> recorded_path("/data/results/plan.json", "/data/results/test-move")
+    '../plan.json'
+    """
+    try:
+        return Path(os.path.relpath(Path(path).resolve(), Path(folder).resolve())).as_posix()
+    except ValueError:   # pragma: no cover - Windows: another drive
+        return Path(path).resolve().as_posix()
+
+
+def resolve_recorded(path: str | Path, folder: str | Path) -> Path:
+    """The inverse of :func:`recorded_path`: a recorded path read back by a file in ``folder``.
+
+    Parameters
+    ----------
+    path : str or Path
+        As recorded (relative to ``folder``; an absolute one, as older results recorded, is kept).
+    folder : str or Path
+        The folder of the file that recorded it.
+
+    Returns
+    -------
+    Path
+
+    Examples
+    --------
+    >>> resolve_recorded("../plan.json", "/data/results/test-move").as_posix()
+    '/data/results/plan.json'
+    """
+    return (Path(folder) / path).resolve() if not Path(path).is_absolute() else Path(path)
 
 
 def default_mode() -> int:

@@ -50,10 +50,15 @@ def unknown(name: str, known: Iterable[str], kind: str) -> ContactBenchError:
     -------
     ContactBenchError
         To be raised by the caller.
+
+    Examples
+    --------
+    >>> str(unknown("foo", ["svm", "mlp"], "method"))
+    "unknown method 'foo'. Known: svm, mlp."
     """
     known = list(known)
     return ContactBenchError(
-        f"unknown {kind} {name!r}{suggestion(name, known)} Known: {', '.join(known)}"
+        f"unknown {kind} {name!r}{suggestion(name, known) or '.'} Known: {', '.join(known)}."
     )
 
 
@@ -86,7 +91,7 @@ def resolve(name: str, known: Iterable[str], kind: str) -> str:
     >>> resolve("svn", ["svm", "mlp"], "method")
     Traceback (most recent call last):
     ...
-    contactbench.errors.ContactBenchError: unknown method 'svn'; did you mean 'svm'? Known: svm, mlp
+    contactbench.errors.ContactBenchError: unknown method 'svn'; did you mean 'svm'? Known: svm, mlp.
     """
     known = list(known)
     if name in known:

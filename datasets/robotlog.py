@@ -163,8 +163,8 @@ def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "
                        "(sort each trial by time, or give each trial its own 'trial' value)")
     phi = values[:, 3]
     if angles == "rad" and len(phi) and np.abs(phi).max() > 2 * np.pi:
-        raise LogError(f"phi reaches {np.abs(phi).max():.1f}, more than 2π: it looks like degrees; say so "
-                       "(angles='deg' / --angles deg)")
+        raise LogError(f"phi runs from {phi.min():.1f} to {phi.max():.1f}, beyond ±2π: it looks like degrees; "
+                       "say so (angles='deg' / --angles deg)")
     if angles == "deg":
         phi = np.radians(phi)
     if peg_mass < 0:

@@ -125,3 +125,27 @@ def test_the_readme_and_the_help_say_the_same_demo_time():
     said = re.search(r"\((about [^)]*?) on 2 cores\)", demo_help).group(1)
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert f"({said} on 2 cores" in readme
+
+
+def test_make_refuses_another_python_in_one_line(tmp_path):
+    """`make demo PYTHON=python3.12` once retried a torch download five times and ended in
+    ResolutionImpossible: the interpreter is checked first, and the message says what is supported."""
+    import shutil
+    from pathlib import Path
+
+    if shutil.which("make") is None:  # pragma: no cover - CI runs the suite through make
+        import pytest
+
+        pytest.skip("no make on this machine")
+    fake = tmp_path / "python3.12"
+    fake.write_text("#!/bin/sh\necho 3.12\n")          # answers the version check as Python 3.12 would
+    fake.chmod(0o755)
+    root = Path(__file__).resolve().parents[1]
+    venv = tmp_path / "venv"
+    for python in (str(fake), str(tmp_path / "no-such-python")):
+        run = subprocess.run(["make", "-C", str(root), "venv", f"PYTHON={python}", f"VENV={venv}"],
+                             capture_output=True, text=True, timeout=60)
+        assert run.returncode != 0 and "needs Python 3.11 (pybullet has no wheels past 3.11)" in run.stderr
+        assert not venv.exists()
+    assert "is 3.12;" in subprocess.run(["make", "-C", str(root), "venv", f"PYTHON={fake}", f"VENV={venv}"],
+                                        capture_output=True, text=True, timeout=60).stderr

@@ -28,7 +28,7 @@ def run(tiny_dataset, tmp_path_factory):
     base = tmp_path_factory.mktemp("cmp")
     ood = generate(base / "ood", 3, seed=9, deviations="per-vertex", progress=False)
     uri = f"sqlite:///{base / 'mlflow.db'}"
-    with pytest.warns(UserWarning):   # too few ambiguous samples in a tiny dataset: said, not hidden
+    with pytest.warns(UserWarning):   # too few hard-ambiguity rows in a tiny dataset: said, not hidden
         c = compare(tiny_dataset.path, ood=ood.path, out=base / "report", tracking_uri=uri, experiment="t",
                     settings=TINY, efficiency=(0.5, 1.0), n_boot=100, log=lambda *_: None)
     yield c, uri
@@ -74,6 +74,15 @@ def test_report_and_results_agree(run):
         assert (c.out / fig).stat().st_size > 5_000
     assert "Where the ambiguity lies" in report and "not meaningful" in report
     assert not list(c.out.parent.glob(".report.partial-*"))
+    # the first screen answers the question: the best, each method's paired difference, what the sample allows
+    first = report.split("## The data", 1)[0]
+    paired = results["paired"]["accuracy"]
+    best = paired["best"]
+    assert f"best `{best}` {paired['methods'][best]['value']:.3f}" in first
+    other = next(n for n in paired["methods"] if n != best)
+    e = paired["methods"][other]
+    assert f"| `{other}` | {e['value']:.3f} | {e['diff']:+.3f} [{e['diff_lo']:.3f}, {e['diff_hi']:.3f}]" in first
+    assert "**Small test split**" in first and "nothing is called significant" in first
     eff = results["efficiency"]
     # every method is refitted on the subsets, the analytic ones too (their prior is learned)
     assert not eff["methods"]["analytic"]["flat"] and len(eff["methods"]["analytic"]["accuracy"]) == 2
@@ -90,18 +99,20 @@ def test_results_json_reads_back_as_the_typed_results(run):
 
 def test_every_method_scored_the_test_split(run, tiny_splits, tiny_dataset):
     """Counted from the dataset, not from the comparison's own bookkeeping: each method's
-    confusion rows are the test split's true-state counts, and its ambiguous rows are those
-    with several analytic candidates."""
+    confusion rows are the test split's true-state counts, and its hard-ambiguity rows are those
+    in contact with several analytic candidates."""
     c, _ = run
     X, y, _ = tiny_splits["test"]
     truth = dict(zip(*np.unique(y, return_counts=True)))
     Xt, yt, _ = tiny_splits["train"]
-    ambiguous = int((AnalyticClassifier(tiny_dataset.task).fit(Xt, yt).candidates(X).sum(axis=1) > 1).sum())
+    several = AnalyticClassifier(tiny_dataset.task).fit(Xt, yt).candidates(X).sum(axis=1) > 1
+    hard = int((several & (y != "E0")).sum())
+    assert 0 < hard < several.sum()             # the free-space rows with several candidates are left out
     assert c.results.rows["test"] == len(y)
     for name, e in c.results.methods.items():
         rows = dict(zip(e.confusion_labels, np.asarray(e.confusion).sum(axis=1)))
         assert {s: n for s, n in rows.items() if n} == truth, name
-        assert e.metrics["ambiguous_count"] == ambiguous, name
+        assert e.metrics["hard_ambiguity_count"] == hard, name
 
 
 def test_errors_are_clear(tiny_dataset, tmp_path, capsys):

@@ -63,11 +63,12 @@ def test_classify_takes_a_registered_model(registered, tiny_dataset, tmp_path):
     log = tmp_path / "log.csv"
     assert main(["export", "--data", str(tiny_dataset.path), "--out", str(log), "--split", "test"]) == 0
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
-    assert main(["classify", "--model", str(out), "--log", str(log), "--out", str(a)]) == 0
+    assert main(["classify", "--model", str(out), "--log", str(log), "--out", str(a), "--prefix", "pred_"]) == 0
     assert main(["classify", "--model", "models:/contact-hmm/1", "--tracking-uri", uri, "--log", str(log),
-                 "--out", str(b)]) == 0
+                 "--out", str(b), "--prefix", "pred_"]) == 0
     pd.testing.assert_frame_equal(pd.read_csv(a), pd.read_csv(b))
-    assert main(["classify", "--model", "models:/no-such-model/1", "--tracking-uri", uri, "--log", str(log)]) == 2
+    assert main(["classify", "--model", "models:/no-such-model/1", "--tracking-uri", uri, "--log", str(log),
+                 "--prefix", "pred_"]) == 2
 
 
 def _free_port() -> int:

@@ -10,6 +10,7 @@ import pytest
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.cli.main import main
+from contactbench.comparison.logs import classify_log
 from contactbench.datasets.robotlog import LogError, export_log, from_sensor_frame, read_log, to_sensor_frame
 
 POSE = (0.01, 0.12, math.radians(20.0))     # a sensor 12 cm up the fingers, 1 cm aside, turned 20°
@@ -37,14 +38,22 @@ def test_classify_an_exported_log_gives_the_classifier_s_answers(tiny_dataset, t
     assert main(["export", "--data", str(tiny_dataset.path), "--out", str(log), "--split", "test",
                  "--sensor-pose", "0.01,0.12,20"]) == 0
     out = tmp_path / "states.csv"
+    # the exported log carries the true state: classify refuses to overwrite it, naming --prefix
+    with pytest.raises(LogError, match=r"already has the column\(s\) 'state'.*--prefix"):
+        classify_log(trained, log, sensor_pose=POSE)
     assert main(["classify", "--model", str(trained), "--log", str(log), "--out", str(out),
-                 "--sensor-pose", "0.01,0.12,20", "--plot", str(tmp_path / "t.png")]) == 0
+                 "--sensor-pose", "0.01,0.12,20"]) == 2
+    assert not out.exists()
+    assert main(["classify", "--model", str(trained), "--log", str(log), "--out", str(out),
+                 "--sensor-pose", "0.01,0.12,20", "--prefix", "pred_", "--plot", str(tmp_path / "t.png")]) == 0
     got = pd.read_csv(out)
     rows = tiny_dataset.rows("test")
     X, y = tiny_dataset.X("train", trainable=True), tiny_dataset.y("train", trainable=True)
     expected = AnalyticClassifier(paper).fit(X, y).predict(rows[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy())
-    assert (got["state"].to_numpy() == expected).all()
-    assert {"top1", "p1", "candidates", "step", "trial"} <= set(got.columns)      # extra columns pass through
+    assert (got["pred_state"].to_numpy() == expected).all()
+    assert (got["state"].to_numpy() == rows["state"].to_numpy()).all()            # the truth is kept
+    assert (got["state"] != got["pred_state"]).any()                               # and it is not the answer
+    assert {"pred_top1", "pred_p1", "pred_candidates", "step", "trial"} <= set(got.columns)   # extra columns pass
     assert (tmp_path / "t.png").stat().st_size > 5_000
 
 
@@ -143,8 +152,8 @@ def test_a_stream_gives_classify_s_states_row_by_row(tiny_dataset, tmp_path):
                  "--sensor-pose", "0.01,0.12,20"]) == 0
     batch = tmp_path / "batch.csv"
     assert main(["classify", "--model", str(model), "--log", str(log), "--out", str(batch),
-                 "--sensor-pose", "0.01,0.12,20"]) == 0
-    expected = pd.read_csv(batch)["state"].tolist()
+                 "--sensor-pose", "0.01,0.12,20", "--prefix", "pred_"]) == 0
+    expected = pd.read_csv(batch)["pred_state"].tolist()
     answers = list(classify_stream(model, stdin_rows(io.StringIO(log.read_text())),
                                    LiveConverter(sensor_pose=POSE)))
     assert [a["state"] for a in answers] == expected
@@ -182,3 +191,25 @@ def test_a_stream_gives_classify_s_states_row_by_row(tiny_dataset, tmp_path):
     assert lines[0] == "time,trial,state,p,latency_us" and len(lines) == 61
     assert [line.split(",")[2] for line in lines[1:]] == expected[:60]
     assert "rows/s at the 99th percentile" in stderr
+
+
+def test_negative_offsets_are_taken_as_values_not_options():
+    """A sensor mounted left of P_r has a negative offset: ``--sensor-pose -0.012,0.008,15``
+    (argparse alone reads it as an unknown option) and the ``=`` form give the same value."""
+    from contactbench.cli.main import _joined_number_lists, build_parser
+
+    base = ["classify", "--model", "m", "--log", "l.csv"]
+    for argv in (base + ["--sensor-pose", "-0.012,0.008,15", "--peg-com", "-0.01,-0.02", "--bias", "5"],
+                 base + ["--sensor-pose=-0.012,0.008,15", "--peg-com=-0.01,-0.02", "--bias", "5"]):
+        args = build_parser().parse_args(_joined_number_lists(argv))
+        assert args.sensor_pose == pytest.approx((-0.012, 0.008, math.radians(15.0)))
+        assert args.peg_com == pytest.approx((-0.01, -0.02)) and args.bias == 5
+    with pytest.raises(SystemExit):       # without the joining, argparse refuses it
+        build_parser().parse_args(base + ["--sensor-pose", "-0.012,0.008,15"])
+
+
+def test_the_degrees_message_gives_the_range_with_its_sign():
+    log = pd.DataFrame({"time": [0.0, 0.02], "x": 0.0, "y": 0.1, "phi": [-103.3, -71.6], "fx": 0.0, "fy": 0.0,
+                        "tau": 0.0})
+    with pytest.raises(LogError, match=r"phi runs from -103\.3 to -71\.6"):
+        read_log(log)

@@ -33,7 +33,7 @@ mlp_epochs = 3
 
 [[conditions]]
 name = "wide"
-transfer = "WIDE"
+transfer = "tasks/paper-wide.toml"   # relative to this file
 
 [tuning]
 trials = 2
@@ -44,13 +44,15 @@ lr = [1e-3, 3e-2]
 
 [tuning.grid."analytic+bayes"]
 smoothing = [1.0, 30.0]
-""".replace("WIDE", str(WIDE))
+"""
 
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     base = tmp_path_factory.mktemp("study")
     (base / "tiny.toml").write_text(TINY)
+    (base / "tasks").mkdir()
+    (base / "tasks" / "paper-wide.toml").write_text(WIDE.read_text())
     out = base / "out"
     assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet",
                  "--results", str(base / "results")]) == 0
@@ -210,9 +212,10 @@ def test_a_study_can_be_given_more_conditions(study):
 def test_a_partial_study_is_reported_as_such(study, tmp_path):
     import shutil
 
-    _, out = study
+    base, out = study
     partial = tmp_path / "partial"
     shutil.copytree(out, partial)
+    shutil.copytree(base / "tasks", tmp_path / "tasks")   # its transfer task, where config.json says (../tasks)
     for p in (partial / "cells" / "paper" / "s4").glob("mlp-*"):
         p.unlink()                                   # mlp has not finished its second dataset seed
     assert main(["study", "--out", str(partial), "--report-only"]) == 0
@@ -222,8 +225,26 @@ def test_a_partial_study_is_reported_as_such(study, tmp_path):
     assert "**Incomplete**" in (partial / "study.md").read_text()
 
 
-def test_balanced_intervals_hold_their_point_value_with_a_rare_hard_state():
-    """A draw that leaves out a rare (and hard) state must not average over the easy ones only."""
+def test_a_balanced_metric_that_varies_between_episodes_has_an_interval_with_width():
+    """A method right on whole states and wrong on others, each state in one or two episodes:
+    every state's recall is the same in every draw that holds it, yet the balanced accuracy of
+    a set of episodes changes with the episodes (the tiny study of issue 23: 0.822 [0.822, 0.822])."""
+    episode = np.repeat(np.arange(12), 20)
+    groups = np.repeat(np.arange(12) % 6, 20)               # state k in episodes k and k + 6
+    groups[(episode == 3) & (np.arange(240) % 20 < 10)] = 6  # state 6 in episode 3 alone
+    right = np.isin(groups, [0, 1, 2, 4])                    # right on whole states, wrong on 3, 5, 6
+    per_episode = [np.mean([right[(episode == e) & (groups == g)].mean() for g in np.unique(groups[episode == e])])
+                   for e in range(12)]
+    assert np.ptp(per_episode) > 0.4                         # the metric varies between episodes
+    out = paired_bootstrap({"m": right, "n": ~right}, [episode], groups=[groups], n_boot=500)
+    e = out["methods"]["m"]
+    assert e["value"] == pytest.approx(4 / 7)
+    assert e["hi"] - e["lo"] > 0.05 and e["lo"] <= e["value"] <= e["hi"]
+
+
+def test_a_rare_hard_state_widens_the_balanced_interval_upward():
+    """The draws that miss a rare, hard state score the easy ones only: the interval's upper end
+    shows how much the value rests on the two episodes that hold it."""
     rng = np.random.default_rng(2)
     episode = np.repeat(np.arange(40), 10)
     groups = np.where(rng.random(400) < 0.5, 0, 1)
@@ -231,20 +252,34 @@ def test_balanced_intervals_hold_their_point_value_with_a_rare_hard_state():
     right = np.where(groups == 2, rng.random(400) < 0.1, rng.random(400) < 0.95)
     out = paired_bootstrap({"m": right, "n": right.copy()}, [episode], groups=[groups], n_boot=500)
     e = out["methods"]["m"]
+    easy = np.mean([right[groups == g].mean() for g in (0, 1)])
     assert e["lo"] <= e["value"] <= e["hi"]
-    # dropping the rare state in a draw would put the upper end far above the point (0.93 against
-    # 0.67 here, measured with that rule): the interval stays about centred on the point
-    assert e["hi"] - e["value"] < 2 * (e["value"] - e["lo"])
+    assert e["value"] < easy - 0.2 and e["hi"] > easy - 0.02    # some draws have no rare state
 
 
-def test_the_study_s_ece_is_the_comparison_s():
-    from contactbench.comparison.metrics import expected_calibration_error
-    from contactbench.comparison.study import _ece
-
+def test_too_few_test_episodes_support_no_finding():
+    """Six test episodes: a difference may look clear, but a bootstrap over so few clusters
+    cannot support it, so it is not called significant."""
     rng = np.random.default_rng(0)
-    p = rng.dirichlet(np.ones(5), 300)
-    y = rng.integers(0, 5, 300)
-    assert _ece(p.max(axis=1), p.argmax(axis=1) == y) == pytest.approx(expected_calibration_error(p, y))
+    episode = np.repeat(np.arange(6), 100)
+    a = rng.random(600) < 0.95
+    b = a & (rng.random(600) < 0.9)
+    few = paired_bootstrap({"a": a, "b": b}, [episode], n_boot=500)
+    assert few["few_episodes"] and few["episodes"] == 6
+    assert few["methods"]["b"]["diff_hi"] < 0 and not few["methods"]["b"]["significant"]
+    many = paired_bootstrap({"a": a, "b": b}, [np.repeat(np.arange(30), 20)], n_boot=500)
+    assert not many["few_episodes"] and many["methods"]["b"]["significant"]
+
+
+def test_ece_by_hand():
+    """Ten bins: 0.9-confident rows all right (|1 − 0.9|), 0.6-confident rows half right (|0.5 − 0.6|)."""
+    from contactbench.comparison.metrics import expected_calibration_error
+
+    conf = np.array([0.9] * 4 + [0.6] * 4)
+    right = np.array([True] * 4 + [True, False, True, False])
+    assert expected_calibration_error(conf, right, bins=10) == pytest.approx(0.5 * 0.1 + 0.5 * 0.1)
+    assert expected_calibration_error(np.array([0.7] * 10), np.arange(10) < 7) == pytest.approx(0.0)
+    assert np.isnan(expected_calibration_error(np.array([]), np.array([], bool)))
 
 
 def test_the_validation_search_chooses_on_validation_and_every_cell_uses_it(study):
@@ -269,6 +304,25 @@ def test_the_validation_search_chooses_on_validation_and_every_cell_uses_it(stud
     chosen = record["names"]["analytic+bayes"]["best"]["smoothing"]
     model = method("analytic+bayes").build(Task.paper(), Settings(params={"analytic+bayes": {"smoothing": chosen}}))
     assert model.smoothing == chosen
+
+
+def test_task_files_are_recorded_relative_to_the_file_that_records_them(study, tmp_path, monkeypatch):
+    """The configuration names its transfer task relative to itself; config.json, study.json and
+    the copy in --results record it relative to their own folders, so `train --study-settings`
+    reads a copied study.json from any working folder."""
+    base, out = study
+    task_file = (base / "tasks" / "paper-wide.toml").resolve()
+    for folder in (out, base / "results"):
+        name = "config.json" if folder == out else "study.json"
+        data = json.loads((folder / name).read_text())
+        config = data if name == "config.json" else data["config"]
+        recorded = config["conditions"][0]["transfer"]
+        assert not Path(recorded).is_absolute() and (folder / recorded).resolve() == task_file
+    monkeypatch.chdir(tmp_path)
+    assert main(["train", "--data", str(out / "data" / "paper-s3"), "--method", "analytic", "--out", "model",
+                 "--study-settings", str(base / "results" / "study.json")]) == 0
+    manifest = json.loads((tmp_path / "model" / "manifest.json").read_text())
+    assert (tmp_path / "model" / manifest["dataset"]).resolve() == (out / "data" / "paper-s3").resolve()
 
 
 def test_a_transfer_condition_trains_on_the_study_task_and_scores_on_the_new_one(study):
@@ -372,17 +426,17 @@ def test_a_base_only_method_runs_under_the_model_s_conditions_only(study):
     before = {p: p.stat().st_mtime_ns for p in out.glob("cells/*/s*/*.json")}
     current = json.loads((out / "config.json").read_text())           # as the earlier tests left it
     grown = {**current, "methods": current["methods"] + ["analytic+graph"], "base_only": ["analytic+graph"]}
-    run_study(StudyConfig.from_dict(grown), out, progress=False, log=lambda *_: None)
+    run_study(StudyConfig.from_dict(grown, out), out, progress=False, log=lambda *_: None)
     assert {p: p.stat().st_mtime_ns for p in before} == before                 # nothing reran
     assert (out / "cells" / "paper" / "s3" / "analytic+graph-t0.json").exists()
     assert not list(out.glob("cells/paper@*/s3/analytic+graph-t0.json"))
     # a method already run under conditions cannot be made base-only afterwards
     refused = {**grown, "base_only": ["analytic+graph", "mlp"]}
     with pytest.raises(ContactBenchError, match="another configuration"):
-        run_study(StudyConfig.from_dict(refused), out, progress=False, log=lambda *_: None)
+        run_study(StudyConfig.from_dict(refused, out), out, progress=False, log=lambda *_: None)
     # leaving base_only adds its cells under the conditions, and reruns nothing
     before = {p: p.stat().st_mtime_ns for p in out.glob("cells/*/s*/*.json")}
-    run_study(StudyConfig.from_dict({**grown, "base_only": []}), out, progress=False, log=lambda *_: None)
+    run_study(StudyConfig.from_dict({**grown, "base_only": []}, out), out, progress=False, log=lambda *_: None)
     assert {p: p.stat().st_mtime_ns for p in before} == before
     assert (out / "cells" / "paper@wide" / "s3" / "analytic+graph-t0.json").exists()
 

@@ -1,4 +1,4 @@
-"""The analytic contact-state classifier (DESIGN.md §5): DC and DG tests, scikit-learn contract."""
+"""The analytic contact-state classifier (docs/architecture.md §5): DC and DG tests, scikit-learn contract."""
 
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
-"""Configuration domains DC (and DCr) of basic contacts (DESIGN.md §5, the paper's §3, §5.1).
+"""Configuration domains DC (and DCr) of basic contacts (docs/architecture.md §5, the paper's §3, §5.1).
 
 A basic contact can take place at a sensed gripper configuration ``q = (x, y, phi)`` when the
 uncertainty region of its vertex and that of its edge meet in physical space. With the
-bounds of DESIGN.md §4 both regions are a core swept by the angular errors, dilated by the
+bounds of docs/architecture.md §4 both regions are a core swept by the angular errors, dilated by the
 positional ones, so the test is *the sensed position lies within distance ``R`` of a convex
 set* ``Q(phi)``:
 

@@ -1,4 +1,4 @@
-"""History filters over the catalogue (DESIGN.md §5 "History"): causal, online, per episode.
+"""History filters over the catalogue (docs/architecture.md §5 "History"): causal, online, per episode.
 
 A filter wraps a classifier that gives, for each sample, *emissions* over the catalogue,
 chosen by ``emission``:

@@ -1,4 +1,4 @@
-"""Force domains DG (and DGr) of contact states (DESIGN.md §5, the paper's §4, §5.2).
+"""Force domains DG (and DGr) of contact states (docs/architecture.md §5, the paper's §4, §5.2).
 
 Only the direction of the generalized force matters, so each domain is a convex cone of
 wrenches ``w = (fx, fy, tau)`` in the gripper frame, torque about P_r. For one basic contact
@@ -16,7 +16,7 @@ meets the cone, i.e. when it lies in ``cone ⊕ box``, tested exactly in H-form
 (``A @ w <= h_box(A)``, :mod:`contactbench.analytic.cones`) after exact 2-D tests of its
 projections on the force plane and the two torque planes.
 
-Sources (DESIGN.md §4): the type-1 normal (block edge) tilts with the block's vertices
+Sources (docs/architecture.md §4): the type-1 normal (block edge) tilts with the block's vertices
 (per-vertex: ``asin(2 (shape + block_position) / L)``; rigid: ``asin(2 shape / L)`` plus the
 block's largest rigid rotation) and, in the gripper frame, with the robot's orientation
 error (source c, added in DG only — a deliberate addition to the paper, which adds only the

@@ -14,7 +14,7 @@ wrench is ``w = v + n``: ``v`` the true contact wrench, ``n`` the sensor's error
 * **Noise** ``n``: uniform in the sensor box ``B = [-b, b]`` with ``b = (sensor_force,
   sensor_force, sensor_torque / L)`` — the model the analytic test assumes — or Gaussian with
   ``2σ = b`` on each axis (``noise="gaussian"``). Its density is ``p_n``.
-* **Free space** E0: ``v = 0`` (DESIGN.md §4, labels.py: no contact carries force), so
+* **Free space** E0: ``v = 0`` (docs/architecture.md §4, labels.py: no contact carries force), so
   ``p(w | E0) = p_n(w)``; for the uniform box, ``1 / vol(B)`` inside the box.
 * **A contact state** S: ``v`` lies in the state's cone ``K_S(q)`` (the cone of its DG
   generators, :class:`~contactbench.analytic.forces.ForceDomains`). Its prior: the magnitude

@@ -2,7 +2,7 @@
 Gadeyne et al.: the state estimate and a calibration of the episode's geometry at once.
 
 Each particle carries a catalogue state and the deviations of the uncertainty model that stay
-fixed through an episode (DESIGN.md §4): the block's placement (a rigid motion: translation
+fixed through an episode (docs/architecture.md §4): the block's placement (a rigid motion: translation
 ``(bx, by)`` [m] and rotation ``bα`` [rad] about its centroid), the grasp's offset (``(gx, gy)``
 [m], ``gα`` [rad]) and the robot's sensing error (``(rx, ry)`` [m], ``rφ`` [rad]). Per sample:
 

@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--method", default="analytic", metavar="A,B,...|all",
                    help="methods of the registry (comma-separated, or 'all' for the default methods)")
     e.add_argument("--model", action="append", default=[], metavar="[METHOD=]DIR",
-                   help="a trained model folder (contactbench robot train) instead of training; repeatable")
+                   help="a trained model folder (contactbench train) instead of training; repeatable")
     e.add_argument("--episodes", type=int, default=20, help="episodes per method (default 20)")
     e.add_argument("--seed", type=int, default=0, help="the episodes' seed (default 0)")
     e.add_argument("--test-move", action="store_true",

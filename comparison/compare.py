@@ -1,4 +1,4 @@
-"""The comparison (DESIGN.md §7): every method on the same rows, scored on the test split.
+"""The comparison (docs/architecture.md §7): every method on the same rows, scored on the test split.
 
 Rows: ``train`` trains, ``val`` tunes (early stopping of the neural models), ``test``
 scores; rows labelled ``other`` (or with a state outside the training task's catalogue) and

@@ -37,9 +37,7 @@ import numpy as np
 
 from contactbench.datasets.cell import F_MAX, TIME_STEP, Cell
 from contactbench.datasets.conditions import Conditions
-from contactbench.datasets.deviations import draw_deviations
-from contactbench.datasets.episodes import Observation, draw_script, inner_box, observe, steps_per_sample
-from contactbench.datasets.labels import Labeller
+from contactbench.datasets.episodes import Observation, inner_box, observe, set_up_episode, steps_per_sample
 from contactbench.task import Task
 
 from contactbench.comparison.operators import OperatorSet
@@ -122,23 +120,21 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
     """Run one episode under ``chooser`` (see the module docstring) and return its trace."""
     conditions = conditions or Conditions()
     rng, _ = episode_rngs(seed, episode)
-    dev = draw_deviations(conditions.drawing_task(task), rng, "rigid")
-    script = draw_script(task, dev.geometry, rng)
+    setup = set_up_episode(task, rng, deviations="rigid", conditions=conditions)
+    dev, script, labeller, bias = setup.deviations, setup.script, setup.labeller, setup.bias
     stride = steps_per_sample(rate)
     period = stride * TIME_STEP
-    hold = max(1, int(round(operators.limits.hold / period)))
+    hold = operators.limits.periods(operators.limits.hold, rate)
     limit = operators.limits.contact_force
     goal = goal_state(task)
-    labeller = Labeller(task, dev.geometry)
     low, high = inner_box(task)
-    bias = np.zeros(3)
     trace = Trace(episode, script.kind)
     chooser.reset()
     in_goal = 0
     applied: tuple[float, ...] = (0.0, 0.0, 0.0)
-    with Cell(dev.geometry, task.mu if conditions.mu is None else conditions.mu) as cell:
+    with Cell(dev.geometry, setup.mu) as cell:
         cell.reset(script.start)
-        for k in range(int(round(operators.limits.timeout / period))):
+        for k in range(operators.limits.periods(operators.limits.timeout, rate)):
             obs = observe(cell, labeller, dev, conditions, rng, applied, bias)
             t = k * period
             in_goal = in_goal + 1 if obs.state == goal else 0

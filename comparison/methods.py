@@ -1,4 +1,4 @@
-"""The methods a comparison can run (DESIGN.md §7), by name, and the sizes they are built with.
+"""The methods a comparison can run (docs/architecture.md §7), by name, and the sizes they are built with.
 
 Each method is built from the training dataset's task, so its ``classes_`` is that task's
 catalogue and the analytic gate of a hybrid is that task's model.

@@ -1,4 +1,4 @@
-"""Scores of candidate sets and predictions (DESIGN.md §7), on numpy arrays.
+"""Scores of candidate sets and predictions (docs/architecture.md §7), on numpy arrays.
 
 ``candidates`` is an ``(N, S)`` bool matrix over the catalogue (``states``, its column
 order); ``y`` the true labels ``(N,)``. Rows whose label is not a catalogue state (``other``,
@@ -40,7 +40,7 @@ def soundness(candidates: NDArray[np.bool_], y: Sequence[str], states: Sequence[
 def candidate_summary(candidates: NDArray[np.bool_], y: Sequence[str] | None = None,
                       states: Sequence[str] | None = None) -> dict[str, float]:
     """``mean_candidates``, ``unique_rate`` (exactly one), ``empty_rate`` (none), and with
-    labels ``soundness``; the analytic methods' metrics of DESIGN.md §7."""
+    labels ``soundness``; the analytic methods' metrics of docs/architecture.md §7."""
     n = candidates.sum(axis=1)
     out = {"mean_candidates": float(n.mean()) if len(n) else float("nan"),
            "unique_rate": float(np.mean(n == 1)) if len(n) else float("nan"),

@@ -34,6 +34,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from contactbench.datasets.cell import TIME_STEP
+from contactbench.datasets.episodes import steps_per_sample
 from contactbench.errors import ContactBenchError
 from contactbench.geometry import rotate
 from contactbench.names import unknown
@@ -87,8 +89,11 @@ class Limits:
 
     @staticmethod
     def periods(seconds: float, rate: float) -> int:
-        """Control periods at ``rate`` [Hz] in ``seconds``, at least one."""
-        return max(1, int(round(seconds * rate)))
+        """Control periods in ``seconds`` at ``rate`` [Hz], at least one: the one conversion of
+        the execution (limits, tracker, scores, the closed-loop episode). A period is the
+        cell's whole number of simulation steps (:func:`~contactbench.datasets.episodes.steps_per_sample`),
+        so at 30 Hz it lasts 33 ms and 10 s are 303 periods, not 300."""
+        return max(1, int(round(seconds / (steps_per_sample(rate) * TIME_STEP))))
 
     def tracker(self, rate: float):
         """A :class:`~contactbench.comparison.tracker.Tracker` of these limits at ``rate`` [Hz]."""

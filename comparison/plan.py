@@ -8,7 +8,7 @@ the first runs when the state is confirmed, the next each time it stalls
 per state, what the planner's rollouts measured: ``visits`` (evaluation episodes that reached
 it), ``success`` (the share of those that then held the goal: the state's estimated success
 probability) and ``next`` (the share of each next state). ``meta`` says how it was made.
-A state outside ``policy`` gets the safe operator (DESIGN.md §8).
+A state outside ``policy`` gets the safe operator (docs/architecture.md §8).
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ installed (the model's ``requirements.txt`` names it).
 
 ``mlflow.pyfunc.load_model("models:/NAME/1").predict(df)`` takes a pandas DataFrame of the six
 sensed columns ``x, y, phi, fx, fy, tau`` in the simulator's convention (the task's world frame
-for the pose, the contact wrench on the peg in the gripper frame about P_r; DESIGN.md §2 — a
+for the pose, the contact wrench on the peg in the gripper frame about P_r; docs/architecture.md §2 — a
 robot log in its own sensor frame goes through ``contactbench classify`` instead) and, for a
 history method, an optional ``trial`` column (rows of a trial contiguous, in time order; one
 trial without it). It answers a DataFrame with ``state``, ``top1..3`` and ``p1..3``. The same

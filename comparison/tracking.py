@@ -1,4 +1,4 @@
-"""The MLflow store of a comparison (DESIGN.md §7). mlflow is imported here, lazily.
+"""The MLflow store of a comparison (docs/architecture.md §7). mlflow is imported here, lazily.
 
 Store, by precedence: the ``tracking_uri`` argument (``--tracking-uri``), the
 ``MLFLOW_TRACKING_URI`` environment variable, then ``sqlite:///<folder>/mlflow.db`` with

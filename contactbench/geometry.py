@@ -1,6 +1,6 @@
 """Planar rigid-body geometry, vectorized over batches.
 
-Conventions (DESIGN.md §2): SI units, world x right and y up, angles counter-clockwise.
+Conventions (docs/architecture.md §2): SI units, world x right and y up, angles counter-clockwise.
 A *gripper pose* ``q = (x_r, y_r, phi_r)`` places the gripper frame; the peg frame sits at
 ``grasp = (g_x, g_y, g_angle)`` in gripper coordinates. Every function broadcasts over
 leading dimensions and never loops in Python over samples.

@@ -1,6 +1,6 @@
 """The sensed-data schema every part shares: the six sensed columns, their checks, episodes.
 
-A sample is ``[x, y, phi, fx, fy, tau]`` (DESIGN.md §2): the sensed gripper pose P_r in the
+A sample is ``[x, y, phi, fx, fy, tau]`` (docs/architecture.md §2): the sensed gripper pose P_r in the
 world [m, m, rad] and the sensed wrench of the environment on the peg in the gripper frame,
 torque about P_r [N, N, N·m]. A batch is ``X (n_samples, 6)``; columns past the sixth are
 a method's own (e.g. candidate bits). History methods take the episode of each row; an

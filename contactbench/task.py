@@ -128,7 +128,7 @@ class BasicContact:
 
 @dataclass(frozen=True)
 class Bounds:
-    """The uncertainty bounds of DESIGN.md §4 (SI, angles in radians, half-widths).
+    """The uncertainty bounds of docs/architecture.md §4 (SI, angles in radians, half-widths).
 
     Attributes
     ----------
@@ -182,7 +182,7 @@ class Workspace:
 
 @dataclass(frozen=True, eq=False)
 class Task:
-    """An assembly task (DESIGN.md §3). Build with :meth:`paper`, :meth:`load` or :meth:`from_toml`.
+    """An assembly task (docs/architecture.md §3). Build with :meth:`paper`, :meth:`load` or :meth:`from_toml`.
 
     Two tasks are equal when their :attr:`digest` is: the geometry, μ, the bounds and every
     other field, whatever the file text.

@@ -1,4 +1,4 @@
-"""The simulated planar cell (PyBullet) and contact-episode datasets (DESIGN.md §6).
+"""The simulated planar cell (PyBullet) and contact-episode datasets (docs/architecture.md §6).
 
 ``generate(out, episodes, seed)`` simulates and labels episodes into a Parquet dataset;
 ``load(path)`` opens one. Modules: ``deviations`` (one episode's draw of the uncertainty

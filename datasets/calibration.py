@@ -1,7 +1,7 @@
 """The cell's calibration motion: a flat peg pressed on the block's top, then slid.
 
 It measures what the cell must get right for the labels and the sensed wrench to mean what
-DESIGN.md §6 says: the resting gap the collision margins leave (under the labelling
+docs/architecture.md §6 says: the resting gap the collision margins leave (under the labelling
 tolerance) and the sliding friction/normal ratio (the task's μ, since Bullet multiplies the
 bodies' coefficients). ``tests/test_cell.py`` asserts both; ``benchmarks/cell_contact.py``
 prints them.

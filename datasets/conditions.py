@@ -1,6 +1,6 @@
 """How a dataset's simulation departs from the analytic model's assumptions, on purpose.
 
-By default the cell is built to the model (DESIGN.md §4): F/T noise uniform in exactly the
+By default the cell is built to the model (docs/architecture.md §4): F/T noise uniform in exactly the
 sensor box, deviations uniform in exactly the bounds, the task's μ, and the sensed wrench the
 quasi-static contact wrench. Soundness of the analytic classifier then holds by
 construction. :class:`Conditions` breaks one assumption at a time:

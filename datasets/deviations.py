@@ -1,4 +1,4 @@
-"""One episode's draw of the uncertainty model (DESIGN.md §4): the actual geometry and errors.
+"""One episode's draw of the uncertainty model (docs/architecture.md §4): the actual geometry and errors.
 
 Every deviation is drawn uniformly inside its set (disks by area, intervals evenly):
 

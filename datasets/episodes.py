@@ -42,7 +42,7 @@ from contactbench.datasets.deviations import Deviations, draw_deviations
 from contactbench.datasets.labels import Labeller, contact_wrench
 from contactbench.datasets.store import COLUMNS
 
-__all__ = ["Segment", "Script", "draw_script", "run_episode", "steps_per_sample", "observe", "Observation", "draw_bias", "noise_box",
+__all__ = ["Segment", "Script", "EpisodeSetup", "set_up_episode", "draw_script", "run_episode", "steps_per_sample", "observe", "Observation", "draw_bias", "noise_box",
            "inner_box", "EPISODE_COLUMNS", "KIND_WEIGHTS", "WORKSPACE_MARGIN"]
 
 KIND_WEIGHTS = {"tilted": 0.35, "jam": 0.2, "miss": 0.3, "straight": 0.15}
@@ -221,6 +221,35 @@ def steps_per_sample(rate: float) -> int:
     return max(1, int(round(1.0 / (rate * TIME_STEP))))
 
 
+@dataclass(frozen=True)
+class EpisodeSetup:
+    """What an episode starts from, drawn in one fixed order from its generator: the actual
+    geometry and errors (``deviations``), the motion ``script`` (its start pose), the
+    ``labeller`` of that geometry, the sensor ``bias`` of the conditions (zeros under the model's
+    own) and the simulated friction ``mu``. Generation and the closed loop both start here, so a
+    condition reaches an execution as it reaches a dataset."""
+
+    deviations: Deviations
+    script: Script
+    labeller: Labeller
+    bias: NDArray[np.float64]
+    mu: float
+
+
+def set_up_episode(task: Task, rng: np.random.Generator, *, deviations: str = "rigid",
+                   conditions: Conditions | None = None,
+                   states: dict[frozenset[str], str] | None = None) -> EpisodeSetup:
+    """Draw an episode's :class:`EpisodeSetup` (deviations, then script, then — only when the
+    conditions ask for one — the bias; ``states``: the catalogue's contact sets by name)."""
+    conditions = conditions or Conditions()
+    dev = draw_deviations(conditions.drawing_task(task), rng, deviations)
+    script = draw_script(task, dev.geometry, rng)
+    # drawn only when asked for, so that the model's own conditions draw what they always drew
+    bias = draw_bias(task, conditions, rng)
+    return EpisodeSetup(dev, script, Labeller(task, dev.geometry, states=states), bias,
+                        task.mu if conditions.mu is None else conditions.mu)
+
+
 def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviations: str = "rigid",
                 rate: float = 50.0, states: dict[frozenset[str], str] | None = None,
                 conditions: Conditions | dict | None = None) -> tuple[dict[str, NDArray], dict]:
@@ -233,14 +262,11 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
     model (:mod:`~contactbench.datasets.conditions`; default: none).
     """
     conditions = conditions if isinstance(conditions, Conditions) else Conditions.from_dict(conditions)
-    dev: Deviations = draw_deviations(conditions.drawing_task(task), rng, deviations)
-    script = draw_script(task, dev.geometry, rng)
+    setup = set_up_episode(task, rng, deviations=deviations, conditions=conditions, states=states)
+    dev, script, labeller, bias = setup.deviations, setup.script, setup.labeller, setup.bias
     stride = steps_per_sample(rate)
-    labeller = Labeller(task, dev.geometry, states=states)
-    # drawn only when asked for, so that the model's own conditions draw what they always drew
-    bias = draw_bias(task, conditions, rng)
     rows: dict[str, list] = {c: [] for c in EPISODE_COLUMNS}
-    with Cell(dev.geometry, task.mu if conditions.mu is None else conditions.mu) as cell:
+    with Cell(dev.geometry, setup.mu) as cell:
         cell.reset(script.start)
         step = 0
         low, high = inner_box(task)

@@ -1,4 +1,4 @@
-"""Labels from geometry (DESIGN.md §6): which basic contacts hold and carry force.
+"""Labels from geometry (docs/architecture.md §6): which basic contacts hold and carry force.
 
 At a sample, a basic contact *holds* when its vertex lies within ``TOLERANCE`` of its edge on
 the episode's actual (deviated) polygons at the actual pose. PyBullet's contact points are
@@ -11,7 +11,7 @@ feature touched, or a force that no holding contact explains is ``other``.
 
 **Free space (E0) has one definition**: no contact carries force — the true contact wrench is
 zero. ``FORCE_THRESHOLD`` is therefore PyBullet's numerical zero (1 µN), not a sensing
-threshold: the sensor model (DESIGN.md §4) says a sensed wrench is the true one plus an error
+threshold: the sensor model (docs/architecture.md §4) says a sensed wrench is the true one plus an error
 inside the sensor box, so a row is free space for the analytic E0 test (the sensed wrench in
 the box) exactly when its true wrench is zero, and the likelihood
 (:mod:`contactbench.analytic.likelihood`) gives E0 the noise's density. A real contact carrying

@@ -10,7 +10,7 @@
 
 The sensor frame sits at ``sensor_pose = (dx, dy, dphi)`` in the gripper frame (metres,
 metres, radians; default: at P_r, aligned). contactbench's sensed wrench is in the gripper
-frame about P_r (DESIGN.md §2), so with ``p = (dx, dy)``::
+frame about P_r (docs/architecture.md §2), so with ``p = (dx, dy)``::
 
     f_gripper = R(dphi) f_sensor,      tau_P_r = tau_sensor + p × f_gripper
 

@@ -1,4 +1,4 @@
-"""Contact-episode datasets on disk (DESIGN.md §6): Parquet shards plus ``dataset.json``.
+"""Contact-episode datasets on disk (docs/architecture.md §6): Parquet shards plus ``dataset.json``.
 
 Layout of a dataset folder ``DIR``::
 

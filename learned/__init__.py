@@ -1,4 +1,4 @@
-"""Learned contact-state classifiers (DESIGN.md §7): the SVM, gradient-boosted trees, an MLP,
+"""Learned contact-state classifiers (docs/architecture.md §7): the SVM, gradient-boosted trees, an MLP,
 a GRU sequence model, and hybrids gated by the analytic candidates.
 
 All follow scikit-learn's estimator contract; with ``task=`` their ``classes_`` is the

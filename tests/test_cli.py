@@ -149,3 +149,21 @@ def test_make_refuses_another_python_in_one_line(tmp_path):
         assert not venv.exists()
     assert "is 3.12;" in subprocess.run(["make", "-C", str(root), "venv", f"PYTHON={fake}", f"VENV={venv}"],
                                         capture_output=True, text=True, timeout=60).stderr
+
+
+def test_every_help_text_names_only_commands_that_exist():
+    """Walk every command's --help: each `contactbench WORD` it mentions is a command."""
+    import argparse
+    import re
+
+    from contactbench.cli.main import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    commands = set(sub.choices)
+    texts = [parser.format_help()] + [p.format_help() for p in sub.choices.values()]
+    for p in sub.choices.values():     # command groups (task show, dataset info, ...)
+        texts += [q.format_help() for a in p._actions if isinstance(a, argparse._SubParsersAction)
+                  for q in a.choices.values()]
+    named = {w for text in texts for w in re.findall(r"contactbench ([a-z][a-z-]*)", " ".join(text.split()))}
+    assert named and named <= commands, sorted(named - commands)

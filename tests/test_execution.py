@@ -111,12 +111,22 @@ def test_the_tracker_confirms_states_and_counts_a_stall_only_when_the_peg_does_n
     assert [due for _, due in seen] == [True] + [False] * 19 and falling.stalled == 0
 
 
+def test_seconds_are_whole_control_periods_of_the_cell(ops):
+    """One conversion: a period is a whole number of 1 ms simulation steps, so at 30 Hz it lasts
+    33 ms (10 s: 303 periods), at 50 Hz 20 ms (10 s: 500); never less than one period."""
+    assert ops.limits.periods(10.0, 30.0) == 303
+    assert ops.limits.periods(10.0, 50.0) == 500
+    assert ops.limits.periods(0.2, 50.0) == 10
+    assert ops.limits.periods(0.001, 50.0) == 1
+
+
 def test_a_stalled_state_runs_its_next_operator_then_retreats_then_retries(paper, ops):
     plan = _plan(paper, ops, {"E3": ["down", "slide+x"]})
     still = [0.0, 0.1, np.radians(-90), 0, 0, 0]
     pol = Policy(plan, OracleIdentifier())
     pol.reset()
-    stall = max(1, round(ops.limits.stall * plan.rate))
+    stall = 50                                                     # 1 s of 20 ms periods (plan at 50 Hz)
+    assert ops.limits.stall == 1.0 and plan.rate == 50.0
     runs = [pol.choose(Obs("E3", still)).operator for _ in range((ops.limits.stalls + 1) * stall + ops.safe.periods + 2)]
     assert runs[:stall] == ["down"] * stall
     assert runs[stall:2 * stall] == ["slide+x"] * stall            # the first stall: the next operator

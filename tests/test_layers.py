@@ -1,4 +1,4 @@
-"""The layer contract (DESIGN.md §1, pyproject.toml [tool.importlinter]) holds, and has teeth."""
+"""The layer contract (docs/architecture.md §1, pyproject.toml [tool.importlinter]) holds, and has teeth."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 ``lint-imports`` (import-linter, on grimp) reads a package from the folder of its root
 package, but contactbench's subpackages live in top-level folders mapped by setuptools'
-``package-dir`` (DESIGN.md §1). This script mirrors the mapped tree into a temporary folder
+``package-dir`` (docs/architecture.md §1). This script mirrors the mapped tree into a temporary folder
 — ``contactbench/`` with ``analytic/`` as ``contactbench/analytic/`` and so on, as an
 installed wheel lays it out — and runs ``lint-imports`` there with the project's contracts.
 

@@ -2,7 +2,7 @@
 
 A *state* is a set of basic contacts that can hold together, without interpenetration, with
 the gripper inside the workspace, on the nominal geometry or on some geometry the bounds
-allow (DESIGN.md §3). The catalogue is computed from the geometry only, in three rooms:
+allow (docs/architecture.md §3). The catalogue is computed from the geometry only, in three rooms:
 
 * :mod:`~contactbench.catalogue.search`: the contact poses each geometry realizes (a sliced
   C-space of segment intersections, tested for interpenetration and the workspace);

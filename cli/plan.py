@@ -96,9 +96,9 @@ def _models(values: list[str], methods: list[str]) -> dict[str, str]:
 
 def _execute(args) -> int:
     from contactbench.comparison.execution_run import run_execution
-    from contactbench.comparison.methods import DEFAULT_METHODS
+    from contactbench.comparison.methods import method_names
 
-    methods = list(DEFAULT_METHODS) if args.method == "all" else [m.strip() for m in args.method.split(",") if m.strip()]
+    methods = method_names(args.method)     # "all": every default method
     settings = None
     if args.study_settings:
         from contactbench.comparison.study import study_settings

@@ -41,6 +41,7 @@ def _study(args) -> int:
     import time
     from pathlib import Path
 
+    from contactbench.comparison.methods import method_names
     from contactbench.comparison.study import StudyConfig, report_study, run_study
 
     if args.report_only:
@@ -51,7 +52,8 @@ def _study(args) -> int:
         return 0
     base = StudyConfig.from_toml(args.config).to_dict() if args.config else StudyConfig().to_dict()
     for key, value in (("tasks", _list(args.tasks)), ("dataset_seeds", _list(args.seeds, int)),
-                       ("episodes", args.episodes), ("methods", _list(args.methods))):
+                       ("episodes", args.episodes),
+                       ("methods", None if args.methods is None else method_names(args.methods))):
         if value is not None:
             base[key] = value
     config = StudyConfig.from_dict(base)

@@ -37,13 +37,14 @@ from contactbench.comparison.execution import ORACLE, execute_episodes
 from contactbench.comparison.execution_report import write_report
 from contactbench.comparison.execution_scores import LOWER, UPPER, summarize
 from contactbench.comparison.logs import train
-from contactbench.comparison.methods import Settings, method
+from contactbench.comparison.methods import Settings, method_names
 from contactbench.comparison.plan import Plan
 from contactbench.comparison.tracking import open_store
 from contactbench.datasets import generate, load
 from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_text_atomic
 from contactbench.progress import Progress
+from contactbench.threads import limit_worker_threads, one_thread
 
 __all__ = ["run_execution", "DEFAULT_TRAIN_EPISODES", "CHUNK"]
 
@@ -52,23 +53,20 @@ CHUNK = 10          # episodes per worker job
 
 
 def _methods(names) -> list[str]:
-    names = [n.strip() for n in (names.split(",") if isinstance(names, str) else names) if n.strip()]
-    out = list(dict.fromkeys([UPPER, LOWER, *names]))
-    for n in out:
-        if n != ORACLE:
-            method(n)      # an unknown name is an error with the close match, before any work
-    return out
+    """The bounds, then the methods named (:func:`~contactbench.comparison.methods.method_names`;
+    the oracle may be named too): an unknown name fails before any work."""
+    if names != "all":
+        items = names.split(",") if isinstance(names, str) else list(names)
+        names = [n.strip() for n in items if n.strip() and n.strip() != ORACLE]
+    return list(dict.fromkeys([UPPER, LOWER, *method_names(names)]))
 
 
 def _chunk(args) -> list[dict]:
-    """A worker's job: one method over a few episodes, on one thread (OpenMP, BLAS and torch:
-    HGB's per-row OpenMP threads beside a second worker ran 2 threads per core, measured)."""
+    """A worker's job: one method over a few episodes, in a process limited to one thread by the
+    pool's initializer (HGB's per-row OpenMP threads beside a second worker ran 2 threads per
+    core, measured)."""
     plan_path, name, model_dir, episodes, seed, test_move = args
-    import torch
-    from threadpoolctl import threadpool_limits
-
-    torch.set_num_threads(1)
-    with threadpool_limits(limits=1):
+    with one_thread():       # torch, loaded with the model, has read OMP_NUM_THREADS=1 too
         return execute_episodes(Plan.load(plan_path), name, episodes, seed, model_dir=model_dir, test_move=test_move)
 
 
@@ -180,7 +178,7 @@ def _run_episodes(out: Path, plan_path: Path, names, models, episodes, seed, tes
     got: dict[str, list] = {n: [] for n in todo}
     left = {n: sum(1 for j in jobs if j[1] == n) for n in todo}
     with Progress(len(todo) * episodes, "episodes", enabled=progress) as bar, \
-            ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=limit_worker_threads) as pool:
         futures = {pool.submit(_chunk, j): j[1] for j in jobs}
         for fut in as_completed(futures):
             n = futures[fut]

@@ -24,7 +24,7 @@ from contactbench.learned.tabular import HGBClassifier, SVMClassifier
 from contactbench.names import unknown
 from contactbench.task import Task
 
-__all__ = ["Method", "Settings", "METHODS", "method", "resolve_methods", "DEFAULT_METHODS"]
+__all__ = ["method_names", "Method", "Settings", "METHODS", "method", "resolve_methods", "DEFAULT_METHODS"]
 
 
 @dataclass(frozen=True)
@@ -219,18 +219,28 @@ def method(name: str) -> Method:
     return METHODS[name]
 
 
-def resolve_methods(names) -> list[Method]:
-    """Methods by name (a list or a comma-separated string; None: ``DEFAULT_METHODS``)."""
-    if names is None:
+def method_names(names) -> list[str]:
+    """The method names a user gave, in order, each once: a list, or a comma-separated string
+    (spaces and empty items ignored); ``None`` or ``"all"`` is :data:`DEFAULT_METHODS`. A name
+    given twice runs once (with a warning); an unknown name is an error with the close match.
+    The one parser of ``--methods``/``--method`` lists (compare, study, execute)."""
+    if names is None or names == "all":
         names = DEFAULT_METHODS
     if isinstance(names, str):
         names = [n.strip() for n in names.split(",") if n.strip()]
-    names = list(names)
+    names = [str(n).strip() for n in names if str(n).strip()]
     unique = list(dict.fromkeys(names))
     if len(unique) < len(names):
         twice = sorted({n for n in names if names.count(n) > 1})
-        warnings.warn(f"methods named more than once run once: {', '.join(twice)}", UserWarning, stacklevel=2)
-    out = [method(n) for n in unique]
+        warnings.warn(f"methods named more than once run once: {', '.join(twice)}", UserWarning, stacklevel=3)
+    for n in unique:
+        method(n)
+    return unique
+
+
+def resolve_methods(names) -> list[Method]:
+    """Methods by name (:func:`method_names`' forms; None: ``DEFAULT_METHODS``)."""
+    out = [method(n) for n in method_names(names)]
     if not out:
         raise ContactBenchError("no method to compare")
     return out

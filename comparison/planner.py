@@ -54,6 +54,7 @@ from contactbench.comparison.control import goal_state, run_control
 from contactbench.comparison.execution import OracleIdentifier, Policy
 from contactbench.comparison.operators import OperatorSet
 from contactbench.comparison.plan import Plan
+from contactbench.threads import limit_worker_threads
 
 __all__ = ["make_plan", "rollout", "PLAN_SEED"]
 
@@ -127,7 +128,7 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
     if resume:
         policy, meta["search"] = resume["policy"], resume["search"]
         log(f"plan: resuming after sweep {resume['sweeps_done']} ({checkpoint})")
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_one_thread) as pool:
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=limit_worker_threads) as pool:
         def run(p: dict, episodes, s: int) -> dict[int, dict]:
             d = plan_of(p).to_dict()
             return dict(zip(episodes, pool.map(_job, [(d, e, s) for e in episodes], chunksize=1)))
@@ -230,5 +231,4 @@ def _arguments(meta: dict) -> dict:
     return {k: meta[k] for k in ("batch", "entries", "seed", "candidates", "initial", "start_policy", "task")}
 
 
-def _one_thread() -> None:
-    os.environ["OMP_NUM_THREADS"] = "1"
+

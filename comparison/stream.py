@@ -21,9 +21,7 @@ from __future__ import annotations
 
 import csv
 import socket
-import sys
 import time
-from contextlib import contextmanager
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 
@@ -34,6 +32,7 @@ from contactbench.datasets.robotlog import LiveConverter, LogError
 from contactbench.errors import ContactBenchError
 from contactbench.learned.streaming import stream
 from contactbench.task import Task
+from contactbench.threads import one_thread
 
 __all__ = ["classify_stream", "stdin_rows", "udp_rows", "UDP_COLUMNS", "OUTPUT_COLUMNS"]
 
@@ -52,25 +51,8 @@ def classify_stream(model_dir: str | Path, rows: Iterable[Mapping], converter: L
     if task is not None and Task.load(task).digest != manifest["task_digest"]:
         raise ContactBenchError(f"the model was trained for task {manifest['task']!r}, not for {Task.load(task).name!r}")
     converter = converter or LiveConverter()
-    with _one_thread():
+    with one_thread():
         yield from _answers(model, trained, converter, rows)
-
-
-@contextmanager
-def _one_thread():
-    """Limit BLAS/OpenMP (threadpoolctl) and torch (when loaded) to one thread, then restore."""
-    from threadpoolctl import threadpool_limits
-
-    torch = sys.modules.get("torch")
-    before = torch.get_num_threads() if torch is not None else None
-    if torch is not None:
-        torch.set_num_threads(1)
-    try:
-        with threadpool_limits(limits=1):
-            yield
-    finally:
-        if torch is not None:
-            torch.set_num_threads(before)
 
 
 def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapping]) -> Iterator[dict]:

@@ -50,6 +50,7 @@ from contactbench.files import atomic_write, read_toml, recorded_path, resolve_r
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
+from contactbench.threads import limit_worker_threads
 
 __all__ = ["copy_results", "StudyConfig", "study_settings", "run_study", "report_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
 
@@ -433,13 +434,6 @@ def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tu
     return [str(p) for p in _run_unit(config, settings, out, *unit)]
 
 
-def _one_thread() -> None:
-    """A cell worker's start: one thread for torch (two workers share the machine's cores)."""
-    import torch
-
-    torch.set_num_threads(1)
-
-
 def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Path, bar, progress: bool) -> None:
     """Run the units (one group's dataset seed each) in ``config.workers`` processes, a unit at a
     time per process. Datasets are generated here first (a unit's generation uses the
@@ -448,7 +442,7 @@ def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Pat
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     with environ(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1"):   # inherited by the workers only
-        with ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"), initializer=_one_thread) as pool:
+        with ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"), initializer=limit_worker_threads) as pool:
             pending, queue = set(), list(units)
             while queue or pending:
                 while queue and len(pending) < config.workers:

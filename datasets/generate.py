@@ -39,6 +39,7 @@ from contactbench.datasets.labels import FORCE_THRESHOLD, OTHER, TOLERANCE
 from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Dataset, DatasetError, content_hash,
                                          file_sha256, load, read_shard_meta, shard_name, write_json_atomic,
                                          write_shard)
+from contactbench.threads import limit_worker_threads, one_thread
 
 __all__ = ["generate", "GENERATOR_VERSION", "EPISODES_PER_SHARD", "SPLIT_FRACTIONS", "DEFAULT_RATE",
            "assign_splits", "transitions"]
@@ -102,10 +103,8 @@ def _init_worker(task_json: str, source: str, states: dict, settings: dict, limi
     """A worker's state: the task rebuilt from its canonical form (replaced bounds included)."""
     if parent is not None:
         _die_with_parent(parent)
-    if limit_threads:  # a worker process: one BLAS thread for good
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
+    if limit_threads:  # a worker process: one thread for good
+        limit_worker_threads()
     _WORKER.update(task=Task.from_json(task_json, source), states=states, settings=settings)
 
 
@@ -187,10 +186,8 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     with Progress(episodes, "episodes", enabled=progress, initial=initial) as bar:
         jobs = [(seed, e) for e in todo]
         if workers == 1 or len(todo) <= 1:
-            from threadpoolctl import threadpool_limits
-
             _init_worker(task.to_json(), task.source, states, settings, limit_threads=False)
-            with threadpool_limits(1):   # the caller's process: only while generating
+            with one_thread():   # the caller's process: only while generating
                 for job in jobs:
                     take(job[1], _episode(job))
                     bar.update()

@@ -38,8 +38,10 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 demo: venv
 	$(BIN)/contactbench demo --out contactbench-demo
 
+# the tests in a random order within each module (the seed is printed; pass it back with
+# --random-order-seed=N): each test stands alone
 test: venv
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --random-order-bucket=module
 
 clean:
 	rm -rf $(VENV) contactbench-task.png contactbench-demo

@@ -17,6 +17,8 @@ from contactbench.comparison.methods import DEFAULT_METHODS, METHODS, Settings
 from contactbench.comparison.report import terminal_table
 from contactbench.comparison.results import ComparisonResults
 
+pytestmark = pytest.mark.slow   # every method trained and scored, MLflow
+
 TINY = Settings(svm_max_train=600, hgb_max_iter=30, mlp_hidden=(32,), mlp_epochs=10, gru_window=4, gru_hidden=16,
                 gru_epochs=4)
 

@@ -22,6 +22,8 @@ from contactbench.comparison.tracker import Tracker
 from contactbench.comparison.planner import make_plan
 from contactbench.errors import ContactBenchError
 
+pytestmark = pytest.mark.slow   # closed-loop episodes in the cell, a plan search
+
 
 @pytest.fixture
 def ops_dict() -> dict:

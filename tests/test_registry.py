@@ -19,6 +19,8 @@ import pytest
 from contactbench.cli.main import main
 from contactbench.schema import SENSED
 
+pytestmark = pytest.mark.slow   # an MLflow registry and a served model
+
 
 @pytest.fixture(scope="module")
 def registered(tiny_dataset, tmp_path_factory):

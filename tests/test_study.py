@@ -12,10 +12,12 @@ import pytest
 from contactbench.cli.main import main
 from contactbench.comparison.metrics import detection_delays, detection_scores, balanced_accuracy
 from contactbench.comparison.statistics import holm, paired_bootstrap
-from contactbench.comparison.study import StudyConfig, score_rows
+from contactbench.comparison.study import StudyConfig
 from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
 from contactbench.task import Task
+
+pytestmark = pytest.mark.slow   # a study in a module fixture, its resumes and copies
 
 WIDE = Path(__file__).parents[1] / "benchmarks" / "tasks" / "paper-wide.toml"
 TINY = """
@@ -63,6 +65,19 @@ def _cells(out):
     return sorted((out / "cells" / "paper").glob("s*/*.json"))
 
 
+def _own_copy(study, tmp_path):
+    """A copy of the module's study, for a test that changes its folder: the module's study
+    stays as the fixture made it, so every test runs alone and in any order. The transfer task
+    and the configuration keep their places beside the copy (config.json names ../tasks/)."""
+    import shutil
+
+    base, out = study
+    shutil.copytree(base / "tasks", tmp_path / "tasks")
+    shutil.copyfile(base / "tiny.toml", tmp_path / "tiny.toml")
+    shutil.copytree(out, tmp_path / "out")
+    return tmp_path, tmp_path / "out"
+
+
 def test_every_cell_leaves_its_rows_and_metrics(study):
     base, out = study
     config = StudyConfig.from_toml(base / "tiny.toml")
@@ -78,10 +93,17 @@ def test_every_cell_leaves_its_rows_and_metrics(study):
         assert (rows["true"].to_numpy() == test["state"].to_numpy()).all()
         assert {"episode", "step", "pred", "top1", "p1", "candidates"} <= set(rows.columns)
         assert (rows["top1"] == rows["pred"]).all()
-        # anyone can rescore the study from the rows alone
-        again = score_rows(rows, Task.paper(), record["seen_states"], 1000.0 / record["rate"])
-        for k, v in again.items():
-            assert v == pytest.approx(record["metrics"][k], nan_ok=True), k
+        # anyone can rescore the study from the rows alone: the recorded metrics, computed here by hand
+        right = (rows["true"] == rows["pred"]).to_numpy()
+        sets = [c.split("|") if c else [] for c in rows["candidates"]]
+        hard = np.array([len(c) > 1 for c in sets]) & (rows["true"] != "E0").to_numpy()
+        m = record["metrics"]
+        assert m["accuracy"] == pytest.approx(right.mean())
+        assert m["hard_ambiguity_accuracy"] == pytest.approx(right[hard].mean())
+        assert m["analytic_soundness"] == pytest.approx(np.mean([t in c for t, c in zip(rows["true"], sets)]))
+        e5 = (rows["true"] == "E5").to_numpy()
+        if e5.any():
+            assert m["e5_recall"] == pytest.approx(right[e5].mean())
     assert config.training_seeds_for("mlp", 3) == (0, 1) and config.training_seeds_for("mlp", 4) == (0,)
     assert (base / "results" / "study.md").read_text() == (out / "study.md").read_text()
 
@@ -103,8 +125,8 @@ def test_the_aggregate_answers_first_and_is_paired(study):
     assert "mlp" in t["training_spread"] and len(t["training_spread"]["mlp"]["accuracy"]) == 2
 
 
-def test_a_killed_study_resumes_without_recomputing_finished_cells(study):
-    base, out = study
+def test_a_killed_study_resumes_without_recomputing_finished_cells(study, tmp_path):
+    base, out = _own_copy(study, tmp_path)
     victim = out / "cells" / "paper" / "s4" / "analytic+bayes-t0.json"
     before = {p: p.stat().st_mtime_ns for p in _cells(out) if p != victim}
     saved = json.loads(victim.read_text())
@@ -124,9 +146,9 @@ def test_one_parent_run_and_a_run_per_cell(study):
     children = client.search_runs([exp], filter_string=f"tags.mlflow.parentRunId = '{parent}'")
     tuning = [r for r in children if r.info.run_name.startswith("tuning")]
     cells = [r for r in children if not r.info.run_name.startswith("tuning")]
-    assert len(cells) == len(list((out / "cells").glob("*/s*/*.json"))) + 1      # the resumed cell ran twice
+    assert len(cells) == len(list((out / "cells").glob("*/s*/*.json")))
     assert all("accuracy" in r.data.metrics for r in cells)
-    # the search is logged once (not again on resume): its choices and scores
+    # the search is logged once: its choices and scores
     assert len(tuning) == 1
     assert "mlp.lr" in tuning[0].data.params and "analytic_bayes.best_score" in tuning[0].data.metrics
 
@@ -189,9 +211,9 @@ def test_the_readme_quotes_the_committed_study_and_nothing_else(study):
     assert "| `analytic` |" in text and "hard_ambiguity_accuracy" in text
 
 
-def test_a_study_can_be_given_more_conditions(study):
+def test_a_study_can_be_given_more_conditions(study, tmp_path):
     """Appending a condition adds its cells and the robustness table; nothing else reruns."""
-    base, out = study
+    base, out = _own_copy(study, tmp_path)
     before = {p: p.stat().st_mtime_ns for p in _cells(out)}
     extended = base / "more.toml"
     extended.write_text(TINY + '\n[[conditions]]\nname = "gaussian"\nnoise = "gaussian"\nnoise_sigma = 0.5\n')
@@ -210,12 +232,7 @@ def test_a_study_can_be_given_more_conditions(study):
 
 
 def test_a_partial_study_is_reported_as_such(study, tmp_path):
-    import shutil
-
-    base, out = study
-    partial = tmp_path / "partial"
-    shutil.copytree(out, partial)
-    shutil.copytree(base / "tasks", tmp_path / "tasks")   # its transfer task, where config.json says (../tasks)
+    _, partial = _own_copy(study, tmp_path)
     for p in (partial / "cells" / "paper" / "s4").glob("mlp-*"):
         p.unlink()                                   # mlp has not finished its second dataset seed
     assert main(["study", "--out", str(partial), "--report-only"]) == 0
@@ -419,12 +436,12 @@ def test_the_report_draws_its_figures_and_shows_them(study):
         assert (base / "results" / name).exists()          # copied with --results
 
 
-def test_a_base_only_method_runs_under_the_model_s_conditions_only(study):
+def test_a_base_only_method_runs_under_the_model_s_conditions_only(study, tmp_path):
     from contactbench.comparison.study import run_study
 
-    base, out = study
+    base, out = _own_copy(study, tmp_path)
     before = {p: p.stat().st_mtime_ns for p in out.glob("cells/*/s*/*.json")}
-    current = json.loads((out / "config.json").read_text())           # as the earlier tests left it
+    current = json.loads((out / "config.json").read_text())           # as the fixture made it
     grown = {**current, "methods": current["methods"] + ["analytic+graph"], "base_only": ["analytic+graph"]}
     run_study(StudyConfig.from_dict(grown, out), out, progress=False, log=lambda *_: None)
     assert {p: p.stat().st_mtime_ns for p in before} == before                 # nothing reran

@@ -29,7 +29,7 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 	  echo "torch: $$torch (CPU build) from $(TORCH_CPU_INDEX)"; \
 	  $(BIN)/python -m pip install --quiet "$$torch" --index-url $(TORCH_CPU_INDEX) || exit 1; \
 	fi
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[all,test]'
 	@if $(BIN)/python -m pip list 2>/dev/null | grep -qi '^nvidia-'; then \
 	  echo "error: CUDA packages (nvidia-*) were installed; torch must be the CPU build (see README)" >&2; \
 	  exit 1; fi

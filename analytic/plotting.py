@@ -24,6 +24,7 @@ from contactbench.task import Task
 from contactbench.analytic.cones import in_cone_plus_box
 from contactbench.analytic.domains import ConfigurationDomains
 from contactbench.analytic.forces import ForceDomains
+from contactbench.extras import require
 
 __all__ = ["plot_domains", "example_sample", "dual_point"]
 
@@ -238,7 +239,7 @@ def plot_domains(task: Task, X: NDArray, states: list[str], out: str | Path, *, 
     Path
         ``out``.
     """
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

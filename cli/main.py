@@ -7,6 +7,7 @@ import re
 import sys
 
 from contactbench.errors import ContactBenchError
+from contactbench.extras import missing_extra
 
 __all__ = ["main", "build_parser"]
 
@@ -91,6 +92,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.run(args) or 0)
     except ContactBenchError as exc:
         print(f"contactbench: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:      # an optional package imported without require()
+        error = missing_extra(exc.name or "")
+        if error is None:
+            raise
+        print(f"contactbench: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # pragma: no cover - interactive
         print("contactbench: interrupted", file=sys.stderr)

@@ -10,6 +10,7 @@ import numpy as np
 from contactbench.plotting import save_figure
 
 from contactbench.comparison.plan import Plan
+from contactbench.extras import require
 
 __all__ = ["plot_g_plan", "plot_execution", "MIN_ARC"]
 
@@ -47,7 +48,7 @@ def plot_g_plan(plan: Plan, out: str | Path) -> Path:
     """G-Plan: a box per state reached (its operators, each stall's after the arrow, and its
     estimated success probability), the
     goal the terminal node at the bottom, arcs as wide as their share of departures."""
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -92,7 +93,7 @@ def plot_g_plan(plan: Plan, out: str | Path) -> Path:
 
 def plot_execution(scores: dict, out: str | Path) -> Path:
     """Success rate and time to goal per method, with their 95 % intervals over episodes."""
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -45,6 +45,7 @@ from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_text_atomic
 from contactbench.progress import Progress
 from contactbench.threads import limit_worker_threads, one_thread
+from contactbench.extras import require
 
 __all__ = ["run_execution", "DEFAULT_TRAIN_EPISODES", "CHUNK"]
 
@@ -196,7 +197,7 @@ def _run_episodes(out: Path, plan_path: Path, names, models, episodes, seed, tes
 def _track(out: Path, scores: dict, records: pd.DataFrame, plan_path: Path, tracking_uri, log) -> None:
     import warnings
 
-    import mlflow
+    mlflow = require("mlflow")
 
     open_store("contactbench-execution", tracking_uri, out)
     flat = ("success_rate", "time_to_goal", *("wrong_periods", "wrong_operator_periods", "peak_force",

@@ -26,6 +26,7 @@ from contactbench.errors import ContactBenchError
 from contactbench.files import recorded_path, write_text_atomic
 from contactbench.learned.persistence import load_model, save_model
 from contactbench.task import Task
+from contactbench.extras import require
 
 __all__ = ["train", "load_trained", "classify_log", "output_columns", "TOP"]
 
@@ -134,7 +135,7 @@ def plot_trial(frame, out: str | Path, trial=None, column: str = "state") -> Pat
     """A timeline of one trial of a classified log: the estimated state (``column``) over time
     above the wrench (as logged, sensor frame); the first trial by default. Returns the PNG's
     path."""
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -26,6 +26,7 @@ from contactbench import __version__
 from contactbench.comparison.logs import TOP, load_trained
 from contactbench.errors import ContactBenchError
 from contactbench.schema import SENSED, check_sensed
+from contactbench.extras import require
 
 __all__ = ["ContactStateModel", "register", "model_folder", "LOADER_MODULE"]
 
@@ -68,7 +69,7 @@ def _load_pyfunc(data_path: str) -> ContactStateModel:
 def register(model_dir: str | Path, name: str, *, tracking_uri: str | None = None) -> tuple[str, int]:
     """Log the model folder ``model_dir`` as a pyfunc model and register it as ``name``; returns
     ``(the model's URI, models:/NAME/VERSION)`` — the version MLflow gave it."""
-    import mlflow
+    mlflow = require("mlflow")
     import pandas as pd
 
     from contactbench.comparison.tracking import open_store, point_mlflow
@@ -97,7 +98,7 @@ def model_folder(spec: str | Path, *, tracking_uri: str | None = None) -> Path:
     (``models:/NAME/VERSION``) downloaded from the store (our files inside its artifacts)."""
     if not str(spec).startswith("models:/"):
         return Path(spec)
-    import mlflow
+    mlflow = require("mlflow")
     import yaml
 
     from contactbench.comparison.tracking import open_store, point_mlflow

@@ -14,6 +14,7 @@ import numpy as np
 
 from contactbench.comparison.results import ComparisonResults
 from contactbench.comparison.statistics import MIN_EPISODES, MIN_SUBSET_ROWS, sample_warnings
+from contactbench.extras import require
 
 __all__ = ["write_report", "terminal_table", "TABLE_METRICS"]
 
@@ -164,7 +165,7 @@ def _reliability(out: Path, results: ComparisonResults) -> str | None:
 def _style(i: int) -> tuple[str, tuple[str, str]]:
     """A distinct colour (tab10, saturated enough to read as text) and a line style and marker
     for the ``i``-th line; the style changes every ten lines."""
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     colours = matplotlib.colormaps["tab10"].colors
     styles = (("-", "o"), ("--", "s"), ("-.", "^"), (":", "D"))
@@ -289,7 +290,7 @@ def _spread(values: list[float], gap: float, low: float, high: float) -> list[fl
 
 def write_report(out: Path, results: ComparisonResults) -> Path:
     """Write ``out/report.md`` and its PNGs from ``results``; returns the report's path."""
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     matplotlib.use("Agg")
     out = Path(out)

@@ -51,6 +51,7 @@ from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
 from contactbench.threads import limit_worker_threads
+from contactbench.extras import require
 
 __all__ = ["copy_results", "StudyConfig", "study_settings", "run_study", "report_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
 
@@ -359,7 +360,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     ``out/config.json`` records the configuration: a folder of another configuration is
     refused (choose another folder), the same one resumes.
     """
-    import mlflow
+    mlflow = require("mlflow")
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -464,7 +465,7 @@ def _logged_file(out: Path) -> Path:
 def _log_cell(out: Path, record_file: Path) -> None:
     """The MLflow run of a finished cell (nested under the study's run), from its files; the
     cell is then listed in ``OUT/mlflow-logged-cells``."""
-    import mlflow
+    mlflow = require("mlflow")
 
     r = json.loads(record_file.read_text("utf-8"))
     with mlflow.start_run(run_name=f"{r['group']} s{r['dataset_seed']} {_cell_name(r['method'], r['training_seed'])}",
@@ -508,7 +509,7 @@ def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: s
 def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log) -> Settings:
     """The settings of every cell: the configuration's, with the validation search's choices
     (run here, or read back when finished) when the study has a ``[tuning]`` table."""
-    import mlflow
+    mlflow = require("mlflow")
 
     if not config.tuning:
         return config.settings

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.plotting import save_figure
+from contactbench.extras import require
 
 __all__ = ["write_figures", "FIGURE_METRICS"]
 
@@ -73,7 +74,7 @@ def _forest(ax, stats: dict, kinds: dict, title: str) -> None:
 
 def write_figures(results: dict, out: str | Path) -> list[str]:
     """Draw the figures of the module docstring into ``out``; returns their file names."""
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

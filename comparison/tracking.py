@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.errors import ContactBenchError
+from contactbench.extras import require
 
 __all__ = ["Store", "open_store", "resolve_tracking_uri", "log_comparison", "log_params"]
 
@@ -53,7 +54,7 @@ def point_mlflow(uri: str) -> None:
     the user set it: mlflow's ``set_tracking_uri`` also writes the variable (for its
     subprocesses), and a second comparison or study in the same process would then take the
     first one's store for the user's choice."""
-    import mlflow
+    mlflow = require("mlflow")
 
     saved = os.environ.get("MLFLOW_TRACKING_URI")
     mlflow.set_tracking_uri(uri)
@@ -70,7 +71,7 @@ def open_store(experiment: str, tracking_uri: str | None = None, folder: str | P
     """
     # a research run should not phone home: MLflow's usage telemetry is off unless asked for
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
-    import mlflow
+    mlflow = require("mlflow")
 
     uri, default_artifacts = resolve_tracking_uri(tracking_uri, folder)
     point_mlflow(uri)
@@ -137,7 +138,7 @@ def log_comparison(comparison, ds, store: Store, log=print) -> bool:
 
 def log_params(params: dict) -> None:
     """``mlflow.log_params`` in batches under MLflow's limit of 100 per call (none dropped)."""
-    import mlflow
+    mlflow = require("mlflow")
 
     items = list(params.items())
     for k in range(0, len(items), PARAMS_PER_CALL):
@@ -145,7 +146,7 @@ def log_params(params: dict) -> None:
 
 
 def _log(comparison, ds, store: Store, log) -> None:
-    import mlflow
+    mlflow = require("mlflow")
 
     t0 = time.perf_counter()
     point_mlflow(store.tracking_uri)

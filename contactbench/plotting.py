@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from contactbench.geometry import peg_frame, rotate
+from contactbench.extras import require
 
 if TYPE_CHECKING:  # pragma: no cover
     from contactbench.task import Task
@@ -49,7 +50,7 @@ def plot_task(task: "Task", out: str | Path, *, pose: np.ndarray | None = None) 
     Path
         ``out``.
     """
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

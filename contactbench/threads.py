@@ -47,6 +47,11 @@ def one_thread() -> Iterator[None]:
     then the limits as they were: for work done in the caller's own process (a stream, a
     generation with one worker).
 
+    Returns
+    -------
+    contextmanager
+        Nothing is bound by ``with``.
+
     Examples
     --------
     >>> with one_thread():

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from contactbench.geometry import Geometry
 from contactbench.geometry import convex_pieces, rotate
+from contactbench.extras import require
 
 __all__ = ["Cell", "ContactPoints", "wrist_wrench", "TIME_STEP", "DAMPING", "F_MAX", "COLLISION_MARGIN", "THICKNESS"]
 
@@ -121,7 +122,7 @@ class Cell:
 
     def __init__(self, geometry: Geometry, mu: float, *, time_step: float = TIME_STEP):
         with _silenced_stdio():  # PyBullet's C code prints its build time and argv[0] at start
-            import pybullet
+            pybullet = require("pybullet")
             from pybullet_utils.bullet_client import BulletClient
 
             self._pb = pybullet

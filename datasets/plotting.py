@@ -9,6 +9,7 @@ import numpy as np
 from contactbench.datasets.store import DatasetError
 from contactbench.geometry import Geometry, peg_vertices_world
 from contactbench.plotting import save_figure
+from contactbench.extras import require
 
 __all__ = ["plot_episode"]
 
@@ -28,7 +29,7 @@ def plot_episode(ds, episode: int, out: str | Path, *, outlines: int = 8) -> Pat
     """Write a PNG of episode ``episode`` of dataset ``ds``: (a) the actual (deviated) block and
     peg outlines along the path of P_r coloured by state, (b) the labelled state over time,
     (c) the sensed wrench over time (forces [N] left axis, torque [N·m] right axis)."""
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -12,12 +12,13 @@ from contactbench.learned.base import CatalogueClassesMixin
 from contactbench.learned.features import SensedFeatures
 from contactbench.learned.training import balanced_weights, holdout, seeded, train
 from contactbench.params import InstanceOf, Number, OneOf, check_params
+from contactbench.extras import require
 
 __all__ = ["MLPClassifier"]
 
 
 def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int):
-    import torch
+    torch = require("torch")
 
     layers, width = [], n_in
     for h in hidden:
@@ -80,7 +81,7 @@ class _Neural(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
         return np.array([float(self.class_weight.get(c, 1.0)) for c in self.classes_])
 
     def _proba_from_logits(self, logits) -> NDArray[np.float64]:
-        import torch
+        torch = require("torch")
 
         logits = logits.masked_fill(~torch.as_tensor(self.seen_), float("-inf"))  # unseen states: 0
         return torch.softmax(logits.double(), dim=1).numpy()   # float64: rows sum to 1 to 1e-15
@@ -120,7 +121,7 @@ class MLPClassifier(_Neural):
                                  eval_set, lambda Xv, _: self._transform(Xv))
 
     def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
-        import torch
+        torch = require("torch")
 
         check_is_fitted(self, "module_")
         X = validate_data(self, self._sensed(X), dtype=np.float64, reset=False)

@@ -32,6 +32,7 @@ from contactbench.learned.hybrid import HybridClassifier
 from contactbench.learned.mlp import MLPClassifier, _mlp
 from contactbench.learned.sequence import SequenceClassifier, gru_net
 from contactbench.task import Task
+from contactbench.extras import require
 
 __all__ = ["save_model", "load_model", "UnsafeModelFile", "TRUSTED_PREFIXES"]
 
@@ -88,7 +89,7 @@ def save_model(model, path: str | Path) -> Path:
                                           "log_spread": model.likelihood_.log_spread_}
         (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
         return path
-    import skops.io as sio
+    sio = require("skops.io")
 
     model = copy.deepcopy(model)
     _portable_params(model)
@@ -103,7 +104,7 @@ def _task_text(task) -> str | None:
 
 
 def _save_neural(model, out: Path) -> Path:
-    import torch
+    torch = require("torch")
 
     params = model.get_params(deep=False)
     params["task"] = _task_text(params["task"])
@@ -142,7 +143,7 @@ def load_model(path: str | Path):
     if path.suffix == ".pt":
         return _load_neural(path)
     if path.suffix == ".skops":
-        import skops.io as sio
+        sio = require("skops.io")
 
         try:
             untrusted = sio.get_untrusted_types(file=path)
@@ -157,7 +158,7 @@ def load_model(path: str | Path):
 
 
 def _load_neural(path: Path):
-    import torch
+    torch = require("torch")
 
     try:
         blob = torch.load(path, weights_only=True)

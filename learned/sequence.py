@@ -22,6 +22,7 @@ from contactbench.learned.mlp import _Neural
 from contactbench.learned.training import IGNORE, seeded, train
 from contactbench.params import Number, check_params
 from contactbench.schema import episodes_of, warn_if_several_episodes
+from contactbench.extras import require
 
 __all__ = ["SequenceClassifier", "SequenceStream", "gru_net", "windows", "padded_episodes"]
 
@@ -50,7 +51,7 @@ def padded_episodes(F: NDArray, episode: NDArray[np.int64]) -> tuple[NDArray, ND
 
 @lru_cache(maxsize=None)
 def _gru_class():
-    import torch   # here, so that importing the model (or the CLI) does not load torch
+    torch = require("torch")   # here, so that importing the model (or the CLI) does not load torch
 
     class GRUNet(torch.nn.Module):
         """A one-layer GRU, then a linear layer to the logits: read at the window's last step
@@ -170,7 +171,7 @@ class SequenceClassifier(_Neural):
         return self
 
     def _proba_episodes(self, F: NDArray, episode: NDArray) -> NDArray[np.float64]:
-        import torch
+        torch = require("torch")
 
         P, starts, lengths = padded_episodes(F, episode)
         out = np.empty((len(F), len(self.classes_)))
@@ -181,7 +182,7 @@ class SequenceClassifier(_Neural):
         return out
 
     def _proba_windows(self, W: NDArray) -> NDArray[np.float64]:
-        import torch
+        torch = require("torch")
 
         with torch.no_grad():
             return self._proba_from_logits(self.module_(torch.as_tensor(W, dtype=torch.float32)))
@@ -216,7 +217,7 @@ class SequenceStream:
         x = np.asarray(x, dtype=np.float64).reshape(1, -1)
         f = self.model._transform(x)[0]
         if self.model.window is None:
-            import torch
+            torch = require("torch")
 
             with torch.no_grad():
                 logits, self._state = self.model.module_.steps(torch.as_tensor(f[None, None], dtype=torch.float32),

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 from numpy.typing import NDArray
+from contactbench.extras import require
 
 __all__ = ["train", "seeded", "holdout", "balanced_weights", "IGNORE"]
 
@@ -29,7 +30,7 @@ def seeded(seed: int) -> None:
     """Seed torch's generator (the networks' initial weights). Nothing in contactbench draws
     from numpy's global generator — every draw has its own ``np.random.default_rng`` — so the
     caller's global numpy state is left alone."""
-    import torch
+    torch = require("torch")
 
     torch.manual_seed(int(seed))
 
@@ -76,7 +77,7 @@ def train(module, inputs: NDArray, codes: NDArray, val_inputs: NDArray | None, v
     (truncated back-propagation through time: the state at step t holds the whole history,
     the gradient reaches back ``chunk`` steps). The validation loss runs whole episodes.
     """
-    import torch
+    torch = require("torch")
 
     seeded(seed)
     gen = torch.Generator().manual_seed(int(seed))

@@ -42,13 +42,12 @@ from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from contactbench.catalogue import State, StateGraph, catalogue
 from contactbench.errors import TaskError
 from contactbench.geometry import Geometry, convex_mask, outward_normals, signed_area
 from contactbench.names import resolve, suggestion, unknown
@@ -56,6 +55,31 @@ from contactbench.names import resolve, suggestion, unknown
 __all__ = ["Task", "Body", "BasicContact", "Bounds", "Workspace", "builtin_tasks"]
 
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+# The catalogue stands above the task model (docs/architecture.md §1): contactbench.catalogue
+# imports this module, never the reverse, and registers here the function that computes a task's
+# catalogue (contactbench/__init__.py imports it, so a Task never meets an empty registry).
+_CATALOGUE: "Callable[[Task], Any] | None" = None
+
+
+def use_catalogue(compute: "Callable[[Task], Any]") -> None:
+    """Register ``compute(task)`` (a :class:`~contactbench.catalogue.Catalogue` of its states and
+    G-Nom) as what :attr:`Task.states` and :attr:`Task.graph` read; the catalogue package calls
+    it when it is imported.
+
+    Parameters
+    ----------
+    compute : callable
+        The catalogue of a task.
+    """
+    global _CATALOGUE
+    _CATALOGUE = compute
+
+
+def _catalogue(task: "Task"):
+    if _CATALOGUE is None:  # pragma: no cover - contactbench/__init__.py registers it
+        raise RuntimeError("no state catalogue registered: import contactbench (its package) first")
+    return _CATALOGUE(task)
 
 
 @dataclass(frozen=True, eq=False)
@@ -331,12 +355,12 @@ class Task:
     @cached_property
     def states(self) -> "tuple[State, ...]":
         """The contact-state catalogue (G-Nom's nodes), E0 first; see :mod:`contactbench.catalogue`."""
-        return catalogue(self).states
+        return _catalogue(self).states
 
     @cached_property
     def graph(self) -> "StateGraph":
         """G-Nom: the adjacency of the catalogue's states, computed from the geometry."""
-        return catalogue(self).graph
+        return _catalogue(self).graph
 
     @property
     def state_order(self) -> tuple[str, ...]:

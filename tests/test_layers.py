@@ -25,6 +25,7 @@ def test_every_layer_contract_is_kept(tmp_path):
     ("task.py", "from contactbench.analytic import classifier"),                               # foundation -> analytic
     ("learned/hybrid.py", "from contactbench.comparison import metrics"),                      # learned -> comparison
     ("testing.py", "from contactbench.analytic import domains"),                               # oracle -> classifier
+    ("task.py", "from contactbench.catalogue import catalogue"),                               # task -> catalogue
 ])
 def test_an_upward_import_breaks_the_contract(tmp_path, module, bad):
     """The same check fails on a copy with one forbidden import added, even inside a function."""
@@ -47,3 +48,13 @@ def test_plain_lint_imports_in_the_repository_root_keeps_every_contract():
     for name in ("analytic", "learned", "datasets", "comparison", "cli"):
         link = ROOT / "contactbench" / name
         assert link.is_symlink() and link.resolve() == (ROOT / name).resolve()
+
+
+def test_no_circle_between_the_task_model_and_its_catalogue():
+    """The catalogue stands above the task model: counting type-checking imports too (as tools
+    that read the source do), nothing in contactbench.task leads to contactbench.catalogue."""
+    import grimp
+
+    graph = grimp.build_graph("contactbench", exclude_type_checking_imports=False)
+    assert not graph.chain_exists("contactbench.task", "contactbench.catalogue", as_packages=True)
+    assert graph.chain_exists("contactbench.catalogue", "contactbench.task", as_packages=True)

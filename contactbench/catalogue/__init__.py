@@ -21,6 +21,10 @@ from contactbench.catalogue.cache import cache_dir, catalogue, catalogue_key, is
 from contactbench.catalogue.search import contact_poses, contact_sets, contacts_at, deviated_geometries
 from contactbench.catalogue.states import Catalogue, State, StateGraph, Witness, state_key
 
+from contactbench.task import use_catalogue
+
+use_catalogue(catalogue)   # what Task.states and Task.graph read (the catalogue is above the task model)
+
 __all__ = ["Witness", "State", "StateGraph", "Catalogue", "catalogue", "catalogue_key", "compute_catalogue",
            "is_cached", "cache_dir", "contact_poses", "contacts_at", "contact_sets", "deviated_geometries",
            "state_key"]

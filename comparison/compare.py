@@ -33,7 +33,7 @@ from contactbench import __version__
 from contactbench.analytic import AnalyticClassifier
 from contactbench.comparison.methods import METHODS, Method, Settings, resolve_methods
 from contactbench.comparison.metrics import (candidate_summary, confusion, hard_ambiguous, label_columns,
-                                             per_state_recall, prediction_metrics, reliability)
+                                             per_state_recall, prediction_metrics, prior_defeating, reliability)
 from contactbench.comparison.report import write_report
 from contactbench.comparison.results import ComparisonResults, EfficiencyCurve, MethodResult
 from contactbench.comparison.statistics import MIN_EPISODES, MIN_SUBSET_ROWS, paired_bootstrap
@@ -50,9 +50,10 @@ __all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_k
 
 EFFICIENCY_POINTS = (0.1, 0.3, 1.0)   # shares of the training episodes for the data-efficiency curve
 METRIC_NAMES = ("accuracy", "contact_accuracy", "macro_f1", "ece", "hard_ambiguity_accuracy",
-                "hard_ambiguity_fraction", "hard_ambiguity_count", "other_fraction", "outside_fraction", "latency_us",
+                "hard_ambiguity_fraction", "hard_ambiguity_count", "prior_defeating_accuracy", "prior_defeating_count", "other_fraction", "outside_fraction", "latency_us",
                 "latency_single_us", "train_seconds")
-PAIRED_METRICS = ("accuracy", "hard_ambiguity_accuracy")   # bootstrapped together: intervals, Δ best, P(best)
+# bootstrapped together: intervals, Δ best, P(best)
+PAIRED_METRICS = ("accuracy", "hard_ambiguity_accuracy", "prior_defeating_accuracy")
 ANALYTIC_METRICS = ("soundness", "unique_rate", "mean_candidates", "empty_rate")
 
 
@@ -164,7 +165,8 @@ def _single_latency(model, method: Method, x: np.ndarray, repeats: int = 20) -> 
     return float(np.median(times) * 1e6)
 
 
-def _score(model, method: Method, rows: ScoredRows, hard: np.ndarray, states) -> tuple[dict, np.ndarray, np.ndarray]:
+def _score(model, method: Method, rows: ScoredRows, hard: np.ndarray, defeating: np.ndarray,
+           states) -> tuple[dict, np.ndarray, np.ndarray]:
     cand = None
     if method.candidates and not method.history:
         # the analytic classifier: its predict_proba is these two steps; the candidates are kept
@@ -175,7 +177,7 @@ def _score(model, method: Method, rows: ScoredRows, hard: np.ndarray, states) ->
         pred = np.asarray(model.classes_, dtype=object)[np.argmax(proba, axis=1)]
     else:
         pred, proba, seconds = predict_rows(model, method, rows)
-    m = prediction_metrics(rows.y, pred, proba, states, hard)
+    m = prediction_metrics(rows.y, pred, proba, states, hard, defeating)
     m["latency_us"] = seconds / max(len(rows), 1) * 1e6
     if method.analytic:
         if cand is None:
@@ -253,6 +255,7 @@ class Setup:
     val: ScoredRows
     test: ScoredRows
     hard: np.ndarray                      # (n_test,) bool: the hard-ambiguity rows (metrics.hard_ambiguous)
+    defeating: np.ndarray                 # (n_test,) bool: those the training prior gets wrong (metrics.prior_defeating)
     hard_sets: dict                       # their most frequent candidate sets -> row masks
     hard_episodes: int
     meaningful: bool
@@ -260,6 +263,7 @@ class Setup:
     candidates: np.ndarray | None = None  # (n_test, S) bool: the reference candidates
     ood: ScoredRows | None = None
     ood_hard: np.ndarray | None = None
+    ood_defeating: np.ndarray | None = None
 
     @classmethod
     def of(cls, ds, ood_ds, log) -> "Setup":
@@ -278,6 +282,7 @@ class Setup:
         t0 = time.perf_counter()
         ref_cand = reference.candidates(test.X)
         hard = hard_ambiguous(ref_cand.sum(axis=1), test.y)
+        defeating = prior_defeating(hard, reference.classes_[reference.proba_from_candidates(ref_cand).argmax(1)], test.y)
         n_eps = len(np.unique(test.episode[hard]))
         meaningful = hard.sum() >= MIN_SUBSET_ROWS and n_eps >= MIN_EPISODES
         if not meaningful:
@@ -286,14 +291,17 @@ class Setup:
             short += [f"hard-ambiguity rows in {n_eps} test episodes (fewer than {MIN_EPISODES})"] \
                 if n_eps < MIN_EPISODES else []
             warnings.warn(f"only {' and '.join(short)}: hard-ambiguity accuracy is not meaningful", stacklevel=3)
-        setup = cls(task, train, val, test, hard, _candidate_sets(reference.classes_, ref_cand[hard]), n_eps,
+        setup = cls(task, train, val, test, hard, defeating, _candidate_sets(reference.classes_, ref_cand[hard]), n_eps,
                     bool(meaningful), missing, ref_cand)
         if ood_ds is not None:
             setup.ood = scored_rows(ood_ds.frame, task)
             if not len(setup.ood):
                 raise ContactBenchError(f"dataset {ood_ds.path}: no row to score (none has a state of the "
                                         "training task)")
-            setup.ood_hard = hard_ambiguous(reference.candidates(setup.ood.X).sum(axis=1), setup.ood.y)
+            ood_cand = reference.candidates(setup.ood.X)
+            setup.ood_hard = hard_ambiguous(ood_cand.sum(axis=1), setup.ood.y)
+            setup.ood_defeating = prior_defeating(
+                setup.ood_hard, reference.classes_[reference.proba_from_candidates(ood_cand).argmax(1)], setup.ood.y)
         log(f"rows: train {len(train)}, val {len(val)}, test {len(test)} ({int(hard.sum())} hard-ambiguity rows from "
             f"{n_eps} episodes){'' if setup.ood is None else f', ood {len(setup.ood)}'} "
             f"[{time.perf_counter() - t0:.1f} s]")
@@ -308,7 +316,7 @@ class Setup:
             rows={"train": len(self.train), "val": len(self.val), "test": len(self.test)},
             test_episodes=int(len(np.unique(self.test.episode))),
             hard_ambiguity_count=int(self.hard.sum()), hard_ambiguity_episodes=self.hard_episodes,
-            hard_ambiguity_meaningful=self.meaningful, unseen_test_states=self.unseen, states=list(self.task.state_order),
+            hard_ambiguity_meaningful=self.meaningful, prior_defeating_count=int(self.defeating.sum()), unseen_test_states=self.unseen, states=list(self.task.state_order),
             state_rows={split: {str(k): int(v) for k, v in zip(*np.unique(part.y, return_counts=True))}
                         for split, part in (("train", self.train), ("test", self.test))},
             ood=None if ood_ds is None else {"dataset": recorded_path(ood_ds.path, out), "content_hash": ood_ds.content_hash,
@@ -321,7 +329,7 @@ def _run_method(method: Method, setup: Setup, settings: Settings, stage: Path,
     returns its result and which test (and OOD) rows it got right, for the paired bootstrap."""
     states, test = setup.task.state_order, setup.test
     model, train_seconds = fit_method(method, setup.task, settings, setup.train, setup.val, shared)
-    m, pred, proba = _score(model, method, test, setup.hard, states)
+    m, pred, proba = _score(model, method, test, setup.hard, setup.defeating, states)
     m.update(_left_out(test))
     m["train_seconds"] = train_seconds
     m["latency_single_us"] = _single_latency(model, method, test.X[0])
@@ -331,7 +339,7 @@ def _run_method(method: Method, setup: Setup, settings: Settings, stage: Path,
     labels = _labels(test.y, pred, states)
     ood_right = None
     if setup.ood is not None:
-        om, ood_pred, _ = _score(model, method, setup.ood, setup.ood_hard, states)
+        om, ood_pred, _ = _score(model, method, setup.ood, setup.ood_hard, setup.ood_defeating, states)
         om.update(_left_out(setup.ood))
         m.update({f"ood_{k}": v for k, v in om.items()})
         ood_right = ood_pred == setup.ood.y
@@ -351,11 +359,11 @@ def _paired(setup: Setup, right: dict, results: ComparisonResults, n_boot: int, 
     ``_lo``/``_hi`` interval bounds are written into its metrics. Returns metric → the
     bootstrap's result (with ``rows``)."""
     out = {}
-    parts = [("", setup.test, setup.hard, 0)]
+    parts = [("", setup.test, setup.hard, setup.defeating, 0)]
     if setup.ood is not None:
-        parts.append(("ood_", setup.ood, setup.ood_hard, 1))
-    for prefix, rows, hard, k in parts:
-        for metric, subset in zip(PAIRED_METRICS, (np.ones(len(rows), bool), hard)):
+        parts.append(("ood_", setup.ood, setup.ood_hard, setup.ood_defeating, 1))
+    for prefix, rows, hard, defeating, k in parts:
+        for metric, subset in zip(PAIRED_METRICS, (np.ones(len(rows), bool), hard, defeating)):
             if not subset.any():
                 continue
             stats = paired_bootstrap({n: r[k][subset] for n, r in right.items()}, [rows.episode[subset]],

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from contactbench.errors import ContactBenchError
 
-__all__ = ["label_columns", "soundness", "candidate_summary", "expected_calibration_error", "hard_ambiguous",
+__all__ = ["label_columns", "soundness", "candidate_summary", "expected_calibration_error", "hard_ambiguous", "prior_defeating",
            "prediction_metrics", "per_state_recall", "confusion", "balanced_accuracy", "detection_scores",
            "detection_delays", "separating_metrics", "recall_with_counts", "reliability", "reliability_bins"]
 
@@ -80,12 +80,27 @@ def hard_ambiguous(n_candidates: NDArray[np.integer], y: Sequence[str], free: st
     return (np.asarray(n_candidates) > 1) & (np.asarray(y, dtype=object) != free)
 
 
+def prior_defeating(hard: NDArray[np.bool_], prior_answer: Sequence[str], y: Sequence[str]) -> NDArray[np.bool_]:
+    """``(N,)`` bool: the **prior-defeating** rows — the :func:`hard_ambiguous` rows where the
+    training prior over the reference candidates names the wrong state. ``prior_answer`` is that
+    prior's choice per row: the reference analytic classifier's prediction (the unique candidate,
+    else the candidate most frequent in training), which is what the ``analytic`` method answers.
+
+    The prior alone solves most hard-ambiguity rows (about 94 % in the committed study), so
+    hard-ambiguity accuracy is mostly a frequency prior; these rows are where the methods differ.
+    By construction the ``analytic`` method scores 0 on them."""
+    return np.asarray(hard, dtype=bool) & (np.asarray(prior_answer, dtype=object) != np.asarray(y, dtype=object))
+
+
 def prediction_metrics(y: Sequence[str], pred: Sequence[str], proba: NDArray[np.float64] | None,
-                       states: Sequence[str], hard: NDArray[np.bool_], *, free: str = "E0") -> dict[str, float]:
+                       states: Sequence[str], hard: NDArray[np.bool_], defeating: NDArray[np.bool_] | None = None, *,
+                       free: str = "E0") -> dict[str, float]:
     """The prediction metrics of one method on scored rows (catalogue labels only):
     ``accuracy``, ``contact_accuracy`` (rows not in free space), ``macro_f1`` (over the states
-    present in ``y``), ``ece``, and on the :func:`hard_ambiguous` rows ``hard`` the
-    ``hard_ambiguity_accuracy``, ``hard_ambiguity_count`` and ``hard_ambiguity_fraction``.
+    present in ``y``), ``ece``, on the :func:`hard_ambiguous` rows ``hard`` the
+    ``hard_ambiguity_accuracy``, ``hard_ambiguity_count`` and ``hard_ambiguity_fraction``, and on
+    the :func:`prior_defeating` rows ``defeating`` (when given) ``prior_defeating_accuracy`` and
+    ``prior_defeating_count``.
     The intervals are the comparison's paired bootstrap's
     (:func:`~contactbench.comparison.statistics.paired_bootstrap`), over all methods at once."""
     from sklearn.metrics import accuracy_score, f1_score
@@ -107,6 +122,10 @@ def prediction_metrics(y: Sequence[str], pred: Sequence[str], proba: NDArray[np.
     out["hard_ambiguity_count"] = float(hard.sum())
     out["hard_ambiguity_fraction"] = float(hard.mean()) if len(hard) else float("nan")
     out["hard_ambiguity_accuracy"] = float(correct[hard].mean()) if hard.any() else float("nan")
+    if defeating is not None:
+        defeating = np.asarray(defeating, dtype=bool)
+        out["prior_defeating_count"] = float(defeating.sum())
+        out["prior_defeating_accuracy"] = float(correct[defeating].mean()) if defeating.any() else float("nan")
     return out
 
 

@@ -20,6 +20,8 @@ __all__ = ["write_report", "terminal_table", "TABLE_METRICS"]
 
 TABLE_METRICS = ("accuracy", "hard_ambiguity_accuracy", "contact_accuracy", "macro_f1", "ece",
                  "train_seconds", "latency_us", "latency_single_us")
+ANSWER_METRICS = (("accuracy", "accuracy"), ("hard_ambiguity_accuracy", "hard-ambiguity accuracy"),
+                  ("prior_defeating_accuracy", "prior-defeating accuracy"))
 HARD_TEXT = ("accuracy on the rows in contact whose default analytic candidate set holds more than one state "
              "(where the analysis alone cannot decide; free space left out), the study's definition")
 
@@ -236,7 +238,7 @@ def _answer(results: ComparisonResults) -> list[str]:
     for w in sample_warnings(results.test_episodes, results.hard_ambiguity_count, results.hard_ambiguity_episodes,
                              results.unseen_test_states):
         lines += [w, ""]
-    for metric, label in (("accuracy", "accuracy"), ("hard_ambiguity_accuracy", "hard-ambiguity accuracy")):
+    for metric, label in ANSWER_METRICS:
         s = results.paired.get(metric)
         if not s:
             continue
@@ -252,23 +254,25 @@ def _answer(results: ComparisonResults) -> list[str]:
                      f"P(best) {b['p_best']:.2f}; {verdict}.")
     first = results.paired.get("accuracy")
     if first:
-        hard = results.paired.get("hard_ambiguity_accuracy", {"methods": {}})
-        lines += ["", "Each method against the best of each metric: the paired difference (method − best) over the "
-                      "same resampled test episodes, its 95 % interval, and P(best), the share of draws in which the "
-                      "method scores highest; `*`: below the best after Holm's correction.", "",
-                  "| method | accuracy | Δ best [95 %] | P(best) | hard-ambiguity accuracy | Δ best [95 %] | P(best) |",
-                  "|---|---|---|---|---|---|---|"]
+        shown = [(m, label) for m, label in ANSWER_METRICS if m in results.paired]
+        lines += ["", "Each method's value and its paired difference to the best of each metric (method − best, over "
+                      "the same resampled test episodes, with its 95 % interval; `*`: below the best after Holm's "
+                      "correction). *Prior-defeating*: the hard-ambiguity rows where the training prior over the "
+                      f"candidates is wrong ({results.prior_defeating_count} rows; `analytic`, which answers that prior, "
+                      "scores 0 there by construction).", "",
+                  "| method | " + " | ".join(label for _, label in shown) + " |", "|---|" + "---|" * len(shown)]
 
-        def cells(s: dict, n: str) -> str:
+        def cell(s: dict, n: str) -> str:
             e = s["methods"].get(n)
             if e is None:
-                return "– | – | –"
-            delta = "best" if n == s["best"] else (f"{e['diff']:+.3f} [{_fmt(e['diff_lo'])}, {_fmt(e['diff_hi'])}]"
-                                                   + (" *" if e["significant"] else ""))
-            return f"{_fmt(e['value'])} | {delta} | {e['p_best']:.2f}"
+                return "–"
+            if n == s["best"]:
+                return f"{_fmt(e['value'])} (best)"
+            return (f"{_fmt(e['value'])} ({e['diff']:+.3f} [{_fmt(e['diff_lo'])}, {_fmt(e['diff_hi'])}]"
+                    f"{' *' if e['significant'] else ''})")
 
         for n in sorted(first["methods"], key=lambda n: -first["methods"][n]["value"]):
-            lines.append(f"| `{n}` | {cells(first, n)} | {cells(hard, n)} |")
+            lines.append(f"| `{n}` | " + " | ".join(cell(results.paired[m], n) for m, _ in shown) + " |")
     return lines + [""]
 
 

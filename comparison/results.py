@@ -124,6 +124,7 @@ class ComparisonResults:
     hard_ambiguity_count: int                             # the hard-ambiguity test rows (metrics.hard_ambiguous)
     hard_ambiguity_episodes: int
     hard_ambiguity_meaningful: bool
+    prior_defeating_count: int                            # the hard rows the training prior gets wrong
     unseen_test_states: list
     methods: dict = field(default_factory=dict)          # name -> MethodResult, in run order
     ood: dict | None = None

@@ -36,8 +36,8 @@ import numpy as np
 
 from contactbench.comparison.compare import Setup, fit_method, fitted_facts, predict_rows
 from contactbench.comparison.methods import DEFAULT_METHODS, Settings, method
-from contactbench.comparison.metrics import (expected_calibration_error, hard_ambiguous, reliability_bins,
-                                             separating_metrics)
+from contactbench.comparison.metrics import (expected_calibration_error, hard_ambiguous, prior_defeating,
+                                             reliability_bins, separating_metrics)
 from contactbench.comparison.statistics import paired_bootstrap, sample_warnings
 from contactbench.comparison.study_figures import write_figures
 from contactbench.comparison.tracking import environ, open_store, point_mlflow
@@ -55,8 +55,9 @@ from contactbench.extras import require
 
 __all__ = ["copy_results", "StudyConfig", "study_settings", "run_study", "report_study", "aggregate", "cell_rows", "HEADLINE_METRICS", "render_markdown"]
 
-HEADLINE_METRICS = ("accuracy", "balanced_accuracy", "hard_ambiguity_accuracy", "hard_ambiguity_balanced",
-                    "e5_recall", "e6_recall", "two_contact_recall")
+HEADLINE_METRICS = ("prior_defeating_accuracy", "accuracy", "balanced_accuracy", "hard_ambiguity_accuracy",
+                    "hard_ambiguity_balanced", "e5_recall", "e6_recall", "two_contact_recall")
+PRIOR = "analytic"   # the method that answers the training prior over the candidates (metrics.prior_defeating)
 STOCHASTIC_KINDS = ("learned", "hybrid")
 _CONDITION_KEYS = ("name", "tasks", "transfer")   # a condition's keys that are not dataset Conditions
 TOP = 3   # the most probable states kept per row
@@ -626,6 +627,17 @@ def _reliability(frames: list, bins: int = 15) -> dict:
     return reliability_bins(f["p1"].to_numpy(dtype=float), f["true"].to_numpy(object) == f["pred"].to_numpy(object), bins)
 
 
+def _confusions(frames: list, top: int = 5) -> list[list]:
+    """A method's most frequent errors over a group's test rows (every dataset seed pooled):
+    ``[true, predicted, rows]``, most frequent first — the confusions that remain."""
+    import pandas as pd
+
+    f = pd.concat(frames, ignore_index=True)
+    wrong = f[f["true"] != f["pred"]]
+    counts = wrong.groupby(["true", "pred"]).size().sort_values(ascending=False, kind="stable")
+    return [[t, p, int(n)] for (t, p), n in counts.head(top).items()]
+
+
 def _cells(out: Path, label: str) -> list[dict]:
     """The finished cells' records of one task (its folder)."""
     return [json.loads(p.read_text("utf-8")) for p in sorted((out / "cells" / label).glob("s*/*.json"))]
@@ -668,12 +680,16 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
         y = {s: ref[s]["true"].to_numpy(object) for s in dataset_seeds}
         hard = {s: _hard_rows(ref[s]) for s in dataset_seeds}
         multi = [st.name for st in task.states if len(st.contacts) == 2]
+        # the training prior's answer over the candidates is the `analytic` method's (its rows)
+        prior = {s: frames[(PRIOR, s)]["pred"].to_numpy(object) for s in dataset_seeds} if PRIOR in methods else None
         subsets = {"accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},
                    "balanced_accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},
                    "hard_ambiguity_accuracy": hard, "hard_ambiguity_balanced": hard,
                    "e5_recall": {s: y[s] == "E5" for s in dataset_seeds},
                    "e6_recall": {s: y[s] == "E6" for s in dataset_seeds},
                    "two_contact_recall": {s: np.isin(y[s], multi) for s in dataset_seeds}}
+        if prior is not None:
+            subsets["prior_defeating_accuracy"] = {s: prior_defeating(hard[s], prior[s], y[s]) for s in dataset_seeds}
         index = {st: i for i, st in enumerate(task.state_order)}
         stats = {}
         for metric, rows in subsets.items():
@@ -704,6 +720,11 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
                 per_seed.append({**score_rows(frames[(m, s)], task, rec["seen_states"], 1000.0 / rec["rate"]),
                                  "train_seconds": rec["metrics"]["train_seconds"],
                                  "latency_us": rec["metrics"]["latency_us"]})
+                if "prior_defeating_accuracy" in subsets:
+                    d = subsets["prior_defeating_accuracy"][s]
+                    right = frames[(m, s)]["pred"].to_numpy(object) == y[s]
+                    per_seed[-1]["prior_defeating_accuracy"] = float(right[d].mean()) if d.any() else float("nan")
+                    per_seed[-1]["prior_defeating_count"] = float(d.sum())
             by_seed[m] = {str(s): p for s, p in zip(dataset_seeds, per_seed)}
             means[m] = {k: float(np.nanmean([p[k] for p in per_seed])) if any(np.isfinite(p[k]) for p in per_seed)
                         else float("nan") for k in per_seed[0]}
@@ -725,7 +746,8 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
                 r for r in mine if r["method"] == methods[0] and r["dataset_seed"] == s)["seen_states"]))
                 for s in dataset_seeds},
             "metrics": stats, "means": means, "by_seed": by_seed, "training_spread": spread,
-            "reliability": {m: _reliability([frames[(m, s)] for s in dataset_seeds]) for m in methods}}
+            "reliability": {m: _reliability([frames[(m, s)] for s in dataset_seeds]) for m in methods},
+            "confusions": {m: _confusions([frames[(m, s)] for s in dataset_seeds]) for m in methods}}
     results["tuning"] = _tuning_summary(out, config)
     return results
 
@@ -759,6 +781,10 @@ METRIC_TEXT = {
     "hard_ambiguity_accuracy": "accuracy on the rows in contact whose analytic candidate set has more than one "
                                "state: where the analysis alone cannot decide",
     "hard_ambiguity_balanced": "the same, as a mean over the true states of those rows",
+    "prior_defeating_accuracy": "accuracy on the hard-ambiguity rows where the training prior over the candidates "
+                                "(what `analytic` answers) names the wrong state: the rows that separate the "
+                                "methods, since the prior alone solves most hard-ambiguity rows (`analytic` scores 0 "
+                                "here by construction)",
     "e5_recall": "share of the jam's (E5) rows recognised as E5",
     "e6_recall": "share of E6's rows recognised as E6",
     "two_contact_recall": "share of the rows of any two-contact state recognised as some two-contact state",
@@ -820,9 +846,10 @@ def render_markdown(results: dict) -> str:
         families = {}
         for n, kind in t["methods"].items():
             families.setdefault(kind, []).append(n)
-        acc = t["metrics"].get("hard_ambiguity_accuracy")
+        key = "prior_defeating_accuracy" if "prior_defeating_accuracy" in t["metrics"] else "hard_ambiguity_accuracy"
+        acc = t["metrics"].get(key)
         if acc:
-            lines += ["", "Where each family stands on hard-ambiguity accuracy (its best member): " + "; ".join(
+            lines += ["", f"Where each family stands on {key.replace('_', ' ')} (its best member): " + "; ".join(
                 f"{kind} `{max(ns, key=lambda n: acc['methods'][n]['value'])}` "
                 f"{_fmt(max(acc['methods'][n]['value'] for n in ns))}" for kind, ns in families.items()) + "."]
         if f"study-{label}.png" in results.get("figures", []):
@@ -846,6 +873,12 @@ def render_markdown(results: dict) -> str:
                     p = f"{e['p_holm']:.3g}{' *' if e['significant'] else ''}"
                 lines.append(f"| `{n}` | {_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}]{sat} | {delta} | {p} | "
                              f"{e['p_best']:.2f} |")
+            lines.append("")
+        if t.get("confusions"):
+            lines += ["**The errors that remain**: each method's most frequent confusions over the test rows of every "
+                      "dataset seed (true → predicted, rows).", "", "| method | most frequent errors |", "|---|---|"]
+            for n, errors in t["confusions"].items():
+                lines.append(f"| `{n}` | " + ("; ".join(f"{a} → {b} ({k})" for a, b, k in errors) or "none") + " |")
             lines.append("")
         lines += ["**Detection delay and jam detection** (mean over dataset seeds): the time from a true state "
                   "change to the first of 3 consecutive right estimates (median and 95th percentile, ms), the share "
@@ -969,7 +1002,7 @@ def _conditions_section(results: dict) -> list[str]:
 
 README_BEGIN = "<!-- study results: generated by `python tools/readme_results.py` from benchmarks/results/study.json -->"
 README_END = "<!-- study results: end -->"
-README_METRICS = ("accuracy", "hard_ambiguity_accuracy", "hard_ambiguity_balanced", "e5_recall")
+README_METRICS = ("prior_defeating_accuracy", "accuracy", "hard_ambiguity_accuracy", "e5_recall")
 
 
 def _committed_config(c: dict) -> str:

@@ -23,7 +23,7 @@ from contactbench.extras import require
 
 __all__ = ["write_figures", "FIGURE_METRICS"]
 
-FIGURE_METRICS = ("hard_ambiguity_accuracy", "accuracy", "e5_recall")
+FIGURE_METRICS = ("prior_defeating_accuracy", "hard_ambiguity_accuracy", "accuracy", "e5_recall")
 OFF_AXIS = 0.2   # methods further below the best than this are drawn at the axis' edge
 FAMILY_COLOURS = {"analytic": "tab:blue", "learned": "tab:orange", "hybrid": "tab:green"}
 

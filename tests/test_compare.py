@@ -51,13 +51,14 @@ def test_one_parent_run_with_a_nested_run_per_method(run):
     assert sorted(r.data.tags["mlflow.runName"] for r in children) == sorted(DEFAULT_METHODS)
     for r in children:
         name = r.data.tags["mlflow.runName"]
-        expected = set(METRIC_NAMES) | {"accuracy_lo", "accuracy_hi"} | {f"ood_{m}" for m in ("accuracy",)}
+        mine = c.results.methods[name].metrics
+        # a metric of an empty subset is NaN, and MLflow is given finite numbers only
+        expected = {m for m in METRIC_NAMES if np.isfinite(mine[m])} | {"accuracy_lo", "accuracy_hi", "ood_accuracy"}
         if METHODS[name].analytic:
             expected |= set(ANALYTIC_METRICS)
         assert expected <= set(r.data.metrics), (name, expected - set(r.data.metrics))
         # the report's numbers are the logged ones
         logged = r.data.metrics
-        mine = c.results.methods[name].metrics
         for k, v in mine.items():
             if np.isfinite(v):
                 assert logged[k] == pytest.approx(v, rel=1e-12, abs=1e-12), (name, k)
@@ -83,7 +84,7 @@ def test_report_and_results_agree(run):
     assert f"best `{best}` {paired['methods'][best]['value']:.3f}" in first
     other = next(n for n in paired["methods"] if n != best)
     e = paired["methods"][other]
-    assert f"| `{other}` | {e['value']:.3f} | {e['diff']:+.3f} [{e['diff_lo']:.3f}, {e['diff_hi']:.3f}]" in first
+    assert f"| `{other}` | {e['value']:.3f} ({e['diff']:+.3f} [{e['diff_lo']:.3f}, {e['diff_hi']:.3f}]" in first
     assert "**Small test split**" in first and "nothing is called significant" in first
     eff = results["efficiency"]
     # every method is refitted on the subsets, the analytic ones too (their prior is learned)
@@ -107,14 +108,20 @@ def test_every_method_scored_the_test_split(run, tiny_splits, tiny_dataset):
     X, y, _ = tiny_splits["test"]
     truth = dict(zip(*np.unique(y, return_counts=True)))
     Xt, yt, _ = tiny_splits["train"]
-    several = AnalyticClassifier(tiny_dataset.task).fit(Xt, yt).candidates(X).sum(axis=1) > 1
+    reference = AnalyticClassifier(tiny_dataset.task).fit(Xt, yt)
+    several = reference.candidates(X).sum(axis=1) > 1
     hard = int((several & (y != "E0")).sum())
+    defeating = int((several & (y != "E0") & (reference.predict(X) != y)).sum())   # the prior is wrong there
     assert 0 < hard < several.sum()             # the free-space rows with several candidates are left out
     assert c.results.rows["test"] == len(y)
     for name, e in c.results.methods.items():
         rows = dict(zip(e.confusion_labels, np.asarray(e.confusion).sum(axis=1)))
         assert {s: n for s, n in rows.items() if n} == truth, name
         assert e.metrics["hard_ambiguity_count"] == hard, name
+        assert e.metrics["prior_defeating_count"] == defeating, name
+    # analytic answers the prior: right on every hard row but the prior-defeating ones
+    a = c.results.methods["analytic"].metrics
+    assert a["hard_ambiguity_accuracy"] == pytest.approx(1 - defeating / hard)
 
 
 def test_errors_are_clear(tiny_dataset, tmp_path, capsys):

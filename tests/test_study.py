@@ -288,6 +288,16 @@ def test_too_few_test_episodes_support_no_finding():
     assert not many["few_episodes"] and many["methods"]["b"]["significant"]
 
 
+def test_prior_defeating_rows_by_hand():
+    """The hard rows where the prior's answer is wrong; easy rows never count."""
+    from contactbench.comparison.metrics import prior_defeating
+
+    hard = np.array([True, True, True, False])
+    prior = np.array(["E1", "E5", "E6", "E2"], dtype=object)
+    y = np.array(["E1", "E1", "E6", "E0"], dtype=object)
+    assert prior_defeating(hard, prior, y).tolist() == [False, True, False, False]
+
+
 def test_ece_by_hand():
     """Ten bins: 0.9-confident rows all right (|1 − 0.9|), 0.6-confident rows half right (|0.5 − 0.6|)."""
     from contactbench.comparison.metrics import expected_calibration_error

@@ -50,7 +50,8 @@ __all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_k
 
 EFFICIENCY_POINTS = (0.1, 0.3, 1.0)   # shares of the training episodes for the data-efficiency curve
 METRIC_NAMES = ("accuracy", "contact_accuracy", "macro_f1", "ece", "hard_ambiguity_accuracy",
-                "hard_ambiguity_fraction", "hard_ambiguity_count", "prior_defeating_accuracy", "prior_defeating_count", "other_fraction", "outside_fraction", "latency_us",
+                "hard_ambiguity_fraction", "hard_ambiguity_count", "prior_defeating_accuracy", "prior_defeating_count",
+                "other_fraction", "outside_fraction", "latency_us",
                 "latency_single_us", "train_seconds")
 # bootstrapped together: intervals, Δ best, P(best)
 PAIRED_METRICS = ("accuracy", "hard_ambiguity_accuracy", "prior_defeating_accuracy")
@@ -282,7 +283,8 @@ class Setup:
         t0 = time.perf_counter()
         ref_cand = reference.candidates(test.X)
         hard = hard_ambiguous(ref_cand.sum(axis=1), test.y)
-        defeating = prior_defeating(hard, reference.classes_[reference.proba_from_candidates(ref_cand).argmax(1)], test.y)
+        prior_answer = reference.classes_[reference.proba_from_candidates(ref_cand).argmax(1)]
+        defeating = prior_defeating(hard, prior_answer, test.y)
         n_eps = len(np.unique(test.episode[hard]))
         meaningful = hard.sum() >= MIN_SUBSET_ROWS and n_eps >= MIN_EPISODES
         if not meaningful:
@@ -291,8 +293,8 @@ class Setup:
             short += [f"hard-ambiguity rows in {n_eps} test episodes (fewer than {MIN_EPISODES})"] \
                 if n_eps < MIN_EPISODES else []
             warnings.warn(f"only {' and '.join(short)}: hard-ambiguity accuracy is not meaningful", stacklevel=3)
-        setup = cls(task, train, val, test, hard, defeating, _candidate_sets(reference.classes_, ref_cand[hard]), n_eps,
-                    bool(meaningful), missing, ref_cand)
+        setup = cls(task, train, val, test, hard, defeating, _candidate_sets(reference.classes_, ref_cand[hard]),
+                    n_eps, bool(meaningful), missing, ref_cand)
         if ood_ds is not None:
             setup.ood = scored_rows(ood_ds.frame, task)
             if not len(setup.ood):
@@ -316,7 +318,8 @@ class Setup:
             rows={"train": len(self.train), "val": len(self.val), "test": len(self.test)},
             test_episodes=int(len(np.unique(self.test.episode))),
             hard_ambiguity_count=int(self.hard.sum()), hard_ambiguity_episodes=self.hard_episodes,
-            hard_ambiguity_meaningful=self.meaningful, prior_defeating_count=int(self.defeating.sum()), unseen_test_states=self.unseen, states=list(self.task.state_order),
+            hard_ambiguity_meaningful=self.meaningful, prior_defeating_count=int(self.defeating.sum()),
+            unseen_test_states=self.unseen, states=list(self.task.state_order),
             state_rows={split: {str(k): int(v) for k, v in zip(*np.unique(part.y, return_counts=True))}
                         for split, part in (("train", self.train), ("test", self.test))},
             ood=None if ood_ds is None else {"dataset": recorded_path(ood_ds.path, out), "content_hash": ood_ds.content_hash,

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.comparison.results import ComparisonResults
-from contactbench.comparison.statistics import MIN_EPISODES, MIN_SUBSET_ROWS, sample_warnings
+from contactbench.comparison.statistics import MIN_EPISODES, MIN_SUBSET_ROWS, answer_line, sample_warnings
 from contactbench.extras import require
 
 __all__ = ["write_report", "terminal_table", "TABLE_METRICS"]
@@ -242,16 +242,7 @@ def _answer(results: ComparisonResults) -> list[str]:
         s = results.paired.get(metric)
         if not s:
             continue
-        best, b = s["best"], s["methods"][s["best"]]
-        others = [n for n in s["methods"] if n != best]
-        below = [n for n in others if s["methods"][n]["significant"]]
-        tied = [n for n in others if n not in below]
-        verdict = (f"with {s['episodes']} test episodes nothing is called significant" if s["few_episodes"] else
-                   "significantly better than every other method" if not tied else
-                   f"not significantly better than {', '.join(f'`{n}`' for n in tied)}")
-        lines.append(f"- **{label}** ({s['rows']} rows, {s['episodes']} episodes): best `{best}` {_fmt(b['value'])} "
-                     f"[{_fmt(b['lo'])}, {_fmt(b['hi'])}]{' (saturated)' if b['saturated'] else ''}, "
-                     f"P(best) {b['p_best']:.2f}; {verdict}.")
+        lines.append(answer_line(label, s))
     first = results.paired.get("accuracy")
     if first:
         shown = [(m, label) for m, label in ANSWER_METRICS if m in results.paired]

@@ -34,7 +34,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["paired_bootstrap", "holm", "episode_sums", "sample_warnings", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
+__all__ = ["paired_bootstrap", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
 
 # Fewer test episodes than this cannot support a finding: a bootstrap over a handful of clusters
 # understates the spread (its draws repeat the same few episodes), so nothing is called significant.
@@ -193,6 +193,37 @@ def sample_warnings(test_episodes: int, subset_rows: int, subset_episodes: int, 
         out.append(f"**States in the test split never seen in training**: {', '.join(unseen)} (a learned model "
                    "cannot name a state it never saw; the analytic candidates can).")
     return out
+
+
+def answer_line(label: str, stats: dict) -> str:
+    """One line of a report's first screen from a :func:`paired_bootstrap` result with ``rows``:
+    the best method, its value and interval, P(best), and what the sample allows one to say of
+    the others. The comparison's report and the study's both write it.
+
+    Parameters
+    ----------
+    label : str
+        The metric's name as the report shows it.
+    stats : dict
+        :func:`paired_bootstrap`'s result, with ``rows`` added.
+
+    Returns
+    -------
+    str
+    """
+    best = stats["best"]
+    b = stats["methods"][best]
+    tied = [n for n, e in stats["methods"].items() if n != best and not e.get("significant", False)]
+    n_eps = stats.get("episodes", 0)
+    verdict = (f"nothing is called significant on {n_eps} episode{'s' if n_eps != 1 else ''}"
+               if stats.get("few_episodes") else
+               "no other method is significantly worse" if len(tied) == len(stats["methods"]) - 1 else
+               f"not significantly better than {', '.join(f'`{n}`' for n in tied)}" if tied else
+               "significantly better than every other method")
+    interval = (f"[{b['lo']:.3f}, {b['hi']:.3f}]" if np.isfinite(b["lo"]) else "(no interval: one episode)")
+    episodes = f"{n_eps} episode{'s' if n_eps != 1 else ''}"
+    return (f"- **{label}** ({stats['rows']} rows, {episodes}): best `{best}` {b['value']:.3f} {interval}"
+            f"{' (saturated)' if b['saturated'] else ''}, P(best) {b['p_best']:.2f}; {verdict}.")
 
 
 def holm(p: Sequence[float]) -> list[float]:

@@ -38,7 +38,7 @@ from contactbench.comparison.compare import Setup, fit_method, fitted_facts, pre
 from contactbench.comparison.methods import DEFAULT_METHODS, Settings, method
 from contactbench.comparison.metrics import (expected_calibration_error, hard_ambiguous, prior_defeating,
                                              reliability_bins, separating_metrics)
-from contactbench.comparison.statistics import paired_bootstrap, sample_warnings
+from contactbench.comparison.statistics import answer_line, paired_bootstrap, sample_warnings
 from contactbench.comparison.study_figures import write_figures
 from contactbench.comparison.tracking import environ, open_store, point_mlflow
 from contactbench.comparison.transfer import fit_transfer, transferable
@@ -830,19 +830,7 @@ def render_markdown(results: dict) -> str:
             s = t["metrics"].get(metric)
             if not s:
                 continue
-            best = s["best"]
-            b = s["methods"][best]
-            tied = [n for n, e in s["methods"].items() if n != best and not e.get("significant", False)]
-            n_eps = s.get("episodes", 0)
-            verdict = (f"nothing is called significant on {n_eps} episode{'s' if n_eps != 1 else ''}"
-                       if s.get("few_episodes") else
-                       "no other method is significantly worse" if len(tied) == len(s["methods"]) - 1 else
-                       f"not significantly better than {', '.join(f'`{n}`' for n in tied)}" if tied else
-                       "significantly better than every other method")
-            interval = f"[{_fmt(b['lo'])}, {_fmt(b['hi'])}]" if np.isfinite(b["lo"]) else "(no interval: one episode)"
-            lines.append(f"- **{metric}** ({s['rows']} rows): best `{best}` {_fmt(b['value'])} "
-                         f"{interval}{' (saturated)' if b['saturated'] else ''}, "
-                         f"P(best) {b['p_best']:.2f}; {verdict}.")
+            lines.append(answer_line(metric, s))
         families = {}
         for n, kind in t["methods"].items():
             families.setdefault(kind, []).append(n)

@@ -39,6 +39,7 @@ from contactbench.datasets.labels import FORCE_THRESHOLD, OTHER, TOLERANCE
 from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Dataset, DatasetError, content_hash,
                                          file_sha256, load, read_shard_meta, shard_name, write_json_atomic,
                                          write_shard)
+from contactbench.extras import require
 from contactbench.threads import limit_worker_threads, one_thread
 
 __all__ = ["generate", "GENERATOR_VERSION", "EPISODES_PER_SHARD", "SPLIT_FRACTIONS", "DEFAULT_RATE",
@@ -132,6 +133,7 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     check_arguments("generate", _CONSTRAINTS, episodes=episodes, seed=seed, rate=rate, deviations=deviations,
                     workers=workers, episodes_per_shard=episodes_per_shard)
     episodes, seed, workers = int(episodes), int(seed), int(workers)
+    require("pybullet")   # the simulator's extra, before anything is written
     out = Path(out)
     args = {"episodes": episodes, "seed": seed, "rate": float(rate), "deviations": deviations,
             "episodes_per_shard": int(episodes_per_shard), "task_digest": task.digest,

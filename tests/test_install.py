@@ -26,7 +26,7 @@ def _run(code: str) -> subprocess.CompletedProcess:
                           timeout=300)
 
 
-def test_the_core_works_without_the_extras(tiny_dataset):
+def test_the_core_works_without_the_extras(tiny_dataset, tmp_path):
     run = _run(f"""
         import numpy as np, pandas as pd
         from contactbench import Task
@@ -54,13 +54,14 @@ def test_the_core_works_without_the_extras(tiny_dataset):
             print("learned:", exc)
         from contactbench.datasets import generate
         try:
-            generate("unused", 1, 0, progress=False)
+            generate({str(tmp_path / "d")!r}, 1, 0, progress=False)
         except MissingExtra as exc:
             print("sim:", exc)
     """)
     assert run.returncode == 0, run.stderr
     assert "learned: this needs torch, which comes with the extra [learned]" in run.stdout
     assert "sim: this needs pybullet, which comes with the extra [sim]" in run.stdout
+    assert not (tmp_path / "d").exists()                  # refused before anything was written
 
 
 def test_the_command_line_names_the_missing_extra(tmp_path):
@@ -71,4 +72,4 @@ def test_the_command_line_names_the_missing_extra(tmp_path):
     """)
     assert run.returncode == 2, run.stderr
     assert "contactbench: error: this needs pybullet, which comes with the extra [sim]" in run.stderr
-    assert "Traceback" not in run.stderr
+    assert "Traceback" not in run.stderr and not (tmp_path / "d").exists()

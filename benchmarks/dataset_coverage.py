@@ -19,7 +19,7 @@ import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.datasets import generate
-from contactbench.comparison.metrics import candidate_summary, label_columns
+from contactbench.evaluation.metrics import candidate_summary, label_columns
 
 
 def main() -> None:

@@ -25,8 +25,8 @@ import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.particles import ParticleFilter
-from contactbench.comparison.compare import scored_rows
-from contactbench.comparison.methods import Settings, method
+from contactbench.evaluation.compare import scored_rows
+from contactbench.evaluation.methods import Settings, method
 from contactbench.datasets import generate
 from contactbench.geometry import rotate
 

@@ -4,7 +4,7 @@
 
 Trains each method (``contactbench train``, the demo's sizes) on a generated dataset, exports
 its test split as a robot log with the sensor at an offset (``contactbench export``), and feeds
-the log's rows one at a time to the stream (:func:`contactbench.comparison.stream.classify_stream`:
+the log's rows one at a time to the stream (:func:`contactbench.serving.stream.classify_stream`:
 the row's conversion from the sensor frame and the model's online update, as the command runs
 them): rows per second sustained, and the median, 99th percentile and maximum latency per row
 [µs]. A method keeps up with a 1 kHz sensor when its 99th percentile is under 1,000 µs. The
@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from contactbench.comparison.demo import SETTINGS
-from contactbench.comparison.logs import train
-from contactbench.comparison.stream import classify_stream, stdin_rows
+from contactbench.evaluation.demo import SETTINGS
+from contactbench.serving.train import train
+from contactbench.serving.stream import classify_stream, stdin_rows
 from contactbench.datasets import generate
 from contactbench.datasets.robotlog import LiveConverter, export_log
 

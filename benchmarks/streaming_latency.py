@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from contactbench.comparison.compare import scored_rows
+from contactbench.evaluation.compare import scored_rows
 from contactbench.datasets import generate
-from contactbench.comparison.demo import SETTINGS
+from contactbench.evaluation.demo import SETTINGS
 from contactbench.learned.streaming import stream
-from contactbench.comparison.methods import method
+from contactbench.evaluation.methods import method
 
 NAMES = ("analytic", "analytic+graph", "analytic+hmm", "svm", "hgb", "mlp", "gru", "hybrid-mlp", "hybrid-gru")
 

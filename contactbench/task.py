@@ -353,13 +353,16 @@ class Task:
 
     # ----------------------------------------------------------------- states
     @cached_property
-    def states(self) -> "tuple[State, ...]":
-        """The contact-state catalogue (G-Nom's nodes), E0 first; see :mod:`contactbench.catalogue`."""
+    def states(self) -> tuple:
+        """The contact-state catalogue (G-Nom's nodes), E0 first: a tuple of
+        :class:`contactbench.catalogue.State` (not imported here: the catalogue is above the task
+        model); see :mod:`contactbench.catalogue`."""
         return _catalogue(self).states
 
     @cached_property
-    def graph(self) -> "StateGraph":
-        """G-Nom: the adjacency of the catalogue's states, computed from the geometry."""
+    def graph(self) -> Any:
+        """G-Nom: the adjacency of the catalogue's states, computed from the geometry (a
+        :class:`contactbench.catalogue.StateGraph`)."""
         return _catalogue(self).graph
 
     @property
@@ -367,7 +370,8 @@ class Task:
         """The catalogue's state names, in order (every classifier's ``classes_``)."""
         return tuple(s.name for s in self.states)
 
-    def state(self, name: str) -> "State":
+    def state(self, name: str) -> Any:
+        """The catalogue's state named ``name`` (a :class:`contactbench.catalogue.State`)."""
         for s in self.states:
             if s.name == name:
                 return s

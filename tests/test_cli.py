@@ -94,7 +94,7 @@ def test_dual_point_is_the_papers_map():
 
 def test_warnings_name_their_source():
     from contactbench.cli import main as cli_main
-    import contactbench.comparison.compare as ours
+    import contactbench.evaluation.compare as ours
 
     mine = cli_main._warning_line("x", UserWarning, ours.__file__, 1)
     theirs = cli_main._warning_line("old API", DeprecationWarning,
@@ -106,7 +106,7 @@ def test_warnings_name_their_source():
 def test_a_method_named_twice_runs_once():
     import warnings
 
-    from contactbench.comparison.methods import resolve_methods
+    from contactbench.evaluation.methods import resolve_methods
 
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")

@@ -10,12 +10,12 @@ import pytest
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.cli.main import main
-from contactbench.comparison.compare import ANALYTIC_METRICS, METRIC_NAMES, compare
+from contactbench.evaluation.compare import ANALYTIC_METRICS, METRIC_NAMES, compare
 from contactbench.datasets import DatasetError, generate
 from contactbench.errors import ContactBenchError
-from contactbench.comparison.methods import DEFAULT_METHODS, METHODS, Settings
-from contactbench.comparison.report import terminal_table
-from contactbench.comparison.results import ComparisonResults
+from contactbench.evaluation.methods import DEFAULT_METHODS, METHODS, Settings
+from contactbench.evaluation.report import terminal_table
+from contactbench.evaluation.results import ComparisonResults
 
 pytestmark = pytest.mark.slow   # every method trained and scored, MLflow
 

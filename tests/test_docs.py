@@ -15,7 +15,7 @@ import contactbench.analytic
 import contactbench.catalogue
 
 # the foundation's modules and the analytic layer's (the other layers are packages of their own)
-_LAYERED = {"analytic", "catalogue", "cli", "comparison", "datasets", "learned"}
+_LAYERED = {"analytic", "catalogue", "cli", "datasets", "learned", "evaluation", "study", "execution", "serving"}
 MODULES = sorted(
     [f"contactbench.{m.name}" for m in pkgutil.iter_modules(contactbench.__path__) if m.name not in _LAYERED]
     + [f"contactbench.catalogue.{m.name}" for m in pkgutil.iter_modules(contactbench.catalogue.__path__)]

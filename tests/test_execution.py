@@ -13,13 +13,13 @@ import pandas as pd
 import pytest
 
 from contactbench.cli.main import main
-from contactbench.comparison.control import OUTCOMES, Trace, goal_state, jams, run_control
-from contactbench.comparison.execution import OracleIdentifier, Policy, score_trace
-from contactbench.comparison.execution_scores import summarize
-from contactbench.comparison.operators import DEFAULT_OPERATORS, OperatorSet
-from contactbench.comparison.plan import Plan
-from contactbench.comparison.tracker import Tracker
-from contactbench.comparison.planner import make_plan
+from contactbench.execution.control import OUTCOMES, Trace, goal_state, jams, run_control
+from contactbench.execution.policy import OracleIdentifier, Policy, score_trace
+from contactbench.execution.scores import summarize
+from contactbench.execution.operators import DEFAULT_OPERATORS, OperatorSet
+from contactbench.execution.plan import Plan
+from contactbench.execution.tracker import Tracker
+from contactbench.execution.planner import make_plan
 from contactbench.errors import ContactBenchError
 
 pytestmark = pytest.mark.slow   # closed-loop episodes in the cell, a plan search
@@ -78,7 +78,7 @@ def test_a_bad_operator_file_is_an_error_naming_the_field(ops_dict):
 def test_the_examples_of_operators_and_the_tracker_run():
     import doctest
 
-    from contactbench.comparison import operators, tracker
+    from contactbench.execution import operators, tracker
 
     for module in (operators, tracker):
         result = doctest.testmod(module, verbose=False)
@@ -336,7 +336,7 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
 def test_the_readme_quotes_the_committed_execution_and_nothing_else():
     from pathlib import Path
 
-    from contactbench.comparison.execution_report import README_BEGIN, README_END, readme_section
+    from contactbench.execution.report import README_BEGIN, README_END, readme_section
 
     root = Path(__file__).resolve().parents[1]
     committed = root / "benchmarks" / "results" / "execution-paper.json"

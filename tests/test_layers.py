@@ -23,9 +23,12 @@ def test_every_layer_contract_is_kept(tmp_path):
     ("analytic/filters.py", "from contactbench.learned.base import CatalogueClassesMixin"),   # analytic -> learned
     ("datasets/labels.py", "from contactbench.learned import features"),                       # datasets -> learned
     ("task.py", "from contactbench.analytic import classifier"),                               # foundation -> analytic
-    ("learned/hybrid.py", "from contactbench.comparison import metrics"),                      # learned -> comparison
+    ("learned/hybrid.py", "from contactbench.evaluation import metrics"),                      # learned -> evaluation
     ("testing.py", "from contactbench.analytic import domains"),                               # oracle -> classifier
     ("task.py", "from contactbench.catalogue import catalogue"),                               # task -> catalogue
+    ("evaluation/compare.py", "from contactbench.serving import stream"),                      # evaluation -> serving
+    ("serving/stream.py", "from contactbench.execution import plan"),                          # serving -> execution
+    ("study/run.py", "from contactbench.execution import plan"),                               # study -> execution
 ])
 def test_an_upward_import_breaks_the_contract(tmp_path, module, bad):
     """The same check fails on a copy with one forbidden import added, even inside a function."""
@@ -37,7 +40,9 @@ def test_an_upward_import_breaks_the_contract(tmp_path, module, bad):
 
 
 def test_plain_lint_imports_in_the_repository_root_keeps_every_contract():
-    """What a contributor types: the links under contactbench/ show it the mapped subpackages."""
+    """What a contributor types, on the one tree there is: every room is a folder under
+    contactbench/ (no symbolic link, no package-dir mapping), so each module has one path and
+    lint-imports, grimp and editors all read the same files."""
     import subprocess
     import sys
 
@@ -45,9 +50,10 @@ def test_plain_lint_imports_in_the_repository_root_keeps_every_contract():
     done = subprocess.run([str(lint), "--no-cache"], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "0 broken" in done.stdout and "Missing layer" not in done.stdout + done.stderr
-    for name in ("analytic", "learned", "datasets", "comparison", "cli"):
-        link = ROOT / "contactbench" / name
-        assert link.is_symlink() and link.resolve() == (ROOT / name).resolve()
+    assert not [p for p in (ROOT / "contactbench").rglob("*") if p.is_symlink()]
+    for room in ("analytic", "learned", "datasets", "evaluation", "study", "execution", "serving", "cli"):
+        assert (ROOT / "contactbench" / room / "__init__.py").is_file(), room
+        assert not (ROOT / room).exists(), room          # nothing at the top that `import datasets` would find
 
 
 def test_no_circle_between_the_task_model_and_its_catalogue():

@@ -41,8 +41,8 @@ def _rows(ds, n=40):
 def test_the_registered_model_loads_with_pyfunc_and_answers_a_dataframe(registered, tiny_dataset):
     import mlflow
 
-    from contactbench.comparison.logs import load_trained
-    from contactbench.comparison.tracking import point_mlflow
+    from contactbench.serving.train import load_trained
+    from contactbench.evaluation.tracking import point_mlflow
 
     base, uri, out = registered
     point_mlflow(uri)
@@ -57,7 +57,7 @@ def test_the_registered_model_loads_with_pyfunc_and_answers_a_dataframe(register
     # no pickle in the model's artifacts: our own files, read by the loader module
     local = Path(mlflow.artifacts.download_artifacts(artifact_uri="models:/contact-hmm/1"))
     assert not list(local.rglob("*.pkl")) and not list(local.rglob("*.pickle"))
-    assert "loader_module: contactbench.comparison.pyfunc" in (local / "MLmodel").read_text()
+    assert "loader_module: contactbench.serving.pyfunc" in (local / "MLmodel").read_text()
 
 
 def test_classify_takes_a_registered_model(registered, tiny_dataset, tmp_path):

@@ -10,7 +10,7 @@ import pytest
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.cli.main import main
-from contactbench.comparison.logs import classify_log
+from contactbench.serving.classify import classify_log
 from contactbench.datasets.robotlog import LogError, export_log, from_sensor_frame, read_log, to_sensor_frame
 
 POSE = (0.01, 0.12, math.radians(20.0))     # a sensor 12 cm up the fingers, 1 cm aside, turned 20°
@@ -142,7 +142,7 @@ def test_a_stream_gives_classify_s_states_row_by_row(tiny_dataset, tmp_path):
     import sys
     import time
 
-    from contactbench.comparison.stream import classify_stream, stdin_rows
+    from contactbench.serving.stream import classify_stream, stdin_rows
     from contactbench.datasets.robotlog import LiveConverter
 
     model = tmp_path / "hmm"

@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 
 from contactbench.cli.main import main
-from contactbench.comparison.metrics import detection_delays, detection_scores, balanced_accuracy
-from contactbench.comparison.statistics import holm, paired_bootstrap
-from contactbench.comparison.study import StudyConfig
+from contactbench.evaluation.metrics import detection_delays, detection_scores, balanced_accuracy
+from contactbench.evaluation.statistics import holm, paired_bootstrap
+from contactbench.study import StudyConfig
 from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
 from contactbench.task import Task
@@ -198,7 +198,7 @@ def test_detection_delay_and_scores_by_hand():
 def test_the_readme_quotes_the_committed_study_and_nothing_else(study):
     from pathlib import Path
 
-    from contactbench.comparison.study import README_BEGIN, README_END, readme_section
+    from contactbench.study import README_BEGIN, README_END, readme_section
 
     root = Path(__file__).resolve().parents[1]
     committed = root / "benchmarks" / "results" / "study.json"
@@ -290,7 +290,7 @@ def test_too_few_test_episodes_support_no_finding():
 
 def test_prior_defeating_rows_by_hand():
     """The hard rows where the prior's answer is wrong; easy rows never count."""
-    from contactbench.comparison.metrics import prior_defeating
+    from contactbench.evaluation.metrics import prior_defeating
 
     hard = np.array([True, True, True, False])
     prior = np.array(["E1", "E5", "E6", "E2"], dtype=object)
@@ -300,7 +300,7 @@ def test_prior_defeating_rows_by_hand():
 
 def test_ece_by_hand():
     """Ten bins: 0.9-confident rows all right (|1 − 0.9|), 0.6-confident rows half right (|0.5 − 0.6|)."""
-    from contactbench.comparison.metrics import expected_calibration_error
+    from contactbench.evaluation.metrics import expected_calibration_error
 
     conf = np.array([0.9] * 4 + [0.6] * 4)
     right = np.array([True] * 4 + [True, False, True, False])
@@ -327,7 +327,7 @@ def test_the_validation_search_chooses_on_validation_and_every_cell_uses_it(stud
     assert results["tuning"]["names"]["mlp"]["best"] == record["names"]["mlp"]["best"]
     assert "## The validation search" in (out / "study.md").read_text()
     # the chosen smoothing is the filter's: a cell's model is built with it
-    from contactbench.comparison.methods import Settings, method
+    from contactbench.evaluation.methods import Settings, method
     chosen = record["names"]["analytic+bayes"]["best"]["smoothing"]
     model = method("analytic+bayes").build(Task.paper(), Settings(params={"analytic+bayes": {"smoothing": chosen}}))
     assert model.smoothing == chosen
@@ -378,9 +378,9 @@ def test_a_transfer_condition_trains_on_the_study_task_and_scores_on_the_new_one
 
 
 def test_a_transferred_model_answers_over_the_new_catalogue(paper, tiny_splits):
-    from contactbench.comparison.compare import ScoredRows
-    from contactbench.comparison.methods import Settings, method
-    from contactbench.comparison.transfer import fit_transfer, transferable
+    from contactbench.evaluation.compare import ScoredRows
+    from contactbench.evaluation.methods import Settings, method
+    from contactbench.study.transfer import fit_transfer, transferable
 
     wide = Task.load(WIDE)
     X, y, e = tiny_splits["train"]
@@ -447,7 +447,7 @@ def test_the_report_draws_its_figures_and_shows_them(study):
 
 
 def test_a_base_only_method_runs_under_the_model_s_conditions_only(study, tmp_path):
-    from contactbench.comparison.study import run_study
+    from contactbench.study import run_study
 
     base, out = _own_copy(study, tmp_path)
     before = {p: p.stat().st_mtime_ns for p in out.glob("cells/*/s*/*.json")}
@@ -469,8 +469,8 @@ def test_a_base_only_method_runs_under_the_model_s_conditions_only(study, tmp_pa
 
 
 def test_a_model_is_trained_with_the_settings_a_study_ran_with(study, tiny_dataset, tmp_path):
-    from contactbench.comparison.logs import load_trained
-    from contactbench.comparison.study import study_settings
+    from contactbench.serving.train import load_trained
+    from contactbench.study import study_settings
 
     _, out = study
     results = json.loads((out / "study.json").read_text())

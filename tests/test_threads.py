@@ -10,7 +10,7 @@ from contactbench.threads import limit_worker_threads, one_thread
 
 
 def _threads_in_worker() -> tuple[list[int], int]:
-    import numpy as np  # noqa: F401 - its BLAS pool, loaded after the worker's limit
+    import numpy  # noqa: F401 - its BLAS pool, loaded after the worker's limit
     import torch
     from threadpoolctl import threadpool_info
 

@@ -1,10 +1,6 @@
-"""Check the layer contract of pyproject.toml (``[tool.importlinter]``) on this source tree.
-
-``lint-imports`` (import-linter, on grimp) reads a package from the folder of its root
-package, but contactbench's subpackages live in top-level folders mapped by setuptools'
-``package-dir`` (docs/architecture.md §1). This script mirrors the mapped tree into a temporary folder
-— ``contactbench/`` with ``analytic/`` as ``contactbench/analytic/`` and so on, as an
-installed wheel lays it out — and runs ``lint-imports`` there with the project's contracts.
+"""Check the layer contract of pyproject.toml (``[tool.importlinter]``) on a copy of the source
+tree, for the tests that show the contract has teeth (they add a forbidden import to the copy).
+On the tree itself, plain ``lint-imports`` in the repository root does the same.
 
     python tools/lint_imports.py        # exit status 0 when every contract is kept
 """
@@ -16,25 +12,14 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def mirror(into: Path) -> Path:
-    """Lay the package out under ``into`` as installed; returns ``into``."""
-    setup = tomllib.loads((ROOT / "pyproject.toml").read_text("utf-8"))["tool"]["setuptools"]
-    mapped = setup.get("package-dir", {})
-    for package in setup["packages"]:
-        parent = next((p for p in sorted(mapped, key=len, reverse=True)
-                       if package == p or package.startswith(p + ".")), None)
-        source = ROOT / mapped[parent] / Path(*package[len(parent):].strip(".").split(".")) if parent else \
-            ROOT / Path(*package.split("."))
-        target = into / Path(*package.split("."))
-        target.mkdir(parents=True, exist_ok=True)
-        for f in source.glob("*.py"):
-            shutil.copy2(f, target / f.name)
+    """Copy the package's source (its ``.py`` files) under ``into``; returns ``into``."""
+    shutil.copytree(ROOT / "contactbench", into / "contactbench", ignore=shutil.ignore_patterns("__pycache__"))
     return into
 
 

@@ -2,8 +2,8 @@
 
     python tools/readme_results.py            # rewrites README.md between the markers
 
-The sections are :func:`contactbench.comparison.study.readme_section` of
-``benchmarks/results/study.json`` and :func:`contactbench.comparison.execution_report.readme_section`
+The sections are :func:`contactbench.study.readme_section` of
+``benchmarks/results/study.json`` and :func:`contactbench.execution.report.readme_section`
 of ``benchmarks/results/execution-paper.json`` (the tests check that the README agrees).
 """
 
@@ -13,7 +13,8 @@ import json
 import sys
 from pathlib import Path
 
-from contactbench.comparison import execution_report, study
+from contactbench import study
+from contactbench.execution import report as execution_report
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,0 +1,142 @@
+"""``contactbench generate`` and ``contactbench dataset info|plot``: contact-episode datasets."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from contactbench.cli.lazy import Choices, library
+
+__all__ = ["register", "info_text"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from contactbench.datasets.generate import DEFAULT_RATE, EPISODES_PER_SHARD
+
+    g = sub.add_parser("generate", help="simulate and label contact episodes into a Parquet dataset",
+                       description="Simulate contact episodes in the PyBullet cell and write a labelled dataset "
+                                   "(DIR/dataset.json + DIR/data/shard-*.parquet). Rerunning the same command "
+                                   "resumes an interrupted run.")
+    g.add_argument("--episodes", type=int, required=True, help="number of episodes")
+    g.add_argument("--seed", type=int, default=0, help="master seed (default: 0)")
+    g.add_argument("--out", required=True, metavar="DIR", help="the dataset folder (created)")
+    g.add_argument("--workers", type=int, default=1, help="processes (default: 1)")
+    g.add_argument("--task", default=None, metavar="FILE", help="a task file or built-in name (default: the paper's)")
+    g.add_argument("--rate", type=float, default=DEFAULT_RATE, metavar="HZ",
+                   help=f"samples per second of simulated time (default: {DEFAULT_RATE:g})")
+    g.add_argument("--deviations", choices=Choices(library("datasets.deviations", "DEVIATION_MODES")), default="rigid", metavar="MODE",
+                   help="block placement: one rigid motion (default) or every vertex on its own")
+    g.add_argument("--episodes-per-shard", type=int, default=EPISODES_PER_SHARD, help=argparse.SUPPRESS)
+    m = g.add_argument_group("departures from the analytic model's assumptions (default: none)")
+    m.add_argument("--noise", choices=Choices(library("datasets.conditions", "NOISE_MODELS")), default="uniform",
+                   help="F/T sensor error: uniform in the sensor box, or gaussian")
+    m.add_argument("--noise-sigma", type=float, default=0.5, metavar="SHARE",
+                   help="gaussian sigma as a share of the box (0.5: the box is 2 sigma)")
+    m.add_argument("--bias", type=float, default=0.0, metavar="K",
+                   help="a constant sensor offset per episode, up to K times the box")
+    m.add_argument("--sensed", choices=Choices(library("datasets.conditions", "SENSED_WRENCHES")), default="contact",
+                   help="the sensed wrench: the contact wrench, or the wrist reading")
+    m.add_argument("--deviation-scale", type=float, default=1.0, metavar="K",
+                   help="deviations drawn in K times the bounds (1.5: beyond the model)")
+    m.add_argument("--sim-mu", type=float, default=None, metavar="MU", help="the simulation's friction (default: the task's)")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.set_defaults(run=_generate)
+
+    p = sub.add_parser("dataset", help="inspect a dataset")
+    dsub = p.add_subparsers(dest="dataset_command", metavar="SUBCOMMAND")
+    dsub.required = True
+    info = dsub.add_parser("info", help="counts per state and split, transitions")
+    info.add_argument("path", metavar="DIR")
+    info.add_argument("--analytic", action="store_true",
+                      help="also check the labels against the analytic classifier at the task's bounds")
+    info.set_defaults(run=_info)
+    plot = dsub.add_parser("plot", help="one episode: the peg's path over the block, its states and wrench")
+    plot.add_argument("path", metavar="DIR")
+    plot.add_argument("--episode", type=int, required=True, metavar="K")
+    plot.add_argument("--out", default=None, metavar="FILE.png", help="default: DIR/episode-K.png")
+    plot.set_defaults(run=_plot)
+
+
+def _generate(args) -> int:
+    from contactbench.datasets import generate
+    from contactbench.datasets.conditions import Conditions
+
+    conditions = Conditions(noise=args.noise, noise_sigma=args.noise_sigma, bias=args.bias, sensed=args.sensed,
+                            deviation_scale=args.deviation_scale, mu=args.sim_mu)
+    ds = generate(args.out, args.episodes, args.seed, workers=args.workers, task=args.task, rate=args.rate,
+                  deviations=args.deviations, episodes_per_shard=args.episodes_per_shard, conditions=conditions,
+                  progress=not args.quiet)
+    print(info_text(ds))
+    return 0
+
+
+def info_text(ds) -> str:
+    """The text that ``contactbench dataset info`` prints."""
+    m = ds.meta
+    c = m["counts"]
+    lines = [f"dataset {ds.path}: task {m['task']['name']!r}, {m['episodes']} episodes, {m['rows']} samples "
+             f"at {m['rate']:g} Hz, deviations {m['deviations']}, seed {m['seed']}"
+             + (f", conditions {','.join(f'{k}={v}' for k, v in m['conditions'].items())}" if m.get("conditions") else ""),
+             f"content_hash {m['content_hash']}", ""]
+    order = [s for s in ds.task.state_order if s in c["per_state"]] + \
+        [s for s in c["per_state"] if s not in ds.task.state_order]
+    splits = ("train", "val", "test")
+    lines.append(f"{'state':<40} {'all':>7} " + " ".join(f"{s:>7}" for s in splits))
+    for s in order:
+        lines.append(f"{s:<40} {c['per_state'][s]:>7} "
+                     + " ".join(f"{c['per_state_split'][sp].get(s, 0):>7}" for sp in splits))
+    lines.append(f"{'(all)':<40} {m['rows']:>7} " + " ".join(f"{c['per_split'].get(sp, 0):>7}" for sp in splits))
+    lines.append(f"other: {100 * c['other_share_of_contact_samples']:.2f} % of contact samples")
+    lines += ["", "transitions (from -> to: count), most frequent first:"]
+    for k, n in sorted(c["transitions"].items(), key=lambda kv: -kv[1])[:25]:
+        lines.append(f"  {k:<60} {n}")
+    return "\n".join(lines)
+
+
+def _info(args) -> int:
+    from contactbench.datasets import load
+
+    ds = load(args.path)
+    print(info_text(ds))
+    if args.analytic:
+        print()
+        print(analytic_text(ds))
+    return 0
+
+
+def analytic_text(ds) -> str:
+    """How the dataset's labels agree with the default analytic classifier (paper bounds)."""
+    from collections import Counter
+
+    import numpy as np
+
+    from contactbench.analytic import AnalyticClassifier
+    from contactbench.evaluation.metrics import candidate_summary, label_columns
+
+    y = ds.y()
+    keep = np.isin(y, ds.task.state_order)
+    clf = AnalyticClassifier(ds.task)
+    cand = clf.candidates(ds.X()[keep])
+    s = candidate_summary(cand, y[keep], clf.states)
+    hit = cand[np.arange(keep.sum()), label_columns(y[keep], clf.states)]
+    misses = Counter(y[keep][~hit].tolist()).most_common(8)
+    lines = [f"analytic classifier (contact=conditioned, block=per-vertex) at the task's bounds, "
+             f"{int(keep.sum())} labelled samples:",
+             f"  labelled state among the candidates: {100 * s['soundness']:.3f} %"
+             + (f"  (misses: {', '.join(f'{k} {n}' for k, n in misses)})" if misses else ""),
+             f"  mean candidates {s['mean_candidates']:.2f}, unique {100 * s['unique_rate']:.1f} %, "
+             f"empty {100 * s['empty_rate']:.2f} %"]
+    return "\n".join(lines)
+
+
+def _plot(args) -> int:
+    from pathlib import Path
+
+    from contactbench.datasets import load
+    from contactbench.datasets.plotting import plot_episode
+
+    ds = load(args.path)
+    out = Path(args.out) if args.out else Path(args.path) / f"episode-{args.episode}.png"
+    plot_episode(ds, args.episode, out)
+    print(f"wrote {out}", file=sys.stderr)
+    return 0

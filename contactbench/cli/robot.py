@@ -1,0 +1,188 @@
+"""``contactbench train``, ``classify`` and ``export``: from simulated data to a robot's logs."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+__all__ = ["register"]
+
+
+def _triple(text: str) -> tuple[float, float, float]:
+    try:
+        dx, dy, dphi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected DX,DY,DPHI_DEG (metres, metres, degrees), got {text!r}") from None
+    return dx, dy, math.radians(dphi)
+
+
+def _pair(text: str) -> tuple[float, float]:
+    try:
+        dx, dy = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected DX,DY (metres), got {text!r}") from None
+    return dx, dy
+
+
+def _reading_options(p: argparse.ArgumentParser, *, bias: str) -> None:
+    """How a log's rows are read (classify and stream): frames, bias, units, weight, the cell's task."""
+    p.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
+                   help="the sensor frame in the gripper frame (default: at P_r, aligned)")
+    p.add_argument("--bias", type=int, default=0, metavar="K", help=bias)
+    p.add_argument("--angles", choices=("rad", "deg"), default="rad", help="the unit of phi")
+    p.add_argument("--peg-mass", type=float, default=0.0, metavar="KG",
+                   help="remove the peg's weight (gravity along the world's -y) from the wrench")
+    p.add_argument("--peg-com", type=_pair, default=(0.0, 0.0), metavar="DX,DY",
+                   help="the peg's centre of mass in the gripper frame [m] (with --peg-mass)")
+    p.add_argument("--task", default=None, metavar="FILE|NAME",
+                   help="the cell's task: refused when the model was trained for another one")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    t = sub.add_parser("train", help="fit one method on a dataset and write a model folder",
+                       description="Fit one method on the train split's trainable rows (early stopping on val) and "
+                                   "write OUT/ (model files + manifest.json: method, task digest, content_hash, "
+                                   "version, training accuracy).")
+    t.add_argument("--data", required=True, metavar="DIR")
+    t.add_argument("--method", required=True, metavar="NAME", help="a method name (see contactbench compare --help)")
+    t.add_argument("--out", default="model", metavar="DIR", help="the model folder (default: ./model)")
+    t.add_argument("--settings", default=None, metavar="FILE", help="the learned methods' sizes (TOML)")
+    t.add_argument("--study-settings", default=None, metavar="STUDY.json",
+                   help="the sizes and validation-search choices a study ran with (e.g. "
+                        "benchmarks/results/study.json); instead of --settings")
+    t.add_argument("--register", default=None, metavar="NAME",
+                   help="also log the model to MLflow as a registered pyfunc model NAME (models:/NAME/VERSION)")
+    t.add_argument("--tracking-uri", default=None, metavar="URI",
+                   help="MLflow store for --register (default: $MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
+    t.set_defaults(run=_train)
+
+    c = sub.add_parser("classify", help="label a robot log (CSV or Parquet) with a trained model",
+                       description="Read a log in the robot-log schema (time, trial, x, y, phi, fx, fy, tau; the "
+                                   "wrench in the sensor frame about its origin; see the README) and write it back "
+                                   "with state, the top states and probabilities, the analytic candidates.")
+    c.add_argument("--model", required=True, metavar="DIR|models:/NAME/V",
+                   help="a folder written by contactbench train, or a registered model")
+    c.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
+    c.add_argument("--log", required=True, metavar="FILE")
+    c.add_argument("--out", default=None, metavar="FILE", help="default: LOG with .states before its suffix")
+    _reading_options(c, bias="subtract each trial's mean wrench over its first K samples (free space)")
+    c.add_argument("--skip-bad", action="store_true", help="drop NaN/inf rows (and say how many)")
+    c.add_argument("--prefix", default="", metavar="P",
+                   help="put P before the names of the added columns (e.g. pred_); needed when the log already "
+                        "has a column of that name, such as an exported log's true state")
+    c.add_argument("--plot", default=None, metavar="FILE.png", help="a timeline of the first trial")
+    c.set_defaults(run=_classify)
+
+    st = sub.add_parser("stream", help="classify a live stream of log rows (stdin, or UDP) with a trained model",
+                        description="Read rows of the robot-log schema from standard input (CSV with a header) or "
+                                    "from UDP datagrams (one CSV row each, --columns order; END stops) and write one "
+                                    "line per row: time, trial, state, its probability, the latency [µs]. A summary "
+                                    "(rows, rate, latency percentiles) goes to standard error.")
+    st.add_argument("--model", required=True, metavar="DIR|models:/NAME/V")
+    st.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
+    st.add_argument("--udp", default=None, metavar="HOST:PORT", help="listen for datagrams instead of reading stdin")
+    st.add_argument("--columns", default=",".join(("time", "trial", "x", "y", "phi", "fx", "fy", "tau")),
+                    metavar="A,B,...", help="the order of a datagram's values")
+    _reading_options(st, bias="subtract each trial's mean wrench over its first K samples (the mean so far "
+                              "until K)")
+    st.set_defaults(run=_stream)
+
+    e = sub.add_parser("export", help="write a dataset in the robot-log schema",
+                       description="The inverse of classify's reader: a dataset as a robot log (CSV or Parquet).")
+    e.add_argument("--data", required=True, metavar="DIR")
+    e.add_argument("--out", required=True, metavar="FILE")
+    e.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG")
+    e.add_argument("--split", default=None, choices=("train", "val", "test"))
+    e.set_defaults(run=_export)
+
+
+def _train(args) -> int:
+    from contactbench.serving.train import train
+    from contactbench.evaluation.methods import Settings, method
+    from contactbench.errors import ContactBenchError
+
+    method(args.method)   # an unknown name fails before any work
+    if args.settings and args.study_settings:
+        raise ContactBenchError("give --settings or --study-settings, not both")
+    if args.study_settings:
+        from contactbench.study import study_settings
+
+        settings = study_settings(args.study_settings)
+    else:
+        settings = Settings.from_toml(args.settings) if args.settings else None
+    out = train(args.data, args.method, args.out, settings=settings)
+    print(f"model: {out}")
+    if args.register:
+        from contactbench.serving.pyfunc import register
+
+        uri, version = register(out, args.register, tracking_uri=args.tracking_uri)
+        print(f"registered: models:/{args.register}/{version} ({uri})")
+    return 0
+
+
+def _classify(args) -> int:
+    from pathlib import Path
+
+    from contactbench.serving.classify import classify_log, plot_trial
+    from contactbench.files import atomic_write
+
+    from contactbench.serving.pyfunc import model_folder
+
+    frame, dropped = classify_log(model_folder(args.model, tracking_uri=args.tracking_uri), args.log, sensor_pose=args.sensor_pose, bias=args.bias,
+                                  angles=args.angles, skip_bad=args.skip_bad, peg_mass=args.peg_mass,
+                                  peg_com=args.peg_com, task=args.task, prefix=args.prefix)
+    log = Path(args.log)
+    out = Path(args.out) if args.out else log.with_name(f"{log.stem}.states{log.suffix}")
+    if out.suffix.lower() in (".parquet", ".pq"):
+        atomic_write(out, lambda tmp: frame.to_parquet(tmp, index=False))
+    else:
+        atomic_write(out, lambda tmp: frame.to_csv(tmp, index=False))
+    if dropped:
+        print(f"dropped {dropped} rows with NaN or inf values")
+    print(f"classified {len(frame)} rows: {out}")
+    if args.plot:
+        print(f"wrote {plot_trial(frame, args.plot, column=args.prefix + 'state')}")
+    return 0
+
+
+def _stream(args) -> int:
+    import sys
+
+    import numpy as np
+
+    from contactbench.serving.pyfunc import model_folder
+    from contactbench.serving.stream import OUTPUT_COLUMNS, classify_stream, stdin_rows, udp_rows
+    from contactbench.datasets.robotlog import LiveConverter
+
+    converter = LiveConverter(sensor_pose=args.sensor_pose, bias=args.bias, angles=args.angles,
+                              peg_mass=args.peg_mass, peg_com=args.peg_com)
+    if args.udp:
+        host, _, port = args.udp.rpartition(":")
+        rows = udp_rows(host or "127.0.0.1", int(port), tuple(c.strip() for c in args.columns.split(",")),
+                        ready=lambda p: print(f"stream: listening on udp {host or '127.0.0.1'}:{p}", file=sys.stderr,
+                                              flush=True))
+    else:
+        rows = stdin_rows(sys.stdin)
+    latencies, bad = [], 0
+    print(",".join(OUTPUT_COLUMNS), flush=True)
+    for answer in classify_stream(model_folder(args.model, tracking_uri=args.tracking_uri), rows, converter,
+                                  task=args.task):
+        latencies.append(answer["latency_us"])
+        bad += answer["state"] == "bad"
+        print(",".join(str(answer[c]) for c in OUTPUT_COLUMNS), flush=True)
+        if answer["state"] == "bad":
+            print(f"stream: row {len(latencies)}: {answer['error']}", file=sys.stderr, flush=True)
+    if latencies:
+        lat = np.asarray(latencies)
+        print(f"stream: {len(lat)} rows ({bad} bad); latency median {np.median(lat):.0f} µs, 99th percentile "
+              f"{np.percentile(lat, 99):.0f} µs, max {lat.max():.0f} µs: at most {1e6 / np.percentile(lat, 99):.0f} "
+              "rows/s at the 99th percentile", file=sys.stderr)
+    return 0
+
+
+def _export(args) -> int:
+    from contactbench.datasets import load
+    from contactbench.datasets.robotlog import export_log
+
+    print(f"wrote {export_log(load(args.data), args.out, sensor_pose=args.sensor_pose, split=args.split)}")
+    return 0

@@ -1,0 +1,81 @@
+"""``contactbench study``: the seeded study of every method (see contactbench.study)."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    s = sub.add_parser("study", help="run (or resume) the seeded study: datasets x seeds x methods, paired statistics",
+                       description="Run every method on several datasets and seeds; per-row predictions, one MLflow "
+                                   "run per cell, and OUT/study.json + OUT/study.md with paired bootstrap intervals. "
+                                   "Rerunning the same command resumes; no finished cell is recomputed.")
+    s.add_argument("--config", default=None, metavar="FILE",
+                   help="a study configuration (TOML; default: the built-in defaults)")
+    s.add_argument("--out", default="study", metavar="DIR", help="the study folder (default: ./study)")
+    s.add_argument("--tasks", default=None, metavar="A,B", help="override the configuration's tasks")
+    s.add_argument("--seeds", default=None, metavar="1,2,...", help="override its dataset seeds")
+    s.add_argument("--episodes", type=int, default=None, help="override its episodes per dataset")
+    s.add_argument("--methods", default=None, metavar="A,B,...", help="override its methods")
+    s.add_argument("--tracking-uri", default=None, metavar="URI",
+                   help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///OUT/mlflow.db)")
+    s.add_argument("--results", default=None, metavar="DIR",
+                   help="also copy study.json and study.md there (e.g. benchmarks/results)")
+    s.add_argument("--report-only", action="store_true",
+                   help="run nothing: aggregate the finished cells of OUT (a partial study says so) and write the report")
+    s.add_argument("--tune-only", action="store_true",
+                   help="run the configuration's validation search ([tuning]) alone, and stop (OUT/tuning/TASK.json)")
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.set_defaults(run=_study)
+
+
+def _list(text: str | None, cast=str):
+    return None if text is None else [cast(v.strip()) for v in text.split(",") if v.strip()]
+
+
+def _study(args) -> int:
+    import resource
+    import sys
+    import time
+    from pathlib import Path
+
+    from contactbench.evaluation.methods import method_names
+    from contactbench.study import StudyConfig, report_study, run_study
+
+    if args.report_only:
+        results = report_study(args.out)
+        cells = results["cells"]
+        print(f"study: {Path(args.out) / 'study.md'} ({cells['finished']} of {cells['total']} cells finished)")
+        _copy(args)
+        return 0
+    base = StudyConfig.from_toml(args.config).to_dict() if args.config else StudyConfig().to_dict()
+    for key, value in (("tasks", _list(args.tasks)), ("dataset_seeds", _list(args.seeds, int)),
+                       ("episodes", args.episodes),
+                       ("methods", None if args.methods is None else method_names(args.methods))):
+        if value is not None:
+            base[key] = value
+    config = StudyConfig.from_dict(base)
+    if args.tune_only and not config.tuning:
+        print("contactbench: error: --tune-only needs a configuration with a [tuning] table", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    run_study(config, args.out, tracking_uri=args.tracking_uri, log=lambda m: print(m, flush=True),
+              progress=not args.quiet, tune_only=args.tune_only)
+    # peak resident memory [KiB on Linux] of this process and of its finished children (workers)
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    out = Path(args.out)
+    what = out / "tuning" if args.tune_only else out / "study.md"
+    print(f"study: {what} [{time.perf_counter() - t0:.0f} s this run; peak resident memory "
+          f"{own / 1024:.0f} MiB (largest worker {children / 1024:.0f} MiB)]")
+    _copy(args)
+    return 0
+
+
+def _copy(args) -> None:
+    if args.results:
+        from contactbench.study import copy_results
+
+        print(f"study: copied to {copy_results(args.out, args.results, tune_only=args.tune_only)}")

@@ -1,0 +1,246 @@
+"""The methods a comparison can run (docs/architecture.md §7), by name, and the sizes they are built with.
+
+Each method is built from the training dataset's task, so its ``classes_`` is that task's
+catalogue and the analytic gate of a hybrid is that task's model.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields
+
+from sklearn.frozen import FrozenEstimator
+
+from contactbench.analytic import AnalyticClassifier
+from contactbench.analytic.filters import HistoryFilter
+from contactbench.analytic.particles import ParticleFilter
+from contactbench.errors import ContactBenchError
+from contactbench.files import read_toml
+from contactbench.learned.hybrid import HybridClassifier
+from contactbench.learned.mlp import MLPClassifier
+from contactbench.learned.sequence import SequenceClassifier
+from contactbench.learned.tabular import HGBClassifier, SVMClassifier
+from contactbench.names import unknown
+from contactbench.task import Task
+
+__all__ = ["method_names", "Method", "Settings", "METHODS", "method", "resolve_methods", "DEFAULT_METHODS"]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Sizes of the learned methods (the comparison's defaults; the demo fixes smaller ones).
+
+    ``params`` maps a learner (``svm``, ``hgb``, ``mlp``, ``gru``, ``gru-episode``) or a
+    filter method (``analytic+hmm``, ``analytic+bayes``, ``hybrid-mlp+hmm``, ...) to
+    estimator parameters set on top of the sizes: what the study's validation search chose
+    (:mod:`~contactbench.study.tuning`), or a user's own. A learner's parameters hold in
+    every method built on it (``mlp``'s in ``hybrid-mlp`` and ``hybrid-mlp+hmm``).
+    """
+
+    svm_max_train: int = 5000
+    hgb_max_iter: int = 200
+    mlp_hidden: tuple[int, ...] = (128, 128)
+    mlp_epochs: int = 60
+    gru_window: int = 8
+    gru_hidden: int = 64
+    gru_epochs: int = 40
+    particles: int = 1000
+    seed: int = 0
+    params: dict = field(default_factory=dict)
+
+    def as_params(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+    def of(self, name: str, **sizes) -> dict:
+        """The keyword arguments of learner or method ``name``: ``sizes``, then its ``params``."""
+        return {**sizes, **self.params.get(name, {})}
+
+    def with_params(self, name: str, values: dict) -> "Settings":
+        """These settings with ``values`` as the parameters of ``name`` (replacing its own)."""
+        return Settings(**{**asdict(self), "params": {**self.params, name: dict(values)}})
+
+    @classmethod
+    def from_toml(cls, path) -> "Settings":
+        """Settings from a TOML file of its fields (others are errors)."""
+        data = read_toml(path, "settings")
+        known = {f.name for f in fields(cls)}
+        if set(data) - known:
+            raise ContactBenchError(f"settings {path}: unknown keys {sorted(set(data) - known)}; known: {sorted(known)}")
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+
+
+@dataclass(frozen=True)
+class Method:
+    """A method of the comparison: how to build it, and what it can do.
+
+    ``kind`` is ``"analytic"``, ``"learned"`` or ``"hybrid"``. The capabilities say how the
+    comparison calls the built model, instead of asking the model (``hasattr``):
+    ``history`` — ``fit``/``predict_proba`` take ``episode=``; ``candidates`` — the model (or
+    the analytic classifier inside it, ``analytic_model(model)``) gives the analytic candidate
+    sets, scored as such; ``eval_set`` — ``fit`` takes ``eval_set=`` (early stopping on the
+    validation split). ``learner`` names the method whose fitted model this one contains
+    unchanged (``mlp`` in ``hybrid-mlp``): ``build(task, settings, learner=fitted)`` uses that
+    fitted model as is, so that a comparison fits it once for all the methods built on it.
+    """
+
+    name: str
+    kind: str
+    description: str
+    build: Callable[[Task, Settings], object]
+    history: bool = False
+    candidates: bool = False
+    eval_set: bool = False
+    learner: str | None = None
+
+    @property
+    def analytic(self) -> bool:
+        return self.kind == "analytic"
+
+    def analytic_model(self, model) -> AnalyticClassifier:
+        """The analytic classifier whose candidates a ``candidates`` method answers with."""
+        if isinstance(model, AnalyticClassifier):
+            return model
+        if isinstance(model, HistoryFilter):
+            return model.classifier_
+        if isinstance(model, (HybridClassifier, ParticleFilter)):
+            return model.analytic_
+        raise ContactBenchError(f"method {self.name!r} has no analytic candidates")
+
+
+def _analytic(**kw):
+    def build(task: Task, s: Settings, learner=None):
+        return AnalyticClassifier(task, **kw)
+    return build
+
+
+def _filter(name: str, mode: str, emission: str = "candidates"):
+    def build(task: Task, s: Settings, learner=None):
+        return HistoryFilter(mode=mode, task=task, emission=emission, **s.of(name))
+    return build
+
+
+def _inner(inner, task, s, learner):
+    """The learned model inside a hybrid: ``learner`` (fitted, kept as is) or a new one."""
+    return FrozenEstimator(learner) if learner is not None else inner(task, s)
+
+
+def _hybrid_hmm(name: str, inner, history: bool = False):
+    """An HMM over a hybrid's posterior divided by the training prior (a scaled likelihood)."""
+    def build(task, s, learner=None):
+        return HistoryFilter(HybridClassifier(_inner(inner, task, s, learner)), mode="hmm", task=task,
+                             emission="posterior", classifier_history=history, **s.of(name))
+    return build
+
+
+def _particles(task: Task, s: Settings, learner=None):
+    return ParticleFilter(task, **s.of("analytic+particles", n_particles=s.particles, random_state=s.seed))
+
+
+def _svm(task, s, learner=None):
+    return SVMClassifier(task, **s.of("svm", max_train=s.svm_max_train, random_state=s.seed))
+
+
+def _hgb(task, s, learner=None):
+    return HGBClassifier(task, **s.of("hgb", max_iter=s.hgb_max_iter, random_state=s.seed))
+
+
+def _mlp(task, s, learner=None):
+    return MLPClassifier(task, **s.of("mlp", hidden=tuple(s.mlp_hidden), epochs=s.mlp_epochs, random_state=s.seed))
+
+
+def _gru(task, s, learner=None):
+    return SequenceClassifier(task, **s.of("gru", window=s.gru_window, hidden=s.gru_hidden, epochs=s.gru_epochs,
+                                           random_state=s.seed))
+
+
+def _gru_episode(task, s, learner=None):
+    """The GRU over the whole causal history of the episode (no window). Its learning rate is
+    5e-3: trained in chunks of whole episodes it makes fewer updates per epoch than the windowed
+    GRU, and at 2e-3 it needed more epochs to the same validation loss (measured on paper-s1:
+    33 epochs to a validation loss of 0.074 at 5e-3)."""
+    return SequenceClassifier(task, **s.of("gru-episode", window=None, hidden=s.gru_hidden, epochs=s.gru_epochs,
+                                           lr=5e-3, random_state=s.seed))
+
+
+def _hybrid(inner, mode="mask"):
+    def build(task, s, learner=None):
+        return HybridClassifier(_inner(inner, task, s, learner), mode=mode)
+    return build
+
+
+_ANALYTIC = dict(candidates=True)
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("analytic-config", "analytic", "configuration test alone (DC)", _analytic(force=False), **_ANALYTIC),
+    Method("analytic", "analytic", "DC and DG, contact=conditioned, block=per-vertex", _analytic(), **_ANALYTIC),
+    Method("analytic-uniform", "analytic", "DC and DG, ties broken uniformly at random (no training prior)",
+           _analytic(tie_break="uniform"), **_ANALYTIC),
+    Method("analytic-paper", "analytic", "DC and DG, contact=paper", _analytic(contact="paper"), **_ANALYTIC),
+    Method("analytic-rigid", "analytic", "DC and DG, block=rigid", _analytic(block="rigid"), **_ANALYTIC),
+    Method("analytic+keep", "analytic", "analytic, keep the previous estimate while a candidate",
+           _filter("analytic+keep", "keep"), history=True, **_ANALYTIC),
+    Method("analytic+graph", "analytic", "analytic, restricted to G-Nom neighbours of the previous estimate",
+           _filter("analytic+graph", "graph"), history=True, **_ANALYTIC),
+    Method("analytic+hmm", "analytic", "forward filter with hard emissions (the analytic candidates, 0/1)",
+           _filter("analytic+hmm", "hmm"), history=True, **_ANALYTIC),
+    Method("analytic+bayes", "analytic", "forward filter with the observation model's likelihood as emissions",
+           _filter("analytic+bayes", "hmm", "likelihood"), history=True, **_ANALYTIC),
+    Method("analytic+particles", "analytic", "particle filter over (contact formation, geometric deviations)",
+           _particles, history=True),
+    Method("svm", "learned", "RBF SVM on the shared features", _svm),
+    Method("hgb", "learned", "histogram gradient-boosted trees on the shared features", _hgb),
+    Method("mlp", "learned", "MLP (torch) on the shared features", _mlp, eval_set=True),
+    Method("gru", "learned", "GRU over the last samples of the episode", _gru, history=True, eval_set=True),
+    Method("gru-episode", "learned", "GRU over the whole causal history of the episode", _gru_episode,
+           history=True, eval_set=True),
+    Method("hybrid-mlp", "hybrid", "MLP probabilities masked by the analytic candidates", _hybrid(_mlp),
+           eval_set=True, learner="mlp"),
+    Method("hybrid-gru", "hybrid", "GRU probabilities masked by the analytic candidates", _hybrid(_gru),
+           history=True, eval_set=True, learner="gru"),
+    Method("hybrid-mlp-bits", "hybrid", "MLP with the analytic candidate bits as features",
+           _hybrid(_mlp, "bits"), eval_set=True),
+    Method("hybrid-gru-bits", "hybrid", "GRU over the whole history of the features and the analytic candidate bits",
+           _hybrid(_gru_episode, "bits"), history=True, eval_set=True),
+    Method("hybrid-hgb", "hybrid", "HGB probabilities masked by the analytic candidates", _hybrid(_hgb),
+           learner="hgb"),
+    Method("hybrid-mlp+hmm", "hybrid", "forward filter over hybrid-mlp's posterior / training prior",
+           _hybrid_hmm("hybrid-mlp+hmm", _mlp), history=True, eval_set=True, learner="mlp"),
+    Method("hybrid-gru+hmm", "hybrid", "forward filter over hybrid-gru's posterior / training prior",
+           _hybrid_hmm("hybrid-gru+hmm", _gru, history=True), history=True, eval_set=True, learner="gru"),
+)}
+
+DEFAULT_METHODS = tuple(m for m in METHODS if m != "hybrid-hgb")
+
+
+def method(name: str) -> Method:
+    """The method of that name; an unknown name is an error with the close match."""
+    if name not in METHODS:
+        raise unknown(name, list(METHODS), "method")
+    return METHODS[name]
+
+
+def method_names(names) -> list[str]:
+    """The method names a user gave, in order, each once: a list, or a comma-separated string
+    (spaces and empty items ignored); ``None`` or ``"all"`` is :data:`DEFAULT_METHODS`. A name
+    given twice runs once (with a warning); an unknown name is an error with the close match.
+    The one parser of ``--methods``/``--method`` lists (compare, study, execute)."""
+    if names is None or names == "all":
+        names = DEFAULT_METHODS
+    if isinstance(names, str):
+        names = [n.strip() for n in names.split(",") if n.strip()]
+    names = [str(n).strip() for n in names if str(n).strip()]
+    unique = list(dict.fromkeys(names))
+    if len(unique) < len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        warnings.warn(f"methods named more than once run once: {', '.join(twice)}", UserWarning, stacklevel=3)
+    for n in unique:
+        method(n)
+    return unique
+
+
+def resolve_methods(names) -> list[Method]:
+    """Methods by name (:func:`method_names`' forms; None: ``DEFAULT_METHODS``)."""
+    out = [method(n) for n in method_names(names)]
+    if not out:
+        raise ContactBenchError("no method to compare")
+    return out

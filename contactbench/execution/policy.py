@@ -1,0 +1,168 @@
+"""Plan execution: identify the state with a method's stream, apply the plan's operator.
+
+The loop of the paper's figure 2 in the cell (:func:`~contactbench.execution.control.run_control`):
+every control period the method's online form (:func:`contactbench.learned.streaming.stream`,
+the numbers of its batch ``predict_proba``, one sample at a time) identifies the state from the
+sensed sample, and :class:`Policy` picks the operator:
+
+* the plan's operator for the identified state (ambiguity: the most probable state's);
+* a stall (:mod:`~contactbench.execution.tracker`: the state unchanged, the peg not moving):
+  the state's next operator in the plan; past the limit of stalls, the safe operator, then a
+  retry;
+* ``outside`` (a sensed pose outside the task's workspace), ``other`` or a state outside
+  G-Plan: the **safe operator** (retract) for its ``periods``, then identify again and retry;
+* with ``test_move``, when the two most probable states' operators differ and the second holds
+  at least the threshold: the **test movement** for its periods (the stream keeps identifying
+  through it), then the best state's operator for as long again before another test.
+
+Two bounds stand beside the registry's methods: ``oracle`` identifies the true state (the
+simulation's label) and ``analytic-config`` (configuration only) is the weakest classifier.
+
+:func:`execute_episodes` runs one method over episodes ``0..n-1`` of a seed and returns one
+record per episode (:data:`EPISODE_FIELDS`); the same seed gives the same records.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.execution.control import Choice, Trace, goal_state, jams, run_control
+from contactbench.serving.train import load_trained
+from contactbench.execution.plan import Plan
+from contactbench.errors import ContactBenchError
+from contactbench.learned.streaming import stream
+
+__all__ = ["Policy", "OracleIdentifier", "StreamIdentifier", "execute_episodes", "score_trace", "ORACLE",
+           "EPISODE_FIELDS", "NOT_PLANNED"]
+
+ORACLE = "oracle"
+NOT_PLANNED = ("outside", "other")     # never the plan's: the safe operator
+EPISODE_FIELDS = ("method", "episode", "kind", "outcome", "success", "time_to_goal", "end_time", "periods",
+                  "wrong_periods", "wrong_operator_periods", "safe_periods", "test_moves", "peak_force",
+                  "jams_entered", "jams_recovered")
+
+
+class OracleIdentifier:
+    """The true state of the simulation, certain: the upper bound of execution."""
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, obs) -> tuple[str, list[str], np.ndarray]:
+        return obs.state, [obs.state], np.ones(1)
+
+
+class StreamIdentifier:
+    """A fitted model's online form on the sensed samples: ``(state, classes, probabilities)``."""
+
+    def __init__(self, model):
+        self.online = stream(model)
+        self.classes = [str(c) for c in model.classes_]
+
+    def reset(self) -> None:
+        self.online.reset()
+
+    def __call__(self, obs) -> tuple[str, list[str], np.ndarray]:
+        state, p = self.online.update(obs.sensed)
+        return str(state), self.classes, np.asarray(p, dtype=float)
+
+
+class Policy:
+    """The execution's chooser (see the module docstring) over an identifier."""
+
+    def __init__(self, plan: Plan, identify, *, test_move: bool = False):
+        self.plan, self.identify, self.test_move = plan, identify, bool(test_move)
+        self.ops = plan.operators
+        self.workspace = plan.task.workspace
+        self.tracker = self.ops.limits.tracker(plan.rate)
+
+    def reset(self) -> None:
+        self.identify.reset()
+        self.tracker.reset()
+        self.op, self.mode, self.tested = None, None, None
+        self.acted, self.rank = None, 0
+
+    def choose(self, obs) -> Choice:
+        state, classes, p = self.identify(obs)      # every sample reaches the stream, retreats included
+        pose = obs.sensed[:3]
+        if not self.workspace.contains(pose[None, :])[0]:
+            state = "outside"
+        confirmed, decided = self.tracker.observe(state, pose)
+        if decided:
+            self._decide(confirmed, pose, classes, p)
+        self.tracker.tick()
+        return Choice(self.op, state, self.mode, decided, self.acted, self.rank)
+
+    def _decide(self, state: str, pose, classes, p) -> None:
+        if self.mode == "safe" and self.tracker.exhausted:
+            self.tracker.retreated()                 # retract, then retry
+        self.acted, self.rank = state, self.tracker.rank
+        if state == self.plan.goal:
+            self.op, self.mode = self.ops.goal, "goal"
+            self.tracker.decide(pose)
+            return
+        op = None
+        if state not in NOT_PLANNED and not self.tracker.exhausted:
+            op = self.plan.operator(state, self.rank)
+        if op is None:
+            self.op, self.mode = self.ops.safe.operator, "safe"
+            self.tracker.decide(pose, self.ops.safe.periods, again=True)
+            return
+        if self.test_move and self.tested != (state, self.rank) and len(p) > 1:
+            second = np.argsort(p)[::-1][1]
+            if p[second] >= self.ops.test_move.threshold and self.plan.operator(classes[second]) != op:
+                self.op, self.mode, self.tested = self.ops.test_move.operator, "test", (state, self.rank)
+                self.tracker.decide(pose, self.ops.test_move.periods, again=True)
+                return
+        self.op, self.mode = op, "plan"
+        self.tracker.decide(pose)
+
+
+def score_trace(trace: Trace, plan: Plan) -> dict:
+    """One episode's scores (see :data:`EPISODE_FIELDS`)."""
+    goal = goal_state(plan.task)
+    safe = plan.operators.safe.operator
+    state = np.asarray(trace.state)
+    identified = np.asarray(trace.identified)
+    mode = np.asarray(trace.mode)
+    acting = mode != "safe"
+    known = state != "other"
+    # the operator run against the plan's for the true state (at the same stall count)
+    oracle_op = np.asarray([plan.operator(s, r) or safe for s, r in zip(trace.state, trace.rank)])
+    hold = plan.operators.limits.periods(plan.operators.limits.hold, plan.rate)
+    entered, recovered = jams(trace, goal, hold)
+    success = trace.outcome == "success"
+    return {"kind": trace.kind, "outcome": trace.outcome, "success": bool(success),
+            "time_to_goal": float(trace.goal_time) if success else math.nan, "end_time": float(trace.end_time),
+            "periods": trace.periods,
+            "wrong_periods": int(np.sum(acting & known & (identified != state))),
+            "wrong_operator_periods": int(np.sum(known & (np.asarray(trace.operator) != oracle_op) & (mode == "plan")
+                                                 & (state != goal))),
+            "safe_periods": int(np.sum(mode == "safe")),
+            "test_moves": int(np.sum((mode == "test") & np.r_[True, mode[:-1] != "test"])) if len(mode) else 0,
+            "peak_force": float(max(trace.force, default=0.0)),
+            "jams_entered": entered, "jams_recovered": recovered}
+
+
+def _identifier(method: str, model_dir: str | Path | None):
+    if method == ORACLE:
+        return OracleIdentifier()
+    if model_dir is None:
+        raise ContactBenchError(f"method {method!r} needs a model folder")
+    model, _ = load_trained(model_dir)
+    return StreamIdentifier(model)
+
+
+def execute_episodes(plan: Plan, method: str, episodes, seed: int, *, model_dir: str | Path | None = None,
+                     test_move: bool = False) -> list[dict]:
+    """Run ``method`` (``oracle`` or a model folder's method) over ``episodes`` (indices) of
+    ``seed`` under ``plan``; one record per episode (:data:`EPISODE_FIELDS`)."""
+    policy = Policy(plan, _identifier(method, model_dir), test_move=test_move)
+    out = []
+    for i in episodes:
+        trace = run_control(plan.task, int(i), seed, policy, plan.operators, rate=plan.rate)
+        out.append({"method": method, "episode": int(i), **score_trace(trace, plan)})
+    return out

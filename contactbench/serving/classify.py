@@ -1,0 +1,110 @@
+"""Classify robot logs with a trained model folder (docs/architecture.md §9).
+
+:func:`classify_log` reads a robot log (:mod:`~contactbench.datasets.robotlog`) and answers every
+row: the state, the most probable states with their probabilities, the analytic candidate set,
+and — for a history method — the estimate of the filter run over each trial. The model folder
+comes from :func:`contactbench.serving.train.train`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.analytic import AnalyticClassifier
+from contactbench.datasets.robotlog import LogError, read_log
+from contactbench.extras import require
+from contactbench.serving.train import load_trained
+from contactbench.task import Task
+
+__all__ = ["classify_log", "output_columns", "plot_trial", "TOP"]
+
+TOP = 3   # the most probable states written per row
+
+
+def output_columns(history: bool, prefix: str = "") -> list[str]:
+    """The columns :func:`classify_log` adds to a log, in order (each with ``prefix``)."""
+    names = ["state", *(f"{c}{k + 1}" for k in range(TOP) for c in ("top", "p")), "candidates"]
+    return [prefix + n for n in names + (["filtered"] if history else [])]
+
+
+def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
+                 skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0), task=None, prefix: str = ""):
+    """Answer every row of a robot log with a trained model (see the module docstring).
+
+    ``task`` (a task, file or name), when given, is the cell's: a model trained for another
+    task (another digest) is refused before the log is read. The reading options are
+    :func:`~contactbench.datasets.robotlog.read_log`'s.
+
+    Returns the log's frame (its columns kept) with ``state``, ``top1..3``, ``p1..3``,
+    ``candidates`` and, for a history method, ``filtered`` (the filter over each trial; then
+    ``state`` is the filtered estimate too), each name preceded by ``prefix``, plus the number
+    of rows dropped as bad. An added column never replaces one of the log's: a log that already
+    has one (a log exported from a dataset carries the true ``state``) is refused, naming the
+    clash and ``prefix``, before the model runs.
+    """
+    model, manifest = load_trained(model_dir)
+    if task is not None:
+        cell = Task.load(task)
+        if cell.digest != manifest["task_digest"]:
+            raise LogError(f"the model was trained for task {manifest['task']!r} (digest {manifest['task_digest'][:12]}), "
+                           f"not for this cell's task {cell.name!r} (digest {cell.digest[:12]}): train one on a "
+                           "dataset of this task")
+    task = Task.from_json(manifest["task_json"])
+    read = read_log(log, sensor_pose=sensor_pose, bias=bias, angles=angles, skip_bad=skip_bad, peg_mass=peg_mass,
+                    peg_com=peg_com)
+    added = output_columns(manifest["history"], prefix)
+    clash = [c for c in added if c in read.frame.columns]
+    if clash:
+        raise LogError(f"the log already has the column(s) {', '.join(repr(c) for c in clash)} that classify "
+                       "writes; nothing replaces a column of the log: give the added columns a prefix "
+                       "(prefix='pred_' / --prefix pred_)")
+    X = read.sensed
+    frame = read.frame.copy()
+    kw = {"episode": read.trial} if manifest["history"] else {}
+    proba = model.predict_proba(X, **kw)
+    classes = np.asarray(model.classes_, dtype=object)
+    order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
+    state = classes[order[:, 0]]
+    state[~task.workspace.contains(X[:, :3])] = "outside"
+    values = [state]
+    for k in range(TOP):
+        values += [classes[order[:, k]], proba[np.arange(len(proba)), order[:, k]]]
+    cand = AnalyticClassifier(task).candidates(X)   # the candidates need no fit (only the prior does)
+    names = np.asarray(task.state_order, dtype=object)
+    values.append(["|".join(names[c]) for c in cand])
+    if manifest["history"]:
+        values.append(state)
+    for column, v in zip(added, values):
+        frame[column] = v
+    return frame, read.dropped
+
+
+def plot_trial(frame, out: str | Path, trial=None, column: str = "state") -> Path:
+    """A timeline of one trial of a classified log: the estimated state (``column``) over time
+    above the wrench (as logged, sensor frame); the first trial by default. Returns the PNG's
+    path."""
+    matplotlib = require("matplotlib")
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from contactbench.plotting import save_figure
+
+    trials = frame["trial"].to_numpy() if "trial" in frame.columns else np.zeros(len(frame), dtype=np.int64)
+    trial = trials[0] if trial is None else trial
+    f = frame[trials == trial]
+    order = list(dict.fromkeys(f[column]))
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    a1.scatter(f["time"], [order.index(s) for s in f[column]], s=6)
+    a1.set_yticks(range(len(order)), order, fontsize=7)
+    a1.set_title(f"trial {trial}: estimated state", fontsize=10)
+    a1.grid(alpha=0.3)
+    for c in ("fx", "fy"):
+        a2.plot(f["time"], f[c], lw=1, label=f"{c} [N]")
+    a2.set_ylabel("force as logged [N]")
+    a2.set_xlabel("time [s]")
+    a2.legend(fontsize=8, loc="upper left")
+    a2.grid(alpha=0.3)
+    return save_figure(fig, out, tight=True)

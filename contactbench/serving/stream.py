@@ -1,0 +1,104 @@
+"""A trained model on a live sensor stream: one row of the robot-log schema in, one state out.
+
+:func:`classify_stream` runs a model folder's online form (``stream(model)``: the batch numbers
+of a history method, one sample at a time; the filter restarts at each new trial) over rows
+converted as :func:`~contactbench.datasets.robotlog.read_log` converts a log
+(:class:`~contactbench.datasets.robotlog.LiveConverter`). Each answer carries its latency: the
+time from the row's arrival to its state, conversion included; the model answers one
+made-up sample before the first row, so that its loading does not fall on that row. A row that a log reader would
+refuse is answered ``bad`` with the reason, and the stream goes on.
+
+The stream runs on one thread (numpy's BLAS, OpenMP and torch limited to one while it runs):
+a single sample is far too small to share out, and threads spinning beside a control loop
+only add latency (measured: torch's two threads made one MLP row 3.5 ms instead of 0.1 ms
+on this machine while another job ran).
+
+Sources (``contactbench stream``): standard input, CSV with a header line; or UDP datagrams,
+one CSV row each in the order of ``columns`` (the text ``END`` stops the stream).
+"""
+
+from __future__ import annotations
+
+import csv
+import socket
+import time
+from collections.abc import Iterable, Iterator, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.serving.train import load_trained
+from contactbench.datasets.robotlog import LiveConverter, LogError
+from contactbench.errors import ContactBenchError
+from contactbench.learned.streaming import stream
+from contactbench.task import Task
+from contactbench.threads import one_thread
+
+__all__ = ["classify_stream", "stdin_rows", "udp_rows", "UDP_COLUMNS", "OUTPUT_COLUMNS"]
+
+UDP_COLUMNS = ("time", "trial", "x", "y", "phi", "fx", "fy", "tau")
+OUTPUT_COLUMNS = ("time", "trial", "state", "p", "latency_us")
+
+
+def classify_stream(model_dir: str | Path, rows: Iterable[Mapping], converter: LiveConverter | None = None, *,
+                    task=None) -> Iterator[dict]:
+    """Answer each row as it comes: ``{"time", "trial", "state", "p", "latency_us"}`` (``p``
+    the state's probability; ``state`` is ``outside`` for a pose outside the task's workspace,
+    ``bad`` with ``error`` for a row that cannot be read). ``task``, when given, is the cell's:
+    a model of another task is refused."""
+    model, manifest = load_trained(model_dir)
+    trained = Task.from_json(manifest["task_json"])
+    if task is not None and Task.load(task).digest != manifest["task_digest"]:
+        raise ContactBenchError(f"the model was trained for task {manifest['task']!r}, not for {Task.load(task).name!r}")
+    converter = converter or LiveConverter()
+    with one_thread():
+        yield from _answers(model, trained, converter, rows)
+
+
+def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapping]) -> Iterator[dict]:
+    online = stream(model)
+    # warm up before the first row arrives: lazy imports and caches (the likelihood's solid
+    # angles, torch's first call) would otherwise land on it (measured: 0.6 s)
+    centre = (trained.workspace.low + trained.workspace.high) / 2
+    online.update(np.r_[centre, 0.0, 0.0, 0.0])
+    online.reset()
+    current = object()
+    for row in rows:
+        t0 = time.perf_counter()
+        try:
+            trial, x = converter.convert(row)
+        except LogError as exc:
+            yield {"time": row.get("time"), "trial": row.get("trial", 0), "state": "bad", "p": float("nan"),
+                   "latency_us": (time.perf_counter() - t0) * 1e6, "error": str(exc)}
+            continue
+        if trial != current:
+            online.reset()
+            current = trial
+        state, p = online.update(x)
+        prob = float(p.max())             # the stream's state is its most probable one
+        if not trained.workspace.contains(x[None, :3])[0]:
+            state = "outside"
+        yield {"time": row["time"], "trial": trial, "state": str(state), "p": prob,
+               "latency_us": (time.perf_counter() - t0) * 1e6}
+
+
+def stdin_rows(lines: Iterable[str]) -> Iterator[dict]:
+    """Rows of CSV text with a header line (the robot-log columns, extra ones allowed)."""
+    yield from csv.DictReader(lines)
+
+
+def udp_rows(host: str, port: int, columns=UDP_COLUMNS, *, timeout: float | None = None,
+             ready=None) -> Iterator[dict]:
+    """Rows from UDP datagrams on ``host:port``, one CSV row each in the order of ``columns``;
+    ``END`` stops. ``ready(port)`` is called once the socket listens (port 0: a free one)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind((host, port))
+        sock.settimeout(timeout)
+        if ready is not None:
+            ready(sock.getsockname()[1])
+        while True:
+            data, _ = sock.recvfrom(65535)
+            text = data.decode("utf-8", errors="replace").strip()
+            if text == "END":
+                return
+            yield dict(zip(columns, next(csv.reader([text]))))    # a short row lacks columns: answered 'bad'

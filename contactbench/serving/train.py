@@ -1,0 +1,65 @@
+"""Train one method for use outside a comparison: a model folder (docs/architecture.md §9).
+
+:func:`train` fits a method of :data:`~contactbench.evaluation.methods.METHODS` on a dataset's
+trainable rows and writes a model folder: the model files of
+:mod:`~contactbench.learned.persistence` and ``manifest.json`` (method, task digest, the
+dataset's ``content_hash``, the package version, training accuracy). :func:`load_trained` reads
+one back, for :mod:`~contactbench.serving.classify`, streams, execution and the pyfunc model.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from contactbench import __version__
+from contactbench.datasets import load
+from contactbench.errors import ContactBenchError
+from contactbench.evaluation.methods import Settings, method
+from contactbench.files import recorded_path, write_text_atomic
+from contactbench.learned.persistence import load_model, save_model
+
+__all__ = ["train", "load_trained"]
+
+
+def train(data: str | Path, method_name: str, out: str | Path, *, settings: Settings | None = None) -> Path:
+    """Fit ``method_name`` on the train split of dataset ``data`` (trainable rows; early stopping
+    on val where the method has it) and write the model folder ``out``; returns ``out``."""
+    m = method(method_name)
+    ds = load(data)
+    task = ds.task
+    X, y, e = ds.X("train", trainable=True), ds.y("train", trainable=True), ds.episode("train", trainable=True)
+    if not len(y):
+        raise ContactBenchError(f"dataset {ds.path}: no trainable row in its train split")
+    kw = {"episode": e} if m.history else {}
+    if m.eval_set:
+        Xv, yv, ev = ds.X("val", trainable=True), ds.y("val", trainable=True), ds.episode("val", trainable=True)
+        if len(yv):
+            kw["eval_set"] = (Xv, yv, ev) if m.history else (Xv, yv)
+    t0 = time.perf_counter()
+    model = m.build(task, settings or Settings()).fit(X, y, **kw)
+    seconds = time.perf_counter() - t0
+    pred = model.predict(X, **({"episode": e} if m.history else {}))
+    out = Path(out)   # the manifest records the dataset relative to its folder
+    out.mkdir(parents=True, exist_ok=True)
+    saved = save_model(model, out / "model")
+    manifest = {"method": m.name, "kind": m.kind, "history": m.history, "task": task.name, "task_digest": task.digest,
+                "task_json": task.to_json(), "dataset": recorded_path(ds.path, out), "content_hash": ds.content_hash,
+                "version": __version__, "model": saved.name, "train_rows": int(len(y)),
+                "train_accuracy": float(np.mean(pred == y)), "train_seconds": seconds,
+                "settings": (settings or Settings()).as_params()}
+    write_text_atomic(out / "manifest.json", json.dumps(manifest, indent=1))
+    return out
+
+
+def load_trained(path: str | Path) -> tuple[object, dict]:
+    """A model folder written by :func:`train`: ``(model, manifest)``."""
+    path = Path(path)
+    if not (path / "manifest.json").exists():
+        raise ContactBenchError(f"{path} is not a trained model folder (no manifest.json); make one with "
+                                "`contactbench train`")
+    manifest = json.loads((path / "manifest.json").read_text("utf-8"))
+    return load_model(path / manifest["model"]), manifest

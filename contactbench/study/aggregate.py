@@ -1,0 +1,197 @@
+"""The study's results from its cells' files (docs/architecture.md §7).
+
+:func:`aggregate` reads the per-row Parquet files back and gives, per task and headline metric,
+each method's value over the dataset seeds with its paired, episode-level bootstrap against the
+best method (:mod:`~contactbench.evaluation.statistics`), the mean of every metric per dataset
+seed, the training-seed spread, the reliability bins and the confusions that remain.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.evaluation.methods import method
+from contactbench.evaluation.metrics import (expected_calibration_error, hard_ambiguous, prior_defeating,
+                                             reliability_bins, separating_metrics)
+from contactbench.evaluation.statistics import paired_bootstrap
+from contactbench.study.config import StudyConfig, cell_file
+from contactbench.task import Task
+
+__all__ = ["aggregate", "score_rows", "tuning_summary", "HEADLINE_METRICS", "PRIOR"]
+
+HEADLINE_METRICS = ("prior_defeating_accuracy", "accuracy", "balanced_accuracy", "hard_ambiguity_accuracy",
+                    "hard_ambiguity_balanced", "e5_recall", "e6_recall", "two_contact_recall")
+
+PRIOR = "analytic"   # the method that answers the training prior over the candidates (metrics.prior_defeating)
+
+def _hard_rows(frame) -> np.ndarray:
+    """``(N,)`` bool: a cell record's :func:`~contactbench.evaluation.metrics.hard_ambiguous` rows."""
+    c = frame["candidates"]
+    n_cand = c.str.count(r"\|").to_numpy() + (c.str.len().to_numpy() > 0)
+    return hard_ambiguous(n_cand, frame["true"].to_numpy(object))
+
+def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
+    """Every metric of one cell from its per-row record (what :func:`aggregate` recomputes)."""
+    y = frame["true"].to_numpy(object)
+    pred = frame["pred"].to_numpy(object)
+    hard = _hard_rows(frame)
+    multi = [s.name for s in task.states if len(s.contacts) == 2]
+    out = {"accuracy": float(np.mean(y == pred)) if len(y) else float("nan")}
+    cand = frame["candidates"].to_numpy(object)
+    # the reference analytic classifier's soundness on these rows: its candidates hold the truth
+    out["analytic_soundness"] = float(np.mean([t in c.split("|") for t, c in zip(y, cand)])) if len(y) else float("nan")
+    out.update(separating_metrics(y, pred, frame["episode"].to_numpy(), hard, seen, multi, step_ms))
+    # ECE of the top-1 probability (the record keeps it as p1): calibration, from the rows alone
+    out["ece"] = expected_calibration_error(frame["p1"].to_numpy(dtype=float), y == pred)
+    return out
+
+def _reliability(frames: list, bins: int = 15) -> dict:
+    """The reliability diagram of the top-1 probability over a group's test rows (all dataset
+    seeds pooled): per equal-width bin, its mean probability, its accuracy and its rows (``count``)."""
+    import pandas as pd
+
+    f = pd.concat(frames, ignore_index=True)
+    return reliability_bins(f["p1"].to_numpy(dtype=float), f["true"].to_numpy(object) == f["pred"].to_numpy(object), bins)
+
+def _confusions(frames: list, top: int = 5) -> list[list]:
+    """A method's most frequent errors over a group's test rows (every dataset seed pooled):
+    ``[true, predicted, rows]``, most frequent first — the confusions that remain."""
+    import pandas as pd
+
+    f = pd.concat(frames, ignore_index=True)
+    wrong = f[f["true"] != f["pred"]]
+    counts = wrong.groupby(["true", "pred"]).size().sort_values(ascending=False, kind="stable")
+    return [[t, p, int(n)] for (t, p), n in counts.head(top).items()]
+
+def _cells(out: Path, label: str) -> list[dict]:
+    """The finished cells' records of one task (its folder)."""
+    return [json.loads(p.read_text("utf-8")) for p in sorted((out / "cells" / label).glob("s*/*.json"))]
+
+def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
+    """The study's results from its cells' files: per task and headline metric, the paired
+    bootstrap over the dataset seeds (the first training seed of each method), the mean of
+    every metric over dataset seeds, and the spread over training seeds.
+
+    Returns
+    -------
+    dict
+        ``tasks``: task → ``methods`` (name → kind), ``dataset_seeds``, ``test_episodes``
+        (per seed), ``test_rows``, ``metrics`` (metric → :func:`paired_bootstrap`'s result),
+        ``means`` (name → metric → mean over seeds), ``training_spread`` (name → accuracy
+        values over training seeds); and ``config``.
+    """
+    import pandas as pd
+
+    out = Path(out)
+    config = config or StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")), out)
+    finished = [c for c in config.cells() if cell_file(out, *c).exists()]
+    results: dict = {"config": config.to_dict(relative_to=out), "tasks": {},
+                     "cells": {"finished": len(finished), "total": len(config.cells())}}
+    for label, task_name, cond, dataset_seeds in config.groups():
+        dataset_seeds = list(dataset_seeds)
+        task = Task.load(config.transfer(cond) or task_name)
+        mine = _cells(out, label)
+        first = config.training_seeds[0]
+        methods = [m for m in config.methods
+                   if all(any(r["method"] == m and r["dataset_seed"] == s and r["training_seed"] == first for r in mine)
+                          for s in dataset_seeds)]
+        if not methods:
+            continue
+        frames = {(m, s): pd.read_parquet(cell_file(out, label, s, m, first, ".parquet"))
+                  for m in methods for s in dataset_seeds}
+        ref = {s: frames[(methods[0], s)] for s in dataset_seeds}
+        episodes = [ref[s]["episode"].to_numpy() for s in dataset_seeds]
+        y = {s: ref[s]["true"].to_numpy(object) for s in dataset_seeds}
+        hard = {s: _hard_rows(ref[s]) for s in dataset_seeds}
+        multi = [st.name for st in task.states if len(st.contacts) == 2]
+        # the training prior's answer over the candidates is the `analytic` method's (its rows)
+        prior = {s: frames[(PRIOR, s)]["pred"].to_numpy(object) for s in dataset_seeds} if PRIOR in methods else None
+        subsets = {"accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},
+                   "balanced_accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},
+                   "hard_ambiguity_accuracy": hard, "hard_ambiguity_balanced": hard,
+                   "e5_recall": {s: y[s] == "E5" for s in dataset_seeds},
+                   "e6_recall": {s: y[s] == "E6" for s in dataset_seeds},
+                   "two_contact_recall": {s: np.isin(y[s], multi) for s in dataset_seeds}}
+        if prior is not None:
+            subsets["prior_defeating_accuracy"] = {s: prior_defeating(hard[s], prior[s], y[s]) for s in dataset_seeds}
+        index = {st: i for i, st in enumerate(task.state_order)}
+        stats = {}
+        for metric, rows in subsets.items():
+            seeds = [s for s in dataset_seeds if rows[s].any()]
+            if not seeds:
+                continue
+            balanced = metric.endswith("balanced") or metric == "balanced_accuracy"
+            correct = {}
+            for m in methods:
+                per = []
+                for s in seeds:
+                    p = frames[(m, s)]["pred"].to_numpy(object)
+                    # any two-contact state is detected by any two-contact estimate; elsewhere the state itself
+                    ok = np.isin(p, multi) if metric == "two_contact_recall" else p == y[s]
+                    per.append(ok[rows[s]])
+                correct[m] = per
+            groups = [np.array([index[v] for v in y[s][rows[s]]]) for s in seeds] if balanced else None
+            stats[metric] = paired_bootstrap(correct, [episodes[dataset_seeds.index(s)][rows[s]] for s in seeds],
+                                             groups=groups, n_boot=config.n_boot, seed=0)
+            stats[metric]["rows"] = int(sum(rows[s].sum() for s in seeds))
+            stats[metric]["seeds"] = len(seeds)
+        means, by_seed = {}, {}
+        for m in methods:
+            # every metric recomputed from the per-row files (the cells' JSON keep the timings)
+            per_seed = []
+            for s in dataset_seeds:
+                rec = next(r for r in mine if r["method"] == m and r["dataset_seed"] == s and r["training_seed"] == first)
+                per_seed.append({**score_rows(frames[(m, s)], task, rec["seen_states"], 1000.0 / rec["rate"]),
+                                 "train_seconds": rec["metrics"]["train_seconds"],
+                                 "latency_us": rec["metrics"]["latency_us"]})
+                if "prior_defeating_accuracy" in subsets:
+                    d = subsets["prior_defeating_accuracy"][s]
+                    right = frames[(m, s)]["pred"].to_numpy(object) == y[s]
+                    per_seed[-1]["prior_defeating_accuracy"] = float(right[d].mean()) if d.any() else float("nan")
+                    per_seed[-1]["prior_defeating_count"] = float(d.sum())
+            by_seed[m] = {str(s): p for s, p in zip(dataset_seeds, per_seed)}
+            means[m] = {k: float(np.nanmean([p[k] for p in per_seed])) if any(np.isfinite(p[k]) for p in per_seed)
+                        else float("nan") for k in per_seed[0]}
+        spread = {}
+        for m in methods:
+            vals = sorted((r["training_seed"], r["metrics"]["accuracy"], r["metrics"]["hard_ambiguity_accuracy"])
+                          for r in mine if r["method"] == m and r["dataset_seed"] == dataset_seeds[0])
+            if len(vals) > 1:
+                spread[m] = {"training_seeds": [v[0] for v in vals], "accuracy": [v[1] for v in vals],
+                             "hard_ambiguity_accuracy": [v[2] for v in vals]}
+        results["tasks"][label] = {
+            "task": task.name, "methods": {m: method(m).kind for m in methods},
+            "dataset_seeds": dataset_seeds, "condition": cond,
+            "conditions": {**config.condition(cond).to_dict(),
+                           **({"transfer": task.name} if config.transfer(cond) else {})},
+            "test_episodes": [int(len(np.unique(e))) for e in episodes],
+            "test_rows": int(sum(len(v) for v in y.values())),
+            "unseen_test_states": {str(s): sorted(set(y[s]) - set(next(
+                r for r in mine if r["method"] == methods[0] and r["dataset_seed"] == s)["seen_states"]))
+                for s in dataset_seeds},
+            "metrics": stats, "means": means, "by_seed": by_seed, "training_spread": spread,
+            "reliability": {m: _reliability([frames[(m, s)] for s in dataset_seeds]) for m in methods},
+            "confusions": {m: _confusions([frames[(m, s)] for s in dataset_seeds]) for m in methods}}
+    results["tuning"] = tuning_summary(out, config)
+    return results
+
+def tuning_summary(out: Path, config: StudyConfig) -> dict:
+    """The validation search's choices (name → ``best``, ``best_score``, ``default_score``,
+    ``trials``, ``seconds``) with its rows and its configuration; empty without one."""
+    if not config.tuning:
+        return {}
+    label = config.groups()[0][0]
+    record = out / "tuning" / f"{label}.json"
+    if not record.exists():
+        return {}
+    r = json.loads(record.read_text("utf-8"))
+    names = {n: {"best": e["best"], "best_score": e["best_score"], "default_score": e["default_score"],
+                 "default": e["trials"][0]["params"], "trials": len(e["trials"]), "seconds": e["seconds"],
+                 "fitted": e["trials"][int(np.argmax([t["score"] for t in e["trials"]]))]["fitted"]}
+             for n, e in r["names"].items() if "best" in e}
+    return {"task": label, "dataset_seed": config.dataset_seeds[0], "rows": r.get("rows", {}),
+            "select": r["config"]["select"], "trials": r["config"]["trials"], "episodes": r["config"]["episodes"],
+            "names": names, "seconds": float(sum(e["seconds"] for e in names.values()))}

@@ -1,0 +1,280 @@
+"""A study's configuration (docs/architecture.md §7): what it runs, and where its cells live.
+
+:class:`StudyConfig` is read from a TOML file (its keys are listed in the README) or from the
+``config.json`` a study folder records; task files are held as absolute paths and recorded
+relative to the file that records them. :func:`study_settings` gives the settings a finished
+study's cells ran with. A cell — (task, dataset seed, method, training seed) — leaves its rows and
+its record at :func:`cell_file`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+from contactbench.datasets.conditions import Conditions
+from contactbench.errors import ContactBenchError
+from contactbench.evaluation.methods import DEFAULT_METHODS, Settings, method
+from contactbench.files import read_toml, recorded_path, resolve_recorded
+from contactbench.params import Number, OneOf, check_arguments
+from contactbench.study.transfer import transferable
+from contactbench.study.tuning import TuningConfig, with_choices
+from contactbench.task import Task
+
+__all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_file", "STOCHASTIC_KINDS"]
+
+STOCHASTIC_KINDS = ("learned", "hybrid")
+
+_CONDITION_KEYS = ("name", "tasks", "transfer")   # a condition's keys that are not dataset Conditions
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What a study runs.
+
+    Attributes
+    ----------
+    tasks : tuple of str
+        Task files or built-in names.
+    dataset_seeds : tuple of int
+        One dataset per task and seed.
+    episodes : int
+        Episodes per dataset (70 % train, 15 % val, 15 % test).
+    training_seeds : tuple of int
+        Seeds of the stochastic methods (all on each task's first dataset seed).
+    methods : tuple of str
+        Method names (:data:`~contactbench.evaluation.methods.METHODS`).
+    settings : Settings
+        The learned methods' sizes.
+    rate : float, [Hz]
+        Samples per second of the datasets.
+    deviations : str
+        The datasets' block placement (``rigid`` or ``per-vertex``).
+    n_boot : int
+        Bootstrap draws of the aggregate.
+    workers : int
+        Generation processes; above 1, also the processes the cells run in (each takes one
+        group's dataset seed at a time, with one torch thread; the MLflow runs are logged by
+        the study's process as they finish).
+    base_only : tuple of str
+        Methods run under the model's conditions only, not under ``conditions`` (an expensive
+        method the study's time cannot afford on every condition; the report shows "–").
+    tuning : dict
+        The validation search (a ``[tuning]`` table, :class:`~contactbench.study.tuning.TuningConfig`):
+        run first, on the first task's first dataset seed; its choices hold for every cell of
+        the study (``OUT/tuning/<task>.json``). Empty: the settings as they are.
+    conditions : tuple of dict
+        Each a named departure from the model's assumptions (``{"name": ..., "tasks": [...],
+        **Conditions fields}``, :mod:`~contactbench.datasets.conditions`): one more dataset per
+        task named (default: the study's first task), with the first dataset seed, on which every
+        method is trained and scored (the first training seed). With ``transfer = TASK`` the
+        dataset is of that new task, and every method is trained on the study task's dataset
+        (the same seed) and scored on the new one, its analytic parts rebuilt for the new task
+        (:mod:`~contactbench.study.transfer`). A finished study can be given more
+        conditions, or more methods (appended): nothing else reruns.
+
+    Examples
+    --------
+    >>> c = StudyConfig.from_dict({"tasks": ["paper"], "dataset_seeds": [1, 2], "episodes": 20})
+    >>> c.dataset_seeds, c.settings.seed
+    ((1, 2), 0)
+    """
+
+    tasks: tuple = ("paper",)
+    dataset_seeds: tuple = (1, 2, 3, 4, 5)
+    episodes: int = 700
+    training_seeds: tuple = (0, 1, 2)
+    methods: tuple = DEFAULT_METHODS
+    settings: Settings = field(default_factory=Settings)
+    rate: float = 50.0
+    deviations: str = "rigid"
+    n_boot: int = 1000
+    workers: int = 2
+    conditions: tuple = ()
+    base_only: tuple = ()
+    tuning: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d: dict, root: str | Path | None = None) -> "StudyConfig":
+        """A configuration from plain data (a TOML file's tables); unknown keys are errors.
+
+        Task files (``tasks`` entries and a condition's ``transfer`` ending in ``.toml``) that
+        are relative paths are read relative to ``root`` — the folder of the file that recorded
+        them (a configuration file, a study's ``config.json`` or ``study.json``) — and held as
+        absolute paths; without ``root``, relative to the working folder.
+        """
+        d = _task_paths(dict(d), lambda t: str(resolve_recorded(t, root if root is not None else ".")))
+        known = {f.name for f in fields(cls)}
+        extra = sorted(set(d) - known)
+        if extra:
+            raise ContactBenchError(f"study configuration: unknown keys {extra}; known: {sorted(known)}")
+        s = d.pop("settings", {}) or {}
+        s_known = {f.name for f in fields(Settings)}
+        if set(s) - s_known:
+            raise ContactBenchError(f"study configuration: unknown settings {sorted(set(s) - s_known)}; "
+                                    f"known: {sorted(s_known)}")
+        s = {k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()}
+        d = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+        d["conditions"] = tuple(dict(c) for c in d.get("conditions", ()))
+        for c in d["conditions"]:
+            if not str(c.get("name", "")).strip() or "@" in c["name"] or "/" in c["name"]:
+                raise ContactBenchError(f"study configuration: every condition needs a name (no '@' or '/'), got {c}")
+            if "tasks" in c:
+                c["tasks"] = list(c["tasks"])
+            Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})   # its fields, checked
+            if "transfer" in c:
+                Task.load(c["transfer"])
+        if d.get("tuning"):
+            TuningConfig.from_dict(d["tuning"])     # its keys and grids, checked
+        config = cls(**d, settings=Settings(**s))
+        check_arguments("study", {"episodes": Number(low=7, integer=True), "rate": Number(low=0, open_low=True),
+                                  "deviations": OneOf(("rigid", "per-vertex")), "n_boot": Number(low=10, integer=True),
+                                  "workers": Number(low=1, integer=True)},
+                        episodes=config.episodes, rate=config.rate, deviations=config.deviations,
+                        n_boot=config.n_boot, workers=config.workers)
+        for name in config.methods:
+            method(name)             # an unknown name fails here, with the close match
+        if set(config.base_only) - set(config.methods):
+            raise ContactBenchError(f"study configuration: base_only names methods the study does not run: "
+                                    f"{sorted(set(config.base_only) - set(config.methods))}")
+        for t in config.tasks:
+            Task.load(t)
+        if not config.dataset_seeds or not config.training_seeds:
+            raise ContactBenchError("study configuration: dataset_seeds and training_seeds need one seed at least")
+        return config
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "StudyConfig":
+        """Read a configuration file (its top-level keys and a ``[settings]`` table).
+
+        ``base = "other.toml"`` (a path relative to the file) starts from that file's
+        configuration: keys given here replace its keys, the ``[settings]`` and ``[tuning]``
+        tables are merged key by key, and ``[[conditions]]`` given here follow the base's.
+        """
+        return cls.from_dict(_read_config(Path(path)))
+
+    def to_dict(self, relative_to: str | Path | None = None) -> dict:
+        """Plain data (the inverse of :meth:`from_dict`); task files as absolute paths, or
+        relative to the folder ``relative_to`` (where the file that records them lives)."""
+        d = asdict(self)
+        d["settings"] = self.settings.as_params()
+        d["conditions"] = [dict(c) for c in self.conditions]
+        d["tuning"] = TuningConfig.from_dict(self.tuning).to_dict() if self.tuning else {}
+        d = _task_paths(d, (lambda t: recorded_path(t, relative_to)) if relative_to is not None else str)
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+    def training_seeds_for(self, method_name: str, dataset_seed: int, condition: str | None = None) -> tuple:
+        """The training seeds a method runs with on a dataset seed (under a condition: the first)."""
+        if condition is None and method(method_name).kind in STOCHASTIC_KINDS and dataset_seed == self.dataset_seeds[0]:
+            return tuple(self.training_seeds)
+        return (self.training_seeds[0],)
+
+    def groups(self) -> list[tuple[str, str, str | None, tuple]]:
+        """``(label, task, condition name, dataset seeds)`` of every group of cells, in the
+        order they run: each task under the model's conditions followed by its conditions."""
+        out = []
+        for t in self.tasks:
+            out.append((task_label(t), t, None, tuple(self.dataset_seeds)))
+            out += [(f"{task_label(t)}@{c['name']}", t, c["name"], (self.dataset_seeds[0],))
+                    for c in self.conditions if t in c.get("tasks", self.tasks[:1])]
+        return out
+
+    def methods_for(self, condition: str | None) -> list[str]:
+        """The methods of a group: all under the model's conditions; under a condition, all but
+        ``base_only``, and under a transfer condition only those that can move."""
+        if condition is None:
+            return list(self.methods)
+        names = [m for m in self.methods if m not in self.base_only]
+        if self.transfer(condition) is None:
+            return names
+        return [m for m in names if transferable(method(m))]
+
+    def cells(self) -> list[tuple[str, int, str, int]]:
+        """Every cell ``(group label, dataset seed, method, training seed)``, in run order."""
+        return [(label, s, m, ts) for label, _, cond, seeds in self.groups() for s in seeds
+                for m in self.methods_for(cond) for ts in self.training_seeds_for(m, s, cond)]
+
+    def condition(self, name: str | None) -> Conditions:
+        """The :class:`~contactbench.datasets.conditions.Conditions` of a condition's name."""
+        if name is None:
+            return Conditions()
+        c = next(c for c in self.conditions if c["name"] == name)
+        return Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})
+
+    def transfer(self, name: str | None) -> str | None:
+        """The new task of a transfer condition (its test rows' task), else None."""
+        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
+        return c.get("transfer")
+
+    def extends(self, old: dict, root: str | Path) -> bool:
+        """Whether this configuration is ``old`` (a ``to_dict`` recorded in the folder ``root``)
+        or ``old`` with more conditions or more methods appended, or fewer ``base_only`` methods:
+        every cell of ``old`` is a cell of this one (fields added to the configuration since
+        count as their defaults)."""
+        new = self.to_dict(relative_to=root)
+        default = StudyConfig().to_dict()
+        old = {**{k: v for k, v in default.items() if k not in old}, **old}
+        # settings added since: their defaults (the training seed is the cell's, not a setting)
+        old["settings"] = {**default["settings"], **old["settings"]}
+        same = all(old[k] == new[k] for k in new if k not in ("conditions", "methods", "base_only"))
+        grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods"))
+        # and every cell of the old study is one of the new (a method may leave base_only, and
+        # join it only as it joins the study)
+        return same and grown and set(StudyConfig.from_dict(old, root).cells()) <= set(self.cells())
+
+def _is_task_file(task: str) -> bool:
+    return str(task).endswith(".toml")
+
+def _task_paths(d: dict, convert) -> dict:
+    """``d`` (a configuration's data) with ``convert`` applied to every task file it names:
+    the ``tasks`` entries and the conditions' ``transfer`` that end in ``.toml``."""
+    d = dict(d)
+    if "tasks" in d:
+        d["tasks"] = [convert(t) if _is_task_file(t) else t for t in d["tasks"]]
+    if "conditions" in d:
+        d["conditions"] = [{**c, **({"transfer": convert(c["transfer"])} if _is_task_file(c.get("transfer", "")) else {})}
+                           for c in d["conditions"]]
+    return d
+
+def _read_config(path: Path, seen: tuple = ()) -> dict:
+    """A configuration file's data, its ``base`` chain merged in (see ``StudyConfig.from_toml``);
+    task files named relative to the file that names them (as ``base`` is), held absolute."""
+    if path.resolve() in seen:
+        raise ContactBenchError(f"study configuration {path}: its 'base' chain returns to itself")
+    data = read_toml(path, "study configuration")
+    data = data.get("study", data) if "study" in data and len(data) == 1 else data
+    data = _task_paths(data, lambda t: str(resolve_recorded(t, path.parent)))
+    if "base" not in data:
+        return data
+    base = _read_config(path.parent / str(data.pop("base")), seen + (path.resolve(),))
+    merged = {**base, **data}
+    for table in ("settings", "tuning"):
+        if table in base and table in data:
+            merged[table] = {**base[table], **data[table]}
+    merged["conditions"] = list(base.get("conditions", [])) + list(data.get("conditions", []))
+    return merged
+
+def study_settings(results: str | Path | dict) -> Settings:
+    """The settings a finished study's cells ran with: its configuration's sizes and its
+    validation search's choices, from its ``study.json`` (a path, from any working folder, or
+    its data) — what ``contactbench train --study-settings`` fits a model with."""
+    root = None
+    if not isinstance(results, dict):
+        path = Path(results)
+        if not path.exists():
+            raise ContactBenchError(f"no study results at {path}")
+        results, root = json.loads(path.read_text("utf-8")), path.parent
+    if "config" not in results:
+        raise ContactBenchError("not a study's results (no 'config'): give its study.json")
+    return with_choices(StudyConfig.from_dict(results["config"], root).settings,
+                        {n: e["best"] for n, e in (results.get("tuning") or {}).get("names", {}).items()})
+
+def task_label(task: str) -> str:
+    return Path(task).stem if task.endswith(".toml") else task
+
+def cell_name(method_name: str, training_seed: int) -> str:
+    return f"{method_name}-t{training_seed}"
+
+def cell_file(out: Path, label: str, seed: int, method_name: str, training_seed: int, suffix: str = ".json") -> Path:
+    """A cell's file: its record (``.json``, written last: the cell is finished) or its rows."""
+    return out / "cells" / label / f"s{seed}" / f"{cell_name(method_name, training_seed)}{suffix}"

@@ -1,0 +1,271 @@
+"""The study's report (``study.md``) and the README's results section, from its aggregate."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from contactbench.evaluation.statistics import answer_line, sample_warnings
+from contactbench.study.aggregate import HEADLINE_METRICS
+
+__all__ = ["render_markdown", "readme_section", "README_BEGIN", "README_END", "README_METRICS", "METRIC_TEXT"]
+
+def _fmt(v, digits=3) -> str:
+    return "–" if v is None or not np.isfinite(v) else f"{v:.{digits}f}"
+
+METRIC_TEXT = {
+    "accuracy": "share of test rows whose state is right",
+    "balanced_accuracy": "mean over true states of their recall (every state weighs the same)",
+    "hard_ambiguity_accuracy": "accuracy on the rows in contact whose analytic candidate set has more than one "
+                               "state: where the analysis alone cannot decide",
+    "hard_ambiguity_balanced": "the same, as a mean over the true states of those rows",
+    "prior_defeating_accuracy": "accuracy on the hard-ambiguity rows where the training prior over the candidates "
+                                "(what `analytic` answers) names the wrong state: the rows that separate the "
+                                "methods, since the prior alone solves most hard-ambiguity rows (`analytic` scores 0 "
+                                "here by construction)",
+    "e5_recall": "share of the jam's (E5) rows recognised as E5",
+    "e6_recall": "share of E6's rows recognised as E6",
+    "two_contact_recall": "share of the rows of any two-contact state recognised as some two-contact state",
+}
+
+def render_markdown(results: dict) -> str:
+    """The study's report: the question and the answer first, then one table per metric."""
+    c = results["config"]
+    lines = ["# contactbench study", "",
+             "**The question**: which classifier resolves ambiguous contact states best, and how sure are we?", "",
+             f"Settings: tasks {', '.join(c['tasks'])}; dataset seeds {c['dataset_seeds']} of {c['episodes']} episodes "
+             f"each (15 % test); training seeds {c['training_seeds']} for the learned and hybrid methods on the first "
+             f"dataset seed; {c['n_boot']} paired bootstrap draws of test episodes (stratified by dataset seed). "
+             "Intervals are 95 % percentile intervals; \"Δ best\" is the method's value minus the best method's, with "
+             "its interval and its Holm-adjusted p-value over the comparisons with the best; P(best) is the share of "
+             "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*.", ""]
+    tuned = results.get("tuning") or {}
+    if tuned:
+        lines += [f"Every learned method and every filter ran with the parameters its validation search chose first "
+                  f"({', '.join(f'`{n}`' for n in tuned['names'])}; on `{tuned['task']}`, scored by `{tuned['select']}`; "
+                  "section \"The validation search\" at the end): the baselines are tuned with one budget.", ""]
+    cells = results.get("cells", {})
+    if cells and cells["finished"] < cells["total"]:
+        lines += [f"**Incomplete**: {cells['finished']} of {cells['total']} cells are finished; a method appears in a "
+                  "group only when every dataset seed of that group is finished for it (rerun the same command to "
+                  "finish the study).", ""]
+    for label, t in results["tasks"].items():
+        if t.get("condition"):
+            continue
+        lines += [f"## Task `{label}`", "",
+                  f"Test episodes per dataset seed: {t['test_episodes']} ({t['test_rows']} rows in all). "
+                  "Test states never seen in training, per dataset seed: "
+                  + ("; ".join(f"{s}: {', '.join(v)}" for s, v in t["unseen_test_states"].items() if v) or "none") + ".",
+                  ""]
+        hard = t["metrics"].get("hard_ambiguity_accuracy", {})
+        caveats = sample_warnings(sum(t["test_episodes"]), hard.get("rows", 0), hard.get("episodes", 0),
+                                   sorted({v for vs in t["unseen_test_states"].values() for v in vs}))
+        for w in caveats:
+            lines += [w, ""]
+        lines += ["### The answer", ""]
+        for metric in HEADLINE_METRICS:
+            s = t["metrics"].get(metric)
+            if not s:
+                continue
+            lines.append(answer_line(metric, s))
+        families = {}
+        for n, kind in t["methods"].items():
+            families.setdefault(kind, []).append(n)
+        key = "prior_defeating_accuracy" if "prior_defeating_accuracy" in t["metrics"] else "hard_ambiguity_accuracy"
+        acc = t["metrics"].get(key)
+        if acc:
+            lines += ["", f"Where each family stands on {key.replace('_', ' ')} (its best member): " + "; ".join(
+                f"{kind} `{max(ns, key=lambda n: acc['methods'][n]['value'])}` "
+                f"{_fmt(max(acc['methods'][n]['value'] for n in ns))}" for kind, ns in families.items()) + "."]
+        if f"study-{label}.png" in results.get("figures", []):
+            lines += ["", f"![each method's value and interval, task {label}](study-{label}.png)"]
+        if f"study-{label}-reliability.png" in results.get("figures", []):
+            lines += ["", f"![reliability of each method's top-1 probability, task {label}]"
+                          f"(study-{label}-reliability.png)"]
+        lines += ["", "### Tables", ""]
+        for metric in HEADLINE_METRICS:
+            s = t["metrics"].get(metric)
+            if not s:
+                continue
+            lines += [f"**{metric}**: {METRIC_TEXT[metric]}. Rows: {s['rows']} over {s['seeds']} dataset seeds.", "",
+                      "| method | value [95 %] | Δ best [95 %] | p (Holm) | P(best) |", "|---|---|---|---|---|"]
+            for n, e in sorted(s["methods"].items(), key=lambda kv: -kv[1]["value"]):
+                sat = " *saturated*" if e["saturated"] else ""
+                if n == s["best"]:
+                    delta, p = "best", "–"
+                else:
+                    delta = f"{e['diff']:+.3f} [{e['diff_lo']:+.3f}, {e['diff_hi']:+.3f}]"
+                    p = f"{e['p_holm']:.3g}{' *' if e['significant'] else ''}"
+                lines.append(f"| `{n}` | {_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}]{sat} | {delta} | {p} | "
+                             f"{e['p_best']:.2f} |")
+            lines.append("")
+        if t.get("confusions"):
+            lines += ["**The errors that remain**: each method's most frequent confusions over the test rows of every "
+                      "dataset seed (true → predicted, rows).", "", "| method | most frequent errors |", "|---|---|"]
+            for n, errors in t["confusions"].items():
+                lines.append(f"| `{n}` | " + ("; ".join(f"{a} → {b} ({k})" for a, b, k in errors) or "none") + " |")
+            lines.append("")
+        lines += ["**Detection delay and jam detection** (mean over dataset seeds): the time from a true state "
+                  "change to the first of 3 consecutive right estimates (median and 95th percentile, ms), the share "
+                  "of changes never followed before the next one (a state held for fewer than 3 samples cannot be "
+                  "followed), F1 of E5 and of any two-contact state, accuracy on the states seen in training, and the "
+                  "expected calibration error of the top-1 probability (15 bins; for the analytic methods, of the "
+                  "training prior spread over the candidates).", "",
+                  "| method | delay median ms | delay p95 ms | missed changes | E5 F1 | two-contact F1 | seen-state accuracy "
+                  "| ECE |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for n, mm in t["means"].items():
+            lines.append(f"| `{n}` | {_fmt(mm.get('delay_median_ms'), 0)} | {_fmt(mm.get('delay_p95_ms'), 0)} | "
+                         f"{_fmt(mm.get('delay_missed_share'))} | {_fmt(mm.get('e5_f1'))} | "
+                         f"{_fmt(mm.get('two_contact_f1'))} | {_fmt(mm.get('seen_accuracy'))} | {_fmt(mm.get('ece'))} |")
+        if t["training_spread"]:
+            lines += ["", "**Training seeds** (first dataset seed): accuracy and hard-ambiguity accuracy per seed.", "",
+                      "| method | seeds | accuracy | hard-ambiguity accuracy |", "|---|---|---|---|"]
+            for n, sp in t["training_spread"].items():
+                lines.append(f"| `{n}` | {sp['training_seeds']} | {', '.join(_fmt(v) for v in sp['accuracy'])} | "
+                             f"{', '.join(_fmt(v) for v in sp['hard_ambiguity_accuracy'])} |")
+        lines.append("")
+    lines += _conditions_section(results)
+    lines += _tuning_section(results.get("tuning") or {})
+    return "\n".join(lines) + "\n"
+
+def _tuning_section(t: dict) -> list[str]:
+    """The validation search: what each name tried and chose, on which rows, at what cost."""
+    if not t:
+        return []
+    rows = t.get("rows", {})
+    lines = ["## The validation search", "",
+             f"Before the cells, on task `{t['task']}`, dataset seed {t['dataset_seed']}: up to {t['trials']} candidates "
+             f"per method drawn from its grid (`[tuning]` in the configuration), each fitted on "
+             f"{rows.get('train_episodes', '?')} training episodes ({rows.get('train', '?')} rows) with early stopping on "
+             f"the validation split, and scored there by `{t['select']}` ({rows.get('val_hard', '?')} hard-ambiguity "
+             f"rows of {rows.get('val', '?')}). The best candidate holds for every cell, on every task and condition "
+             f"(a learner's choice in the hybrids built on it). {t['seconds']:.0f} s of fits in all.", "",
+             "| method | first candidate | its score | chosen | score | trials | seconds | epochs (converged) of the chosen |",
+             "|---|---|---|---|---|---|---|---|"]
+    for n, e in t["names"].items():
+        f = e.get("fitted", {})
+        if "converged" in f:          # the neural models: stopped on the validation loss, or at the cap
+            epochs = f"{f['n_iter']} ({'yes' if f['converged'] else 'no: the cap'})"
+        else:                         # boosting: its iterations (its own early stopping), or nothing
+            epochs = f"{f['n_iter']} iterations" if "n_iter" in f else "–"
+        lines.append(f"| `{n}` | {_params(e['default'])} | {_fmt(e['default_score'], 4)} | {_params(e['best'])} | "
+                     f"{_fmt(e['best_score'], 4)} | {e['trials']} | {e['seconds']:.0f} | {epochs} |")
+    return lines + [""]
+
+def _params(p: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in p.items()) or "–"
+
+def _conditions_section(results: dict) -> list[str]:
+    """The model's assumptions broken: per task, each condition's dataset (the first dataset
+    seed) beside the same seed under the model's conditions."""
+    groups = results["tasks"]
+    broken = {label: t for label, t in groups.items() if t.get("condition")}
+    if not broken:
+        return []
+    lines = ["## The model's assumptions broken on purpose", "",
+             "Each condition is a dataset of the first dataset seed simulated away from what the analytic model "
+             "assumes (the conditions are listed with their fields); every method is trained and scored on it. "
+             "`analytic soundness` is the share of test rows whose true state is among the default analytic "
+             "classifier's candidates (1 by construction under the model's conditions). A `transfer` condition is "
+             "another task: every method is trained on this task's dataset and scored on the new task's, the "
+             "analytic models (and the hybrids' gates) rebuilt on its geometry, the learned models answering "
+             "over its catalogue by state name (the candidate-bit hybrids cannot move and are left out). "
+             "Cells: accuracy / "
+             "hard-ambiguity accuracy, with the accuracy's 95 % paired bootstrap interval.", ""]
+    if results.get("config", {}).get("base_only"):
+        lines[-1:] = ["Run under the model's conditions only (the study's `base_only`, for its cost; \"–\" below): "
+                      + ", ".join(f"`{n}`" for n in results["config"]["base_only"]) + ".", ""]
+    for base_label, base in groups.items():
+        if base.get("condition"):
+            continue
+        mine = {label: t for label, t in broken.items() if label.split("@", 1)[0] == base_label}
+        if not mine:
+            continue
+        s0 = str(base["dataset_seeds"][0])
+        cols = ["model"] + [label.split("@", 1)[1] for label in mine]
+        lines += [f"**Task `{base_label}`**, dataset seed {s0}. Conditions: " + "; ".join(
+            f"`{label.split('@', 1)[1]}` = {t['conditions']}" for label, t in mine.items()) + ".", "",
+            "| | " + " | ".join(f"`{c}`" for c in cols) + " |", "|---|" + "---|" * len(cols)]
+        first = next(iter(base["methods"]))
+        row = [_fmt(base["by_seed"][first][s0]["analytic_soundness"], 4)]
+        row += [_fmt(t["means"][next(iter(t["methods"]))]["analytic_soundness"], 4) for t in mine.values()]
+        lines.append("| analytic soundness | " + " | ".join(row) + " |")
+        for n in base["methods"]:
+            cells = [f"{_fmt(base['by_seed'][n][s0]['accuracy'])} / {_fmt(base['by_seed'][n][s0]['hard_ambiguity_accuracy'])}"]
+            for t in mine.values():
+                if n not in t["methods"]:
+                    cells.append("–")
+                    continue
+                e = t["metrics"]["accuracy"]["methods"][n]
+                cells.append(f"{_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}] / "
+                             f"{_fmt(t['means'][n]['hard_ambiguity_accuracy'])}")
+            lines.append(f"| `{n}` | " + " | ".join(cells) + " |")
+        if f"study-{base_label}-conditions.png" in results.get("figures", []):
+            lines += ["", f"![accuracy change per method and condition, task {base_label}]"
+                          f"(study-{base_label}-conditions.png)"]
+        lines += ["", "What each family keeps (the best member's accuracy under the condition, and its change from the "
+                  "model's conditions on the same seed):", ""]
+        for label, t in mine.items():
+            parts = []
+            for kind in dict.fromkeys(base["methods"].values()):
+                names = [n for n, k in base["methods"].items() if k == kind and n in t["methods"]]
+                if not names:
+                    continue
+                best = max(names, key=lambda n: t["metrics"]["accuracy"]["methods"][n]["value"])
+                now = t["metrics"]["accuracy"]["methods"][best]["value"]
+                before = base["by_seed"][best][s0]["accuracy"]
+                parts.append(f"{kind} `{best}` {_fmt(now)} ({now - before:+.3f})")
+            soundness = t["means"][next(iter(t["methods"]))]["analytic_soundness"]
+            lines.append(f"- `{label.split('@', 1)[1]}` (analytic soundness {_fmt(soundness, 4)}): " + "; ".join(parts) + ".")
+        lines.append("")
+    return lines
+
+README_BEGIN = "<!-- study results: generated by `python tools/readme_results.py` from benchmarks/results/study.json -->"
+
+README_END = "<!-- study results: end -->"
+
+README_METRICS = ("prior_defeating_accuracy", "accuracy", "hard_ambiguity_accuracy", "e5_recall")
+
+def _committed_config(c: dict) -> str:
+    """The committed configuration file a study's configuration comes from: the one with the
+    validation search (``benchmarks/study-tuned.toml``) or the one without (``study.toml``)."""
+    return "benchmarks/study-tuned.toml" if c.get("tuning") else "benchmarks/study.toml"
+
+def readme_section(results: dict | None) -> str:
+    """The README's results section (between :data:`README_BEGIN` and :data:`README_END`),
+    made from a committed ``study.json``; without one it says that the study has not run."""
+    if not results:
+        return ("The seeded study (`contactbench study --config benchmarks/study.toml`) has not been run to the end "
+                "on this revision: there are no committed results to quote yet.\n")
+    c = results["config"]
+    lines = [f"From `benchmarks/results/study.json` ({len(c['dataset_seeds'])} dataset seeds × {c['episodes']} "
+             "episodes per task, 15 % test; 95 % paired episode-bootstrap intervals; `*`: significantly below the "
+             "best after Holm's correction; the full tables, the delays and the training-seed spread are in "
+             f"`benchmarks/results/study.md`). Made by `contactbench study --config {_committed_config(c)} --out study "
+             "--results benchmarks/results`.", ""]
+    cells = results.get("cells", {})
+    if cells and cells["finished"] < cells["total"]:
+        lines += [f"**Incomplete**: {cells['finished']} of {cells['total']} cells finished; a task or method missing "
+                  "below has not finished every dataset seed.", ""]
+    for label, t in results["tasks"].items():
+        if t.get("condition"):
+            continue
+        shown = [m for m in README_METRICS if m in t["metrics"]]
+        lines += [f"**Task `{label}`** ({t['test_rows']} test rows):", "",
+                  "| method | " + " | ".join(shown) + " |", "|---|" + "---|" * len(shown)]
+        order = sorted(t["methods"], key=lambda n: -t["metrics"]["accuracy"]["methods"][n]["value"])
+        for n in order:
+            row = []
+            for m in shown:
+                e = t["metrics"][m]["methods"][n]
+                star = " *" if e.get("significant") else ""
+                best = " **best**" if t["metrics"][m]["best"] == n else ""
+                row.append(f"{_fmt(e['value'])} [{_fmt(e['lo'])}, {_fmt(e['hi'])}]{star}{best}")
+            lines.append(f"| `{n}` | " + " | ".join(row) + " |")
+        lines.append("")
+    broken = [label for label, t in results["tasks"].items() if t.get("condition")]
+    if broken:
+        lines += ["Under broken assumptions (" + ", ".join(f"`{b}`" for b in broken) + "), analytic soundness and every "
+                  "method's accuracy are in `benchmarks/results/study.md`, section \"The model's assumptions broken on "
+                  "purpose\".", ""]
+    return "\n".join(lines)

@@ -1,0 +1,314 @@
+"""The study: every method on several datasets, seeds and tasks, with paired statistics.
+
+A comparison (:mod:`~contactbench.evaluation.compare`) answers on one dataset; the study asks
+whether the answer survives more data and other seeds. Its configuration
+(:class:`StudyConfig`, a TOML file) names the tasks, the dataset seeds and sizes, the methods
+and the training seeds. The work is split into *cells* — one (task, dataset seed, method,
+training seed) — and each finished cell leaves two files in ``OUT/cells/<task>/s<seed>/``:
+
+* ``<method>-t<training seed>.parquet``: the per-row predictions on the test split (episode,
+  step, true state, prediction, the three most probable states and their probabilities, the
+  reference analytic candidate set), so that anyone can rescore the study without rerunning;
+* ``<method>-t<training seed>.json``: the cell's metrics and timings (written last: a cell
+  is finished when its JSON exists).
+
+A killed study rerun with the same command resumes: datasets resume their generation, and no
+finished cell is recomputed. Every cell is an MLflow run nested under one parent run of the
+study (kept across resumes). Stochastic methods (learned and hybrid) run with every training
+seed on the first dataset seed of each task, with the first training seed elsewhere.
+
+:func:`aggregate` reads the cells back (the Parquet files only) and gives, per task and metric,
+each method's value over the dataset seeds with its paired, episode-level bootstrap against
+the best method (:mod:`~contactbench.evaluation.statistics`), written as ``study.json`` and
+``study.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import warnings
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from contactbench.datasets import generate
+from contactbench.errors import ContactBenchError
+from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows
+from contactbench.evaluation.methods import Settings, method
+from contactbench.evaluation.tracking import environ, open_store, point_mlflow
+from contactbench.extras import require
+from contactbench.files import atomic_write, write_text_atomic
+from contactbench.progress import Progress
+from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
+from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label
+from contactbench.study.figures import write_figures
+from contactbench.study.report import render_markdown
+from contactbench.study.transfer import fit_transfer
+from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
+from contactbench.task import Task
+from contactbench.threads import limit_worker_threads
+
+__all__ = ["run_study", "report_study", "copy_results", "cell_rows", "TOP"]
+
+TOP = 3   # the most probable states kept per row
+
+def cell_rows(setup: Setup, pred: np.ndarray, proba: np.ndarray, classes) -> "object":
+    """The per-row record of a cell's test predictions (a pandas frame, see the module docstring)."""
+    import pandas as pd
+
+    classes = np.asarray(classes, dtype=object)
+    order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
+    rows = {"episode": setup.test.episode, "step": setup.test.step, "true": setup.test.y.astype(str),
+            "pred": np.asarray(pred, dtype=object).astype(str)}
+    for k in range(TOP):
+        rows[f"top{k + 1}"] = classes[order[:, k]].astype(str)
+        rows[f"p{k + 1}"] = proba[np.arange(len(proba)), order[:, k]]
+    names = np.asarray(setup.task.state_order, dtype=object)
+    rows["candidates"] = np.array(["|".join(names[c]) for c in setup.candidates], dtype=object)
+    return pd.DataFrame(rows)
+
+def _write_parquet(frame, path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    atomic_write(path, lambda tmp: pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), tmp))
+
+def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None = None,
+              experiment: str = "contactbench-study", log=print, progress: bool = True,
+              tune_only: bool = False) -> dict:
+    """Run (or resume) a study in folder ``out``; returns :func:`aggregate`'s results
+    (``tune_only``: run the validation search alone and return ``{"tuning": its summary}``).
+
+    ``out/config.json`` records the configuration: a folder of another configuration is
+    refused (choose another folder), the same one resumes.
+    """
+    mlflow = require("mlflow")
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    marker = out / "config.json"
+    if marker.exists():
+        old = json.loads(marker.read_text("utf-8"))
+        if not config.extends(old, out):
+            new = config.to_dict(relative_to=out)
+            diff = sorted(k for k in new if old.get(k) != new[k])
+            raise ContactBenchError(f"{out} holds a study of another configuration ({', '.join(diff)} differ); "
+                                    "choose another output folder or delete this one (a study may only be "
+                                    "given more conditions or methods)")
+    write_text_atomic(marker, json.dumps(config.to_dict(relative_to=out), indent=1))
+    store = open_store(experiment, tracking_uri, out)
+    point_mlflow(store.tracking_uri)
+    mlflow.set_experiment(experiment_id=store.experiment_id)
+    parent_file = out / "mlflow-parent-run"
+    parent_id = parent_file.read_text().strip() if parent_file.exists() else None
+    cells = config.cells()
+    done = sum(cell_file(out, *c).exists() for c in cells)
+    log(f"study: {len(cells)} cells ({done} finished before), {len(config.tasks)} task(s) × "
+        f"{len(config.dataset_seeds)} dataset seeds × {len(config.methods)} methods, "
+        f"{len(config.conditions)} condition(s)")
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        parent = mlflow.start_run(run_id=parent_id) if parent_id else mlflow.start_run(run_name=f"study {out.name}")
+    with parent, Progress(len(cells), "cells", enabled=progress, initial=done) as bar:
+        if not parent_id:
+            write_text_atomic(parent_file, parent.info.run_id)
+            mlflow.log_params({f"study.{k}": (json.dumps(v) if isinstance(v, (list, dict)) else v)
+                               for k, v in config.to_dict(relative_to=out).items()})
+        settings = _tuned_settings(config, out, progress, log)
+        if tune_only:
+            return {"tuning": tuning_summary(out, config)}
+        _log_unlogged(out, config)        # cells finished by a worker of a killed run
+        units = [(label, task_name, cond, seed, todo) for label, task_name, cond, seeds in config.groups()
+                 for seed in seeds
+                 if (todo := [(m, ts) for m in config.methods_for(cond) for ts in config.training_seeds_for(m, seed, cond)
+                              if not cell_file(out, label, seed, m, ts).exists()])]
+        if config.workers > 1 and len(units) > 1:
+            _run_parallel(config, settings, units, out, bar, progress)
+        else:
+            for unit in units:
+                for record_file in _run_unit(config, settings, out, *unit, progress=progress):
+                    _log_cell(out, record_file)
+                    bar.update()
+    log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
+    return _write_outputs(out, aggregate(out, config))
+
+def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, task_name: str, cond: str | None,
+              seed: int, todo: list, progress: bool = False):
+    """The cells ``todo`` of one group's dataset seed, one after the other; yields each finished
+    cell's record file (its rows and record written)."""
+    target = config.transfer(cond)
+    ds, setup = _dataset(config, out, label, target or task_name, cond, seed, progress)
+    source = None
+    if target is not None:
+        # trained on the study task's rows (its dataset of this seed), scored on the new task's
+        _, trained = _dataset(config, out, task_label(task_name), task_name, None, seed, progress)
+        setup = replace(setup, train=trained.train, val=trained.val)
+        source = trained.task
+    shared: dict = {}    # per training seed: learners fitted once for the hybrids on them
+    for method_name, training_seed in todo:
+        yield _run_cell(settings, setup, ds, label, seed, method_name, training_seed, out,
+                        shared.setdefault(training_seed, {}), source)
+
+def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tuple) -> list[str]:
+    """A worker process's job: one unit's cells (see :func:`_run_parallel`)."""
+    return [str(p) for p in _run_unit(config, settings, out, *unit)]
+
+def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Path, bar, progress: bool) -> None:
+    """Run the units (one group's dataset seed each) in ``config.workers`` processes, a unit at a
+    time per process. Datasets are generated here first (a unit's generation uses the
+    configuration's generation workers); the MLflow runs are logged here as units finish."""
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    with environ(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1"):   # inherited by the workers only
+        with ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"), initializer=limit_worker_threads) as pool:
+            pending, queue = set(), list(units)
+            while queue or pending:
+                while queue and len(pending) < config.workers:
+                    label, task_name, cond, seed, _ = unit = queue.pop(0)
+                    target = config.transfer(cond)
+                    _dataset(config, out, label, target or task_name, cond, seed, progress)
+                    pending.add(pool.submit(_unit_in_worker, config, settings, out, unit))
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    for record_file in f.result():
+                        _log_cell(out, Path(record_file))
+                        bar.update()
+
+def _logged_file(out: Path) -> Path:
+    return out / "mlflow-logged-cells"
+
+def _log_cell(out: Path, record_file: Path) -> None:
+    """The MLflow run of a finished cell (nested under the study's run), from its files; the
+    cell is then listed in ``OUT/mlflow-logged-cells``."""
+    mlflow = require("mlflow")
+
+    r = json.loads(record_file.read_text("utf-8"))
+    with mlflow.start_run(run_name=f"{r['group']} s{r['dataset_seed']} {cell_name(r['method'], r['training_seed'])}",
+                          nested=True), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mlflow.log_params({"task": r["task"], "group": r["group"], "dataset_seed": r["dataset_seed"],
+                           "method": r["method"], "training_seed": r["training_seed"],
+                           "content_hash": r["content_hash"], "conditions": json.dumps(r.get("conditions", {})),
+                           "trained_on": r.get("trained_on", r["task"])})
+        mlflow.log_metrics({k: float(v) for k, v in r["metrics"].items() if np.isfinite(v)})
+        mlflow.log_artifact(str(record_file.with_suffix(".parquet")), artifact_path="predictions")
+    with open(_logged_file(out), "a", encoding="utf-8") as f:
+        f.write(str(record_file.relative_to(out)) + "\n")
+
+def _log_unlogged(out: Path, config: StudyConfig) -> None:
+    """Log the finished cells that no MLflow run holds yet (a run killed between a worker's
+    cell and its logging; studies from before the list are taken as logged)."""
+    listed = _logged_file(out)
+    finished = [cell_file(out, *c) for c in config.cells() if cell_file(out, *c).exists()]
+    if not listed.exists():
+        listed.write_text("".join(str(p.relative_to(out)) + "\n" for p in finished), encoding="utf-8")
+        return
+    logged = set(listed.read_text("utf-8").split())
+    for p in finished:
+        if str(p.relative_to(out)) not in logged:
+            _log_cell(out, p)
+
+def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: str | None, seed: int,
+             progress: bool):
+    """A group's dataset of one seed (generated, or resumed, under ``out/data``) and its rows."""
+    ds = generate(out / "data" / f"{label}-s{seed}", config.episodes, seed, task=task_name, rate=config.rate,
+                  deviations=config.deviations, conditions=config.condition(cond), workers=config.workers,
+                  progress=progress)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return ds, Setup.of(ds, None, lambda *_: None)
+
+def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log) -> Settings:
+    """The settings of every cell: the configuration's, with the validation search's choices
+    (run here, or read back when finished) when the study has a ``[tuning]`` table."""
+    mlflow = require("mlflow")
+
+    if not config.tuning:
+        return config.settings
+    label, task_name, cond, seeds = config.groups()[0]
+    record = out / "tuning" / f"{label}.json"
+    record.parent.mkdir(parents=True, exist_ok=True)
+    tuning = TuningConfig.from_dict(config.tuning)
+    chosen = finished_choices(tuning, record)
+    if chosen is not None:        # read back: no dataset to load, nothing to log again
+        log("study: tuning read back")
+        return with_choices(config.settings, chosen)
+    _, setup = _dataset(config, out, label, task_name, cond, seeds[0], progress)
+    settings, results = tune(tuning, setup, config.settings, record, log)
+    with mlflow.start_run(run_name=f"tuning {label} s{seeds[0]}", nested=True), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        key = {name: name.replace("+", "_") for name in results["names"]}   # MLflow keys refuse '+'
+        mlflow.log_params({f"{key[name]}.{k}": v for name, e in results["names"].items() for k, v in e["best"].items()})
+        mlflow.log_metrics({f"{key[name]}.{k}": e[k] for name, e in results["names"].items()
+                            for k in ("best_score", "default_score", "seconds")})
+        mlflow.log_artifact(str(record), artifact_path="tuning")
+    log(f"study: tuning done [{results['seconds']:.0f} s of fits]")
+    return settings
+
+def report_study(out: str | Path) -> dict:
+    """Aggregate the finished cells of a study folder (running nothing) and write
+    ``study.json`` and ``study.md``; returns the results."""
+    out = Path(out)
+    if not (out / "config.json").exists():
+        raise ContactBenchError(f"no study at {out} (no config.json)")
+    return _write_outputs(out, aggregate(out))
+
+def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) -> Path:
+    """Copy a study's results to ``dest`` (e.g. ``benchmarks/results``): ``study.json`` (its
+    task files recorded relative to ``dest``), ``study.md``, the figures and every validation
+    search record (``tuning-TASK.json``; with ``tune_only``, those alone). Returns ``dest``."""
+    import shutil
+
+    out, dest = Path(out), Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    if not tune_only:
+        if (out / "study.json").exists():
+            results = json.loads((out / "study.json").read_text("utf-8"))
+            results["config"] = StudyConfig.from_dict(results["config"], out).to_dict(relative_to=dest)
+            write_text_atomic(dest / "study.json", json.dumps(results, indent=1))
+        for f in [out / "study.md", *sorted(out.glob("study-*.png"))]:
+            if f.exists():
+                shutil.copyfile(f, dest / f.name)
+    for record in sorted((out / "tuning").glob("*.json")):   # the validation search, every trial
+        shutil.copyfile(record, dest / f"tuning-{record.name}")
+    return dest
+
+def _write_outputs(out: Path, results: dict) -> dict:
+    """``study.json``, the figures and ``study.md`` (which shows them) from the aggregate."""
+    results["figures"] = write_figures(results, out)
+    write_text_atomic(out / "study.json", json.dumps(results, indent=1))
+    write_text_atomic(out / "study.md", render_markdown(results))
+    return results
+
+def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_name: str,
+              training_seed: int, out: Path, shared: dict, source: Task | None = None) -> Path:
+    """Fit one method with one training seed on one dataset; write its rows and its record
+    (last: the cell is finished); returns the record's file. The MLflow run is :func:`_log_cell`'s."""
+    m = method(method_name)
+    settings = Settings(**{**asdict(base), "seed": int(training_seed)})
+    record_file = cell_file(out, label, seed, method_name, training_seed)
+    rows_file = record_file.with_suffix(".parquet")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if source is None:
+            model, train_seconds = fit_method(m, setup.task, settings, setup.train, setup.val, shared)
+        else:   # trained on the source task, used on this one
+            model, train_seconds = fit_transfer(m, source, setup.task, settings, setup.train, setup.val, shared)
+    pred, proba, predict_seconds = predict_rows(model, m, setup.test)
+    frame = cell_rows(setup, pred, proba, model.classes_)
+    _write_parquet(frame, rows_file)
+    metrics = score_rows(frame, setup.task, set(setup.train.y), 1000.0 / float(ds.meta["rate"]))
+    metrics.update(train_seconds=train_seconds, latency_us=predict_seconds / max(len(frame), 1) * 1e6)
+    record = {"task": setup.task.name, "group": label, "conditions": ds.meta.get("conditions", {}), "dataset_seed": seed, "method": method_name, "kind": m.kind,
+              "training_seed": training_seed, "content_hash": ds.content_hash, "rows": len(frame),
+              "rate": float(ds.meta["rate"]), "seen_states": sorted(set(setup.train.y)),
+              "pid": os.getpid(), "params": base.params,
+              "trained_on": (source or setup.task).name, "fitted": {k.removeprefix("fitted."): v for k, v in fitted_facts(model).items()},
+              "metrics": metrics}
+    write_text_atomic(record_file, json.dumps(record, indent=1))
+    return record_file

@@ -484,3 +484,14 @@ def test_a_model_is_trained_with_the_settings_a_study_ran_with(study, tiny_datas
     assert model.lr == results["tuning"]["names"]["mlp"]["best"]["lr"] and manifest["settings"]["mlp_epochs"] == 3
     with pytest.raises(ContactBenchError, match="no study results"):
         study_settings(tmp_path / "missing.json")
+
+
+def test_the_committed_study_serves_train_from_any_folder(tmp_path, monkeypatch):
+    """`train --study-settings benchmarks/results/study.json` once worked only from the repository
+    root (the transfer task was recorded relative to the working folder)."""
+    from contactbench.study import study_settings
+
+    committed = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "study.json"
+    monkeypatch.chdir(tmp_path)
+    settings = study_settings(committed)
+    assert settings.params["mlp"] == json.loads(committed.read_text())["tuning"]["names"]["mlp"]["best"]

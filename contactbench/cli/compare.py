@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "gru_epochs = 15); default: the comparison's defaults")
     c.set_defaults(run=_compare)
 
-    d = sub.add_parser("demo", help="generate a small dataset, compare every method, report (about two minutes on 2 cores)",
+    d = sub.add_parser("demo", help="generate a small dataset, compare every method, report (about 2.5 minutes on 2 cores)",
                        description="The README's main job: two small datasets, the whole comparison, the report "
                                    "and the MLflow store, all in --out.")
     d.add_argument("--out", default="contactbench-demo", metavar="DIR", help="default: ./contactbench-demo")

@@ -186,9 +186,11 @@ def sample_warnings(test_episodes: int, subset_rows: int, subset_episodes: int, 
         out.append(f"**Small test split**: {test_episodes} test episodes (fewer than {MIN_EPISODES}). Intervals from "
                    "so few episodes understate the spread, and no difference is called significant: these numbers "
                    "show that the methods run, not which is best.")
-    if subset_rows < MIN_SUBSET_ROWS or subset_episodes < MIN_EPISODES:
-        out.append(f"**The {subset} subset is small**: {subset_rows} rows from {subset_episodes} episodes (fewer "
-                   f"than {MIN_SUBSET_ROWS} rows or {MIN_EPISODES} episodes): its figures are not meaningful.")
+    short = ([f"fewer than {MIN_SUBSET_ROWS} rows"] if subset_rows < MIN_SUBSET_ROWS else []) + \
+        ([f"fewer than {MIN_EPISODES} episodes"] if subset_episodes < MIN_EPISODES else [])
+    if short:
+        out.append(f"**The {subset} subset is small**: {subset_rows} rows from {subset_episodes} episodes "
+                   f"({' and '.join(short)}): its figures are not meaningful.")
     if len(unseen):
         out.append(f"**States in the test split never seen in training**: {', '.join(unseen)} (a learned model "
                    "cannot name a state it never saw; the analytic candidates can).")

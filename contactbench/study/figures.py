@@ -25,10 +25,13 @@ __all__ = ["write_figures", "FIGURE_METRICS"]
 
 FIGURE_METRICS = ("prior_defeating_accuracy", "hard_ambiguity_accuracy", "accuracy", "e5_recall")
 OFF_AXIS = 0.2   # methods further below the best than this are drawn at the axis' edge
+# ... except where the metric's spread is wide by nature: on the prior-defeating rows analytic
+# scores 0 by construction and the methods spread over half the unit interval
+OFF_AXIS_BY_METRIC = {"prior_defeating_accuracy": 0.45}
 FAMILY_COLOURS = {"analytic": "tab:blue", "learned": "tab:orange", "hybrid": "tab:green"}
 
 
-def _forest(ax, stats: dict, kinds: dict, title: str) -> None:
+def _forest(ax, stats: dict, kinds: dict, title: str, off_axis: float = OFF_AXIS) -> None:
     from matplotlib.ticker import MaxNLocator
 
     order = sorted(stats["methods"], key=lambda n: stats["methods"][n]["value"])
@@ -39,7 +42,12 @@ def _forest(ax, stats: dict, kinds: dict, title: str) -> None:
     best = stats["methods"][stats["best"]]
     if np.isfinite(best["lo"]):
         ax.axvspan(best["lo"], best["hi"], color="0.9", zorder=0)
+    # the axis shows the methods within OFF_AXIS of the best; one far below (a uniform
+    # tie-break at 0.3) is drawn at the left edge with its value, so the close ones stay apart
+    near = vals >= best["value"] - off_axis
     for k, n in enumerate(order):
+        if not near[k]:
+            continue
         colour = FAMILY_COLOURS.get(kinds.get(n, ""), "0.4")
         marker = "D" if n == stats["best"] else "o"
         significant = stats["methods"][n].get("significant", False)
@@ -48,11 +56,8 @@ def _forest(ax, stats: dict, kinds: dict, title: str) -> None:
         ax.errorbar(vals[k], y[k], xerr=err, fmt=marker, color=colour,
                     ms=5, capsize=2, mfc=colour if (significant or n == stats["best"]) else "white")
     ax.set_yticks(y, order, fontsize=7)
-    # the axis shows the methods within OFF_AXIS of the best; one far below (a uniform
-    # tie-break at 0.3) is drawn at the left edge with its value, so the close ones stay apart.
-    # Its span covers the near values and their intervals, at least 0.02 wide, and never passes
+    # The axis' span covers the near values and their intervals, at least 0.02 wide, and never passes
     # 1 by more than the margin (a saturated metric at 1 on every draw).
-    near = vals >= best["value"] - OFF_AXIS
     ends = np.r_[vals[near], lo[near], hi[near]]
     ends = ends[np.isfinite(ends)]
     left, right = (float(ends.min()), float(ends.max())) if len(ends) else (0.0, 1.0)
@@ -91,7 +96,8 @@ def write_figures(results: dict, out: str | Path) -> list[str]:
         fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 0.28 * len(t["methods"]) + 1.8))
         for ax, metric in zip(np.atleast_1d(axes), metrics):
             s = t["metrics"][metric]
-            _forest(ax, s, t["methods"], f"{metric} ({s['rows']} rows, {s['seeds']} seed{'s' * (s['seeds'] != 1)})")
+            _forest(ax, s, t["methods"], f"{metric} ({s['rows']} rows, {s['seeds']} seed{'s' * (s['seeds'] != 1)})",
+                    OFF_AXIS_BY_METRIC.get(metric, OFF_AXIS))
         present = set(t["methods"].values())
         handles = [Line2D([], [], marker="o", ls="", color=c, label=k) for k, c in FAMILY_COLOURS.items()
                    if k in present]
@@ -99,7 +105,8 @@ def write_figures(results: dict, out: str | Path) -> list[str]:
                            label="not significantly below the best (Holm)")]
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
         fig.suptitle(f"task {label}: value and 95 % paired episode-bootstrap interval (axes do not start at 0; "
-                     f"'<': more than {OFF_AXIS} below the best, its value written); the shade is the best "
+                     f"'<': more than {OFF_AXIS} below the best, {OFF_AXIS_BY_METRIC['prior_defeating_accuracy']} on the "
+                     "prior-defeating rows, its value written); the shade is the best "
                      "method's interval", fontsize=9)
         fig.tight_layout(rect=(0, 0.05, 1, 0.95))
         name = f"study-{label}.png"

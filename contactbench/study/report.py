@@ -37,7 +37,10 @@ def render_markdown(results: dict) -> str:
              f"dataset seed; {c['n_boot']} paired bootstrap draws of test episodes (stratified by dataset seed). "
              "Intervals are 95 % percentile intervals; \"Δ best\" is the method's value minus the best method's, with "
              "its interval and its Holm-adjusted p-value over the comparisons with the best; P(best) is the share of "
-             "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*.", ""]
+             "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*. The draws "
+             "resample test episodes of the models of one training seed: the intervals leave out the spread over "
+             "training seeds (the table \"Training seeds\" shows it), and a difference smaller than that spread is "
+             "not a finding, whatever its p-value.", ""]
     tuned = results.get("tuning") or {}
     if tuned:
         lines += [f"Every learned method and every filter ran with the parameters its validation search chose first "
@@ -240,7 +243,9 @@ def readme_section(results: dict | None) -> str:
     c = results["config"]
     lines = [f"From `benchmarks/results/study.json` ({len(c['dataset_seeds'])} dataset seeds × {c['episodes']} "
              "episodes per task, 15 % test; 95 % paired episode-bootstrap intervals; `*`: significantly below the "
-             "best after Holm's correction; the full tables, the delays and the training-seed spread are in "
+             "best after Holm's correction; the intervals resample test episodes of one training seed's models and "
+             "leave out the spread over training seeds, so a gap smaller than that spread is not a finding; the full "
+             "tables, the delays and the training-seed spread are in "
              f"`benchmarks/results/study.md`). Made by `contactbench study --config {_committed_config(c)} --out study "
              "--results benchmarks/results`.", ""]
     cells = results.get("cells", {})

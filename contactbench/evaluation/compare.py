@@ -283,8 +283,7 @@ class Setup:
         t0 = time.perf_counter()
         ref_cand = reference.candidates(test.X)
         hard = hard_ambiguous(ref_cand.sum(axis=1), test.y)
-        prior_answer = reference.classes_[reference.proba_from_candidates(ref_cand).argmax(1)]
-        defeating = prior_defeating(hard, prior_answer, test.y)
+        defeating = prior_defeating(hard, _prior_answer(reference, ref_cand), test.y)
         n_eps = len(np.unique(test.episode[hard]))
         meaningful = hard.sum() >= MIN_SUBSET_ROWS and n_eps >= MIN_EPISODES
         if not meaningful:
@@ -302,8 +301,7 @@ class Setup:
                                         "training task)")
             ood_cand = reference.candidates(setup.ood.X)
             setup.ood_hard = hard_ambiguous(ood_cand.sum(axis=1), setup.ood.y)
-            setup.ood_defeating = prior_defeating(
-                setup.ood_hard, reference.classes_[reference.proba_from_candidates(ood_cand).argmax(1)], setup.ood.y)
+            setup.ood_defeating = prior_defeating(setup.ood_hard, _prior_answer(reference, ood_cand), setup.ood.y)
         log(f"rows: train {len(train)}, val {len(val)}, test {len(test)} ({int(hard.sum())} hard-ambiguity rows from "
             f"{n_eps} episodes){'' if setup.ood is None else f', ood {len(setup.ood)}'} "
             f"[{time.perf_counter() - t0:.1f} s]")
@@ -445,6 +443,13 @@ def fitted_facts(model) -> dict:
 def _labels(y, pred, states) -> list[str]:
     present = set(y) | set(pred)
     return [s for s in states if s in present]
+
+
+def _prior_answer(reference: AnalyticClassifier, cand: np.ndarray) -> np.ndarray:
+    """The fitted reference's answer on rows whose candidates ``cand`` it already gave: the
+    unique candidate, else the most frequent in training (its ``predict``, without testing the
+    rows again)."""
+    return reference.classes_[reference.proba_from_candidates(cand).argmax(1)]
 
 
 def _candidate_sets(classes, cand: np.ndarray, top: int = 8) -> dict[str, np.ndarray]:

@@ -44,7 +44,7 @@ from contactbench.datasets import generate, load
 from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_text_atomic
 from contactbench.progress import Progress
-from contactbench.threads import limit_worker_threads, one_thread
+from contactbench.threads import limit_worker_threads
 from contactbench.extras import require
 
 __all__ = ["run_execution", "DEFAULT_TRAIN_EPISODES", "CHUNK"]
@@ -67,8 +67,7 @@ def _chunk(args) -> list[dict]:
     pool's initializer (HGB's per-row OpenMP threads beside a second worker ran 2 threads per
     core, measured)."""
     plan_path, name, model_dir, episodes, seed, test_move = args
-    with one_thread():       # torch, loaded with the model, has read OMP_NUM_THREADS=1 too
-        return execute_episodes(Plan.load(plan_path), name, episodes, seed, model_dir=model_dir, test_move=test_move)
+    return execute_episodes(Plan.load(plan_path), name, episodes, seed, model_dir=model_dir, test_move=test_move)
 
 
 def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: str | Path,

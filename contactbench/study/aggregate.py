@@ -27,11 +27,13 @@ HEADLINE_METRICS = ("prior_defeating_accuracy", "accuracy", "balanced_accuracy",
 
 PRIOR = "analytic"   # the method that answers the training prior over the candidates (metrics.prior_defeating)
 
+
 def _hard_rows(frame) -> np.ndarray:
     """``(N,)`` bool: a cell record's :func:`~contactbench.evaluation.metrics.hard_ambiguous` rows."""
     c = frame["candidates"]
     n_cand = c.str.count(r"\|").to_numpy() + (c.str.len().to_numpy() > 0)
     return hard_ambiguous(n_cand, frame["true"].to_numpy(object))
+
 
 def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
     """Every metric of one cell from its per-row record (what :func:`aggregate` recomputes)."""
@@ -48,6 +50,7 @@ def score_rows(frame, task: Task, seen, step_ms: float) -> dict[str, float]:
     out["ece"] = expected_calibration_error(frame["p1"].to_numpy(dtype=float), y == pred)
     return out
 
+
 def _reliability(frames: list, bins: int = 15) -> dict:
     """The reliability diagram of the top-1 probability over a group's test rows (all dataset
     seeds pooled): per equal-width bin, its mean probability, its accuracy and its rows (``count``)."""
@@ -55,6 +58,7 @@ def _reliability(frames: list, bins: int = 15) -> dict:
 
     f = pd.concat(frames, ignore_index=True)
     return reliability_bins(f["p1"].to_numpy(dtype=float), f["true"].to_numpy(object) == f["pred"].to_numpy(object), bins)
+
 
 def _confusions(frames: list, top: int = 5) -> list[list]:
     """A method's most frequent errors over a group's test rows (every dataset seed pooled):
@@ -66,9 +70,11 @@ def _confusions(frames: list, top: int = 5) -> list[list]:
     counts = wrong.groupby(["true", "pred"]).size().sort_values(ascending=False, kind="stable")
     return [[t, p, int(n)] for (t, p), n in counts.head(top).items()]
 
+
 def _cells(out: Path, label: str) -> list[dict]:
     """The finished cells' records of one task (its folder)."""
     return [json.loads(p.read_text("utf-8")) for p in sorted((out / "cells" / label).glob("s*/*.json"))]
+
 
 def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
     """The study's results from its cells' files: per task and headline metric, the paired
@@ -177,6 +183,7 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
             "confusions": {m: _confusions([frames[(m, s)] for s in dataset_seeds]) for m in methods}}
     results["tuning"] = tuning_summary(out, config)
     return results
+
 
 def tuning_summary(out: Path, config: StudyConfig) -> dict:
     """The validation search's choices (name → ``best``, ``best_score``, ``default_score``,

@@ -28,6 +28,7 @@ STOCHASTIC_KINDS = ("learned", "hybrid")
 
 _CONDITION_KEYS = ("name", "tasks", "transfer")   # a condition's keys that are not dataset Conditions
 
+
 @dataclass(frozen=True)
 class StudyConfig:
     """What a study runs.
@@ -222,8 +223,10 @@ class StudyConfig:
         # join it only as it joins the study)
         return same and grown and set(StudyConfig.from_dict(old, root).cells()) <= set(self.cells())
 
+
 def _is_task_file(task: str) -> bool:
     return str(task).endswith(".toml")
+
 
 def _task_paths(d: dict, convert) -> dict:
     """``d`` (a configuration's data) with ``convert`` applied to every task file it names:
@@ -235,6 +238,7 @@ def _task_paths(d: dict, convert) -> dict:
         d["conditions"] = [{**c, **({"transfer": convert(c["transfer"])} if _is_task_file(c.get("transfer", "")) else {})}
                            for c in d["conditions"]]
     return d
+
 
 def _read_config(path: Path, seen: tuple = ()) -> dict:
     """A configuration file's data, its ``base`` chain merged in (see ``StudyConfig.from_toml``);
@@ -254,6 +258,7 @@ def _read_config(path: Path, seen: tuple = ()) -> dict:
     merged["conditions"] = list(base.get("conditions", [])) + list(data.get("conditions", []))
     return merged
 
+
 def study_settings(results: str | Path | dict) -> Settings:
     """The settings a finished study's cells ran with: its configuration's sizes and its
     validation search's choices, from its ``study.json`` (a path, from any working folder, or
@@ -269,11 +274,14 @@ def study_settings(results: str | Path | dict) -> Settings:
     return with_choices(StudyConfig.from_dict(results["config"], root).settings,
                         {n: e["best"] for n, e in (results.get("tuning") or {}).get("names", {}).items()})
 
+
 def task_label(task: str) -> str:
     return Path(task).stem if task.endswith(".toml") else task
 
+
 def cell_name(method_name: str, training_seed: int) -> str:
     return f"{method_name}-t{training_seed}"
+
 
 def cell_file(out: Path, label: str, seed: int, method_name: str, training_seed: int, suffix: str = ".json") -> Path:
     """A cell's file: its record (``.json``, written last: the cell is finished) or its rows."""

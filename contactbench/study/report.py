@@ -9,6 +9,7 @@ from contactbench.study.aggregate import HEADLINE_METRICS
 
 __all__ = ["render_markdown", "readme_section", "README_BEGIN", "README_END", "README_METRICS", "METRIC_TEXT"]
 
+
 def _fmt(v, digits=3) -> str:
     return "–" if v is None or not np.isfinite(v) else f"{v:.{digits}f}"
 
@@ -26,6 +27,7 @@ METRIC_TEXT = {
     "e6_recall": "share of E6's rows recognised as E6",
     "two_contact_recall": "share of the rows of any two-contact state recognised as some two-contact state",
 }
+
 
 def render_markdown(results: dict) -> str:
     """The study's report: the question and the answer first, then one table per metric."""
@@ -131,6 +133,7 @@ def render_markdown(results: dict) -> str:
     lines += _tuning_section(results.get("tuning") or {})
     return "\n".join(lines) + "\n"
 
+
 def _tuning_section(t: dict) -> list[str]:
     """The validation search: what each name tried and chose, on which rows, at what cost."""
     if not t:
@@ -155,8 +158,10 @@ def _tuning_section(t: dict) -> list[str]:
                      f"{_fmt(e['best_score'], 4)} | {e['trials']} | {e['seconds']:.0f} | {epochs} |")
     return lines + [""]
 
+
 def _params(p: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in p.items()) or "–"
+
 
 def _conditions_section(results: dict) -> list[str]:
     """The model's assumptions broken: per task, each condition's dataset (the first dataset
@@ -229,10 +234,12 @@ README_END = "<!-- study results: end -->"
 
 README_METRICS = ("prior_defeating_accuracy", "accuracy", "hard_ambiguity_accuracy", "e5_recall")
 
+
 def _committed_config(c: dict) -> str:
     """The committed configuration file a study's configuration comes from: the one with the
     validation search (``benchmarks/study-tuned.toml``) or the one without (``study.toml``)."""
     return "benchmarks/study-tuned.toml" if c.get("tuning") else "benchmarks/study.toml"
+
 
 def readme_section(results: dict | None) -> str:
     """The README's results section (between :data:`README_BEGIN` and :data:`README_END`),

@@ -38,7 +38,7 @@ from contactbench.datasets import generate
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows
 from contactbench.evaluation.methods import Settings, method
-from contactbench.evaluation.tracking import environ, open_store, point_mlflow
+from contactbench.evaluation.tracking import open_store, point_mlflow
 from contactbench.extras import require
 from contactbench.files import atomic_write, write_text_atomic
 from contactbench.progress import Progress
@@ -55,6 +55,7 @@ __all__ = ["run_study", "report_study", "copy_results", "cell_rows", "TOP"]
 
 TOP = 3   # the most probable states kept per row
 
+
 def cell_rows(setup: Setup, pred: np.ndarray, proba: np.ndarray, classes) -> "object":
     """The per-row record of a cell's test predictions (a pandas frame, see the module docstring)."""
     import pandas as pd
@@ -70,11 +71,13 @@ def cell_rows(setup: Setup, pred: np.ndarray, proba: np.ndarray, classes) -> "ob
     rows["candidates"] = np.array(["|".join(names[c]) for c in setup.candidates], dtype=object)
     return pd.DataFrame(rows)
 
+
 def _write_parquet(frame, path: Path) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     atomic_write(path, lambda tmp: pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), tmp))
+
 
 def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None = None,
               experiment: str = "contactbench-study", log=print, progress: bool = True,
@@ -136,6 +139,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
     return _write_outputs(out, aggregate(out, config))
 
+
 def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, task_name: str, cond: str | None,
               seed: int, todo: list, progress: bool = False):
     """The cells ``todo`` of one group's dataset seed, one after the other; yields each finished
@@ -153,9 +157,11 @@ def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, ta
         yield _run_cell(settings, setup, ds, label, seed, method_name, training_seed, out,
                         shared.setdefault(training_seed, {}), source)
 
+
 def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tuple) -> list[str]:
     """A worker process's job: one unit's cells (see :func:`_run_parallel`)."""
     return [str(p) for p in _run_unit(config, settings, out, *unit)]
+
 
 def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Path, bar, progress: bool) -> None:
     """Run the units (one group's dataset seed each) in ``config.workers`` processes, a unit at a
@@ -164,23 +170,27 @@ def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Pat
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    with environ(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1"):   # inherited by the workers only
-        with ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"), initializer=limit_worker_threads) as pool:
-            pending, queue = set(), list(units)
-            while queue or pending:
-                while queue and len(pending) < config.workers:
-                    label, task_name, cond, seed, _ = unit = queue.pop(0)
-                    target = config.transfer(cond)
-                    _dataset(config, out, label, target or task_name, cond, seed, progress)
-                    pending.add(pool.submit(_unit_in_worker, config, settings, out, unit))
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    for record_file in f.result():
-                        _log_cell(out, Path(record_file))
-                        bar.update()
+    # every worker runs one thread for good (threads.limit_worker_threads sets the variables for the
+    # libraries it has not loaded and limits the pools it has)
+    with ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"),
+                             initializer=limit_worker_threads) as pool:
+        pending, queue = set(), list(units)
+        while queue or pending:
+            while queue and len(pending) < config.workers:
+                label, task_name, cond, seed, _ = unit = queue.pop(0)
+                target = config.transfer(cond)
+                _dataset(config, out, label, target or task_name, cond, seed, progress)
+                pending.add(pool.submit(_unit_in_worker, config, settings, out, unit))
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in finished:
+                for record_file in f.result():
+                    _log_cell(out, Path(record_file))
+                    bar.update()
+
 
 def _logged_file(out: Path) -> Path:
     return out / "mlflow-logged-cells"
+
 
 def _log_cell(out: Path, record_file: Path) -> None:
     """The MLflow run of a finished cell (nested under the study's run), from its files; the
@@ -200,6 +210,7 @@ def _log_cell(out: Path, record_file: Path) -> None:
     with open(_logged_file(out), "a", encoding="utf-8") as f:
         f.write(str(record_file.relative_to(out)) + "\n")
 
+
 def _log_unlogged(out: Path, config: StudyConfig) -> None:
     """Log the finished cells that no MLflow run holds yet (a run killed between a worker's
     cell and its logging; studies from before the list are taken as logged)."""
@@ -213,6 +224,7 @@ def _log_unlogged(out: Path, config: StudyConfig) -> None:
         if str(p.relative_to(out)) not in logged:
             _log_cell(out, p)
 
+
 def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: str | None, seed: int,
              progress: bool):
     """A group's dataset of one seed (generated, or resumed, under ``out/data``) and its rows."""
@@ -222,6 +234,7 @@ def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: s
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return ds, Setup.of(ds, None, lambda *_: None)
+
 
 def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log) -> Settings:
     """The settings of every cell: the configuration's, with the validation search's choices
@@ -250,6 +263,7 @@ def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log) -> Sett
     log(f"study: tuning done [{results['seconds']:.0f} s of fits]")
     return settings
 
+
 def report_study(out: str | Path) -> dict:
     """Aggregate the finished cells of a study folder (running nothing) and write
     ``study.json`` and ``study.md``; returns the results."""
@@ -257,6 +271,7 @@ def report_study(out: str | Path) -> dict:
     if not (out / "config.json").exists():
         raise ContactBenchError(f"no study at {out} (no config.json)")
     return _write_outputs(out, aggregate(out))
+
 
 def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) -> Path:
     """Copy a study's results to ``dest`` (e.g. ``benchmarks/results``): ``study.json`` (its
@@ -278,12 +293,14 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) 
         shutil.copyfile(record, dest / f"tuning-{record.name}")
     return dest
 
+
 def _write_outputs(out: Path, results: dict) -> dict:
     """``study.json``, the figures and ``study.md`` (which shows them) from the aggregate."""
     results["figures"] = write_figures(results, out)
     write_text_atomic(out / "study.json", json.dumps(results, indent=1))
     write_text_atomic(out / "study.md", render_markdown(results))
     return results
+
 
 def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_name: str,
               training_seed: int, out: Path, shared: dict, source: Task | None = None) -> Path:

@@ -21,7 +21,6 @@ Prints the counts, the time and the peak memory, and writes them to JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import resource
 import sys
@@ -38,6 +37,7 @@ from contactbench.testing import (CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, confi
 
 from contactbench import Task
 from contactbench.analytic import AnalyticClassifier, ConfigurationDomains
+from contactbench.files import write_json
 
 
 def _misses(task: Task, cand: np.ndarray, y: np.ndarray) -> dict:
@@ -122,7 +122,7 @@ def main() -> None:
     result["sound"] = all(r["misses"] == 0 for res in result["tasks"].values() for r in res["random"].values()) \
         and all(sum(r["misses"]) == 0 for res in result["tasks"].values() for r in res["worst_cases"].values())
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=2))
+    write_json(args.out, result)
     print(f"sound: {result['sound']}; total {result['total_seconds']} s, peak RSS {result['peak_rss_mb']} MB")
 
 

@@ -16,7 +16,6 @@ same samples), and the peak memory; one core (set OMP/OPENBLAS threads to 1).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import resource
 import sys
@@ -33,6 +32,7 @@ from contactbench.testing import samples
 from contactbench import Task
 from contactbench.analytic import AnalyticClassifier, ForceDomains
 from contactbench.geometry import point_segment_distance, rotate
+from contactbench.files import write_json
 
 PAPER_US = {"configuration": (70, 400), "force": (50, 300)}  # per state, 1995 workstation
 GOALS = {"candidates_tests_per_s": 1_000_000, "speedup_vs_reference": 1000, "single_sample_latency_us_median": 100}
@@ -148,7 +148,7 @@ def main() -> None:
         c = AnalyticClassifier(task, **kw).candidates(X[:n_ref])
         result["mean_candidates_by_variant"][name] = round(float(c.sum(1).mean()), 3)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=2))
+    write_json(args.out, result)
     for k, v in result.items():
         print(f"{k:>34}: {v}")
 

@@ -10,7 +10,6 @@ under 1 % of contact samples. Writes ``benchmarks/results/dataset_coverage[-DEVI
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
@@ -20,6 +19,7 @@ import numpy as np
 from contactbench.analytic import AnalyticClassifier
 from contactbench.datasets import generate
 from contactbench.evaluation.metrics import candidate_summary, label_columns
+from contactbench.files import write_json
 
 
 def main() -> None:
@@ -69,7 +69,7 @@ def main() -> None:
     suffix = "" if args.deviations == "rigid" else f"-{args.deviations}"
     out = Path(__file__).parent / "results" / f"dataset_coverage{suffix}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1) + "\n")
+    write_json(out, result)
     print(f"wrote {out}")
 
 

@@ -18,7 +18,6 @@ the largest resident set of this process and of the worker processes (``ru_maxrs
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import resource
@@ -35,6 +34,7 @@ from contactbench import Task  # noqa: E402
 from contactbench.datasets import generate  # noqa: E402
 from contactbench.datasets.cell import TIME_STEP, Cell  # noqa: E402
 from contactbench.geometry import peg_vertices_world  # noqa: E402
+from contactbench.files import write_json
 
 
 def raw_rate(task: Task, steps: int) -> float:
@@ -116,7 +116,7 @@ def main() -> None:
     print(f"same content_hash with 1 and 2 workers: {result['same_content_hash']}")
     print(f"peak RSS: {peak_mb:.0f} MB")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+    write_json(args.out, result)
     print(f"wrote {args.out}")
 
 

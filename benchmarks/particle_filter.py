@@ -15,7 +15,6 @@ one are not identifiable). Peak resident memory of the process. On this machine;
 from __future__ import annotations
 
 import argparse
-import json
 import resource
 import tempfile
 import time
@@ -29,6 +28,7 @@ from contactbench.evaluation.compare import scored_rows
 from contactbench.evaluation.methods import Settings, method
 from contactbench.datasets import generate
 from contactbench.geometry import rotate
+from contactbench.files import write_json
 
 RESULTS = Path(__file__).resolve().parent / "results" / "particle_filter.json"
 
@@ -105,7 +105,7 @@ def main() -> None:
                                   "(nominal) and under the recorded ones (block as a rigid shift and turn)"}
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(out["calibration"], flush=True)
-    RESULTS.write_text(json.dumps(out, indent=1))
+    write_json(RESULTS, out)
     print(f"wrote {RESULTS}")
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import json
 import os
 import resource
 import subprocess
@@ -33,6 +32,7 @@ from contactbench.serving.train import train
 from contactbench.serving.stream import classify_stream, stdin_rows
 from contactbench.datasets import generate
 from contactbench.datasets.robotlog import LiveConverter, export_log
+from contactbench.files import write_json
 
 RESULTS = Path(__file__).resolve().parent / "results" / "stream_rate.json"
 NAMES = ("analytic", "analytic+hmm", "analytic+bayes", "analytic+particles", "svm", "hgb", "mlp", "gru",
@@ -84,7 +84,7 @@ def main() -> None:
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     # the machine's load while measuring: the rates are this process's share of 2 cores
     out["load_average_1min_at_end"] = os.getloadavg()[0]
-    RESULTS.write_text(json.dumps(out, indent=1))
+    write_json(RESULTS, out)
     print(f"wrote {RESULTS}")
 
 

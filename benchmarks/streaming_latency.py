@@ -10,7 +10,6 @@ the batched cost per sample, on this machine. Writes ``benchmarks/results/stream
 from __future__ import annotations
 
 import argparse
-import json
 import resource
 import tempfile
 import time
@@ -23,6 +22,7 @@ from contactbench.datasets import generate
 from contactbench.evaluation.demo import SETTINGS
 from contactbench.learned.streaming import stream
 from contactbench.evaluation.methods import method
+from contactbench.files import write_json
 
 NAMES = ("analytic", "analytic+graph", "analytic+hmm", "svm", "hgb", "mlp", "gru", "hybrid-mlp", "hybrid-gru")
 
@@ -67,7 +67,7 @@ def main() -> None:
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak RSS {out['peak_rss_mb']:.0f} MB")
     path = Path(__file__).parent / "results" / "streaming_latency.json"
-    path.write_text(json.dumps(out, indent=1) + "\n")
+    write_json(path, out)
     print(f"wrote {path}")
 
 

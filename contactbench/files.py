@@ -11,16 +11,19 @@ umask) before the rename, so a colleague can read a shared dataset.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import tempfile
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from contactbench.errors import ContactBenchError
 
-__all__ = ["atomic_write", "write_text_atomic", "file_sha256", "default_mode", "read_toml", "recorded_path",
-           "resolve_recorded"]
+__all__ = ["atomic_write", "write_text_atomic", "write_json", "file_sha256", "default_mode", "read_toml",
+           "recorded_path", "resolve_recorded"]
 
 
 def recorded_path(path: str | Path, folder: str | Path) -> str:
@@ -141,6 +144,57 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
         ``path``.
     """
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def write_json(path: str | Path, obj) -> Path:
+    """Write ``obj`` as the JSON of a contactbench result, manifest or record: atomically
+    (:func:`atomic_write`), indented by one space, ending in a newline.
+
+    The one writer of every JSON file the package and its benchmarks make, so that they read
+    alike and diff cleanly:
+
+    * keys keep the order the producer built them in (a study's methods in the order the
+      configuration lists them, which its reports follow); the order is deterministic, so a
+      re-made result differs from the committed one only where a value does;
+    * a :class:`~pathlib.Path` value is recorded relative to the file's folder
+      (:func:`recorded_path`), so no result holds an absolute path of the machine that made it;
+    * numpy scalars and arrays become plain numbers and lists;
+    * NaN and infinities are written as ``NaN`` and ``Infinity``, which Python's :mod:`json`
+      and pandas read back (an undefined metric stays a number, not ``null``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to make.
+    obj : object
+        Dicts, lists, strings, numbers, booleans, ``None``, paths and numpy values.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> f = write_json(folder / "r.json", {"b": np.float64(0.5), "plan": folder / "plans" / "p.json"})
+    >>> print(f.read_text(), end="")
+    {
+     "b": 0.5,
+     "plan": "plans/p.json"
+    }
+    """
+    path = Path(path)
+
+    def plain(value):
+        if isinstance(value, Path):
+            return recorded_path(value, path.parent)
+        if isinstance(value, (np.generic, np.ndarray)):
+            return value.tolist()
+        raise TypeError(f"{type(value).__name__} is not JSON: {value!r}")
+
+    return write_text_atomic(path, json.dumps(obj, indent=1, default=plain) + "\n")
 
 
 def file_sha256(path: str | Path) -> str:

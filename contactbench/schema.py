@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from contactbench.errors import ContactBenchError
 
 __all__ = ["SENSED", "SENSED_UNITS", "check_sensed", "check_labels", "episodes_of", "warn_if_several_episodes",
-           "EPISODE_JUMP"]
+           "EPISODE_JUMP", "most_probable"]
 
 SENSED = ("x", "y", "phi", "fx", "fy", "tau")
 SENSED_UNITS = ("m", "m", "rad", "N", "N", "N·m")
@@ -167,3 +167,28 @@ def warn_if_several_episodes(X: NDArray, episode: ArrayLike | None, who: str) ->
                       f"(first after row {jumps[0]}): pass episode= so that history does not run across episodes",
                       UserWarning, stacklevel=3)
 
+
+def most_probable(classes: ArrayLike, proba: ArrayLike):
+    """The class each row of ``proba`` gives the highest probability: every classifier's
+    ``predict`` from its ``predict_proba``, and every stream's answer, in one rule (ties: the
+    first class in ``classes`` order, as :func:`numpy.argmax`).
+
+    Parameters
+    ----------
+    classes : array-like of shape (S,)
+        The classes of the probabilities' columns (a fitted model's ``classes_``).
+    proba : array-like of shape (n, S) or (S,)
+        Probabilities of rows, or of one sample.
+
+    Returns
+    -------
+    ndarray of shape (n,), or the class of the one sample
+
+    Examples
+    --------
+    >>> most_probable(np.array(["E0", "E1", "E2"]), [[0.2, 0.5, 0.3], [0.4, 0.4, 0.2]]).tolist()
+    ['E1', 'E0']
+    >>> str(most_probable(np.array(["E0", "E1"]), [0.1, 0.9]))
+    'E1'
+    """
+    return np.asarray(classes)[np.argmax(np.asarray(proba), axis=-1)]

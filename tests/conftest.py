@@ -47,3 +47,21 @@ def tiny_splits(tiny_dataset):
         out[split] = (f[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy(), f["state"].to_numpy(object),
                       f["episode"].to_numpy())
     return out
+
+
+@pytest.fixture
+def drawn(monkeypatch) -> list:
+    """The matplotlib figures the code under test saves, in order (each still written as a PNG),
+    so that a test can read what a figure shows rather than how big its file is."""
+    import contactbench.analytic.plotting
+    import contactbench.plotting
+
+    figures, save = [], contactbench.plotting.save_figure
+
+    def keep(fig, out, **kwargs):
+        figures.append(fig)
+        return save(fig, out, **kwargs)
+
+    monkeypatch.setattr(contactbench.plotting, "save_figure", keep)
+    monkeypatch.setattr(contactbench.analytic.plotting, "save_figure", keep)
+    return figures

@@ -69,12 +69,19 @@ def test_subpackages_are_not_top_level_modules(tmp_path):
     assert res.stdout.strip() == '{"analytic": false, "learned": false, "datasets": false}'
 
 
-def test_analytic_plot_writes_the_papers_figures(tmp_path, capsys):
+def test_analytic_plot_writes_the_papers_figures(tmp_path, capsys, drawn):
     from contactbench.cli.main import main
 
     out = tmp_path / "fig5.png"
     assert main(["analytic", "plot", "--states", "E1,E4,E5", "--sample", "E5", "--out", str(out)]) == 0
-    assert out.stat().st_size > 50_000
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (fig,) = drawn
+    titles = [ax.get_title() for ax in fig.axes]
+    # the paper's figure 5: the single-contact states' regions in (c) and (d), every state's DGr in (e)/(f)
+    assert any(t.startswith("(c) E1") for t in titles) and any(t.startswith("(d) E4") for t in titles)
+    legends = {t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()}
+    assert {"DGr of E1", "DGr of E4", "DGr of E5", "sensed wrench"} <= legends
+    assert "task 'paper'" in fig._suptitle.get_text()
     other = tmp_path / "ch.png"
     assert main(["analytic", "plot", "--task", "chamfered", "--states", "E0", "--phi", "-80",
                  "--sample", "0,0.02,-90,-5,0.1,0.01", "--out", str(other)]) == 0

@@ -33,7 +33,7 @@ def trained(tiny_dataset, tmp_path_factory):
     return out
 
 
-def test_classify_an_exported_log_gives_the_classifier_s_answers(tiny_dataset, trained, tmp_path, paper):
+def test_classify_an_exported_log_gives_the_classifier_s_answers(tiny_dataset, trained, tmp_path, paper, drawn):
     log = tmp_path / "log.csv"
     assert main(["export", "--data", str(tiny_dataset.path), "--out", str(log), "--split", "test",
                  "--sensor-pose", "0.01,0.12,20"]) == 0
@@ -54,7 +54,14 @@ def test_classify_an_exported_log_gives_the_classifier_s_answers(tiny_dataset, t
     assert (got["state"].to_numpy() == rows["state"].to_numpy()).all()            # the truth is kept
     assert (got["state"] != got["pred_state"]).any()                               # and it is not the answer
     assert {"pred_top1", "pred_p1", "pred_candidates", "step", "trial"} <= set(got.columns)   # extra columns pass
-    assert (tmp_path / "t.png").stat().st_size > 5_000
+    # the timeline: the first trial's estimated states, in the order they first occur, over its wrench
+    (fig,) = drawn
+    first = got[got["trial"] == got["trial"].iloc[0]]
+    states_axis, wrench_axis = fig.axes
+    assert [t.get_text() for t in states_axis.get_yticklabels()] == list(dict.fromkeys(first["pred_state"]))
+    assert len(states_axis.collections[0].get_offsets()) == len(first)
+    assert np.allclose(wrench_axis.lines[0].get_ydata(), first["fx"])
+    assert (tmp_path / "t.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_a_biased_sensor_is_zeroed_on_each_trial_s_free_start(tiny_dataset, trained, tmp_path):

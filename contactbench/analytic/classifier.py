@@ -13,7 +13,7 @@ from contactbench.analytic.domains import ConfigurationDomains
 from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, ForceDomains
 from contactbench.errors import ContactBenchError
 from contactbench.params import Number, OneOf, check_params
-from contactbench.schema import check_labels, check_sensed
+from contactbench.schema import check_labels, check_sensed, most_probable
 from contactbench.task import Task
 
 __all__ = ["AnalyticClassifier", "OUTSIDE"]
@@ -223,6 +223,6 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         self._check_fitted()
         X = check_sensed(X, 6)
         proba = self.proba_from_candidates(self._candidates(X), X)
-        out = self.classes_[np.argmax(proba, axis=1)].astype(object)
+        out = most_probable(self.classes_, proba).astype(object)
         out[~self._model().task.workspace.contains(X[:, :3])] = OUTSIDE
         return out

@@ -41,7 +41,7 @@ from sklearn.utils.validation import check_is_fitted
 from contactbench.analytic.classifier import AnalyticClassifier
 from contactbench.analytic.likelihood import WrenchLikelihood
 from contactbench.params import Number, OneOf, check_params
-from contactbench.schema import check_sensed, episodes_of, warn_if_several_episodes
+from contactbench.schema import check_sensed, episodes_of, warn_if_several_episodes, most_probable
 from contactbench.task import Task
 
 __all__ = ["HistoryFilter", "FilterStream", "FILTER_MODES", "EMISSIONS", "transition_matrix"]
@@ -236,7 +236,7 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray:
         p = self.predict_proba(X, episode=episode)
-        return self.classes_[np.argmax(p, axis=1)]
+        return most_probable(self.classes_, p)
 
     def stream(self) -> "FilterStream":
         """An online filter for one episode at a time (see :class:`FilterStream`)."""

@@ -60,7 +60,7 @@ from contactbench.analytic.filters import transition_matrix
 from contactbench.analytic.likelihood import WrenchLikelihood
 from contactbench.geometry import contact_features, point_segment_distance, rotate
 from contactbench.params import Number, check_params
-from contactbench.schema import check_labels, check_sensed, episodes_of, warn_if_several_episodes
+from contactbench.schema import check_labels, check_sensed, episodes_of, warn_if_several_episodes, most_probable
 from contactbench.task import Task
 
 __all__ = ["ParticleFilter", "ParticleStream", "DEVIATION_NAMES"]
@@ -201,7 +201,7 @@ class ParticleFilter(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray:
         p = self.predict_proba(X, episode=episode)
-        return self.classes_[np.argmax(p, axis=1)]
+        return most_probable(self.classes_, p)
 
     def stream(self) -> "ParticleStream":
         """The online filter of one episode at a time."""
@@ -276,4 +276,4 @@ class ParticleStream:
             pick = np.searchsorted(edges, (self.rng.random() + np.arange(n)) / n)
             self.state, self.dev = self.state[pick], self.dev[pick]
             self.weight = np.full(n, 1.0 / n)
-        return m.classes_[int(np.argmax(proba))], proba
+        return most_probable(m.classes_, proba), proba

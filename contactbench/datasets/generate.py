@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.errors import ContactBenchError
+from contactbench.files import write_json
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
@@ -37,7 +38,7 @@ from contactbench.datasets.deviations import DEVIATION_MODES
 from contactbench.datasets.episodes import run_episode
 from contactbench.datasets.labels import FORCE_THRESHOLD, OTHER, TOLERANCE
 from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Dataset, DatasetError, content_hash,
-                                         file_sha256, load, read_shard_meta, shard_name, write_json_atomic,
+                                         file_sha256, load, read_shard_meta, shard_name,
                                          write_shard)
 from contactbench.extras import require
 from contactbench.threads import limit_worker_threads, one_thread
@@ -223,7 +224,7 @@ def _claim(out: Path, args: dict) -> None:
         return
     if out.exists() and any(out.iterdir()):
         raise ContactBenchError(f"{out} exists and is not a contactbench dataset; choose another output folder")
-    write_json_atomic(marker, args)
+    write_json(marker, args)
 
 
 def _recorded_shards(out: Path) -> dict[str, str] | None:
@@ -286,5 +287,5 @@ def _finish(out: Path, task: Task, args: dict, ranges: list[range], done: dict[i
         "shards": shards,
         "episodes_meta": episodes_meta,
     }
-    write_json_atomic(out / "dataset.json", meta)
+    write_json(out / "dataset.json", meta)
     return load(out)

@@ -24,12 +24,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.errors import ContactBenchError
-from contactbench.files import atomic_write, file_sha256, write_text_atomic
+from contactbench.files import atomic_write, file_sha256
 from contactbench.schema import SENSED
 from contactbench.task import Task
 
 __all__ = ["FORMAT_VERSION", "COLUMNS", "SENSED", "SPLITS", "Dataset", "DatasetError", "load", "content_hash",
-           "shard_name", "write_json_atomic", "write_shard", "read_shard_meta", "file_sha256"]
+           "shard_name", "write_shard", "read_shard_meta", "file_sha256"]
 
 FORMAT_VERSION = 1
 SPLITS = ("train", "val", "test")
@@ -46,11 +46,6 @@ class DatasetError(ContactBenchError):
 
 def shard_name(index: int) -> str:
     return f"shard-{index:05d}.parquet"
-
-
-def write_json_atomic(path: Path, obj: dict) -> None:
-    """Write ``obj`` as JSON to ``path``, whole or not at all (:func:`~contactbench.files.atomic_write`)."""
-    write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=False) + "\n")
 
 
 def write_shard(path: Path, columns: dict[str, NDArray], episodes_meta: list[dict], run_key: str) -> None:

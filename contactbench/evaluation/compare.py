@@ -42,11 +42,11 @@ from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
 from contactbench.files import recorded_path
 from contactbench.learned.persistence import save_model
-from contactbench.schema import SENSED
+from contactbench.schema import SENSED, most_probable
 from contactbench.task import Task
 
 __all__ = ["compare", "Comparison", "ScoredRows", "scored_rows", "Setup", "fit_kwargs", "fit_method", "shared_learner",
-           "fitted_facts", "subset_episodes", "predict_rows", "EFFICIENCY_POINTS", "METRIC_NAMES", "PAIRED_METRICS"]
+           "fitted_facts", "subset_episodes", "predict_rows", "reference_subsets", "EFFICIENCY_POINTS", "METRIC_NAMES", "PAIRED_METRICS"]
 
 EFFICIENCY_POINTS = (0.1, 0.3, 1.0)   # shares of the training episodes for the data-efficiency curve
 METRIC_NAMES = ("accuracy", "contact_accuracy", "macro_f1", "ece", "hard_ambiguity_accuracy",
@@ -69,6 +69,7 @@ class ScoredRows:
     n_other: int
     n_outside: int
     step: np.ndarray | None = None      # the rows' steps in their episodes (for per-row records)
+    kept: np.ndarray | None = None      # (n_total,) bool: which rows of the frame these are
 
     def __len__(self) -> int:
         return len(self.y)
@@ -84,7 +85,7 @@ def scored_rows(frame, task) -> ScoredRows:
     keep = labelled & inside
     step = frame["step"].to_numpy() if "step" in frame else np.zeros(len(y), dtype=np.int64)
     return ScoredRows(X[keep], y[keep], e[keep], len(y), int((~labelled).sum()), int((labelled & ~inside).sum()),
-                      step[keep])
+                      step[keep], keep)
 
 
 @dataclass
@@ -152,7 +153,7 @@ def predict_rows(model, method: Method, rows: ScoredRows) -> tuple[np.ndarray, n
     t0 = time.perf_counter()
     proba = model.predict_proba(rows.X, **kw)
     seconds = time.perf_counter() - t0
-    pred = np.asarray(model.classes_, dtype=object)[np.argmax(proba, axis=1)]
+    pred = most_probable(np.asarray(model.classes_, dtype=object), proba)
     return pred, proba, seconds
 
 
@@ -175,7 +176,7 @@ def _score(model, method: Method, rows: ScoredRows, hard: np.ndarray, defeating:
         cand = model.candidates(rows.X)
         proba = model.proba_from_candidates(cand, rows.X)
         seconds = time.perf_counter() - t0
-        pred = np.asarray(model.classes_, dtype=object)[np.argmax(proba, axis=1)]
+        pred = most_probable(np.asarray(model.classes_, dtype=object), proba)
     else:
         pred, proba, seconds = predict_rows(model, method, rows)
     m = prediction_metrics(rows.y, pred, proba, states, hard, defeating)
@@ -262,6 +263,7 @@ class Setup:
     meaningful: bool
     unseen: list
     candidates: np.ndarray | None = None  # (n_test, S) bool: the reference candidates
+    reference: AnalyticClassifier | None = None   # the reference analytic classifier, fitted on train
     ood: ScoredRows | None = None
     ood_hard: np.ndarray | None = None
     ood_defeating: np.ndarray | None = None
@@ -281,9 +283,7 @@ class Setup:
             warnings.warn(f"states in the test split never seen in training: {', '.join(missing)}", stacklevel=3)
         reference = AnalyticClassifier(task).fit(train.X, train.y)
         t0 = time.perf_counter()
-        ref_cand = reference.candidates(test.X)
-        hard = hard_ambiguous(ref_cand.sum(axis=1), test.y)
-        defeating = prior_defeating(hard, _prior_answer(reference, ref_cand), test.y)
+        ref_cand, hard, defeating = reference_subsets(reference, test.X, test.y)
         n_eps = len(np.unique(test.episode[hard]))
         meaningful = hard.sum() >= MIN_SUBSET_ROWS and n_eps >= MIN_EPISODES
         if not meaningful:
@@ -293,15 +293,13 @@ class Setup:
                 if n_eps < MIN_EPISODES else []
             warnings.warn(f"only {' and '.join(short)}: hard-ambiguity accuracy is not meaningful", stacklevel=3)
         setup = cls(task, train, val, test, hard, defeating, _candidate_sets(reference.classes_, ref_cand[hard]),
-                    n_eps, bool(meaningful), missing, ref_cand)
+                    n_eps, bool(meaningful), missing, ref_cand, reference)
         if ood_ds is not None:
             setup.ood = scored_rows(ood_ds.frame, task)
             if not len(setup.ood):
                 raise ContactBenchError(f"dataset {ood_ds.path}: no row to score (none has a state of the "
                                         "training task)")
-            ood_cand = reference.candidates(setup.ood.X)
-            setup.ood_hard = hard_ambiguous(ood_cand.sum(axis=1), setup.ood.y)
-            setup.ood_defeating = prior_defeating(setup.ood_hard, _prior_answer(reference, ood_cand), setup.ood.y)
+            _, setup.ood_hard, setup.ood_defeating = reference_subsets(reference, setup.ood.X, setup.ood.y)
         log(f"rows: train {len(train)}, val {len(val)}, test {len(test)} ({int(hard.sum())} hard-ambiguity rows from "
             f"{n_eps} episodes){'' if setup.ood is None else f', ood {len(setup.ood)}'} "
             f"[{time.perf_counter() - t0:.1f} s]")
@@ -445,11 +443,21 @@ def _labels(y, pred, states) -> list[str]:
     return [s for s in states if s in present]
 
 
+def reference_subsets(reference: AnalyticClassifier, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The reference analytic classifier's view of rows ``X`` with true states ``y``: its
+    candidates ``(N, S)``, the :func:`~contactbench.evaluation.metrics.hard_ambiguous` rows and
+    the :func:`~contactbench.evaluation.metrics.prior_defeating` rows — the subsets the
+    comparison, the study and the closed loop score."""
+    cand = reference.candidates(X)
+    hard = hard_ambiguous(cand.sum(axis=1), y)
+    return cand, hard, prior_defeating(hard, _prior_answer(reference, cand), y)
+
+
 def _prior_answer(reference: AnalyticClassifier, cand: np.ndarray) -> np.ndarray:
     """The fitted reference's answer on rows whose candidates ``cand`` it already gave: the
     unique candidate, else the most frequent in training (its ``predict``, without testing the
     rows again)."""
-    return reference.classes_[reference.proba_from_candidates(cand).argmax(1)]
+    return most_probable(reference.classes_, reference.proba_from_candidates(cand))
 
 
 def _candidate_sets(classes, cand: np.ndarray, top: int = 8) -> dict[str, np.ndarray]:

@@ -7,6 +7,7 @@ order); ``y`` the true labels ``(N,)``. Rows whose label is not a catalogue stat
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -15,7 +16,7 @@ from numpy.typing import NDArray
 from contactbench.errors import ContactBenchError
 
 __all__ = ["label_columns", "soundness", "candidate_summary", "expected_calibration_error", "hard_ambiguous", "prior_defeating",
-           "prediction_metrics", "per_state_recall", "confusion", "balanced_accuracy", "detection_scores",
+           "prediction_metrics", "subset_accuracy", "per_state_recall", "confusion", "balanced_accuracy", "detection_scores",
            "detection_delays", "separating_metrics", "recall_with_counts", "reliability", "reliability_bins"]
 
 
@@ -92,6 +93,19 @@ def prior_defeating(hard: NDArray[np.bool_], prior_answer: Sequence[str], y: Seq
     return np.asarray(hard, dtype=bool) & (np.asarray(prior_answer, dtype=object) != np.asarray(y, dtype=object))
 
 
+def subset_accuracy(right: NDArray[np.bool_], rows: NDArray[np.bool_]) -> float:
+    """Accuracy on a subset of the scored rows (hard-ambiguity, prior-defeating, contact, seen
+    states): the share of ``rows`` where ``right``; NaN when the subset is empty.
+
+    Examples
+    --------
+    >>> subset_accuracy(np.array([True, False, True]), np.array([True, True, False]))
+    0.5
+    """
+    rows = np.asarray(rows, dtype=bool)
+    return float(np.asarray(right, dtype=bool)[rows].mean()) if rows.any() else float("nan")
+
+
 def prediction_metrics(y: Sequence[str], pred: Sequence[str], proba: NDArray[np.float64] | None,
                        states: Sequence[str], hard: NDArray[np.bool_], defeating: NDArray[np.bool_] | None = None, *,
                        free: str = "E0") -> dict[str, float]:
@@ -111,7 +125,7 @@ def prediction_metrics(y: Sequence[str], pred: Sequence[str], proba: NDArray[np.
     out: dict[str, float] = {}
     out["accuracy"] = float(accuracy_score(y, pred)) if len(y) else float("nan")
     contact = y != free
-    out["contact_accuracy"] = float(correct[contact].mean()) if contact.any() else float("nan")
+    out["contact_accuracy"] = subset_accuracy(correct, contact)
     present = sorted(set(y.tolist()))
     out["macro_f1"] = float(f1_score(y, pred, labels=present, average="macro", zero_division=0)) if len(y) else float("nan")
     if proba is not None and len(y):
@@ -121,11 +135,11 @@ def prediction_metrics(y: Sequence[str], pred: Sequence[str], proba: NDArray[np.
     hard = np.asarray(hard, dtype=bool)
     out["hard_ambiguity_count"] = float(hard.sum())
     out["hard_ambiguity_fraction"] = float(hard.mean()) if len(hard) else float("nan")
-    out["hard_ambiguity_accuracy"] = float(correct[hard].mean()) if hard.any() else float("nan")
+    out["hard_ambiguity_accuracy"] = subset_accuracy(correct, hard)
     if defeating is not None:
         defeating = np.asarray(defeating, dtype=bool)
         out["prior_defeating_count"] = float(defeating.sum())
-        out["prior_defeating_accuracy"] = float(correct[defeating].mean()) if defeating.any() else float("nan")
+        out["prior_defeating_accuracy"] = subset_accuracy(correct, defeating)
     return out
 
 
@@ -145,12 +159,22 @@ def confusion(y: Sequence[str], pred: Sequence[str], labels: Sequence[str]) -> N
 
 # ------------------------------------------------------------- metrics that separate
 def balanced_accuracy(y: Sequence[str], pred: Sequence[str]) -> float:
-    """Mean recall over the true states present in ``y`` (NaN without rows)."""
-    y = np.asarray(y, dtype=object)
-    pred = np.asarray(pred, dtype=object)
+    """Mean recall over the true states present in ``y`` (NaN without rows):
+    :func:`sklearn.metrics.balanced_accuracy_score`, whose warning about predicted states absent
+    from ``y`` is expected here (a method may name a state the test rows do not hold).
+
+    Examples
+    --------
+    >>> round(balanced_accuracy(["E0", "E0", "E0", "E1"], ["E0", "E0", "E1", "E1"]), 4)
+    0.8333
+    """
+    from sklearn.metrics import balanced_accuracy_score
+
     if not len(y):
         return float("nan")
-    return float(np.mean([np.mean(pred[y == s] == s) for s in sorted(set(y.tolist()))]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return float(balanced_accuracy_score(np.asarray(y, dtype=object), np.asarray(pred, dtype=object)))
 
 
 def detection_scores(y: Sequence[str], pred: Sequence[str], positive: Sequence[str]) -> dict[str, float]:
@@ -236,12 +260,12 @@ def separating_metrics(y: Sequence[str], pred: Sequence[str], episode: NDArray, 
     hard = np.asarray(hard, dtype=bool)
     right = y == pred
     out = {"balanced_accuracy": balanced_accuracy(y, pred)}
-    out["hard_ambiguity_accuracy"] = float(right[hard].mean()) if hard.any() else float("nan")
+    out["hard_ambiguity_accuracy"] = subset_accuracy(right, hard)
     out["hard_ambiguity_count"] = float(hard.sum())
     out["hard_ambiguity_episodes"] = float(len(np.unique(np.asarray(episode)[hard])))
     out["hard_ambiguity_balanced"] = balanced_accuracy(y[hard], pred[hard])
     in_seen = np.isin(y, list(seen))
-    out["seen_accuracy"] = float(right[in_seen].mean()) if in_seen.any() else float("nan")
+    out["seen_accuracy"] = subset_accuracy(right, in_seen)
     for key, positive in (("e5", ["E5"]), ("e6", ["E6"]), ("two_contact", list(multi))):
         for k, v in detection_scores(y, pred, positive).items():
             out[f"{key}_{k}"] = v

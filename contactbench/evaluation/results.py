@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from contactbench.files import write_json
+
 __all__ = ["MethodResult", "EfficiencyCurve", "ComparisonResults"]
 
 
@@ -152,9 +154,7 @@ class ComparisonResults:
 
     def write(self, path: str | Path) -> Path:
         """Write the JSON form to ``path``; returns it."""
-        path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=1), encoding="utf-8")
-        return path
+        return write_json(path, self.to_dict())
 
     @classmethod
     def read(cls, path: str | Path) -> "ComparisonResults":

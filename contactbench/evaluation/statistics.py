@@ -29,12 +29,13 @@ Examples
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["paired_bootstrap", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
+__all__ = ["paired_bootstrap", "ratio_bootstrap", "episode_draws", "interval", "two_sided_p", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
 
 # Fewer test episodes than this cannot support a finding: a bootstrap over a handful of clusters
 # understates the spread (its draws repeat the same few episodes), so nothing is called significant.
@@ -97,7 +98,7 @@ def _ratio(hits: NDArray, rows: NDArray, balanced: bool) -> NDArray:
 
 def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.bool_]]], episodes: Sequence[NDArray],
                      *, groups: Sequence[NDArray] | None = None, n_boot: int = 1000, seed: int = 0,
-                     level: float = 0.95, min_episodes: int = MIN_EPISODES) -> dict:
+                     level: float = 0.95, min_episodes: int = MIN_EPISODES, reference: str | None = None) -> dict:
     """Paired, episode-level bootstrap of one metric for several methods on the same rows.
 
     Parameters
@@ -109,69 +110,149 @@ def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.
     groups : sequence of ndarray, optional
         Per seed, a group per row: the metric is then the mean over groups of the group's
         accuracy (balanced accuracy with the true state as group).
+    n_boot, seed, level, min_episodes, reference
+        As in :func:`ratio_bootstrap`.
+
+    Returns
+    -------
+    dict
+        As :func:`ratio_bootstrap`.
+    """
+    per_seed = {n: (list(v) if isinstance(v, (list, tuple)) else [v]) for n, v in correct.items()}
+    keys = [np.unique(e) for e in episodes]
+    sums = {n: [episode_sums(np.asarray(per_seed[n][k], dtype=bool), episodes[k],
+                             None if groups is None else groups[k], keys[k]) for k in range(len(episodes))]
+            for n in correct}
+    return ratio_bootstrap(sums, balanced=groups is not None, n_boot=n_boot, seed=seed, level=level,
+                           min_episodes=min_episodes, reference=reference)
+
+
+def episode_draws(n_episodes: int, n_boot: int, rng: np.random.Generator) -> NDArray[np.float64]:
+    """``(n_boot, n_episodes)``: how many times each episode is drawn in each bootstrap draw
+    (a draw resamples ``n_episodes`` episodes with replacement). Every metric and method scored
+    with the same matrix is scored on the same draws: the pairing."""
+    W = np.zeros((n_boot, n_episodes))
+    draws = rng.integers(0, n_episodes, size=(n_boot, n_episodes))
+    np.add.at(W, (np.repeat(np.arange(n_boot), n_episodes), draws.ravel()), 1.0)
+    return W
+
+
+def interval(draws: NDArray, level: float = 0.95) -> tuple[float, float]:
+    """The percentile interval of bootstrap draws (NaN draws left out; NaN bounds without any)."""
+    draws = np.asarray(draws, dtype=float)
+    draws = draws[np.isfinite(draws)]
+    if not len(draws):
+        return float("nan"), float("nan")
+    q = [(1 - level) / 2, 1 - (1 - level) / 2]
+    lo, hi = np.quantile(draws, q)
+    return float(lo), float(hi)
+
+
+def two_sided_p(d: NDArray) -> float:
+    """The two-sided bootstrap p-value of draws ``d`` of a difference (NaN draws left out):
+    twice the smaller share of draws on either side of zero, and never below what the draws can
+    show, ``(2k + 1) / (n + 1)`` — a p-value of 0 would claim more than ``n`` draws can.
+
+    Examples
+    --------
+    >>> two_sided_p(np.ones(999))          # every draw above zero: the smallest p 999 draws show
+    0.001
+    """
+    d = np.asarray(d, dtype=float)
+    d = d[np.isfinite(d)]
+    k = min(np.sum(d >= 0), np.sum(d <= 0))
+    return float(min(1.0, (2 * k + 1) / (len(d) + 1)))
+
+
+def ratio_bootstrap(sums: dict[str, Sequence[tuple[NDArray, NDArray]]], *, balanced: bool = False,
+                    n_boot: int = 1000, seed: int = 0, level: float = 0.95, min_episodes: int = MIN_EPISODES,
+                    reference: str | None = None, keep_draws: bool = False) -> dict:
+    """Paired, episode-level bootstrap of a ratio of per-episode sums for several methods.
+
+    The core of :func:`paired_bootstrap`, for metrics whose rows differ by method but whose
+    episodes do not — a closed-loop execution visits other states under each method, but every
+    method runs the same episodes — and for means of per-episode values (a share of successful
+    episodes: numerator the success, denominator 1).
+
+    Parameters
+    ----------
+    sums : dict
+        Method name → per dataset seed ``(numerator, denominator)``, each of shape ``(E,)`` (or
+        ``(E, G)`` with groups), indexed by the same ``E`` episodes for every method.
+    balanced : bool
+        The metric is the mean over groups (the last axis) of the groups' ratios.
     n_boot : int
         Draws.
     seed : int
-        The draws' seed.
+        The draws' seed (the same seed gives the same draws, so two calls are paired).
     level : float
         The intervals' level.
     min_episodes : int
         The fewest episodes (over all seeds) whose resampling can support a finding: with fewer,
         the intervals are still given but no difference is called significant (``few_episodes``).
+    reference : str, optional
+        The method every other is compared with (an upper bound, e.g. the execution's oracle);
+        default: the best.
+    keep_draws : bool
+        Also return each method's draws of the metric (``draws``: name → ``(n_boot,)``), to
+        combine with another bootstrap's.
 
     Returns
     -------
     dict
-        ``best`` (the method with the highest point value; ties: the first), ``level``,
-        ``episodes`` (the resampled episodes, all seeds), ``few_episodes``,
+        ``best`` (the method with the highest point value; ties: the first), ``reference``,
+        ``level``, ``episodes`` (the resampled episodes, all seeds), ``few_episodes``,
         ``methods``: name → ``value``, ``lo``, ``hi``, ``saturated``, ``p_best`` and, but for
-        the best, ``diff`` (method − best), ``diff_lo``, ``diff_hi``, ``p`` (two-sided),
-        ``p_holm`` and ``significant`` (``p_holm < 1 − level``, and enough episodes).
+        the reference, ``diff`` (method − reference), ``diff_lo``, ``diff_hi``, ``p``
+        (two-sided, :func:`two_sided_p`), ``p_holm`` and ``significant`` (``p_holm < 1 − level``,
+        and enough episodes). Across dataset seeds the episodes are resampled within each seed
+        and the value is the mean over seeds.
     """
-    names = list(correct)
-    per_seed = {n: (list(v) if isinstance(v, (list, tuple)) else [v]) for n, v in correct.items()}
-    n_seeds = len(episodes)
+    names = list(sums)
+    n_seeds = len(next(iter(sums.values())))
     rng = np.random.default_rng(seed)
     values = {n: np.zeros(n_boot) for n in names}
     point = {n: 0.0 for n in names}
+    n_episodes = 0
     for k in range(n_seeds):
-        eps = np.unique(episodes[k])
-        draws = rng.integers(0, len(eps), size=(n_boot, len(eps)))
-        W = np.zeros((n_boot, len(eps)))
-        np.add.at(W, (np.repeat(np.arange(n_boot), len(eps)), draws.ravel()), 1.0)
+        E = len(sums[names[0]][k][0])
+        n_episodes += E
+        W = episode_draws(E, n_boot, rng)
         for n in names:
-            hits, rows = episode_sums(per_seed[n][k], episodes[k], None if groups is None else groups[k], eps)
-            balanced = groups is not None
-            point[n] += float(_ratio(hits.sum(axis=0), rows.sum(axis=0), balanced)) / n_seeds
-            values[n] += _ratio(W @ hits, W @ rows, balanced) / n_seeds
-    q = [(1 - level) / 2, 1 - (1 - level) / 2]
+            num, den = (np.asarray(a, dtype=float) for a in sums[n][k])
+            point[n] += float(_ratio(num.sum(axis=0), den.sum(axis=0), balanced)) / n_seeds
+            values[n] += _ratio(W @ num, W @ den, balanced) / n_seeds
     best = max(names, key=lambda n: (point[n], -names.index(n)))
+    ref = best if reference is None else reference
     stack = np.stack([values[n] for n in names])                       # (M, n_boot)
-    top = stack.max(axis=0)
+    with warnings.catch_warnings():     # a draw with no row of the subset has no value (NaN) for anyone
+        warnings.simplefilter("ignore", RuntimeWarning)
+        top = np.nanmax(stack, axis=0)
     winners = np.isclose(stack, top[None, :], rtol=0, atol=1e-12)
-    p_best = (winners / winners.sum(axis=0, keepdims=True)).mean(axis=1)
-    n_episodes = int(sum(len(np.unique(e)) for e in episodes))
+    p_best = (winners / np.maximum(winners.sum(axis=0, keepdims=True), 1)).mean(axis=1)
     few = n_episodes < min_episodes
-    out = {"best": best, "level": level, "episodes": n_episodes, "few_episodes": few, "methods": {}}
+    out = {"best": best, "reference": ref, "level": level, "episodes": n_episodes, "few_episodes": few,
+           "methods": {}}
     nan2 = (float("nan"), float("nan"))
     for i, n in enumerate(names):
         # one episode has no spread to resample: no interval rather than one of zero width
         v = values[n]
-        lo, hi = (float(x) for x in np.nanquantile(v, q)) if n_episodes > 1 else nan2
-        e = {"value": point[n], "lo": lo, "hi": hi, "saturated": bool(n_episodes > 1 and np.nanmin(v) >= 1.0 - 1e-12),
+        lo, hi = interval(v, level) if n_episodes > 1 else nan2
+        e = {"value": point[n], "lo": lo, "hi": hi,
+             "saturated": bool(n_episodes > 1 and np.nanmin(v, initial=np.inf) >= 1.0 - 1e-12),
              "p_best": float(p_best[i])}
-        if n != best:
-            d = v - values[best]
-            e["diff"] = point[n] - point[best]
-            e["diff_lo"], e["diff_hi"] = (float(x) for x in np.nanquantile(d, q)) if n_episodes > 1 else nan2
-            # two-sided, and never below what n_boot draws can show: (2k + 1) / (n_boot + 1)
-            k = min(np.sum(d >= 0), np.sum(d <= 0))
-            e["p"] = float(min(1.0, (2 * k + 1) / (n_boot + 1)))
+        if n != ref:
+            d = v - values[ref]
+            e["diff"] = point[n] - point[ref]
+            e["diff_lo"], e["diff_hi"] = interval(d, level) if n_episodes > 1 else nan2
+            e["p"] = two_sided_p(d)
         out["methods"][n] = e
-    others = [n for n in names if n != best]
+    others = [n for n in names if n != ref]
     for n, p in zip(others, holm([out["methods"][n]["p"] for n in others])):
         out["methods"][n]["p_holm"] = p
         out["methods"][n]["significant"] = bool(p < 1 - level) and not few
+    if keep_draws:
+        out["draws"] = values
     return out
 
 

@@ -76,7 +76,8 @@ class Trace:
     """One episode: a row per control period (``time`` [s] at its start, the true ``state``, the
     ``identified`` state, the ``operator`` run, the chooser's ``mode``, whether it was
     ``decided`` anew, the confirmed state it ``acted`` on and the operator's ``rank`` there, the
-    period's mean contact ``force`` [N], the actual ``pose (3,)``, the number of basic
+    period's mean contact ``force`` [N], the actual ``pose (3,)``, the ``sensed`` sample
+    ``(6,)`` the chooser saw (:data:`~contactbench.schema.SENSED`), the number of basic
     ``contacts``), and its ``outcome``."""
 
     episode: int
@@ -88,6 +89,7 @@ class Trace:
     mode: list[str] = field(default_factory=list)
     force: list[float] = field(default_factory=list)
     pose: list[np.ndarray] = field(default_factory=list)
+    sensed: list[np.ndarray] = field(default_factory=list)
     decided: list[bool] = field(default_factory=list)
     acted: list[str] = field(default_factory=list)
     rank: list[int] = field(default_factory=list)
@@ -162,6 +164,7 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
             trace.rank.append(int(choice.rank))
             trace.force.append(peak)
             trace.pose.append(obs.pose)
+            trace.sensed.append(obs.sensed)
             trace.contacts.append(0 if not obs.contacts else obs.contacts.count(",") + 1)
             if peak > limit:
                 trace.outcome, trace.end_time = "force", t + period

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from contactbench.errors import ContactBenchError
-from contactbench.files import write_text_atomic
+from contactbench.files import write_json
 from contactbench.task import Task
 
 from contactbench.execution.operators import OperatorSet
@@ -59,7 +59,7 @@ class Plan:
     def save(self, path: str | Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(path, json.dumps(self.to_dict(), indent=1, sort_keys=True) + "\n")
+        write_json(path, self.to_dict())
         return path
 
     @classmethod

@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.errors import ContactBenchError
-from contactbench.files import write_text_atomic
+from contactbench.files import write_json
 from contactbench.progress import Progress
 from contactbench.task import Task
 
@@ -211,8 +211,8 @@ def _g_plan(results: dict[int, dict], goal: str) -> dict[str, dict]:
 
 def _write_checkpoint(path, meta: dict, policy: dict, sweeps_done: int) -> None:
     if path is not None:
-        write_text_atomic(Path(path), json.dumps({"arguments": _arguments(meta), "sweeps_done": sweeps_done,
-                                                  "policy": policy, "search": meta["search"]}, indent=1) + "\n")
+        write_json(path, {"arguments": _arguments(meta), "sweeps_done": sweeps_done, "policy": policy,
+                          "search": meta["search"]})
 
 
 def _read_checkpoint(path, meta: dict) -> dict | None:

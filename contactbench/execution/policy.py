@@ -19,7 +19,9 @@ Two bounds stand beside the registry's methods: ``oracle`` identifies the true s
 simulation's label) and ``analytic-config`` (configuration only) is the weakest classifier.
 
 :func:`execute_episodes` runs one method over episodes ``0..n-1`` of a seed and returns one
-record per episode (:data:`EPISODE_FIELDS`); the same seed gives the same records.
+record per episode (:data:`EPISODE_FIELDS`) and one row per control period
+(:data:`PERIOD_FIELDS`: what the method identified from what it sensed, beside the truth); the
+same seed gives the same records.
 """
 
 from __future__ import annotations
@@ -28,21 +30,27 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from contactbench.execution.control import Choice, Trace, goal_state, jams, run_control
 from contactbench.serving.train import load_trained
 from contactbench.execution.plan import Plan
 from contactbench.errors import ContactBenchError
 from contactbench.learned.streaming import stream
+from contactbench.schema import SENSED
 
-__all__ = ["Policy", "OracleIdentifier", "StreamIdentifier", "execute_episodes", "score_trace", "ORACLE",
-           "EPISODE_FIELDS", "NOT_PLANNED"]
+__all__ = ["Policy", "OracleIdentifier", "StreamIdentifier", "execute_episodes", "score_trace", "period_rows",
+           "ORACLE", "EPISODE_FIELDS", "PERIOD_FIELDS", "NOT_PLANNED"]
 
 ORACLE = "oracle"
 NOT_PLANNED = ("outside", "other")     # never the plan's: the safe operator
 EPISODE_FIELDS = ("method", "episode", "kind", "outcome", "success", "time_to_goal", "end_time", "periods",
                   "wrong_periods", "wrong_operator_periods", "safe_periods", "test_moves", "peak_force",
                   "jams_entered", "jams_recovered")
+# one row per control period: the truth, the identification (``outside`` where the sensed pose
+# left the workspace: the policy's, not the method's), the chooser's mode and operator, the
+# period's mean contact force [N], the sensed sample
+PERIOD_FIELDS = ("method", "episode", "period", "time", "state", "identified", "mode", "operator", "force", *SENSED)
 
 
 class OracleIdentifier:
@@ -147,6 +155,17 @@ def score_trace(trace: Trace, plan: Plan) -> dict:
             "jams_entered": entered, "jams_recovered": recovered}
 
 
+def period_rows(trace: Trace, method: str) -> dict[str, np.ndarray]:
+    """One episode's control periods as columns (:data:`PERIOD_FIELDS`)."""
+    n = trace.periods
+    sensed = np.asarray(trace.sensed, dtype=float).reshape(n, len(SENSED))
+    return {"method": np.full(n, method, dtype=object), "episode": np.full(n, trace.episode, dtype=np.int64),
+            "period": np.arange(n, dtype=np.int64), "time": np.asarray(trace.time, dtype=float),
+            "state": np.asarray(trace.state, dtype=object), "identified": np.asarray(trace.identified, dtype=object),
+            "mode": np.asarray(trace.mode, dtype=object), "operator": np.asarray(trace.operator, dtype=object),
+            "force": np.asarray(trace.force, dtype=float), **{c: sensed[:, i] for i, c in enumerate(SENSED)}}
+
+
 def _identifier(method: str, model_dir: str | Path | None):
     if method == ORACLE:
         return OracleIdentifier()
@@ -157,12 +176,14 @@ def _identifier(method: str, model_dir: str | Path | None):
 
 
 def execute_episodes(plan: Plan, method: str, episodes, seed: int, *, model_dir: str | Path | None = None,
-                     test_move: bool = False) -> list[dict]:
+                     test_move: bool = False) -> tuple[list[dict], pd.DataFrame]:
     """Run ``method`` (``oracle`` or a model folder's method) over ``episodes`` (indices) of
-    ``seed`` under ``plan``; one record per episode (:data:`EPISODE_FIELDS`)."""
+    ``seed`` under ``plan``: one record per episode (:data:`EPISODE_FIELDS`) and the control
+    periods of all of them (:data:`PERIOD_FIELDS`)."""
     policy = Policy(plan, _identifier(method, model_dir), test_move=test_move)
-    out = []
+    records, periods = [], []
     for i in episodes:
         trace = run_control(plan.task, int(i), seed, policy, plan.operators, rate=plan.rate)
-        out.append({"method": method, "episode": int(i), **score_trace(trace, plan)})
-    return out
+        records.append({"method": method, "episode": int(i), **score_trace(trace, plan)})
+        periods.append(pd.DataFrame(period_rows(trace, method)))
+    return records, pd.concat(periods, ignore_index=True)

@@ -11,8 +11,10 @@ Folder ``OUT``:
 * ``execution-run.json``: the run's arguments; another run with other arguments is refused;
 * ``dataset/``: the training dataset, when none is given (generated with ``data_seed``);
 * ``models/METHOD/``: the trained model folders (kept: a resumed run does not train again);
-* ``episodes/METHOD.parquet``: one row per episode (written atomically when the method's last
-  episode is done: an interrupted run loses at most the methods in progress);
+* ``episodes/METHOD.parquet``: one row per episode, and ``periods/METHOD.parquet``: one row per
+  control period (what the method identified, the truth, the sensed sample), both written
+  atomically when the method's last episode is done: an interrupted run loses at most the
+  methods in progress;
 * ``execution.json``, ``execution.md``, ``execution.png``, ``g-plan.png``: the scores, the report,
   the figures (``--results`` copies them as ``execution-TASK*``).
 
@@ -33,16 +35,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from contactbench.execution.loop import identification_scores
 from contactbench.execution.policy import ORACLE, execute_episodes
 from contactbench.execution.report import write_report
-from contactbench.execution.scores import LOWER, UPPER, summarize
+from contactbench.execution.scores import LOWER, MEAN_FIELDS, UPPER, summarize
 from contactbench.serving.train import train
 from contactbench.evaluation.methods import Settings, method_names
 from contactbench.execution.plan import Plan
 from contactbench.evaluation.tracking import open_store
 from contactbench.datasets import generate, load
 from contactbench.errors import ContactBenchError
-from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_text_atomic
+from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_json, write_text_atomic
 from contactbench.progress import Progress
 from contactbench.threads import limit_worker_threads
 from contactbench.extras import require
@@ -104,7 +107,7 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
             raise ContactBenchError(f"{out} holds an execution with other arguments ({', '.join(changed)}); "
                                     "give another --out")
     else:
-        write_text_atomic(run_file, json.dumps(args, indent=1, sort_keys=True) + "\n")
+        write_json(run_file, args)
     t0 = time.perf_counter()
     needs_model = [n for n in names if n != ORACLE and n not in models]
     if needs_model:
@@ -126,15 +129,20 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
                 train(data, n, folder, settings=settings)
                 log(f"execute: trained {n} [{time.perf_counter() - t1:.0f} s]")
             models[n] = str(folder)
-    frames = _run_episodes(out, plan_path, names, models, episodes, seed, test_move, workers, progress)
+    frames, periods = _run_episodes(out, plan_path, names, models, episodes, seed, test_move, workers, progress)
     records = pd.concat([frames[n] for n in names], ignore_index=True)
     scores = summarize(records)
+    if data is not None and set(names) - {ORACLE}:
+        scores["closed_loop"] = identification_scores(periods, models, load(data), log=log)
+    else:
+        log("execute: no training dataset given with the models: the closed loop's identification is not "
+            "scored against open-loop rows (give --data)")
     scores.update({"task": the_plan.task.name, "plan": recorded_path(plan_path, out), "seed": seed, "test_move": bool(test_move),
                    "rate": the_plan.rate, "invocation_seconds": time.perf_counter() - t0,   # a resumed run counts only its own work
                    "command": "contactbench execute " + _command(plan, names, episodes, seed, test_move)
                    + (f" --data {data}" if args["data"] else f" --train-episodes {train_episodes} --data-seed {data_seed}")
                    + (f" --study-settings {settings_source}" if settings_source else "")})
-    write_text_atomic(out / "execution.json", json.dumps(scores, indent=1, sort_keys=True, default=_plain) + "\n")
+    write_json(out / "execution.json", scores)
     report = write_report(out, scores, the_plan)
     _track(out, scores, records, plan_path, tracking_uri, log)
     if results is not None:
@@ -147,12 +155,6 @@ def hash_file(path: Path) -> str:
     return file_sha256(path)[:16]
 
 
-def _plain(v):
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    raise TypeError(type(v))
-
-
 def _command(plan, names, episodes, seed, test_move) -> str:
     chosen = [n for n in names if n not in (UPPER, LOWER)]
     return (f"--plan {plan} --method {','.join(chosen) or LOWER} --episodes {episodes} --seed {seed}"
@@ -160,37 +162,41 @@ def _command(plan, names, episodes, seed, test_move) -> str:
 
 
 def _run_episodes(out: Path, plan_path: Path, names, models, episodes, seed, test_move, workers,
-                  progress) -> dict[str, pd.DataFrame]:
-    """Each method's episode records, from its file or run now in the pool."""
-    folder = out / "episodes"
-    folder.mkdir(exist_ok=True)
-    frames, todo = {}, []
+                  progress) -> tuple[dict[str, pd.DataFrame], dict[str, pd.DataFrame]]:
+    """Each method's episode records and control periods, from its files or run now in the pool."""
+    folder, period_folder = out / "episodes", out / "periods"
+    frames, periods, todo = {}, {}, []
     for n in names:
-        f = folder / f"{n}.parquet"
-        if f.exists():
-            frames[n] = pd.read_parquet(f)
+        f, g = folder / f"{n}.parquet", period_folder / f"{n}.parquet"
+        if f.exists() and g.exists():
+            frames[n], periods[n] = pd.read_parquet(f), pd.read_parquet(g)
         else:
             todo.append(n)
     if not todo:
-        return frames
+        return frames, periods
     jobs = [(str(plan_path), n, models.get(n), list(range(a, min(a + CHUNK, episodes))), seed, test_move)
             for n in todo for a in range(0, episodes, CHUNK)]
     got: dict[str, list] = {n: [] for n in todo}
+    got_periods: dict[str, list] = {n: [] for n in todo}
     left = {n: sum(1 for j in jobs if j[1] == n) for n in todo}
     with Progress(len(todo) * episodes, "episodes", enabled=progress) as bar, \
             ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=limit_worker_threads) as pool:
         futures = {pool.submit(_chunk, j): j[1] for j in jobs}
         for fut in as_completed(futures):
             n = futures[fut]
-            rows = fut.result()
+            rows, period_rows = fut.result()
             got[n] += rows
+            got_periods[n].append(period_rows)
             bar.update(len(rows))
             left[n] -= 1
             if not left[n]:
                 frame = pd.DataFrame(got[n]).sort_values("episode", ignore_index=True)
+                per = pd.concat(got_periods[n], ignore_index=True).sort_values(["episode", "period"], ignore_index=True)
+                # the periods first: a method counts as done only when its episodes' file exists too
+                atomic_write(period_folder / f"{n}.parquet", lambda tmp, fr=per: fr.to_parquet(tmp, index=False))
                 atomic_write(folder / f"{n}.parquet", lambda tmp, fr=frame: fr.to_parquet(tmp, index=False))
-                frames[n] = frame
-    return frames
+                frames[n], periods[n] = frame, per
+    return frames, periods
 
 
 def _track(out: Path, scores: dict, records: pd.DataFrame, plan_path: Path, tracking_uri, log) -> None:
@@ -199,8 +205,8 @@ def _track(out: Path, scores: dict, records: pd.DataFrame, plan_path: Path, trac
     mlflow = require("mlflow")
 
     open_store("contactbench-execution", tracking_uri, out)
-    flat = ("success_rate", "time_to_goal", *("wrong_periods", "wrong_operator_periods", "peak_force",
-                                              "jams_entered", "jams_recovered", "test_moves", "safe_periods"))
+    flat = ("success_rate", "time_to_goal", *MEAN_FIELDS)
+    loop = scores.get("closed_loop", {}).get("methods", {})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with mlflow.start_run(run_name=f"execute {scores['task']} seed {scores['seed']}"):
@@ -219,8 +225,13 @@ def _track(out: Path, scores: dict, records: pd.DataFrame, plan_path: Path, trac
                         metrics["success_to_oracle"] = row["to_oracle"]["difference"]
                     if np.isfinite(row.get("gap_closed", np.nan)):
                         metrics["gap_closed"] = row["gap_closed"]
+                    for metric, v in loop.get(m, {}).items():     # identification in the loop and on scripts
+                        for side in ("closed", "open"):
+                            if np.isfinite(v[side]):
+                                metrics[f"{side}_loop_{metric}"] = v[side]
                     mlflow.log_metrics(metrics)
                     mlflow.log_artifact(str(out / "episodes" / f"{m}.parquet"), artifact_path="episodes")
+                    mlflow.log_artifact(str(out / "periods" / f"{m}.parquet"), artifact_path="periods")
     log(f"execute: tracked in {mlflow.get_tracking_uri()}")
 
 
@@ -234,7 +245,7 @@ def _copy_results(out: Path, results: Path, task: str) -> None:
         if f == "execution.json" and (out / f).exists():   # its plan recorded from its new folder
             scores = json.loads((out / f).read_text("utf-8"))
             scores["plan"] = recorded_path(resolve_recorded(scores["plan"], out), results)
-            write_text_atomic(results / name, json.dumps(scores, indent=1, sort_keys=True) + "\n")
+            write_json(results / name, scores)
         elif (out / f).exists():
             shutil.copyfile(out / f, results / name)
     if (out / "execution.md").exists():

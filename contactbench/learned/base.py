@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.utils.multiclass import check_classification_targets
 
-from contactbench.schema import check_labels, check_sensed
+from contactbench.schema import check_labels, check_sensed, most_probable
 from contactbench.task import Task
 
 __all__ = ["CatalogueClassesMixin"]
@@ -49,4 +49,4 @@ class CatalogueClassesMixin:
 
     def predict(self, X: ArrayLike, **kwargs) -> NDArray:
         proba = self.predict_proba(X, **kwargs)
-        return self.classes_[np.argmax(proba, axis=1)]
+        return most_probable(self.classes_, proba)

@@ -25,7 +25,7 @@ from sklearn.utils.validation import check_is_fitted
 from contactbench.analytic.classifier import AnalyticClassifier
 from contactbench.learned.streaming import stream
 from contactbench.params import OneOf, check_params
-from contactbench.schema import check_sensed
+from contactbench.schema import check_sensed, most_probable
 
 __all__ = ["HybridClassifier", "HYBRID_MODES"]
 
@@ -103,7 +103,7 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: ArrayLike, **predict_params) -> NDArray:
         p = self.predict_proba(X, **predict_params)
-        return self.classes_[np.argmax(p, axis=1)]
+        return most_probable(self.classes_, p)
 
 
 class HybridStream:
@@ -125,4 +125,4 @@ class HybridStream:
         else:
             _, p = self.inner.update(x[0])
             p = self.model._gate(p[None, :], cand, x)[0]
-        return self.model.classes_[int(np.argmax(p))], p
+        return most_probable(self.model.classes_, p), p

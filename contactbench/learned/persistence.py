@@ -27,6 +27,7 @@ from contactbench.analytic.filters import HistoryFilter
 from contactbench.analytic.likelihood import WrenchLikelihood
 from contactbench.analytic.particles import ParticleFilter
 from contactbench.errors import ContactBenchError
+from contactbench.files import write_json
 from contactbench.learned.features import SensedFeatures
 from contactbench.learned.hybrid import HybridClassifier
 from contactbench.learned.mlp import MLPClassifier, _mlp
@@ -67,7 +68,7 @@ def save_model(model, path: str | Path) -> Path:
                     "parts": {"analytic_": save_model(model.analytic_, path / "analytic").name},
                     "likelihood": {"log_median": model.likelihood_.log_median_,
                                    "log_spread": model.likelihood_.log_spread_}}
-        (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
+        write_json(path / "manifest.json", manifest)
         return path
     if isinstance(model, (HybridClassifier, HistoryFilter)):
         path.mkdir(parents=True, exist_ok=True)
@@ -87,7 +88,7 @@ def save_model(model, path: str | Path) -> Path:
             if model.likelihood_ is not None:   # its magnitude prior (the solid angles are recomputed)
                 manifest["likelihood"] = {"log_median": model.likelihood_.log_median_,
                                           "log_spread": model.likelihood_.log_spread_}
-        (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
+        write_json(path / "manifest.json", manifest)
         return path
     sio = require("skops.io")
 

@@ -21,7 +21,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from contactbench.learned.mlp import _Neural
 from contactbench.learned.training import IGNORE, seeded, train
 from contactbench.params import Number, check_params
-from contactbench.schema import episodes_of, warn_if_several_episodes
+from contactbench.schema import episodes_of, warn_if_several_episodes, most_probable
 from contactbench.extras import require
 
 __all__ = ["SequenceClassifier", "SequenceStream", "gru_net", "windows", "padded_episodes"]
@@ -223,11 +223,11 @@ class SequenceStream:
                 logits, self._state = self.model.module_.steps(torch.as_tensor(f[None, None], dtype=torch.float32),
                                                                self._state)
             p = self.model._proba_from_logits(logits[0])[0]
-            return self.model.classes_[int(np.argmax(p))], p
+            return most_probable(self.model.classes_, p), p
         if not self._rows:
             self._rows.extend([f] * int(self.model.window))
         else:
             self._rows.append(f)
         p = self.model._proba_windows(np.asarray(self._rows)[None])[0]
-        return self.model.classes_[int(np.argmax(p))], p
+        return most_probable(self.model.classes_, p), p
 

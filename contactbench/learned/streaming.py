@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from contactbench.schema import most_probable
+
 __all__ = ["stream", "StatelessStream"]
 
 
@@ -24,7 +26,7 @@ class StatelessStream:
 
     def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
         p = self.model.predict_proba(np.asarray(x, dtype=float).reshape(1, -1))[0]
-        return self.model.classes_[int(np.argmax(p))], p
+        return most_probable(self.model.classes_, p), p
 
 
 def stream(model):

@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
+from contactbench.schema import most_probable
 from contactbench.task import Task
 
 __all__ = ["OnTask"]
@@ -75,4 +76,4 @@ class OnTask(ClassifierMixin, BaseEstimator):
         return out / mass[:, None]
 
     def predict(self, X: ArrayLike, **predict_params) -> NDArray:
-        return self.classes_[np.argmax(self.predict_proba(X, **predict_params), axis=1)]
+        return most_probable(self.classes_, self.predict_proba(X, **predict_params))

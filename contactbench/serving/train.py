@@ -19,7 +19,7 @@ from contactbench import __version__
 from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import Settings, method
-from contactbench.files import recorded_path, write_text_atomic
+from contactbench.files import recorded_path, write_json
 from contactbench.learned.persistence import load_model, save_model
 
 __all__ = ["train", "load_trained"]
@@ -51,7 +51,7 @@ def train(data: str | Path, method_name: str, out: str | Path, *, settings: Sett
                 "version": __version__, "model": saved.name, "train_rows": int(len(y)),
                 "train_accuracy": float(np.mean(pred == y)), "train_seconds": seconds,
                 "settings": (settings or Settings()).as_params()}
-    write_text_atomic(out / "manifest.json", json.dumps(manifest, indent=1))
+    write_json(out / "manifest.json", manifest)
     return out
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from contactbench.evaluation.methods import method
 from contactbench.evaluation.metrics import (expected_calibration_error, hard_ambiguous, prior_defeating,
-                                             reliability_bins, separating_metrics)
+                                             reliability_bins, separating_metrics, subset_accuracy)
 from contactbench.evaluation.statistics import paired_bootstrap
 from contactbench.study.config import StudyConfig, cell_file
 from contactbench.task import Task
@@ -156,7 +156,7 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
                 if "prior_defeating_accuracy" in subsets:
                     d = subsets["prior_defeating_accuracy"][s]
                     right = frames[(m, s)]["pred"].to_numpy(object) == y[s]
-                    per_seed[-1]["prior_defeating_accuracy"] = float(right[d].mean()) if d.any() else float("nan")
+                    per_seed[-1]["prior_defeating_accuracy"] = subset_accuracy(right, d)
                     per_seed[-1]["prior_defeating_count"] = float(d.sum())
             by_seed[m] = {str(s): p for s, p in zip(dataset_seeds, per_seed)}
             means[m] = {k: float(np.nanmean([p[k] for p in per_seed])) if any(np.isfinite(p[k]) for p in per_seed)

@@ -40,7 +40,7 @@ from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, pre
 from contactbench.evaluation.methods import Settings, method
 from contactbench.evaluation.tracking import open_store, point_mlflow
 from contactbench.extras import require
-from contactbench.files import atomic_write, write_text_atomic
+from contactbench.files import atomic_write, write_json, write_text_atomic
 from contactbench.progress import Progress
 from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
 from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label
@@ -101,7 +101,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
             raise ContactBenchError(f"{out} holds a study of another configuration ({', '.join(diff)} differ); "
                                     "choose another output folder or delete this one (a study may only be "
                                     "given more conditions or methods)")
-    write_text_atomic(marker, json.dumps(config.to_dict(relative_to=out), indent=1))
+    write_json(marker, config.to_dict(relative_to=out))
     store = open_store(experiment, tracking_uri, out)
     point_mlflow(store.tracking_uri)
     mlflow.set_experiment(experiment_id=store.experiment_id)
@@ -285,7 +285,7 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) 
         if (out / "study.json").exists():
             results = json.loads((out / "study.json").read_text("utf-8"))
             results["config"] = StudyConfig.from_dict(results["config"], out).to_dict(relative_to=dest)
-            write_text_atomic(dest / "study.json", json.dumps(results, indent=1))
+            write_json(dest / "study.json", results)
         for f in [out / "study.md", *sorted(out.glob("study-*.png"))]:
             if f.exists():
                 shutil.copyfile(f, dest / f.name)
@@ -297,7 +297,7 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) 
 def _write_outputs(out: Path, results: dict) -> dict:
     """``study.json``, the figures and ``study.md`` (which shows them) from the aggregate."""
     results["figures"] = write_figures(results, out)
-    write_text_atomic(out / "study.json", json.dumps(results, indent=1))
+    write_json(out / "study.json", results)
     write_text_atomic(out / "study.md", render_markdown(results))
     return results
 
@@ -327,5 +327,5 @@ def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_na
               "pid": os.getpid(), "params": base.params,
               "trained_on": (source or setup.task).name, "fitted": {k.removeprefix("fitted."): v for k, v in fitted_facts(model).items()},
               "metrics": metrics}
-    write_text_atomic(record_file, json.dumps(record, indent=1))
+    write_json(record_file, record)
     return record_file

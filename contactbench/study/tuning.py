@@ -36,7 +36,7 @@ from contactbench.analytic import AnalyticClassifier
 from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows, subset_episodes
 from contactbench.evaluation.methods import METHODS, Settings, method
 from contactbench.errors import ContactBenchError
-from contactbench.files import write_text_atomic
+from contactbench.files import write_json
 from contactbench.params import Number, OneOf, check_arguments
 
 __all__ = ["TuningConfig", "tune", "with_choices", "finished_choices", "SELECT", "NONE"]
@@ -189,12 +189,12 @@ def tune(config: TuningConfig, setup: Setup, settings: Settings, record: Path, l
                                     "fitted": facts})
             log(f"tuning {name:<16} {k + 1}/{len(candidates)} {config.select} {score:.4f} "
                 f"[{time.perf_counter() - t0:.1f} s] {params}")
-            write_text_atomic(record, json.dumps(results, indent=1, default=str))
+            write_json(record, results)
         scores = [t["score"] for t in entry["trials"]]
         best = int(np.argmax(scores))           # the first of equal scores
         entry.update(best=entry["trials"][best]["params"], best_score=scores[best], default_score=scores[0],
                      seconds=float(sum(t["seconds"] for t in entry["trials"])))
         settings = with_choices(settings, {name: entry["best"]})
-        write_text_atomic(record, json.dumps(results, indent=1, default=str))
+        write_json(record, results)
     results["seconds"] = float(sum(e.get("seconds", 0.0) for e in results["names"].values()))
     return settings, results

@@ -53,7 +53,10 @@ def tiny_splits(tiny_dataset):
 def drawn(monkeypatch) -> list:
     """The matplotlib figures the code under test saves, in order (each still written as a PNG),
     so that a test can read what a figure shows rather than how big its file is."""
-    import contactbench.analytic.plotting
+    import sys
+
+    import contactbench.analytic.plotting  # noqa: F401  (the figure modules that bind save_figure by name)
+    import contactbench.datasets.plotting  # noqa: F401
     import contactbench.plotting
 
     figures, save = [], contactbench.plotting.save_figure
@@ -62,6 +65,7 @@ def drawn(monkeypatch) -> list:
         figures.append(fig)
         return save(fig, out, **kwargs)
 
-    monkeypatch.setattr(contactbench.plotting, "save_figure", keep)
-    monkeypatch.setattr(contactbench.analytic.plotting, "save_figure", keep)
+    for name, module in list(sys.modules.items()):
+        if name.startswith("contactbench") and getattr(module, "save_figure", None) is save:
+            monkeypatch.setattr(module, "save_figure", keep)
     return figures

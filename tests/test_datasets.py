@@ -244,7 +244,7 @@ def test_a_second_task_generates_too(tmp_path, chamfered):
     assert (ds.frame["state"] != "E0").sum() > 20
 
 
-def test_cli_generate_info_plot(tmp_path, capsys):
+def test_cli_generate_info_plot(tmp_path, capsys, drawn):
     out = tmp_path / "cli"
     assert main(["generate", "--episodes", "2", "--seed", "5", "--out", str(out), "--quiet", "--rate", "25"]) == 0
     text = capsys.readouterr().out
@@ -254,7 +254,14 @@ def test_cli_generate_info_plot(tmp_path, capsys):
     assert "E0" in text and "among the candidates" in text
     png = tmp_path / "ep.png"
     assert main(["dataset", "plot", str(out), "--episode", "1", "--out", str(png)]) == 0
-    assert png.stat().st_size > 10_000
+    # the episode's path coloured by state, its labels over time and its wrench, from its own rows
+    (fig,) = drawn
+    rows = load(out).frame.query("episode == 1")
+    path_axis, states_axis = fig.axes[:2]
+    assert len(path_axis.collections[-1].get_offsets()) == len(rows)
+    assert np.allclose(path_axis.collections[-1].get_offsets()[:, 0], rows["true_x"])
+    assert {t.get_text() for t in states_axis.get_yticklabels()} == set(rows["state"])
+    assert png.read_bytes()[:4] == b"\x89PNG"
     assert main(["dataset", "plot", str(out), "--episode", "7"]) == 2
     assert "no episode 7" in capsys.readouterr().err
     assert main(["dataset", "info", str(tmp_path / "missing")]) == 2

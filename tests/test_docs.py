@@ -4,9 +4,11 @@ public class has one, every public function says what its parameters and result 
 from __future__ import annotations
 
 import doctest
+import json
 import importlib
 import inspect
 import pkgutil
+from pathlib import Path
 
 import pytest
 
@@ -59,3 +61,34 @@ def test_the_examples_are_counted():
     attempted = sum(doctest.testmod(importlib.import_module(n), verbose=False, report=False).attempted
                     for n in MODULES)
     assert attempted >= 40
+
+
+def _keys(typed) -> set[str]:
+    return set(typed.__required_keys__) | set(typed.__optional_keys__)
+
+
+def test_the_committed_results_hold_the_documented_keys_and_only_those():
+    """study.json and execution-paper.json as the TypedDicts of study.results and execution.scores
+    document them: a key the code writes and the schema does not name (or the reverse) fails."""
+    from contactbench.evaluation.statistics import MethodInterval
+    from contactbench.execution.scores import ClosedLoop, ExecutionScores, LoopScores, MethodScores, ToOracle
+    from contactbench.study.results import MetricResults, StudyResults, TaskResults
+
+    results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    study = json.loads((results / "study.json").read_text())
+    assert set(study) <= _keys(StudyResults)
+    for task in study["tasks"].values():
+        assert set(task) == _keys(TaskResults)
+        for metric in task["metrics"].values():
+            assert set(metric) <= _keys(MetricResults) - {"draws"}
+            assert all(set(e) <= _keys(MethodInterval) for e in metric["methods"].values())
+    execution = json.loads((results / "execution-paper.json").read_text())
+    assert set(execution) <= _keys(ExecutionScores) and {"methods", "episodes", "command"} <= set(execution)
+    for name, row in execution["methods"].items():
+        intervals = {k for k in row if k.endswith("_interval")}
+        assert set(row) - intervals <= _keys(MethodScores)
+        assert ("to_oracle" in row) == (name != "oracle") and set(row.get("to_oracle", {})) <= _keys(ToOracle)
+    if "closed_loop" in execution:
+        loop = execution["closed_loop"]
+        assert set(loop) <= _keys(ClosedLoop)
+        assert all(set(v) == _keys(LoopScores) for m in loop["methods"].values() for v in m.values())

@@ -295,6 +295,42 @@ def test_paired_scores_and_the_gap_closed():
     assert m["oracle"]["gap_closed"] == 1 and 0 < m["mid"]["gap_closed"] < 1
     lo, hi = m["mid"]["success_interval"]
     assert lo <= m["mid"]["success_rate"] <= hi
+    # the study's p-value rule: never 0, however clear the difference (500 draws show p >= 1/501)
+    assert m["analytic-config"]["to_oracle"]["p"] == pytest.approx(1 / 501)
+
+
+def _identification_frame(rng, n_episodes, rows, right_share, hard_right_share):
+    """Rows of ``n_episodes`` episodes: half of them hard-ambiguity rows; right with the given
+    shares off and on the hard rows; the wrong rows say E2 for E1."""
+    episode = np.repeat(np.arange(n_episodes), rows)
+    hard = rng.random(len(episode)) < 0.5
+    right = np.where(hard, rng.random(len(episode)) < hard_right_share, rng.random(len(episode)) < right_share)
+    state = np.full(len(episode), "E1", dtype=object)
+    return pd.DataFrame({"episode": episode, "state": state, "identified": np.where(right, "E1", "E2"),
+                         "right": right, "hard": hard, "defeating": hard & (rng.random(len(episode)) < 0.2)})
+
+
+def test_identification_in_the_loop_beside_the_scripts():
+    from contactbench.execution.scores import closed_loop_scores, identification_sums
+
+    rng = np.random.default_rng(3)
+    scripted = {m: _identification_frame(rng, 30, 40, 1.0, 1.0) for m in ("steady", "loses")}
+    loop = {"steady": _identification_frame(rng, 40, 50, 1.0, 1.0), "loses": _identification_frame(rng, 40, 50, 0.9, 0.5)}
+    s = closed_loop_scores(loop, scripted, n_boot=400)
+    steady, loses = s["methods"]["steady"], s["methods"]["loses"]
+    assert steady["accuracy"]["closed"] == steady["accuracy"]["open"] == 1.0 and steady["accuracy"]["change"] == 0
+    f = loop["loses"]
+    assert loses["accuracy"]["closed"] == pytest.approx(f["right"].mean())
+    assert loses["hard_ambiguity_accuracy"]["closed"] == pytest.approx(f["right"][f["hard"]].mean())
+    assert loses["hard_ambiguity_accuracy"]["closed_periods"] == int(f["hard"].sum())
+    lo, hi = loses["hard_ambiguity_accuracy"]["change_interval"]
+    assert hi < 0 and lo < loses["hard_ambiguity_accuracy"]["change"] < hi      # a loss the interval shows
+    assert s["best"]["accuracy"] == "steady" and s["open_test_episodes"] == 30 and s["periods"] == 2 * 40 * 50
+    assert s["confusions"]["loses"][0] == ["E1", "E2", int((~f["right"]).sum())] and s["confusions"]["steady"] == []
+    # the per-episode sums the bootstrap resamples: right rows and rows of each subset, per episode
+    right, rows = identification_sums(f, np.arange(40))["hard_ambiguity_accuracy"]
+    first = f[f["episode"] == 0]
+    assert rows[0] == first["hard"].sum() and right[0] == (first["hard"] & first["right"]).sum()
 
 
 # ---------------------------------------------------------------- end to end
@@ -308,9 +344,19 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
                      "--results", str(tmp_path / "results")])
         assert code == 0
         runs.append(json.loads((tmp_path / out / "execution.json").read_text()))
-        for f in ("execution.md", "execution.png", "g-plan.png", "episodes/oracle.parquet"):
+        for f in ("execution.md", "execution.png", "g-plan.png", "episodes/oracle.parquet", "periods/oracle.parquet"):
             assert (tmp_path / out / f).exists()
     assert set(runs[0]["methods"]) == {"oracle", "analytic-config", "analytic"}
+    # every control period kept: as many as the episodes ran, the oracle's identification the truth
+    oracle = pd.read_parquet(tmp_path / "a" / "periods" / "oracle.parquet")
+    episodes = pd.read_parquet(tmp_path / "a" / "episodes" / "oracle.parquet")
+    assert len(oracle) == episodes["periods"].sum() and (oracle["identified"] == oracle["state"]).all()
+    loop = runs[0]["closed_loop"]
+    assert set(loop["methods"]) == {"analytic-config", "analytic"}          # the oracle is right by definition
+    analytic = pd.read_parquet(tmp_path / "a" / "periods" / "analytic.parquet")
+    assert loop["methods"]["analytic"]["accuracy"]["closed_periods"] <= len(analytic)
+    assert "## Identification in the loop" in (tmp_path / "a" / "execution.md").read_text()
+    assert runs[0]["closed_loop"] == runs[1]["closed_loop"]                 # deterministic
     a = pd.read_parquet(tmp_path / "a" / "episodes" / "analytic.parquet")
     b = pd.read_parquet(tmp_path / "b" / "episodes" / "analytic.parquet")
     pd.testing.assert_frame_equal(a, b)

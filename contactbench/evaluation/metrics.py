@@ -17,7 +17,7 @@ from contactbench.errors import ContactBenchError
 
 __all__ = ["label_columns", "soundness", "candidate_summary", "expected_calibration_error", "hard_ambiguous", "prior_defeating",
            "prediction_metrics", "subset_accuracy", "per_state_recall", "confusion", "balanced_accuracy", "detection_scores",
-           "detection_delays", "separating_metrics", "recall_with_counts", "reliability", "reliability_bins"]
+           "detection_delays", "separating_metrics", "state_mix", "total_variation", "recall_with_counts", "reliability", "reliability_bins"]
 
 
 def label_columns(y: Sequence[str], states: Sequence[str]) -> NDArray[np.int64]:
@@ -144,10 +144,16 @@ def prediction_metrics(y: Sequence[str], pred: Sequence[str], proba: NDArray[np.
 
 
 def per_state_recall(y: Sequence[str], pred: Sequence[str], states: Sequence[str]) -> dict[str, float]:
-    """Recall of each state present in ``y`` (catalogue order)."""
+    """Recall of each state present in ``y`` (catalogue order): :func:`sklearn.metrics.recall_score`
+    per state."""
+    from sklearn.metrics import recall_score
+
     y = np.asarray(y, dtype=object)
-    pred = np.asarray(pred, dtype=object)
-    return {s: float(np.mean(pred[y == s] == s)) for s in states if np.any(y == s)}
+    present = [s for s in states if np.any(y == s)]
+    if not present:
+        return {}
+    values = recall_score(y, np.asarray(pred, dtype=object), labels=present, average=None, zero_division=0)
+    return {s: float(v) for s, v in zip(present, values)}
 
 
 def confusion(y: Sequence[str], pred: Sequence[str], labels: Sequence[str]) -> NDArray[np.int64]:
@@ -281,9 +287,7 @@ def separating_metrics(y: Sequence[str], pred: Sequence[str], episode: NDArray, 
 def recall_with_counts(y: Sequence[str], pred: Sequence[str], states: Sequence[str]) -> dict[str, dict]:
     """``{state: {"recall", "count"}}`` of each state present in ``y`` (catalogue order)."""
     y = np.asarray(y, dtype=object)
-    pred = np.asarray(pred, dtype=object)
-    return {s: {"recall": float(np.mean(pred[y == s] == s)), "count": int(np.sum(y == s))}
-            for s in states if np.any(y == s)}
+    return {s: {"recall": r, "count": int(np.sum(y == s))} for s, r in per_state_recall(y, pred, states).items()}
 
 
 def reliability(proba: NDArray[np.float64], y_idx: NDArray[np.int64], bins: int = 15) -> dict[str, list]:
@@ -306,3 +310,25 @@ def reliability_bins(confidence: NDArray[np.float64], right: NDArray[np.bool_], 
             out["accuracy"].append(float(right[m].mean()))
             out["count"].append(int(m.sum()))
     return out
+
+
+def state_mix(y: Sequence[str], free: str = "E0") -> dict[str, float]:
+    """The share of each contact state among the contact rows of ``y`` (free space left out:
+    how much of a dataset or an execution is spent in each contact), most frequent first."""
+    y = np.asarray(y, dtype=object)
+    states, counts = np.unique(y[y != free], return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    total = counts.sum()
+    return {str(states[i]): float(counts[i] / total) for i in order} if total else {}
+
+
+def total_variation(a: dict[str, float], b: dict[str, float]) -> float:
+    """The total-variation distance of two state mixes (:func:`state_mix`): half the summed
+    absolute differences of the shares, 0 for the same mix, 1 for mixes with no state in common.
+
+    Examples
+    --------
+    >>> total_variation({"E1": 0.5, "E2": 0.5}, {"E1": 1.0})
+    0.5
+    """
+    return float(0.5 * sum(abs(a.get(s, 0.0) - b.get(s, 0.0)) for s in set(a) | set(b)))

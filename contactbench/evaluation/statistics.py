@@ -31,16 +31,46 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
+from typing import TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["paired_bootstrap", "ratio_bootstrap", "episode_draws", "interval", "two_sided_p", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
+__all__ = ["paired_bootstrap", "ratio_bootstrap", "BootstrapResult", "MethodInterval", "episode_draws", "interval", "two_sided_p", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
 
 # Fewer test episodes than this cannot support a finding: a bootstrap over a handful of clusters
 # understates the spread (its draws repeat the same few episodes), so nothing is called significant.
 MIN_EPISODES = 20
 MIN_SUBSET_ROWS = 500   # a subset metric (hard ambiguity) on fewer rows is not meaningful
+
+
+class MethodInterval(TypedDict, total=False):
+    """One method's entry of a :class:`BootstrapResult`."""
+
+    value: float                  # the metric on all rows
+    lo: float                     # the interval's bounds (NaN: one episode, nothing to resample)
+    hi: float
+    saturated: bool               # 1 on every draw
+    p_best: float                 # the share of draws in which the method scores highest
+    diff: float                   # method − reference (every method but the reference)
+    diff_lo: float
+    diff_hi: float
+    p: float                      # two-sided, :func:`two_sided_p`
+    p_holm: float                 # Holm-corrected over the methods compared with the reference
+    significant: bool             # p_holm < 1 − level, and enough episodes
+
+
+class BootstrapResult(TypedDict, total=False):
+    """What :func:`ratio_bootstrap` and :func:`paired_bootstrap` return (the study adds ``rows``
+    and ``seeds``)."""
+
+    best: str
+    reference: str                # the method the others are compared with (the best by default)
+    level: float
+    episodes: int                 # the resampled episodes, all seeds
+    few_episodes: bool            # fewer than MIN_EPISODES: nothing is called significant
+    methods: dict[str, MethodInterval]
+    draws: dict[str, NDArray]     # with keep_draws only; never written to a result file
 
 
 def episode_sums(correct: NDArray[np.bool_], episode: NDArray, groups: NDArray | None = None,
@@ -98,7 +128,7 @@ def _ratio(hits: NDArray, rows: NDArray, balanced: bool) -> NDArray:
 
 def paired_bootstrap(correct: dict[str, NDArray[np.bool_] | Sequence[NDArray[np.bool_]]], episodes: Sequence[NDArray],
                      *, groups: Sequence[NDArray] | None = None, n_boot: int = 1000, seed: int = 0,
-                     level: float = 0.95, min_episodes: int = MIN_EPISODES, reference: str | None = None) -> dict:
+                     level: float = 0.95, min_episodes: int = MIN_EPISODES, reference: str | None = None) -> BootstrapResult:
     """Paired, episode-level bootstrap of one metric for several methods on the same rows.
 
     Parameters
@@ -166,7 +196,7 @@ def two_sided_p(d: NDArray) -> float:
 
 def ratio_bootstrap(sums: dict[str, Sequence[tuple[NDArray, NDArray]]], *, balanced: bool = False,
                     n_boot: int = 1000, seed: int = 0, level: float = 0.95, min_episodes: int = MIN_EPISODES,
-                    reference: str | None = None, keep_draws: bool = False) -> dict:
+                    reference: str | None = None, keep_draws: bool = False) -> BootstrapResult:
     """Paired, episode-level bootstrap of a ratio of per-episode sums for several methods.
 
     The core of :func:`paired_bootstrap`, for metrics whose rows differ by method but whose

@@ -8,6 +8,10 @@ method but the oracle:
 * **open loop**: the same trained model on the scripted test split of the dataset it was
   trained on (the rows the study scores).
 
+How far apart the two are is the **state mix** (``state_mix``): the share of each contact state
+among the contact rows of the scripted test split and of the oracle's executions (the plan as
+intended), their total-variation distance, and each method's own distance.
+
 Both are scored alike (:func:`~contactbench.evaluation.compare.scored_rows`: a catalogue state
 and a sensed pose in the workspace), with the hard-ambiguity and prior-defeating subsets of one
 reference analytic classifier fitted on the training rows
@@ -20,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from contactbench.evaluation.compare import ScoredRows, Setup, predict_rows, reference_subsets, scored_rows
+from contactbench.evaluation.metrics import state_mix, total_variation
 from contactbench.evaluation.methods import method as registry_method
 from contactbench.execution.policy import ORACLE
 from contactbench.execution.scores import ClosedLoop, closed_loop_scores
@@ -53,15 +58,22 @@ def identification_scores(periods: dict[str, pd.DataFrame], models: dict[str, st
     """
     setup = Setup.of(dataset, None, lambda *_: None)
     task = setup.task
-    closed, open_ = {}, {}
+    closed, open_, visited = {}, {}, {}
     for name, frame in periods.items():
+        rows = scored_rows(frame, task)
+        visited[name] = state_mix(rows.y)
         if name == ORACLE:
             continue
-        rows = scored_rows(frame, task)
         closed[name] = scored_frame(rows, frame["identified"].to_numpy(object)[rows.kept], setup)
         model, _ = load_trained(models[name])
         pred, _, _ = predict_rows(model, registry_method(name), setup.test)
         open_[name] = scored_frame(setup.test, pred, setup, (setup.hard, setup.defeating))
     log(f"execute: identification scored on {sum(len(f) for f in closed.values())} control periods and "
         f"{len(setup.test)} scripted test rows per method")
-    return closed_loop_scores(closed, open_, n_boot=n_boot)
+    scores = closed_loop_scores(closed, open_, n_boot=n_boot)
+    scripted = state_mix(setup.test.y)
+    executed = visited.get(ORACLE) or state_mix(np.concatenate([f["state"].to_numpy(object) for f in closed.values()]))
+    scores["state_mix"] = {"scripted": scripted, "executed": executed,
+                           "total_variation": total_variation(scripted, executed),
+                           "by_method": {m: total_variation(scripted, v) for m, v in visited.items()}}
+    return scores

@@ -6,11 +6,12 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from contactbench.evaluation.methods import METHODS
 from contactbench.files import write_text_atomic
 
 from contactbench.execution.figures import plot_execution, plot_g_plan
-from contactbench.execution.scores import LOWER, UPPER
 from contactbench.execution.plan import Plan
+from contactbench.execution.scores import LOOP_METRICS, LOWER, UPPER, ClosedLoop, ExecutionScores
 
 __all__ = ["write_report", "DEMO_EPISODES"]
 
@@ -26,7 +27,79 @@ def _iv(pair, digits: int = 3) -> str:
     return f"[{_f(pair[0], digits)}, {_f(pair[1], digits)}]"
 
 
-def write_report(out: str | Path, scores: dict, plan: Plan) -> Path:
+LOOP_TEXT = {"accuracy": "accuracy", "hard_ambiguity_accuracy": "hard-ambiguity accuracy",
+             "prior_defeating_accuracy": "prior-defeating accuracy"}
+
+
+def _kind(method: str) -> str:
+    return METHODS[method].kind if method in METHODS else "bound"
+
+
+def family_losses(loop: ClosedLoop, metric: str = "accuracy") -> list[str]:
+    """Per family (the registry's ``kind``), its best member in the closed loop on ``metric``,
+    with that member's open-loop value and the change: one sentence each."""
+    by_kind: dict[str, list[str]] = {}
+    for m in loop["methods"]:
+        by_kind.setdefault(_kind(m), []).append(m)
+    out = []
+    for kind, names in by_kind.items():
+        best = max(names, key=lambda n: (math.isfinite(loop["methods"][n][metric]["closed"]),
+                                         loop["methods"][n][metric]["closed"]))
+        v = loop["methods"][best][metric]
+        lo, hi = v["change_interval"]
+        verdict = "" if lo > 0 or hi < 0 else " (not significant)"
+        out.append(f"{kind} (best in the loop: `{best}`) {_f(v['open'])} scripted → {_f(v['closed'])} in the loop, "
+                   f"{_signed(v['change'])} {_iv(v['change_interval'])}{verdict}")
+    return out
+
+
+def _signed(v) -> str:
+    return "–" if v is None or not math.isfinite(v) else f"{v:+.3f}"
+
+
+def loop_section(scores: ExecutionScores) -> list[str]:
+    """The report's lines on identification inside the loop (``closed_loop`` of the scores)."""
+    loop = scores.get("closed_loop")
+    if not loop:
+        return []
+    mix = loop.get("state_mix", {})
+    lines = ["## Identification in the loop", "",
+             f"Every control period is a sample the method identified inside the loop it steers: {loop['periods']} "
+             f"periods of the executions above (a catalogue state, the sensed pose in the workspace), beside the same "
+             f"model on the scripted test split of its training dataset ({loop['open_test_episodes']} episodes). "
+             "Hard-ambiguity and prior-defeating rows as the study defines them (the reference analytic classifier "
+             "fitted on the training rows). 95 % intervals over episodes; the change's interval combines the two "
+             "independent bootstraps. The oracle, right by definition, is left out.", ""]
+    if mix:
+        top = list(mix["executed"])[:3]
+        lines += [f"The loop visits other states than the scripts: the total-variation distance between the contact-"
+                  f"state mix of the scripted test split and of the oracle's executions is "
+                  f"{_f(mix['total_variation'], 2)} (0: the same mix, 1: no state in common). The oracle spends most "
+                  "of its contact periods in " + ", ".join(
+                      f"`{s}` ({mix['executed'][s]:.0%} of them; {mix['scripted'].get(s, 0.0):.0%} of scripted "
+                      "contact rows)" for s in top) + ".", ""]
+    lines += ["What each family loses from scripted episodes to the loop (accuracy): "
+              + "; ".join(family_losses(loop)) + ".", "",
+              "| method | " + " | ".join(f"{LOOP_TEXT[k]}: loop [95 %] | scripted | change [95 %]" for k in LOOP_METRICS)
+              + " | state-mix distance |", "|---|" + "---|---|---|" * len(LOOP_METRICS) + "---|"]
+    rows = sorted(loop["methods"].items(), key=lambda kv: -kv[1]["accuracy"]["closed"])
+    for m, r in rows:
+        cells = [f"{_f(r[k]['closed'])} {_iv(r[k]['closed_interval'])} | {_f(r[k]['open'])} | {_signed(r[k]['change'])} "
+                 f"{_iv(r[k]['change_interval'])}" for k in LOOP_METRICS]
+        lines.append(f"| `{m}` | " + " | ".join(cells) + f" | {_f(mix.get('by_method', {}).get(m), 2)} |")
+    spans = []
+    for k in LOOP_METRICS:
+        n = [r[k]["closed_periods"] for _, r in rows]
+        spans.append(f"{LOOP_TEXT[k]} {min(n)}–{max(n)}")
+    lines += ["", "Periods scored per method in the loop (each method's executions visit their own states): "
+              + ", ".join(spans) + ".", "", "The confusions that remain in the loop (true → identified: periods):", ""]
+    for m, _ in rows:
+        conf = loop["confusions"].get(m, [])
+        lines.append(f"- `{m}`: " + (", ".join(f"{a} → {b}: {n}" for a, b, n in conf) or "none"))
+    return lines + [""]
+
+
+def write_report(out: str | Path, scores: ExecutionScores, plan: Plan) -> Path:
     """Write ``OUT/execution.md``, ``OUT/execution.png`` and ``OUT/g-plan.png``; returns the report."""
     out = Path(out)
     plot_execution(scores, out / "execution.png")
@@ -74,8 +147,9 @@ def write_report(out: str | Path, scores: dict, plan: Plan) -> Path:
         o, k = r["outcomes"], r["by_start"]
         lines.append(f"| `{m}` | {o.get('success', 0)} | {o.get('timeout', 0)} | {o.get('force', 0)} | "
                      + " | ".join(_f(k.get(x)) for x in ("tilted", "jam", "miss", "straight")) + " |")
+    lines += [""] + loop_section(scores)
     meta = plan.meta
-    lines += ["", "## The plan", "",
+    lines += ["## The plan", "",
               f"Made by `contactbench plan` ({meta.get('batch')} search episodes, {meta.get('sweeps')} sweeps, "
               f"{meta.get('evaluate')} evaluation episodes of seed {meta.get('seed')}, executed by the oracle): "
               f"the oracle held the goal in {_f(meta.get('evaluation_success'))} of the evaluation episodes.", "",
@@ -95,7 +169,7 @@ README_BEGIN = ("<!-- execution results: generated by `python tools/readme_resul
 README_END = "<!-- execution results: end -->"
 
 
-def readme_section(scores: dict | None) -> str:
+def readme_section(scores: ExecutionScores | None) -> str:
     """The README's execution results (between :data:`README_BEGIN` and :data:`README_END`),
     made from a committed ``execution-paper.json``; without one it says so."""
     if not scores:
@@ -125,4 +199,15 @@ def readme_section(scores: dict | None) -> str:
         lines.append(f"| `{m}` | {_f(r['success_rate'])} {_iv(r['success_interval'])} | {delta} "
                      f"| {_f(r.get('gap_closed'), 2)} | {_f(r['time_to_goal'], 2)} | {_f(r['wrong_periods'], 1)} "
                      f"| {_f(r['peak_force'], 1)} |")
+    loop = scores.get("closed_loop")
+    if loop:
+        mix = loop.get("state_mix", {})
+        lines += ["", f"**Identification in the loop** ({loop['periods']} control periods of these executions, beside "
+                  f"the same models on the {loop['open_test_episodes']} scripted test episodes of their training set; "
+                  "95 % intervals over episodes): what each family loses from scripted episodes to the loop, in "
+                  "accuracy: " + "; ".join(family_losses(loop)) + "."
+                  + (f" The loop's contact-state mix is far from the scripts' (total-variation distance "
+                     f"{_f(mix['total_variation'], 2)})." if mix else "")
+                  + " Per method, with hard-ambiguity and prior-defeating accuracy in the loop: "
+                  "`benchmarks/results/execution-paper.md`."]
     return "\n".join(lines) + "\n"

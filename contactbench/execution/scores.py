@@ -95,7 +95,7 @@ class LoopScores(TypedDict):
     change_interval: list[float]
 
 
-class ClosedLoop(TypedDict):
+class ClosedLoop(TypedDict, total=False):
     """The closed-loop identification scores (see the module docstring)."""
 
     periods: int                              # scored periods, all methods
@@ -103,6 +103,8 @@ class ClosedLoop(TypedDict):
     methods: dict[str, dict[str, LoopScores]]  # method → metric of LOOP_METRICS → scores
     confusions: dict[str, list[list]]         # method → [true, identified, periods], most frequent first
     best: dict[str, str]                      # metric → the method best in the closed loop
+    state_mix: dict                           # scripted, executed: state → share of contact rows;
+                                              # total_variation; by_method: method → distance
 
 
 class ExecutionScores(TypedDict, total=False):

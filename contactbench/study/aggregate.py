@@ -18,6 +18,7 @@ from contactbench.evaluation.metrics import (expected_calibration_error, hard_am
                                              reliability_bins, separating_metrics, subset_accuracy)
 from contactbench.evaluation.statistics import paired_bootstrap
 from contactbench.study.config import StudyConfig, cell_file
+from contactbench.study.results import StudyResults
 from contactbench.task import Task
 
 __all__ = ["aggregate", "score_rows", "tuning_summary", "HEADLINE_METRICS", "PRIOR"]
@@ -76,25 +77,25 @@ def _cells(out: Path, label: str) -> list[dict]:
     return [json.loads(p.read_text("utf-8")) for p in sorted((out / "cells" / label).glob("s*/*.json"))]
 
 
-def aggregate(out: str | Path, config: StudyConfig | None = None) -> dict:
+def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResults:
     """The study's results from its cells' files: per task and headline metric, the paired
     bootstrap over the dataset seeds (the first training seed of each method), the mean of
     every metric over dataset seeds, and the spread over training seeds.
 
     Returns
     -------
-    dict
+    StudyResults
         ``tasks``: task → ``methods`` (name → kind), ``dataset_seeds``, ``test_episodes``
         (per seed), ``test_rows``, ``metrics`` (metric → :func:`paired_bootstrap`'s result),
         ``means`` (name → metric → mean over seeds), ``training_spread`` (name → accuracy
-        values over training seeds); and ``config``.
+        values over training seeds); and ``config`` (:mod:`~contactbench.study.results`).
     """
     import pandas as pd
 
     out = Path(out)
     config = config or StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")), out)
     finished = [c for c in config.cells() if cell_file(out, *c).exists()]
-    results: dict = {"config": config.to_dict(relative_to=out), "tasks": {},
+    results: StudyResults = {"config": config.to_dict(relative_to=out), "tasks": {},
                      "cells": {"finished": len(finished), "total": len(config.cells())}}
     for label, task_name, cond, dataset_seeds in config.groups():
         dataset_seeds = list(dataset_seeds)

@@ -20,6 +20,7 @@ import numpy as np
 
 from contactbench.plotting import save_figure
 from contactbench.extras import require
+from contactbench.study.results import MetricResults, StudyResults, TaskResults
 
 __all__ = ["write_figures", "FIGURE_METRICS"]
 
@@ -31,7 +32,7 @@ OFF_AXIS_BY_METRIC = {"prior_defeating_accuracy": 0.45}
 FAMILY_COLOURS = {"analytic": "tab:blue", "learned": "tab:orange", "hybrid": "tab:green"}
 
 
-def _forest(ax, stats: dict, kinds: dict, title: str, off_axis: float = OFF_AXIS) -> None:
+def _forest(ax, stats: MetricResults, kinds: dict, title: str, off_axis: float = OFF_AXIS) -> None:
     from matplotlib.ticker import MaxNLocator
 
     order = sorted(stats["methods"], key=lambda n: stats["methods"][n]["value"])
@@ -77,7 +78,7 @@ def _forest(ax, stats: dict, kinds: dict, title: str, off_axis: float = OFF_AXIS
     ax.tick_params(axis="x", labelsize=7)
 
 
-def write_figures(results: dict, out: str | Path) -> list[str]:
+def write_figures(results: StudyResults, out: str | Path) -> list[str]:
     """Draw the figures of the module docstring into ``out``; returns their file names."""
     matplotlib = require("matplotlib")
 
@@ -118,7 +119,7 @@ def write_figures(results: dict, out: str | Path) -> list[str]:
     return names
 
 
-def _reliability_figure(label: str, t: dict, out: Path, plt) -> str:
+def _reliability_figure(label: str, t: TaskResults, out: Path, plt) -> str:
     kinds = list(dict.fromkeys(t["methods"].values()))
     most = max(sum(k == kind for k in t["methods"].values()) for kind in kinds)
     fig, axes = plt.subplots(1, len(kinds), figsize=(4.4 * len(kinds), 4.4 + 0.16 * (most + 1) // 2), squeeze=False)
@@ -145,7 +146,7 @@ def _reliability_figure(label: str, t: dict, out: Path, plt) -> str:
     return name
 
 
-def _conditions_figure(results: dict, out: Path, plt) -> list[str]:
+def _conditions_figure(results: StudyResults, out: Path, plt) -> list[str]:
     groups = results.get("tasks", {})
     names = []
     for base_label, base in groups.items():

@@ -6,6 +6,7 @@ import numpy as np
 
 from contactbench.evaluation.statistics import answer_line, sample_warnings
 from contactbench.study.aggregate import HEADLINE_METRICS
+from contactbench.study.results import StudyResults
 
 __all__ = ["render_markdown", "readme_section", "README_BEGIN", "README_END", "README_METRICS", "METRIC_TEXT"]
 
@@ -29,7 +30,7 @@ METRIC_TEXT = {
 }
 
 
-def render_markdown(results: dict) -> str:
+def render_markdown(results: StudyResults) -> str:
     """The study's report: the question and the answer first, then one table per metric."""
     c = results["config"]
     lines = ["# contactbench study", "",
@@ -163,7 +164,7 @@ def _params(p: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in p.items()) or "–"
 
 
-def _conditions_section(results: dict) -> list[str]:
+def _conditions_section(results: StudyResults) -> list[str]:
     """The model's assumptions broken: per task, each condition's dataset (the first dataset
     seed) beside the same seed under the model's conditions."""
     groups = results["tasks"]
@@ -241,7 +242,7 @@ def _committed_config(c: dict) -> str:
     return "benchmarks/study-tuned.toml" if c.get("tuning") else "benchmarks/study.toml"
 
 
-def readme_section(results: dict | None) -> str:
+def readme_section(results: StudyResults | None) -> str:
     """The README's results section (between :data:`README_BEGIN` and :data:`README_END`),
     made from a committed ``study.json``; without one it says that the study has not run."""
     if not results:

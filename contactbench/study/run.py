@@ -50,6 +50,7 @@ from contactbench.study.transfer import fit_transfer
 from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
 from contactbench.task import Task
 from contactbench.threads import limit_worker_threads
+from contactbench.study.results import StudyResults
 
 __all__ = ["run_study", "report_study", "copy_results", "cell_rows", "TOP"]
 
@@ -294,7 +295,7 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) 
     return dest
 
 
-def _write_outputs(out: Path, results: dict) -> dict:
+def _write_outputs(out: Path, results: StudyResults) -> StudyResults:
     """``study.json``, the figures and ``study.md`` (which shows them) from the aggregate."""
     results["figures"] = write_figures(results, out)
     write_json(out / "study.json", results)

@@ -35,6 +35,7 @@ from sklearn.model_selection import ParameterGrid, ParameterSampler
 from contactbench.analytic import AnalyticClassifier
 from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows, subset_episodes
 from contactbench.evaluation.methods import METHODS, Settings, method
+from contactbench.evaluation.metrics import hard_ambiguous
 from contactbench.errors import ContactBenchError
 from contactbench.files import write_json
 from contactbench.params import Number, OneOf, check_arguments
@@ -166,7 +167,7 @@ def tune(config: TuningConfig, setup: Setup, settings: Settings, record: Path, l
     if not len(val):
         raise ContactBenchError("tuning needs a validation split with rows")
     reference = AnalyticClassifier(setup.task).fit(train.X, train.y)
-    hard = (reference.candidates(val.X).sum(axis=1) > 1) & (val.y != "E0")
+    hard = hard_ambiguous(reference.candidates(val.X).sum(axis=1), val.y)
     results["rows"] = {"train": len(train), "train_episodes": int(len(np.unique(train.episode))),
                        "val": len(val), "val_hard": int(hard.sum())}
     for name in config.grid:

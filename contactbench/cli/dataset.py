@@ -1,4 +1,4 @@
-"""``contactbench generate`` and ``contactbench dataset info|plot``: contact-episode datasets."""
+"""``contactbench generate`` and ``contactbench dataset info|plot|mix``: contact-episode datasets."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import sys
 
 from contactbench.cli.lazy import Choices, library
 
-__all__ = ["register", "info_text"]
+__all__ = ["register", "info_text", "mix_text"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,8 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--out", required=True, metavar="DIR", help="the dataset folder (created)")
     g.add_argument("--workers", type=int, default=1, help="processes (default: 1)")
     g.add_argument("--task", default=None, metavar="FILE", help="a task file or built-in name (default: the paper's)")
-    g.add_argument("--rate", type=float, default=DEFAULT_RATE, metavar="HZ",
-                   help=f"samples per second of simulated time (default: {DEFAULT_RATE:g})")
+    g.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help=f"samples per second of simulated time (default: {DEFAULT_RATE:g}; with --policy, the "
+                        "plan's control rate)")
     g.add_argument("--deviations", choices=Choices(library("datasets.deviations", "DEVIATION_MODES")), default="rigid", metavar="MODE",
                    help="block placement: one rigid motion (default) or every vertex on its own")
     g.add_argument("--episodes-per-shard", type=int, default=EPISODES_PER_SHARD, help=argparse.SUPPRESS)
@@ -39,6 +40,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--deviation-scale", type=float, default=1.0, metavar="K",
                    help="deviations drawn in K times the bounds (1.5: beyond the model)")
     m.add_argument("--sim-mu", type=float, default=None, metavar="MU", help="the simulation's friction (default: the task's)")
+    loop = g.add_argument_group("closed-loop data: episodes that execute a plan instead of a script")
+    loop.add_argument("--policy", default=None, metavar="PLAN.json",
+                      help="run every episode as an execution of this plan (`contactbench plan`), one row per "
+                           "control period, labelled as scripted samples; the task is the plan's")
+    loop.add_argument("--explore", type=float, default=None, metavar="SHARE",
+                      help="with --policy: the share of decisions that run a G-Nom neighbour's operator "
+                           "(default: 0.2)")
+    loop.add_argument("--policy-model", default=None, metavar="DIR",
+                      help="with --policy: a model folder (`contactbench train`) identifies the states "
+                           "(default: the true state, the oracle)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(run=_generate)
 
@@ -55,18 +66,83 @@ def register(sub: argparse._SubParsersAction) -> None:
     plot.add_argument("--episode", type=int, required=True, metavar="K")
     plot.add_argument("--out", default=None, metavar="FILE.png", help="default: DIR/episode-K.png")
     plot.set_defaults(run=_plot)
+    mix = dsub.add_parser("mix", help="the contact-state mix of datasets side by side, and their distances",
+                          description="The share of each contact state among the contact samples of each "
+                                      "dataset (free space left out), of all of them pooled, and the "
+                                      "total-variation distance of every pair (0: the same mix, 1: no state in "
+                                      "common): how far closed-loop data is from scripted data.")
+    mix.add_argument("paths", nargs="+", metavar="DIR")
+    mix.add_argument("--top", type=int, default=15, help="states shown, most frequent in the pool first (default: 15)")
+    mix.set_defaults(run=_mix)
 
 
 def _generate(args) -> int:
     from contactbench.datasets import generate
     from contactbench.datasets.conditions import Conditions
 
+    from contactbench.datasets.generate import DEFAULT_RATE
+    from contactbench.errors import ContactBenchError
+
     conditions = Conditions(noise=args.noise, noise_sigma=args.noise_sigma, bias=args.bias, sensed=args.sensed,
                             deviation_scale=args.deviation_scale, mu=args.sim_mu)
-    ds = generate(args.out, args.episodes, args.seed, workers=args.workers, task=args.task, rate=args.rate,
-                  deviations=args.deviations, episodes_per_shard=args.episodes_per_shard, conditions=conditions,
+    runner, task, rate = None, args.task, args.rate
+    if args.policy is None:
+        if args.explore is not None or args.policy_model is not None:
+            raise ContactBenchError("--explore and --policy-model need --policy PLAN.json")
+    else:
+        from contactbench.execution.collect import DEFAULT_EXPLORE, PlanEpisodes
+
+        runner = PlanEpisodes(args.policy, DEFAULT_EXPLORE if args.explore is None else args.explore,
+                              args.policy_model)
+        if args.task is not None:
+            raise ContactBenchError("--task and --policy: the plan names its task; leave --task out")
+        task = runner.task
+        if rate is not None and abs(rate - runner.rate) > 1e-9:
+            raise ContactBenchError(f"--rate {rate:g}: the plan controls at {runner.rate:g} Hz, one sample per "
+                                    "control period; leave --rate out")
+        rate = runner.rate
+    ds = generate(args.out, args.episodes, args.seed, workers=args.workers, task=task,
+                  rate=DEFAULT_RATE if rate is None else rate, deviations=args.deviations,
+                  episodes_per_shard=args.episodes_per_shard, conditions=conditions, runner=runner,
                   progress=not args.quiet)
     print(info_text(ds))
+    return 0
+
+
+def mix_text(datasets, top: int = 15) -> str:
+    """The text that ``contactbench dataset mix`` prints (see its help)."""
+    import numpy as np
+
+    from contactbench.evaluation.metrics import state_mix, total_variation
+
+    names = [f"[{i + 1}]" for i in range(len(datasets))]
+    mixes = [state_mix(ds.y()) for ds in datasets]
+    pooled = state_mix(np.concatenate([ds.y() for ds in datasets]))
+    lines = [f"{n} {ds.path}: {_kind(ds)}, {ds.meta['episodes']} episodes, "
+             f"{int(np.sum(ds.y() != 'E0'))} contact samples" for n, ds in zip(names, datasets)]
+    lines += ["", "share of the contact samples:", f"{'state':<40} " + " ".join(f"{n:>7}" for n in names)
+              + f" {'pooled':>7}"]
+    for s in list(pooled)[:top]:
+        lines.append(f"{s:<40} " + " ".join(f"{100 * m.get(s, 0.0):>6.1f}%" for m in mixes) + f" {100 * pooled[s]:>6.1f}%")
+    lines += ["", "total-variation distance (0: the same mix, 1: no state in common):"]
+    for i in range(len(datasets)):
+        for j in range(i + 1, len(datasets)):
+            lines.append(f"  {names[i]} – {names[j]}: {total_variation(mixes[i], mixes[j]):.3f}")
+        lines.append(f"  {names[i]} – pooled: {total_variation(mixes[i], pooled):.3f}")
+    return "\n".join(lines)
+
+
+def _kind(ds) -> str:
+    p = ds.meta.get("policy")
+    if not p:
+        return "scripted episodes"
+    return f"executions of a plan ({p['explore']:.0%} of decisions exploring, identified by {p['identified_by'][:12]})"
+
+
+def _mix(args) -> int:
+    from contactbench.datasets import load
+
+    print(mix_text([load(p) for p in args.paths], args.top))
     return 0
 
 
@@ -77,7 +153,7 @@ def info_text(ds) -> str:
     lines = [f"dataset {ds.path}: task {m['task']['name']!r}, {m['episodes']} episodes, {m['rows']} samples "
              f"at {m['rate']:g} Hz, deviations {m['deviations']}, seed {m['seed']}"
              + (f", conditions {','.join(f'{k}={v}' for k, v in m['conditions'].items())}" if m.get("conditions") else ""),
-             f"content_hash {m['content_hash']}", ""]
+             f"{_kind(ds)}; content_hash {m['content_hash']}", ""]
     order = [s for s in ds.task.state_order if s in c["per_state"]] + \
         [s for s in c["per_state"] if s not in ds.task.state_order]
     splits = ("train", "val", "test")

@@ -11,6 +11,11 @@
   ``dataset.json`` last. A run stopped at any point — SIGKILL included — and restarted with
   the same arguments keeps the complete shards it finds and makes the rest, ending with the
   same ``content_hash``. Different arguments on an existing folder are refused.
+* **Episodes**: scripted (:func:`~contactbench.datasets.episodes.run_episode`), or made by a
+  ``runner`` a higher layer gives — an :class:`EpisodeRunner`, such as the closed-loop
+  executions of a plan (:class:`contactbench.execution.collect.PlanEpisodes`). The runner's
+  ``to_dict()`` is part of the run's arguments (so another runner never resumes into the
+  folder) and ``dataset.json`` records it as ``policy``.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from itertools import groupby
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -43,7 +49,7 @@ from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Datase
 from contactbench.extras import require
 from contactbench.threads import limit_worker_threads, one_thread
 
-__all__ = ["generate", "GENERATOR_VERSION", "EPISODES_PER_SHARD", "SPLIT_FRACTIONS", "DEFAULT_RATE",
+__all__ = ["generate", "EpisodeRunner", "GENERATOR_VERSION", "EPISODES_PER_SHARD", "SPLIT_FRACTIONS", "DEFAULT_RATE",
            "assign_splits", "transitions"]
 
 GENERATOR_VERSION = "2"   # 2: E0 is "no contact carries force" (labels.FORCE_THRESHOLD 1 µN, was 0.05 N)
@@ -54,6 +60,19 @@ WATCHDOG_SECONDS = 0.5   # how often a worker checks that its parent is alive
 _CONSTRAINTS = {"episodes": Number(low=1, integer=True), "seed": Number(low=0, integer=True),
                 "rate": Number(low=0, open_low=True), "deviations": OneOf(DEVIATION_MODES),
                 "workers": Number(low=1, integer=True), "episodes_per_shard": Number(low=1, integer=True)}
+
+
+class EpisodeRunner(Protocol):
+    """What makes an episode other than a script: called in a worker as
+    ``runner(task, episode, seed, settings)`` (``settings``: ``rate``, ``deviations``,
+    ``conditions`` as a dict), it returns the episode's columns (``EPISODE_COLUMNS``) and its
+    metadata (``episode``, ``deviations``, ``script`` at least), drawing from
+    ``SeedSequence(seed, spawn_key=(episode,))`` like a scripted episode. Picklable;
+    ``to_dict()`` describes it without a machine's paths."""
+
+    def __call__(self, task: Task, episode: int, seed: int, settings: dict) -> tuple[dict, dict]: ...
+
+    def to_dict(self) -> dict: ...
 
 
 def assign_splits(seed: int, episodes: int) -> list[str]:
@@ -101,18 +120,20 @@ def _die_with_parent(parent: int) -> None:
 
 
 def _init_worker(task_json: str, source: str, states: dict, settings: dict, limit_threads: bool = True,
-                 parent: int | None = None) -> None:
+                 parent: int | None = None, runner: EpisodeRunner | None = None) -> None:
     """A worker's state: the task rebuilt from its canonical form (replaced bounds included)."""
     if parent is not None:
         _die_with_parent(parent)
     if limit_threads:  # a worker process: one thread for good
         limit_worker_threads()
-    _WORKER.update(task=Task.from_json(task_json, source), states=states, settings=settings)
+    _WORKER.update(task=Task.from_json(task_json, source), states=states, settings=settings, runner=runner)
 
 
 def _episode(args: tuple[int, int]) -> tuple[dict, dict]:
     seed, episode = args
     w = _WORKER
+    if w["runner"] is not None:
+        return w["runner"](w["task"], episode, seed, w["settings"])
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(episode,)))
     return run_episode(w["task"], episode, rng, states=w["states"], **w["settings"])
 
@@ -120,14 +141,16 @@ def _episode(args: tuple[int, int]) -> tuple[dict, dict]:
 # --------------------------------------------------------------- generation
 def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1, task: "str | Path | Task | None" = None,
              rate: float = DEFAULT_RATE, deviations: str = "rigid", episodes_per_shard: int = EPISODES_PER_SHARD,
-             conditions: Conditions | None = None, progress: bool = True) -> Dataset:
+             conditions: Conditions | None = None, runner: EpisodeRunner | None = None,
+             progress: bool = True) -> Dataset:
     """Generate (or resume, or reopen) a dataset of ``episodes`` episodes in folder ``out``.
 
     ``task``: a task file, a built-in name or a :class:`~contactbench.Task` (default: the
     paper's); ``rate`` [Hz]: samples per second of simulated time; ``deviations``:
     ``"rigid"`` or ``"per-vertex"`` (see :mod:`~contactbench.datasets.deviations`);
     ``workers``: processes; ``conditions``: the simulation's departures from the model
-    (:class:`~contactbench.datasets.conditions.Conditions`; default: none). Returns the loaded
+    (:class:`~contactbench.datasets.conditions.Conditions`; default: none); ``runner``: what
+    makes each episode (an :class:`EpisodeRunner`; default: a drawn script). Returns the loaded
     :class:`~contactbench.datasets.store.Dataset`.
     """
     task = Task.load(task)
@@ -142,6 +165,8 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     conditions = conditions or Conditions()
     if not conditions.is_default():   # absent for the model's conditions: older datasets still resume
         args["conditions"] = conditions.to_dict()
+    if runner is not None:            # absent for scripts, likewise
+        args["policy"] = runner.to_dict()
     run_key = json.dumps(args, sort_keys=True)
     _claim(out, args)
     recorded = _recorded_shards(out)
@@ -189,7 +214,7 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     with Progress(episodes, "episodes", enabled=progress, initial=initial) as bar:
         jobs = [(seed, e) for e in todo]
         if workers == 1 or len(todo) <= 1:
-            _init_worker(task.to_json(), task.source, states, settings, limit_threads=False)
+            _init_worker(task.to_json(), task.source, states, settings, limit_threads=False, runner=runner)
             with one_thread():   # the caller's process: only while generating
                 for job in jobs:
                     take(job[1], _episode(job))
@@ -202,7 +227,7 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
             ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
             with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
                                      initargs=(task.to_json(), task.source, states, settings, True,
-                                               os.getpid())) as pool:
+                                               os.getpid(), runner)) as pool:
                 for job, result in zip(jobs, pool.map(_episode, jobs, chunksize=1)):
                     take(job[1], result)
                     bar.update()
@@ -275,6 +300,7 @@ def _finish(out: Path, task: Task, args: dict, ranges: list[range], done: dict[i
         "bounds": {**{k: getattr(b, k) for k in b.__dataclass_fields__}, "mu": task.mu},
         "seed": args["seed"], "episodes": args["episodes"], "rate": args["rate"], "deviations": args["deviations"],
         "conditions": args.get("conditions", {}),
+        **({"policy": args["policy"]} if "policy" in args else {}),
         "episodes_per_shard": args["episodes_per_shard"],
         "labels": {"tolerance": TOLERANCE, "force_threshold": FORCE_THRESHOLD},
         "columns": list(COLUMNS),

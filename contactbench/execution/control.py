@@ -37,7 +37,8 @@ import numpy as np
 
 from contactbench.datasets.cell import F_MAX, TIME_STEP, Cell
 from contactbench.datasets.conditions import Conditions
-from contactbench.datasets.episodes import Observation, inner_box, observe, set_up_episode, steps_per_sample
+from contactbench.datasets.episodes import (EpisodeSetup, Observation, inner_box, observe, set_up_episode,
+                                            steps_per_sample)
 from contactbench.task import Task
 
 from contactbench.execution.operators import OperatorSet
@@ -78,7 +79,9 @@ class Trace:
     ``decided`` anew, the confirmed state it ``acted`` on and the operator's ``rank`` there, the
     period's mean contact ``force`` [N], the actual ``pose (3,)``, the ``sensed`` sample
     ``(6,)`` the chooser saw (:data:`~contactbench.schema.SENSED`), the number of basic
-    ``contacts``), and its ``outcome``."""
+    ``contacts``, the whole ``observed`` sample (:class:`~contactbench.datasets.episodes.Observation`)
+    and the world ``command`` ``(3,)`` the controller ran at the period's first step), its
+    ``outcome``, the episode's ``setup`` and the simulation steps per period (``stride``)."""
 
     episode: int
     kind: str
@@ -94,9 +97,13 @@ class Trace:
     acted: list[str] = field(default_factory=list)
     rank: list[int] = field(default_factory=list)
     contacts: list[int] = field(default_factory=list)
+    observed: list[Observation] = field(default_factory=list)
+    command: list[np.ndarray] = field(default_factory=list)
     outcome: str = "timeout"
     end_time: float = 0.0
     goal_time: float = float("nan")
+    setup: EpisodeSetup | None = None
+    stride: int = 1
 
     @property
     def periods(self) -> int:
@@ -118,11 +125,12 @@ def goal_state(task: Task) -> str:
 
 
 def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators: OperatorSet, *,
-                rate: float = 50.0, conditions: Conditions | None = None) -> Trace:
-    """Run one episode under ``chooser`` (see the module docstring) and return its trace."""
-    conditions = conditions or Conditions()
+                rate: float = 50.0, conditions: Conditions | dict | None = None, deviations: str = "rigid") -> Trace:
+    """Run one episode under ``chooser`` (see the module docstring) and return its trace;
+    ``conditions`` and ``deviations`` as :func:`~contactbench.datasets.generate` takes them."""
+    conditions = conditions if isinstance(conditions, Conditions) else Conditions.from_dict(conditions)
     rng, _ = episode_rngs(seed, episode)
-    setup = set_up_episode(task, rng, deviations="rigid", conditions=conditions)
+    setup = set_up_episode(task, rng, deviations=deviations, conditions=conditions)
     dev, script, labeller, bias = setup.deviations, setup.script, setup.labeller, setup.bias
     stride = steps_per_sample(rate)
     period = stride * TIME_STEP
@@ -130,7 +138,7 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
     limit = operators.limits.contact_force
     goal = goal_state(task)
     low, high = inner_box(task)
-    trace = Trace(episode, script.kind)
+    trace = Trace(episode, script.kind, setup=setup, stride=stride)
     chooser.reset()
     in_goal = 0
     applied: tuple[float, ...] = (0.0, 0.0, 0.0)
@@ -150,9 +158,11 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
             command = op.world(obs.pose[2]).tolist()
             f_max = (op.force_limit, op.force_limit, float(F_MAX[2]))
             total = 0.0
-            for _ in range(stride):
-                _, applied = cell.step(command, low, high, f_max)
+            for i in range(stride):
+                ran, applied = cell.step(command, low, high, f_max)
                 total += cell.contact_force()
+                if i == 0:
+                    trace.command.append(np.asarray(ran, dtype=float))
             peak = total / stride
             trace.time.append(t)
             trace.state.append(obs.state)
@@ -165,6 +175,7 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
             trace.force.append(peak)
             trace.pose.append(obs.pose)
             trace.sensed.append(obs.sensed)
+            trace.observed.append(obs)
             trace.contacts.append(0 if not obs.contacts else obs.contacts.count(",") + 1)
             if peak > limit:
                 trace.outcome, trace.end_time = "force", t + period

@@ -90,3 +90,16 @@ def test_generate_policy_from_the_command_line(tmp_path, capsys):
     assert main(["generate", "--policy", str(PLAN), "--rate", "20", "--episodes", "1", "--out",
                  str(tmp_path / "bad"), "--quiet"]) == 2
     assert "controls at" in capsys.readouterr().err
+
+
+def test_a_mixed_dataset_interleaves_the_scripted_and_the_executed_episodes(explored, tmp_path):
+    rate = Plan.load(PLAN).rate
+    mixed = generate(tmp_path / "mixed", 4, 3, runner=PlanEpisodes(str(PLAN), explore=0.3, share=0.5), rate=rate,
+                     progress=False)
+    scripted = generate(tmp_path / "scripted", 4, 3, rate=rate, progress=False)
+    assert [PlanEpisodes(str(PLAN), share=0.5).executes(e) for e in range(4)] == [False, True, False, True]
+    for e, source in ((0, scripted), (1, explored), (2, scripted), (3, explored)):
+        a = mixed.frame[mixed.frame["episode"] == e].drop(columns="split").reset_index(drop=True)
+        b = source.frame[source.frame["episode"] == e].drop(columns="split").reset_index(drop=True)
+        assert a.equals(b)
+    assert mixed.meta["policy"]["share"] == 0.5

@@ -47,6 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     loop.add_argument("--explore", type=float, default=None, metavar="SHARE",
                       help="with --policy: the share of decisions that run a G-Nom neighbour's operator "
                            "(default: 0.2)")
+    loop.add_argument("--policy-share", type=float, default=None, metavar="SHARE",
+                      help="with --policy: execute this share of the episodes and script the rest, a mixed "
+                           "dataset (default: 1, all executed)")
     loop.add_argument("--policy-model", default=None, metavar="DIR",
                       help="with --policy: a model folder (`contactbench train`) identifies the states "
                            "(default: the true state, the oracle)")
@@ -87,13 +90,13 @@ def _generate(args) -> int:
                             deviation_scale=args.deviation_scale, mu=args.sim_mu)
     runner, task, rate = None, args.task, args.rate
     if args.policy is None:
-        if args.explore is not None or args.policy_model is not None:
-            raise ContactBenchError("--explore and --policy-model need --policy PLAN.json")
+        if args.explore is not None or args.policy_model is not None or args.policy_share is not None:
+            raise ContactBenchError("--explore, --policy-share and --policy-model need --policy PLAN.json")
     else:
         from contactbench.execution.collect import DEFAULT_EXPLORE, PlanEpisodes
 
         runner = PlanEpisodes(args.policy, DEFAULT_EXPLORE if args.explore is None else args.explore,
-                              args.policy_model)
+                              args.policy_model, 1.0 if args.policy_share is None else args.policy_share)
         if args.task is not None:
             raise ContactBenchError("--task and --policy: the plan names its task; leave --task out")
         task = runner.task
@@ -136,7 +139,9 @@ def _kind(ds) -> str:
     p = ds.meta.get("policy")
     if not p:
         return "scripted episodes"
-    return f"executions of a plan ({p['explore']:.0%} of decisions exploring, identified by {p['identified_by'][:12]})"
+    share = p.get("share", 1.0)
+    return ((f"{share:.0%} of the episodes " if share < 1 else "") + f"executions of a plan ({p['explore']:.0%} "
+            f"of decisions exploring, identified by {p['identified_by'][:12]})" + (", the rest scripted" if share < 1 else ""))
 
 
 def _mix(args) -> int:

@@ -12,6 +12,11 @@ decisions in a planned state, the operator of a G-Nom neighbour of that state is
 (the plan's operator there, or, where the neighbour has none or the same one, another operator
 drawn from the operator file), so the data also holds what lies beside the plan's path.
 
+A **mixed** dataset executes a share ``share`` of its episodes and scripts the rest (episode
+``i`` is executed when ``floor((i + 1) · share) > floor(i · share)``: every second one for 0.5),
+each drawn as the scripted or executed dataset of the same seed draws that episode, so a mixed
+dataset holds the same episodes as the two pure ones, interleaved.
+
 Every control period is one row, labelled exactly as a scripted sample (the geometric label of
 the actual polygons, :meth:`~contactbench.datasets.labels.Labeller.label`), in the same schema:
 the sample sensed at the period's start, the command of the period (``cmd_*``, as the
@@ -23,13 +28,14 @@ episode's own second generator (``spawn_key=(i, 1)``), so the cell's draws are a
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from contactbench.datasets.episodes import EPISODE_COLUMNS
+from contactbench.datasets.episodes import EPISODE_COLUMNS, run_episode
 from contactbench.errors import ContactBenchError
 from contactbench.files import file_sha256
 from contactbench.task import Task
@@ -100,10 +106,13 @@ class PlanEpisodes:
     plan: str
     explore: float = DEFAULT_EXPLORE
     model: str | None = None
+    share: float = 1.0
 
     def __post_init__(self):
         if not 0.0 <= self.explore <= 1.0:
             raise ContactBenchError(f"--explore must be a share in [0, 1], got {self.explore}")
+        if not 0.0 < self.share <= 1.0:
+            raise ContactBenchError(f"--policy-share must be a share in (0, 1], got {self.share}")
         if not Path(self.plan).is_file():
             raise ContactBenchError(f"no plan file at {self.plan}; make one with `contactbench plan`")
         object.__setattr__(self, "plan", str(Path(self.plan).resolve()))
@@ -124,13 +133,21 @@ class PlanEpisodes:
         """What ``dataset.json`` and the resume key record of the policy (no machine's path:
         the plan by its file's digest, the model by its manifest's)."""
         return {"kind": "plan", "plan_sha256": file_sha256(self.plan), "explore": self.explore,
-                "identified_by": ORACLE if self.model is None else file_sha256(Path(self.model) / "manifest.json")}
+                "identified_by": ORACLE if self.model is None else file_sha256(Path(self.model) / "manifest.json"),
+                "share": self.share}
+
+    def executes(self, episode: int) -> bool:
+        """Whether episode ``episode`` is an execution (else a script): see the module docstring."""
+        return math.floor((episode + 1) * self.share + 1e-9) > math.floor(episode * self.share + 1e-9)
 
     def __call__(self, task: Task, episode: int, seed: int, settings: dict) -> tuple[dict, dict]:
         """Episode ``episode`` of ``seed``: its columns (``EPISODE_COLUMNS``) and metadata."""
         plan = _plan(self.plan)
         if task.digest != plan.task.digest:
             raise ContactBenchError(f"the plan is for task {plan.task.name!r}, the dataset for {task.name!r}")
+        if not self.executes(episode):
+            rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(episode,)))
+            return run_episode(task, episode, rng, **settings)
         identify = OracleIdentifier() if self.model is None else StreamIdentifier(_identifier_model(self.model))
         _, chooser_rng = episode_rngs(seed, episode)
         chooser = Exploring(Policy(plan, identify), self.explore, chooser_rng)

@@ -252,7 +252,8 @@ def ratio_bootstrap(sums: dict[str, Sequence[tuple[NDArray, NDArray]]], *, balan
             num, den = (np.asarray(a, dtype=float) for a in sums[n][k])
             point[n] += float(_ratio(num.sum(axis=0), den.sum(axis=0), balanced)) / n_seeds
             values[n] += _ratio(W @ num, W @ den, balanced) / n_seeds
-    best = max(names, key=lambda n: (point[n], -names.index(n)))
+    # an undefined value (no row of the metric) is never the best
+    best = max(names, key=lambda n: (point[n] if np.isfinite(point[n]) else -np.inf, -names.index(n)))
     ref = best if reference is None else reference
     stack = np.stack([values[n] for n in names])                       # (M, n_boot)
     with warnings.catch_warnings():     # a draw with no row of the subset has no value (NaN) for anyone
@@ -268,8 +269,9 @@ def ratio_bootstrap(sums: dict[str, Sequence[tuple[NDArray, NDArray]]], *, balan
         # one episode has no spread to resample: no interval rather than one of zero width
         v = values[n]
         lo, hi = interval(v, level) if n_episodes > 1 else nan2
+        finite = v[np.isfinite(v)]
         e = {"value": point[n], "lo": lo, "hi": hi,
-             "saturated": bool(n_episodes > 1 and np.nanmin(v, initial=np.inf) >= 1.0 - 1e-12),
+             "saturated": bool(n_episodes > 1 and len(finite) and finite.min() >= 1.0 - 1e-12),
              "p_best": float(p_best[i])}
         if n != ref:
             d = v - values[ref]

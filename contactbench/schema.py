@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from contactbench.errors import ContactBenchError
 
 __all__ = ["SENSED", "SENSED_UNITS", "check_sensed", "check_labels", "episodes_of", "warn_if_several_episodes",
-           "EPISODE_JUMP", "most_probable"]
+           "EPISODE_JUMP", "most_probable", "tare"]
 
 SENSED = ("x", "y", "phi", "fx", "fy", "tau")
 SENSED_UNITS = ("m", "m", "rad", "N", "N", "N·m")
@@ -192,3 +192,42 @@ def most_probable(classes: ArrayLike, proba: ArrayLike):
     'E1'
     """
     return np.asarray(classes)[np.argmax(np.asarray(proba), axis=-1)]
+
+
+def tare(wrench: ArrayLike, episode: ArrayLike, samples: int) -> NDArray[np.float64]:
+    """The wrench zeroed on each episode's start, as an F/T user tares a sensor before contact:
+    each row less the mean of its episode's first ``samples`` rows — causally: a row among the
+    first ``samples`` uses the mean of the rows up to itself, so that one sample at a time
+    (a stream, a live log) gives the same numbers as the whole episode at once.
+
+    Parameters
+    ----------
+    wrench : array-like of shape (N, 3)
+        ``[fx, fy, tau]`` per row [N, N, N·m]; the rows of an episode in time order.
+    episode : array-like of shape (N,)
+        Each row's episode (or trial).
+    samples : int
+        How many first rows of an episode make its offset (they should be free space).
+
+    Returns
+    -------
+    ndarray of shape (N, 3)
+
+    Examples
+    --------
+    >>> tare([[1.0, 0, 0], [3.0, 0, 0], [5.0, 0, 0], [9.0, 0, 0]], [0, 0, 0, 0], 2)[:, 0].tolist()
+    [0.0, 1.0, 3.0, 7.0]
+    """
+    w = np.asarray(wrench, dtype=float).reshape(-1, 3)
+    episode = np.asarray(episode)
+    out = w.copy()
+    k = int(samples)
+    if k < 1:
+        raise ContactBenchError(f"a tare needs at least 1 sample, got {samples}")
+    for e in np.unique(episode):
+        rows = np.flatnonzero(episode == e)
+        first = w[rows[:k]]
+        running = np.cumsum(first, axis=0) / np.arange(1, len(first) + 1)[:, None]
+        offset = np.vstack([running, np.repeat(running[-1:], max(len(rows) - k, 0), axis=0)])
+        out[rows] -= offset
+    return out

@@ -74,6 +74,14 @@ def test_a_biased_sensor_is_zeroed_on_each_trial_s_free_start(tiny_dataset, trai
     assert np.abs(zeroed[:, 3:5] - plain[:, 3:5]).max() < 0.1
     raw = read_log(log, sensor_pose=POSE).sensed
     assert np.abs(raw[:, 3:5] - plain[:, 3:5]).max() > 0.4
+    # one row at a time, the live converter zeroes every row as the whole log is zeroed
+    from contactbench.datasets.robotlog import LiveConverter
+
+    live = LiveConverter(sensor_pose=POSE, bias=5)
+    rows = pd.read_parquet(log)
+    one_by_one = np.array([live.convert(r)[1] for r in rows.to_dict("records")])
+    assert np.allclose(one_by_one, zeroed, atol=1e-12)
+    assert np.allclose(zeroed[0, 3:6], 0.0)        # a trial's first row is its own offset
 
 
 def test_bad_logs_are_named_and_nothing_is_written(tmp_path, trained):

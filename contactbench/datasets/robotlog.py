@@ -45,7 +45,7 @@ from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write
 from contactbench.geometry import rotate
 from contactbench.params import OneOf, check_arguments
-from contactbench.schema import SENSED
+from contactbench.schema import SENSED, tare
 
 __all__ = ["LOG_COLUMNS", "RobotLog", "read_log", "weight_wrench", "LiveConverter", "to_sensor_frame", "from_sensor_frame", "export_log", "LogError"]
 
@@ -120,7 +120,9 @@ def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "
     sensor_pose : (float, float, float)
         The sensor frame in the gripper frame [m, m, rad].
     bias : int
-        Subtract each trial's mean wrench over its first ``bias`` samples (0: none).
+        Subtract each trial's mean wrench over its first ``bias`` samples (0: none), causally
+        (:func:`~contactbench.schema.tare`: a row among them uses the mean up to itself, as the live
+        converter does).
     angles : {"rad", "deg"}
         The unit of ``phi``.
     skip_bad : bool
@@ -172,10 +174,8 @@ def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "
     wrench = from_sensor_frame(values[:, 4:7], sensor_pose)
     if peg_mass:
         wrench = wrench - weight_wrench(phi, peg_mass, peg_com)
-    if bias:
-        for t in np.unique(trial):
-            rows = np.flatnonzero(trial == t)
-            wrench[rows] -= wrench[rows[:int(bias)]].mean(axis=0)
+    if bias:   # causal, as LiveConverter zeroes one row at a time
+        wrench = tare(wrench, trial, int(bias))
     sensed = np.c_[values[:, 1:3], phi, wrench]
     return RobotLog(f, sensed, trial, dropped)
 

@@ -388,3 +388,32 @@ def test_generators_of_few_samples_equal_the_batch_ones(paper, random_cases, con
     few, many = fd.generators(X[:7]), fd.generators(X[:300])
     for a, b in zip(few, many):
         np.testing.assert_array_equal(a, b[:7])
+
+
+def test_a_tared_classifier_removes_a_sensor_offset_the_plain_one_cannot(paper, tiny_splits):
+    """A constant offset per episode, larger than the sensor box, breaks the plain analytic
+    force test on every row; tared on each episode's free start, the offset is gone."""
+    from contactbench.analytic.tare import TaredClassifier
+
+    X, y, e = tiny_splits["train"]
+    Xt, yt, et = tiny_splits["test"]
+    rng = np.random.default_rng(0)
+    offsets = {k: rng.uniform(-1, 1, 3) * [0.6, 0.6, 0.006] for k in np.unique(et)}    # 6× the box
+    biased = Xt.copy()
+    biased[:, 3:6] += np.array([offsets[k] for k in et])
+    plain = AnalyticClassifier(paper).fit(X, y)
+    tared = TaredClassifier(task=paper).fit(X, y, episode=e)
+    idx = {s: i for i, s in enumerate(plain.classes_)}
+    cols = np.array([idx[s] for s in yt])
+    sound_plain = plain.candidates(biased)[np.arange(len(yt)), cols].mean()
+    sound_tared = tared.candidates(biased, episode=et)[np.arange(len(yt)), cols].mean()
+    assert sound_tared > 0.99 > 0.8 > sound_plain
+    assert np.mean(tared.predict(biased, episode=et) == yt) > np.mean(plain.predict(biased) == yt) + 0.2
+    # without an offset the tare changes little (the noise of the first samples)
+    assert np.mean(tared.predict(Xt, episode=et) == yt) >= np.mean(plain.predict(Xt) == yt) - 0.02
+
+
+def test_the_tared_classifier_passes_scikit_learn_estimator_checks(paper):
+    from contactbench.analytic.tare import TaredClassifier
+
+    assert_checks(TaredClassifier(task=paper), {**SIX_COLUMNS, **CATALOGUE_LABELS}, min_passed=20)

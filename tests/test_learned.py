@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from contactbench.analytic import AnalyticClassifier
+from contactbench.analytic.tare import TaredClassifier
 from contactbench.analytic.filters import HistoryFilter, transition_matrix
 from contactbench.learned import (HGBClassifier, HybridClassifier, MLPClassifier, SequenceClassifier,
                                   SVMClassifier, load_model, save_model)
@@ -35,6 +36,7 @@ def _models(task):
         "analytic+graph": HistoryFilter(mode="graph", task=task),
         "analytic+keep": HistoryFilter(mode="keep", task=task),
         "analytic+bayes": HistoryFilter(mode="hmm", task=task, emission="likelihood"),
+        "analytic+tare": TaredClassifier(task=task),
         "hybrid-mlp+hmm": HistoryFilter(HybridClassifier(MLPClassifier(task, **FAST["mlp"])), task=task,
                                         emission="posterior"),
         "hybrid-gru+hmm": HistoryFilter(HybridClassifier(SequenceClassifier(task, **FAST["gru"])), task=task,
@@ -42,7 +44,8 @@ def _models(task):
     }
 
 
-HISTORY = {"gru", "hybrid-gru", "gru-episode", "hybrid-gru-bits", "analytic+hmm", "analytic+graph", "analytic+keep", "analytic+bayes",
+HISTORY = {"gru", "hybrid-gru", "gru-episode", "hybrid-gru-bits", "analytic+hmm", "analytic+graph", "analytic+keep",
+           "analytic+bayes", "analytic+tare",
            "hybrid-mlp+hmm", "hybrid-gru+hmm"}
 
 
@@ -189,7 +192,7 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
 
     for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep", "hybrid-gru", "hybrid-mlp",
                  "hybrid-mlp-bits", "svm", "analytic+bayes", "hybrid-mlp+hmm", "hybrid-gru+hmm", "gru-episode",
-                 "hybrid-gru-bits"):
+                 "hybrid-gru-bits", "analytic+tare"):
         model = fitted[name]
         batch = model.predict_proba(X[first], **_kw(name, e[first]))
         stream = stream_of(model)

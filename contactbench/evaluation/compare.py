@@ -183,7 +183,7 @@ def _score(model, method: Method, rows: ScoredRows, hard: np.ndarray, defeating:
     m["latency_us"] = seconds / max(len(rows), 1) * 1e6
     if method.analytic:
         if cand is None:
-            cand = method.analytic_model(model).candidates(rows.X)
+            cand = method.candidate_sets(model, rows.X, rows.episode)
         m.update(candidate_summary(cand, rows.y, states))
     return m, pred, proba
 

@@ -15,6 +15,7 @@ from sklearn.frozen import FrozenEstimator
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.filters import HistoryFilter
 from contactbench.analytic.particles import ParticleFilter
+from contactbench.analytic.tare import TaredClassifier
 from contactbench.errors import ContactBenchError
 from contactbench.files import read_toml
 from contactbench.learned.hybrid import HybridClassifier
@@ -78,7 +79,8 @@ class Method:
     comparison calls the built model, instead of asking the model (``hasattr``):
     ``history`` — ``fit``/``predict_proba`` take ``episode=``; ``candidates`` — the model (or
     the analytic classifier inside it, ``analytic_model(model)``) gives the analytic candidate
-    sets, scored as such; ``eval_set`` — ``fit`` takes ``eval_set=`` (early stopping on the
+    sets, scored as such (``candidate_sets(model, X, episode)``: of the samples the classifier
+    sees, tared where the method tares); ``eval_set`` — ``fit`` takes ``eval_set=`` (early stopping on the
     validation split). ``learner`` names the method whose fitted model this one contains
     unchanged (``mlp`` in ``hybrid-mlp``): ``build(task, settings, learner=fitted)`` uses that
     fitted model as is, so that a comparison fits it once for all the methods built on it.
@@ -105,7 +107,16 @@ class Method:
             return model.classifier_
         if isinstance(model, (HybridClassifier, ParticleFilter)):
             return model.analytic_
+        if isinstance(model, TaredClassifier):
+            return model.classifier_
         raise ContactBenchError(f"method {self.name!r} has no analytic candidates")
+
+    def candidate_sets(self, model, X, episode=None):
+        """The analytic candidates ``(n, S)`` the method's classifier gives rows ``X`` (a tared
+        method's of its tared rows)."""
+        if isinstance(model, TaredClassifier):
+            return model.candidates(X, episode)
+        return self.analytic_model(model).candidates(X)
 
 
 def _analytic(**kw):
@@ -131,6 +142,10 @@ def _hybrid_hmm(name: str, inner, history: bool = False):
         return HistoryFilter(HybridClassifier(_inner(inner, task, s, learner)), mode="hmm", task=task,
                              emission="posterior", classifier_history=history, **s.of(name))
     return build
+
+
+def _tared(task: Task, s: Settings, learner=None):
+    return TaredClassifier(task=task, **s.of("analytic+tare"))
 
 
 def _particles(task: Task, s: Settings, learner=None):
@@ -185,6 +200,8 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            _filter("analytic+hmm", "hmm"), history=True, **_ANALYTIC),
     Method("analytic+bayes", "analytic", "forward filter with the observation model's likelihood as emissions",
            _filter("analytic+bayes", "hmm", "likelihood"), history=True, **_ANALYTIC),
+    Method("analytic+tare", "analytic", "DC and DG of the wrench tared on each episode's first samples (free space), "
+           "as an F/T user zeroes a sensor", _tared, history=True, **_ANALYTIC),
     Method("analytic+particles", "analytic", "particle filter over (contact formation, geometric deviations)",
            _particles, history=True),
     Method("svm", "learned", "RBF SVM on the shared features", _svm),

@@ -1,0 +1,126 @@
+"""The careful user's analytic classifier: tare the F/T sensor on each episode's free start.
+
+A real force/torque sensor drifts: an offset of a few tenths of a newton per session is usual,
+and every F/T user zeroes the sensor before contact. The analytic force test takes the sensed
+wrench as it is, with the sensor box of the task's bounds around it, so an offset larger than
+the box breaks it on every row, free space included. :class:`TaredClassifier` does what the
+user does: it subtracts from every row of an episode the mean wrench of that episode's first
+``samples`` rows (which must be free space: every scripted and executed episode starts above the
+block), causally (:func:`~contactbench.schema.tare`), so that the batch and the stream agree row
+for row, and hands the tared samples to its classifier (an
+:class:`~contactbench.analytic.AnalyticClassifier` of the task by default).
+
+The tare takes the noise of the first samples into the offset: a tared sample's error is its own
+noise less their mean, within twice the sensor box, so the default analytic classifier of tared
+samples uses that matched region (:func:`tared_task`) and stays sound, where with the task's own
+box a share of tared rows falls outside it (``tests/test_analytic.py`` shows both). The first rows of an
+episode are near zero by construction (the first row is its own offset); they are free space,
+where the answer is E0 anyway.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.utils.validation import check_is_fitted
+
+from contactbench.analytic.classifier import AnalyticClassifier
+from contactbench.schema import check_sensed, episodes_of, most_probable, tare, warn_if_several_episodes
+from contactbench.task import Task
+
+__all__ = ["TaredClassifier", "TareStream", "tared_task", "DEFAULT_TARE_SAMPLES", "TARE_BOX"]
+
+DEFAULT_TARE_SAMPLES = 5      # 0.1 s at 50 Hz: the free-space start of every episode is longer
+# A tared sample's error is its own noise (within the sensor box b) less the mean of the first
+# samples' noise (each within b, so their mean too): within 2 b. The matched region is twice the box.
+TARE_BOX = 2.0
+
+
+def tared_task(task: Task) -> Task:
+    """``task`` with its sensor box widened to a tared sample's error region (:data:`TARE_BOX`
+    times the box): the bounds under which the analytic test of tared samples is sound."""
+    b = task.bounds
+    return dataclasses.replace(task, bounds=dataclasses.replace(
+        b, sensor_force=b.sensor_force * TARE_BOX, sensor_torque=b.sensor_torque * TARE_BOX))
+
+
+class TaredClassifier(ClassifierMixin, BaseEstimator):
+    """A classifier of sensed samples whose wrench is tared on each episode's start.
+
+    Parameters
+    ----------
+    classifier : estimator, default None (an ``AnalyticClassifier`` of :func:`tared_task`)
+        What classifies the tared samples (cloned on fit). The default's sensor box is the
+        tared samples' error region, twice the task's: the tare trades a bias of any size for at
+        most one more box of error, and the analytic test stays sound.
+    task : Task, optional
+        The task, when ``classifier`` is None.
+    samples : int
+        The first rows of an episode whose mean wrench is its offset.
+    """
+
+    def __init__(self, classifier=None, task=None, samples: int = DEFAULT_TARE_SAMPLES):
+        self.classifier = classifier
+        self.task = task
+        self.samples = samples
+
+    def _inner(self):
+        return clone(self.classifier) if self.classifier is not None else AnalyticClassifier(tared_task(Task.load(self.task)))
+
+    def tared(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.float64]:
+        """``X`` with each episode's wrench tared (the pose columns unchanged)."""
+        X = check_sensed(X).copy()
+        warn_if_several_episodes(X, episode, f"{type(self).__name__}")
+        X[:, 3:6] = tare(X[:, 3:6], episodes_of(episode, len(X)), self.samples)
+        return X
+
+    def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None) -> "TaredClassifier":
+        """Fit the classifier on the tared samples (the analytic one learns its tie-break
+        prior from ``y``)."""
+        self.classifier_ = self._inner().fit(self.tared(X, episode), y)
+        self.classes_ = self.classifier_.classes_
+        self.n_features_in_ = self.classifier_.n_features_in_
+        return self
+
+    def predict_proba(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Probabilities ``(n, S)`` of the tared samples; rows of an episode contiguous, in
+        time order (``episode``; None: one episode)."""
+        check_is_fitted(self, "classifier_")
+        return self.classifier_.predict_proba(self.tared(X, episode))
+
+    def predict(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray:
+        proba = self.predict_proba(X, episode)
+        return most_probable(self.classes_, proba)
+
+    def candidates(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.bool_]:
+        """The analytic candidates ``(n, S)`` of the tared samples."""
+        check_is_fitted(self, "classifier_")
+        return self.classifier_.candidates(self.tared(X, episode))
+
+    def stream(self) -> "TareStream":
+        """An online form for one episode at a time (see :class:`TareStream`)."""
+        return TareStream(self)
+
+
+class TareStream:
+    """``update(x) -> (state, probabilities)`` per sample; ``reset()`` at a new episode: the
+    numbers of :meth:`TaredClassifier.predict_proba` on the episode's rows in order."""
+
+    def __init__(self, model: TaredClassifier):
+        check_is_fitted(model, "classifier_")
+        self.model = model
+        self.reset()
+
+    def reset(self) -> None:
+        self.first: list[NDArray[np.float64]] = []
+
+    def update(self, x: ArrayLike) -> tuple[object, NDArray[np.float64]]:
+        x = np.asarray(x, dtype=float).reshape(-1).copy()
+        if len(self.first) < self.model.samples:
+            self.first.append(x[3:6].copy())
+        x[3:6] -= np.mean(self.first, axis=0)
+        p = self.model.classifier_.predict_proba(x[None, :])[0]
+        return most_probable(self.model.classes_, p), p

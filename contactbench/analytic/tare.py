@@ -41,7 +41,23 @@ TARE_BOX = 2.0
 
 def tared_task(task: Task) -> Task:
     """``task`` with its sensor box widened to a tared sample's error region (:data:`TARE_BOX`
-    times the box): the bounds under which the analytic test of tared samples is sound."""
+    times the box): the bounds under which the analytic test of tared samples is sound.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+
+    Returns
+    -------
+    Task
+        The same task but for ``sensor_force`` and ``sensor_torque``.
+
+    Examples
+    --------
+    >>> tared_task(Task.paper()).bounds.sensor_force / Task.paper().bounds.sensor_force
+    2.0
+    """
     b = task.bounds
     return dataclasses.replace(task, bounds=dataclasses.replace(
         b, sensor_force=b.sensor_force * TARE_BOX, sensor_torque=b.sensor_torque * TARE_BOX))
@@ -60,6 +76,18 @@ class TaredClassifier(ClassifierMixin, BaseEstimator):
         The task, when ``classifier`` is None.
     samples : int
         The first rows of an episode whose mean wrench is its offset.
+
+    Examples
+    --------
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> free, jam = example_sample(task, "E0"), example_sample(task, "E5")
+    >>> X = np.stack([free] * 5 + [jam] * 3)
+    >>> X[:, 3:6] += [0.5, -0.4, 0.004]                 # a sensor offset of four boxes
+    >>> e = np.zeros(len(X), dtype=int)
+    >>> model = TaredClassifier(task=task).fit(X, ["E0"] * 5 + ["E5"] * 3, episode=e)
+    >>> model.predict(X, episode=e).tolist()
+    ['E0', 'E0', 'E0', 'E0', 'E0', 'E5', 'E5', 'E5']
     """
 
     def __init__(self, classifier=None, task=None, samples: int = DEFAULT_TARE_SAMPLES):
@@ -107,7 +135,18 @@ class TaredClassifier(ClassifierMixin, BaseEstimator):
 
 class TareStream:
     """``update(x) -> (state, probabilities)`` per sample; ``reset()`` at a new episode: the
-    numbers of :meth:`TaredClassifier.predict_proba` on the episode's rows in order."""
+    numbers of :meth:`TaredClassifier.predict_proba` on the episode's rows in order.
+
+    Examples
+    --------
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> X = np.stack([example_sample(task, "E0")] * 5 + [example_sample(task, "E5")] * 2)
+    >>> model = TaredClassifier(task=task).fit(X, ["E0"] * 5 + ["E5"] * 2)
+    >>> stream = model.stream()
+    >>> [str(stream.update(x)[0]) for x in X]
+    ['E0', 'E0', 'E0', 'E0', 'E0', 'E5', 'E5']
+    """
 
     def __init__(self, model: TaredClassifier):
         check_is_fitted(model, "classifier_")

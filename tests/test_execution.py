@@ -389,3 +389,8 @@ def test_the_readme_quotes_the_committed_execution_and_nothing_else():
     expected = readme_section(json.loads(committed.read_text()) if committed.exists() else None)
     readme = (root / "README.md").read_text()
     assert readme.split(README_BEGIN, 1)[1].split(README_END, 1)[0] == "\n" + expected
+    from contactbench.execution.report import TRAINING_BEGIN, TRAINING_END, training_section
+
+    committed = root / "benchmarks" / "results" / "closed_loop_training.json"
+    expected = training_section(json.loads(committed.read_text()) if committed.exists() else None)
+    assert readme.split(TRAINING_BEGIN, 1)[1].split(TRAINING_END, 1)[0] == "\n" + expected

@@ -3,8 +3,10 @@
     python tools/readme_results.py            # rewrites README.md between the markers
 
 The sections are :func:`contactbench.study.readme_section` of
-``benchmarks/results/study.json`` and :func:`contactbench.execution.report.readme_section`
-of ``benchmarks/results/execution-paper.json`` (the tests check that the README agrees).
+``benchmarks/results/study.json``, :func:`contactbench.execution.report.readme_section`
+of ``benchmarks/results/execution-paper.json`` and
+:func:`contactbench.execution.report.training_section` of
+``benchmarks/results/closed_loop_training.json`` (the tests check that the README agrees).
 """
 
 from __future__ import annotations
@@ -19,18 +21,26 @@ from contactbench.execution import report as execution_report
 ROOT = Path(__file__).resolve().parents[1]
 
 
+# (begin marker, end marker, the section of a result, the committed result's file)
+SECTIONS = ((study.README_BEGIN, study.README_END, study.readme_section, "study.json"),
+            (execution_report.README_BEGIN, execution_report.README_END, execution_report.readme_section,
+             "execution-paper.json"),
+            (execution_report.TRAINING_BEGIN, execution_report.TRAINING_END, execution_report.training_section,
+             "closed_loop_training.json"))
+
+
 def main() -> int:
     readme = ROOT / "README.md"
     text = readme.read_text()
-    for module, name in ((study, "study.json"), (execution_report, "execution-paper.json")):
+    for begin, end, section, name in SECTIONS:
         results_file = ROOT / "benchmarks" / "results" / name
         results = json.loads(results_file.read_text()) if results_file.exists() else None
-        if module.README_BEGIN not in text or module.README_END not in text:
-            print(f"README.md has no {module.README_BEGIN!r} … {module.README_END!r} markers", file=sys.stderr)
+        if begin not in text or end not in text:
+            print(f"README.md has no {begin!r} … {end!r} markers", file=sys.stderr)
             return 1
-        head, rest = text.split(module.README_BEGIN, 1)
-        _, tail = rest.split(module.README_END, 1)
-        text = f"{head}{module.README_BEGIN}\n{module.readme_section(results)}{module.README_END}{tail}"
+        head, rest = text.split(begin, 1)
+        _, tail = rest.split(end, 1)
+        text = f"{head}{begin}\n{section(results)}{end}{tail}"
         print(f"README.md: results section from {results_file if results else 'no ' + name}")
     readme.write_text(text)
     return 0

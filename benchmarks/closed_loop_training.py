@@ -14,7 +14,9 @@ Issue 26, requirement 3. In one run, on this machine:
 2. each method trained on each set with the committed study's settings, and executed on the same
    ``--episodes`` episodes of seed ``--seed`` under the committed plan
    (:func:`~contactbench.execution.run.run_execution`, one folder per set under ``--work``; a
-   rerun resumes);
+   rerun resumes). The scripted arm is the committed execution's own run (``contactbench execute
+   ... --train-episodes 680 --data-seed 1``): a copy of its folder as ``WORK/run-scripted`` is
+   resumed, not run again;
 3. per method and training set: the success rate, its paired difference to the oracle, the
    identification accuracy inside the loop, and the open-loop accuracy on the **scripted** test
    split (the same rows for every set); per method, the paired differences executed − scripted
@@ -62,7 +64,12 @@ N_BOOT = 2000
 
 
 def _dataset(work: Path, arm: str, episodes: int, seed: int, rate: float):
-    runner = {"scripted": None, "executed": PlanEpisodes(str(PLAN), DEFAULT_EXPLORE),
+    """The arm's training set; the scripted one is where ``contactbench execute --train-episodes N
+    --data-seed S`` makes it (``run-scripted/dataset``), so that the committed execution's
+    folder, copied there, is resumed rather than run again."""
+    if arm == "scripted":
+        return generate(work / "run-scripted" / "dataset", episodes, seed, rate=rate, workers=2)
+    runner = {"executed": PlanEpisodes(str(PLAN), DEFAULT_EXPLORE),
               "mixed": PlanEpisodes(str(PLAN), DEFAULT_EXPLORE, share=0.5)}[arm]
     return generate(work / f"data-{arm}", episodes, seed, runner=runner, rate=rate, workers=2)
 
@@ -103,8 +110,11 @@ def main() -> None:
     scripted_mix = state_mix(data["scripted"].y())
     for arm in ARMS:
         out = work / f"run-{arm}"
-        runs[arm] = run_execution(PLAN, names, episodes=args.episodes, seed=args.seed, out=out, data=data[arm].path,
-                                  settings=settings, settings_source=str(STUDY.relative_to(ROOT)), log=print)
+        # the scripted arm as the committed execution runs it (its training set made by execute)
+        given = {} if arm == "scripted" else {"data": data[arm].path}
+        runs[arm] = run_execution(PLAN, names, episodes=args.episodes, seed=args.seed, out=out, settings=settings,
+                                  train_episodes=args.train_episodes, data_seed=args.data_seed,
+                                  settings_source=str(STUDY.relative_to(ROOT)), log=print, **given)
         mix = state_mix(data[arm].y())
         arms[arm] = {"content_hash": data[arm].content_hash, "rows": len(data[arm].frame),
                      "policy": data[arm].meta.get("policy"), "state_mix_top": dict(list(mix.items())[:8]),

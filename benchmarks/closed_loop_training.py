@@ -108,7 +108,7 @@ def main() -> None:
         data[arm] = _dataset(work, arm, args.train_episodes, args.data_seed, plan.rate)
         print(f"{arm}: dataset {data[arm].content_hash[:12]} ({len(data[arm].frame)} rows)", flush=True)
     scripted_mix = state_mix(data["scripted"].y())
-    for arm in ARMS:
+    for arm in (*ARMS[1:], ARMS[0]):     # the scripted arm last: its folder may be a copy still being made
         out = work / f"run-{arm}"
         # the scripted arm as the committed execution runs it (its training set made by execute)
         given = {} if arm == "scripted" else {"data": data[arm].path}

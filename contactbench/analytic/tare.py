@@ -33,7 +33,10 @@ from contactbench.task import Task
 
 __all__ = ["TaredClassifier", "TareStream", "tared_task", "DEFAULT_TARE_SAMPLES", "TARE_BOX"]
 
-DEFAULT_TARE_SAMPLES = 5      # 0.1 s at 50 Hz: the free-space start of every episode is longer
+# 60 ms at 50 Hz: the tare must see free space only. In the execution's training set (paper, seed 1,
+# 680 scripted episodes) no episode touches within its first 3 samples and 13 do within 5, whose
+# offset then holds a contact force for the whole episode.
+DEFAULT_TARE_SAMPLES = 3
 # A tared sample's error is its own noise (within the sensor box b) less the mean of the first
 # samples' noise (each within b, so their mean too): within 2 b. The matched region is twice the box.
 TARE_BOX = 2.0

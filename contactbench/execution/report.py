@@ -253,5 +253,9 @@ def training_section(result: dict | None) -> str:
               and any(not row[a]["to_oracle"]["significant"] for a in ("executed", "mixed"))]
     lines += ["", "`*`: significant. Trained on scripted episodes and significantly below the oracle, then not "
               "significantly below it when trained on executed or mixed data: "
-              + (", ".join(f"`{m}`" for m in closed) or "none") + "."]
+              + (", ".join(f"`{m}`" for m in closed) or "none") + ". What the executed data costs on scripted "
+              "episodes (accuracy on the scripted test split, the same rows for every training set; scripted → "
+              "executed, mixed): " + "; ".join(
+                  f"`{m}` {row['scripted']['scripted_accuracy']:.3f} → {row['executed']['scripted_accuracy']:.3f}, "
+                  f"{row['mixed']['scripted_accuracy']:.3f}" for m, row in result["methods"].items()) + "."]
     return "\n".join(lines) + "\n"

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from contactbench.errors import ContactBenchError
 
 __all__ = ["SENSED", "SENSED_UNITS", "check_sensed", "check_labels", "episodes_of", "warn_if_several_episodes",
-           "EPISODE_JUMP", "most_probable", "tare"]
+           "EPISODE_JUMP", "most_probable", "tare", "OnlineTare"]
 
 SENSED = ("x", "y", "phi", "fx", "fy", "tau")
 SENSED_UNITS = ("m", "m", "rad", "N", "N", "N·m")
@@ -231,3 +231,31 @@ def tare(wrench: ArrayLike, episode: ArrayLike, samples: int) -> NDArray[np.floa
         offset = np.vstack([running, np.repeat(running[-1:], max(len(rows) - k, 0), axis=0)])
         out[rows] -= offset
     return out
+
+
+class OnlineTare:
+    """:func:`tare` one sample at a time, for one episode (``reset()`` at the next): each wrench
+    less the mean of the episode's first ``samples`` wrenches seen so far — the numbers
+    :func:`tare` gives the whole episode.
+
+    Examples
+    --------
+    >>> t = OnlineTare(2)
+    >>> [float(t(np.array([v, 0.0, 0.0]))[0]) for v in (1.0, 3.0, 5.0, 9.0)]
+    [0.0, 1.0, 3.0, 7.0]
+    """
+
+    def __init__(self, samples: int):
+        if int(samples) < 1:
+            raise ContactBenchError(f"a tare needs at least 1 sample, got {samples}")
+        self.samples = int(samples)
+        self.reset()
+
+    def reset(self) -> None:
+        self.first: list[NDArray[np.float64]] = []
+
+    def __call__(self, wrench: ArrayLike) -> NDArray[np.float64]:
+        w = np.asarray(wrench, dtype=float).reshape(3)
+        if len(self.first) < self.samples:
+            self.first.append(w.copy())
+        return w - np.mean(self.first, axis=0)

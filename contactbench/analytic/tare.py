@@ -28,7 +28,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.utils.validation import check_is_fitted
 
 from contactbench.analytic.classifier import AnalyticClassifier
-from contactbench.schema import check_sensed, episodes_of, most_probable, tare, warn_if_several_episodes
+from contactbench.schema import OnlineTare, check_sensed, episodes_of, most_probable, tare, warn_if_several_episodes
 from contactbench.task import Task
 
 __all__ = ["TaredClassifier", "TareStream", "tared_task", "DEFAULT_TARE_SAMPLES", "TARE_BOX"]
@@ -157,12 +157,10 @@ class TareStream:
         self.reset()
 
     def reset(self) -> None:
-        self.first: list[NDArray[np.float64]] = []
+        self.tare = OnlineTare(self.model.samples)
 
     def update(self, x: ArrayLike) -> tuple[object, NDArray[np.float64]]:
         x = np.asarray(x, dtype=float).reshape(-1).copy()
-        if len(self.first) < self.model.samples:
-            self.first.append(x[3:6].copy())
-        x[3:6] -= np.mean(self.first, axis=0)
+        x[3:6] = self.tare(x[3:6])
         p = self.model.classifier_.predict_proba(x[None, :])[0]
         return most_probable(self.model.classes_, p), p

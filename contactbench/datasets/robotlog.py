@@ -45,7 +45,7 @@ from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write
 from contactbench.geometry import rotate
 from contactbench.params import OneOf, check_arguments
-from contactbench.schema import SENSED, tare
+from contactbench.schema import SENSED, OnlineTare, tare
 
 __all__ = ["LOG_COLUMNS", "RobotLog", "read_log", "weight_wrench", "LiveConverter", "to_sensor_frame", "from_sensor_frame", "export_log", "LogError"]
 
@@ -197,7 +197,8 @@ class LiveConverter:
             raise LogError(f"peg_mass must be >= 0 kg, got {peg_mass}")
         self.sensor_pose, self.bias, self.angles = sensor_pose, int(bias), angles
         self.peg_mass, self.peg_com = float(peg_mass), peg_com
-        self._trial, self._time, self._first = None, None, []
+        self._trial, self._time = None, None
+        self._tare = OnlineTare(self.bias) if self.bias else None
 
     def convert(self, row) -> tuple[object, NDArray[np.float64]]:
         missing = [c for c in LOG_COLUMNS if c not in row]
@@ -211,7 +212,9 @@ class LiveConverter:
             raise LogError(f"the row has NaN or inf values: {dict(row)}")
         trial = row.get("trial", 0)
         if trial != self._trial:
-            self._trial, self._time, self._first = trial, None, []
+            self._trial, self._time = trial, None
+            if self._tare is not None:
+                self._tare.reset()
         if self._time is not None and t <= self._time:
             raise LogError(f"time {t} does not increase within trial {trial} (the previous row's was {self._time})")
         self._time = t
@@ -222,10 +225,8 @@ class LiveConverter:
         w = from_sensor_frame(np.array([[fx, fy, tau]]), self.sensor_pose)[0]
         if self.peg_mass:
             w = w - weight_wrench(np.array([phi]), self.peg_mass, self.peg_com)[0]
-        if self.bias:
-            if len(self._first) < self.bias:
-                self._first.append(w)
-            w = w - np.mean(self._first, axis=0)
+        if self._tare is not None:
+            w = self._tare(w)
         return trial, np.array([x, y, phi, *w])
 
 

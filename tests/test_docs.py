@@ -15,6 +15,7 @@ import pytest
 import contactbench
 import contactbench.analytic
 import contactbench.catalogue
+import contactbench.datasets
 
 # the foundation's modules and the analytic layer's (the other layers are packages of their own)
 _LAYERED = {"analytic", "catalogue", "cli", "datasets", "learned", "evaluation", "study", "execution", "serving"}
@@ -31,7 +32,11 @@ def _public(module):
             yield name, obj
 
 
-@pytest.mark.parametrize("name", MODULES)
+# the datasets layer's examples run too (its classes are not all required to have one)
+EXAMPLES = MODULES + [f"contactbench.datasets.{m.name}" for m in pkgutil.iter_modules(contactbench.datasets.__path__)]
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
 def test_examples_run(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False)

@@ -377,6 +377,17 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
     # another run's arguments in the same folder are refused
     assert main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "4", "--seed", "2",
                  "--data", str(tiny_dataset.path), "--out", str(tmp_path / "a"), "--quiet"]) == 2
+    # so is a heavier cell; in a folder of its own it reaches every worker's executions and is recorded
+    assert main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "3", "--seed", "2",
+                 "--data", str(tiny_dataset.path), "--out", str(tmp_path / "a"), "--quiet", "--peg-mass", "0.5"]) == 2
+    assert main(["execute", "--plan", str(path), "--method", "analytic-config", "--episodes", "2", "--seed", "2",
+                 "--data", str(tiny_dataset.path), "--out", str(tmp_path / "heavy"), "--workers", "2", "--quiet",
+                 "--peg-mass", "0.5"]) == 0
+    heavy = json.loads((tmp_path / "heavy" / "execution.json").read_text())
+    assert heavy["conditions"] == {"peg_mass": 0.5} and heavy["command"].endswith(" --peg-mass 0.5")
+    start = pd.read_parquet(tmp_path / "heavy" / "periods" / "oracle.parquet").groupby("episode").head(1)
+    weight = np.hypot(start["fx"], start["fy"])       # in free space at the start: the peg's weight alone
+    assert ((weight > 0.5 * 9.81 * 0.85) & (weight < 0.5 * 9.81 * 1.15)).all()
 
 
 def test_the_readme_quotes_the_committed_execution_and_nothing_else():

@@ -7,7 +7,7 @@ import sys
 
 from contactbench.cli.lazy import Choices, library
 
-__all__ = ["register", "info_text", "mix_text"]
+__all__ = ["register", "info_text", "mix_text", "add_condition_arguments", "conditions_from"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,18 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--deviations", choices=Choices(library("datasets.deviations", "DEVIATION_MODES")), default="rigid", metavar="MODE",
                    help="block placement: one rigid motion (default) or every vertex on its own")
     g.add_argument("--episodes-per-shard", type=int, default=EPISODES_PER_SHARD, help=argparse.SUPPRESS)
-    m = g.add_argument_group("departures from the analytic model's assumptions (default: none)")
-    m.add_argument("--noise", choices=Choices(library("datasets.conditions", "NOISE_MODELS")), default="uniform",
-                   help="F/T sensor error: uniform in the sensor box, or gaussian")
-    m.add_argument("--noise-sigma", type=float, default=0.5, metavar="SHARE",
-                   help="gaussian sigma as a share of the box (0.5: the box is 2 sigma)")
-    m.add_argument("--bias", type=float, default=0.0, metavar="K",
-                   help="a constant sensor offset per episode, up to K times the box")
-    m.add_argument("--sensed", choices=Choices(library("datasets.conditions", "SENSED_WRENCHES")), default="contact",
-                   help="the sensed wrench: the contact wrench, or the wrist reading")
-    m.add_argument("--deviation-scale", type=float, default=1.0, metavar="K",
-                   help="deviations drawn in K times the bounds (1.5: beyond the model)")
-    m.add_argument("--sim-mu", type=float, default=None, metavar="MU", help="the simulation's friction (default: the task's)")
+    add_condition_arguments(g)
     loop = g.add_argument_group("closed-loop data: episodes that execute a plan instead of a script")
     loop.add_argument("--policy", default=None, metavar="PLAN.json",
                       help="run every episode as an execution of this plan (`contactbench plan`), one row per "
@@ -79,15 +68,51 @@ def register(sub: argparse._SubParsersAction) -> None:
     mix.set_defaults(run=_mix)
 
 
-def _generate(args) -> int:
-    from contactbench.datasets import generate
+def add_condition_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of :class:`~contactbench.datasets.conditions.Conditions` (generate, execute)."""
+    m = parser.add_argument_group("departures from the analytic model's assumptions (default: none)")
+    m.add_argument("--noise", choices=Choices(library("datasets.conditions", "NOISE_MODELS")), default="uniform",
+                   help="F/T sensor error: uniform in the sensor box, or gaussian")
+    m.add_argument("--noise-sigma", type=float, default=0.5, metavar="SHARE",
+                   help="gaussian sigma as a share of the box (0.5: the box is 2 sigma)")
+    m.add_argument("--bias", type=float, default=0.0, metavar="K",
+                   help="a constant sensor offset per episode, up to K times the box")
+    m.add_argument("--sensed", choices=Choices(library("datasets.conditions", "SENSED_WRENCHES")), default="contact",
+                   help="the sensed wrench: the contact wrench, or the wrist reading")
+    m.add_argument("--deviation-scale", type=float, default=1.0, metavar="K",
+                   help="deviations drawn in K times the bounds (1.5: beyond the model)")
+    m.add_argument("--sim-mu", type=float, default=None, metavar="MU", help="the simulation's friction (default: the task's)")
+    h = parser.add_argument_group("a heavier, less ideal cell (default: none)")
+    h.add_argument("--peg-mass", type=float, default=0.0, metavar="KG",
+                   help="gravity on a peg of about this mass, whose weight the sensor reads (the controller "
+                        "compensates this nominal payload at the outline's centroid)")
+    h.add_argument("--mass-spread", type=float, default=0.1, metavar="SHARE",
+                   help="with --peg-mass: each episode's mass within this share of it (default: 0.1)")
+    h.add_argument("--com-spread", type=float, default=0.002, metavar="M",
+                   help="with --peg-mass: the centre of mass within this of the outline's centroid per axis "
+                        "(default: 0.002)")
+    h.add_argument("--drift", type=float, default=0.0, metavar="K",
+                   help="a sensor drift per episode, up to K times the box per second")
+    h.add_argument("--bandwidth", type=float, default=None, metavar="HZ",
+                   help="the sensor's first-order low-pass filter at this cutoff (default: none)")
+
+
+def conditions_from(args):
+    """The :class:`~contactbench.datasets.conditions.Conditions` of :func:`add_condition_arguments`' options."""
     from contactbench.datasets.conditions import Conditions
 
+    return Conditions(noise=args.noise, noise_sigma=args.noise_sigma, bias=args.bias, sensed=args.sensed,
+                      deviation_scale=args.deviation_scale, mu=args.sim_mu, peg_mass=args.peg_mass,
+                      mass_spread=args.mass_spread, com_spread=args.com_spread, drift=args.drift,
+                      bandwidth=args.bandwidth)
+
+
+def _generate(args) -> int:
+    from contactbench.datasets import generate
     from contactbench.datasets.generate import DEFAULT_RATE
     from contactbench.errors import ContactBenchError
 
-    conditions = Conditions(noise=args.noise, noise_sigma=args.noise_sigma, bias=args.bias, sensed=args.sensed,
-                            deviation_scale=args.deviation_scale, mu=args.sim_mu)
+    conditions = conditions_from(args)
     runner, task, rate = None, args.task, args.rate
     if args.policy is None:
         if args.explore is not None or args.policy_model is not None or args.policy_share is not None:

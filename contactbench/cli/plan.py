@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 
+from contactbench.cli.dataset import add_condition_arguments, conditions_from
+
 __all__ = ["register"]
 
 
@@ -54,6 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///OUT/mlflow.db)")
     e.add_argument("--results", default=None, metavar="DIR", help="also copy the scores, report and figures there")
     e.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_condition_arguments(e)
     e.set_defaults(run=_execute)
 
 
@@ -108,5 +111,5 @@ def _execute(args) -> int:
                   models=_models(args.model, methods), settings=settings, test_move=args.test_move,
                   workers=args.workers, train_episodes=args.train_episodes, data_seed=args.data_seed,
                   tracking_uri=args.tracking_uri, results=args.results, progress=not args.quiet,
-                  settings_source=args.study_settings)
+                  settings_source=args.study_settings, conditions=conditions_from(args))
     return 0

@@ -15,13 +15,20 @@
   leave about 2 mm between the meshes (see ``tests/test_cell.py`` for the measured gap).
 * **Control**: a generalized damper (Whitney's damping control, the paper's operators):
   ``F = B (v_cmd − v)`` per joint, clipped at ``F_MAX``, applied as joint torques each step; in
-  contact the peg presses with ``B·v_cmd`` and slides along the constraints. No gravity in
-  the plane, nothing moved by hand after :meth:`Cell.reset`.
+  contact the peg presses with ``B·v_cmd`` and slides along the constraints. Nothing is moved by
+  hand after :meth:`Cell.reset`.
+* **Gravity** (only with a ``payload``, :mod:`~contactbench.datasets.payload`): the peg's weight
+  along the world's −y at its centre of mass, applied each step as its generalized force on the
+  joints (``(0, −m G)`` and its moment about P_r: exact for a peg held rigidly, and no other body
+  has weight — the robot carries its own links). The controller adds the ``compensated``
+  payload's weight, negated, to the damper's force (a feedforward after the damper's clip), as a
+  robot told its tool's load does. Without a payload the plane has no gravity.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 from dataclasses import dataclass
@@ -33,6 +40,8 @@ from numpy.typing import NDArray
 from contactbench.geometry import Geometry
 from contactbench.geometry import convex_pieces, rotate
 from contactbench.extras import require
+
+from contactbench.datasets.payload import GRAVITY, Payload
 
 __all__ = ["Cell", "ContactPoints", "wrist_wrench", "TIME_STEP", "DAMPING", "F_MAX", "COLLISION_MARGIN", "THICKNESS"]
 
@@ -120,7 +129,8 @@ class Cell:
     restoring a state with contacts can diverge).
     """
 
-    def __init__(self, geometry: Geometry, mu: float, *, time_step: float = TIME_STEP):
+    def __init__(self, geometry: Geometry, mu: float, *, time_step: float = TIME_STEP,
+                 payload: Payload | None = None, compensated: Payload | None = None):
         with _silenced_stdio():  # PyBullet's C code prints its build time and argv[0] at start
             pybullet = require("pybullet")
             from pybullet_utils.bullet_client import BulletClient
@@ -128,6 +138,10 @@ class Cell:
             self._pb = pybullet
             self.client = BulletClient(connection_mode=pybullet.DIRECT)
         self.geometry, self.mu, self.time_step = geometry, float(mu), float(time_step)
+        self.payload, self.compensated = payload, compensated
+        # (m G, c_x, c_y) of the weight and of the feedforward, plain floats for the step's loop
+        self._weight = (payload.mass * GRAVITY, *payload.com) if payload else None
+        self._feedforward = (compensated.mass * GRAVITY, *compensated.com) if compensated else None
         c = self.client
         c.setPhysicsEngineParameter(fixedTimeStep=self.time_step, deterministicOverlappingPairs=1,
                                      contactBreakingThreshold=CONTACT_BREAKING, enableSAT=1)
@@ -180,10 +194,11 @@ class Cell:
         # frame stays at the body frame (an offset one wraps the hull in a compound shape)
         outline = g.grasp[:2] + rotate(g.grasp[2], g.peg)
         shape = c.createCollisionShape(pb.GEOM_MESH, vertices=_prism(outline))
-        peg = c.createMultiBody(baseMass=PEG_MASS, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1)
+        mass = self.payload.mass if self.payload else PEG_MASS
+        peg = c.createMultiBody(baseMass=mass, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1)
         centroid = outline.mean(axis=0)
         span = outline.max(axis=0) - outline.min(axis=0)
-        izz = PEG_MASS * (float(span @ span) / 12 + float(centroid @ centroid))  # about P_r
+        izz = mass * (float(span @ span) / 12 + float(centroid @ centroid))  # about P_r
         # one property per call: a call that also set localInertiaDiagonal was silently ignored
         c.changeDynamics(peg, -1, lateralFriction=self.mu)
         c.changeDynamics(peg, -1, collisionMargin=COLLISION_MARGIN)
@@ -216,7 +231,8 @@ class Cell:
         (``(3,)`` each) in its direction: the motion stays inside a box. ``f_max (3,)`` [N, N,
         N·m] replaces ``F_MAX`` as the damper's saturation per joint (an operator's force
         limit). Returns the command executed and the generalized force ``(3,)`` [N, N, N·m]
-        the joints applied (world axes, torque about P_r). Plain floats: this runs every
+        the controller applied (world axes, torque about P_r; with a payload, the damper's
+        force plus the feedforward, the weight not included). Plain floats: this runs every
         millisecond of simulated time.
         """
         states = self._joint_states()
@@ -228,7 +244,15 @@ class Cell:
             f = _DAMPING[i] * (v - s[1])
             cmd.append(v)
             force.append(limit[i] if f > limit[i] else -limit[i] if f < -limit[i] else f)
-        self._torques(forces=force)
+        torques = force
+        if self._weight is not None:
+            c, s_ = math.cos(states[2][0]), math.sin(states[2][0])
+            if self._feedforward is not None:
+                mg, cx, cy = self._feedforward    # +m G up, and minus the weight's moment
+                force = [force[0], force[1] + mg, force[2] + mg * (c * cx - s_ * cy)]
+            mg, cx, cy = self._weight             # (0, -m G) at the centre of mass R(φ) c
+            torques = [force[0], force[1] - mg, force[2] - mg * (c * cx - s_ * cy)]
+        self._torques(forces=torques)
         self._step()
         return tuple(cmd), tuple(force)
 

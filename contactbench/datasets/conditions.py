@@ -13,15 +13,24 @@ construction. :class:`Conditions` breaks one assumption at a time:
   force, with the inertial and control effects), not the contact wrench;
 * ``deviation_scale``: the geometric and robot deviations drawn in the bounds times this
   (1.5: beyond what the model allows);
-* ``mu``: the simulation's friction coefficient, against the task's (the model's).
+* ``mu``: the simulation's friction coefficient, against the task's (the model's);
+* ``peg_mass`` [kg] > 0: gravity along the world's −y acts on a peg of about that mass
+  (``mass_spread``: the actual mass within ``± mass_spread`` of it, relative; ``com_spread``
+  [m]: the centre of mass within that of the outline's centroid on each gripper axis), and the
+  sensed wrench carries the peg's weight at every angle (:mod:`~contactbench.datasets.payload`);
+* ``drift``: a sensor drift per episode, its rate uniform in ``± drift ×`` the box per second
+  on each axis; ``bandwidth`` [Hz]: the sensor's first-order low-pass filter
+  (:mod:`~contactbench.datasets.sensor`).
 
 The labels stay the geometric truth in every case. Default conditions draw exactly what the
 generator drew before they existed (same random numbers, same content hash).
 
 Examples
 --------
->>> Conditions().is_default(), Conditions(noise="gaussian", noise_sigma=0.5).name()
-(True, 'noise=gaussian,noise_sigma=0.5')
+>>> Conditions().is_default(), Conditions(noise="gaussian", noise_sigma=0.3).name()
+(True, 'noise=gaussian,noise_sigma=0.3')
+>>> Conditions(peg_mass=0.5, bandwidth=10.0).options()
+['--peg-mass', '0.5', '--bandwidth', '10.0']
 """
 
 from __future__ import annotations
@@ -34,9 +43,14 @@ import numpy as np
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.task import Task
 
-__all__ = ["Conditions", "NOISE_MODELS", "SENSED_WRENCHES"]
+__all__ = ["Conditions", "NOISE_MODELS", "SENSED_WRENCHES", "OPTIONS"]
 
 NOISE_MODELS = ("uniform", "gaussian")
+# the command-line option of each field (``contactbench generate``, ``contactbench execute``)
+OPTIONS = {"noise": "--noise", "noise_sigma": "--noise-sigma", "bias": "--bias", "sensed": "--sensed",
+           "deviation_scale": "--deviation-scale", "mu": "--sim-mu", "peg_mass": "--peg-mass",
+           "mass_spread": "--mass-spread", "com_spread": "--com-spread", "drift": "--drift",
+           "bandwidth": "--bandwidth"}
 SENSED_WRENCHES = ("contact", "wrist")
 
 
@@ -56,6 +70,16 @@ class Conditions:
         Multiplies every deviation bound used to draw the episode's geometry and robot error.
     mu : float or None
         The simulation's μ (None: the task's).
+    peg_mass : float
+        The nominal payload [kg]; 0: no gravity.
+    mass_spread : float
+        The actual mass within ``peg_mass · (1 ± mass_spread)``.
+    com_spread : float
+        The centre of mass within ``± com_spread`` [m] of the outline's centroid per gripper axis.
+    drift : float
+        The drift rate's bound per axis, in sensor boxes per second (0: none).
+    bandwidth : float or None
+        The sensor filter's cutoff [Hz] (None: unfiltered).
     """
 
     noise: str = "uniform"
@@ -64,11 +88,19 @@ class Conditions:
     sensed: str = "contact"
     deviation_scale: float = 1.0
     mu: float | None = None
+    peg_mass: float = 0.0
+    mass_spread: float = 0.1
+    com_spread: float = 0.002
+    drift: float = 0.0
+    bandwidth: float | None = None
 
     def __post_init__(self):
         check_arguments("Conditions", {"noise": OneOf(NOISE_MODELS), "noise_sigma": Number(low=0, open_low=True),
                                        "bias": Number(low=0), "sensed": OneOf(SENSED_WRENCHES),
-                                       "deviation_scale": Number(low=0), "mu": (None, Number(low=0))},
+                                       "deviation_scale": Number(low=0), "mu": (None, Number(low=0)),
+                                       "peg_mass": Number(low=0), "mass_spread": Number(low=0, high=0.9),
+                                       "com_spread": Number(low=0), "drift": Number(low=0),
+                                       "bandwidth": (None, Number(low=0, open_low=True))},
                         **asdict(self))
 
     def is_default(self) -> bool:
@@ -84,6 +116,10 @@ class Conditions:
     def from_dict(cls, d: dict | None) -> "Conditions":
         """The inverse of :meth:`to_dict` (``None``: the defaults)."""
         return cls(**(d or {}))
+
+    def options(self) -> list[str]:
+        """The command-line words that ask for these conditions (none for the defaults)."""
+        return [w for k, v in self.to_dict().items() for w in (OPTIONS[k], str(v))]
 
     def name(self) -> str:
         """A short label, e.g. ``noise=gaussian,noise_sigma=0.5`` (``model`` for the defaults)."""

@@ -19,7 +19,8 @@ Motions stay inside the workspace less the robot's error: a commanded component 
 carry the actual pose within ``WORKSPACE_MARGIN`` of a face of the box is dropped.
 Every ``stride`` steps a sample is stored: the sensed pose (actual + the robot's error), the
 sensed wrench (the quasi-static contact wrench on the peg in the actual gripper frame about
-P_r, plus uniform sensor noise), the noise-free wrench, the wrist wrench (the controller's
+P_r, plus uniform sensor noise; under other conditions, the reading of
+:class:`~contactbench.datasets.sensor.Sensor`), the noise-free contact wrench, the wrist wrench (the controller's
 generalized force, negated and expressed in the gripper frame: what a wrist sensor reads,
 with the controller's and inertial effects), the geometric label and the command.
 """
@@ -40,9 +41,12 @@ from contactbench.datasets.cell import TIME_STEP, Cell, wrist_wrench
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.deviations import Deviations, draw_deviations
 from contactbench.datasets.labels import Labeller, contact_wrench
+from contactbench.datasets.payload import Payload, draw_payload, nominal_payload
+from contactbench.datasets.sensor import Sensor
 from contactbench.datasets.store import COLUMNS
 
-__all__ = ["Segment", "Script", "EpisodeSetup", "set_up_episode", "draw_script", "run_episode", "steps_per_sample", "observe", "Observation", "draw_bias", "noise_box",
+__all__ = ["Segment", "Script", "EpisodeSetup", "set_up_episode", "draw_script", "run_episode", "steps_per_sample", "observe", "Observation", "draw_bias", "draw_drift", "noise_box",
+           "physical_wrench", "track_sensor",
            "inner_box", "EPISODE_COLUMNS", "KIND_WEIGHTS", "WORKSPACE_MARGIN"]
 
 KIND_WEIGHTS = {"tilted": 0.35, "jam": 0.2, "miss": 0.3, "straight": 0.15}
@@ -194,18 +198,45 @@ def draw_bias(task: Task, conditions: Conditions, rng: np.random.Generator) -> N
     return rng.uniform(-1.0, 1.0, 3) * noise_box(task) * conditions.bias if conditions.bias else np.zeros(3)
 
 
-def observe(cell: Cell, labeller: Labeller, dev: Deviations, conditions: Conditions, rng: np.random.Generator,
-            applied, bias: NDArray) -> Observation:
+def draw_drift(task: Task, conditions: Conditions, rng: np.random.Generator) -> NDArray[np.float64]:
+    """An episode's sensor drift rate ``(3,)`` [N/s, N/s, N·m/s] (zero, and nothing drawn, by default)."""
+    return rng.uniform(-1.0, 1.0, 3) * noise_box(task) * conditions.drift if conditions.drift else np.zeros(3)
+
+
+def physical_wrench(cell: Cell, conditions: Conditions, applied, q: NDArray | None = None,
+                    pts=None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(contact, measured)`` after a step: the quasi-static contact wrench on the peg and the
+    wrench the sensor's gauges feel — the contact wrench plus the peg's weight, or the wrist
+    reading under ``sensed="wrist"`` (both ``(3,)``, gripper frame about P_r)."""
+    q = cell.pose() if q is None else q
+    pts = cell.contact_points() if pts is None else pts
+    true_w = contact_wrench(q, pts.position, pts.force)
+    if conditions.sensed == "wrist":
+        return true_w, wrist_wrench(q, applied)
+    if cell.payload is not None:
+        return true_w, true_w + cell.payload.wrench(q[2:3])[0]
+    return true_w, true_w
+
+
+def observe(cell: Cell, setup: "EpisodeSetup", conditions: Conditions, rng: np.random.Generator,
+            applied, time: float) -> Observation:
     """Sense and label the cell after a step (``applied``: the joints' force that step, as
-    :meth:`Cell.step` returns it); draws the sample's sensor noise from ``rng``."""
+    :meth:`Cell.step` returns it; ``time`` [s] since the episode's start); draws the sample's
+    sensor noise from ``rng``."""
     q = cell.pose()
     pts = cell.contact_points()
-    true_w = contact_wrench(q, pts.position, pts.force)
+    true_w, measured = physical_wrench(cell, conditions, applied, q, pts)
     wrist = wrist_wrench(q, applied)
-    contacts, state = labeller.label(q, pts.position, pts.direction, pts.normal)
-    measured = wrist if conditions.sensed == "wrist" else true_w
-    sensed_w = measured + conditions.noise_draw(rng, noise_box(labeller.task)) + bias
-    return Observation(q, true_w, wrist, np.r_[q + dev.robot, sensed_w], contacts, state)
+    contacts, state = setup.labeller.label(q, pts.position, pts.direction, pts.normal)
+    sensed_w = setup.sensor.read(measured, time, rng)
+    return Observation(q, true_w, wrist, np.r_[q + setup.deviations.robot, sensed_w], contacts, state)
+
+
+def track_sensor(cell: Cell, setup: "EpisodeSetup", conditions: Conditions, applied) -> None:
+    """Feed a filtered sensor the step's physical wrench (nothing to do for an unfiltered one);
+    call after every step."""
+    if setup.sensor.filtered:
+        setup.sensor.track(physical_wrench(cell, conditions, applied)[1])
 
 
 def inner_box(task: Task) -> tuple[list[float], list[float]]:
@@ -226,28 +257,57 @@ class EpisodeSetup:
     """What an episode starts from, drawn in one fixed order from its generator: the actual
     geometry and errors (``deviations``), the motion ``script`` (its start pose), the
     ``labeller`` of that geometry, the sensor ``bias`` of the conditions (zeros under the model's
-    own) and the simulated friction ``mu``. Generation and the closed loop both start here, so a
-    condition reaches an execution as it reaches a dataset."""
+    own), the simulated friction ``mu``, the actual ``payload`` and the one the controller
+    compensates (``None`` without gravity), and the episode's ``sensor`` (its offset and drift).
+    Generation and the closed loop both start here, so a condition reaches an execution as it
+    reaches a dataset."""
 
     deviations: Deviations
     script: Script
     labeller: Labeller
     bias: NDArray[np.float64]
     mu: float
+    sensor: Sensor
+    payload: Payload | None = None
+    compensated: Payload | None = None
+
+    def cell(self) -> Cell:
+        """The episode's world (a context manager), reset to the script's start."""
+        cell = Cell(self.deviations.geometry, self.mu, payload=self.payload, compensated=self.compensated)
+        cell.reset(self.script.start)
+        return cell
+
+    def meta(self) -> dict:
+        """What the conditions drew, for the episode's metadata (empty under the model's own)."""
+        out = {}
+        if np.any(self.bias):
+            out["bias"] = self.bias.tolist()
+        if np.any(self.sensor.drift):
+            out["drift"] = self.sensor.drift.tolist()
+        if self.payload is not None:
+            out["payload"] = self.payload.to_dict()
+        return out
 
 
 def set_up_episode(task: Task, rng: np.random.Generator, *, deviations: str = "rigid",
                    conditions: Conditions | None = None,
                    states: dict[frozenset[str], str] | None = None) -> EpisodeSetup:
     """Draw an episode's :class:`EpisodeSetup` (deviations, then script, then — only when the
-    conditions ask for one — the bias; ``states``: the catalogue's contact sets by name)."""
+    conditions ask for them — the bias, the payload and the drift; ``states``: the catalogue's
+    contact sets by name)."""
     conditions = conditions or Conditions()
     dev = draw_deviations(conditions.drawing_task(task), rng, deviations)
     script = draw_script(task, dev.geometry, rng)
     # drawn only when asked for, so that the model's own conditions draw what they always drew
     bias = draw_bias(task, conditions, rng)
+    payload = compensated = None
+    if conditions.peg_mass:
+        payload = draw_payload(dev.geometry, conditions.peg_mass, conditions.mass_spread, conditions.com_spread, rng)
+        compensated = nominal_payload(task, conditions.peg_mass)
+    drift = draw_drift(task, conditions, rng)
+    sensor = Sensor(conditions, noise_box(task), bias, drift, TIME_STEP)
     return EpisodeSetup(dev, script, Labeller(task, dev.geometry, states=states), bias,
-                        task.mu if conditions.mu is None else conditions.mu)
+                        task.mu if conditions.mu is None else conditions.mu, sensor, payload, compensated)
 
 
 def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviations: str = "rigid",
@@ -263,11 +323,10 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
     """
     conditions = conditions if isinstance(conditions, Conditions) else Conditions.from_dict(conditions)
     setup = set_up_episode(task, rng, deviations=deviations, conditions=conditions, states=states)
-    dev, script, labeller, bias = setup.deviations, setup.script, setup.labeller, setup.bias
+    script = setup.script
     stride = steps_per_sample(rate)
     rows: dict[str, list] = {c: [] for c in EPISODE_COLUMNS}
-    with Cell(dev.geometry, setup.mu) as cell:
-        cell.reset(script.start)
+    with setup.cell() as cell:
         step = 0
         low, high = inner_box(task)
         for seg in script.segments:
@@ -275,15 +334,17 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
             for _ in range(int(round(seg.duration / TIME_STEP))):
                 cmd, applied = cell.step(command, low, high)
                 step += 1
+                track_sensor(cell, setup, conditions, applied)
                 if step % stride:
                     continue
-                o = observe(cell, labeller, dev, conditions, rng, applied, bias)
+                o = observe(cell, setup, conditions, rng, applied, step * TIME_STEP)
                 for name, value in zip(EPISODE_COLUMNS, (
                         episode, step, step * TIME_STEP, *o.sensed[:3], *o.sensed[3:], *o.pose, *o.wrench,
                         *o.wrist, o.contacts, o.state, *cmd)):
                     rows[name].append(value)
     columns = {k: np.asarray(v, dtype=object if k in ("contacts", "state") else None) for k, v in rows.items()}
-    meta = {"episode": episode, "deviations": dev.to_dict(), "script": script.to_dict()}
+    meta = {"episode": episode, "deviations": setup.deviations.to_dict(), "script": script.to_dict()}
     if not conditions.is_default():
-        meta["bias"] = bias.tolist()
+        meta.update(setup.meta())
+        meta.setdefault("bias", setup.bias.tolist())
     return columns, meta

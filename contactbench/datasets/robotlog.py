@@ -47,10 +47,11 @@ from contactbench.geometry import rotate
 from contactbench.params import OneOf, check_arguments
 from contactbench.schema import SENSED, OnlineTare, tare
 
+from contactbench.datasets.payload import GRAVITY, weight_wrench  # noqa: F401  (part of this module's API)
+
 __all__ = ["LOG_COLUMNS", "RobotLog", "read_log", "weight_wrench", "LiveConverter", "to_sensor_frame", "from_sensor_frame", "export_log", "LogError"]
 
 LOG_COLUMNS = ("time", "x", "y", "phi", "fx", "fy", "tau")   # and "trial", optional
-GRAVITY = 9.81   # m/s², along the world's -y
 
 
 class LogError(ContactBenchError):
@@ -97,16 +98,6 @@ def _frame_of(log):
     if path.suffix.lower() in (".csv", ".txt"):
         return pd.read_csv(path)
     raise LogError(f"{path}: a log is a .csv or .parquet file, got {path.suffix!r}")
-
-
-def weight_wrench(phi: NDArray, peg_mass: float, peg_com=(0.0, 0.0)) -> NDArray[np.float64]:
-    """``(N, 3)`` the peg's weight as a wrench on the peg, in the gripper frame about P_r, at
-    gripper angles ``phi (N,)`` [rad]: ``peg_mass`` [kg] at ``peg_com`` [m, gripper frame]."""
-    phi = np.asarray(phi, dtype=float)
-    g = np.tile([0.0, -float(peg_mass) * GRAVITY], (len(phi), 1))
-    f = rotate(-phi, g)
-    cx, cy = (float(v) for v in peg_com)
-    return np.c_[f, cx * f[:, 1] - cy * f[:, 0]]
 
 
 def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",

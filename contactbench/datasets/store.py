@@ -28,6 +28,8 @@ from contactbench.files import atomic_write, file_sha256
 from contactbench.schema import SENSED
 from contactbench.task import Task
 
+from contactbench.datasets.conditions import Conditions
+
 __all__ = ["FORMAT_VERSION", "COLUMNS", "SENSED", "SPLITS", "Dataset", "DatasetError", "load", "content_hash",
            "shard_name", "write_shard", "read_shard_meta", "file_sha256"]
 
@@ -158,10 +160,6 @@ class Dataset:
         return f"Dataset({str(self.path)!r}, episodes={self.meta['episodes']}, rows={len(self.frame)})"
 
 
-_CONDITION_FLAGS = {"noise": "--noise", "noise_sigma": "--noise-sigma", "bias": "--bias", "sensed": "--sensed",
-                    "deviation_scale": "--deviation-scale", "mu": "--sim-mu"}
-
-
 def generate_command(path: str | Path, meta: dict) -> str:
     """The ``contactbench generate`` command that made a dataset, from its ``dataset.json``
     (the same arguments resume or repair it)."""
@@ -175,8 +173,7 @@ def generate_command(path: str | Path, meta: dict) -> str:
              "--out", str(path), "--task", where, "--rate", f"{meta['rate']:g}", "--deviations", meta["deviations"]]
     if meta.get("episodes_per_shard", 25) != 25:
         words += ["--episodes-per-shard", str(meta["episodes_per_shard"])]
-    for k, v in (meta.get("conditions") or {}).items():
-        words += [_CONDITION_FLAGS[k], str(v)]
+    words += Conditions.from_dict(meta.get("conditions")).options()
     return shlex.join(words)
 
 

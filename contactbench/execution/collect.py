@@ -172,6 +172,6 @@ class PlanEpisodes:
         meta = {"episode": episode, "deviations": trace.setup.deviations.to_dict(),
                 "script": {"kind": trace.kind, "start": trace.setup.script.start.tolist(), "segments": []},
                 "outcome": trace.outcome}
-        if settings["conditions"] and np.any(trace.setup.bias):
-            meta["bias"] = trace.setup.bias.tolist()
+        if settings["conditions"]:
+            meta.update(trace.setup.meta())
         return columns, meta

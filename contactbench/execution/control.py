@@ -35,9 +35,9 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from contactbench.datasets.cell import F_MAX, TIME_STEP, Cell
+from contactbench.datasets.cell import F_MAX, TIME_STEP
 from contactbench.datasets.conditions import Conditions
-from contactbench.datasets.episodes import (EpisodeSetup, Observation, inner_box, observe, set_up_episode,
+from contactbench.datasets.episodes import (EpisodeSetup, Observation, inner_box, observe, set_up_episode, track_sensor,
                                             steps_per_sample)
 from contactbench.task import Task
 
@@ -131,7 +131,7 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
     conditions = conditions if isinstance(conditions, Conditions) else Conditions.from_dict(conditions)
     rng, _ = episode_rngs(seed, episode)
     setup = set_up_episode(task, rng, deviations=deviations, conditions=conditions)
-    dev, script, labeller, bias = setup.deviations, setup.script, setup.labeller, setup.bias
+    script = setup.script
     stride = steps_per_sample(rate)
     period = stride * TIME_STEP
     hold = operators.limits.periods(operators.limits.hold, rate)
@@ -142,11 +142,10 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
     chooser.reset()
     in_goal = 0
     applied: tuple[float, ...] = (0.0, 0.0, 0.0)
-    with Cell(dev.geometry, setup.mu) as cell:
-        cell.reset(script.start)
+    with setup.cell() as cell:
         for k in range(operators.limits.periods(operators.limits.timeout, rate)):
-            obs = observe(cell, labeller, dev, conditions, rng, applied, bias)
             t = k * period
+            obs = observe(cell, setup, conditions, rng, applied, t)
             in_goal = in_goal + 1 if obs.state == goal else 0
             if in_goal == 1:
                 trace.goal_time = t
@@ -160,6 +159,7 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
             total = 0.0
             for i in range(stride):
                 ran, applied = cell.step(command, low, high, f_max)
+                track_sensor(cell, setup, conditions, applied)
                 total += cell.contact_force()
                 if i == 0:
                     trace.command.append(np.asarray(ran, dtype=float))

@@ -176,14 +176,15 @@ def _identifier(method: str, model_dir: str | Path | None):
 
 
 def execute_episodes(plan: Plan, method: str, episodes, seed: int, *, model_dir: str | Path | None = None,
-                     test_move: bool = False) -> tuple[list[dict], pd.DataFrame]:
+                     test_move: bool = False, conditions: dict | None = None) -> tuple[list[dict], pd.DataFrame]:
     """Run ``method`` (``oracle`` or a model folder's method) over ``episodes`` (indices) of
-    ``seed`` under ``plan``: one record per episode (:data:`EPISODE_FIELDS`) and the control
-    periods of all of them (:data:`PERIOD_FIELDS`)."""
+    ``seed`` under ``plan``, in a cell of ``conditions`` (:class:`~contactbench.datasets.conditions.Conditions`
+    fields; default: the model's): one record per episode (:data:`EPISODE_FIELDS`) and the
+    control periods of all of them (:data:`PERIOD_FIELDS`)."""
     policy = Policy(plan, _identifier(method, model_dir), test_move=test_move)
     records, periods = [], []
     for i in episodes:
-        trace = run_control(plan.task, int(i), seed, policy, plan.operators, rate=plan.rate)
+        trace = run_control(plan.task, int(i), seed, policy, plan.operators, rate=plan.rate, conditions=conditions)
         records.append({"method": method, "episode": int(i), **score_trace(trace, plan)})
         periods.append(pd.DataFrame(period_rows(trace, method)))
     return records, pd.concat(periods, ignore_index=True)

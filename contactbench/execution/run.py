@@ -44,6 +44,7 @@ from contactbench.evaluation.methods import Settings, method_names
 from contactbench.execution.plan import Plan
 from contactbench.evaluation.tracking import open_store
 from contactbench.datasets import generate, load
+from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_json, write_text_atomic
 from contactbench.progress import Progress
@@ -69,8 +70,9 @@ def _chunk(args) -> list[dict]:
     """A worker's job: one method over a few episodes, in a process limited to one thread by the
     pool's initializer (HGB's per-row OpenMP threads beside a second worker ran 2 threads per
     core, measured)."""
-    plan_path, name, model_dir, episodes, seed, test_move = args
-    return execute_episodes(Plan.load(plan_path), name, episodes, seed, model_dir=model_dir, test_move=test_move)
+    plan_path, name, model_dir, episodes, seed, test_move, conditions = args
+    return execute_episodes(Plan.load(plan_path), name, episodes, seed, model_dir=model_dir, test_move=test_move,
+                            conditions=conditions)
 
 
 def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: str | Path,
@@ -78,14 +80,16 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
                   settings: Settings | None = None, test_move: bool = False, workers: int | None = None,
                   train_episodes: int = DEFAULT_TRAIN_EPISODES, data_seed: int = 1,
                   tracking_uri: str | None = None, results: str | Path | None = None, progress: bool = True,
-                  settings_source: str | None = None, log=print) -> dict:
+                  settings_source: str | None = None, conditions: Conditions | None = None, log=print) -> dict:
     """Run the execution comparison (see the module docstring); returns the scores.
 
     ``methods``: names of the registry (``oracle`` and ``analytic-config``, the bounds, are
     always added); ``models``: a model folder per method instead of training it; ``data``: the
     training dataset (default: ``train_episodes`` episodes generated into ``OUT/dataset``);
     ``results``: a folder that also receives the scores, the report and the figure;
-    ``settings_source``: the file ``settings`` came from, for the recorded command.
+    ``settings_source``: the file ``settings`` came from, for the recorded command;
+    ``conditions``: the cell's departures from the model, for the executions and the generated
+    training dataset alike (default: none).
     """
     out = Path(out)
     plan_path = Path(plan).resolve()
@@ -98,6 +102,9 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     args = {"plan_digest": the_plan.task.digest + ":" + str(hash_file(plan_path)), "episodes": episodes,
             "seed": seed, "test_move": bool(test_move), "data": str(data) if data else None,
             "train_episodes": train_episodes if data is None else None, "data_seed": data_seed if data is None else None}
+    conditions = conditions or Conditions()
+    if not conditions.is_default():   # absent for the model's conditions: older runs still resume
+        args["conditions"] = conditions.to_dict()
     out.mkdir(parents=True, exist_ok=True)
     run_file = out / "execution-run.json"
     if run_file.exists():
@@ -115,7 +122,7 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
             data = out / "dataset"
             log(f"execute: training dataset of {train_episodes} episodes (seed {data_seed}) in {data}")
             generate(data, train_episodes, data_seed, task=the_plan.task, workers=workers, rate=the_plan.rate,
-                     progress=progress)
+                     conditions=conditions, progress=progress)
         ds = load(data)
         if ds.task.digest != the_plan.task.digest:
             raise ContactBenchError(f"dataset {data} is of task {ds.task.name!r}, the plan of {the_plan.task.name!r}")
@@ -129,7 +136,8 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
                 train(data, n, folder, settings=settings)
                 log(f"execute: trained {n} [{time.perf_counter() - t1:.0f} s]")
             models[n] = str(folder)
-    frames, periods = _run_episodes(out, plan_path, names, models, episodes, seed, test_move, workers, progress)
+    frames, periods = _run_episodes(out, plan_path, names, models, episodes, seed, test_move, workers, progress,
+                                    args.get("conditions"))
     records = pd.concat([frames[n] for n in names], ignore_index=True)
     scores = summarize(records)
     if data is not None and set(names) - {ORACLE}:
@@ -138,10 +146,12 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
         log("execute: no training dataset given with the models: the closed loop's identification is not "
             "scored against open-loop rows (give --data)")
     scores.update({"task": the_plan.task.name, "plan": recorded_path(plan_path, out), "seed": seed, "test_move": bool(test_move),
-                   "rate": the_plan.rate, "invocation_seconds": time.perf_counter() - t0,   # a resumed run counts only its own work
+                   "rate": the_plan.rate, **({"conditions": args["conditions"]} if "conditions" in args else {}),
+                   "invocation_seconds": time.perf_counter() - t0,   # a resumed run counts only its own work
                    "command": "contactbench execute " + _command(plan, names, episodes, seed, test_move)
                    + (f" --data {data}" if args["data"] else f" --train-episodes {train_episodes} --data-seed {data_seed}")
-                   + (f" --study-settings {settings_source}" if settings_source else "")})
+                   + (f" --study-settings {settings_source}" if settings_source else "")
+                   + "".join(f" {w}" for w in conditions.options())})
     write_json(out / "execution.json", scores)
     report = write_report(out, scores, the_plan)
     _track(out, scores, records, plan_path, tracking_uri, log)
@@ -162,7 +172,7 @@ def _command(plan, names, episodes, seed, test_move) -> str:
 
 
 def _run_episodes(out: Path, plan_path: Path, names, models, episodes, seed, test_move, workers,
-                  progress) -> tuple[dict[str, pd.DataFrame], dict[str, pd.DataFrame]]:
+                  progress, conditions=None) -> tuple[dict[str, pd.DataFrame], dict[str, pd.DataFrame]]:
     """Each method's episode records and control periods, from its files or run now in the pool."""
     folder, period_folder = out / "episodes", out / "periods"
     frames, periods, todo = {}, {}, []
@@ -174,7 +184,7 @@ def _run_episodes(out: Path, plan_path: Path, names, models, episodes, seed, tes
             todo.append(n)
     if not todo:
         return frames, periods
-    jobs = [(str(plan_path), n, models.get(n), list(range(a, min(a + CHUNK, episodes))), seed, test_move)
+    jobs = [(str(plan_path), n, models.get(n), list(range(a, min(a + CHUNK, episodes))), seed, test_move, conditions)
             for n in todo for a in range(0, episodes, CHUNK)]
     got: dict[str, list] = {n: [] for n in todo}
     got_periods: dict[str, list] = {n: [] for n in todo}

@@ -23,7 +23,9 @@ scored on the test split after each compensation:
 * ``actual weight``: each episode's own payload (from ``dataset.json``) at the sensed angle: a
   payload identified perfectly, the sensed angle still off by the robot's error;
 * ``actual weight, true angle``: the simulation's own check (the model holds: soundness 1 on the
-  gravity data).
+  gravity data);
+* ``actual weight, true angle + tare``: that, tared: what is left is the sensor's drift after the
+  tare and its filter's lag.
 
 Soundness (the true state among the candidates) and accuracy, with percentile intervals over
 test episodes (2000 draws); ``residual_p99`` is the 99th percentile of ``|sensed − contact
@@ -56,7 +58,8 @@ from contactbench.schema import tare
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "heavy_cell.json"
 SENSOR = {"bias": 2.0, "drift": 0.2, "bandwidth": 10.0}
-COMPENSATIONS = ("none", "nominal weight", "nominal weight + tare", "actual weight", "actual weight, true angle")
+COMPENSATIONS = ("none", "nominal weight", "nominal weight + tare", "actual weight", "actual weight, true angle",
+                 "actual weight, true angle + tare")
 
 
 def _compensated(ds, split: str, mass: float) -> dict[str, np.ndarray]:
@@ -80,7 +83,8 @@ def _compensated(ds, split: str, mass: float) -> dict[str, np.ndarray]:
         actual[r, 3:] -= weight_wrench(X[r, 2], p["mass"], p["com"])
         true_angle[r, 3:] -= weight_wrench(phi_true[r], p["mass"], p["com"])
     return {"none": X, "nominal weight": nominal_rows, "nominal weight + tare": nominal_rows,
-            "actual weight": actual, "actual weight, true angle": true_angle}
+            "actual weight": actual, "actual weight, true angle": true_angle,
+            "actual weight, true angle + tare": true_angle}
 
 
 def _score(ds, mass: float) -> dict:
@@ -146,7 +150,9 @@ def main() -> None:
               "seconds": time.perf_counter() - t0, "generation_seconds": timing,
               "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
               "sensor_box": [box.sensor_force, box.sensor_force, box.sensor_torque],
-              "robot_angle_bound_rad": box.robot_angle, "runs": runs}
+              "robot_angle_bound_rad": box.robot_angle,
+              "spreads": {k: getattr(Conditions(), k) for k in ("mass_spread", "com_spread")}, "sensor": SENSOR,
+              "runs": runs}
     write_json(args.out, result)
 
 

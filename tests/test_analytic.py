@@ -417,3 +417,30 @@ def test_the_tared_classifier_passes_scikit_learn_estimator_checks(paper):
     from contactbench.analytic.tare import TaredClassifier
 
     assert_checks(TaredClassifier(task=paper), {**SIX_COLUMNS, **CATALOGUE_LABELS}, min_passed=20)
+
+
+def test_the_gaussian_region_keeps_the_test_sound_under_gaussian_noise(paper, tiny_dataset):
+    """Noise of σ = half the box leaves the box on 13 % of samples; the matched region (1.79
+    boxes, 99.9 % of the noise) keeps every true state a candidate that the box loses."""
+    from contactbench.analytic.regions import gaussian_task
+    from contactbench.evaluation.methods import Settings, method
+
+    rows = tiny_dataset.trainable("test")
+    y = rows["state"].to_numpy(object)
+    X = rows[["x", "y", "phi", "true_fx", "true_fy", "true_tau"]].to_numpy(float).copy()
+    box = np.array([paper.bounds.sensor_force, paper.bounds.sensor_force, paper.bounds.sensor_torque])
+    X[:, 3:] += np.random.default_rng(4).normal(size=(len(X), 3)) * 0.5 * box
+    train = tiny_dataset.trainable("train")
+    Xa, ya = train[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy(float), train["state"].to_numpy(object)
+    plain = AnalyticClassifier(paper).fit(Xa, ya)
+    matched = method("analytic-gauss").build(paper, Settings()).fit(Xa, ya)
+    assert matched.task.bounds.sensor_force == pytest.approx(gaussian_task(paper, 0.5).bounds.sensor_force)
+    idx = {s: i for i, s in enumerate(plain.classes_)}
+    cols = np.array([idx[s] for s in y])
+
+    def unsound(model):
+        return 1 - model.candidates(X)[np.arange(len(y)), cols].mean()
+
+    assert unsound(matched) <= 0.002 and unsound(plain) > 5 * max(unsound(matched), 1e-3)
+    # the price: more candidates on the same rows
+    assert matched.candidates(X).sum() > plain.candidates(X).sum()

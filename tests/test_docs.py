@@ -97,3 +97,19 @@ def test_the_committed_results_hold_the_documented_keys_and_only_those():
         loop = execution["closed_loop"]
         assert set(loop) <= _keys(ClosedLoop)
         assert all(set(v) == _keys(LoopScores) for m in loop["methods"].values() for v in m.values())
+
+
+def test_every_generated_readme_section_agrees_with_its_committed_result():
+    """``python tools/readme_results.py`` writes each results section from one committed file:
+    the README holds exactly what it would write."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("readme_results", root / "tools" / "readme_results.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    readme = (root / "README.md").read_text()
+    for begin, end, section, name in tool.SECTIONS:
+        committed = root / "benchmarks" / "results" / name
+        expected = section(json.loads(committed.read_text()) if committed.exists() else None)
+        assert readme.split(begin, 1)[1].split(end, 1)[0] == "\n" + expected, name

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from contactbench.evaluation.statistics import interval, paired_bootstrap, ratio_bootstrap, two_sided_p
+from contactbench.evaluation.statistics import (hierarchical_bootstrap, interval, paired_bootstrap, ratio_bootstrap,
+                                                 two_sided_p)
 
 
 def test_differences_are_to_the_reference_when_one_is_named():
@@ -58,3 +59,53 @@ def test_paired_bootstrap_is_the_ratio_bootstrap_of_its_episode_sums():
             for n, v in (("a", a), ("b", b))}
     r = ratio_bootstrap(sums, n_boot=300, seed=1)
     assert p["methods"] == r["methods"]
+
+
+# ------------------------------------------------------------ training noise
+def _model(rng, p, episodes=40, rows=20):
+    return rng.binomial(rows, p, episodes).astype(float), np.full(episodes, float(rows))
+
+
+def test_one_training_set_and_seed_is_the_episode_bootstrap():
+    rng = np.random.default_rng(3)
+    a, b = _model(rng, 0.9), _model(rng, 0.8)
+    h = hierarchical_bootstrap({"a": [[a]], "b": [[b]]}, n_boot=4000)
+    r = ratio_bootstrap({"a": [a], "b": [b]}, n_boot=4000)
+    for n in ("a", "b"):
+        assert h["methods"][n]["value"] == r["methods"][n]["value"]
+        assert h["methods"][n]["lo"] == pytest.approx(r["methods"][n]["lo"], abs=0.005)
+        assert h["methods"][n]["hi"] == pytest.approx(r["methods"][n]["hi"], abs=0.005)
+    assert h["methods"]["b"]["significant"] == r["methods"]["b"]["significant"] is True
+    assert h["seeds"] == 1 and h["methods"]["a"]["models"] == 1 and h["methods"]["a"]["spread"] == 0
+
+
+def test_the_spread_over_training_seeds_and_sets_widens_the_interval():
+    rng = np.random.default_rng(5)
+    # three training seeds per set whose models differ by several points, on three sets
+    noisy = [[_model(rng, p) for p in (0.82, 0.9, 0.96)] for _ in range(3)]
+    pooled = [[(sum(m[0] for m in models), sum(m[1] for m in models))] for models in noisy]
+    wide = hierarchical_bootstrap({"m": noisy}, n_boot=2000)["methods"]["m"]
+    narrow = hierarchical_bootstrap({"m": pooled}, n_boot=2000)["methods"]["m"]
+    assert wide["value"] == pytest.approx(narrow["value"])       # the same rows: the same value
+    assert wide["hi"] - wide["lo"] > 1.5 * (narrow["hi"] - narrow["lo"])
+    assert wide["models"] == 9 and wide["spread"] > 0.1
+    # training sets that differ: resampling them widens it again, beyond the per-set episode bootstrap
+    sets = [[_model(rng, p)] for p in (0.7, 0.9, 0.95)]
+    across = hierarchical_bootstrap({"m": sets}, n_boot=2000)["methods"]["m"]
+    within = ratio_bootstrap({"m": [s[0] for s in sets]}, n_boot=2000)["methods"]["m"]
+    assert across["value"] == pytest.approx(within["value"])
+    assert across["hi"] - across["lo"] > 2 * (within["hi"] - within["lo"])
+
+
+def test_hierarchical_differences_are_paired_and_refuse_mismatched_episodes():
+    rng = np.random.default_rng(7)
+    sets = [[_model(rng, 0.9) for _ in range(3)] for _ in range(3)]
+    same = hierarchical_bootstrap({"a": sets, "b": sets}, n_boot=500, reference="a")["methods"]["b"]
+    assert same["diff"] == 0 and same["diff_lo"] == same["diff_hi"] == 0 and not same["significant"]
+    worse = [[(num * (rng.random(len(num)) < 0.8), den) for num, den in models] for models in sets]
+    out = hierarchical_bootstrap({"a": sets, "b": worse}, n_boot=500, reference="a")["methods"]["b"]
+    assert out["diff_hi"] < 0 and out["significant"]
+    with pytest.raises(ValueError, match="episodes"):
+        hierarchical_bootstrap({"a": sets, "b": [[_model(rng, 0.9, episodes=39)]] * 3})
+    with pytest.raises(ValueError, match="dataset seeds"):
+        hierarchical_bootstrap({"a": sets, "b": sets[:2]})

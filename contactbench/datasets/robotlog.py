@@ -47,7 +47,7 @@ from contactbench.geometry import rotate
 from contactbench.params import OneOf, check_arguments
 from contactbench.schema import SENSED, OnlineTare, tare
 
-from contactbench.datasets.payload import GRAVITY, weight_wrench  # noqa: F401  (part of this module's API)
+from contactbench.datasets.payload import weight_wrench
 
 __all__ = ["LOG_COLUMNS", "RobotLog", "read_log", "weight_wrench", "LiveConverter", "to_sensor_frame", "from_sensor_frame", "export_log", "LogError"]
 

@@ -15,7 +15,9 @@ from sklearn.frozen import FrozenEstimator
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.filters import HistoryFilter
 from contactbench.analytic.particles import ParticleFilter
+from contactbench.analytic.regions import gaussian_task
 from contactbench.analytic.tare import TaredClassifier
+from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
 from contactbench.files import read_toml
 from contactbench.learned.hybrid import HybridClassifier
@@ -148,6 +150,18 @@ def _tared(task: Task, s: Settings, learner=None):
     return TaredClassifier(task=task, **s.of("analytic+tare"))
 
 
+# the Gaussian region's defaults: the datasets' Gaussian noise (σ as a share of the box) and the
+# share of samples the region holds on all three axes
+GAUSSIAN_REGION = {"sigma_share": Conditions().noise_sigma, "level": 0.999}
+
+
+def _gaussian(task: Task, s: Settings, learner=None):
+    """The analytic classifier with the sensor region matched to a Gaussian noise
+    (:func:`~contactbench.analytic.regions.gaussian_task`; ``params["analytic-gauss"]`` may
+    set ``sigma_share`` and ``level``)."""
+    return AnalyticClassifier(gaussian_task(task, **{**GAUSSIAN_REGION, **s.of("analytic-gauss")}))
+
+
 def _particles(task: Task, s: Settings, learner=None):
     return ParticleFilter(task, **s.of("analytic+particles", n_particles=s.particles, random_state=s.seed))
 
@@ -202,6 +216,8 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            _filter("analytic+bayes", "hmm", "likelihood"), history=True, **_ANALYTIC),
     Method("analytic+tare", "analytic", "DC and DG of the wrench tared on each episode's first samples (free space), "
            "as an F/T user zeroes a sensor", _tared, history=True, **_ANALYTIC),
+    Method("analytic-gauss", "analytic", "DC and DG with the sensor region of a Gaussian noise (σ half the box) "
+           "holding 99.9 % of its samples instead of the box", _gaussian, **_ANALYTIC),
     Method("analytic+particles", "analytic", "particle filter over (contact formation, geometric deviations)",
            _particles, history=True),
     Method("svm", "learned", "RBF SVM on the shared features", _svm),
@@ -226,7 +242,9 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            _hybrid_hmm("hybrid-gru+hmm", _gru, history=True), history=True, eval_set=True, learner="gru"),
 )}
 
-DEFAULT_METHODS = tuple(m for m in METHODS if m != "hybrid-hgb")
+# not run by default: hybrid-hgb, and analytic-gauss (for Gaussian
+# sensor noise; on the model's own box it only widens the test)
+DEFAULT_METHODS = tuple(m for m in METHODS if m not in ("hybrid-hgb", "analytic-gauss"))
 
 
 def method(name: str) -> Method:

@@ -11,6 +11,9 @@ metric is the mean over seeds.
   best method (interval and a two-sided bootstrap p-value), and the probability of being best
   (the share of draws in which the method scores highest, ties shared).
 * :func:`holm` adjusts the p-values of the comparisons to the best (Holm–Bonferroni).
+* :func:`hierarchical_bootstrap` adds the spread over training: models trained on several
+  datasets (dataset seeds) with several training seeds each, scored on episodes; a draw
+  resamples the dataset seeds, then each one's episodes, then its training seeds.
 
 Intervals are percentile intervals and cannot pass 1; a metric that is 1 on every draw is
 reported ``saturated`` instead of given an interval of zero width without comment, and a metric
@@ -36,7 +39,7 @@ from typing import TypedDict
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["paired_bootstrap", "ratio_bootstrap", "BootstrapResult", "MethodInterval", "episode_draws", "interval", "two_sided_p", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
+__all__ = ["paired_bootstrap", "ratio_bootstrap", "hierarchical_bootstrap", "BootstrapResult", "MethodInterval", "episode_draws", "interval", "two_sided_p", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
 
 # Fewer test episodes than this cannot support a finding: a bootstrap over a handful of clusters
 # understates the spread (its draws repeat the same few episodes), so nothing is called significant.
@@ -58,6 +61,8 @@ class MethodInterval(TypedDict, total=False):
     p: float                      # two-sided, :func:`two_sided_p`
     p_holm: float                 # Holm-corrected over the methods compared with the reference
     significant: bool             # p_holm < 1 − level, and enough episodes
+    models: int                   # hierarchical_bootstrap: the method's trained models
+    spread: float                 # hierarchical_bootstrap: the range of its models' own values
 
 
 class BootstrapResult(TypedDict, total=False):
@@ -69,6 +74,7 @@ class BootstrapResult(TypedDict, total=False):
     level: float
     episodes: int                 # the resampled episodes, all seeds
     few_episodes: bool            # fewer than MIN_EPISODES: nothing is called significant
+    seeds: int                    # hierarchical_bootstrap: the dataset seeds resampled
     methods: dict[str, MethodInterval]
     draws: dict[str, NDArray]     # with keep_draws only; never written to a result file
 
@@ -277,6 +283,120 @@ def ratio_bootstrap(sums: dict[str, Sequence[tuple[NDArray, NDArray]]], *, balan
             d = v - values[ref]
             e["diff"] = point[n] - point[ref]
             e["diff_lo"], e["diff_hi"] = interval(d, level) if n_episodes > 1 else nan2
+            e["p"] = two_sided_p(d)
+        out["methods"][n] = e
+    others = [n for n in names if n != ref]
+    for n, p in zip(others, holm([out["methods"][n]["p"] for n in others])):
+        out["methods"][n]["p_holm"] = p
+        out["methods"][n]["significant"] = bool(p < 1 - level) and not few
+    if keep_draws:
+        out["draws"] = values
+    return out
+
+
+def hierarchical_bootstrap(sums: dict[str, Sequence[Sequence[tuple[NDArray, NDArray]]]], *, n_boot: int = 2000,
+                           seed: int = 0, level: float = 0.95, min_episodes: int = MIN_EPISODES,
+                           reference: str | None = None, keep_draws: bool = False) -> BootstrapResult:
+    """Paired bootstrap of a ratio of per-episode sums over dataset seeds, episodes and training seeds.
+
+    Each method has, per dataset seed ``s`` (a training set), one entry per training seed: the
+    per-episode sums of the model trained on that set with that seed, scored on the episodes of
+    seed ``s`` (the same episodes for every method and training seed of ``s``). A deterministic
+    method gives one training seed. A draw resamples the ``S`` dataset seeds with replacement;
+    for each seed drawn, its episodes with replacement and its training seeds with replacement
+    (a fresh resample for every copy of a seed drawn twice). The seed's value is the ratio of
+    the sums pooled over the drawn episodes and models, and the draw's value the mean over the
+    ``S`` seeds drawn. All methods share the draws, so a difference is paired by dataset seed,
+    episode and training seed's index: a hybrid wraps the learner trained with the same seed, so
+    its model ``r`` is paired with the learner's ``r``; for models that are independent the
+    pairing by index changes nothing on average.
+
+    With one dataset seed and one training seed this is :func:`ratio_bootstrap`'s episode
+    bootstrap. Resampling the dataset seeds makes the interval include the spread over training
+    sets; with 3 of them a percentile interval is coarse (its draws hold 10 combinations of
+    seeds), which is the honest price of few training sets.
+
+    Parameters
+    ----------
+    sums : dict
+        Method name → per dataset seed → per training seed ``(numerator, denominator)``, each of
+        shape ``(E_s,)`` (the seed's episodes, in the same order for every method).
+    n_boot, seed, level, min_episodes, reference, keep_draws
+        As in :func:`ratio_bootstrap`.
+
+    Returns
+    -------
+    dict
+        As :func:`ratio_bootstrap`, with ``seeds`` (dataset seeds) and, per method,
+        ``models`` (its training seeds summed over dataset seeds) and ``spread`` (the range of
+        its models' own values: the training noise the interval includes).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> def model(p):                                  # 30 episodes of 10 rows, right with p
+    ...     return (rng.binomial(10, p, 30).astype(float), np.full(30, 10.0))
+    >>> sums = {"steady": [[model(0.9)], [model(0.9)], [model(0.9)]],
+    ...         "noisy": [[model(0.8), model(0.95), model(0.85)] for _ in range(3)]}
+    >>> out = hierarchical_bootstrap(sums, n_boot=500, reference="steady")
+    >>> out["seeds"], out["methods"]["noisy"]["models"], out["methods"]["noisy"]["spread"] > 0.1
+    (3, 9, True)
+    """
+    names = list(sums)
+    S = len(sums[names[0]])
+    if any(len(sums[n]) != S for n in names):
+        raise ValueError("every method needs the same dataset seeds")
+    sizes = [len(sums[names[0]][s][0][0]) for s in range(S)]
+    for n in names:
+        for s in range(S):
+            if not sums[n][s] or any(len(num) != sizes[s] or len(den) != sizes[s] for num, den in sums[n][s]):
+                raise ValueError(f"{n!r}, dataset seed {s}: every model is scored on the seed's {sizes[s]} episodes")
+    rng = np.random.default_rng(seed)
+    stacked = {n: [(np.stack([np.asarray(a, dtype=float) for a, _ in sums[n][s]]),
+                    np.stack([np.asarray(b, dtype=float) for _, b in sums[n][s]])) for s in range(S)] for n in names}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        point = {n: float(np.mean([num.sum() / den.sum() for num, den in stacked[n]])) for n in names}
+        values = {n: np.zeros(n_boot) for n in names}
+        picks = rng.integers(0, S, size=(n_boot, S)) if S > 1 else np.zeros((n_boot, 1), dtype=int)
+        for slot in range(S):
+            for s in range(S):
+                chosen = picks[:, slot] == s
+                if not chosen.any():
+                    continue
+                W = episode_draws(sizes[s], n_boot, rng)                       # (n_boot, E)
+                trained: dict[int, NDArray] = {}       # the training seeds' draw, shared by index
+                for n in names:
+                    num, den = stacked[n][s]                                  # (R, E)
+                    R = len(num)
+                    if R not in trained:
+                        trained[R] = episode_draws(R, n_boot, rng) if R > 1 else np.ones((n_boot, 1))
+                    T = trained[R]                                            # (n_boot, R)
+                    v = ((W @ num.T) * T).sum(axis=1) / ((W @ den.T) * T).sum(axis=1)
+                    values[n][chosen] += v[chosen] / S
+    best = max(names, key=lambda n: (point[n] if np.isfinite(point[n]) else -np.inf, -names.index(n)))
+    ref = best if reference is None else reference
+    stack = np.stack([values[n] for n in names])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        top = np.nanmax(stack, axis=0)
+    winners = np.isclose(stack, top[None, :], rtol=0, atol=1e-12)
+    p_best = (winners / np.maximum(winners.sum(axis=0, keepdims=True), 1)).mean(axis=1)
+    n_episodes = int(sum(sizes))
+    few = n_episodes < min_episodes
+    out: dict = {"best": best, "reference": ref, "level": level, "episodes": n_episodes, "seeds": S,
+                 "few_episodes": few, "methods": {}}
+    for i, n in enumerate(names):
+        v = values[n]
+        lo, hi = interval(v, level)
+        finite = v[np.isfinite(v)]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            own = [float(num[r].sum() / den[r].sum()) for num, den in stacked[n] for r in range(len(num))]
+        e = {"value": point[n], "lo": lo, "hi": hi, "saturated": bool(len(finite) and finite.min() >= 1.0 - 1e-12),
+             "p_best": float(p_best[i]), "models": len(own), "spread": float(np.nanmax(own) - np.nanmin(own))}
+        if n != ref:
+            d = v - values[ref]
+            e["diff"] = point[n] - point[ref]
+            e["diff_lo"], e["diff_hi"] = interval(d, level)
             e["p"] = two_sided_p(d)
         out["methods"][n] = e
     others = [n for n in names if n != ref]

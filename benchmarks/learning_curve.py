@@ -49,6 +49,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 STUDY = RESULTS / "study.json"
 REFERENCE = "analytic"
 METRICS = ("accuracy", "prior_defeating_accuracy")
+OFF_AXIS = 0.6      # an accuracy curve wholly below this is written in the title, not drawn
 N_BOOT = 2000
 
 
@@ -139,11 +140,13 @@ def main() -> None:
                 "never_share": float(np.mean(first == len(sizes)))}
     seconds = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    result = {"command": f"python benchmarks/learning_curve.py --work WORK{' --data ' + args.data if args.data else ''} "
+    result = {"command": f"python benchmarks/learning_curve.py --work WORK{' --data DATA' if args.data else ''} "
                          f"--sizes {args.sizes} --seeds {args.seeds} --methods {','.join(names)}",
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
               "seconds_this_invocation": seconds, "peak_rss_mb": peak, "n_boot": N_BOOT,
-              "dataset": {"content_hash": ds.content_hash, "episodes": ds.meta["episodes"], "seed": ds.meta["seed"]},
+              # DATA: a dataset of this content hash (without --data, the command makes it)
+              "dataset": {"content_hash": ds.content_hash, "episodes": ds.meta["episodes"], "seed": ds.meta["seed"],
+                          "rate": ds.meta["rate"]},
               "sizes": sizes, "seeds": seeds, "test_rows": int(len(setup.test)), "test_episodes": int(len(test_eps)),
               "prior_defeating_rows": int(setup.defeating.sum()), "reference": REFERENCE,
               "curves": curves, "crossing": crossing}
@@ -188,16 +191,23 @@ def plot(r: dict, out: Path) -> Path:
 
     fig, axes = plt.subplots(1, len(METRICS), figsize=(11, 4.2))
     sizes = r["sizes"]
+    colour = {n: f"C{i}" for i, n in enumerate(r["curves"])}     # one colour per method in both panels
     for ax, metric in zip(axes, METRICS):
+        off = []
         for n, by_size in r["curves"].items():
             v = np.array([by_size[str(s)][metric]["value"] for s in sizes])
+            if metric == "accuracy" and v.max() < OFF_AXIS:     # drawn, it would squash the others
+                off.append(f"{n}: {v.min():.3f}–{v.max():.3f}" if np.ptp(v) else f"{n}: {v[0]:.3f} at every size")
+                continue
             lo = np.array([by_size[str(s)][metric]["interval"][0] for s in sizes])
             hi = np.array([by_size[str(s)][metric]["interval"][1] for s in sizes])
-            line, = ax.plot(sizes, v, marker="o", ms=3, label=n, ls="--" if n.startswith("analytic") else "-")
-            ax.fill_between(sizes, lo, hi, color=line.get_color(), alpha=0.15, lw=0)
+            ax.plot(sizes, v, marker="o", ms=3, label=n, color=colour[n], ls="--" if n.startswith("analytic") else "-")
+            ax.fill_between(sizes, lo, hi, color=colour[n], alpha=0.15, lw=0)
         ax.set_xscale("log")
+        ax.set_xticks(sizes, [str(z) for z in sizes])
+        ax.minorticks_off()
         ax.set_xlabel("training episodes")
-        ax.set_title(metric.replace("_", " "))
+        ax.set_title(metric.replace("_", " ") + (f"\n(off the axis: {'; '.join(off)})" if off else ""), fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("test split")
     axes[-1].legend(loc="lower right", fontsize=8)

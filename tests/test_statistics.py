@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from contactbench.evaluation.statistics import (hierarchical_bootstrap, interval, paired_bootstrap, ratio_bootstrap,
-                                                 two_sided_p)
+from contactbench.evaluation.statistics import (episode_sums, hierarchical_bootstrap, interval, paired_bootstrap,
+                                                 ratio_bootstrap, two_sided_p)
 
 
 def test_differences_are_to_the_reference_when_one_is_named():
@@ -77,6 +77,16 @@ def test_one_training_set_and_seed_is_the_episode_bootstrap():
         assert h["methods"][n]["hi"] == pytest.approx(r["methods"][n]["hi"], abs=0.005)
     assert h["methods"]["b"]["significant"] == r["methods"]["b"]["significant"] is True
     assert h["seeds"] == 1 and h["methods"]["a"]["models"] == 1 and h["methods"]["a"]["spread"] == 0
+    # with groups: balanced accuracy, as the episode bootstrap scores it
+    groups = rng.integers(0, 4, 800)
+    episode = np.repeat(np.arange(40), 20)
+    right = {"a": rng.random(800) < 0.9, "b": rng.random(800) < 0.6 + 0.1 * groups}
+    sums = {n: episode_sums(v, episode, groups) for n, v in right.items()}
+    hb = hierarchical_bootstrap({n: [[v]] for n, v in sums.items()}, balanced=True, n_boot=4000)
+    rb = ratio_bootstrap({n: [v] for n, v in sums.items()}, balanced=True, n_boot=4000)
+    for n in right:
+        assert hb["methods"][n]["value"] == pytest.approx(rb["methods"][n]["value"])
+        assert hb["methods"][n]["lo"] == pytest.approx(rb["methods"][n]["lo"], abs=0.006)
 
 
 def test_the_spread_over_training_seeds_and_sets_widens_the_interval():

@@ -294,8 +294,8 @@ def ratio_bootstrap(sums: dict[str, Sequence[tuple[NDArray, NDArray]]], *, balan
     return out
 
 
-def hierarchical_bootstrap(sums: dict[str, Sequence[Sequence[tuple[NDArray, NDArray]]]], *, n_boot: int = 2000,
-                           seed: int = 0, level: float = 0.95, min_episodes: int = MIN_EPISODES,
+def hierarchical_bootstrap(sums: dict[str, Sequence[Sequence[tuple[NDArray, NDArray]]]], *, balanced: bool = False,
+                           n_boot: int = 2000, seed: int = 0, level: float = 0.95, min_episodes: int = MIN_EPISODES,
                            reference: str | None = None, keep_draws: bool = False) -> BootstrapResult:
     """Paired bootstrap of a ratio of per-episode sums over dataset seeds, episodes and training seeds.
 
@@ -320,8 +320,9 @@ def hierarchical_bootstrap(sums: dict[str, Sequence[Sequence[tuple[NDArray, NDAr
     ----------
     sums : dict
         Method name → per dataset seed → per training seed ``(numerator, denominator)``, each of
-        shape ``(E_s,)`` (the seed's episodes, in the same order for every method).
-    n_boot, seed, level, min_episodes, reference, keep_draws
+        shape ``(E_s,)`` (the seed's episodes, in the same order for every method), or
+        ``(E_s, G)`` with groups.
+    balanced, n_boot, seed, level, min_episodes, reference, keep_draws
         As in :func:`ratio_bootstrap`.
 
     Returns
@@ -352,10 +353,21 @@ def hierarchical_bootstrap(sums: dict[str, Sequence[Sequence[tuple[NDArray, NDAr
             if not sums[n][s] or any(len(num) != sizes[s] or len(den) != sizes[s] for num, den in sums[n][s]):
                 raise ValueError(f"{n!r}, dataset seed {s}: every model is scored on the seed's {sizes[s]} episodes")
     rng = np.random.default_rng(seed)
-    stacked = {n: [(np.stack([np.asarray(a, dtype=float) for a, _ in sums[n][s]]),
-                    np.stack([np.asarray(b, dtype=float) for _, b in sums[n][s]])) for s in range(S)] for n in names}
+
+    def grouped(a) -> NDArray:                # (E,) or (E, G) → (E, G)
+        a = np.asarray(a, dtype=float)
+        return a[:, None] if a.ndim == 1 else a
+
+    # per method and seed: (R, E, G) numerators and denominators
+    stacked = {n: [(np.stack([grouped(a) for a, _ in sums[n][s]]), np.stack([grouped(b) for _, b in sums[n][s]]))
+                   for s in range(S)] for n in names}
+
+    def ratio(hits: NDArray, rows: NDArray) -> NDArray:
+        return _ratio(hits, rows, True) if balanced else _ratio(hits[..., 0], rows[..., 0], False)
+
     with np.errstate(invalid="ignore", divide="ignore"):
-        point = {n: float(np.mean([num.sum() / den.sum() for num, den in stacked[n]])) for n in names}
+        point = {n: float(np.mean([ratio(num.sum(axis=(0, 1)), den.sum(axis=(0, 1))) for num, den in stacked[n]]))
+                 for n in names}
         values = {n: np.zeros(n_boot) for n in names}
         picks = rng.integers(0, S, size=(n_boot, S)) if S > 1 else np.zeros((n_boot, 1), dtype=int)
         for slot in range(S):
@@ -366,12 +378,14 @@ def hierarchical_bootstrap(sums: dict[str, Sequence[Sequence[tuple[NDArray, NDAr
                 W = episode_draws(sizes[s], n_boot, rng)                       # (n_boot, E)
                 trained: dict[int, NDArray] = {}       # the training seeds' draw, shared by index
                 for n in names:
-                    num, den = stacked[n][s]                                  # (R, E)
+                    num, den = stacked[n][s]                                  # (R, E, G)
                     R = len(num)
                     if R not in trained:
                         trained[R] = episode_draws(R, n_boot, rng) if R > 1 else np.ones((n_boot, 1))
-                    T = trained[R]                                            # (n_boot, R)
-                    v = ((W @ num.T) * T).sum(axis=1) / ((W @ den.T) * T).sum(axis=1)
+                    T = trained[R][:, :, None]                                # (n_boot, R, 1)
+                    hits = (np.einsum("be,reg->brg", W, num) * T).sum(axis=1)  # (n_boot, G)
+                    rows = (np.einsum("be,reg->brg", W, den) * T).sum(axis=1)
+                    v = ratio(hits, rows)
                     values[n][chosen] += v[chosen] / S
     best = max(names, key=lambda n: (point[n] if np.isfinite(point[n]) else -np.inf, -names.index(n)))
     ref = best if reference is None else reference
@@ -390,7 +404,7 @@ def hierarchical_bootstrap(sums: dict[str, Sequence[Sequence[tuple[NDArray, NDAr
         lo, hi = interval(v, level)
         finite = v[np.isfinite(v)]
         with np.errstate(invalid="ignore", divide="ignore"):
-            own = [float(num[r].sum() / den[r].sum()) for num, den in stacked[n] for r in range(len(num))]
+            own = [float(ratio(num[r].sum(axis=0), den[r].sum(axis=0))) for num, den in stacked[n] for r in range(len(num))]
         e = {"value": point[n], "lo": lo, "hi": hi, "saturated": bool(len(finite) and finite.min() >= 1.0 - 1e-12),
              "p_best": float(p_best[i]), "models": len(own), "spread": float(np.nanmax(own) - np.nanmin(own))}
         if n != ref:

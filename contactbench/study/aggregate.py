@@ -16,7 +16,7 @@ import numpy as np
 from contactbench.evaluation.methods import method
 from contactbench.evaluation.metrics import (expected_calibration_error, hard_ambiguous, prior_defeating,
                                              reliability_bins, separating_metrics, subset_accuracy)
-from contactbench.evaluation.statistics import paired_bootstrap
+from contactbench.evaluation.statistics import episode_sums, hierarchical_bootstrap
 from contactbench.study.config import StudyConfig, cell_file
 from contactbench.study.results import StudyResults
 from contactbench.task import Task
@@ -79,14 +79,16 @@ def _cells(out: Path, label: str) -> list[dict]:
 
 def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResults:
     """The study's results from its cells' files: per task and headline metric, the paired
-    bootstrap over the dataset seeds (the first training seed of each method), the mean of
-    every metric over dataset seeds, and the spread over training seeds.
+    hierarchical bootstrap (dataset seeds, then test episodes, then every finished training seed
+    of a method on that dataset seed), the mean of every metric over dataset seeds (the first
+    training seed of each method), and the spread over training seeds.
 
     Returns
     -------
     StudyResults
         ``tasks``: task → ``methods`` (name → kind), ``dataset_seeds``, ``test_episodes``
-        (per seed), ``test_rows``, ``metrics`` (metric → :func:`paired_bootstrap`'s result),
+        (per seed), ``test_rows``, ``metrics`` (metric →
+        :func:`~contactbench.evaluation.statistics.hierarchical_bootstrap`'s result),
         ``means`` (name → metric → mean over seeds), ``training_spread`` (name → accuracy
         values over training seeds); and ``config`` (:mod:`~contactbench.study.results`).
     """
@@ -109,6 +111,11 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             continue
         frames = {(m, s): pd.read_parquet(cell_file(out, label, s, m, first, ".parquet"))
                   for m in methods for s in dataset_seeds}
+        # every finished training seed's rows (the same test rows): the intervals' training level
+        trained = {(m, s): [frames[(m, s)]] + [
+            pd.read_parquet(cell_file(out, label, s, m, t, ".parquet")) for t in config.training_seeds_for(m, s, cond)
+            if t != first and cell_file(out, label, s, m, t, ".parquet").exists()]
+            for m in methods for s in dataset_seeds}
         ref = {s: frames[(methods[0], s)] for s in dataset_seeds}
         episodes = [ref[s]["episode"].to_numpy() for s in dataset_seeds]
         y = {s: ref[s]["true"].to_numpy(object) for s in dataset_seeds}
@@ -131,18 +138,22 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             if not seeds:
                 continue
             balanced = metric.endswith("balanced") or metric == "balanced_accuracy"
-            correct = {}
+            ep = {s: episodes[dataset_seeds.index(s)][rows[s]] for s in seeds}
+            keys = {s: np.unique(ep[s]) for s in seeds}
+            groups = {s: np.array([index[v] for v in y[s][rows[s]]]) if balanced else None for s in seeds}
+            sums = {}
             for m in methods:
                 per = []
                 for s in seeds:
-                    p = frames[(m, s)]["pred"].to_numpy(object)
-                    # any two-contact state is detected by any two-contact estimate; elsewhere the state itself
-                    ok = np.isin(p, multi) if metric == "two_contact_recall" else p == y[s]
-                    per.append(ok[rows[s]])
-                correct[m] = per
-            groups = [np.array([index[v] for v in y[s][rows[s]]]) for s in seeds] if balanced else None
-            stats[metric] = paired_bootstrap(correct, [episodes[dataset_seeds.index(s)][rows[s]] for s in seeds],
-                                             groups=groups, n_boot=config.n_boot, seed=0)
+                    models = []
+                    for f in trained[(m, s)]:
+                        p = f["pred"].to_numpy(object)
+                        # any two-contact state is detected by any two-contact estimate; elsewhere the state itself
+                        ok = np.isin(p, multi) if metric == "two_contact_recall" else p == y[s]
+                        models.append(episode_sums(ok[rows[s]], ep[s], groups[s], keys[s]))
+                    per.append(models)
+                sums[m] = per
+            stats[metric] = hierarchical_bootstrap(sums, balanced=balanced, n_boot=config.n_boot, seed=0)
             stats[metric]["rows"] = int(sum(rows[s].sum() for s in seeds))
             stats[metric]["seeds"] = len(seeds)
         means, by_seed = {}, {}

@@ -105,7 +105,7 @@ def write_figures(results: StudyResults, out: str | Path) -> list[str]:
         handles += [Line2D([], [], marker="o", ls="", color="0.3", mfc="white",
                            label="not significantly below the best (Holm)")]
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
-        fig.suptitle(f"task {label}: value and 95 % paired episode-bootstrap interval (axes do not start at 0; "
+        fig.suptitle(f"task {label}: value and 95 % paired hierarchical bootstrap interval (axes do not start at 0; "
                      f"'<': more than {OFF_AXIS} below the best, {OFF_AXIS_BY_METRIC['prior_defeating_accuracy']} on the "
                      "prior-defeating rows, its value written); the shade is the best "
                      "method's interval", fontsize=9)

@@ -37,13 +37,15 @@ def render_markdown(results: StudyResults) -> str:
              "**The question**: which classifier resolves ambiguous contact states best, and how sure are we?", "",
              f"Settings: tasks {', '.join(c['tasks'])}; dataset seeds {c['dataset_seeds']} of {c['episodes']} episodes "
              f"each (15 % test); training seeds {c['training_seeds']} for the learned and hybrid methods on the first "
-             f"dataset seed; {c['n_boot']} paired bootstrap draws of test episodes (stratified by dataset seed). "
+             f"dataset seed; {c['n_boot']} paired hierarchical bootstrap draws: the dataset seeds resampled, then "
+             "each one's test episodes, then the models of its training seeds. "
              "Intervals are 95 % percentile intervals; \"Δ best\" is the method's value minus the best method's, with "
              "its interval and its Holm-adjusted p-value over the comparisons with the best; P(best) is the share of "
-             "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*. The draws "
-             "resample test episodes of the models of one training seed: the intervals leave out the spread over "
-             "training seeds (the table \"Training seeds\" shows it), and a difference smaller than that spread is "
-             "not a finding, whatever its p-value.", ""]
+             "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*. The "
+             "intervals hold the spread over dataset seeds and, where a method has several training seeds, over "
+             "those; on the dataset seeds with one training seed they leave that spread out (the table "
+             "\"Training seeds\" shows it). A headline value pools the models of every training seed of a dataset "
+             "seed; the per-seed tables and the means are the first training seed's.", ""]
     tuned = results.get("tuning") or {}
     if tuned:
         lines += [f"Every learned method and every filter ran with the parameters its validation search chose first "
@@ -250,10 +252,11 @@ def readme_section(results: StudyResults | None) -> str:
                 "on this revision: there are no committed results to quote yet.\n")
     c = results["config"]
     lines = [f"From `benchmarks/results/study.json` ({len(c['dataset_seeds'])} dataset seeds × {c['episodes']} "
-             "episodes per task, 15 % test; 95 % paired episode-bootstrap intervals; `*`: significantly below the "
-             "best after Holm's correction; the intervals resample test episodes of one training seed's models and "
-             "leave out the spread over training seeds, so a gap smaller than that spread is not a finding; the full "
-             "tables, the delays and the training-seed spread are in "
+             "episodes per task, 15 % test; 95 % paired hierarchical bootstrap intervals — dataset seeds, then test "
+             "episodes, then training seeds where a method has several (only on the first dataset seed: elsewhere "
+             "the spread over training seeds is not in them, and a value pools that seed's models); `*`: "
+             "significantly below the best after Holm's "
+             "correction, otherwise not significant; the full tables, the delays and the training-seed spread are in "
              f"`benchmarks/results/study.md`). Made by `contactbench study --config {_committed_config(c)} --out study "
              "--results benchmarks/results`.", ""]
     cells = results.get("cells", {})

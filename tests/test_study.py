@@ -136,6 +136,20 @@ def test_a_killed_study_resumes_without_recomputing_finished_cells(study, tmp_pa
     assert json.loads(victim.read_text())["metrics"]["accuracy"] == saved["metrics"]["accuracy"]
 
 
+def test_a_finished_study_grows_training_seeds_on_every_dataset_seed_and_its_intervals_hold_them(study, tmp_path):
+    base, out = _own_copy(study, tmp_path)
+    before = {p: p.stat().st_mtime_ns for p in _cells(out)}
+    first = json.loads((out / "study.json").read_text())["tasks"]["paper"]["metrics"]["accuracy"]["methods"]["mlp"]
+    (base / "tiny.toml").write_text(TINY.replace("training_seeds = [0, 1]", 'training_seeds = [0, 1]\ntraining_seeds_on = "every"'))
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
+    added = sorted(set(_cells(out)) - set(before))
+    assert [p.relative_to(out / "cells" / "paper").as_posix() for p in added] == ["s4/mlp-t1.json"]
+    assert {p: p.stat().st_mtime_ns for p in before} == before          # nothing finished reran
+    grown = json.loads((out / "study.json").read_text())["tasks"]["paper"]["metrics"]["accuracy"]["methods"]["mlp"]
+    assert first["models"] == 3 and grown["models"] == 4                 # the new model is in the interval
+    assert grown["spread"] >= first["spread"]
+
+
 def test_one_parent_run_and_a_run_per_cell(study):
     from mlflow.tracking import MlflowClient
 

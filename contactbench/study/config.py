@@ -42,7 +42,12 @@ class StudyConfig:
     episodes : int
         Episodes per dataset (70 % train, 15 % val, 15 % test).
     training_seeds : tuple of int
-        Seeds of the stochastic methods (all on each task's first dataset seed).
+        Seeds of the stochastic methods (all on each task's first dataset seed, or on every one).
+    training_seeds_on : {"first", "every"}
+        The dataset seeds on which the stochastic methods run every training seed (the others
+        run the first): the first (the default), or every one, so that the intervals hold the
+        spread over training seeds everywhere. A finished study may go from the first to every one:
+        only the new cells run.
     methods : tuple of str
         Method names (:data:`~contactbench.evaluation.methods.METHODS`).
     settings : Settings
@@ -85,6 +90,7 @@ class StudyConfig:
     dataset_seeds: tuple = (1, 2, 3, 4, 5)
     episodes: int = 700
     training_seeds: tuple = (0, 1, 2)
+    training_seeds_on: str = "first"
     methods: tuple = DEFAULT_METHODS
     settings: Settings = field(default_factory=Settings)
     rate: float = 50.0
@@ -130,9 +136,9 @@ class StudyConfig:
         config = cls(**d, settings=Settings(**s))
         check_arguments("study", {"episodes": Number(low=7, integer=True), "rate": Number(low=0, open_low=True),
                                   "deviations": OneOf(("rigid", "per-vertex")), "n_boot": Number(low=10, integer=True),
-                                  "workers": Number(low=1, integer=True)},
+                                  "workers": Number(low=1, integer=True), "training_seeds_on": OneOf(("first", "every"))},
                         episodes=config.episodes, rate=config.rate, deviations=config.deviations,
-                        n_boot=config.n_boot, workers=config.workers)
+                        n_boot=config.n_boot, workers=config.workers, training_seeds_on=config.training_seeds_on)
         for name in config.methods:
             method(name)             # an unknown name fails here, with the close match
         if set(config.base_only) - set(config.methods):
@@ -165,8 +171,10 @@ class StudyConfig:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
     def training_seeds_for(self, method_name: str, dataset_seed: int, condition: str | None = None) -> tuple:
-        """The training seeds a method runs with on a dataset seed (under a condition: the first)."""
-        if condition is None and method(method_name).kind in STOCHASTIC_KINDS and dataset_seed == self.dataset_seeds[0]:
+        """The training seeds a method runs with on a dataset seed (under a condition: the first;
+        every one on the first dataset seed, or on each with ``training_seeds_on = "every"``)."""
+        if condition is None and method(method_name).kind in STOCHASTIC_KINDS and (
+                self.training_seeds_on == "every" or dataset_seed == self.dataset_seeds[0]):
             return tuple(self.training_seeds)
         return (self.training_seeds[0],)
 
@@ -217,7 +225,7 @@ class StudyConfig:
         old = {**{k: v for k, v in default.items() if k not in old}, **old}
         # settings added since: their defaults (the training seed is the cell's, not a setting)
         old["settings"] = {**default["settings"], **old["settings"]}
-        same = all(old[k] == new[k] for k in new if k not in ("conditions", "methods", "base_only"))
+        same = all(old[k] == new[k] for k in new if k not in ("conditions", "methods", "base_only", "training_seeds_on"))
         grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods"))
         # and every cell of the old study is one of the new (a method may leave base_only, and
         # join it only as it joins the study)

@@ -150,6 +150,28 @@ def test_a_finished_study_grows_training_seeds_on_every_dataset_seed_and_its_int
     assert grown["spread"] >= first["spread"]
 
 
+def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on_the_shifted(study, tmp_path):
+    base, out = _own_copy(study, tmp_path)
+    shifted = '\n[[conditions]]\nname = "far"\ndeviation_scale = 1.5\nseeds = 2\n'
+    (base / "tiny.toml").write_text(TINY + shifted + shifted.replace('"far"', '"far-field"') + "field = true\n")
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
+    cells = out / "cells"
+    for seed in (3, 4):
+        nominal = json.loads((cells / "paper" / f"s{seed}" / "mlp-t0.json").read_text())
+        matched = json.loads((cells / "paper@far" / f"s{seed}" / "mlp-t0.json").read_text())
+        field = json.loads((cells / "paper@far-field" / f"s{seed}" / "mlp-t0.json").read_text())
+        assert matched["trained_on_dataset"] == matched["content_hash"] != nominal["content_hash"]
+        assert field["trained_on_dataset"] == nominal["content_hash"]
+        assert field["content_hash"] == matched["content_hash"]           # the same shifted test rows
+    results = json.loads((out / "study.json").read_text())
+    assert results["tasks"]["paper@far-field"]["dataset_seeds"] == [3, 4]
+    assert results["tasks"]["paper@far-field"]["conditions"] == {"deviation_scale": 1.5, "field": True}
+    report = (out / "study.md").read_text()
+    assert "`far-field (2 seeds)`" in report and "dataset seeds 3, 4" in report
+    with pytest.raises(ContactBenchError, match="seeds"):
+        StudyConfig.from_dict({"dataset_seeds": [1, 2], "conditions": [{"name": "x", "bias": 1.0, "seeds": 3}]})
+
+
 def test_one_parent_run_and_a_run_per_cell(study):
     from mlflow.tracking import MlflowClient
 

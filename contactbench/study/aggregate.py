@@ -184,7 +184,8 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             "task": task.name, "methods": {m: method(m).kind for m in methods},
             "dataset_seeds": dataset_seeds, "condition": cond,
             "conditions": {**config.condition(cond).to_dict(),
-                           **({"transfer": task.name} if config.transfer(cond) else {})},
+                           **({"transfer": task.name} if config.transfer(cond) else {}),
+                           **({"field": True} if config.field(cond) else {})},
             "test_episodes": [int(len(np.unique(e))) for e in episodes],
             "test_rows": int(sum(len(v) for v in y.values())),
             "unseen_test_states": {str(s): sorted(set(y[s]) - set(next(

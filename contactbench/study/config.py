@@ -26,7 +26,7 @@ __all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_fil
 
 STOCHASTIC_KINDS = ("learned", "hybrid")
 
-_CONDITION_KEYS = ("name", "tasks", "transfer")   # a condition's keys that are not dataset Conditions
+_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds")   # a condition's keys that are not dataset Conditions
 
 
 @dataclass(frozen=True)
@@ -72,8 +72,11 @@ class StudyConfig:
     conditions : tuple of dict
         Each a named departure from the model's assumptions (``{"name": ..., "tasks": [...],
         **Conditions fields}``, :mod:`~contactbench.datasets.conditions`): one more dataset per
-        task named (default: the study's first task), with the first dataset seed, on which every
-        method is trained and scored (the first training seed). With ``transfer = TASK`` the
+        task named (default: the study's first task) and per dataset seed of its first ``seeds``
+        (default 1), on which every method is trained and scored (the first training seed) — the
+        *matched* protocol; with ``field = true`` every method is trained on the study task's
+        nominal dataset of the same seed and scored on the condition's (the *field* protocol: a
+        model meets the shift it was not trained on). With ``transfer = TASK`` the
         dataset is of that new task, and every method is trained on the study task's dataset
         (the same seed) and scored on the new one, its analytic parts rebuilt for the new task
         (:mod:`~contactbench.study.transfer`). A finished study can be given more
@@ -131,6 +134,12 @@ class StudyConfig:
             Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})   # its fields, checked
             if "transfer" in c:
                 Task.load(c["transfer"])
+            if not isinstance(c.get("field", False), bool):
+                raise ContactBenchError(f"study configuration: condition {c['name']!r}: field is true or false")
+            if "seeds" in c and not (isinstance(c["seeds"], int) and not isinstance(c["seeds"], bool)
+                                     and 1 <= c["seeds"] <= len(d.get("dataset_seeds", cls.dataset_seeds))):
+                raise ContactBenchError(f"study configuration: condition {c['name']!r}: seeds is how many of the "
+                                        f"study's dataset seeds it runs on, 1 to {len(d.get('dataset_seeds', cls.dataset_seeds))}")
         if d.get("tuning"):
             TuningConfig.from_dict(d["tuning"])     # its keys and grids, checked
         config = cls(**d, settings=Settings(**s))
@@ -184,7 +193,7 @@ class StudyConfig:
         out = []
         for t in self.tasks:
             out.append((task_label(t), t, None, tuple(self.dataset_seeds)))
-            out += [(f"{task_label(t)}@{c['name']}", t, c["name"], (self.dataset_seeds[0],))
+            out += [(f"{task_label(t)}@{c['name']}", t, c["name"], tuple(self.dataset_seeds[:int(c.get("seeds", 1))]))
                     for c in self.conditions if t in c.get("tasks", self.tasks[:1])]
         return out
 
@@ -209,6 +218,13 @@ class StudyConfig:
             return Conditions()
         c = next(c for c in self.conditions if c["name"] == name)
         return Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})
+
+    def field(self, name: str | None) -> bool:
+        """Whether a condition is scored *in the field*: its methods trained on the study task's
+        nominal dataset of the same seed and scored on the condition's test rows (else
+        *matched*: trained and scored on the condition's dataset)."""
+        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
+        return bool(c.get("field", False))
 
     def transfer(self, name: str | None) -> str | None:
         """The new task of a transfer condition (its test rows' task), else None."""

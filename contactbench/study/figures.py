@@ -20,7 +20,7 @@ import numpy as np
 
 from contactbench.plotting import save_figure
 from contactbench.extras import require
-from contactbench.study.results import MetricResults, StudyResults, TaskResults
+from contactbench.study.results import MetricResults, StudyResults, TaskResults, nominal_value
 
 __all__ = ["write_figures", "FIGURE_METRICS"]
 
@@ -155,13 +155,13 @@ def _conditions_figure(results: StudyResults, out: Path, plt) -> list[str]:
         mine = {label: t for label, t in groups.items() if t.get("condition") and label.split("@", 1)[0] == base_label}
         if not mine:
             continue
-        s0 = str(base["dataset_seeds"][0])
         methods = list(base["methods"])
         delta = np.full((len(methods), len(mine)), np.nan)
         for j, t in enumerate(mine.values()):
             for i, n in enumerate(methods):
                 if n in t["methods"]:
-                    delta[i, j] = t["metrics"]["accuracy"]["methods"][n]["value"] - base["by_seed"][n][s0]["accuracy"]
+                    delta[i, j] = (t["metrics"]["accuracy"]["methods"][n]["value"]
+                                   - nominal_value(base, n, "accuracy", t["dataset_seeds"]))
         fig, ax = plt.subplots(figsize=(1.1 * len(mine) + 3.5, 0.3 * len(methods) + 1.6))
         bound = max(0.05, float(np.nanmax(np.abs(delta)))) if np.isfinite(delta).any() else 0.05
         im = ax.imshow(delta, cmap="RdBu", vmin=-bound, vmax=bound, aspect="auto")
@@ -173,7 +173,7 @@ def _conditions_figure(results: StudyResults, out: Path, plt) -> list[str]:
         ax.set_xticks(range(len(mine)), [label.split("@", 1)[1] for label in mine], rotation=30, ha="right", fontsize=7)
         ax.set_yticks(range(len(methods)), methods, fontsize=7)
         fig.colorbar(im, ax=ax, fraction=0.04, label="accuracy change")
-        ax.set_title(f"task {base_label}, dataset seed {s0}: accuracy under each condition minus under the model's",
+        ax.set_title(f"task {base_label}: accuracy under each condition minus under the model's on the same seeds",
                      fontsize=8)
         name = f"study-{base_label}-conditions.png"
         save_figure(fig, out / name, tight=True)

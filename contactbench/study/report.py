@@ -6,7 +6,7 @@ import numpy as np
 
 from contactbench.evaluation.statistics import answer_line, sample_warnings
 from contactbench.study.aggregate import HEADLINE_METRICS
-from contactbench.study.results import StudyResults
+from contactbench.study.results import StudyResults, nominal_value
 
 __all__ = ["render_markdown", "readme_section", "README_BEGIN", "README_END", "README_METRICS", "METRIC_TEXT"]
 
@@ -174,8 +174,11 @@ def _conditions_section(results: StudyResults) -> list[str]:
     if not broken:
         return []
     lines = ["## The model's assumptions broken on purpose", "",
-             "Each condition is a dataset of the first dataset seed simulated away from what the analytic model "
-             "assumes (the conditions are listed with their fields); every method is trained and scored on it. "
+             "Each condition is a dataset of the first dataset seed (or of the first `seeds` of them) simulated away "
+             "from what the analytic model assumes (the conditions are listed with their fields); every method is "
+             "trained and scored on it (*matched*), or, under a `field` condition, trained on the nominal dataset "
+             "of the same seed and scored on it (*field*: the shift meets a model not trained on it). "
+             "The `model` column is the nominal value over the same dataset seeds. "
              "`analytic soundness` is the share of test rows whose true state is among the default analytic "
              "classifier's candidates (1 by construction under the model's conditions). A `transfer` condition is "
              "another task: every method is trained on this task's dataset and scored on the new task's, the "
@@ -192,17 +195,20 @@ def _conditions_section(results: StudyResults) -> list[str]:
         mine = {label: t for label, t in broken.items() if label.split("@", 1)[0] == base_label}
         if not mine:
             continue
-        s0 = str(base["dataset_seeds"][0])
-        cols = ["model"] + [label.split("@", 1)[1] for label in mine]
-        lines += [f"**Task `{base_label}`**, dataset seed {s0}. Conditions: " + "; ".join(
-            f"`{label.split('@', 1)[1]}` = {t['conditions']}" for label, t in mine.items()) + ".", "",
-            "| | " + " | ".join(f"`{c}`" for c in cols) + " |", "|---|" + "---|" * len(cols)]
+        seeds = max((t["dataset_seeds"] for t in mine.values()), key=len)      # the model column's
+        cols = ["model"] + [label.split("@", 1)[1] + (f" ({len(t['dataset_seeds'])} seeds)" if len(t["dataset_seeds"]) > 1
+                                                      else "") for label, t in mine.items()]
+        lines += [f"**Task `{base_label}`**, dataset seed{'s' if len(seeds) > 1 else ''} "
+                  f"{', '.join(map(str, seeds))}. Conditions: " + "; ".join(
+                      f"`{label.split('@', 1)[1]}` = {t['conditions']}" for label, t in mine.items()) + ".", "",
+                  "| | " + " | ".join(f"`{c}`" for c in cols) + " |", "|---|" + "---|" * len(cols)]
         first = next(iter(base["methods"]))
-        row = [_fmt(base["by_seed"][first][s0]["analytic_soundness"], 4)]
+        row = [_fmt(nominal_value(base, first, "analytic_soundness", seeds), 4)]
         row += [_fmt(t["means"][next(iter(t["methods"]))]["analytic_soundness"], 4) for t in mine.values()]
         lines.append("| analytic soundness | " + " | ".join(row) + " |")
         for n in base["methods"]:
-            cells = [f"{_fmt(base['by_seed'][n][s0]['accuracy'])} / {_fmt(base['by_seed'][n][s0]['hard_ambiguity_accuracy'])}"]
+            cells = [f"{_fmt(nominal_value(base, n, 'accuracy', seeds))} / "
+                     f"{_fmt(nominal_value(base, n, 'hard_ambiguity_accuracy', seeds))}"]
             for t in mine.values():
                 if n not in t["methods"]:
                     cells.append("–")
@@ -215,7 +221,7 @@ def _conditions_section(results: StudyResults) -> list[str]:
             lines += ["", f"![accuracy change per method and condition, task {base_label}]"
                           f"(study-{base_label}-conditions.png)"]
         lines += ["", "What each family keeps (the best member's accuracy under the condition, and its change from the "
-                  "model's conditions on the same seed):", ""]
+                  "model's conditions on the same seeds):", ""]
         for label, t in mine.items():
             parts = []
             for kind in dict.fromkeys(base["methods"].values()):
@@ -224,7 +230,7 @@ def _conditions_section(results: StudyResults) -> list[str]:
                     continue
                 best = max(names, key=lambda n: t["metrics"]["accuracy"]["methods"][n]["value"])
                 now = t["metrics"]["accuracy"]["methods"][best]["value"]
-                before = base["by_seed"][best][s0]["accuracy"]
+                before = nominal_value(base, best, "accuracy", t["dataset_seeds"])
                 parts.append(f"{kind} `{best}` {_fmt(now)} ({now - before:+.3f})")
             soundness = t["means"][next(iter(t["methods"]))]["analytic_soundness"]
             lines.append(f"- `{label.split('@', 1)[1]}` (analytic soundness {_fmt(soundness, 4)}): " + "; ".join(parts) + ".")

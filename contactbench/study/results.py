@@ -14,7 +14,7 @@ from typing import TypedDict
 
 from contactbench.evaluation.statistics import BootstrapResult
 
-__all__ = ["StudyResults", "TaskResults", "MetricResults", "TrainingSpread", "Reliability", "CellCount"]
+__all__ = ["StudyResults", "TaskResults", "MetricResults", "TrainingSpread", "Reliability", "CellCount", "nominal_value"]
 
 
 class MetricResults(BootstrapResult, total=False):
@@ -74,3 +74,9 @@ class StudyResults(TypedDict, total=False):
     cells: CellCount
     tuning: dict                                  # the validation search (tuning_summary)
     figures: list[str]                            # the figures beside the file
+
+
+def nominal_value(base: TaskResults, name: str, metric: str, seeds) -> float:
+    """A method's ``metric`` under the model's conditions, the mean over dataset ``seeds`` (those of
+    a condition it is compared with: a condition on 3 seeds is compared with the same 3)."""
+    return float(sum(base["by_seed"][name][str(s)][metric] for s in seeds) / len(seeds))

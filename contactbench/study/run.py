@@ -147,16 +147,17 @@ def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, ta
     cell's record file (its rows and record written)."""
     target = config.transfer(cond)
     ds, setup = _dataset(config, out, label, target or task_name, cond, seed, progress)
-    source = None
-    if target is not None:
-        # trained on the study task's rows (its dataset of this seed), scored on the new task's
-        _, trained = _dataset(config, out, task_label(task_name), task_name, None, seed, progress)
+    source, train_hash = None, ds.content_hash
+    if target is not None or config.field(cond):
+        # trained on the study task's nominal rows (its dataset of this seed), scored on this group's
+        nominal, trained = _dataset(config, out, task_label(task_name), task_name, None, seed, progress)
         setup = replace(setup, train=trained.train, val=trained.val)
-        source = trained.task
+        source = trained.task if target is not None else None
+        train_hash = nominal.content_hash
     shared: dict = {}    # per training seed: learners fitted once for the hybrids on them
     for method_name, training_seed in todo:
         yield _run_cell(settings, setup, ds, label, seed, method_name, training_seed, out,
-                        shared.setdefault(training_seed, {}), source)
+                        shared.setdefault(training_seed, {}), source, train_hash)
 
 
 def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tuple) -> list[str]:
@@ -304,9 +305,11 @@ def _write_outputs(out: Path, results: StudyResults) -> StudyResults:
 
 
 def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_name: str,
-              training_seed: int, out: Path, shared: dict, source: Task | None = None) -> Path:
+              training_seed: int, out: Path, shared: dict, source: Task | None = None,
+              train_hash: str | None = None) -> Path:
     """Fit one method with one training seed on one dataset; write its rows and its record
-    (last: the cell is finished); returns the record's file. The MLflow run is :func:`_log_cell`'s."""
+    (last: the cell is finished); returns the record's file. The MLflow run is :func:`_log_cell`'s.
+    ``train_hash``: the content hash of the dataset the model is trained on (default ``ds``'s)."""
     m = method(method_name)
     settings = Settings(**{**asdict(base), "seed": int(training_seed)})
     record_file = cell_file(out, label, seed, method_name, training_seed)
@@ -323,7 +326,8 @@ def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_na
     metrics = score_rows(frame, setup.task, set(setup.train.y), 1000.0 / float(ds.meta["rate"]))
     metrics.update(train_seconds=train_seconds, latency_us=predict_seconds / max(len(frame), 1) * 1e6)
     record = {"task": setup.task.name, "group": label, "conditions": ds.meta.get("conditions", {}), "dataset_seed": seed, "method": method_name, "kind": m.kind,
-              "training_seed": training_seed, "content_hash": ds.content_hash, "rows": len(frame),
+              "training_seed": training_seed, "content_hash": ds.content_hash,
+              "trained_on_dataset": train_hash or ds.content_hash, "rows": len(frame),
               "rate": float(ds.meta["rate"]), "seen_states": sorted(set(setup.train.y)),
               "pid": os.getpid(), "params": base.params,
               "trained_on": (source or setup.task).name, "fitted": {k.removeprefix("fitted."): v for k, v in fitted_facts(model).items()},

@@ -170,6 +170,11 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
     assert "`far-field (2 seeds)`" in report and "dataset seeds 3, 4" in report
     with pytest.raises(ContactBenchError, match="seeds"):
         StudyConfig.from_dict({"dataset_seeds": [1, 2], "conditions": [{"name": "x", "bias": 1.0, "seeds": 3}]})
+    # a condition grows to more seeds in a finished study: only its new cells would run
+    one = StudyConfig.from_dict({"dataset_seeds": [1, 2], "conditions": [{"name": "x", "bias": 1.0}]})
+    two = StudyConfig.from_dict({"dataset_seeds": [1, 2], "conditions": [{"name": "x", "bias": 1.0, "seeds": 2}]})
+    assert two.extends(one.to_dict(relative_to=tmp_path), tmp_path) and not one.extends(two.to_dict(relative_to=tmp_path), tmp_path)
+    assert len(two.cells()) > len(one.cells())
 
 
 def test_one_parent_run_and_a_run_per_cell(study):

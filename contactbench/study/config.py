@@ -233,7 +233,8 @@ class StudyConfig:
 
     def extends(self, old: dict, root: str | Path) -> bool:
         """Whether this configuration is ``old`` (a ``to_dict`` recorded in the folder ``root``)
-        or ``old`` with more conditions or more methods appended, or fewer ``base_only`` methods:
+        or ``old`` with more conditions or more methods appended, conditions on more dataset seeds,
+        training seeds on every dataset seed, or fewer ``base_only`` methods:
         every cell of ``old`` is a cell of this one (fields added to the configuration since
         count as their defaults)."""
         new = self.to_dict(relative_to=root)
@@ -242,7 +243,10 @@ class StudyConfig:
         # settings added since: their defaults (the training seed is the cell's, not a setting)
         old["settings"] = {**default["settings"], **old["settings"]}
         same = all(old[k] == new[k] for k in new if k not in ("conditions", "methods", "base_only", "training_seeds_on"))
-        grown = all(new[k][:len(old[k])] == old[k] for k in ("conditions", "methods"))
+        grown = new["methods"][:len(old["methods"])] == old["methods"]
+        # a condition may grow to more dataset seeds (its cells then grow too: checked below)
+        unseeded = [[{k: v for k, v in c.items() if k != "seeds"} for c in d["conditions"]] for d in (old, new)]
+        grown = grown and unseeded[1][:len(unseeded[0])] == unseeded[0]
         # and every cell of the old study is one of the new (a method may leave base_only, and
         # join it only as it joins the study)
         return same and grown and set(StudyConfig.from_dict(old, root).cells()) <= set(self.cells())

@@ -100,14 +100,19 @@ def test_labeller_other_for_forces_nothing_explains_and_below_threshold(paper):
     assert lab.label(w.pose, pos, nrm, fn * 0.01) == (",".join(sorted(state.contacts)), "E1")
 
 
-def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper):
+@pytest.mark.parametrize("mass", [None, 0.5])
+def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper, mass):
     """At a rotated pose, once the pressed peg is at rest, the wrist reading (the controller's
-    force negated, gripper frame) equals the quasi-static contact wrench: the signs agree."""
+    force negated, gripper frame) equals the quasi-static contact wrench: the signs agree. Under
+    gravity (a 0.5 kg peg, its nominal load compensated by the controller) it reads the contact
+    wrench plus the peg's weight at that angle."""
     from contactbench.datasets.episodes import _start_pose
+    from contactbench.datasets.payload import nominal_payload
 
     g = paper.nominal_geometry()
+    payload = nominal_payload(paper, mass) if mass else None
     q0 = _start_pose(paper, g, g.block[:, 0].min() + 0.06, np.radians(20.0), 0.002)
-    with Cell(g, paper.mu) as cell:
+    with Cell(g, paper.mu, payload=payload, compensated=payload) as cell:
         cell.reset(q0)
         for _ in range(1500):
             _, applied = cell.step([0.0, -0.02, 0.0])
@@ -115,6 +120,7 @@ def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper):
         pts = cell.contact_points()
         contact = contact_wrench(q, pts.position, pts.force)
     wrist = wrist_wrench(q, applied)   # the function the episodes record the wrist columns with
+    weight = payload.wrench(q[2:3])[0] if payload else np.zeros(3)
     assert abs(q[2] - q0[2]) < np.radians(5)       # still tilted
     assert np.linalg.norm(contact[:2]) > 5.0
-    np.testing.assert_allclose(wrist, contact, atol=0.05)
+    np.testing.assert_allclose(wrist, contact + weight, atol=0.05)

@@ -11,7 +11,6 @@ from contactbench.analytic import AnalyticClassifier
 from contactbench.datasets import generate
 from contactbench.datasets.cell import Cell, wrist_wrench
 from contactbench.datasets.conditions import Conditions
-from contactbench.datasets.labels import contact_wrench
 from contactbench.datasets.payload import Payload, nominal_payload, outline_centroid, weight_wrench
 from contactbench.datasets.robotlog import export_log, read_log
 from contactbench.datasets.sensor import Sensor
@@ -42,23 +41,6 @@ def test_the_wrist_reads_the_pegs_weight_at_every_angle_and_the_controller_holds
             assert moved.max() < 1e-5
         else:                      # otherwise the damper sags at m G / B (about 12 mm/s here)
             assert moved[1] > 0.005
-
-
-def test_pressed_at_a_tilt_the_wrist_reads_the_contact_wrench_plus_the_weight(paper):
-    from contactbench.datasets.episodes import _start_pose
-
-    g = paper.nominal_geometry()
-    payload = nominal_payload(paper, 0.5)
-    q0 = _start_pose(paper, g, g.block[:, 0].min() + 0.06, np.radians(20.0), 0.002)
-    with Cell(g, paper.mu, payload=payload, compensated=payload) as cell:
-        cell.reset(q0)
-        for _ in range(1500):
-            _, applied = cell.step([0.0, -0.02, 0.0])
-        q = cell.pose()
-        pts = cell.contact_points()
-        contact = contact_wrench(q, pts.position, pts.force)
-    assert np.linalg.norm(contact[:2]) > 5.0
-    np.testing.assert_allclose(wrist_wrench(q, applied), contact + payload.wrench(q[2:3])[0], atol=0.05)
 
 
 def test_the_sensed_wrench_carries_each_episodes_recorded_weight(heavy, paper):

@@ -19,7 +19,7 @@ from scipy.stats import norm
 
 from contactbench.task import Task
 
-__all__ = ["gaussian_task", "gaussian_half_width"]
+__all__ = ["gaussian_task", "gaussian_half_width", "scaled_sensor"]
 
 
 def gaussian_half_width(sigma: float, level: float) -> float:
@@ -74,7 +74,29 @@ def gaussian_task(task: Task, sigma_share: float, level: float = 0.999) -> Task:
     """
     if sigma_share <= 0:
         raise ValueError(f"sigma_share must be > 0, got {sigma_share}")
-    scale = gaussian_half_width(sigma_share, level)
+    return scaled_sensor(task, gaussian_half_width(sigma_share, level))
+
+
+def scaled_sensor(task: Task, scale: float) -> Task:
+    """``task`` with its sensor box (``sensor_force``, ``sensor_torque``) times ``scale``.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    scale : float
+        The factor, > 0.
+
+    Returns
+    -------
+    Task
+        The same task but for the sensor box.
+
+    Examples
+    --------
+    >>> scaled_sensor(Task.paper(), 2.0).bounds.sensor_torque / Task.paper().bounds.sensor_torque
+    2.0
+    """
     b = task.bounds
     return dataclasses.replace(task, bounds=dataclasses.replace(
         b, sensor_force=b.sensor_force * scale, sensor_torque=b.sensor_torque * scale))

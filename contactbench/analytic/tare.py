@@ -20,14 +20,13 @@ where the answer is E0 anyway.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.utils.validation import check_is_fitted
 
 from contactbench.analytic.classifier import AnalyticClassifier
+from contactbench.analytic.regions import scaled_sensor
 from contactbench.schema import OnlineTare, check_sensed, episodes_of, most_probable, tare, warn_if_several_episodes
 from contactbench.task import Task
 
@@ -61,9 +60,7 @@ def tared_task(task: Task) -> Task:
     >>> tared_task(Task.paper()).bounds.sensor_force / Task.paper().bounds.sensor_force
     2.0
     """
-    b = task.bounds
-    return dataclasses.replace(task, bounds=dataclasses.replace(
-        b, sensor_force=b.sensor_force * TARE_BOX, sensor_torque=b.sensor_torque * TARE_BOX))
+    return scaled_sensor(task, TARE_BOX)
 
 
 class TaredClassifier(ClassifierMixin, BaseEstimator):

@@ -258,6 +258,14 @@ def ratio_bootstrap(sums: dict[str, Sequence[tuple[NDArray, NDArray]]], *, balan
             num, den = (np.asarray(a, dtype=float) for a in sums[n][k])
             point[n] += float(_ratio(num.sum(axis=0), den.sum(axis=0), balanced)) / n_seeds
             values[n] += _ratio(W @ num, W @ den, balanced) / n_seeds
+    return _summary(names, point, values, n_episodes, level=level, min_episodes=min_episodes, reference=reference,
+                    keep_draws=keep_draws)
+
+
+def _summary(names: list[str], point: dict[str, float], values: dict[str, NDArray], n_episodes: int, *, level: float,
+             min_episodes: int, reference: str | None, keep_draws: bool) -> BootstrapResult:
+    """The result of a paired bootstrap from each method's point value and draws (shared draws):
+    the best, the intervals, the differences to the reference, their p-values and Holm's correction."""
     # an undefined value (no row of the metric) is never the best
     best = max(names, key=lambda n: (point[n] if np.isfinite(point[n]) else -np.inf, -names.index(n)))
     ref = best if reference is None else reference
@@ -387,38 +395,14 @@ def hierarchical_bootstrap(sums: dict[str, Sequence[Sequence[tuple[NDArray, NDAr
                     rows = (np.einsum("be,reg->brg", W, den) * T).sum(axis=1)
                     v = ratio(hits, rows)
                     values[n][chosen] += v[chosen] / S
-    best = max(names, key=lambda n: (point[n] if np.isfinite(point[n]) else -np.inf, -names.index(n)))
-    ref = best if reference is None else reference
-    stack = np.stack([values[n] for n in names])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        top = np.nanmax(stack, axis=0)
-    winners = np.isclose(stack, top[None, :], rtol=0, atol=1e-12)
-    p_best = (winners / np.maximum(winners.sum(axis=0, keepdims=True), 1)).mean(axis=1)
     n_episodes = int(sum(sizes))
-    few = n_episodes < min_episodes
-    out: dict = {"best": best, "reference": ref, "level": level, "episodes": n_episodes, "seeds": S,
-                 "few_episodes": few, "methods": {}}
-    for i, n in enumerate(names):
-        v = values[n]
-        lo, hi = interval(v, level)
-        finite = v[np.isfinite(v)]
+    out = _summary(names, point, values, n_episodes, level=level, min_episodes=min_episodes, reference=reference,
+                   keep_draws=keep_draws)
+    out["seeds"] = S
+    for n in names:
         with np.errstate(invalid="ignore", divide="ignore"):
             own = [float(ratio(num[r].sum(axis=0), den[r].sum(axis=0))) for num, den in stacked[n] for r in range(len(num))]
-        e = {"value": point[n], "lo": lo, "hi": hi, "saturated": bool(len(finite) and finite.min() >= 1.0 - 1e-12),
-             "p_best": float(p_best[i]), "models": len(own), "spread": float(np.nanmax(own) - np.nanmin(own))}
-        if n != ref:
-            d = v - values[ref]
-            e["diff"] = point[n] - point[ref]
-            e["diff_lo"], e["diff_hi"] = interval(d, level)
-            e["p"] = two_sided_p(d)
-        out["methods"][n] = e
-    others = [n for n in names if n != ref]
-    for n, p in zip(others, holm([out["methods"][n]["p"] for n in others])):
-        out["methods"][n]["p_holm"] = p
-        out["methods"][n]["significant"] = bool(p < 1 - level) and not few
-    if keep_draws:
-        out["draws"] = values
+        out["methods"][n].update(models=len(own), spread=float(np.nanmax(own) - np.nanmin(own)))
     return out
 
 

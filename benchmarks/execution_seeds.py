@@ -2,14 +2,15 @@
 training seeds, with hierarchical intervals to the oracle.
 
     python benchmarks/execution_seeds.py --work DIR [--methods analytic,mlp,hybrid-gru+hmm]
-        [--data-seeds 1,2,3] [--training-seeds 0,1,2] [--episodes 300] [--seed 0]
+        [--data-seeds 1,2,3] [--training-seeds 0,1,2] [--episodes 300] [--batches 1] [--seed 0]
         [--train-episodes 680] [--workers 2]
 
 Issue 26, requirement 4. For each dataset seed ``d`` (a training set of ``--train-episodes``
 scripted episodes at the plan's rate) and each training seed ``t``, every method is trained with
 the committed study's settings and that seed (a deterministic method — the analytic family — once
 per set), and the committed plan is executed on ``--episodes`` episodes of execution seed
-``--seed + i`` for the ``i``-th dataset seed: the episodes are nested in the training sets, each
+``--seed + i`` for the ``i``-th dataset seed (batch ``b`` of ``--batches``: ``--seed + i + b × sets``):
+the episodes are nested in the training sets, each
 set meeting its own episodes, so that resampling the sets resamples the episodes with them
 (:func:`~contactbench.evaluation.statistics.hierarchical_bootstrap`: dataset seeds, then episodes,
 then training seeds). One folder per (set, seed) under ``WORK/runs``, run by
@@ -71,17 +72,23 @@ def _copy_method(source: Path, target: Path, name: str) -> None:
             shutil.copy2(source / sub / f"{name}.parquet", target / sub / f"{name}.parquet")
 
 
-def _loop_sums(run: Path, name: str, task, episodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per execution episode, the right and the scored control periods of a method's run."""
-    rows = pd.read_parquet(run / "periods" / f"{name}.parquet")
-    kept = scored_rows(rows, task)
-    right = rows["identified"].to_numpy(object)[kept.kept] == kept.y
-    return episode_sums(right, kept.episode, episodes=episodes)
+def _loop_sums(runs: list[Path], name: str, task, episodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per execution episode (the batches' one after the other), the right and the scored control
+    periods of a method's runs."""
+    sums = []
+    for run in runs:
+        rows = pd.read_parquet(run / "periods" / f"{name}.parquet")
+        kept = scored_rows(rows, task)
+        right = rows["identified"].to_numpy(object)[kept.kept] == kept.y
+        sums.append(episode_sums(right, kept.episode, episodes=episodes))
+    return np.concatenate([a for a, _ in sums]), np.concatenate([b for _, b in sums])
 
 
-def _success_sums(run: Path, name: str, episodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    f = pd.read_parquet(run / "episodes" / f"{name}.parquet").set_index("episode").loc[episodes]
-    return f["success"].to_numpy(float), np.ones(len(episodes))
+def _success_sums(runs: list[Path], name: str, episodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per execution episode (the batches' one after the other), success and 1."""
+    success = np.concatenate([pd.read_parquet(run / "episodes" / f"{name}.parquet").set_index("episode")
+                              .loc[episodes, "success"].to_numpy(float) for run in runs])
+    return success, np.ones(len(success))
 
 
 def main() -> None:
@@ -92,6 +99,9 @@ def main() -> None:
     ap.add_argument("--training-seeds", default="0,1,2")
     ap.add_argument("--episodes", type=int, default=300)
     ap.add_argument("--seed", type=int, default=0, help="the first dataset seed's execution seed (then +1, +2, ...)")
+    ap.add_argument("--batches", type=int, default=1,
+                    help="batches of --episodes execution episodes per set, each with its own execution seed: more "
+                         "episodes without rerunning the first batch")
     ap.add_argument("--train-episodes", type=int, default=680)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(RESULTS / "execution_seeds.json"))
@@ -103,10 +113,10 @@ def main() -> None:
     plan = Plan.load(PLAN)
     base = study_settings(STUDY)
     t0 = time.perf_counter()
-    folders: dict[tuple[int, int], Path] = {}
+    folders: dict[tuple[int, int], list[Path]] = {}
     for i, d in enumerate(data_seeds):
         ds = generate(work / f"data-{d}", args.train_episodes, d, rate=plan.rate, workers=args.workers)
-        first = None
+        firsts: dict[int, Path] = {}       # per batch, the set's first folder (its bounds are copied)
         for t in training_seeds:
             chosen = [m for m in names if t == training_seeds[0] or _stochastic(m)]
             settings = Settings(**{**asdict(base), "seed": t})
@@ -119,16 +129,19 @@ def main() -> None:
                         train(ds.path, m, folder, settings=settings)
                         print(f"trained {m} on set {d} with seed {t} [{time.perf_counter() - t1:.0f} s]", flush=True)
                     models[m] = str(folder)
-            run = work / "runs" / f"d{d}-t{t}"
-            if first is not None:           # the same episodes: the bounds' answers copied, not rerun
-                for m in (UPPER, LOWER):
-                    _copy_method(first, run, m)
+            if t != training_seeds[0]:
                 models[LOWER] = str(work / "models" / f"d{d}-t{training_seeds[0]}" / LOWER)
-            run_execution(PLAN, chosen, episodes=args.episodes, seed=args.seed + i, out=run, data=ds.path,
-                          models=models, workers=args.workers, log=lambda s: print(s, flush=True))
-            folders[(d, t)] = run
-            first = first or run
-            print(f"set {d}, training seed {t}: done [{(time.perf_counter() - t0) / 60:.0f} min]", flush=True)
+            for b in range(args.batches):
+                run = work / "runs" / (f"d{d}-t{t}" + (f"-b{b}" if b else ""))
+                if b in firsts:             # the same episodes: the bounds' answers copied, not rerun
+                    for m in (UPPER, LOWER):
+                        _copy_method(firsts[b], run, m)
+                run_execution(PLAN, chosen, episodes=args.episodes, seed=args.seed + i + b * len(data_seeds), out=run,
+                              data=ds.path, models=models, workers=args.workers, log=lambda s: print(s, flush=True))
+                folders.setdefault((d, t), []).append(run)
+                firsts.setdefault(b, run)
+                print(f"set {d}, training seed {t}, batch {b}: done [{(time.perf_counter() - t0) / 60:.0f} min]",
+                      flush=True)
 
     task = plan.task
     episodes = np.arange(args.episodes)
@@ -160,11 +173,12 @@ def main() -> None:
     peak = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
     result = {"command": f"python benchmarks/execution_seeds.py --work WORK --methods {','.join(names)} "
                          f"--data-seeds {args.data_seeds} --training-seeds {args.training_seeds} "
-                         f"--episodes {args.episodes} --seed {args.seed} --train-episodes {args.train_episodes} "
+                         f"--episodes {args.episodes} --batches {args.batches} --seed {args.seed} "
+                         f"--train-episodes {args.train_episodes} "
                          f"--workers {args.workers}",
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
               "seconds_this_invocation": seconds, "peak_rss_mb": peak / 1024, "n_boot": N_BOOT,
-              "episodes_per_set": args.episodes, "data_seeds": data_seeds, "training_seeds": training_seeds,
+              "episodes_per_set": args.episodes * args.batches, "data_seeds": data_seeds, "training_seeds": training_seeds,
               "methods": table}
     write_json(args.out, result)
     write_text_atomic(Path(args.out).with_suffix(".md"), render(result))

@@ -204,18 +204,17 @@ def draw_drift(task: Task, conditions: Conditions, rng: np.random.Generator) -> 
 
 
 def physical_wrench(cell: Cell, conditions: Conditions, applied, q: NDArray | None = None,
-                    pts=None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(contact, measured)`` after a step: the quasi-static contact wrench on the peg and the
-    wrench the sensor's gauges feel — the contact wrench plus the peg's weight, or the wrist
-    reading under ``sensed="wrist"`` (both ``(3,)``, gripper frame about P_r)."""
+                    contact: NDArray | None = None, wrist: NDArray | None = None) -> NDArray[np.float64]:
+    """``(3,)`` the wrench the sensor's gauges feel after a step (gripper frame about P_r): the
+    contact wrench plus the peg's weight, or the wrist reading under ``sensed="wrist"``. The pose
+    ``q``, the ``contact`` wrench and the ``wrist`` reading are computed here unless given."""
     q = cell.pose() if q is None else q
-    pts = cell.contact_points() if pts is None else pts
-    true_w = contact_wrench(q, pts.position, pts.force)
     if conditions.sensed == "wrist":
-        return true_w, wrist_wrench(q, applied)
-    if cell.payload is not None:
-        return true_w, true_w + cell.payload.wrench(q[2:3])[0]
-    return true_w, true_w
+        return wrist_wrench(q, applied) if wrist is None else wrist
+    if contact is None:
+        pts = cell.contact_points()
+        contact = contact_wrench(q, pts.position, pts.force)
+    return contact + cell.payload.wrench(q[2:3])[0] if cell.payload is not None else contact
 
 
 def observe(cell: Cell, setup: "EpisodeSetup", conditions: Conditions, rng: np.random.Generator,
@@ -225,10 +224,10 @@ def observe(cell: Cell, setup: "EpisodeSetup", conditions: Conditions, rng: np.r
     sensor noise from ``rng``."""
     q = cell.pose()
     pts = cell.contact_points()
-    true_w, measured = physical_wrench(cell, conditions, applied, q, pts)
+    true_w = contact_wrench(q, pts.position, pts.force)
     wrist = wrist_wrench(q, applied)
     contacts, state = setup.labeller.label(q, pts.position, pts.direction, pts.normal)
-    sensed_w = setup.sensor.read(measured, time, rng)
+    sensed_w = setup.sensor.read(physical_wrench(cell, conditions, applied, q, true_w, wrist), time, rng)
     return Observation(q, true_w, wrist, np.r_[q + setup.deviations.robot, sensed_w], contacts, state)
 
 
@@ -236,7 +235,7 @@ def track_sensor(cell: Cell, setup: "EpisodeSetup", conditions: Conditions, appl
     """Feed a filtered sensor the step's physical wrench (nothing to do for an unfiltered one);
     call after every step."""
     if setup.sensor.filtered:
-        setup.sensor.track(physical_wrench(cell, conditions, applied)[1])
+        setup.sensor.track(physical_wrench(cell, conditions, applied))
 
 
 def inner_box(task: Task) -> tuple[list[float], list[float]]:

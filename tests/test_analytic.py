@@ -413,6 +413,42 @@ def test_a_tared_classifier_removes_a_sensor_offset_the_plain_one_cannot(paper, 
     assert np.mean(tared.predict(Xt, episode=et) == yt) >= np.mean(plain.predict(Xt) == yt) - 0.02
 
 
+def test_the_online_tare_follows_a_drift_through_a_contact_the_first_tare_cannot(paper):
+    """Free space, a jam, free space again, the sensor having drifted by three boxes meanwhile:
+    the tare of the first samples leaves the offset in the last free rows (E0 no longer a
+    candidate); the online tare takes it again where the configuration test confirms free space."""
+    from contactbench.analytic.plotting import example_sample
+    from contactbench.analytic.tare import TaredClassifier
+
+    free, jam = example_sample(paper, "E0"), example_sample(paper, "E5")
+    X = np.stack([free] * 5 + [jam] * 3 + [free] * 4)
+    X[5:, 3] += 3 * paper.bounds.sensor_force
+    y = ["E0"] * 5 + ["E5"] * 3 + ["E0"] * 4
+    plain = TaredClassifier(task=paper).fit(X, y)
+    online = TaredClassifier(task=paper, online=True).fit(X, y)
+    np.testing.assert_array_equal(online.free(X), [True] * 5 + [False] * 3 + [True] * 4)
+    e0 = paper.state_order.index("E0")
+    assert not plain.candidates(X)[8:, e0].any()
+    assert online.candidates(X)[8:, e0].all()
+    # the offset is the mean of the last 3 confirmed free rows: it lags the drift by up to 2 rows
+    box = paper.bounds.sensor_force
+    np.testing.assert_allclose(online.tared(X)[8:, 3], [2 * box, box, 0.0, 0.0], atol=1e-12)
+    # before the drift, and wherever free space is not confirmed again, it is the plain tare
+    np.testing.assert_array_equal(online.tared(X)[:8], plain.tared(X)[:8])
+
+
+def test_the_free_space_tare_of_the_first_rows_alone_is_the_tare():
+    from contactbench.schema import free_space_tare, tare
+
+    rng = np.random.default_rng(3)
+    w = rng.normal(size=(30, 3))
+    e = np.repeat([0, 1, 2], 10)
+    first = np.tile(np.arange(10) < 4, 3)
+    np.testing.assert_allclose(free_space_tare(w, e, first, 4), tare(w, e, 4), atol=1e-12)
+    with pytest.raises(ValueError):
+        free_space_tare(w, e, first[:5], 4)
+
+
 def test_the_tared_classifier_passes_scikit_learn_estimator_checks(paper):
     from contactbench.analytic.tare import TaredClassifier
 

@@ -37,6 +37,7 @@ def _models(task):
         "analytic+keep": HistoryFilter(mode="keep", task=task),
         "analytic+bayes": HistoryFilter(mode="hmm", task=task, emission="likelihood"),
         "analytic+tare": TaredClassifier(task=task),
+        "analytic+online-tare": TaredClassifier(task=task, online=True),
         "hybrid-mlp+hmm": HistoryFilter(HybridClassifier(MLPClassifier(task, **FAST["mlp"])), task=task,
                                         emission="posterior"),
         "hybrid-gru+hmm": HistoryFilter(HybridClassifier(SequenceClassifier(task, **FAST["gru"])), task=task,
@@ -45,7 +46,7 @@ def _models(task):
 
 
 HISTORY = {"gru", "hybrid-gru", "gru-episode", "hybrid-gru-bits", "analytic+hmm", "analytic+graph", "analytic+keep",
-           "analytic+bayes", "analytic+tare",
+           "analytic+bayes", "analytic+tare", "analytic+online-tare",
            "hybrid-mlp+hmm", "hybrid-gru+hmm"}
 
 
@@ -192,7 +193,7 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
 
     for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep", "hybrid-gru", "hybrid-mlp",
                  "hybrid-mlp-bits", "svm", "analytic+bayes", "hybrid-mlp+hmm", "hybrid-gru+hmm", "gru-episode",
-                 "hybrid-gru-bits", "analytic+tare"):
+                 "hybrid-gru-bits", "analytic+tare", "analytic+online-tare"):
         model = fitted[name]
         batch = model.predict_proba(X[first], **_kw(name, e[first]))
         stream = stream_of(model)

@@ -10,6 +10,17 @@ block), causally (:func:`~contactbench.schema.tare`), so that the batch and the 
 for row, and hands the tared samples to its classifier (an
 :class:`~contactbench.analytic.AnalyticClassifier` of the task by default).
 
+A sensor that drifts within an episode outruns a tare made once. With ``online=True`` the offset
+is taken again in every stretch of the episode that the configuration test alone puts in free
+space — E0 the only state whose configuration domain holds the sensed pose, so that no contact
+is possible under the task's bounds, whatever the wrench reads (:func:`free_rows`) — as the mean
+of the last ``samples`` rows among those and the episode's first ``samples``
+(:func:`~contactbench.schema.free_space_tare`). An episode that never comes back to confirmed free
+space gets exactly the plain tare; one that does gets an offset that lags the drift by its last
+contact stretch only. Confirmation is conservative by design: near the block the configuration
+domains of the contacts cover the pose under the bounds' deviations, so only poses well clear of
+it confirm free space.
+
 The tare takes the noise of the first samples into the offset: a tared sample's error is its own
 noise less their mean, within twice the sensor box, so the default analytic classifier of tared
 samples uses that matched region (:func:`tared_task`) and stays sound, where with the task's own
@@ -27,10 +38,11 @@ from sklearn.utils.validation import check_is_fitted
 
 from contactbench.analytic.classifier import AnalyticClassifier
 from contactbench.analytic.regions import scaled_sensor
-from contactbench.schema import OnlineTare, check_sensed, episodes_of, most_probable, tare, warn_if_several_episodes
+from contactbench.schema import (OnlineFreeSpaceTare, OnlineTare, check_sensed, episodes_of, free_space_tare,
+                                 most_probable, tare, warn_if_several_episodes)
 from contactbench.task import Task
 
-__all__ = ["TaredClassifier", "TareStream", "tared_task", "DEFAULT_TARE_SAMPLES", "TARE_BOX"]
+__all__ = ["TaredClassifier", "TareStream", "tared_task", "free_rows", "DEFAULT_TARE_SAMPLES", "TARE_BOX"]
 
 # 60 ms at 50 Hz: the tare must see free space only. In the execution's training set (paper, seed 1,
 # 680 scripted episodes) no episode touches within its first 3 samples and 13 do within 5, whose
@@ -63,6 +75,20 @@ def tared_task(task: Task) -> Task:
     return scaled_sensor(task, TARE_BOX)
 
 
+def free_rows(config: NDArray[np.bool_], task: Task) -> NDArray[np.bool_]:
+    """``(N,)`` bool: the rows whose configuration test ``config`` ``(N, S)`` (catalogue order)
+    admits free space only — under the task's bounds the peg cannot touch the block there."""
+    free = np.array([not s.contacts for s in task.states])
+    return config[:, free].any(axis=1) & ~config[:, ~free].any(axis=1)
+
+
+def _position_in_episode(episode: NDArray) -> NDArray[np.int64]:
+    """Each row's index within its (contiguous) episode."""
+    start = np.r_[True, episode[1:] != episode[:-1]]
+    index = np.arange(len(episode))
+    return index - np.maximum.accumulate(np.where(start, index, 0))
+
+
 class TaredClassifier(ClassifierMixin, BaseEstimator):
     """A classifier of sensed samples whose wrench is tared on each episode's start.
 
@@ -75,7 +101,11 @@ class TaredClassifier(ClassifierMixin, BaseEstimator):
     task : Task, optional
         The task, when ``classifier`` is None.
     samples : int
-        The first rows of an episode whose mean wrench is its offset.
+        The first rows of an episode whose mean wrench is its offset (``online``: the last
+        free-space rows).
+    online : bool
+        False: the offset of the episode's first rows, once. True: the offset taken again in
+        each free-space stretch (:func:`free_rows`), for a sensor that drifts.
 
     Examples
     --------
@@ -90,19 +120,39 @@ class TaredClassifier(ClassifierMixin, BaseEstimator):
     ['E0', 'E0', 'E0', 'E0', 'E0', 'E5', 'E5', 'E5']
     """
 
-    def __init__(self, classifier=None, task=None, samples: int = DEFAULT_TARE_SAMPLES):
+    def __init__(self, classifier=None, task=None, samples: int = DEFAULT_TARE_SAMPLES, online: bool = False):
         self.classifier = classifier
         self.task = task
         self.samples = samples
+        self.online = online
 
     def _inner(self):
         return clone(self.classifier) if self.classifier is not None else AnalyticClassifier(tared_task(Task.load(self.task)))
+
+    def _free_test(self) -> AnalyticClassifier:
+        """The configuration test that says which rows are free space (the task's own domains)."""
+        inner = getattr(self, "classifier_", None)
+        if isinstance(inner, AnalyticClassifier):
+            return inner
+        if self.task is None:
+            raise ValueError("an online tare needs the task (task=) or an AnalyticClassifier to classify with")
+        return AnalyticClassifier(Task.load(self.task))
+
+    def free(self, X: ArrayLike) -> NDArray[np.bool_]:
+        """``(N,)`` bool: the rows the online tare takes its offset from (:func:`free_rows`)."""
+        test = self._free_test()
+        return free_rows(test.config_compatible(X), Task.load(test.task))
 
     def tared(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.float64]:
         """``X`` with each episode's wrench tared (the pose columns unchanged)."""
         X = check_sensed(X).copy()
         warn_if_several_episodes(X, episode, f"{type(self).__name__}")
-        X[:, 3:6] = tare(X[:, 3:6], episodes_of(episode, len(X)), self.samples)
+        episodes = episodes_of(episode, len(X))
+        if self.online:
+            first = _position_in_episode(episodes) < self.samples      # the plain tare's rows, then free space
+            X[:, 3:6] = free_space_tare(X[:, 3:6], episodes, first | self.free(X), self.samples)
+        else:
+            X[:, 3:6] = tare(X[:, 3:6], episodes, self.samples)
         return X
 
     def fit(self, X: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None) -> "TaredClassifier":
@@ -154,10 +204,16 @@ class TareStream:
         self.reset()
 
     def reset(self) -> None:
-        self.tare = OnlineTare(self.model.samples)
+        self.tare = OnlineFreeSpaceTare(self.model.samples) if self.model.online else OnlineTare(self.model.samples)
+        self.seen = 0
 
     def update(self, x: ArrayLike) -> tuple[object, NDArray[np.float64]]:
         x = np.asarray(x, dtype=float).reshape(-1).copy()
-        x[3:6] = self.tare(x[3:6])
+        if self.model.online:
+            free = self.seen < self.model.samples or bool(self.model.free(x[None, :])[0])
+            x[3:6] = self.tare(x[3:6], free)
+            self.seen += 1
+        else:
+            x[3:6] = self.tare(x[3:6])
         p = self.model.classifier_.predict_proba(x[None, :])[0]
         return most_probable(self.model.classes_, p), p

@@ -15,7 +15,8 @@ What the sensor reads is built in the order a strain-gauge sensor builds it:
    datasheet states is the noise after the sensor's filter.
 
 A careful user tares the offset away (``analytic+tare``, ``classify --bias K``); a tare cannot
-remove a drift, which grows after it, nor the lag of a filter.
+remove a drift, which grows after it, nor the lag of a filter. Taken again wherever free space is
+confirmed (``analytic+online-tare``), it removes the drift up to the last free stretch.
 """
 
 from __future__ import annotations

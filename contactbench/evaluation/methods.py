@@ -150,6 +150,10 @@ def _tared(task: Task, s: Settings, learner=None):
     return TaredClassifier(task=task, **s.of("analytic+tare"))
 
 
+def _online_tared(task: Task, s: Settings, learner=None):
+    return TaredClassifier(task=task, **s.of("analytic+online-tare", online=True))
+
+
 # the Gaussian region's defaults: the datasets' Gaussian noise (σ as a share of the box) and the
 # share of samples the region holds on all three axes
 GAUSSIAN_REGION = {"sigma_share": Conditions().noise_sigma, "level": 0.999}
@@ -216,6 +220,9 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            _filter("analytic+bayes", "hmm", "likelihood"), history=True, **_ANALYTIC),
     Method("analytic+tare", "analytic", "DC and DG of the wrench tared on each episode's first samples (free space), "
            "as an F/T user zeroes a sensor", _tared, history=True, **_ANALYTIC),
+    Method("analytic+online-tare", "analytic", "DC and DG of the wrench tared again in every stretch the "
+           "configuration test puts in free space, for a sensor that drifts", _online_tared, history=True,
+           **_ANALYTIC),
     Method("analytic-gauss", "analytic", "DC and DG with the sensor region of a Gaussian noise (σ half the box) "
            "holding 99.9 % of its samples instead of the box", _gaussian, **_ANALYTIC),
     Method("analytic+particles", "analytic", "particle filter over (contact formation, geometric deviations)",
@@ -242,9 +249,10 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            _hybrid_hmm("hybrid-gru+hmm", _gru, history=True), history=True, eval_set=True, learner="gru"),
 )}
 
-# not run by default: hybrid-hgb, and analytic-gauss (for Gaussian
-# sensor noise; on the model's own box it only widens the test)
-DEFAULT_METHODS = tuple(m for m in METHODS if m not in ("hybrid-hgb", "analytic-gauss"))
+# not run by default: hybrid-hgb; analytic-gauss (for Gaussian sensor noise; on the model's own
+# box it only widens the test); analytic+online-tare (for a sensor that drifts; without drift it is
+# analytic+tare with a later offset)
+DEFAULT_METHODS = tuple(m for m in METHODS if m not in ("hybrid-hgb", "analytic-gauss", "analytic+online-tare"))
 
 
 def method(name: str) -> Method:

@@ -153,9 +153,13 @@ def test_a_finished_study_grows_training_seeds_on_every_dataset_seed_and_its_int
 def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on_the_shifted(study, tmp_path):
     base, out = _own_copy(study, tmp_path)
     shifted = '\n[[conditions]]\nname = "far"\ndeviation_scale = 1.5\nseeds = 2\n'
-    (base / "tiny.toml").write_text(TINY + shifted + shifted.replace('"far"', '"far-field"') + "field = true\n")
+    (base / "tiny.toml").write_text(TINY + shifted + shifted.replace('"far"', '"far-field"')
+                                    + 'field = true\nmethods = ["analytic", "mlp"]\n')
     assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
     cells = out / "cells"
+    # the twin is scored on its matched condition's datasets (not generated again), with its methods only
+    assert sorted(p.name for p in (out / "data").iterdir() if "far" in p.name) == ["paper@far-s3", "paper@far-s4"]
+    assert sorted(p.name for p in (cells / "paper@far-field" / "s3").glob("*.json")) == ["analytic-t0.json", "mlp-t0.json"]
     for seed in (3, 4):
         nominal = json.loads((cells / "paper" / f"s{seed}" / "mlp-t0.json").read_text())
         matched = json.loads((cells / "paper@far" / f"s{seed}" / "mlp-t0.json").read_text())
@@ -168,6 +172,9 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
     assert results["tasks"]["paper@far-field"]["conditions"] == {"deviation_scale": 1.5, "field": True}
     report = (out / "study.md").read_text()
     assert "`far-field (2 seeds)`" in report and "dataset seeds 3, 4" in report
+    assert "| `analytic-uniform` |" in report and "| – |" in report     # not run in the field
+    with pytest.raises(ContactBenchError, match="methods"):
+        StudyConfig.from_dict({"methods": ["analytic"], "conditions": [{"name": "x", "bias": 1.0, "methods": ["svm"]}]})
     with pytest.raises(ContactBenchError, match="seeds"):
         StudyConfig.from_dict({"dataset_seeds": [1, 2], "conditions": [{"name": "x", "bias": 1.0, "seeds": 3}]})
     # a condition grows to more seeds in a finished study: only its new cells would run

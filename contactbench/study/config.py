@@ -26,7 +26,7 @@ __all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_fil
 
 STOCHASTIC_KINDS = ("learned", "hybrid")
 
-_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds")   # a condition's keys that are not dataset Conditions
+_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods")   # a condition's keys that are not dataset Conditions
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,11 @@ class StudyConfig:
         model meets the shift it was not trained on). With ``transfer = TASK`` the
         dataset is of that new task, and every method is trained on the study task's dataset
         (the same seed) and scored on the new one, its analytic parts rebuilt for the new task
-        (:mod:`~contactbench.study.transfer`). A finished study can be given more
+        (:mod:`~contactbench.study.transfer`). ``methods = [...]`` runs only those of the
+        study's methods under the condition (an expensive one left out; the report shows "–").
+        Conditions of the same dataset fields and tasks share their datasets (a field condition
+        and its matched twin are scored on the same episodes: their difference is paired row by
+        row). A finished study can be given more
         conditions, or more methods (appended): nothing else reruns.
 
     Examples
@@ -136,6 +140,12 @@ class StudyConfig:
                 Task.load(c["transfer"])
             if not isinstance(c.get("field", False), bool):
                 raise ContactBenchError(f"study configuration: condition {c['name']!r}: field is true or false")
+            if "methods" in c:
+                c["methods"] = list(c["methods"])
+                unknown = sorted(set(c["methods"]) - set(d.get("methods", DEFAULT_METHODS)))
+                if unknown or not c["methods"]:
+                    raise ContactBenchError(f"study configuration: condition {c['name']!r}: methods are some of the "
+                                            f"study's methods, got {unknown or 'none'}")
             if "seeds" in c and not (isinstance(c["seeds"], int) and not isinstance(c["seeds"], bool)
                                      and 1 <= c["seeds"] <= len(d.get("dataset_seeds", cls.dataset_seeds))):
                 raise ContactBenchError(f"study configuration: condition {c['name']!r}: seeds is how many of the "
@@ -202,7 +212,8 @@ class StudyConfig:
         ``base_only``, and under a transfer condition only those that can move."""
         if condition is None:
             return list(self.methods)
-        names = [m for m in self.methods if m not in self.base_only]
+        c = next(c for c in self.conditions if c["name"] == condition)
+        names = [m for m in self.methods if m not in self.base_only and m in c.get("methods", self.methods)]
         if self.transfer(condition) is None:
             return names
         return [m for m in names if transferable(method(m))]
@@ -218,6 +229,19 @@ class StudyConfig:
             return Conditions()
         c = next(c for c in self.conditions if c["name"] == name)
         return Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})
+
+    def data_condition(self, name: str | None) -> str | None:
+        """The condition whose datasets a condition's are: the first one of the same dataset
+        fields, tasks and transfer (itself when none comes before it)."""
+        if name is None:
+            return None
+
+        def key(c: dict):
+            return ({k: v for k, v in c.items() if k not in _CONDITION_KEYS}, list(c.get("tasks", self.tasks[:1])),
+                    c.get("transfer"))
+
+        mine = key(next(c for c in self.conditions if c["name"] == name))
+        return next(c["name"] for c in self.conditions if key(c) == mine)
 
     def field(self, name: str | None) -> bool:
         """Whether a condition is scored *in the field*: its methods trained on the study task's

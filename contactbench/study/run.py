@@ -229,7 +229,10 @@ def _log_unlogged(out: Path, config: StudyConfig) -> None:
 
 def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: str | None, seed: int,
              progress: bool):
-    """A group's dataset of one seed (generated, or resumed, under ``out/data``) and its rows."""
+    """A group's dataset of one seed (generated, or resumed, under ``out/data``; a condition's
+    under the label of the first condition it shares its datasets with) and its rows."""
+    if cond is not None:
+        label = f"{label.split('@', 1)[0]}@{config.data_condition(cond)}"
     ds = generate(out / "data" / f"{label}-s{seed}", config.episodes, seed, task=task_name, rate=config.rate,
                   deviations=config.deviations, conditions=config.condition(cond), workers=config.workers,
                   progress=progress)

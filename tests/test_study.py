@@ -173,6 +173,18 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
     report = (out / "study.md").read_text()
     assert "`far-field (2 seeds)`" in report and "dataset seeds 3, 4" in report
     assert "| `analytic-uniform` |" in report and "| – |" in report     # not run in the field
+    # the paired differences: field less matched, and each less the model's conditions, on the same seeds
+    t, shift = results["tasks"], results["shifts"]["paper@far-field"]
+    assert shift["against"] == {"vs_nominal": "paper", "vs_matched": "paper@far"} and shift["seeds"] == [3, 4]
+    for m in ("analytic", "mlp"):
+        d = shift["methods"][m]
+        assert d["vs_matched"]["accuracy"]["diff"] == pytest.approx(
+            t["paper@far-field"]["means"][m]["accuracy"] - t["paper@far"]["means"][m]["accuracy"], abs=1e-12)
+        nominal = np.mean([t["paper"]["by_seed"][m][s]["accuracy"] for s in ("3", "4")])
+        assert d["vs_nominal"]["accuracy"]["diff"] == pytest.approx(t["paper@far-field"]["means"][m]["accuracy"] - nominal,
+                                                                     abs=1e-12)
+        assert d["vs_matched"]["accuracy"]["diff_lo"] <= d["vs_matched"]["accuracy"]["diff"] <= d["vs_matched"]["accuracy"]["diff_hi"]
+    assert "## The shift protocol: matched and field" in report and "| `mlp` |" in report.split("shift protocol")[1]
     with pytest.raises(ContactBenchError, match="methods"):
         StudyConfig.from_dict({"methods": ["analytic"], "conditions": [{"name": "x", "bias": 1.0, "methods": ["svm"]}]})
     with pytest.raises(ContactBenchError, match="seeds"):

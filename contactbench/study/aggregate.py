@@ -21,7 +21,8 @@ from contactbench.study.config import StudyConfig, cell_file
 from contactbench.study.results import StudyResults
 from contactbench.task import Task
 
-__all__ = ["aggregate", "score_rows", "tuning_summary", "HEADLINE_METRICS", "PRIOR"]
+__all__ = ["aggregate", "score_rows", "tuning_summary", "shift_differences", "HEADLINE_METRICS", "SHIFT_METRICS",
+           "PRIOR"]
 
 HEADLINE_METRICS = ("prior_defeating_accuracy", "accuracy", "balanced_accuracy", "hard_ambiguity_accuracy",
                     "hard_ambiguity_balanced", "e5_recall", "e6_recall", "two_contact_recall")
@@ -194,8 +195,60 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             "metrics": stats, "means": means, "by_seed": by_seed, "training_spread": spread,
             "reliability": {m: _reliability([frames[(m, s)] for s in dataset_seeds]) for m in methods},
             "confusions": {m: _confusions([frames[(m, s)] for s in dataset_seeds]) for m in methods}}
+    results["shifts"] = shift_differences(out, config, results)
     results["tuning"] = tuning_summary(out, config)
     return results
+
+
+SHIFT_METRICS = ("accuracy", "hard_ambiguity_accuracy")
+
+
+def _matched_twin(config: StudyConfig, cond: str) -> str | None:
+    """A field condition's matched twin: the condition that is not field and shares its datasets."""
+    mine = config.data_condition(cond)
+    return next((c["name"] for c in config.conditions
+                 if not config.field(c["name"]) and config.data_condition(c["name"]) == mine), None)
+
+
+def shift_differences(out: Path, config: StudyConfig, results: StudyResults) -> dict:
+    """What each method loses under each condition (not a transfer), paired: ``label`` →
+    ``against`` (``vs_nominal`` / ``vs_matched`` → the group compared with), ``seeds`` and
+    ``methods``: method → ``vs_nominal`` (the condition less the model's conditions, on the same dataset seeds and
+    episodes) and, for a field condition, ``vs_matched`` (field less matched, on the very same
+    test rows) → metric → ``diff``, ``diff_lo``, ``diff_hi``, ``p``, ``significant``: the paired
+    hierarchical bootstrap over the condition's dataset seeds and their episodes, of the first
+    training seed (conditions run no other)."""
+    import pandas as pd
+
+    first = config.training_seeds[0]
+    found = results["tasks"]
+    shifts: dict = {}
+    for label, _, cond, seeds in config.groups():
+        if cond is None or config.transfer(cond) or label not in found:
+            continue
+        base = label.split("@", 1)[0]
+        twin = _matched_twin(config, cond) if config.field(cond) else None
+        refs = {"vs_nominal": base, **({"vs_matched": f"{base}@{twin}"} if twin else {})}
+        for m in found[label]["methods"]:
+            for key, ref in refs.items():
+                if not all(cell_file(out, ref, s, m, first, ".parquet").exists() for s in seeds):
+                    continue
+                frames = [(pd.read_parquet(cell_file(out, ref, s, m, first, ".parquet")),
+                           pd.read_parquet(cell_file(out, label, s, m, first, ".parquet"))) for s in seeds]
+                for metric in SHIFT_METRICS:
+                    sums: dict = {"reference": [], "shifted": []}
+                    for pair in frames:
+                        keys = np.union1d(pair[0]["episode"].unique(), pair[1]["episode"].unique())
+                        for name, f in zip(sums, pair):
+                            rows = _hard_rows(f) if metric == "hard_ambiguity_accuracy" else np.ones(len(f), bool)
+                            ok = f["pred"].to_numpy(object)[rows] == f["true"].to_numpy(object)[rows]
+                            sums[name].append([episode_sums(ok, f["episode"].to_numpy()[rows], None, keys)])
+                    r = hierarchical_bootstrap(sums, n_boot=config.n_boot, seed=0, reference="reference")
+                    d = r["methods"]["shifted"]
+                    entry = shifts.setdefault(label, {"against": refs, "seeds": list(seeds), "methods": {}})
+                    entry["methods"].setdefault(m, {}).setdefault(key, {})[metric] = {
+                        k: d[k] for k in ("diff", "diff_lo", "diff_hi", "p", "significant")}
+    return shifts
 
 
 def tuning_summary(out: Path, config: StudyConfig) -> dict:

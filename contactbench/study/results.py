@@ -73,6 +73,10 @@ class StudyResults(TypedDict, total=False):
     tasks: dict[str, TaskResults]                 # label → results
     cells: CellCount
     tuning: dict                                  # the validation search (tuning_summary)
+    # condition label → {"against": {"vs_nominal": label, "vs_matched": label}, "seeds": [...],
+    # "methods": method → "vs_nominal" | "vs_matched" → metric → {diff, diff_lo, diff_hi, p,
+    # significant}} (aggregate.shift_differences: paired differences)
+    shifts: dict[str, dict]
     figures: list[str]                            # the figures beside the file
 
 

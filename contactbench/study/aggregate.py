@@ -157,6 +157,7 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             stats[metric] = hierarchical_bootstrap(sums, balanced=balanced, n_boot=config.n_boot, seed=0)
             stats[metric]["rows"] = int(sum(rows[s].sum() for s in seeds))
             stats[metric]["seeds"] = len(seeds)
+            stats[metric]["families"] = _family_differences(sums, stats[metric], balanced, config.n_boot)
         means, by_seed = {}, {}
         for m in methods:
             # every metric recomputed from the per-row files (the cells' JSON keep the timings)
@@ -198,6 +199,28 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
     results["shifts"] = shift_differences(out, config, results)
     results["tuning"] = tuning_summary(out, config)
     return results
+
+
+FAMILY_PAIRS = (("learned", "analytic"), ("hybrid", "analytic"), ("hybrid", "learned"))
+
+
+def _family_differences(sums: dict, stats: dict, balanced: bool, n_boot: int) -> dict:
+    """Each family's best method on a metric (by its value) and the paired differences between
+    the families' bests (:data:`FAMILY_PAIRS`: ``"learned-analytic"`` is the best learned less
+    the best analytic), by the same hierarchical bootstrap: who wins where, with its interval."""
+    kinds: dict[str, list[str]] = {}
+    for m in sums:
+        kinds.setdefault(method(m).kind, []).append(m)
+    value = {m: e["value"] for m, e in stats["methods"].items()}
+    best = {k: max(ns, key=lambda n: value[n] if np.isfinite(value[n]) else -np.inf) for k, ns in kinds.items()}
+    differences = {}
+    for a, b in FAMILY_PAIRS:
+        if a in best and b in best:
+            r = hierarchical_bootstrap({best[b]: sums[best[b]], best[a]: sums[best[a]]}, balanced=balanced,
+                                       n_boot=n_boot, seed=0, reference=best[b])["methods"][best[a]]
+            differences[f"{a}-{b}"] = {"of": best[a], "less": best[b],
+                                       **{k: r[k] for k in ("diff", "diff_lo", "diff_hi", "p", "significant")}}
+    return {"best": best, "differences": differences}
 
 
 SHIFT_METRICS = ("accuracy", "hard_ambiguity_accuracy")

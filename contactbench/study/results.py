@@ -23,6 +23,9 @@ class MetricResults(BootstrapResult, total=False):
 
     rows: int                     # the metric's rows, all dataset seeds (a subset metric: its subset's)
     seeds: int                    # dataset seeds
+    # {"best": family → its best method, "differences": "learned-analytic" | "hybrid-analytic" |
+    # "hybrid-learned" → {of, less, diff, diff_lo, diff_hi, p, significant}} (paired)
+    families: dict
 
 
 class TrainingSpread(TypedDict, total=False):

@@ -70,6 +70,21 @@ def test_metadata_is_complete(small, paper):
     assert content_hash(raw) == m["content_hash"]
 
 
+def test_a_motion_family_held_out_leaves_training_and_is_all_the_test(tiny_dataset):
+    from contactbench.datasets.store import DatasetError, episode_kinds, held_out
+
+    kinds = episode_kinds(tiny_dataset)
+    assert set(kinds.values()) <= {"tilted", "jam", "miss", "straight"} and len(kinds) == tiny_dataset.meta["episodes"]
+    held = held_out(tiny_dataset, "tilted")
+    of = {split: {kinds[e] for e in held.rows(split)["episode"]} for split in ("train", "val", "test")}
+    assert of["test"] == {"tilted"} and "tilted" not in of["train"] | of["val"] and of["train"]
+    test = tiny_dataset.rows("test")
+    assert len(held.rows("test")) == int(test["episode"].map(kinds).eq("tilted").sum())
+    assert held.content_hash == tiny_dataset.content_hash and len(tiny_dataset.frame) > len(held.frame)
+    with pytest.raises(DatasetError, match="kind"):
+        held_out(tiny_dataset, "wiggle")
+
+
 def test_splits_are_by_episode_and_fixed_by_the_seed():
     a = assign_splits(3, 20)
     assert a == assign_splits(3, 20) and a != assign_splits(4, 20)

@@ -100,7 +100,7 @@ def test_the_committed_results_hold_the_documented_keys_and_only_those():
 
 
 def test_every_generated_readme_section_agrees_with_its_committed_result():
-    """``python tools/readme_results.py`` writes each results section from one committed file:
+    """``python tools/readme_results.py`` writes each results section from its committed files:
     the README holds exactly what it would write."""
     import importlib.util
 
@@ -110,6 +110,5 @@ def test_every_generated_readme_section_agrees_with_its_committed_result():
     spec.loader.exec_module(tool)
     readme = (root / "README.md").read_text()
     for begin, end, section, name in tool.SECTIONS:
-        committed = root / "benchmarks" / "results" / name
-        expected = section(json.loads(committed.read_text()) if committed.exists() else None)
+        expected = section(tool.results_of(name))
         assert readme.split(begin, 1)[1].split(end, 1)[0] == "\n" + expected, name

@@ -196,6 +196,38 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
     assert len(two.cells()) > len(one.cells())
 
 
+def test_a_motion_family_held_out_is_trained_without_it_and_scored_on_it_alone(study, tmp_path):
+    base, out = _own_copy(study, tmp_path)
+    (base / "tiny.toml").write_text(TINY + '\n[[conditions]]\nname = "no-tilted"\nholdout = "tilted"\nseeds = 2\n'
+                                    'methods = ["analytic", "mlp"]\n')
+    before = sorted(p.name for p in (out / "data").iterdir())
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in (out / "data").iterdir()) == before        # the nominal datasets, held out
+    results = json.loads((out / "study.json").read_text())
+    assert results["tasks"]["paper@no-tilted"]["conditions"] == {"holdout": "tilted"}
+    shift = results["shifts"]["paper@no-tilted"]
+    for seed in (3, 4):
+        ds = load(out / "data" / f"paper-s{seed}")
+        kinds = {int(e["episode"]): e["script"]["kind"] for e in ds.meta["episodes_meta"]}
+        rows = pd.read_parquet(out / "cells" / "paper@no-tilted" / f"s{seed}" / "mlp-t0.parquet")
+        assert {kinds[e] for e in rows["episode"]} == {"tilted"}              # scored on that family alone
+        test = ds.frame[ds.frame["split"] == "test"]
+        assert set(rows["episode"]) == {e for e in test["episode"] if kinds[e] == "tilted"}
+    # the change is against the nominal model on the same episodes
+    acc = []
+    for seed in (3, 4):
+        rows = pd.read_parquet(out / "cells" / "paper@no-tilted" / f"s{seed}" / "analytic-t0.parquet")
+        nominal = pd.read_parquet(out / "cells" / "paper" / f"s{seed}" / "analytic-t0.parquet")
+        nominal = nominal[nominal["episode"].isin(rows["episode"].unique())]
+        acc.append(np.mean(rows["pred"] == rows["true"]) - np.mean(nominal["pred"] == nominal["true"]))
+    assert shift["methods"]["analytic"]["vs_nominal"]["accuracy"]["diff"] == pytest.approx(np.mean(acc), abs=1e-12)
+    assert "## Motion families held out of training" in (out / "study.md").read_text()
+    with pytest.raises(ContactBenchError, match="holdout"):
+        StudyConfig.from_dict({"conditions": [{"name": "x", "holdout": "wiggle"}]})
+    with pytest.raises(ContactBenchError, match="holdout"):
+        StudyConfig.from_dict({"conditions": [{"name": "x", "holdout": "jam", "bias": 1.0}]})
+
+
 def test_one_parent_run_and_a_run_per_cell(study):
     from mlflow.tracking import MlflowClient
 

@@ -30,7 +30,8 @@ from contactbench.task import Task
 
 from contactbench.datasets.conditions import Conditions
 
-__all__ = ["FORMAT_VERSION", "COLUMNS", "SENSED", "SPLITS", "Dataset", "DatasetError", "load", "content_hash",
+__all__ = ["FORMAT_VERSION", "COLUMNS", "SENSED", "SPLITS", "Dataset", "DatasetError", "load", "content_hash", "held_out",
+           "episode_kinds",
            "shard_name", "write_shard", "read_shard_meta", "file_sha256"]
 
 FORMAT_VERSION = 1
@@ -158,6 +159,34 @@ class Dataset:
 
     def __repr__(self) -> str:
         return f"Dataset({str(self.path)!r}, episodes={self.meta['episodes']}, rows={len(self.frame)})"
+
+
+def episode_kinds(ds: Dataset) -> dict[int, str]:
+    """Each episode's motion script kind (``tilted``, ``jam``, ``miss``, ``straight``: the
+    families of :mod:`~contactbench.datasets.episodes`), from ``dataset.json``."""
+    return {int(e["episode"]): e["script"]["kind"] for e in ds.meta["episodes_meta"]}
+
+
+def held_out(ds: Dataset, kind: str) -> Dataset:
+    """``ds`` with one motion family held out of training: its ``train`` and ``val`` splits
+    without the episodes of script ``kind``, its ``test`` split of those episodes only (the same
+    ``meta``: the rows are a view of the same data).
+
+    Raises
+    ------
+    DatasetError
+        When no test episode, or every training episode, is of that kind.
+    """
+    kinds = episode_kinds(ds)
+    if kind not in set(kinds.values()):
+        raise DatasetError(f"dataset {ds.path}: no episode of motion kind {kind!r} (kinds: {sorted(set(kinds.values()))})")
+    f = ds.frame
+    of_kind = f["episode"].map(kinds).to_numpy(object) == kind
+    test = f["split"].to_numpy() == "test"
+    keep = np.where(test, of_kind, ~of_kind)
+    if not (keep & test).any() or not (keep & (f["split"].to_numpy() == "train")).any():
+        raise DatasetError(f"dataset {ds.path}: holding out {kind!r} leaves no test or no training episode")
+    return Dataset(ds.path, ds.meta, f[keep])
 
 
 def generate_command(path: str | Path, meta: dict) -> str:

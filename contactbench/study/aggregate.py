@@ -187,7 +187,8 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             "dataset_seeds": dataset_seeds, "condition": cond,
             "conditions": {**config.condition(cond).to_dict(),
                            **({"transfer": task.name} if config.transfer(cond) else {}),
-                           **({"field": True} if config.field(cond) else {})},
+                           **({"field": True} if config.field(cond) else {}),
+                           **({"holdout": config.holdout(cond)} if config.holdout(cond) else {})},
             "test_episodes": [int(len(np.unique(e))) for e in episodes],
             "test_rows": int(sum(len(v) for v in y.values())),
             "unseen_test_states": {str(s): sorted(set(y[s]) - set(next(
@@ -258,6 +259,8 @@ def shift_differences(out: Path, config: StudyConfig, results: StudyResults) -> 
                     continue
                 frames = [(pd.read_parquet(cell_file(out, ref, s, m, first, ".parquet")),
                            pd.read_parquet(cell_file(out, label, s, m, first, ".parquet"))) for s in seeds]
+                if config.holdout(cond):     # the nominal models on the held-out family's episodes only
+                    frames = [(a[a["episode"].isin(b["episode"].unique())], b) for a, b in frames]
                 for metric in SHIFT_METRICS:
                     sums: dict = {"reference": [], "shifted": []}
                     for pair in frames:

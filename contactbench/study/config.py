@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from contactbench.datasets.conditions import Conditions
+from contactbench.datasets.episodes import KIND_WEIGHTS
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import DEFAULT_METHODS, Settings, method
 from contactbench.files import read_toml, recorded_path, resolve_recorded
@@ -26,7 +27,7 @@ __all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_fil
 
 STOCHASTIC_KINDS = ("learned", "hybrid")
 
-_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods")   # a condition's keys that are not dataset Conditions
+_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods", "holdout")   # a condition's keys that are not dataset Conditions
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,10 @@ class StudyConfig:
         model meets the shift it was not trained on). With ``transfer = TASK`` the
         dataset is of that new task, and every method is trained on the study task's dataset
         (the same seed) and scored on the new one, its analytic parts rebuilt for the new task
-        (:mod:`~contactbench.study.transfer`). ``methods = [...]`` runs only those of the
+        (:mod:`~contactbench.study.transfer`). With ``holdout = KIND`` (a motion family of
+        :data:`~contactbench.datasets.episodes.KIND_WEIGHTS`) every method is trained on the
+        nominal dataset's episodes of the other families and scored on its test episodes of that
+        one (:func:`~contactbench.datasets.store.held_out`). ``methods = [...]`` runs only those of the
         study's methods under the condition (an expensive one left out; the report shows "–").
         Conditions of the same dataset fields and tasks share their datasets (a field condition
         and its matched twin are scored on the same episodes: their difference is paired row by
@@ -140,6 +144,11 @@ class StudyConfig:
                 Task.load(c["transfer"])
             if not isinstance(c.get("field", False), bool):
                 raise ContactBenchError(f"study configuration: condition {c['name']!r}: field is true or false")
+            if "holdout" in c and (c["holdout"] not in KIND_WEIGHTS or c.get("field") or "transfer" in c
+                                   or {k for k in c if k not in _CONDITION_KEYS}):
+                raise ContactBenchError(f"study configuration: condition {c['name']!r}: holdout is a motion kind "
+                                        f"({', '.join(KIND_WEIGHTS)}) held out of the nominal training episodes and "
+                                        "scored alone, with no generation option, transfer or field")
             if "methods" in c:
                 c["methods"] = list(c["methods"])
                 unknown = sorted(set(c["methods"]) - set(d.get("methods", DEFAULT_METHODS)))
@@ -232,7 +241,8 @@ class StudyConfig:
 
     def data_condition(self, name: str | None) -> str | None:
         """The condition whose datasets a condition's are: the first one of the same dataset
-        fields, tasks and transfer (itself when none comes before it)."""
+        fields, tasks and transfer (itself when none comes before it); None for the nominal
+        datasets (a condition with no generation option)."""
         if name is None:
             return None
 
@@ -241,7 +251,14 @@ class StudyConfig:
                     c.get("transfer"))
 
         mine = key(next(c for c in self.conditions if c["name"] == name))
+        if not mine[0] and mine[2] is None:
+            return None                  # no generation option (a holdout): the nominal datasets
         return next(c["name"] for c in self.conditions if key(c) == mine)
+
+    def holdout(self, name: str | None) -> str | None:
+        """The motion kind a condition holds out of training (and scores alone), else None."""
+        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
+        return c.get("holdout")
 
     def field(self, name: str | None) -> bool:
         """Whether a condition is scored *in the field*: its methods trained on the study task's

@@ -245,14 +245,40 @@ def _diff(e: dict | None) -> str:
     return (f"{e['diff']:+.3f} [{e['diff_lo']:+.3f}, {e['diff_hi']:+.3f}]" + (" *" if e["significant"] else ""))
 
 
+def _holdout_lines(results: StudyResults) -> list[str]:
+    """Each motion family held out of training in turn: every method's accuracy on that family's
+    test episodes, and its change from the model trained on every family, on the same episodes."""
+    shifts = results.get("shifts") or {}
+    held = {label: e for label, e in shifts.items() if results["tasks"][label]["conditions"].get("holdout")}
+    if not held:
+        return []
+    lines = ["## Motion families held out of training", "",
+             "Each column: every method trained on the nominal training episodes of the other motion families and "
+             "scored on the test episodes of this one; in brackets, the change from the same method trained on "
+             "every family, on the same episodes (paired, 95 % interval, `*` where it excludes zero).", "",
+             "| method | " + " | ".join(f"`{results['tasks'][label]['conditions']['holdout']}` held out ({len(e['seeds'])} "
+                                         f"seeds)" for label, e in held.items()) + " |",
+             "|---|" + "---|" * len(held)]
+    names = list(dict.fromkeys(m for e in held.values() for m in e["methods"]))
+    for m in names:
+        cells = []
+        for label, e in held.items():
+            d = e["methods"].get(m, {}).get("vs_nominal", {}).get("accuracy")
+            cells.append(f"{_fmt(results['tasks'][label]['means'][m]['accuracy'])} ({_diff(d)})" if d else "–")
+        lines.append(f"| `{m}` | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def _shift_section(results: StudyResults) -> list[str]:
     """The shift protocol: per field condition, each method's accuracy under the model's
     conditions, matched (trained and scored on the shift) and field (trained on the nominal
     data, scored on the shift), with the paired differences (aggregate.shift_differences)."""
-    pairs = {label: e for label, e in (results.get("shifts") or {}).items() if "vs_matched" in e["against"]}
+    shifts = results.get("shifts") or {}
+    pairs = {label: e for label, e in shifts.items() if "vs_matched" in e["against"]}
+    lines = _holdout_lines(results)
     if not pairs:
-        return []
-    lines = ["## The shift protocol: matched and field", "",
+        return lines
+    lines += ["## The shift protocol: matched and field", "",
              "Each shift run two ways on the same dataset seeds and the same shifted test rows: *matched* (every "
              "method trained and scored on shifted episodes) and *field* (trained on the nominal episodes of the "
              "same seed, scored on the shifted ones: a model meets a shift it was not trained on). Accuracy, the "

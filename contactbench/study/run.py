@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.datasets import generate
+from contactbench.datasets.store import held_out
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows
 from contactbench.evaluation.methods import Settings, method
@@ -232,10 +233,13 @@ def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: s
     """A group's dataset of one seed (generated, or resumed, under ``out/data``; a condition's
     under the label of the first condition it shares its datasets with) and its rows."""
     if cond is not None:
-        label = f"{label.split('@', 1)[0]}@{config.data_condition(cond)}"
+        shared = config.data_condition(cond)
+        label = label.split("@", 1)[0] + (f"@{shared}" if shared else "")
     ds = generate(out / "data" / f"{label}-s{seed}", config.episodes, seed, task=task_name, rate=config.rate,
                   deviations=config.deviations, conditions=config.condition(cond), workers=config.workers,
                   progress=progress)
+    if config.holdout(cond):
+        ds = held_out(ds, config.holdout(cond))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return ds, Setup.of(ds, None, lambda *_: None)

@@ -228,6 +228,17 @@ def test_a_motion_family_held_out_is_trained_without_it_and_scored_on_it_alone(s
         StudyConfig.from_dict({"conditions": [{"name": "x", "holdout": "jam", "bias": 1.0}]})
 
 
+def test_groups_share_the_datasets_they_would_generate_alike():
+    c = StudyConfig.from_dict({"tasks": ["paper", "chamfered"], "conditions": [
+        {"name": "b", "bias": 1.0}, {"name": "b-field", "bias": 1.0, "field": True}, {"name": "b2", "bias": 2.0},
+        {"name": "to-chamfered", "transfer": "chamfered"}, {"name": "no-jam", "holdout": "jam"},
+        {"name": "back", "tasks": ["chamfered"], "transfer": "paper"}]})
+    label = {cond: c.data_label(f"{t}@{cond}", cond) for _, t, cond, _ in c.groups() if cond}
+    assert label == {"b": "paper@b", "b-field": "paper@b", "b2": "paper@b2", "to-chamfered": "chamfered",
+                     "no-jam": "paper", "back": "paper"}
+    assert c.data_label("paper", None) == "paper"
+
+
 def test_one_parent_run_and_a_run_per_cell(study):
     from mlflow.tracking import MlflowClient
 

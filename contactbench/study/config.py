@@ -255,6 +255,19 @@ class StudyConfig:
             return None                  # no generation option (a holdout): the nominal datasets
         return next(c["name"] for c in self.conditions if key(c) == mine)
 
+    def data_label(self, label: str, cond: str | None) -> str:
+        """The label of the folder a group's datasets are in (``OUT/data/<label>-s<seed>``): the
+        group's own, the nominal one of its task (a holdout) or of the transfer's target (when
+        that is a task of the study and the condition has no generation option), or that of the
+        first condition it shares them with (:meth:`data_condition`)."""
+        if cond is None:
+            return label
+        target = self.transfer(cond)
+        if target is not None and target in self.tasks and not self.condition(cond).to_dict():
+            return task_label(target)
+        shared = self.data_condition(cond)
+        return label.split("@", 1)[0] + (f"@{shared}" if shared else "")
+
     def holdout(self, name: str | None) -> str | None:
         """The motion kind a condition holds out of training (and scores alone), else None."""
         c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}

@@ -230,12 +230,9 @@ def _log_unlogged(out: Path, config: StudyConfig) -> None:
 
 def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: str | None, seed: int,
              progress: bool):
-    """A group's dataset of one seed (generated, or resumed, under ``out/data``; a condition's
-    under the label of the first condition it shares its datasets with) and its rows."""
-    if cond is not None:
-        shared = config.data_condition(cond)
-        label = label.split("@", 1)[0] + (f"@{shared}" if shared else "")
-    ds = generate(out / "data" / f"{label}-s{seed}", config.episodes, seed, task=task_name, rate=config.rate,
+    """A group's dataset of one seed (generated, or resumed, under ``out/data``, in the folder of
+    :meth:`~contactbench.study.config.StudyConfig.data_label`) and its rows."""
+    ds = generate(out / "data" / f"{config.data_label(label, cond)}-s{seed}", config.episodes, seed, task=task_name, rate=config.rate,
                   deviations=config.deviations, conditions=config.condition(cond), workers=config.workers,
                   progress=progress)
     if config.holdout(cond):

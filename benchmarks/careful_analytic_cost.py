@@ -2,7 +2,8 @@
 
     python benchmarks/careful_analytic_cost.py --study DIR
 
-The tare (``analytic+tare``) and the sensor region matched to Gaussian noise (``analytic-gauss``)
+The tare (``analytic+tare``), the tare taken again in confirmed free space
+(``analytic+online-tare``) and the sensor region matched to Gaussian noise (``analytic-gauss``)
 widen the analytic force test; on data that meet the model's assumptions that can only cost.
 From the study's per-row predictions (``DIR/cells/<task>/s<seed>/<method>-t0.parquet``, every
 dataset seed of every task under the model's conditions): each method's accuracy and its paired
@@ -23,7 +24,7 @@ from contactbench.evaluation.statistics import episode_sums, hierarchical_bootst
 from contactbench.files import write_json
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "careful_analytic_cost.json"
-METHODS = ("analytic", "analytic+tare", "analytic-gauss")
+METHODS = ("analytic", "analytic+tare", "analytic+online-tare", "analytic-gauss")
 
 
 def main() -> None:
@@ -46,7 +47,7 @@ def main() -> None:
                               for m, v in stats["methods"].items()}
         for m, v in out["tasks"][task].items():
             d = v.get("to_analytic")
-            print(f"{task:<10} {m:<15} {v['accuracy']:.4f}" + (f"  Δ {d['difference']:+.4f} [{d['interval'][0]:+.4f}, "
+            print(f"{task:<10} {m:<21} {v['accuracy']:.4f}" + (f"  Δ {d['difference']:+.4f} [{d['interval'][0]:+.4f}, "
                                                             f"{d['interval'][1]:+.4f}]" if d else ""))
     write_json(args.out, out)
 

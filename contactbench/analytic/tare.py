@@ -76,8 +76,21 @@ def tared_task(task: Task) -> Task:
 
 
 def free_rows(config: NDArray[np.bool_], task: Task) -> NDArray[np.bool_]:
-    """``(N,)`` bool: the rows whose configuration test ``config`` ``(N, S)`` (catalogue order)
-    admits free space only — under the task's bounds the peg cannot touch the block there."""
+    """The rows whose configuration test admits free space only: under the task's bounds the
+    peg cannot touch the block there, whatever the wrench reads.
+
+    Parameters
+    ----------
+    config : ndarray of bool, shape (N, S)
+        The configuration test per row and state (``AnalyticClassifier.config_compatible``),
+        the catalogue's order.
+    task : Task
+        The task (which of its states is free space).
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+    """
     free = np.array([not s.contacts for s in task.states])
     return config[:, free].any(axis=1) & ~config[:, ~free].any(axis=1)
 

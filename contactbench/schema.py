@@ -195,6 +195,12 @@ def most_probable(classes: ArrayLike, proba: ArrayLike):
     return np.asarray(classes)[np.argmax(np.asarray(proba), axis=-1)]
 
 
+def _tare_samples(samples: int) -> int:
+    if int(samples) < 1:
+        raise ContactBenchError(f"a tare needs at least 1 sample, got {samples}")
+    return int(samples)
+
+
 def tare(wrench: ArrayLike, episode: ArrayLike, samples: int) -> NDArray[np.float64]:
     """The wrench zeroed on each episode's start, as an F/T user tares a sensor before contact:
     each row less the mean of its episode's first ``samples`` rows — causally: a row among the
@@ -222,9 +228,7 @@ def tare(wrench: ArrayLike, episode: ArrayLike, samples: int) -> NDArray[np.floa
     w = np.asarray(wrench, dtype=float).reshape(-1, 3)
     episode = np.asarray(episode)
     out = w.copy()
-    k = int(samples)
-    if k < 1:
-        raise ContactBenchError(f"a tare needs at least 1 sample, got {samples}")
+    k = _tare_samples(samples)
     for e in np.unique(episode):
         rows = np.flatnonzero(episode == e)
         first = w[rows[:k]]
@@ -247,9 +251,7 @@ class OnlineTare:
     """
 
     def __init__(self, samples: int):
-        if int(samples) < 1:
-            raise ContactBenchError(f"a tare needs at least 1 sample, got {samples}")
-        self.samples = int(samples)
+        self.samples = _tare_samples(samples)
         self.reset()
 
     def reset(self) -> None:
@@ -295,9 +297,7 @@ def free_space_tare(wrench: ArrayLike, episode: ArrayLike, free: ArrayLike, samp
     free = np.asarray(free, dtype=bool).reshape(-1)
     if len(free) != len(w) or len(episode) != len(w):
         raise ContactBenchError(f"free_space_tare: {len(w)} wrenches, {len(episode)} episodes, {len(free)} free flags")
-    k = int(samples)
-    if k < 1:
-        raise ContactBenchError(f"a tare needs at least 1 sample, got {samples}")
+    k = _tare_samples(samples)
     out = w.copy()
     for e in np.unique(episode):
         rows = np.flatnonzero(episode == e)
@@ -314,7 +314,7 @@ def free_space_tare(wrench: ArrayLike, episode: ArrayLike, free: ArrayLike, samp
     return out
 
 
-class OnlineFreeSpaceTare:
+class OnlineFreeSpaceTare(OnlineTare):
     """:func:`free_space_tare` one sample at a time, for one episode (``reset()`` at the next).
 
     Examples
@@ -323,12 +323,6 @@ class OnlineFreeSpaceTare:
     >>> [float(t(np.array([v, 0.0, 0.0]), f)[0]) for v, f in ((1.0, True), (3.0, True), (9.0, False), (5.0, True))]
     [0.0, 1.0, 7.0, 1.0]
     """
-
-    def __init__(self, samples: int):
-        if int(samples) < 1:
-            raise ContactBenchError(f"a tare needs at least 1 sample, got {samples}")
-        self.samples = int(samples)
-        self.reset()
 
     def reset(self) -> None:
         self.recent: list[NDArray[np.float64]] = []

@@ -1,24 +1,26 @@
 """Data efficiency: accuracy and prior-defeating accuracy against the number of training episodes.
 
-    python benchmarks/learning_curve.py --work DIR [--data DATASET] [--sizes 10,20,50,100,200,all]
-        [--seeds 0,1,2] [--methods analytic-uniform,analytic,analytic+hmm,mlp,gru,hybrid-gru+hmm]
+    python benchmarks/learning_curve.py --work DIR [--data DATASET,...] [--dataset-seeds 1,2,3]
+        [--sizes 10,20,50,100,200,all] [--seeds 0,1,2]
+        [--methods analytic-uniform,analytic,analytic+hmm,mlp,gru,hybrid-gru+hmm]
 
-Issue 25, requirement 6. On one dataset (``--data``, or 680 episodes of seed 1 generated into
-``WORK/data``, the study's size), every method is trained with the committed study's settings on
+Issue 25, requirement 6. On each dataset (``--data``, comma-separated, or 680 episodes — the
+study's size — of each of ``--dataset-seeds`` generated into ``WORK/data-s<seed>``: the study's
+nominal datasets of those seeds), every method is trained with the committed study's settings on
 the first ``N`` episodes of a random order of the training split (the order and the training
 seed are the seed's, so the subsets of one seed are nested), with the whole validation split for
 early stopping, and scored on the whole test split: the same rows for every size, method and
-seed. The prior-defeating rows are fixed once, by the reference analytic classifier fitted on the
-whole training split. ``analytic-uniform`` uses no data at all (the analysis alone: a flat line);
+seed. The prior-defeating rows are fixed once per dataset, by the reference analytic classifier
+fitted on its whole training split. ``analytic-uniform`` uses no data at all (the analysis alone: a flat line);
 ``analytic`` learns only the frequency prior over its candidates, ``analytic+hmm`` that and the
 transition counts.
 
-Intervals: :func:`~contactbench.evaluation.statistics.hierarchical_bootstrap` over test episodes
-and seeds (the seed draws the training subset and the training seed), paired with ``analytic``
+Intervals: :func:`~contactbench.evaluation.statistics.hierarchical_bootstrap` over datasets, their
+test episodes and the seeds (the seed draws the training subset and the training seed), paired with ``analytic``
 and shared by every size, so that each draw has a crossing point: the smallest size from which a
 method stays above ``analytic``. The crossing point's interval is the percentile interval of the
-draws' (``never`` where a draw has none). Each cell (method, size, seed) is kept in
-``WORK/cells`` as it finishes: a rerun resumes. Writes ``benchmarks/results/learning_curve.json``,
+draws' (``never`` where a draw has none). Each cell (dataset, method, size, seed) is kept in
+``WORK/cells/<content hash>`` as it finishes: a rerun resumes. Writes ``benchmarks/results/learning_curve.json``,
 ``.md`` and ``.png``.
 """
 
@@ -59,9 +61,11 @@ def _subset(rows, episodes: np.ndarray):
                    step=None if rows.step is None else rows.step[keep], kept=None)
 
 
-def _cell(work: Path, setup: Setup, base: Settings, name: str, size: int, seed: int, order: np.ndarray) -> np.ndarray:
-    """The test rows' correctness ``(n_test,)`` of ``name`` trained on the seed's first ``size`` episodes."""
-    path = work / "cells" / f"{name}-n{size}-s{seed}.npy"
+def _cell(work: Path, setup: Setup, base: Settings, name: str, size: int, seed: int, order: np.ndarray,
+          digest: str) -> np.ndarray:
+    """The test rows' correctness ``(n_test,)`` of ``name`` trained on the seed's first ``size``
+    episodes of the dataset of content hash ``digest``."""
+    path = work / "cells" / digest[:16] / f"{name}-n{size}-s{seed}.npy"
     if path.exists():
         return np.load(path)
     m = method(name)
@@ -75,14 +79,16 @@ def _cell(work: Path, setup: Setup, base: Settings, name: str, size: int, seed: 
     tmp = path.with_suffix(".tmp.npy")
     np.save(tmp, right)
     tmp.replace(path)
-    print(f"{name} n={size} seed {seed}: accuracy {right.mean():.4f} [{time.perf_counter() - t0:.0f} s]", flush=True)
+    print(f"{digest[:8]} {name} n={size} seed {seed}: accuracy {right.mean():.4f} [{time.perf_counter() - t0:.0f} s]", flush=True)
     return right
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--work", required=True, help="the folder of the dataset and the cells (a rerun resumes)")
-    ap.add_argument("--data", default=None, help="the dataset (default: 680 episodes of seed 1 made into WORK/data)")
+    ap.add_argument("--work", required=True, help="the folder of the datasets and the cells (a rerun resumes)")
+    ap.add_argument("--data", default=None, help="the datasets, comma-separated (default: 680 episodes of each of "
+                                                 "--dataset-seeds made into WORK/data-s<seed>)")
+    ap.add_argument("--dataset-seeds", default="1,2,3", help="the datasets' seeds, when --data is not given")
     ap.add_argument("--sizes", default="10,20,50,100,200,all")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--methods", default="analytic-uniform,analytic,analytic+hmm,mlp,gru,hybrid-gru+hmm")
@@ -94,25 +100,34 @@ def main() -> None:
         names.insert(0, REFERENCE)
     seeds = [int(s) for s in args.seeds.split(",")]
     t0 = time.perf_counter()
-    ds = load(args.data) if args.data else generate(work / "data", 680, 1, workers=2)
-    setup = Setup.of(ds, None, print)
-    train_episodes = np.unique(setup.train.episode)
-    sizes = [len(train_episodes) if s == "all" else int(s) for s in args.sizes.split(",")]
-    if max(sizes) > len(train_episodes):
-        raise SystemExit(f"--sizes: the training split has {len(train_episodes)} episodes")
+    datasets = ([load(d.strip()) for d in args.data.split(",") if d.strip()] if args.data else
+                [generate(work / f"data-s{s}", 680, int(s), workers=2) for s in args.dataset_seeds.split(",")])
+    setups = [Setup.of(ds, None, print) for ds in datasets]
+    counts = {len(np.unique(st.train.episode)) for st in setups}
+    if len(counts) > 1:
+        raise SystemExit(f"--data: the datasets' training splits differ in size ({sorted(counts)} episodes); "
+                         "a curve's sizes must mean the same on each")
+    n_train = counts.pop()
+    sizes = [n_train if s == "all" else int(s) for s in args.sizes.split(",")]
+    if max(sizes) > n_train:
+        raise SystemExit(f"--sizes: the training split has {n_train} episodes")
     base = study_settings(STUDY)
-    orders = {s: np.random.default_rng(s).permutation(train_episodes) for s in seeds}
-    right = {(n, size, s): _cell(work, setup, base, n, size, s, orders[s]) for size in sizes for s in seeds
-             for n in names}
-    test_eps = np.unique(setup.test.episode)
-    subsets = {"accuracy": np.ones(len(setup.test), bool), "prior_defeating_accuracy": setup.defeating}
+    right = {}
+    for ds, setup in zip(datasets, setups):
+        train_episodes = np.unique(setup.train.episode)
+        orders = {s: np.random.default_rng(s).permutation(train_episodes) for s in seeds}
+        right[ds.content_hash] = {(n, size, s): _cell(work, setup, base, n, size, s, orders[s], ds.content_hash)
+                                  for size in sizes for s in seeds for n in names}
+    tests = [(ds.content_hash, st, np.unique(st.test.episode)) for ds, st in zip(datasets, setups)]
+    subsets = {"accuracy": [np.ones(len(st.test), bool) for st in setups],
+               "prior_defeating_accuracy": [st.defeating for st in setups]}
     curves: dict = {n: {} for n in names}
     crossing: dict = {}
-    for metric, rows in subsets.items():
+    for metric, rows_of in subsets.items():
         draws = {}
         for size in sizes:
-            sums = {n: [[episode_sums(right[(n, size, s)][rows], setup.test.episode[rows], episodes=test_eps)
-                         for s in seeds]] for n in names}
+            sums = {n: [[episode_sums(right[h][(n, size, s)][rows], st.test.episode[rows], episodes=eps)
+                         for s in seeds] for (h, st, eps), rows in zip(tests, rows_of)] for n in names}
             out = hierarchical_bootstrap(sums, n_boot=N_BOOT, reference=REFERENCE, keep_draws=True)
             for n in names:
                 v = out["methods"][n]
@@ -140,15 +155,18 @@ def main() -> None:
                 "never_share": float(np.mean(first == len(sizes)))}
     seconds = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    result = {"command": f"python benchmarks/learning_curve.py --work WORK{' --data DATA' if args.data else ''} "
-                         f"--sizes {args.sizes} --seeds {args.seeds} --methods {','.join(names)}",
+    result = {"command": "python benchmarks/learning_curve.py --work WORK"
+                         + (f" --data {','.join(f'DATA{k + 1}' for k in range(len(datasets)))}" if args.data else
+                            f" --dataset-seeds {args.dataset_seeds}")
+                         + f" --sizes {args.sizes} --seeds {args.seeds} --methods {','.join(names)}",
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
               "seconds_this_invocation": seconds, "peak_rss_mb": peak, "n_boot": N_BOOT,
-              # DATA: a dataset of this content hash (without --data, the command makes it)
-              "dataset": {"content_hash": ds.content_hash, "episodes": ds.meta["episodes"], "seed": ds.meta["seed"],
-                          "rate": ds.meta["rate"]},
-              "sizes": sizes, "seeds": seeds, "test_rows": int(len(setup.test)), "test_episodes": int(len(test_eps)),
-              "prior_defeating_rows": int(setup.defeating.sum()), "reference": REFERENCE,
+              # DATAk: a dataset of this content hash (without --data, the command makes them)
+              "datasets": [{"content_hash": ds.content_hash, "episodes": ds.meta["episodes"], "seed": ds.meta["seed"],
+                            "rate": ds.meta["rate"]} for ds in datasets],
+              "sizes": sizes, "seeds": seeds, "test_rows": int(sum(len(st.test) for st in setups)),
+              "test_episodes": int(sum(len(eps) for _, _, eps in tests)),
+              "prior_defeating_rows": int(sum(st.defeating.sum() for st in setups)), "reference": REFERENCE,
               "curves": curves, "crossing": crossing}
     out = Path(args.out)
     write_json(out, result)
@@ -160,9 +178,11 @@ def main() -> None:
 def render(r: dict) -> str:
     """The Markdown report of a result."""
     lines = ["# Data efficiency: the learning curve", "",
-             f"Command: `{r['command']}` ({r['machine']}). Test split: {r['test_rows']} rows in {r['test_episodes']} "
-             f"episodes, {r['prior_defeating_rows']} of them prior-defeating; {len(r['seeds'])} seeds per size (each a "
-             "training subset and a training seed); 95 % intervals over test episodes and seeds; `*`: the difference "
+             f"Command: `{r['command']}` ({r['machine']}). {len(r['datasets'])} datasets (seeds "
+             f"{', '.join(str(d['seed']) for d in r['datasets'])}); their test splits: {r['test_rows']} rows in "
+             f"{r['test_episodes']} episodes, {r['prior_defeating_rows']} of them prior-defeating; {len(r['seeds'])} seeds "
+             "per size and dataset (each a training subset and a training seed); 95 % intervals over datasets, test "
+             "episodes and seeds; `*`: the difference "
              f"to `{r['reference']}` is significant after Holm's correction over the methods, otherwise not.", ""]
     for metric in METRICS:
         lines += [f"## {metric.replace('_', ' ')}", "",
@@ -211,7 +231,8 @@ def plot(r: dict, out: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("test split")
     axes[-1].legend(loc="lower right", fontsize=8)
-    fig.suptitle(f"Learning curve ({len(r['seeds'])} seeds per size; 95 % intervals over test episodes and seeds)",
+    fig.suptitle(f"Learning curve ({len(r['datasets'])} datasets × {len(r['seeds'])} seeds per size; 95 % intervals "
+                 "over datasets, test episodes and seeds)",
                  fontsize=10)
     return save_figure(fig, out, tight=True)
 

@@ -228,6 +228,33 @@ def test_a_motion_family_held_out_is_trained_without_it_and_scored_on_it_alone(s
         StudyConfig.from_dict({"conditions": [{"name": "x", "holdout": "jam", "bias": 1.0}]})
 
 
+def test_a_study_uses_a_finished_search_of_another_and_drops_its_base_s_conditions(study, tmp_path, capsys):
+    """``base_conditions = false`` and ``tuning_from``: a study of other conditions on the settings
+    and the search choices of a finished one, which searches nothing."""
+    base, out = _own_copy(study, tmp_path)
+    (base / "more.toml").write_text('base = "tiny.toml"\nbase_conditions = false\ndataset_seeds = [3]\n'
+                                    'methods = ["analytic", "mlp"]\ntuning_from = "out/tuning/paper.json"\n'
+                                    '[[conditions]]\nname = "b"\nbias = 1.0\n')
+    config = StudyConfig.from_toml(base / "more.toml")
+    assert [c["name"] for c in config.conditions] == ["b"]
+    assert config.tuning_from == str((out / "tuning" / "paper.json").resolve())
+    searched = json.loads((out / "tuning" / "paper.json").read_text())
+    assert main(["study", "--config", str(base / "more.toml"), "--out", str(tmp_path / "more"), "--quiet",
+                 "--results", str(tmp_path / "results")]) == 0
+    assert json.loads((tmp_path / "more" / "tuning" / "paper.json").read_text()) == searched   # its record, kept
+    for cell in (tmp_path / "more" / "cells").rglob("mlp-t*.json"):
+        assert json.loads(cell.read_text())["params"]["mlp"] == searched["names"]["mlp"]["best"]
+    assert not list((tmp_path / "results").glob("tuning-*.json"))       # the record stays where it is
+    recorded = json.loads((tmp_path / "results" / "study.json").read_text())["config"]["tuning_from"]
+    assert (tmp_path / "results" / recorded).resolve() == (out / "tuning" / "paper.json").resolve()
+    # a record of another search is refused before any cell runs
+    (base / "other.toml").write_text((base / "more.toml").read_text().replace("trials", "x") +
+                                     '[tuning]\ntrials = 3\n')
+    assert main(["study", "--config", str(base / "other.toml"), "--out", str(tmp_path / "other"), "--quiet"]) != 0
+    assert "is not a finished search of this study's [tuning] table" in capsys.readouterr().err
+    assert not (tmp_path / "other" / "cells").exists()
+
+
 def test_groups_share_the_datasets_they_would_generate_alike():
     c = StudyConfig.from_dict({"tasks": ["paper", "chamfered"], "conditions": [
         {"name": "b", "bias": 1.0}, {"name": "b-field", "bias": 1.0, "field": True}, {"name": "b2", "bias": 2.0},

@@ -70,6 +70,10 @@ class StudyConfig:
         The validation search (a ``[tuning]`` table, :class:`~contactbench.study.tuning.TuningConfig`):
         run first, on the first task's first dataset seed; its choices hold for every cell of
         the study (``OUT/tuning/<task>.json``). Empty: the settings as they are.
+    tuning_from : str
+        A finished search's record of the same ``[tuning]`` table (a file, e.g. the committed
+        ``benchmarks/results/tuning-paper.json``): its choices hold for every cell, and no search
+        runs (a study that must use another study's choices). Empty: search.
     conditions : tuple of dict
         Each a named departure from the model's assumptions (``{"name": ..., "tasks": [...],
         **Conditions fields}``, :mod:`~contactbench.datasets.conditions`): one more dataset per
@@ -111,6 +115,7 @@ class StudyConfig:
     conditions: tuple = ()
     base_only: tuple = ()
     tuning: dict = field(default_factory=dict)
+    tuning_from: str = ""
 
     @classmethod
     def from_dict(cls, d: dict, root: str | Path | None = None) -> "StudyConfig":
@@ -161,6 +166,8 @@ class StudyConfig:
                                         f"study's dataset seeds it runs on, 1 to {len(d.get('dataset_seeds', cls.dataset_seeds))}")
         if d.get("tuning"):
             TuningConfig.from_dict(d["tuning"])     # its keys and grids, checked
+        if d.get("tuning_from") and not d.get("tuning"):
+            raise ContactBenchError("study configuration: tuning_from needs the [tuning] table its search ran")
         config = cls(**d, settings=Settings(**s))
         check_arguments("study", {"episodes": Number(low=7, integer=True), "rate": Number(low=0, open_low=True),
                                   "deviations": OneOf(("rigid", "per-vertex")), "n_boot": Number(low=10, integer=True),
@@ -184,7 +191,9 @@ class StudyConfig:
 
         ``base = "other.toml"`` (a path relative to the file) starts from that file's
         configuration: keys given here replace its keys, the ``[settings]`` and ``[tuning]``
-        tables are merged key by key, and ``[[conditions]]`` given here follow the base's.
+        tables are merged key by key, and ``[[conditions]]`` given here follow the base's
+        (``base_conditions = false``: the base's are left out, a study of other conditions on
+        the same settings).
         """
         return cls.from_dict(_read_config(Path(path)))
 
@@ -310,10 +319,16 @@ def _is_task_file(task: str) -> bool:
     return str(task).endswith(".toml")
 
 
+_FILE_KEYS = ("tuning_from",)   # top-level keys that name a file (read and recorded as task files are)
+
+
 def _task_paths(d: dict, convert) -> dict:
-    """``d`` (a configuration's data) with ``convert`` applied to every task file it names:
-    the ``tasks`` entries and the conditions' ``transfer`` that end in ``.toml``."""
+    """``d`` (a configuration's data) with ``convert`` applied to every file it names: the
+    ``tasks`` entries and the conditions' ``transfer`` that end in ``.toml``, and ``tuning_from``."""
     d = dict(d)
+    for k in _FILE_KEYS:
+        if d.get(k):
+            d[k] = convert(d[k])
     if "tasks" in d:
         d["tasks"] = [convert(t) if _is_task_file(t) else t for t in d["tasks"]]
     if "conditions" in d:
@@ -332,12 +347,15 @@ def _read_config(path: Path, seen: tuple = ()) -> dict:
     data = _task_paths(data, lambda t: str(resolve_recorded(t, path.parent)))
     if "base" not in data:
         return data
+    base_conditions = data.pop("base_conditions", True)
+    if not isinstance(base_conditions, bool):
+        raise ContactBenchError(f"study configuration {path}: base_conditions is true or false")
     base = _read_config(path.parent / str(data.pop("base")), seen + (path.resolve(),))
     merged = {**base, **data}
     for table in ("settings", "tuning"):
         if table in base and table in data:
             merged[table] = {**base[table], **data[table]}
-    merged["conditions"] = list(base.get("conditions", [])) + list(data.get("conditions", []))
+    merged["conditions"] = list(base.get("conditions", []) if base_conditions else []) + list(data.get("conditions", []))
     return merged
 
 

@@ -253,6 +253,17 @@ def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log) -> Sett
     record = out / "tuning" / f"{label}.json"
     record.parent.mkdir(parents=True, exist_ok=True)
     tuning = TuningConfig.from_dict(config.tuning)
+    if config.tuning_from and not record.exists():
+        # another study's finished search (the same [tuning] table): its choices, and its record
+        # kept here as this study's own, so that the folder holds everything its cells ran with
+        source = Path(config.tuning_from)
+        try:
+            finished = source.exists() and finished_choices(tuning, source) is not None
+        except ContactBenchError:       # a search of another [tuning] table
+            finished = False
+        if not finished:
+            raise ContactBenchError(f"tuning_from: {source} is not a finished search of this study's [tuning] table")
+        write_text_atomic(record, source.read_text("utf-8"))
     chosen = finished_choices(tuning, record)
     if chosen is not None:        # read back: no dataset to load, nothing to log again
         log("study: tuning read back")
@@ -295,8 +306,10 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) 
         for f in [out / "study.md", *sorted(out.glob("study-*.png"))]:
             if f.exists():
                 shutil.copyfile(f, dest / f.name)
-    for record in sorted((out / "tuning").glob("*.json")):   # the validation search, every trial
-        shutil.copyfile(record, dest / f"tuning-{record.name}")
+    config = StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")), out)
+    if not config.tuning_from:       # a search read from another study's record is that record
+        for record in sorted((out / "tuning").glob("*.json")):   # the validation search, every trial
+            shutil.copyfile(record, dest / f"tuning-{record.name}")
     return dest
 
 

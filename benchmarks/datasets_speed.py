@@ -32,7 +32,8 @@ import numpy as np  # noqa: E402
 
 from contactbench import Task  # noqa: E402
 from contactbench.datasets import generate  # noqa: E402
-from contactbench.datasets.cell import TIME_STEP, Cell  # noqa: E402
+from contactbench.datasets.cell import TIME_STEP  # noqa: E402
+from contactbench.datasets.engines import open_cell  # noqa: E402
 from contactbench.geometry import peg_vertices_world  # noqa: E402
 from contactbench.files import write_json
 
@@ -40,7 +41,7 @@ from contactbench.files import write_json
 def raw_rate(task: Task, steps: int) -> float:
     g = task.nominal_geometry()
     top = g.block[:, 1].max()
-    with Cell(g, task.mu) as cell:
+    with open_cell(g, task.mu) as cell:
         x0 = g.block[:, 0].min() + 0.06
         low = peg_vertices_world(np.array([x0, 0.0, -np.pi / 2]), g.peg, g.grasp)[:, 1].min()
         cell.reset([x0, top - low + 0.001, -np.pi / 2])

@@ -8,6 +8,7 @@ scikit-learn. The rest comes with extras, each imported only where it is used:
 extra      packages            for
 ========== =================== ==========================================
 ``sim``    pybullet            the simulated cell: generate, plan, execute
+``mujoco`` mujoco              the cell in a second engine (``--engine mujoco``)
 ``learned`` torch, skops       the learned and hybrid classifiers, model files
 ``mlflow`` mlflow              tracking, the registry, served models
 ``figures`` matplotlib         every figure and report image
@@ -24,7 +25,7 @@ from contactbench.errors import ContactBenchError
 
 __all__ = ["EXTRAS", "MissingExtra", "require", "missing_extra"]
 
-EXTRAS = {"pybullet": "sim", "pybullet_utils": "sim", "torch": "learned", "skops": "learned", "mlflow": "mlflow",
+EXTRAS = {"pybullet": "sim", "pybullet_utils": "sim", "mujoco": "mujoco", "torch": "learned", "skops": "learned", "mlflow": "mlflow",
           "matplotlib": "figures"}
 
 

@@ -1,4 +1,4 @@
-"""The PyBullet cell: friction, resting gap, wrench signs, and the geometric labeller."""
+"""The cell in each engine (friction, resting gap, wrench signs) and the geometric labeller."""
 
 from __future__ import annotations
 
@@ -6,27 +6,48 @@ import numpy as np
 import pytest
 
 from contactbench.datasets.calibration import press_and_slide
-from contactbench.datasets.cell import Cell, wrist_wrench
+from contactbench.datasets.cell import wrist_wrench
+from contactbench.datasets.engines import ENGINES, open_cell
 from contactbench.datasets.labels import OTHER, TOLERANCE, Labeller, contact_wrench
 from contactbench.geometry import rotate
 
 
+def _engine(name):
+    """An engine's parameter, skipped with the reason where its library is not installed."""
+    module = {"pybullet": "pybullet", "mujoco": "mujoco"}[name]
+    try:
+        __import__(module)
+    except ImportError:
+        return pytest.param(name, marks=pytest.mark.skip(reason=f"{module} is not installed"))
+    return name
+
+
+ENGINE = pytest.mark.parametrize("engine", [_engine(e) for e in ENGINES])
+
+
+@ENGINE
 @pytest.mark.parametrize("mu", [0.1, 0.3])
-def test_sliding_friction_ratio_is_the_tasks_mu(paper, mu):
-    f = press_and_slide(paper.nominal_geometry(), mu).force_world
-    # sliding right: friction on the peg points left, the normal force up
-    assert f[1] > 5.0 and f[0] < 0.0
+def test_sliding_friction_ratio_is_the_simulated_mu(paper, mu, engine):
+    m = press_and_slide(paper.nominal_geometry(), mu, engine=engine)
+    f = m.sliding_force
+    # sliding right: friction on the peg points left, the normal force up (about the 8 N pressed)
+    assert 7.0 < f[1] < 9.0 and f[0] < 0.0
     assert abs(-f[0] / f[1] - mu) < 0.02 * mu
+    # steps with no contact force while sliding: PyBullet none; MuJoCo 4 % (μ 0.1) and 10 % (μ 0.3),
+    # its convex contact model's lift (engines/mujoco.py)
+    assert m.lost < (0.01 if engine == "pybullet" else 0.2)
 
 
-def test_resting_gap_is_below_the_labelling_tolerance(paper):
-    gap = press_and_slide(paper.nominal_geometry(), paper.mu).rest_gap
-    assert abs(gap) < TOLERANCE          # measured: 0.01 mm
+@ENGINE
+def test_resting_gap_is_below_the_labelling_tolerance(paper, engine):
+    gap = press_and_slide(paper.nominal_geometry(), paper.mu, engine=engine).rest_gap
+    assert abs(gap) < TOLERANCE          # measured: 0.10 mm above (PyBullet's margins), 0.011 mm deep (MuJoCo)
     assert abs(gap) < 2e-4               # the issue's cap on the tolerance
 
 
-def test_contact_wrench_is_in_the_gripper_frame_about_p_r(paper):
-    m = press_and_slide(paper.nominal_geometry(), paper.mu)
+@ENGINE
+def test_contact_wrench_is_in_the_gripper_frame_about_p_r(paper, engine):
+    m = press_and_slide(paper.nominal_geometry(), paper.mu, engine=engine)
     f_world, w, q = m.force_world, m.wrench, m.pose
     # at phi = -90° the gripper's x_s points down: the upward normal force is -fx_s
     np.testing.assert_allclose(w[:2], rotate(-q[2], f_world), atol=1e-9)
@@ -100,8 +121,9 @@ def test_labeller_other_for_forces_nothing_explains_and_below_threshold(paper):
     assert lab.label(w.pose, pos, nrm, fn * 0.01) == (",".join(sorted(state.contacts)), "E1")
 
 
+@ENGINE
 @pytest.mark.parametrize("mass", [None, 0.5])
-def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper, mass):
+def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper, mass, engine):
     """At a rotated pose, once the pressed peg is at rest, the wrist reading (the controller's
     force negated, gripper frame) equals the quasi-static contact wrench: the signs agree. Under
     gravity (a 0.5 kg peg, its nominal load compensated by the controller) it reads the contact
@@ -112,7 +134,7 @@ def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper, mass):
     g = paper.nominal_geometry()
     payload = nominal_payload(paper, mass) if mass else None
     q0 = _start_pose(paper, g, g.block[:, 0].min() + 0.06, np.radians(20.0), 0.002)
-    with Cell(g, paper.mu, payload=payload, compensated=payload) as cell:
+    with open_cell(g, paper.mu, engine=engine, payload=payload, compensated=payload) as cell:
         cell.reset(q0)
         for _ in range(1500):
             _, applied = cell.step([0.0, -0.02, 0.0])

@@ -9,7 +9,8 @@ import pytest
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.datasets import generate
-from contactbench.datasets.cell import Cell, wrist_wrench
+from contactbench.datasets.cell import wrist_wrench
+from contactbench.datasets.engines import open_cell
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.payload import Payload, nominal_payload, outline_centroid, weight_wrench
 from contactbench.datasets.robotlog import export_log, read_log
@@ -29,7 +30,7 @@ def test_the_wrist_reads_the_pegs_weight_at_every_angle_and_the_controller_holds
     actual = Payload(0.5, (0.012, 0.003))
     q0 = np.array([0.0, 0.2, -np.pi / 2 + tilt])
     for compensated, still in ((None, False), (actual, True)):
-        with Cell(g, paper.mu, payload=actual, compensated=compensated) as cell:
+        with open_cell(g, paper.mu, payload=actual, compensated=compensated) as cell:
             cell.reset(q0)
             for _ in range(800):
                 _, applied = cell.step([0.0, 0.0, 0.0])
@@ -134,7 +135,7 @@ def test_the_heavy_cell_options_round_trip_through_the_command_line():
     from contactbench.cli.dataset import add_condition_arguments, conditions_from
 
     c = Conditions(noise="gaussian", noise_sigma=0.3, bias=2.0, sensed="wrist", deviation_scale=1.5, mu=0.2,
-                   peg_mass=0.4, mass_spread=0.2, com_spread=0.003, drift=0.5, bandwidth=20.0)
+                   peg_mass=0.4, mass_spread=0.2, com_spread=0.003, drift=0.5, bandwidth=20.0, engine="mujoco")
     assert set(c.to_dict()) == set(Conditions.__dataclass_fields__)     # every field differs from its default
     parser = argparse.ArgumentParser()
     add_condition_arguments(parser)

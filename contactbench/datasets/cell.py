@@ -1,65 +1,52 @@
-"""The simulated planar cell: one PyBullet DIRECT world of one episode's actual geometry.
+"""The simulated planar cell: what every engine builds, and the controller they share.
 
-* **Bodies**: the block and the peg are their deviated polygons extruded ``THICKNESS`` in z.
-  The block (static) is one body per convex piece
-  (:func:`contactbench.geometry.convex_pieces`): a mesh collision shape is its convex hull,
-  and PyBullet sets a collision margin only on a body's base, not on a link (measured: a
-  link keeps the default 1 mm). The peg hangs on a 3-DOF planar chain on a fixed base — prismatic x, prismatic y,
-  revolute z — whose joint positions are exactly the actual gripper pose ``(x_r, y_r, φ_r)``
-  (the revolute joint sits at P_r). The peg is a body of its own held at the last link by a
-  fixed constraint (PyBullet sets collision margins only on a base); its shape is placed at
-  the episode's grasp, and its pose is the actual gripper pose.
-* **Friction**: Bullet multiplies the two bodies' ``lateralFriction``; the block gets 1 and
-  the peg the task's μ, so the pair's coefficient is μ (tested by a sliding measurement).
-* **Margins**: every collision shape gets ``COLLISION_MARGIN``; the default margins would
-  leave about 2 mm between the meshes (see ``tests/test_cell.py`` for the measured gap).
+One episode's world holds its actual (deviated) geometry:
+
+* **Bodies**: the block and the peg are their deviated polygons extruded ``THICKNESS`` in z. The
+  block is static, one convex piece at a time (:func:`contactbench.geometry.convex_pieces`). The
+  peg hangs on a 3-DOF planar chain — prismatic x, prismatic y, revolute z — whose joint
+  positions are exactly the actual gripper pose ``(x_r, y_r, φ_r)`` (the revolute joint sits at
+  P_r); its shape is placed at the episode's grasp.
+* **Friction**: the pair's coefficient is the simulated μ (tested by a sliding measurement).
 * **Control**: a generalized damper (Whitney's damping control, the paper's operators):
-  ``F = B (v_cmd − v)`` per joint, clipped at ``F_MAX``, applied as joint torques each step; in
-  contact the peg presses with ``B·v_cmd`` and slides along the constraints. Nothing is moved by
-  hand after :meth:`Cell.reset`.
+  ``F = B (v_cmd − v)`` per joint, clipped at ``F_MAX``, applied as joint torques each step
+  (:func:`damper`); in contact the peg presses with ``B·v_cmd`` and slides along the
+  constraints. Nothing is moved by hand after :meth:`Cell.reset`.
 * **Gravity** (only with a ``payload``, :mod:`~contactbench.datasets.payload`): the peg's weight
   along the world's −y at its centre of mass, applied each step as its generalized force on the
   joints (``(0, −m G)`` and its moment about P_r: exact for a peg held rigidly, and no other body
   has weight — the robot carries its own links). The controller adds the ``compensated``
   payload's weight, negated, to the damper's force (a feedforward after the damper's clip), as a
   robot told its tool's load does. Without a payload the plane has no gravity.
+
+An engine (:mod:`contactbench.datasets.engines`: PyBullet, MuJoCo) implements :class:`Cell`;
+everything else — the episodes, the labels, the control loop of an execution — knows only this
+interface.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import sys
 from dataclasses import dataclass
-from functools import partial
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from contactbench.geometry import Geometry
-from contactbench.geometry import convex_pieces, rotate
-from contactbench.extras import require
+from contactbench.geometry import rotate
 
-from contactbench.datasets.payload import GRAVITY, Payload
-
-__all__ = ["Cell", "ContactPoints", "wrist_wrench", "TIME_STEP", "DAMPING", "F_MAX", "COLLISION_MARGIN", "THICKNESS"]
+__all__ = ["Cell", "ContactPoints", "damper", "wrist_wrench", "TIME_STEP", "DAMPING", "F_MAX", "THICKNESS",
+           "PEG_MASS", "CARRIAGE_MASS", "WRIST_INERTIA", "peg_outline", "peg_inertia"]
 
 TIME_STEP = 1e-3                      # s
 THICKNESS = 0.02                      # m, extrusion of both bodies in z
-COLLISION_MARGIN = 1e-5               # m, the peg's (NOTES.md: default margins leave ~2 mm)
-BLOCK_MARGIN = 1e-4                   # m, the block's: rounds its corners, so a corner on a peg face
-#                                       gets the face's normal (with 1e-5, GJK/EPA kept stale normals)
-CONTACT_BREAKING = 2e-5              # m: Bullet keeps a contact point (and its normal) while it drifts
-#                                       less than this (default 20 mm: stale normals broke Coulomb's cone)
 DAMPING = np.array([400.0, 400.0, 5.0])   # N·s/m, N·s/m, N·m·s/rad
 F_MAX = np.array([40.0, 40.0, 4.0])       # N, N, N·m
 # The damper is explicit (a torque per step), so each joint must carry enough inertia of its
-# own for B·dt/m < 1: a light link behind the peg's constraint chatters at F_MAX (measured).
+# own for B·dt/m < 1: a light link behind the peg chatters at F_MAX (measured).
 PEG_MASS = 0.2                        # kg, the peg body
 CARRIAGE_MASS = 0.5                   # kg, each link of the chain
 WRIST_INERTIA = 0.02                  # kg·m², the revolute link about P_r (B_rot·dt/I = 0.25)
-BLOCK_FRICTION = 1.0                  # Bullet multiplies: pair coefficient = peg's = task's μ
 _DAMPING, _F_MAX = DAMPING.tolist(), F_MAX.tolist()
 
 
@@ -79,37 +66,76 @@ class ContactPoints:
     normal: NDArray[np.float64]
 
 
-@contextlib.contextmanager
-def _silenced_stdio():
-    """Send file descriptors 1 and 2 to /dev/null for the duration (C-level prints included)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        os.dup2(devnull, 2)
-        yield
-    finally:
-        _libc_flush()  # C stdio may hold the text in its buffer until after the fds are restored
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in (*saved, devnull):
-            os.close(fd)
+class Cell(Protocol):
+    """One episode's world (a context manager; worlds are never reused across episodes)."""
+
+    def reset(self, q: NDArray) -> None:
+        """Place the gripper at ``q = (x_r, y_r, φ_r)`` at rest (only at an episode's start)."""
+
+    def pose(self) -> NDArray[np.float64]:
+        """The actual gripper pose ``(x_r, y_r, φ_r)`` [m, m, rad]."""
+
+    def step(self, command, low=None, high=None, f_max=None) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """One time step of :func:`damper` toward the commanded velocity; returns the command
+        executed and the generalized force the controller applied."""
+
+    def contact_points(self) -> ContactPoints:
+        """The peg–block contact points of the last step."""
+
+    def contact_force(self) -> float:
+        """The magnitude [N] of the block's resultant force on the peg in the last step."""
+
+    def close(self) -> None:
+        """Release the engine's world."""
+
+    def __enter__(self) -> "Cell": ...
+
+    def __exit__(self, *exc) -> None: ...
 
 
-def _libc_flush() -> None:
-    try:
-        import ctypes
+def damper(positions, velocities, command, low=None, high=None, f_max=None, weight=None, feedforward=None):
+    """The controller of one time step, from the joints' ``positions`` and ``velocities`` (3 each).
 
-        ctypes.CDLL(None).fflush(None)
-    except (OSError, AttributeError):  # pragma: no cover - no C library to flush
-        pass
+    A command component is dropped while the joint pose lies beyond ``low``/``high`` (``(3,)``
+    each) in its direction: the motion stays inside a box. ``f_max (3,)`` [N, N, N·m] replaces
+    ``F_MAX`` as the damper's saturation per joint (an operator's force limit). ``weight`` and
+    ``feedforward`` are ``(m G, c_x, c_y)`` of the payload and of the compensated payload (or
+    None). Returns ``(command executed, force, torques)``: the force the controller applied
+    (world axes, torque about P_r; the damper's plus the feedforward, the weight not included)
+    and the joint torques to apply (the force plus the weight's generalized force). Plain
+    floats: this runs every millisecond of simulated time.
+    """
+    cmd, force = [], []
+    limit = _F_MAX if f_max is None else f_max
+    for i, (p, qd, v) in enumerate(zip(positions, velocities, command)):
+        if low is not None and ((v < 0 and p <= low[i]) or (v > 0 and p >= high[i])):
+            v = 0.0
+        f = _DAMPING[i] * (v - qd)
+        cmd.append(v)
+        force.append(limit[i] if f > limit[i] else -limit[i] if f < -limit[i] else f)
+    torques = force
+    if weight is not None:
+        c, s_ = math.cos(positions[2]), math.sin(positions[2])
+        if feedforward is not None:
+            mg, cx, cy = feedforward    # +m G up, and minus the weight's moment
+            force = [force[0], force[1] + mg, force[2] + mg * (c * cx - s_ * cy)]
+        mg, cx, cy = weight             # (0, -m G) at the centre of mass R(φ) c
+        torques = [force[0], force[1] - mg, force[2] - mg * (c * cx - s_ * cy)]
+    return tuple(cmd), tuple(force), torques
 
 
-def _prism(vertices_2d: NDArray) -> list[list[float]]:
-    h = THICKNESS / 2
-    return [[float(x), float(y), z] for z in (-h, h) for x, y in vertices_2d]
+def peg_outline(geometry) -> NDArray[np.float64]:
+    """The peg's outline ``(n, 2)`` [m] in the gripper frame (origin P_r): the episode's grasp
+    applied to the peg's polygon."""
+    return geometry.grasp[:2] + rotate(geometry.grasp[2], geometry.peg)
+
+
+def peg_inertia(outline: NDArray, mass: float) -> float:
+    """The peg's moment of inertia [kg·m²] about P_r: its bounding box's about the centroid, moved
+    to P_r (an estimate both engines share)."""
+    centroid = outline.mean(axis=0)
+    span = outline.max(axis=0) - outline.min(axis=0)
+    return mass * (float(span @ span) / 12 + float(centroid @ centroid))
 
 
 def wrist_wrench(q: NDArray, applied) -> NDArray[np.float64]:
@@ -119,177 +145,3 @@ def wrist_wrench(q: NDArray, applied) -> NDArray[np.float64]:
     equals the contact wrench; while the peg accelerates it carries the controller's and the
     inertial forces too."""
     return -np.r_[rotate(-q[2], np.array(applied[:2], dtype=float)), applied[2]]
-
-
-class Cell:
-    """One episode's world. ``geometry`` is the actual (deviated) geometry; ``mu`` the task's.
-
-    Owns one PyBullet DIRECT client (``pybullet_utils.bullet_client``); :meth:`close` (or the
-    context manager) disconnects it. Worlds are never reused across episodes (NOTES.md:
-    restoring a state with contacts can diverge).
-    """
-
-    def __init__(self, geometry: Geometry, mu: float, *, time_step: float = TIME_STEP,
-                 payload: Payload | None = None, compensated: Payload | None = None):
-        with _silenced_stdio():  # PyBullet's C code prints its build time and argv[0] at start
-            pybullet = require("pybullet")
-            from pybullet_utils.bullet_client import BulletClient
-
-            self._pb = pybullet
-            self.client = BulletClient(connection_mode=pybullet.DIRECT)
-        self.geometry, self.mu, self.time_step = geometry, float(mu), float(time_step)
-        self.payload, self.compensated = payload, compensated
-        # (m G, c_x, c_y) of the weight and of the feedforward, plain floats for the step's loop
-        self._weight = (payload.mass * GRAVITY, *payload.com) if payload else None
-        self._feedforward = (compensated.mass * GRAVITY, *compensated.com) if compensated else None
-        c = self.client
-        c.setPhysicsEngineParameter(fixedTimeStep=self.time_step, deterministicOverlappingPairs=1,
-                                     contactBreakingThreshold=CONTACT_BREAKING, enableSAT=1)
-        c.setGravity(0, 0, 0)
-        self.block = self._build_block(geometry.block)
-        self.chain, self.peg = self._build_peg(geometry)
-        self.joints = [0, 1, 2]
-        # the per-step calls, bound once: BulletClient's attribute wrapper costs more than the call
-        cid = self.client._client
-        self._joint_states = partial(pybullet.getJointStates, self.chain, self.joints, physicsClientId=cid)
-        self._torques = partial(pybullet.setJointMotorControlArray, self.chain, self.joints, pybullet.TORQUE_CONTROL,
-                                physicsClientId=cid)
-        self._step = partial(pybullet.stepSimulation, physicsClientId=cid)
-
-    # ------------------------------------------------------------------ building
-    def _build_block(self, vertices: NDArray) -> list[int]:
-        """The static block: one body per convex piece (a mesh shape is its convex hull, and a
-        collision margin can be set only on a body's base)."""
-        c, pb = self.client, self._pb
-        bodies = []
-        for piece in convex_pieces(vertices):
-            shape = c.createCollisionShape(pb.GEOM_MESH, vertices=_prism(piece))
-            body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1)
-            c.changeDynamics(body, -1, lateralFriction=BLOCK_FRICTION)
-            c.changeDynamics(body, -1, collisionMargin=BLOCK_MARGIN)
-            c.changeDynamics(body, -1, restitution=0.0, spinningFriction=0.0, rollingFriction=0.0)
-            bodies.append(body)
-        return bodies
-
-    def _build_peg(self, g: Geometry) -> tuple[int, int]:
-        """The planar chain (no collision shapes) and the peg, a body of its own held by a
-        fixed constraint at the chain's last link: PyBullet sets a collision margin only on a
-        body's base (on a link, ``changeDynamics(collisionMargin=)`` is ignored, measured)."""
-        c, pb = self.client, self._pb
-        chain = c.createMultiBody(
-            baseMass=0, baseCollisionShapeIndex=-1,
-            linkMasses=[CARRIAGE_MASS] * 3,
-            linkCollisionShapeIndices=[-1] * 3, linkVisualShapeIndices=[-1] * 3,
-            linkPositions=[[0, 0, 0]] * 3, linkOrientations=[[0, 0, 0, 1]] * 3,
-            linkInertialFramePositions=[[0, 0, 0]] * 3, linkInertialFrameOrientations=[[0, 0, 0, 1]] * 3,
-            linkParentIndices=[0, 1, 2], linkJointTypes=[pb.JOINT_PRISMATIC, pb.JOINT_PRISMATIC, pb.JOINT_REVOLUTE],
-            linkJointAxis=[[1, 0, 0], [0, 1, 0], [0, 0, 1]])
-        for link in range(3):
-            c.changeDynamics(chain, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
-        c.changeDynamics(chain, 2, localInertiaDiagonal=[WRIST_INERTIA] * 3)
-        # the default velocity motors would hold the joints: switch them off for torque control
-        c.setJointMotorControlArray(chain, [0, 1, 2], pb.VELOCITY_CONTROL, forces=[0, 0, 0])
-
-        # the peg's outline in the gripper frame (its body frame, origin P_r); the inertial
-        # frame stays at the body frame (an offset one wraps the hull in a compound shape)
-        outline = g.grasp[:2] + rotate(g.grasp[2], g.peg)
-        shape = c.createCollisionShape(pb.GEOM_MESH, vertices=_prism(outline))
-        mass = self.payload.mass if self.payload else PEG_MASS
-        peg = c.createMultiBody(baseMass=mass, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1)
-        centroid = outline.mean(axis=0)
-        span = outline.max(axis=0) - outline.min(axis=0)
-        izz = mass * (float(span @ span) / 12 + float(centroid @ centroid))  # about P_r
-        # one property per call: a call that also set localInertiaDiagonal was silently ignored
-        c.changeDynamics(peg, -1, lateralFriction=self.mu)
-        c.changeDynamics(peg, -1, collisionMargin=COLLISION_MARGIN)
-        c.changeDynamics(peg, -1, restitution=0.0, spinningFriction=0.0, rollingFriction=0.0)
-        c.changeDynamics(peg, -1, linearDamping=0.0, angularDamping=0.0)
-        c.changeDynamics(peg, -1, localInertiaDiagonal=[izz, izz, izz])
-        grip = c.createConstraint(chain, 2, peg, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0], [0, 0, 0])
-        c.changeConstraint(grip, maxForce=1e5)
-        return chain, peg
-
-    # ------------------------------------------------------------------- running
-    def reset(self, q: NDArray) -> None:
-        """Place the gripper at ``q = (x_r, y_r, φ_r)`` at rest (only at an episode's start)."""
-        q = np.asarray(q, dtype=float)
-        for j, v in zip(self.joints, q):
-            self.client.resetJointState(self.chain, j, float(v), 0.0)
-        self.client.resetBasePositionAndOrientation(
-            self.peg, [q[0], q[1], 0.0], self.client.getQuaternionFromEuler([0.0, 0.0, q[2]]))
-        self.client.resetBaseVelocity(self.peg, [0, 0, 0], [0, 0, 0])
-
-    def pose(self) -> NDArray[np.float64]:
-        """The actual gripper pose ``(x_r, y_r, φ_r)`` of the peg body [m, m, rad]."""
-        (x, y, _), quat = self.client.getBasePositionAndOrientation(self.peg)
-        return np.array([x, y, self.client.getEulerFromQuaternion(quat)[2]])
-
-    def step(self, command, low=None, high=None, f_max=None) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """One time step under damping control toward the commanded velocity ``(3,)`` in C.
-
-        A command component is dropped while the joint pose lies beyond ``low``/``high``
-        (``(3,)`` each) in its direction: the motion stays inside a box. ``f_max (3,)`` [N, N,
-        N·m] replaces ``F_MAX`` as the damper's saturation per joint (an operator's force
-        limit). Returns the command executed and the generalized force ``(3,)`` [N, N, N·m]
-        the controller applied (world axes, torque about P_r; with a payload, the damper's
-        force plus the feedforward, the weight not included). Plain floats: this runs every
-        millisecond of simulated time.
-        """
-        states = self._joint_states()
-        cmd, force = [], []
-        limit = _F_MAX if f_max is None else f_max
-        for i, (s, v) in enumerate(zip(states, command)):
-            if low is not None and ((v < 0 and s[0] <= low[i]) or (v > 0 and s[0] >= high[i])):
-                v = 0.0
-            f = _DAMPING[i] * (v - s[1])
-            cmd.append(v)
-            force.append(limit[i] if f > limit[i] else -limit[i] if f < -limit[i] else f)
-        torques = force
-        if self._weight is not None:
-            c, s_ = math.cos(states[2][0]), math.sin(states[2][0])
-            if self._feedforward is not None:
-                mg, cx, cy = self._feedforward    # +m G up, and minus the weight's moment
-                force = [force[0], force[1] + mg, force[2] + mg * (c * cx - s_ * cy)]
-            mg, cx, cy = self._weight             # (0, -m G) at the centre of mass R(φ) c
-            torques = [force[0], force[1] - mg, force[2] - mg * (c * cx - s_ * cy)]
-        self._torques(forces=torques)
-        self._step()
-        return tuple(cmd), tuple(force)
-
-    def contact_points(self) -> ContactPoints:
-        """The peg–block contact points of the last step (see :class:`ContactPoints`)."""
-        rows = [r for b in self.block for r in self.client.getContactPoints(bodyA=self.peg, bodyB=b)]
-        if not rows:
-            z = np.zeros((0, 2))
-            return ContactPoints(z, z, z, np.zeros(0))
-        pos = np.array([r[5][:2] for r in rows])
-        n = np.array([r[7] for r in rows])              # on B (block), pointing toward A (the peg)
-        fn = np.array([r[9] for r in rows])
-        f1, d1 = np.array([r[10] for r in rows]), np.array([r[11] for r in rows])
-        f2, d2 = np.array([r[12] for r in rows]), np.array([r[13] for r in rows])
-        # Bullet reports the friction impulses along its directions as acting on B: negated on A
-        force = fn[:, None] * n - f1[:, None] * d1 - f2[:, None] * d2
-        return ContactPoints(pos, force[:, :2], n[:, :2], fn)
-
-    def contact_force(self) -> float:
-        """The magnitude [N] of the block's resultant force on the peg in the last step (normal
-        and friction, every contact point): what a force limit watches at every step."""
-        fx = fy = 0.0
-        for b in self.block:
-            for r in self.client.getContactPoints(bodyA=self.peg, bodyB=b):
-                n, d1, d2 = r[7], r[11], r[13]
-                fx += r[9] * n[0] - r[10] * d1[0] - r[12] * d2[0]
-                fy += r[9] * n[1] - r[10] * d1[1] - r[12] * d2[1]
-        return (fx * fx + fy * fy) ** 0.5
-
-    def close(self) -> None:
-        try:
-            self.client.disconnect()
-        except Exception:  # pragma: no cover - already gone
-            pass
-
-    def __enter__(self) -> "Cell":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

@@ -20,7 +20,10 @@ construction. :class:`Conditions` breaks one assumption at a time:
   sensed wrench carries the peg's weight at every angle (:mod:`~contactbench.datasets.payload`);
 * ``drift``: a sensor drift per episode, its rate uniform in ``± drift ×`` the box per second
   on each axis; ``bandwidth`` [Hz]: the sensor's first-order low-pass filter
-  (:mod:`~contactbench.datasets.sensor`).
+  (:mod:`~contactbench.datasets.sensor`);
+* ``engine``: the physics engine that simulates the cell (:mod:`~contactbench.datasets.engines`:
+  ``pybullet``, the reference, or ``mujoco``, another contact solver): the same scripts, controller,
+  deviations and geometric labels, other contact physics.
 
 The labels stay the geometric truth in every case. Default conditions draw exactly what the
 generator drew before they existed (same random numbers, same content hash).
@@ -40,6 +43,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from contactbench.datasets.engines import DEFAULT_ENGINE, ENGINES
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.task import Task
 
@@ -50,7 +54,7 @@ NOISE_MODELS = ("uniform", "gaussian")
 OPTIONS = {"noise": "--noise", "noise_sigma": "--noise-sigma", "bias": "--bias", "sensed": "--sensed",
            "deviation_scale": "--deviation-scale", "mu": "--sim-mu", "peg_mass": "--peg-mass",
            "mass_spread": "--mass-spread", "com_spread": "--com-spread", "drift": "--drift",
-           "bandwidth": "--bandwidth"}
+           "bandwidth": "--bandwidth", "engine": "--engine"}
 SENSED_WRENCHES = ("contact", "wrist")
 
 
@@ -80,6 +84,8 @@ class Conditions:
         The drift rate's bound per axis, in sensor boxes per second (0: none).
     bandwidth : float or None
         The sensor filter's cutoff [Hz] (None: unfiltered).
+    engine : str
+        The physics engine (:data:`~contactbench.datasets.engines.ENGINES`).
     """
 
     noise: str = "uniform"
@@ -93,6 +99,7 @@ class Conditions:
     com_spread: float = 0.002
     drift: float = 0.0
     bandwidth: float | None = None
+    engine: str = DEFAULT_ENGINE
 
     def __post_init__(self):
         check_arguments("Conditions", {"noise": OneOf(NOISE_MODELS), "noise_sigma": Number(low=0, open_low=True),
@@ -100,7 +107,7 @@ class Conditions:
                                        "deviation_scale": Number(low=0), "mu": (None, Number(low=0)),
                                        "peg_mass": Number(low=0), "mass_spread": Number(low=0, high=0.9),
                                        "com_spread": Number(low=0), "drift": Number(low=0),
-                                       "bandwidth": (None, Number(low=0, open_low=True))},
+                                       "bandwidth": (None, Number(low=0, open_low=True)), "engine": OneOf(ENGINES)},
                         **asdict(self))
 
     def is_default(self) -> bool:

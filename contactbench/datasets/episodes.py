@@ -38,6 +38,7 @@ from contactbench.geometry import gripper_pose, peg_vertices_world
 from contactbench.task import Task
 
 from contactbench.datasets.cell import TIME_STEP, Cell, wrist_wrench
+from contactbench.datasets.engines import DEFAULT_ENGINE, open_cell
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.deviations import Deviations, draw_deviations
 from contactbench.datasets.labels import Labeller, contact_wrench
@@ -257,7 +258,8 @@ class EpisodeSetup:
     geometry and errors (``deviations``), the motion ``script`` (its start pose), the
     ``labeller`` of that geometry, the sensor ``bias`` of the conditions (zeros under the model's
     own), the simulated friction ``mu``, the actual ``payload`` and the one the controller
-    compensates (``None`` without gravity), and the episode's ``sensor`` (its offset and drift).
+    compensates (``None`` without gravity), the episode's ``sensor`` (its offset and drift), and
+    the physics ``engine`` that simulates it.
     Generation and the closed loop both start here, so a condition reaches an execution as it
     reaches a dataset."""
 
@@ -269,10 +271,12 @@ class EpisodeSetup:
     sensor: Sensor
     payload: Payload | None = None
     compensated: Payload | None = None
+    engine: str = DEFAULT_ENGINE
 
     def cell(self) -> Cell:
         """The episode's world (a context manager), reset to the script's start."""
-        cell = Cell(self.deviations.geometry, self.mu, payload=self.payload, compensated=self.compensated)
+        cell = open_cell(self.deviations.geometry, self.mu, engine=self.engine, payload=self.payload,
+                         compensated=self.compensated)
         cell.reset(self.script.start)
         return cell
 
@@ -306,7 +310,8 @@ def set_up_episode(task: Task, rng: np.random.Generator, *, deviations: str = "r
     drift = draw_drift(task, conditions, rng)
     sensor = Sensor(conditions, noise_box(task), bias, drift, TIME_STEP)
     return EpisodeSetup(dev, script, Labeller(task, dev.geometry, states=states), bias,
-                        task.mu if conditions.mu is None else conditions.mu, sensor, payload, compensated)
+                        task.mu if conditions.mu is None else conditions.mu, sensor, payload, compensated,
+                        conditions.engine)
 
 
 def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviations: str = "rigid",

@@ -41,12 +41,12 @@ from contactbench.task import Task
 
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.deviations import DEVIATION_MODES
+from contactbench.datasets.engines import DEFAULT_ENGINE, engine_version
 from contactbench.datasets.episodes import run_episode
 from contactbench.datasets.labels import FORCE_THRESHOLD, OTHER, TOLERANCE
 from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Dataset, DatasetError, content_hash,
                                          file_sha256, load, read_shard_meta, shard_name,
                                          write_shard)
-from contactbench.extras import require
 from contactbench.threads import limit_worker_threads, one_thread
 
 __all__ = ["generate", "EpisodeRunner", "GENERATOR_VERSION", "EPISODES_PER_SHARD", "SPLIT_FRACTIONS", "DEFAULT_RATE",
@@ -157,12 +157,12 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     check_arguments("generate", _CONSTRAINTS, episodes=episodes, seed=seed, rate=rate, deviations=deviations,
                     workers=workers, episodes_per_shard=episodes_per_shard)
     episodes, seed, workers = int(episodes), int(seed), int(workers)
-    require("pybullet")   # the simulator's extra, before anything is written
+    conditions = conditions or Conditions()
+    engine_version(conditions.engine)   # the engine's extra (an error naming it), before anything is written
     out = Path(out)
     args = {"episodes": episodes, "seed": seed, "rate": float(rate), "deviations": deviations,
             "episodes_per_shard": int(episodes_per_shard), "task_digest": task.digest,
             "generator_version": GENERATOR_VERSION, "format_version": FORMAT_VERSION}
-    conditions = conditions or Conditions()
     if not conditions.is_default():   # absent for the model's conditions: older datasets still resume
         args["conditions"] = conditions.to_dict()
     if runner is not None:            # absent for scripts, likewise
@@ -277,6 +277,7 @@ def _finish(out: Path, task: Task, args: dict, ranges: list[range], done: dict[i
     import pyarrow.parquet as pq
 
     data = out / "data"
+    engine = args.get("conditions", {}).get("engine", DEFAULT_ENGINE)
     shards, frames, episodes_meta = [], [], []
     for k, r in enumerate(ranges):
         f = data / shard_name(k)
@@ -300,6 +301,7 @@ def _finish(out: Path, task: Task, args: dict, ranges: list[range], done: dict[i
         "bounds": {**{k: getattr(b, k) for k in b.__dataclass_fields__}, "mu": task.mu},
         "seed": args["seed"], "episodes": args["episodes"], "rate": args["rate"], "deviations": args["deviations"],
         "conditions": args.get("conditions", {}),
+        "engine": {"name": engine, "version": engine_version(engine)},
         **({"policy": args["policy"]} if "policy" in args else {}),
         "episodes_per_shard": args["episodes_per_shard"],
         "labels": {"tolerance": TOLERANCE, "force_threshold": FORCE_THRESHOLD},

@@ -71,3 +71,24 @@ def test_generate_takes_the_engine_option_and_refuses_an_unknown_one(tmp_path, c
     with pytest.raises(ContactBenchError, match="known: pybullet, mujoco"):
         open_cell(None, 0.1, engine="ode")
     assert ENGINES == ("pybullet", "mujoco")
+
+
+def test_a_mujoco_generation_killed_between_shards_resumes_to_the_same_hash(mujoco_dataset, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "contactbench.cli.main", "generate", "--episodes", "24", "--seed", "7", "--out",
+           str(out), "--episodes-per-shard", "6", "--engine", "mujoco", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "data").glob("shard-*.parquet")) and proc.poll() is None:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert 1 <= len(list((out / "data").glob("shard-*.parquet"))) < 4, "the run should be killed between shards"
+    assert not (out / "dataset.json").exists()
+    resumed = generate(out, 24, 7, episodes_per_shard=6, conditions=MUJOCO, progress=False)
+    assert resumed.content_hash == mujoco_dataset.content_hash

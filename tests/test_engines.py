@@ -92,3 +92,15 @@ def test_a_mujoco_generation_killed_between_shards_resumes_to_the_same_hash(mujo
     assert not (out / "dataset.json").exists()
     resumed = generate(out, 24, 7, episodes_per_shard=6, conditions=MUJOCO, progress=False)
     assert resumed.content_hash == mujoco_dataset.content_hash
+
+
+def test_the_planner_rolls_out_in_mujoco_and_records_it(paper):
+    from contactbench.execution.planner import make_plan, rollout
+
+    plan = make_plan(paper, batch=2, sweeps=0, evaluate=2, workers=1, progress=False, engine="mujoco",
+                     log=lambda *_: None)
+    assert plan.meta["engine"] == "mujoco"
+    assert "engine" not in make_plan(paper, batch=1, sweeps=0, evaluate=1, workers=1, progress=False,
+                                     log=lambda *_: None).meta      # the default engine is not written
+    a, b = rollout(plan, 0, 3, "mujoco"), rollout(plan, 0, 3, "pybullet")
+    assert a["states"][0] == b["states"][0] == "E0"                  # the same start, another solver

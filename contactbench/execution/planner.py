@@ -45,6 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
+from contactbench.datasets.conditions import Conditions
+from contactbench.datasets.engines import DEFAULT_ENGINE
 from contactbench.errors import ContactBenchError
 from contactbench.files import write_json
 from contactbench.progress import Progress
@@ -61,11 +63,12 @@ __all__ = ["make_plan", "rollout", "PLAN_SEED"]
 PLAN_SEED = 1_000_000
 
 
-def rollout(plan: Plan, episode: int, seed: int) -> dict:
-    """One oracle episode under ``plan``: ``success``, ``end_time`` [s], the true ``states``
-    reached (in order of arrival), the confirmed state changes ``moves`` (pairs) and the
-    ``slots`` (state, rank) whose operator ran."""
-    trace = run_control(plan.task, episode, seed, Policy(plan, OracleIdentifier()), plan.operators, rate=plan.rate)
+def rollout(plan: Plan, episode: int, seed: int, engine: str = DEFAULT_ENGINE) -> dict:
+    """One oracle episode under ``plan`` in ``engine``: ``success``, ``end_time`` [s], the true
+    ``states`` reached (in order of arrival), the confirmed state changes ``moves`` (pairs) and
+    the ``slots`` (state, rank) whose operator ran."""
+    trace = run_control(plan.task, episode, seed, Policy(plan, OracleIdentifier()), plan.operators, rate=plan.rate,
+                        conditions=Conditions(engine=engine))
     states = list(dict.fromkeys(trace.state))
     slots = sorted({(s, int(k)) for s, k, m in zip(trace.acted, trace.rank, trace.mode) if m == "plan"})
     confirmed = trace.acted
@@ -77,8 +80,8 @@ def rollout(plan: Plan, episode: int, seed: int) -> dict:
 
 
 def _job(args) -> dict:
-    plan_dict, episode, seed = args
-    return rollout(Plan.from_dict(plan_dict), episode, seed)
+    plan_dict, episode, seed, engine = args
+    return rollout(Plan.from_dict(plan_dict), episode, seed, engine)
 
 
 def _successes(results: dict[int, dict]) -> int:
@@ -88,13 +91,14 @@ def _successes(results: dict[int, dict]) -> int:
 def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | None = None, batch: int = 200,
               sweeps: int = 3, entries: int | None = None, evaluate: int = 200, seed: int = PLAN_SEED,
               rate: float = 50.0, start: Plan | None = None, checkpoint: str | Path | None = None,
-              workers: int | None = None, progress: bool = True, log=print) -> Plan:
+              workers: int | None = None, progress: bool = True, engine: str = DEFAULT_ENGINE, log=print) -> Plan:
     """Plan ``task`` (see the module docstring): ``batch`` search episodes, ``sweeps`` sweeps of
     at most ``entries`` slots each (all the failed episodes ran, by default), from ``start``'s
     operators if given, then ``evaluate`` fresh episodes for G-Plan and its estimates.
     Deterministic for a seed (the order of the pool's answers does not matter). With
     ``checkpoint`` (a JSON file), the search is saved after each sweep and a rerun with the same
-    arguments resumes after the last sweep saved."""
+    arguments resumes after the last sweep saved. ``engine``: where the rollouts run (recorded in
+    the plan's ``meta`` when it is not the default)."""
     task = Task.load(task)
     ops = operators if isinstance(operators, OperatorSet) else OperatorSet.load(operators)
     goal = goal_state(task)
@@ -113,6 +117,8 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
     meta = {"batch": batch, "sweeps": sweeps, "entries": entries, "evaluate": evaluate, "seed": seed,
             "candidates": candidates, "initial": candidates[0], "start": start is not None,
             "start_policy": policy if start is not None else None, "task": task.digest, "search": []}
+    if engine != DEFAULT_ENGINE:      # absent for the default: older checkpoints still resume
+        meta["engine"] = engine
 
     def plan_of(p: dict) -> Plan:
         return Plan(task, ops, p, goal, rate, {}, {})      # Plan copies the lists
@@ -131,7 +137,7 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=limit_worker_threads) as pool:
         def run(p: dict, episodes, s: int) -> dict[int, dict]:
             d = plan_of(p).to_dict()
-            return dict(zip(episodes, pool.map(_job, [(d, e, s) for e in episodes], chunksize=1)))
+            return dict(zip(episodes, pool.map(_job, [(d, e, s, engine) for e in episodes], chunksize=1)))
 
         def run_until(p: dict, episodes, s: int, budget: int) -> dict[int, dict] | None:
             """The episodes' results, or None once more than ``budget`` of them have failed."""
@@ -228,7 +234,8 @@ def _read_checkpoint(path, meta: dict) -> dict | None:
 
 
 def _arguments(meta: dict) -> dict:
-    return {k: meta[k] for k in ("batch", "entries", "seed", "candidates", "initial", "start_policy", "task")}
+    return {k: meta[k] for k in ("batch", "entries", "seed", "candidates", "initial", "start_policy", "task", "engine")
+            if k in meta}
 
 
 

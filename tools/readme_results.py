@@ -283,7 +283,7 @@ def who_wins_section(results: dict) -> str:
     worst = {}
     for s_tasks, label in groups:
         for kind, s in _shortfalls(s_tasks[label]).items():
-            if kind not in worst or s["diff"] < worst[kind][1]["diff"]:
+            if kind not in worst or s["diff"] < worst[kind][2]["diff"]:
                 worst[kind] = (s_tasks, label, s)
     if worst:
         safe = max(worst, key=lambda k: worst[k][2]["diff"])

@@ -64,6 +64,11 @@ def _mesh(name: str, outline: NDArray) -> str:
     return f'<mesh name="{name}" vertex="{vertex}"/>'
 
 
+def _inertial(mass: float, inertia: float) -> str:
+    """A body's mass [kg] and its moment of inertia [kg·m²] about each axis of the body frame."""
+    return f'<inertial pos="0 0 0" mass="{float(mass)!r}" diaginertia="{float(inertia)!r} {float(inertia)!r} {float(inertia)!r}"/>'
+
+
 def mjcf(geometry: Geometry, mu: float, *, time_step: float = TIME_STEP, peg_mass: float = PEG_MASS) -> str:
     """The MJCF of one episode's world (see the module docstring); ``mu`` the simulated friction."""
     pieces = convex_pieces(geometry.block)
@@ -88,15 +93,15 @@ def mjcf(geometry: Geometry, mu: float, *, time_step: float = TIME_STEP, peg_mas
     {chr(10).join(blocks)}
     <body name="carriage_x">
       <joint name="x" type="slide" axis="1 0 0"/>
-      <inertial pos="0 0 0" mass="{CARRIAGE_MASS!r}" diaginertia="{CARRIAGE_INERTIA!r} {CARRIAGE_INERTIA!r} {CARRIAGE_INERTIA!r}"/>
+      {_inertial(CARRIAGE_MASS, CARRIAGE_INERTIA)}
       <body name="carriage_y">
         <joint name="y" type="slide" axis="0 1 0"/>
-        <inertial pos="0 0 0" mass="{CARRIAGE_MASS!r}" diaginertia="{CARRIAGE_INERTIA!r} {CARRIAGE_INERTIA!r} {CARRIAGE_INERTIA!r}"/>
+        {_inertial(CARRIAGE_MASS, CARRIAGE_INERTIA)}
         <body name="wrist">
           <joint name="phi" type="hinge" axis="0 0 1"/>
-          <inertial pos="0 0 0" mass="{CARRIAGE_MASS!r}" diaginertia="{WRIST_INERTIA!r} {WRIST_INERTIA!r} {WRIST_INERTIA!r}"/>
+          {_inertial(CARRIAGE_MASS, WRIST_INERTIA)}
           <body name="peg">
-            <inertial pos="0 0 0" mass="{float(peg_mass)!r}" diaginertia="{izz!r} {izz!r} {izz!r}"/>
+            {_inertial(peg_mass, izz)}
             <geom name="peg" type="mesh" mesh="peg"/>
           </body>
         </body>

@@ -119,7 +119,8 @@ def main() -> None:
               "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "n_boot": N_BOOT,
               "episodes": args.episodes, "seed": args.seed,
               "training_data": {e: {"content_hash": d.content_hash, "episodes": d.meta["episodes"], "seed": d.meta["seed"],
-                                    "engine": d.meta["engine"]} for e, d in data.items()},
+                                    # a dataset made before engines were recorded is PyBullet's
+                                    "engine": d.meta.get("engine", {"name": "pybullet"})} for e, d in data.items()},
               "runs": runs, "between": between}
     out = Path(args.out)
     write_json(out, result)
@@ -138,8 +139,10 @@ def render(r: dict) -> str:
     lines = ["# The plan in another engine", "",
              f"Command: `{r['command']}` ({r['machine']}). The committed plan on the same {r['episodes']} episodes "
              f"(execution seed {r['seed']}) in every run, so each difference is paired by episode; 95 % percentile "
-             f"intervals of the episode bootstrap ({r['n_boot']} draws); one training set and one training seed, so "
-             "the spread over training sets is not in them.", "",
+             f"intervals of the episode bootstrap ({r['n_boot']} draws), unadjusted; \"not significant\" beside a "
+             "difference to the oracle: not after Holm's correction over the run's methods (its interval may still "
+             "exclude zero); one training set and one training seed, so the spread over training sets is not in "
+             "them.", "",
              "| run | " + " | ".join(f"`{n}`" for n in names) + " |", "|---|" + "---|" * len(names)]
     for run, e in r["runs"].items():
         cells = [f"{v['success']:.3f} [{v['interval'][0]:.3f}, {v['interval'][1]:.3f}]"

@@ -205,6 +205,41 @@ def _shortfalls(t: dict, metric: str = "accuracy") -> dict:
     return out
 
 
+def _soundness(t: dict) -> float:
+    """A group's analytic soundness: the share of its rows whose true state the reference analytic
+    candidates hold (the same for every method of the group)."""
+    return t["means"][next(iter(t["methods"]))]["analytic_soundness"]
+
+
+def _family_verdicts(t: dict) -> str:
+    """Learning against analysis and the hybrid against learning, on accuracy and on prior-defeating
+    accuracy (where the group has them)."""
+    parts = []
+    for metric in ("accuracy", "prior_defeating_accuracy"):
+        f = t["metrics"].get(metric, {}).get("families")
+        if not f:
+            continue
+        d = f["differences"]
+        parts.append(f"on {metric.replace('_', ' ')}, " + _between(d["learned-analytic"], "learned", "analytic")
+                     + "; " + _between(d["hybrid-learned"], "hybrid", "learned"))
+    return "; ".join(parts)
+
+
+def _condition_verdict(t: dict, shift: dict) -> str:
+    """A condition's best method, the families' verdicts on accuracy, and what each family's best
+    lost against the model's conditions (``shift``: the group's entry of a study's ``shifts``)."""
+    d = t["metrics"]["accuracy"]["families"]["differences"]
+    best = t["metrics"]["accuracy"]["best"]
+    lost = [f"{FAMILY[k]} `{n}` {_iv(shift['methods'][n]['vs_nominal']['accuracy'])}"
+            + ("" if shift["methods"][n]["vs_nominal"]["accuracy"]["significant"] else " (not significant)")
+            for k, n in t["metrics"]["accuracy"]["families"]["best"].items()
+            if n in shift["methods"] and "vs_nominal" in shift["methods"][n]]
+    return (f"best `{best}` {t['metrics']['accuracy']['methods'][best]['value']:.3f}; "
+            + _between(d["learned-analytic"], "learned", "analytic") + "; "
+            + _between(d["hybrid-learned"], "hybrid", "learned")
+            + ("; lost: " + ", ".join(lost) if lost else "") + ".")
+
+
 def who_wins_section(results: dict) -> str:
     """The README's verdicts — where analysis wins, where learning wins, where the hybrid is the
     safe choice — each a paired difference with its interval, from the committed study (in
@@ -220,31 +255,17 @@ def who_wins_section(results: dict) -> str:
     for label, t in tasks.items():
         if t.get("condition"):
             continue
-        soundness = t["means"][next(iter(t["methods"]))]["analytic_soundness"]
-        parts = []
-        for metric in ("accuracy", "prior_defeating_accuracy"):
-            f = t["metrics"].get(metric, {}).get("families")
-            if not f:
-                continue
-            d = f["differences"]
-            parts.append(f"on {metric.replace('_', ' ')}, " + _between(d["learned-analytic"], "learned", "analytic")
-                         + "; " + _between(d["hybrid-learned"], "hybrid", "learned"))
         lines.append(f"- **In distribution, task `{label}`** ({len(t['dataset_seeds'])} dataset seeds): "
-                     + "; ".join(parts) + f". Here the analytic candidates hold {soundness:.2%} of the true labels "
+                     + _family_verdicts(t) + f". Here the analytic candidates hold {_soundness(t):.2%} of the true labels "
                      "(the simulation keeps the deviations inside the bounds), so a gated hybrid can only fix its "
                      "learner's errors: its margin over the learner is arithmetic, not evidence.")
     tr = results.get("beyond/study.json")
     if tr:
         t = tr["tasks"][tr["config"]["tasks"][0]]
         seeds_on = tr["config"].get("training_seeds_on", "first")
-        parts = []
-        for metric in ("accuracy", "prior_defeating_accuracy"):
-            d = t["metrics"][metric]["families"]["differences"]
-            parts.append(f"on {metric.replace('_', ' ')}, " + _between(d["learned-analytic"], "learned", "analytic")
-                         + "; " + _between(d["hybrid-learned"], "hybrid", "learned"))
         lines.append(f"- **The same, with the training noise on every dataset seed** (`beyond/study.json`, task "
                      f"`{t['task']}`, {len(t['dataset_seeds'])} dataset seeds × {len(tr['config']['training_seeds'])} "
-                     f"training seeds {'on each' if seeds_on == 'every' else 'on the first'}): " + "; ".join(parts) + ".")
+                     f"training seeds {'on each' if seeds_on == 'every' else 'on the first'}): " + _family_verdicts(t) + ".")
     kinds = (("field", "Under a shift the models were not trained on** (the field protocol: trained on nominal "
                        "episodes, scored on shifted ones of the same seeds"),
              ("holdout", "With a motion family held out of training** (trained on the other families' nominal "
@@ -265,20 +286,8 @@ def who_wins_section(results: dict) -> str:
                      "the same episodes):")
         for s_tasks, label, e, where in mine:
             shown.append((s_tasks, label))
-            t = s_tasks[label]
-            d = t["metrics"]["accuracy"]["families"]["differences"]
-            soundness = t["means"][next(iter(t["methods"]))]["analytic_soundness"]
-            best = t["metrics"]["accuracy"]["best"]
-            lost = [f"{FAMILY[k]} `{n}` {_iv(e['methods'][n]['vs_nominal']['accuracy'])}"
-                    + ("" if e["methods"][n]["vs_nominal"]["accuracy"]["significant"] else " (not significant)")
-                    for k, n in t["metrics"]["accuracy"]["families"]["best"].items()
-                    if n in e["methods"] and "vs_nominal" in e["methods"][n]]
             lines.append(f"  - `{label.split('@', 1)[1]}` ({len(e['seeds'])} seed{'s' if len(e['seeds']) > 1 else ''}{where}, "
-                         "analytic soundness "
-                         f"{soundness:.3f}): best `{best}` {t['metrics']['accuracy']['methods'][best]['value']:.3f}; "
-                         + _between(d["learned-analytic"], "learned", "analytic") + "; "
-                         + _between(d["hybrid-learned"], "hybrid", "learned")
-                         + ("; lost: " + ", ".join(lost) if lost else "") + ".")
+                         f"analytic soundness {_soundness(s_tasks[label]):.3f}): " + _condition_verdict(s_tasks[label], e))
     groups = [(tasks, label) for label, t in tasks.items() if not t.get("condition")] + shown
     worst = {}
     for s_tasks, label in groups:
@@ -297,7 +306,7 @@ def who_wins_section(results: dict) -> str:
         hybrid = worst.get("hybrid")
         if hybrid and safe != "hybrid":
             h_tasks, h_label, _ = hybrid
-            sound = h_tasks[h_label]["means"][next(iter(h_tasks[h_label]["methods"]))]["analytic_soundness"]
+            sound = _soundness(h_tasks[h_label])
             if sound < 0.99:
                 lines[-1] += (f" A gated hybrid is only as safe as its gate: in `{h_label}` the plain analytic "
                               f"candidates hold the true state on {sound:.1%} of the rows, and the hybrid falls with "
@@ -354,21 +363,10 @@ def engines_section(results: dict) -> str:
         lines.append("")
         shifts = st.get("shifts") or {}
         for label, t in mine:
-            d = t["metrics"]["accuracy"]["families"]["differences"]
-            soundness = t["means"][next(iter(t["methods"]))]["analytic_soundness"]
-            best = t["metrics"]["accuracy"]["best"]
             how = ("trained on PyBullet's nominal episodes, scored on MuJoCo's" if t["conditions"].get("field")
                    else "trained and scored on MuJoCo's episodes")
-            e = shifts.get(label, {"methods": {}})
-            lost = [f"{FAMILY[k]} `{n}` {_iv(e['methods'][n]['vs_nominal']['accuracy'])}"
-                    + ("" if e["methods"][n]["vs_nominal"]["accuracy"]["significant"] else " (not significant)")
-                    for k, n in t["metrics"]["accuracy"]["families"]["best"].items()
-                    if n in e["methods"] and "vs_nominal" in e["methods"][n]]
             lines.append(f"- `{label.split('@', 1)[1]}` ({how}; {len(t['dataset_seeds'])} seeds; analytic soundness "
-                         f"{soundness:.4f}): best `{best}` {t['metrics']['accuracy']['methods'][best]['value']:.3f}; "
-                         + _between(d["learned-analytic"], "learned", "analytic") + "; "
-                         + _between(d["hybrid-learned"], "hybrid", "learned")
-                         + ("; lost: " + ", ".join(lost) if lost else "") + ".")
+                         f"{_soundness(t):.4f}): " + _condition_verdict(t, shifts.get(label, {"methods": {}})))
         lines.append("")
     if ex:
         names = list(next(iter(ex["runs"].values()))["methods"])

@@ -41,7 +41,7 @@ from contactbench.task import Task
 
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.deviations import DEVIATION_MODES
-from contactbench.datasets.engines import DEFAULT_ENGINE, engine_version
+from contactbench.datasets.engines import engine_version
 from contactbench.datasets.episodes import run_episode
 from contactbench.datasets.labels import FORCE_THRESHOLD, OTHER, TOLERANCE
 from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Dataset, DatasetError, content_hash,
@@ -277,7 +277,7 @@ def _finish(out: Path, task: Task, args: dict, ranges: list[range], done: dict[i
     import pyarrow.parquet as pq
 
     data = out / "data"
-    engine = args.get("conditions", {}).get("engine", DEFAULT_ENGINE)
+    engine = Conditions.from_dict(args.get("conditions")).engine
     shards, frames, episodes_meta = [], [], []
     for k, r in enumerate(ranges):
         f = data / shard_name(k)

@@ -306,8 +306,8 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) 
         for f in [out / "study.md", *sorted(out.glob("study-*.png"))]:
             if f.exists():
                 shutil.copyfile(f, dest / f.name)
-    config = StudyConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")), out)
-    if not config.tuning_from:       # a search read from another study's record is that record
+    if not json.loads((out / "config.json").read_text("utf-8")).get("tuning_from"):
+        # a search read from another study's record (tuning_from) is that record: not copied again
         for record in sorted((out / "tuning").glob("*.json")):   # the validation search, every trial
             shutil.copyfile(record, dest / f"tuning-{record.name}")
     return dest

@@ -128,7 +128,7 @@ class MuJoCoCell:
             mjcf(geometry, mu, time_step=time_step, peg_mass=payload.mass if payload else PEG_MASS))
         self.data = mujoco.MjData(self.model)
         self._peg = self.model.geom("peg").id
-        self._block = frozenset(self.model.geom(f"block{k}").id for k in range(len(convex_pieces(geometry.block))))
+        self._block = frozenset(range(self.model.ngeom)) - {self._peg}     # every other geom is the block's
         self._f6 = np.zeros(6)
 
     def reset(self, q: NDArray) -> None:

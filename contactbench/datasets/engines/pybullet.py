@@ -32,7 +32,7 @@ from contactbench.geometry import Geometry, convex_pieces
 
 __all__ = ["PyBulletCell", "CELL", "COLLISION_MARGIN", "BLOCK_MARGIN", "version"]
 
-COLLISION_MARGIN = 1e-5               # m, the peg's (NOTES.md: default margins leave ~2 mm)
+COLLISION_MARGIN = 1e-5               # m, the peg's (the default margins leave about 2 mm, measured)
 BLOCK_MARGIN = 1e-4                   # m, the block's: rounds its corners, so a corner on a peg face
 #                                       gets the face's normal (with 1e-5, GJK/EPA kept stale normals)
 CONTACT_BREAKING = 2e-5              # m: Bullet keeps a contact point (and its normal) while it drifts
@@ -84,8 +84,8 @@ class PyBulletCell:
     actual (deviated) geometry; ``mu`` the simulated friction coefficient.
 
     Owns one PyBullet DIRECT client (``pybullet_utils.bullet_client``); :meth:`close` (or the
-    context manager) disconnects it. Worlds are never reused across episodes (NOTES.md:
-    restoring a state with contacts can diverge).
+    context manager) disconnects it. Worlds are never reused across episodes (PyBullet's
+    restoreState with contacts can diverge).
     """
 
     def __init__(self, geometry: Geometry, mu: float, *, time_step: float = TIME_STEP,

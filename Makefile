@@ -1,10 +1,13 @@
 # The two commands of a fresh machine (see README.md):
 #   make demo   set up a virtual environment from constraints.txt and run the main job
 #   make test   set up the same environment and run the test suite
-# Python 3.11 only: pybullet, the simulator, publishes wheels for CPython up to 3.11, and torch is
-# pinned to a version built for it. Another interpreter: make demo PYTHON=/path/to/python3.11
+# Python 3.11 runs both engines (pybullet publishes wheels up to 3.11 only); 3.12 and 3.13 run
+# the cell in MuJoCo. Another interpreter: make demo PYTHON=/path/to/python3.12 (after make clean
+# if .venv was made with another). EXTRAS: what to install (without learned or all, no torch:
+# the learned methods and their tests are left out).
 PYTHON ?= python3.11
 VENV ?= .venv
+EXTRAS ?= all,test
 BIN := $(VENV)/bin
 
 .PHONY: demo test venv clean
@@ -18,18 +21,22 @@ TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	@found=$$($(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null); \
-	if [ "$$found" != "3.11" ]; then \
-	  echo "error: PYTHON=$(PYTHON) is $${found:-not a Python interpreter}; contactbench needs Python 3.11 (pybullet has no wheels past 3.11). Install it and run: make $(MAKECMDGOALS) PYTHON=python3.11" >&2; \
-	  exit 1; fi
+	case "$$found" in \
+	  3.11) ;; \
+	  3.12|3.13) echo "Python $$found: pybullet has no wheels past 3.11, so the cell runs in MuJoCo (the default engine here) and PyBullet's tests are skipped";; \
+	  *) echo "error: PYTHON=$(PYTHON) is $${found:-not a Python interpreter}; contactbench needs Python 3.11 (both engines), 3.12 or 3.13 (MuJoCo). Install one and run: make $(MAKECMDGOALS) PYTHON=python3.11" >&2; \
+	     exit 1;; \
+	esac
 	$(PYTHON) -m venv $(VENV)
-	@torch=$$(grep -E '^torch==' constraints.txt); \
+	@case ",$(EXTRAS)," in *,all,*|*,learned,*) ;; *) echo "torch: not installed (EXTRAS=$(EXTRAS))"; exit 0;; esac; \
+	torch=$$(grep -E '^torch==' constraints.txt); \
 	if $(BIN)/python -m pip install --quiet --dry-run --no-index --no-deps "$$torch" >/dev/null 2>&1; then \
 	  echo "torch: $$torch from a local wheel"; \
 	else \
 	  echo "torch: $$torch (CPU build) from $(TORCH_CPU_INDEX)"; \
 	  $(BIN)/python -m pip install --quiet "$$torch" --index-url $(TORCH_CPU_INDEX) || exit 1; \
 	fi
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[all,test]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[$(EXTRAS)]'
 	@if $(BIN)/python -m pip list 2>/dev/null | grep -qi '^nvidia-'; then \
 	  echo "error: CUDA packages (nvidia-*) were installed; torch must be the CPU build (see README)" >&2; \
 	  exit 1; fi

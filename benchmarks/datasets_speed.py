@@ -1,18 +1,22 @@
-"""Speed and memory of dataset generation against raw stepping of the same world in contact.
+"""Speed and memory of dataset generation against raw stepping of the same world in contact,
+in each physics engine.
 
-    python benchmarks/datasets_speed.py [--episodes 100] [--out FILE.json]
+    python benchmarks/datasets_speed.py [--episodes 100] [--engines pybullet,mujoco] [--out FILE.json]
 
-In one run, on this machine:
+In one run, on this machine, for each engine:
 
-* **raw**: ``stepSimulation`` of the paper's nominal world with the peg pressed flat on the
-  block's top (in contact, by Bullet's own joint motors), nothing but the loop between steps;
+* **raw**: the engine's own step of the paper's nominal world with the peg pressed flat on the
+  block's top (in contact, by a constant joint force), nothing but the loop between steps
+  (PyBullet's ``stepSimulation``, MuJoCo's ``mj_step``);
 * **generation, 1 worker**: ``contactbench.datasets.generate`` of ``--episodes`` episodes —
   damping control every step, sampling, geometric labels, files — in simulated steps per
   second and labelled samples per second;
 * **generation, 2 workers**: the same episodes (the same ``content_hash``), and the ratio.
 
-Goals (issue 4): generation ≥ 50 % of the raw rate; 2 workers ≥ 1.7× one. Peak memory is
-the largest resident set of this process and of the worker processes (``ru_maxrss``).
+Goals (issue 4, for PyBullet): generation ≥ 50 % of the raw rate; 2 workers ≥ 1.7× one (issue
+28 raises them to 0.6 and 1.8). Raw rates are comparable across engines only within one run.
+Peak memory is the largest resident set of this process and of the worker processes
+(``ru_maxrss``), over the whole run.
 """
 
 from __future__ import annotations
@@ -33,30 +37,48 @@ import numpy as np  # noqa: E402
 from contactbench import Task  # noqa: E402
 from contactbench.datasets import generate  # noqa: E402
 from contactbench.datasets.cell import TIME_STEP  # noqa: E402
-from contactbench.datasets.engines import open_cell  # noqa: E402
+from contactbench.datasets.conditions import Conditions  # noqa: E402
+from contactbench.datasets.engines import installed_engines, open_cell  # noqa: E402
+from contactbench.files import write_json  # noqa: E402
 from contactbench.geometry import peg_vertices_world  # noqa: E402
-from contactbench.files import write_json
+
+PRESS = (0.0, -8.0, 0.0)        # the constant joint force [N, N, N·m] that keeps the peg pressed
 
 
-def raw_rate(task: Task, steps: int) -> float:
+def _pressed(cell, task: Task):
+    """Place the peg flat on the block's top and press it down (damping control)."""
     g = task.nominal_geometry()
     top = g.block[:, 1].max()
-    with open_cell(g, task.mu) as cell:
-        x0 = g.block[:, 0].min() + 0.06
-        low = peg_vertices_world(np.array([x0, 0.0, -np.pi / 2]), g.peg, g.grasp)[:, 1].min()
-        cell.reset([x0, top - low + 0.001, -np.pi / 2])
-        for _ in range(500):                      # press it down: constant joint force from here on
-            cell.step([0.0, -0.02, 0.0])
+    x0 = g.block[:, 0].min() + 0.06
+    low = peg_vertices_world(np.array([x0, 0.0, -np.pi / 2]), g.peg, g.grasp)[:, 1].min()
+    cell.reset([x0, top - low + 0.001, -np.pi / 2])
+    for _ in range(500):
+        cell.step([0.0, -0.02, 0.0])
+    assert cell.contact_points().normal.sum() > 1.0, "the peg should be in contact"
+
+
+def _raw_steps(cell, engine: str):
+    """A function of no argument that steps ``cell``'s world once, the joint force constant."""
+    if engine == "pybullet":
         # a velocity motor persists across steps (torques do not): it keeps pressing with 8 N
         cell.client.setJointMotorControlArray(cell.chain, cell.joints, cell._pb.VELOCITY_CONTROL,
                                               targetVelocities=[0.0, -0.02, 0.0], forces=[8.0, 8.0, 0.5])
-        assert cell.contact_points().normal.sum() > 1.0, "the peg should be in contact"
-        step = cell.client.stepSimulation
+        return cell.client.stepSimulation
+    cell.data.qfrc_applied[:] = PRESS       # MuJoCo keeps an applied force until it is changed
+    mj_step, model, data = cell._mj.mj_step, cell.model, cell.data
+    return lambda: mj_step(model, data)
+
+
+def raw_rate(task: Task, steps: int, engine: str) -> float:
+    """Raw steps per second of the pressed world in ``engine``."""
+    with open_cell(task.nominal_geometry(), task.mu, engine=engine) as cell:
+        _pressed(cell, task)
+        step = _raw_steps(cell, engine)
         t0 = time.perf_counter()
         for _ in range(steps):
             step()
         dt = time.perf_counter() - t0
-        assert cell.contact_points().normal.sum() > 0.0
+        assert cell.contact_points().normal.sum() > 0.0, "the peg left the block while stepping"
     return steps / dt
 
 
@@ -64,14 +86,40 @@ def simulated_steps(ds) -> int:
     return sum(int(round(s[2] / TIME_STEP)) for m in ds.meta["episodes_meta"] for s in m["script"]["segments"])
 
 
-def timed_generation(episodes: int, workers: int, seed: int) -> dict:
+def timed_generation(episodes: int, workers: int, seed: int, engine: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        ds = generate(Path(tmp) / "ds", episodes, seed, workers=workers, progress=False)
+        ds = generate(Path(tmp) / "ds", episodes, seed, workers=workers, progress=False,
+                      conditions=Conditions(engine=engine))
         dt = time.perf_counter() - t0
         steps = simulated_steps(ds)
         return {"workers": workers, "seconds": dt, "simulated_steps": steps, "samples": len(ds.frame),
                 "steps_per_s": steps / dt, "samples_per_s": len(ds.frame) / dt, "content_hash": ds.content_hash}
+
+
+def measure(task: Task, engine: str, episodes: int, raw_steps: int, seed: int) -> dict:
+    """One engine's raw rate, generation with 1 and 2 workers, and their ratios."""
+    # the machine is shared and noisy: raw stepping is timed before, between and after the
+    # generations, and the ratio uses the fastest of the three (the conservative choice)
+    raws = [raw_rate(task, raw_steps, engine)]
+    one = timed_generation(episodes, 1, seed, engine)
+    raws.append(raw_rate(task, raw_steps, engine))
+    two = timed_generation(episodes, 2, seed, engine)
+    raws.append(raw_rate(task, raw_steps, engine))
+    raw = max(raws)
+    r = {"raw_steps_per_s_in_contact": raw, "raw_runs_steps_per_s": raws,
+         "generation_1_worker": one, "generation_2_workers": two,
+         "generation_over_raw": one["steps_per_s"] / raw,
+         "two_over_one_worker": two["steps_per_s"] / one["steps_per_s"],
+         "same_content_hash": one["content_hash"] == two["content_hash"]}
+    print(f"[{engine}] raw step in contact:        {raw:10.0f} steps/s (fastest of {', '.join(f'{r:.0f}' for r in raws)})")
+    for g in (one, two):
+        print(f"[{engine}] generation, {g['workers']} worker(s):   {g['steps_per_s']:10.0f} simulated steps/s, "
+              f"{g['samples_per_s']:8.0f} labelled samples/s ({episodes} episodes, {g['seconds']:.1f} s)")
+    print(f"[{engine}] generation / raw (1 worker): {r['generation_over_raw']:10.2f}   (goal >= 0.5)")
+    print(f"[{engine}] 2 workers / 1 worker:        {r['two_over_one_worker']:10.2f}   (goal >= 1.7)")
+    print(f"[{engine}] same content_hash with 1 and 2 workers: {r['same_content_hash']}")
+    return r
 
 
 def main() -> None:
@@ -79,42 +127,34 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--raw-steps", type=int, default=50_000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--engines", default=",".join(installed_engines()),
+                    help="comma-separated engines (default: every installed one)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "datasets_speed.json"))
     args = ap.parse_args()
+    engines = [e for e in args.engines.split(",") if e]
     task = Task.paper()
     task.states  # noqa: B018 - the catalogue is computed (or read from its cache) before timing
-
-    # the machine is shared and noisy: raw stepping is timed before, between and after the
-    # generations, and the ratio uses the fastest of the three (the conservative choice)
-    raws = [raw_rate(task, args.raw_steps)]
-    one = timed_generation(args.episodes, 1, args.seed)
-    raws.append(raw_rate(task, args.raw_steps))
-    two = timed_generation(args.episodes, 2, args.seed)
-    raws.append(raw_rate(task, args.raw_steps))
-    raw = max(raws)
+    t0 = time.time()
+    by_engine = {e: measure(task, e, args.episodes, args.raw_steps, args.seed) for e in engines}
     peak_mb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                   resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
     result = {
-        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count(), "platform": platform.platform()},
-        "command": f"python benchmarks/datasets_speed.py --episodes {args.episodes}",
-        "raw_steps_per_s_in_contact": raw,
-        "raw_runs_steps_per_s": raws,
-        "generation_1_worker": one,
-        "generation_2_workers": two,
-        "generation_over_raw": one["steps_per_s"] / raw,
-        "two_over_one_worker": two["steps_per_s"] / one["steps_per_s"],
-        "same_content_hash": one["content_hash"] == two["content_hash"],
+        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count(), "platform": platform.platform(),
+                    "load_average_1min_at_start": os.getloadavg()[0] if hasattr(os, "getloadavg") else None},
+        "command": f"python benchmarks/datasets_speed.py --episodes {args.episodes} --engines {','.join(engines)}",
+        "engines": by_engine,
         "peak_rss_mb": peak_mb,
+        "wall_s": time.time() - t0,
         "goals": {"generation_over_raw": 0.5, "two_over_one_worker": 1.7},
     }
-    print(f"raw stepSimulation in contact:     {raw:10.0f} steps/s (fastest of {', '.join(f'{r:.0f}' for r in raws)})")
-    for r in (one, two):
-        print(f"generation, {r['workers']} worker(s):          {r['steps_per_s']:10.0f} simulated steps/s, "
-              f"{r['samples_per_s']:8.0f} labelled samples/s ({args.episodes} "
-              f"episodes, {r['seconds']:.1f} s)")
-    print(f"generation / raw (1 worker):       {result['generation_over_raw']:10.2f}   (goal >= 0.5)")
-    print(f"2 workers / 1 worker:              {result['two_over_one_worker']:10.2f}   (goal >= 1.7)")
-    print(f"same content_hash with 1 and 2 workers: {result['same_content_hash']}")
+    if len(engines) > 1:
+        base = by_engine[engines[0]]
+        result["relative_to_" + engines[0]] = {
+            e: {"raw": r["raw_steps_per_s_in_contact"] / base["raw_steps_per_s_in_contact"],
+                "generation_1_worker": r["generation_1_worker"]["steps_per_s"] / base["generation_1_worker"]["steps_per_s"]}
+            for e, r in by_engine.items() if e != engines[0]}
+        for e, rel in result["relative_to_" + engines[0]].items():
+            print(f"{e} / {engines[0]}: raw {rel['raw']:.2f}x, generation (1 worker) {rel['generation_1_worker']:.2f}x")
     print(f"peak RSS: {peak_mb:.0f} MB")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_json(args.out, result)

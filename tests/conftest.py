@@ -1,14 +1,34 @@
-"""Shared fixtures: the built-in tasks, loaded once per session."""
+"""Shared fixtures: the built-in tasks, loaded once per session; the ``requires`` mark."""
 
 from __future__ import annotations
 
 import copy
 import tomllib
 from importlib import resources
+from importlib.util import find_spec
 
 import pytest
 
 from contactbench import Task
+from contactbench.extras import missing_extra
+
+
+def pytest_collection_modifyitems(items):
+    """``@pytest.mark.requires("torch", ...)``: skipped, with the extra that brings it, where one
+    of the optional modules is not installed (pybullet past Python 3.11, torch left out)."""
+    for item in items:
+        for mark in item.iter_markers("requires"):
+            missing = [m for m in mark.args if find_spec(m) is None]
+            if missing:
+                item.add_marker(pytest.mark.skip(reason=str(missing_extra(missing[0]))))
+
+
+@pytest.fixture(scope="session")
+def learned_extra() -> None:
+    """For a fixture that trains the learned methods: its tests are skipped where torch (the
+    extra [learned]) is not installed."""
+    if find_spec("torch") is None:
+        pytest.skip(str(missing_extra("torch")))
 
 
 @pytest.fixture(scope="session")

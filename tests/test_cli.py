@@ -136,7 +136,8 @@ def test_the_readme_and_the_help_say_the_same_demo_time():
 
 def test_make_refuses_another_python_in_one_line(tmp_path):
     """`make demo PYTHON=python3.12` once retried a torch download five times and ended in
-    ResolutionImpossible: the interpreter is checked first, and the message says what is supported."""
+    ResolutionImpossible: the interpreter is checked first, and the message says what is supported
+    (3.11 with both engines; 3.12 and 3.13 with MuJoCo, which it says)."""
     import shutil
     from pathlib import Path
 
@@ -144,18 +145,26 @@ def test_make_refuses_another_python_in_one_line(tmp_path):
         import pytest
 
         pytest.skip("no make on this machine")
-    fake = tmp_path / "python3.12"
-    fake.write_text("#!/bin/sh\necho 3.12\n")          # answers the version check as Python 3.12 would
-    fake.chmod(0o755)
+    def fake(version: str) -> str:      # answers the version check as that Python would, and can do nothing else
+        path = tmp_path / f"python{version}"
+        path.write_text(f"#!/bin/sh\necho {version}\n")
+        path.chmod(0o755)
+        return str(path)
+
     root = Path(__file__).resolve().parents[1]
     venv = tmp_path / "venv"
-    for python in (str(fake), str(tmp_path / "no-such-python")):
-        run = subprocess.run(["make", "-C", str(root), "venv", f"PYTHON={python}", f"VENV={venv}"],
-                             capture_output=True, text=True, timeout=60)
-        assert run.returncode != 0 and "needs Python 3.11 (pybullet has no wheels past 3.11)" in run.stderr
+
+    def make(python: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["make", "-C", str(root), "venv", f"PYTHON={python}", f"VENV={venv}"],
+                              capture_output=True, text=True, timeout=60)
+
+    for python in (fake("3.10"), str(tmp_path / "no-such-python")):
+        run = make(python)
+        assert run.returncode != 0 and "needs Python 3.11 (both engines), 3.12 or 3.13 (MuJoCo)" in run.stderr
         assert not venv.exists()
-    assert "is 3.12;" in subprocess.run(["make", "-C", str(root), "venv", f"PYTHON={fake}", f"VENV={venv}"],
-                                        capture_output=True, text=True, timeout=60).stderr
+    assert "is 3.10;" in make(fake("3.10")).stderr
+    said = make(fake("3.13")).stdout         # accepted (the fake then fails to make the venv)
+    assert "Python 3.13: pybullet has no wheels past 3.11, so the cell runs in MuJoCo" in said
 
 
 def test_every_help_text_names_only_commands_that_exist():

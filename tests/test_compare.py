@@ -24,7 +24,7 @@ TINY = Settings(svm_max_train=600, hgb_max_iter=30, mlp_hidden=(32,), mlp_epochs
 
 
 @pytest.fixture(scope="module")
-def run(tiny_dataset, tmp_path_factory):
+def run(learned_extra, tiny_dataset, tmp_path_factory):
     import mlflow
 
     base = tmp_path_factory.mktemp("cmp")

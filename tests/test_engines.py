@@ -11,7 +11,7 @@ from contactbench.analytic import AnalyticClassifier
 from contactbench.cli.main import main
 from contactbench.datasets import generate
 from contactbench.datasets.conditions import Conditions
-from contactbench.datasets.engines import ENGINES, engine_version, open_cell
+from contactbench.datasets.engines import DEFAULT_ENGINE, ENGINES, engine_version, open_cell
 from contactbench.errors import ContactBenchError
 
 pytest.importorskip("mujoco", reason="the MuJoCo engine is an extra: pip install 'contactbench[mujoco]'")
@@ -28,7 +28,7 @@ def test_a_mujoco_dataset_records_its_engine_and_keeps_the_schema(mujoco_dataset
     meta = mujoco_dataset.meta
     assert meta["engine"] == {"name": "mujoco", "version": engine_version("mujoco")}
     assert meta["conditions"] == {"engine": "mujoco"}
-    assert tiny_dataset.meta["engine"]["name"] == "pybullet"          # the default
+    assert tiny_dataset.meta["engine"]["name"] == DEFAULT_ENGINE      # the install's default
     assert list(mujoco_dataset.frame.columns) == list(tiny_dataset.frame.columns)
     states = set(mujoco_dataset.frame["state"])
     assert {"E0", "E3", "E4"} <= states                             # the scripts reach contact
@@ -49,10 +49,11 @@ def test_a_mujoco_dataset_is_the_same_from_one_or_two_workers(mujoco_dataset, tm
     assert two.content_hash == mujoco_dataset.content_hash
 
 
+@pytest.mark.requires("pybullet")
 def test_the_engines_give_other_contact_physics_from_the_same_draws(mujoco_dataset, tmp_path):
     """The same seed draws the same deviations and scripts in both engines (the conditions draw
     nothing of their own for an engine); the samples differ where the contact physics does."""
-    bullet = generate(tmp_path / "pb", 24, seed=7, progress=False)
+    bullet = generate(tmp_path / "pb", 24, seed=7, conditions=Conditions(engine="pybullet"), progress=False)
     assert ([m["deviations"] for m in bullet.meta["episodes_meta"]]
             == [m["deviations"] for m in mujoco_dataset.meta["episodes_meta"]])
     assert bullet.content_hash != mujoco_dataset.content_hash
@@ -94,13 +95,14 @@ def test_a_mujoco_generation_killed_between_shards_resumes_to_the_same_hash(mujo
     assert resumed.content_hash == mujoco_dataset.content_hash
 
 
+@pytest.mark.requires("pybullet")
 def test_the_planner_rolls_out_in_mujoco_and_records_it(paper):
     from contactbench.execution.planner import make_plan, rollout
 
     plan = make_plan(paper, batch=2, sweeps=0, evaluate=2, workers=1, progress=False, engine="mujoco",
                      log=lambda *_: None)
     assert plan.meta["engine"] == "mujoco"
-    assert "engine" not in make_plan(paper, batch=1, sweeps=0, evaluate=1, workers=1, progress=False,
-                                     log=lambda *_: None).meta      # the default engine is not written
+    assert "engine" not in make_plan(paper, batch=1, sweeps=0, evaluate=1, workers=1, progress=False, engine="pybullet",
+                                     log=lambda *_: None).meta      # the reference engine is not written
     a, b = rollout(plan, 0, 3, "mujoco"), rollout(plan, 0, 3, "pybullet")
     assert a["states"][0] == b["states"][0] == "E0"                  # the same start, another solver

@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from contactbench.cli.main import main
+from contactbench.datasets.conditions import Conditions
 from contactbench.execution.control import OUTCOMES, Trace, goal_state, jams, run_control
 from contactbench.execution.policy import OracleIdentifier, Policy, score_trace
 from contactbench.execution.scores import summarize
@@ -384,7 +385,8 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
                  "--data", str(tiny_dataset.path), "--out", str(tmp_path / "heavy"), "--workers", "2", "--quiet",
                  "--peg-mass", "0.5"]) == 0
     heavy = json.loads((tmp_path / "heavy" / "execution.json").read_text())
-    assert heavy["conditions"] == {"peg_mass": 0.5} and heavy["command"].endswith(" --peg-mass 0.5")
+    words = Conditions(peg_mass=0.5).options()             # and the engine, where the install's is not PyBullet
+    assert heavy["conditions"] == Conditions(peg_mass=0.5).to_dict() and heavy["command"].endswith(" ".join(["", *words]))
     start = pd.read_parquet(tmp_path / "heavy" / "periods" / "oracle.parquet").groupby("episode").head(1)
     weight = np.hypot(start["fx"], start["fy"])       # in free space at the start: the peg's weight alone
     assert ((weight > 0.5 * 9.81 * 0.85) & (weight < 0.5 * 9.81 * 1.15)).all()

@@ -60,7 +60,7 @@ def test_the_sensed_wrench_carries_each_episodes_recorded_weight(heavy, paper):
         residual = rows[["fx", "fy", "tau"]].to_numpy() - weight - rows[["true_fx", "true_fy", "true_tau"]].to_numpy()
         assert (np.abs(residual) <= box * (1 + 1e-9)).all()       # what is left is the sensor's noise
     assert np.ptp(masses) > 0.01                                  # a mass per episode
-    assert heavy.meta["conditions"] == {"peg_mass": 0.5}
+    assert heavy.meta["conditions"] == Conditions(peg_mass=0.5).to_dict()     # and the engine, where not PyBullet
 
 
 def test_weight_compensation_makes_the_analytic_classifier_sound_again(heavy, paper):
@@ -140,7 +140,7 @@ def test_the_heavy_cell_options_round_trip_through_the_command_line():
     parser = argparse.ArgumentParser()
     add_condition_arguments(parser)
     assert conditions_from(parser.parse_args(c.options())) == c
-    assert Conditions().options() == [] and conditions_from(parser.parse_args([])) == Conditions()
+    assert Conditions(engine="pybullet").options() == [] and conditions_from(parser.parse_args([])) == Conditions()
 
 
 def test_bad_heavy_cell_options_are_refused():
@@ -164,7 +164,7 @@ def test_an_execution_runs_in_the_heavy_cell(paper):
             return ("down", obs.state, "plan", True, obs.state, 0)
 
     ops = OperatorSet.load()
-    trace = run_control(paper, 0, 7, Down(), ops, conditions={"peg_mass": 0.5})
+    trace = run_control(paper, 0, 7, Down(), ops, conditions=Conditions(peg_mass=0.5))
     p = trace.setup.payload
     box = np.array([paper.bounds.sensor_force, paper.bounds.sensor_force, paper.bounds.sensor_torque])
     assert trace.periods > 20 and any(o.contacts for o in trace.observed)

@@ -55,7 +55,7 @@ def _kw(name, episode):
 
 
 @pytest.fixture(scope="module")
-def fitted(paper, tiny_splits):
+def fitted(learned_extra, paper, tiny_splits):
     X, y, e = tiny_splits["train"]
     out = {}
     for name, model in _models(paper).items():
@@ -260,6 +260,7 @@ NOT_APPLICABLE = {
 }
 
 
+@pytest.mark.requires("torch")
 def test_the_hybrid_passes_scikit_learn_estimator_checks(paper):
     hybrid = HybridClassifier(MLPClassifier(paper, hidden=(16,), epochs=5))
     # the hybrid's fit passes keyword arguments on (eval_set), so scikit-learn also feeds it
@@ -269,7 +270,8 @@ def test_the_hybrid_passes_scikit_learn_estimator_checks(paper):
                   min_passed=20)
 
 
-@pytest.mark.parametrize("name", list(NOT_APPLICABLE))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.requires("torch") if n in ("mlp", "gru") else ())
+                                  for n in NOT_APPLICABLE])
 def test_scikit_learn_estimator_checks(name):
     from sklearn.utils.estimator_checks import check_estimator
 
@@ -287,6 +289,7 @@ def test_scikit_learn_estimator_checks(name):
     assert sum(s == {"passed"} for s in status.values()) >= 40
 
 
+@pytest.mark.requires("torch")
 def test_traps_are_said(paper, tiny_splits):
     """A scaler in front of the sensed features, and history without episodes, are warned about."""
     from sklearn.pipeline import make_pipeline

@@ -50,7 +50,7 @@ smoothing = [1.0, 30.0]
 
 
 @pytest.fixture(scope="module")
-def study(tmp_path_factory):
+def study(learned_extra, tmp_path_factory):
     base = tmp_path_factory.mktemp("study")
     (base / "tiny.toml").write_text(TINY)
     (base / "tasks").mkdir()
@@ -194,6 +194,38 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
     two = StudyConfig.from_dict({"dataset_seeds": [1, 2], "conditions": [{"name": "x", "bias": 1.0, "seeds": 2}]})
     assert two.extends(one.to_dict(relative_to=tmp_path), tmp_path) and not one.extends(two.to_dict(relative_to=tmp_path), tmp_path)
     assert len(two.cells()) > len(one.cells())
+
+
+def test_a_trained_on_condition_trains_on_another_conditions_data_and_scores_on_its_own(study, tmp_path):
+    # the field protocol the other way round: trained on the shifted episodes, scored on the nominal
+    base, out = _own_copy(study, tmp_path)
+    (base / "tiny.toml").write_text(TINY + '\n[[conditions]]\nname = "far"\ndeviation_scale = 1.5\nseeds = 2\n'
+                                    '\n[[conditions]]\nname = "back"\ntrained_on = "far"\nseeds = 2\n'
+                                    'methods = ["analytic", "mlp"]\n')
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
+    # scored on the nominal datasets (none generated for it)
+    assert sorted(p.name for p in (out / "data").iterdir() if "back" in p.name) == []
+    for seed in (3, 4):
+        nominal = json.loads((out / "cells" / "paper" / f"s{seed}" / "mlp-t0.json").read_text())
+        far = json.loads((out / "cells" / "paper@far" / f"s{seed}" / "mlp-t0.json").read_text())
+        back = json.loads((out / "cells" / "paper@back" / f"s{seed}" / "mlp-t0.json").read_text())
+        assert back["content_hash"] == nominal["content_hash"] != far["content_hash"]
+        assert back["trained_on_dataset"] == far["content_hash"]
+        assert back["rows"] == nominal["rows"]                                   # the same test rows
+    results = json.loads((out / "study.json").read_text())
+    assert results["tasks"]["paper@back"]["conditions"] == {"trained_on": "far"}
+    shift = results["shifts"]["paper@back"]
+    assert shift["against"] == {"vs_nominal": "paper"}
+    t = results["tasks"]
+    nominal = np.mean([t["paper"]["by_seed"]["mlp"][s]["accuracy"] for s in ("3", "4")])
+    assert shift["methods"]["mlp"]["vs_nominal"]["accuracy"]["diff"] == pytest.approx(
+        t["paper@back"]["means"]["mlp"]["accuracy"] - nominal, abs=1e-12)
+    for bad, why in (({"name": "y", "trained_on": "nowhere"}, "nowhere"),
+                     ({"name": "y", "trained_on": "x", "field": True}, "'x'"),
+                     ({"name": "y", "trained_on": "x", "seeds": 2}, "'x'"),
+                     ({"name": "y", "trained_on": "y"}, "'y'")):
+        with pytest.raises(ContactBenchError, match=f"trained_on .*{why}"):
+            StudyConfig.from_dict({"dataset_seeds": [1, 2], "conditions": [{"name": "x", "bias": 1.0}, bad]})
 
 
 def test_a_motion_family_held_out_is_trained_without_it_and_scored_on_it_alone(study, tmp_path):
@@ -507,6 +539,7 @@ def test_a_transfer_condition_trains_on_the_study_task_and_scores_on_the_new_one
     assert "`wide`" in (out / "study.md").read_text()
 
 
+@pytest.mark.requires("torch")
 def test_a_transferred_model_answers_over_the_new_catalogue(paper, tiny_splits):
     from contactbench.evaluation.compare import ScoredRows
     from contactbench.evaluation.methods import Settings, method

@@ -82,9 +82,10 @@ def add_condition_arguments(parser: argparse.ArgumentParser) -> None:
     m.add_argument("--deviation-scale", type=float, default=1.0, metavar="K",
                    help="deviations drawn in K times the bounds (1.5: beyond the model)")
     m.add_argument("--sim-mu", type=float, default=None, metavar="MU", help="the simulation's friction (default: the task's)")
-    m.add_argument("--engine", choices=Choices(library("datasets.engines", "ENGINES")), default="pybullet",
+    m.add_argument("--engine", choices=Choices(library("datasets.engines", "ENGINES")), default=None,
                    help="the physics engine that simulates the cell: pybullet (the reference) or mujoco "
-                        "(another contact solver; the same scripts, controller and labels)")
+                        "(another contact solver; the same scripts, controller and labels); default: "
+                        "pybullet where it is installed (Python 3.11), else mujoco")
     h = parser.add_argument_group("a heavier, less ideal cell (default: none)")
     h.add_argument("--peg-mass", type=float, default=0.0, metavar="KG",
                    help="gravity on a peg of about this mass, whose weight the sensor reads (the controller "
@@ -107,7 +108,7 @@ def conditions_from(args):
     return Conditions(noise=args.noise, noise_sigma=args.noise_sigma, bias=args.bias, sensed=args.sensed,
                       deviation_scale=args.deviation_scale, mu=args.sim_mu, peg_mass=args.peg_mass,
                       mass_spread=args.mass_spread, com_spread=args.com_spread, drift=args.drift,
-                      bandwidth=args.bandwidth, engine=args.engine)
+                      bandwidth=args.bandwidth, **({} if args.engine is None else {"engine": args.engine}))
 
 
 def _generate(args) -> int:

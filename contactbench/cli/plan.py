@@ -28,8 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--evaluate", type=int, default=200, help="evaluation episodes for G-Plan's estimates (default 200)")
     p.add_argument("--seed", type=int, default=None, help="the rollouts' seed (default: the planner's, 1000000)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: 2 or fewer cores)")
-    p.add_argument("--engine", choices=Choices(library("datasets.engines", "ENGINES")), default="pybullet",
-                   help="the physics engine the rollouts run in (default: pybullet)")
+    p.add_argument("--engine", choices=Choices(library("datasets.engines", "ENGINES")), default=None,
+                   help="the physics engine the rollouts run in (default: pybullet where it is installed, "
+                        "else mujoco)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=_plan)
 
@@ -76,7 +77,8 @@ def _plan(args) -> int:
     plan = make_plan(args.task, operators=args.operators, batch=args.batch, sweeps=args.sweeps,
                      entries=args.entries, evaluate=args.evaluate, seed=PLAN_SEED if args.seed is None else args.seed,
                      start=Plan.load(args.start) if args.start else None, checkpoint=checkpoint,
-                     workers=args.workers, progress=not args.quiet, engine=args.engine)
+                     workers=args.workers, progress=not args.quiet,
+                     **({} if args.engine is None else {"engine": args.engine}))
     out = plan.save(args.out)
     checkpoint.unlink(missing_ok=True)
     figure = plot_g_plan(plan, Path(out).with_suffix(".png"))

@@ -23,17 +23,20 @@ construction. :class:`Conditions` breaks one assumption at a time:
   (:mod:`~contactbench.datasets.sensor`);
 * ``engine``: the physics engine that simulates the cell (:mod:`~contactbench.datasets.engines`:
   ``pybullet``, the reference, or ``mujoco``, another contact solver): the same scripts, controller,
-  deviations and geometric labels, other contact physics.
+  deviations and geometric labels, other contact physics. Its default is the install's
+  (:data:`~contactbench.datasets.engines.DEFAULT_ENGINE`: MuJoCo where pybullet is absent), but
+  records count only the reference as a default: :meth:`Conditions.to_dict` names any other
+  engine, and a record that names none was made in PyBullet.
 
 The labels stay the geometric truth in every case. Default conditions draw exactly what the
 generator drew before they existed (same random numbers, same content hash).
 
 Examples
 --------
->>> Conditions().is_default(), Conditions(noise="gaussian", noise_sigma=0.3).name()
-(True, 'noise=gaussian,noise_sigma=0.3')
->>> Conditions(peg_mass=0.5, bandwidth=10.0).options()
-['--peg-mass', '0.5', '--bandwidth', '10.0']
+>>> Conditions(noise="gaussian", noise_sigma=0.3, engine="pybullet").name()
+'noise=gaussian,noise_sigma=0.3'
+>>> Conditions(peg_mass=0.5, bandwidth=10.0, engine="mujoco").options()
+['--peg-mass', '0.5', '--bandwidth', '10.0', '--engine', 'mujoco']
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from contactbench.datasets.engines import DEFAULT_ENGINE, ENGINES
+from contactbench.datasets.engines import DEFAULT_ENGINE, ENGINES, REFERENCE_ENGINE
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.task import Task
 
@@ -111,18 +114,19 @@ class Conditions:
                         **asdict(self))
 
     def is_default(self) -> bool:
-        """Whether these are the model's own assumptions."""
-        return self == Conditions()
+        """Whether these are the model's own assumptions, in the reference engine (what a record
+        leaves out)."""
+        return not self.to_dict()
 
     def to_dict(self) -> dict:
-        """The fields that differ from the defaults (plain data)."""
-        default = Conditions()
+        """The fields that differ from the defaults, the engine from the reference (plain data)."""
+        default = Conditions(engine=REFERENCE_ENGINE)
         return {k: v for k, v in asdict(self).items() if v != getattr(default, k)}
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "Conditions":
-        """The inverse of :meth:`to_dict` (``None``: the defaults)."""
-        return cls(**(d or {}))
+        """The inverse of :meth:`to_dict` (``None``: the defaults in the reference engine)."""
+        return cls(**{"engine": REFERENCE_ENGINE, **(d or {})})
 
     def options(self) -> list[str]:
         """The command-line words that ask for these conditions (none for the defaults)."""

@@ -325,7 +325,9 @@ def run_episode(task: Task, episode: int, rng: np.random.Generator, *, deviation
     contact sets by name, when the caller holds them; ``conditions`` the departures from the
     model (:mod:`~contactbench.datasets.conditions`; default: none).
     """
-    conditions = conditions if isinstance(conditions, Conditions) else Conditions.from_dict(conditions)
+    # None: this install's defaults; a dict: a record's (one that names no engine was made in PyBullet)
+    conditions = (Conditions() if conditions is None else conditions if isinstance(conditions, Conditions)
+                  else Conditions.from_dict(conditions))
     setup = set_up_episode(task, rng, deviations=deviations, conditions=conditions, states=states)
     script = setup.script
     stride = steps_per_sample(rate)

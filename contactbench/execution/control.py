@@ -128,7 +128,9 @@ def run_control(task: Task, episode: int, seed: int, chooser: Chooser, operators
                 rate: float = 50.0, conditions: Conditions | dict | None = None, deviations: str = "rigid") -> Trace:
     """Run one episode under ``chooser`` (see the module docstring) and return its trace;
     ``conditions`` and ``deviations`` as :func:`~contactbench.datasets.generate` takes them."""
-    conditions = conditions if isinstance(conditions, Conditions) else Conditions.from_dict(conditions)
+    # None: this install's defaults; a dict: a record's (one that names no engine was made in PyBullet)
+    conditions = (Conditions() if conditions is None else conditions if isinstance(conditions, Conditions)
+                  else Conditions.from_dict(conditions))
     rng, _ = episode_rngs(seed, episode)
     setup = set_up_episode(task, rng, deviations=deviations, conditions=conditions)
     script = setup.script

@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.datasets.conditions import Conditions
-from contactbench.datasets.engines import DEFAULT_ENGINE
+from contactbench.datasets.engines import DEFAULT_ENGINE, REFERENCE_ENGINE
 from contactbench.errors import ContactBenchError
 from contactbench.files import write_json
 from contactbench.progress import Progress
@@ -117,7 +117,7 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
     meta = {"batch": batch, "sweeps": sweeps, "entries": entries, "evaluate": evaluate, "seed": seed,
             "candidates": candidates, "initial": candidates[0], "start": start is not None,
             "start_policy": policy if start is not None else None, "task": task.digest, "search": []}
-    if engine != DEFAULT_ENGINE:      # absent for the default: older checkpoints still resume
+    if engine != REFERENCE_ENGINE:    # absent for the reference: older checkpoints still resume
         meta["engine"] = engine
 
     def plan_of(p: dict) -> Plan:

@@ -188,6 +188,7 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             "conditions": {**config.condition(cond).to_dict(),
                            **({"transfer": task.name} if config.transfer(cond) else {}),
                            **({"field": True} if config.field(cond) else {}),
+                           **({"trained_on": config.trained_on(cond)} if config.trained_on(cond) else {}),
                            **({"holdout": config.holdout(cond)} if config.holdout(cond) else {})},
             "test_episodes": [int(len(np.unique(e))) for e in episodes],
             "test_rows": int(sum(len(v) for v in y.values())),

@@ -27,7 +27,7 @@ __all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_fil
 
 STOCHASTIC_KINDS = ("learned", "hybrid")
 
-_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods", "holdout")   # a condition's keys that are not dataset Conditions
+_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods", "holdout", "trained_on")   # a condition's keys that are not dataset Conditions
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,11 @@ class StudyConfig:
         (:mod:`~contactbench.study.transfer`). With ``holdout = KIND`` (a motion family of
         :data:`~contactbench.datasets.episodes.KIND_WEIGHTS`) every method is trained on the
         nominal dataset's episodes of the other families and scored on its test episodes of that
-        one (:func:`~contactbench.datasets.store.held_out`). ``methods = [...]`` runs only those of the
+        one (:func:`~contactbench.datasets.store.held_out`). With ``trained_on = NAME`` (another
+        condition, matched, of the same tasks) every method is trained on that condition's dataset of
+        the same seed and scored on this one's: the field protocol the other way round (a condition
+        with no generation option, ``trained_on = "mujoco"``, scores MuJoCo-trained models on the
+        nominal PyBullet episodes). ``methods = [...]`` runs only those of the
         study's methods under the condition (an expensive one left out; the report shows "–").
         Conditions of the same dataset fields and tasks share their datasets (a field condition
         and its matched twin are scored on the same episodes: their difference is paired row by
@@ -154,6 +158,17 @@ class StudyConfig:
                 raise ContactBenchError(f"study configuration: condition {c['name']!r}: holdout is a motion kind "
                                         f"({', '.join(KIND_WEIGHTS)}) held out of the nominal training episodes and "
                                         "scored alone, with no generation option, transfer or field")
+            if "trained_on" in c:
+                source = next((o for o in d["conditions"] if o.get("name") == c["trained_on"]), None)
+                first = list(d.get("tasks", cls.tasks))[:1]
+                if (source is None or source is c or c.get("field") or "transfer" in c or "holdout" in c
+                        or any(k in source for k in ("field", "transfer", "holdout", "trained_on"))
+                        or not set(c.get("tasks", first)) <= set(source.get("tasks", first))
+                        or int(c.get("seeds", 1)) > int(source.get("seeds", 1))):
+                    raise ContactBenchError(
+                        f"study configuration: condition {c['name']!r}: trained_on names another condition of "
+                        f"its tasks and seeds, trained and scored on its own dataset (no field, transfer, holdout "
+                        f"or trained_on), and goes with none of those itself; got {c['trained_on']!r}")
             if "methods" in c:
                 c["methods"] = list(c["methods"])
                 unknown = sorted(set(c["methods"]) - set(d.get("methods", DEFAULT_METHODS)))
@@ -246,7 +261,9 @@ class StudyConfig:
         if name is None:
             return Conditions()
         c = next(c for c in self.conditions if c["name"] == name)
-        return Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})
+        # the configuration's words, not a record: a condition naming no engine runs in the
+        # install's default, as the nominal cells do
+        return Conditions(**{k: v for k, v in c.items() if k not in _CONDITION_KEYS})
 
     def data_condition(self, name: str | None) -> str | None:
         """The condition whose datasets a condition's are: the first one of the same dataset
@@ -272,7 +289,8 @@ class StudyConfig:
         if cond is None:
             return label
         target = self.transfer(cond)
-        if target is not None and target in self.tasks and not self.condition(cond).to_dict():
+        c = next(c for c in self.conditions if c["name"] == cond)
+        if target is not None and target in self.tasks and not set(c) - set(_CONDITION_KEYS):
             return task_label(target)
         shared = self.data_condition(cond)
         return label.split("@", 1)[0] + (f"@{shared}" if shared else "")
@@ -288,6 +306,11 @@ class StudyConfig:
         *matched*: trained and scored on the condition's dataset)."""
         c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
         return bool(c.get("field", False))
+
+    def trained_on(self, name: str | None) -> str | None:
+        """The condition whose dataset a condition's methods are trained on, else None."""
+        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
+        return c.get("trained_on")
 
     def transfer(self, name: str | None) -> str | None:
         """The new task of a transfer condition (its test rows' task), else None."""

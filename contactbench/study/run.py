@@ -155,6 +155,11 @@ def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, ta
         setup = replace(setup, train=trained.train, val=trained.val)
         source = trained.task if target is not None else None
         train_hash = nominal.content_hash
+    elif config.trained_on(cond) is not None:
+        # trained on another condition's rows (its dataset of this seed), scored on this group's
+        other, trained = _training_dataset(config, out, task_name, cond, seed, progress)
+        setup = replace(setup, train=trained.train, val=trained.val)
+        train_hash = other.content_hash
     shared: dict = {}    # per training seed: learners fitted once for the hybrids on them
     for method_name, training_seed in todo:
         yield _run_cell(settings, setup, ds, label, seed, method_name, training_seed, out,
@@ -183,6 +188,8 @@ def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Pat
                 label, task_name, cond, seed, _ = unit = queue.pop(0)
                 target = config.transfer(cond)
                 _dataset(config, out, label, target or task_name, cond, seed, progress)
+                if config.trained_on(cond) is not None:      # generated here, not by two workers at once
+                    _training_dataset(config, out, task_name, cond, seed, progress)
                 pending.add(pool.submit(_unit_in_worker, config, settings, out, unit))
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
@@ -226,6 +233,12 @@ def _log_unlogged(out: Path, config: StudyConfig) -> None:
     for p in finished:
         if str(p.relative_to(out)) not in logged:
             _log_cell(out, p)
+
+
+def _training_dataset(config: StudyConfig, out: Path, task_name: str, cond: str, seed: int, progress: bool):
+    """The dataset of seed ``seed`` and its rows that a ``trained_on`` condition's methods train on."""
+    source = config.trained_on(cond)
+    return _dataset(config, out, f"{task_label(task_name)}@{source}", task_name, source, seed, progress)
 
 
 def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: str | None, seed: int,

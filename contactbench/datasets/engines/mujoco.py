@@ -5,25 +5,26 @@ convex piece (a mesh geom is its convex hull), the chain three nested bodies on 
 slide y and a hinge at P_r, and the peg a mesh geom in a body welded to the hinge's, at the
 episode's grasp. Joint positions are the actual gripper pose.
 
-The contact model (each setting measured by ``benchmarks/cell_contact.py --engine mujoco``):
+The contact model (the chosen settings measured by ``benchmarks/cell_contact.py``, each against
+its alternatives by ``benchmarks/mujoco_contact_model.py``, whose committed figures these are):
 
 * **Friction**: elliptic cones (``cone="elliptic"``) with ``impratio = 100`` and the Newton solver at
   a small tolerance. MuJoCo's friction is regularized: under a tangential load below the friction
   limit a pressed peg creeps, and a large ``impratio`` (the friction rows' impedance over the
-  normal's) slows the creep — measured: 48 µm/s at ``impratio = 1``, 0.5 µm/s at 100, for a
-  sideways pull of half the limit. The pair's coefficient is the larger of the two geoms' (MuJoCo's
+  normal's) slows the creep — measured: 26.5 µm/s at ``impratio = 1``, 4.1 at 10, 1.9 at 100, for
+  a peg pressed by 8 N and pulled sideways by half the limit. The pair's coefficient is the larger of the two geoms' (MuJoCo's
   default): both get μ, torsional and rolling 0 (``condim = 3``). ``noslip_iterations`` changed
   nothing measurable here, so it is off.
 * **Penetration**: soft contacts penetrate, the more the harder they are pressed or hit.
   ``solref = (0.01 s, 1)`` (a time constant of 10 time steps) with MuJoCo's default ``solimp``
   rests a pressed peg 0.011 mm deep and leaves 0.6 % of the contact samples of scripted episodes
   with a force no contact within the labelling tolerance (0.15 mm) explains (``other``; PyBullet:
-  0.2 %); MuJoCo's default time constant (0.02 s) leaves 13.6 %.
+  0.2 %); MuJoCo's default time constant (0.02 s) rests it 0.042 mm deep and leaves 13.6 %.
 * **A sliding peg chatters**: MuJoCo's convex contact model lifts a sliding body at μ times its
   slip speed, so a pressed peg sliding at 20 mm/s loses its contact force on 4 % of the steps at
   μ = 0.1 (10 % at μ = 0.3), and a contact state flickers to free space for one sample in about
   6 % of the contact samples (PyBullet: none). Stiffer contacts chatter more (a 2 ms time constant:
-  a third of the steps), softer ones penetrate more; substeps of 0.25 ms changed neither. The force
+  a third of the steps at μ = 0.1, half at 0.3), softer ones penetrate more. The force
   averaged over the slide keeps the ratio μ. This is the engine's physics, kept, not hidden: the
   labels are the geometric truth of each sample, as in PyBullet.
 * **Several points per face**: a mesh face on a mesh face gives its contact points at both ends

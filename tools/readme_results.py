@@ -20,6 +20,8 @@ import math
 import sys
 from pathlib import Path
 
+from scipy.stats import kendalltau
+
 from contactbench import study
 from contactbench.evaluation.methods import method
 from contactbench.execution import report as execution_report
@@ -374,6 +376,10 @@ def _engine_table(st: dict, mine: list) -> list[str]:
     for m in sorted(methods, key=lambda m: ranks[0][m]):
         lines.append(f"| `{m}` | " + " | ".join(f"{t['means'][m]['accuracy']:.3f} ({r[m]})"
                                                 for (_, t), r in zip(columns, ranks)) + " |")
+    taus = [f"{h} {kendalltau([ranks[0][m] for m in methods], [r[m] for m in methods]).statistic:.2f}"
+            for (h, _), r in zip(columns[1:], ranks[1:])]
+    lines += ["", f"How far the ranking survives, as Kendall's τ of each column's ranks against PyBullet → PyBullet's "
+                  f"(1: the same order; a description of these means, without an interval): {', '.join(taus)}."]
     return lines + [""]
 
 

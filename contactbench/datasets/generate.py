@@ -24,7 +24,6 @@ import json
 import math
 import os
 import sys
-import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from itertools import groupby
@@ -48,6 +47,7 @@ from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Datase
                                          file_sha256, load, read_shard_meta, shard_name,
                                          write_shard)
 from contactbench.threads import limit_worker_threads, one_thread
+from contactbench.workers import die_with_parent
 
 __all__ = ["generate", "EpisodeRunner", "GENERATOR_VERSION", "EPISODES_PER_SHARD", "SPLIT_FRACTIONS", "DEFAULT_RATE",
            "assign_splits", "transitions"]
@@ -56,7 +56,6 @@ GENERATOR_VERSION = "2"   # 2: E0 is "no contact carries force" (labels.FORCE_TH
 EPISODES_PER_SHARD = 25
 SPLIT_FRACTIONS = {"train": 0.7, "val": 0.15, "test": 0.15}
 DEFAULT_RATE = 50.0   # Hz
-WATCHDOG_SECONDS = 0.5   # how often a worker checks that its parent is alive
 _CONSTRAINTS = {"episodes": Number(low=1, integer=True), "seed": Number(low=0, integer=True),
                 "rate": Number(low=0, open_low=True), "deviations": OneOf(DEVIATION_MODES),
                 "workers": Number(low=1, integer=True), "episodes_per_shard": Number(low=1, integer=True)}
@@ -95,35 +94,11 @@ def assign_splits(seed: int, episodes: int) -> list[str]:
 _WORKER: dict = {}
 
 
-def _die_with_parent(parent: int) -> None:
-    """End this worker when its parent dies (``kill -9`` included), on every platform: Linux's
-    parent-death signal where there is one, and a watchdog thread that polls the parent's pid
-    (a process whose parent died is re-parented, so ``getppid`` changes)."""
-    import threading
-
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-            import signal
-
-            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):   # pragma: no cover - no prctl: the watchdog does it
-            pass
-
-    def watch() -> None:
-        while True:
-            if os.getppid() != parent:
-                os._exit(1)
-            time.sleep(WATCHDOG_SECONDS)
-
-    threading.Thread(target=watch, name="contactbench-parent-watchdog", daemon=True).start()
-
-
 def _init_worker(task_json: str, source: str, states: dict, settings: dict, limit_threads: bool = True,
                  parent: int | None = None, runner: EpisodeRunner | None = None) -> None:
     """A worker's state: the task rebuilt from its canonical form (replaced bounds included)."""
     if parent is not None:
-        _die_with_parent(parent)
+        die_with_parent(parent)
     if limit_threads:  # a worker process: one thread for good
         limit_worker_threads()
     _WORKER.update(task=Task.from_json(task_json, source), states=states, settings=settings, runner=runner)

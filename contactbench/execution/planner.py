@@ -56,7 +56,7 @@ from contactbench.execution.control import goal_state, run_control
 from contactbench.execution.policy import OracleIdentifier, Policy
 from contactbench.execution.operators import OperatorSet
 from contactbench.execution.plan import Plan
-from contactbench.threads import limit_worker_threads
+from contactbench.workers import init_worker
 
 __all__ = ["make_plan", "rollout", "PLAN_SEED"]
 
@@ -134,7 +134,8 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
     if resume:
         policy, meta["search"] = resume["policy"], resume["search"]
         log(f"plan: resuming after sweep {resume['sweeps_done']} ({checkpoint})")
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=limit_worker_threads) as pool:
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=init_worker,
+                             initargs=(os.getpid(),)) as pool:
         def run(p: dict, episodes, s: int) -> dict[int, dict]:
             d = plan_of(p).to_dict()
             return dict(zip(episodes, pool.map(_job, [(d, e, s, engine) for e in episodes], chunksize=1)))

@@ -48,7 +48,7 @@ from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_json, write_text_atomic
 from contactbench.progress import Progress
-from contactbench.threads import limit_worker_threads
+from contactbench.workers import init_worker
 from contactbench.extras import require
 
 __all__ = ["run_execution", "DEFAULT_TRAIN_EPISODES", "CHUNK"]
@@ -190,7 +190,8 @@ def _run_episodes(out: Path, plan_path: Path, names, models, episodes, seed, tes
     got_periods: dict[str, list] = {n: [] for n in todo}
     left = {n: sum(1 for j in jobs if j[1] == n) for n in todo}
     with Progress(len(todo) * episodes, "episodes", enabled=progress) as bar, \
-            ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=limit_worker_threads) as pool:
+            ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=init_worker,
+                                initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(_chunk, j): j[1] for j in jobs}
         for fut in as_completed(futures):
             n = futures[fut]

@@ -50,7 +50,7 @@ from contactbench.study.report import render_markdown
 from contactbench.study.transfer import fit_transfer
 from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
 from contactbench.task import Task
-from contactbench.threads import limit_worker_threads
+from contactbench.workers import init_worker
 from contactbench.study.results import StudyResults
 
 __all__ = ["run_study", "report_study", "copy_results", "cell_rows", "TOP"]
@@ -178,10 +178,11 @@ def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Pat
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    # every worker runs one thread for good (threads.limit_worker_threads sets the variables for the
-    # libraries it has not loaded and limits the pools it has)
+    # every worker ends with this process (a killed study leaves none running) and runs one thread
+    # for good (workers.init_worker: the variables for the libraries it has not loaded, the limits
+    # of the pools it has)
     with ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"),
-                             initializer=limit_worker_threads) as pool:
+                             initializer=init_worker, initargs=(os.getpid(),)) as pool:
         pending, queue = set(), list(units)
         while queue or pending:
             while queue and len(pending) < config.workers:

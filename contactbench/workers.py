@@ -23,7 +23,13 @@ WATCHDOG_SECONDS = 0.5   # how often a worker checks that its parent is alive
 
 
 def die_with_parent(parent: int) -> None:
-    """End this process when the process ``parent`` (its parent's pid) dies, ``kill -9`` included."""
+    """End this process when its parent dies, ``kill -9`` included.
+
+    Parameters
+    ----------
+    parent : int
+        The parent's pid, as the parent saw it (``os.getpid()`` passed to the pool).
+    """
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -43,7 +49,13 @@ def die_with_parent(parent: int) -> None:
 
 
 def init_worker(parent: int) -> None:
-    """A pool's ``initializer`` (``initargs=(os.getpid(),)``): this worker ends with ``parent`` and
-    runs one thread for good (:func:`~contactbench.threads.limit_worker_threads`)."""
+    """A pool's ``initializer`` (``initargs=(os.getpid(),)``): this worker ends with its parent and
+    runs one thread for good (:func:`~contactbench.threads.limit_worker_threads`).
+
+    Parameters
+    ----------
+    parent : int
+        The parent's pid (see :func:`die_with_parent`).
+    """
     die_with_parent(parent)
     limit_worker_threads()

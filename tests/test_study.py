@@ -14,12 +14,14 @@ from contactbench.evaluation.metrics import detection_delays, detection_scores, 
 from contactbench.evaluation.statistics import holm, paired_bootstrap
 from contactbench.study import StudyConfig
 from contactbench.datasets import load
+from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
 from contactbench.task import Task
 
 pytestmark = pytest.mark.slow   # a study in a module fixture, its resumes and copies
 
 WIDE = Path(__file__).parents[1] / "benchmarks" / "tasks" / "paper-wide.toml"
+ENGINE = Conditions().to_dict()     # what a record adds for this install's engine: {} in PyBullet, else its name
 TINY = """
 tasks = ["paper"]
 dataset_seeds = [3, 4]
@@ -169,7 +171,7 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
         assert field["content_hash"] == matched["content_hash"]           # the same shifted test rows
     results = json.loads((out / "study.json").read_text())
     assert results["tasks"]["paper@far-field"]["dataset_seeds"] == [3, 4]
-    assert results["tasks"]["paper@far-field"]["conditions"] == {"deviation_scale": 1.5, "field": True}
+    assert results["tasks"]["paper@far-field"]["conditions"] == {"deviation_scale": 1.5, "field": True, **ENGINE}
     report = (out / "study.md").read_text()
     assert "`far-field (2 seeds)`" in report and "dataset seeds 3, 4" in report
     assert "| `analytic-uniform` |" in report and "| – |" in report     # not run in the field
@@ -213,7 +215,7 @@ def test_a_trained_on_condition_trains_on_another_conditions_data_and_scores_on_
         assert back["trained_on_dataset"] == far["content_hash"]
         assert back["rows"] == nominal["rows"]                                   # the same test rows
     results = json.loads((out / "study.json").read_text())
-    assert results["tasks"]["paper@back"]["conditions"] == {"trained_on": "far"}
+    assert results["tasks"]["paper@back"]["conditions"] == {"trained_on": "far", **ENGINE}
     shift = results["shifts"]["paper@back"]
     assert shift["against"] == {"vs_nominal": "paper"}
     t = results["tasks"]
@@ -236,7 +238,7 @@ def test_a_motion_family_held_out_is_trained_without_it_and_scored_on_it_alone(s
     assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
     assert sorted(p.name for p in (out / "data").iterdir()) == before        # the nominal datasets, held out
     results = json.loads((out / "study.json").read_text())
-    assert results["tasks"]["paper@no-tilted"]["conditions"] == {"holdout": "tilted"}
+    assert results["tasks"]["paper@no-tilted"]["conditions"] == {"holdout": "tilted", **ENGINE}
     shift = results["shifts"]["paper@no-tilted"]
     for seed in (3, 4):
         ds = load(out / "data" / f"paper-s{seed}")
@@ -383,7 +385,7 @@ def test_a_study_can_be_given_more_conditions(study, tmp_path):
     assert {p: p.stat().st_mtime_ns for p in _cells(out)} == before
     cells = sorted((out / "cells" / "paper@gaussian").glob("s3/*.json"))
     assert len(cells) == 4                                     # one per method, the first seeds
-    assert json.loads(cells[0].read_text())["conditions"] == {"noise": "gaussian"}
+    assert json.loads(cells[0].read_text())["conditions"] == {"noise": "gaussian", **ENGINE}
     report = (out / "study.md").read_text()
     assert "assumptions broken" in report and "`gaussian`" in report
     results = json.loads((out / "study.json").read_text())
@@ -535,7 +537,7 @@ def test_a_transfer_condition_trains_on_the_study_task_and_scores_on_the_new_one
     paper_mlp = json.loads((out / "cells" / "paper" / "s3" / "mlp-t0.json").read_text())
     assert mlp["seen_states"] == paper_mlp["seen_states"]
     results = json.loads((out / "study.json").read_text())
-    assert results["tasks"]["paper@wide"]["conditions"] == {"transfer": "paper-wide"}
+    assert results["tasks"]["paper@wide"]["conditions"] == {"transfer": "paper-wide", **ENGINE}
     assert "`wide`" in (out / "study.md").read_text()
 
 

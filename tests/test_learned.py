@@ -193,7 +193,7 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
 
     for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep", "hybrid-gru", "hybrid-mlp",
                  "hybrid-mlp-bits", "svm", "analytic+bayes", "hybrid-mlp+hmm", "hybrid-gru+hmm", "gru-episode",
-                 "hybrid-gru-bits", "analytic+tare", "analytic+online-tare"):
+                 "hybrid-gru-bits", "analytic+tare", "analytic+online-tare", "hgb"):
         model = fitted[name]
         batch = model.predict_proba(X[first], **_kw(name, e[first]))
         stream = stream_of(model)
@@ -202,6 +202,39 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
         stream.reset()
         state, p = stream.update(X[first][0])
         assert state == model.classes_[np.argmax(batch[0])]
+
+
+def test_the_boosted_trees_stream_gives_scikit_learns_numbers(paper, tiny_splits):
+    """One sample at a time through the trees' flat arrays (contactbench.learned.forest): the same
+    probabilities as scikit-learn's batch, over the catalogue, with the features and without, for
+    many classes and for two; a sample that is not finite is refused as the batch refuses it."""
+    from contactbench.learned.streaming import stream as stream_of
+    from contactbench.learned.tabular import TabularStream
+
+    X, y, _ = tiny_splits["train"]
+    T = tiny_splits["test"][0][:200]
+    two = np.where(y == "E0", "E0", "E3")
+    for model, rows in ((HGBClassifier(paper, max_iter=40), y), (HGBClassifier(paper, max_iter=40), two),
+                        (HGBClassifier(paper, features=None, max_iter=20), y)):
+        model.fit(X, rows)
+        s = stream_of(model)
+        assert isinstance(s, TabularStream) and s._forest is not None
+        online = np.array([s.update(x)[1] for x in T])
+        np.testing.assert_allclose(online, model.predict_proba(T), rtol=0, atol=1e-12)
+        assert [s.update(x)[0] for x in T[:20]] == list(model.predict(T[:20]))
+    with pytest.raises(ValueError, match="NaN"):
+        s.update([np.nan, 0, 0, 0, 0, 0])
+    # missing values go where each split sent the training's
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    from contactbench.learned.forest import Forest
+
+    rng = np.random.default_rng(0)
+    Z = rng.normal(size=(400, 3))
+    Z[rng.random(Z.shape) < 0.2] = np.nan
+    hgb = HistGradientBoostingClassifier(max_iter=15).fit(Z, np.nan_to_num(Z[:, 0]) + np.nan_to_num(Z[:, 1]) > 0)
+    forest = Forest(hgb)
+    np.testing.assert_allclose([forest.predict_proba(z) for z in Z[:100]], hgb.predict_proba(Z[:100]), rtol=0, atol=1e-12)
 
 
 def test_history_methods_are_causal(fitted, tiny_splits):

@@ -22,7 +22,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from contactbench.params import Number, check_params
 from contactbench.schema import check_sensed
 
-__all__ = ["SensedFeatures", "FEATURE_NAMES", "DEFAULT_LENGTH", "EPS"]
+__all__ = ["SensedFeatures", "sensed_features", "FEATURE_NAMES", "DEFAULT_LENGTH", "EPS"]
 
 DEFAULT_LENGTH = 0.12   # m, the paper's peg length
 EPS = 1e-3              # N, keeps the log finite at a zero wrench
@@ -43,6 +43,18 @@ def _warn_if_not_si(X: NDArray) -> None:
         warnings.warn("the sensed columns look standardized (mean 0, standard deviation 1): the features expect SI "
                       "units [m, m, rad, N, N, N·m]; drop the scaler in front (the models scale their own features)",
                       UserWarning, stacklevel=3)
+
+
+def sensed_features(X: NDArray[np.float64], length: float) -> NDArray[np.float64]:
+    """The features ``(N, 8 + extra)`` of sensed rows ``X`` ``(N, >= 6)`` [m, m, rad, N, N, N·m, ...]
+    with the characteristic length ``length`` [m] (see the module docstring), unchecked: what
+    :meth:`SensedFeatures.transform` computes after validating its input, for callers that
+    already hold a float array of one sample at a time."""
+    w = np.stack([X[:, 3], X[:, 4], X[:, 5] / length], 1)
+    size = np.linalg.norm(w, axis=1)
+    unit = w / np.maximum(size, EPS)[:, None]
+    base = np.column_stack([X[:, 0], X[:, 1], np.cos(X[:, 2]), np.sin(X[:, 2]), unit, np.log(size + EPS)])
+    return np.column_stack([base, X[:, 6:]])
 
 
 class SensedFeatures(TransformerMixin, BaseEstimator):
@@ -66,11 +78,7 @@ class SensedFeatures(TransformerMixin, BaseEstimator):
     def transform(self, X: ArrayLike) -> NDArray[np.float64]:
         check_is_fitted(self)
         X = validate_data(self, check_sensed(X), dtype=np.float64, reset=False)
-        w = np.stack([X[:, 3], X[:, 4], X[:, 5] / self.length_], 1)
-        size = np.linalg.norm(w, axis=1)
-        unit = w / np.maximum(size, EPS)[:, None]
-        base = np.column_stack([X[:, 0], X[:, 1], np.cos(X[:, 2]), np.sin(X[:, 2]), unit, np.log(size + EPS)])
-        return np.column_stack([base, X[:, 6:]])
+        return sensed_features(X, self.length_)
 
     def get_feature_names_out(self, input_features=None):
         extra = [f"extra_{i}" for i in range(self.n_features_in_ - 6)]

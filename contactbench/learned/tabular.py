@@ -16,10 +16,12 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.base import CatalogueClassesMixin
-from contactbench.learned.features import SensedFeatures
+from contactbench.learned.features import SensedFeatures, sensed_features
+from contactbench.learned.forest import Forest
 from contactbench.params import InstanceOf, Number, OneOf, check_params
+from contactbench.schema import most_probable
 
-__all__ = ["SVMClassifier", "HGBClassifier", "stratified_subsample", "SVM_MAX_TRAIN", "NYSTROEM_ABOVE"]
+__all__ = ["SVMClassifier", "HGBClassifier", "TabularStream", "stratified_subsample", "SVM_MAX_TRAIN", "NYSTROEM_ABOVE"]
 
 SVM_MAX_TRAIN = 5000      # rows: above this the exact SVC is trained on a stratified subsample
 NYSTROEM_ABOVE = 200_000  # rows: above this, large="auto" switches to Nystroem + a linear model
@@ -85,6 +87,46 @@ class _Tabular(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
         check_is_fitted(self, "model_")
         X = validate_data(self, self._sensed(X), dtype=np.float64, reset=False)
         return self._full_proba(self.model_.predict_proba(X), np.asarray(self.model_.classes_, dtype=np.int64))
+
+    def stream(self) -> "TabularStream":
+        """The online form: each sample alone, as :meth:`predict_proba` gives it (the boosted trees
+        without scikit-learn's per-call set-up, :class:`~contactbench.learned.forest.Forest`)."""
+        check_is_fitted(self, "model_")
+        return TabularStream(self)
+
+
+class TabularStream:
+    """``update(x) -> (state, probabilities)`` per sample of a fitted :class:`SVMClassifier` or
+    :class:`HGBClassifier` (no history: ``reset()`` does nothing). A boosted model's trees are
+    walked by :class:`~contactbench.learned.forest.Forest` on the features of
+    :func:`~contactbench.learned.features.sensed_features` (the same numbers as ``predict_proba``);
+    any other model, and a sample that is not finite (refused with the batch path's message), go
+    through ``predict_proba``."""
+
+    def __init__(self, model: _Tabular):
+        from sklearn.ensemble import HistGradientBoostingClassifier
+
+        self.model = model
+        steps = [s for _, s in model.model_.steps] if hasattr(model.model_, "steps") else [model.model_]
+        *before, last = steps
+        self._forest = self._length = None
+        if isinstance(last, HistGradientBoostingClassifier) and all(isinstance(s, SensedFeatures) for s in before):
+            self._forest = Forest(last)
+            self._length = before[0].length_ if before else None
+            self._seen = np.asarray(model.model_.classes_, dtype=np.int64)
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
+        x = np.asarray(x, dtype=np.float64).reshape(1, -1)
+        if self._forest is None or not np.isfinite(x).all() or x.shape[1] != self.model.n_features_in_:
+            p = self.model.predict_proba(x)[0]
+        else:
+            f = sensed_features(x, self._length)[0] if self._length is not None else x[0]
+            p = np.zeros(len(self.model.classes_))
+            p[self._seen] = self._forest.predict_proba(f)
+        return most_probable(self.model.classes_, p), p
 
 
 class SVMClassifier(_Tabular):

@@ -204,8 +204,9 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
         assert state == model.classes_[np.argmax(batch[0])]
 
 
-def test_the_boosted_trees_stream_gives_scikit_learns_numbers(paper, tiny_splits):
-    """One sample at a time through the trees' flat arrays (contactbench.learned.forest): the same
+def test_the_tabular_streams_give_scikit_learns_numbers(paper, tiny_splits):
+    """One sample at a time through the trees' flat arrays (contactbench.learned.forest) and the
+    calibrated SVM's (contactbench.learned.svc): the same
     probabilities as scikit-learn's batch, over the catalogue, with the features and without, for
     many classes and for two; a sample that is not finite is refused as the batch refuses it."""
     from contactbench.learned.streaming import stream as stream_of
@@ -215,10 +216,12 @@ def test_the_boosted_trees_stream_gives_scikit_learns_numbers(paper, tiny_splits
     T = tiny_splits["test"][0][:200]
     two = np.where(y == "E0", "E0", "E3")
     for model, rows in ((HGBClassifier(paper, max_iter=40), y), (HGBClassifier(paper, max_iter=40), two),
-                        (HGBClassifier(paper, features=None, max_iter=20), y)):
+                        (HGBClassifier(paper, features=None, max_iter=20), y),
+                        (SVMClassifier(paper, max_train=800), y), (SVMClassifier(paper, max_train=800), two),
+                        (SVMClassifier(paper, features=None, max_train=800), y)):
         model.fit(X, rows)
         s = stream_of(model)
-        assert isinstance(s, TabularStream) and s._forest is not None
+        assert isinstance(s, TabularStream) and s._fast is not None
         online = np.array([s.update(x)[1] for x in T])
         np.testing.assert_allclose(online, model.predict_proba(T), rtol=0, atol=1e-12)
         assert [s.update(x)[0] for x in T[:20]] == list(model.predict(T[:20]))

@@ -18,6 +18,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from contactbench.learned.base import CatalogueClassesMixin
 from contactbench.learned.features import SensedFeatures, sensed_features
 from contactbench.learned.forest import Forest
+from contactbench.learned.svc import CalibratedRBF
 from contactbench.params import InstanceOf, Number, OneOf, check_params
 from contactbench.schema import most_probable
 
@@ -89,30 +90,42 @@ class _Tabular(CatalogueClassesMixin, ClassifierMixin, BaseEstimator):
         return self._full_proba(self.model_.predict_proba(X), np.asarray(self.model_.classes_, dtype=np.int64))
 
     def stream(self) -> "TabularStream":
-        """The online form: each sample alone, as :meth:`predict_proba` gives it (the boosted trees
-        without scikit-learn's per-call set-up, :class:`~contactbench.learned.forest.Forest`)."""
+        """The online form: each sample alone, as :meth:`predict_proba` gives it, without
+        scikit-learn's per-call set-up (:class:`TabularStream`)."""
         check_is_fitted(self, "model_")
         return TabularStream(self)
 
 
 class TabularStream:
     """``update(x) -> (state, probabilities)`` per sample of a fitted :class:`SVMClassifier` or
-    :class:`HGBClassifier` (no history: ``reset()`` does nothing). A boosted model's trees are
-    walked by :class:`~contactbench.learned.forest.Forest` on the features of
-    :func:`~contactbench.learned.features.sensed_features` (the same numbers as ``predict_proba``);
-    any other model, and a sample that is not finite (refused with the batch path's message), go
-    through ``predict_proba``."""
+    :class:`HGBClassifier` (no history: ``reset()`` does nothing). On the features of
+    :func:`~contactbench.learned.features.sensed_features`, a boosted model's trees are walked by
+    :class:`~contactbench.learned.forest.Forest` and the calibrated exact SVM computed by
+    :class:`~contactbench.learned.svc.CalibratedRBF` (the same numbers as ``predict_proba``); any
+    other model (the Nystroem SVM, a single-class one), and a sample that is not finite (refused
+    with the batch path's message), go through ``predict_proba``."""
 
     def __init__(self, model: _Tabular):
+        from sklearn.calibration import CalibratedClassifierCV
         from sklearn.ensemble import HistGradientBoostingClassifier
 
         self.model = model
         steps = [s for _, s in model.model_.steps] if hasattr(model.model_, "steps") else [model.model_]
-        *before, last = steps
-        self._forest = self._length = None
-        if isinstance(last, HistGradientBoostingClassifier) and all(isinstance(s, SensedFeatures) for s in before):
-            self._forest = Forest(last)
-            self._length = before[0].length_ if before else None
+        features = [s for s in steps if isinstance(s, SensedFeatures)]
+        scalers = [s for s in steps if isinstance(s, StandardScaler)]
+        rest = [s for s in steps if not isinstance(s, (SensedFeatures, StandardScaler))]
+        self._fast = self._length = None
+        if steps[:len(features)] == features and len(features) <= 1 and len(rest) == 1 and steps[-1] is rest[0]:
+            if isinstance(rest[0], HistGradientBoostingClassifier) and not scalers:
+                self._fast = Forest(rest[0])
+            elif (isinstance(rest[0], CalibratedClassifierCV) and len(scalers) <= 1
+                  and len(rest[0].calibrated_classifiers_) == 1):
+                try:
+                    self._fast = CalibratedRBF(scalers[0] if scalers else None, rest[0])
+                except ValueError:      # another kernel or calibration: predict_proba per sample
+                    self._fast = None
+        if self._fast is not None:
+            self._length = features[0].length_ if features else None
             self._seen = np.asarray(model.model_.classes_, dtype=np.int64)
 
     def reset(self) -> None:
@@ -120,12 +133,12 @@ class TabularStream:
 
     def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
         x = np.asarray(x, dtype=np.float64).reshape(1, -1)
-        if self._forest is None or not np.isfinite(x).all() or x.shape[1] != self.model.n_features_in_:
+        if self._fast is None or not np.isfinite(x).all() or x.shape[1] != self.model.n_features_in_:
             p = self.model.predict_proba(x)[0]
         else:
             f = sensed_features(x, self._length)[0] if self._length is not None else x[0]
             p = np.zeros(len(self.model.classes_))
-            p[self._seen] = self._forest.predict_proba(f)
+            p[self._seen] = self._fast.predict_proba(f)
         return most_probable(self.model.classes_, p), p
 
 

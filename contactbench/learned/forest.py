@@ -57,20 +57,23 @@ class Forest:
         self.threshold = nodes["num_threshold"].astype(np.float64)
         self.missing_left = nodes["missing_go_to_left"].astype(bool)
         self.value = nodes["value"].astype(np.float64)
-        self.depth = int(nodes["depth"].max()) if len(nodes) else 0
+        self.leaf = leaf
         self.baseline = np.asarray(hgb._baseline_prediction, dtype=np.float64).reshape(1, -1)   # (1, K)
         self._loss = hgb._loss
 
     def raw(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """The raw predictions ``(K,)`` of one sample ``x`` ``(n_features,)`` (K classes; 1 when binary)."""
-        node = self.roots
+        node = self.roots.copy()
         missing = bool(np.isnan(x).any())
-        for _ in range(self.depth):
-            v = x[self.feature[node]]
-            right = v > self.threshold[node]
+        walking = np.flatnonzero(~self.leaf[node])      # the trees not at a leaf yet: fewer at each level
+        while len(walking):
+            at = node[walking]
+            v = x[self.feature[at]]
+            right = v > self.threshold[at]
             if missing:      # NaN compares false: it goes where the split sent the training's missing values
-                right = np.where(np.isnan(v), ~self.missing_left[node], right)
-            node = self.children[node, right.view(np.int8)]
+                right = np.where(np.isnan(v), ~self.missing_left[at], right)
+            node[walking] = after = self.children[at, right.view(np.int8)]
+            walking = walking[~self.leaf[after]]
         values = self.value[node].reshape(self.n_iterations, self.n_classes)
         # a running sum from the baseline, iteration by iteration: scikit-learn's order of additions
         return np.cumsum(np.concatenate([self.baseline, values]), axis=0)[-1]

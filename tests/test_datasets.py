@@ -141,44 +141,6 @@ def test_same_seed_same_hash_whatever_the_workers(tmp_path, small):
         small.content_hash
 
 
-def _children(pid: int) -> set[int]:
-    """The live child processes of ``pid`` (Linux /proc)."""
-    out = set()
-    for task in os.listdir(f"/proc/{pid}/task"):
-        try:
-            out |= {int(c) for c in open(f"/proc/{pid}/task/{task}/children").read().split()}
-        except OSError:
-            pass
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process tree from /proc")
-def test_workers_die_with_a_killed_parent(tmp_path):
-    cmd = [sys.executable, "-m", "contactbench.cli.main", "generate", "--episodes", "40", "--seed", "3",
-           "--out", str(tmp_path / "orphans"), "--workers", "2", "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    workers: set[int] = set()
-    while time.time() < deadline and len(workers) < 2 and proc.poll() is None:
-        workers = {c for c in _children(proc.pid) if "python" in open(f"/proc/{c}/cmdline").read()}
-        time.sleep(0.05)
-    assert len(workers) >= 2, "the workers did not start"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    deadline = time.time() + 5
-    while time.time() < deadline and any(_alive(w) for w in workers):
-        time.sleep(0.05)
-    assert not any(_alive(w) for w in workers), "workers outlived their parent"
-
-
 def test_resume_after_sigkill_gives_the_same_hash(tmp_path, small):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "contactbench.cli.main", "generate", "--episodes", "8", "--seed", str(SEED),

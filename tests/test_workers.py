@@ -1,5 +1,6 @@
-"""A pool's workers end with their parent: a study, an execution or a plan search killed with
-``kill -9`` leaves no worker running its cells (the pools' initializer, contactbench.workers)."""
+"""A pool's workers end with their parent: a generation, a study, an execution or a plan search
+killed with ``kill -9`` leaves no worker running its jobs (the pools' initializer,
+contactbench.workers)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import textwrap
 import time
 
 import pytest
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process tree from /proc")
 
 PARENT = textwrap.dedent("""
     import os, sys, time
@@ -29,23 +32,27 @@ PARENT = textwrap.dedent("""
 """)
 
 
+def _children(pid: int) -> set[int]:
+    """The live child processes of ``pid`` (Linux /proc)."""
+    out = set()
+    for task in os.listdir(f"/proc/{pid}/task"):
+        try:
+            out |= {int(c) for c in open(f"/proc/{pid}/task/{task}/children").read().split()}
+        except OSError:
+            pass
+    return out
+
+
 def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, ended but not yet reaped by its new parent, does not)."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:     # a zombie (exited, not yet reaped by its new parent) has ended
-        return open(f"/proc/{pid}/stat").read().split(") ")[1][0] != "Z"
-    except (FileNotFoundError, IndexError):
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
         return False
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process states from /proc")
-def test_the_workers_of_a_killed_parent_end(tmp_path):
-    script = tmp_path / "parent.py"
-    script.write_text(PARENT)
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
-    workers = [int(p) for p in proc.stdout.readline().split()]
+def _kill_and_expect_no_workers(proc: subprocess.Popen, workers: set[int]) -> None:
     assert workers and all(_alive(w) for w in workers), "the workers did not start"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
@@ -53,3 +60,24 @@ def test_the_workers_of_a_killed_parent_end(tmp_path):
     while time.time() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.05)
     assert not any(_alive(w) for w in workers), "workers outlived their parent"
+
+
+def test_the_workers_of_a_killed_pool_end(tmp_path):
+    """The initializer every pool of the package uses (study, execution, plan search)."""
+    script = tmp_path / "parent.py"
+    script.write_text(PARENT)
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    _kill_and_expect_no_workers(proc, {int(p) for p in proc.stdout.readline().split()})
+
+
+def test_the_workers_of_a_killed_generation_end(tmp_path):
+    cmd = [sys.executable, "-m", "contactbench.cli.main", "generate", "--episodes", "40", "--seed", "3",
+           "--out", str(tmp_path / "orphans"), "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    workers: set[int] = set()
+    while time.time() < deadline and len(workers) < 2 and proc.poll() is None:
+        workers = {c for c in _children(proc.pid) if "python" in open(f"/proc/{c}/cmdline").read()}
+        time.sleep(0.05)
+    assert len(workers) >= 2, "the two workers did not start"
+    _kill_and_expect_no_workers(proc, workers)

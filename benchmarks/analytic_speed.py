@@ -8,7 +8,9 @@ errors. The reference is deliberately simple and conservative: a disk bound on e
 point's swept region for the configuration test, and one ``scipy.optimize.linprog``
 feasibility test of box ∩ cone per (sample, configuration-compatible state), on the same
 cone generators. It prints sample·state tests per second over the whole catalogue, the
-single-sample latency, the paper's figures for comparison, the mean candidate-set size and
+single-sample latency (the force test compiled where numba is installed,
+``contactbench/analytic/kernel.py``, and the numpy reference on the same samples, with the
+first call's cost in a fresh process: compiling, and from numba's cache), the paper's figures for comparison, the mean candidate-set size and
 unique rate of both (and the mean candidate-set size of the classifier's variants on the
 same samples), and the peak memory; one core (set OMP/OPENBLAS threads to 1).
 """
@@ -30,7 +32,7 @@ import numpy as np
 from contactbench.testing import samples
 
 from contactbench import Task
-from contactbench.analytic import AnalyticClassifier, ForceDomains
+from contactbench.analytic import AnalyticClassifier, ForceDomains, kernel
 from contactbench.geometry import point_segment_distance, rotate
 from contactbench.files import write_json
 
@@ -80,6 +82,35 @@ def reference_candidates(task: Task, X: np.ndarray) -> np.ndarray:
     return out
 
 
+COLD = """
+import time, numpy as np
+from contactbench import Task
+from contactbench.analytic import AnalyticClassifier
+from contactbench.testing import samples
+task = Task.paper()
+X, _, _ = samples(task, 2, 40, seed=5)
+clf = AnalyticClassifier(task).fit(X[:5], None)
+clf._model()
+x = X[np.argmax(clf.config_compatible(X).sum(1))][None]      # a sample with contact states to test
+t0 = time.perf_counter()
+clf.candidates(x)
+print(time.perf_counter() - t0)
+"""
+
+
+def cold_start() -> dict:
+    """The first one-sample call of a fresh process [s]: compiling the kernel (an empty numba
+    cache) and loading it from the cache a first run left."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        first, second = (float(subprocess.run([sys.executable, "-c", COLD], env=env, capture_output=True, text=True,
+                                              check=True).stdout.split()[-1]) for _ in range(2))
+    return {"compiling": round(first, 3), "from_cache": round(second, 4)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=100_000)
@@ -114,6 +145,14 @@ def main() -> None:
         t0 = time.perf_counter()
         clf.candidates(X[r:r + 1])
         single.append(time.perf_counter() - t0)
+    # the same samples through the numpy reference of the one-sample force test (kernel.py's)
+    m = clf._model()
+    single_numpy = []
+    for r in range(200):
+        t0 = time.perf_counter()
+        x = X[r:r + 1]
+        m.fd.compatible(x, m.states, mask=m.config(x), compiled=False)
+        single_numpy.append(time.perf_counter() - t0)
 
     n_ref = min(args.reference, len(X))
     t0 = time.perf_counter()
@@ -128,6 +167,10 @@ def main() -> None:
         "config_tests_per_s": round(len(X) * S / t_conf),
         "force_all_pairs_tests_per_s": round(n_force * S / t_force),
         "single_sample_latency_us_median": round(1e6 * float(np.median(single)), 1),
+        "single_sample_compiled": kernel.AVAILABLE,
+        "single_sample_latency_us_median_numpy": round(1e6 * float(np.median(single_numpy)), 1),
+        "single_sample_numpy_over_default": round(float(np.median(single_numpy) / np.median(single)), 2),
+        "cold_start_s": cold_start() if kernel.AVAILABLE else None,
         "reference_tests_per_s": round(n_ref * S / t_ref),
         "speedup_vs_reference": round((len(X) / t_cand) / (n_ref / t_ref), 1),
         "paper_us_per_state": PAPER_US,

@@ -9,6 +9,7 @@ extra      packages            for
 ========== =================== ==========================================
 ``sim``    pybullet            the simulated cell: generate, plan, execute
 ``mujoco`` mujoco              the cell in a second engine (``--engine mujoco``)
+``fast``   numba               the compiled one-sample force test (numpy without it)
 ``learned`` torch, skops       the learned and hybrid classifiers, model files
 ``mlflow`` mlflow              tracking, the registry, served models
 ``figures`` matplotlib         every figure and report image
@@ -25,7 +26,7 @@ from contactbench.errors import ContactBenchError
 
 __all__ = ["EXTRAS", "MissingExtra", "require", "missing_extra"]
 
-EXTRAS = {"pybullet": "sim", "pybullet_utils": "sim", "mujoco": "mujoco", "torch": "learned", "skops": "learned", "mlflow": "mlflow",
+EXTRAS = {"pybullet": "sim", "pybullet_utils": "sim", "mujoco": "mujoco", "numba": "fast", "torch": "learned", "skops": "learned", "mlflow": "mlflow",
           "matplotlib": "figures"}
 
 

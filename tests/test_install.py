@@ -1,4 +1,4 @@
-"""The core runs without the extras: with torch, pybullet, mujoco, mlflow, matplotlib and skops made
+"""The core runs without the extras: with torch, pybullet, mujoco, numba, mlflow, matplotlib and skops made
 unimportable, the task, the catalogue, the analytic classifier, the observation model, a dataset
 and a robot log all work, and each missing extra is one message naming it."""
 
@@ -10,7 +10,7 @@ import textwrap
 
 BLOCK = textwrap.dedent("""
     import importlib.abc, sys
-    BLOCKED = {"torch", "pybullet", "pybullet_utils", "mujoco", "mlflow", "matplotlib", "skops"}
+    BLOCKED = {"torch", "pybullet", "pybullet_utils", "mujoco", "numba", "mlflow", "matplotlib", "skops"}
 
     class Absent(importlib.abc.MetaPathFinder):
         def find_spec(self, name, path, target=None):
@@ -45,7 +45,7 @@ def test_the_core_works_without_the_extras(tiny_dataset, tmp_path):
         assert np.isfinite(WrenchLikelihood(task).fit(X, y).log_likelihood(X[:20], clf.candidates(X[:20]))).any()
         log = pd.DataFrame({{"time": [0.0, 0.02], "x": 0.0, "y": 0.1, "phi": -1.5, "fx": 0.0, "fy": 0.0, "tau": 0.0}})
         assert read_log(log).sensed.shape == (2, 6)
-        for needs in ("torch", "pybullet", "mujoco", "mlflow", "matplotlib", "skops"):
+        for needs in ("torch", "pybullet", "mujoco", "numba", "mlflow", "matplotlib", "skops"):
             assert needs not in sys.modules, needs
         from contactbench.learned import MLPClassifier
         try:

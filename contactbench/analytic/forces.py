@@ -36,6 +36,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from contactbench.analytic import kernel
 from contactbench.analytic.cones import in_cone_plus_box, in_plane_projection
 from contactbench.geometry import arc_support, contact_features, rotate
 from contactbench.task import Task
@@ -135,6 +136,7 @@ class ForceDomains:
                                          cond_radius=b.shape + b.block_position + self.r_c))
         self._g = g
         self._index = {c.name: k for k, c in enumerate(self.contacts)}
+        self._kernels: dict = {}       # states → kernel.ForceTables, built on first use
         # the same numbers as arrays over contacts, for the batched generators
         zero = np.zeros(2)
         self._table = {
@@ -245,12 +247,16 @@ class ForceDomains:
         parts = [gens[self._index[c]] for c in sorted(contacts)]
         return np.concatenate(parts if rows is None else [p[rows] for p in parts], axis=1)
 
-    def compatible(self, X: NDArray, states, mask: NDArray | None = None) -> NDArray[np.bool_]:
+    def compatible(self, X: NDArray, states, mask: NDArray | None = None, *,
+                   compiled: bool | None = None) -> NDArray[np.bool_]:
         """``(N, S)`` bool: whether each measured wrench is compatible with each state's DG.
 
         ``X (N, 6)`` [m, m, rad, N, N, N·m]; ``states`` a sequence of contact-name sets, the
         empty set being free space (compatible when the box contains the zero wrench).
         ``mask (N, S)``, if given, names the pairs to test; the others come back False.
+        ``compiled``: a few samples (a stream's) through the compiled test of
+        :mod:`~contactbench.analytic.kernel` (None: where numba is installed; False: numpy only,
+        the reference; the same answers).
         """
         X = np.asarray(X, dtype=float)
         states = tuple(frozenset(c) for c in states)
@@ -264,6 +270,13 @@ class ForceDomains:
             out[:, free] = zero[:, None] & mask[:, free]
         order, subs = _by_size(states)
         rows_all = np.flatnonzero(mask[:, order].any(1)) if order else np.zeros(0, int)
+        if len(rows_all) <= GROUP_BELOW and (kernel.AVAILABLE if compiled is None else compiled):
+            tables = self._kernels.get(states)
+            if tables is None:
+                tables = self._kernels[states] = kernel.ForceTables(self, states)
+            for r in rows_all:
+                out[r] = tables(X[r], mask[r])
+            return out
         if len(rows_all) <= GROUP_BELOW:
             if len(rows_all):
                 sub = out[rows_all]

@@ -1,0 +1,226 @@
+"""The force-domain test of one sample, compiled: what a stream pays per row.
+
+:meth:`~contactbench.analytic.forces.ForceDomains.compatible` is numpy over batches; on one sample
+its cost is numpy's per-call overhead (about 0.4 ms). :func:`compatible_one` is the same test
+written as loops and compiled with numba: the generators of each needed contact (the widened
+friction cone's edges with the torques of the contact-point region's support,
+:mod:`~contactbench.analytic.forces`), then each masked state's cone ⊕ sensor box in H-form over
+the same candidate facets (:func:`~contactbench.analytic.cones.in_cone_plus_box`: ``g_i × g_j``,
+``g_i × e_m``, ``e_r``) with the same tolerances. The numpy path stays the reference: a test
+checks that the two give the same candidates on the soundness data.
+
+numba is an optional extra (``[fast]``, in ``[all]``); without it :data:`AVAILABLE` is False and
+the numpy path runs. Compiled code is cached beside this module, so only the first run compiles.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib.util import find_spec
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["AVAILABLE", "ForceTables", "compatible_one"]
+
+try:
+    AVAILABLE = find_spec("numba") is not None
+except (ImportError, ValueError):     # an import hook that refuses it, a broken install
+    AVAILABLE = False
+TOL = 1e-12           # in_cone_plus_box's relative tolerance
+FREE_TOL = 1e-12      # the free-space test's absolute slack
+
+if AVAILABLE:
+    from numba import njit
+else:   # the decorator does nothing; compatible_one is then never called (AVAILABLE is False)
+    def njit(*args, **kwargs):
+        return args[0] if args and callable(args[0]) else (lambda f: f)
+
+
+class ForceTables:
+    """A :class:`~contactbench.analytic.forces.ForceDomains`' numbers as flat arrays, and its
+    states' contacts as padded index rows (``-1`` past each state's own), for
+    :func:`compatible_one`; called on one sample, it is that test.
+
+    Parameters
+    ----------
+    fd : ForceDomains
+    states : sequence of frozenset of str
+        The states' basic contacts (the empty set: free space).
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> from contactbench.analytic import ForceDomains
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> states = [task.state(s).contacts for s in ("E0", "E1", "E5")]
+    >>> fd = ForceDomains(task)
+    >>> x = example_sample(task, "E1")                    # (6,): gripper frame, torque about P_r
+    >>> ForceTables(fd, states)(x, np.ones(3, bool)).tolist() if AVAILABLE else [False, True, True]
+    [False, True, True]
+    """
+
+    def __init__(self, fd, states):
+        t = fd._table
+        self.kind1 = t["kind1"].astype(np.bool_)
+        self.normal, self.half, self.radius = t["normal"], t["half"], t["radius"]
+        self.point, self.end1, self.end2, self.vertex = t["point"], t["end1"], t["end2"], t["vertex"]
+        self.cond_radius = t["cond_radius"]
+        self.g = np.asarray(fd._g, dtype=np.float64)
+        self.spin = float(fd.task.bounds.grasp_angle)
+        self.alpha_c = float(fd.alpha_c)
+        self.length = float(fd.length)
+        self.box = np.asarray(fd.box, dtype=np.float64)
+        self.conditioned = fd.contact == "conditioned"
+        index = fd._index
+        rows = [[index[c] for c in sorted(s)] for s in states]     # the reference's order: by name
+        width = max((len(r) for r in rows), default=0)
+        self.members = np.full((len(rows), max(width, 1)), -1, dtype=np.int64)
+        for j, r in enumerate(rows):
+            self.members[j, :len(r)] = r
+
+    def __call__(self, x: NDArray[np.float64], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """The states' compatibility ``(S,)`` with one sample ``x (6,)``, of the states in ``mask`` only."""
+        return compatible_one(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(mask), self.members,
+                              self.kind1, self.normal, self.half, self.radius, self.point, self.end1, self.end2,
+                              self.vertex, self.cond_radius, self.g, self.spin, self.alpha_c, self.length, self.box,
+                              self.conditioned)
+
+
+@njit(cache=True)
+def _arc(vx, vy, half, ux, uy):
+    """:func:`~contactbench.geometry.arc_support` of one vector and one direction."""
+    dot = vx * ux + vy * uy
+    cross = abs(vx * uy - vy * ux)
+    full = math.sqrt((vx ** 2 + vy ** 2) * (ux ** 2 + uy ** 2))
+    c, s = math.cos(half), math.sin(half)
+    return full if dot >= full * c else dot * c + cross * s
+
+
+@njit(cache=True)
+def _support(k, ux, uy, q, kind1, radius, point, end1, end2, vertex, cond_radius, g, spin, alpha_c, conditioned):
+    """The support ``h_D(u)`` of contact ``k``'s contact-point region (ForceDomains._support)."""
+    nu = math.sqrt(ux * ux + uy * uy)
+    ug = ux * g[0] + uy * g[1]
+    if kind1[k]:
+        return ug + _arc(point[k, 0], point[k, 1], spin, ux, uy) + radius[k] * nu
+    h = ug + max(_arc(end1[k, 0], end1[k, 1], spin, ux, uy), _arc(end2[k, 0], end2[k, 1], spin, ux, uy)) + radius[k] * nu
+    if conditioned:
+        c, s = math.cos(-q[2]), math.sin(-q[2])
+        dx, dy = vertex[k, 0] - q[0], vertex[k, 1] - q[1]
+        mx, my = c * dx - s * dy, s * dx + c * dy
+        h = min(h, _arc(mx, my, alpha_c, ux, uy) + cond_radius[k] * nu)
+    return h
+
+
+@njit(cache=True)
+def _generators(k, q, out, start, kind1, normal, half, radius, point, end1, end2, vertex, cond_radius, g, spin,
+                alpha_c, length, conditioned):
+    """Write contact ``k``'s generators into ``out[start:]``; return how many (4, or 8 for a cone
+    wider than a half-plane), in ForceDomains.generators' order."""
+    centre = normal[k] - (q[2] if kind1[k] else 0.0)
+    n = 0
+    if half[k] < math.pi / 2:
+        angles = (centre - half[k], centre + half[k], 0.0, 0.0)
+        count = 2
+    else:
+        angles = (centre, centre + math.pi / 2, centre + math.pi, centre + 3 * math.pi / 2)
+        count = 4
+    for d in range(count):
+        ex, ey = math.cos(angles[d]), math.sin(angles[d])
+        px, py = ey, -ex
+        lo = -_support(k, -px, -py, q, kind1, radius, point, end1, end2, vertex, cond_radius, g, spin, alpha_c,
+                       conditioned)
+        hi = _support(k, px, py, q, kind1, radius, point, end1, end2, vertex, cond_radius, g, spin, alpha_c, conditioned)
+        for t in (lo, hi):
+            out[start + n, 0] = ex
+            out[start + n, 1] = ey
+            out[start + n, 2] = t / length
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _in_cone_plus_box(w, U, n, box):
+    """in_cone_plus_box of one point ``w (3,)`` and ``n`` unit generators ``U[:n]``."""
+    wn = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    a = np.empty(3)
+    total = n * (n - 1) // 2 + 3 * n + 3
+    for f in range(total):
+        if f < n * (n - 1) // 2:                 # g_i × g_j, i < j in combinations' order
+            i, rem = 0, f
+            while rem >= n - 1 - i:
+                rem -= n - 1 - i
+                i += 1
+            j = i + 1 + rem
+            a[0] = U[i, 1] * U[j, 2] - U[i, 2] * U[j, 1]
+            a[1] = U[i, 2] * U[j, 0] - U[i, 0] * U[j, 2]
+            a[2] = U[i, 0] * U[j, 1] - U[i, 1] * U[j, 0]
+        elif f < n * (n - 1) // 2 + 3 * n:      # g_i × e_m
+            r = f - n * (n - 1) // 2
+            m, i = r // n, r % n
+            if m == 0:
+                a[0], a[1], a[2] = 0.0, U[i, 2], -U[i, 1]
+            elif m == 1:
+                a[0], a[1], a[2] = -U[i, 2], 0.0, U[i, 0]
+            else:
+                a[0], a[1], a[2] = U[i, 1], -U[i, 0], 0.0
+        else:                                     # e_r
+            r = f - n * (n - 1) // 2 - 3 * n
+            a[0], a[1], a[2] = 0.0, 0.0, 0.0
+            a[r] = 1.0
+        an = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        if an <= 1e-12:
+            continue
+        slack = TOL * an
+        below, above = True, True
+        for k in range(n):
+            t = a[0] * U[k, 0] + a[1] * U[k, 1] + a[2] * U[k, 2]
+            if t > slack:
+                below = False
+            if t < -slack:
+                above = False
+        aw = a[0] * w[0] + a[1] * w[1] + a[2] * w[2]
+        bound = abs(a[0]) * box[0] + abs(a[1]) * box[1] + abs(a[2]) * box[2] + TOL * an * (1.0 + wn)
+        if (below and aw > bound) or (above and -aw > bound):
+            return False
+    return True
+
+
+@njit(cache=True)
+def compatible_one(x, mask, members, kind1, normal, half, radius, point, end1, end2, vertex, cond_radius, g, spin,
+                   alpha_c, length, box, conditioned):
+    """``(S,)`` bool: one sample ``x (6,)`` against each state of ``members (S, width)`` (padded
+    with -1; a state without contacts is free space) where ``mask`` holds (the others False)."""
+    S = members.shape[0]
+    out = np.zeros(S, dtype=np.bool_)
+    w = np.array([x[3], x[4], x[5] / length])
+    q = x[:3]
+    C = len(normal)
+    gens = np.empty((C, 8, 3))
+    count = np.zeros(C, dtype=np.int64)        # 0: not computed yet
+    G = np.empty((members.shape[1] * 8, 3))
+    for j in range(S):
+        if not mask[j]:
+            continue
+        if members[j, 0] < 0:                   # free space: the box holds the zero wrench
+            out[j] = abs(w[0]) <= box[0] + FREE_TOL and abs(w[1]) <= box[1] + FREE_TOL and abs(w[2]) <= box[2] + FREE_TOL
+            continue
+        n = 0
+        for c in range(members.shape[1]):
+            k = members[j, c]
+            if k < 0:
+                break
+            if count[k] == 0:
+                count[k] = _generators(k, q, gens[k], 0, kind1, normal, half, radius, point, end1, end2, vertex,
+                                       cond_radius, g, spin, alpha_c, length, conditioned)
+            for r in range(count[k]):
+                norm = math.sqrt(gens[k, r, 0] ** 2 + gens[k, r, 1] ** 2 + gens[k, r, 2] ** 2)
+                scale = norm if norm > 0 else 1.0
+                G[n, 0] = gens[k, r, 0] / scale
+                G[n, 1] = gens[k, r, 1] / scale
+                G[n, 2] = gens[k, r, 2] / scale
+                n += 1
+        out[j] = _in_cone_plus_box(w, G, n, box)
+    return out

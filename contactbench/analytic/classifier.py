@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin
 
+from contactbench.analytic import kernel
 from contactbench.analytic.domains import ConfigurationDomains
-from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, ForceDomains
+from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, GROUP_BELOW, ForceDomains
 from contactbench.errors import ContactBenchError
 from contactbench.params import Number, OneOf, check_params
 from contactbench.schema import check_labels, check_sensed, most_probable
@@ -30,6 +31,7 @@ class _Model:
     fd: ForceDomains
     states: tuple[frozenset[str], ...]    # each state's basic contacts, catalogue order
     members: NDArray[np.float64]          # (C, S): 1 where the state has the contact
+    compiled: dict = field(default_factory=dict, compare=False)   # the kernel's tables, built on first use
 
     @classmethod
     def build(cls, task: Task, contact: str, block: str) -> "_Model":
@@ -41,8 +43,15 @@ class _Model:
             members[[index[c] for c in contacts], j] = 1.0
         return cls(task, dc, ForceDomains(task, contact=contact, block=block), states, members)
 
-    def config(self, X: NDArray) -> NDArray[np.bool_]:
-        """``(N, S)``: every contact of the state has the configuration in its DC, in the workspace."""
+    def config(self, X: NDArray, compiled: bool | None = None) -> NDArray[np.bool_]:
+        """``(N, S)``: every contact of the state has the configuration in its DC, in the workspace;
+        a few samples (a stream's) through the compiled test of :mod:`~contactbench.analytic.kernel`
+        where numba is installed (``compiled=False``: numpy only, the reference; the same answers)."""
+        if len(X) <= GROUP_BELOW and (kernel.AVAILABLE if compiled is None else compiled):
+            tables = self.compiled.get("config")
+            if tables is None:
+                tables = self.compiled["config"] = kernel.ConfigTables(self.dc, self.states, self.task.workspace)
+            return np.array([tables(x) for x in X], dtype=bool).reshape(len(X), len(self.states))
         missed = (~self.dc.contains(X[:, :3])).astype(np.float64)            # (N, C)
         return (missed @ self.members == 0) & self.task.workspace.contains(X[:, :3])[:, None]
 

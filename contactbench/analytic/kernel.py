@@ -21,7 +21,7 @@ from importlib.util import find_spec
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["AVAILABLE", "ForceTables", "compatible_one"]
+__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "compatible_one", "config_one"]
 
 try:
     AVAILABLE = find_spec("numba") is not None
@@ -223,4 +223,109 @@ def compatible_one(x, mask, members, kind1, normal, half, radius, point, end1, e
                 G[n, 2] = gens[k, r, 2] / scale
                 n += 1
         out[j] = _in_cone_plus_box(w, G, n, box)
+    return out
+
+
+class ConfigTables:
+    """A :class:`~contactbench.analytic.domains.ConfigurationDomains`' numbers as flat arrays,
+    with the states' contacts as padded index rows and the workspace box, for :func:`config_one`;
+    called on one sample, it is the configuration test of every state.
+
+    Parameters
+    ----------
+    dc : ConfigurationDomains
+    states : sequence of frozenset of str
+        The states' basic contacts (the empty set: free space).
+    workspace : contactbench.task.Workspace
+        Outside it no state is a candidate.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> from contactbench.analytic import ConfigurationDomains
+    >>> task = Task.paper()
+    >>> states = [task.state(s).contacts for s in ("E0", "E1")]
+    >>> q = np.r_[task.state("E1").witness.pose, 0.0, 0.0, 0.0]
+    >>> ConfigTables(ConfigurationDomains(task), states, task.workspace)(q).tolist() if AVAILABLE else [True, True]
+    [True, True]
+    """
+
+    def __init__(self, dc, states, workspace):
+        from contactbench.analytic.domains import N_DIRECTIONS, N_TABLE
+
+        self.seg_fixed, self.seg_peg = dc._seg_fixed, dc._seg_peg
+        self.radius, self.rho = float(dc.radius), dc._rho
+        self.directions, self.fixed, self.table = dc.directions, dc._fixed, dc._table
+        self.tables = dc._tables.astype(np.int64)
+        self.stride, self.n_directions, self.n_table = int(dc._stride), int(N_DIRECTIONS), int(N_TABLE)
+        self.low, self.high = np.asarray(workspace.low, dtype=np.float64), np.asarray(workspace.high, dtype=np.float64)
+        index = {c.name: k for k, c in enumerate(dc.contacts)}
+        rows = [[index[c] for c in sorted(s)] for s in states]
+        self.members = np.full((len(rows), max(max((len(r) for r in rows), default=0), 1)), -1, dtype=np.int64)
+        for j, r in enumerate(rows):
+            self.members[j, :len(r)] = r
+
+    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """The states' configuration test ``(S,)`` of one sample ``x (>= 3,)``."""
+        return config_one(np.ascontiguousarray(x[:3], dtype=np.float64), self.members, self.seg_fixed, self.seg_peg,
+                          self.radius, self.rho, self.directions, self.fixed, self.table, self.tables, self.stride,
+                          self.n_directions, self.n_table, self.low, self.high)
+
+
+@njit(cache=True)
+def config_one(q, members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride, n_directions,
+               n_table, low, high):
+    """``(S,)`` bool: each state's DC holds the sensed configuration ``q (3,)`` (every one of its
+    contacts' domains; ConfigurationDomains.contains and the classifier's state test), inside the
+    workspace box ``[low, high]``."""
+    S = members.shape[0]
+    out = np.zeros(S, dtype=np.bool_)
+    for r in range(3):
+        if not (q[r] >= low[r] and q[r] <= high[r]):
+            return out
+    px, py, phi = q[0], q[1], q[2]
+    c, s = math.cos(phi), math.sin(phi)
+    C = seg_fixed.shape[0]
+    state = np.zeros(C, dtype=np.int8)          # 0: not tested yet, 1: in its DC, 2: not
+    for j in range(S):
+        ok = True
+        for m in range(members.shape[1]):
+            k = members[j, m]
+            if k < 0:
+                break
+            if state[k] == 0:
+                # the distance to the nominal C-segment, then the directional test in the band
+                ax = seg_fixed[k, 0, 0] - (c * seg_peg[k, 0, 0] - s * seg_peg[k, 0, 1])
+                ay = seg_fixed[k, 0, 1] - (s * seg_peg[k, 0, 0] + c * seg_peg[k, 0, 1])
+                bx = seg_fixed[k, 1, 0] - (c * seg_peg[k, 1, 0] - s * seg_peg[k, 1, 1])
+                by = seg_fixed[k, 1, 1] - (s * seg_peg[k, 1, 0] + c * seg_peg[k, 1, 1])
+                dx, dy = bx - ax, by - ay
+                wx, wy = px - ax, py - ay
+                t = (wx * dx + wy * dy) / max(dx * dx + dy * dy, 1e-300)
+                t = min(max(t, 0.0), 1.0)
+                ex, ey = wx - t * dx, wy - t * dy
+                d = math.sqrt(ex * ex + ey * ey)
+                if d <= radius:
+                    state[k] = 1
+                elif d <= radius + rho[k]:
+                    inside = True
+                    for i in range(n_directions):
+                        up = px * directions[i, 0] + py * directions[i, 1]
+                        f = (i * stride + n_table // 2) - phi * (n_table / (2 * math.pi))
+                        i0 = int(math.floor(f)) % n_table
+                        i1 = (i0 + 1) % n_table
+                        h = -math.inf
+                        for side in range(2):
+                            v = tables[k, side]
+                            h = max(h, max(table[v, i0], table[v, i1]))
+                        if fixed[k, i] + h + radius - up < 0:
+                            inside = False
+                            break
+                    state[k] = 1 if inside else 2
+                else:
+                    state[k] = 2
+            if state[k] == 2:
+                ok = False
+                break
+        out[j] = ok
     return out

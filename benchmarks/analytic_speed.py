@@ -151,7 +151,7 @@ def main() -> None:
     for r in range(200):
         t0 = time.perf_counter()
         x = X[r:r + 1]
-        m.fd.compatible(x, m.states, mask=m.config(x), compiled=False)
+        m.fd.compatible(x, m.states, mask=m.config(x, compiled=False), compiled=False)
         single_numpy.append(time.perf_counter() - t0)
 
     n_ref = min(args.reference, len(X))

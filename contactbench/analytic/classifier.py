@@ -48,12 +48,24 @@ class _Model:
         a few samples (a stream's) through the compiled test of :mod:`~contactbench.analytic.kernel`
         where numba is installed (``compiled=False``: numpy only, the reference; the same answers)."""
         if len(X) <= GROUP_BELOW and (kernel.AVAILABLE if compiled is None else compiled):
-            tables = self.compiled.get("config")
-            if tables is None:
-                tables = self.compiled["config"] = kernel.ConfigTables(self.dc, self.states, self.task.workspace)
-            return np.array([tables(x) for x in X], dtype=bool).reshape(len(X), len(self.states))
+            config = self._config_tables()
+            return np.array([config(x) for x in X], dtype=bool).reshape(len(X), len(self.states))
         missed = (~self.dc.contains(X[:, :3])).astype(np.float64)            # (N, C)
         return (missed @ self.members == 0) & self.task.workspace.contains(X[:, :3])[:, None]
+
+    def candidates_few(self, X: NDArray) -> NDArray[np.bool_]:
+        """``(N, S)``: the configuration and force tests of a few samples, compiled (the same
+        answers as ``fd.compatible(X, states, mask=config(X))``, without its batch set-up)."""
+        config, force = self._config_tables(), self.fd.kernel_tables(self.states)
+        out = np.empty((len(X), len(self.states)), dtype=bool)
+        for i, x in enumerate(X):
+            out[i] = force(x, config(x))
+        return out
+
+    def _config_tables(self) -> "kernel.ConfigTables":
+        if "config" not in self.compiled:
+            self.compiled["config"] = kernel.ConfigTables(self.dc, self.states, self.task.workspace)
+        return self.compiled["config"]
 
 
 _MODELS: dict[tuple, _Model] = {}
@@ -172,6 +184,8 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
 
     def _candidates(self, X: NDArray) -> NDArray[np.bool_]:
         m = self._model()
+        if self.force and len(X) <= GROUP_BELOW and kernel.AVAILABLE:
+            return m.candidates_few(X)
         conf = m.config(X)
         return m.fd.compatible(X, m.states, mask=conf) if self.force else conf
 

@@ -271,9 +271,7 @@ class ForceDomains:
         order, subs = _by_size(states)
         rows_all = np.flatnonzero(mask[:, order].any(1)) if order else np.zeros(0, int)
         if len(rows_all) <= GROUP_BELOW and (kernel.AVAILABLE if compiled is None else compiled):
-            tables = self._kernels.get(states)
-            if tables is None:
-                tables = self._kernels[states] = kernel.ForceTables(self, states)
+            tables = self.kernel_tables(states)
             for r in rows_all:
                 out[r] = tables(X[r], mask[r])
             return out
@@ -312,6 +310,12 @@ class ForceDomains:
                 o[sel, j] = in_cone_plus_box(w[sel], G, self.box, planes_tested=True)
             out[rows] = o
         return out
+
+    def kernel_tables(self, states: tuple) -> "kernel.ForceTables":
+        """The compiled one-sample test's tables of ``states`` (a tuple of contact-name sets), built once."""
+        if states not in self._kernels:
+            self._kernels[states] = kernel.ForceTables(self, states)
+        return self._kernels[states]
 
     def _compatible_few(self, X: NDArray, w: NDArray, states, todo: NDArray, order: list[int],
                         out: NDArray) -> None:

@@ -193,7 +193,7 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
 
     for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep", "hybrid-gru", "hybrid-mlp",
                  "hybrid-mlp-bits", "svm", "analytic+bayes", "hybrid-mlp+hmm", "hybrid-gru+hmm", "gru-episode",
-                 "hybrid-gru-bits", "analytic+tare", "analytic+online-tare", "hgb"):
+                 "hybrid-gru-bits", "analytic+tare", "analytic+online-tare", "hgb", "mlp"):
         model = fitted[name]
         batch = model.predict_proba(X[first], **_kw(name, e[first]))
         stream = stream_of(model)
@@ -202,6 +202,8 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
         stream.reset()
         state, p = stream.update(X[first][0])
         assert state == model.classes_[np.argmax(batch[0])]
+    with pytest.raises(ValueError, match="NaN"):     # the MLP's numpy stream refuses what the batch refuses
+        stream_of(fitted["mlp"]).update([np.nan, 0, 0, 0, 0, 0])
 
 
 def test_the_tabular_streams_give_scikit_learns_numbers(paper, tiny_splits):

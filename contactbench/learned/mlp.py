@@ -9,12 +9,13 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.base import CatalogueClassesMixin
-from contactbench.learned.features import SensedFeatures
+from contactbench.learned.features import SensedFeatures, sensed_features
 from contactbench.learned.training import balanced_weights, holdout, seeded, train
 from contactbench.params import InstanceOf, Number, OneOf, check_params
 from contactbench.extras import require
+from contactbench.schema import most_probable
 
-__all__ = ["MLPClassifier"]
+__all__ = ["MLPClassifier", "MLPStream"]
 
 
 def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int):
@@ -128,3 +129,47 @@ class MLPClassifier(_Neural):
         with torch.no_grad():
             logits = self.module_(torch.as_tensor(self._transform(X), dtype=torch.float32))
         return self._proba_from_logits(logits)
+
+    def stream(self) -> "MLPStream":
+        """The online form: each sample alone, through the network's weights in numpy (a torch
+        call per sample costs more than the network)."""
+        check_is_fitted(self, "module_")
+        return MLPStream(self)
+
+
+class MLPStream:
+    """``update(x) -> (state, probabilities)`` per sample of a fitted :class:`MLPClassifier`:
+    the features, the scaler and the layers (float32, as the network runs) in numpy, then the
+    masked softmax in float64 as :meth:`MLPClassifier.predict_proba` does; the same
+    probabilities to float32's precision (a test). A sample that is not finite goes through
+    ``predict_proba``, which refuses it."""
+
+    def __init__(self, model: MLPClassifier):
+        torch = require("torch")
+
+        self.model = model
+        self._length = model.features_.length_ if model.features_ is not None else None
+        self._mean, self._scale = model.scaler_.mean_, model.scaler_.scale_
+        self._layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
+                        for m in model.module_ if isinstance(m, torch.nn.Linear)]
+        self._unseen = ~np.asarray(model.seen_, dtype=bool)
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
+        x = np.asarray(x, dtype=np.float64).reshape(1, -1)
+        if not np.isfinite(x).all() or x.shape[1] != self.model.n_features_in_:
+            p = self.model.predict_proba(x)[0]
+            return most_probable(self.model.classes_, p), p
+        f = sensed_features(x, self._length)[0] if self._length is not None else x[0]
+        z = ((f - self._mean) / self._scale).astype(np.float32)
+        for k, (W, b) in enumerate(self._layers):
+            z = z @ W + b
+            if k < len(self._layers) - 1:
+                z = np.maximum(z, 0.0)
+        logits = z.astype(np.float64)
+        logits[self._unseen] = -np.inf
+        e = np.exp(logits - logits.max())
+        p = e / e.sum()
+        return most_probable(self.model.classes_, p), p

@@ -56,10 +56,13 @@ class _Model:
     def candidates_few(self, X: NDArray) -> NDArray[np.bool_]:
         """``(N, S)``: the configuration and force tests of a few samples, compiled (the same
         answers as ``fd.compatible(X, states, mask=config(X))``, without its batch set-up)."""
-        config, force = self._config_tables(), self.fd.kernel_tables(self.states)
+        both = self.compiled.get("candidates")
+        if both is None:
+            both = self.compiled["candidates"] = kernel.CandidateTables(self._config_tables(),
+                                                                        self.fd.kernel_tables(self.states))
         out = np.empty((len(X), len(self.states)), dtype=bool)
         for i, x in enumerate(X):
-            out[i] = force(x, config(x))
+            out[i] = both(x)
         return out
 
     def _config_tables(self) -> "kernel.ConfigTables":

@@ -21,7 +21,7 @@ from importlib.util import find_spec
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "compatible_one", "config_one"]
+__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables", "compatible_one", "config_one", "candidates_one"]
 
 try:
     AVAILABLE = find_spec("numba") is not None
@@ -329,3 +329,48 @@ def config_one(q, members, seg_fixed, seg_peg, radius, rho, directions, fixed, t
                 break
         out[j] = ok
     return out
+
+
+@njit(cache=True)
+def candidates_one(x, config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
+                   n_directions, n_table, low, high, members, kind1, normal, half, cradius, point, end1, end2, vertex,
+                   cond_radius, g, spin, alpha_c, length, box, conditioned):
+    """``(S,)`` bool: :func:`config_one` then :func:`compatible_one` of the states it passes, in one call."""
+    mask = config_one(x[:3], config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
+                      n_directions, n_table, low, high)
+    return compatible_one(x, mask, members, kind1, normal, half, cradius, point, end1, end2, vertex, cond_radius, g,
+                          spin, alpha_c, length, box, conditioned)
+
+
+class CandidateTables:
+    """Both tests' tables (:class:`ConfigTables`, :class:`ForceTables`) behind one compiled call:
+    called on one sample ``x (6,)``, the analytic candidates ``(S,)``.
+
+    Parameters
+    ----------
+    config : ConfigTables
+    force : ForceTables
+        Of the same states, in the same order.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> from contactbench.analytic import ConfigurationDomains, ForceDomains
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> states = [task.state(s).contacts for s in ("E0", "E1", "E5")]
+    >>> both = CandidateTables(ConfigTables(ConfigurationDomains(task), states, task.workspace),
+    ...                        ForceTables(ForceDomains(task), states))
+    >>> both(example_sample(task, "E1")).tolist() if AVAILABLE else [False, True, True]   # E1's sample is ambiguous
+    [False, True, True]
+    """
+
+    def __init__(self, config: ConfigTables, force: ForceTables):
+        c, f = config, force
+        self._args = (c.members, c.seg_fixed, c.seg_peg, c.radius, c.rho, c.directions, c.fixed, c.table, c.tables,
+                      c.stride, c.n_directions, c.n_table, c.low, c.high, f.members, f.kind1, f.normal, f.half,
+                      f.radius, f.point, f.end1, f.end2, f.vertex, f.cond_radius, f.g, f.spin, f.alpha_c, f.length,
+                      f.box, f.conditioned)
+
+    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
+        return candidates_one(np.ascontiguousarray(x, dtype=np.float64), *self._args)

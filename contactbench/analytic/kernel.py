@@ -1,8 +1,9 @@
 """The force-domain test of one sample, compiled: what a stream pays per row.
 
 :meth:`~contactbench.analytic.forces.ForceDomains.compatible` is numpy over batches; on one sample
-its cost is numpy's per-call overhead (about 0.4 ms). :func:`compatible_one` is the same test
-written as loops and compiled with numba: the generators of each needed contact (the widened
+its cost is numpy's per-call overhead (about 0.4 ms). :class:`ForceTables` is the same test
+written as loops and compiled with numba (:class:`ConfigTables` the configuration test likewise,
+:class:`CandidateTables` both in one call): the generators of each needed contact (the widened
 friction cone's edges with the torques of the contact-point region's support,
 :mod:`~contactbench.analytic.forces`), then each masked state's cone ⊕ sensor box in H-form over
 the same candidate facets (:func:`~contactbench.analytic.cones.in_cone_plus_box`: ``g_i × g_j``,
@@ -21,7 +22,7 @@ from importlib.util import find_spec
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables", "compatible_one", "config_one", "candidates_one"]
+__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables"]
 
 try:
     AVAILABLE = find_spec("numba") is not None
@@ -32,7 +33,7 @@ FREE_TOL = 1e-12      # the free-space test's absolute slack
 
 if AVAILABLE:
     from numba import njit
-else:   # the decorator does nothing; compatible_one is then never called (AVAILABLE is False)
+else:   # the decorator does nothing; _compatible_one is then never called (AVAILABLE is False)
     def njit(*args, **kwargs):
         return args[0] if args and callable(args[0]) else (lambda f: f)
 
@@ -40,7 +41,7 @@ else:   # the decorator does nothing; compatible_one is then never called (AVAIL
 class ForceTables:
     """A :class:`~contactbench.analytic.forces.ForceDomains`' numbers as flat arrays, and its
     states' contacts as padded index rows (``-1`` past each state's own), for
-    :func:`compatible_one`; called on one sample, it is that test.
+    :func:`_compatible_one`; called on one sample, it is that test.
 
     Parameters
     ----------
@@ -82,7 +83,7 @@ class ForceTables:
 
     def __call__(self, x: NDArray[np.float64], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """The states' compatibility ``(S,)`` with one sample ``x (6,)``, of the states in ``mask`` only."""
-        return compatible_one(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(mask), self.members,
+        return _compatible_one(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(mask), self.members,
                               self.kind1, self.normal, self.half, self.radius, self.point, self.end1, self.end2,
                               self.vertex, self.cond_radius, self.g, self.spin, self.alpha_c, self.length, self.box,
                               self.conditioned)
@@ -189,7 +190,7 @@ def _in_cone_plus_box(w, U, n, box):
 
 
 @njit(cache=True)
-def compatible_one(x, mask, members, kind1, normal, half, radius, point, end1, end2, vertex, cond_radius, g, spin,
+def _compatible_one(x, mask, members, kind1, normal, half, radius, point, end1, end2, vertex, cond_radius, g, spin,
                    alpha_c, length, box, conditioned):
     """``(S,)`` bool: one sample ``x (6,)`` against each state of ``members (S, width)`` (padded
     with -1; a state without contacts is free space) where ``mask`` holds (the others False)."""
@@ -228,7 +229,7 @@ def compatible_one(x, mask, members, kind1, normal, half, radius, point, end1, e
 
 class ConfigTables:
     """A :class:`~contactbench.analytic.domains.ConfigurationDomains`' numbers as flat arrays,
-    with the states' contacts as padded index rows and the workspace box, for :func:`config_one`;
+    with the states' contacts as padded index rows and the workspace box, for :func:`_config_one`;
     called on one sample, it is the configuration test of every state.
 
     Parameters
@@ -267,13 +268,13 @@ class ConfigTables:
 
     def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
         """The states' configuration test ``(S,)`` of one sample ``x (>= 3,)``."""
-        return config_one(np.ascontiguousarray(x[:3], dtype=np.float64), self.members, self.seg_fixed, self.seg_peg,
+        return _config_one(np.ascontiguousarray(x[:3], dtype=np.float64), self.members, self.seg_fixed, self.seg_peg,
                           self.radius, self.rho, self.directions, self.fixed, self.table, self.tables, self.stride,
                           self.n_directions, self.n_table, self.low, self.high)
 
 
 @njit(cache=True)
-def config_one(q, members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride, n_directions,
+def _config_one(q, members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride, n_directions,
                n_table, low, high):
     """``(S,)`` bool: each state's DC holds the sensed configuration ``q (3,)`` (every one of its
     contacts' domains; ConfigurationDomains.contains and the classifier's state test), inside the
@@ -332,13 +333,13 @@ def config_one(q, members, seg_fixed, seg_peg, radius, rho, directions, fixed, t
 
 
 @njit(cache=True)
-def candidates_one(x, config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
+def _candidates_one(x, config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
                    n_directions, n_table, low, high, members, kind1, normal, half, cradius, point, end1, end2, vertex,
                    cond_radius, g, spin, alpha_c, length, box, conditioned):
-    """``(S,)`` bool: :func:`config_one` then :func:`compatible_one` of the states it passes, in one call."""
-    mask = config_one(x[:3], config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
+    """``(S,)`` bool: :func:`_config_one` then :func:`_compatible_one` of the states it passes, in one call."""
+    mask = _config_one(x[:3], config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
                       n_directions, n_table, low, high)
-    return compatible_one(x, mask, members, kind1, normal, half, cradius, point, end1, end2, vertex, cond_radius, g,
+    return _compatible_one(x, mask, members, kind1, normal, half, cradius, point, end1, end2, vertex, cond_radius, g,
                           spin, alpha_c, length, box, conditioned)
 
 
@@ -373,4 +374,4 @@ class CandidateTables:
                       f.box, f.conditioned)
 
     def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
-        return candidates_one(np.ascontiguousarray(x, dtype=np.float64), *self._args)
+        return _candidates_one(np.ascontiguousarray(x, dtype=np.float64), *self._args)

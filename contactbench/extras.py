@@ -13,6 +13,7 @@ extra      packages            for
 ``learned`` torch, skops       the learned and hybrid classifiers, model files
 ``mlflow`` mlflow              tracking, the registry, served models
 ``figures`` matplotlib         every figure and report image
+``ray``    ray                 ``--backend ray``: jobs on a Ray instance or cluster
 ``all``    all of the above    what the README's commands use
 ========== =================== ==========================================
 """
@@ -27,7 +28,7 @@ from contactbench.errors import ContactBenchError
 __all__ = ["EXTRAS", "MissingExtra", "require", "missing_extra"]
 
 EXTRAS = {"pybullet": "sim", "pybullet_utils": "sim", "mujoco": "mujoco", "numba": "fast", "torch": "learned", "skops": "learned", "mlflow": "mlflow",
-          "matplotlib": "figures"}
+          "matplotlib": "figures", "ray": "ray"}
 
 
 class MissingExtra(ContactBenchError, ImportError):

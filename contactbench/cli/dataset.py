@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from contactbench.cli.backend import add_backend_arguments, backend_from
 from contactbench.cli.lazy import Choices, library
 
 __all__ = ["register", "info_text", "mix_text", "add_condition_arguments", "conditions_from"]
@@ -29,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="block placement: one rigid motion (default) or every vertex on its own")
     g.add_argument("--episodes-per-shard", type=int, default=EPISODES_PER_SHARD, help=argparse.SUPPRESS)
     add_condition_arguments(g)
+    add_backend_arguments(g)
     loop = g.add_argument_group("closed-loop data: episodes that execute a plan instead of a script")
     loop.add_argument("--policy", default=None, metavar="PLAN.json",
                       help="run every episode as an execution of this plan (`contactbench plan`), one row per "
@@ -136,7 +138,7 @@ def _generate(args) -> int:
     ds = generate(args.out, args.episodes, args.seed, workers=args.workers, task=task,
                   rate=DEFAULT_RATE if rate is None else rate, deviations=args.deviations,
                   episodes_per_shard=args.episodes_per_shard, conditions=conditions, runner=runner,
-                  progress=not args.quiet)
+                  progress=not args.quiet, **backend_from(args))
     print(info_text(ds))
     return 0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 
+from contactbench.cli.backend import add_backend_arguments, backend_from
 from contactbench.cli.dataset import add_condition_arguments, conditions_from
 from contactbench.cli.lazy import Choices, library
 
@@ -32,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the physics engine the rollouts run in (default: pybullet where it is installed, "
                         "else mujoco)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_backend_arguments(p)
     p.set_defaults(run=_plan)
 
     e = sub.add_parser("execute", help="execute a plan in the cell with each method identifying the state",
@@ -61,6 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--results", default=None, metavar="DIR", help="also copy the scores, report and figures there")
     e.add_argument("--quiet", action="store_true", help="no progress bars")
     add_condition_arguments(e)
+    add_backend_arguments(e)
     e.set_defaults(run=_execute)
 
 
@@ -77,7 +80,7 @@ def _plan(args) -> int:
     plan = make_plan(args.task, operators=args.operators, batch=args.batch, sweeps=args.sweeps,
                      entries=args.entries, evaluate=args.evaluate, seed=PLAN_SEED if args.seed is None else args.seed,
                      start=Plan.load(args.start) if args.start else None, checkpoint=checkpoint,
-                     workers=args.workers, progress=not args.quiet,
+                     workers=args.workers, progress=not args.quiet, **backend_from(args),
                      **({} if args.engine is None else {"engine": args.engine}))
     out = plan.save(args.out)
     checkpoint.unlink(missing_ok=True)
@@ -116,5 +119,5 @@ def _execute(args) -> int:
                   models=_models(args.model, methods), settings=settings, test_move=args.test_move,
                   workers=args.workers, train_episodes=args.train_episodes, data_seed=args.data_seed,
                   tracking_uri=args.tracking_uri, results=args.results, progress=not args.quiet,
-                  settings_source=args.study_settings, conditions=conditions_from(args))
+                  settings_source=args.study_settings, conditions=conditions_from(args), **backend_from(args))
     return 0

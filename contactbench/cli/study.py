@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from contactbench.cli.backend import add_backend_arguments, backend_from
+
 __all__ = ["register"]
 
 
@@ -28,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--tune-only", action="store_true",
                    help="run the configuration's validation search ([tuning]) alone, and stop (OUT/tuning/TASK.json)")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_backend_arguments(s)
     s.set_defaults(run=_study)
 
 
@@ -62,7 +65,7 @@ def _study(args) -> int:
         return 2
     t0 = time.perf_counter()
     run_study(config, args.out, tracking_uri=args.tracking_uri, log=lambda m: print(m, flush=True),
-              progress=not args.quiet, tune_only=args.tune_only)
+              progress=not args.quiet, tune_only=args.tune_only, **backend_from(args))
     # peak resident memory [KiB on Linux] of this process and of its finished children (workers)
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss

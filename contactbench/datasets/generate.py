@@ -22,16 +22,15 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
 from itertools import groupby
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
+from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
 from contactbench.errors import ContactBenchError
 from contactbench.files import write_json
 from contactbench.params import Number, OneOf, check_arguments
@@ -46,8 +45,7 @@ from contactbench.datasets.labels import FORCE_THRESHOLD, OTHER, TOLERANCE
 from contactbench.datasets.store import (COLUMNS, FORMAT_VERSION, SPLITS, Dataset, DatasetError, content_hash,
                                          file_sha256, load, read_shard_meta, shard_name,
                                          write_shard)
-from contactbench.threads import limit_worker_threads, one_thread
-from contactbench.workers import die_with_parent
+from contactbench.threads import one_thread
 
 __all__ = ["generate", "EpisodeRunner", "GENERATOR_VERSION", "EPISODES_PER_SHARD", "SPLIT_FRACTIONS", "DEFAULT_RATE",
            "assign_splits", "transitions"]
@@ -94,13 +92,9 @@ def assign_splits(seed: int, episodes: int) -> list[str]:
 _WORKER: dict = {}
 
 
-def _init_worker(task_json: str, source: str, states: dict, settings: dict, limit_threads: bool = True,
-                 parent: int | None = None, runner: EpisodeRunner | None = None) -> None:
+def _init_worker(task_json: str, source: str, states: dict, settings: dict,
+                 runner: EpisodeRunner | None = None) -> None:
     """A worker's state: the task rebuilt from its canonical form (replaced bounds included)."""
-    if parent is not None:
-        die_with_parent(parent)
-    if limit_threads:  # a worker process: one thread for good
-        limit_worker_threads()
     _WORKER.update(task=Task.from_json(task_json, source), states=states, settings=settings, runner=runner)
 
 
@@ -117,7 +111,7 @@ def _episode(args: tuple[int, int]) -> tuple[dict, dict]:
 def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1, task: "str | Path | Task | None" = None,
              rate: float = DEFAULT_RATE, deviations: str = "rigid", episodes_per_shard: int = EPISODES_PER_SHARD,
              conditions: Conditions | None = None, runner: EpisodeRunner | None = None,
-             progress: bool = True) -> Dataset:
+             progress: bool = True, backend: str = DEFAULT_BACKEND, address: str | None = None) -> Dataset:
     """Generate (or resume, or reopen) a dataset of ``episodes`` episodes in folder ``out``.
 
     ``task``: a task file, a built-in name or a :class:`~contactbench.Task` (default: the
@@ -125,13 +119,17 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
     ``"rigid"`` or ``"per-vertex"`` (see :mod:`~contactbench.datasets.deviations`);
     ``workers``: processes; ``conditions``: the simulation's departures from the model
     (:class:`~contactbench.datasets.conditions.Conditions`; default: none); ``runner``: what
-    makes each episode (an :class:`EpisodeRunner`; default: a drawn script). Returns the loaded
-    :class:`~contactbench.datasets.store.Dataset`.
+    makes each episode (an :class:`EpisodeRunner`; default: a drawn script); ``backend`` and
+    ``address``: where the episodes run (:func:`contactbench.backends.pool`; a Ray task per
+    episode, the shards written here). Returns the loaded
+    :class:`~contactbench.datasets.store.Dataset`; the backend is not among the run's
+    arguments, so a run resumes on either.
     """
     task = Task.load(task)
     check_arguments("generate", _CONSTRAINTS, episodes=episodes, seed=seed, rate=rate, deviations=deviations,
                     workers=workers, episodes_per_shard=episodes_per_shard)
     episodes, seed, workers = int(episodes), int(seed), int(workers)
+    check_backend(backend, address)
     conditions = conditions or Conditions()
     engine_version(conditions.engine)   # the engine's extra (an error naming it), before anything is written
     out = Path(out)
@@ -188,22 +186,18 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
 
     with Progress(episodes, "episodes", enabled=progress, initial=initial) as bar:
         jobs = [(seed, e) for e in todo]
-        if workers == 1 or len(todo) <= 1:
-            _init_worker(task.to_json(), task.source, states, settings, limit_threads=False, runner=runner)
+        setup_args = (task.to_json(), task.source, states, settings, runner)
+        if backend == "local" and (workers == 1 or len(todo) <= 1):
+            _init_worker(*setup_args)
             with one_thread():   # the caller's process: only while generating
                 for job in jobs:
                     take(job[1], _episode(job))
                     bar.update()
         else:
-            import multiprocessing
-
             # fork where there is one: spawn would make every caller's script need a __main__ guard
-            methods = multiprocessing.get_all_start_methods()
-            ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-            with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                                     initargs=(task.to_json(), task.source, states, settings, True,
-                                               os.getpid(), runner)) as pool:
-                for job, result in zip(jobs, pool.map(_episode, jobs, chunksize=1)):
+            with pool(workers, backend=backend, address=address, setup=_init_worker, setup_args=setup_args,
+                      start="fork") as jobs_pool:
+                for job, result in zip(jobs, jobs_pool.map(_episode, jobs, chunksize=1)):
                     take(job[1], result)
                     bar.update()
     return _finish(out, task, args, ranges, done)

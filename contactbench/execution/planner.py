@@ -39,12 +39,11 @@ from __future__ import annotations
 import json
 import os
 from collections import Counter, defaultdict
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
+from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.engines import DEFAULT_ENGINE, REFERENCE_ENGINE
 from contactbench.errors import ContactBenchError
@@ -56,7 +55,6 @@ from contactbench.execution.control import goal_state, run_control
 from contactbench.execution.policy import OracleIdentifier, Policy
 from contactbench.execution.operators import OperatorSet
 from contactbench.execution.plan import Plan
-from contactbench.workers import init_worker
 
 __all__ = ["make_plan", "rollout", "PLAN_SEED"]
 
@@ -91,7 +89,8 @@ def _successes(results: dict[int, dict]) -> int:
 def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | None = None, batch: int = 200,
               sweeps: int = 3, entries: int | None = None, evaluate: int = 200, seed: int = PLAN_SEED,
               rate: float = 50.0, start: Plan | None = None, checkpoint: str | Path | None = None,
-              workers: int | None = None, progress: bool = True, engine: str = DEFAULT_ENGINE, log=print) -> Plan:
+              workers: int | None = None, progress: bool = True, engine: str = DEFAULT_ENGINE,
+              backend: str = DEFAULT_BACKEND, address: str | None = None, log=print) -> Plan:
     """Plan ``task`` (see the module docstring): ``batch`` search episodes, ``sweeps`` sweeps of
     at most ``entries`` slots each (all the failed episodes ran, by default), from ``start``'s
     operators if given, then ``evaluate`` fresh episodes for G-Plan and its estimates.
@@ -102,6 +101,7 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
     task = Task.load(task)
     ops = operators if isinstance(operators, OperatorSet) else OperatorSet.load(operators)
     goal = goal_state(task)
+    check_backend(backend, address)
     workers = workers or min(2, os.cpu_count() or 1)
     reserved = {ops.safe.operator, ops.test_move.operator}
     candidates = [n for n in ops if n not in reserved]
@@ -134,11 +134,10 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
     if resume:
         policy, meta["search"] = resume["policy"], resume["search"]
         log(f"plan: resuming after sweep {resume['sweeps_done']} ({checkpoint})")
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=init_worker,
-                             initargs=(os.getpid(),)) as pool:
+    with pool(workers, backend=backend, address=address) as rollouts:
         def run(p: dict, episodes, s: int) -> dict[int, dict]:
             d = plan_of(p).to_dict()
-            return dict(zip(episodes, pool.map(_job, [(d, e, s, engine) for e in episodes], chunksize=1)))
+            return dict(zip(episodes, rollouts.map(_job, [(d, e, s, engine) for e in episodes], chunksize=1)))
 
         def run_until(p: dict, episodes, s: int, budget: int) -> dict[int, dict] | None:
             """The episodes' results, or None once more than ``budget`` of them have failed."""

@@ -28,8 +28,7 @@ import json
 import os
 import shutil
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
+from concurrent.futures import as_completed
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +47,7 @@ from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_json, write_text_atomic
 from contactbench.progress import Progress
-from contactbench.workers import init_worker
+from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
 from contactbench.extras import require
 
 __all__ = ["run_execution", "DEFAULT_TRAIN_EPISODES", "CHUNK"]
@@ -80,7 +79,8 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
                   settings: Settings | None = None, test_move: bool = False, workers: int | None = None,
                   train_episodes: int = DEFAULT_TRAIN_EPISODES, data_seed: int = 1,
                   tracking_uri: str | None = None, results: str | Path | None = None, progress: bool = True,
-                  settings_source: str | None = None, conditions: Conditions | None = None, log=print) -> dict:
+                  settings_source: str | None = None, conditions: Conditions | None = None,
+                  backend: str = DEFAULT_BACKEND, address: str | None = None, log=print) -> dict:
     """Run the execution comparison (see the module docstring); returns the scores.
 
     ``methods``: names of the registry (``oracle`` and ``analytic-config``, the bounds, are
@@ -89,7 +89,8 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     ``results``: a folder that also receives the scores, the report and the figure;
     ``settings_source``: the file ``settings`` came from, for the recorded command;
     ``conditions``: the cell's departures from the model, for the executions and the generated
-    training dataset alike (default: none).
+    training dataset alike (default: none); ``backend`` and ``address``: where the episode chunks
+    (and the generated training dataset's episodes) run (:func:`contactbench.backends.pool`).
     """
     out = Path(out)
     plan_path = Path(plan).resolve()
@@ -99,6 +100,7 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     if episodes < 1:
         raise ContactBenchError(f"--episodes must be at least 1, got {episodes}")
     workers = workers or min(2, os.cpu_count() or 1)
+    check_backend(backend, address)
     args = {"plan_digest": the_plan.task.digest + ":" + str(hash_file(plan_path)), "episodes": episodes,
             "seed": seed, "test_move": bool(test_move), "data": str(data) if data else None,
             "train_episodes": train_episodes if data is None else None, "data_seed": data_seed if data is None else None}
@@ -122,7 +124,7 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
             data = out / "dataset"
             log(f"execute: training dataset of {train_episodes} episodes (seed {data_seed}) in {data}")
             generate(data, train_episodes, data_seed, task=the_plan.task, workers=workers, rate=the_plan.rate,
-                     conditions=conditions, progress=progress)
+                     conditions=conditions, progress=progress, backend=backend, address=address)
         ds = load(data)
         if ds.task.digest != the_plan.task.digest:
             raise ContactBenchError(f"dataset {data} is of task {ds.task.name!r}, the plan of {the_plan.task.name!r}")
@@ -137,7 +139,7 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
                 log(f"execute: trained {n} [{time.perf_counter() - t1:.0f} s]")
             models[n] = str(folder)
     frames, periods = _run_episodes(out, plan_path, names, models, episodes, seed, test_move, workers, progress,
-                                    args.get("conditions"))
+                                    args.get("conditions"), backend, address)
     records = pd.concat([frames[n] for n in names], ignore_index=True)
     scores = summarize(records)
     if data is not None and set(names) - {ORACLE}:
@@ -172,7 +174,7 @@ def _command(plan, names, episodes, seed, test_move) -> str:
 
 
 def _run_episodes(out: Path, plan_path: Path, names, models, episodes, seed, test_move, workers,
-                  progress, conditions=None) -> tuple[dict[str, pd.DataFrame], dict[str, pd.DataFrame]]:
+                  progress, conditions=None, backend: str = DEFAULT_BACKEND, address: str | None = None) -> tuple[dict[str, pd.DataFrame], dict[str, pd.DataFrame]]:
     """Each method's episode records and control periods, from its files or run now in the pool."""
     folder, period_folder = out / "episodes", out / "periods"
     frames, periods, todo = {}, {}, []
@@ -190,9 +192,8 @@ def _run_episodes(out: Path, plan_path: Path, names, models, episodes, seed, tes
     got_periods: dict[str, list] = {n: [] for n in todo}
     left = {n: sum(1 for j in jobs if j[1] == n) for n in todo}
     with Progress(len(todo) * episodes, "episodes", enabled=progress) as bar, \
-            ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=init_worker,
-                                initargs=(os.getpid(),)) as pool:
-        futures = {pool.submit(_chunk, j): j[1] for j in jobs}
+            pool(workers, backend=backend, address=address) as chunks:
+        futures = {chunks.submit(_chunk, j): j[1] for j in jobs}
         for fut in as_completed(futures):
             n = futures[fut]
             rows, period_rows = fut.result()

@@ -37,6 +37,7 @@ import numpy as np
 from contactbench.datasets import generate
 from contactbench.datasets.store import held_out
 from contactbench.errors import ContactBenchError
+from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
 from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows
 from contactbench.evaluation.methods import Settings, method
 from contactbench.evaluation.tracking import open_store, point_mlflow
@@ -50,7 +51,6 @@ from contactbench.study.report import render_markdown
 from contactbench.study.transfer import fit_transfer
 from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
 from contactbench.task import Task
-from contactbench.workers import init_worker
 from contactbench.study.results import StudyResults
 
 __all__ = ["run_study", "report_study", "copy_results", "cell_rows", "TOP"]
@@ -83,14 +83,21 @@ def _write_parquet(frame, path: Path) -> None:
 
 def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None = None,
               experiment: str = "contactbench-study", log=print, progress: bool = True,
-              tune_only: bool = False) -> dict:
+              tune_only: bool = False, backend: str = DEFAULT_BACKEND, address: str | None = None) -> dict:
     """Run (or resume) a study in folder ``out``; returns :func:`aggregate`'s results
     (``tune_only``: run the validation search alone and return ``{"tuning": its summary}``).
 
     ``out/config.json`` records the configuration: a folder of another configuration is
-    refused (choose another folder), the same one resumes.
+    refused (choose another folder), the same one resumes. ``backend`` and ``address``: where
+    the units of cells and the datasets' episodes run (:func:`contactbench.backends.pool`); not
+    part of the configuration, so a study resumes on either backend. With Ray, the units write
+    their cells into ``out`` themselves: on a cluster, ``out`` must be a folder every node sees
+    at the same path.
     """
     mlflow = require("mlflow")
+
+    check_backend(backend, address)
+    where = {"backend": backend, "address": address}
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -123,7 +130,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
             write_text_atomic(parent_file, parent.info.run_id)
             mlflow.log_params({f"study.{k}": (json.dumps(v) if isinstance(v, (list, dict)) else v)
                                for k, v in config.to_dict(relative_to=out).items()})
-        settings = _tuned_settings(config, out, progress, log)
+        settings = _tuned_settings(config, out, progress, log, where)
         if tune_only:
             return {"tuning": tuning_summary(out, config)}
         _log_unlogged(out, config)        # cells finished by a worker of a killed run
@@ -131,8 +138,8 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
                  for seed in seeds
                  if (todo := [(m, ts) for m in config.methods_for(cond) for ts in config.training_seeds_for(m, seed, cond)
                               if not cell_file(out, label, seed, m, ts).exists()])]
-        if config.workers > 1 and len(units) > 1:
-            _run_parallel(config, settings, units, out, bar, progress)
+        if backend != "local" or (config.workers > 1 and len(units) > 1):
+            _run_parallel(config, settings, units, out, bar, progress, where)
         else:
             for unit in units:
                 for record_file in _run_unit(config, settings, out, *unit, progress=progress):
@@ -171,27 +178,28 @@ def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tu
     return [str(p) for p in _run_unit(config, settings, out, *unit)]
 
 
-def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Path, bar, progress: bool) -> None:
-    """Run the units (one group's dataset seed each) in ``config.workers`` processes, a unit at a
-    time per process. Datasets are generated here first (a unit's generation uses the
-    configuration's generation workers); the MLflow runs are logged here as units finish."""
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Path, bar, progress: bool,
+                  where: dict) -> None:
+    """Run the units (one group's dataset seed each) on ``config.workers`` workers, local
+    processes or Ray tasks (``where``), a unit at a time per worker. Datasets are generated here
+    first (a unit's generation uses the configuration's generation workers); the MLflow runs are
+    logged here as units finish."""
+    from concurrent.futures import FIRST_COMPLETED, wait
 
-    # every worker ends with this process (a killed study leaves none running) and runs one thread
-    # for good (workers.init_worker: the variables for the libraries it has not loaded, the limits
-    # of the pools it has)
-    with ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"),
-                             initializer=init_worker, initargs=(os.getpid(),)) as pool:
+    # every local worker ends with this process (a killed study leaves none running) and runs one
+    # thread for good (contactbench.backends.pool)
+    with pool(config.workers, **where) as units_pool:
         pending, queue = set(), list(units)
         while queue or pending:
             while queue and len(pending) < config.workers:
                 label, task_name, cond, seed, _ = unit = queue.pop(0)
                 target = config.transfer(cond)
-                _dataset(config, out, label, target or task_name, cond, seed, progress)
+                _dataset(config, out, label, target or task_name, cond, seed, progress, where)
+                if config.field(cond) or target is not None:   # the nominal rows it trains on, likewise
+                    _dataset(config, out, task_label(task_name), task_name, None, seed, progress, where)
                 if config.trained_on(cond) is not None:      # generated here, not by two workers at once
-                    _training_dataset(config, out, task_name, cond, seed, progress)
-                pending.add(pool.submit(_unit_in_worker, config, settings, out, unit))
+                    _training_dataset(config, out, task_name, cond, seed, progress, where)
+                pending.add(units_pool.submit(_unit_in_worker, config, settings, out, unit))
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
                 for record_file in f.result():
@@ -236,19 +244,21 @@ def _log_unlogged(out: Path, config: StudyConfig) -> None:
             _log_cell(out, p)
 
 
-def _training_dataset(config: StudyConfig, out: Path, task_name: str, cond: str, seed: int, progress: bool):
+def _training_dataset(config: StudyConfig, out: Path, task_name: str, cond: str, seed: int, progress: bool,
+                      where: dict | None = None):
     """The dataset of seed ``seed`` and its rows that a ``trained_on`` condition's methods train on."""
     source = config.trained_on(cond)
-    return _dataset(config, out, f"{task_label(task_name)}@{source}", task_name, source, seed, progress)
+    return _dataset(config, out, f"{task_label(task_name)}@{source}", task_name, source, seed, progress, where)
 
 
 def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: str | None, seed: int,
-             progress: bool):
+             progress: bool, where: dict | None = None):
     """A group's dataset of one seed (generated, or resumed, under ``out/data``, in the folder of
-    :meth:`~contactbench.study.config.StudyConfig.data_label`) and its rows."""
+    :meth:`~contactbench.study.config.StudyConfig.data_label`; ``where``: the backend that
+    generates it, local processes by default) and its rows."""
     ds = generate(out / "data" / f"{config.data_label(label, cond)}-s{seed}", config.episodes, seed, task=task_name, rate=config.rate,
                   deviations=config.deviations, conditions=config.condition(cond), workers=config.workers,
-                  progress=progress)
+                  progress=progress, **(where or {}))
     if config.holdout(cond):
         ds = held_out(ds, config.holdout(cond))
     with warnings.catch_warnings():
@@ -256,7 +266,7 @@ def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: s
         return ds, Setup.of(ds, None, lambda *_: None)
 
 
-def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log) -> Settings:
+def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log, where: dict | None = None) -> Settings:
     """The settings of every cell: the configuration's, with the validation search's choices
     (run here, or read back when finished) when the study has a ``[tuning]`` table."""
     mlflow = require("mlflow")
@@ -282,7 +292,7 @@ def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log) -> Sett
     if chosen is not None:        # read back: no dataset to load, nothing to log again
         log("study: tuning read back")
         return with_choices(config.settings, chosen)
-    _, setup = _dataset(config, out, label, task_name, cond, seeds[0], progress)
+    _, setup = _dataset(config, out, label, task_name, cond, seeds[0], progress, where)
     settings, results = tune(tuning, setup, config.settings, record, log)
     with mlflow.start_run(run_name=f"tuning {label} s{seeds[0]}", nested=True), warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -7,8 +7,11 @@ its test split as a robot log with the sensor at an offset (``contactbench expor
 the log's rows one at a time to the stream (:func:`contactbench.serving.stream.classify_stream`:
 the row's conversion from the sensor frame and the model's online update, as the command runs
 them): rows per second sustained, and the median, 99th percentile and maximum latency per row
-[µs]. A method keeps up with a 1 kHz sensor when its 99th percentile is under 1,000 µs. The
-whole command through a pipe (CSV parsing and printing included) is timed for one method.
+[µs]; the rate runs from the first answer on (loading the model and warming its stream up,
+``start_s``, come before). A method keeps up with a 1 kHz sensor when it sustains 1,000 rows/s
+and its 99th percentile is at most 1,000 µs; ``analytic`` has a goal of 100 µs at the 99th
+percentile, the hybrids of 300 µs median (``goal``). The whole command through a pipe (CSV
+parsing and printing included) is timed for one method.
 On this machine (2 cores, shared: the numbers are upper bounds on the cost); peak resident
 memory of the process. Writes ``benchmarks/results/stream_rate.json``.
 """
@@ -28,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.evaluation.demo import SETTINGS
+from contactbench.evaluation.methods import DEFAULT_METHODS
 from contactbench.serving.train import train
 from contactbench.serving.stream import classify_stream, stdin_rows
 from contactbench.datasets import generate
@@ -35,10 +39,19 @@ from contactbench.datasets.robotlog import LiveConverter, export_log
 from contactbench.files import write_json
 
 RESULTS = Path(__file__).resolve().parent / "results" / "stream_rate.json"
-NAMES = ("analytic", "analytic+hmm", "analytic+bayes", "analytic+particles", "svm", "hgb", "mlp", "gru",
-         "hybrid-mlp", "hybrid-gru+hmm", "hybrid-mlp+hmm")
+NAMES = DEFAULT_METHODS        # every default method of the registry
 SENSOR = (0.01, 0.12, np.radians(20.0))
 RATE_HZ = 1000.0
+
+
+def _goal(name: str) -> tuple[str, float] | None:
+    """Issue 28's goal beyond keeping up, where it sets one: ``analytic`` p99 ≤ 100 µs, the
+    hybrids ≤ 300 µs median."""
+    if name == "analytic":
+        return "latency_p99_us", 100.0
+    if name.startswith("hybrid-"):
+        return "latency_median_us", 300.0
+    return None
 
 
 def main() -> None:
@@ -63,14 +76,24 @@ def main() -> None:
         for name in NAMES:
             model = train(ds.path, name, tmp / name, settings=SETTINGS)
             t0 = time.perf_counter()
-            lat = np.array([a["latency_us"] for a in classify_stream(model, rows, LiveConverter(sensor_pose=SENSOR))])
-            wall = time.perf_counter() - t0
+            lat, first = [], None
+            for a in classify_stream(model, rows, LiveConverter(sensor_pose=SENSOR)):
+                lat.append(a["latency_us"])
+                if first is None:     # loading the model and warming its stream up end here
+                    first = time.perf_counter()
+            wall = time.perf_counter() - first
+            lat = np.array(lat)
             p99 = float(np.percentile(lat, 99))
-            out["methods"][name] = {"rows_per_s": len(lat) / wall, "latency_median_us": float(np.median(lat)),
+            out["methods"][name] = {"rows_per_s": (len(lat) - 1) / wall, "start_s": first - t0,
+                                    "latency_median_us": float(np.median(lat)),
                                     "latency_p99_us": p99, "latency_max_us": float(lat.max()),
-                                    "keeps_up_with_1khz": bool(p99 < 1e6 / RATE_HZ)}
+                                    "keeps_up_with_1khz": bool(p99 <= 1e6 / RATE_HZ and (len(lat) - 1) / wall >= RATE_HZ)}
+            goal = _goal(name)
+            if goal is not None:
+                m = out["methods"][name]
+                m["goal"] = {"statistic": goal[0], "us": goal[1], "met": bool(m[goal[0]] <= goal[1])}
             m = out["methods"][name]
-            print(f"{name:<20} {m['rows_per_s']:8.0f} rows/s  median {m['latency_median_us']:7.0f} µs  "
+            print(f"{name:<20} {m['rows_per_s']:8.0f} rows/s  start {m['start_s']:5.1f} s  median {m['latency_median_us']:7.0f} µs  "
                   f"p99 {p99:7.0f} µs  {'keeps up' if m['keeps_up_with_1khz'] else 'too slow'} at 1 kHz", flush=True)
         # the command end to end, through a pipe, for the cheapest history method
         t0 = time.perf_counter()

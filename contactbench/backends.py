@@ -44,8 +44,20 @@ DEFAULT_BACKEND = "local"
 
 
 def check_backend(backend: str, address: str | None = None) -> str:
-    """``backend`` when it is one of :data:`BACKENDS` (and ``address`` only with Ray), else an
-    error naming the choices; for the commands to call before anything is written.
+    """Check a command's backend before anything is written.
+
+    Parameters
+    ----------
+    backend : str
+        One of :data:`BACKENDS`.
+    address : str, optional
+        A Ray cluster's address: only with ``backend="ray"``.
+
+    Returns
+    -------
+    str
+        ``backend``; an unknown one, an address without Ray, or Ray without its extra raise a
+        :class:`~contactbench.errors.ContactBenchError` that says what to do.
 
     Examples
     --------

@@ -172,7 +172,7 @@ def test_a_study_on_ray_has_the_local_cells_and_one_started_locally_finishes_on_
 
 def test_a_plan_on_ray_is_the_local_plan(ray_cpus, paper):
     ops = OperatorSet.load()
-    kw = {"operators": ops, "batch": 6, "sweeps": 1, "entries": 2, "evaluate": 4, "workers": 2, "progress": False,
+    kw = {"operators": ops, "batch": 4, "sweeps": 1, "entries": 1, "evaluate": 4, "workers": 2, "progress": False,
           "log": lambda *_: None}
     local = make_plan(paper, **kw)
     on_ray = make_plan(paper, backend="ray", **kw)

@@ -261,7 +261,11 @@ class FilterStream:
 
     def __init__(self, model: HistoryFilter):
         self.model = model
-        self._inner = model.classifier_.stream() if model.classifier_history else None
+        # a classifier other than the analytic one runs its own stream underneath: the history
+        # classifiers need it, and for the others it is their one-sample path (a batch call of
+        # one row through torch or scikit-learn costs more than the model), with the same numbers
+        learned = not isinstance(model.classifier_, AnalyticClassifier) and hasattr(model.classifier_, "stream")
+        self._inner = model.classifier_.stream() if learned or model.classifier_history else None
         self.reset()
 
     def reset(self) -> None:
@@ -271,7 +275,7 @@ class FilterStream:
 
     def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
         x = np.asarray(x, dtype=float).reshape(1, -1)
-        if self._inner is not None:   # a history classifier runs its own stream underneath
+        if self._inner is not None:
             own = np.asarray(self._inner.update(x[0])[1], dtype=float)[None]
             E = self.model._learned_emissions(x, own)
         else:

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from contactbench.learned.mlp import _Neural
+from contactbench.learned.mlp import _Neural, _RowInputs
 from contactbench.learned.training import IGNORE, seeded, train
 from contactbench.params import Number, check_params
 from contactbench.schema import episodes_of, warn_if_several_episodes, most_probable
@@ -203,31 +203,59 @@ class SequenceClassifier(_Neural):
 
 
 class SequenceStream:
-    """``update(x) -> (state, probabilities)`` per sample of one episode; ``reset()`` at a new one."""
+    """``update(x) -> (state, probabilities)`` per sample of one episode; ``reset()`` at a new one.
+
+    The GRU's equations (``torch.nn.GRU``'s, gates in the order reset, update, new) in numpy,
+    float32 as the network runs: each sample's input projection is computed once, when it
+    arrives; with a window, the cell then runs over the window's last ``window`` projections
+    from a zero state (as the batch does for every row), and over the whole episode it carries
+    its state from sample to sample. The same probabilities as :meth:`SequenceClassifier.predict_proba`
+    on the episode's rows in order, to float32's precision (a test); a sample that is not finite
+    goes through ``predict_proba``, which refuses it.
+    """
 
     def __init__(self, model: SequenceClassifier):
         self.model = model
+        self._inputs = _RowInputs(model)
+        gru, head = model.module_.gru, model.module_.head
+        self._hidden = int(gru.hidden_size)
+
+        def weights(t):
+            return t.detach().numpy().copy()
+
+        self._Wi, self._bi = weights(gru.weight_ih_l0).T.copy(), weights(gru.bias_ih_l0)   # (d, 3H), (3H,)
+        self._Wh, self._bh = weights(gru.weight_hh_l0).T.copy(), weights(gru.bias_hh_l0)   # (H, 3H), (3H,)
+        self._Wo, self._bo = weights(head.weight).T.copy(), weights(head.bias)             # (H, S), (S,)
         self.reset()
 
     def reset(self) -> None:
-        self._rows: deque = deque(maxlen=int(self.model.window or 1))
-        self._state = None   # the GRU's state over the episode so far (window=None)
+        self._projections: deque = deque(maxlen=int(self.model.window or 1))
+        self._h = np.zeros(self._hidden, dtype=np.float32)    # the state over the episode (window=None)
+
+    def _cell(self, gi: NDArray[np.float32], h: NDArray[np.float32]) -> NDArray[np.float32]:
+        """One GRU step from state ``h`` given the input's projection ``gi`` (``W_i x + b_i``)."""
+        H = self._hidden
+        gh = h @ self._Wh + self._bh
+        r = 1.0 / (1.0 + np.exp(-(gi[:H] + gh[:H])))
+        z = 1.0 / (1.0 + np.exp(-(gi[H:2 * H] + gh[H:2 * H])))
+        n = np.tanh(gi[2 * H:] + r * gh[2 * H:])
+        return (1.0 - z) * n + z * h
 
     def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
-        x = np.asarray(x, dtype=np.float64).reshape(1, -1)
-        f = self.model._transform(x)[0]
-        if self.model.window is None:
-            torch = require("torch")
-
-            with torch.no_grad():
-                logits, self._state = self.model.module_.steps(torch.as_tensor(f[None, None], dtype=torch.float32),
-                                                               self._state)
-            p = self.model._proba_from_logits(logits[0])[0]
+        f = self._inputs(x)
+        if f is None:
+            p = self.model.predict_proba(np.asarray(x, dtype=np.float64).reshape(1, -1))[0]
             return most_probable(self.model.classes_, p), p
-        if not self._rows:
-            self._rows.extend([f] * int(self.model.window))
+        gi = f @ self._Wi + self._bi
+        if self.model.window is None:
+            self._h = h = self._cell(gi, self._h)
         else:
-            self._rows.append(f)
-        p = self.model._proba_windows(np.asarray(self._rows)[None])[0]
+            if not self._projections:     # an episode's start: the window filled with its first row
+                self._projections.extend([gi] * int(self.model.window))
+            else:
+                self._projections.append(gi)
+            h = np.zeros(self._hidden, dtype=np.float32)
+            for g in self._projections:
+                h = self._cell(g, h)
+        p = self._inputs.proba(h @ self._Wo + self._bo)
         return most_probable(self.model.classes_, p), p
-

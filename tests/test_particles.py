@@ -32,6 +32,44 @@ def test_the_residual_is_zero_on_the_true_geometry_and_grows_off_it(paper, fitte
     assert (free == 0).all()                                      # free space has no contact to explain
 
 
+def _residual2_through_geometry(pf, x, dev, states):
+    """The residual written with geometry.rotate and geometry.point_segment_distance, as the
+    particle filter's first version had it: the reference for the unrolled one."""
+    from contactbench.geometry import point_segment_distance, rotate
+
+    f = pf.features_
+    idx = pf.state_contacts_[states]
+    used = idx >= 0
+    k = np.where(used, idx, 0)
+    q = x[:3][None, :] - dev[:, 6:9]
+    origin = q[:, :2] + rotate(q[:, 2], pf.grasp_[None, :2] + dev[:, 3:5])
+    theta = (q[:, 2] + pf.grasp_[2] + dev[:, 5])[:, None]
+    ba = dev[:, 2][:, None]
+
+    def moved(v):
+        return pf.centroid_ + rotate(ba, v - pf.centroid_) + dev[:, None, 0:2]
+
+    def peg(v):
+        return origin[:, None, :] + rotate(theta, v)
+
+    one = f.type1[k][..., None]
+    pt, ea, eb = f.point[k], f.edge_a[k], f.edge_b[k]
+    point, a, b = np.where(one, peg(pt), moved(pt)), np.where(one, moved(ea), peg(ea)), np.where(one, moved(eb), peg(eb))
+    return np.sum(np.where(used, point_segment_distance(point, a, b) ** 2, 0.0), axis=1)
+
+
+def test_the_residual_has_the_geometry_functions_bits(fitted, tiny_splits):
+    """The weighing step's residual, unrolled for speed, gives exactly (bit for bit: the filter's
+    resampling must not move) what the geometry functions give, for particles drawn from the
+    prior in every state, on test samples."""
+    rng = np.random.default_rng(4)
+    X = tiny_splits["test"][0][::97][:30]
+    for x in X:
+        dev = fitted.prior_particles(rng)
+        states = rng.integers(0, len(fitted.classes_), size=len(dev))
+        np.testing.assert_array_equal(fitted.residual2(x, dev, states), _residual2_through_geometry(fitted, x, dev, states))
+
+
 def test_stream_gives_the_batch_numbers_and_sums_to_one(fitted, tiny_splits):
     X, _, e = tiny_splits["test"]
     first = e == e[0]

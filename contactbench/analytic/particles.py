@@ -58,7 +58,7 @@ from sklearn.utils.validation import check_is_fitted
 from contactbench.analytic.classifier import AnalyticClassifier
 from contactbench.analytic.filters import transition_matrix
 from contactbench.analytic.likelihood import WrenchLikelihood
-from contactbench.geometry import contact_features, point_segment_distance, rotate
+from contactbench.geometry import contact_features, rotate
 from contactbench.params import Number, check_params
 from contactbench.schema import check_labels, check_sensed, episodes_of, warn_if_several_episodes, most_probable
 from contactbench.task import Task
@@ -167,23 +167,42 @@ class ParticleFilter(ClassifierMixin, BaseEstimator):
         """``(n,)``: the sum over the contacts of each particle's state of the squared distance
         [m²] from the contact's vertex to its edge on the particle's geometry, at the actual pose
         the particle implies for sample ``x (6,)`` (0 for free space)."""
+        # x and y apart, each angle's cosine and sine taken once: the same operations, in the same
+        # order, as geometry.rotate and geometry.point_segment_distance (the same bits), without
+        # their per-call stacking, which was most of a 1,000-particle step
         f = self.features_
         idx = self.state_contacts_[states]                                 # (n, C), -1: none
         used = idx >= 0
         k = np.where(used, idx, 0)
         q = x[:3][None, :] - dev[:, 6:9]                                   # actual poses (n, 3)
-        gxy = self.grasp_[None, :2] + dev[:, 3:5]
-        origin = q[:, :2] + rotate(q[:, 2], gxy)                           # peg frame in the world (n, 2)
-        theta = (q[:, 2] + self.grasp_[2] + dev[:, 5])[:, None]
-        ba = dev[:, 2][:, None]                                             # the block's rigid motion
-        moved = lambda v: self.centroid_ + rotate(ba, v - self.centroid_) + dev[:, None, 0:2]  # noqa: E731
-        peg = lambda v: origin[:, None, :] + rotate(theta, v)             # noqa: E731
-        one = f.type1[k][..., None]
-        pt, ea, eb = f.point[k], f.edge_a[k], f.edge_b[k]                  # (n, C, 2), body frames
-        point = np.where(one, peg(pt), moved(pt))
-        a = np.where(one, moved(ea), peg(ea))
-        b = np.where(one, moved(eb), peg(eb))
-        return np.sum(np.where(used, point_segment_distance(point, a, b) ** 2, 0.0), axis=1)
+        gx, gy = self.grasp_[0] + dev[:, 3], self.grasp_[1] + dev[:, 4]
+        c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+        ox, oy = q[:, 0] + (c * gx - s * gy), q[:, 1] + (s * gx + c * gy)     # peg frame in the world (n,)
+        theta = q[:, 2] + self.grasp_[2] + dev[:, 5]
+        ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
+        cb, sb = np.cos(dev[:, 2])[:, None], np.sin(dev[:, 2])[:, None]    # the block's rigid motion
+        (cx, cy), (dx, dy) = self.centroid_, (dev[:, 0:1], dev[:, 1:2])
+
+        def peg(v):
+            vx, vy = v[..., 0], v[..., 1]
+            return ox[:, None] + (ct * vx - st * vy), oy[:, None] + (st * vx + ct * vy)
+
+        def moved(v):
+            ux, uy = v[..., 0] - cx, v[..., 1] - cy
+            return cx + (cb * ux - sb * uy) + dx, cy + (sb * ux + cb * uy) + dy
+
+        def either(v, first, second):
+            (ax, ay), (bx, by) = first(v), second(v)
+            return np.where(one, ax, bx), np.where(one, ay, by)
+
+        one = f.type1[k]
+        (px, py), (ax, ay), (bx, by) = (either(f.point[k], peg, moved), either(f.edge_a[k], moved, peg),
+                                        either(f.edge_b[k], moved, peg))   # (n, C) each, world
+        ex, ey = bx - ax, by - ay
+        wx, wy = px - ax, py - ay
+        t = np.clip((wx * ex + wy * ey) / np.maximum(ex * ex + ey * ey, 1e-300), 0.0, 1.0)
+        rx, ry = wx - t * ex, wy - t * ey
+        return np.sum(np.where(used, np.sqrt(rx * rx + ry * ry) ** 2, 0.0), axis=1)
 
     def predict_proba(self, X: ArrayLike, episode: ArrayLike | None = None) -> NDArray[np.float64]:
         """``(N, S)``: each sample's weighted share of particles in each state (causal, per episode)."""

@@ -10,7 +10,8 @@ them): rows per second sustained, and the median, 99th percentile and maximum la
 [µs]; the rate runs from the first answer on (loading the model and warming its stream up,
 ``start_s``, come before). A method keeps up with a 1 kHz sensor when it sustains 1,000 rows/s
 and its 99th percentile is at most 1,000 µs; ``analytic`` has a goal of 100 µs at the 99th
-percentile, the hybrids of 300 µs median (``goal``). The whole command through a pipe (CSV
+percentile, the hybrids of 300 µs median (``goal``). ``yardstick``: one sample's analytic
+candidates, timed here as ``benchmarks/analytic_speed.py`` times them, for this machine's speed. The whole command through a pipe (CSV
 parsing and printing included) is timed for one method.
 On this machine (2 cores, shared: the numbers are upper bounds on the cost); peak resident
 memory of the process. Writes ``benchmarks/results/stream_rate.json``.
@@ -30,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contactbench.analytic import AnalyticClassifier
 from contactbench.evaluation.demo import SETTINGS
 from contactbench.evaluation.methods import DEFAULT_METHODS
 from contactbench.serving.train import train
@@ -54,6 +56,22 @@ def _goal(name: str) -> tuple[str, float] | None:
     return None
 
 
+def _yardstick(ds) -> dict:
+    """This machine's speed today, in the unit of ``benchmarks/analytic_speed.py``: the median
+    time of one sample's analytic candidates (the compiled test when numba is there), on the
+    test split's samples; rates of runs on other days compare through it."""
+    clf = AnalyticClassifier(ds.task).fit(ds.X("train", trainable=True), ds.y("train", trainable=True))
+    X = ds.X("test")
+    for x in X[:50]:
+        clf.candidates(x[None])
+    lat = []
+    for x in X[:2000]:
+        t0 = time.perf_counter()
+        clf.candidates(x[None])
+        lat.append(time.perf_counter() - t0)
+    return {"candidates_one_sample_us_median": float(np.median(lat)) * 1e6, "samples": len(lat)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=40)
@@ -73,6 +91,9 @@ def main() -> None:
         n_log = len(list(stdin_rows(io.StringIO(text))))
         rows = [{**r, "trial": f"{k // n_log}-{r.get('trial', 0)}"} for k, r in enumerate(rows)]
         out["rows"] = len(rows)
+        out["yardstick"] = _yardstick(ds)
+        print(f"yardstick: one sample's analytic candidates {out['yardstick']['candidates_one_sample_us_median']:.0f} µs "
+              "median (benchmarks/results/analytic_speed.json has the same quantity of its run)", flush=True)
         for name in NAMES:
             model = train(ds.path, name, tmp / name, settings=SETTINGS)
             t0 = time.perf_counter()

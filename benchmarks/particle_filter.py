@@ -3,9 +3,12 @@
     python benchmarks/particle_filter.py [--episodes 80] [--seed 0]
 
 On a generated dataset (the demo's size and seed by default) it fits the filter on the train
-split and streams the test episodes: the median and 95th percentile of ``update`` [ms per
-sample] at 250, 1,000 and 2,000 particles; state accuracy and hard-ambiguity accuracy (rows
-in contact with more than one analytic candidate) beside ``analytic`` and ``analytic+bayes``;
+split and streams the test episodes at 100, 250, 500, 1,000 (the registry's) and 2,000
+particles: the median, 95th and 99th percentile of ``update`` [ms per sample], whether that
+keeps up with a 1 kHz sensor (p99 ≤ 1 ms and 1,000 samples/s), and, from the same streams, the
+accuracy and hard-ambiguity accuracy (rows in contact with more than one analytic candidate)
+with paired 95 % intervals over the test episodes against 1,000 particles (a demo's few
+episodes: wide); the registry's ``analytic``, ``analytic+bayes`` and ``analytic+particles`` beside;
 and the calibration by-product — the error of the relative peg–block placement at each test
 episode's last sample, against the prior's (what contact can observe; the deviations one by
 one are not identifiable). Peak resident memory of the process. On this machine; writes
@@ -25,12 +28,15 @@ import numpy as np
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.particles import ParticleFilter
 from contactbench.evaluation.compare import scored_rows
+from contactbench.evaluation.statistics import paired_bootstrap
 from contactbench.evaluation.methods import Settings, method
 from contactbench.datasets import generate
 from contactbench.geometry import rotate
 from contactbench.files import write_json
 
 RESULTS = Path(__file__).resolve().parent / "results" / "particle_filter.json"
+COUNTS = (100, 250, 500, 1000, 2000)
+DEFAULT = 1000          # the registry's analytic+particles
 
 
 def main() -> None:
@@ -44,18 +50,38 @@ def main() -> None:
     train, test = scored_rows(ds.rows("train"), task), scored_rows(ds.rows("test"), task)
     hard = (AnalyticClassifier(task).fit(train.X, train.y).candidates(test.X).sum(axis=1) > 1) & (test.y != "E0")
     out = {"command": f"python benchmarks/particle_filter.py --episodes {args.episodes} --seed {args.seed}",
-           "test_rows": int(len(test)), "hard_rows": int(hard.sum()), "speed": {}, "accuracy": {}}
-    for n in (250, 1000, 2000):
+           "test_rows": int(len(test)), "hard_rows": int(hard.sum()), "speed": {}, "by_particles": {}, "accuracy": {}}
+    right = {}
+    for n in COUNTS:
         pf = ParticleFilter(task, n_particles=n).fit(train.X, train.y, episode=train.episode)
-        s, times = pf.stream(), []
-        for i, x in enumerate(test.X[:600]):
+        s, times, pred = pf.stream(), [], []
+        for i, x in enumerate(test.X):
             if i and test.episode[i] != test.episode[i - 1]:
                 s.reset()
             t0 = time.perf_counter()
-            s.update(x)
+            state, _ = s.update(x)
             times.append(time.perf_counter() - t0)
-        out["speed"][str(n)] = {"median_ms": float(np.median(times) * 1e3), "p95_ms": float(np.quantile(times, 0.95) * 1e3)}
+            pred.append(state)
+        right[str(n)] = np.asarray(pred, dtype=object) == test.y
+        p99 = float(np.quantile(times, 0.99) * 1e3)
+        out["speed"][str(n)] = {"median_ms": float(np.median(times) * 1e3), "p95_ms": float(np.quantile(times, 0.95) * 1e3),
+                                "p99_ms": p99, "keeps_up_with_1khz": bool(p99 <= 1.0 and np.sum(times) <= len(times) / 1e3)}
         print(f"{n} particles: {out['speed'][str(n)]}", flush=True)
+    # the accuracy at each count, from the same streams, with paired intervals over test episodes
+    # against the default count (a few test episodes: a demo's intervals, wide)
+    for metric, rows in (("accuracy", np.ones(len(test), bool)), ("hard_ambiguity_accuracy", hard)):
+        boot = paired_bootstrap({k: v[rows] for k, v in right.items()}, [test.episode[rows]], reference=str(DEFAULT),
+                                n_boot=2000, seed=0)
+        for k, e in boot["methods"].items():
+            out["by_particles"].setdefault(k, {})[metric] = {
+                key: e.get(key) for key in ("value", "lo", "hi", "diff", "diff_lo", "diff_hi", "significant")}
+    out["test_episodes"] = int(len(np.unique(test.episode)))
+    for k, v in out["by_particles"].items():
+        a, h = v["accuracy"], v["hard_ambiguity_accuracy"]
+        print(f"{k:>5} particles: accuracy {a['value']:.3f} [{a['lo']:.3f}, {a['hi']:.3f}], hard-ambiguity "
+              f"{h['value']:.3f} [{h['lo']:.3f}, {h['hi']:.3f}]"
+              + (f"; against {DEFAULT}: {a['diff']:+.3f} [{a['diff_lo']:+.3f}, {a['diff_hi']:+.3f}]" if k != str(DEFAULT)
+                 else ""), flush=True)
     for name in ("analytic", "analytic+bayes", "analytic+particles"):
         m = method(name)
         model = m.build(task, Settings())

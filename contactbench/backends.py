@@ -61,8 +61,8 @@ def check_backend(backend: str, address: str | None = None) -> str:
 
     Examples
     --------
-    >>> check_backend("ray")
-    'ray'
+    >>> check_backend("local")
+    'local'
     >>> check_backend("dask")
     Traceback (most recent call last):
     ...

@@ -229,7 +229,7 @@ def observe(cell: Cell, setup: "EpisodeSetup", conditions: Conditions, rng: np.r
     wrist = wrist_wrench(q, applied)
     contacts, state = setup.labeller.label(q, pts.position, pts.direction, pts.normal)
     sensed_w = setup.sensor.read(physical_wrench(cell, conditions, applied, q, true_w, wrist), time, rng)
-    return Observation(q, true_w, wrist, np.r_[q + setup.deviations.robot, sensed_w], contacts, state)
+    return Observation(q, true_w, wrist, np.concatenate([q + setup.deviations.robot, sensed_w]), contacts, state)
 
 
 def track_sensor(cell: Cell, setup: "EpisodeSetup", conditions: Conditions, applied) -> None:

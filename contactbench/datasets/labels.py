@@ -166,7 +166,8 @@ def contact_wrench(q: NDArray, position: NDArray, force: NDArray) -> NDArray[np.
     r = position - q[:2]
     f = force.sum(axis=0)
     tau = float(np.sum(r[:, 0] * force[:, 1] - r[:, 1] * force[:, 0]))
-    return np.r_[rotate(-q[2], f), tau]
+    g = rotate(-q[2], f)
+    return np.array([g[0], g[1], tau])
 
 
 def faint(true_wrench: NDArray, task: Task) -> NDArray[np.bool_]:

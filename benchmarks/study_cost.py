@@ -7,8 +7,8 @@
 The committed study records, for every method and dataset seed of every group (its first
 training seed), the seconds its training took and its prediction latency per test row. A cell's
 compute is taken as training + latency × the seed's test rows; a cell of another training seed
-as that of the first; a unit (one group's dataset seed, the job a worker runs: its cells one
-after another) as the sum of its cells. Each dataset's generation is its episodes at the
+as that of the first; a unit (one group's dataset seed and training seed, the job a worker
+runs: its cells one after another) as the sum of its cells. Each dataset's generation is its episodes at the
 one-worker generation rate of ``scaling.json`` (this machine, the same task). Not counted: each
 unit's loading and set-up, the validation search (the committed study reads its choices back),
 the report. A hybrid's recorded training time includes its learner's, which a unit fits once, so
@@ -32,20 +32,20 @@ from contactbench.study.config import StudyConfig
 HERE = Path(__file__).resolve().parent
 
 
-def unit_seconds(study: dict, config: StudyConfig) -> tuple[dict[tuple[str, int], float], dict[tuple[str, int], int]]:
-    """The compute of each unit, ``(group label, dataset seed)``, in seconds, and its cells."""
+def unit_seconds(study: dict, config: StudyConfig) -> tuple[dict[tuple, float], dict[tuple, int]]:
+    """The compute of each unit of a parallel run, ``(group label, dataset seed, training
+    seed)`` (:func:`contactbench.study.run.by_training_seed`), in seconds, and its cells."""
     out, cells = {}, {}
     for label, _task, cond, seeds in config.groups():
         rec = study["tasks"][label]
         rows_per_seed = rec["test_rows"] / len(rec["dataset_seeds"])
         for seed in seeds:
-            total = 0.0
             for m in config.methods_for(cond):
                 one = rec["by_seed"][m][str(seed)]
                 cell = one["train_seconds"] + one["latency_us"] * 1e-6 * rows_per_seed
-                total += cell * len(config.training_seeds_for(m, seed, cond))
-            out[(label, seed)] = total
-            cells[(label, seed)] = sum(len(config.training_seeds_for(m, seed, cond)) for m in config.methods_for(cond))
+                for ts in config.training_seeds_for(m, seed, cond):
+                    out[(label, seed, ts)] = out.get((label, seed, ts), 0.0) + cell
+                    cells[(label, seed, ts)] = cells.get((label, seed, ts), 0) + 1
     return out, cells
 
 
@@ -81,8 +81,8 @@ def main() -> None:
     data = dataset_seconds(config, scaling)
     longest_unit, longest = max(units.items(), key=lambda kv: kv[1])
     print(f"{len(units)} units, {study['cells']['total']} cells: {cells / 3600:.1f} CPU-hours of cells "
-          f"(+ {data / 3600:.1f} CPU-hours of generation); the longest unit {longest_unit[0]} s{longest_unit[1]}: "
-          f"{longest / 60:.0f} min")
+          f"(+ {data / 3600:.1f} CPU-hours of generation); the longest unit {longest_unit[0]} s{longest_unit[1]} "
+          f"t{longest_unit[2]}: {longest / 60:.0f} min")
     bounds = {}
     for c in (int(x) for x in args.cpus.split(",") if x):
         wall = data / c + max(cells / c, longest)
@@ -94,7 +94,8 @@ def main() -> None:
         "study": Path(args.study).name, "config": Path(args.config).name, "scaling": Path(args.scaling).name,
         "units": len(units), "cells": study["cells"]["total"],
         "cell_cpu_hours": cells / 3600, "generation_cpu_hours": data / 3600,
-        "longest_unit": {"group": longest_unit[0], "dataset_seed": longest_unit[1], "minutes": longest / 60,
+        "longest_unit": {"group": longest_unit[0], "dataset_seed": longest_unit[1],
+                         "training_seed": longest_unit[2], "minutes": longest / 60,
                          "cells": unit_cells[longest_unit]},
         "by_cpus": bounds,
         "note": ("an estimate from the committed study's recorded training times and per-row latencies "

@@ -569,6 +569,37 @@ def test_a_transferred_model_answers_over_the_new_catalogue(paper, tiny_splits):
         fit_transfer(method("hybrid-mlp-bits"), paper, wide, settings, rows, None)
 
 
+def test_a_parallel_study_split_by_training_seed_has_the_serial_cells(study, tmp_path):
+    """A parallel run splits each unit by training seed (study.run.by_training_seed): the cells
+    are those of a serial run, the learners a hybrid reuses included."""
+    import shutil
+
+    from contactbench.study.run import by_training_seed
+
+    assert by_training_seed([("g", "paper", None, 3, [("a", 0), ("m", 0), ("m", 1), ("h", 0), ("h", 1)])]) == [
+        ("g", "paper", None, 3, [("a", 0), ("m", 0), ("h", 0)]), ("g", "paper", None, 3, [("m", 1), ("h", 1)])]
+    _, out = study
+    text = ('tasks = ["paper"]\ndataset_seeds = [3, 4]\nepisodes = 10\ntraining_seeds = [0, 1]\n'
+            'methods = ["analytic", "mlp", "hybrid-mlp"]\nn_boot = 50\nworkers = {}\n\n'
+            '[settings]\nmlp_hidden = [16]\nmlp_epochs = 3\n')
+    cells = {}
+    for workers in (1, 2):
+        config = tmp_path / f"w{workers}.toml"
+        config.write_text(text.format(workers))
+        folder = tmp_path / f"w{workers}"
+        for seed in (3, 4):     # the same datasets
+            shutil.copytree(out / "data" / f"paper-s{seed}", folder / "data" / f"paper-s{seed}")
+        assert main(["study", "--config", str(config), "--out", str(folder), "--quiet"]) == 0
+        cells[workers] = {p.relative_to(folder).as_posix(): pd.read_parquet(p)
+                          for p in sorted((folder / "cells").rglob("*.parquet"))}
+    # the training seeds on the first dataset seed (3): there a unit of two parts, (t0, t1)
+    assert sorted(k.split("/")[-1] for k in cells[1] if "/s3/" in k) == [
+        "analytic-t0.parquet", "hybrid-mlp-t0.parquet", "hybrid-mlp-t1.parquet", "mlp-t0.parquet", "mlp-t1.parquet"]
+    assert len(cells[1]) == 8 and cells[2].keys() == cells[1].keys()
+    for name, rows in cells[1].items():
+        pd.testing.assert_frame_equal(cells[2][name], rows, obj=name)
+
+
 def test_cells_in_worker_processes_give_the_same_rows_and_one_run_each(study, tmp_path):
     from mlflow.tracking import MlflowClient
 

@@ -139,7 +139,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
                  if (todo := [(m, ts) for m in config.methods_for(cond) for ts in config.training_seeds_for(m, seed, cond)
                               if not cell_file(out, label, seed, m, ts).exists()])]
         if backend != "local" or (config.workers > 1 and len(units) > 1):
-            _run_parallel(config, settings, units, out, bar, progress, where)
+            _run_parallel(config, settings, by_training_seed(units), out, bar, progress, where)
         else:
             for unit in units:
                 for record_file in _run_unit(config, settings, out, *unit, progress=progress):
@@ -173,6 +173,14 @@ def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, ta
                         shared.setdefault(training_seed, {}), source, train_hash)
 
 
+def by_training_seed(units: list) -> list:
+    """Each unit's cells split by training seed, for the parallel runs: a cluster's wall time is
+    at least its longest unit's, and what a unit shares between its cells (the learners a hybrid
+    reuses) is per training seed already, so the split changes no cell."""
+    return [(label, task_name, cond, seed, [c for c in todo if c[1] == ts])
+            for label, task_name, cond, seed, todo in units for ts in dict.fromkeys(t for _, t in todo)]
+
+
 def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tuple) -> list[str]:
     """A worker process's job: one unit's cells (see :func:`_run_parallel`)."""
     return [str(p) for p in _run_unit(config, settings, out, *unit)]
@@ -180,7 +188,7 @@ def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tu
 
 def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Path, bar, progress: bool,
                   where: dict) -> None:
-    """Run the units (one group's dataset seed each) on ``config.workers`` workers, local
+    """Run the units (one group's dataset seed and training seed each) on ``config.workers`` workers, local
     processes or Ray tasks (``where``), a unit at a time per worker. Datasets are generated here
     first (a unit's generation uses the configuration's generation workers); the MLflow runs are
     logged here as units finish."""

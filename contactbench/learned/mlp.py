@@ -141,8 +141,8 @@ class _RowInputs:
     """One sample's network inputs in numpy: the features and the scaler of a fitted
     :class:`_Neural`, as :meth:`_Neural._transform` computes them for a batch, and the masked
     softmax of :meth:`_Neural._proba_from_logits` (a torch call per sample costs more than a small
-    network). A sample that is not finite, or of another width, goes to ``refuse``, the model's
-    batch ``predict_proba``, which says what is wrong with it."""
+    network). For a sample that is not finite, or of another width, it gives ``None``: the caller
+    sends that sample to the model's batch ``predict_proba``, which says what is wrong with it."""
 
     def __init__(self, model: _Neural):
         self.model = model

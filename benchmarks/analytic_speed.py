@@ -7,12 +7,18 @@ geometries inside the bounds, exact contacts, forces in the friction cones, robo
 errors. The reference is deliberately simple and conservative: a disk bound on each peg
 point's swept region for the configuration test, and one ``scipy.optimize.linprog``
 feasibility test of box ∩ cone per (sample, configuration-compatible state), on the same
-cone generators. It prints sample·state tests per second over the whole catalogue, the
-single-sample latency (the force test compiled where numba is installed,
-``contactbench/analytic/kernel.py``, and the numpy reference on the same samples, with the
-first call's cost in a fresh process: compiling, and from numba's cache), the paper's figures for comparison, the mean candidate-set size and
-unique rate of both (and the mean candidate-set size of the classifier's variants on the
-same samples), and the peak memory; one core (set OMP/OPENBLAS threads to 1).
+cone generators. It prints sample·state tests per second over the whole catalogue (the
+compiled tests of ``contactbench/analytic/kernel.py`` where numba is installed, and the numpy
+reference path on the same samples), the single-sample latency (compiled, and the numpy
+reference), the same for the chamfered task (112 states), the first call's cost in a fresh
+process (compiling, and from numba's cache), the paper's figures for comparison, the mean
+candidate-set size and unique rate of both (and of the classifier's variants on the same
+samples), and the peak memory; one core (set OMP/OPENBLAS threads to 1).
+
+Goals (issue 28): one sample ≤ 50 µs median (paper) and ≤ 100 µs (chamfered), batches ≥ 10 M
+sample·state tests/s, ≥ 5,000× the LP reference. The absolute goals hold where the reference
+runs at ≥ 2,000 tests/s; on a slower machine they are scaled by the reference's rate
+(``goals``, beside ``reference_tests_per_s``).
 """
 
 from __future__ import annotations
@@ -37,7 +43,50 @@ from contactbench.geometry import point_segment_distance, rotate
 from contactbench.files import write_json
 
 PAPER_US = {"configuration": (70, 400), "force": (50, 300)}  # per state, 1995 workstation
-GOALS = {"candidates_tests_per_s": 1_000_000, "speedup_vs_reference": 1000, "single_sample_latency_us_median": 100}
+GOALS = {"candidates_tests_per_s": 10_000_000, "speedup_vs_reference": 5000, "single_sample_latency_us_median": 50,
+         "chamfered_single_sample_latency_us_median": 100}
+GOAL_REFERENCE_RATE = 2000    # tests/s of the LP reference at which the absolute goals hold
+
+
+def scaled_goals(reference_rate: float) -> dict:
+    """The goals on this machine: the absolute ones scaled by the LP reference's rate where it
+    is below :data:`GOAL_REFERENCE_RATE` (a slower machine: lower rates, longer latencies)."""
+    f = min(1.0, reference_rate / GOAL_REFERENCE_RATE)
+    return {k: (v if k == "speedup_vs_reference" else v / f if k.endswith("_us_median") else v * f)
+            for k, v in GOALS.items()}
+
+
+def _single(clf, X, n: int = 1000) -> float:
+    """The median time [µs] of one sample's candidates, over the first ``n`` samples."""
+    for r in range(min(n, 20)):
+        clf.candidates(X[r:r + 1])
+    times = []
+    for r in range(min(n, len(X))):
+        t0 = time.perf_counter()
+        clf.candidates(X[r:r + 1])
+        times.append(time.perf_counter() - t0)
+    return 1e6 * float(np.median(times))
+
+
+def chamfered(n_samples: int) -> dict:
+    """The larger catalogue: batch rates (compiled and numpy) and one sample's latency."""
+    task = Task.load("chamfered")
+    X, _, _ = samples(task, 24, 120, seed=13)
+    X = X[task.workspace.contains(X[:, :3])]
+    X = np.tile(X, (int(np.ceil(n_samples / len(X))), 1))[:n_samples]
+    clf = AnalyticClassifier(task).fit(X[:10], None)
+    clf.candidates(X[:10])
+    t0 = time.perf_counter()
+    clf.candidates(X)
+    t = time.perf_counter() - t0
+    n_numpy = min(len(X), 5000)
+    t0 = time.perf_counter()
+    clf.candidates(X[:n_numpy], compiled=False)
+    t_numpy = time.perf_counter() - t0
+    S = len(task.states)
+    return {"states": S, "samples": len(X), "candidates_tests_per_s": round(len(X) * S / t),
+            "candidates_tests_per_s_numpy": round(n_numpy * S / t_numpy),
+            "single_sample_latency_us_median": round(_single(clf, X), 1)}
 
 
 def reference_candidates(task: Task, X: np.ndarray) -> np.ndarray:
@@ -132,6 +181,10 @@ def main() -> None:
     t0 = time.perf_counter()
     cand = clf.candidates(X)
     t_cand = time.perf_counter() - t0
+    n_numpy = min(len(X), 20_000)
+    t0 = time.perf_counter()
+    cand_numpy = clf.candidates(X[:n_numpy], compiled=False)
+    t_numpy = time.perf_counter() - t0
     t0 = time.perf_counter()
     clf.config_compatible(X)
     t_conf = time.perf_counter() - t0
@@ -140,18 +193,12 @@ def main() -> None:
     clf.force_compatible(X[:n_force])
     t_force = time.perf_counter() - t0
 
-    single = []
-    for r in range(200):
-        t0 = time.perf_counter()
-        clf.candidates(X[r:r + 1])
-        single.append(time.perf_counter() - t0)
-    # the same samples through the numpy reference of the one-sample force test (kernel.py's)
-    m = clf._model()
+    single = _single(clf, X, 200)
+    # the same samples through the numpy reference of the one-sample tests
     single_numpy = []
     for r in range(200):
         t0 = time.perf_counter()
-        x = X[r:r + 1]
-        m.fd.compatible(x, m.states, mask=m.config(x, compiled=False), compiled=False)
+        clf.candidates(X[r:r + 1], compiled=False)
         single_numpy.append(time.perf_counter() - t0)
 
     n_ref = min(args.reference, len(X))
@@ -164,12 +211,15 @@ def main() -> None:
         "command": "python benchmarks/analytic_speed.py " + " ".join(sys.argv[1:]),
         "samples": len(X), "states": S, "sample_generation_s": round(gen_s, 2),
         "candidates_tests_per_s": round(len(X) * S / t_cand),
+        "candidates_tests_per_s_numpy": round(n_numpy * S / t_numpy),
+        "compiled_equals_numpy": bool(np.array_equal(cand[:n_numpy], cand_numpy)),
         "config_tests_per_s": round(len(X) * S / t_conf),
         "force_all_pairs_tests_per_s": round(n_force * S / t_force),
-        "single_sample_latency_us_median": round(1e6 * float(np.median(single)), 1),
+        "single_sample_latency_us_median": round(single, 1),
         "single_sample_compiled": kernel.AVAILABLE,
         "single_sample_latency_us_median_numpy": round(1e6 * float(np.median(single_numpy)), 1),
-        "single_sample_numpy_over_default": round(float(np.median(single_numpy) / np.median(single)), 2),
+        "single_sample_numpy_over_default": round(float(np.median(single_numpy)) * 1e6 / single, 2),
+        "chamfered": chamfered(min(len(X), 20_000)),
         "cold_start_s": cold_start() if kernel.AVAILABLE else None,
         "reference_tests_per_s": round(n_ref * S / t_ref),
         "speedup_vs_reference": round((len(X) / t_cand) / (n_ref / t_ref), 1),
@@ -181,8 +231,11 @@ def main() -> None:
         "ours_subset_of_reference": bool(np.all(ours <= ref)),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
     }
-    result["goals_met"] = {k: (result[k] <= v if k.endswith("_us_median") else result[k] >= v)
-                           for k, v in GOALS.items()}
+    result["goals"] = {k: round(v, 1) for k, v in scaled_goals(result["reference_tests_per_s"]).items()}
+    measured = {**result, "chamfered_single_sample_latency_us_median":
+                result["chamfered"]["single_sample_latency_us_median"]}
+    result["goals_met"] = {k: bool(measured[k] <= v if k.endswith("_us_median") else measured[k] >= v)
+                           for k, v in result["goals"].items()}
     # the variants on the same samples: where the model allows, a variant is tighter
     variants = {"configuration only": dict(force=False), "contact=paper": dict(contact="paper"),
                 "block=rigid (samples drawn per-vertex)": dict(block="rigid")}

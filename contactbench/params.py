@@ -19,7 +19,10 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
+
+from sklearn.base import BaseEstimator
 
 from contactbench.errors import ContactBenchError
 
@@ -134,8 +137,20 @@ def check_params(estimator: Any) -> None:
     ParameterError
         For the first parameter outside its constraint.
     """
-    _check(type(estimator).__name__, getattr(type(estimator), "_parameter_constraints", {}),
-           estimator.get_params(deep=False))
+    cls = type(estimator)
+    names = _param_names(cls)
+    values = {n: getattr(estimator, n) for n in names} if names is not None else estimator.get_params(deep=False)
+    _check(cls.__name__, getattr(cls, "_parameter_constraints", {}), values)
+
+
+@lru_cache(maxsize=None)
+def _param_names(cls: type) -> tuple[str, ...] | None:
+    """The parameter names of an estimator class whose ``get_params`` is scikit-learn's (None for
+    another): what ``get_params(deep=False)`` reads, without its signature inspection on every
+    call (34 µs, more than a streamed sample's whole analytic test)."""
+    if getattr(cls, "get_params", None) is not BaseEstimator.get_params:
+        return None
+    return tuple(cls._get_param_names())
 
 
 def check_arguments(owner: str, constraints: dict, **values: Any) -> None:

@@ -480,3 +480,20 @@ def test_the_gaussian_region_keeps_the_test_sound_under_gaussian_noise(paper, ti
     assert unsound(matched) <= 0.002 and unsound(plain) > 5 * max(unsound(matched), 1e-3)
     # the price: more candidates on the same rows
     assert matched.candidates(X).sum() > plain.candidates(X).sum()
+
+
+@pytest.mark.parametrize("tie_break", ["prior", "uniform"])
+def test_the_analytic_stream_gives_predict_proba_s_numbers(paper, tie_break):
+    """One sample at a time (contactbench stream's path): the batch's probabilities to the bit,
+    and its state wherever the pose is inside the workspace."""
+    from contactbench.learned.streaming import stream
+
+    X, sets, _ = samples(paper, 4, 60, seed=29)
+    X, y = catalogued(paper, X, sets)
+    labels = np.asarray(paper.state_order, dtype=object)[y]
+    clf = AnalyticClassifier(paper, tie_break=tie_break).fit(X, labels)
+    online = stream(clf)
+    answers = [online.update(x) for x in X]
+    assert np.array_equal(np.array([p for _, p in answers]), clf.predict_proba(X))
+    assert [s for s, _ in answers] == list(clf.predict(X))
+    assert len(set(labels)) > 5 and (clf.candidates(X).sum(1) > 1).mean() > 0.3   # priors and ties both matter

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
+from contactbench.analytic import kernel
 from contactbench.analytic.particles import DEVIATION_NAMES, ParticleFilter
 from contactbench.analytic.plotting import example_sample
 from contactbench.learned.persistence import load_model, save_model
@@ -67,7 +70,15 @@ def test_the_residual_has_the_geometry_functions_bits(fitted, tiny_splits):
     for x in X:
         dev = fitted.prior_particles(rng)
         states = rng.integers(0, len(fitted.classes_), size=len(dev))
-        np.testing.assert_array_equal(fitted.residual2(x, dev, states), _residual2_through_geometry(fitted, x, dev, states))
+        reference = _residual2_through_geometry(fitted, x, dev, states)
+        np.testing.assert_array_equal(fitted.residual2(x, dev, states, compiled=False), reference)
+        if kernel.AVAILABLE:       # the compiled step too: to the bit where numpy's cos and sin are libm's
+            fast = fitted.residual2(x, dev, states, compiled=True)
+            angles = np.concatenate([x[2] - dev[:, 8], dev[:, 2]])
+            if np.array_equal(np.c_[np.cos(angles), np.sin(angles)], [[math.cos(a), math.sin(a)] for a in angles]):
+                np.testing.assert_array_equal(fast, reference)
+            else:                  # numpy's own SIMD cos (some AVX-512 builds): the last digits differ
+                np.testing.assert_allclose(fast, reference, rtol=1e-9, atol=1e-18)
 
 
 def test_stream_gives_the_batch_numbers_and_sums_to_one(fitted, tiny_splits):

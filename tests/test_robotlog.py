@@ -82,6 +82,9 @@ def test_a_biased_sensor_is_zeroed_on_each_trial_s_free_start(tiny_dataset, trai
     one_by_one = np.array([live.convert(r)[1] for r in rows.to_dict("records")])
     assert np.allclose(one_by_one, zeroed, atol=1e-12)
     assert np.allclose(zeroed[0, 3:6], 0.0)        # a trial's first row is its own offset
+    # without the bias, row by row is the batch conversion to the bit
+    live = LiveConverter(sensor_pose=POSE)
+    assert np.array_equal(np.array([live.convert(r)[1] for r in rows.to_dict("records")]), raw)
 
 
 def test_bad_logs_are_named_and_nothing_is_written(tmp_path, trained):

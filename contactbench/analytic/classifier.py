@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from weakref import WeakKeyDictionary
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -11,13 +12,13 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 
 from contactbench.analytic import kernel
 from contactbench.analytic.domains import ConfigurationDomains
-from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, GROUP_BELOW, ForceDomains
+from contactbench.analytic.forces import BLOCK_MODES, CONTACT_MODES, ForceDomains
 from contactbench.errors import ContactBenchError
 from contactbench.params import Number, OneOf, check_params
 from contactbench.schema import check_labels, check_sensed, most_probable
 from contactbench.task import Task
 
-__all__ = ["AnalyticClassifier", "OUTSIDE"]
+__all__ = ["AnalyticClassifier", "AnalyticStream", "OUTSIDE"]
 
 OUTSIDE = "outside"
 
@@ -45,25 +46,23 @@ class _Model:
 
     def config(self, X: NDArray, compiled: bool | None = None) -> NDArray[np.bool_]:
         """``(N, S)``: every contact of the state has the configuration in its DC, in the workspace;
-        a few samples (a stream's) through the compiled test of :mod:`~contactbench.analytic.kernel`
-        where numba is installed (``compiled=False``: numpy only, the reference; the same answers)."""
-        if len(X) <= GROUP_BELOW and (kernel.AVAILABLE if compiled is None else compiled):
-            config = self._config_tables()
-            return np.array([config(x) for x in X], dtype=bool).reshape(len(X), len(self.states))
+        through the compiled test of :mod:`~contactbench.analytic.kernel` where numba is installed
+        (``compiled=False``: numpy only, the reference; the same answers)."""
+        if kernel.AVAILABLE if compiled is None else compiled:
+            return self._config_tables().batch(X)
         missed = (~self.dc.contains(X[:, :3])).astype(np.float64)            # (N, C)
         return (missed @ self.members == 0) & self.task.workspace.contains(X[:, :3])[:, None]
 
-    def candidates_few(self, X: NDArray) -> NDArray[np.bool_]:
-        """``(N, S)``: the configuration and force tests of a few samples, compiled (the same
-        answers as ``fd.compatible(X, states, mask=config(X))``, without its batch set-up)."""
+    def candidates(self, X: NDArray, compiled: bool | None = None) -> NDArray[np.bool_]:
+        """``(N, S)``: the configuration and force tests, ``fd.compatible(X, states, mask=config(X))``;
+        compiled in one call per batch where numba is installed (``compiled=False``: numpy only)."""
+        if not (kernel.AVAILABLE if compiled is None else compiled):
+            return self.fd.compatible(X, self.states, mask=self.config(X, compiled=False), compiled=False)
         both = self.compiled.get("candidates")
         if both is None:
             both = self.compiled["candidates"] = kernel.CandidateTables(self._config_tables(),
                                                                         self.fd.kernel_tables(self.states))
-        out = np.empty((len(X), len(self.states)), dtype=bool)
-        for i, x in enumerate(X):
-            out[i] = both(x)
-        return out
+        return both(X[0])[None] if len(X) == 1 else both.batch(X)
 
     def _config_tables(self) -> "kernel.ConfigTables":
         if "config" not in self.compiled:
@@ -72,6 +71,9 @@ class _Model:
 
 
 _MODELS: dict[tuple, _Model] = {}
+# per classifier, the parameter values last checked and their model: a streamed sample asks for
+# the model on every call, and checking the parameters each time cost more than its test
+_CHECKED: "WeakKeyDictionary[AnalyticClassifier, tuple[tuple, _Model]]" = WeakKeyDictionary()
 
 
 def _sample_keys(X: NDArray, n: int, seed: int) -> NDArray[np.float64]:
@@ -152,11 +154,16 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
 
     # ---------------------------------------------------------------- models
     def _model(self) -> _Model:
+        params = (self.task, self.contact, self.block, self.force, self.tie_break, self.random_state)
+        checked = _CHECKED.get(self)
+        if checked is not None and all(a is b for a, b in zip(checked[0], params)):   # the same values
+            return checked[1]
         check_params(self)
         task = Task.load(self.task)
         key = (task, self.contact, self.block)  # a Task hashes by its text, bounds and friction
         if key not in _MODELS:
             _MODELS[key] = _Model.build(task, self.contact, self.block)
+        _CHECKED[self] = (params, _MODELS[key])
         return _MODELS[key]
 
     @property
@@ -170,27 +177,28 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         return Task.load(self.task).workspace.contains(X[:, :3])
 
     # ----------------------------------------------------------------- tests
-    def config_compatible(self, X: ArrayLike) -> NDArray[np.bool_]:
-        """``(N, S)`` bool: sensed configuration ``X[:, :3]`` [m, m, rad] in each state's DC."""
-        return self._model().config(check_sensed(X, 3))
+    def config_compatible(self, X: ArrayLike, *, compiled: bool | None = None) -> NDArray[np.bool_]:
+        """``(N, S)`` bool: sensed configuration ``X[:, :3]`` [m, m, rad] in each state's DC.
 
-    def force_compatible(self, X: ArrayLike) -> NDArray[np.bool_]:
+        ``compiled``, here and in :meth:`force_compatible` and :meth:`candidates`: None, the
+        compiled tests of :mod:`~contactbench.analytic.kernel` where numba is installed; False,
+        numpy only (the reference: the same answers, tested)."""
+        return self._model().config(check_sensed(X, 3), compiled=compiled)
+
+    def force_compatible(self, X: ArrayLike, *, compiled: bool | None = None) -> NDArray[np.bool_]:
         """``(N, S)`` bool: sensed wrench ``X[:, 3:6]`` [N, N, N·m] compatible with each state's DG."""
         X = check_sensed(X, 6)
         m = self._model()
-        return m.fd.compatible(X, m.states) & m.task.workspace.contains(X[:, :3])[:, None]
+        return m.fd.compatible(X, m.states, compiled=compiled) & m.task.workspace.contains(X[:, :3])[:, None]
 
-    def candidates(self, X: ArrayLike) -> NDArray[np.bool_]:
+    def candidates(self, X: ArrayLike, *, compiled: bool | None = None) -> NDArray[np.bool_]:
         """``(N, S)`` bool: the analytic answer, DC and DG both hold (none outside the workspace);
         with ``force=False`` the configuration test alone."""
-        return self._candidates(check_sensed(X, 6))
+        return self._candidates(check_sensed(X, 6), compiled)
 
-    def _candidates(self, X: NDArray) -> NDArray[np.bool_]:
+    def _candidates(self, X: NDArray, compiled: bool | None = None) -> NDArray[np.bool_]:
         m = self._model()
-        if self.force and len(X) <= GROUP_BELOW and kernel.AVAILABLE:
-            return m.candidates_few(X)
-        conf = m.config(X)
-        return m.fd.compatible(X, m.states, mask=conf) if self.force else conf
+        return m.candidates(X, compiled) if self.force else m.config(X, compiled)
 
     # ------------------------------------------------------- estimator API
     def fit(self, X: ArrayLike, y: ArrayLike | None = None) -> "AnalyticClassifier":
@@ -243,6 +251,11 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         weight[empty] = self.prior_ + 1e-12
         return weight / weight.sum(1, keepdims=True)
 
+    def stream(self) -> "AnalyticStream":
+        """The online form: :meth:`predict_proba`'s numbers one sample at a time."""
+        self._check_fitted()
+        return AnalyticStream(self)
+
     def predict(self, X: ArrayLike) -> NDArray[np.object_]:
         """The unique candidate, else the most frequent candidate in training (or a random one,
         ``tie_break="uniform"``), ``"outside"`` outside."""
@@ -252,3 +265,28 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
         out = most_probable(self.classes_, proba).astype(object)
         out[~self._model().task.workspace.contains(X[:, :3])] = OUTSIDE
         return out
+
+
+class AnalyticStream:
+    """``update(x) -> (state, probabilities)`` per sample, ``x`` the six sensed values: the
+    classifier's :meth:`~AnalyticClassifier.predict_proba` of that one sample (it has no history;
+    ``reset()`` does nothing), with the prior's weights computed once."""
+
+    def __init__(self, model: AnalyticClassifier):
+        self.model = model
+        self._weight = model.prior_ + 1e-12          # proba_from_candidates' weights
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
+        m = self.model
+        x = check_sensed(np.asarray(x, dtype=float).reshape(1, -1), 6)
+        cand = m._candidates(x)
+        if m.tie_break == "uniform":
+            p = m.proba_from_candidates(cand, x)[0]
+        else:
+            weight = cand[0] * self._weight if cand.any() else self._weight
+            p = weight / weight.sum()
+        return m.classes_[np.argmax(p)], p
+

@@ -30,13 +30,13 @@ configuration (the smaller of the two supports bounds their intersection).
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
 from contactbench.analytic import kernel
+from contactbench.analytic.kernel import by_size
 from contactbench.analytic.cones import in_cone_plus_box, in_plane_projection
 from contactbench.geometry import arc_support, contact_features, rotate
 from contactbench.task import Task
@@ -254,27 +254,23 @@ class ForceDomains:
         ``X (N, 6)`` [m, m, rad, N, N, N·m]; ``states`` a sequence of contact-name sets, the
         empty set being free space (compatible when the box contains the zero wrench).
         ``mask (N, S)``, if given, names the pairs to test; the others come back False.
-        ``compiled``: a few samples (a stream's) through the compiled test of
-        :mod:`~contactbench.analytic.kernel` (None: where numba is installed; False: numpy only,
-        the reference; the same answers).
+        ``compiled``: through the compiled test of :mod:`~contactbench.analytic.kernel` (None:
+        where numba is installed; False: numpy only, the reference; the same answers).
         """
         X = np.asarray(X, dtype=float)
         states = tuple(frozenset(c) for c in states)
         S = len(states)
         mask = np.ones((len(X), S), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if kernel.AVAILABLE if compiled is None else compiled:
+            return self.kernel_tables(states).batch(X, mask)
         out = np.zeros((len(X), S), dtype=bool)
         w_all = X[:, 3:6] / np.array([1.0, 1.0, self.length])
         free = [j for j, c in enumerate(states) if not c]
         if free:
             zero = np.all(np.abs(w_all) <= self.box + 1e-12, axis=1)
             out[:, free] = zero[:, None] & mask[:, free]
-        order, subs = _by_size(states)
+        order, subs = by_size(states)
         rows_all = np.flatnonzero(mask[:, order].any(1)) if order else np.zeros(0, int)
-        if len(rows_all) <= GROUP_BELOW and (kernel.AVAILABLE if compiled is None else compiled):
-            tables = self.kernel_tables(states)
-            for r in rows_all:
-                out[r] = tables(X[r], mask[r])
-            return out
         if len(rows_all) <= GROUP_BELOW:
             if len(rows_all):
                 sub = out[rows_all]
@@ -338,12 +334,3 @@ class ForceDomains:
         index = np.array([row + row[:1] * (n - len(row)) for row in lists])      # (W, n)
         r, k = np.nonzero(todo[:, wanted])
         out[r, np.asarray(wanted)[k]] = in_cone_plus_box(w[r], flat[r[:, None], index[k]], self.box)
-
-
-@lru_cache(maxsize=64)
-def _by_size(states: tuple[frozenset, ...]) -> tuple[list[int], list[list[int]]]:
-    """The contact states (not free space) by ascending number of contacts, and for each state
-    the others whose contacts are a proper subset of its own."""
-    order = sorted((j for j, c in enumerate(states) if c), key=lambda j: len(states[j]))
-    subs = [[i for i in order if states[i] < c] if c else [] for c in states]
-    return order, subs

@@ -17,12 +17,13 @@ the numpy path runs. Compiled code is cached beside this module, so only the fir
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from importlib.util import find_spec
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables"]
+__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables", "by_size"]
 
 try:
     AVAILABLE = find_spec("numba") is not None
@@ -36,6 +37,15 @@ if AVAILABLE:
 else:   # the decorator does nothing; _compatible_one is then never called (AVAILABLE is False)
     def njit(*args, **kwargs):
         return args[0] if args and callable(args[0]) else (lambda f: f)
+
+
+@lru_cache(maxsize=64)
+def by_size(states: tuple[frozenset, ...]) -> tuple[list[int], list[list[int]]]:
+    """The contact states (not free space) by ascending number of contacts, and for each state
+    the others whose contacts are a proper subset of its own."""
+    order = sorted((j for j, c in enumerate(states) if c), key=lambda j: len(states[j]))
+    subs = [[i for i in order if states[i] < c] if c else [] for c in states]
+    return order, subs
 
 
 class ForceTables:
@@ -80,47 +90,64 @@ class ForceTables:
         self.members = np.full((len(rows), max(width, 1)), -1, dtype=np.int64)
         for j, r in enumerate(rows):
             self.members[j, :len(r)] = r
+        by_size_, subs = by_size(tuple(frozenset(c) for c in states))
+        self.order = np.array([j for j, c in enumerate(states) if not c] + by_size_, dtype=np.int64)
+        self.subs = np.full((len(rows), max(max(map(len, subs), default=0), 1)), -1, dtype=np.int64)
+        for j, sub in enumerate(subs):
+            self.subs[j, :len(sub)] = sub
+        self._args = (self.members, self.order, self.subs, self.kind1, self.normal, self.half, self.radius, self.point,
+                      self.end1, self.end2, self.vertex, self.cond_radius, self.g, self.spin, self.alpha_c,
+                      self.length, self.box, self.conditioned)
 
     def __call__(self, x: NDArray[np.float64], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """The states' compatibility ``(S,)`` with one sample ``x (6,)``, of the states in ``mask`` only."""
-        return _compatible_one(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(mask), self.members,
-                              self.kind1, self.normal, self.half, self.radius, self.point, self.end1, self.end2,
-                              self.vertex, self.cond_radius, self.g, self.spin, self.alpha_c, self.length, self.box,
-                              self.conditioned)
+        return _compatible_one(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(mask), *self._args)
+
+    def batch(self, X: NDArray[np.float64], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """``(N, S)``: :meth:`__call__` of each sample of ``X (N, 6)`` with its row of ``mask (N, S)``."""
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        out = np.zeros((len(X), len(self.members)), dtype=bool)
+        if len(X):
+            _compatible_many(X, np.ascontiguousarray(mask, dtype=np.bool_), out, *self._args)
+        return out
 
 
 @njit(cache=True)
-def _arc(vx, vy, half, ux, uy):
-    """:func:`~contactbench.geometry.arc_support` of one vector and one direction."""
+def _arc(vx, vy, c, s, ux, uy):
+    """:func:`~contactbench.geometry.arc_support` of one vector and one direction, for an arc of
+    half-angle ``h`` given as ``c, s = cos h, sin h`` (constant per task: computed once per sample)."""
     dot = vx * ux + vy * uy
     cross = abs(vx * uy - vy * ux)
     full = math.sqrt((vx ** 2 + vy ** 2) * (ux ** 2 + uy ** 2))
-    c, s = math.cos(half), math.sin(half)
     return full if dot >= full * c else dot * c + cross * s
 
 
 @njit(cache=True)
-def _support(k, ux, uy, q, kind1, radius, point, end1, end2, vertex, cond_radius, g, spin, alpha_c, conditioned):
-    """The support ``h_D(u)`` of contact ``k``'s contact-point region (ForceDomains._support)."""
+def _support(k, ux, uy, mx, my, kind1, radius, point, end1, end2, cond_radius, g, cs, ss, ca, sa, conditioned):
+    """The support ``h_D(u)`` of contact ``k``'s contact-point region (ForceDomains._support);
+    ``(mx, my)``: the block vertex in the gripper frame (conditioned type 2), ``cs, ss`` and
+    ``ca, sa``: cos and sin of the grasp's spin and of the robot's angle."""
     nu = math.sqrt(ux * ux + uy * uy)
     ug = ux * g[0] + uy * g[1]
     if kind1[k]:
-        return ug + _arc(point[k, 0], point[k, 1], spin, ux, uy) + radius[k] * nu
-    h = ug + max(_arc(end1[k, 0], end1[k, 1], spin, ux, uy), _arc(end2[k, 0], end2[k, 1], spin, ux, uy)) + radius[k] * nu
+        return ug + _arc(point[k, 0], point[k, 1], cs, ss, ux, uy) + radius[k] * nu
+    h = ug + max(_arc(end1[k, 0], end1[k, 1], cs, ss, ux, uy), _arc(end2[k, 0], end2[k, 1], cs, ss, ux, uy)) \
+        + radius[k] * nu
     if conditioned:
-        c, s = math.cos(-q[2]), math.sin(-q[2])
-        dx, dy = vertex[k, 0] - q[0], vertex[k, 1] - q[1]
-        mx, my = c * dx - s * dy, s * dx + c * dy
-        h = min(h, _arc(mx, my, alpha_c, ux, uy) + cond_radius[k] * nu)
+        h = min(h, _arc(mx, my, ca, sa, ux, uy) + cond_radius[k] * nu)
     return h
 
 
 @njit(cache=True)
-def _generators(k, q, out, start, kind1, normal, half, radius, point, end1, end2, vertex, cond_radius, g, spin,
-                alpha_c, length, conditioned):
-    """Write contact ``k``'s generators into ``out[start:]``; return how many (4, or 8 for a cone
-    wider than a half-plane), in ForceDomains.generators' order."""
+def _generators(k, q, out, kind1, normal, half, radius, point, end1, end2, vertex, cond_radius, g, cs, ss, ca, sa,
+                cq, sq, length, conditioned):
+    """Write contact ``k``'s generators into ``out``; return how many (4, or 8 for a cone wider
+    than a half-plane), in ForceDomains.generators' order. ``cq, sq``: cos and sin of ``-q[2]``."""
     centre = normal[k] - (q[2] if kind1[k] else 0.0)
+    mx, my = 0.0, 0.0
+    if conditioned and not kind1[k]:
+        dx, dy = vertex[k, 0] - q[0], vertex[k, 1] - q[1]
+        mx, my = cq * dx - sq * dy, sq * dx + cq * dy
     n = 0
     if half[k] < math.pi / 2:
         angles = (centre - half[k], centre + half[k], 0.0, 0.0)
@@ -131,82 +158,104 @@ def _generators(k, q, out, start, kind1, normal, half, radius, point, end1, end2
     for d in range(count):
         ex, ey = math.cos(angles[d]), math.sin(angles[d])
         px, py = ey, -ex
-        lo = -_support(k, -px, -py, q, kind1, radius, point, end1, end2, vertex, cond_radius, g, spin, alpha_c,
+        lo = -_support(k, -px, -py, mx, my, kind1, radius, point, end1, end2, cond_radius, g, cs, ss, ca, sa,
                        conditioned)
-        hi = _support(k, px, py, q, kind1, radius, point, end1, end2, vertex, cond_radius, g, spin, alpha_c, conditioned)
+        hi = _support(k, px, py, mx, my, kind1, radius, point, end1, end2, cond_radius, g, cs, ss, ca, sa, conditioned)
         for t in (lo, hi):
-            out[start + n, 0] = ex
-            out[start + n, 1] = ey
-            out[start + n, 2] = t / length
+            out[n, 0] = ex
+            out[n, 1] = ey
+            out[n, 2] = t / length
             n += 1
     return n
 
 
 @njit(cache=True)
+def _facet_holds(a0, a1, a2, w, wn, U, n, box):
+    """One candidate facet normal ``a`` of cone(U[:n]) ⊕ box: False when ``w`` is beyond it
+    (``±a`` in the cone's polar and ``±a·w`` above the box's support), as in_cone_plus_box.
+    (Measured: testing the side ``w`` is on first, to skip the polar test, was slower.)"""
+    an = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    if an <= 1e-12:
+        return True
+    slack = TOL * an
+    below, above = True, True
+    for k in range(n):
+        t = a0 * U[k, 0] + a1 * U[k, 1] + a2 * U[k, 2]
+        if t > slack:
+            below = False
+        if t < -slack:
+            above = False
+        if not (below or above):
+            return True
+    aw = a0 * w[0] + a1 * w[1] + a2 * w[2]
+    bound = abs(a0) * box[0] + abs(a1) * box[1] + abs(a2) * box[2] + TOL * an * (1.0 + wn)
+    return not ((below and aw > bound) or (above and -aw > bound))
+
+
+@njit(cache=True)
 def _in_cone_plus_box(w, U, n, box):
-    """in_cone_plus_box of one point ``w (3,)`` and ``n`` unit generators ``U[:n]``."""
+    """in_cone_plus_box of one point ``w (3,)`` and ``n`` unit generators ``U[:n]``: every
+    candidate facet holds. They are tried cheapest and likeliest to fail first (the answer is
+    the same in any order): ``g_i × e_τ`` (the force direction), ``g_i × e_x``, ``g_i × e_y``,
+    the box's sides ``e_r``, then the pairs ``g_i × g_j``.
+
+    The generators come in pairs ``2r, 2r + 1`` with one force direction (:func:`_generators`),
+    so a pair's two ``g × e_τ`` normals and its own ``g_2r × g_2r+1`` are one normal at three
+    scales (a facet's test does not depend on its normal's scale): it is tested once."""
     wn = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    a = np.empty(3)
-    total = n * (n - 1) // 2 + 3 * n + 3
-    for f in range(total):
-        if f < n * (n - 1) // 2:                 # g_i × g_j, i < j in combinations' order
-            i, rem = 0, f
-            while rem >= n - 1 - i:
-                rem -= n - 1 - i
-                i += 1
-            j = i + 1 + rem
-            a[0] = U[i, 1] * U[j, 2] - U[i, 2] * U[j, 1]
-            a[1] = U[i, 2] * U[j, 0] - U[i, 0] * U[j, 2]
-            a[2] = U[i, 0] * U[j, 1] - U[i, 1] * U[j, 0]
-        elif f < n * (n - 1) // 2 + 3 * n:      # g_i × e_m
-            r = f - n * (n - 1) // 2
-            m, i = r // n, r % n
-            if m == 0:
-                a[0], a[1], a[2] = 0.0, U[i, 2], -U[i, 1]
-            elif m == 1:
-                a[0], a[1], a[2] = -U[i, 2], 0.0, U[i, 0]
-            else:
-                a[0], a[1], a[2] = U[i, 1], -U[i, 0], 0.0
-        else:                                     # e_r
-            r = f - n * (n - 1) // 2 - 3 * n
-            a[0], a[1], a[2] = 0.0, 0.0, 0.0
-            a[r] = 1.0
-        an = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-        if an <= 1e-12:
-            continue
-        slack = TOL * an
-        below, above = True, True
-        for k in range(n):
-            t = a[0] * U[k, 0] + a[1] * U[k, 1] + a[2] * U[k, 2]
-            if t > slack:
-                below = False
-            if t < -slack:
-                above = False
-        aw = a[0] * w[0] + a[1] * w[1] + a[2] * w[2]
-        bound = abs(a[0]) * box[0] + abs(a[1]) * box[1] + abs(a[2]) * box[2] + TOL * an * (1.0 + wn)
-        if (below and aw > bound) or (above and -aw > bound):
+    for i in range(0, n, 2):                      # g_i × e_τ, one per pair
+        if not _facet_holds(U[i, 1], -U[i, 0], 0.0, w, wn, U, n, box):
             return False
+    for i in range(n):                            # g_i × e_x, g_i × e_y
+        if not _facet_holds(0.0, U[i, 2], -U[i, 1], w, wn, U, n, box):
+            return False
+        if not _facet_holds(-U[i, 2], 0.0, U[i, 0], w, wn, U, n, box):
+            return False
+    for r in range(3):                            # e_r
+        if not _facet_holds(1.0 if r == 0 else 0.0, 1.0 if r == 1 else 0.0, 1.0 if r == 2 else 0.0, w, wn, U, n,
+                            box):
+            return False
+    for i in range(n):                            # g_i × g_j, but for a pair's own
+        for j in range(i + 1 + (1 - i % 2), n):
+            if not _facet_holds(U[i, 1] * U[j, 2] - U[i, 2] * U[j, 1], U[i, 2] * U[j, 0] - U[i, 0] * U[j, 2],
+                                U[i, 0] * U[j, 1] - U[i, 1] * U[j, 0], w, wn, U, n, box):
+                return False
     return True
 
 
 @njit(cache=True)
-def _compatible_one(x, mask, members, kind1, normal, half, radius, point, end1, end2, vertex, cond_radius, g, spin,
-                   alpha_c, length, box, conditioned):
-    """``(S,)`` bool: one sample ``x (6,)`` against each state of ``members (S, width)`` (padded
-    with -1; a state without contacts is free space) where ``mask`` holds (the others False)."""
-    S = members.shape[0]
-    out = np.zeros(S, dtype=np.bool_)
-    w = np.array([x[3], x[4], x[5] / length])
-    q = x[:3]
-    C = len(normal)
-    gens = np.empty((C, 8, 3))
-    count = np.zeros(C, dtype=np.int64)        # 0: not computed yet
-    G = np.empty((members.shape[1] * 8, 3))
-    for j in range(S):
+def _compatible_into(x, mask, out, gens, count, G, members, order, subs, kind1, normal, half, radius, point, end1,
+                     end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned):
+    """Write into ``out (S,)`` whether one sample ``x (6,)`` is compatible with each state of
+    ``members (S, width)`` (padded with -1; a state without contacts is free space) where ``mask``
+    holds (the others False); ``gens (C, 8, 3)``, ``count (C,)`` and ``G`` are work space.
+
+    States are tested in ``order`` (free space, then by ascending number of contacts); a state
+    one of whose ``subs`` (its sub-states, padded with -1) is compatible is compatible with no
+    test of its own, its cone containing theirs (as ForceDomains.compatible's batches do). Each
+    contact's generators are computed once per sample, scaled to unit length."""
+    w0, w1, w2 = x[3], x[4], x[5] / length
+    w = (w0, w1, w2)
+    cs, ss, ca, sa = math.cos(spin), math.sin(spin), math.cos(alpha_c), math.sin(alpha_c)
+    cq, sq = math.cos(-x[2]), math.sin(-x[2])
+    count[:] = 0                               # 0: not computed yet
+    for o in range(members.shape[0]):
+        j = order[o]
+        out[j] = False
         if not mask[j]:
             continue
         if members[j, 0] < 0:                   # free space: the box holds the zero wrench
-            out[j] = abs(w[0]) <= box[0] + FREE_TOL and abs(w[1]) <= box[1] + FREE_TOL and abs(w[2]) <= box[2] + FREE_TOL
+            out[j] = abs(w0) <= box[0] + FREE_TOL and abs(w1) <= box[1] + FREE_TOL and abs(w2) <= box[2] + FREE_TOL
+            continue
+        known = False
+        for m in range(subs.shape[1]):
+            if subs[j, m] < 0:
+                break
+            if out[subs[j, m]]:
+                known = True
+                break
+        if known:
+            out[j] = True
             continue
         n = 0
         for c in range(members.shape[1]):
@@ -214,17 +263,40 @@ def _compatible_one(x, mask, members, kind1, normal, half, radius, point, end1, 
             if k < 0:
                 break
             if count[k] == 0:
-                count[k] = _generators(k, q, gens[k], 0, kind1, normal, half, radius, point, end1, end2, vertex,
-                                       cond_radius, g, spin, alpha_c, length, conditioned)
+                count[k] = _generators(k, x, gens[k], kind1, normal, half, radius, point, end1, end2, vertex,
+                                       cond_radius, g, cs, ss, ca, sa, cq, sq, length, conditioned)
+                for r in range(count[k]):
+                    norm = math.sqrt(gens[k, r, 0] ** 2 + gens[k, r, 1] ** 2 + gens[k, r, 2] ** 2)
+                    scale = norm if norm > 0 else 1.0
+                    gens[k, r, 0] /= scale
+                    gens[k, r, 1] /= scale
+                    gens[k, r, 2] /= scale
             for r in range(count[k]):
-                norm = math.sqrt(gens[k, r, 0] ** 2 + gens[k, r, 1] ** 2 + gens[k, r, 2] ** 2)
-                scale = norm if norm > 0 else 1.0
-                G[n, 0] = gens[k, r, 0] / scale
-                G[n, 1] = gens[k, r, 1] / scale
-                G[n, 2] = gens[k, r, 2] / scale
+                G[n, 0], G[n, 1], G[n, 2] = gens[k, r, 0], gens[k, r, 1], gens[k, r, 2]
                 n += 1
         out[j] = _in_cone_plus_box(w, G, n, box)
+
+
+@njit(cache=True)
+def _compatible_one(x, mask, members, order, subs, kind1, normal, half, radius, point, end1, end2, vertex,
+                    cond_radius, g, spin, alpha_c, length, box, conditioned):
+    """``(S,)`` bool: :func:`_compatible_into` of one sample ``x (6,)``."""
+    out = np.empty(members.shape[0], dtype=np.bool_)
+    _compatible_into(x, mask, out, np.empty((len(normal), 8, 3)), np.empty(len(normal), dtype=np.int64),
+                     np.empty((members.shape[1] * 8, 3)), members, order, subs, kind1, normal, half, radius, point,
+                     end1, end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned)
     return out
+
+
+@njit(cache=True)
+def _compatible_many(X, mask, out, members, order, subs, kind1, normal, half, radius, point, end1, end2, vertex,
+                     cond_radius, g, spin, alpha_c, length, box, conditioned):
+    """:func:`_compatible_into` of each row of ``X (N, 6)`` with ``mask (N, S)``, into ``out (N, S)``."""
+    gens, count = np.empty((len(normal), 8, 3)), np.empty(len(normal), dtype=np.int64)
+    G = np.empty((members.shape[1] * 8, 3))
+    for i in range(X.shape[0]):
+        _compatible_into(X[i], mask[i], out[i], gens, count, G, members, order, subs, kind1, normal, half, radius,
+                         point, end1, end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned)
 
 
 class ConfigTables:
@@ -266,28 +338,36 @@ class ConfigTables:
         for j, r in enumerate(rows):
             self.members[j, :len(r)] = r
 
+        self._args = (self.members, self.seg_fixed, self.seg_peg, self.radius, self.rho, self.directions, self.fixed,
+                      self.table, self.tables, self.stride, self.n_directions, self.n_table, self.low, self.high)
+
     def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
         """The states' configuration test ``(S,)`` of one sample ``x (>= 3,)``."""
-        return _config_one(np.ascontiguousarray(x[:3], dtype=np.float64), self.members, self.seg_fixed, self.seg_peg,
-                          self.radius, self.rho, self.directions, self.fixed, self.table, self.tables, self.stride,
-                          self.n_directions, self.n_table, self.low, self.high)
+        return _config_one(np.ascontiguousarray(x[:3], dtype=np.float64), *self._args)
+
+    def batch(self, X: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """``(N, S)``: :meth:`__call__` of each sample of ``X (N, >= 3)``."""
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        out = np.zeros((len(X), len(self.members)), dtype=bool)
+        if len(X):
+            _config_many(X, out, *self._args)
+        return out
 
 
 @njit(cache=True)
-def _config_one(q, members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride, n_directions,
-               n_table, low, high):
-    """``(S,)`` bool: each state's DC holds the sensed configuration ``q (3,)`` (every one of its
-    contacts' domains; ConfigurationDomains.contains and the classifier's state test), inside the
-    workspace box ``[low, high]``."""
+def _config_into(q, out, state, members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
+                 n_directions, n_table, low, high):
+    """Write into ``out (S,)`` whether each state's DC holds the sensed configuration ``q (3,)``
+    (every one of its contacts' domains; ConfigurationDomains.contains and the classifier's
+    state test), inside the workspace box ``[low, high]``; ``state (C,)`` is work space."""
     S = members.shape[0]
-    out = np.zeros(S, dtype=np.bool_)
+    out[:] = False
     for r in range(3):
         if not (q[r] >= low[r] and q[r] <= high[r]):
-            return out
+            return
     px, py, phi = q[0], q[1], q[2]
     c, s = math.cos(phi), math.sin(phi)
-    C = seg_fixed.shape[0]
-    state = np.zeros(C, dtype=np.int8)          # 0: not tested yet, 1: in its DC, 2: not
+    state[:] = 0                                # 0: not tested yet, 1: in its DC, 2: not
     for j in range(S):
         ok = True
         for m in range(members.shape[1]):
@@ -329,18 +409,52 @@ def _config_one(q, members, seg_fixed, seg_peg, radius, rho, directions, fixed, 
                 ok = False
                 break
         out[j] = ok
+
+
+@njit(cache=True)
+def _config_one(q, members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride, n_directions,
+                n_table, low, high):
+    """``(S,)`` bool: :func:`_config_into` of one sensed configuration ``q (3,)``."""
+    out = np.empty(members.shape[0], dtype=np.bool_)
+    _config_into(q, out, np.empty(seg_fixed.shape[0], dtype=np.int8), members, seg_fixed, seg_peg, radius, rho,
+                 directions, fixed, table, tables, stride, n_directions, n_table, low, high)
     return out
 
 
 @njit(cache=True)
 def _candidates_one(x, config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
-                   n_directions, n_table, low, high, members, kind1, normal, half, cradius, point, end1, end2, vertex,
-                   cond_radius, g, spin, alpha_c, length, box, conditioned):
+                    n_directions, n_table, low, high, members, order, subs, kind1, normal, half, cradius, point, end1,
+                    end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned):
     """``(S,)`` bool: :func:`_config_one` then :func:`_compatible_one` of the states it passes, in one call."""
     mask = _config_one(x[:3], config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
-                      n_directions, n_table, low, high)
-    return _compatible_one(x, mask, members, kind1, normal, half, cradius, point, end1, end2, vertex, cond_radius, g,
-                          spin, alpha_c, length, box, conditioned)
+                       n_directions, n_table, low, high)
+    return _compatible_one(x, mask, members, order, subs, kind1, normal, half, cradius, point, end1, end2, vertex,
+                           cond_radius, g, spin, alpha_c, length, box, conditioned)
+
+
+@njit(cache=True)
+def _candidates_many(X, out, config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
+                     n_directions, n_table, low, high, members, order, subs, kind1, normal, half, cradius, point, end1,
+                     end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned):
+    """:func:`_candidates_one` of each row of ``X (N, 6)``, into ``out (N, S)``."""
+    mask, state = np.empty(members.shape[0], dtype=np.bool_), np.empty(seg_fixed.shape[0], dtype=np.int8)
+    gens, count = np.empty((len(normal), 8, 3)), np.empty(len(normal), dtype=np.int64)
+    G = np.empty((members.shape[1] * 8, 3))
+    for i in range(X.shape[0]):
+        _config_into(X[i, :3], mask, state, config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table,
+                     tables, stride, n_directions, n_table, low, high)
+        _compatible_into(X[i], mask, out[i], gens, count, G, members, order, subs, kind1, normal, half, cradius, point,
+                         end1, end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned)
+
+
+@njit(cache=True)
+def _config_many(X, out, members, seg_fixed, seg_peg, radius, rho, directions, fixed, table, tables, stride,
+                 n_directions, n_table, low, high):
+    """:func:`_config_into` of each row of ``X (N, >= 3)``, into ``out (N, S)``."""
+    state = np.empty(seg_fixed.shape[0], dtype=np.int8)
+    for i in range(X.shape[0]):
+        _config_into(X[i, :3], out[i], state, members, seg_fixed, seg_peg, radius, rho, directions, fixed, table,
+                     tables, stride, n_directions, n_table, low, high)
 
 
 class CandidateTables:
@@ -367,11 +481,77 @@ class CandidateTables:
     """
 
     def __init__(self, config: ConfigTables, force: ForceTables):
-        c, f = config, force
-        self._args = (c.members, c.seg_fixed, c.seg_peg, c.radius, c.rho, c.directions, c.fixed, c.table, c.tables,
-                      c.stride, c.n_directions, c.n_table, c.low, c.high, f.members, f.kind1, f.normal, f.half,
-                      f.radius, f.point, f.end1, f.end2, f.vertex, f.cond_radius, f.g, f.spin, f.alpha_c, f.length,
-                      f.box, f.conditioned)
+        self._args = config._args + force._args
 
     def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
         return _candidates_one(np.ascontiguousarray(x, dtype=np.float64), *self._args)
+
+    def batch(self, X: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """``(N, S)``: :meth:`__call__` of each sample of ``X (N, 6)``."""
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        out = np.zeros((len(X), len(self._args[0])), dtype=bool)
+        if len(X):
+            _candidates_many(X, out, *self._args)
+        return out
+
+
+@njit(cache=True)
+def _residual2(x, dev, states, state_contacts, type1, point, edge_a, edge_b, centroid, grasp):
+    """ParticleFilter.residual2 of ``n`` particles: the same operations in the same order
+    (the same bits where numpy's cos and sin are the C library's, as the suite checks)."""
+    n = dev.shape[0]
+    out = np.empty(n)
+    cx, cy = centroid[0], centroid[1]
+    for i in range(n):
+        q0, q1, q2 = x[0] - dev[i, 6], x[1] - dev[i, 7], x[2] - dev[i, 8]
+        gx, gy = grasp[0] + dev[i, 3], grasp[1] + dev[i, 4]
+        c, s = math.cos(q2), math.sin(q2)
+        ox, oy = q0 + (c * gx - s * gy), q1 + (s * gx + c * gy)
+        theta = q2 + grasp[2] + dev[i, 5]
+        ct, st = math.cos(theta), math.sin(theta)
+        cb, sb = math.cos(dev[i, 2]), math.sin(dev[i, 2])
+        dx, dy = dev[i, 0], dev[i, 1]
+        total = 0.0
+        for j in range(state_contacts.shape[1]):
+            k = state_contacts[states[i], j]
+            if k < 0:
+                continue
+            # the peg's points through the peg frame, the block's through its rigid motion
+            vx, vy = point[k, 0], point[k, 1]
+            if type1[k]:
+                px, py = ox + (ct * vx - st * vy), oy + (st * vx + ct * vy)
+            else:
+                ux, uy = vx - cx, vy - cy
+                px, py = cx + (cb * ux - sb * uy) + dx, cy + (sb * ux + cb * uy) + dy
+            vx, vy = edge_a[k, 0], edge_a[k, 1]
+            if type1[k]:
+                ux, uy = vx - cx, vy - cy
+                ax, ay = cx + (cb * ux - sb * uy) + dx, cy + (sb * ux + cb * uy) + dy
+            else:
+                ax, ay = ox + (ct * vx - st * vy), oy + (st * vx + ct * vy)
+            vx, vy = edge_b[k, 0], edge_b[k, 1]
+            if type1[k]:
+                ux, uy = vx - cx, vy - cy
+                bx, by = cx + (cb * ux - sb * uy) + dx, cy + (sb * ux + cb * uy) + dy
+            else:
+                bx, by = ox + (ct * vx - st * vy), oy + (st * vx + ct * vy)
+            ex, ey = bx - ax, by - ay
+            wx, wy = px - ax, py - ay
+            t = min(max((wx * ex + wy * ey) / max(ex * ex + ey * ey, 1e-300), 0.0), 1.0)
+            rx, ry = wx - t * ex, wy - t * ey
+            d = math.sqrt(rx * rx + ry * ry)
+            total += d * d
+        out[i] = total
+    return out
+
+
+def residual2(x: NDArray[np.float64], dev: NDArray[np.float64], states: NDArray[np.int64], state_contacts, features,
+              centroid, grasp) -> NDArray[np.float64]:
+    """The particle filter's configuration residual ``(n,)`` [m²] of ``n`` particles (deviations
+    ``dev (n, 9)``, states ``(n,)``) at sample ``x (6,)``, compiled: what
+    :meth:`~contactbench.analytic.particles.ParticleFilter.residual2` computes with numpy (its
+    reference), for ``state_contacts (S, width)`` and the task's contact ``features``."""
+    return _residual2(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(dev, dtype=np.float64),
+                      np.ascontiguousarray(states, dtype=np.int64), state_contacts, features.type1, features.point,
+                      features.edge_a, features.edge_b, np.asarray(centroid, dtype=np.float64),
+                      np.asarray(grasp, dtype=np.float64))

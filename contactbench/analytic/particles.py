@@ -55,6 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
+from contactbench.analytic import kernel
 from contactbench.analytic.classifier import AnalyticClassifier
 from contactbench.analytic.filters import transition_matrix
 from contactbench.analytic.likelihood import WrenchLikelihood
@@ -163,10 +164,15 @@ class ParticleFilter(ClassifierMixin, BaseEstimator):
         d[:, 8] = rng.uniform(-1, 1, n) * s[8]
         return d
 
-    def residual2(self, x: NDArray, dev: NDArray, states: NDArray) -> NDArray[np.float64]:
+    def residual2(self, x: NDArray, dev: NDArray, states: NDArray, *, compiled: bool | None = None) -> NDArray[np.float64]:
         """``(n,)``: the sum over the contacts of each particle's state of the squared distance
         [m²] from the contact's vertex to its edge on the particle's geometry, at the actual pose
-        the particle implies for sample ``x (6,)`` (0 for free space)."""
+        the particle implies for sample ``x (6,)`` (0 for free space).
+
+        ``compiled``: None, through :func:`~contactbench.analytic.kernel.residual2` where numba
+        is installed; False, numpy only (the reference, below)."""
+        if kernel.AVAILABLE if compiled is None else compiled:
+            return kernel.residual2(x, dev, states, self.state_contacts_, self.features_, self.centroid_, self.grasp_)
         # x and y apart, each angle's cosine and sine taken once: the same operations, in the same
         # order, as geometry.rotate and geometry.point_segment_distance (the same bits), without
         # their per-call stacking, which was most of a 1,000-particle step

@@ -35,6 +35,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -190,6 +191,11 @@ class LiveConverter:
         self.peg_mass, self.peg_com = float(peg_mass), peg_com
         self._trial, self._time = None, None
         self._tare = OnlineTare(self.bias) if self.bias else None
+        # from_sensor_frame's numbers, computed once: a row is then a few float operations, in
+        # the same order and with the same cos and sin as the batch conversion (the same bits)
+        dx, dy, dphi = (float(v) for v in sensor_pose)
+        theta = np.asarray(dphi, dtype=float)[..., None]
+        self._frame = (dx, dy, float(np.cos(theta)[0]), float(np.sin(theta)[0]))
 
     def convert(self, row) -> tuple[object, NDArray[np.float64]]:
         missing = [c for c in LOG_COLUMNS if c not in row]
@@ -199,7 +205,7 @@ class LiveConverter:
             t, x, y, phi, fx, fy, tau = (float(row[c]) for c in LOG_COLUMNS)
         except (TypeError, ValueError):
             raise LogError(f"a value of the row is not a number: {dict(row)}") from None
-        if not np.isfinite([t, x, y, phi, fx, fy, tau]).all():
+        if not all(map(math.isfinite, (t, x, y, phi, fx, fy, tau))):
             raise LogError(f"the row has NaN or inf values: {dict(row)}")
         trial = row.get("trial", 0)
         if trial != self._trial:
@@ -213,7 +219,12 @@ class LiveConverter:
             raise LogError(f"phi = {phi} is more than 2π: it looks like degrees (--angles deg)")
         if self.angles == "deg":
             phi = float(np.radians(phi))
-        w = from_sensor_frame(np.array([[fx, fy, tau]]), self.sensor_pose)[0]
+        dx, dy, c, s = self._frame
+        fx, fy = c * fx - s * fy, s * fx + c * fy             # from_sensor_frame of one wrench
+        tau = tau + dx * fy - dy * fx
+        if not self.peg_mass and self._tare is None:
+            return trial, np.array([x, y, phi, fx, fy, tau])
+        w = np.array([fx, fy, tau])
         if self.peg_mass:
             w = w - weight_wrench(np.array([phi]), self.peg_mass, self.peg_com)[0]
         if self._tare is not None:

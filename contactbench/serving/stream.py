@@ -63,6 +63,7 @@ def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapp
     online.update(np.r_[centre, 0.0, 0.0, 0.0])
     online.reset()
     current = object()
+    box = tuple(zip(trained.workspace.low.tolist(), trained.workspace.high.tolist()))   # Workspace.contains, per row
     for row in rows:
         t0 = time.perf_counter()
         try:
@@ -76,7 +77,7 @@ def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapp
             current = trial
         state, p = online.update(x)
         prob = float(p.max())             # the stream's state is its most probable one
-        if not trained.workspace.contains(x[None, :3])[0]:
+        if not all(low <= v <= high for v, (low, high) in zip(x[:3].tolist(), box)):
             state = "outside"
         yield {"time": row["time"], "trial": trial, "state": str(state), "p": prob,
                "latency_us": (time.perf_counter() - t0) * 1e6}

@@ -1,14 +1,20 @@
-"""The force-domain test of one sample, compiled: what a stream pays per row.
+"""The analytic tests compiled: what a stream pays per row, and a batch per sample.
 
 :meth:`~contactbench.analytic.forces.ForceDomains.compatible` is numpy over batches; on one sample
-its cost is numpy's per-call overhead (about 0.4 ms). :class:`ForceTables` is the same test
-written as loops and compiled with numba (:class:`ConfigTables` the configuration test likewise,
-:class:`CandidateTables` both in one call): the generators of each needed contact (the widened
-friction cone's edges with the torques of the contact-point region's support,
-:mod:`~contactbench.analytic.forces`), then each masked state's cone ⊕ sensor box in H-form over
-the same candidate facets (:func:`~contactbench.analytic.cones.in_cone_plus_box`: ``g_i × g_j``,
-``g_i × e_m``, ``e_r``) with the same tolerances. The numpy path stays the reference: a test
-checks that the two give the same candidates on the soundness data.
+its cost is numpy's per-call overhead (about 0.4 ms), and over a batch it moves every
+sample·state pair through memory several times. :class:`ForceTables` is the same test written as
+loops and compiled with numba (:class:`ConfigTables` the configuration test likewise,
+:class:`CandidateTables` both in one call), called on one sample or on a whole batch
+(``batch``): the generators of each needed contact (the widened friction cone's edges with the
+torques of the contact-point region's support, :mod:`~contactbench.analytic.forces`), then each
+masked state's cone ⊕ sensor box in H-form over the same candidate facets
+(:func:`~contactbench.analytic.cones.in_cone_plus_box`: ``g_i × g_j``, ``g_i × e_m``, ``e_r``)
+with the same tolerances, a state being compatible without a test of its own when one of its
+sub-states is (as the numpy batches do). The numpy path stays the reference: a test checks that
+the two give the same candidates on the soundness data, one sample at a time and in batches.
+
+:func:`residual2` is the particle filter's weighing residual, compiled with the numpy
+reference's operations in the same order.
 
 numba is an optional extra (``[fast]``, in ``[all]``); without it :data:`AVAILABLE` is False and
 the numpy path runs. Compiled code is cached beside this module, so only the first run compiles.
@@ -23,7 +29,7 @@ from importlib.util import find_spec
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables", "by_size"]
+__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables", "by_size", "residual2"]
 
 try:
     AVAILABLE = find_spec("numba") is not None
@@ -113,29 +119,33 @@ class ForceTables:
 
 
 @njit(cache=True)
-def _arc(vx, vy, c, s, ux, uy):
-    """:func:`~contactbench.geometry.arc_support` of one vector and one direction, for an arc of
-    half-angle ``h`` given as ``c, s = cos h, sin h`` (constant per task: computed once per sample)."""
+def _arcs(vx, vy, c, s, ux, uy):
+    """:func:`~contactbench.geometry.arc_support` of one vector in directions ``-u`` and ``u``, for
+    an arc of half-angle ``h`` given as ``c, s = cos h, sin h`` (constant per task). The two share
+    every term but the dot product's sign (negation is exact: the same bits as two calls)."""
     dot = vx * ux + vy * uy
     cross = abs(vx * uy - vy * ux)
     full = math.sqrt((vx ** 2 + vy ** 2) * (ux ** 2 + uy ** 2))
-    return full if dot >= full * c else dot * c + cross * s
+    return (full if -dot >= full * c else -dot * c + cross * s), (full if dot >= full * c else dot * c + cross * s)
 
 
 @njit(cache=True)
-def _support(k, ux, uy, mx, my, kind1, radius, point, end1, end2, cond_radius, g, cs, ss, ca, sa, conditioned):
-    """The support ``h_D(u)`` of contact ``k``'s contact-point region (ForceDomains._support);
-    ``(mx, my)``: the block vertex in the gripper frame (conditioned type 2), ``cs, ss`` and
-    ``ca, sa``: cos and sin of the grasp's spin and of the robot's angle."""
+def _supports(k, ux, uy, mx, my, kind1, radius, point, end1, end2, cond_radius, g, cs, ss, ca, sa, conditioned):
+    """The supports ``h_D(-u), h_D(u)`` of contact ``k``'s contact-point region
+    (ForceDomains._support); ``(mx, my)``: the block vertex in the gripper frame (conditioned
+    type 2), ``cs, ss`` and ``ca, sa``: cos and sin of the grasp's spin and of the robot's angle."""
     nu = math.sqrt(ux * ux + uy * uy)
     ug = ux * g[0] + uy * g[1]
     if kind1[k]:
-        return ug + _arc(point[k, 0], point[k, 1], cs, ss, ux, uy) + radius[k] * nu
-    h = ug + max(_arc(end1[k, 0], end1[k, 1], cs, ss, ux, uy), _arc(end2[k, 0], end2[k, 1], cs, ss, ux, uy)) \
-        + radius[k] * nu
+        neg, pos = _arcs(point[k, 0], point[k, 1], cs, ss, ux, uy)
+        return -ug + neg + radius[k] * nu, ug + pos + radius[k] * nu
+    neg1, pos1 = _arcs(end1[k, 0], end1[k, 1], cs, ss, ux, uy)
+    neg2, pos2 = _arcs(end2[k, 0], end2[k, 1], cs, ss, ux, uy)
+    hn, hp = -ug + max(neg1, neg2) + radius[k] * nu, ug + max(pos1, pos2) + radius[k] * nu
     if conditioned:
-        h = min(h, _arc(mx, my, ca, sa, ux, uy) + cond_radius[k] * nu)
-    return h
+        negc, posc = _arcs(mx, my, ca, sa, ux, uy)
+        hn, hp = min(hn, negc + cond_radius[k] * nu), min(hp, posc + cond_radius[k] * nu)
+    return hn, hp
 
 
 @njit(cache=True)
@@ -157,11 +167,9 @@ def _generators(k, q, out, kind1, normal, half, radius, point, end1, end2, verte
         count = 4
     for d in range(count):
         ex, ey = math.cos(angles[d]), math.sin(angles[d])
-        px, py = ey, -ex
-        lo = -_support(k, -px, -py, mx, my, kind1, radius, point, end1, end2, cond_radius, g, cs, ss, ca, sa,
-                       conditioned)
-        hi = _support(k, px, py, mx, my, kind1, radius, point, end1, end2, cond_radius, g, cs, ss, ca, sa, conditioned)
-        for t in (lo, hi):
+        neg, hi = _supports(k, ey, -ex, mx, my, kind1, radius, point, end1, end2, cond_radius, g, cs, ss, ca, sa,
+                            conditioned)
+        for t in (-neg, hi):
             out[n, 0] = ex
             out[n, 1] = ey
             out[n, 2] = t / length
@@ -224,11 +232,18 @@ def _in_cone_plus_box(w, U, n, box):
 
 
 @njit(cache=True)
-def _compatible_into(x, mask, out, gens, count, G, members, order, subs, kind1, normal, half, radius, point, end1,
-                     end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned):
+def _trig(spin, alpha_c):
+    """cos and sin of the grasp's spin and of the robot's angle: constants of a batch."""
+    return math.cos(spin), math.sin(spin), math.cos(alpha_c), math.sin(alpha_c)
+
+
+@njit(cache=True)
+def _compatible_into(x, mask, out, gens, count, G, trig, members, order, subs, kind1, normal, half, radius, point,
+                     end1, end2, vertex, cond_radius, g, length, box, conditioned):
     """Write into ``out (S,)`` whether one sample ``x (6,)`` is compatible with each state of
     ``members (S, width)`` (padded with -1; a state without contacts is free space) where ``mask``
-    holds (the others False); ``gens (C, 8, 3)``, ``count (C,)`` and ``G`` are work space.
+    holds (the others False); ``gens (C, 8, 3)``, ``count (C,)`` and ``G`` are work space, ``trig``
+    the cos and sin of the grasp's spin and of the robot's angle (:func:`_trig`).
 
     States are tested in ``order`` (free space, then by ascending number of contacts); a state
     one of whose ``subs`` (its sub-states, padded with -1) is compatible is compatible with no
@@ -236,7 +251,7 @@ def _compatible_into(x, mask, out, gens, count, G, members, order, subs, kind1, 
     contact's generators are computed once per sample, scaled to unit length."""
     w0, w1, w2 = x[3], x[4], x[5] / length
     w = (w0, w1, w2)
-    cs, ss, ca, sa = math.cos(spin), math.sin(spin), math.cos(alpha_c), math.sin(alpha_c)
+    cs, ss, ca, sa = trig
     cq, sq = math.cos(-x[2]), math.sin(-x[2])
     count[:] = 0                               # 0: not computed yet
     for o in range(members.shape[0]):
@@ -283,8 +298,8 @@ def _compatible_one(x, mask, members, order, subs, kind1, normal, half, radius, 
     """``(S,)`` bool: :func:`_compatible_into` of one sample ``x (6,)``."""
     out = np.empty(members.shape[0], dtype=np.bool_)
     _compatible_into(x, mask, out, np.empty((len(normal), 8, 3)), np.empty(len(normal), dtype=np.int64),
-                     np.empty((members.shape[1] * 8, 3)), members, order, subs, kind1, normal, half, radius, point,
-                     end1, end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned)
+                     np.empty((members.shape[1] * 8, 3)), _trig(spin, alpha_c), members, order, subs, kind1, normal,
+                     half, radius, point, end1, end2, vertex, cond_radius, g, length, box, conditioned)
     return out
 
 
@@ -294,9 +309,10 @@ def _compatible_many(X, mask, out, members, order, subs, kind1, normal, half, ra
     """:func:`_compatible_into` of each row of ``X (N, 6)`` with ``mask (N, S)``, into ``out (N, S)``."""
     gens, count = np.empty((len(normal), 8, 3)), np.empty(len(normal), dtype=np.int64)
     G = np.empty((members.shape[1] * 8, 3))
+    trig = _trig(spin, alpha_c)
     for i in range(X.shape[0]):
-        _compatible_into(X[i], mask[i], out[i], gens, count, G, members, order, subs, kind1, normal, half, radius,
-                         point, end1, end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned)
+        _compatible_into(X[i], mask[i], out[i], gens, count, G, trig, members, order, subs, kind1, normal, half,
+                         radius, point, end1, end2, vertex, cond_radius, g, length, box, conditioned)
 
 
 class ConfigTables:
@@ -440,11 +456,12 @@ def _candidates_many(X, out, config_members, seg_fixed, seg_peg, radius, rho, di
     mask, state = np.empty(members.shape[0], dtype=np.bool_), np.empty(seg_fixed.shape[0], dtype=np.int8)
     gens, count = np.empty((len(normal), 8, 3)), np.empty(len(normal), dtype=np.int64)
     G = np.empty((members.shape[1] * 8, 3))
+    trig = _trig(spin, alpha_c)
     for i in range(X.shape[0]):
         _config_into(X[i, :3], mask, state, config_members, seg_fixed, seg_peg, radius, rho, directions, fixed, table,
                      tables, stride, n_directions, n_table, low, high)
-        _compatible_into(X[i], mask, out[i], gens, count, G, members, order, subs, kind1, normal, half, cradius, point,
-                         end1, end2, vertex, cond_radius, g, spin, alpha_c, length, box, conditioned)
+        _compatible_into(X[i], mask, out[i], gens, count, G, trig, members, order, subs, kind1, normal, half, cradius,
+                         point, end1, end2, vertex, cond_radius, g, length, box, conditioned)
 
 
 @njit(cache=True)

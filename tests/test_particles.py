@@ -109,3 +109,16 @@ def test_model_file_round_trip(tmp_path, fitted, tiny_splits):
     X, _, e = tiny_splits["test"]
     again = load_model(save_model(fitted, tmp_path / "pf"))
     np.testing.assert_allclose(again.predict_proba(X[:50], episode=e[:50]), fitted.predict_proba(X[:50], episode=e[:50]))
+
+
+@pytest.mark.requires("numba")
+def test_the_compiled_move_draws_the_numpy_move_s_states(fitted):
+    """The move step's states, compiled, are numpy's: the same draws give the same states."""
+    rng = np.random.default_rng(8)
+    cum = np.cumsum(fitted.transitions_, axis=1)
+    state = rng.integers(0, len(fitted.classes_), 5000)
+    u = rng.random(5000)
+    u[:10] = 1.0                       # beyond every row's last entry (rounding): the last state
+    expected = np.minimum((cum[state] < u[:, None]).sum(axis=1), len(fitted.classes_) - 1)
+    np.testing.assert_array_equal(kernel.moved_states(cum, state, u), expected)
+    assert len(set(expected.tolist())) > 5

@@ -14,7 +14,7 @@ sub-states is (as the numpy batches do). The numpy path stays the reference: a t
 the two give the same candidates on the soundness data, one sample at a time and in batches.
 
 :func:`residual2` is the particle filter's weighing residual, compiled with the numpy
-reference's operations in the same order.
+reference's operations in the same order, and :func:`moved_states` its move of the states.
 
 numba is an optional extra (``[fast]``, in ``[all]``); without it :data:`AVAILABLE` is False and
 the numpy path runs. Compiled code is cached beside this module, so only the first run compiles.
@@ -29,7 +29,7 @@ from importlib.util import find_spec
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables", "by_size", "residual2"]
+__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables", "by_size", "residual2", "moved_states"]
 
 try:
     AVAILABLE = find_spec("numba") is not None
@@ -572,3 +572,25 @@ def residual2(x: NDArray[np.float64], dev: NDArray[np.float64], states: NDArray[
                       np.ascontiguousarray(states, dtype=np.int64), state_contacts, features.type1, features.point,
                       features.edge_a, features.edge_b, np.asarray(centroid, dtype=np.float64),
                       np.asarray(grasp, dtype=np.float64))
+
+
+@njit(cache=True)
+def _moved_states(cum, state, u):
+    n, S = state.shape[0], cum.shape[1]
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        k = 0
+        row = cum[state[i]]
+        for j in range(S):
+            if row[j] < u[i]:
+                k += 1
+        out[i] = min(k, S - 1)
+    return out
+
+
+def moved_states(cum: NDArray[np.float64], state: NDArray[np.int64], u: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The particle filter's move of ``n`` particles' states: for each, the number of entries of
+    its row of the cumulative transitions ``cum (S, S)`` below its uniform draw ``u`` (at most
+    ``S - 1``): ``np.minimum((cum[state] < u[:, None]).sum(1), S - 1)``, without the ``(n, S)`` array."""
+    return _moved_states(np.ascontiguousarray(cum), np.ascontiguousarray(state, dtype=np.int64),
+                         np.ascontiguousarray(u, dtype=np.float64))

@@ -281,7 +281,10 @@ class ParticleStream:
         n = int(m.n_particles)
         if self.started:   # move: the states along the transitions, the deviations by roughening
             u = self.rng.random(n)
-            self.state = np.minimum((self._cum[self.state] < u[:, None]).sum(axis=1), len(m.classes_) - 1)
+            if kernel.AVAILABLE:
+                self.state = kernel.moved_states(self._cum, self.state, u)
+            else:
+                self.state = np.minimum((self._cum[self.state] < u[:, None]).sum(axis=1), len(m.classes_) - 1)
             self.dev = self.dev + self.rng.normal(size=self.dev.shape) * (m.scale_ * m.roughening)
         self.started = True
         cand = m.analytic_.candidates(x)

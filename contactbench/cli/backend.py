@@ -13,7 +13,7 @@ __all__ = ["add_backend_arguments", "backend_from"]
 def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
     """The two options, in a group of their own."""
     g = parser.add_argument_group("where the jobs run")
-    g.add_argument("--backend", choices=Choices(library("backends", "BACKENDS")), default="local",
+    g.add_argument("--backend", choices=Choices(library("backends", "BACKENDS")), default=None,
                    help="local processes (default), or Ray tasks (needs the extra [ray]); the results are the same, "
                         "and a run started on one resumes on the other")
     g.add_argument("--address", default=None, metavar="ADDR",
@@ -22,5 +22,6 @@ def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def backend_from(args: argparse.Namespace) -> dict:
-    """The keyword arguments ``backend`` and ``address`` of the library's functions."""
-    return {"backend": args.backend, "address": args.address}
+    """The keyword arguments ``backend`` and ``address`` of the library's functions (without
+    ``--backend``, none: the library's default, contactbench.backends.DEFAULT_BACKEND)."""
+    return {"address": args.address} if args.backend is None else {"backend": args.backend, "address": args.address}

@@ -236,8 +236,10 @@ class SequenceStream:
         """One GRU step from state ``h`` given the input's projection ``gi`` (``W_i x + b_i``)."""
         H = self._hidden
         gh = h @ self._Wh + self._bh
-        r = 1.0 / (1.0 + np.exp(-(gi[:H] + gh[:H])))
-        z = 1.0 / (1.0 + np.exp(-(gi[H:2 * H] + gh[H:2 * H])))
+        # the reset and update gates' sigmoids in one pass (element by element: the same numbers
+        # as one pass each, with fewer calls — a window's cell runs once per row per step)
+        rz = 1.0 / (1.0 + np.exp(-(gi[:2 * H] + gh[:2 * H])))
+        r, z = rz[:H], rz[H:]
         n = np.tanh(gi[2 * H:] + r * gh[2 * H:])
         return (1.0 - z) * n + z * h
 

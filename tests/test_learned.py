@@ -101,6 +101,21 @@ def test_features_are_the_documented_ones():
     assert SensedFeatures().fit(np.c_[X, [[1.0]]]).transform(np.c_[X, [[1.0]]])[0, -1] == 1.0
 
 
+def test_one_row_s_features_are_the_batch_s_to_the_bit():
+    """The streams' one-row features (row_features) against the batch's, on wrenches from zero
+    (the log's floor) to large, with extra columns and with another length."""
+    from contactbench.learned.features import row_features, sensed_features
+
+    rng = np.random.default_rng(2)
+    n = 20_000
+    X = np.column_stack([rng.uniform(-0.1, 0.1, (n, 2)), rng.uniform(-4, 4, n),
+                         rng.normal(size=(n, 3)) * rng.choice([0.0, 1e-4, 1.0, 30.0], (n, 3)),
+                         rng.integers(0, 2, (n, 2)).astype(float)])
+    for length, cols in ((0.12, 6), (0.07, 8)):
+        assert np.array_equal(np.array([row_features(x, length) for x in X[:, :cols]]),
+                              sensed_features(X[:, :cols], length))
+
+
 def test_label_outside_the_catalogue_is_refused(paper, tiny_splits):
     X, y, _ = tiny_splits["train"]
     bad = y.copy()

@@ -583,9 +583,11 @@ def stream_rate_section(results: dict) -> str:
         return "The stream benchmark (`benchmarks/results/stream_rate.json`) has not been run yet.\n"
     ms = r["methods"]
     slow = [n for n, m in ms.items() if not m["keeps_up_with_1khz"]]
+    rounds = (f"; each figure the median over {r['rounds']} rounds interleaved over the methods, the machine "
+              "being shared" if r.get("rounds", 1) > 1 else "")
     lines = [f"From `benchmarks/results/stream_rate.json` (`{r['command']}`; {r['rows']:,} rows per method through "
              "the stream, the sensor-frame conversion included; rows/s from the first answer on; one core of the "
-             "2-core machine):", "",
+             f"2-core machine{rounds}):", "",
              "| method | rows/s | median | p99 | 1 kHz | goal |", "|---|---|---|---|---|---|"]
     for name, m in ms.items():
         g = m.get("goal")

@@ -9,7 +9,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from contactbench.learned.base import CatalogueClassesMixin
-from contactbench.learned.features import SensedFeatures, sensed_features
+from contactbench.learned.features import SensedFeatures, row_features
 from contactbench.learned.training import balanced_weights, holdout, seeded, train
 from contactbench.params import InstanceOf, Number, OneOf, check_params
 from contactbench.extras import require
@@ -156,7 +156,7 @@ class _RowInputs:
         x = np.asarray(x, dtype=np.float64).reshape(1, -1)
         if not np.isfinite(x).all() or x.shape[1] != self.model.n_features_in_:
             return None
-        f = sensed_features(x, self._length)[0] if self._length is not None else x[0]
+        f = row_features(x[0], self._length) if self._length is not None else x[0]
         return ((f - self._mean) / self._scale).astype(np.float32)
 
     def proba(self, logits: NDArray) -> NDArray[np.float64]:

@@ -270,7 +270,19 @@ class AnalyticClassifier(ClassifierMixin, BaseEstimator):
 class AnalyticStream:
     """``update(x) -> (state, probabilities)`` per sample, ``x`` the six sensed values: the
     classifier's :meth:`~AnalyticClassifier.predict_proba` of that one sample (it has no history;
-    ``reset()`` does nothing), with the prior's weights computed once."""
+    ``reset()`` does nothing), with the prior's weights computed once.
+
+    Examples
+    --------
+    >>> from contactbench import Task
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> x = example_sample(task, "E1")                    # ambiguous: E1 and E5 are candidates
+    >>> clf = AnalyticClassifier(task).fit(np.stack([x, x, x]), ["E1", "E1", "E5"])
+    >>> state, p = clf.stream().update(x)
+    >>> str(state), bool(np.array_equal(p, clf.predict_proba(x[None])[0]))
+    ('E1', True)
+    """
 
     def __init__(self, model: AnalyticClassifier):
         self.model = model

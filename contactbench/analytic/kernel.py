@@ -564,10 +564,32 @@ def _residual2(x, dev, states, state_contacts, type1, point, edge_a, edge_b, cen
 
 def residual2(x: NDArray[np.float64], dev: NDArray[np.float64], states: NDArray[np.int64], state_contacts, features,
               centroid, grasp) -> NDArray[np.float64]:
-    """The particle filter's configuration residual ``(n,)`` [m²] of ``n`` particles (deviations
-    ``dev (n, 9)``, states ``(n,)``) at sample ``x (6,)``, compiled: what
+    """The particle filter's configuration residual of ``n`` particles, compiled: what
     :meth:`~contactbench.analytic.particles.ParticleFilter.residual2` computes with numpy (its
-    reference), for ``state_contacts (S, width)`` and the task's contact ``features``."""
+    reference).
+
+    Parameters
+    ----------
+    x : ndarray of shape (>= 3,)
+        The sensed sample [m, m, rad, ...].
+    dev : ndarray of shape (n, 9)
+        The particles' deviations (:data:`~contactbench.analytic.particles.DEVIATION_NAMES`).
+    states : ndarray of shape (n,), int
+        The particles' states, as catalogue indices.
+    state_contacts : ndarray of shape (S, width), int
+        Each state's contacts as indices into ``features``, padded with -1.
+    features : contactbench.geometry.ContactFeatures
+        The task's basic contacts on its nominal geometry.
+    centroid : array_like of shape (2,)
+        The block's centroid [m], about which its rigid motion turns.
+    grasp : array_like of shape (3,)
+        The nominal grasp [m, m, rad].
+
+    Returns
+    -------
+    ndarray of shape (n,)
+        The sum over each particle's contacts of the squared vertex–edge distance [m²].
+    """
     return _residual2(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(dev, dtype=np.float64),
                       np.ascontiguousarray(states, dtype=np.int64), state_contacts, features.type1, features.point,
                       features.edge_a, features.edge_b, np.asarray(centroid, dtype=np.float64),
@@ -589,8 +611,23 @@ def _moved_states(cum, state, u):
 
 
 def moved_states(cum: NDArray[np.float64], state: NDArray[np.int64], u: NDArray[np.float64]) -> NDArray[np.int64]:
-    """The particle filter's move of ``n`` particles' states: for each, the number of entries of
-    its row of the cumulative transitions ``cum (S, S)`` below its uniform draw ``u`` (at most
-    ``S - 1``): ``np.minimum((cum[state] < u[:, None]).sum(1), S - 1)``, without the ``(n, S)`` array."""
+    """The particle filter's move of ``n`` particles' states, compiled:
+    ``np.minimum((cum[state] < u[:, None]).sum(1), S - 1)`` without the ``(n, S)`` array.
+
+    Parameters
+    ----------
+    cum : ndarray of shape (S, S)
+        The transition matrix's rows, cumulated.
+    state : ndarray of shape (n,), int
+        The particles' states.
+    u : ndarray of shape (n,)
+        One uniform draw in [0, 1) per particle.
+
+    Returns
+    -------
+    ndarray of shape (n,), int
+        The new states: for each particle, how many entries of its row lie below its draw (at
+        most ``S - 1``).
+    """
     return _moved_states(np.ascontiguousarray(cum), np.ascontiguousarray(state, dtype=np.int64),
                          np.ascontiguousarray(u, dtype=np.float64))

@@ -60,10 +60,22 @@ def sensed_features(X: NDArray[np.float64], length: float) -> NDArray[np.float64
 
 
 def row_features(x: NDArray[np.float64], length: float) -> NDArray[np.float64]:
-    """:func:`sensed_features` of one sample ``x (>= 6,)``: ``(8 + extra,)``, the same numbers
-    to the bit (the same operations in the same order: the norm summed left to right as numpy
-    sums three values, cos, sin and log through numpy), without the batch's array stacking,
-    which cost a streamed row more than its network."""
+    """:func:`sensed_features` of one sample, the same numbers to the bit (the same operations
+    in the same order: the norm summed left to right as numpy sums three values, cos, sin and
+    log through numpy), without the batch's array stacking, which cost a streamed row more than
+    its network.
+
+    Parameters
+    ----------
+    x : ndarray of shape (>= 6,)
+        One sensed sample [m, m, rad, N, N, N·m, extra...].
+    length : float
+        The characteristic length [m].
+
+    Returns
+    -------
+    ndarray of shape (8 + extra,)
+    """
     v = x.tolist()
     w0, w1, w2 = v[3], v[4], v[5] / length
     size = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)

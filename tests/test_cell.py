@@ -146,3 +146,29 @@ def test_wrist_wrench_matches_the_contact_wrench_at_rest_at_a_tilt(paper, mass, 
     assert abs(q[2] - q0[2]) < np.radians(5)       # still tilted
     assert np.linalg.norm(contact[:2]) > 5.0
     np.testing.assert_allclose(wrist, contact + weight, atol=0.05)
+
+
+@pytest.mark.requires("pybullet")
+def test_a_reused_pybullet_client_gives_a_fresh_client_s_episodes(tmp_path, monkeypatch):
+    """A closed cell's emptied client serves the process's next cell (connecting costs a tenth of
+    an episode); the episodes are, to the bit, those of a new client per cell."""
+    from contactbench.datasets import generate
+    from contactbench.datasets.engines import pybullet as engine
+
+    class Counted(list):
+        reused = 0
+
+        def pop(self, *args):
+            Counted.reused += 1
+            return super().pop(*args)
+
+    monkeypatch.setattr(engine, "_IDLE", Counted())
+    reused = generate(tmp_path / "reused", 4, seed=3, workers=1, progress=False)
+    assert Counted.reused >= 3                       # the in-process episodes took the kept client
+
+    def disconnect(cell):
+        cell.client.disconnect()
+
+    monkeypatch.setattr(engine.PyBulletCell, "close", disconnect)
+    fresh = generate(tmp_path / "fresh", 4, seed=3, workers=1, progress=False)
+    assert reused.content_hash == fresh.content_hash

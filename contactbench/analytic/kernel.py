@@ -513,6 +513,20 @@ class CandidateTables:
 
 
 @njit(cache=True)
+def _on_peg(vx, vy, ox, oy, ct, st):
+    """A point of the peg frame in the world: the frame at ``(ox, oy)``, turned by ``ct, st``."""
+    return ox + (ct * vx - st * vy), oy + (st * vx + ct * vy)
+
+
+@njit(cache=True)
+def _on_block(vx, vy, cx, cy, cb, sb, dx, dy):
+    """A point of the block after its rigid motion: turned by ``cb, sb`` about the centroid
+    ``(cx, cy)``, then shifted by ``(dx, dy)``."""
+    ux, uy = vx - cx, vy - cy
+    return cx + (cb * ux - sb * uy) + dx, cy + (sb * ux + cb * uy) + dy
+
+
+@njit(cache=True)
 def _residual2(x, dev, states, state_contacts, type1, point, edge_a, edge_b, centroid, grasp):
     """ParticleFilter.residual2 of ``n`` particles: the same operations in the same order
     (the same bits where numpy's cos and sin are the C library's, as the suite checks)."""
@@ -533,25 +547,14 @@ def _residual2(x, dev, states, state_contacts, type1, point, edge_a, edge_b, cen
             k = state_contacts[states[i], j]
             if k < 0:
                 continue
-            # the peg's points through the peg frame, the block's through its rigid motion
-            vx, vy = point[k, 0], point[k, 1]
-            if type1[k]:
-                px, py = ox + (ct * vx - st * vy), oy + (st * vx + ct * vy)
-            else:
-                ux, uy = vx - cx, vy - cy
-                px, py = cx + (cb * ux - sb * uy) + dx, cy + (sb * ux + cb * uy) + dy
-            vx, vy = edge_a[k, 0], edge_a[k, 1]
-            if type1[k]:
-                ux, uy = vx - cx, vy - cy
-                ax, ay = cx + (cb * ux - sb * uy) + dx, cy + (sb * ux + cb * uy) + dy
-            else:
-                ax, ay = ox + (ct * vx - st * vy), oy + (st * vx + ct * vy)
-            vx, vy = edge_b[k, 0], edge_b[k, 1]
-            if type1[k]:
-                ux, uy = vx - cx, vy - cy
-                bx, by = cx + (cb * ux - sb * uy) + dx, cy + (sb * ux + cb * uy) + dy
-            else:
-                bx, by = ox + (ct * vx - st * vy), oy + (st * vx + ct * vy)
+            if type1[k]:          # a peg vertex on a block edge
+                px, py = _on_peg(point[k, 0], point[k, 1], ox, oy, ct, st)
+                ax, ay = _on_block(edge_a[k, 0], edge_a[k, 1], cx, cy, cb, sb, dx, dy)
+                bx, by = _on_block(edge_b[k, 0], edge_b[k, 1], cx, cy, cb, sb, dx, dy)
+            else:                 # a block vertex on a peg edge
+                px, py = _on_block(point[k, 0], point[k, 1], cx, cy, cb, sb, dx, dy)
+                ax, ay = _on_peg(edge_a[k, 0], edge_a[k, 1], ox, oy, ct, st)
+                bx, by = _on_peg(edge_b[k, 0], edge_b[k, 1], ox, oy, ct, st)
             ex, ey = bx - ax, by - ay
             wx, wy = px - ax, py - ay
             t = min(max((wx * ex + wy * ey) / max(ex * ex + ey * ey, 1e-300), 0.0), 1.0)

@@ -19,10 +19,9 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
+import sys
 from functools import lru_cache
 from typing import Any
-
-from sklearn.base import BaseEstimator
 
 from contactbench.errors import ContactBenchError
 
@@ -148,7 +147,8 @@ def _param_names(cls: type) -> tuple[str, ...] | None:
     """The parameter names of an estimator class whose ``get_params`` is scikit-learn's (None for
     another): what ``get_params(deep=False)`` reads, without its signature inspection on every
     call (34 µs, more than a streamed sample's whole analytic test)."""
-    if getattr(cls, "get_params", None) is not BaseEstimator.get_params:
+    base = sys.modules.get("sklearn.base")      # not imported here: a command's --help stays light
+    if base is None or getattr(cls, "get_params", None) is not base.BaseEstimator.get_params:
         return None
     return tuple(cls._get_param_names())
 

@@ -13,8 +13,9 @@ In one run, on this machine, for each engine:
   second and labelled samples per second;
 * **generation, 2 workers**: the same episodes (the same ``content_hash``), and the ratio.
 
-Goals (issue 4, for PyBullet): generation ≥ 50 % of the raw rate; 2 workers ≥ 1.7× one (issue
-28 raises them to 0.6 and 1.8). Raw rates are comparable across engines only within one run.
+Goals (issue 28's, raised from issue 4's 0.5 and 1.7): generation ≥ 0.6 of the raw rate; 2
+workers ≥ 1.8× one, which needs two free cores. Each rate is the fastest of its runs (raw: three,
+one worker: two). Raw rates are comparable across engines only within one run.
 Peak memory is the largest resident set of this process and of the worker processes
 (``ru_maxrss``), over the whole run.
 """
@@ -97,27 +98,36 @@ def timed_generation(episodes: int, workers: int, seed: int, engine: str) -> dic
                 "steps_per_s": steps / dt, "samples_per_s": len(ds.frame) / dt, "content_hash": ds.content_hash}
 
 
+GOALS = {"generation_over_raw": 0.6, "two_over_one_worker": 1.8}
+
+
 def measure(task: Task, engine: str, episodes: int, raw_steps: int, seed: int) -> dict:
     """One engine's raw rate, generation with 1 and 2 workers, and their ratios."""
     # the machine is shared and noisy: raw stepping is timed before, between and after the
-    # generations, and the ratio uses the fastest of the three (the conservative choice)
+    # generations, and the ratio uses the fastest of the three (the conservative choice); the
+    # one-worker generation runs twice, around the two-worker one, and its faster run counts
+    # (another job's burst otherwise lands on the ratio: 0.40 and 0.36 in two runs of one
+    # revision three minutes apart, measured)
     raws = [raw_rate(task, raw_steps, engine)]
-    one = timed_generation(episodes, 1, seed, engine)
+    ones = [timed_generation(episodes, 1, seed, engine)]
     raws.append(raw_rate(task, raw_steps, engine))
     two = timed_generation(episodes, 2, seed, engine)
     raws.append(raw_rate(task, raw_steps, engine))
+    ones.append(timed_generation(episodes, 1, seed, engine))
     raw = max(raws)
+    one = max(ones, key=lambda g: g["steps_per_s"])
     r = {"raw_steps_per_s_in_contact": raw, "raw_runs_steps_per_s": raws,
-         "generation_1_worker": one, "generation_2_workers": two,
+         "generation_1_worker": one, "generation_1_worker_runs_steps_per_s": [g["steps_per_s"] for g in ones],
+         "generation_2_workers": two,
          "generation_over_raw": one["steps_per_s"] / raw,
          "two_over_one_worker": two["steps_per_s"] / one["steps_per_s"],
-         "same_content_hash": one["content_hash"] == two["content_hash"]}
+         "same_content_hash": one["content_hash"] == two["content_hash"] == ones[0]["content_hash"]}
     print(f"[{engine}] raw step in contact:        {raw:10.0f} steps/s (fastest of {', '.join(f'{r:.0f}' for r in raws)})")
     for g in (one, two):
         print(f"[{engine}] generation, {g['workers']} worker(s):   {g['steps_per_s']:10.0f} simulated steps/s, "
               f"{g['samples_per_s']:8.0f} labelled samples/s ({episodes} episodes, {g['seconds']:.1f} s)")
-    print(f"[{engine}] generation / raw (1 worker): {r['generation_over_raw']:10.2f}   (goal >= 0.5)")
-    print(f"[{engine}] 2 workers / 1 worker:        {r['two_over_one_worker']:10.2f}   (goal >= 1.7)")
+    print(f"[{engine}] generation / raw (1 worker): {r['generation_over_raw']:10.2f}   (goal >= {GOALS['generation_over_raw']})")
+    print(f"[{engine}] 2 workers / 1 worker:        {r['two_over_one_worker']:10.2f}   (goal >= {GOALS['two_over_one_worker']})")
     print(f"[{engine}] same content_hash with 1 and 2 workers: {r['same_content_hash']}")
     return r
 
@@ -145,7 +155,7 @@ def main() -> None:
         "engines": by_engine,
         "peak_rss_mb": peak_mb,
         "wall_s": time.time() - t0,
-        "goals": {"generation_over_raw": 0.5, "two_over_one_worker": 1.7},
+        "goals": GOALS,
     }
     if len(engines) > 1:
         base = by_engine[engines[0]]

@@ -402,7 +402,9 @@ def datasets_speed_section(result: dict | None) -> str:
     lines = [f"Both engines' speed, in one run (`{result['command']}`, into `datasets_speed.json`; "
              f"{result['machine']['cpu_count']} cores, Python {result['machine']['python']}, the benchmark alone"
              + (f", load average {load:.1f} at its start" if load is not None else "")
-             + f"; each raw rate is the fastest of three timings, which varied by up to {spread:.1f}×):", "",
+             + f"; each raw rate is the fastest of three timings, which varied by up to {spread:.1f}×"
+             + ("; the one-worker generation the faster of two" if any(
+                 "generation_1_worker_runs_steps_per_s" in e for e in result["engines"].values()) else "") + "):", "",
              "| engine | raw step in contact | generation, 1 worker | of raw | 2 workers over 1 | same hash |",
              "|---|---|---|---|---|---|"]
     for name, r in e.items():

@@ -10,8 +10,8 @@ them): rows per second sustained, and the median, 99th percentile and maximum la
 [µs]; the rate runs from the first answer on (loading the model and warming its stream up,
 ``start_s``, come before). Each method streams once per round, the rounds interleaved over the
 methods, and its figures are the medians over the rounds (the machine is shared: a burst of
-another job lands on one round of one method, not on its figures). A method keeps up with a 1 kHz sensor when it sustains 1,000 rows/s
-and its 99th percentile is at most 1,000 µs; ``analytic`` has a goal of 100 µs at the 99th
+another job lands on one round of one method, not on its figures). A method keeps up with a
+1 kHz sensor when it sustains 1,000 rows/s and its 99th percentile is at most 1,000 µs; ``analytic`` has a goal of 100 µs at the 99th
 percentile, the hybrids of 300 µs median (``goal``). ``yardstick``: one sample's analytic
 candidates, timed here as ``benchmarks/analytic_speed.py`` times them, for this machine's speed. The whole command through a pipe (CSV
 parsing and printing included) is timed for one method.

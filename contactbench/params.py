@@ -18,8 +18,8 @@ contactbench.params.ParameterError: The 'episodes' parameter of generate must be
 from __future__ import annotations
 
 import numbers
-from dataclasses import dataclass
 import sys
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 

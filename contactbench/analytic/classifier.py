@@ -301,4 +301,3 @@ class AnalyticStream:
             weight = cand[0] * self._weight if cand.any() else self._weight
             p = weight / weight.sum()
         return m.classes_[np.argmax(p)], p
-

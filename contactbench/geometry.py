@@ -8,6 +8,7 @@ leading dimensions and never loops in Python over samples.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -29,6 +30,7 @@ __all__ = [
     "gripper_pose",
     "peg_vertices_world",
     "point_segment_distance",
+    "segment_distance",
     "arc_support",
     "convex_pieces",
 ]
@@ -238,6 +240,32 @@ def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:
     s = np.clip((wx * dx + wy * dy) / np.maximum(dx * dx + dy * dy, 1e-300), 0.0, 1.0)
     ex, ey = wx - s * dx, wy - s * dy
     return np.sqrt(ex * ex + ey * ey)
+
+
+def segment_distance(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """:func:`point_segment_distance` of one point and one segment, in plain floats: the same
+    operations in the same order, so the same bits, at a fraction of its cost on one pair.
+
+    Parameters
+    ----------
+    px, py, ax, ay, bx, by : float, [m]
+        The point, and the segment's ends.
+
+    Returns
+    -------
+    float, [m]
+        The distance from the point to the nearest point of the segment.
+
+    Examples
+    --------
+    >>> segment_distance(0.5, 1.0, 0.0, 0.0, 1.0, 0.0)
+    1.0
+    """
+    dx, dy = bx - ax, by - ay
+    wx, wy = px - ax, py - ay
+    s = min(max((wx * dx + wy * dy) / max(dx * dx + dy * dy, 1e-300), 0.0), 1.0)
+    ex, ey = wx - s * dx, wy - s * dy
+    return math.sqrt(ex * ex + ey * ey)
 
 
 def arc_support(vec: ArrayLike, half_angle: ArrayLike, u: ArrayLike) -> Array:

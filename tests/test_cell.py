@@ -9,7 +9,7 @@ from contactbench.datasets.calibration import press_and_slide
 from contactbench.datasets.cell import wrist_wrench
 from contactbench.datasets.engines import ENGINES, open_cell
 from contactbench.datasets.labels import OTHER, TOLERANCE, Labeller, contact_wrench
-from contactbench.geometry import rotate
+from contactbench.geometry import contact_features, point_segment_distance, rotate, segment_distance
 
 
 def _engine(name):
@@ -119,6 +119,45 @@ def test_labeller_other_for_forces_nothing_explains_and_below_threshold(paper):
     # free space is no force at all (PyBullet's numerical zero); a faint touch is a contact
     assert lab.label(w.pose, pos, nrm, fn * 1e-7) == ("", "E0")
     assert lab.label(w.pose, pos, nrm, fn * 0.01) == (",".join(sorted(state.contacts)), "E1")
+
+
+def test_the_labeller_s_frame_holds_what_the_world_features_hold(paper):
+    """The labeller tests every basic contact in one computation per sample: it holds the
+    contacts whose vertex is within the tolerance of their edge, on the episode's geometry,
+    as the contact features placed in the world say, around every state's witness."""
+    rng = np.random.default_rng(5)
+    held = 0
+    for state in paper.states[1:]:
+        w = state.witness
+        lab = Labeller(paper, w.geometry)
+        features = contact_features(paper.all_contacts, w.geometry.block, w.geometry.peg)
+        for q in w.pose + rng.normal(0.0, [1e-4, 1e-4, 1e-3], (5, 3)):
+            point, a, b, _ = features.in_world(q, w.geometry.grasp)
+            near = point_segment_distance(point, a, b) <= TOLERANCE
+            assert lab.holding(q) == tuple(np.array([c.name for c in paper.all_contacts])[near])
+            held += int(near.sum())
+    assert held > len(paper.states)          # the perturbed poses keep most of their contacts
+
+
+def test_one_point_distance_is_the_batch_s_to_the_bit():
+    rng = np.random.default_rng(2)
+    p, a, b = rng.normal(0.0, 0.05, (3, 4000, 2))
+    b[:100] = a[:100]                                     # degenerate segments: the distance to their point
+    p[100:200] = a[100:200] + 0.3 * (b[100:200] - a[100:200])   # on the segment
+    batch = point_segment_distance(p, a, b)
+    one = [segment_distance(*pi, *ai, *bi) for pi, ai, bi in zip(p.tolist(), a.tolist(), b.tolist())]
+    assert np.array_equal(batch, one)
+
+
+def test_the_contact_wrench_of_a_few_points_is_the_batch_formula_s(paper):
+    """A sample's few points go through floats; eight or more through numpy's pairwise sums:
+    the same wrench (zero forces added to reach eight change nothing but the summation)."""
+    rng = np.random.default_rng(3)
+    for n in range(1, 8):
+        q = np.r_[rng.normal(0.0, 0.05, 2), rng.uniform(-np.pi, np.pi)]
+        pos, force = rng.normal(0.0, 0.05, (n, 2)), rng.normal(0.0, 10.0, (n, 2))
+        padded = contact_wrench(q, np.r_[pos, np.zeros((8 - n + 1, 2))], np.r_[force, np.zeros((8 - n + 1, 2))])
+        np.testing.assert_allclose(contact_wrench(q, pos, force), padded, rtol=1e-12, atol=1e-12)
 
 
 @ENGINE

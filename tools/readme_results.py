@@ -405,14 +405,26 @@ def datasets_speed_section(result: dict | None) -> str:
              + f"; each raw rate is the fastest of three timings, which varied by up to {spread:.1f}×"
              + ("; the one-worker generation the faster of two" if any(
                  "generation_1_worker_runs_steps_per_s" in e for e in result["engines"].values()) else "") + "):", "",
-             "| engine | raw step in contact | generation, 1 worker | of raw | 2 workers over 1 | same hash |",
-             "|---|---|---|---|---|---|"]
+             "| engine | raw step in contact | through the controller | generation, 1 worker | of raw | "
+             "of the controller's | 2 workers over 1 | same hash |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, r in e.items():
         one = r["generation_1_worker"]
         lines.append(f"| {ENGINE_NAMES.get(name, name)} | {r['raw_steps_per_s_in_contact']:,.0f} steps/s | "
+                     f"{r['controlled_steps_per_s_in_contact']:,.0f} steps/s ({r['controlled_over_raw']:.2f} of raw) | "
                      f"{one['steps_per_s']:,.0f} steps/s ({one['samples_per_s']:,.0f} samples/s) | "
-                     f"{r['generation_over_raw']:.2f} | {r['two_over_one_worker']:.2f}× | "
-                     f"{'yes' if r['same_content_hash'] else 'no'} |")
+                     f"{r['generation_over_raw']:.2f} | {r['generation_over_controlled']:.2f} | "
+                     f"{r['two_over_one_worker']:.2f}× | {'yes' if r['same_content_hash'] else 'no'} |")
+    pb = e.get("pybullet")
+    if pb:
+        lines += ["", "*Through the controller* is the pressed world stepped by the cell's own step (the damping "
+                  "controller's joint states, torques and Python every step, as generation steps it) with nothing "
+                  f"sampled: what generation would run at in contact if the sampling cost nothing. In PyBullet it is {pb['controlled_over_raw']:.2f} of the "
+                  f"raw rate (its three timings {', '.join(f'{v:,.0f}' for v in pb['controlled_runs_steps_per_s'])} "
+                  f"steps/s), so generation ≥ {result['goals']['generation_over_raw']} of raw asks for "
+                  f"{result['goals']['generation_over_raw'] / pb['controlled_over_raw']:.2f} of the controller's rate; "
+                  f"it runs at {pb['generation_over_controlled']:.2f} of it (the sampling, the labels, the episodes' "
+                  "set-up and the files take the rest)."]
     rel = {k: v for k, v in result.items() if k.startswith("relative_to_")}
     for key, others in rel.items():
         base = ENGINE_NAMES.get(key.removeprefix("relative_to_"), key)

@@ -144,5 +144,7 @@ def wrist_wrench(q: NDArray, applied) -> NDArray[np.float64]:
     returns it) negated and expressed in the gripper frame at pose ``q (3,)``. At rest it
     equals the contact wrench; while the peg accelerates it carries the controller's and the
     inertial forces too."""
-    f = rotate(-q[2], np.array(applied[:2], dtype=float))
-    return -np.array([f[0], f[1], applied[2]], dtype=float)   # not np.r_: it costs more than the rest, every sample
+    # rotate's operations in floats: this runs at every sample
+    c, s = float(np.cos(-q[2])), float(np.sin(-q[2]))
+    fx, fy, tau = map(float, applied)
+    return np.array([-(c * fx - s * fy), -(s * fx + c * fy), -tau])

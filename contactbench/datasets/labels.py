@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.geometry import Geometry
-from contactbench.geometry import contact_features, peg_vertices_world, point_segment_distance, rotate
+from contactbench.geometry import contact_features, point_segment_distance, rotate, segment_distance
 from contactbench.task import Task
 
 __all__ = ["TOLERANCE", "FORCE_THRESHOLD", "OTHER", "UNEXPLAINED", "Labeller", "contact_wrench", "faint"]
@@ -47,7 +47,7 @@ UNEXPLAINED = "?"         # the contacts text of a force no holding contact expl
 class _Frame:
     holds: NDArray[np.bool_]        # (K,) which of task.all_contacts hold
     where: NDArray[np.float64]      # (K, 2) their vertices, world
-    normal: NDArray[np.float64]     # (K, 2) direction of the force they exert on the peg, world
+    turn: tuple[float, float]       # cos and sin of the peg frame's angle, world
 
 
 class Labeller:
@@ -75,31 +75,51 @@ class Labeller:
                 peg_edges[k, c.edge_index] = True
         self._touch = [(set(np.flatnonzero(pe).tolist()), set(np.flatnonzero(be).tolist()))
                        for pe, be in zip(peg_edges, block_edges)]
-        # what does not move with the peg, once: type-1 edges (block) and type-2 vertices (block)
+        # A frame's points are the peg's vertices (world, moving) then the block's fixed points:
+        # each contact's vertex, and its edge's ends, are rows of that table (type 1: a peg
+        # vertex on a block edge; type 2: a block vertex on a peg edge), so that one distance
+        # computation over the contacts tests them all. Elementwise, it gives the bits of one
+        # computation per type.
         t1 = features.type1
-        self._t1, self._t2 = np.flatnonzero(t1), np.flatnonzero(~t1)
-        self._t1_vertex = features.vertex[t1]
-        self._t1_a, self._t1_b = features.edge_a[t1], features.edge_b[t1]
-        self._t1_normal = features.normal[t1]
-        self._t2_vertex = features.point[~t1]
-        self._t2_a, self._t2_b = features.edge[~t1], features.edge_end[~t1]
-        self._peg_normals = features.normal[~t1]   # peg frame
+        n1, m = int(t1.sum()), len(geometry.peg)
+        n2 = len(contacts) - n1
+        fixed = np.concatenate([features.edge_a[t1], features.edge_b[t1], features.point[~t1]])
+        self._points = np.concatenate([np.zeros((m, 2)), fixed])   # rows 0..m-1 rewritten per frame
+        self._vertex, self._a, self._b = (np.empty(len(contacts), np.int64) for _ in range(3))
+        self._vertex[t1], self._a[t1], self._b[t1] = features.vertex[t1], m + np.arange(n1), m + n1 + np.arange(n1)
+        self._vertex[~t1], self._a[~t1], self._b[~t1] = m + 2 * n1 + np.arange(n2), features.edge[~t1], features.edge_end[~t1]
+        # the direction of the force each contact exerts on the peg: a block edge's normal
+        # (type 1, fixed) or a peg edge's turned with the peg and negated (type 2, per frame)
+        self._normal = [(bool(k), float(x), float(y)) for k, (x, y) in zip(t1, features.normal)]
+        self._peg = np.asarray(geometry.peg, dtype=float)
+        self._grasp = [float(v) for v in geometry.grasp]
+        self._name_list = [str(n) for n in self.names]
+        self._passive_set = frozenset(int(k) for k in np.flatnonzero(self.passive))
+        self._groups: dict[tuple[int, ...], tuple] = {}     # held contacts -> their faces (_faces)
         # contact set -> state name (the catalogue's; passed in by workers that hold it already)
         self._states = states if states is not None else {s.contacts: s.name for s in task.states}
 
     def _frame(self, q: NDArray) -> _Frame:
-        g = self.geometry
-        pw = peg_vertices_world(q, g.peg, g.grasp)
-        theta = q[2] + g.grasp[2]
-        k = len(self.names)
-        vert, normal, d = np.empty((k, 2)), np.empty((k, 2)), np.empty(k)
-        vert[self._t1] = pw[self._t1_vertex]
-        d[self._t1] = point_segment_distance(vert[self._t1], self._t1_a, self._t1_b)
-        normal[self._t1] = self._t1_normal
-        vert[self._t2] = self._t2_vertex
-        d[self._t2] = point_segment_distance(self._t2_vertex, pw[self._t2_a], pw[self._t2_b])
-        normal[self._t2] = -rotate(theta, self._peg_normals)
-        return _Frame(d <= self.tolerance, vert, normal)
+        # peg_vertices_world and rotate, operation for operation (the same bits), with the
+        # cosines and sines taken once
+        gx, gy, ga = self._grasp
+        c0, s0 = np.cos(q[2]), np.sin(q[2])
+        theta = q[2] + ga
+        c, s = np.cos(theta), np.sin(theta)
+        px, py = self._peg[:, 0], self._peg[:, 1]
+        w = self._points
+        w[:len(px), 0] = (q[0] + (c0 * gx - s0 * gy)) + (c * px - s * py)
+        w[:len(px), 1] = (q[1] + (s0 * gx + c0 * gy)) + (s * px + c * py)
+        vert = w[self._vertex]
+        d = point_segment_distance(vert, w[self._a], w[self._b])
+        return _Frame(d <= self.tolerance, vert, (float(c), float(s)))
+
+    def _directions(self, contacts: list[int], turn: tuple[float, float]) -> NDArray[np.float64]:
+        """``(len(contacts), 2)``: the direction of the force each contact exerts on the peg,
+        world (rotate's operations, negated, for a peg edge's normal)."""
+        c, s = turn
+        return np.array([(x, y) if fixed else (-(c * x - s * y), -(s * x + c * y))
+                         for fixed, x, y in (self._normal[k] for k in contacts)])
 
     def holding(self, q: NDArray) -> tuple[str, ...]:
         """The basic contacts (passive ones included) that hold geometrically at pose ``q (3,)``."""
@@ -116,39 +136,52 @@ class Labeller:
         if len(normal_force) == 0 or normal_force.sum() <= self.force_threshold:
             return "", self._states.get(frozenset(), "E0")   # no contact carries force: free space
         f = self._frame(np.asarray(q, float))
-        held = np.flatnonzero(f.holds)
-        carried = np.zeros(len(self.names))
-        unexplained = 0.0
-        if len(position) and len(held):
-            groups = self._faces(held)
-            # each element (a contact, or a face of several) has a segment: its vertices' span
-            seg_a = np.array([f.where[g[0]] for g in groups])
-            seg_b = np.array([f.where[g[-1]] for g in groups])
-            direction = np.array([f.normal[g[0]] for g in groups])
-            dist = point_segment_distance(position[:, None, :], seg_a[None], seg_b[None])   # (n, G)
-            agree = normal @ direction.T >= NORMAL_AGREEMENT
-            cost = np.where(agree, dist, dist + 1.0)   # a disagreeing normal only as a last resort
-            best = np.argmin(cost, axis=1)
-            far = dist[np.arange(len(position)), best] > max(10 * self.tolerance, 1e-3)
-            unexplained = float(normal_force[far].sum())
-            for gi, g in enumerate(groups):
-                carried[g] = normal_force[(best == gi) & ~far].sum()
-        elif len(position):
-            unexplained = float(normal_force.sum())
-        carrying = carried > self.force_threshold
-        names = sorted(self.names[carrying])
+        held = tuple(np.flatnonzero(f.holds).tolist())
+        if not len(position):
+            carrying, unexplained = [], 0.0
+        elif not held:
+            carrying, unexplained = [], float(normal_force.sum())
+        else:
+            carrying, unexplained = self._carried(held, f, position, normal, normal_force)
+        names = sorted(self._name_list[k] for k in carrying)
         if unexplained > self.force_threshold:
             return ",".join(names + [UNEXPLAINED]), OTHER
         contacts = ",".join(names)
-        if np.any(carrying & self.passive):
+        if self._passive_set.intersection(carrying):
             return contacts, OTHER
         return contacts, self._states.get(frozenset(names), OTHER)
 
-    def _faces(self, held: NDArray) -> list[list[int]]:
+    def _carried(self, held: tuple[int, ...], f: _Frame, position: NDArray, normal: NDArray,
+                 normal_force: NDArray) -> tuple[list[int], float]:
+        """The holding contacts that carry force, and the normal force [N] no holding contact
+        explains: each point goes to the nearest element (a contact, or a face of several:
+        the span of its vertices) whose force direction agrees with the point's normal, or,
+        failing that, to the nearest; a point farther than ``max(10 tolerance, 1 mm)`` from
+        it is unexplained. One sample has a few points and elements: plain floats."""
+        if held not in self._groups:
+            groups = self._faces(held)
+            self._groups[held] = (groups, [g[0] for g in groups], [g[-1] for g in groups])
+        groups, first, last = self._groups[held]
+        seg_a, seg_b = f.where[first].tolist(), f.where[last].tolist()
+        agree = (normal @ self._directions(first, f.turn).T >= NORMAL_AGREEMENT).tolist()   # numpy's product
+        limit = max(10 * self.tolerance, 1e-3)
+        carried, unexplained = [0.0] * len(groups), 0.0
+        # the sums in the points' order, as numpy sums fewer than 8 terms
+        for (px, py), ok, fn in zip(position.tolist(), agree, normal_force.tolist()):
+            dist = [segment_distance(px, py, ax, ay, bx, by) for (ax, ay), (bx, by) in zip(seg_a, seg_b)]
+            cost = [d if a else d + 1.0 for d, a in zip(dist, ok)]   # a disagreeing normal only as a last resort
+            best = cost.index(min(cost))
+            if dist[best] > limit:
+                unexplained += fn
+            else:
+                carried[best] += fn
+        return [k for g, c in zip(groups, carried) if c > self.force_threshold for k in g], unexplained
+
+    def _faces(self, held: tuple[int, ...]) -> list[list[int]]:
         """Holding contacts grouped into faces: contacts that touch one peg edge and one block
         edge in common (the edges then lie on each other); the others alone."""
         groups: list[list[int]] = []
-        for k in map(int, held):
+        for k in held:
             joined = [g for g in groups if any(self._touch[k][0] & self._touch[j][0]
                                                and self._touch[k][1] & self._touch[j][1] for j in g)]
             merged = [k] + [j for g in joined for j in g]
@@ -163,11 +196,21 @@ def contact_wrench(q: NDArray, position: NDArray, force: NDArray) -> NDArray[np.
     q = np.asarray(q, float)
     if len(position) == 0:
         return np.zeros(3)
-    r = position - q[:2]
-    f = force.sum(axis=0)
-    tau = float(np.sum(r[:, 0] * force[:, 1] - r[:, 1] * force[:, 0]))
-    g = rotate(-q[2], f)
-    return np.array([g[0], g[1], tau])
+    if len(position) >= 8:     # numpy sums 8 terms or more pairwise
+        r = position - q[:2]
+        f = force.sum(axis=0)
+        tau = float(np.sum(r[:, 0] * force[:, 1] - r[:, 1] * force[:, 0]))
+        g = rotate(-q[2], f)
+        return np.array([g[0], g[1], tau])
+    # a sample has a few points: in floats, with numpy's operations and its order of summation
+    qx, qy = float(q[0]), float(q[1])
+    fx = fy = tau = 0.0
+    for (px, py), (gx, gy) in zip(position.tolist(), force.tolist()):
+        fx += gx
+        fy += gy
+        tau += (px - qx) * gy - (py - qy) * gx
+    c, s = float(np.cos(-q[2])), float(np.sin(-q[2]))
+    return np.array([c * fx - s * fy, s * fx + c * fy, tau])
 
 
 def faint(true_wrench: NDArray, task: Task) -> NDArray[np.bool_]:

@@ -134,6 +134,9 @@ class PyBulletCell:
         self._torques = partial(pybullet.setJointMotorControlArray, self.chain, self.joints, pybullet.TORQUE_CONTROL,
                                 physicsClientId=cid)
         self._step = partial(pybullet.stepSimulation, physicsClientId=cid)
+        self._base = partial(pybullet.getBasePositionAndOrientation, self.peg, physicsClientId=cid)
+        self._contacts = [partial(pybullet.getContactPoints, bodyA=self.peg, bodyB=b, physicsClientId=cid)
+                          for b in self.block]
 
     # ------------------------------------------------------------------ building
     def _build_block(self, vertices: NDArray) -> list[int]:
@@ -198,8 +201,8 @@ class PyBulletCell:
 
     def pose(self) -> NDArray[np.float64]:
         """The actual gripper pose ``(x_r, y_r, φ_r)`` of the peg body [m, m, rad]."""
-        (x, y, _), quat = self.client.getBasePositionAndOrientation(self.peg)
-        return np.array([x, y, self.client.getEulerFromQuaternion(quat)[2]])
+        (x, y, _), quat = self._base()
+        return np.array([x, y, self._pb.getEulerFromQuaternion(quat)[2]])
 
     def step(self, command, low=None, high=None, f_max=None) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """One time step of :func:`~contactbench.datasets.cell.damper` toward the commanded
@@ -214,18 +217,20 @@ class PyBulletCell:
 
     def contact_points(self) -> ContactPoints:
         """The peg–block contact points of the last step (see :class:`ContactPoints`)."""
-        rows = [r for b in self.block for r in self.client.getContactPoints(bodyA=self.peg, bodyB=b)]
+        rows = [r for points in self._contacts for r in points()]
         if not rows:
             z = np.zeros((0, 2))
             return ContactPoints(z, z, z, np.zeros(0))
-        pos = np.array([r[5][:2] for r in rows])
-        n = np.array([r[7] for r in rows])              # on B (block), pointing toward A (the peg)
-        fn = np.array([r[9] for r in rows])
-        f1, d1 = np.array([r[10] for r in rows]), np.array([r[11] for r in rows])
-        f2, d2 = np.array([r[12] for r in rows]), np.array([r[13] for r in rows])
-        # Bullet reports the friction impulses along its directions as acting on B: negated on A
-        force = fn[:, None] * n - f1[:, None] * d1 - f2[:, None] * d2
-        return ContactPoints(pos, force[:, :2], n[:, :2], fn)
+        position, force, direction, normal = [], [], [], []
+        for r in rows:
+            (nx, ny, _), fn, f1, (ax, ay, _), f2, (bx, by, _) = r[7], r[9], r[10], r[11], r[12], r[13]
+            position.append(r[5][:2])
+            # n on B (block), pointing toward A (the peg); Bullet reports the friction impulses
+            # along its directions as acting on B: negated on A
+            force.append((fn * nx - f1 * ax - f2 * bx, fn * ny - f1 * ay - f2 * by))
+            direction.append((nx, ny))
+            normal.append(fn)
+        return ContactPoints(np.array(position), np.array(force), np.array(direction), np.array(normal))
 
     def contact_force(self) -> float:
         """The magnitude [N] of the block's resultant force on the peg in the last step (normal

@@ -166,7 +166,9 @@ class Labeller:
         agree = (normal @ self._directions(first, f.turn).T >= NORMAL_AGREEMENT).tolist()   # numpy's product
         limit = max(10 * self.tolerance, 1e-3)
         carried, unexplained = [0.0] * len(groups), 0.0
-        # the sums in the points' order, as numpy sums fewer than 8 terms
+        # the sums in the points' order: numpy's for fewer than 8 points (the samples of 12 paper
+        # episodes had at most 6, measured); beyond, a sum could differ from numpy's pairwise one
+        # in its last bit, which only a total within that bit of the force threshold would notice
         for (px, py), ok, fn in zip(position.tolist(), agree, normal_force.tolist()):
             dist = [segment_distance(px, py, ax, ay, bx, by) for (ax, ay), (bx, by) in zip(seg_a, seg_b)]
             cost = [d if a else d + 1.0 for d, a in zip(dist, ok)]   # a disagreeing normal only as a last resort

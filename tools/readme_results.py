@@ -404,6 +404,15 @@ def _value(e: dict) -> str:
     return f"{e['value']:.3f} [{e['lo']:.3f}, {e['hi']:.3f}]"
 
 
+def _are(names: set) -> str:
+    return "is" if len(names) == 1 else "are"
+
+
+def _listed(names: set, order) -> str:
+    """``names`` in the order of ``order``, as code, or "none"."""
+    return ", ".join(f"`{n}`" for n in order if n in names) or "none"
+
+
 def regrown_section(results: dict) -> str:
     """The committed study's nominal groups with every training seed on every dataset seed
     (``benchmarks/study-seeds.toml``): per task and headline metric, the best method, those not
@@ -420,8 +429,9 @@ def regrown_section(results: dict) -> str:
              "the spread over training seeds on every dataset seed, where the committed study's hold it on the "
              "first alone. Its tables are in `benchmarks/results/seeds/study.md`.", "",
              "| task | metric | best, every training seed | not significantly below it | models per method | "
-             "the committed study's best | its models |",
-             "|---|---|---|---|---|---|---|"]
+             "the committed study's best | not significantly below it | its models |",
+             "|---|---|---|---|---|---|---|---|"]
+    changed, rows = [], 0
     for label, t in regrown["tasks"].items():
         if t.get("condition"):
             continue
@@ -430,13 +440,41 @@ def regrown_section(results: dict) -> str:
             m = t["metrics"].get(metric)
             if not m:
                 continue
-            best = m["methods"][m["best"]]
-            ties = [f"`{n}`" for n, e in m["methods"].items() if n != m["best"] and not e["significant"]]
             then = mine["metrics"].get(metric) if mine else None
-            committed = (f"`{then['best']}` {_value(then['methods'][then['best']])}" if then else "–")
-            lines.append(f"| `{label}` | {metric.replace('_', ' ')} | `{m['best']}` {_value(best)} | "
-                         f"{', '.join(ties) or 'none'} | {best.get('models', '–')} | {committed} | "
-                         f"{then['methods'][then['best']].get('models', '–') if then else '–'} |")
+            rows += 1
+            ties = {n for n, e in m["methods"].items() if n != m["best"] and not e["significant"]}
+            was = {n for n, e in then["methods"].items() if n != then["best"] and not e["significant"]} if then else set()
+            lines.append(f"| `{label}` | {metric.replace('_', ' ')} | `{m['best']}` {_value(m['methods'][m['best']])} | "
+                         f"{_listed(ties, m['methods'])} | {m['methods'][m['best']].get('models', '–')} | "
+                         + (f"`{then['best']}` {_value(then['methods'][then['best']])} | {_listed(was, m['methods'])} | "
+                            f"{then['methods'][then['best']].get('models', '–')} |" if then else "– | – | – |"))
+            if then and (then["best"] != m["best"] or ties != was):
+                changed.append(f"on `{label}`'s {metric.replace('_', ' ')}, "
+                               + (f"the best is `{m['best']}` where the committed study has `{then['best']}`; "
+                                  if then["best"] != m["best"] else "")
+                               + (f"{_listed(ties - was, m['methods'])} {_are(ties - was)} no longer significantly below the best"
+                                  if ties - was else "")
+                               + (", and " if ties - was and was - ties else "")
+                               + (f"{_listed(was - ties, m['methods'])} {_are(was - ties)} now significantly below it"
+                                  if was - ties else ""))
+    # the first training seed's cells are the committed study's own: the same values, seed by seed
+    same = total = 0
+    for label, t in regrown["tasks"].items():
+        mine = (st or {}).get("tasks", {}).get(label)
+        for name, by in (t["by_seed"].items() if mine else ()):
+            for seed, v in by.items():
+                w = mine["by_seed"].get(name, {}).get(seed)
+                for metric in HEADLINE:
+                    if w is not None and v.get(metric) is not None:
+                        total += 1
+                        same += v[metric] == w.get(metric)
+    n = len(changed)
+    if total:
+        lines += ["", f"Its first training seed's cells reproduce the committed study's: {same:,} of {total:,} per-seed "
+                      "values (each method, task and dataset seed, on the three metrics above) are equal."]
+    lines += ["", (f"With the training noise on every dataset seed, {n} of these {rows} verdicts change: "
+                   + "; ".join(changed) + "." if changed else
+                   "With the training noise on every dataset seed, every verdict of the committed study above stands.")]
     return "\n".join(lines) + "\n"
 
 

@@ -630,6 +630,31 @@ def test_cells_in_worker_processes_give_the_same_rows_and_one_run_each(study, tm
     assert os.environ.get("MLFLOW_TRACKING_URI") is None
 
 
+def test_a_parallel_study_makes_each_dataset_once_in_its_driver(study, tmp_path, monkeypatch):
+    """Two units (training seeds 0 and 1 of the first dataset seed) share one dataset: the
+    driver generates (or reopens) each dataset once, and leaves loading its rows to the units."""
+    import shutil
+
+    from contactbench.study import run
+
+    _, out = study
+    config = tmp_path / "parallel.toml"
+    config.write_text('tasks = ["paper"]\ndataset_seeds = [3, 4]\nepisodes = 10\ntraining_seeds = [0, 1]\n'
+                      'methods = ["analytic", "mlp"]\nn_boot = 20\nworkers = 2\n\n'
+                      '[settings]\nmlp_hidden = [8]\nmlp_epochs = 2\n')
+    other = tmp_path / "out"
+    for seed in (3, 4):
+        shutil.copytree(out / "data" / f"paper-s{seed}", other / "data" / f"paper-s{seed}")
+    made = []
+    generate = run.generate
+    monkeypatch.setattr(run, "generate", lambda folder, *a, **kw: made.append(Path(folder).name) or generate(folder, *a, **kw))
+    monkeypatch.setattr(run.Setup, "of", lambda *a, **kw: pytest.fail("the driver set up a dataset's rows"))
+    assert main(["study", "--config", str(config), "--out", str(other), "--quiet"]) == 0
+    assert made == ["paper-s3", "paper-s4"]
+    assert sorted(p.name for p in (other / "cells" / "paper" / "s3").glob("*.parquet")) == [
+        "analytic-t0.parquet", "mlp-t0.parquet", "mlp-t1.parquet"]
+
+
 def test_the_report_draws_its_figures_and_shows_them(study):
     base, out = study
     results = json.loads((out / "study.json").read_text())

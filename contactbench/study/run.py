@@ -196,17 +196,27 @@ def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Pat
 
     # every local worker ends with this process (a killed study leaves none running) and runs one
     # thread for good (contactbench.backends.pool)
+    made: set[Path] = set()
+
+    def generated(label: str, task_name: str, cond: str | None, seed: int) -> None:
+        # once per dataset and run, and neither loaded for its rows nor set up: the units do that
+        folder = _data_folder(config, out, label, cond, seed)
+        if folder not in made:
+            _dataset(config, out, label, task_name, cond, seed, progress, where, rows=False)
+            made.add(folder)
+
     with pool(config.workers, **where) as units_pool:
         pending, queue = set(), list(units)
         while queue or pending:
             while queue and len(pending) < config.workers:
                 label, task_name, cond, seed, _ = unit = queue.pop(0)
                 target = config.transfer(cond)
-                _dataset(config, out, label, target or task_name, cond, seed, progress, where)
+                generated(label, target or task_name, cond, seed)
                 if config.field(cond) or target is not None:   # the nominal rows it trains on, likewise
-                    _dataset(config, out, task_label(task_name), task_name, None, seed, progress, where)
+                    generated(task_label(task_name), task_name, None, seed)
                 if config.trained_on(cond) is not None:      # generated here, not by two workers at once
-                    _training_dataset(config, out, task_name, cond, seed, progress, where)
+                    source = config.trained_on(cond)
+                    generated(f"{task_label(task_name)}@{source}", task_name, source, seed)
                 pending.add(units_pool.submit(_unit_in_worker, config, settings, out, unit))
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
@@ -259,14 +269,22 @@ def _training_dataset(config: StudyConfig, out: Path, task_name: str, cond: str,
     return _dataset(config, out, f"{task_label(task_name)}@{source}", task_name, source, seed, progress, where)
 
 
+def _data_folder(config: StudyConfig, out: Path, label: str, cond: str | None, seed: int) -> Path:
+    """Where a group's dataset of one seed lives (:meth:`StudyConfig.data_label`: groups that
+    share their episodes share a folder)."""
+    return out / "data" / f"{config.data_label(label, cond)}-s{seed}"
+
+
 def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: str | None, seed: int,
-             progress: bool, where: dict | None = None):
-    """A group's dataset of one seed (generated, or resumed, under ``out/data``, in the folder of
-    :meth:`~contactbench.study.config.StudyConfig.data_label`; ``where``: the backend that
-    generates it, local processes by default) and its rows."""
-    ds = generate(out / "data" / f"{config.data_label(label, cond)}-s{seed}", config.episodes, seed, task=task_name, rate=config.rate,
+             progress: bool, where: dict | None = None, rows: bool = True):
+    """A group's dataset of one seed (generated, or resumed, in :func:`_data_folder`; ``where``:
+    the backend that generates it, local processes by default) and its rows (``rows=False``:
+    None, and no held-out part: the dataset is only made)."""
+    ds = generate(_data_folder(config, out, label, cond, seed), config.episodes, seed, task=task_name, rate=config.rate,
                   deviations=config.deviations, conditions=config.condition(cond), workers=config.workers,
                   progress=progress, **(where or {}))
+    if not rows:
+        return ds, None
     if config.holdout(cond):
         ds = held_out(ds, config.holdout(cond))
     with warnings.catch_warnings():

@@ -62,6 +62,7 @@ class _Model:
         if both is None:
             both = self.compiled["candidates"] = kernel.CandidateTables(self._config_tables(),
                                                                         self.fd.kernel_tables(self.states))
+        # one row through the one-sample call: a batch of one costs 1 µs more (8.5 against 7.6 µs, measured)
         return both(X[0])[None] if len(X) == 1 else both.batch(X)
 
     def _config_tables(self) -> "kernel.ConfigTables":

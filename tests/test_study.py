@@ -150,6 +150,20 @@ def test_a_finished_study_grows_training_seeds_on_every_dataset_seed_and_its_int
     grown = json.loads((out / "study.json").read_text())["tasks"]["paper"]["metrics"]["accuracy"]["methods"]["mlp"]
     assert first["models"] == 3 and grown["models"] == 4                 # the new model is in the interval
     assert grown["spread"] >= first["spread"]
+    # and on to every condition's dataset seeds: only the condition's new cells run
+    def every_cell():
+        return sorted((out / "cells").glob("*/s*/*.json"))
+
+    before = {p: p.stat().st_mtime_ns for p in every_cell()}
+    wide = json.loads((out / "study.json").read_text())["tasks"]["paper@wide"]["metrics"]["accuracy"]["methods"]["mlp"]
+    (base / "tiny.toml").write_text(TINY.replace("training_seeds = [0, 1]", 'training_seeds = [0, 1]\ntraining_seeds_on = "all"'))
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
+    added = sorted(set(every_cell()) - set(before))
+    assert [p.relative_to(out / "cells").as_posix() for p in added] == ["paper@wide/s3/mlp-t1.json"]
+    assert {p: p.stat().st_mtime_ns for p in before} == before
+    results = json.loads((out / "study.json").read_text())
+    assert (wide["models"], results["tasks"]["paper@wide"]["metrics"]["accuracy"]["methods"]["mlp"]["models"]) == (1, 2)
+    assert "under every condition too" in (out / "study.md").read_text()
 
 
 def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on_the_shifted(study, tmp_path):

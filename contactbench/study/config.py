@@ -44,11 +44,13 @@ class StudyConfig:
         Episodes per dataset (70 % train, 15 % val, 15 % test).
     training_seeds : tuple of int
         Seeds of the stochastic methods (all on each task's first dataset seed, or on every one).
-    training_seeds_on : {"first", "every"}
-        The dataset seeds on which the stochastic methods run every training seed (the others
-        run the first): the first (the default), or every one, so that the intervals hold the
-        spread over training seeds everywhere. A finished study may go from the first to every one:
-        only the new cells run.
+    training_seeds_on : {"first", "every", "all"}
+        Where the stochastic methods run every training seed (elsewhere the first): on the first
+        dataset seed under the model's conditions (``"first"``, the default); on every dataset
+        seed under the model's conditions (``"every"``), so that the nominal intervals hold the
+        spread over training seeds everywhere; or on every dataset seed of every group,
+        conditions included (``"all"``). A finished study may go from one to the next: only the
+        new cells run.
     methods : tuple of str
         Method names (:data:`~contactbench.evaluation.methods.METHODS`).
     settings : Settings
@@ -186,7 +188,7 @@ class StudyConfig:
         config = cls(**d, settings=Settings(**s))
         check_arguments("study", {"episodes": Number(low=7, integer=True), "rate": Number(low=0, open_low=True),
                                   "deviations": OneOf(("rigid", "per-vertex")), "n_boot": Number(low=10, integer=True),
-                                  "workers": Number(low=1, integer=True), "training_seeds_on": OneOf(("first", "every"))},
+                                  "workers": Number(low=1, integer=True), "training_seeds_on": OneOf(("first", "every", "all"))},
                         episodes=config.episodes, rate=config.rate, deviations=config.deviations,
                         n_boot=config.n_boot, workers=config.workers, training_seeds_on=config.training_seeds_on)
         for name in config.methods:
@@ -223,10 +225,12 @@ class StudyConfig:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
     def training_seeds_for(self, method_name: str, dataset_seed: int, condition: str | None = None) -> tuple:
-        """The training seeds a method runs with on a dataset seed (under a condition: the first;
-        every one on the first dataset seed, or on each with ``training_seeds_on = "every"``)."""
-        if condition is None and method(method_name).kind in STOCHASTIC_KINDS and (
-                self.training_seeds_on == "every" or dataset_seed == self.dataset_seeds[0]):
+        """The training seeds a method runs with on a dataset seed (``training_seeds_on``: every
+        one on the first dataset seed under the model's conditions, on each dataset seed there,
+        or on each dataset seed of every group; elsewhere the first)."""
+        if method(method_name).kind in STOCHASTIC_KINDS and (
+                self.training_seeds_on == "all" or condition is None and (
+                    self.training_seeds_on == "every" or dataset_seed == self.dataset_seeds[0])):
             return tuple(self.training_seeds)
         return (self.training_seeds[0],)
 

@@ -33,12 +33,13 @@ METRIC_TEXT = {
 def render_markdown(results: StudyResults) -> str:
     """The study's report: the question and the answer first, then one table per metric."""
     c = results["config"]
-    every = c.get("training_seeds_on", "first") == "every"
+    on = c.get("training_seeds_on", "first")
     lines = ["# contactbench study", "",
              "**The question**: which classifier resolves ambiguous contact states best, and how sure are we?", "",
              f"Settings: tasks {', '.join(c['tasks'])}; dataset seeds {c['dataset_seeds']} of {c['episodes']} episodes "
              f"each (15 % test); training seeds {c['training_seeds']} for the learned and hybrid methods on "
-             + ("every dataset seed (under a condition: the first training seed)" if every else "the first dataset seed")
+             + {"every": "every dataset seed (under a condition: the first training seed)",
+                "all": "every dataset seed, under every condition too"}.get(on, "the first dataset seed")
              + f"; {c['n_boot']} paired hierarchical bootstrap draws: the dataset seeds resampled, then "
              "each one's test episodes, then the models of its training seeds. "
              "Intervals are 95 % percentile intervals; \"Δ best\" is the method's value minus the best method's, with "

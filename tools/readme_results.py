@@ -427,7 +427,10 @@ def regrown_section(results: dict) -> str:
              "(`contactbench study --config benchmarks/study-seeds.toml --out study-seeds --results "
              "benchmarks/results/seeds`; the same datasets, settings and searched choices): the intervals below hold "
              "the spread over training seeds on every dataset seed, where the committed study's hold it on the "
-             "first alone. Its tables are in `benchmarks/results/seeds/study.md`.", "",
+             "first alone. \"Not significantly below it\": the paired difference to the best is not significant "
+             "after Holm's adjustment over the comparisons with the best, as in the study's report (so an interval "
+             "may exclude zero and the difference still not count). Its tables are in "
+             "`benchmarks/results/seeds/study.md`.", "",
              "| task | metric | best, every training seed | not significantly below it | models per method | "
              "the committed study's best | not significantly below it | its models |",
              "|---|---|---|---|---|---|---|---|"]

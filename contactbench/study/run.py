@@ -215,8 +215,8 @@ def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Pat
                 if config.field(cond) or target is not None:   # the nominal rows it trains on, likewise
                     generated(task_label(task_name), task_name, None, seed)
                 if config.trained_on(cond) is not None:      # generated here, not by two workers at once
-                    source = config.trained_on(cond)
-                    generated(f"{task_label(task_name)}@{source}", task_name, source, seed)
+                    group, source = _training_group(config, task_name, cond)
+                    generated(group, task_name, source, seed)
                 pending.add(units_pool.submit(_unit_in_worker, config, settings, out, unit))
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
@@ -265,8 +265,14 @@ def _log_unlogged(out: Path, config: StudyConfig) -> None:
 def _training_dataset(config: StudyConfig, out: Path, task_name: str, cond: str, seed: int, progress: bool,
                       where: dict | None = None):
     """The dataset of seed ``seed`` and its rows that a ``trained_on`` condition's methods train on."""
+    group, source = _training_group(config, task_name, cond)
+    return _dataset(config, out, group, task_name, source, seed, progress, where)
+
+
+def _training_group(config: StudyConfig, task_name: str, cond: str) -> tuple[str, str]:
+    """The group label and the condition whose datasets a ``trained_on`` condition's methods train on."""
     source = config.trained_on(cond)
-    return _dataset(config, out, f"{task_label(task_name)}@{source}", task_name, source, seed, progress, where)
+    return f"{task_label(task_name)}@{source}", source
 
 
 def _data_folder(config: StudyConfig, out: Path, label: str, cond: str | None, seed: int) -> Path:

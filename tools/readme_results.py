@@ -275,7 +275,7 @@ def who_wins_section(results: dict) -> str:
             lines.append(f"- **The same, with the training noise on every dataset seed** (`{name}`, task "
                          f"`{t['task']}`, {len(t['dataset_seeds'])} dataset seeds × "
                          f"{len(source['config']['training_seeds'])} training seeds "
-                         f"{'on each' if seeds_on == 'every' else 'on the first'}): " + _family_verdicts(t) + ".")
+                         f"{'on each' if seeds_on in ('every', 'all') else 'on the first'}): " + _family_verdicts(t) + ".")
     kinds = (("field", "Under a shift the models were not trained on** (the field protocol: trained on nominal "
                        "episodes, scored on shifted ones of the same seeds"),
              ("holdout", "With a motion family held out of training** (trained on the other families' nominal "

@@ -112,3 +112,26 @@ def test_every_generated_readme_section_agrees_with_its_committed_result():
     for begin, end, section, name in tool.SECTIONS:
         expected = section(tool.results_of(name))
         assert readme.split(begin, 1)[1].split(end, 1)[0] == "\n" + expected, name
+
+
+CONFIGS = sorted((Path(__file__).resolve().parents[1] / "benchmarks").glob("study*.toml"))
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.stem for p in CONFIGS])
+def test_every_committed_study_configuration_loads_and_its_command_names_it(path):
+    """A study configuration of benchmarks/ loads (its base, its tuning file and its conditions),
+    has cells to run, and the command its header gives runs that very file (or, for a base, a
+    configuration built on it)."""
+    import tomllib
+
+    from contactbench.study import StudyConfig
+
+    config = StudyConfig.from_toml(path)
+    assert config.groups() and all(seeds for *_, seeds in config.groups())
+    commands = [line for line in path.read_text().splitlines() if "contactbench study --config" in line]
+    assert commands, f"{path.name}: its header gives no command that runs it"
+    named = path.parent / commands[0].split("--config ", 1)[1].split()[0].removeprefix("benchmarks/")
+    chain = [named]
+    while "base" in (d := tomllib.loads(chain[-1].read_text())):
+        chain.append(chain[-1].parent / d["base"])
+    assert path in chain, f"{path.name}: its command runs {named.name}, which is not built on it"

@@ -583,15 +583,21 @@ def test_a_transferred_model_answers_over_the_new_catalogue(paper, tiny_splits):
         fit_transfer(method("hybrid-mlp-bits"), paper, wide, settings, rows, None)
 
 
-def test_a_parallel_study_split_by_training_seed_has_the_serial_cells(study, tmp_path):
-    """A parallel run splits each unit by training seed (study.run.by_training_seed): the cells
-    are those of a serial run, the learners a hybrid reuses included."""
+def test_a_parallel_study_split_by_shared_fit_has_the_serial_cells(study, tmp_path):
+    """A parallel run splits each unit by training seed and by what its cells share
+    (study.run.by_shared_fit): a learner goes with the hybrids built on it, the analytic methods
+    together, any other method alone. The cells are those of a serial run, the learners a hybrid
+    reuses included."""
     import shutil
 
-    from contactbench.study.run import by_training_seed
+    from contactbench.study.run import by_shared_fit
 
-    assert by_training_seed([("g", "paper", None, 3, [("a", 0), ("m", 0), ("m", 1), ("h", 0), ("h", 1)])]) == [
-        ("g", "paper", None, 3, [("a", 0), ("m", 0), ("h", 0)]), ("g", "paper", None, 3, [("m", 1), ("h", 1)])]
+    todo = [("analytic", 0), ("analytic+hmm", 0), ("svm", 0), ("mlp", 0), ("mlp", 1), ("hybrid-mlp", 0),
+            ("hybrid-mlp", 1), ("gru", 0), ("hybrid-gru+hmm", 0), ("hybrid-mlp+hmm", 1)]
+    assert [u[4] for u in by_shared_fit([("g", "paper", None, 3, todo)])] == [
+        [("analytic", 0), ("analytic+hmm", 0)], [("svm", 0)], [("mlp", 0), ("hybrid-mlp", 0)],
+        [("mlp", 1), ("hybrid-mlp", 1), ("hybrid-mlp+hmm", 1)], [("gru", 0), ("hybrid-gru+hmm", 0)]]
+    assert all(u[:4] == ("g", "paper", None, 3) for u in by_shared_fit([("g", "paper", None, 3, todo)]))
     _, out = study
     text = ('tasks = ["paper"]\ndataset_seeds = [3, 4]\nepisodes = 10\ntraining_seeds = [0, 1]\n'
             'methods = ["analytic", "mlp", "hybrid-mlp"]\nn_boot = 50\nworkers = {}\n\n'
@@ -606,7 +612,8 @@ def test_a_parallel_study_split_by_training_seed_has_the_serial_cells(study, tmp
         assert main(["study", "--config", str(config), "--out", str(folder), "--quiet"]) == 0
         cells[workers] = {p.relative_to(folder).as_posix(): pd.read_parquet(p)
                           for p in sorted((folder / "cells").rglob("*.parquet"))}
-    # the training seeds on the first dataset seed (3): there a unit of two parts, (t0, t1)
+    # the training seeds on the first dataset seed (3): there a unit of three parts (analytic; mlp
+    # and hybrid-mlp with t0; with t1)
     assert sorted(k.split("/")[-1] for k in cells[1] if "/s3/" in k) == [
         "analytic-t0.parquet", "hybrid-mlp-t0.parquet", "hybrid-mlp-t1.parquet", "mlp-t0.parquet", "mlp-t1.parquet"]
     assert len(cells[1]) == 8 and cells[2].keys() == cells[1].keys()

@@ -699,16 +699,18 @@ def scaling_section(results: dict) -> str:
         by = cost["by_cpus"]
         lines += ["", f"**The committed study on a cluster** (`benchmarks/results/study_cost.json`, `{cost['command']}`; "
                   f"an estimate from the study's recorded training times and per-row latencies, the datasets at "
-                  f"this machine's generation rate): {cost['cells']:,} cells in {cost['units']} units (a group's dataset "
-                  f"seed and training seed each, as a parallel run splits them), "
+                  f"this machine's generation rate): {cost['cells']:,} cells in {cost['units']} units (a part of a group's "
+                  "dataset seed and training seed each, as a parallel run splits them: a learner with the hybrids built "
+                  "on it, its fit counted once, the analytic methods together, any other method alone), "
                   f"{cost['cell_cpu_hours']:.1f} CPU-hours of cells and {cost['generation_cpu_hours']:.1f} of "
                   f"generation; the longest unit ({cost['longest_unit']['group']}, dataset seed "
                   f"{cost['longest_unit']['dataset_seed']}, training seed {cost['longest_unit']['training_seed']}, "
-                  f"{cost['longest_unit']['cells']} cells) "
-                  f"takes {cost['longest_unit']['minutes']:.0f} min alone. At least "
+                  + (f"`{cost['longest_unit']['part']}`, " if "part" in cost["longest_unit"] else "")
+                  + f"{cost['longest_unit']['cells']} cells) "
+                  f"takes {cost['longest_unit']['minutes']:.1f} min alone. At least "
                   + ", ".join(f"{v['wall_hours_at_least']:.1f} h on {c} CPUs" for c, v in by.items())
-                  + ": past a few dozen CPUs the longest unit is the wall time, since a unit's cells run one "
-                  "after another in one worker."]
+                  + ": past a few dozen CPUs the longest unit is most of the wall time, since a unit's cells run "
+                  "one after another in one worker; each unit's set-up (loading a dataset's rows) is not counted."]
     return "\n".join(lines) + "\n"
 
 

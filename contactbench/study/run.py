@@ -139,7 +139,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
                  if (todo := [(m, ts) for m in config.methods_for(cond) for ts in config.training_seeds_for(m, seed, cond)
                               if not cell_file(out, label, seed, m, ts).exists()])]
         if backend != "local" or (config.workers > 1 and len(units) > 1):
-            _run_parallel(config, settings, by_training_seed(units), out, bar, progress, where)
+            _run_parallel(config, settings, by_shared_fit(units), out, bar, progress, where)
         else:
             for unit in units:
                 for record_file in _run_unit(config, settings, out, *unit, progress=progress):
@@ -173,12 +173,27 @@ def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, ta
                         shared.setdefault(training_seed, {}), source, train_hash)
 
 
-def by_training_seed(units: list) -> list:
-    """Each unit's cells split by training seed, for the parallel runs: a cluster's wall time is
-    at least its longest unit's, and what a unit shares between its cells (the learners a hybrid
-    reuses) is per training seed already, so the split changes no cell."""
-    return [(label, task_name, cond, seed, [c for c in todo if c[1] == ts])
-            for label, task_name, cond, seed, todo in units for ts in dict.fromkeys(t for _, t in todo)]
+def by_shared_fit(units: list) -> list:
+    """Each unit's cells split into parts that share no fit, for the parallel runs: per training
+    seed, a learner with the hybrids built on it (they reuse its fitted model), each other learned
+    or hybrid method alone, and the analytic methods together (they fit counts at most: their
+    cells cost their predictions); see :func:`fit_part`. A cluster's wall time is at least its
+    longest unit's, and what a unit shares between its cells is within a part, so the split
+    changes no cell."""
+    out = []
+    for label, task_name, cond, seed, todo in units:
+        parts: dict[tuple, list] = {}
+        for cell in todo:
+            parts.setdefault((cell[1], fit_part(cell[0])), []).append(cell)
+        out += [(label, task_name, cond, seed, cells) for cells in parts.values()]
+    return out
+
+
+def fit_part(name: str) -> str:
+    """The part of a unit (:func:`by_shared_fit`) method ``name``'s cells run in: its learner's
+    name for a hybrid built on one, ``"analytic"`` for an analytic method, else its own name."""
+    m = method(name)
+    return m.learner or ("analytic" if m.kind == "analytic" else m.name)
 
 
 def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tuple) -> list[str]:
@@ -188,10 +203,10 @@ def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tu
 
 def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Path, bar, progress: bool,
                   where: dict) -> None:
-    """Run the units (one group's dataset seed and training seed each) on ``config.workers`` workers, local
-    processes or Ray tasks (``where``), a unit at a time per worker. Datasets are generated here
-    first (a unit's generation uses the configuration's generation workers); the MLflow runs are
-    logged here as units finish."""
+    """Run the units (a part of one group's dataset seed and training seed each: :func:`by_shared_fit`)
+    on ``config.workers`` workers, local processes or Ray tasks (``where``), a unit at a time per
+    worker. Datasets are generated here first (a unit's generation uses the configuration's
+    generation workers); the MLflow runs are logged here as units finish."""
     from concurrent.futures import FIRST_COMPLETED, wait
 
     # every local worker ends with this process (a killed study leaves none running) and runs one

@@ -424,11 +424,13 @@ def _ties(m: dict) -> set:
     return {n for n, e in m["methods"].items() if n != m["best"] and not e["significant"]}
 
 
-def _regrown_rows(groups: list, st: dict | None) -> tuple[list[str], list[str], int, int]:
-    """Table rows, changed verdicts and the first training seed's agreement (equal, compared) for
+def _regrown_rows(groups: list, st: dict | None) -> tuple[list[str], list[str], list[str], int, int]:
+    """Table rows, changed verdicts (a verdict: the best with those not significantly below it),
+    the metrics whose best alone changed (within the same verdict), and the first training seed's
+    agreement (equal, compared) for
     ``groups`` — (label, group) of a study with every training seed — against the committed
     study's groups of the same label (``st``)."""
-    lines, changed, same, total = [], [], 0, 0
+    lines, changed, swapped, same, total = [], [], [], 0, 0
     for label, t in groups:
         mine = (st or {}).get("tasks", {}).get(label)
         for metric in HEADLINE:
@@ -441,15 +443,17 @@ def _regrown_rows(groups: list, st: dict | None) -> tuple[list[str], list[str], 
                          f"{_listed(ties, m['methods'])} | {m['methods'][m['best']].get('models', '–')} | "
                          + (f"`{then['best']}` {_value(then['methods'][then['best']])} | {_listed(was, m['methods'])} | "
                             f"{then['methods'][then['best']].get('models', '–')} |" if then else "– | – | – |"))
-            if then and (then["best"] != m["best"] or ties != was):
-                changed.append(f"on `{label}`'s {metric.replace('_', ' ')}, "
-                               + (f"the best is `{m['best']}` where the committed study has `{then['best']}`; "
-                                  if then["best"] != m["best"] else "")
-                               + (f"{_listed(ties - was, m['methods'])} {_are(ties - was)} no longer significantly below the best"
-                                  if ties - was else "")
-                               + (", and " if ties - was and was - ties else "")
-                               + (f"{_listed(was - ties, m['methods'])} {_are(was - ties)} now significantly below it"
-                                  if was - ties else ""))
+            # a verdict is its top set: the best and those not significantly below it
+            top, was_top = ties | {m["best"]}, (was | {then["best"]}) if then else set()
+            if then and top != was_top:
+                joined, left = top - was_top, was_top - top
+                said = [f"{_listed(joined, m['methods'])} {_are(joined)} no longer significantly below the best"] if joined else []
+                said += [f"{_listed(left, m['methods'])} {_are(left)} now significantly below it"] if left else []
+                changed.append(f"on `{label}`'s {metric.replace('_', ' ')}, " + "; ".join(said)
+                               + (f" (the best is `{m['best']}`, the committed study's `{then['best']}`)"
+                                  if then["best"] != m["best"] else ""))
+            elif then and then["best"] != m["best"]:
+                swapped.append(f"`{label}`'s {metric.replace('_', ' ')} (`{m['best']}`, the committed study's `{then['best']}`)")
         # the first training seed's cells are the committed study's own: the same values, seed by seed
         for name, by in (t["by_seed"].items() if mine else ()):
             for seed, v in by.items():
@@ -458,7 +462,12 @@ def _regrown_rows(groups: list, st: dict | None) -> tuple[list[str], list[str], 
                     if w is not None and v.get(metric) is not None:
                         total += 1
                         same += v[metric] == w.get(metric)
-    return lines, changed, same, total
+    return lines, changed, swapped, same, total
+
+
+def _swapped(swapped: list[str]) -> str:
+    return (" The best alone changes, to a method the committed study had not significantly below its own, on "
+            + "; ".join(swapped) + "." if swapped else "")
 
 
 TABLE_HEAD = ["| group | metric | best, every training seed | not significantly below it | models per method | "
@@ -477,7 +486,7 @@ def regrown_section(results: dict) -> str:
                 "been run on this revision.\n")
     cfg = regrown["config"]
     nominal = [(label, t) for label, t in regrown["tasks"].items() if not t.get("condition")]
-    rows, changed, same, total = _regrown_rows(nominal, st)
+    rows, changed, swapped, same, total = _regrown_rows(nominal, st)
     lines = [f"The committed study's nominal cells again, with every learned and hybrid method trained with the "
              f"{len(cfg['training_seeds'])} training seeds on each of the {len(cfg['dataset_seeds'])} dataset seeds "
              "(`contactbench study --config benchmarks/study-seeds.toml --out study-seeds --results "
@@ -490,13 +499,14 @@ def regrown_section(results: dict) -> str:
     if total:
         lines += ["", f"Its first training seed's cells reproduce the committed study's: {same:,} of {total:,} per-seed "
                       "values (each method, task and dataset seed, on the three metrics above) are equal."]
-    lines += ["", (f"With the training noise on every dataset seed, {len(changed)} of these {len(rows)} verdicts change: "
-                   + "; ".join(changed) + "." if changed else
-                   "With the training noise on every dataset seed, every verdict of the committed study above stands.")]
+    lines += ["", (f"With the training noise on every dataset seed, {len(changed)} of these {len(rows)} verdicts (the "
+                   "best with those not significantly below it) change: " + "; ".join(changed) + "." if changed else
+                   "With the training noise on every dataset seed, every verdict of the committed study above stands.")
+              + _swapped(swapped)]
     conditions = [(label, t) for label, t in (field or {}).get("tasks", {}).items()
                   if t.get("condition") and t["conditions"].get("field")]
     if conditions:
-        f_rows, f_changed, f_same, f_total = _regrown_rows(conditions, st)
+        f_rows, f_changed, f_swapped, f_same, f_total = _regrown_rows(conditions, st)
         seeds = sorted({len(t["dataset_seeds"]) for _, t in conditions})
         lines += ["", f"The shift protocol's field conditions, grown the same way (`contactbench study --config "
                       "benchmarks/study-seeds-field.toml --out study-seeds-field --results benchmarks/results/seeds-field`: "
@@ -510,7 +520,7 @@ def regrown_section(results: dict) -> str:
         lines += ["", (f"Under the field conditions, {len(f_changed)} of these {len(f_rows)} verdicts change with the "
                        "training noise: " + "; ".join(f_changed) + "." if f_changed else
                        "Under the field conditions, every verdict of the committed study above stands with the "
-                       "training noise.")]
+                       "training noise.") + _swapped(f_swapped)]
     return "\n".join(lines) + "\n"
 
 

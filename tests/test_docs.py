@@ -8,6 +8,7 @@ import json
 import importlib
 import inspect
 import pkgutil
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -122,8 +123,6 @@ def test_every_committed_study_configuration_loads_and_its_command_names_it(path
     """A study configuration of benchmarks/ loads (its base, its tuning file and its conditions),
     has cells to run, and the command its header gives runs that very file (or, for a base, a
     configuration built on it)."""
-    import tomllib
-
     from contactbench.study import StudyConfig
 
     config = StudyConfig.from_toml(path)

@@ -445,15 +445,20 @@ def _regrown_rows(groups: list, st: dict | None) -> tuple[list[str], list[str], 
                             f"{then['methods'][then['best']].get('models', '–')} |" if then else "– | – | – |"))
             # a verdict is its top set: the best and those not significantly below it
             top, was_top = ties | {m["best"]}, (was | {then["best"]}) if then else set()
+            if then:    # compared over the methods both studies run
+                common = set(m["methods"]) & set(then["methods"])
+                top, was_top = top & common, was_top & common
             if then and top != was_top:
                 joined, left = top - was_top, was_top - top
                 said = [f"{_listed(joined, m['methods'])} {_are(joined)} no longer significantly below the best"] if joined else []
                 said += [f"{_listed(left, m['methods'])} {_are(left)} now significantly below it"] if left else []
                 changed.append(f"on `{label}`'s {metric.replace('_', ' ')}, " + "; ".join(said)
-                               + (f" (the best is `{m['best']}`, the committed study's `{then['best']}`)"
+                               + (f" (the best is `{m['best']}`, the committed study's `{then['best']}`"
+                                  + (", which this study does not run" if then["best"] not in m["methods"] else "") + ")"
                                   if then["best"] != m["best"] else ""))
             elif then and then["best"] != m["best"]:
-                swapped.append(f"`{label}`'s {metric.replace('_', ' ')} (`{m['best']}`, the committed study's `{then['best']}`)")
+                swapped.append(f"`{label}`'s {metric.replace('_', ' ')} (`{m['best']}`, the committed study's `{then['best']}`"
+                               + (", which this study does not run" if then["best"] not in m["methods"] else "") + ")")
         # the first training seed's cells are the committed study's own: the same values, seed by seed
         for name, by in (t["by_seed"].items() if mine else ()):
             for seed, v in by.items():

@@ -448,17 +448,17 @@ def _regrown_rows(groups: list, st: dict | None) -> tuple[list[str], list[str], 
             if then:    # compared over the methods both studies run
                 common = set(m["methods"]) & set(then["methods"])
                 top, was_top = top & common, was_top & common
+            moved = (f"`{m['best']}`, the committed study's `{then['best']}`"
+                     + (", which this study does not run" if then["best"] not in m["methods"] else "")
+                     if then and then["best"] != m["best"] else None)
             if then and top != was_top:
                 joined, left = top - was_top, was_top - top
                 said = [f"{_listed(joined, m['methods'])} {_are(joined)} no longer significantly below the best"] if joined else []
                 said += [f"{_listed(left, m['methods'])} {_are(left)} now significantly below it"] if left else []
                 changed.append(f"on `{label}`'s {metric.replace('_', ' ')}, " + "; ".join(said)
-                               + (f" (the best is `{m['best']}`, the committed study's `{then['best']}`"
-                                  + (", which this study does not run" if then["best"] not in m["methods"] else "") + ")"
-                                  if then["best"] != m["best"] else ""))
-            elif then and then["best"] != m["best"]:
-                swapped.append(f"`{label}`'s {metric.replace('_', ' ')} (`{m['best']}`, the committed study's `{then['best']}`"
-                               + (", which this study does not run" if then["best"] not in m["methods"] else "") + ")")
+                               + (f" (the best is {moved})" if moved else ""))
+            elif moved:
+                swapped.append(f"`{label}`'s {metric.replace('_', ' ')} ({moved})")
         # the first training seed's cells are the committed study's own: the same values, seed by seed
         for name, by in (t["by_seed"].items() if mine else ()):
             for seed, v in by.items():

@@ -185,6 +185,11 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
         assert field["content_hash"] == matched["content_hash"]           # the same shifted test rows
     results = json.loads((out / "study.json").read_text())
     assert results["tasks"]["paper@far-field"]["dataset_seeds"] == [3, 4]
+    for seed in ("3", "4"):      # the report names the data each group scored and trained on
+        scored = {label: results["tasks"][label]["datasets"][seed] for label in ("paper", "paper@far", "paper@far-field")}
+        assert scored["paper@far-field"] == {"content_hash": scored["paper@far"]["content_hash"],
+                                             "trained_on_dataset": scored["paper"]["content_hash"]}
+        assert scored["paper"]["content_hash"] != scored["paper@far"]["content_hash"]
     assert results["tasks"]["paper@far-field"]["conditions"] == {"deviation_scale": 1.5, "field": True, **ENGINE}
     report = (out / "study.md").read_text()
     assert "`far-field (2 seeds)`" in report and "dataset seeds 3, 4" in report

@@ -91,7 +91,8 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
         (per seed), ``test_rows``, ``metrics`` (metric →
         :func:`~contactbench.evaluation.statistics.hierarchical_bootstrap`'s result),
         ``means`` (name → metric → mean over seeds), ``training_spread`` (name → accuracy
-        values over training seeds); and ``config`` (:mod:`~contactbench.study.results`).
+        values over training seeds), ``datasets`` (seed → the ``content_hash`` of the dataset
+        scored and of the one trained on); and ``config`` (:mod:`~contactbench.study.results`).
     """
     import pandas as pd
 
@@ -190,6 +191,10 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
                            **({"field": True} if config.field(cond) else {}),
                            **({"trained_on": config.trained_on(cond)} if config.trained_on(cond) else {}),
                            **({"holdout": config.holdout(cond)} if config.holdout(cond) else {})},
+            # the data by content, so that a rerun elsewhere can tell its datasets from these
+            "datasets": {str(s): {k: next(r for r in mine if r["method"] == methods[0] and r["dataset_seed"] == s
+                                          and r["training_seed"] == first)[k]
+                                  for k in ("content_hash", "trained_on_dataset")} for s in dataset_seeds},
             "test_episodes": [int(len(np.unique(e))) for e in episodes],
             "test_rows": int(sum(len(v) for v in y.values())),
             "unseen_test_states": {str(s): sorted(set(y[s]) - set(next(

@@ -53,6 +53,8 @@ class TaskResults(TypedDict, total=False):
     condition: str | None                         # the condition's name, None for the nominal cell
     conditions: dict                              # the condition's settings (``transfer``: the task
                                                   # trained on, for a transfer condition)
+    datasets: dict[str, dict[str, str]]           # dataset seed → {content_hash: of the rows scored,
+                                                  # trained_on_dataset: of the rows trained on}
     test_episodes: list[int]                      # per dataset seed
     test_rows: int                                # all seeds
     unseen_test_states: dict[str, list[str]]      # dataset seed → test states never seen in training

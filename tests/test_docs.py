@@ -84,7 +84,8 @@ def test_the_committed_results_hold_the_documented_keys_and_only_those():
     study = json.loads((results / "study.json").read_text())
     assert set(study) <= _keys(StudyResults)
     for task in study["tasks"].values():
-        assert set(task) == _keys(TaskResults)
+        # "datasets" came after the committed study ran: absent from it, and no other key is
+        assert _keys(TaskResults) - {"datasets"} <= set(task) <= _keys(TaskResults)
         for metric in task["metrics"].values():
             assert set(metric) <= _keys(MetricResults) - {"draws"}
             assert all(set(e) <= _keys(MethodInterval) for e in metric["methods"].values())

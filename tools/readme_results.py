@@ -295,9 +295,12 @@ def who_wins_section(results: dict) -> str:
             s_tasks, shifts = source["tasks"], source.get("shifts") or {}
             mine += [(s_tasks, label, e, where) for label, e in shifts.items()
                      if s_tasks[label]["conditions"].get(kind) and label not in said]
-            said |= set(shifts)
-            mine += [(s_tasks, label, {"seeds": t["dataset_seeds"], "methods": {}}, where) for label, t in s_tasks.items()
-                     if kind == "transfer" and t["conditions"].get("transfer") and label not in shifts]
+            # a transfer group has no shift entry when its trained task's group is not in its study
+            unpaired = [(s_tasks, label, {"seeds": t["dataset_seeds"], "methods": {}}, where)
+                        for label, t in s_tasks.items()
+                        if kind == "transfer" and t["conditions"].get("transfer") and label not in shifts and label not in said]
+            mine += unpaired
+            said |= set(shifts) | {label for _, label, _, _ in unpaired}
         if not mine:
             continue
         lines.append(f"- **{title}; accuracy; `lost` is the best member's change from the model's conditions on "
@@ -550,8 +553,8 @@ def regrown_section(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-# (kind, the result files that hold it, the first found speaking; the config that runs it and its
-# results' folder; what its cells do)
+# (kind, the result files that hold it, the first that holds a group speaking for it; the config
+# that runs it and its results' folder; what its cells do)
 SHIFT_KINDS = (("field", ("seeds-matched/study.json", "seeds-field/study.json"),
                 "study-seeds-field.toml --out study-seeds-field --results benchmarks/results/seeds-field",
                 "every method trained on a seed's nominal episodes and scored on its shifted ones"),
@@ -566,8 +569,9 @@ SHIFT_KINDS = (("field", ("seeds-matched/study.json", "seeds-field/study.json"),
                 "study-seeds-transfer.toml --out study-seeds-holdout --results benchmarks/results/seeds-transfer",
                 "every method trained on a seed's nominal episodes of the paper task and scored on another part's "
                 "episodes of the same seed, the analytic models rebuilt for it; it grows the held-out families' "
-                "study, in its folder, and `study-seeds-to-paper.toml` (`benchmarks/results/seeds-to-paper`) grows "
-                "it by the reverse, from the chamfered task to the paper task"))
+                "study, in its folder; and the reverse, trained on the chamfered task and scored on the paper task, "
+                "a study of its own: `contactbench study --config benchmarks/study-seeds-to-paper.toml --out "
+                "study-seeds-to-paper --results benchmarks/results/seeds-to-paper`"))
 # what a kind's groups are called: at the head of their table, and after "Under the"
 _KIND_NAMES = {"field": ("shift protocol's field conditions", "field conditions"),
                "matched": ("shift protocol's matched conditions", "matched conditions"),
@@ -599,18 +603,26 @@ def _shift_tables(results: dict, st: dict | None) -> list[str]:
                          **((st or {}).get("tasks") or {})}}
     lines = []
     for kind, files, command, what in SHIFT_KINDS:
-        # the first of the kind's files that holds groups of it
-        groups = next((g for f in files if (g := [(label, t) for label, t in (results.get(f) or {}).get("tasks", {}).items()
-                                                   if _is_shift(t, kind)])), None)
+        # the kind's groups from each of its files, a label from the first that holds it
+        found, where = {}, {}
+        for f in files:
+            for label, t in (results.get(f) or {}).get("tasks", {}).items():
+                if _is_shift(t, kind) and label not in found:
+                    found[label], where[label] = t, f
+        groups = list(found.items())
         if not groups:
             continue
+        folder = command.rsplit("benchmarks/results/", 1)[1]
+        # the folders of the groups that the command's own results do not hold
+        own = (results.get(f"{folder}/study.json") or {}).get("tasks", {})
+        more = list(dict.fromkeys(where[label].rsplit("/", 1)[0] for label in found if label not in own))
         rows, changed, swapped = _regrown_rows(groups, earlier)
         seeds = sorted({len(t["dataset_seeds"]) for _, t in groups})
-        folder = command.rsplit("benchmarks/results/", 1)[1]
         lines += ["", f"The {_KIND_NAMES[kind][0]}, grown the same way (`contactbench study --config "
                       f"benchmarks/{command}`: {what}; {'/'.join(map(str, seeds))} dataset seeds each, every training "
                       "seed on each, where the committed study trains one model per dataset seed under a condition). "
-                      f"Its tables are in `benchmarks/results/{folder}/study.md`."
+                      f"Its tables are in `benchmarks/results/{folder}/study.md`"
+                      + "".join(f" and `benchmarks/results/{m}/study.md`" for m in more) + "."
                       + (" The committed study's answers for the clearance and long-peg parts are "
                          "`beyond/study.json`'s." if kind == "transfer" else ""), "", *TABLE_HEAD, *rows]
         said = _reproduced(groups, earlier, results.get("dataset_hashes.json"))

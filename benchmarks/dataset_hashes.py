@@ -31,12 +31,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
-from pandas.api.types import is_numeric_dtype  # noqa: E402
 
 from contactbench.datasets import generate  # noqa: E402
 from contactbench.datasets.conditions import Conditions  # noqa: E402
 from contactbench.datasets.engines import installed_engines  # noqa: E402
-from contactbench.datasets.store import COLUMNS  # noqa: E402
+from contactbench.datasets.store import COLUMNS, column_bytes  # noqa: E402
 from contactbench.files import write_json  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -66,13 +65,7 @@ def column_hashes(frame) -> dict[str, str]:
     """The first 16 hex digits of each column's SHA-256, in (episode, step) order, as
     ``content_hash`` reads the columns."""
     frame = frame.sort_values(["episode", "step"], kind="stable")
-    out = {}
-    for name in COLUMNS:
-        col = frame[name]
-        data = (np.ascontiguousarray(col.to_numpy(dtype=np.float64)).astype("<f8").tobytes()
-                if is_numeric_dtype(col) else "\0".join(map(str, col)).encode())
-        out[name] = hashlib.sha256(data).hexdigest()[:16]
-    return out
+    return {name: hashlib.sha256(column_bytes(name, frame[name])).hexdigest()[:16] for name in COLUMNS}
 
 
 def measure(engine: str, episodes: int, seed: int) -> dict:

@@ -30,7 +30,7 @@ from contactbench.task import Task
 
 from contactbench.datasets.conditions import Conditions
 
-__all__ = ["FORMAT_VERSION", "COLUMNS", "SENSED", "SPLITS", "Dataset", "DatasetError", "load", "content_hash", "held_out",
+__all__ = ["FORMAT_VERSION", "COLUMNS", "SENSED", "SPLITS", "Dataset", "DatasetError", "load", "content_hash", "column_bytes", "held_out",
            "episode_kinds",
            "shard_name", "write_shard", "read_shard_meta", "file_sha256"]
 
@@ -83,23 +83,27 @@ def read_shard_meta(path: Path) -> tuple[str, list[dict]] | None:
         return None
 
 
+def column_bytes(name: str, col) -> bytes:
+    """The bytes of column ``name`` of a pandas frame as :func:`content_hash` reads them:
+    little-endian int64 or float64 values, or each string's UTF-8 after its length."""
+    if name in _INT:
+        return np.ascontiguousarray(col.to_numpy(dtype=np.int64)).astype("<i8").tobytes()
+    if name in _STR:
+        parts = []
+        for v in col:
+            e = str(v).encode("utf-8")
+            parts += (len(e).to_bytes(8, "little", signed=True), e)
+        return b"".join(parts)
+    return np.ascontiguousarray(col.to_numpy(dtype=np.float64)).astype("<f8").tobytes()
+
+
 def content_hash(frame) -> str:
     """SHA-256 of a dataset's data (see the module docstring); ``frame`` is a pandas frame."""
     frame = frame.sort_values(["episode", "step"], kind="stable")
     h = hashlib.sha256()
     for name in COLUMNS:
         h.update(name.encode("utf-8"))
-        col = frame[name]
-        if name in _INT:
-            h.update(np.ascontiguousarray(col.to_numpy(dtype=np.int64)).astype("<i8").tobytes())
-        elif name in _STR:
-            parts = []
-            for v in col:
-                e = str(v).encode("utf-8")
-                parts += (len(e).to_bytes(8, "little", signed=True), e)
-            h.update(b"".join(parts))
-        else:
-            h.update(np.ascontiguousarray(col.to_numpy(dtype=np.float64)).astype("<f8").tobytes())
+        h.update(column_bytes(name, frame[name]))
     return h.hexdigest()
 
 

@@ -143,7 +143,9 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     records = pd.concat([frames[n] for n in names], ignore_index=True)
     scores = summarize(records)
     if data is not None and set(names) - {ORACLE}:
-        scores["closed_loop"] = identification_scores(periods, models, load(data), log=log)
+        # in the methods' order, not the order their chunks finished in (which the load decides):
+        # the bootstrap's best and its ties follow the order of the methods
+        scores["closed_loop"] = identification_scores({n: periods[n] for n in names}, models, load(data), log=log)
     else:
         log("execute: no training dataset given with the models: the closed loop's identification is not "
             "scored against open-loop rows (give --data)")

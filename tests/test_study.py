@@ -308,6 +308,50 @@ def test_a_study_uses_a_finished_search_of_another_and_drops_its_base_s_conditio
     assert not (tmp_path / "other" / "cells").exists()
 
 
+def test_a_further_search_s_choices_replace_the_first_s_for_the_names_it_searched(study, tmp_path, capsys):
+    """``tuning_from`` as a list: the first record a search of the study's ``[tuning]`` table, a
+    further one (a search of its own table: here one parameter of ``mlp`` that the first did not
+    search) whose choices replace the first's parameter by parameter, for its names alone."""
+    base, out = _own_copy(study, tmp_path)
+    searched = json.loads((out / "tuning" / "paper.json").read_text())
+    wider = {"grid": {"mlp": {"weight_decay": [0.0, 0.01]}}, "trials": 2, "episodes": 5,
+             "select": "hard_ambiguity_accuracy", "seed": 0, "trials_per_name": {}}
+    trials = [{"params": {"weight_decay": w}, "score": sc, "seconds": 1.0, "fitted": {}}
+              for w, sc in ((0.0, 0.5), (0.01, 0.75))]
+    further = {"config": wider, "rows": searched["rows"],
+               "names": {"mlp": {"trials": trials, "best": {"weight_decay": 0.01}, "best_score": 0.75,
+                                 "default_score": 0.5, "seconds": 2.0}}}
+    (base / "wider.json").write_text(json.dumps(further))
+    (base / "more.toml").write_text('base = "tiny.toml"\nbase_conditions = false\ndataset_seeds = [3]\n'
+                                    'methods = ["analytic+bayes", "mlp"]\n'
+                                    'tuning_from = ["out/tuning/paper.json", "wider.json"]\n')
+    config = StudyConfig.from_toml(base / "more.toml")
+    assert config.tuning_records == (str((out / "tuning" / "paper.json").resolve()), str((base / "wider.json").resolve()))
+    assert main(["study", "--config", str(base / "more.toml"), "--out", str(tmp_path / "more"), "--quiet",
+                 "--results", str(tmp_path / "results")]) == 0
+    assert json.loads((tmp_path / "more" / "tuning" / "paper.1.json").read_text()) == further   # kept beside the first
+    mlp_cells = list((tmp_path / "more" / "cells").rglob("mlp-t*.json"))
+    assert mlp_cells
+    for cell in mlp_cells:
+        assert json.loads(cell.read_text())["params"]["mlp"] == {**searched["names"]["mlp"]["best"], "weight_decay": 0.01}
+    for cell in (tmp_path / "more" / "cells").rglob("analytic+bayes-t*.json"):
+        assert json.loads(cell.read_text())["params"]["analytic+bayes"] == searched["names"]["analytic+bayes"]["best"]
+    results = json.loads((tmp_path / "results" / "study.json").read_text())
+    names = results["tuning"]["names"]
+    assert names["mlp"]["search"] == "paper.1.json" and "search" not in names["analytic+bayes"]
+    assert names["mlp"]["best"] == {**searched["names"]["mlp"]["best"], "weight_decay": 0.01}
+    assert "`mlp`: chosen by a further search" in (tmp_path / "results" / "study.md").read_text()
+    recorded = results["config"]["tuning_from"]
+    assert [(tmp_path / "results" / r).resolve() for r in recorded] == [(out / "tuning" / "paper.json").resolve(),
+                                                                         (base / "wider.json").resolve()]
+    # an unfinished further search is refused before any cell runs
+    del further["names"]["mlp"]["best"]
+    (base / "wider.json").write_text(json.dumps(further))
+    assert main(["study", "--config", str(base / "more.toml"), "--out", str(tmp_path / "other"), "--quiet"]) != 0
+    assert "wider.json is not a finished search" in capsys.readouterr().err
+    assert not (tmp_path / "other" / "cells").exists()
+
+
 def test_groups_share_the_datasets_they_would_generate_alike():
     c = StudyConfig.from_dict({"tasks": ["paper", "chamfered"], "conditions": [
         {"name": "b", "bias": 1.0}, {"name": "b-field", "bias": 1.0, "field": True}, {"name": "b2", "bias": 2.0},

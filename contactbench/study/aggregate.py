@@ -17,7 +17,7 @@ from contactbench.evaluation.methods import method
 from contactbench.evaluation.metrics import (expected_calibration_error, hard_ambiguous, prior_defeating,
                                              reliability_bins, separating_metrics, subset_accuracy)
 from contactbench.evaluation.statistics import episode_sums, hierarchical_bootstrap
-from contactbench.study.config import StudyConfig, cell_file
+from contactbench.study.config import StudyConfig, cell_file, tuning_files
 from contactbench.study.results import StudyResults
 from contactbench.task import Task
 
@@ -289,14 +289,22 @@ def tuning_summary(out: Path, config: StudyConfig) -> dict:
     if not config.tuning:
         return {}
     label = config.groups()[0][0]
-    record = out / "tuning" / f"{label}.json"
+    record, *further = tuning_files(out, config)
     if not record.exists():
         return {}
     r = json.loads(record.read_text("utf-8"))
-    names = {n: {"best": e["best"], "best_score": e["best_score"], "default_score": e["default_score"],
-                 "default": e["trials"][0]["params"], "trials": len(e["trials"]), "seconds": e["seconds"],
-                 "fitted": e["trials"][int(np.argmax([t["score"] for t in e["trials"]]))]["fitted"]}
-             for n, e in r["names"].items() if "best" in e}
+    names = _tuning_names(r)
+    for k, kept in enumerate(further, start=1):    # a further search's names replace the earlier ones
+        for n, e in _tuning_names(json.loads(kept.read_text("utf-8"))).items():
+            names[n] = {**e, "best": {**names.get(n, {}).get("best", {}), **e["best"]}, "search": kept.name}
     return {"task": label, "dataset_seed": config.dataset_seeds[0], "rows": r.get("rows", {}),
             "select": r["config"]["select"], "trials": r["config"]["trials"], "episodes": r["config"]["episodes"],
             "names": names, "seconds": float(sum(e["seconds"] for e in names.values()))}
+
+
+def _tuning_names(r: dict) -> dict:
+    """A search record's finished names: each one's choice, its score, its first candidate's."""
+    return {n: {"best": e["best"], "best_score": e["best_score"], "default_score": e["default_score"],
+                "default": e["trials"][0]["params"], "trials": len(e["trials"]), "seconds": e["seconds"],
+                "fitted": e["trials"][int(np.argmax([t["score"] for t in e["trials"]]))]["fitted"]}
+            for n, e in r["names"].items() if "best" in e}

@@ -72,10 +72,13 @@ class StudyConfig:
         The validation search (a ``[tuning]`` table, :class:`~contactbench.study.tuning.TuningConfig`):
         run first, on the first task's first dataset seed; its choices hold for every cell of
         the study (``OUT/tuning/<task>.json``). Empty: the settings as they are.
-    tuning_from : str
+    tuning_from : str or tuple of str
         A finished search's record of the same ``[tuning]`` table (a file, e.g. the committed
         ``benchmarks/results/tuning-paper.json``): its choices hold for every cell, and no search
-        runs (a study that must use another study's choices). Empty: search.
+        runs (a study that must use another study's choices). Empty: search. A list: that
+        record first, then finished searches of other tables (each record names its own), each
+        one's choices replacing the earlier ones' for the names it searched — a search rerun on
+        some names' widened grids (``benchmarks/tuning-edges.toml``) on top of the committed one.
     conditions : tuple of dict
         Each a named departure from the model's assumptions (``{"name": ..., "tasks": [...],
         **Conditions fields}``, :mod:`~contactbench.datasets.conditions`): one more dataset per
@@ -121,7 +124,7 @@ class StudyConfig:
     conditions: tuple = ()
     base_only: tuple = ()
     tuning: dict = field(default_factory=dict)
-    tuning_from: str = ""
+    tuning_from: str | tuple = ""
 
     @classmethod
     def from_dict(cls, d: dict, root: str | Path | None = None) -> "StudyConfig":
@@ -299,6 +302,13 @@ class StudyConfig:
         shared = self.data_condition(cond)
         return label.split("@", 1)[0] + (f"@{shared}" if shared else "")
 
+    @property
+    def tuning_records(self) -> tuple[str, ...]:
+        """The finished searches ``tuning_from`` names, in the order their choices apply."""
+        if not self.tuning_from:
+            return ()
+        return (self.tuning_from,) if isinstance(self.tuning_from, str) else tuple(self.tuning_from)
+
     def holdout(self, name: str | None) -> str | None:
         """The motion kind a condition holds out of training (and scores alone), else None."""
         c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
@@ -346,7 +356,7 @@ def _is_task_file(task: str) -> bool:
     return str(task).endswith(".toml")
 
 
-_FILE_KEYS = ("tuning_from",)   # top-level keys that name a file (read and recorded as task files are)
+_FILE_KEYS = ("tuning_from",)   # top-level keys that name a file or a list of files (read and recorded as task files are)
 
 
 def _task_paths(d: dict, convert) -> dict:
@@ -355,7 +365,7 @@ def _task_paths(d: dict, convert) -> dict:
     d = dict(d)
     for k in _FILE_KEYS:
         if d.get(k):
-            d[k] = convert(d[k])
+            d[k] = [convert(f) for f in d[k]] if isinstance(d[k], (list, tuple)) else convert(d[k])
     if "tasks" in d:
         d["tasks"] = [convert(t) if _is_task_file(t) else t for t in d["tasks"]]
     if "conditions" in d:
@@ -408,6 +418,15 @@ def task_label(task: str) -> str:
 
 def cell_name(method_name: str, training_seed: int) -> str:
     return f"{method_name}-t{training_seed}"
+
+
+def tuning_files(out: Path, config: StudyConfig) -> list[Path]:
+    """A study folder's records of its validation search (on its first group): its own search's
+    (or the first ``tuning_from`` record's) ``tuning/<label>.json``, then ``tuning/<label>.<k>.json``
+    for each further record ``tuning_from`` lists, whose choices apply in that order."""
+    label = config.groups()[0][0]
+    return [out / "tuning" / f"{label}.json"] + [out / "tuning" / f"{label}.{k}.json"
+                                                 for k in range(1, len(config.tuning_records))]
 
 
 def cell_file(out: Path, label: str, seed: int, method_name: str, training_seed: int, suffix: str = ".json") -> Path:

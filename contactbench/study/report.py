@@ -163,6 +163,11 @@ def _tuning_section(t: dict) -> list[str]:
             epochs = f"{f['n_iter']} iterations" if "n_iter" in f else "–"
         lines.append(f"| `{n}` | {_params(e['default'])} | {_fmt(e['default_score'], 4)} | {_params(e['best'])} | "
                      f"{_fmt(e['best_score'], 4)} | {e['trials']} | {e['seconds']:.0f} | {epochs} |")
+    further = sorted({e["search"] for e in t["names"].values() if "search" in e})
+    for search in further:       # tuning_from's further searches (another study's, on their own grids)
+        chosen = ", ".join(f"`{n}`" for n, e in t["names"].items() if e.get("search") == search)
+        lines += ["", f"{chosen}: chosen by a further search on its own grids (`tuning/{search}`), "
+                      "its choices replacing the first search's."]
     return lines + [""]
 
 

@@ -45,7 +45,7 @@ from contactbench.extras import require
 from contactbench.files import atomic_write, write_json, write_text_atomic
 from contactbench.progress import Progress
 from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
-from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label
+from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label, tuning_files
 from contactbench.study.figures import write_figures
 from contactbench.study.report import render_markdown
 from contactbench.study.transfer import fit_transfer
@@ -321,22 +321,31 @@ def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log, where: 
     if not config.tuning:
         return config.settings
     label, task_name, cond, seeds = config.groups()[0]
-    record = out / "tuning" / f"{label}.json"
+    record, *further = tuning_files(out, config)
     record.parent.mkdir(parents=True, exist_ok=True)
     tuning = TuningConfig.from_dict(config.tuning)
-    if config.tuning_from and not record.exists():
-        # another study's finished search (the same [tuning] table): its choices, and its record
-        # kept here as this study's own, so that the folder holds everything its cells ran with
-        source = Path(config.tuning_from)
+    # another study's finished searches: the first of the same [tuning] table, any further one of
+    # its own table (its record names it); each record kept here as this study's own, so that the
+    # folder holds everything its cells ran with
+    for source, kept, table in zip(map(Path, config.tuning_records), [record, *further],
+                                   [tuning] + [None] * len(further)):
+        if kept.exists():
+            continue
         try:
-            finished = source.exists() and finished_choices(tuning, source) is not None
-        except ContactBenchError:       # a search of another [tuning] table
+            own = table or TuningConfig.from_dict(json.loads(source.read_text("utf-8"))["config"])
+            finished = finished_choices(own, source) is not None
+        except (OSError, KeyError, ValueError, ContactBenchError):   # missing, or a search of another table
             finished = False
         if not finished:
-            raise ContactBenchError(f"tuning_from: {source} is not a finished search of this study's [tuning] table")
-        write_text_atomic(record, source.read_text("utf-8"))
+            raise ContactBenchError(f"tuning_from: {source} is not a finished search"
+                                    + (" of this study's [tuning] table" if table else ""))
+        write_text_atomic(kept, source.read_text("utf-8"))
     chosen = finished_choices(tuning, record)
     if chosen is not None:        # read back: no dataset to load, nothing to log again
+        for kept in further:      # a later search's choices replace the earlier ones, parameter by parameter
+            own = TuningConfig.from_dict(json.loads(kept.read_text("utf-8"))["config"])
+            for name, best in finished_choices(own, kept).items():
+                chosen[name] = {**chosen.get(name, {}), **best}
         log("study: tuning read back")
         return with_choices(config.settings, chosen)
     _, setup = _dataset(config, out, label, task_name, cond, seeds[0], progress, where)

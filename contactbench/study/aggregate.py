@@ -106,9 +106,10 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
         task = Task.load(config.transfer(cond) or task_name)
         mine = _cells(out, label)
         first = config.training_seeds[0]
-        methods = [m for m in config.methods
-                   if all(any(r["method"] == m and r["dataset_seed"] == s and r["training_seed"] == first for r in mine)
-                          for s in dataset_seeds)]
+        # each method's record of each dataset seed with the first training seed: the one whose
+        # timings, data and training states the group reports
+        firsts = {(r["method"], r["dataset_seed"]): r for r in mine if r["training_seed"] == first}
+        methods = [m for m in config.methods if all((m, s) in firsts for s in dataset_seeds)]
         if not methods:
             continue
         frames = {(m, s): pd.read_parquet(cell_file(out, label, s, m, first, ".parquet"))
@@ -164,7 +165,7 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             # every metric recomputed from the per-row files (the cells' JSON keep the timings)
             per_seed = []
             for s in dataset_seeds:
-                rec = next(r for r in mine if r["method"] == m and r["dataset_seed"] == s and r["training_seed"] == first)
+                rec = firsts[(m, s)]
                 per_seed.append({**score_rows(frames[(m, s)], task, rec["seen_states"], 1000.0 / rec["rate"]),
                                  "train_seconds": rec["metrics"]["train_seconds"],
                                  "latency_us": rec["metrics"]["latency_us"]})
@@ -192,14 +193,12 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
                            **({"trained_on": config.trained_on(cond)} if config.trained_on(cond) else {}),
                            **({"holdout": config.holdout(cond)} if config.holdout(cond) else {})},
             # the data by content, so that a rerun elsewhere can tell its datasets from these
-            "datasets": {str(s): {k: next(r for r in mine if r["method"] == methods[0] and r["dataset_seed"] == s
-                                          and r["training_seed"] == first)[k]
-                                  for k in ("content_hash", "trained_on_dataset")} for s in dataset_seeds},
+            "datasets": {str(s): {k: firsts[(methods[0], s)][k] for k in ("content_hash", "trained_on_dataset")}
+                         for s in dataset_seeds},
             "test_episodes": [int(len(np.unique(e))) for e in episodes],
             "test_rows": int(sum(len(v) for v in y.values())),
-            "unseen_test_states": {str(s): sorted(set(y[s]) - set(next(
-                r for r in mine if r["method"] == methods[0] and r["dataset_seed"] == s)["seen_states"]))
-                for s in dataset_seeds},
+            "unseen_test_states": {str(s): sorted(set(y[s]) - set(firsts[(methods[0], s)]["seen_states"]))
+                                   for s in dataset_seeds},
             "metrics": stats, "means": means, "by_seed": by_seed, "training_spread": spread,
             "reliability": {m: _reliability([frames[(m, s)] for s in dataset_seeds]) for m in methods},
             "confusions": {m: _confusions([frames[(m, s)] for s in dataset_seeds]) for m in methods}}

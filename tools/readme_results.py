@@ -575,7 +575,8 @@ def _edges_lines(results: dict) -> list[str]:
 
 def regrown_section(results: dict) -> str:
     """The committed study's groups with every training seed on every dataset seed: its nominal
-    groups (``benchmarks/study-seeds.toml``), the shift protocol's conditions, in the field
+    groups (``benchmarks/study-seeds.toml``; again with the widened grids' choices,
+    ``benchmarks/study-seeds-edges.toml``), the shift protocol's conditions, in the field
     (``benchmarks/study-seeds-field.toml``) and matched (``benchmarks/study-seeds-matched.toml``),
     the held-out families (``benchmarks/study-seeds-holdout.toml``) and the transfers
     (``benchmarks/study-seeds-transfer.toml``, ``benchmarks/study-seeds-to-paper.toml``), per

@@ -293,7 +293,7 @@ def tuning_summary(out: Path, config: StudyConfig) -> dict:
         return {}
     r = json.loads(record.read_text("utf-8"))
     names = _tuning_names(r)
-    for k, kept in enumerate(further, start=1):    # a further search's names replace the earlier ones
+    for kept in further:    # a further search's names replace the earlier ones, parameter by parameter
         for n, e in _tuning_names(json.loads(kept.read_text("utf-8"))).items():
             names[n] = {**e, "best": {**names.get(n, {}).get("best", {}), **e["best"]}, "search": kept.name}
     return {"task": label, "dataset_seed": config.dataset_seeds[0], "rows": r.get("rows", {}),

@@ -342,12 +342,12 @@ def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log, where: 
         write_text_atomic(kept, source.read_text("utf-8"))
     chosen = finished_choices(tuning, record)
     if chosen is not None:        # read back: no dataset to load, nothing to log again
-        for kept in further:      # a later search's choices replace the earlier ones, parameter by parameter
+        settings = with_choices(config.settings, chosen)
+        for kept in further:      # a later search's choices on top of the earlier ones, parameter by parameter
             own = TuningConfig.from_dict(json.loads(kept.read_text("utf-8"))["config"])
-            for name, best in finished_choices(own, kept).items():
-                chosen[name] = {**chosen.get(name, {}), **best}
+            settings = with_choices(settings, finished_choices(own, kept))
         log("study: tuning read back")
-        return with_choices(config.settings, chosen)
+        return settings
     _, setup = _dataset(config, out, label, task_name, cond, seeds[0], progress, where)
     settings, results = tune(tuning, setup, config.settings, record, log)
     with mlflow.start_run(run_name=f"tuning {label} s{seeds[0]}", nested=True), warnings.catch_warnings():

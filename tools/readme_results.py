@@ -552,8 +552,9 @@ def _edges_lines(results: dict) -> list[str]:
                  "(`benchmarks/tuning-edges.toml` → `benchmarks/results/tuning-edges/tuning-paper.json`) on top of "
                  "the committed search's: " + said + "; they hold in " + _listed(set(affected), affected)
                  + ". `contactbench study --config benchmarks/study-seeds-edges.toml --out study-seeds-edges "
-                 "--results benchmarks/results/seeds-edges`, on this machine's datasets (`dataset_hashes.json`); "
-                 "its tables are in `benchmarks/results/seeds-edges/study.md`.", "",
+                 "--results benchmarks/results/seeds-edges`, run on another machine than the first search's study, "
+                 "whose datasets differ from that study's in their last bits (the machine of "
+                 "`dataset_hashes.json`'s entry); its tables are in `benchmarks/results/seeds-edges/study.md`.", "",
              *_table_head("best, widened grids' choices", "the first search's"), *rows]
     values = []
     for label, t in groups:

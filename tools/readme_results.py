@@ -545,12 +545,14 @@ def _edges_lines(results: dict) -> list[str]:
     affected = [m for m in edges["config"]["methods"] if m in moved or method(m).learner in moved]
     groups = [(label, t) for label, t in edges["tasks"].items() if not t.get("condition")]
     rows, changed, swapped = _regrown_rows(groups, first, "the first search's")
-    said = "; ".join(f"`{n}` " + ", ".join(f"{k} {v}" for k, v in e.items() if before.get(n, {}).get("best", {}).get(k) != v)
-                     + " (was " + ", ".join(f"{k} {v}" for k, v in before.get(n, {}).get("best", {}).items()
-                                            if e.get(k) != v) + ")" for n, e in moved.items())
+    said = []
+    for n, e in moved.items():      # each moved parameter, and what it was
+        was = before.get(n, {}).get("best", {})
+        said.append(f"`{n}` " + ", ".join(f"{k} {v}" for k, v in e.items() if was.get(k) != v)
+                    + " (was " + ", ".join(f"{k} {v}" for k, v in was.items() if e.get(k) != v) + ")")
     lines = ["", "The same cells again with the choices of the search on grids widened past their edges "
                  "(`benchmarks/tuning-edges.toml` → `benchmarks/results/tuning-edges/tuning-paper.json`) on top of "
-                 "the committed search's: " + said + "; they hold in " + _listed(set(affected), affected)
+                 "the committed search's: " + "; ".join(said) + "; they hold in " + _listed(set(affected), affected)
                  + ". `contactbench study --config benchmarks/study-seeds-edges.toml --out study-seeds-edges "
                  "--results benchmarks/results/seeds-edges`, run on another machine than the first search's study, "
                  "whose datasets differ from that study's in their last bits (the machine of "

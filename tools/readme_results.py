@@ -180,6 +180,10 @@ WINS_END = "<!-- who wins where: end -->"
 EDGES_FILE = "seeds-edges/study.json"
 # and the field conditions with them (benchmarks/study-seeds-edges-field.toml)
 EDGES_FIELD_FILE = "seeds-edges-field/study.json"
+# the widened grids' search, and the one that widened its GRU's grids once more
+# (benchmarks/tuning-edges.toml, benchmarks/tuning-edges-gru.toml)
+WIDENED_SEARCH = "tuning-edges/tuning-paper.json"
+WIDER_SEARCH = "tuning-edges-gru/tuning-paper.json"
 
 FAMILY = {"analytic": "analysis", "learned": "learning", "hybrid": "the hybrid"}
 
@@ -594,6 +598,32 @@ def _edges_lines(results: dict) -> list[str]:
                     "`dataset_hashes.json`'s entry); its tables are in `benchmarks/results/seeds-edges/study.md`.")
 
 
+def _wider_search_lines(wider: dict | None, widened: dict | None) -> list[str]:
+    """What a search on grids widened once more (``wider``) says of the widened search's choices
+    (``widened``) that sat at an edge of their grids: each trial's score, and whether the choice
+    stands."""
+    if not wider or not widened:
+        return []
+    said = []
+    for name, e in wider["names"].items():
+        was = widened["names"][name]["best"]
+        grid = wider["config"]["grid"][name]
+        fixed = ", ".join(f"{k} {v[0]}" for k, v in grid.items() if len(v) == 1 and v[0] not in ("none", None))
+        trials = "; ".join(", ".join(f"{k} {t['params'][k]}" for k, v in grid.items() if len(v) > 1)
+                           + f" {t['score']:.4f}" for t in e["trials"])
+        verdict = ("the widened search's choice (" + ", ".join(f"{k} {was[k]}" for k, v in grid.items() if len(v) > 1)
+                   + ") stands against the others tried here" if e["best"] == was else
+                   "it moves the choice to " + ", ".join(f"{k} {v}" for k, v in e["best"].items() if was.get(k) != v)
+                   + ", so the studies above ran one short of it")
+        said.append(f"`{name}`, " + ", ".join(f"{k} {v}" for k, v in grid.items() if len(v) > 1)
+                    + (f", {fixed} held" if fixed else "") + f": {trials}; {verdict}")
+    return ["", "Where the widened search's choice sat at an edge of its grid again, one more search widened it "
+                "(`contactbench study --config benchmarks/tuning-edges-gru.toml --out tuning-edges-gru --tune-only "
+                "--results benchmarks/results/tuning-edges-gru`: the same training and validation episodes and "
+                "score, hard-ambiguity accuracy on the validation episodes, run on this study's machine): "
+                + "; ".join(said) + "."]
+
+
 def _edges_field_lines(results: dict) -> list[str]:
     """The field conditions with every training seed again, with the widened grids' choices
     (``benchmarks/study-seeds-edges-field.toml``, grown in the folder of
@@ -645,6 +675,7 @@ def regrown_section(results: dict) -> str:
                    "With the training noise on every dataset seed, every verdict of the committed study above stands.")
               + _swapped(swapped)]
     lines += _edges_lines(results)
+    lines += _wider_search_lines(results.get(WIDER_SEARCH), results.get(WIDENED_SEARCH))
     lines += _shift_tables(results, st)
     return "\n".join(lines) + "\n"
 
@@ -1051,7 +1082,8 @@ SECTIONS = ((study.README_BEGIN, study.README_END, study.readme_section, "study.
                                                       "seeds-holdout/study.json", "seeds-transfer/study.json",
                                                       "seeds-to-paper/study.json")),
             (REGROWN_BEGIN, REGROWN_END, regrown_section, ("seeds/study.json", "study.json", "beyond/study.json",
-                                                             "dataset_hashes.json", EDGES_FILE, EDGES_FIELD_FILE, *GROWN)),
+                                                             "dataset_hashes.json", EDGES_FILE, EDGES_FIELD_FILE, WIDENED_SEARCH,
+                                                             WIDER_SEARCH, *GROWN)),
             (SPEED_BEGIN, SPEED_END, datasets_speed_section, "datasets_speed.json"),
             (ANALYTIC_BEGIN, ANALYTIC_END, analytic_speed_section, "analytic_speed.json"),
             (ENGINES_BEGIN, ENGINES_END, engines_section, ("beyond/study.json", "engines/study.json",

@@ -135,3 +135,31 @@ def test_every_committed_study_configuration_loads_and_its_command_names_it(path
     while "base" in (d := tomllib.loads(chain[-1].read_text())):
         chain.append(chain[-1].parent / d["base"])
     assert path in chain, f"{path.name}: its command runs {named.name}, which is not built on it"
+
+
+def test_the_ci_times_are_read_from_a_run_s_markers_and_a_cut_log_is_refused():
+    """``benchmarks/ci_times.py`` takes each stage's time from what ``.ci/run``, pytest and the demo
+    print (set-up: the tests' marker less pytest's time), and refuses a log that is not a whole run."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "ci_times.py"
+    spec = importlib.util.spec_from_file_location("ci_times", path)
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    log = "\n".join([
+        "ci: test command: make test",
+        "========== 10 passed, 3 warnings in 100.50s (0:01:40) ==========",
+        "ci: tests done [160 s since the start]",
+        "[generate] 80 + 24 episodes (13939 + 4408 samples, 2 workers): 12.9 s",
+        "[compare] train, score, report and log: 50.0 s",
+        "total: 62.9 s",
+        "ci: Python 3.12 test command: make test PYTHON=python3.12 [230 s since the start]",
+        "===== 7 passed, 3 skipped, 1 warning in 40.00s =====",
+        "ci: Python 3.12 run done [330 s since the start]"])
+    r = tool.read_log(log)
+    assert r["setup_s"] == 60 and r["total_s"] == 330
+    assert r["tests"] == {"passed": 10, "skipped": 0, "pytest_s": 100.5}
+    assert r["demo"] == {"generate_s": 12.9, "compare_s": 50.0, "total_s": 62.9, "wall_s": 70}
+    assert r["python_3_12"] == {"passed": 7, "skipped": 3, "pytest_s": 40.0, "wall_s": 100}
+    with pytest.raises(SystemExit, match="Python 3.12 run done"):
+        tool.read_log(log.rsplit("\n", 1)[0])

@@ -42,13 +42,17 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 	  exit 1; fi
 	touch $@
 
+# a rerun replaces the demo's own report (never a file it did not write) and reuses its datasets
 demo: venv
-	$(BIN)/contactbench demo --out contactbench-demo
+	$(BIN)/contactbench demo --out contactbench-demo --overwrite
 
 # the tests in a random order within each module (the seed is printed; pass it back with
 # --random-order-seed=N): each test stands alone
 test: venv
 	$(BIN)/python -m pytest --random-order-bucket=module
 
+# build artefacts only: the virtual environment, the package's build metadata and Python's caches
+# (never an output: contactbench-demo/, figures and datasets are the user's to keep or remove)
 clean:
-	rm -rf $(VENV) contactbench-task.png contactbench-demo
+	rm -rf $(VENV) contactbench.egg-info build .pytest_cache
+	find . -path './.venv*' -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -57,6 +57,16 @@ def tiny_dataset(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def trained(tiny_dataset, tmp_path_factory):
+    """A model folder of the analytic method trained on the tiny dataset (contactbench train)."""
+    from contactbench.cli.main import main
+
+    out = tmp_path_factory.mktemp("model") / "analytic"
+    assert main(["train", "--data", str(tiny_dataset.path), "--method", "analytic", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
 def tiny_splits(tiny_dataset):
     """``{split: (X, y, episode)}`` of the tiny dataset, catalogue states only."""
     out = {}

@@ -342,8 +342,8 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
     for out in ("a", "b"):
         code = main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "3", "--seed", "2",
                      "--data", str(tiny_dataset.path), "--out", str(tmp_path / out), "--workers", "1", "--quiet",
-                     "--results", str(tmp_path / "results")])
-        assert code == 0
+                     "--results", str(tmp_path / "results"), *(["--overwrite"] if out == "b" else [])])
+        assert code == 0   # b's copies replace a's in results (its own, unchanged), with --overwrite
         runs.append(json.loads((tmp_path / out / "execution.json").read_text()))
         for f in ("execution.md", "execution.png", "g-plan.png", "episodes/oracle.parquet", "periods/oracle.parquet"):
             assert (tmp_path / out / f).exists()

@@ -73,3 +73,57 @@ def test_the_command_line_names_the_missing_extra(tmp_path):
     assert run.returncode == 2, run.stderr
     assert "contactbench: error: this needs pybullet, which comes with the extra [sim]" in run.stderr
     assert "Traceback" not in run.stderr and not (tmp_path / "d").exists()
+
+
+def test_the_core_trains_saves_and_classifies_with_the_analytic_methods(tiny_dataset, tmp_path):
+    """Without skops and torch (and every other extra): `train` writes an analytic model folder
+    of JSON, and `classify` reads it back and labels a log."""
+    run = _run(f"""
+        import json
+        from pathlib import Path
+        from contactbench.cli.main import main
+        from contactbench.datasets import load
+        from contactbench.datasets.robotlog import export_log
+
+        tmp = Path({str(tmp_path)!r})
+        export_log(load({str(tiny_dataset.path)!r}), tmp / "log.csv", split="test")
+        for name in ("analytic", "analytic+tare"):
+            folder = tmp / name.replace("+", "-")
+            assert main(["train", "--data", {str(tiny_dataset.path)!r}, "--method", name, "--out", str(folder)]) == 0
+            assert not list(folder.rglob("*.skops")) and not list(folder.rglob("*.pt"))
+            out = tmp / f"{{folder.name}}.csv"
+            assert main(["classify", "--model", str(folder), "--log", str(tmp / "log.csv"), "--prefix", "pred_",
+                         "--out", str(out)]) == 0
+            print(name, out.read_text().splitlines()[0].split(",")[-4:])
+        for needs in ("torch", "skops", "mlflow", "matplotlib"):
+            assert needs not in sys.modules, needs
+        sys.exit(main(["train", "--data", {str(tiny_dataset.path)!r}, "--method", "svm", "--out", str(tmp / "svm")]))
+    """)
+    assert run.returncode == 2, run.stderr
+    assert "analytic " in run.stdout and "analytic+tare " in run.stdout
+    assert "contactbench: error: this needs skops, which comes with the extra [learned]" in run.stderr
+    assert "Traceback" not in run.stderr and not (tmp_path / "svm").exists()
+
+
+def test_the_demo_without_torch_runs_what_it_can_and_says_what_it_left_out(tmp_path):
+    """torch and skops absent (the [learned] extra not installed): the demo leaves out the methods
+    that need them, says which and why, and writes its report; compare refuses a named one."""
+    run = _run(f"""
+        BLOCKED.clear(); BLOCKED.update({{"torch", "skops"}})
+        from pathlib import Path
+        import contactbench.evaluation.demo as demo
+        from contactbench.cli.main import main
+
+        demo.EPISODES, demo.OOD_EPISODES, demo.EFFICIENCY = 20, 4, (1.0,)
+        out = Path({str(tmp_path / "demo")!r})
+        assert main(["demo", "--out", str(out)]) == 0
+        report = (out / "report" / "report.md").read_text()
+        assert "Left out, their packages not installed here: " in report
+        code = main(["compare", "--data", str(out / "data"), "--methods", "analytic,mlp", "--out", str(out / "c")])
+        assert code == 2 and not (out / "c").exists()
+    """)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "[methods] left out, their packages not installed: svm, hgb: this needs skops" in run.stdout
+    assert "mlp, gru, gru-episode, hybrid-mlp" in run.stdout and "this needs torch, which comes with" in run.stdout
+    assert "analytic+particles" in run.stdout          # what it can run, it ran
+    assert "contactbench: error: cannot run mlp: this needs torch" in run.stderr

@@ -26,13 +26,6 @@ def test_the_frame_conversion_is_a_rigid_change_of_frame():
     assert got[0, 2] == pytest.approx(0.05 * 2.0)
 
 
-@pytest.fixture(scope="module")
-def trained(tiny_dataset, tmp_path_factory):
-    out = tmp_path_factory.mktemp("model") / "analytic"
-    assert main(["train", "--data", str(tiny_dataset.path), "--method", "analytic", "--out", str(out)]) == 0
-    return out
-
-
 def test_classify_an_exported_log_gives_the_classifier_s_answers(tiny_dataset, trained, tmp_path, paper, drawn):
     log = tmp_path / "log.csv"
     assert main(["export", "--data", str(tiny_dataset.path), "--out", str(log), "--split", "test",

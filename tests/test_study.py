@@ -15,6 +15,7 @@ from contactbench.evaluation.statistics import holm, paired_bootstrap
 from contactbench.study import StudyConfig
 from contactbench.datasets import load
 from contactbench.datasets.conditions import Conditions
+from contactbench.outputs import claim_folder
 from contactbench.errors import ContactBenchError
 from contactbench.task import Task
 
@@ -656,8 +657,9 @@ def test_a_parallel_study_split_by_shared_fit_has_the_serial_cells(study, tmp_pa
         config = tmp_path / f"w{workers}.toml"
         config.write_text(text.format(workers))
         folder = tmp_path / f"w{workers}"
-        for seed in (3, 4):     # the same datasets
-            shutil.copytree(out / "data" / f"paper-s{seed}", folder / "data" / f"paper-s{seed}")
+        with claim_folder(folder, "study", resume=True):   # a study's folder, given the same datasets
+            for seed in (3, 4):
+                shutil.copytree(out / "data" / f"paper-s{seed}", folder / "data" / f"paper-s{seed}")
         assert main(["study", "--config", str(config), "--out", str(folder), "--quiet"]) == 0
         cells[workers] = {p.relative_to(folder).as_posix(): pd.read_parquet(p)
                           for p in sorted((folder / "cells").rglob("*.parquet"))}
@@ -678,9 +680,10 @@ def test_cells_in_worker_processes_give_the_same_rows_and_one_run_each(study, tm
     config.write_text('tasks = ["paper"]\ndataset_seeds = [3, 4]\nepisodes = 10\ntraining_seeds = [0]\n'
                       'methods = ["analytic", "analytic-uniform"]\nn_boot = 50\nworkers = 2\n')
     other = tmp_path / "out"
-    for seed in (3, 4):     # the same datasets (their generation is tested elsewhere)
+    with claim_folder(other, "study", resume=True):   # the same datasets (their generation is tested elsewhere)
         import shutil
-        shutil.copytree(out / "data" / f"paper-s{seed}", other / "data" / f"paper-s{seed}")
+        for seed in (3, 4):
+            shutil.copytree(out / "data" / f"paper-s{seed}", other / "data" / f"paper-s{seed}")
     assert main(["study", "--config", str(config), "--out", str(other), "--quiet"]) == 0
     for seed in (3, 4):
         for name in ("analytic", "analytic-uniform"):
@@ -713,8 +716,9 @@ def test_a_parallel_study_makes_each_dataset_once_in_its_driver(study, tmp_path,
                       'methods = ["analytic", "mlp"]\nn_boot = 20\nworkers = 2\n\n'
                       '[settings]\nmlp_hidden = [8]\nmlp_epochs = 2\n')
     other = tmp_path / "out"
-    for seed in (3, 4):
-        shutil.copytree(out / "data" / f"paper-s{seed}", other / "data" / f"paper-s{seed}")
+    with claim_folder(other, "study", resume=True):   # a study's folder, given the same datasets
+        for seed in (3, 4):
+            shutil.copytree(out / "data" / f"paper-s{seed}", other / "data" / f"paper-s{seed}")
     made = []
     generate = run.generate
     monkeypatch.setattr(run, "generate", lambda folder, *a, **kw: made.append(Path(folder).name) or generate(folder, *a, **kw))

@@ -32,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         plot.add_argument(flag, choices=Choices(modes), default=default, metavar="MODE",
                           help=Help(lambda modes=modes, what=what: f"{what}: {' or '.join(modes())} (default: %(default)s)"))
     plot.add_argument("--out", required=True, metavar="FILE.png")
+    plot.add_argument("--overwrite", action="store_true", help="replace --out when this command wrote it earlier")
     plot.set_defaults(run=_plot)
 
 
@@ -59,7 +60,9 @@ def _sample(task, spec: str | None, states: list[str]):
 def _plot(args) -> int:
     from contactbench.analytic.plotting import plot_domains
     from contactbench.cli.task import load_task
+    from contactbench.outputs import claim_file, record_file
 
+    claim_file(args.out, "analytic plot", overwrite=args.overwrite, inputs=(("--task", args.task),))
     task = load_task(args.task)
     states = [s.strip() for s in args.states.split(",") if s.strip()]
     for s in states:
@@ -68,5 +71,6 @@ def _plot(args) -> int:
     if args.phi is not None:
         X[2] = math.radians(args.phi)
     out = plot_domains(task, X, states, args.out, contact=args.contact, block=args.block)
+    record_file(out, "analytic plot")
     print(f"wrote {out}", file=sys.stderr)
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from contactbench.cli.lazy import Help, library
+from contactbench.outputs import OVERWRITE_HELP
 
 __all__ = ["register"]
 
@@ -22,7 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--ood", default=None, metavar="DIR", help="a second dataset scored with the same models (ood_)")
     c.add_argument("--methods", default=None, metavar="A,B,...",
                    help=Help(_methods_help))
-    c.add_argument("--out", default="comparison", metavar="DIR", help="where the report goes (default: ./comparison)")
+    c.add_argument("--out", default="comparison", metavar="DIR",
+                   help="where the report goes, a new or empty folder (default: ./comparison)")
+    c.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     c.add_argument("--tracking-uri", default=None, metavar="URI",
                    help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
     c.add_argument("--experiment", default="contactbench", metavar="NAME", help="MLflow experiment")
@@ -35,7 +38,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     d = sub.add_parser("demo", help="generate a small dataset, compare every method, report (about 2.5 minutes on 2 cores)",
                        description="The README's main job: two small datasets, the whole comparison, the report "
                                    "and the MLflow store, all in --out.")
-    d.add_argument("--out", default="contactbench-demo", metavar="DIR", help="default: ./contactbench-demo")
+    d.add_argument("--out", default="contactbench-demo", metavar="DIR",
+                   help="a new or empty folder, or an earlier demo's (default: ./contactbench-demo)")
+    d.add_argument("--overwrite", action="store_true",
+                   help="replace an earlier demo's report (its datasets are reused; nothing else is touched)")
     d.add_argument("--workers", type=int, default=None, help="generation processes (default: up to 2)")
     d.set_defaults(run=_demo)
 
@@ -53,7 +59,7 @@ def _compare(args) -> int:
     settings = Settings.from_toml(args.settings) if args.settings else None
     c = compare(args.data, ood=args.ood, methods=args.methods, out=args.out, tracking_uri=args.tracking_uri,
                 experiment=args.experiment, efficiency=None if args.no_efficiency else EFFICIENCY_POINTS,
-                settings=settings, log=_log)
+                settings=settings, overwrite=args.overwrite, log=_log)
     print()
     print(terminal_table(c.results))
     print(f"\nreport: {c.report.resolve()}")
@@ -64,6 +70,6 @@ def _compare(args) -> int:
 def _demo(args) -> int:
     from contactbench.evaluation.demo import run_demo
 
-    run_demo(args.out, workers=args.workers, log=_log)
+    run_demo(args.out, workers=args.workers, overwrite=args.overwrite, log=_log)
     return 0
 

@@ -58,7 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     plot = dsub.add_parser("plot", help="one episode: the peg's path over the block, its states and wrench")
     plot.add_argument("path", metavar="DIR")
     plot.add_argument("--episode", type=int, required=True, metavar="K")
-    plot.add_argument("--out", default=None, metavar="FILE.png", help="default: DIR/episode-K.png")
+    plot.add_argument("--out", default=None, metavar="FILE.png",
+                      help="default: ./NAME-episode-K.png, NAME the dataset folder's name")
+    plot.add_argument("--overwrite", action="store_true", help="replace --out when this command wrote it earlier")
     plot.set_defaults(run=_plot)
     mix = dsub.add_parser("mix", help="the contact-state mix of datasets side by side, and their distances",
                           description="The share of each contact state among the contact samples of each "
@@ -117,7 +119,9 @@ def _generate(args) -> int:
     from contactbench.datasets import generate
     from contactbench.datasets.generate import DEFAULT_RATE
     from contactbench.errors import ContactBenchError
+    from contactbench.outputs import check_inputs
 
+    check_inputs(args.out, (("--task", args.task), ("--policy", args.policy), ("--policy-model", args.policy_model)))
     conditions = conditions_from(args)
     runner, task, rate = None, args.task, args.rate
     if args.policy is None:
@@ -247,8 +251,11 @@ def _plot(args) -> int:
     from contactbench.datasets import load
     from contactbench.datasets.plotting import plot_episode
 
-    ds = load(args.path)
-    out = Path(args.out) if args.out else Path(args.path) / f"episode-{args.episode}.png"
-    plot_episode(ds, args.episode, out)
+    from contactbench.outputs import output_file
+
+    path = Path(args.path)
+    out = args.out or f"{path.resolve().name}-episode-{args.episode}.png"
+    with output_file(out, "dataset plot", overwrite=args.overwrite, inputs=(("DIR", path),)) as out:
+        plot_episode(load(path), args.episode, out)
     print(f"wrote {out}", file=sys.stderr)
     return 0

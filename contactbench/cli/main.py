@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     from contactbench.cli import robot as robot_cmd
     from contactbench.cli import study as study_cmd
     from contactbench.cli import task as task_cmd
+    from contactbench.cli import ui as ui_cmd
 
     parser = argparse.ArgumentParser(
         prog="contactbench",
@@ -36,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     study_cmd.register(sub)
     robot_cmd.register(sub)
     plan_cmd.register(sub)
+    ui_cmd.register(sub)
     return parser
 
 

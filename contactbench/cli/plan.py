@@ -19,7 +19,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "(JSON) and its G-Plan figure (PLAN.png). The search is saved after each sweep "
                                    "(PLAN.search.json): rerunning a stopped command resumes it.")
     p.add_argument("--task", default="paper", help="a built-in task name or a task TOML (default: paper)")
-    p.add_argument("--out", required=True, metavar="PLAN.json", help="the plan file to write")
+    p.add_argument("--out", required=True, metavar="PLAN.json",
+                   help="the plan file to write (and PLAN.png beside it)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace PLAN.json and PLAN.png when plan wrote them earlier (and nobody changed them since)")
     p.add_argument("--operators", default=None, metavar="FILE", help="an operator file (default: the shipped set)")
     p.add_argument("--batch", type=int, default=200, help="search episodes (default 200)")
     p.add_argument("--sweeps", type=int, default=3, help="search sweeps (default 3)")
@@ -61,6 +64,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--tracking-uri", default=None, metavar="URI",
                    help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///OUT/mlflow.db)")
     e.add_argument("--results", default=None, metavar="DIR", help="also copy the scores, report and figures there")
+    e.add_argument("--overwrite", action="store_true",
+                   help="replace the copies in --results that an earlier execute wrote (and nobody changed since)")
     e.add_argument("--quiet", action="store_true", help="no progress bars")
     add_condition_arguments(e)
     add_backend_arguments(e)
@@ -75,16 +80,25 @@ def _plan(args) -> int:
     from contactbench.execution.plan import Plan
     from contactbench.execution.planner import PLAN_SEED, make_plan
 
+    from contactbench.outputs import claim_file, record_file
+
+    inputs = (("--task", args.task), ("--operators", args.operators), ("--start", args.start))
+    figure = Path(args.out).with_suffix(".png")
+    for path in (args.out, figure):
+        claim_file(path, "plan", overwrite=args.overwrite, inputs=inputs)
     t0 = time.perf_counter()
-    checkpoint = Path(args.out).with_suffix(".search.json")     # a stopped search resumes from it
+    checkpoint = claim_file(Path(args.out).with_suffix(".search.json"), "plan", resume=True,   # a stopped search
+                            inputs=inputs)                                                     # resumes from it
     plan = make_plan(args.task, operators=args.operators, batch=args.batch, sweeps=args.sweeps,
                      entries=args.entries, evaluate=args.evaluate, seed=PLAN_SEED if args.seed is None else args.seed,
                      start=Plan.load(args.start) if args.start else None, checkpoint=checkpoint,
                      workers=args.workers, progress=not args.quiet, **backend_from(args),
                      **({} if args.engine is None else {"engine": args.engine}))
     out = plan.save(args.out)
-    checkpoint.unlink(missing_ok=True)
-    figure = plot_g_plan(plan, Path(out).with_suffix(".png"))
+    checkpoint.unlink(missing_ok=True)   # the search's own checkpoint, written by make_plan
+    figure = plot_g_plan(plan, figure)
+    for path in (out, figure):
+        record_file(path, "plan")
     print(f"plan: {out} and {figure}: {len(plan.policy)} states planned; the oracle held the goal in "
           f"{plan.meta['evaluation_success']:.3f} of {args.evaluate} evaluation episodes "
           f"[{time.perf_counter() - t0:.0f} s]")
@@ -119,5 +133,6 @@ def _execute(args) -> int:
                   models=_models(args.model, methods), settings=settings, test_move=args.test_move,
                   workers=args.workers, train_episodes=args.train_episodes, data_seed=args.data_seed,
                   tracking_uri=args.tracking_uri, results=args.results, progress=not args.quiet,
-                  settings_source=args.study_settings, conditions=conditions_from(args), **backend_from(args))
+                  settings_source=args.study_settings, conditions=conditions_from(args), overwrite=args.overwrite,
+                  **backend_from(args))
     return 0

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from contactbench.outputs import OVERWRITE_HELP
+
 __all__ = ["register"]
 
 
@@ -22,6 +24,14 @@ def _pair(text: str) -> tuple[float, float]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected DX,DY (metres), got {text!r}") from None
     return dx, dy
+
+
+def _address(text: str) -> tuple[str, int]:
+    """``--udp HOST:PORT`` (or ``:PORT``): the host (default 127.0.0.1) and a port 0-65535."""
+    host, colon, port = text.rpartition(":")
+    if not colon or not port.isdigit() or int(port) > 65535:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT with a port from 0 to 65535 (127.0.0.1:9870), got {text!r}")
+    return host or "127.0.0.1", int(port)
 
 
 def _reading_options(p: argparse.ArgumentParser, *, bias: str) -> None:
@@ -45,7 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "version, training accuracy).")
     t.add_argument("--data", required=True, metavar="DIR")
     t.add_argument("--method", required=True, metavar="NAME", help="a method name (see contactbench compare --help)")
-    t.add_argument("--out", default="model", metavar="DIR", help="the model folder (default: ./model)")
+    t.add_argument("--out", default="model", metavar="DIR", help="the model folder, new or empty (default: ./model)")
+    t.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     t.add_argument("--settings", default=None, metavar="FILE", help="the learned methods' sizes (TOML)")
     t.add_argument("--study-settings", default=None, metavar="STUDY.json",
                    help="the sizes and validation-search choices a study ran with (e.g. "
@@ -65,6 +76,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
     c.add_argument("--log", required=True, metavar="FILE")
     c.add_argument("--out", default=None, metavar="FILE", help="default: LOG with .states before its suffix")
+    c.add_argument("--overwrite", action="store_true",
+                   help="replace --out and --plot when classify wrote them earlier (and nobody changed them since)")
     _reading_options(c, bias="subtract each trial's mean wrench over its first K samples (free space)")
     c.add_argument("--skip-bad", action="store_true", help="drop NaN/inf rows (and say how many)")
     c.add_argument("--prefix", default="", metavar="P",
@@ -80,7 +93,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "(rows, rate, latency percentiles) goes to standard error.")
     st.add_argument("--model", required=True, metavar="DIR|models:/NAME/V")
     st.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
-    st.add_argument("--udp", default=None, metavar="HOST:PORT", help="listen for datagrams instead of reading stdin")
+    st.add_argument("--udp", default=None, type=_address, metavar="HOST:PORT",
+                    help="listen for datagrams instead of reading stdin (HOST may be left out: 127.0.0.1; "
+                         "PORT 0: any free port)")
     st.add_argument("--columns", default=",".join(("time", "trial", "x", "y", "phi", "fx", "fy", "tau")),
                     metavar="A,B,...", help="the order of a datagram's values")
     _reading_options(st, bias="subtract each trial's mean wrench over its first K samples (the mean so far "
@@ -91,6 +106,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="The inverse of classify's reader: a dataset as a robot log (CSV or Parquet).")
     e.add_argument("--data", required=True, metavar="DIR")
     e.add_argument("--out", required=True, metavar="FILE")
+    e.add_argument("--overwrite", action="store_true",
+                   help="replace --out when export wrote it earlier (and nobody changed it since)")
     e.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG")
     e.add_argument("--split", default=None, choices=("train", "val", "test"))
     e.set_defaults(run=_export)
@@ -110,7 +127,7 @@ def _train(args) -> int:
         settings = study_settings(args.study_settings)
     else:
         settings = Settings.from_toml(args.settings) if args.settings else None
-    out = train(args.data, args.method, args.out, settings=settings)
+    out = train(args.data, args.method, args.out, settings=settings, overwrite=args.overwrite)
     print(f"model: {out}")
     if args.register:
         from contactbench.serving.pyfunc import register
@@ -125,23 +142,29 @@ def _classify(args) -> int:
 
     from contactbench.serving.classify import classify_log, plot_trial
     from contactbench.files import atomic_write
-
+    from contactbench.outputs import claim_file, record_file
     from contactbench.serving.pyfunc import model_folder
 
+    log = Path(args.log)
+    inputs = (("--log", args.log), ("--model", args.model), ("--task", args.task))
+    out = claim_file(args.out or log.with_name(f"{log.stem}.states{log.suffix}"), "classify",
+                     overwrite=args.overwrite, inputs=inputs)
+    if args.plot:
+        claim_file(args.plot, "classify", overwrite=args.overwrite, inputs=inputs, option="--plot")
     frame, dropped = classify_log(model_folder(args.model, tracking_uri=args.tracking_uri), args.log, sensor_pose=args.sensor_pose, bias=args.bias,
                                   angles=args.angles, skip_bad=args.skip_bad, peg_mass=args.peg_mass,
                                   peg_com=args.peg_com, task=args.task, prefix=args.prefix)
-    log = Path(args.log)
-    out = Path(args.out) if args.out else log.with_name(f"{log.stem}.states{log.suffix}")
     if out.suffix.lower() in (".parquet", ".pq"):
         atomic_write(out, lambda tmp: frame.to_parquet(tmp, index=False))
     else:
         atomic_write(out, lambda tmp: frame.to_csv(tmp, index=False))
+    record_file(out, "classify")
     if dropped:
         print(f"dropped {dropped} rows with NaN or inf values")
     print(f"classified {len(frame)} rows: {out}")
     if args.plot:
         print(f"wrote {plot_trial(frame, args.plot, column=args.prefix + 'state')}")
+        record_file(args.plot, "classify")
     return 0
 
 
@@ -157,10 +180,9 @@ def _stream(args) -> int:
     converter = LiveConverter(sensor_pose=args.sensor_pose, bias=args.bias, angles=args.angles,
                               peg_mass=args.peg_mass, peg_com=args.peg_com)
     if args.udp:
-        host, _, port = args.udp.rpartition(":")
-        rows = udp_rows(host or "127.0.0.1", int(port), tuple(c.strip() for c in args.columns.split(",")),
-                        ready=lambda p: print(f"stream: listening on udp {host or '127.0.0.1'}:{p}", file=sys.stderr,
-                                              flush=True))
+        host, port = args.udp
+        rows = udp_rows(host, port, tuple(c.strip() for c in args.columns.split(",")),
+                        ready=lambda p: print(f"stream: listening on udp {host}:{p}", file=sys.stderr, flush=True))
     else:
         rows = stdin_rows(sys.stdin)
     latencies, bad = [], 0
@@ -183,6 +205,9 @@ def _stream(args) -> int:
 def _export(args) -> int:
     from contactbench.datasets import load
     from contactbench.datasets.robotlog import export_log
+    from contactbench.outputs import claim_file, record_file
 
-    print(f"wrote {export_log(load(args.data), args.out, sensor_pose=args.sensor_pose, split=args.split)}")
+    out = claim_file(args.out, "export", overwrite=args.overwrite, inputs=(("--data", args.data),))
+    print(f"wrote {export_log(load(args.data), out, sensor_pose=args.sensor_pose, split=args.split)}")
+    record_file(out, "export")
     return 0

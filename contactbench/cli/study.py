@@ -18,13 +18,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a study configuration (TOML; default: the built-in defaults)")
     s.add_argument("--out", default="study", metavar="DIR", help="the study folder (default: ./study)")
     s.add_argument("--tasks", default=None, metavar="A,B", help="override the configuration's tasks")
-    s.add_argument("--seeds", default=None, metavar="1,2,...", help="override its dataset seeds")
+    s.add_argument("--seeds", default=None, type=_seeds, metavar="1,2,...", help="override its dataset seeds")
     s.add_argument("--episodes", type=int, default=None, help="override its episodes per dataset")
     s.add_argument("--methods", default=None, metavar="A,B,...", help="override its methods")
     s.add_argument("--tracking-uri", default=None, metavar="URI",
                    help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///OUT/mlflow.db)")
     s.add_argument("--results", default=None, metavar="DIR",
                    help="also copy study.json and study.md there (e.g. benchmarks/results)")
+    s.add_argument("--overwrite", action="store_true",
+                   help="replace the copies in --results that an earlier study wrote (and nobody changed since); "
+                        "OUT itself resumes")
     s.add_argument("--report-only", action="store_true",
                    help="run nothing: aggregate the finished cells of OUT (a partial study says so) and write the report")
     s.add_argument("--tune-only", action="store_true",
@@ -34,8 +37,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.set_defaults(run=_study)
 
 
-def _list(text: str | None, cast=str):
-    return None if text is None else [cast(v.strip()) for v in text.split(",") if v.strip()]
+def _list(text: str | None):
+    return None if text is None else [v.strip() for v in text.split(",") if v.strip()]
+
+
+def _seeds(text: str) -> list[int]:
+    """``--seeds 1,2,3``: whole numbers >= 0, at least one."""
+    try:
+        seeds = [int(v) for v in _list(text)]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers >= 0 (1,2,3), got {text!r}")
+    return seeds
 
 
 def _study(args) -> int:
@@ -45,8 +59,12 @@ def _study(args) -> int:
     from pathlib import Path
 
     from contactbench.evaluation.methods import method_names
-    from contactbench.study import StudyConfig, report_study, run_study
+    from contactbench.outputs import check_inputs
+    from contactbench.study import StudyConfig, copy_results, report_study, run_study
 
+    check_inputs(args.out, (("--config", args.config),))
+    if args.results:   # a copy that would be refused is refused before the study runs
+        copy_results(args.out, args.results, tune_only=args.tune_only, overwrite=args.overwrite, check=True)
     if args.report_only:
         results = report_study(args.out)
         cells = results["cells"]
@@ -54,7 +72,7 @@ def _study(args) -> int:
         _copy(args)
         return 0
     base = StudyConfig.from_toml(args.config).to_dict() if args.config else StudyConfig().to_dict()
-    for key, value in (("tasks", _list(args.tasks)), ("dataset_seeds", _list(args.seeds, int)),
+    for key, value in (("tasks", _list(args.tasks)), ("dataset_seeds", args.seeds),
                        ("episodes", args.episodes),
                        ("methods", None if args.methods is None else method_names(args.methods))):
         if value is not None:
@@ -81,4 +99,4 @@ def _copy(args) -> None:
     if args.results:
         from contactbench.study import copy_results
 
-        print(f"study: copied to {copy_results(args.out, args.results, tune_only=args.tune_only)}")
+        print(f"study: copied to {copy_results(args.out, args.results, tune_only=args.tune_only, overwrite=args.overwrite)}")

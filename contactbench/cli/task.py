@@ -20,6 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     plot = tsub.add_parser("plot", help="the nominal geometry with feature names, and G-Nom")
     plot.add_argument("--task", default=None, metavar="FILE", help=help_task)
     plot.add_argument("--out", required=True, metavar="FILE.png", help="where to write the figure")
+    plot.add_argument("--overwrite", action="store_true", help="replace --out when this command wrote it earlier")
     plot.set_defaults(run=_plot)
 
 
@@ -98,8 +99,10 @@ def _show(args) -> int:
 
 
 def _plot(args) -> int:
+    from contactbench.outputs import output_file
     from contactbench.plotting import plot_task
 
-    out = plot_task(load_task(args.task), args.out)
+    with output_file(args.out, "task plot", overwrite=args.overwrite, inputs=(("--task", args.task),)) as out:
+        out = plot_task(load_task(args.task), out)
     print(f"wrote {out}")
     return 0

@@ -33,6 +33,7 @@ import numpy as np
 from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
 from contactbench.errors import ContactBenchError
 from contactbench.files import write_json
+from contactbench.outputs import claim_folder
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.progress import Progress
 from contactbench.task import Task
@@ -204,7 +205,10 @@ def generate(out: str | Path, episodes: int, seed: int = 0, *, workers: int = 1,
 
 
 def _claim(out: Path, args: dict) -> None:
-    """Record the run's arguments in ``out/generate.json``, refusing a folder of another run."""
+    """Record the run's arguments in ``out/generate.json``, refusing a folder of another run and
+    any folder the write rule refuses (:func:`contactbench.outputs.claim_folder`: a folder of the
+    user's, or of another command)."""
+    folder = claim_folder(out, "generate", resume=True, legacy=("generate.json",))
     marker = out / "generate.json"
     if marker.exists():
         try:
@@ -214,11 +218,10 @@ def _claim(out: Path, args: dict) -> None:
         if old != args:
             diff = sorted(k for k in args if old is None or old.get(k) != args[k])
             raise ContactBenchError(f"{out} holds a dataset generated with other arguments ({', '.join(diff)} "
-                                    "differ); choose another output folder or delete this one")
-        return
-    if out.exists() and any(out.iterdir()):
-        raise ContactBenchError(f"{out} exists and is not a contactbench dataset; choose another output folder")
-    write_json(marker, args)
+                                    "differ); choose another output folder")
+    with folder:
+        if not marker.exists():
+            write_json(marker, args)
 
 
 def _recorded_shards(out: Path) -> dict[str, str] | None:

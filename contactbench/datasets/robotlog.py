@@ -94,11 +94,38 @@ def _frame_of(log):
     path = Path(log)
     if not path.exists():
         raise LogError(f"no log at {path}")
-    if path.suffix.lower() in (".parquet", ".pq"):
-        return pd.read_parquet(path)
-    if path.suffix.lower() in (".csv", ".txt"):
+    if path.is_dir():
+        raise LogError(f"{path} is a folder; a log is a .csv or .parquet file")
+    if path.suffix.lower() not in (".parquet", ".pq", ".csv", ".txt"):
+        raise LogError(f"{path}: a log is a .csv or .parquet file, got {path.suffix!r}")
+    try:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            return pd.read_parquet(path)
         return pd.read_csv(path)
-    raise LogError(f"{path}: a log is a .csv or .parquet file, got {path.suffix!r}")
+    except pd.errors.EmptyDataError:
+        raise LogError(f"{path} is empty: a log needs a header ({', '.join(LOG_COLUMNS)}) and rows") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, OSError, ValueError) as exc:   # pyarrow's errors are ValueErrors
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise LogError(f"{path} cannot be read as a {path.suffix.lstrip('.').lower()} log: {first}") from None
+
+
+def _numbers(f) -> NDArray[np.float64]:
+    """The schema's columns of frame ``f`` as float64 ``(n, 7)``; a cell that is not a number
+    (NaN and inf are numbers here, refused later) is an error naming its column, row and value."""
+    import pandas as pd
+
+    out = np.empty((len(f), len(LOG_COLUMNS)))
+    for j, c in enumerate(LOG_COLUMNS):
+        column = f[c]
+        numeric = pd.to_numeric(column, errors="coerce")
+        wrong = numeric.isna() & column.notna() & ~column.astype(str).str.strip().str.lower().isin(
+            ("nan", "inf", "-inf", "+inf", ""))
+        if wrong.any():
+            row = int(np.flatnonzero(wrong.to_numpy())[0])
+            raise LogError(f"column {c!r}, row {row} (line {row + 2} of a CSV file): {column.iloc[row]!r} is not a "
+                           f"number ({int(wrong.sum())} such cell{'s' if wrong.sum() > 1 else ''} in that column)")
+        out[:, j] = numeric.astype(float)
+    return out
 
 
 def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
@@ -140,7 +167,9 @@ def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "
     if missing:
         raise LogError(f"the log has no column {', '.join(repr(c) for c in missing)}; the schema's columns are "
                        f"{', '.join(LOG_COLUMNS)} (and trial, optional)")
-    values = f[list(LOG_COLUMNS)].apply(lambda c: c.astype(float)).to_numpy()
+    if not len(f):
+        raise LogError(f"the log has a header but no rows; the schema's columns are {', '.join(LOG_COLUMNS)}")
+    values = _numbers(f)
     bad = ~np.isfinite(values).all(axis=1)
     dropped = int(bad.sum())
     if dropped and not skip_bad:

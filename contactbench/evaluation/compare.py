@@ -12,7 +12,9 @@ paired bootstrap over the test episodes
 (:func:`~contactbench.evaluation.statistics.paired_bootstrap`), as in the study.
 
 The results are written to ``out`` first — ``results.json``, ``report.md`` and its figures,
-the models under ``models/`` — through a temporary folder renamed at the end, and then
+the models under ``models/`` — through a staged folder moved into place at the end (the write rule
+of :mod:`contactbench.outputs`: a user's folder is refused, an earlier comparison replaced only with
+``overwrite``), and then
 logged to MLflow: one parent run (parameters, the dataset as its input with its
 ``content_hash`` as digest, the report) and one nested run per method (parameters, metrics,
 figures, model files).
@@ -20,8 +22,6 @@ figures, model files).
 
 from __future__ import annotations
 
-import os
-import shutil
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -31,13 +31,14 @@ import numpy as np
 
 from contactbench import __version__
 from contactbench.analytic import AnalyticClassifier
-from contactbench.evaluation.methods import METHODS, Method, Settings, resolve_methods
+from contactbench.evaluation.methods import METHODS, Method, Settings, left_out_text, resolve_methods, runnable
 from contactbench.evaluation.metrics import (candidate_summary, confusion, hard_ambiguous, label_columns,
                                              per_state_recall, prediction_metrics, prior_defeating, reliability)
 from contactbench.evaluation.report import write_report
 from contactbench.evaluation.results import ComparisonResults, EfficiencyCurve, MethodResult
 from contactbench.evaluation.statistics import MIN_EPISODES, MIN_SUBSET_ROWS, paired_bootstrap
 from contactbench.evaluation.tracking import log_comparison, open_store
+from contactbench.outputs import claim_folder
 from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
 from contactbench.files import recorded_path
@@ -202,7 +203,8 @@ def subset_episodes(part: ScoredRows, share: float, seed: int) -> ScoredRows:
 def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, out: str | Path = "comparison",
             tracking_uri: str | None = None, experiment: str = "contactbench", settings: Settings | None = None,
             efficiency: tuple[float, ...] | None = EFFICIENCY_POINTS, efficiency_methods=None,
-            store_folder: str | Path | None = None, n_boot: int = 1000, note: str = "", log=print) -> Comparison:
+            store_folder: str | Path | None = None, n_boot: int = 1000, note: str = "", overwrite: bool = False,
+            log=print) -> Comparison:
     """Train, tune and score ``methods`` on dataset ``data`` (see the module docstring).
 
     ``efficiency``: shares of the training episodes for the data-efficiency curve (None: no
@@ -210,38 +212,39 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     their tie-break prior, and the filters their transitions, from the training rows).
     ``store_folder``: where the default sqlite store goes (default: the working folder).
     ``note``: a sentence the report opens with (the demo says that it is a demo).
+    ``overwrite``: an earlier comparison in ``out`` may be replaced (its own files only).
     """
     settings = settings or Settings()
-    chosen = resolve_methods(methods)
+    names, left_out = runnable(methods)
+    if left_out:   # before any work: the user's own list is refused, the defaults run what they can
+        if methods is not None:
+            raise ContactBenchError(f"cannot run {left_out_text(left_out)}")
+        warnings.warn(f"left out, their packages not installed: {left_out_text(left_out)}", stacklevel=2)
+    chosen = resolve_methods(names)
+    # the output first: a folder it may not write is refused before anything loads
+    output = claim_folder(out, "compare", overwrite=overwrite, staged=True, inputs=(("--data", data), ("--ood", ood)))
     ds = load(data)
     ood_ds = load(ood) if ood is not None else None
     # the store first (its sqlite migrations once, before any other work): an unusable one
     # fails here, before anything is trained or written
     store = open_store(experiment, tracking_uri, store_folder)
     out = Path(out)
-    stage = out.parent / f".{out.name}.partial-{os.getpid()}"
-    if stage.exists():
-        shutil.rmtree(stage)
-    stage.mkdir(parents=True)
-
-    setup = Setup.of(ds, ood_ds, log)
-    results = setup.results(ds, ood_ds, settings, out)
-    results.note = note
-    shared: dict = {}     # learners fitted once for the methods built on them
-    right: dict = {}      # name -> (test rows right, OOD rows right or None)
-    for method in chosen:
-        results.methods[method.name], right[method.name] = _run_method(method, setup, settings, stage, shared)
-        m = results.methods[method.name].metrics
-        log(f"{method.name:<16} accuracy {m['accuracy']:.3f}  hard-ambiguity "
-            f"{m['hard_ambiguity_accuracy']:.3f}  train {m['train_seconds']:6.1f} s")
-    results.paired = _paired(setup, right, results, n_boot, settings.seed)
-    results.efficiency = _efficiency(chosen, efficiency, efficiency_methods, setup, settings, results, log)
-    results.write(stage / "results.json")
-    write_report(stage, results)
-    # the finished folder replaces the old one in one step, so nothing half-written looks complete
-    if out.exists():
-        shutil.rmtree(out)
-    stage.rename(out)
+    with output:   # written in a stage, moved into place complete, so nothing half-written looks complete
+        stage = output.work
+        setup = Setup.of(ds, ood_ds, log)
+        results = setup.results(ds, ood_ds, settings, out)
+        results.note = note
+        shared: dict = {}     # learners fitted once for the methods built on them
+        right: dict = {}      # name -> (test rows right, OOD rows right or None)
+        for method in chosen:
+            results.methods[method.name], right[method.name] = _run_method(method, setup, settings, stage, shared)
+            m = results.methods[method.name].metrics
+            log(f"{method.name:<16} accuracy {m['accuracy']:.3f}  hard-ambiguity "
+                f"{m['hard_ambiguity_accuracy']:.3f}  train {m['train_seconds']:6.1f} s")
+        results.paired = _paired(setup, right, results, n_boot, settings.seed)
+        results.efficiency = _efficiency(chosen, efficiency, efficiency_methods, setup, settings, results, log)
+        results.write(stage / "results.json")
+        write_report(stage, results)
     comparison = Comparison(out, results)
     log_comparison(comparison, ds, store, log)
     return comparison

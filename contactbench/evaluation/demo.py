@@ -20,9 +20,10 @@ import time
 from pathlib import Path
 
 from contactbench.evaluation.compare import Comparison, compare
-from contactbench.evaluation.methods import Settings
+from contactbench.evaluation.methods import Settings, left_out_text, runnable
 from contactbench.evaluation.report import terminal_table
 from contactbench.datasets import generate
+from contactbench.outputs import claim_folder
 
 __all__ = ["run_demo", "EPISODES", "OOD_EPISODES", "RATE", "SEED", "SETTINGS", "EFFICIENCY"]
 
@@ -37,10 +38,24 @@ NOTE = ("A small demo: one dataset of 80 episodes (about 12 test episodes). Its 
         "they do not rank the methods — the seeded study does (benchmarks/results/study.md).")
 
 
-def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = None, log=print) -> Comparison:
-    """Generate, compare, report and log (see the module docstring); returns the Comparison."""
+def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = None, overwrite: bool = False,
+             log=print) -> Comparison:
+    """Generate, compare, report and log (see the module docstring); returns the Comparison.
+
+    ``out`` is a new or empty folder, or an earlier demo's, whose datasets are reused; its report
+    is replaced only with ``overwrite`` (the write rule of :mod:`contactbench.outputs`).
+    """
     out = Path(out)
-    workers = workers or max(1, min(2, os.cpu_count() or 1))
+    # both claims before any work: a folder of the user's, or an earlier report without
+    # --overwrite, is refused before a dataset is generated
+    folder = claim_folder(out, "demo", resume=True)
+    claim_folder(out / "report", "compare", overwrite=overwrite, staged=True)
+    with folder:
+        comparison = _run(out, workers or max(1, min(2, os.cpu_count() or 1)), overwrite, log)
+    return comparison
+
+
+def _run(out: Path, workers: int, overwrite: bool, log) -> Comparison:
     phases = {}
     t0 = time.perf_counter()
     data = generate(out / "data", EPISODES, SEED, workers=workers, rate=RATE, progress=False)
@@ -51,15 +66,21 @@ def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = Non
         f"{workers} workers): {phases['generate']:.1f} s")
     log(f"[settings] {SETTINGS.as_params()} (compare's defaults: {Settings().as_params()}; "
         "compare --settings FILE takes either)")
+    names, left_out = runnable(None)
+    note = NOTE
+    if left_out:   # the methods it can: the others are said, with the extra each needs
+        log(f"[methods] left out, their packages not installed: {left_out_text(left_out)}")
+        note += f" Left out, their packages not installed here: {left_out_text(left_out)}."
     t0 = time.perf_counter()
-    comparison = compare(data.path, ood=ood.path, out=out / "report", store_folder=out, settings=SETTINGS,
-                         efficiency=EFFICIENCY, experiment="contactbench-demo", note=NOTE, log=log)
+    comparison = compare(data.path, ood=ood.path, methods=names, out=out / "report", store_folder=out,
+                         settings=SETTINGS, efficiency=EFFICIENCY, experiment="contactbench-demo", note=note,
+                         overwrite=overwrite, log=log)
     phases["compare"] = time.perf_counter() - t0
     log(f"[compare] train, score, report and log: {phases['compare']:.1f} s")
     log("")
     log(terminal_table(comparison.results))
     log("")
-    log(NOTE)
+    log(note)
     log(f"report: {comparison.report.resolve()}")
     log(f"MLflow: mlflow ui --backend-store-uri {comparison.tracking_uri}")
     log(f"total: {sum(phases.values()):.1f} s")

@@ -6,6 +6,7 @@ catalogue and the analytic gate of a hybrid is that task's model.
 
 from __future__ import annotations
 
+import importlib.util
 import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
@@ -19,15 +20,30 @@ from contactbench.analytic.regions import gaussian_task
 from contactbench.analytic.tare import TaredClassifier
 from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
+from contactbench.extras import MissingExtra, missing_extra
 from contactbench.files import read_toml
 from contactbench.learned.hybrid import HybridClassifier
 from contactbench.learned.mlp import MLPClassifier
 from contactbench.learned.sequence import SequenceClassifier
 from contactbench.learned.tabular import HGBClassifier, SVMClassifier
 from contactbench.names import unknown
+from contactbench.params import InstanceOf, ParameterError, check_arguments
 from contactbench.task import Task
 
-__all__ = ["method_names", "Method", "Settings", "METHODS", "method", "resolve_methods", "DEFAULT_METHODS"]
+__all__ = ["method_names", "runnable", "left_out_text", "Method", "Settings", "METHODS", "method", "resolve_methods", "DEFAULT_METHODS"]
+
+
+_SETTINGS_CONSTRAINTS = {
+    "svm_max_train": SVMClassifier._parameter_constraints["max_train"],
+    "hgb_max_iter": HGBClassifier._parameter_constraints["max_iter"],
+    "mlp_epochs": MLPClassifier._parameter_constraints["epochs"],
+    "gru_window": SequenceClassifier._parameter_constraints["window"],
+    "gru_hidden": SequenceClassifier._parameter_constraints["hidden"],
+    "gru_epochs": SequenceClassifier._parameter_constraints["epochs"],
+    "particles": ParticleFilter._parameter_constraints["n_particles"],
+    "seed": ParticleFilter._parameter_constraints["random_state"],
+    "params": InstanceOf(dict),
+}
 
 
 @dataclass(frozen=True)
@@ -52,6 +68,16 @@ class Settings:
     seed: int = 0
     params: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        # checked when made, by the settings' own names (not the estimator parameter each sets);
+        # the constraints are the estimators' own, declared once there
+        check_arguments("settings", _SETTINGS_CONSTRAINTS, **{k: getattr(self, k) for k in _SETTINGS_CONSTRAINTS})
+        hidden = self.mlp_hidden
+        if not (isinstance(hidden, tuple) and hidden and all(isinstance(h, int) and not isinstance(h, bool)
+                                                             and h >= 1 for h in hidden)):
+            raise ParameterError(f"The 'mlp_hidden' parameter of settings must be a list of layer widths, each an "
+                                 f"integer >= 1. Got {hidden!r} instead.")
+
     def as_params(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
 
@@ -70,7 +96,10 @@ class Settings:
         known = {f.name for f in fields(cls)}
         if set(data) - known:
             raise ContactBenchError(f"settings {path}: unknown keys {sorted(set(data) - known)}; known: {sorted(known)}")
-        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+        try:
+            return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+        except ParameterError as exc:
+            raise ParameterError(f"settings {path}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -96,10 +125,23 @@ class Method:
     candidates: bool = False
     eval_set: bool = False
     learner: str | None = None
+    needs: tuple[str, ...] = ()
 
     @property
     def analytic(self) -> bool:
         return self.kind == "analytic"
+
+    def missing(self) -> MissingExtra | None:
+        """The error naming the extra of the first optional package the method needs (to fit,
+        or to save its model: ``needs``) that is not installed; None when all are."""
+        for module in self.needs:
+            try:
+                found = importlib.util.find_spec(module) is not None
+            except (ImportError, ValueError):   # blocked, or set to None in sys.modules
+                found = False
+            if not found:
+                return missing_extra(module)
+        return None
 
     def analytic_model(self, model) -> AnalyticClassifier:
         """The analytic classifier whose candidates a ``candidates`` method answers with."""
@@ -203,6 +245,8 @@ def _hybrid(inner, mode="mask"):
 
 
 _ANALYTIC = dict(candidates=True)
+_TORCH = dict(needs=("torch",))      # fitted and saved with torch (a hybrid's analytic part needs nothing)
+_SKOPS = dict(needs=("skops",))      # a scikit-learn model, saved with skops
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("analytic-config", "analytic", "configuration test alone (DC)", _analytic(force=False), **_ANALYTIC),
     Method("analytic", "analytic", "DC and DG, contact=conditioned, block=per-vertex", _analytic(), **_ANALYTIC),
@@ -227,26 +271,26 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            "holding 99.9 % of its samples instead of the box", _gaussian, **_ANALYTIC),
     Method("analytic+particles", "analytic", "particle filter over (contact formation, geometric deviations)",
            _particles, history=True),
-    Method("svm", "learned", "RBF SVM on the shared features", _svm),
-    Method("hgb", "learned", "histogram gradient-boosted trees on the shared features", _hgb),
-    Method("mlp", "learned", "MLP (torch) on the shared features", _mlp, eval_set=True),
-    Method("gru", "learned", "GRU over the last samples of the episode", _gru, history=True, eval_set=True),
+    Method("svm", "learned", "RBF SVM on the shared features", _svm, **_SKOPS),
+    Method("hgb", "learned", "histogram gradient-boosted trees on the shared features", _hgb, **_SKOPS),
+    Method("mlp", "learned", "MLP (torch) on the shared features", _mlp, eval_set=True, **_TORCH),
+    Method("gru", "learned", "GRU over the last samples of the episode", _gru, history=True, eval_set=True, **_TORCH),
     Method("gru-episode", "learned", "GRU over the whole causal history of the episode", _gru_episode,
-           history=True, eval_set=True),
+           history=True, eval_set=True, **_TORCH),
     Method("hybrid-mlp", "hybrid", "MLP probabilities masked by the analytic candidates", _hybrid(_mlp),
-           eval_set=True, learner="mlp"),
+           eval_set=True, learner="mlp", **_TORCH),
     Method("hybrid-gru", "hybrid", "GRU probabilities masked by the analytic candidates", _hybrid(_gru),
-           history=True, eval_set=True, learner="gru"),
+           history=True, eval_set=True, learner="gru", **_TORCH),
     Method("hybrid-mlp-bits", "hybrid", "MLP with the analytic candidate bits as features",
-           _hybrid(_mlp, "bits"), eval_set=True),
+           _hybrid(_mlp, "bits"), eval_set=True, **_TORCH),
     Method("hybrid-gru-bits", "hybrid", "GRU over the whole history of the features and the analytic candidate bits",
-           _hybrid(_gru_episode, "bits"), history=True, eval_set=True),
+           _hybrid(_gru_episode, "bits"), history=True, eval_set=True, **_TORCH),
     Method("hybrid-hgb", "hybrid", "HGB probabilities masked by the analytic candidates", _hybrid(_hgb),
-           learner="hgb"),
+           learner="hgb", **_SKOPS),
     Method("hybrid-mlp+hmm", "hybrid", "forward filter over hybrid-mlp's posterior / training prior",
-           _hybrid_hmm("hybrid-mlp+hmm", _mlp), history=True, eval_set=True, learner="mlp"),
+           _hybrid_hmm("hybrid-mlp+hmm", _mlp), history=True, eval_set=True, learner="mlp", **_TORCH),
     Method("hybrid-gru+hmm", "hybrid", "forward filter over hybrid-gru's posterior / training prior",
-           _hybrid_hmm("hybrid-gru+hmm", _gru, history=True), history=True, eval_set=True, learner="gru"),
+           _hybrid_hmm("hybrid-gru+hmm", _gru, history=True), history=True, eval_set=True, learner="gru", **_TORCH),
 )}
 
 # not run by default: hybrid-hgb; analytic-gauss (for Gaussian sensor noise; on the model's own
@@ -279,6 +323,23 @@ def method_names(names) -> list[str]:
     for n in unique:
         method(n)
     return unique
+
+
+def runnable(names) -> tuple[list[str], dict[str, str]]:
+    """The methods among ``names`` (:func:`method_names`' forms) whose optional packages are
+    installed, in order, and the others, each with the line that names its extra."""
+    names = method_names(names)
+    left_out = {n: str(error) for n in names if (error := method(n).missing()) is not None}
+    return [n for n in names if n not in left_out], left_out
+
+
+def left_out_text(left_out: dict[str, str]) -> str:
+    """:func:`runnable`'s left-out methods in one line, grouped by the extra they need
+    (``"mlp, gru: this needs torch, ...; svm: this needs skops, ..."``)."""
+    by_reason: dict[str, list[str]] = {}
+    for name, reason in left_out.items():
+        by_reason.setdefault(reason, []).append(name)
+    return "; ".join(f"{', '.join(names)}: {reason}" for reason, names in by_reason.items())
 
 
 def resolve_methods(names) -> list[Method]:

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
+from contactbench.outputs import record_file
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.engines import DEFAULT_ENGINE, REFERENCE_ENGINE
 from contactbench.errors import ContactBenchError
@@ -219,6 +220,7 @@ def _write_checkpoint(path, meta: dict, policy: dict, sweeps_done: int) -> None:
     if path is not None:
         write_json(path, {"arguments": _arguments(meta), "sweeps_done": sweeps_done, "policy": policy,
                           "search": meta["search"]})
+        record_file(path, "plan")   # its own: a rerun may read it, and the finished plan remove it
 
 
 def _read_checkpoint(path, meta: dict) -> dict | None:

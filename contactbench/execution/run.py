@@ -47,6 +47,7 @@ from contactbench.datasets.conditions import Conditions
 from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write, file_sha256, recorded_path, resolve_recorded, write_json, write_text_atomic
 from contactbench.progress import Progress
+from contactbench.outputs import claim_file, claim_folder, write_files
 from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
 from contactbench.extras import require
 
@@ -80,19 +81,23 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
                   train_episodes: int = DEFAULT_TRAIN_EPISODES, data_seed: int = 1,
                   tracking_uri: str | None = None, results: str | Path | None = None, progress: bool = True,
                   settings_source: str | None = None, conditions: Conditions | None = None,
-                  backend: str = DEFAULT_BACKEND, address: str | None = None, log=print) -> dict:
+                  backend: str = DEFAULT_BACKEND, address: str | None = None, overwrite: bool = False,
+                  log=print) -> dict:
     """Run the execution comparison (see the module docstring); returns the scores.
 
     ``methods``: names of the registry (``oracle`` and ``analytic-config``, the bounds, are
     always added); ``models``: a model folder per method instead of training it; ``data``: the
     training dataset (default: ``train_episodes`` episodes generated into ``OUT/dataset``);
-    ``results``: a folder that also receives the scores, the report and the figure;
+    ``results``: a folder that also receives the scores, the report and the figure (an earlier
+    copy there replaced only with ``overwrite``; the write rule of :mod:`contactbench.outputs`);
     ``settings_source``: the file ``settings`` came from, for the recorded command;
     ``conditions``: the cell's departures from the model, for the executions and the generated
     training dataset alike (default: none); ``backend`` and ``address``: where the episode chunks
     (and the generated training dataset's episodes) run (:func:`contactbench.backends.pool`).
     """
     out = Path(out)
+    inputs = (("--plan", plan), ("--data", data), *((f"--model {n}=", f) for n, f in (models or {}).items()))
+    folder = claim_folder(out, "execute", resume=True, legacy=("execution-run.json",), inputs=inputs)
     plan_path = Path(plan).resolve()
     the_plan = Plan.load(plan_path)
     names = _methods(methods)
@@ -107,7 +112,8 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     conditions = conditions or Conditions()
     if not conditions.is_default():   # absent for the model's conditions: older runs still resume
         args["conditions"] = conditions.to_dict()
-    out.mkdir(parents=True, exist_ok=True)
+    if results is not None:   # refused before any work, not after it
+        _copy_results(out, Path(results), the_plan.task.name, overwrite, inputs + (("--out", out),), check=True)
     run_file = out / "execution-run.json"
     if run_file.exists():
         before = json.loads(run_file.read_text("utf-8"))
@@ -116,7 +122,8 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
             raise ContactBenchError(f"{out} holds an execution with other arguments ({', '.join(changed)}); "
                                     "give another --out")
     else:
-        write_json(run_file, args)
+        with folder:
+            write_json(run_file, args)
     t0 = time.perf_counter()
     needs_model = [n for n in names if n != ORACLE and n not in models]
     if needs_model:
@@ -160,7 +167,7 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     report = write_report(out, scores, the_plan)
     _track(out, scores, records, plan_path, tracking_uri, log)
     if results is not None:
-        _copy_results(out, Path(results), the_plan.task.name)
+        _copy_results(out, Path(results), the_plan.task.name, overwrite, inputs + (("--out", out),))
     log(f"execute: {len(names)} methods × {episodes} episodes [{time.perf_counter() - t0:.0f} s]; report {report}")
     return scores
 
@@ -249,21 +256,30 @@ def _track(out: Path, scores: dict, records: pd.DataFrame, plan_path: Path, trac
     log(f"execute: tracked in {mlflow.get_tracking_uri()}")
 
 
-def _copy_results(out: Path, results: Path, task: str) -> None:
+def _copy_results(out: Path, results: Path, task: str, overwrite: bool, inputs, check: bool = False) -> None:
     """Copy the scores, report and figures to ``results`` under the task's names (the report's
-    figure links renamed with them)."""
-    results.mkdir(parents=True, exist_ok=True)
+    figure links renamed with them), under the file rule (:func:`contactbench.outputs.write_files`);
+    ``check``: only claim the files, write nothing."""
     names = {"execution.json": f"execution-{task}.json", "execution.png": f"execution-{task}.png",
              "g-plan.png": f"execution-{task}-g-plan.png"}
-    for f, name in names.items():
-        if f == "execution.json" and (out / f).exists():   # its plan recorded from its new folder
-            scores = json.loads((out / f).read_text("utf-8"))
-            scores["plan"] = recorded_path(resolve_recorded(scores["plan"], out), results)
-            write_json(results / name, scores)
-        elif (out / f).exists():
-            shutil.copyfile(out / f, results / name)
-    if (out / "execution.md").exists():
+
+    def scores(path: Path) -> None:   # its plan recorded from its new folder
+        values = json.loads((out / "execution.json").read_text("utf-8"))
+        values["plan"] = recorded_path(resolve_recorded(values["plan"], out), results)
+        write_json(path, values)
+
+    def report(path: Path) -> None:
         text = (out / "execution.md").read_text(encoding="utf-8")
         for f, name in names.items():
             text = text.replace(f"]({f})", f"]({name})")
-        write_text_atomic(results / f"execution-{task}.md", text)
+        write_text_atomic(path, text)
+
+    writers = {name: (scores if f == "execution.json" else lambda path, f=f: shutil.copyfile(out / f, path))
+               for f, name in names.items() if check or (out / f).exists()}
+    if check or (out / "execution.md").exists():
+        writers[f"execution-{task}.md"] = report
+    if check:
+        for name in writers:
+            claim_file(results / name, "execute", overwrite=overwrite, inputs=inputs, option="--results")
+        return
+    write_files(results, writers, "execute", overwrite=overwrite, inputs=inputs)

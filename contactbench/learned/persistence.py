@@ -1,6 +1,7 @@
 """Model files without pickle: skops for scikit-learn models, torch ``state_dict`` for the
 neural ones (read back with ``weights_only=True``), a folder with a JSON manifest for the
-composite ones (hybrids, history filters).
+composite ones (hybrids, history filters) and for the analytic classifiers (plain and tared),
+which the core install saves and loads without skops or torch.
 
 * ``save_model(model, path)`` writes ``path.skops``, ``path.pt`` or the folder ``path/``
   (by the model's kind) and returns what it wrote;
@@ -23,9 +24,11 @@ import numpy as np
 from numpy.typing import NDArray
 from sklearn.preprocessing import StandardScaler
 
+from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.filters import HistoryFilter
 from contactbench.analytic.likelihood import WrenchLikelihood
 from contactbench.analytic.particles import ParticleFilter
+from contactbench.analytic.tare import TaredClassifier
 from contactbench.errors import ContactBenchError
 from contactbench.files import write_json
 from contactbench.learned.features import SensedFeatures
@@ -70,6 +73,8 @@ def save_model(model, path: str | Path) -> Path:
                                    "log_spread": model.likelihood_.log_spread_}}
         write_json(path / "manifest.json", manifest)
         return path
+    if isinstance(model, AnalyticClassifier) or (isinstance(model, TaredClassifier) and model.classifier is None):
+        return _save_analytic(model, path)
     if isinstance(model, (HybridClassifier, HistoryFilter)):
         path.mkdir(parents=True, exist_ok=True)
         parts = {}
@@ -98,6 +103,25 @@ def save_model(model, path: str | Path) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     sio.dump(model, out)
     return out
+
+
+_ANALYTIC_PARAMS = ("contact", "block", "force", "tie_break", "random_state")
+
+
+def _save_analytic(model, path: Path) -> Path:
+    """An analytic classifier as a folder of JSON: its parameters, its task's canonical text and
+    what it learned (the training prior); a tared one with its inner classifier as a part."""
+    path.mkdir(parents=True, exist_ok=True)
+    if isinstance(model, TaredClassifier):
+        manifest = {"kind": "TaredClassifier", "params": {"samples": int(model.samples), "online": bool(model.online)},
+                    "task": None if model.task is None else _task_text(Task.load(model.task)),
+                    "parts": {"classifier_": _save_analytic(model.classifier_, path / "classifier").name}}
+    else:
+        manifest = {"kind": "AnalyticClassifier", "params": {k: getattr(model, k) for k in _ANALYTIC_PARAMS},
+                    "task": _task_text(Task.load(model.task)), "classes": [str(c) for c in model.classes_],
+                    "prior": [float(p) for p in model.prior_], "n_features_in": int(model.n_features_in_)}
+    write_json(path / "manifest.json", manifest)
+    return path
 
 
 def _task_text(task) -> str | None:
@@ -207,7 +231,19 @@ def _fitted_scaler(mean: NDArray, scale: NDArray, n_samples_seen: int) -> Standa
 
 def _load_composite(path: Path):
     manifest = json.loads((path / "manifest.json").read_text())
-    parts = {k: load_model(path / v) for k, v in manifest["parts"].items()}
+    parts = {k: load_model(path / v) for k, v in manifest.get("parts", {}).items()}
+    if manifest["kind"] == "AnalyticClassifier":
+        model = AnalyticClassifier(Task.from_json(manifest["task"]), **manifest["params"])
+        model.classes_ = np.array(manifest["classes"], dtype=object)
+        model.prior_ = np.asarray(manifest["prior"], dtype=float)
+        model.n_features_in_ = manifest["n_features_in"]
+        return model
+    if manifest["kind"] == "TaredClassifier":
+        task = None if manifest["task"] is None else Task.from_json(manifest["task"])
+        model = TaredClassifier(task=task, **manifest["params"])
+        model.classifier_ = parts["classifier_"]
+        model.classes_, model.n_features_in_ = model.classifier_.classes_, model.classifier_.n_features_in_
+        return model
     if manifest["kind"] == "HybridClassifier":
         model = HybridClassifier(parts["learned_"], parts["analytic_"], mode=manifest["mode"])
         model.analytic_, model.learned_ = parts["analytic_"], parts["learned_"]

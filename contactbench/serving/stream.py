@@ -28,13 +28,13 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.serving.train import load_trained
-from contactbench.datasets.robotlog import LiveConverter, LogError
+from contactbench.datasets.robotlog import LOG_COLUMNS, LiveConverter, LogError
 from contactbench.errors import ContactBenchError
 from contactbench.learned.streaming import stream
 from contactbench.task import Task
 from contactbench.threads import one_thread
 
-__all__ = ["classify_stream", "stdin_rows", "udp_rows", "UDP_COLUMNS", "OUTPUT_COLUMNS"]
+__all__ = ["classify_stream", "check_columns", "stdin_rows", "udp_rows", "UDP_COLUMNS", "OUTPUT_COLUMNS"]
 
 UDP_COLUMNS = ("time", "trial", "x", "y", "phi", "fx", "fy", "tau")
 OUTPUT_COLUMNS = ("time", "trial", "state", "p", "latency_us")
@@ -83,15 +83,34 @@ def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapp
                "latency_us": (time.perf_counter() - t0) * 1e6}
 
 
+def check_columns(columns, what: str) -> None:
+    """Refuse a header (or ``--columns``) without the log schema's columns, before any row."""
+    missing = [c for c in LOG_COLUMNS if c not in columns]
+    if missing:
+        raise LogError(f"{what} has no column {', '.join(repr(c) for c in missing)}; the schema's columns are "
+                       f"{', '.join(LOG_COLUMNS)} (and trial, optional); got {', '.join(columns) or 'nothing'}")
+
+
 def stdin_rows(lines: Iterable[str]) -> Iterator[dict]:
-    """Rows of CSV text with a header line (the robot-log columns, extra ones allowed)."""
-    yield from csv.DictReader(lines)
+    """Rows of CSV text with a header line (the robot-log columns, extra ones allowed); the
+    header is read and checked (:func:`check_columns`) when this is called, before any row."""
+    reader = csv.DictReader(lines)
+    if reader.fieldnames is None:
+        raise LogError(f"the stream is empty: it starts with a header line ({', '.join(LOG_COLUMNS)}), then rows")
+    check_columns([c.strip() for c in reader.fieldnames], "the stream's header")
+    return iter(reader)
 
 
 def udp_rows(host: str, port: int, columns=UDP_COLUMNS, *, timeout: float | None = None,
              ready=None) -> Iterator[dict]:
-    """Rows from UDP datagrams on ``host:port``, one CSV row each in the order of ``columns``;
-    ``END`` stops. ``ready(port)`` is called once the socket listens (port 0: a free one)."""
+    """Rows from UDP datagrams on ``host:port``, one CSV row each in the order of ``columns``
+    (checked first, :func:`check_columns`); ``END`` stops. ``ready(port)`` is called once the
+    socket listens (port 0: a free one)."""
+    check_columns(columns, "--columns")
+    return _datagrams(host, port, tuple(columns), timeout, ready)
+
+
+def _datagrams(host: str, port: int, columns: tuple, timeout: float | None, ready) -> Iterator[dict]:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind((host, port))
         sock.settimeout(timeout)

@@ -18,6 +18,7 @@ from contactbench.datasets.episodes import KIND_WEIGHTS
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import DEFAULT_METHODS, Settings, method
 from contactbench.files import read_toml, recorded_path, resolve_recorded
+from contactbench.names import suggestion
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.study.transfer import transferable
 from contactbench.study.tuning import TuningConfig, with_choices
@@ -153,6 +154,12 @@ class StudyConfig:
                 raise ContactBenchError(f"study configuration: every condition needs a name (no '@' or '/'), got {c}")
             if "tasks" in c:
                 c["tasks"] = list(c["tasks"])
+            unknown_keys = sorted(set(c) - set(_CONDITION_KEYS) - {f.name for f in fields(Conditions)})
+            if unknown_keys:
+                known = sorted({*_CONDITION_KEYS, *(f.name for f in fields(Conditions))})
+                raise ContactBenchError(f"study configuration: condition {c['name']!r}: unknown key "
+                                        f"{unknown_keys[0]!r}{suggestion(unknown_keys[0], known)} (known: "
+                                        f"{', '.join(known)})")
             Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})   # its fields, checked
             if "transfer" in c:
                 Task.load(c["transfer"])
@@ -215,7 +222,12 @@ class StudyConfig:
         (``base_conditions = false``: the base's are left out, a study of other conditions on
         the same settings).
         """
-        return cls.from_dict(_read_config(Path(path)))
+        try:
+            return cls.from_dict(_read_config(Path(path)))
+        except ContactBenchError as exc:   # the message names the file it is about
+            text = str(exc)
+            raise ContactBenchError(text.replace("study configuration:", f"study configuration {path}:", 1)
+                            if text.startswith("study configuration:") else f"study configuration {path}: {text}") from None
 
     def to_dict(self, relative_to: str | Path | None = None) -> dict:
         """Plain data (the inverse of :meth:`from_dict`); task files as absolute paths, or

@@ -43,6 +43,7 @@ from contactbench.evaluation.methods import Settings, method
 from contactbench.evaluation.tracking import open_store, point_mlflow
 from contactbench.extras import require
 from contactbench.files import atomic_write, write_json, write_text_atomic
+from contactbench.outputs import claim_file, claim_folder, write_files
 from contactbench.progress import Progress
 from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
 from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label, tuning_files
@@ -100,7 +101,9 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     where = {"backend": backend, "address": address}
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    # the write rule (contactbench.outputs): a new or empty folder, or a study's, which resumes
+    folder = claim_folder(out, "study", resume=True, legacy=("config.json",),
+                          inputs=_inputs(config))
     marker = out / "config.json"
     if marker.exists():
         old = json.loads(marker.read_text("utf-8"))
@@ -108,9 +111,10 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
             new = config.to_dict(relative_to=out)
             diff = sorted(k for k in new if old.get(k) != new[k])
             raise ContactBenchError(f"{out} holds a study of another configuration ({', '.join(diff)} differ); "
-                                    "choose another output folder or delete this one (a study may only be "
-                                    "given more conditions or methods)")
-    write_json(marker, config.to_dict(relative_to=out))
+                                    "choose another output folder (a study may only be given more conditions "
+                                    "or methods)")
+    with folder:
+        write_json(marker, config.to_dict(relative_to=out))
     store = open_store(experiment, tracking_uri, out)
     point_mlflow(store.tracking_uri)
     mlflow.set_experiment(experiment_id=store.experiment_id)
@@ -361,36 +365,60 @@ def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log, where: 
     return settings
 
 
+def _inputs(config: StudyConfig) -> list[tuple[str, str]]:
+    """The files a configuration reads (its task files, the search records it takes choices from)."""
+    tuning_from = [config.tuning_from] if isinstance(config.tuning_from, str) else list(config.tuning_from)
+    return ([("tasks", str(t)) for t in config.tasks if str(t).endswith(".toml")]
+            + [("tuning_from", t) for t in tuning_from if t])
+
+
 def report_study(out: str | Path) -> dict:
     """Aggregate the finished cells of a study folder (running nothing) and write
     ``study.json`` and ``study.md``; returns the results."""
     out = Path(out)
     if not (out / "config.json").exists():
         raise ContactBenchError(f"no study at {out} (no config.json)")
+    claim_folder(out, "study", resume=True, legacy=("config.json",))   # a study's folder, not a look-alike
     return _write_outputs(out, aggregate(out))
 
 
-def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False) -> Path:
+def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, overwrite: bool = False,
+                 check: bool = False) -> Path:
     """Copy a study's results to ``dest`` (e.g. ``benchmarks/results``): ``study.json`` (its
     task files recorded relative to ``dest``), ``study.md``, the figures and every validation
-    search record (``tuning-TASK.json``; with ``tune_only``, those alone). Returns ``dest``."""
+    search record (``tuning-TASK.json``; with ``tune_only``, those alone). Returns ``dest``.
+
+    The copies follow the file rule (:func:`contactbench.outputs.write_files`): an earlier copy
+    is replaced only with ``overwrite``, and only when this command wrote it and nobody changed it
+    since. ``check``: claim ``study.json`` and ``study.md`` and write nothing (before a run).
+    """
     import shutil
 
     out, dest = Path(out), Path(dest)
-    dest.mkdir(parents=True, exist_ok=True)
+    inputs = (("--out", out),)
+    if check:
+        for name in ([] if tune_only else ["study.json", "study.md"]):
+            claim_file(dest / name, "study", overwrite=overwrite, inputs=inputs, option="--results")
+        return dest
+
+    def copy(source: Path):
+        return lambda path: shutil.copyfile(source, path)
+
+    def results(path: Path) -> None:
+        values = json.loads((out / "study.json").read_text("utf-8"))
+        values["config"] = StudyConfig.from_dict(values["config"], out).to_dict(relative_to=dest)
+        write_json(path, values)
+
+    writers = {}
     if not tune_only:
         if (out / "study.json").exists():
-            results = json.loads((out / "study.json").read_text("utf-8"))
-            results["config"] = StudyConfig.from_dict(results["config"], out).to_dict(relative_to=dest)
-            write_json(dest / "study.json", results)
-        for f in [out / "study.md", *sorted(out.glob("study-*.png"))]:
-            if f.exists():
-                shutil.copyfile(f, dest / f.name)
+            writers["study.json"] = results
+        writers.update({f.name: copy(f) for f in [out / "study.md", *sorted(out.glob("study-*.png"))] if f.exists()})
     if not json.loads((out / "config.json").read_text("utf-8")).get("tuning_from"):
         # a search read from another study's record (tuning_from) is that record: not copied again
-        for record in sorted((out / "tuning").glob("*.json")):   # the validation search, every trial
-            shutil.copyfile(record, dest / f"tuning-{record.name}")
-    return dest
+        writers.update({f"tuning-{record.name}": copy(record)   # the validation search, every trial
+                        for record in sorted((out / "tuning").glob("*.json"))})
+    return write_files(dest, writers, "study", overwrite=overwrite, inputs=inputs)
 
 
 def _write_outputs(out: Path, results: StudyResults) -> StudyResults:

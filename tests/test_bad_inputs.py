@@ -1,0 +1,79 @@
+"""Every bad input is one clear line (exit 2) naming the key or value and what is allowed,
+before any work starts: a study's conditions, --seeds, --udp, settings, a log's cells, an empty
+log, a header without rows, a stream's header."""
+
+from __future__ import annotations
+
+import io
+
+import pandas as pd
+import pytest
+
+from contactbench.cli.main import main
+
+LOG = {"time": [0.02, 0.04, 0.06], "x": 0.0, "y": 0.1, "phi": -1.5, "fx": 0.0, "fy": 0.0, "tau": 0.0}
+
+
+def one_line(argv: list[str], capsys) -> str:
+    try:
+        code = main(argv)
+    except SystemExit as exc:     # argparse's refusals of an option's value
+        code = exc.code
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert "Traceback" not in err
+    return err.splitlines()[-1]
+
+
+def test_an_unknown_key_of_a_condition_is_named_with_its_file(tmp_path, capsys):
+    config = tmp_path / "study.toml"
+    config.write_text('tasks = ["paper"]\n[[conditions]]\nname = "biased"\nbais = 2.0\n')
+    line = one_line(["study", "--config", str(config), "--out", str(tmp_path / "st")], capsys)
+    assert f"study configuration {config}: condition 'biased': unknown key 'bais'; did you mean 'bias'?" in line
+    assert not (tmp_path / "st").exists()
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["study", "--seeds", "a,b"], "argument --seeds: expected comma-separated whole numbers >= 0 (1,2,3), got 'a,b'"),
+    (["study", "--seeds", "1,-2"], "argument --seeds: expected comma-separated whole numbers >= 0"),
+    (["stream", "--model", "m", "--udp", "nonsense"], "argument --udp: expected HOST:PORT with a port from 0 to 65535"),
+    (["stream", "--model", "m", "--udp", "host:99999"], "argument --udp: expected HOST:PORT"),
+])
+def test_an_option_s_bad_value_is_one_line(argv, expected, capsys):
+    assert expected in one_line(argv, capsys)
+
+
+def test_settings_are_checked_when_read_by_their_own_names(tmp_path, capsys):
+    settings = tmp_path / "s.toml"
+    settings.write_text("svm_max_train = -3\n")
+    # a dataset that does not exist: the settings are refused before any data is read
+    line = one_line(["compare", "--data", str(tmp_path / "none"), "--settings", str(settings), "--methods", "svm"],
+                    capsys)
+    assert line.endswith(f"settings {settings}: The 'svm_max_train' parameter of settings must be an integer >= 3. "
+                         "Got -3 instead.")
+    settings.write_text("mlp_hidden = [64, 0]\n")
+    assert "'mlp_hidden' parameter of settings" in one_line(
+        ["train", "--data", str(tmp_path / "none"), "--method", "mlp", "--settings", str(settings)], capsys)
+
+
+@pytest.mark.parametrize("content, expected", [
+    ("", "is empty: a log needs a header"),
+    ("time,x,y,phi,fx,fy,tau\n", "the log has a header but no rows"),
+    ("time,x,y,phi,fx,fy,tau\n0.02,0,0.1,-1.5,0,0,0\n0.04,0,0.1,-1.5,oops,0,0\n",
+     "column 'fx', row 1 (line 3 of a CSV file): 'oops' is not a number"),
+])
+def test_a_log_that_cannot_be_read_is_one_line(content, expected, tmp_path, capsys, trained):
+    log = tmp_path / "log.csv"
+    log.write_text(content)
+    assert expected in one_line(["classify", "--model", str(trained), "--log", str(log)], capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv"]
+
+
+def test_a_stream_without_the_schema_s_columns_is_refused(trained, monkeypatch, capsys):
+    text = pd.DataFrame(LOG).drop(columns="tau").to_csv(index=False)
+    monkeypatch.setattr("sys.stdin", io.StringIO(text))
+    line = one_line(["stream", "--model", str(trained)], capsys)
+    assert "the stream's header has no column 'tau'" in line
+    monkeypatch.setattr("sys.stdin", io.StringIO(pd.DataFrame(LOG).to_csv(index=False)))
+    assert main(["stream", "--model", str(trained)]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == "time,trial,state,p,latency_us"

@@ -137,6 +137,11 @@ def test_a_killed_study_resumes_without_recomputing_finished_cells(study, tmp_pa
     assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
     assert {p: p.stat().st_mtime_ns for p in _cells(out) if p != victim} == before
     assert json.loads(victim.read_text())["metrics"]["accuracy"] == saved["metrics"]["accuracy"]
+    # each invocation's provenance, in order: the first ran every cell, the resumed one the lost one
+    runs = json.loads((out / "study.json").read_text())["provenance"]
+    assert [r["cells_run"] for r in runs] == [len(list((out / "cells").glob("*/s*/*.json"))), 1]
+    assert all(r["peak_rss_mib"] > 0 and r["wall_seconds"] > 0 and r["cores"] and "numpy" in r["versions"]
+               for r in runs)
 
 
 def test_a_finished_study_grows_training_seeds_on_every_dataset_seed_and_its_intervals_hold_them(study, tmp_path):

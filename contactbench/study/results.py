@@ -83,6 +83,9 @@ class StudyResults(TypedDict, total=False):
     # significant}} (aggregate.shift_differences: paired differences)
     shifts: dict[str, dict]
     figures: list[str]                            # the figures beside the file
+    # every invocation that ran cells or aggregated them, in order: contactbench.provenance's
+    # record (commit, machine, versions, start, wall seconds, peak RSS) with "cells_run"
+    provenance: list[dict]
 
 
 def nominal_value(base: TaskResults, name: str, metric: str, seeds) -> float:

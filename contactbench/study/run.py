@@ -45,6 +45,7 @@ from contactbench.extras import require
 from contactbench.files import atomic_write, write_json, write_text_atomic
 from contactbench.outputs import claim_file, claim_folder, write_files
 from contactbench.progress import Progress
+from contactbench.provenance import Measured
 from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
 from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label, tuning_files
 from contactbench.study.figures import write_figures
@@ -100,6 +101,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     check_backend(backend, address)
     where = {"backend": backend, "address": address}
 
+    run = Measured()
     out = Path(out)
     # the write rule (contactbench.outputs): a new or empty folder, or a study's, which resumes
     folder = claim_folder(out, "study", resume=True, legacy=("config.json",),
@@ -150,7 +152,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
                     _log_cell(out, record_file)
                     bar.update()
     log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
-    return _write_outputs(out, aggregate(out, config))
+    return _write_outputs(out, aggregate(out, config), run, len(cells) - done)
 
 
 def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, task_name: str, cond: str | None,
@@ -378,8 +380,9 @@ def report_study(out: str | Path) -> dict:
     out = Path(out)
     if not (out / "config.json").exists():
         raise ContactBenchError(f"no study at {out} (no config.json)")
+    run = Measured()
     claim_folder(out, "study", resume=True, legacy=("config.json",))   # a study's folder, not a look-alike
-    return _write_outputs(out, aggregate(out))
+    return _write_outputs(out, aggregate(out), run, 0)
 
 
 def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, overwrite: bool = False,
@@ -421,8 +424,15 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, 
     return write_files(dest, writers, "study", overwrite=overwrite, inputs=inputs)
 
 
-def _write_outputs(out: Path, results: StudyResults) -> StudyResults:
-    """``study.json``, the figures and ``study.md`` (which shows them) from the aggregate."""
+def _write_outputs(out: Path, results: StudyResults, run: Measured, cells_run: int) -> StudyResults:
+    """``study.json``, the figures and ``study.md`` (which shows them) from the aggregate; this
+    invocation's provenance (``run``, which ran ``cells_run`` cells) joins the earlier ones'
+    in ``provenance.json``, and ``study.json`` holds them all."""
+    record = out / "provenance.json"
+    runs = json.loads(record.read_text("utf-8")) if record.exists() else []
+    runs.append({**run.provenance(), "cells_run": int(cells_run)})
+    write_json(record, runs)
+    results["provenance"] = runs
     results["figures"] = write_figures(results, out)
     write_json(out / "study.json", results)
     write_text_atomic(out / "study.md", render_markdown(results))

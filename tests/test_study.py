@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -189,6 +190,9 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
         assert matched["trained_on_dataset"] == matched["content_hash"] != nominal["content_hash"]
         assert field["trained_on_dataset"] == nominal["content_hash"]
         assert field["content_hash"] == matched["content_hash"]           # the same shifted test rows
+        # the field cell loads the nominal cell's fit (the same rows, method and settings) and predicts only
+        assert (nominal["fit"], matched["fit"], field["fit"]) == ("fitted", "fitted", "reused")
+        assert field["metrics"]["train_seconds"] == nominal["metrics"]["train_seconds"]
     results = json.loads((out / "study.json").read_text())
     assert results["tasks"]["paper@far-field"]["dataset_seeds"] == [3, 4]
     for seed in ("3", "4"):      # the report names the data each group scored and trained on
@@ -212,6 +216,18 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
                                                                      abs=1e-12)
         assert d["vs_matched"]["accuracy"]["diff_lo"] <= d["vs_matched"]["accuracy"]["diff"] <= d["vs_matched"]["accuracy"]["diff_hi"]
     assert "## The shift protocol: matched and field" in report and "| `mlp` |" in report.split("shift protocol")[1]
+    # a reused fit answers as the fit made anew: the same study without its kept fits gives the same rows
+    again = tmp_path / "again"
+    again.mkdir()
+    base2, out2 = _own_copy(study, again)
+    shutil.rmtree(out2 / "fits")
+    (base2 / "tiny.toml").write_text((base / "tiny.toml").read_text())
+    assert main(["study", "--config", str(base2 / "tiny.toml"), "--out", str(out2), "--quiet"]) == 0
+    for seed in (3, 4):
+        refit = out2 / "cells" / "paper@far-field" / f"s{seed}" / "mlp-t0"
+        assert json.loads(refit.with_suffix(".json").read_text())["fit"] == "fitted"
+        pd.testing.assert_frame_equal(pd.read_parquet(refit.with_suffix(".parquet")),
+                                      pd.read_parquet(cells / "paper@far-field" / f"s{seed}" / "mlp-t0.parquet"))
     with pytest.raises(ContactBenchError, match="methods"):
         StudyConfig.from_dict({"methods": ["analytic"], "conditions": [{"name": "x", "bias": 1.0, "methods": ["svm"]}]})
     with pytest.raises(ContactBenchError, match="seeds"):

@@ -13,7 +13,10 @@ training seed) — and each finished cell leaves two files in ``OUT/cells/<task>
   is finished when its JSON exists).
 
 A killed study rerun with the same command resumes: datasets resume their generation, and no
-finished cell is recomputed. Every cell is an MLflow run nested under one parent run of the
+finished cell is recomputed. A fit is made once (:mod:`~contactbench.study.fits`, keyed by the
+training rows, the task, the method and the settings): a cell that asks for the same fit again,
+such as a field condition scored with the nominal model, loads it and predicts only, and its
+record says ``"fit": "reused"`` (else ``"fitted"``). Every cell is an MLflow run nested under one parent run of the
 study (kept across resumes). Stochastic methods (learned and hybrid) run with every training
 seed on the first dataset seed of each task, with the first training seed elsewhere.
 
@@ -39,7 +42,7 @@ from contactbench.datasets.store import held_out
 from contactbench.errors import ContactBenchError
 from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
 from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows
-from contactbench.evaluation.methods import Settings, method
+from contactbench.evaluation.methods import METHODS, Settings, method
 from contactbench.evaluation.tracking import open_store, point_mlflow
 from contactbench.extras import require
 from contactbench.files import atomic_write, write_json, write_text_atomic
@@ -49,6 +52,7 @@ from contactbench.provenance import Measured
 from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
 from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label, tuning_files
 from contactbench.study.figures import write_figures
+from contactbench.study.fits import fit_key, load_fit, save_fit
 from contactbench.study.report import render_markdown
 from contactbench.study.transfer import fit_transfer
 from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
@@ -449,10 +453,19 @@ def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_na
     settings = Settings(**{**asdict(base), "seed": int(training_seed)})
     record_file = cell_file(out, label, seed, method_name, training_seed)
     rows_file = record_file.with_suffix(".parquet")
+    fit = "fitted"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        if source is None:
-            model, train_seconds = fit_method(m, setup.task, settings, setup.train, setup.val, shared)
+        if source is None:   # a fit made before (this training set, method and settings) is loaded
+            key = fit_key(train_hash or ds.content_hash, setup.task.digest, method_name, settings)
+            loaded = load_fit(out, key)
+            if loaded is None:
+                model, train_seconds = fit_method(m, setup.task, settings, setup.train, setup.val, shared)
+                save_fit(out, key, model, train_seconds, method_name)
+            else:
+                (model, train_seconds), fit = loaded, "reused"
+                if any(other.learner == method_name for other in METHODS.values()):
+                    shared.setdefault(method_name, loaded)   # the hybrids on it use it, as a fitted one
         else:   # trained on the source task, used on this one
             model, train_seconds = fit_transfer(m, source, setup.task, settings, setup.train, setup.val, shared)
     pred, proba, predict_seconds = predict_rows(model, m, setup.test)
@@ -462,7 +475,7 @@ def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_na
     metrics.update(train_seconds=train_seconds, latency_us=predict_seconds / max(len(frame), 1) * 1e6)
     record = {"task": setup.task.name, "group": label, "conditions": ds.meta.get("conditions", {}), "dataset_seed": seed, "method": method_name, "kind": m.kind,
               "training_seed": training_seed, "content_hash": ds.content_hash,
-              "trained_on_dataset": train_hash or ds.content_hash, "rows": len(frame),
+              "trained_on_dataset": train_hash or ds.content_hash, "fit": fit, "rows": len(frame),
               "rate": float(ds.meta["rate"]), "seen_states": sorted(set(setup.train.y)),
               "pid": os.getpid(), "params": base.params,
               "trained_on": (source or setup.task).name, "fitted": {k.removeprefix("fitted."): v for k, v in fitted_facts(model).items()},

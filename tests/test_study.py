@@ -193,6 +193,13 @@ def test_a_field_condition_trains_on_the_nominal_data_of_each_seed_and_scores_on
         # the field cell loads the nominal cell's fit (the same rows, method and settings) and predicts only
         assert (nominal["fit"], matched["fit"], field["fit"]) == ("fitted", "fitted", "reused")
         assert field["metrics"]["train_seconds"] == nominal["metrics"]["train_seconds"]
+    # the plan counted the fits the runs made: every other cell reused one
+    from contactbench.study.plan import plan_study
+
+    plan = plan_study(StudyConfig.from_toml(base / "tiny.toml"))
+    records = [json.loads(p.read_text()) for p in cells.glob("*/s*/*.json")]
+    assert len(records) == len(plan.cells)
+    assert sum(r["fit"] == "fitted" for r in records) == len(plan.fits) < len(plan.cells)
     results = json.loads((out / "study.json").read_text())
     assert results["tasks"]["paper@far-field"]["dataset_seeds"] == [3, 4]
     for seed in ("3", "4"):      # the report names the data each group scored and trained on

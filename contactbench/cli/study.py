@@ -14,8 +14,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Run every method on several datasets and seeds; per-row predictions, one MLflow "
                                    "run per cell, and OUT/study.json + OUT/study.md with paired bootstrap intervals. "
                                    "Rerunning the same command resumes; no finished cell is recomputed.")
+    s.add_argument("action", nargs="?", choices=("run", "plan"), default="run",
+                   help="run (the default: run or resume the study) or plan (print its cells, distinct fits, "
+                        "datasets and estimated hours, and run nothing)")
+    s.add_argument("config_file", nargs="?", default=None, metavar="CONFIG",
+                   help="the study configuration (TOML), as --config")
     s.add_argument("--config", default=None, metavar="FILE",
                    help="a study configuration (TOML; default: the built-in defaults)")
+    s.add_argument("--costs", default=None, metavar="STUDY.json",
+                   help="plan: the finished study whose recorded fit and prediction times price the plan "
+                        "(default: results/study.json beside the configuration, when there is one)")
+    s.add_argument("--cpus", default="2,8,32", metavar="N,...", help="plan: the CPU counts to estimate for "
+                                                                     "(default: 2,8,32)")
     s.add_argument("--out", default="study", metavar="DIR", help="the study folder (default: ./study)")
     s.add_argument("--tasks", default=None, metavar="A,B", help="override the configuration's tasks")
     s.add_argument("--seeds", default=None, type=_seeds, metavar="1,2,...", help="override its dataset seeds")
@@ -62,6 +72,12 @@ def _study(args) -> int:
     from contactbench.outputs import check_inputs
     from contactbench.study import StudyConfig, copy_results, report_study, run_study
 
+    if args.config_file and args.config and args.config_file != args.config:
+        print("contactbench: error: give the configuration once (CONFIG or --config)", file=sys.stderr)
+        return 2
+    args.config = args.config or args.config_file
+    if args.action == "plan":
+        return _plan(args)
     check_inputs(args.out, (("--config", args.config),))
     if args.results:   # a copy that would be refused is refused before the study runs
         copy_results(args.out, args.results, tune_only=args.tune_only, overwrite=args.overwrite, check=True)
@@ -92,6 +108,36 @@ def _study(args) -> int:
     print(f"study: {what} [{time.perf_counter() - t0:.0f} s this run; peak resident memory "
           f"{own / 1024:.0f} MiB (largest worker {children / 1024:.0f} MiB)]")
     _copy(args)
+    return 0
+
+
+def _plan(args) -> int:
+    import sys
+    from pathlib import Path
+
+    from contactbench.study import StudyConfig
+    from contactbench.study.plan import CostModel, measure_generation, plan_study
+
+    config = StudyConfig.from_toml(args.config) if args.config else StudyConfig()
+    try:
+        cpus = [int(c) for c in args.cpus.split(",") if c.strip()]
+    except ValueError:
+        cpus = []
+    if not cpus or min(cpus) < 1:
+        print(f"contactbench: error: --cpus: expected comma-separated whole numbers >= 1, got {args.cpus!r}",
+              file=sys.stderr)
+        return 2
+    plan = plan_study(config)
+    costs = Path(args.costs) if args.costs else (Path(args.config).parent / "results" / "study.json"
+                                                 if args.config else None)
+    model = None
+    if costs is not None and costs.exists():
+        print("study plan: timing this machine's generation (4 episodes)...", file=sys.stderr, flush=True)
+        model = CostModel.from_study(costs, measure_generation(task=config.tasks[0]))
+    elif args.costs:
+        print(f"contactbench: error: --costs {args.costs}: no such file", file=sys.stderr)
+        return 2
+    print(plan.text(model, cpus))
     return 0
 
 

@@ -53,6 +53,7 @@ from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
 from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label, tuning_files
 from contactbench.study.figures import write_figures
 from contactbench.study.fits import fit_key, load_fit, save_fit
+from contactbench.study.plan import fit_part
 from contactbench.study.report import render_markdown
 from contactbench.study.transfer import fit_transfer
 from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
@@ -197,13 +198,6 @@ def by_shared_fit(units: list) -> list:
             parts.setdefault((cell[1], fit_part(cell[0])), []).append(cell)
         out += [(label, task_name, cond, seed, cells) for cells in parts.values()]
     return out
-
-
-def fit_part(name: str) -> str:
-    """The part of a unit (:func:`by_shared_fit`) method ``name``'s cells run in: its learner's
-    name for a hybrid built on one, ``"analytic"`` for an analytic method, else its own name."""
-    m = method(name)
-    return m.learner or ("analytic" if m.kind == "analytic" else m.name)
 
 
 def _unit_in_worker(config: StudyConfig, settings: Settings, out: Path, unit: tuple) -> list[str]:

@@ -110,6 +110,32 @@ def test_every_cell_leaves_its_rows_and_metrics(study):
             assert m["e5_recall"] == pytest.approx(right[e5].mean())
     assert config.training_seeds_for("mlp", 3) == (0, 1) and config.training_seeds_for("mlp", 4) == (0,)
     assert (base / "results" / "study.md").read_text() == (out / "study.md").read_text()
+    for name in ("scores.parquet", "intervals.parquet", "provenance.json"):   # copied with it
+        assert (base / "results" / name).read_bytes() == (out / name).read_bytes()
+
+
+def test_the_tables_hold_every_cell_s_metrics_and_the_aggregate_s_intervals(study):
+    _, out = study
+    results = json.loads((out / "study.json").read_text())
+    assert results["tables"] == ["scores.parquet", "intervals.parquet"]
+    scores = pd.read_parquet(out / "scores.parquet")
+    cells = sorted((out / "cells").glob("*/s*/*.json"))
+    assert scores[["group", "dataset_seed", "method", "training_seed"]].drop_duplicates().shape[0] == len(cells)
+    for f in cells[:5]:
+        cell = json.loads(f.read_text())
+        mine = scores[(scores.group == cell["group"]) & (scores.dataset_seed == cell["dataset_seed"])
+                      & (scores.method == cell["method"]) & (scores.training_seed == cell["training_seed"])]
+        assert dict(zip(mine.metric, mine.value)) == pytest.approx(cell["metrics"], nan_ok=True)
+        assert set(mine.episodes) == {pd.read_parquet(f.with_suffix(".parquet"))["episode"].nunique()}
+    assert set(scores.condition) == {"nominal", "wide"}
+    intervals = pd.read_parquet(out / "intervals.parquet")
+    acc = results["tasks"]["paper"]["metrics"]["accuracy"]
+    row = intervals[(intervals.group == "paper") & (intervals.metric == "accuracy")].set_index("method")
+    for name, e in acc["methods"].items():
+        assert (row.loc[name, "value"], row.loc[name, "low"], row.loc[name, "high"]) == (e["value"], e["lo"], e["hi"])
+        if name != acc["best"]:
+            assert (row.loc[name, "difference"], row.loc[name, "p_holm"]) == (e["diff"], e["p_holm"])
+    assert (row.reference == acc["best"]).all() and np.isnan(row.loc[acc["best"], "difference"])
 
 
 def test_the_aggregate_answers_first_and_is_paired(study):

@@ -86,6 +86,7 @@ class StudyResults(TypedDict, total=False):
     # every invocation that ran cells or aggregated them, in order: contactbench.provenance's
     # record (commit, machine, versions, start, wall seconds, peak RSS) with "cells_run"
     provenance: list[dict]
+    tables: list[str]                             # the tidy tables beside the file (study.tables)
 
 
 def nominal_value(base: TaskResults, name: str, metric: str, seeds) -> float:

@@ -54,6 +54,7 @@ from contactbench.study.config import StudyConfig, cell_file, cell_name, task_la
 from contactbench.study.figures import write_figures
 from contactbench.study.fits import fit_key, load_fit, save_fit
 from contactbench.study.plan import fit_part
+from contactbench.study.tables import INTERVALS, SCORES, write_tables
 from contactbench.study.report import render_markdown
 from contactbench.study.transfer import fit_transfer
 from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
@@ -63,6 +64,7 @@ from contactbench.study.results import StudyResults
 __all__ = ["run_study", "report_study", "copy_results", "cell_rows", "TOP"]
 
 TOP = 3   # the most probable states kept per row
+TABLES = (SCORES, INTERVALS)
 
 
 def cell_rows(setup: Setup, pred: np.ndarray, proba: np.ndarray, classes) -> "object":
@@ -386,7 +388,8 @@ def report_study(out: str | Path) -> dict:
 def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, overwrite: bool = False,
                  check: bool = False) -> Path:
     """Copy a study's results to ``dest`` (e.g. ``benchmarks/results``): ``study.json`` (its
-    task files recorded relative to ``dest``), ``study.md``, the figures and every validation
+    task files recorded relative to ``dest``), ``study.md``, the figures, the tables, the
+    provenance record and every validation
     search record (``tuning-TASK.json``; with ``tune_only``, those alone). Returns ``dest``.
 
     The copies follow the file rule (:func:`contactbench.outputs.write_files`): an earlier copy
@@ -414,7 +417,9 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, 
     if not tune_only:
         if (out / "study.json").exists():
             writers["study.json"] = results
-        writers.update({f.name: copy(f) for f in [out / "study.md", *sorted(out.glob("study-*.png"))] if f.exists()})
+        writers.update({f.name: copy(f) for f in [out / "study.md", *sorted(out.glob("study-*.png")),
+                                                  *(out / name for name in (*TABLES, "provenance.json"))]
+                        if f.exists()})
     if not json.loads((out / "config.json").read_text("utf-8")).get("tuning_from"):
         # a search read from another study's record (tuning_from) is that record: not copied again
         writers.update({f"tuning-{record.name}": copy(record)   # the validation search, every trial
@@ -423,7 +428,8 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, 
 
 
 def _write_outputs(out: Path, results: StudyResults, run: Measured, cells_run: int) -> StudyResults:
-    """``study.json``, the figures and ``study.md`` (which shows them) from the aggregate; this
+    """``study.json``, the tables (:mod:`~contactbench.study.tables`), the figures and
+    ``study.md`` (which shows them) from the aggregate; this
     invocation's provenance (``run``, which ran ``cells_run`` cells) joins the earlier ones'
     in ``provenance.json``, and ``study.json`` holds them all."""
     record = out / "provenance.json"
@@ -431,6 +437,7 @@ def _write_outputs(out: Path, results: StudyResults, run: Measured, cells_run: i
     runs.append({**run.provenance(), "cells_run": int(cells_run)})
     write_json(record, runs)
     results["provenance"] = runs
+    results["tables"] = write_tables(out, results)
     results["figures"] = write_figures(results, out)
     write_json(out / "study.json", results)
     write_text_atomic(out / "study.md", render_markdown(results))
@@ -470,6 +477,7 @@ def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_na
     record = {"task": setup.task.name, "group": label, "conditions": ds.meta.get("conditions", {}), "dataset_seed": seed, "method": method_name, "kind": m.kind,
               "training_seed": training_seed, "content_hash": ds.content_hash,
               "trained_on_dataset": train_hash or ds.content_hash, "fit": fit, "rows": len(frame),
+              "episodes": int(frame["episode"].nunique()),
               "rate": float(ds.meta["rate"]), "seen_states": sorted(set(setup.train.y)),
               "pid": os.getpid(), "params": base.params,
               "trained_on": (source or setup.task).name, "fitted": {k.removeprefix("fitted."): v for k, v in fitted_facts(model).items()},

@@ -84,7 +84,10 @@ def test_report_and_results_agree(run):
     assert f"best `{best}` {paired['methods'][best]['value']:.3f}" in first
     other = next(n for n in paired["methods"] if n != best)
     e = paired["methods"][other]
-    assert f"| `{other}` | {e['value']:.3f} ({e['diff']:+.3f} [{e['diff_lo']:.3f}, {e['diff_hi']:.3f}]" in first
+    def bound(x):   # an adjusted interval from too few draws has no bounds: shown as –
+        return f"{x:.3f}" if np.isfinite(x) else "–"
+
+    assert f"| `{other}` | {e['value']:.3f} ({e['diff']:+.3f} [{bound(e['diff_lo'])}, {bound(e['diff_hi'])}]" in first
     assert "**Small test split**" in first and "nothing is called significant" in first
     eff = results["efficiency"]
     # every method is refitted on the subsets, the analytic ones too (their prior is learned)

@@ -119,3 +119,28 @@ def test_hierarchical_differences_are_paired_and_refuse_mismatched_episodes():
         hierarchical_bootstrap({"a": sets, "b": [[_model(rng, 0.9, episodes=39)]] * 3})
     with pytest.raises(ValueError, match="dataset seeds"):
         hierarchical_bootstrap({"a": sets, "b": sets[:2]})
+
+
+def test_one_rule_an_interval_that_excludes_zero_is_significant_and_holm_s_p_agrees():
+    """Across many paired bootstraps of five close methods, every difference to the best is
+    significant exactly when its reported interval excludes zero, and exactly when Holm's p is
+    below 0.05: the interval is taken at the level of the Holm step that decides it."""
+    from contactbench.evaluation.statistics import ratio_bootstrap
+
+    rng = np.random.default_rng(0)
+    seen = {True: 0, False: 0}
+    for trial in range(40):
+        base = rng.uniform(0.85, 0.95)
+        sums = {f"m{j}": [(rng.binomial(20, base - rng.uniform(0, 0.05), 40).astype(float), np.full(40, 20.0))]
+                for j in range(5)}
+        out = ratio_bootstrap(sums, n_boot=1000, seed=trial)
+        levels = []
+        for name, e in out["methods"].items():
+            if name == out["reference"]:
+                continue
+            excludes = e["diff_lo"] > 0 or e["diff_hi"] < 0
+            assert e["significant"] == excludes == (e["p_holm"] < 0.05), (trial, name, e)
+            assert 0.95 <= e["diff_level"] <= 1 - 0.05 / 4 + 1e-12
+            levels.append(e["diff_level"])
+            seen[excludes] += 1
+    assert seen[True] > 20 and seen[False] > 20          # both kinds of comparison were met

@@ -247,8 +247,9 @@ def _answer(results: ComparisonResults) -> list[str]:
     if first:
         shown = [(m, label) for m, label in ANSWER_METRICS if m in results.paired]
         lines += ["", "Each method's value and its paired difference to the best of each metric (method − best, over "
-                      "the same resampled test episodes, with its 95 % interval; `*`: below the best after Holm's "
-                      "correction). *Prior-defeating*: the hard-ambiguity rows where the training prior over the "
+                      "the same resampled test episodes, with its interval at the level of the Holm step that decides "
+                      "it; `*` where that interval excludes zero: below the best after Holm's correction). "
+                      "*Prior-defeating*: the hard-ambiguity rows where the training prior over the "
                       f"candidates is wrong ({results.prior_defeating_count} rows; `analytic`, which answers that prior, "
                       "scores 0 there by construction).", "",
                   "| method | " + " | ".join(label for _, label in shown) + " |", "|---|" + "---|" * len(shown)]

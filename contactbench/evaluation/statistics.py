@@ -39,7 +39,7 @@ from typing import TypedDict
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["paired_bootstrap", "ratio_bootstrap", "hierarchical_bootstrap", "BootstrapResult", "MethodInterval", "episode_draws", "interval", "two_sided_p", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
+__all__ = ["paired_bootstrap", "ratio_bootstrap", "hierarchical_bootstrap", "BootstrapResult", "MethodInterval", "episode_draws", "interval", "difference_interval", "two_sided_p", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
 
 # Fewer test episodes than this cannot support a finding: a bootstrap over a handful of clusters
 # understates the spread (its draws repeat the same few episodes), so nothing is called significant.
@@ -56,11 +56,13 @@ class MethodInterval(TypedDict, total=False):
     saturated: bool               # 1 on every draw
     p_best: float                 # the share of draws in which the method scores highest
     diff: float                   # method − reference (every method but the reference)
-    diff_lo: float
+    diff_lo: float                # its interval, at the level of the Holm step deciding it (diff_level)
     diff_hi: float
+    diff_level: float             # 1 − (1 − level) / (k − r): the r-th smallest p of k, frozen from
+                                  # the first comparison Holm keeps on
     p: float                      # two-sided, :func:`two_sided_p`
     p_holm: float                 # Holm-corrected over the methods compared with the reference
-    significant: bool             # p_holm < 1 − level, and enough episodes
+    significant: bool             # the interval excludes 0 (so p_holm < 1 − level), and enough episodes
     models: int                   # hierarchical_bootstrap: the method's trained models
     spread: float                 # hierarchical_bootstrap: the range of its models' own values
 
@@ -184,6 +186,31 @@ def interval(draws: NDArray, level: float = 0.95) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
+def difference_interval(d: NDArray, level: float) -> tuple[float, float]:
+    """The interval of draws ``d`` of a difference that excludes zero exactly when
+    :func:`two_sided_p` is below ``1 − level``: the ``K``-th draw from each end, ``K`` the most
+    draws that may lie beyond a bound while ``(2K + 1) / (n + 1) < 1 − level`` (NaN draws left
+    out; NaN bounds without any). A percentile interval with its ranks matched to the p-value's
+    count, so that the interval and the test are one rule.
+
+    Examples
+    --------
+    >>> d = np.arange(1, 1001) / 1000 - 0.004       # 4 of 1000 draws at or below zero
+    >>> lo, hi = difference_interval(d, 0.99)
+    >>> lo > 0, two_sided_p(d) < 0.01
+    (True, True)
+    >>> lo, hi = difference_interval(d, 0.995)
+    >>> lo > 0, two_sided_p(d) < 0.005
+    (False, False)
+    """
+    d = np.sort(np.asarray(d, dtype=float)[np.isfinite(d)])
+    n = len(d)
+    if not n or (1 - level) * (n + 1) <= 1:    # no draw count could pass: no interval at this level
+        return float("nan"), float("nan")
+    K = min(int(np.ceil(((1 - level) * (n + 1) - 1) / 2)) - 1, (n - 1) // 2)  # the largest K: 2K + 1 < (1 − level)(n + 1)
+    return float(d[K]), float(d[n - 1 - K])
+
+
 def two_sided_p(d: NDArray) -> float:
     """The two-sided bootstrap p-value of draws ``d`` of a difference (NaN draws left out):
     twice the smaller share of draws on either side of zero, and never below what the draws can
@@ -239,9 +266,10 @@ def ratio_bootstrap(sums: dict[str, Sequence[tuple[NDArray, NDArray]]], *, balan
         ``best`` (the method with the highest point value; ties: the first), ``reference``,
         ``level``, ``episodes`` (the resampled episodes, all seeds), ``few_episodes``,
         ``methods``: name → ``value``, ``lo``, ``hi``, ``saturated``, ``p_best`` and, but for
-        the reference, ``diff`` (method − reference), ``diff_lo``, ``diff_hi``, ``p``
-        (two-sided, :func:`two_sided_p`), ``p_holm`` and ``significant`` (``p_holm < 1 − level``,
-        and enough episodes). Across dataset seeds the episodes are resampled within each seed
+        the reference, ``diff`` (method − reference), ``diff_lo``, ``diff_hi`` (its interval at
+        the level of the Holm step that decides it, ``diff_level``), ``p`` (two-sided,
+        :func:`two_sided_p`), ``p_holm`` and ``significant`` (the interval excludes zero, which
+        is Holm's decision at ``level``, and enough episodes). Across dataset seeds the episodes are resampled within each seed
         and the value is the mean over seeds.
     """
     names = list(sums)
@@ -288,15 +316,28 @@ def _summary(names: list[str], point: dict[str, float], values: dict[str, NDArra
              "saturated": bool(n_episodes > 1 and len(finite) and finite.min() >= 1.0 - 1e-12),
              "p_best": float(p_best[i])}
         if n != ref:
-            d = v - values[ref]
             e["diff"] = point[n] - point[ref]
-            e["diff_lo"], e["diff_hi"] = interval(d, level) if n_episodes > 1 else nan2
-            e["p"] = two_sided_p(d)
+            e["p"] = two_sided_p(v - values[ref])
         out["methods"][n] = e
+    # one rule: a difference is significant when its interval excludes zero, and each interval is
+    # taken at the level of the Holm step that decides its comparison — the r-th smallest of k
+    # p-values at 1 − (1 − level) / (k − r), and every comparison from the first that Holm keeps on
+    # at that one's level (the step-down stops there) — so an interval and Holm's p never disagree
+    # (difference_interval: its ranks are the p-value's count)
     others = [n for n in names if n != ref]
-    for n, p in zip(others, holm([out["methods"][n]["p"] for n in others])):
-        out["methods"][n]["p_holm"] = p
-        out["methods"][n]["significant"] = bool(p < 1 - level) and not few
+    p = [out["methods"][n]["p"] for n in others]
+    adjusted = holm(p)
+    alpha, stopped = 1 - level, False
+    for rank, i in enumerate(np.argsort(np.nan_to_num(p, nan=np.inf), kind="stable")):
+        if not stopped:
+            step = alpha / (len(others) - rank)
+        stopped = stopped or not adjusted[i] < alpha
+        e = out["methods"][others[i]]
+        e["diff_lo"], e["diff_hi"] = (difference_interval(values[others[i]] - values[ref], 1 - step)
+                                      if n_episodes > 1 else nan2)
+        e["diff_level"] = 1 - step
+        e["p_holm"] = adjusted[i]
+        e["significant"] = bool(e["diff_lo"] > 0 or e["diff_hi"] < 0) and not few and not np.isnan(adjusted[i])
     if keep_draws:
         out["draws"] = values
     return out

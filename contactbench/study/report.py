@@ -42,8 +42,10 @@ def render_markdown(results: StudyResults) -> str:
                 "all": "every dataset seed, under every condition too"}.get(on, "the first dataset seed")
              + f"; {c['n_boot']} paired hierarchical bootstrap draws: the dataset seeds resampled, then "
              "each one's test episodes, then the models of its training seeds. "
-             "Intervals are 95 % percentile intervals; \"Δ best\" is the method's value minus the best method's, with "
-             "its interval and its Holm-adjusted p-value over the comparisons with the best; P(best) is the share of "
+             "A value's interval is its 95 % percentile interval; \"Δ best\" is the method's value minus the best "
+             "method's, with its interval at the level of the Holm step that decides its comparison (so it excludes "
+             "zero exactly when its Holm-adjusted p-value over the comparisons with the best is below 0.05: one rule "
+             "of significance) and that p-value; P(best) is the share of "
              "draws in which the method scores highest. A metric at 1 on every draw is marked *saturated*. The "
              "intervals hold the spread over dataset seeds and, where a method has several training seeds, over "
              "those; on the dataset seeds with one training seed they leave that spread out (the table "
@@ -98,7 +100,7 @@ def render_markdown(results: StudyResults) -> str:
             if not s:
                 continue
             lines += [f"**{metric}**: {METRIC_TEXT[metric]}. Rows: {s['rows']} over {s['seeds']} dataset seeds.", "",
-                      "| method | value [95 %] | Δ best [95 %] | p (Holm) | P(best) |", "|---|---|---|---|---|"]
+                      "| method | value [95 %] | Δ best [Holm's level] | p (Holm) | P(best) |", "|---|---|---|---|---|"]
             for n, e in sorted(s["methods"].items(), key=lambda kv: -kv[1]["value"]):
                 sat = " *saturated*" if e["saturated"] else ""
                 if n == s["best"]:

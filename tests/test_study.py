@@ -110,14 +110,14 @@ def test_every_cell_leaves_its_rows_and_metrics(study):
             assert m["e5_recall"] == pytest.approx(right[e5].mean())
     assert config.training_seeds_for("mlp", 3) == (0, 1) and config.training_seeds_for("mlp", 4) == (0,)
     assert (base / "results" / "study.md").read_text() == (out / "study.md").read_text()
-    for name in ("scores.parquet", "intervals.parquet", "provenance.json"):   # copied with it
+    for name in ("scores.parquet", "intervals.parquet", "verdicts.parquet", "provenance.json"):   # copied with it
         assert (base / "results" / name).read_bytes() == (out / name).read_bytes()
 
 
 def test_the_tables_hold_every_cell_s_metrics_and_the_aggregate_s_intervals(study):
     _, out = study
     results = json.loads((out / "study.json").read_text())
-    assert results["tables"] == ["scores.parquet", "intervals.parquet"]
+    assert results["tables"] == ["scores.parquet", "intervals.parquet", "verdicts.parquet"]
     scores = pd.read_parquet(out / "scores.parquet")
     cells = sorted((out / "cells").glob("*/s*/*.json"))
     assert scores[["group", "dataset_seed", "method", "training_seed"]].drop_duplicates().shape[0] == len(cells)
@@ -130,12 +130,20 @@ def test_the_tables_hold_every_cell_s_metrics_and_the_aggregate_s_intervals(stud
     assert set(scores.condition) == {"nominal", "wide"}
     intervals = pd.read_parquet(out / "intervals.parquet")
     acc = results["tasks"]["paper"]["metrics"]["accuracy"]
-    row = intervals[(intervals.group == "paper") & (intervals.metric == "accuracy")].set_index("method")
+    mine = intervals[(intervals.group == "paper") & (intervals.metric == "accuracy")]
+    row = mine[mine.comparison == "best"].set_index("method")
     for name, e in acc["methods"].items():
         assert (row.loc[name, "value"], row.loc[name, "low"], row.loc[name, "high"]) == (e["value"], e["lo"], e["hi"])
         if name != acc["best"]:
             assert (row.loc[name, "difference"], row.loc[name, "p_holm"]) == (e["diff"], e["p_holm"])
     assert (row.reference == acc["best"]).all() and np.isnan(row.loc[acc["best"], "difference"])
+    family = mine[mine.comparison == "learned-analytic"].iloc[0]
+    d = acc["families"]["differences"]["learned-analytic"]
+    assert (family.method, family.reference, family.difference, family.significant) == (
+        d["of"], d["less"], d["diff"], d["significant"])
+    claims = pd.read_parquet(out / "verdicts.parquet")
+    best = claims[(claims.group == "paper") & (claims.metric == "accuracy") & (claims.claim == "best")].iloc[0]
+    assert best.winner == acc["best"] and best.text.startswith(f"paper, accuracy: `{acc['best']}` is best")
 
 
 def test_the_aggregate_answers_first_and_is_paired(study):
@@ -844,3 +852,21 @@ def test_the_committed_study_serves_train_from_any_folder(tmp_path, monkeypatch)
     monkeypatch.chdir(tmp_path)
     settings = study_settings(committed)
     assert settings.params["mlp"] == json.loads(committed.read_text())["tuning"]["names"]["mlp"]["best"]
+
+
+def test_the_results_page_is_made_from_the_tables_alone(study, tmp_path):
+    _, out = _own_copy(study, tmp_path)
+    assert main(["report", str(out)]) == 0
+    page = (out / "RESULTS.md").read_text()
+    assert "**ambiguity-resolution accuracy** (`hard_ambiguity_accuracy`)" in page
+    assert "**prior-defeating accuracy** (`prior_defeating_accuracy`)" in page
+    claims = pd.read_parquet(out / "verdicts.parquet")
+    assert len(claims) and all(text in page for text in claims.text)
+    assert "![paper](results-paper.png)" in page and (out / "results-paper.png").stat().st_size > 5_000
+    assert "| invocation | commit | machine |" in page
+    # from the tables alone: without the cells and study.json the page is the same, byte for byte
+    shutil.rmtree(out / "cells")
+    (out / "study.json").unlink()
+    assert main(["report", str(out)]) == 2                    # an earlier page: --overwrite replaces it
+    assert main(["report", str(out), "--overwrite"]) == 0
+    assert (out / "RESULTS.md").read_text() == page

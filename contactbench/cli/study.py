@@ -46,6 +46,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_backend_arguments(s)
     s.set_defaults(run=_study)
 
+    r = sub.add_parser("report", help="write a finished study's results page, RESULTS.md and its figures, from its "
+                                      "tables alone",
+                       description="Read OUT/intervals.parquet, verdicts.parquet, scores.parquet and provenance.json "
+                                   "and write OUT/RESULTS.md (the metrics defined, where the numbers come from, the "
+                                   "claims, a table and a figure per group).")
+    r.add_argument("out", metavar="OUT", help="a study folder (contactbench study --out)")
+    r.add_argument("--overwrite", action="store_true", help="replace the page and figures an earlier report wrote")
+    r.set_defaults(run=_report)
+
 
 def _list(text: str | None):
     return None if text is None else [v.strip() for v in text.split(",") if v.strip()]
@@ -108,6 +117,13 @@ def _study(args) -> int:
     print(f"study: {what} [{time.perf_counter() - t0:.0f} s this run; peak resident memory "
           f"{own / 1024:.0f} MiB (largest worker {children / 1024:.0f} MiB)]")
     _copy(args)
+    return 0
+
+
+def _report(args) -> int:
+    from contactbench.study.page import write_page
+
+    print(f"report: {write_page(args.out, overwrite=args.overwrite)}")
     return 0
 
 

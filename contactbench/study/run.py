@@ -54,7 +54,7 @@ from contactbench.study.config import StudyConfig, cell_file, cell_name, task_la
 from contactbench.study.figures import write_figures
 from contactbench.study.fits import fit_key, load_fit, save_fit
 from contactbench.study.plan import fit_part
-from contactbench.study.tables import INTERVALS, SCORES, write_tables
+from contactbench.study.tables import INTERVALS, SCORES, VERDICTS, write_tables
 from contactbench.study.report import render_markdown
 from contactbench.study.transfer import fit_transfer
 from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
@@ -64,7 +64,7 @@ from contactbench.study.results import StudyResults
 __all__ = ["run_study", "report_study", "copy_results", "cell_rows", "TOP"]
 
 TOP = 3   # the most probable states kept per row
-TABLES = (SCORES, INTERVALS)
+TABLES = (SCORES, INTERVALS, VERDICTS)
 
 
 def cell_rows(setup: Setup, pred: np.ndarray, proba: np.ndarray, classes) -> "object":

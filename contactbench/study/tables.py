@@ -8,13 +8,18 @@ conditions), ``dataset_seed``, ``training_seed``, ``method``, ``kind``, ``fit`` 
 count is its ``*_count`` or ``*_support`` metric) and ``episodes`` (its test episodes). Read from
 the cells' records, so it holds every training seed of every cell.
 
-``OUT/intervals.parquet``: one row per group, headline metric and method — ``value`` (over the
-group's dataset seeds) with its hierarchical bootstrap interval ``low``, ``high``; and against
-the group's best method for that metric (``reference``): ``difference``, ``difference_low``,
-``difference_high``, ``p`` and ``p_holm`` (Holm's correction over the methods compared with the
-best) and ``significant`` as :func:`~contactbench.evaluation.statistics.hierarchical_bootstrap`
-decides it (the reference's own row leaves these empty). Read from the aggregate
-(:func:`~contactbench.study.aggregate.aggregate`), so it says exactly what ``study.json`` says.
+``OUT/intervals.parquet``: one row per group, headline metric and method (``comparison`` =
+``"best"``) — its ``kind``, ``value`` (over the group's dataset seeds) with its hierarchical
+bootstrap interval ``low``, ``high``; and against the group's best method for that metric
+(``reference``): ``difference``, ``difference_low``, ``difference_high`` (at the level of the
+Holm step that decides it), ``p`` and ``p_holm`` (Holm's correction over the methods compared
+with the best) and ``significant`` as
+:func:`~contactbench.evaluation.statistics.hierarchical_bootstrap` decides it (the reference's
+own row leaves these empty). Then one row per pair of families (``comparison`` =
+``"learned-analytic"``, ``"hybrid-analytic"``, ``"hybrid-learned"``): the best of the first
+family (``method``) against the best of the second (``reference``), a single comparison (its
+``p_holm`` is its ``p``). Read from the aggregate (:func:`~contactbench.study.aggregate.aggregate`),
+so it says exactly what ``study.json`` says.
 """
 
 from __future__ import annotations
@@ -24,10 +29,14 @@ from pathlib import Path
 
 from contactbench.files import atomic_write
 from contactbench.study.results import StudyResults
+from contactbench.study.verdicts import verdicts
 
-__all__ = ["score_table", "interval_table", "write_tables", "SCORES", "INTERVALS"]
+__all__ = ["score_table", "interval_table", "write_tables", "SCORES", "INTERVALS", "VERDICTS"]
 
-SCORES, INTERVALS = "scores.parquet", "intervals.parquet"
+SCORES, INTERVALS, VERDICTS = "scores.parquet", "intervals.parquet", "verdicts.parquet"
+INTERVAL_COLUMNS = ["group", "task", "condition", "metric", "comparison", "method", "kind", "value", "low", "high",
+                    "reference", "difference", "difference_low", "difference_high", "p", "p_holm", "significant",
+                    "rows", "episodes", "dataset_seeds"]
 NOMINAL = "nominal"
 
 
@@ -70,28 +79,38 @@ def interval_table(results: StudyResults):
     rows = []
     nan = float("nan")
     for group, task in results["tasks"].items():
+        kinds = task.get("methods", {})
         for metric, boot in task["metrics"].items():
             reference = boot.get("reference", boot.get("best"))
+            common = {"group": group, "task": task["task"], "condition": task.get("condition") or NOMINAL,
+                      "metric": metric, "rows": int(boot.get("rows", 0)), "episodes": int(boot.get("episodes", 0)),
+                      "dataset_seeds": int(boot.get("seeds", len(task["dataset_seeds"])))}
             for name, e in boot["methods"].items():
                 theirs = name == reference
-                rows.append({"group": group, "task": task["task"], "condition": task.get("condition") or NOMINAL,
-                             "metric": metric, "method": name, "value": e["value"], "low": e["lo"], "high": e["hi"],
-                             "reference": reference,
+                rows.append({**common, "comparison": "best", "method": name, "kind": kinds.get(name, ""),
+                             "value": e["value"], "low": e["lo"], "high": e["hi"], "reference": reference,
                              "difference": nan if theirs else e["diff"],
                              "difference_low": nan if theirs else e["diff_lo"],
                              "difference_high": nan if theirs else e["diff_hi"],
                              "p": nan if theirs else e["p"], "p_holm": nan if theirs else e["p_holm"],
-                             "significant": False if theirs else bool(e["significant"]),
-                             "rows": int(boot.get("rows", 0)), "episodes": int(boot.get("episodes", 0)),
-                             "dataset_seeds": int(boot.get("seeds", len(task["dataset_seeds"])))})
-    return pd.DataFrame(rows)
+                             "significant": False if theirs else bool(e["significant"])})
+            # the families' bests against each other (one comparison each: its own 95 % interval)
+            for pair, d in boot.get("families", {}).get("differences", {}).items():
+                e = boot["methods"][d["of"]]
+                rows.append({**common, "comparison": pair, "method": d["of"], "kind": kinds.get(d["of"], ""),
+                             "value": e["value"], "low": e["lo"], "high": e["hi"], "reference": d["less"],
+                             "difference": d["diff"], "difference_low": d["diff_lo"], "difference_high": d["diff_hi"],
+                             "p": d["p"], "p_holm": d["p"], "significant": bool(d["significant"])})
+    return pd.DataFrame(rows, columns=INTERVAL_COLUMNS)
 
 
 def write_tables(out: str | Path, results: StudyResults) -> list[str]:
-    """Write ``scores.parquet`` and ``intervals.parquet`` into study folder ``out`` (atomically)
-    from its cells and their aggregate ``results``; returns their names."""
+    """Write ``scores.parquet``, ``intervals.parquet`` and ``verdicts.parquet``
+    (:func:`~contactbench.study.verdicts.verdicts` of the intervals) into study folder ``out``
+    (atomically) from its cells and their aggregate ``results``; returns their names."""
     out = Path(out)
     conditions = {label: task.get("condition") for label, task in results["tasks"].items()}
-    for name, frame in ((SCORES, score_table(out, conditions)), (INTERVALS, interval_table(results))):
+    intervals = interval_table(results)
+    for name, frame in ((SCORES, score_table(out, conditions)), (INTERVALS, intervals), (VERDICTS, verdicts(intervals))):
         atomic_write(out / name, lambda tmp, frame=frame: frame.to_parquet(tmp, index=False))
-    return [SCORES, INTERVALS]
+    return [SCORES, INTERVALS, VERDICTS]

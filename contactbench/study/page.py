@@ -1,0 +1,170 @@
+"""The results page of a study, ``OUT/RESULTS.md`` and its figures, made from the study's tables
+alone (``intervals.parquet``, ``verdicts.parquet``, ``scores.parquet`` and ``provenance.json``;
+:mod:`~contactbench.study.tables`): ``contactbench report OUT``.
+
+The page names the metrics as users know them, once, at its top: **ambiguity-resolution
+accuracy** is the accuracy on the hard-ambiguity rows (``hard_ambiguity_accuracy``), and its
+prior-defeating part the accuracy on those of its rows where the training prior names the wrong
+state. Then where the numbers come from (each invocation's provenance), the claims (every
+verdict's sentence), and per group a table of every method's value with its interval and its
+difference to the best, and a figure. Nothing on it is computed here but its layout: every
+number is a cell of a table.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from contactbench.errors import ContactBenchError
+from contactbench.files import write_text_atomic
+from contactbench.outputs import claim_file, record_file
+from contactbench.plotting import save_figure
+from contactbench.study.report import METRIC_TEXT
+from contactbench.study.tables import INTERVALS, SCORES, VERDICTS
+from contactbench.study.verdicts import METRIC_NAMES
+
+__all__ = ["render_page", "write_page", "METRIC_NAMES", "PAGE"]
+
+PAGE = "RESULTS.md"
+FIGURE_METRICS = ("accuracy", "hard_ambiguity_accuracy", "prior_defeating_accuracy")
+
+
+def _n(x: float, sign: bool = False) -> str:
+    if x is None or not math.isfinite(x):
+        return "–"
+    return f"{x:+.3f}" if sign else f"{x:.3f}"
+
+
+def _tables(out: Path):
+    import pandas as pd
+
+    missing = [name for name in (INTERVALS, VERDICTS, SCORES) if not (out / name).exists()]
+    if missing:
+        raise ContactBenchError(f"{out}: no {', '.join(missing)}; a study writes its tables when it finishes "
+                                "(`contactbench study --report-only --out DIR` writes them for a finished study)")
+    return pd.read_parquet(out / INTERVALS), pd.read_parquet(out / VERDICTS), pd.read_parquet(out / SCORES)
+
+
+def _provenance_lines(out: Path) -> list[str]:
+    record = out / "provenance.json"
+    if not record.exists():
+        return ["No provenance record (`provenance.json`): these results do not say where they come from."]
+    runs = json.loads(record.read_text("utf-8"))
+    lines = ["| invocation | commit | machine | Python | started (UTC) | wall | peak RSS | cells run |",
+             "|---|---|---|---|---|---|---|---|"]
+    for k, r in enumerate(runs, 1):
+        commit = (r.get("commit") or "–")[:10] + (" (dirty)" if r.get("dirty") else "")
+        machine = f"{r.get('cpu', '?')}, {r.get('cores', '?')} cores, {r.get('memory_gib', '?')} GiB"
+        lines.append(f"| {k} | `{commit}` | {machine} | {r.get('python', '?')} | {r.get('started', '?')} | "
+                     f"{r.get('wall_seconds', 0) / 60:.1f} min | {r.get('peak_rss_mib', 0):.0f} MiB | "
+                     f"{r.get('cells_run', '?')} |")
+    machines = {(r.get("cpu"), r.get("cores")) for r in runs}
+    if len(machines) > 1:
+        lines += ["", f"**Made on {len(machines)} machines**: times are not comparable across its invocations."]
+    return lines
+
+
+def render_page(out: str | Path, figures: dict[str, str] | None = None) -> str:
+    """The text of ``OUT/RESULTS.md`` from the study's tables (see the module docstring);
+    ``figures`` maps a group to its figure's file name."""
+    out = Path(out)
+    intervals, claims, scores = _tables(out)
+    figures = figures or {}
+    lines = [f"# Results: {out.resolve().name}", "",
+             "Made by `contactbench report` from this folder's tables alone (`intervals.parquet`, `verdicts.parquet`, "
+             "`scores.parquet`: load them with pandas). Intervals are 95 % hierarchical bootstrap intervals over "
+             "dataset seeds, test episodes and training seeds; a difference to the best is taken at the level of the "
+             "Holm step that decides it, and it is significant exactly when that interval excludes zero.", "",
+             "## The metrics", ""]
+    shown = [m for m in METRIC_NAMES if m in set(intervals["metric"])]
+    lines += [f"- **{METRIC_NAMES[m]}** (`{m}`): {METRIC_TEXT.get(m, '')}." for m in shown]
+    lines += ["", "## Where the numbers come from", "", *_provenance_lines(out),
+              "", f"{scores[['group', 'dataset_seed', 'method', 'training_seed']].drop_duplicates().shape[0]} cells, "
+              f"{int((scores.drop_duplicates(['group', 'dataset_seed', 'method', 'training_seed'])['fit'] == 'reused').sum())}"
+              " of them on a fit made for another cell.", "", "## The claims", ""]
+    for metric in shown:
+        part = claims[claims["metric"] == metric]
+        if len(part):
+            lines += [f"**{METRIC_NAMES[metric]}**", ""]
+            lines += [f"- {t}" for t in part["text"]]
+            lines.append("")
+    for group, part in intervals[intervals["comparison"] == "best"].groupby("group", sort=False):
+        condition = part["condition"].iloc[0]
+        lines += [f"## {group}" + ("" if condition == "nominal" else f" (condition `{condition}`)"), ""]
+        if group in figures:
+            lines += [f"![{group}]({figures[group]})", ""]
+        metrics = [m for m in shown if m in set(part["metric"])]
+        lines += ["| method | kind | " + " | ".join(f"{METRIC_NAMES[m]} [95 %] (Δ best [Holm's level])" for m in metrics)
+                  + " |", "|---|---|" + "---|" * len(metrics)]
+        by = {m: part[part["metric"] == m].set_index("method") for m in metrics}
+        first = by[metrics[0]].sort_values("value", ascending=False, kind="stable")
+        for name in first.index:
+            cells = []
+            for m in metrics:
+                if name not in by[m].index:
+                    cells.append("–")
+                    continue
+                r = by[m].loc[name]
+                text = f"{_n(r['value'])} [{_n(r['low'])}, {_n(r['high'])}]"
+                if name != r["reference"]:
+                    text += (f" ({_n(r['difference'], True)} [{_n(r['difference_low'], True)}, "
+                             f"{_n(r['difference_high'], True)}]{' *' if r['significant'] else ''})")
+                else:
+                    text += " **best**"
+                cells.append(text)
+            lines.append(f"| `{name}` | {first.loc[name, 'kind']} | " + " | ".join(cells) + " |")
+        rows, episodes, seeds = (int(part[c].iloc[0]) for c in ("rows", "episodes", "dataset_seeds"))
+        lines += ["", f"`*`: significantly below the best. {metrics[0]}: {rows} rows, {episodes} test episodes over "
+                      f"{seeds} dataset seeds.", ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _figure(part, path: Path) -> str:
+    """One group's methods on the figure metrics, each value with its interval, the best marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = [m for m in FIGURE_METRICS if m in set(part["metric"])]
+    order = (part[part["metric"] == metrics[0]].sort_values("value", kind="stable")["method"].tolist())
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 0.32 * len(order) + 1.4), sharey=True,
+                             squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        rows = part[part["metric"] == metric].set_index("method")
+        for y, name in enumerate(order):
+            if name not in rows.index:
+                continue
+            r = rows.loc[name]
+            best = name == r["reference"]
+            filled = best or not r["significant"]
+            ax.errorbar(r["value"], y, xerr=[[max(r["value"] - r["low"], 0)], [max(r["high"] - r["value"], 0)]],
+                        fmt="o", color="C3" if best else "C0", mfc=("C3" if best else "C0") if filled else "white",
+                        ms=5, capsize=2)
+        ax.set_title(METRIC_NAMES[metric], fontsize=10)
+        ax.set_yticks(range(len(order)), order, fontsize=8)
+        ax.grid(axis="x", alpha=0.3)
+    fig.suptitle(f"{part['group'].iloc[0]}: value and 95 % interval (red: the best; hollow: significantly below it)",
+                 fontsize=10)
+    save_figure(fig, path, tight=True)
+    return path.name
+
+
+def write_page(out: str | Path, *, overwrite: bool = False) -> Path:
+    """Write ``OUT/RESULTS.md`` and one figure per group (``results-GROUP.png``) from the study's
+    tables; an earlier page is replaced only with ``overwrite`` (the write rule of
+    :mod:`contactbench.outputs`). Returns the page's path."""
+    out = Path(out)
+    intervals, _, _ = _tables(out)
+    best = intervals[intervals["comparison"] == "best"]
+    names = {g: f"results-{g.replace('@', '-')}.png" for g in best["group"].unique()}
+    for path in [out / PAGE, *(out / n for n in names.values())]:
+        claim_file(path, "report", overwrite=overwrite)
+    figures = {g: _figure(best[best["group"] == g], out / name) for g, name in names.items()}
+    page = out / PAGE
+    write_text_atomic(page, render_page(out, figures))
+    for path in [page, *(out / n for n in figures.values())]:
+        record_file(path, "report")
+    return page

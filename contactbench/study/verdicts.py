@@ -1,0 +1,119 @@
+"""The study's claims, computed from its intervals table alone (:mod:`~contactbench.study.tables`),
+one row each, with the sentence a results page quotes.
+
+Two kinds of claim, per group and headline metric:
+
+``best``
+    The best method (``winner``) against the runner-up (the next highest value):
+    ``difference`` = runner-up − winner with its interval (``low``, ``high``) and Holm's p from
+    the comparison with the best. It ``holds`` — the winner is significantly above the
+    runner-up — when the comparison is significant: its interval excludes zero (the one rule of
+    :func:`~contactbench.evaluation.statistics.hierarchical_bootstrap`, which Holm's p agrees
+    with) on enough test episodes; a winner that does not beat its runner-up is reported as "not
+    significantly above", and an interval that excludes zero on too few episodes says so.
+``learned-analytic``, ``hybrid-analytic``, ``hybrid-learned``
+    The best of one family against the best of the other (``winner`` the higher of the two):
+    ``holds`` when their difference is significant by the same rule.
+
+A claim compares numbers of one study run only: the table it reads is one study's. Every number
+a sentence quotes is a column of the same row.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["verdicts", "VERDICT_COLUMNS", "METRIC_NAMES"]
+
+# the metrics as users know them (the tables' names, in code font, beside them on the page)
+METRIC_NAMES = {"accuracy": "accuracy", "hard_ambiguity_accuracy": "ambiguity-resolution accuracy",
+                "prior_defeating_accuracy": "prior-defeating accuracy", "balanced_accuracy": "balanced accuracy",
+                "hard_ambiguity_balanced": "balanced ambiguity-resolution accuracy", "e5_recall": "E5 recall",
+                "e6_recall": "E6 recall", "two_contact_recall": "two-contact recall"}
+
+VERDICT_COLUMNS = ["claim", "group", "task", "condition", "metric", "winner", "runner_up", "winner_value",
+                   "runner_up_value", "difference", "low", "high", "p_holm", "holds", "text"]
+
+
+def _few(row, holds: bool) -> str:
+    """The words for an interval that excludes zero on too few test episodes to be called."""
+    excludes = row["difference_low"] > 0 or row["difference_high"] < 0
+    return f"; on {int(row['episodes'])} test episodes, too few to call it" if excludes and not holds else ""
+
+
+def _number(x: float, sign: bool = False) -> str:
+    if not math.isfinite(x):
+        return "–"
+    return f"{x:+.3f}" if sign else f"{x:.3f}"
+
+
+def _where(group: str, condition: str) -> str:
+    return f"{group}" if condition == "nominal" else f"{group} ({condition})"
+
+
+def verdicts(intervals):
+    """Every claim of an intervals table (see the module docstring) as one tidy frame.
+
+    Parameters
+    ----------
+    intervals : pandas.DataFrame
+        :func:`~contactbench.study.tables.interval_table`'s frame (``intervals.parquet``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per claim, the columns of :data:`VERDICT_COLUMNS`.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> nan = float("nan")
+    >>> table = pd.DataFrame([
+    ...     dict(group="paper", task="paper", condition="nominal", metric="accuracy", comparison="best",
+    ...          method="a", kind="hybrid", value=0.98, reference="a", difference=nan, difference_low=nan,
+    ...          difference_high=nan, p_holm=nan, significant=False, episodes=100),
+    ...     dict(group="paper", task="paper", condition="nominal", metric="accuracy", comparison="best",
+    ...          method="b", kind="learned", value=0.95, reference="a", difference=-0.03, difference_low=-0.05,
+    ...          difference_high=-0.01, p_holm=0.004, significant=True, episodes=100)])
+    >>> print(verdicts(table).loc[0, "text"])
+    paper, accuracy: `a` is best, 0.980, significantly above `b` (0.950; -0.030 [-0.050, -0.010], Holm p = 0.004)
+    """
+    import pandas as pd
+
+    rows = []
+    for (group, metric), part in intervals.groupby(["group", "metric"], sort=False):
+        first = part.iloc[0]
+        common = {"group": group, "task": first["task"], "condition": first["condition"], "metric": metric}
+        where = f"{_where(group, first['condition'])}, {METRIC_NAMES.get(metric, metric)}"
+        best = part[part["comparison"] == "best"]
+        winner = best[best["method"] == best["reference"]]
+        others = best[best["method"] != best["reference"]].sort_values("value", ascending=False, kind="stable")
+        if len(winner) and len(others):
+            w, r = winner.iloc[0], others.iloc[0]
+            holds = bool(r["significant"])
+            text = (f"{where}: `{w['method']}` is best, {_number(w['value'])}, "
+                    f"{'significantly' if holds else 'not significantly'} above `{r['method']}` "
+                    f"({_number(r['value'])}; {_number(r['difference'], True)} [{_number(r['difference_low'], True)}, "
+                    f"{_number(r['difference_high'], True)}], Holm p = {r['p_holm']:.3g})"
+                    + _few(r, holds))
+            rows.append({**common, "claim": "best", "winner": w["method"], "runner_up": r["method"],
+                         "winner_value": w["value"], "runner_up_value": r["value"], "difference": r["difference"],
+                         "low": r["difference_low"], "high": r["difference_high"], "p_holm": r["p_holm"],
+                         "holds": holds, "text": text})
+        for _, f in part[part["comparison"] != "best"].iterrows():
+            a, b = f["comparison"].split("-", 1)
+            higher = f["difference"] >= 0
+            winner_family, loser_family = (a, b) if higher else (b, a)
+            winner_name, loser_name = (f["method"], f["reference"]) if higher else (f["reference"], f["method"])
+            lookup = dict(zip(best["method"], best["value"]))
+            holds = bool(f["significant"])
+            text = (f"{where}: the best {winner_family} method (`{winner_name}`) is "
+                    f"{'significantly' if holds else 'not significantly'} above the best {loser_family} "
+                    f"(`{loser_name}`): {a} − {b} {_number(f['difference'], True)} "
+                    f"[{_number(f['difference_low'], True)}, {_number(f['difference_high'], True)}]" + _few(f, holds))
+            rows.append({**common, "claim": f["comparison"], "winner": winner_name, "runner_up": loser_name,
+                         "winner_value": lookup.get(winner_name, math.nan),
+                         "runner_up_value": lookup.get(loser_name, math.nan), "difference": f["difference"],
+                         "low": f["difference_low"], "high": f["difference_high"], "p_holm": f["p_holm"],
+                         "holds": holds, "text": text})
+    return pd.DataFrame(rows, columns=VERDICT_COLUMNS)

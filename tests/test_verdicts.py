@@ -1,0 +1,77 @@
+"""The study's claims from its intervals table alone (contactbench.study.verdicts), on small
+synthetic tables: an interval that excludes zero is a claim that holds, one that does not is
+"not significantly", and every number a sentence quotes is its row's."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from contactbench.evaluation.statistics import ratio_bootstrap
+from contactbench.study.verdicts import VERDICT_COLUMNS, verdicts
+
+NAN = math.nan
+
+
+def _row(method, value, reference, difference=NAN, low=NAN, high=NAN, p_holm=NAN, significant=False,
+         comparison="best", kind="learned", group="paper", condition="nominal", metric="accuracy", episodes=100):
+    return dict(group=group, task="paper", condition=condition, metric=metric, comparison=comparison, method=method,
+                kind=kind, value=value, low=value - 0.01, high=value + 0.01, reference=reference,
+                difference=difference, difference_low=low, difference_high=high, p=p_holm, p_holm=p_holm,
+                significant=significant, rows=1000, episodes=episodes, dataset_seeds=3)
+
+
+def test_an_interval_that_excludes_zero_is_a_claim_that_holds_and_one_that_does_not_is_not():
+    table = pd.DataFrame([
+        _row("hybrid", 0.98, "hybrid", kind="hybrid"),
+        _row("mlp", 0.95, "hybrid", -0.03, -0.05, -0.01, 0.004, True),
+        _row("svm", 0.90, "hybrid", -0.08, -0.10, -0.06, 0.001, True),
+        _row("hybrid", 0.91, "hybrid", kind="hybrid", metric="prior_defeating_accuracy"),
+        _row("mlp", 0.90, "hybrid", -0.01, -0.03, +0.01, 0.30, False, metric="prior_defeating_accuracy"),
+    ])
+    out = verdicts(table)
+    assert list(out.columns) == VERDICT_COLUMNS and len(out) == 2
+    acc, pd_ = out.iloc[0], out.iloc[1]
+    assert (acc.claim, acc.winner, acc.runner_up, acc.holds) == ("best", "hybrid", "mlp", True)   # the runner-up, not svm
+    assert (acc.difference, acc.low, acc.high, acc.p_holm) == (-0.03, -0.05, -0.01, 0.004)
+    assert acc.text == ("paper, accuracy: `hybrid` is best, 0.980, significantly above `mlp` "
+                        "(0.950; -0.030 [-0.050, -0.010], Holm p = 0.004)")
+    assert not pd_.holds and "not significantly above `mlp`" in pd_.text and "[-0.030, +0.010]" in pd_.text
+
+
+def test_too_few_episodes_are_said_and_a_family_claim_names_its_winner():
+    table = pd.DataFrame([
+        _row("hybrid", 0.98, "hybrid", kind="hybrid", condition="bias-2x-field", group="paper@bias-2x-field", episodes=8),
+        _row("analytic", 0.90, "hybrid", -0.08, -0.12, -0.04, 0.01, False, kind="analytic",
+             condition="bias-2x-field", group="paper@bias-2x-field", episodes=8),
+        # the best learned below the best analytic: the analytic family wins that claim
+        _row("mlp", 0.85, "analytic", -0.05, -0.07, -0.03, 0.002, True, comparison="learned-analytic",
+             condition="bias-2x-field", group="paper@bias-2x-field"),
+    ])
+    out = verdicts(table).set_index("claim")
+    assert not out.loc["best", "holds"] and out.loc["best", "text"].endswith("on 8 test episodes, too few to call it")
+    assert out.loc["best", "text"].startswith("paper@bias-2x-field (bias-2x-field), accuracy:")
+    family = out.loc["learned-analytic"]
+    assert (family.winner, family.runner_up, family.holds) == ("analytic", "mlp", True)
+    assert "the best analytic method (`analytic`) is significantly above the best learned (`mlp`)" in family.text
+
+
+def test_claims_from_a_real_bootstrap_hold_exactly_when_their_interval_excludes_zero():
+    """From the statistics' own output: the one rule carries through the table to the claim."""
+    rng = np.random.default_rng(3)
+    rows = []
+    for g in range(12):
+        sums = {m: [(rng.binomial(20, p, 40).astype(float), np.full(40, 20.0))]
+                for m, p in (("a", 0.92), ("b", 0.92 - 0.004 * g), ("c", 0.80))}
+        boot = ratio_bootstrap(sums, n_boot=500, seed=g)
+        for name, e in boot["methods"].items():
+            ref = boot["reference"]
+            rows.append(_row(name, e["value"], ref, *((e["diff"], e["diff_lo"], e["diff_hi"], e["p_holm"],
+                                                      e["significant"]) if name != ref else ()), group=f"g{g}"))
+    out = verdicts(pd.DataFrame(rows))
+    assert len(out) == 12
+    for _, claim in out.iterrows():
+        assert claim.holds == (claim.low > 0 or claim.high < 0) == (claim.p_holm < 0.05)
+    assert out.holds.any() and not out.holds.all()

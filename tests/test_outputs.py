@@ -5,6 +5,7 @@ artefacts only."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -218,12 +219,14 @@ def test_make_clean_removes_build_artefacts_only(tmp_path):
     for name, text in keep.items():
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_text(text)
-    run = subprocess.run(["make", "clean"], cwd=tmp_path, capture_output=True, text=True)
+    # a make of its own: not the variables of a `make test VENV=...` this suite may run under
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES")}
+    run = subprocess.run(["make", "clean", "VENV=.venv"], cwd=tmp_path, capture_output=True, text=True, env=env)
     assert run.returncode == 0, run.stderr
     for name, text in keep.items():
         assert (tmp_path / name).read_text() == text, name
     for folder in (".venv", "contactbench/__pycache__", "contactbench.egg-info", ".pytest_cache"):
         assert not (tmp_path / folder).exists(), folder
     for target in ("demo", "test"):   # the others remove nothing (make -n: what each would run)
-        dry = subprocess.run(["make", "-n", target], cwd=tmp_path, capture_output=True, text=True).stdout
+        dry = subprocess.run(["make", "-n", target], cwd=tmp_path, capture_output=True, text=True, env=env).stdout
         assert "rm " not in dry, (target, dry)

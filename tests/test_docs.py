@@ -16,6 +16,7 @@ import pytest
 import contactbench
 import contactbench.analytic
 import contactbench.catalogue
+import contactbench.study
 import contactbench.datasets
 
 # the foundation's modules and the analytic layer's (the other layers are packages of their own)
@@ -34,7 +35,8 @@ def _public(module):
 
 
 # the datasets layer's examples run too (its classes are not all required to have one)
-EXAMPLES = MODULES + [f"contactbench.datasets.{m.name}" for m in pkgutil.iter_modules(contactbench.datasets.__path__)]
+EXAMPLES = (MODULES + [f"contactbench.datasets.{m.name}" for m in pkgutil.iter_modules(contactbench.datasets.__path__)]
+            + [f"contactbench.study.{m.name}" for m in pkgutil.iter_modules(contactbench.study.__path__)])
 
 
 @pytest.mark.parametrize("name", EXAMPLES)

@@ -329,6 +329,9 @@ def test_a_motion_family_held_out_is_trained_without_it_and_scored_on_it_alone(s
         assert {kinds[e] for e in rows["episode"]} == {"tilted"}              # scored on that family alone
         test = ds.frame[ds.frame["split"] == "test"]
         assert set(rows["episode"]) == {e for e in test["episode"] if kinds[e] == "tilted"}
+        # trained without the family: its own fit, not the nominal one of the same dataset
+        record = json.loads((out / "cells" / "paper@no-tilted" / f"s{seed}" / "mlp-t0.json").read_text())
+        assert record["fit"] == "fitted" and record["trained_on_dataset"] == ds.content_hash
     # the change is against the nominal model on the same episodes
     acc = []
     for seed in (3, 4):

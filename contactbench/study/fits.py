@@ -1,7 +1,9 @@
 """A study's fitted models, made once and loaded wherever the same fit is asked for again.
 
 A fit is the same when its training rows, the task it is built on, the method and the settings
-(the training seed among them) are: :func:`fit_key` hashes those. The cells that share a fit —
+(the training seed among them) are: :func:`fit_key` hashes those, the rows by their content
+(:func:`rows_hash`: a held-out motion family or a subset of the training episodes is another fit
+of the same dataset). The cells that share a fit —
 a field condition scored with the nominal model, the nominal cells of a rerun after a lost
 record, a condition trained on another's rows — load it (:func:`load_fit`) and predict only, and
 each cell's record says whether it fitted or reused (``"fit"``). The models live in
@@ -17,25 +19,43 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import Settings
 from contactbench.files import write_json
 from contactbench.learned.persistence import load_model, save_model
 
-__all__ = ["fit_key", "load_fit", "save_fit", "FITS"]
+__all__ = ["fit_key", "rows_hash", "load_fit", "save_fit", "FITS"]
 
 FITS = "fits"
 
 
+def rows_hash(*parts) -> str:
+    """SHA-256 of the rows a method is fitted on: each part's (a
+    :class:`~contactbench.evaluation.compare.ScoredRows`: the train split, then the val split)
+    features, labels, episodes and steps, in order; 64 hexadecimal digits."""
+    h = hashlib.sha256()
+    for rows in parts:
+        h.update(np.ascontiguousarray(rows.X, dtype=np.float64).tobytes())
+        h.update("\x1f".join(map(str, rows.y)).encode("utf-8"))
+        h.update(np.ascontiguousarray(rows.episode, dtype=np.int64).tobytes())
+        if rows.step is not None:
+            h.update(np.ascontiguousarray(rows.step, dtype=np.int64).tobytes())
+        h.update(b"\x1e")
+    return h.hexdigest()
+
+
 def fit_key(train_hash: str, task_digest: str, method_name: str, settings: Settings) -> str:
-    """The key of a fit: SHA-256 over the training dataset's ``content_hash``, the task's digest,
-    the method and every setting (the training seed and the searched parameters included),
-    shortened to 24 hexadecimal digits.
+    """The key of a fit: SHA-256 over the training rows' hash, the task's digest, the method and
+    every setting (the training seed and the searched parameters included), shortened to 24
+    hexadecimal digits.
 
     Parameters
     ----------
     train_hash : str
-        The ``content_hash`` of the dataset the method is trained on (its train and val splits).
+        The hash of the rows the method is fitted on (:func:`rows_hash` of its train and val
+        rows).
     task_digest : str
         The digest of the task the method is built on.
     method_name : str

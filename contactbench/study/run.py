@@ -52,7 +52,7 @@ from contactbench.provenance import Measured
 from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
 from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label, tuning_files
 from contactbench.study.figures import write_figures
-from contactbench.study.fits import fit_key, load_fit, save_fit
+from contactbench.study.fits import fit_key, load_fit, rows_hash, save_fit
 from contactbench.study.plan import fit_part
 from contactbench.study.tables import INTERVALS, SCORES, VERDICTS, write_tables
 from contactbench.study.report import render_markdown
@@ -458,7 +458,8 @@ def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_na
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if source is None:   # a fit made before (this training set, method and settings) is loaded
-            key = fit_key(train_hash or ds.content_hash, setup.task.digest, method_name, settings)
+            # keyed by the rows themselves: a held-out family of the same dataset is another fit
+            key = fit_key(rows_hash(setup.train, setup.val), setup.task.digest, method_name, settings)
             loaded = load_fit(out, key)
             if loaded is None:
                 model, train_seconds = fit_method(m, setup.task, settings, setup.train, setup.val, shared)

@@ -40,6 +40,16 @@ def test_the_plan_counts_the_cells_the_fits_they_share_and_the_datasets():
     assert plan.text().startswith(f"study plan: {len(plan.cells)} cells in 4 groups, {len(plan.fits)} distinct fits")
 
 
+def test_a_transfer_is_fitted_on_the_study_tasks_nominal_rows_and_scored_on_the_new_tasks():
+    config = StudyConfig.from_dict({**CONFIG, "conditions": [{"name": "to-chamfered", "transfer": "chamfered"}]})
+    plan = plan_study(config)
+    moved = [c for c in plan.cells if c.condition == "to-chamfered"]
+    assert {c.data for c in moved} == {("paper@to-chamfered", 1)}
+    # its own fits (made on one task, used on another) on the nominal dataset: no dataset of its own to train on
+    assert {c.fit[:2] for c in moved} == {(("paper", 1), "transfer")}
+    assert plan.datasets == {("paper", 1), ("paper", 2), ("paper", 3), ("paper@to-chamfered", 1)}
+
+
 def test_the_estimate_prices_each_distinct_fit_once_and_bounds_the_wall_time_by_the_longest_unit():
     config = StudyConfig.from_dict({**CONFIG, "conditions": [{"name": "bias", "bias": 2.0},
                                                              {"name": "bias-field", "bias": 2.0, "field": True}]})

@@ -244,7 +244,8 @@ class StudyPlan:
 def _fit_of(config: StudyConfig, label: str, task: str, cond: str | None, seed: int, name: str, ts: int) -> tuple:
     """What a cell's fit is trained on (see the module docstring)."""
     if config.transfer(cond) is not None:
-        return ((label, seed), "transfer", task, name, ts)           # its own: made on one task, used on another
+        # its own (made on one task, used on another), on the study task's nominal dataset
+        return ((task_label(task), seed), "transfer", task, name, ts)
     if config.field(cond):
         return ((task_label(task), seed), "all", task, name, ts)     # the study task's nominal rows
     if config.trained_on(cond) is not None:

@@ -873,3 +873,51 @@ def test_the_results_page_is_made_from_the_tables_alone(study, tmp_path):
     assert main(["report", str(out)]) == 2                    # an earlier page: --overwrite replaces it
     assert main(["report", str(out), "--overwrite"]) == 0
     assert (out / "RESULTS.md").read_text() == page
+
+
+def test_the_learning_curve_trains_on_fewer_nominal_episodes_and_scores_the_same_rows(study, tmp_path):
+    from contactbench.study.curve import first_episodes
+    from contactbench.evaluation.compare import Setup
+
+    base, out = _own_copy(study, tmp_path)
+    (base / "tiny.toml").write_text(TINY + '\n[[conditions]]\nname = "train-3"\ntrain_episodes = 3\nseeds = 2\n'
+                                    'methods = ["analytic", "mlp"]\n')
+    before = sorted(p.name for p in (out / "data").iterdir())
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in (out / "data").iterdir()) == before        # the nominal datasets
+    for seed in (3, 4):
+        nominal = pd.read_parquet(out / "cells" / "paper" / f"s{seed}" / "mlp-t0.parquet")
+        small = pd.read_parquet(out / "cells" / "paper@train-3" / f"s{seed}" / "mlp-t0.parquet")
+        assert small[["episode", "step", "true"]].equals(nominal[["episode", "step", "true"]])   # the same test rows
+        record = json.loads((out / "cells" / "paper@train-3" / f"s{seed}" / "mlp-t0.json").read_text())
+        assert record["fit"] == "fitted" and record["trained_on_dataset"] == record["content_hash"]
+        # three of the training split's episodes, nested in any larger size of the same seed
+        train = Setup.of(load(out / "data" / f"paper-s{seed}"), None, lambda *_: None).train
+        three, five = first_episodes(train, 3, seed), first_episodes(train, 5, seed)
+        assert len(np.unique(three.episode)) == 3 and set(three.episode) <= set(five.episode)
+    results = json.loads((out / "study.json").read_text())
+    assert (results["tasks"]["paper@train-3"]["train_episodes"], results["tasks"]["paper"]["train_episodes"]) == (3, "all")
+    assert results["tasks"]["paper@train-3"]["conditions"] == {"train_episodes": 3, **ENGINE}
+    # its prior-defeating rows are the nominal group's (the prior of every training episode): the same rows
+    t = results["tasks"]
+    assert (t["paper@train-3"]["metrics"]["prior_defeating_accuracy"]["rows"]
+            == t["paper"]["metrics"]["prior_defeating_accuracy"]["rows"])
+    intervals = pd.read_parquet(out / "intervals.parquet")
+    curve = intervals[intervals["comparison"] == "vs-analytic"]
+    assert set(curve["group"]) == {"paper", "paper@train-3"} and set(curve["train_episodes"]) == {"3", "all"}
+    mlp = curve[(curve["method"] == "mlp") & (curve["metric"] == "accuracy")].set_index("train_episodes")
+    means = {"3": t["paper@train-3"], "all": t["paper"]}
+    for size, group in means.items():   # each size's difference is its own group's, against analytic trained on as many
+        assert mlp.loc[size, "difference"] == pytest.approx(
+            group["metrics"]["accuracy"]["methods"]["mlp"]["value"] - group["metrics"]["accuracy"]["methods"]["analytic"]["value"])
+    claims = pd.read_parquet(out / "verdicts.parquet")
+    crossing = claims[(claims["claim"] == "crossing") & (claims["winner"] == "mlp") & (claims["metric"] == "accuracy")]
+    assert len(crossing) == 1 and crossing["condition"].iloc[0] in {"3", "all", "never"}
+    assert main(["report", str(out)]) == 0
+    page = (out / "RESULTS.md").read_text()
+    assert "## The learning curve" in page and (out / "results-paper-curve.png").stat().st_size > 0
+    assert crossing["text"].iloc[0] in page
+    with pytest.raises(ContactBenchError, match="train_episodes"):
+        StudyConfig.from_dict({"conditions": [{"name": "x", "train_episodes": 3, "bias": 1.0}]})
+    with pytest.raises(ContactBenchError, match="train_episodes"):
+        StudyConfig.from_dict({"episodes": 10, "conditions": [{"name": "x", "train_episodes": 10}]})

@@ -75,3 +75,31 @@ def test_claims_from_a_real_bootstrap_hold_exactly_when_their_interval_excludes_
     for _, claim in out.iterrows():
         assert claim.holds == (claim.low > 0 or claim.high < 0) == (claim.p_holm < 0.05)
     assert out.holds.any() and not out.holds.all()
+
+
+def test_the_learning_curve_crosses_where_every_larger_size_is_significantly_above_analytic():
+    def point(method, size, difference, significant, group=None):
+        return {**_row(method, 0.9 + difference, "analytic", difference, difference - 0.01, difference + 0.01, 0.01,
+                       significant, comparison="vs-analytic",
+                       group=group or ("paper" if size == "all" else f"paper@train-{size}"),
+                       condition="nominal" if size == "all" else f"train-{size}"), "train_episodes": size}
+
+    table = pd.DataFrame([
+        # mlp: below at 10, above from 50 on -> crosses at 50
+        point("mlp", "10", -0.05, True), point("mlp", "50", 0.02, True), point("mlp", "all", 0.04, True),
+        # gru: above at 10, not at 50, above with all -> only with every episode
+        point("gru", "10", 0.03, True), point("gru", "50", 0.01, False), point("gru", "all", 0.03, True),
+        # svm: never significantly above (a significant difference below is not above)
+        point("svm", "10", -0.02, True), point("svm", "50", 0.00, False), point("svm", "all", -0.01, True),
+        # hgb: no last point, no curve
+        point("hgb", "10", 0.05, True), point("hgb", "50", 0.05, True),
+    ])
+    out = verdicts(table).set_index("winner")
+    assert set(out.index) == {"mlp", "gru", "svm"} and set(out["claim"]) == {"crossing"}
+    assert (out.loc["mlp", "condition"], out.loc["mlp", "holds"], out.loc["mlp", "difference"]) == ("50", True, 0.02)
+    assert out.loc["mlp", "group"] == "paper@train-50" and "from 50 training episodes on" in out.loc["mlp", "text"]
+    assert "10: -0.050 [-0.060, -0.040]; 50: +0.020 [+0.010, +0.030]; all: +0.040" in out.loc["mlp", "text"]
+    assert (out.loc["gru", "condition"], out.loc["gru", "holds"]) == ("all", True)
+    assert "only with every training episode" in out.loc["gru", "text"]
+    assert (out.loc["svm", "condition"], out.loc["svm", "holds"], out.loc["svm", "difference"]) == ("never", False, -0.01)
+    assert "never significantly above `analytic`" in out.loc["svm", "text"]

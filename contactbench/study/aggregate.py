@@ -18,6 +18,7 @@ from contactbench.evaluation.metrics import (expected_calibration_error, hard_am
                                              reliability_bins, separating_metrics, subset_accuracy)
 from contactbench.evaluation.statistics import episode_sums, hierarchical_bootstrap
 from contactbench.study.config import StudyConfig, cell_file, tuning_files
+from contactbench.study.curve import ALL, CURVE_METRICS, REFERENCE
 from contactbench.study.results import StudyResults
 from contactbench.task import Task
 
@@ -124,8 +125,16 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
         y = {s: ref[s]["true"].to_numpy(object) for s in dataset_seeds}
         hard = {s: _hard_rows(ref[s]) for s in dataset_seeds}
         multi = [st.name for st in task.states if len(st.contacts) == 2]
-        # the training prior's answer over the candidates is the `analytic` method's (its rows)
-        prior = {s: frames[(PRIOR, s)]["pred"].to_numpy(object) for s in dataset_seeds} if PRIOR in methods else None
+        # the training prior's answer over the candidates is the `analytic` method's (its rows); on
+        # the learning curve, that of the nominal group (every training episode: the same rows at every size)
+        prior_group = label.split("@", 1)[0] if config.train_episodes(cond) else label
+        prior = None
+        if PRIOR in methods and all(cell_file(out, prior_group, s, PRIOR, first, ".parquet").exists() for s in dataset_seeds):
+            prior = {s: pd.read_parquet(cell_file(out, prior_group, s, PRIOR, first, ".parquet"))["pred"].to_numpy(object)
+                     for s in dataset_seeds}
+        # a point of the learning curve, or its last (the nominal group of a task that has one)
+        size = config.train_episodes(cond) or (ALL if cond is None and any(
+            config.train_episodes(c) for lab, t, c, _ in config.groups() if t == task_name) else None)
         subsets = {"accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},
                    "balanced_accuracy": {s: np.ones(len(y[s]), bool) for s in dataset_seeds},
                    "hard_ambiguity_accuracy": hard, "hard_ambiguity_balanced": hard,
@@ -160,6 +169,10 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             stats[metric]["rows"] = int(sum(rows[s].sum() for s in seeds))
             stats[metric]["seeds"] = len(seeds)
             stats[metric]["families"] = _family_differences(sums, stats[metric], balanced, config.n_boot)
+            if size is not None and metric in CURVE_METRICS and REFERENCE in sums:
+                # every method against the analytic one at this size (the curve's crossing, study.verdicts)
+                stats[metric]["vs_reference"] = hierarchical_bootstrap(
+                    sums, balanced=balanced, n_boot=config.n_boot, seed=0, reference=REFERENCE)
         means, by_seed = {}, {}
         for m in methods:
             # every metric recomputed from the per-row files (the cells' JSON keep the timings)
@@ -186,12 +199,13 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
                              "hard_ambiguity_accuracy": [v[2] for v in vals]}
         results["tasks"][label] = {
             "task": task.name, "methods": {m: method(m).kind for m in methods},
-            "dataset_seeds": dataset_seeds, "condition": cond,
+            "dataset_seeds": dataset_seeds, "condition": cond, "train_episodes": size,
             "conditions": {**config.condition(cond).to_dict(),
                            **({"transfer": task.name} if config.transfer(cond) else {}),
                            **({"field": True} if config.field(cond) else {}),
                            **({"trained_on": config.trained_on(cond)} if config.trained_on(cond) else {}),
-                           **({"holdout": config.holdout(cond)} if config.holdout(cond) else {})},
+                           **({"holdout": config.holdout(cond)} if config.holdout(cond) else {}),
+                           **({"train_episodes": config.train_episodes(cond)} if config.train_episodes(cond) else {})},
             # the data by content, so that a rerun elsewhere can tell its datasets from these
             "datasets": {str(s): {k: firsts[(methods[0], s)][k] for k in ("content_hash", "trained_on_dataset")}
                          for s in dataset_seeds},

@@ -28,7 +28,7 @@ __all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_fil
 
 STOCHASTIC_KINDS = ("learned", "hybrid")
 
-_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods", "holdout", "trained_on")   # a condition's keys that are not dataset Conditions
+_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods", "holdout", "trained_on", "train_episodes")   # a condition's keys that are not dataset Conditions
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,11 @@ class StudyConfig:
         (:mod:`~contactbench.study.transfer`). With ``holdout = KIND`` (a motion family of
         :data:`~contactbench.datasets.episodes.KIND_WEIGHTS`) every method is trained on the
         nominal dataset's episodes of the other families and scored on its test episodes of that
-        one (:func:`~contactbench.datasets.store.held_out`). With ``trained_on = NAME`` (another
+        one (:func:`~contactbench.datasets.store.held_out`). With ``train_episodes = N`` (a point
+        of the learning curve) every method is trained on ``N`` episodes of the nominal dataset's
+        training split — the first ``N`` of a random order fixed by the dataset seed, so that the
+        sizes are nested — with its whole validation split, and scored on its whole test split
+        (:mod:`~contactbench.study.curve`). With ``trained_on = NAME`` (another
         condition, matched, of the same tasks) every method is trained on that condition's dataset of
         the same seed and scored on this one's: the field protocol the other way round (a condition
         with no generation option, ``trained_on = "mujoco"``, scores MuJoCo-trained models on the
@@ -170,11 +174,21 @@ class StudyConfig:
                 raise ContactBenchError(f"study configuration: condition {c['name']!r}: holdout is a motion kind "
                                         f"({', '.join(KIND_WEIGHTS)}) held out of the nominal training episodes and "
                                         "scored alone, with no generation option, transfer or field")
+            if "train_episodes" in c:
+                n = c["train_episodes"]
+                episodes = int(d.get("episodes", cls.episodes))
+                if (not isinstance(n, int) or isinstance(n, bool) or not 1 <= n < episodes
+                        or any(k in c for k in ("field", "transfer", "holdout", "trained_on"))
+                        or {k for k in c if k not in _CONDITION_KEYS}):
+                    raise ContactBenchError(f"study configuration: condition {c['name']!r}: train_episodes is how many "
+                                            f"of the nominal training episodes every method is trained on (1 to fewer "
+                                            f"than the {episodes} episodes), with no generation option, field, "
+                                            f"transfer, holdout or trained_on; got {n!r}")
             if "trained_on" in c:
                 source = next((o for o in d["conditions"] if o.get("name") == c["trained_on"]), None)
                 first = list(d.get("tasks", cls.tasks))[:1]
                 if (source is None or source is c or c.get("field") or "transfer" in c or "holdout" in c
-                        or any(k in source for k in ("field", "transfer", "holdout", "trained_on"))
+                        or any(k in source for k in ("field", "transfer", "holdout", "trained_on", "train_episodes"))
                         or not set(c.get("tasks", first)) <= set(source.get("tasks", first))
                         or int(c.get("seeds", 1)) > int(source.get("seeds", 1))):
                     raise ContactBenchError(
@@ -325,6 +339,11 @@ class StudyConfig:
         """The motion kind a condition holds out of training (and scores alone), else None."""
         c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
         return c.get("holdout")
+
+    def train_episodes(self, name: str | None) -> int | None:
+        """The training episodes of a learning-curve condition (``train_episodes``), else None."""
+        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
+        return c.get("train_episodes")
 
     def field(self, name: str | None) -> bool:
         """Whether a condition is scored *in the field*: its methods trained on the study task's

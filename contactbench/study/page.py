@@ -22,6 +22,7 @@ from contactbench.files import write_text_atomic
 from contactbench.outputs import claim_file, record_file
 from contactbench.plotting import save_figure
 from contactbench.study.report import METRIC_TEXT
+from contactbench.study.curve import ALL
 from contactbench.study.tables import INTERVALS, SCORES, VERDICTS
 from contactbench.study.verdicts import METRIC_NAMES
 
@@ -90,6 +91,13 @@ def render_page(out: str | Path, figures: dict[str, str] | None = None) -> str:
             lines += [f"**{METRIC_NAMES[metric]}**", ""]
             lines += [f"- {t}" for t in part["text"]]
             lines.append("")
+    curves = [k for k in figures if k.startswith("curve:")]
+    if curves:
+        lines += ["## The learning curve", "",
+                  "Every method trained on fewer of the nominal training episodes (the same test rows at every size; "
+                  "`all`: every training episode, the nominal group), and compared with `analytic` trained on as many "
+                  "(the claims above: the size from which a method stays significantly above it).", ""]
+        lines += [f"![{k.split(':', 1)[1]}]({figures[k]})" for k in curves] + [""]
     for group, part in intervals[intervals["comparison"] == "best"].groupby("group", sort=False):
         condition = part["condition"].iloc[0]
         lines += [f"## {group}" + ("" if condition == "nominal" else f" (condition `{condition}`)"), ""]
@@ -152,6 +160,38 @@ def _figure(part, path: Path) -> str:
     return path.name
 
 
+def _curve_figure(part, path: Path) -> str:
+    """One task's learning curve: each method's value and interval against its training episodes
+    (the nominal group, every training episode, as ``all`` at the right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = [m for m in FIGURE_METRICS if m in set(part["metric"])]
+    sizes = sorted({int(v) for v in part["train_episodes"] if v != ALL})
+    x = {**{str(v): float(v) for v in sizes}, ALL: 2.0 * sizes[-1]}
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 3.6), squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        rows = part[part["metric"] == metric]
+        for k, (name, line) in enumerate(rows.groupby("method", sort=False)):
+            line = line.assign(x=line["train_episodes"].map(x)).sort_values("x")
+            shift = 1.0 + 0.02 * (k - 3)        # side by side, not on top of each other
+            ax.errorbar(line["x"] * shift, line["value"], yerr=[(line["value"] - line["low"]).clip(lower=0),
+                                                                (line["high"] - line["value"]).clip(lower=0)],
+                        fmt="o-", ms=3, capsize=2, lw=1, label=name)
+        ax.set_xscale("log")
+        ax.set_xticks(list(x.values()), list(x), fontsize=8)
+        ax.minorticks_off()
+        ax.set_xlabel("training episodes")
+        ax.set_title(METRIC_NAMES[metric], fontsize=10)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(f"{part['task'].iloc[0]}: the learning curve, value and 95 % interval", fontsize=10)
+    save_figure(fig, path, tight=True)
+    return path.name
+
+
 def write_page(out: str | Path, *, overwrite: bool = False) -> Path:
     """Write ``OUT/RESULTS.md`` and one figure per group (``results-GROUP.png``) from the study's
     tables; an earlier page is replaced only with ``overwrite`` (the write rule of
@@ -160,9 +200,12 @@ def write_page(out: str | Path, *, overwrite: bool = False) -> Path:
     intervals, _, _ = _tables(out)
     best = intervals[intervals["comparison"] == "best"]
     names = {g: f"results-{g.replace('@', '-')}.png" for g in best["group"].unique()}
-    for path in [out / PAGE, *(out / n for n in names.values())]:
+    curve = best[best["train_episodes"].fillna("") != ""] if "train_episodes" in best else best.iloc[:0]
+    curves = {t: f"results-{t}-curve.png" for t, part in curve.groupby("task") if part["train_episodes"].nunique() > 1}
+    for path in [out / PAGE, *(out / n for n in [*names.values(), *curves.values()])]:
         claim_file(path, "report", overwrite=overwrite)
     figures = {g: _figure(best[best["group"] == g], out / name) for g, name in names.items()}
+    figures.update({f"curve:{t}": _curve_figure(curve[curve["task"] == t], out / name) for t, name in curves.items()})
     page = out / PAGE
     write_text_atomic(page, render_page(out, figures))
     for path in [page, *(out / n for n in figures.values())]:

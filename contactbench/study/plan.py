@@ -200,14 +200,15 @@ class StudyPlan:
         for cells in self.units().values():
             seconds = 0.0
             for c in cells:
+                trained = self.config.train_episodes(c.condition) or episodes * TRAIN_SHARE   # a curve's point: fewer
                 learner = method(c.method).learner
                 if learner is not None:   # a hybrid fits its learner first, unless that fit is made
                     learner_fit = (*c.fit[:3], learner, c.fit[4])
                     if learner_fit not in made:
-                        seconds += costs.cell_seconds(learner, train_episodes=episodes * TRAIN_SHARE, test_rows=0,
+                        seconds += costs.cell_seconds(learner, train_episodes=trained, test_rows=0,
                                                       fits=True)
                         made.add(learner_fit)
-                seconds += costs.cell_seconds(c.method, train_episodes=episodes * TRAIN_SHARE, test_rows=test_rows,
+                seconds += costs.cell_seconds(c.method, train_episodes=trained, test_rows=test_rows,
                                               fits=c.fit not in made)
                 made.add(c.fit)
             unit_seconds.append(seconds)
@@ -251,7 +252,8 @@ def _fit_of(config: StudyConfig, label: str, task: str, cond: str | None, seed: 
     if config.trained_on(cond) is not None:
         other = config.trained_on(cond)
         return ((config.data_label(f"{task_label(task)}@{other}", other), seed), "all", task, name, ts)
-    rows = f"without {config.holdout(cond)}" if config.holdout(cond) else "all"
+    rows = (f"without {config.holdout(cond)}" if config.holdout(cond)
+            else f"first {config.train_episodes(cond)}" if config.train_episodes(cond) else "all")
     return ((config.data_label(label, cond), seed), rows, task, name, ts)
 
 

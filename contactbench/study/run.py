@@ -51,6 +51,7 @@ from contactbench.progress import Progress
 from contactbench.provenance import Measured
 from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
 from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label, tuning_files
+from contactbench.study.curve import first_episodes
 from contactbench.study.figures import write_figures
 from contactbench.study.fits import fit_key, load_fit, rows_hash, save_fit
 from contactbench.study.plan import fit_part
@@ -180,6 +181,9 @@ def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, ta
         other, trained = _training_dataset(config, out, task_name, cond, seed, progress)
         setup = replace(setup, train=trained.train, val=trained.val)
         train_hash = other.content_hash
+    if config.train_episodes(cond):
+        # a point of the learning curve: fewer training episodes of the nominal rows, the same test rows
+        setup = replace(setup, train=first_episodes(setup.train, config.train_episodes(cond), seed))
     shared: dict = {}    # per training seed: learners fitted once for the hybrids on them
     for method_name, training_seed in todo:
         yield _run_cell(settings, setup, ds, label, seed, method_name, training_seed, out,

@@ -18,7 +18,10 @@ with the best) and ``significant`` as
 own row leaves these empty). Then one row per pair of families (``comparison`` =
 ``"learned-analytic"``, ``"hybrid-analytic"``, ``"hybrid-learned"``): the best of the first
 family (``method``) against the best of the second (``reference``), a single comparison (its
-``p_holm`` is its ``p``). Read from the aggregate (:func:`~contactbench.study.aggregate.aggregate`),
+``p_holm`` is its ``p``). On the learning curve (:mod:`~contactbench.study.curve`), each method
+against ``analytic`` in the same group (``comparison`` = ``"vs-analytic"``); ``train_episodes``
+names a row's point of the curve (its size, ``"all"`` for the nominal group of a task that has a
+curve, empty elsewhere). Read from the aggregate (:func:`~contactbench.study.aggregate.aggregate`),
 so it says exactly what ``study.json`` says.
 """
 
@@ -28,6 +31,7 @@ import json
 from pathlib import Path
 
 from contactbench.files import atomic_write
+from contactbench.study.curve import COMPARISON
 from contactbench.study.results import StudyResults
 from contactbench.study.verdicts import verdicts
 
@@ -36,7 +40,7 @@ __all__ = ["score_table", "interval_table", "write_tables", "SCORES", "INTERVALS
 SCORES, INTERVALS, VERDICTS = "scores.parquet", "intervals.parquet", "verdicts.parquet"
 INTERVAL_COLUMNS = ["group", "task", "condition", "metric", "comparison", "method", "kind", "value", "low", "high",
                     "reference", "difference", "difference_low", "difference_high", "p", "p_holm", "significant",
-                    "rows", "episodes", "dataset_seeds"]
+                    "rows", "episodes", "dataset_seeds", "train_episodes"]
 NOMINAL = "nominal"
 
 
@@ -82,9 +86,11 @@ def interval_table(results: StudyResults):
         kinds = task.get("methods", {})
         for metric, boot in task["metrics"].items():
             reference = boot.get("reference", boot.get("best"))
+            size = task.get("train_episodes")
             common = {"group": group, "task": task["task"], "condition": task.get("condition") or NOMINAL,
                       "metric": metric, "rows": int(boot.get("rows", 0)), "episodes": int(boot.get("episodes", 0)),
-                      "dataset_seeds": int(boot.get("seeds", len(task["dataset_seeds"])))}
+                      "dataset_seeds": int(boot.get("seeds", len(task["dataset_seeds"]))),
+                      "train_episodes": "" if size is None else str(size)}
             for name, e in boot["methods"].items():
                 theirs = name == reference
                 rows.append({**common, "comparison": "best", "method": name, "kind": kinds.get(name, ""),
@@ -101,6 +107,14 @@ def interval_table(results: StudyResults):
                              "value": e["value"], "low": e["lo"], "high": e["hi"], "reference": d["less"],
                              "difference": d["diff"], "difference_low": d["diff_lo"], "difference_high": d["diff_hi"],
                              "p": d["p"], "p_holm": d["p"], "significant": bool(d["significant"])})
+            # on the learning curve: every method against the analytic one, in this group
+            against = boot.get("vs_reference")
+            for name, e in (against or {}).get("methods", {}).items():
+                if name != against["reference"]:
+                    rows.append({**common, "comparison": COMPARISON, "method": name, "kind": kinds.get(name, ""),
+                                 "value": e["value"], "low": e["lo"], "high": e["hi"], "reference": against["reference"],
+                                 "difference": e["diff"], "difference_low": e["diff_lo"], "difference_high": e["diff_hi"],
+                                 "p": e["p"], "p_holm": e["p_holm"], "significant": bool(e["significant"])})
     return pd.DataFrame(rows, columns=INTERVAL_COLUMNS)
 
 

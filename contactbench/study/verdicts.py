@@ -14,6 +14,12 @@ Two kinds of claim, per group and headline metric:
 ``learned-analytic``, ``hybrid-analytic``, ``hybrid-learned``
     The best of one family against the best of the other (``winner`` the higher of the two):
     ``holds`` when their difference is significant by the same rule.
+``crossing``
+    On the learning curve (:mod:`~contactbench.study.curve`), per task, metric and method: the
+    smallest number of training episodes from which the method (``winner``) stays significantly
+    above ``analytic`` (``runner_up``) at every larger size, by the same rule at each size
+    (``condition``: that size, ``all`` or ``never``; the numbers are those at that size, or with
+    every training episode when never). ``holds`` when there is one.
 
 A claim compares numbers of one study run only: the table it reads is one study's. Every number
 a sentence quotes is a column of the same row.
@@ -22,6 +28,8 @@ a sentence quotes is a column of the same row.
 from __future__ import annotations
 
 import math
+
+from contactbench.study.curve import ALL, COMPARISON, REFERENCE
 
 __all__ = ["verdicts", "VERDICT_COLUMNS", "METRIC_NAMES"]
 
@@ -100,7 +108,7 @@ def verdicts(intervals):
                          "winner_value": w["value"], "runner_up_value": r["value"], "difference": r["difference"],
                          "low": r["difference_low"], "high": r["difference_high"], "p_holm": r["p_holm"],
                          "holds": holds, "text": text})
-        for _, f in part[part["comparison"] != "best"].iterrows():
+        for _, f in part[~part["comparison"].isin(["best", COMPARISON])].iterrows():
             a, b = f["comparison"].split("-", 1)
             higher = f["difference"] >= 0
             winner_family, loser_family = (a, b) if higher else (b, a)
@@ -116,4 +124,55 @@ def verdicts(intervals):
                          "runner_up_value": lookup.get(loser_name, math.nan), "difference": f["difference"],
                          "low": f["difference_low"], "high": f["difference_high"], "p_holm": f["p_holm"],
                          "holds": holds, "text": text})
+    if "train_episodes" in intervals:
+        rows += _crossings(intervals)
     return pd.DataFrame(rows, columns=VERDICT_COLUMNS)
+
+
+def _size(value) -> float:
+    return math.inf if value == ALL else float(value)
+
+
+def _crossings(intervals) -> list[dict]:
+    """The learning curve's claims of an intervals table (see the module docstring): one per
+    task, metric and method of the ``vs-analytic`` rows, in the verdict table's columns
+    (:data:`VERDICT_COLUMNS`, ``claim = "crossing"``; ``condition`` the crossing's size, or
+    ``never``).
+
+    Parameters
+    ----------
+    intervals : pandas.DataFrame
+        ``intervals.parquet``'s frame; its ``train_episodes`` column names each row's size
+        (``"all"`` for the nominal group).
+
+    Returns
+    -------
+    list of dict
+    """
+    rows = []
+    curve = intervals[intervals["comparison"] == COMPARISON]
+    for (task, metric, name), part in curve.groupby(["task", "metric", "method"], sort=False):
+        part = part.assign(order=part["train_episodes"].map(_size)).sort_values("order", kind="stable")
+        if ALL not in set(part["train_episodes"]) or len(part) < 2:
+            continue                 # a curve needs its sizes and its last point
+        above = [bool(r["significant"]) and r["difference"] > 0 for _, r in part.iterrows()]
+        start = next((k for k in range(len(above)) if all(above[k:])), None)
+        at = part.iloc[start] if start is not None else part.iloc[-1]
+        where = str(at["train_episodes"]) if start is not None else "never"
+        points = "; ".join(f"{r['train_episodes']}: {_number(r['difference'], True)} "
+                           f"[{_number(r['difference_low'], True)}, {_number(r['difference_high'], True)}]"
+                           for _, r in part.iterrows())
+        if start is None:
+            said = f"never significantly above `{REFERENCE}`, not even with every training episode"
+        elif where == ALL:
+            said = f"significantly above `{REFERENCE}` only with every training episode"
+        else:
+            said = f"significantly above `{REFERENCE}` from {where} training episodes on"
+        text = (f"{task}, {METRIC_NAMES.get(metric, metric)}: `{name}` is {said} "
+                f"(`{name}` − `{REFERENCE}` by training episodes: {points})")
+        rows.append({"claim": "crossing", "group": at["group"], "task": task, "condition": where, "metric": metric,
+                     "winner": name, "runner_up": REFERENCE, "winner_value": at["value"],
+                     "runner_up_value": at["value"] - at["difference"], "difference": at["difference"],
+                     "low": at["difference_low"], "high": at["difference_high"], "p_holm": at["p_holm"],
+                     "holds": start is not None, "text": text})
+    return rows

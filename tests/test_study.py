@@ -921,3 +921,73 @@ def test_the_learning_curve_trains_on_fewer_nominal_episodes_and_scores_the_same
         StudyConfig.from_dict({"conditions": [{"name": "x", "train_episodes": 3, "bias": 1.0}]})
     with pytest.raises(ContactBenchError, match="train_episodes"):
         StudyConfig.from_dict({"episodes": 10, "conditions": [{"name": "x", "train_episodes": 10}]})
+
+
+PLAN = Path(__file__).parents[1] / "benchmarks" / "results" / "plan-paper.json"
+
+
+def test_the_loop_trains_on_executions_and_deploys_every_fit_in_the_plans_executions(study, tmp_path):
+    from contactbench.study.plan import plan_study
+
+    base, out = _own_copy(study, tmp_path)
+    shutil.copyfile(PLAN, base / "plan.json")
+    few = 'methods = ["analytic", "mlp"]\n'
+    (base / "tiny.toml").write_text(
+        TINY + '\n[[conditions]]\nname = "executed"\npolicy = "plan.json"\n' + few
+        + '\n[[conditions]]\nname = "executed-field"\npolicy = "plan.json"\nfield = true\n' + few
+        + '\n[[conditions]]\nname = "loop"\nexecute = "plan.json"\nexecute_episodes = 3\nseeds = 2\n' + few
+        + '\n[[conditions]]\nname = "loop-executed"\nexecute = "plan.json"\nexecute_episodes = 3\ntrained_on = "executed"\n'
+        + few)
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
+    executed = load(out / "data" / "paper@executed-s3")
+    assert executed.meta["policy"]["kind"] == "plan" and executed.meta["policy"]["share"] == 1.0
+    cells = out / "cells"
+    field = json.loads((cells / "paper@executed-field" / "s3" / "mlp-t0.json").read_text())
+    nominal = {s: json.loads((cells / "paper" / f"s{s}" / "mlp-t0.json").read_text()) for s in (3, 4)}
+    # scripted-trained models scored on the executed episodes: the nominal fit, the executed rows
+    assert (field["fit"], field["content_hash"], field["trained_on_dataset"]) == (
+        "reused", executed.content_hash, nominal[3]["content_hash"])
+    episodes = {}
+    for s in (3, 4):
+        for name in ("oracle", "analytic", "mlp"):
+            record = json.loads((cells / "paper@loop" / f"s{s}" / f"{name}-t0.json").read_text())
+            assert record["execution_seed"] == 1000 + s and record["episodes"] == 3
+            frame = pd.read_parquet(cells / "paper@loop" / f"s{s}" / f"{name}-t0.episodes.parquet")
+            episodes[(s, name)] = frame
+            assert record["metrics"]["success"] == pytest.approx(frame["success"].mean())
+        oracle = json.loads((cells / "paper@loop" / f"s{s}" / "oracle-t0.json").read_text())
+        assert oracle["metrics"]["loop_accuracy"] == 1.0 and oracle["fit"] == "none"
+        deployed = json.loads((cells / "paper@loop" / f"s{s}" / "mlp-t0.json").read_text())
+        # the open-loop cell's fit, deployed: loaded, not made again
+        assert (deployed["fit"], deployed["trained_on_dataset"]) == ("reused", nominal[s]["content_hash"])
+        assert {tuple(f["episode"]) for (seed, _), f in episodes.items() if seed == s} == {(0, 1, 2)}   # paired
+    from_executed = json.loads((cells / "paper@loop-executed" / "s3" / "mlp-t0.json").read_text())
+    assert (from_executed["fit"], from_executed["trained_on_dataset"]) == ("reused", executed.content_hash)
+    results = json.loads((out / "study.json").read_text())
+    loop = results["tasks"]["paper@loop"]
+    success = loop["metrics"]["success"]
+    assert set(success["methods"]) == {"analytic", "mlp"} and success["vs_reference"]["reference"] == "oracle"
+    assert success["methods"]["mlp"]["value"] == pytest.approx(np.mean([episodes[(s, "mlp")]["success"].mean()
+                                                                        for s in (3, 4)]))
+    assert "paper@loop" not in (out / "study.md").read_text()        # on the results page, not study.md
+    intervals = pd.read_parquet(out / "intervals.parquet")
+    gap = intervals[(intervals["group"] == "paper@loop") & (intervals["comparison"] == "vs-oracle")]
+    assert set(gap["method"]) == {"analytic", "mlp"} and set(gap["metric"]) >= {"success", "loop_accuracy"}
+    claims = pd.read_parquet(out / "verdicts.parquet")
+    assert {"best", "oracle-gap"} <= set(claims[claims["group"] == "paper@loop"]["claim"])
+    assert main(["report", str(out)]) == 0
+    assert "success rate in the loop" in (out / "RESULTS.md").read_text()
+    # the plan: the oracle fits nothing, a deployed method's fit is its open-loop twin's
+    plan = plan_study(StudyConfig.from_toml(base / "tiny.toml"))
+    by = {(c.group, c.dataset_seed, c.method): c for c in plan.cells if c.training_seed == 0}
+    assert by[("paper@loop", 3, "mlp")].fit == by[("paper", 3, "mlp")].fit
+    assert by[("paper@loop-executed", 3, "mlp")].fit == by[("paper@executed", 3, "mlp")].fit
+    assert all(c.method != "oracle" for c in plan.fits.values())
+    records = [json.loads(p.read_text()) for p in cells.glob("*/s*/*.json")]
+    assert sum(r["fit"] == "fitted" for r in records) == len(plan.fits)
+    for bad, why in (({"name": "x", "execute": str(PLAN), "bias": 1.0}, "execution group"),
+                     ({"name": "x", "policy": str(PLAN), "policy_share": 1.5}, "policy_share"),
+                     ({"name": "x", "execute_episodes": 3}, "execute_episodes"),
+                     ({"name": "x", "policy": str(PLAN), "tasks": ["chamfered"]}, "plan of task 'paper'")):
+        with pytest.raises(ContactBenchError, match=why):
+            StudyConfig.from_dict({"tasks": ["paper", "chamfered"], "conditions": [bad]})

@@ -132,7 +132,7 @@ def _plan(args) -> int:
     from pathlib import Path
 
     from contactbench.study import StudyConfig
-    from contactbench.study.plan import CostModel, measure_generation, plan_study
+    from contactbench.study.plan import CostModel, measure_execution, measure_generation, plan_study
 
     config = StudyConfig.from_toml(args.config) if args.config else StudyConfig()
     try:
@@ -150,6 +150,10 @@ def _plan(args) -> int:
     if costs is not None and costs.exists():
         print("study plan: timing this machine's generation (4 episodes)...", file=sys.stderr, flush=True)
         model = CostModel.from_study(costs, measure_generation(task=config.tasks[0]))
+        plans = [config.execute(c["name"]) or (config.policy(c["name"]) or {}).get("policy") for c in config.conditions]
+        if any(plans):
+            print("study plan: timing this machine's executions (2 episodes)...", file=sys.stderr, flush=True)
+            model.execution_seconds = measure_execution(next(p for p in plans if p))
     elif args.costs:
         print(f"contactbench: error: --costs {args.costs}: no such file", file=sys.stderr)
         return 2

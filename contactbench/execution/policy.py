@@ -176,12 +176,15 @@ def _identifier(method: str, model_dir: str | Path | None):
 
 
 def execute_episodes(plan: Plan, method: str, episodes, seed: int, *, model_dir: str | Path | None = None,
-                     test_move: bool = False, conditions: dict | None = None) -> tuple[list[dict], pd.DataFrame]:
+                     test_move: bool = False, conditions: dict | None = None,
+                     model=None) -> tuple[list[dict], pd.DataFrame]:
     """Run ``method`` (``oracle`` or a model folder's method) over ``episodes`` (indices) of
     ``seed`` under ``plan``, in a cell of ``conditions`` (:class:`~contactbench.datasets.conditions.Conditions`
     fields; default: the model's): one record per episode (:data:`EPISODE_FIELDS`) and the
-    control periods of all of them (:data:`PERIOD_FIELDS`)."""
-    policy = Policy(plan, _identifier(method, model_dir), test_move=test_move)
+    control periods of all of them (:data:`PERIOD_FIELDS`). ``model``: a fitted model to
+    identify with, in place of a model folder (a study's fit)."""
+    identify = StreamIdentifier(model) if model is not None else _identifier(method, model_dir)
+    policy = Policy(plan, identify, test_move=test_move)
     records, periods = [], []
     for i in episodes:
         trace = run_control(plan.task, int(i), seed, policy, plan.operators, rate=plan.rate, conditions=conditions)

@@ -19,6 +19,7 @@ from contactbench.evaluation.metrics import (expected_calibration_error, hard_am
 from contactbench.evaluation.statistics import episode_sums, hierarchical_bootstrap
 from contactbench.study.config import StudyConfig, cell_file, tuning_files
 from contactbench.study.curve import ALL, CURVE_METRICS, REFERENCE
+from contactbench.study.loop import loop_group
 from contactbench.study.results import StudyResults
 from contactbench.task import Task
 
@@ -105,6 +106,11 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
     for label, task_name, cond, dataset_seeds in config.groups():
         dataset_seeds = list(dataset_seeds)
         task = Task.load(config.transfer(cond) or task_name)
+        if config.execute(cond) is not None:      # a group of executions: its own metrics (study.loop)
+            entry = loop_group(out, config, label, task_name, cond, dataset_seeds, task)
+            if entry is not None:
+                results["tasks"][label] = entry
+            continue
         mine = _cells(out, label)
         first = config.training_seeds[0]
         # each method's record of each dataset seed with the first training seed: the one whose
@@ -267,7 +273,7 @@ def shift_differences(out: Path, config: StudyConfig, results: StudyResults) -> 
     found = results["tasks"]
     shifts: dict = {}
     for label, _, cond, seeds in config.groups():
-        if cond is None or config.transfer(cond) or label not in found:
+        if cond is None or config.transfer(cond) or config.execute(cond) or label not in found:
             continue
         base = label.split("@", 1)[0]
         twin = _matched_twin(config, cond) if config.field(cond) else None

@@ -17,6 +17,7 @@ from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.episodes import KIND_WEIGHTS
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import DEFAULT_METHODS, Settings, method
+from contactbench.execution.plan import Plan
 from contactbench.files import read_toml, recorded_path, resolve_recorded
 from contactbench.names import suggestion
 from contactbench.params import Number, OneOf, check_arguments
@@ -24,11 +25,20 @@ from contactbench.study.transfer import transferable
 from contactbench.study.tuning import TuningConfig, with_choices
 from contactbench.task import Task
 
-__all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_file", "STOCHASTIC_KINDS"]
+__all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_file", "STOCHASTIC_KINDS", "ORACLE",
+           "EXECUTION_SEED_BASE"]
 
 STOCHASTIC_KINDS = ("learned", "hybrid")
 
-_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods", "holdout", "trained_on", "train_episodes")   # a condition's keys that are not dataset Conditions
+_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods", "holdout", "trained_on", "train_episodes",
+                   "execute", "execute_episodes")   # a condition's keys that are not dataset options
+# a condition's dataset options that are not simulation Conditions: its episodes are executions of a
+# plan (contactbench.execution.collect.PlanEpisodes), or a share of them (a mixed dataset)
+_POLICY_KEYS = ("policy", "policy_share", "explore")
+ORACLE = "oracle"           # an execution group's upper bound: the true state identifies (no method of the registry)
+EXECUTION_SEED_BASE = 1000  # an execution group's episodes are of seed EXECUTION_SEED_BASE + the dataset seed:
+                            # not the draws of any dataset's episodes (a policy dataset of seed s executes seed s's)
+DEFAULT_EXECUTE_EPISODES = 100
 
 
 @dataclass(frozen=True)
@@ -93,7 +103,17 @@ class StudyConfig:
         (:mod:`~contactbench.study.transfer`). With ``holdout = KIND`` (a motion family of
         :data:`~contactbench.datasets.episodes.KIND_WEIGHTS`) every method is trained on the
         nominal dataset's episodes of the other families and scored on its test episodes of that
-        one (:func:`~contactbench.datasets.store.held_out`). With ``train_episodes = N`` (a point
+        one (:func:`~contactbench.datasets.store.held_out`). With ``policy = PLAN.json`` the
+        condition's datasets are executions of that plan by the oracle, exploring a G-Nom
+        neighbour's operator on a share ``explore`` (default 0.2) of its decisions, and with
+        ``policy_share = 0.5`` every second episode executed and the others scripted, a mixed
+        dataset (:class:`~contactbench.execution.collect.PlanEpisodes`, ``contactbench generate
+        --policy``): what execution visits, to train and to score on. With ``execute = PLAN.json``
+        the condition is a group of executions (:mod:`~contactbench.study.loop`): every method,
+        trained on the study task's nominal rows of the dataset seed (or ``trained_on``'s), runs
+        the plan on ``execute_episodes`` (default 100) episodes of seed 1000 + the dataset seed,
+        beside the oracle, which identifies the true state; scored by success and by accuracy in
+        the loop. With ``train_episodes = N`` (a point
         of the learning curve) every method is trained on ``N`` episodes of the nominal dataset's
         training split — the first ``N`` of a random order fixed by the dataset seed, so that the
         sizes are nested — with its whole validation split, and scored on its whole test split
@@ -158,13 +178,14 @@ class StudyConfig:
                 raise ContactBenchError(f"study configuration: every condition needs a name (no '@' or '/'), got {c}")
             if "tasks" in c:
                 c["tasks"] = list(c["tasks"])
-            unknown_keys = sorted(set(c) - set(_CONDITION_KEYS) - {f.name for f in fields(Conditions)})
+            unknown_keys = sorted(set(c) - set(_CONDITION_KEYS) - set(_POLICY_KEYS) - {f.name for f in fields(Conditions)})
             if unknown_keys:
-                known = sorted({*_CONDITION_KEYS, *(f.name for f in fields(Conditions))})
+                known = sorted({*_CONDITION_KEYS, *_POLICY_KEYS, *(f.name for f in fields(Conditions))})
                 raise ContactBenchError(f"study configuration: condition {c['name']!r}: unknown key "
                                         f"{unknown_keys[0]!r}{suggestion(unknown_keys[0], known)} (known: "
                                         f"{', '.join(known)})")
-            Conditions.from_dict({k: v for k, v in c.items() if k not in _CONDITION_KEYS})   # its fields, checked
+            Conditions.from_dict({k: v for k, v in c.items() if k not in (*_CONDITION_KEYS, *_POLICY_KEYS)})   # its fields, checked
+            _check_loop(c, d, cls)
             if "transfer" in c:
                 Task.load(c["transfer"])
             if not isinstance(c.get("field", False), bool):
@@ -188,7 +209,7 @@ class StudyConfig:
                 source = next((o for o in d["conditions"] if o.get("name") == c["trained_on"]), None)
                 first = list(d.get("tasks", cls.tasks))[:1]
                 if (source is None or source is c or c.get("field") or "transfer" in c or "holdout" in c
-                        or any(k in source for k in ("field", "transfer", "holdout", "trained_on", "train_episodes"))
+                        or any(k in source for k in ("field", "transfer", "holdout", "trained_on", "train_episodes", "execute"))
                         or not set(c.get("tasks", first)) <= set(source.get("tasks", first))
                         or int(c.get("seeds", 1)) > int(source.get("seeds", 1))):
                     raise ContactBenchError(
@@ -257,7 +278,7 @@ class StudyConfig:
         """The training seeds a method runs with on a dataset seed (``training_seeds_on``: every
         one on the first dataset seed under the model's conditions, on each dataset seed there,
         or on each dataset seed of every group; elsewhere the first)."""
-        if method(method_name).kind in STOCHASTIC_KINDS and (
+        if method_name != ORACLE and method(method_name).kind in STOCHASTIC_KINDS and (
                 self.training_seeds_on == "all" or condition is None and (
                     self.training_seeds_on == "every" or dataset_seed == self.dataset_seeds[0])):
             return tuple(self.training_seeds)
@@ -280,6 +301,8 @@ class StudyConfig:
             return list(self.methods)
         c = next(c for c in self.conditions if c["name"] == condition)
         names = [m for m in self.methods if m not in self.base_only and m in c.get("methods", self.methods)]
+        if self.execute(condition) is not None:
+            return [ORACLE, *names]          # the upper bound beside them, on the same episodes
         if self.transfer(condition) is None:
             return names
         return [m for m in names if transferable(method(m))]
@@ -296,7 +319,7 @@ class StudyConfig:
         c = next(c for c in self.conditions if c["name"] == name)
         # the configuration's words, not a record: a condition naming no engine runs in the
         # install's default, as the nominal cells do
-        return Conditions(**{k: v for k, v in c.items() if k not in _CONDITION_KEYS})
+        return Conditions(**{k: v for k, v in c.items() if k not in (*_CONDITION_KEYS, *_POLICY_KEYS)})
 
     def data_condition(self, name: str | None) -> str | None:
         """The condition whose datasets a condition's are: the first one of the same dataset
@@ -339,6 +362,21 @@ class StudyConfig:
         """The motion kind a condition holds out of training (and scores alone), else None."""
         c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
         return c.get("holdout")
+
+    def policy(self, name: str | None) -> dict | None:
+        """A policy condition's dataset options (``policy``, ``explore``, ``policy_share``), else None."""
+        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
+        return {k: c[k] for k in _POLICY_KEYS if k in c} if "policy" in c else None
+
+    def execute(self, name: str | None) -> str | None:
+        """The plan file an execution group runs, else None."""
+        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
+        return c.get("execute")
+
+    def execute_episodes(self, name: str | None) -> int:
+        """The episodes per dataset seed of an execution group."""
+        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
+        return int(c.get("execute_episodes", DEFAULT_EXECUTE_EPISODES))
 
     def train_episodes(self, name: str | None) -> int | None:
         """The training episodes of a learning-curve condition (``train_episodes``), else None."""
@@ -388,6 +426,7 @@ def _is_task_file(task: str) -> bool:
 
 
 _FILE_KEYS = ("tuning_from",)   # top-level keys that name a file or a list of files (read and recorded as task files are)
+_CONDITION_FILE_KEYS = ("policy", "execute")   # a condition's keys that name a plan file, likewise
 
 
 def _task_paths(d: dict, convert) -> dict:
@@ -400,9 +439,43 @@ def _task_paths(d: dict, convert) -> dict:
     if "tasks" in d:
         d["tasks"] = [convert(t) if _is_task_file(t) else t for t in d["tasks"]]
     if "conditions" in d:
-        d["conditions"] = [{**c, **({"transfer": convert(c["transfer"])} if _is_task_file(c.get("transfer", "")) else {})}
+        d["conditions"] = [{**c, **({"transfer": convert(c["transfer"])} if _is_task_file(c.get("transfer", "")) else {}),
+                            **{k: convert(c[k]) for k in _CONDITION_FILE_KEYS if c.get(k)}}
                            for c in d["conditions"]]
     return d
+
+
+def _check_loop(c: dict, d: dict, cls) -> None:
+    """A condition's policy and execution keys (see :class:`StudyConfig`): shares in range, a plan
+    of the condition's tasks at the study's rate, an execution group with no dataset options of
+    its own, no field, transfer, holdout or learning-curve size."""
+    name = c["name"]
+    for key in ("policy_share", "explore"):
+        if key in c and ("policy" not in c or not isinstance(c[key], (int, float)) or isinstance(c[key], bool)
+                         or not (0 < c[key] <= 1 if key == "policy_share" else 0 <= c[key] <= 1)):
+            raise ContactBenchError(f"study configuration: condition {name!r}: {key} is a share "
+                                    f"({'(0, 1]' if key == 'policy_share' else '[0, 1]'}) of a policy condition's "
+                                    f"{'episodes' if key == 'policy_share' else 'decisions'}, got {c[key]!r}")
+    if "execute_episodes" in c and ("execute" not in c or not isinstance(c["execute_episodes"], int)
+                                    or isinstance(c["execute_episodes"], bool) or c["execute_episodes"] < 1):
+        raise ContactBenchError(f"study configuration: condition {name!r}: execute_episodes is a positive number "
+                                f"of an execution group's episodes, got {c['execute_episodes']!r}")
+    if "execute" in c and (any(k in c for k in ("field", "transfer", "holdout", "train_episodes"))
+                           or {k for k in c if k not in _CONDITION_KEYS}):
+        raise ContactBenchError(f"study configuration: condition {name!r}: an execution group (execute) runs the "
+                                "plan in the model's cell with models trained on the nominal rows or on trained_on's: "
+                                "no dataset option, field, transfer, holdout or train_episodes")
+    for key in ("policy", "execute"):
+        if key not in c:
+            continue
+        plan = Plan.load(c[key])
+        tasks = c.get("tasks", list(d.get("tasks", cls.tasks))[:1])
+        wrong = [t for t in tasks if Task.load(t).digest != plan.task.digest]
+        rate = float(d.get("rate", cls.rate))
+        if wrong or plan.rate != rate:
+            raise ContactBenchError(f"study configuration: condition {name!r}: {key} {c[key]} is a plan of task "
+                                    f"{plan.task.name!r} at {plan.rate:g} Hz; the condition's tasks are "
+                                    f"{', '.join(map(str, tasks))} at the study's {rate:g} Hz")
 
 
 def _read_config(path: Path, seen: tuple = ()) -> dict:

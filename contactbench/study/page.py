@@ -29,7 +29,8 @@ from contactbench.study.verdicts import METRIC_NAMES
 __all__ = ["render_page", "write_page", "METRIC_NAMES", "PAGE"]
 
 PAGE = "RESULTS.md"
-FIGURE_METRICS = ("accuracy", "hard_ambiguity_accuracy", "prior_defeating_accuracy")
+FIGURE_METRICS = ("accuracy", "hard_ambiguity_accuracy", "prior_defeating_accuracy",
+                  "success", "loop_accuracy", "loop_hard_ambiguity_accuracy")   # an execution group's: the last three
 
 
 def _n(x: float, sign: bool = False) -> str:

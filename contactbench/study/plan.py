@@ -28,9 +28,12 @@ from pathlib import Path
 
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import METHODS, method
-from contactbench.study.config import StudyConfig, task_label
+from contactbench.execution.plan import Plan
+from contactbench.execution.policy import execute_episodes
+from contactbench.study.config import ORACLE, StudyConfig, task_label
 
-__all__ = ["PlannedCell", "StudyPlan", "CostModel", "Estimate", "plan_study", "fit_part", "measure_generation"]
+__all__ = ["PlannedCell", "StudyPlan", "CostModel", "Estimate", "plan_study", "fit_part", "measure_generation",
+           "measure_execution"]
 
 # the share of a dataset's episodes in its train and test splits (contactbench.datasets.store)
 TRAIN_SHARE, TEST_SHARE = 0.70, 0.15
@@ -55,6 +58,8 @@ def fit_part(name: str) -> str:
     >>> fit_part("hybrid-mlp+hmm"), fit_part("analytic+hmm"), fit_part("svm")
     ('mlp', 'analytic', 'svm')
     """
+    if name == ORACLE:
+        return ORACLE        # an execution group's bound: no fit
     m = method(name)
     return m.learner or ("analytic" if m.kind == "analytic" else m.name)
 
@@ -113,6 +118,7 @@ class CostModel:
     rows_per_episode: float
     source: str = ""
     missing: set = field(default_factory=set)
+    execution_seconds: float = 0.0     # per executed episode (an execution group's, a policy dataset's)
 
     @classmethod
     def from_study(cls, path: str | Path, generation_seconds: float) -> "CostModel":
@@ -173,16 +179,24 @@ class StudyPlan:
 
     @property
     def fits(self) -> dict[tuple, PlannedCell]:
-        """The distinct fits, each with the first cell that makes it."""
+        """The distinct fits, each with the first cell that makes it (the oracle makes none)."""
         out: dict[tuple, PlannedCell] = {}
         for c in self.cells:
-            out.setdefault(c.fit, c)
+            if c.method != ORACLE:
+                out.setdefault(c.fit, c)
         return out
 
     @property
     def datasets(self) -> set[tuple]:
         """The distinct datasets ``(folder label, seed)`` scored or trained on."""
         return {c.data for c in self.cells} | {c.fit[0] for c in self.cells}
+
+    def executed_share(self, data: tuple) -> float:
+        """The share of a dataset's episodes that are executions of a plan (a policy condition's)."""
+        label = data[0]
+        cond = label.split("@", 1)[1] if "@" in label else None
+        policy = self.config.policy(cond) if cond in {c["name"] for c in self.config.conditions} else None
+        return float(policy.get("policy_share", 1.0)) if policy else 0.0
 
     def units(self) -> dict[tuple, list[PlannedCell]]:
         """The cells by unit of work ``(group, dataset seed, training seed, part)``."""
@@ -200,6 +214,11 @@ class StudyPlan:
         for cells in self.units().values():
             seconds = 0.0
             for c in cells:
+                if self.config.execute(c.condition) is not None:
+                    # an execution cell: its episodes, and its fit when no cell before made it
+                    seconds += self.config.execute_episodes(c.condition) * costs.execution_seconds
+                    if c.method == ORACLE:
+                        continue
                 trained = self.config.train_episodes(c.condition) or episodes * TRAIN_SHARE   # a curve's point: fewer
                 learner = method(c.method).learner
                 if learner is not None:   # a hybrid fits its learner first, unless that fit is made
@@ -208,11 +227,14 @@ class StudyPlan:
                         seconds += costs.cell_seconds(learner, train_episodes=trained, test_rows=0,
                                                       fits=True)
                         made.add(learner_fit)
-                seconds += costs.cell_seconds(c.method, train_episodes=trained, test_rows=test_rows,
+                seconds += costs.cell_seconds(c.method, train_episodes=trained,
+                                              test_rows=0 if self.config.execute(c.condition) else test_rows,
                                               fits=c.fit not in made)
                 made.add(c.fit)
             unit_seconds.append(seconds)
-        generation = len(self.datasets) * episodes * costs.generation_seconds
+        # a policy dataset's executed episodes cost an execution each, the others a script
+        generation = sum(episodes * (costs.generation_seconds + self.executed_share(d)
+                                     * (costs.execution_seconds - costs.generation_seconds)) for d in self.datasets)
         return Estimate(int(cpus), sum(unit_seconds), max(unit_seconds, default=0.0), generation)
 
     def text(self, costs: CostModel | None = None, cpus=(2,)) -> str:
@@ -229,7 +251,8 @@ class StudyPlan:
             lines.append("no cost reference (--costs STUDY.json): no estimate")
             return "\n".join(lines)
         lines.append(f"estimate from {costs.source} and {costs.generation_seconds:.3f} s per generated episode "
-                     "on this machine:")
+                     + (f"and {costs.execution_seconds:.3f} s per executed one " if costs.execution_seconds else "")
+                     + "on this machine:")
         for c in cpus:
             e = self.estimate(costs, c)
             lines.append(f"  {c:>4} CPUs: {e.hours:6.2f} h (fits and predictions {e.work_seconds / 3600:.2f} CPU-h, "
@@ -243,11 +266,14 @@ class StudyPlan:
 
 
 def _fit_of(config: StudyConfig, label: str, task: str, cond: str | None, seed: int, name: str, ts: int) -> tuple:
-    """What a cell's fit is trained on (see the module docstring)."""
+    """What a cell's fit is trained on (see the module docstring); an execution cell's is the
+    open-loop fit of its training rows (the nominal ones, or ``trained_on``'s)."""
+    if name == ORACLE:
+        return ((label, seed), "none", task, name, ts)
     if config.transfer(cond) is not None:
         # its own (made on one task, used on another), on the study task's nominal dataset
         return ((task_label(task), seed), "transfer", task, name, ts)
-    if config.field(cond):
+    if config.field(cond) or (config.execute(cond) is not None and config.trained_on(cond) is None):
         return ((task_label(task), seed), "all", task, name, ts)     # the study task's nominal rows
     if config.trained_on(cond) is not None:
         other = config.trained_on(cond)
@@ -276,6 +302,16 @@ def plan_study(config: StudyConfig) -> StudyPlan:
                     cells.append(PlannedCell(label, task, cond, seed, name, ts, (config.data_label(label, cond), seed),
                                              _fit_of(config, label, task, cond, seed, name, ts)))
     return StudyPlan(config, cells)
+
+
+def measure_execution(plan: str | Path, episodes: int = 2) -> float:
+    """Seconds per executed episode of plan file ``plan`` on this machine (the oracle's, run here)."""
+    import time
+
+    loaded = Plan.load(plan)
+    t0 = time.perf_counter()
+    execute_episodes(loaded, ORACLE, range(episodes), 0)
+    return (time.perf_counter() - t0) / episodes
 
 
 def measure_generation(episodes: int = 4, task: str = "paper") -> float:

@@ -27,6 +27,12 @@ METRIC_TEXT = {
     "e5_recall": "share of the jam's (E5) rows recognised as E5",
     "e6_recall": "share of E6's rows recognised as E6",
     "two_contact_recall": "share of the rows of any two-contact state recognised as some two-contact state",
+    "success": "share of the executions of the plan, with the method identifying the state each control period, "
+               "that reach the goal and hold it",
+    "loop_accuracy": "share of those executions' control periods whose state (a catalogue state, the pose in the "
+                     "workspace) the method identifies right: the rows a deployed classifier meets",
+    "loop_hard_ambiguity_accuracy": "the same on the control periods whose analytic candidate set has more than one "
+                                    "state",
 }
 
 

@@ -50,8 +50,11 @@ from contactbench.outputs import claim_file, claim_folder, write_files
 from contactbench.progress import Progress
 from contactbench.provenance import Measured
 from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
-from contactbench.study.config import StudyConfig, cell_file, cell_name, task_label, tuning_files
+from contactbench.study.config import ORACLE, StudyConfig, cell_file, cell_name, task_label, tuning_files
 from contactbench.study.curve import first_episodes
+from contactbench.study.loop import execute_cell
+from contactbench.execution.collect import DEFAULT_EXPLORE, PlanEpisodes
+from contactbench.execution.plan import Plan
 from contactbench.study.figures import write_figures
 from contactbench.study.fits import fit_key, load_fit, rows_hash, save_fit
 from contactbench.study.plan import fit_part
@@ -185,7 +188,13 @@ def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, ta
         # a point of the learning curve: fewer training episodes of the nominal rows, the same test rows
         setup = replace(setup, train=first_episodes(setup.train, config.train_episodes(cond), seed))
     shared: dict = {}    # per training seed: learners fitted once for the hybrids on them
+    plan = Plan.load(config.execute(cond)) if config.execute(cond) else None
     for method_name, training_seed in todo:
+        if plan is not None:     # an execution group: the fit deployed in the loop (study.loop)
+            yield _run_execution_cell(settings, setup, ds, label, seed, method_name, training_seed, out,
+                                      shared.setdefault(training_seed, {}), train_hash, plan,
+                                      config.execute_episodes(cond))
+            continue
         yield _run_cell(settings, setup, ds, label, seed, method_name, training_seed, out,
                         shared.setdefault(training_seed, {}), source, train_hash)
 
@@ -311,9 +320,12 @@ def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: s
     """A group's dataset of one seed (generated, or resumed, in :func:`_data_folder`; ``where``:
     the backend that generates it, local processes by default) and its rows (``rows=False``:
     None, and no held-out part: the dataset is only made)."""
+    policy = config.policy(config.data_condition(cond))
+    runner = (PlanEpisodes(policy["policy"], policy.get("explore", DEFAULT_EXPLORE), None, policy.get("policy_share", 1.0))
+              if policy else None)   # executions of a plan (contactbench.execution.collect), not scripts
     ds = generate(_data_folder(config, out, label, cond, seed), config.episodes, seed, task=task_name, rate=config.rate,
                   deviations=config.deviations, conditions=config.condition(cond), workers=config.workers,
-                  progress=progress, **(where or {}))
+                  progress=progress, runner=runner, **(where or {}))
     if not rows:
         return ds, None
     if config.holdout(cond):
@@ -442,10 +454,49 @@ def _write_outputs(out: Path, results: StudyResults, run: Measured, cells_run: i
     write_json(record, runs)
     results["provenance"] = runs
     results["tables"] = write_tables(out, results)
-    results["figures"] = write_figures(results, out)
+    # study.md and its figures show the open-loop groups; the execution groups are on the results
+    # page (contactbench report), from the tables
+    open_loop = {**results, "tasks": {k: t for k, t in results["tasks"].items() if not t.get("loop")}}
+    results["figures"] = write_figures(open_loop, out)
     write_json(out / "study.json", results)
-    write_text_atomic(out / "study.md", render_markdown(results))
+    write_text_atomic(out / "study.md", render_markdown(open_loop))
     return results
+
+
+def _fitted(out: Path, setup: Setup, method_name: str, settings: Settings, shared: dict) -> tuple[object, float, str]:
+    """A method's model on ``setup``'s training rows: a fit made before (these rows, the task,
+    the method and the settings: :mod:`~contactbench.study.fits`) loaded, else made and kept;
+    with its training seconds and ``"reused"`` or ``"fitted"``."""
+    # keyed by the rows themselves: a held-out family of the same dataset is another fit
+    key = fit_key(rows_hash(setup.train, setup.val), setup.task.digest, method_name, settings)
+    loaded = load_fit(out, key)
+    if loaded is None:
+        model, train_seconds = fit_method(method(method_name), setup.task, settings, setup.train, setup.val, shared)
+        save_fit(out, key, model, train_seconds, method_name)
+        return model, train_seconds, "fitted"
+    if any(other.learner == method_name for other in METHODS.values()):
+        shared.setdefault(method_name, loaded)   # the hybrids on it use it, as a fitted one
+    return loaded[0], loaded[1], "reused"
+
+
+def _run_execution_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_name: str,
+                        training_seed: int, out: Path, shared: dict, train_hash: str, plan, episodes: int) -> Path:
+    """One cell of an execution group (:func:`contactbench.study.loop.execute_cell`): the method's
+    fit on ``setup``'s training rows (the oracle: none) deployed in the plan's executions."""
+    model, train_seconds, fit = None, 0.0, "none"
+    if method_name != ORACLE:
+        settings = Settings(**{**asdict(base), "seed": int(training_seed)})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model, train_seconds, fit = _fitted(out, setup, method_name, settings, shared)
+    record = {"task": setup.task.name, "group": label, "conditions": {}, "dataset_seed": seed,
+              "content_hash": ds.content_hash, "trained_on_dataset": train_hash, "rate": float(ds.meta["rate"]),
+              "seen_states": sorted(set(setup.train.y)), "pid": os.getpid(), "params": base.params,
+              "trained_on": setup.task.name}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return execute_cell(plan, setup, label, seed, method_name, training_seed, out, model, train_seconds, fit,
+                            episodes, record)
 
 
 def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_name: str,
@@ -458,22 +509,13 @@ def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_na
     settings = Settings(**{**asdict(base), "seed": int(training_seed)})
     record_file = cell_file(out, label, seed, method_name, training_seed)
     rows_file = record_file.with_suffix(".parquet")
-    fit = "fitted"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        if source is None:   # a fit made before (this training set, method and settings) is loaded
-            # keyed by the rows themselves: a held-out family of the same dataset is another fit
-            key = fit_key(rows_hash(setup.train, setup.val), setup.task.digest, method_name, settings)
-            loaded = load_fit(out, key)
-            if loaded is None:
-                model, train_seconds = fit_method(m, setup.task, settings, setup.train, setup.val, shared)
-                save_fit(out, key, model, train_seconds, method_name)
-            else:
-                (model, train_seconds), fit = loaded, "reused"
-                if any(other.learner == method_name for other in METHODS.values()):
-                    shared.setdefault(method_name, loaded)   # the hybrids on it use it, as a fitted one
+        if source is None:
+            model, train_seconds, fit = _fitted(out, setup, method_name, settings, shared)
         else:   # trained on the source task, used on this one
             model, train_seconds = fit_transfer(m, source, setup.task, settings, setup.train, setup.val, shared)
+            fit = "fitted"
     pred, proba, predict_seconds = predict_rows(model, m, setup.test)
     frame = cell_rows(setup, pred, proba, model.classes_)
     _write_parquet(frame, rows_file)

@@ -19,7 +19,8 @@ own row leaves these empty). Then one row per pair of families (``comparison`` =
 ``"learned-analytic"``, ``"hybrid-analytic"``, ``"hybrid-learned"``): the best of the first
 family (``method``) against the best of the second (``reference``), a single comparison (its
 ``p_holm`` is its ``p``). On the learning curve (:mod:`~contactbench.study.curve`), each method
-against ``analytic`` in the same group (``comparison`` = ``"vs-analytic"``); ``train_episodes``
+against ``analytic`` in the same group (``comparison`` = ``"vs-analytic"``), and in an execution
+group (:mod:`~contactbench.study.loop`) each method against the oracle (``"vs-oracle"``); ``train_episodes``
 names a row's point of the curve (its size, ``"all"`` for the nominal group of a task that has a
 curve, empty elsewhere). Read from the aggregate (:func:`~contactbench.study.aggregate.aggregate`),
 so it says exactly what ``study.json`` says.
@@ -31,7 +32,6 @@ import json
 from pathlib import Path
 
 from contactbench.files import atomic_write
-from contactbench.study.curve import COMPARISON
 from contactbench.study.results import StudyResults
 from contactbench.study.verdicts import verdicts
 
@@ -107,11 +107,13 @@ def interval_table(results: StudyResults):
                              "value": e["value"], "low": e["lo"], "high": e["hi"], "reference": d["less"],
                              "difference": d["diff"], "difference_low": d["diff_lo"], "difference_high": d["diff_hi"],
                              "p": d["p"], "p_holm": d["p"], "significant": bool(d["significant"])})
-            # on the learning curve: every method against the analytic one, in this group
+            # on the learning curve every method against the analytic one, in an execution group
+            # against the oracle: in this group
             against = boot.get("vs_reference")
             for name, e in (against or {}).get("methods", {}).items():
                 if name != against["reference"]:
-                    rows.append({**common, "comparison": COMPARISON, "method": name, "kind": kinds.get(name, ""),
+                    rows.append({**common, "comparison": f"vs-{against['reference']}", "method": name,
+                                 "kind": kinds.get(name, ""),
                                  "value": e["value"], "low": e["lo"], "high": e["hi"], "reference": against["reference"],
                                  "difference": e["diff"], "difference_low": e["diff_lo"], "difference_high": e["diff_hi"],
                                  "p": e["p"], "p_holm": e["p_holm"], "significant": bool(e["significant"])})

@@ -14,6 +14,9 @@ Two kinds of claim, per group and headline metric:
 ``learned-analytic``, ``hybrid-analytic``, ``hybrid-learned``
     The best of one family against the best of the other (``winner`` the higher of the two):
     ``holds`` when their difference is significant by the same rule.
+``oracle-gap``
+    In an execution group (:mod:`~contactbench.study.loop`), the best method against the oracle
+    (which identifies the true state): ``holds`` when it is significantly below it.
 ``crossing``
     On the learning curve (:mod:`~contactbench.study.curve`), per task, metric and method: the
     smallest number of training episodes from which the method (``winner``) stays significantly
@@ -29,12 +32,15 @@ from __future__ import annotations
 
 import math
 
+from contactbench.study.config import ORACLE
 from contactbench.study.curve import ALL, COMPARISON, REFERENCE
 
 __all__ = ["verdicts", "VERDICT_COLUMNS", "METRIC_NAMES"]
 
 # the metrics as users know them (the tables' names, in code font, beside them on the page)
-METRIC_NAMES = {"accuracy": "accuracy", "hard_ambiguity_accuracy": "ambiguity-resolution accuracy",
+METRIC_NAMES = {"success": "success rate in the loop", "loop_accuracy": "accuracy in the loop",
+                "loop_hard_ambiguity_accuracy": "ambiguity-resolution accuracy in the loop",
+                "accuracy": "accuracy", "hard_ambiguity_accuracy": "ambiguity-resolution accuracy",
                 "prior_defeating_accuracy": "prior-defeating accuracy", "balanced_accuracy": "balanced accuracy",
                 "hard_ambiguity_balanced": "balanced ambiguity-resolution accuracy", "e5_recall": "E5 recall",
                 "e6_recall": "E6 recall", "two_contact_recall": "two-contact recall"}
@@ -108,7 +114,19 @@ def verdicts(intervals):
                          "winner_value": w["value"], "runner_up_value": r["value"], "difference": r["difference"],
                          "low": r["difference_low"], "high": r["difference_high"], "p_holm": r["p_holm"],
                          "holds": holds, "text": text})
-        for _, f in part[~part["comparison"].isin(["best", COMPARISON])].iterrows():
+            # in an execution group: how far the best is from the oracle, which identifies the true state
+            gap = part[(part["comparison"] == f"vs-{ORACLE}") & (part["method"] == w["method"])]
+            if len(gap):
+                g = gap.iloc[0]
+                below = bool(g["significant"]) and g["difference"] < 0
+                rows.append({**common, "claim": "oracle-gap", "winner": ORACLE, "runner_up": w["method"],
+                             "winner_value": g["value"] - g["difference"], "runner_up_value": g["value"],
+                             "difference": g["difference"], "low": g["difference_low"], "high": g["difference_high"],
+                             "p_holm": g["p_holm"], "holds": below,
+                             "text": f"{where}: the best, `{w['method']}`, is {'significantly' if below else 'not significantly'} "
+                                     f"below the oracle (the true state identifies): {_number(g['difference'], True)} "
+                                     f"[{_number(g['difference_low'], True)}, {_number(g['difference_high'], True)}]"})
+        for _, f in part[(part["comparison"] != "best") & ~part["comparison"].str.startswith("vs-")].iterrows():
             a, b = f["comparison"].split("-", 1)
             higher = f["difference"] >= 0
             winner_family, loser_family = (a, b) if higher else (b, a)

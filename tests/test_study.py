@@ -983,6 +983,7 @@ def test_the_loop_trains_on_executions_and_deploys_every_fit_in_the_plans_execut
     assert by[("paper@loop", 3, "mlp")].fit == by[("paper", 3, "mlp")].fit
     assert by[("paper@loop-executed", 3, "mlp")].fit == by[("paper@executed", 3, "mlp")].fit
     assert all(c.method != "oracle" for c in plan.fits.values())
+    assert plan.datasets == {(f"paper{g}", s) for g in ("", "@executed") for s in (3, 4)} - {("paper@executed", 4)}
     records = [json.loads(p.read_text()) for p in cells.glob("*/s*/*.json")]
     assert sum(r["fit"] == "fitted" for r in records) == len(plan.fits)
     for bad, why in (({"name": "x", "execute": str(PLAN), "bias": 1.0}, "execution group"),

@@ -189,7 +189,7 @@ class StudyPlan:
     @property
     def datasets(self) -> set[tuple]:
         """The distinct datasets ``(folder label, seed)`` scored or trained on."""
-        return {c.data for c in self.cells} | {c.fit[0] for c in self.cells}
+        return {c.data for c in self.cells} | {c.fit[0] for c in self.cells if c.method != ORACLE}
 
     def executed_share(self, data: tuple) -> float:
         """The share of a dataset's episodes that are executions of a plan (a policy condition's)."""

@@ -38,6 +38,7 @@ from contactbench.testing import (CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, confi
 from contactbench import Task
 from contactbench.analytic import AnalyticClassifier, ConfigurationDomains
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 
 
 def _misses(task: Task, cand: np.ndarray, y: np.ndarray) -> dict:
@@ -100,6 +101,7 @@ def main() -> None:
     ap.add_argument("--tasks", default="paper,chamfered")
     ap.add_argument("--out", default=str(Path(__file__).with_name("results") / "analytic_soundness.json"))
     args = ap.parse_args()
+    run = Measured()
     t0 = time.perf_counter()
     result = {"command": "python benchmarks/analytic_soundness.py " + " ".join(sys.argv[1:]), "tasks": {}}
     for name in args.tasks.split(","):
@@ -122,6 +124,7 @@ def main() -> None:
     result["sound"] = all(r["misses"] == 0 for res in result["tasks"].values() for r in res["random"].values()) \
         and all(sum(r["misses"]) == 0 for res in result["tasks"].values() for r in res["worst_cases"].values())
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(args.out, result)
     print(f"sound: {result['sound']}; total {result['total_seconds']} s, peak RSS {result['peak_rss_mb']} MB")
 

@@ -41,6 +41,7 @@ from contactbench import Task
 from contactbench.analytic import AnalyticClassifier, ForceDomains, kernel
 from contactbench.geometry import point_segment_distance, rotate
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 
 PAPER_US = {"configuration": (70, 400), "force": (50, 300)}  # per state, 1995 workstation
 GOALS = {"candidates_tests_per_s": 10_000_000, "speedup_vs_reference": 5000, "single_sample_latency_us_median": 50,
@@ -166,6 +167,7 @@ def main() -> None:
     ap.add_argument("--reference", type=int, default=600, help="samples for the slow reference")
     ap.add_argument("--out", default=str(Path(__file__).with_name("results") / "analytic_speed.json"))
     args = ap.parse_args()
+    run = Measured()
 
     task = Task.paper()
     S = len(task.states)
@@ -244,6 +246,7 @@ def main() -> None:
         c = AnalyticClassifier(task, **kw).candidates(X[:n_ref])
         result["mean_candidates_by_variant"][name] = round(float(c.sum(1).mean()), 3)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(args.out, result)
     for k, v in result.items():
         print(f"{k:>34}: {v}")

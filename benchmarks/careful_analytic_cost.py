@@ -22,6 +22,7 @@ import pandas as pd
 
 from contactbench.evaluation.statistics import episode_sums, hierarchical_bootstrap
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "careful_analytic_cost.json"
 METHODS = ("analytic", "analytic+tare", "analytic+online-tare", "analytic-gauss")
@@ -32,6 +33,7 @@ def main() -> None:
     ap.add_argument("--study", required=True, help="a finished study's folder")
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
+    run = Measured()
     study = Path(args.study)
     config = json.loads((study / "config.json").read_text("utf-8"))
     out: dict = {"command": "python benchmarks/careful_analytic_cost.py --study STUDY", "n_boot": 2000, "tasks": {}}
@@ -49,6 +51,7 @@ def main() -> None:
             d = v.get("to_analytic")
             print(f"{task:<10} {m:<21} {v['accuracy']:.4f}" + (f"  Δ {d['difference']:+.4f} [{d['interval'][0]:+.4f}, "
                                                             f"{d['interval'][1]:+.4f}]" if d else ""))
+    out["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(args.out, out)
 
 

@@ -36,6 +36,7 @@ from contactbench.datasets.engines import ENGINES, engine_version
 from contactbench.datasets.episodes import run_episode
 from contactbench.datasets.labels import OTHER, TOLERANCE
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 
 OUT = Path(__file__).with_name("results") / "cell_contact.json"
 
@@ -62,6 +63,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
+    run = Measured()
     task = Task.paper()
     result = {"command": f"python benchmarks/cell_contact.py --engines {args.engines} --episodes {args.episodes} "
                          f"--seed {args.seed}",
@@ -83,6 +85,7 @@ def main() -> None:
         result["engines"][engine] = {"version": engine_version(engine), "slide": slides, "episodes": labels,
                                      "seconds": time.perf_counter() - t0}
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(Path(args.out), result)
     print(f"wrote {args.out}")
 

@@ -20,6 +20,7 @@ from contactbench.analytic import AnalyticClassifier
 from contactbench.datasets import generate
 from contactbench.evaluation.metrics import candidate_summary, label_columns
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 
 
 def main() -> None:
@@ -29,6 +30,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--deviations", default="rigid")
     args = ap.parse_args()
+    run = Measured()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=args.workers,
@@ -69,6 +71,7 @@ def main() -> None:
     suffix = "" if args.deviations == "rigid" else f"-{args.deviations}"
     out = Path(__file__).parent / "results" / f"dataset_coverage{suffix}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(out, result)
     print(f"wrote {out}")
 

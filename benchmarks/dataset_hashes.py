@@ -37,6 +37,7 @@ from contactbench.datasets.conditions import Conditions  # noqa: E402
 from contactbench.datasets.engines import installed_engines  # noqa: E402
 from contactbench.datasets.store import COLUMNS, column_bytes  # noqa: E402
 from contactbench.files import write_json  # noqa: E402
+from contactbench.provenance import Measured  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 SPEED = HERE / "results" / "datasets_speed.json"
@@ -84,6 +85,7 @@ def main() -> None:
                     help="comma-separated engines (default: every installed one)")
     ap.add_argument("--out", default=str(HERE / "results" / "dataset_hashes.json"))
     args = ap.parse_args()
+    run = Measured()
     engines = [e for e in args.engines.split(",") if e]
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
@@ -109,6 +111,7 @@ def main() -> None:
         print(f"[{e}] {here['model']}: {mine[:16]}…" + (f"; datasets_speed.json's run: {reference[e][:16]}… "
                                                         f"({'the same' if reference[e] == mine else 'another'})"
                                                         if e in reference else ""))
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(out, result)
     print(f"wrote {out}")
 

@@ -46,6 +46,7 @@ from contactbench.datasets.conditions import Conditions  # noqa: E402
 from contactbench.datasets.engines import installed_engines, open_cell  # noqa: E402
 from contactbench.datasets.episodes import inner_box  # noqa: E402
 from contactbench.files import write_json  # noqa: E402
+from contactbench.provenance import Measured  # noqa: E402
 from contactbench.geometry import peg_vertices_world  # noqa: E402
 
 PRESS = (0.0, -8.0, 0.0)        # the constant joint force [N, N, N·m] that keeps the peg pressed
@@ -167,6 +168,7 @@ def main() -> None:
                     help="comma-separated engines (default: every installed one)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "datasets_speed.json"))
     args = ap.parse_args()
+    run = Measured()
     engines = [e for e in args.engines.split(",") if e]
     task = Task.paper()
     task.states  # noqa: B018 - the catalogue is computed (or read from its cache) before timing
@@ -193,6 +195,7 @@ def main() -> None:
             print(f"{e} / {engines[0]}: raw {rel['raw']:.2f}x, generation (1 worker) {rel['generation_1_worker']:.2f}x")
     print(f"peak RSS: {peak_mb:.0f} MB")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(args.out, result)
     print(f"wrote {args.out}")
 

@@ -44,6 +44,7 @@ from contactbench.evaluation.statistics import ratio_bootstrap  # noqa: E402
 from contactbench.execution.plan import Plan  # noqa: E402
 from contactbench.execution.run import run_execution  # noqa: E402
 from contactbench.files import write_json, write_text_atomic  # noqa: E402
+from contactbench.provenance import Measured  # noqa: E402
 from contactbench.study.config import study_settings  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,6 +77,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(RESULTS / "execution_engines.json"))
     args = ap.parse_args()
+    run = Measured()
     work = Path(args.work)
     names = [m.strip() for m in args.methods.split(",") if m.strip()]
     plan = Plan.load(PLAN)
@@ -123,6 +125,7 @@ def main() -> None:
                                     "engine": d.meta.get("engine", {"name": "pybullet"})} for e, d in data.items()},
               "runs": runs, "between": between}
     out = Path(args.out)
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(out, result)
     write_text_atomic(out.with_suffix(".md"), render(result))
     print(f"wrote {out}")

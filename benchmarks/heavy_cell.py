@@ -54,6 +54,7 @@ from contactbench.datasets.payload import nominal_payload, weight_wrench
 from contactbench.datasets.robotlog import export_log, read_log
 from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 from contactbench.schema import tare
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "heavy_cell.json"
@@ -126,6 +127,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
+    run = Measured()
     masses = [float(m) for m in args.masses.split(",")]
     t0 = time.perf_counter()
     runs: dict = {}
@@ -153,6 +155,7 @@ def main() -> None:
               "robot_angle_bound_rad": box.robot_angle,
               "spreads": {k: getattr(Conditions(), k) for k in ("mass_spread", "com_spread")}, "sensor": SENSOR,
               "runs": runs}
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(args.out, result)
 
 

@@ -40,6 +40,7 @@ from contactbench.datasets.engines import engine_version, open_cell
 from contactbench.datasets.engines import mujoco as engine
 from contactbench.datasets.labels import TOLERANCE
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 from contactbench.geometry import peg_vertices_world
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -127,6 +128,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
+    run = Measured()
     task = Task.paper()
     result = {"command": f"python benchmarks/mujoco_contact_model.py --episodes {args.episodes} --seed {args.seed}",
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
@@ -145,6 +147,7 @@ def main() -> None:
               f"{s['steps_without_force']:12.1%} {s3['steps_without_force']:12.1%} {e['other_share']:7.2%} "
               f"{e['flicker_share']:7.2%}  ({r['seconds']:.0f} s)")
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(Path(args.out), result)
     print(f"wrote {args.out}")
 

@@ -33,6 +33,7 @@ from contactbench.evaluation.methods import Settings, method
 from contactbench.datasets import generate
 from contactbench.geometry import rotate
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 
 RESULTS = Path(__file__).resolve().parent / "results" / "particle_filter.json"
 COUNTS = (100, 250, 500, 1000, 2000)
@@ -44,6 +45,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=80)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
+    run = Measured()
     with tempfile.TemporaryDirectory() as tmp:
         ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=2, progress=False)
     task = ds.task
@@ -131,6 +133,7 @@ def main() -> None:
                                   "(nominal) and under the recorded ones (block as a rigid shift and turn)"}
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(out["calibration"], flush=True)
+    out["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(RESULTS, out)
     print(f"wrote {RESULTS}")
 

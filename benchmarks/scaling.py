@@ -218,6 +218,9 @@ def main() -> None:
     ap.add_argument("--mode", choices=tuple(MODES), help=argparse.SUPPRESS)
     ap.add_argument("--work", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    from contactbench.provenance import Measured
+
+    run = Measured()
     if args.one:
         print(json.dumps(run_one(args.one, args.tasks, args.mode, args.episodes, args.study_episodes, Path(args.work))))
         return
@@ -270,6 +273,7 @@ def main() -> None:
                  "machine has 2 cores, so 2 workers reach 2x only when both are free"),
     }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(args.out, result)
     print(f"wrote {args.out} [{result['wall_s']:.0f} s]")
 

@@ -41,6 +41,7 @@ from contactbench.serving.stream import classify_stream, stdin_rows
 from contactbench.datasets import generate
 from contactbench.datasets.robotlog import LiveConverter, export_log
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 
 RESULTS = Path(__file__).resolve().parent / "results" / "stream_rate.json"
 NAMES = DEFAULT_METHODS        # every default method of the registry
@@ -96,6 +97,7 @@ def main() -> None:
     ap.add_argument("--rows", type=int, default=2000, help="streamed rows per method and round")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds over the methods")
     args = ap.parse_args()
+    run = Measured()
     out = {"command": f"python benchmarks/stream_rate.py --episodes {args.episodes} --seed {args.seed} "
                       f"--rows {args.rows} --rounds {args.rounds}", "sensor_hz": RATE_HZ, "rounds": args.rounds,
            "methods": {}}
@@ -153,6 +155,7 @@ def main() -> None:
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     # the machine's load while measuring: the rates are this process's share of 2 cores
     out["load_average_1min_at_end"] = os.getloadavg()[0]
+    out["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(RESULTS, out)
     print(f"wrote {RESULTS}")
 

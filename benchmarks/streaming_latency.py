@@ -23,6 +23,7 @@ from contactbench.evaluation.demo import SETTINGS
 from contactbench.learned.streaming import stream
 from contactbench.evaluation.methods import method
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 
 NAMES = ("analytic", "analytic+graph", "analytic+hmm", "svm", "hgb", "mlp", "gru", "hybrid-mlp", "hybrid-gru")
 
@@ -33,6 +34,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--samples", type=int, default=400, help="streamed samples per method")
     args = ap.parse_args()
+    run = Measured()
     with tempfile.TemporaryDirectory() as tmp:
         ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=2, progress=False)
     task = ds.task
@@ -67,6 +69,7 @@ def main() -> None:
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak RSS {out['peak_rss_mb']:.0f} MB")
     path = Path(__file__).parent / "results" / "streaming_latency.json"
+    out["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(path, out)
     print(f"wrote {path}")
 

@@ -28,6 +28,7 @@ from contactbench.analytic.tare import TaredClassifier
 from contactbench.datasets import generate
 from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
 from contactbench.files import write_json
+from contactbench.provenance import Measured
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "tare_bias.json"
 
@@ -39,6 +40,7 @@ def main() -> None:
     ap.add_argument("--offset", type=float, default=6.0, help="the offset's bound, in sensor boxes")
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
+    run = Measured()
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=2, progress=False)
@@ -75,6 +77,7 @@ def main() -> None:
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
               "seconds": time.perf_counter() - t0, "test_rows": int(len(yt)), "test_episodes": int(len(eps)),
               "offset_boxes": args.offset, "sensor_box": box.tolist(), "methods": scores}
+    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
     write_json(args.out, result)
     for name, v in scores.items():
         print(f"{name:<26} " + "  ".join(f"{split} sound {v[split]['soundness']['value']:.4f} acc "

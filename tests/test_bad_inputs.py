@@ -77,3 +77,39 @@ def test_a_stream_without_the_schema_s_columns_is_refused(trained, monkeypatch, 
     monkeypatch.setattr("sys.stdin", io.StringIO(pd.DataFrame(LOG).to_csv(index=False)))
     assert main(["stream", "--model", str(trained)]) == 0
     assert capsys.readouterr().out.splitlines()[0] == "time,trial,state,p,latency_us"
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("episodes = 'many'\n", "episodes: input should be a valid integer, got 'many'"),
+    ("episodes = 3\n", "episodes: input should be greater than or equal to 7, got 3"),
+    ("dataset_seeds = [1, 2.5]\n", "dataset_seeds[1]: input should be a valid integer, got 2.5"),
+    ("workres = 2\n", "unknown key 'workres'; did you mean 'workers'?"),
+    ("training_seeds_on = 'each'\n", "training_seeds_on: input should be 'first', 'every' or 'all', got 'each'"),
+    ("[settings]\nmlp_epoch = 3\n", "[settings]: unknown key 'mlp_epoch'; did you mean 'mlp_epochs'?"),
+    ("[settings]\nmlp_hidden = 64\n", "[settings]: mlp_hidden: input should be a valid list, got 64"),
+    ("[[conditions]]\nname = 'b'\nbias = 'big'\n", "condition 'b': bias: input should be a valid number, got 'big'"),
+    ("[[conditions]]\nname = 'b'\nfield = 1\n", "condition 'b': field: input should be a valid boolean, got 1"),
+    ("[[conditions]]\nname = 'b'\nholdout = 'wiggle'\n", "condition 'b': holdout: input should be 'tilted'"),
+    ("[[conditions]]\nname = 'b'\npolicy_share = 2.0\n", "condition 'b': policy_share: input should be less than or equal to 1"),
+])
+def test_an_ill_typed_or_unknown_key_is_one_line_naming_the_file_and_the_key(text, expected, tmp_path, capsys):
+    config = tmp_path / "study.toml"
+    config.write_text(text)
+    line = one_line(["study", "plan", str(config)], capsys)
+    assert f"study configuration {config}: {expected}" in line
+
+
+def test_the_reference_of_keys_is_generated_from_the_typed_model():
+    from pathlib import Path
+
+    from contactbench.study.keys import StudyKeys, reference
+
+    assert (Path(__file__).parents[1] / "docs" / "study-keys.md").read_text() == reference(), \
+        "regenerate it: contactbench study keys > docs/study-keys.md"
+    # every key of the configuration is typed, with a default and a description
+    from dataclasses import fields
+
+    from contactbench.study import StudyConfig
+
+    assert {f.name for f in fields(StudyConfig)} == set(StudyKeys.model_fields)
+    assert all(f.description for f in StudyKeys.model_fields.values())

@@ -87,7 +87,7 @@ def test_the_committed_results_hold_the_documented_keys_and_only_those():
     assert set(study) <= _keys(StudyResults)
     for task in study["tasks"].values():
         # "datasets" came after the committed study ran: absent from it, and no other key is
-        assert _keys(TaskResults) - {"datasets"} <= set(task) <= _keys(TaskResults)
+        assert _keys(TaskResults) - {"datasets", "train_episodes", "loop"} <= set(task) <= _keys(TaskResults)
         for metric in task["metrics"].values():
             assert set(metric) <= _keys(MetricResults) - {"draws"}
             assert all(set(e) <= _keys(MethodInterval) for e in metric["methods"].values())
@@ -130,9 +130,12 @@ def test_every_committed_study_configuration_loads_and_its_command_names_it(path
 
     config = StudyConfig.from_toml(path)
     assert config.groups() and all(seeds for *_, seeds in config.groups())
-    commands = [line for line in path.read_text().splitlines() if "contactbench study --config" in line]
+    # `contactbench study --config FILE ...` or `contactbench study run FILE ...`
+    commands = [line for line in path.read_text().splitlines()
+                if "contactbench study --config" in line or "contactbench study run " in line]
     assert commands, f"{path.name}: its header gives no command that runs it"
-    named = path.parent / commands[0].split("--config ", 1)[1].split()[0].removeprefix("benchmarks/")
+    file = next(w for w in commands[0].split("contactbench study", 1)[1].split() if w.endswith(".toml"))
+    named = path.parent / file.removeprefix("benchmarks/")
     chain = [named]
     while "base" in (d := tomllib.loads(chain[-1].read_text())):
         chain.append(chain[-1].parent / d["base"])
@@ -165,3 +168,15 @@ def test_the_ci_times_are_read_from_a_run_s_markers_and_a_cut_log_is_refused():
     assert r["python_3_12"] == {"passed": 7, "skipped": 3, "pytest_s": 40.0, "wall_s": 100}
     with pytest.raises(SystemExit, match="Python 3.12 run done"):
         tool.read_log(log.rsplit("\n", 1)[0])
+
+
+def test_the_command_reference_is_generated_from_the_parsers():
+    from contactbench.cli.main import build_parser
+    from contactbench.cli.reference import command_reference
+
+    text = command_reference(build_parser())
+    assert (Path(__file__).parents[1] / "docs" / "commands.md").read_text() == text, \
+        "regenerate it: python tools/docs.py"
+    # every command and subcommand is in it, with its usage
+    for name in ("generate", "compare", "study", "report", "train", "classify", "stream", "plan", "execute", "ui"):
+        assert f"## `contactbench {name}`" in text and f"contactbench {name} [-h]" in text

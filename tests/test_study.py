@@ -451,7 +451,7 @@ def test_another_configuration_in_the_same_folder_is_refused(study, tmp_path):
     other = tmp_path / "other.toml"
     other.write_text(TINY.replace("episodes = 10", "episodes = 12"))
     assert main(["study", "--config", str(other), "--out", str(out), "--quiet"]) == 2
-    with pytest.raises(ContactBenchError, match="unknown keys"):
+    with pytest.raises(ContactBenchError, match="unknown key 'episode'; did you mean 'episodes'"):
         StudyConfig.from_dict({"episode": 3})
     with pytest.raises(ContactBenchError, match="did you mean 'mlp'"):
         StudyConfig.from_dict({"methods": ["mpl"]})
@@ -976,14 +976,22 @@ def test_the_loop_trains_on_executions_and_deploys_every_fit_in_the_plans_execut
     claims = pd.read_parquet(out / "verdicts.parquet")
     assert {"best", "oracle-gap"} <= set(claims[claims["group"] == "paper@loop"]["claim"])
     assert main(["report", str(out)]) == 0
-    assert "success rate in the loop" in (out / "RESULTS.md").read_text()
+    page = (out / "RESULTS.md").read_text()
+    assert "success rate in the loop" in page
+    # the answer: the best by success in the loop of the scripted-trained executions, with the runner-up
+    from contactbench.study.page import headline
+
+    best = claims[(claims["group"] == "paper@loop") & (claims["metric"] == "success") & (claims["claim"] == "best")].iloc[0]
+    answer = headline(out)[0]
+    assert answer in page and f"`{best['winner']}`" in answer and f"`{best['runner_up']}`" in answer
+    assert "paper@loop: 6 executions over 2 training sets" in answer and "The oracle" in answer
     # the plan: the oracle fits nothing, a deployed method's fit is its open-loop twin's
     plan = plan_study(StudyConfig.from_toml(base / "tiny.toml"))
     by = {(c.group, c.dataset_seed, c.method): c for c in plan.cells if c.training_seed == 0}
     assert by[("paper@loop", 3, "mlp")].fit == by[("paper", 3, "mlp")].fit
     assert by[("paper@loop-executed", 3, "mlp")].fit == by[("paper@executed", 3, "mlp")].fit
     assert all(c.method != "oracle" for c in plan.fits.values())
-    assert plan.datasets == {(f"paper{g}", s) for g in ("", "@executed") for s in (3, 4)} - {("paper@executed", 4)}
+    assert plan.datasets == {("paper", 3), ("paper", 4), ("paper@executed", 3), ("paper@wide", 3)}   # the oracle's none
     records = [json.loads(p.read_text()) for p in cells.glob("*/s*/*.json")]
     assert sum(r["fit"] == "fitted" for r in records) == len(plan.fits)
     for bad, why in (({"name": "x", "execute": str(PLAN), "bias": 1.0}, "execution group"),

@@ -103,3 +103,30 @@ def test_the_learning_curve_crosses_where_every_larger_size_is_significantly_abo
     assert "only with every training episode" in out.loc["gru", "text"]
     assert (out.loc["svm", "condition"], out.loc["svm", "holds"], out.loc["svm", "difference"]) == ("never", False, -0.01)
     assert "never significantly above `analytic`" in out.loc["svm", "text"]
+
+
+def test_the_safe_choice_under_shift_is_never_significantly_below_a_shifts_best():
+    def shifted(method, condition, value, significant, best=False):
+        return {**_row(method, value, "top" if not best else method, NAN if best else value - 0.95,
+                       NAN if best else value - 0.96, NAN if best else value - 0.94, 0.01, significant,
+                       group=f"paper@{condition}", condition=condition), "train_episodes": "", "trained_on": "nominal"}
+
+    table = pd.DataFrame([
+        # bias: a best, b within it, c below
+        shifted("a", "bias", 0.95, False, best=True), shifted("b", "bias", 0.94, False), shifted("c", "bias", 0.90, True),
+        # drift: b best, a within, c below
+        shifted("b", "drift", 0.93, False, best=True), shifted("a", "drift", 0.92, False), shifted("c", "drift", 0.80, True),
+        # a transfer (scored on another task) does not count
+        {**shifted("c", "to-chamfered", 0.99, False, best=True), "task": "chamfered", "group": "paper@to-chamfered"},
+    ])
+    out = verdicts(table)
+    safe = out[out["claim"] == "safe-under-shift"]
+    assert len(safe) == 1
+    row = safe.iloc[0]
+    # a and b are never below; b's worst (0.93 under drift) beats a's (0.92 under drift)
+    assert (row.winner, row.condition, row.holds, row.winner_value) == ("b", "drift", True, 0.93)
+    assert "`b` is the safe choice" in row.text and "also never below: `a`" in row.text
+    # when every method is below somewhere, the best worst is named, and the claim does not hold
+    table.loc[table["method"].isin(["a", "b"]) & ~table["method"].eq(table["reference"]), "significant"] = True
+    row = verdicts(table).query("claim == 'safe-under-shift'").iloc[0]
+    assert not row.holds and "no method is safe" in row.text

@@ -14,9 +14,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Run every method on several datasets and seeds; per-row predictions, one MLflow "
                                    "run per cell, and OUT/study.json + OUT/study.md with paired bootstrap intervals. "
                                    "Rerunning the same command resumes; no finished cell is recomputed.")
-    s.add_argument("action", nargs="?", choices=("run", "plan"), default="run",
-                   help="run (the default: run or resume the study) or plan (print its cells, distinct fits, "
-                        "datasets and estimated hours, and run nothing)")
+    s.add_argument("action", nargs="?", choices=("run", "plan", "keys"), default="run",
+                   help="run (the default: run or resume the study), plan (print its cells, distinct fits, "
+                        "datasets and estimated hours, and run nothing) or keys (print the reference of the "
+                        "configuration's keys: docs/study-keys.md)")
     s.add_argument("config_file", nargs="?", default=None, metavar="CONFIG",
                    help="the study configuration (TOML), as --config")
     s.add_argument("--config", default=None, metavar="FILE",
@@ -87,6 +88,11 @@ def _study(args) -> int:
     args.config = args.config or args.config_file
     if args.action == "plan":
         return _plan(args)
+    if args.action == "keys":
+        from contactbench.study.keys import reference
+
+        print(reference(), end="")
+        return 0
     check_inputs(args.out, (("--config", args.config),))
     if args.results:   # a copy that would be refused is refused before the study runs
         copy_results(args.out, args.results, tune_only=args.tune_only, overwrite=args.overwrite, check=True)

@@ -68,11 +68,13 @@ class Conditions:
     Attributes
     ----------
     noise : {"uniform", "gaussian"}
+        The F/T noise: uniform in the sensor box (the model's), or Gaussian.
     noise_sigma : float
         Gaussian σ as a share of the sensor box's half-widths.
     bias : float
         Per-episode sensor offset, as a multiple of the box (0: none).
     sensed : {"contact", "wrist"}
+        The sensed wrench: the quasi-static contact wrench (the model's), or the wrist reading.
     deviation_scale : float
         Multiplies every deviation bound used to draw the episode's geometry and robot error.
     mu : float or None

@@ -10,7 +10,7 @@ its record at :func:`cell_file`.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from contactbench.datasets.conditions import Conditions
@@ -19,8 +19,8 @@ from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import DEFAULT_METHODS, Settings, method
 from contactbench.execution.plan import Plan
 from contactbench.files import read_toml, recorded_path, resolve_recorded
-from contactbench.names import suggestion
 from contactbench.params import Number, OneOf, check_arguments
+from contactbench.study.keys import check_keys
 from contactbench.study.transfer import transferable
 from contactbench.study.tuning import TuningConfig, with_choices
 from contactbench.task import Task
@@ -161,15 +161,8 @@ class StudyConfig:
         absolute paths; without ``root``, relative to the working folder.
         """
         d = _task_paths(dict(d), lambda t: str(resolve_recorded(t, root if root is not None else ".")))
-        known = {f.name for f in fields(cls)}
-        extra = sorted(set(d) - known)
-        if extra:
-            raise ContactBenchError(f"study configuration: unknown keys {extra}; known: {sorted(known)}")
+        check_keys(d)     # every key known, typed and in range, one line for the first problem (study.keys)
         s = d.pop("settings", {}) or {}
-        s_known = {f.name for f in fields(Settings)}
-        if set(s) - s_known:
-            raise ContactBenchError(f"study configuration: unknown settings {sorted(set(s) - s_known)}; "
-                                    f"known: {sorted(s_known)}")
         s = {k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()}
         d = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
         d["conditions"] = tuple(dict(c) for c in d.get("conditions", ()))
@@ -178,18 +171,10 @@ class StudyConfig:
                 raise ContactBenchError(f"study configuration: every condition needs a name (no '@' or '/'), got {c}")
             if "tasks" in c:
                 c["tasks"] = list(c["tasks"])
-            unknown_keys = sorted(set(c) - set(_CONDITION_KEYS) - set(_POLICY_KEYS) - {f.name for f in fields(Conditions)})
-            if unknown_keys:
-                known = sorted({*_CONDITION_KEYS, *_POLICY_KEYS, *(f.name for f in fields(Conditions))})
-                raise ContactBenchError(f"study configuration: condition {c['name']!r}: unknown key "
-                                        f"{unknown_keys[0]!r}{suggestion(unknown_keys[0], known)} (known: "
-                                        f"{', '.join(known)})")
             Conditions.from_dict({k: v for k, v in c.items() if k not in (*_CONDITION_KEYS, *_POLICY_KEYS)})   # its fields, checked
             _check_loop(c, d, cls)
             if "transfer" in c:
                 Task.load(c["transfer"])
-            if not isinstance(c.get("field", False), bool):
-                raise ContactBenchError(f"study configuration: condition {c['name']!r}: field is true or false")
             if "holdout" in c and (c["holdout"] not in KIND_WEIGHTS or c.get("field") or "transfer" in c
                                    or {k for k in c if k not in _CONDITION_KEYS}):
                 raise ContactBenchError(f"study configuration: condition {c['name']!r}: holdout is a motion kind "

@@ -26,7 +26,7 @@ from contactbench.study.curve import ALL
 from contactbench.study.tables import INTERVALS, SCORES, VERDICTS
 from contactbench.study.verdicts import METRIC_NAMES
 
-__all__ = ["render_page", "write_page", "METRIC_NAMES", "PAGE"]
+__all__ = ["render_page", "write_page", "headline", "METRIC_NAMES", "PAGE"]
 
 PAGE = "RESULTS.md"
 FIGURE_METRICS = ("accuracy", "hard_ambiguity_accuracy", "prior_defeating_accuracy",
@@ -68,6 +68,55 @@ def _provenance_lines(out: Path) -> list[str]:
     return lines
 
 
+def headline(out: str | Path) -> list[str]:
+    """The study's answer to "which classifier do I deploy, and how sure is that?", from its tables:
+    the best method by success in the loop of the first execution group whose models are trained
+    on the nominal (scripted) rows, with its interval, the runner-up and their difference, its gap
+    to the oracle and its accuracy in the loop. Lines of Markdown (a paragraph); a study without
+    such a group says so.
+
+    Parameters
+    ----------
+    out : str or Path
+        A study folder with its tables.
+
+    Returns
+    -------
+    list of str
+    """
+    intervals, claims, _ = _tables(Path(out))
+    loop = intervals[(intervals["metric"] == "success") & (intervals["trained_on"] == "nominal")] \
+        if "trained_on" in intervals else intervals.iloc[:0]
+    if not len(loop):
+        return ["This study has no execution group trained on the scripted episodes (`execute` in its "
+                "configuration): it measures classifiers open loop only, not deployed."]
+    group = loop["group"].iloc[0]
+    mine = claims[(claims["group"] == group) & (claims["metric"] == "success")].set_index("claim")
+    best = intervals[(intervals["group"] == group) & (intervals["comparison"] == "best")]
+    value = {m: best[best["metric"] == m].set_index("method") for m in ("success", "loop_accuracy")}
+    b = mine.loc["best"]
+    w, r = value["success"].loc[b["winner"]], value["success"].loc[b["runner_up"]]
+    seeds, episodes = int(w["dataset_seeds"]), int(w["episodes"])
+    first = (f"**Deploy `{b['winner']}`.**" if b["holds"] else
+             f"**`{b['winner']}` scores highest, not significantly above `{b['runner_up']}`.**")
+    text = (f"{first} Trained on scripted episodes and deployed in the plan's executions ({group}: {episodes} "
+            f"executions over {seeds} training sets), `{b['winner']}` reaches and holds the goal in "
+            f"{_n(w['value'])} [{_n(w['low'])}, {_n(w['high'])}] of them; the runner-up, `{b['runner_up']}`, in "
+            f"{_n(r['value'])} [{_n(r['low'])}, {_n(r['high'])}]: {_n(b['difference'], True)} "
+            f"[{_n(b['low'], True)}, {_n(b['high'], True)}], "
+            f"{'significant' if b['holds'] else 'not significant'} (Holm p = {b['p_holm']:.3g}).")
+    if "oracle-gap" in mine.index:
+        g = mine.loc["oracle-gap"]
+        text += (f" The oracle, which identifies the true state, reaches {_n(g['winner_value'])}: `{b['winner']}` is "
+                 f"{_n(g['difference'], True)} [{_n(g['low'], True)}, {_n(g['high'], True)}] from it"
+                 f"{', significantly below' if g['holds'] else ', not significantly below'}.")
+    if b["winner"] in value["loop_accuracy"].index:
+        a = value["loop_accuracy"].loc[b["winner"]]
+        text += (f" It identifies the state right in {_n(a['value'])} [{_n(a['low'])}, {_n(a['high'])}] of the "
+                 "control periods of its executions.")
+    return [text, "", "95 % hierarchical bootstrap intervals (training sets, then executions, then training seeds)."]
+
+
 def render_page(out: str | Path, figures: dict[str, str] | None = None) -> str:
     """The text of ``OUT/RESULTS.md`` from the study's tables (see the module docstring);
     ``figures`` maps a group to its figure's file name."""
@@ -79,7 +128,7 @@ def render_page(out: str | Path, figures: dict[str, str] | None = None) -> str:
              "`scores.parquet`: load them with pandas). Intervals are 95 % hierarchical bootstrap intervals over "
              "dataset seeds, test episodes and training seeds; a difference to the best is taken at the level of the "
              "Holm step that decides it, and it is significant exactly when that interval excludes zero.", "",
-             "## The metrics", ""]
+             "## The answer", "", *headline(out), "", "## The metrics", ""]
     shown = [m for m in METRIC_NAMES if m in set(intervals["metric"])]
     lines += [f"- **{METRIC_NAMES[m]}** (`{m}`): {METRIC_TEXT.get(m, '')}." for m in shown]
     lines += ["", "## Where the numbers come from", "", *_provenance_lines(out),

@@ -26,6 +26,9 @@ class MetricResults(BootstrapResult, total=False):
     # {"best": family → its best method, "differences": "learned-analytic" | "hybrid-analytic" |
     # "hybrid-learned" → {of, less, diff, diff_lo, diff_hi, p, significant}} (paired)
     families: dict
+    # on the learning curve and in an execution group: the bootstrap of every method against one
+    # reference (``analytic``; the oracle), its "reference" named (study.curve, study.loop)
+    vs_reference: dict
 
 
 class TrainingSpread(TypedDict, total=False):
@@ -64,6 +67,8 @@ class TaskResults(TypedDict, total=False):
     training_spread: dict[str, TrainingSpread]    # method → its values over training seeds
     reliability: dict[str, Reliability]           # method → its reliability diagram
     confusions: dict[str, list[list]]             # method → [true, predicted, rows], most frequent first
+    train_episodes: int | str | None              # a learning-curve point's size, "all" for its last, else None
+    loop: bool                                    # an execution group (study.loop): its metrics are the loop's
 
 
 class CellCount(TypedDict):

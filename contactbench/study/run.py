@@ -457,7 +457,7 @@ def _write_outputs(out: Path, results: StudyResults, run: Measured, cells_run: i
     # study.md and its figures show the open-loop groups; the execution groups are on the results
     # page (contactbench report), from the tables
     open_loop = {**results, "tasks": {k: t for k, t in results["tasks"].items() if not t.get("loop")}}
-    results["figures"] = write_figures(open_loop, out)
+    results["figures"] = open_loop["figures"] = write_figures(open_loop, out)
     write_json(out / "study.json", results)
     write_text_atomic(out / "study.md", render_markdown(open_loop))
     return results

@@ -22,7 +22,8 @@ family (``method``) against the best of the second (``reference``), a single com
 against ``analytic`` in the same group (``comparison`` = ``"vs-analytic"``), and in an execution
 group (:mod:`~contactbench.study.loop`) each method against the oracle (``"vs-oracle"``); ``train_episodes``
 names a row's point of the curve (its size, ``"all"`` for the nominal group of a task that has a
-curve, empty elsewhere). Read from the aggregate (:func:`~contactbench.study.aggregate.aggregate`),
+curve, empty elsewhere) and ``trained_on`` whose rows its models are trained on (``nominal``, a
+condition's name, or empty: the group's own). Read from the aggregate (:func:`~contactbench.study.aggregate.aggregate`),
 so it says exactly what ``study.json`` says.
 """
 
@@ -40,7 +41,7 @@ __all__ = ["score_table", "interval_table", "write_tables", "SCORES", "INTERVALS
 SCORES, INTERVALS, VERDICTS = "scores.parquet", "intervals.parquet", "verdicts.parquet"
 INTERVAL_COLUMNS = ["group", "task", "condition", "metric", "comparison", "method", "kind", "value", "low", "high",
                     "reference", "difference", "difference_low", "difference_high", "p", "p_holm", "significant",
-                    "rows", "episodes", "dataset_seeds", "train_episodes"]
+                    "rows", "episodes", "dataset_seeds", "train_episodes", "trained_on"]
 NOMINAL = "nominal"
 
 
@@ -75,6 +76,18 @@ def score_table(out: str | Path, conditions: dict[str, str | None] | None = None
     return pd.DataFrame(rows, columns=columns)
 
 
+def _trained_on(task: dict) -> str:
+    """Whose rows a group's models are trained on: ``nominal`` (the study task's nominal rows: a
+    field condition, a transfer, an execution group by default), another condition's name, or
+    empty (the group's own rows)."""
+    conditions = task.get("conditions", {})
+    if conditions.get("trained_on"):
+        return str(conditions["trained_on"])
+    if conditions.get("field") or conditions.get("transfer") or task.get("loop"):
+        return NOMINAL
+    return ""
+
+
 def interval_table(results: StudyResults):
     """The aggregate's intervals and differences to the best as one tidy frame (see the module
     docstring)."""
@@ -90,7 +103,8 @@ def interval_table(results: StudyResults):
             common = {"group": group, "task": task["task"], "condition": task.get("condition") or NOMINAL,
                       "metric": metric, "rows": int(boot.get("rows", 0)), "episodes": int(boot.get("episodes", 0)),
                       "dataset_seeds": int(boot.get("seeds", len(task["dataset_seeds"]))),
-                      "train_episodes": "" if size is None else str(size)}
+                      "train_episodes": "" if size is None else str(size),
+                      "trained_on": _trained_on(task)}
             for name, e in boot["methods"].items():
                 theirs = name == reference
                 rows.append({**common, "comparison": "best", "method": name, "kind": kinds.get(name, ""),

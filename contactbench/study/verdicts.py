@@ -17,6 +17,13 @@ Two kinds of claim, per group and headline metric:
 ``oracle-gap``
     In an execution group (:mod:`~contactbench.study.loop`), the best method against the oracle
     (which identifies the true state): ``holds`` when it is significantly below it.
+``safe-under-shift``
+    Per task and metric, over the task's field groups (its models trained on the nominal rows,
+    scored under a shift: ``trained_on = "nominal"``, not a transfer or an execution group): the
+    methods never significantly below a group's best, by the same rule in each; the safe choice
+    (``winner``) is the one of them with the highest worst value, and the numbers are those of
+    its worst group (``condition``). ``holds`` when some method is never significantly below;
+    else ``winner`` is the method with the highest worst value, named as not safe.
 ``crossing``
     On the learning curve (:mod:`~contactbench.study.curve`), per task, metric and method: the
     smallest number of training episodes from which the method (``winner``) stays significantly
@@ -144,6 +151,8 @@ def verdicts(intervals):
                          "holds": holds, "text": text})
     if "train_episodes" in intervals:
         rows += _crossings(intervals)
+    if "trained_on" in intervals:
+        rows += _safe_choices(intervals)
     return pd.DataFrame(rows, columns=VERDICT_COLUMNS)
 
 
@@ -193,4 +202,47 @@ def _crossings(intervals) -> list[dict]:
                      "runner_up_value": at["value"] - at["difference"], "difference": at["difference"],
                      "low": at["difference_low"], "high": at["difference_high"], "p_holm": at["p_holm"],
                      "holds": start is not None, "text": text})
+    return rows
+
+
+SHIFT_METRICS = ("accuracy", "hard_ambiguity_accuracy")
+
+
+def _safe_choices(intervals) -> list[dict]:
+    """The ``safe-under-shift`` claims of an intervals table (see the module docstring)."""
+    rows = []
+    best = intervals[(intervals["comparison"] == "best") & (intervals["trained_on"] == "nominal")
+                     & (intervals["condition"] != "nominal")]
+    for (task, metric), part in best.groupby(["task", "metric"], sort=False):
+        if metric not in SHIFT_METRICS:
+            continue
+        part = part[part["group"].str.startswith(f"{task}@")]      # not a transfer: scored on its own task
+        groups = list(dict.fromkeys(part["group"]))
+        if len(groups) < 2:
+            continue
+        everywhere = [m for m, n in part.groupby("method").size().items() if n == len(groups)]
+        if not everywhere:
+            continue
+        below = {m: bool(part[part["method"] == m]["significant"].any()) for m in everywhere}
+        worst = {m: part[part["method"] == m].sort_values("value", kind="stable").iloc[0] for m in everywhere}
+        safe = [m for m in everywhere if not below[m]]
+        pool = safe or everywhere
+        name = max(pool, key=lambda m: (worst[m]["value"], m))
+        w = worst[name]
+        conditions = ", ".join(f"`{g.split('@', 1)[1]}`" for g in groups)
+        if safe:
+            said = (f"`{name}` is the safe choice: never significantly below the best of any shift ({conditions}), "
+                    f"its worst {_number(w['value'])} [{_number(w['low'])}, {_number(w['high'])}] under "
+                    f"`{w['condition']}`" + (f"; also never below: {', '.join(f'`{m}`' for m in safe if m != name)}"
+                                             if len(safe) > 1 else ""))
+        else:
+            said = (f"no method is safe: each is significantly below the best under some shift ({conditions}); "
+                    f"`{name}` has the highest worst value, {_number(w['value'])} [{_number(w['low'])}, "
+                    f"{_number(w['high'])}] under `{w['condition']}`")
+        rows.append({"claim": "safe-under-shift", "group": w["group"], "task": task, "condition": w["condition"],
+                     "metric": metric, "winner": name, "runner_up": w["reference"], "winner_value": w["value"],
+                     "runner_up_value": w["value"] - (0.0 if math.isnan(w["difference"]) else w["difference"]),
+                     "difference": w["difference"], "low": w["difference_low"], "high": w["difference_high"],
+                     "p_holm": w["p_holm"], "holds": bool(safe),
+                     "text": f"{task} under shift, {METRIC_NAMES.get(metric, metric)}: {said}"})
     return rows

@@ -332,8 +332,8 @@ README_METRICS = ("prior_defeating_accuracy", "accuracy", "hard_ambiguity_accura
 
 def _committed_config(c: dict) -> str:
     """The committed configuration file a study's configuration comes from: the one with the
-    validation search (``benchmarks/study-tuned.toml``) or the one without (``study.toml``)."""
-    return "benchmarks/study-tuned.toml" if c.get("tuning") else "benchmarks/study.toml"
+    validation search (``benchmarks/study-tuned.toml``) or the one without (``study-base.toml``)."""
+    return "benchmarks/study-tuned.toml" if c.get("tuning") else "benchmarks/study-base.toml"
 
 
 def readme_section(results: StudyResults | None) -> str:

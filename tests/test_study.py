@@ -176,7 +176,16 @@ def test_a_killed_study_resumes_without_recomputing_finished_cells(study, tmp_pa
     runs = json.loads((out / "study.json").read_text())["provenance"]
     assert [r["cells_run"] for r in runs] == [len(list((out / "cells").glob("*/s*/*.json"))), 1]
     assert all(r["peak_rss_mib"] > 0 and r["wall_seconds"] > 0 and r["cores"] and "numpy" in r["versions"]
-               for r in runs)
+               and r["finished"] for r in runs)
+    # an invocation stopped before its end keeps its record, written as it goes, not finished
+    from contactbench.provenance import Measured
+    from contactbench.study.run import RunLedger
+
+    ledger = RunLedger(out, Measured())
+    ledger.counting(type("Bar", (), {"update": lambda self, n=1: None})()).update()
+    ledger.note()
+    stopped = json.loads((out / "provenance.json").read_text())
+    assert len(stopped) == 3 and stopped[:2] == runs and (stopped[2]["cells_run"], stopped[2]["finished"]) == (1, False)
 
 
 def test_a_finished_study_grows_training_seeds_on_every_dataset_seed_and_its_intervals_hold_them(study, tmp_path):

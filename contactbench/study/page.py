@@ -61,7 +61,7 @@ def _provenance_lines(out: Path) -> list[str]:
         machine = f"{r.get('cpu', '?')}, {r.get('cores', '?')} cores, {r.get('memory_gib', '?')} GiB"
         lines.append(f"| {k} | `{commit}` | {machine} | {r.get('python', '?')} | {r.get('started', '?')} | "
                      f"{r.get('wall_seconds', 0) / 60:.1f} min | {r.get('peak_rss_mib', 0):.0f} MiB | "
-                     f"{r.get('cells_run', '?')} |")
+                     f"{r.get('cells_run', '?')}{' (stopped before its end)' if r.get('finished') is False else ''} |")
     machines = {(r.get("cpu"), r.get("cores")) for r in runs}
     if len(machines) > 1:
         lines += ["", f"**Made on {len(machines)} machines**: times are not comparable across its invocations."]

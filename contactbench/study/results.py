@@ -89,7 +89,8 @@ class StudyResults(TypedDict, total=False):
     shifts: dict[str, dict]
     figures: list[str]                            # the figures beside the file
     # every invocation that ran cells or aggregated them, in order: contactbench.provenance's
-    # record (commit, machine, versions, start, wall seconds, peak RSS) with "cells_run"
+    # record (commit, machine, versions, start, wall seconds, peak RSS) with "cells_run" and "finished"
+    # (false: stopped before its end; the record is kept up to date as its cells finish)
     provenance: list[dict]
     tables: list[str]                             # the tidy tables beside the file (study.tables)
 

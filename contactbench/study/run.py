@@ -142,13 +142,16 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         parent = mlflow.start_run(run_id=parent_id) if parent_id else mlflow.start_run(run_name=f"study {out.name}")
-    with parent, Progress(len(cells), "cells", enabled=progress, initial=done) as bar:
+    ledger = RunLedger(out, run)       # this invocation's provenance, kept as it goes (a killed run keeps it)
+    with parent, Progress(len(cells), "cells", enabled=progress, initial=done) as shown:
+        bar = ledger.counting(shown)
         if not parent_id:
             write_text_atomic(parent_file, parent.info.run_id)
             mlflow.log_params({f"study.{k}": (json.dumps(v) if isinstance(v, (list, dict)) else v)
                                for k, v in config.to_dict(relative_to=out).items()})
         settings = _tuned_settings(config, out, progress, log, where)
         if tune_only:
+            ledger.note(finished=True)
             return {"tuning": tuning_summary(out, config)}
         _log_unlogged(out, config)        # cells finished by a worker of a killed run
         units = [(label, task_name, cond, seed, todo) for label, task_name, cond, seeds in config.groups()
@@ -163,7 +166,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
                     _log_cell(out, record_file)
                     bar.update()
     log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
-    return _write_outputs(out, aggregate(out, config), run, len(cells) - done)
+    return _write_outputs(out, aggregate(out, config), ledger)
 
 
 def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, task_name: str, cond: str | None,
@@ -396,9 +399,8 @@ def report_study(out: str | Path) -> dict:
     out = Path(out)
     if not (out / "config.json").exists():
         raise ContactBenchError(f"no study at {out} (no config.json)")
-    run = Measured()
     claim_folder(out, "study", resume=True, legacy=("config.json",))   # a study's folder, not a look-alike
-    return _write_outputs(out, aggregate(out), run, 0)
+    return _write_outputs(out, aggregate(out), RunLedger(out, Measured()))
 
 
 def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, overwrite: bool = False,
@@ -443,15 +445,52 @@ def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, 
     return write_files(dest, writers, "study", overwrite=overwrite, inputs=inputs)
 
 
-def _write_outputs(out: Path, results: StudyResults, run: Measured, cells_run: int) -> StudyResults:
+class RunLedger:
+    """This invocation's provenance record in ``OUT/provenance.json``, beside the earlier
+    invocations': written when the run starts, brought up to date as its cells finish (its wall
+    seconds and cells so far, at most once a minute) and marked ``finished`` at the end, so that a
+    killed invocation still says what it ran and for how long."""
+
+    EVERY = 60.0     # seconds between two updates of the record while cells finish
+
+    def __init__(self, out: Path, run: Measured):
+        self.path, self.run, self.cells, self._written = out / "provenance.json", run, 0, 0.0
+        runs = json.loads(self.path.read_text("utf-8")) if self.path.exists() else []
+        self.index = len(runs)
+        self._write(runs, finished=False)
+
+    def _write(self, runs: list, finished: bool) -> list:
+        record = {**self.run.provenance(), "cells_run": self.cells, "finished": finished}
+        runs = runs[:self.index] + [record]
+        write_json(self.path, runs)
+        self._written = time.perf_counter()
+        return runs
+
+    def note(self, finished: bool = False) -> list:
+        """Count a finished cell (``finished``: the whole invocation) and rewrite the record when due."""
+        runs = json.loads(self.path.read_text("utf-8"))
+        return self._write(runs, finished)
+
+    def counting(self, bar):
+        """``bar`` (a progress bar) whose every update also counts a cell here."""
+        ledger = self
+
+        class Counting:
+            def update(self, n: int = 1) -> None:
+                bar.update(n)
+                ledger.cells += n
+                if time.perf_counter() - ledger._written >= ledger.EVERY:
+                    ledger.note()
+
+        return Counting()
+
+
+def _write_outputs(out: Path, results: StudyResults, ledger: RunLedger) -> StudyResults:
     """``study.json``, the tables (:mod:`~contactbench.study.tables`), the figures and
-    ``study.md`` (which shows them) from the aggregate; this
-    invocation's provenance (``run``, which ran ``cells_run`` cells) joins the earlier ones'
-    in ``provenance.json``, and ``study.json`` holds them all."""
-    record = out / "provenance.json"
-    runs = json.loads(record.read_text("utf-8")) if record.exists() else []
-    runs.append({**run.provenance(), "cells_run": int(cells_run)})
-    write_json(record, runs)
+    ``study.md`` (which shows them) from the aggregate; this invocation's provenance record
+    (``ledger``) is marked finished beside the earlier ones' in ``provenance.json``, and
+    ``study.json`` holds them all."""
+    runs = ledger.note(finished=True)
     results["provenance"] = runs
     results["tables"] = write_tables(out, results)
     # study.md and its figures show the open-loop groups; the execution groups are on the results

@@ -45,8 +45,12 @@ def test_a_transfer_is_fitted_on_the_study_tasks_nominal_rows_and_scored_on_the_
     plan = plan_study(config)
     moved = [c for c in plan.cells if c.condition == "to-chamfered"]
     assert {c.data for c in moved} == {("paper@to-chamfered", 1)}
-    # its own fits (made on one task, used on another) on the nominal dataset: no dataset of its own to train on
-    assert {c.fit[:2] for c in moved} == {(("paper", 1), "transfer")}
+    # fitted on the nominal dataset (no dataset of its own to train on): a learned model is the nominal fit,
+    # what is analytic is rebuilt on the new task (its own fit, a hybrid's learner the nominal one)
+    assert {c.method: c.fit[:2] for c in moved} == {"analytic": (("paper", 1), "transfer"), "mlp": (("paper", 1), "all"),
+                                                    "hybrid-mlp": (("paper", 1), "transfer")}
+    nominal = {c.fit for c in plan.cells if c.condition is None}
+    assert {c.method for c in moved if c.fit in nominal} == {"mlp"}
     assert plan.datasets == {("paper", 1), ("paper", 2), ("paper", 3), ("paper@to-chamfered", 1)}
 
 

@@ -1009,3 +1009,34 @@ def test_the_loop_trains_on_executions_and_deploys_every_fit_in_the_plans_execut
                      ({"name": "x", "policy": str(PLAN), "tasks": ["chamfered"]}, "plan of task 'paper'")):
         with pytest.raises(ContactBenchError, match=why):
             StudyConfig.from_dict({"tasks": ["paper", "chamfered"], "conditions": [bad]})
+
+
+def test_a_hybrid_appended_to_a_finished_study_loads_its_learners_fit(study, tmp_path, monkeypatch):
+    import contactbench.evaluation.compare as compare
+    from contactbench.study import run_study
+
+    base, out = _own_copy(study, tmp_path)
+    fitted, fit = [], compare.fit_method
+
+    def counted(m, *args, **kwargs):       # every learner fit the hybrids ask for goes through here
+        fitted.append(m.name)
+        return fit(m, *args, **kwargs)
+
+    monkeypatch.setattr(compare, "fit_method", counted)
+
+    def fits_of(name):
+        return sorted(p.parent.name for p in (out / "fits").glob("*/fit.json") if json.loads(p.read_text())["method"] == name)
+
+    mlp_fits = fits_of("mlp")
+    current = json.loads((out / "config.json").read_text())
+    grown = {**current, "methods": current["methods"] + ["hybrid-mlp"]}
+    run_study(StudyConfig.from_dict(grown, out), out, progress=False, log=lambda *_: None)
+    assert fits_of("mlp") == mlp_fits and "mlp" not in fitted     # no learner fitted again: the kept ones loaded
+    # the transfer's mlp is the nominal fit, wrapped for the new task
+    assert json.loads((out / "cells" / "paper@wide" / "s3" / "mlp-t0.json").read_text())["fit"] == "reused"
+    assert len(fits_of("hybrid-mlp")) > 0
+    for s in (3, 4):
+        hybrid = json.loads((out / "cells" / "paper" / f"s{s}" / "hybrid-mlp-t0.json").read_text())
+        learner = json.loads((out / "cells" / "paper" / f"s{s}" / "mlp-t0.json").read_text())
+        # its time holds its learner's fit, as a hybrid's does
+        assert hybrid["metrics"]["train_seconds"] >= learner["metrics"]["train_seconds"]

@@ -222,7 +222,7 @@ class StudyPlan:
                 trained = self.config.train_episodes(c.condition) or episodes * TRAIN_SHARE   # a curve's point: fewer
                 learner = method(c.method).learner
                 if learner is not None:   # a hybrid fits its learner first, unless that fit is made
-                    learner_fit = (*c.fit[:3], learner, c.fit[4])
+                    learner_fit = (c.fit[0], "all" if c.fit[1] == "transfer" else c.fit[1], c.fit[2], learner, c.fit[4])
                     if learner_fit not in made:
                         seconds += costs.cell_seconds(learner, train_episodes=trained, test_rows=0,
                                                       fits=True)
@@ -271,8 +271,10 @@ def _fit_of(config: StudyConfig, label: str, task: str, cond: str | None, seed: 
     if name == ORACLE:
         return ((label, seed), "none", task, name, ts)
     if config.transfer(cond) is not None:
-        # its own (made on one task, used on another), on the study task's nominal dataset
-        return ((task_label(task), seed), "transfer", task, name, ts)
+        # on the study task's nominal rows: a learned model's fit is the nominal one (wrapped for the
+        # new task); anything analytic is rebuilt on the new task, so another fit's (its learner the nominal one)
+        m = method(name)
+        return ((task_label(task), seed), "all" if m.kind == "learned" else "transfer", task, name, ts)
     if config.field(cond) or (config.execute(cond) is not None and config.trained_on(cond) is None):
         return ((task_label(task), seed), "all", task, name, ts)     # the study task's nominal rows
     if config.trained_on(cond) is not None:

@@ -60,6 +60,7 @@ from contactbench.study.fits import fit_key, load_fit, rows_hash, save_fit
 from contactbench.study.plan import fit_part
 from contactbench.study.tables import INTERVALS, SCORES, VERDICTS, write_tables
 from contactbench.study.report import render_markdown
+from contactbench.learned.transfer import OnTask
 from contactbench.study.transfer import fit_transfer
 from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
 from contactbench.task import Task
@@ -507,8 +508,15 @@ def _fitted(out: Path, setup: Setup, method_name: str, settings: Settings, share
     the method and the settings: :mod:`~contactbench.study.fits`) loaded, else made and kept;
     with its training seconds and ``"reused"`` or ``"fitted"``."""
     # keyed by the rows themselves: a held-out family of the same dataset is another fit
-    key = fit_key(rows_hash(setup.train, setup.val), setup.task.digest, method_name, settings)
+    rows = rows_hash(setup.train, setup.val)
+    key = fit_key(rows, setup.task.digest, method_name, settings)
     loaded = load_fit(out, key)
+    learner = method(method_name).learner
+    if loaded is None and learner is not None and learner not in shared:
+        # a hybrid whose learner another unit fitted (a method appended to a finished study): its fit, loaded
+        made = load_fit(out, fit_key(rows, setup.task.digest, learner, settings))
+        if made is not None:
+            shared[learner] = made
     if loaded is None:
         model, train_seconds = fit_method(method(method_name), setup.task, settings, setup.train, setup.val, shared)
         save_fit(out, key, model, train_seconds, method_name)
@@ -516,6 +524,24 @@ def _fitted(out: Path, setup: Setup, method_name: str, settings: Settings, share
     if any(other.learner == method_name for other in METHODS.values()):
         shared.setdefault(method_name, loaded)   # the hybrids on it use it, as a fitted one
     return loaded[0], loaded[1], "reused"
+
+
+def _transferred(out: Path, setup: Setup, source: Task, method_name: str, settings: Settings,
+                 shared: dict) -> tuple[object, float, str]:
+    """A method trained on ``source``'s nominal rows (``setup``'s training rows) and used on
+    ``setup``'s task (:mod:`~contactbench.study.transfer`). What is learned is the source task's
+    own fit — a learned model, a hybrid's learner — loaded from the study's fits when a nominal
+    cell made it; what is analytic is rebuilt on the new task."""
+    m = method(method_name)
+    rows = rows_hash(setup.train, setup.val)
+    learned = method_name if m.kind == "learned" else m.learner
+    made = load_fit(out, fit_key(rows, source.digest, learned, settings)) if learned else None
+    if made is not None and m.kind == "learned":
+        return OnTask(made[0], setup.task).fit(), made[1], "reused"
+    if made is not None and learned not in shared:
+        shared[learned] = made
+    model, seconds = fit_transfer(m, source, setup.task, settings, setup.train, setup.val, shared)
+    return model, seconds, "fitted"
 
 
 def _run_execution_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_name: str,
@@ -553,8 +579,7 @@ def _run_cell(base: Settings, setup: Setup, ds, label: str, seed: int, method_na
         if source is None:
             model, train_seconds, fit = _fitted(out, setup, method_name, settings, shared)
         else:   # trained on the source task, used on this one
-            model, train_seconds = fit_transfer(m, source, setup.task, settings, setup.train, setup.val, shared)
-            fit = "fitted"
+            model, train_seconds, fit = _transferred(out, setup, source, method_name, settings, shared)
     pred, proba, predict_seconds = predict_rows(model, m, setup.test)
     frame = cell_rows(setup, pred, proba, model.classes_)
     _write_parquet(frame, rows_file)

@@ -28,7 +28,7 @@ def test_every_layer_contract_is_kept(tmp_path):
     ("task.py", "from contactbench.catalogue import catalogue"),                               # task -> catalogue
     ("evaluation/compare.py", "from contactbench.serving import stream"),                      # evaluation -> serving
     ("serving/stream.py", "from contactbench.execution import plan"),                          # serving -> execution
-    ("study/run.py", "from contactbench.execution import plan"),                               # study -> execution
+    ("execution/run.py", "from contactbench.study import config"),                             # execution -> study (the study runs executions)
 ])
 def test_an_upward_import_breaks_the_contract(tmp_path, module, bad):
     """The same check fails on a copy with one forbidden import added, even inside a function."""

@@ -364,7 +364,7 @@ def test_a_study_uses_a_finished_search_of_another_and_drops_its_base_s_conditio
                                     'methods = ["analytic", "mlp"]\ntuning_from = "out/tuning/paper.json"\n'
                                     '[[conditions]]\nname = "b"\nbias = 1.0\n')
     config = StudyConfig.from_toml(base / "more.toml")
-    assert [c["name"] for c in config.conditions] == ["b"]
+    assert [c.name for c in config.conditions] == ["b"]
     assert config.tuning_from == str((out / "tuning" / "paper.json").resolve())
     searched = json.loads((out / "tuning" / "paper.json").read_text())
     assert main(["study", "--config", str(base / "more.toml"), "--out", str(tmp_path / "more"), "--quiet",

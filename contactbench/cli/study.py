@@ -156,7 +156,7 @@ def _plan(args) -> int:
     if costs is not None and costs.exists():
         print("study plan: timing this machine's generation (4 episodes)...", file=sys.stderr, flush=True)
         model = CostModel.from_study(costs, measure_generation(task=config.tasks[0]))
-        plans = [config.execute(c["name"]) or (config.policy(c["name"]) or {}).get("policy") for c in config.conditions]
+        plans = [config.execute(c.name) or (config.policy(c.name) or {}).get("policy") for c in config.conditions]
         if any(plans):
             print("study plan: timing this machine's executions (2 episodes)...", file=sys.stderr, flush=True)
             model.execution_seconds = measure_execution(next(p for p in plans if p))

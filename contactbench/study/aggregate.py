@@ -255,8 +255,8 @@ SHIFT_METRICS = ("accuracy", "hard_ambiguity_accuracy")
 def _matched_twin(config: StudyConfig, cond: str) -> str | None:
     """A field condition's matched twin: the condition that is not field and shares its datasets."""
     mine = config.data_condition(cond)
-    return next((c["name"] for c in config.conditions
-                 if not config.field(c["name"]) and config.data_condition(c["name"]) == mine), None)
+    return next((c.name for c in config.conditions
+                 if not config.field(c.name) and config.data_condition(c.name) == mine), None)
 
 
 def shift_differences(out: Path, config: StudyConfig, results: StudyResults) -> dict:

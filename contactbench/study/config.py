@@ -90,7 +90,7 @@ class StudyConfig:
         record first, then finished searches of other tables (each record names its own), each
         one's choices replacing the earlier ones' for the names it searched — a search rerun on
         some names' widened grids (``benchmarks/tuning-edges.toml``) on top of the committed one.
-    conditions : tuple of dict
+    conditions : tuple of ConditionKeys
         Each a named departure from the model's assumptions (``{"name": ..., "tasks": [...],
         **Conditions fields}``, :mod:`~contactbench.datasets.conditions`): one more dataset per
         task named (default: the study's first task) and per dataset seed of its first ``seeds``
@@ -161,7 +161,7 @@ class StudyConfig:
         absolute paths; without ``root``, relative to the working folder.
         """
         d = _task_paths(dict(d), lambda t: str(resolve_recorded(t, root if root is not None else ".")))
-        check_keys(d)     # every key known, typed and in range, one line for the first problem (study.keys)
+        records = check_keys(d).conditions   # every key known, typed and in range (study.keys)
         s = d.pop("settings", {}) or {}
         s = {k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()}
         d = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
@@ -215,6 +215,7 @@ class StudyConfig:
             TuningConfig.from_dict(d["tuning"])     # its keys and grids, checked
         if d.get("tuning_from") and not d.get("tuning"):
             raise ContactBenchError("study configuration: tuning_from needs the [tuning] table its search ran")
+        d["conditions"] = tuple(records)         # the typed records (study.keys.ConditionKeys), checked above
         config = cls(**d, settings=Settings(**s))
         check_arguments("study", {"episodes": Number(low=7, integer=True), "rate": Number(low=0, open_low=True),
                                   "deviations": OneOf(("rigid", "per-vertex")), "n_boot": Number(low=10, integer=True),
@@ -254,7 +255,7 @@ class StudyConfig:
         relative to the folder ``relative_to`` (where the file that records them lives)."""
         d = asdict(self)
         d["settings"] = self.settings.as_params()
-        d["conditions"] = [dict(c) for c in self.conditions]
+        d["conditions"] = [_given(c) for c in self.conditions]
         d["tuning"] = TuningConfig.from_dict(self.tuning).to_dict() if self.tuning else {}
         d = _task_paths(d, (lambda t: recorded_path(t, relative_to)) if relative_to is not None else str)
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
@@ -275,8 +276,8 @@ class StudyConfig:
         out = []
         for t in self.tasks:
             out.append((task_label(t), t, None, tuple(self.dataset_seeds)))
-            out += [(f"{task_label(t)}@{c['name']}", t, c["name"], tuple(self.dataset_seeds[:int(c.get("seeds", 1))]))
-                    for c in self.conditions if t in c.get("tasks", self.tasks[:1])]
+            out += [(f"{task_label(t)}@{c.name}", t, c.name, tuple(self.dataset_seeds[:c.seeds]))
+                    for c in self.conditions if t in (c.tasks or self.tasks[:1])]
         return out
 
     def methods_for(self, condition: str | None) -> list[str]:
@@ -284,8 +285,8 @@ class StudyConfig:
         ``base_only``, and under a transfer condition only those that can move."""
         if condition is None:
             return list(self.methods)
-        c = next(c for c in self.conditions if c["name"] == condition)
-        names = [m for m in self.methods if m not in self.base_only and m in c.get("methods", self.methods)]
+        c = self._record(condition)
+        names = [m for m in self.methods if m not in self.base_only and m in (c.methods or self.methods)]
         if self.execute(condition) is not None:
             return [ORACLE, *names]          # the upper bound beside them, on the same episodes
         if self.transfer(condition) is None:
@@ -301,10 +302,10 @@ class StudyConfig:
         """The :class:`~contactbench.datasets.conditions.Conditions` of a condition's name."""
         if name is None:
             return Conditions()
-        c = next(c for c in self.conditions if c["name"] == name)
         # the configuration's words, not a record: a condition naming no engine runs in the
         # install's default, as the nominal cells do
-        return Conditions(**{k: v for k, v in c.items() if k not in (*_CONDITION_KEYS, *_POLICY_KEYS)})
+        return Conditions(**{k: v for k, v in _given(self._record(name)).items()
+                             if k not in (*_CONDITION_KEYS, *_POLICY_KEYS)})
 
     def data_condition(self, name: str | None) -> str | None:
         """The condition whose datasets a condition's are: the first one of the same dataset
@@ -313,14 +314,14 @@ class StudyConfig:
         if name is None:
             return None
 
-        def key(c: dict):
-            return ({k: v for k, v in c.items() if k not in _CONDITION_KEYS}, list(c.get("tasks", self.tasks[:1])),
-                    c.get("transfer"))
+        def key(c):
+            return ({k: v for k, v in _given(c).items() if k not in _CONDITION_KEYS}, list(c.tasks or self.tasks[:1]),
+                    c.transfer)
 
-        mine = key(next(c for c in self.conditions if c["name"] == name))
+        mine = key(self._record(name))
         if not mine[0] and mine[2] is None:
             return None                  # no generation option (a holdout): the nominal datasets
-        return next(c["name"] for c in self.conditions if key(c) == mine)
+        return next(c.name for c in self.conditions if key(c) == mine)
 
     def data_label(self, label: str, cond: str | None) -> str:
         """The label of the folder a group's datasets are in (``OUT/data/<label>-s<seed>``): the
@@ -330,8 +331,7 @@ class StudyConfig:
         if cond is None:
             return label
         target = self.transfer(cond)
-        c = next(c for c in self.conditions if c["name"] == cond)
-        if target is not None and target in self.tasks and not set(c) - set(_CONDITION_KEYS):
+        if target is not None and target in self.tasks and not set(_given(self._record(cond))) - set(_CONDITION_KEYS):
             return task_label(target)
         shared = self.data_condition(cond)
         return label.split("@", 1)[0] + (f"@{shared}" if shared else "")
@@ -345,45 +345,50 @@ class StudyConfig:
 
     def holdout(self, name: str | None) -> str | None:
         """The motion kind a condition holds out of training (and scores alone), else None."""
-        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
-        return c.get("holdout")
+        c = self._record(name)
+        return c.holdout if c else None
+
+    def _record(self, name: str | None):
+        """The typed record of a condition's name (None for the model's conditions or an unknown name)."""
+        return next((c for c in self.conditions if c.name == name), None) if name else None
 
     def policy(self, name: str | None) -> dict | None:
         """A policy condition's dataset options (``policy``, ``explore``, ``policy_share``), else None."""
-        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
-        return {k: c[k] for k in _POLICY_KEYS if k in c} if "policy" in c else None
+        c = self._record(name)
+        given = _given(c) if c else {}
+        return {k: given[k] for k in _POLICY_KEYS if k in given} if "policy" in given else None
 
     def execute(self, name: str | None) -> str | None:
         """The plan file an execution group runs, else None."""
-        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
-        return c.get("execute")
+        c = self._record(name)
+        return c.execute if c else None
 
     def execute_episodes(self, name: str | None) -> int:
         """The episodes per dataset seed of an execution group."""
-        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
-        return int(c.get("execute_episodes", DEFAULT_EXECUTE_EPISODES))
+        c = self._record(name)
+        return int(c.execute_episodes or DEFAULT_EXECUTE_EPISODES) if c else DEFAULT_EXECUTE_EPISODES
 
     def train_episodes(self, name: str | None) -> int | None:
         """The training episodes of a learning-curve condition (``train_episodes``), else None."""
-        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
-        return c.get("train_episodes")
+        c = self._record(name)
+        return c.train_episodes if c else None
 
     def field(self, name: str | None) -> bool:
         """Whether a condition is scored *in the field*: its methods trained on the study task's
         nominal dataset of the same seed and scored on the condition's test rows (else
         *matched*: trained and scored on the condition's dataset)."""
-        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
-        return bool(c.get("field", False))
+        c = self._record(name)
+        return bool(c.field) if c else False
 
     def trained_on(self, name: str | None) -> str | None:
         """The condition whose dataset a condition's methods are trained on, else None."""
-        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
-        return c.get("trained_on")
+        c = self._record(name)
+        return c.trained_on if c else None
 
     def transfer(self, name: str | None) -> str | None:
         """The new task of a transfer condition (its test rows' task), else None."""
-        c = next((c for c in self.conditions if c["name"] == name), {}) if name else {}
-        return c.get("transfer")
+        c = self._record(name)
+        return c.transfer if c else None
 
     def extends(self, old: dict, root: str | Path) -> bool:
         """Whether this configuration is ``old`` (a ``to_dict`` recorded in the folder ``root``)
@@ -404,6 +409,11 @@ class StudyConfig:
         # and every cell of the old study is one of the new (a method may leave base_only, and
         # join it only as it joins the study)
         return same and grown and set(StudyConfig.from_dict(old, root).cells()) <= set(self.cells())
+
+
+def _given(c) -> dict:
+    """The keys a condition's record was given, as plain data (what its configuration says)."""
+    return c.model_dump(exclude_unset=True)
 
 
 def _is_task_file(task: str) -> bool:

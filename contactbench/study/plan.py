@@ -195,7 +195,7 @@ class StudyPlan:
         """The share of a dataset's episodes that are executions of a plan (a policy condition's)."""
         label = data[0]
         cond = label.split("@", 1)[1] if "@" in label else None
-        policy = self.config.policy(cond) if cond in {c["name"] for c in self.config.conditions} else None
+        policy = self.config.policy(cond) if cond in {c.name for c in self.config.conditions} else None
         return float(policy.get("policy_share", 1.0)) if policy else 0.0
 
     def units(self) -> dict[tuple, list[PlannedCell]]:

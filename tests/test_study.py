@@ -986,7 +986,7 @@ def test_the_loop_trains_on_executions_and_deploys_every_fit_in_the_plans_execut
     assert {"best", "oracle-gap"} <= set(claims[claims["group"] == "paper@loop"]["claim"])
     assert main(["report", str(out)]) == 0
     page = (out / "RESULTS.md").read_text()
-    assert "success rate in the loop" in page
+    assert "success rate in the loop" in page and "| `oracle` | bound |" in page    # the bound beside the methods
     # the answer: the best by success in the loop of the scripted-trained executions, with the runner-up
     from contactbench.study.page import headline
 

@@ -173,6 +173,14 @@ def render_page(out: str | Path, figures: dict[str, str] | None = None) -> str:
                     text += " **best**"
                 cells.append(text)
             lines.append(f"| `{name}` | {first.loc[name, 'kind']} | " + " | ".join(cells) + " |")
+        # an execution group's bound, on the same executions: its value is each comparison's reference
+        bound = intervals[(intervals["group"] == group) & (intervals["comparison"] == "vs-oracle")]
+        if len(bound):
+            values = []
+            for m in metrics:
+                of = bound[bound["metric"] == m]
+                values.append(of.iloc[0]["value"] - of.iloc[0]["difference"] if len(of) else math.nan)
+            lines.append("| `oracle` | bound | " + " | ".join(f"{_n(v)} (the true state)" for v in values) + " |")
         rows, episodes, seeds = (int(part[c].iloc[0]) for c in ("rows", "episodes", "dataset_seeds"))
         lines += ["", f"`*`: significantly below the best. {metrics[0]}: {rows} rows, {episodes} test episodes over "
                       f"{seeds} dataset seeds.", ""]

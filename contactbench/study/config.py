@@ -183,7 +183,7 @@ class StudyConfig:
             if "train_episodes" in c:
                 n = c["train_episodes"]
                 episodes = int(d.get("episodes", cls.episodes))
-                if (not isinstance(n, int) or isinstance(n, bool) or not 1 <= n < episodes
+                if (n >= episodes     # an integer >= 1: study.keys
                         or any(k in c for k in ("field", "transfer", "holdout", "trained_on"))
                         or {k for k in c if k not in _CONDITION_KEYS}):
                     raise ContactBenchError(f"study configuration: condition {c['name']!r}: train_episodes is how many "
@@ -207,8 +207,7 @@ class StudyConfig:
                 if unknown or not c["methods"]:
                     raise ContactBenchError(f"study configuration: condition {c['name']!r}: methods are some of the "
                                             f"study's methods, got {unknown or 'none'}")
-            if "seeds" in c and not (isinstance(c["seeds"], int) and not isinstance(c["seeds"], bool)
-                                     and 1 <= c["seeds"] <= len(d.get("dataset_seeds", cls.dataset_seeds))):
+            if "seeds" in c and c["seeds"] > len(d.get("dataset_seeds", cls.dataset_seeds)):   # >= 1: study.keys
                 raise ContactBenchError(f"study configuration: condition {c['name']!r}: seeds is how many of the "
                                         f"study's dataset seeds it runs on, 1 to {len(d.get('dataset_seeds', cls.dataset_seeds))}")
         if d.get("tuning"):
@@ -444,15 +443,13 @@ def _check_loop(c: dict, d: dict, cls) -> None:
     """A condition's policy and execution keys (see :class:`StudyConfig`): shares in range, a plan
     of the condition's tasks at the study's rate, an execution group with no dataset options of
     its own, no field, transfer, holdout or learning-curve size."""
-    name = c["name"]
+    name = c["name"]     # the types and ranges are study.keys' (checked before): here, what goes with what
     for key in ("policy_share", "explore"):
-        if key in c and ("policy" not in c or not isinstance(c[key], (int, float)) or isinstance(c[key], bool)
-                         or not (0 < c[key] <= 1 if key == "policy_share" else 0 <= c[key] <= 1)):
+        if key in c and "policy" not in c:
             raise ContactBenchError(f"study configuration: condition {name!r}: {key} is a share "
                                     f"({'(0, 1]' if key == 'policy_share' else '[0, 1]'}) of a policy condition's "
                                     f"{'episodes' if key == 'policy_share' else 'decisions'}, got {c[key]!r}")
-    if "execute_episodes" in c and ("execute" not in c or not isinstance(c["execute_episodes"], int)
-                                    or isinstance(c["execute_episodes"], bool) or c["execute_episodes"] < 1):
+    if "execute_episodes" in c and "execute" not in c:
         raise ContactBenchError(f"study configuration: condition {name!r}: execute_episodes is a positive number "
                                 f"of an execution group's episodes, got {c['execute_episodes']!r}")
     if "execute" in c and (any(k in c for k in ("field", "transfer", "holdout", "train_episodes"))

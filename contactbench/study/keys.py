@@ -175,18 +175,10 @@ def _where(loc: tuple, data: dict) -> tuple[str, str]:
 
 
 def _known(loc: tuple) -> list[str]:
-    """The keys allowed where an unknown one stands."""
-    model = StudyKeys
-    for part in loc[:-1]:
-        if isinstance(part, int):
-            continue
-        annotation = model.model_fields[part].annotation
-        inner = [a for a in typing.get_args(annotation) or (annotation,) if isinstance(a, type) and issubclass(a, BaseModel)]
-        if not inner:
-            inner = [a for arg in typing.get_args(annotation) for a in typing.get_args(arg) or (arg,)
-                     if isinstance(a, type) and issubclass(a, BaseModel)]
-        model = inner[0]
-    return sorted(model.model_fields)
+    """The keys allowed where an unknown one stands: the top level's, or its table's (the tables'
+    own values are free-form: a tuning grid, a method's parameters)."""
+    tables = {"settings": SettingsKeys, "tuning": TuningKeys, "conditions": ConditionKeys}
+    return sorted((tables[loc[0]] if len(loc) > 1 else StudyKeys).model_fields)
 
 
 def check_keys(data: dict) -> StudyKeys:

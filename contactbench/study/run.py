@@ -389,9 +389,8 @@ def _tuned_settings(config: StudyConfig, out: Path, progress: bool, log, where: 
 
 def _inputs(config: StudyConfig) -> list[tuple[str, str]]:
     """The files a configuration reads (its task files, the search records it takes choices from)."""
-    tuning_from = [config.tuning_from] if isinstance(config.tuning_from, str) else list(config.tuning_from)
     return ([("tasks", str(t)) for t in config.tasks if str(t).endswith(".toml")]
-            + [("tuning_from", t) for t in tuning_from if t])
+            + [("tuning_from", t) for t in config.tuning_records])
 
 
 def report_study(out: str | Path) -> dict:
@@ -456,21 +455,17 @@ class RunLedger:
 
     def __init__(self, out: Path, run: Measured):
         self.path, self.run, self.cells, self._written = out / "provenance.json", run, 0, 0.0
-        runs = json.loads(self.path.read_text("utf-8")) if self.path.exists() else []
-        self.index = len(runs)
-        self._write(runs, finished=False)
+        # the earlier invocations' records, read once: nothing else writes the file while this one runs
+        self.earlier = json.loads(self.path.read_text("utf-8")) if self.path.exists() else []
+        self.note()
 
-    def _write(self, runs: list, finished: bool) -> list:
-        record = {**self.run.provenance(), "cells_run": self.cells, "finished": finished}
-        runs = runs[:self.index] + [record]
+    def note(self, finished: bool = False) -> list:
+        """Rewrite this invocation's record (``finished``: the whole invocation is done); returns
+        every invocation's record, in order."""
+        runs = [*self.earlier, {**self.run.provenance(), "cells_run": self.cells, "finished": finished}]
         write_json(self.path, runs)
         self._written = time.perf_counter()
         return runs
-
-    def note(self, finished: bool = False) -> list:
-        """Count a finished cell (``finished``: the whole invocation) and rewrite the record when due."""
-        runs = json.loads(self.path.read_text("utf-8"))
-        return self._write(runs, finished)
 
     def counting(self, bar):
         """``bar`` (a progress bar) whose every update also counts a cell here."""

@@ -121,7 +121,7 @@ def test_a_method_named_twice_runs_once():
     assert any("more than once" in str(w.message) for w in seen)
 
 
-def test_the_readme_and_the_help_say_the_same_demo_time():
+def test_the_install_page_and_the_help_say_the_same_demo_time():
     import re
     from pathlib import Path
 
@@ -130,8 +130,8 @@ def test_the_readme_and_the_help_say_the_same_demo_time():
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     demo_help = next(c.help for c in sub._choices_actions if c.dest == "demo")
     said = re.search(r"\((about [^)]*?) on 2 cores\)", demo_help).group(1)
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    assert f"({said} on 2 cores" in readme
+    page = (Path(__file__).resolve().parents[1] / "docs" / "install.md").read_text()
+    assert f"({said} on 2 cores" in page
 
 
 def test_make_refuses_another_python_in_one_line(tmp_path):

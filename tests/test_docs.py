@@ -75,47 +75,68 @@ def _keys(typed) -> set[str]:
     return set(typed.__required_keys__) | set(typed.__optional_keys__)
 
 
+STUDY = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "study"   # the canonical study's output
+
+
 def test_the_committed_results_hold_the_documented_keys_and_only_those():
-    """study.json and execution-paper.json as the TypedDicts of study.results and execution.scores
-    document them: a key the code writes and the schema does not name (or the reverse) fails."""
+    """The canonical study's study.json as the TypedDicts of study.results document it: a key the
+    code writes and the schema does not name (or the reverse) fails."""
     from contactbench.evaluation.statistics import MethodInterval
-    from contactbench.execution.scores import ClosedLoop, ExecutionScores, LoopScores, MethodScores, ToOracle
     from contactbench.study.results import MetricResults, StudyResults, TaskResults
 
-    results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
-    study = json.loads((results / "study.json").read_text())
+    study = json.loads((STUDY / "study.json").read_text())
     assert set(study) <= _keys(StudyResults)
     for task in study["tasks"].values():
-        # "datasets" came after the committed study ran: absent from it, and no other key is
-        assert _keys(TaskResults) - {"datasets", "train_episodes", "loop"} <= set(task) <= _keys(TaskResults)
+        assert set(task) <= _keys(TaskResults)
         for metric in task["metrics"].values():
             assert set(metric) <= _keys(MetricResults) - {"draws"}
             assert all(set(e) <= _keys(MethodInterval) for e in metric["methods"].values())
-    execution = json.loads((results / "execution-paper.json").read_text())
-    assert set(execution) <= _keys(ExecutionScores) and {"methods", "episodes", "command"} <= set(execution)
-    for name, row in execution["methods"].items():
-        intervals = {k for k in row if k.endswith("_interval")}
-        assert set(row) - intervals <= _keys(MethodScores)
-        assert ("to_oracle" in row) == (name != "oracle") and set(row.get("to_oracle", {})) <= _keys(ToOracle)
-    if "closed_loop" in execution:
-        loop = execution["closed_loop"]
-        assert set(loop) <= _keys(ClosedLoop)
-        assert all(set(v) == _keys(LoopScores) for m in loop["methods"].values() for v in m.values())
 
 
-def test_every_generated_readme_section_agrees_with_its_committed_result():
-    """``python tools/readme_results.py`` writes each results section from its committed files:
-    the README holds exactly what it would write."""
+def test_the_committed_results_page_is_rebuilt_from_the_committed_tables():
+    """benchmarks/results/study/RESULTS.md is what `contactbench report` writes from the committed
+    tables alone, and every figure it shows is committed beside it."""
+    from contactbench.study.page import PAGE, figure_names, render_page
+
+    figures = figure_names(STUDY)
+    assert render_page(STUDY, figures) == (STUDY / PAGE).read_text()
+    assert all((STUDY / name).stat().st_size > 5_000 for name in figures.values())
+    provenance = json.loads((STUDY / "provenance.json").read_text())
+    assert provenance and provenance[-1]["finished"] and all(p["commit"] for p in provenance)
+
+
+def _tool(name: str):
     import importlib.util
 
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("readme_results", root / "tools" / "readme_results.py")
+    path = Path(__file__).resolve().parents[1] / "tools" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     tool = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tool)
-    readme = (root / "README.md").read_text()
-    for begin, end, section, name in tool.SECTIONS:
-        expected = section(tool.results_of(name))
-        assert readme.split(begin, 1)[1].split(end, 1)[0] == "\n" + expected, name
+    return tool
+
+
+def test_every_generated_block_is_what_tools_docs_writes():
+    """The README's headline (from the canonical study's committed tables) and the docs pages'
+    benchmark blocks (from benchmarks/results/) hold exactly what ``python tools/docs.py`` writes."""
+    tool = _tool("docs")
+    found = tool.blocks()
+    assert {name for _, name, *_ in found} >= {"headline", "ci-times", "analytic-speed", "stream-rate", "scaling"}
+    for path, name, source, block in found:
+        text = path.read_text()
+        assert tool.fill(text, name, source, block, path) == text, f"{path.name}: {name}: regenerate: python tools/docs.py"
+
+
+def test_the_readme_is_short_and_gives_the_headline_after_the_two_commands():
+    lines = (Path(__file__).resolve().parents[1] / "README.md").read_text().splitlines()
+    at = {tag: next(i for i, line in enumerate(lines) if tag in line)
+          for tag in ("<!-- main command -->", "<!-- test command -->", "<!-- headline: end -->")}
+    assert len(lines) <= 400
+    assert at["<!-- main command -->"] < at["<!-- test command -->"] < at["<!-- headline: end -->"] < 80
+    # every docs page the README links to exists
+    for line in lines:
+        for link in [w.split("](", 1)[1].split(")", 1)[0] for w in line.split("[")[1:] if "](" in w]:
+            if not link.startswith("http"):
+                assert (Path(__file__).resolve().parents[1] / link).exists() or link.startswith("benchmarks/results/study"), link
 
 
 CONFIGS = sorted((Path(__file__).resolve().parents[1] / "benchmarks").glob("study*.toml"))

@@ -390,20 +390,3 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
     start = pd.read_parquet(tmp_path / "heavy" / "periods" / "oracle.parquet").groupby("episode").head(1)
     weight = np.hypot(start["fx"], start["fy"])       # in free space at the start: the peg's weight alone
     assert ((weight > 0.5 * 9.81 * 0.85) & (weight < 0.5 * 9.81 * 1.15)).all()
-
-
-def test_the_readme_quotes_the_committed_execution_and_nothing_else():
-    from pathlib import Path
-
-    from contactbench.execution.report import README_BEGIN, README_END, readme_section
-
-    root = Path(__file__).resolve().parents[1]
-    committed = root / "benchmarks" / "results" / "execution-paper.json"
-    expected = readme_section(json.loads(committed.read_text()) if committed.exists() else None)
-    readme = (root / "README.md").read_text()
-    assert readme.split(README_BEGIN, 1)[1].split(README_END, 1)[0] == "\n" + expected
-    from contactbench.execution.report import TRAINING_BEGIN, TRAINING_END, training_section
-
-    committed = root / "benchmarks" / "results" / "closed_loop_training.json"
-    expected = training_section(json.loads(committed.read_text()) if committed.exists() else None)
-    assert readme.split(TRAINING_BEGIN, 1)[1].split(TRAINING_END, 1)[0] == "\n" + expected

@@ -73,8 +73,8 @@ def test_the_estimate_prices_each_distinct_fit_once_and_bounds_the_wall_time_by_
 
 
 def test_costs_come_from_a_finished_study_with_a_hybrid_priced_without_its_learner():
-    costs = CostModel.from_study(ROOT / "benchmarks" / "results" / "study.json", generation_seconds=0.2)
-    study = json.loads((ROOT / "benchmarks" / "results" / "study.json").read_text())
+    costs = CostModel.from_study(ROOT / "benchmarks" / "results" / "study" / "study.json", generation_seconds=0.2)
+    study = json.loads((ROOT / "benchmarks" / "results" / "study" / "study.json").read_text())
     by_seed = study["tasks"]["paper"]["by_seed"]
     assert costs.fit_per_episode["hybrid-mlp"] < costs.fit_per_episode["mlp"]       # its own part: the mask
     assert costs.fit_per_episode["mlp"] > 0 and costs.predict_per_row["analytic"] > 0

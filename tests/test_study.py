@@ -497,22 +497,6 @@ def test_detection_delay_and_scores_by_hand():
     assert balanced_accuracy(y, p) == pytest.approx((1 + 8 / 10 + 0) / 3)
 
 
-def test_the_readme_quotes_the_committed_study_and_nothing_else(study):
-    from pathlib import Path
-
-    from contactbench.study import README_BEGIN, README_END, readme_section
-
-    root = Path(__file__).resolve().parents[1]
-    committed = root / "benchmarks" / "results" / "study.json"
-    expected = readme_section(json.loads(committed.read_text()) if committed.exists() else None)
-    readme = (root / "README.md").read_text()
-    assert readme.split(README_BEGIN, 1)[1].split(README_END, 1)[0] == "\n" + expected
-    # and the section renders a real study's numbers
-    _, out = study
-    text = readme_section(json.loads((out / "study.json").read_text()))
-    assert "| `analytic` |" in text and "hard_ambiguity_accuracy" in text
-
-
 def test_a_study_can_be_given_more_conditions(study, tmp_path):
     """Appending a condition adds its cells and the robustness table; nothing else reruns."""
     base, out = _own_copy(study, tmp_path)
@@ -856,11 +840,11 @@ def test_a_model_is_trained_with_the_settings_a_study_ran_with(study, tiny_datas
 
 
 def test_the_committed_study_serves_train_from_any_folder(tmp_path, monkeypatch):
-    """`train --study-settings benchmarks/results/study.json` once worked only from the repository
+    """`train --study-settings benchmarks/results/study/study.json` once worked only from the repository
     root (the transfer task was recorded relative to the working folder)."""
     from contactbench.study import study_settings
 
-    committed = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "study.json"
+    committed = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "study" / "study.json"
     monkeypatch.chdir(tmp_path)
     settings = study_settings(committed)
     assert settings.params["mlp"] == json.loads(committed.read_text())["tuning"]["names"]["mlp"]["best"]

@@ -59,7 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--train-episodes", type=int, default=200, help="episodes of the generated training dataset")
     e.add_argument("--data-seed", type=int, default=1, help="seed of the generated training dataset (default 1)")
     e.add_argument("--study-settings", default=None, metavar="STUDY.json",
-                   help="train with a study's sizes and search choices (e.g. benchmarks/results/study.json)")
+                   help="train with a study's sizes and search choices (e.g. benchmarks/results/study/study.json)")
     e.add_argument("--workers", type=int, default=None, help="worker processes (default: 2 or fewer cores)")
     e.add_argument("--tracking-uri", default=None, metavar="URI",
                    help="MLflow store (default: $MLFLOW_TRACKING_URI, else sqlite:///OUT/mlflow.db)")

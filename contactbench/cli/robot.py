@@ -60,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--settings", default=None, metavar="FILE", help="the learned methods' sizes (TOML)")
     t.add_argument("--study-settings", default=None, metavar="STUDY.json",
                    help="the sizes and validation-search choices a study ran with (e.g. "
-                        "benchmarks/results/study.json); instead of --settings")
+                        "benchmarks/results/study/study.json); instead of --settings")
     t.add_argument("--register", default=None, metavar="NAME",
                    help="also log the model to MLflow as a registered pyfunc model NAME (models:/NAME/VERSION)")
     t.add_argument("--tracking-uri", default=None, metavar="URI",

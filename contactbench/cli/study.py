@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a study configuration (TOML; default: the built-in defaults)")
     s.add_argument("--costs", default=None, metavar="STUDY.json",
                    help="plan: the finished study whose recorded fit and prediction times price the plan "
-                        "(default: results/study.json beside the configuration, when there is one)")
+                        "(default: results/study/study.json beside the configuration, when there is one)")
     s.add_argument("--cpus", default="2,8,32", metavar="N,...", help="plan: the CPU counts to estimate for "
                                                                      "(default: 2,8,32)")
     s.add_argument("--out", default="study", metavar="DIR", help="the study folder (default: ./study)")
@@ -150,7 +150,7 @@ def _plan(args) -> int:
               file=sys.stderr)
         return 2
     plan = plan_study(config)
-    costs = Path(args.costs) if args.costs else (Path(args.config).parent / "results" / "study.json"
+    costs = Path(args.costs) if args.costs else (Path(args.config).parent / "results" / "study" / "study.json"
                                                  if args.config else None)
     model = None
     if costs is not None and costs.exists():

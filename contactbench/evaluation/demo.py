@@ -35,7 +35,7 @@ SETTINGS = Settings(svm_max_train=3000, hgb_max_iter=150, mlp_hidden=(128, 128),
                     gru_window=8, gru_hidden=48, gru_epochs=15, seed=SEED)
 EFFICIENCY = (0.1, 0.3, 1.0)
 NOTE = ("A small demo: one dataset of 80 episodes (about 12 test episodes). Its numbers show that everything runs; "
-        "they do not rank the methods — the seeded study does (benchmarks/results/study.md).")
+        "they do not rank the methods — the seeded study does (benchmarks/results/study/RESULTS.md).")
 
 
 def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = None, overwrite: bool = False,

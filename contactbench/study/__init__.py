@@ -3,14 +3,14 @@ each cell's rows on disk, and paired statistics over them.
 
 Modules, one job each: ``config`` (what a study runs, where its cells live), ``run`` (cells,
 resume, workers, MLflow, the outputs), ``aggregate`` (results from the cells' rows), ``report``
-(``study.md`` and the README's section), ``figures``, ``tuning`` (the validation search) and
+(``study.md``), ``tables`` and ``verdicts`` (the tidy tables and the claims), ``page`` (``RESULTS.md``), ``figures``, ``tuning`` (the validation search) and
 ``transfer`` (scoring on another task).
 """
 
 from contactbench.study.aggregate import HEADLINE_METRICS, aggregate, score_rows
 from contactbench.study.config import StudyConfig, study_settings
-from contactbench.study.report import README_BEGIN, README_END, readme_section, render_markdown
+from contactbench.study.report import render_markdown
 from contactbench.study.run import cell_rows, copy_results, report_study, run_study
 
 __all__ = ["StudyConfig", "study_settings", "run_study", "report_study", "aggregate", "score_rows", "copy_results",
-           "cell_rows", "render_markdown", "readme_section", "HEADLINE_METRICS", "README_BEGIN", "README_END"]
+           "cell_rows", "render_markdown", "HEADLINE_METRICS"]

@@ -26,7 +26,7 @@ from contactbench.study.curve import ALL
 from contactbench.study.tables import INTERVALS, SCORES, VERDICTS
 from contactbench.study.verdicts import METRIC_NAMES
 
-__all__ = ["render_page", "write_page", "headline", "METRIC_NAMES", "PAGE"]
+__all__ = ["render_page", "write_page", "figure_names", "headline", "METRIC_NAMES", "PAGE"]
 
 PAGE = "RESULTS.md"
 FIGURE_METRICS = ("accuracy", "hard_ambiguity_accuracy", "prior_defeating_accuracy",
@@ -250,20 +250,47 @@ def _curve_figure(part, path: Path) -> str:
     return path.name
 
 
+def figure_names(out: str | Path) -> dict[str, str]:
+    """The figures a study's results page shows, from its tables: each group's
+    (``results-GROUP.png``) and each task's learning curve (key ``curve:TASK``,
+    ``results-TASK-curve.png``), as the page names them.
+
+    Parameters
+    ----------
+    out : str or Path
+        A study folder with its tables.
+
+    Returns
+    -------
+    dict of str to str
+    """
+    intervals, _, _ = _tables(Path(out))
+    best = intervals[intervals["comparison"] == "best"]
+    names = {g: f"results-{g.replace('@', '-')}.png" for g in best["group"].unique()}
+    curve = best[best["train_episodes"].fillna("") != ""] if "train_episodes" in best else best.iloc[:0]
+    names.update({f"curve:{t}": f"results-{t}-curve.png" for t, part in curve.groupby("task")
+                  if part["train_episodes"].nunique() > 1})
+    return names
+
+
 def write_page(out: str | Path, *, overwrite: bool = False) -> Path:
-    """Write ``OUT/RESULTS.md`` and one figure per group (``results-GROUP.png``) from the study's
-    tables; an earlier page is replaced only with ``overwrite`` (the write rule of
+    """Write ``OUT/RESULTS.md`` and its figures (:func:`figure_names`) from the study's tables;
+    an earlier page is replaced only with ``overwrite`` (the write rule of
     :mod:`contactbench.outputs`). Returns the page's path."""
     out = Path(out)
     intervals, _, _ = _tables(out)
     best = intervals[intervals["comparison"] == "best"]
-    names = {g: f"results-{g.replace('@', '-')}.png" for g in best["group"].unique()}
-    curve = best[best["train_episodes"].fillna("") != ""] if "train_episodes" in best else best.iloc[:0]
-    curves = {t: f"results-{t}-curve.png" for t, part in curve.groupby("task") if part["train_episodes"].nunique() > 1}
-    for path in [out / PAGE, *(out / n for n in [*names.values(), *curves.values()])]:
+    names = figure_names(out)
+    for path in [out / PAGE, *(out / n for n in names.values())]:
         claim_file(path, "report", overwrite=overwrite)
-    figures = {g: _figure(best[best["group"] == g], out / name) for g, name in names.items()}
-    figures.update({f"curve:{t}": _curve_figure(curve[curve["task"] == t], out / name) for t, name in curves.items()})
+    figures = {}
+    for key, name in names.items():
+        if key.startswith("curve:"):
+            task = key.removeprefix("curve:")
+            curve = best[(best["task"] == task) & (best["train_episodes"].fillna("") != "")]
+            figures[key] = _curve_figure(curve, out / name)
+        else:
+            figures[key] = _figure(best[best["group"] == key], out / name)
     page = out / PAGE
     write_text_atomic(page, render_page(out, figures))
     for path in [page, *(out / n for n in figures.values())]:

@@ -148,3 +148,30 @@ def test_compare_takes_the_settings_from_a_file(tmp_path):
     (tmp_path / "bad.toml").write_text("svm_cap = 3\n")
     with pytest.raises(ContactBenchError, match="unknown keys.*svm_cap"):
         Settings.from_toml(tmp_path / "bad.toml")
+
+
+@pytest.mark.requires("torch")
+def test_the_robust_gates_and_the_ablations_run_by_name_on_their_learner_s_fit(tiny_dataset):
+    """Every method of issue 44 builds from its name, takes its learner's fit as is (the same
+    numbers as fitting it alone) and answers over the catalogue; its stream gives the batch's."""
+    from contactbench.evaluation.compare import fit_method, predict_rows, scored_rows
+    from contactbench.evaluation.methods import ROBUST
+    from contactbench.learned.streaming import stream
+
+    task = tiny_dataset.task
+    train, val, test = (scored_rows(tiny_dataset.rows(s), task) for s in ("train", "val", "test"))
+    shared: dict = {}
+    first = test.episode == test.episode[0]
+    for name in ROBUST:
+        m = METHODS[name]
+        assert name not in DEFAULT_METHODS and m.learner in ("mlp", "gru")
+        model, _ = fit_method(m, task, TINY, train, val, shared)
+        pred, proba, _ = predict_rows(model, m, test)
+        assert set(pred) <= set(task.state_order) and np.allclose(proba.sum(axis=1), 1.0), name
+        if name in ("hybrid-mlp+online-tare", "mlp+hmm"):      # fitted alone: the learner fitted anew, same numbers
+            alone, _ = fit_method(m, task, TINY, train, val, None)
+            np.testing.assert_allclose(predict_rows(alone, m, test)[1], proba, rtol=1e-6, atol=1e-9, err_msg=name)
+        s = stream(model)
+        online = np.array([s.update(x)[1] for x in test.X[first]])
+        np.testing.assert_allclose(online, proba[first], rtol=1e-5, atol=1e-6, err_msg=name)
+    assert set(shared) == {"mlp", "gru"}

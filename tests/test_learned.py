@@ -42,12 +42,25 @@ def _models(task):
                                         emission="posterior"),
         "hybrid-gru+hmm": HistoryFilter(HybridClassifier(SequenceClassifier(task, **FAST["gru"])), task=task,
                                         emission="posterior", classifier_history=True),
+        # the robust gates and the ablations (issue 44)
+        "hybrid-mlp+online-tare": HybridClassifier(MLPClassifier(task, **FAST["mlp"]),
+                                                   TaredClassifier(task=task, online=True)),
+        "hybrid-gru+online-tare+hmm": HistoryFilter(HybridClassifier(SequenceClassifier(task, **FAST["gru"]),
+                                                                     TaredClassifier(task=task, online=True)),
+                                                    task=task, emission="posterior", classifier_history=True),
+        "hybrid-mlp-soft": HybridClassifier(MLPClassifier(task, **FAST["mlp"]), mode="soft"),
+        "hybrid-gru-soft+hmm": HistoryFilter(HybridClassifier(SequenceClassifier(task, **FAST["gru"]), mode="soft"),
+                                             task=task, emission="posterior", classifier_history=True),
+        "mlp+hmm": HistoryFilter(MLPClassifier(task, **FAST["mlp"]), task=task, emission="posterior"),
+        "gru+hmm": HistoryFilter(SequenceClassifier(task, **FAST["gru"]), task=task, emission="posterior",
+                                 classifier_history=True),
     }
 
 
 HISTORY = {"gru", "hybrid-gru", "gru-episode", "hybrid-gru-bits", "analytic+hmm", "analytic+graph", "analytic+keep",
            "analytic+bayes", "analytic+tare", "analytic+online-tare",
-           "hybrid-mlp+hmm", "hybrid-gru+hmm"}
+           "hybrid-mlp+hmm", "hybrid-gru+hmm", "hybrid-mlp+online-tare", "hybrid-gru+online-tare+hmm",
+           "hybrid-gru-soft+hmm", "mlp+hmm", "gru+hmm"}
 
 
 def _kw(name, episode):
@@ -208,7 +221,9 @@ def test_streams_give_the_batch_numbers(paper, fitted, tiny_splits):
 
     for name in ("gru", "analytic+hmm", "analytic+graph", "analytic+keep", "hybrid-gru", "hybrid-mlp",
                  "hybrid-mlp-bits", "svm", "analytic+bayes", "hybrid-mlp+hmm", "hybrid-gru+hmm", "gru-episode",
-                 "hybrid-gru-bits", "analytic+tare", "analytic+online-tare", "hgb", "mlp"):
+                 "hybrid-gru-bits", "analytic+tare", "analytic+online-tare", "hgb", "mlp",
+                 "hybrid-mlp+online-tare", "hybrid-gru+online-tare+hmm", "hybrid-mlp-soft", "hybrid-gru-soft+hmm",
+                 "mlp+hmm", "gru+hmm"):
         model = fitted[name]
         batch = model.predict_proba(X[first], **_kw(name, e[first]))
         stream = stream_of(model)
@@ -367,3 +382,50 @@ def test_traps_are_said(paper, tiny_splits):
     for model in (HGBClassifier(paper, max_iter=5), MLPClassifier(paper, **FAST["mlp"])):
         with pytest.raises(ValueError, match="^X: Input X contains NaN"):
             model.fit(bad, y)
+
+
+def test_a_taring_gate_keeps_the_true_state_among_its_candidates_under_a_sensor_offset(paper, fitted, tiny_splits):
+    """Under an offset of four sensor boxes the plain gate's candidates lose the true state on most
+    rows (the force test is unsound); the online-tare gate's, of the tared samples, keep it, and
+    the hybrid then answers inside them."""
+    X, y, e = tiny_splits["test"]
+    biased = X.copy()
+    biased[:, 3:6] += 4 * np.array([paper.bounds.sensor_force, paper.bounds.sensor_force, paper.bounds.sensor_torque])
+    col = np.array([paper.state_order.index(s) for s in y])
+
+    def soundness(cand):
+        return cand[np.arange(len(y)), col].mean()
+
+    plain, tared = fitted["hybrid-mlp"], fitted["hybrid-mlp+online-tare"]
+    assert soundness(plain.candidates(biased)) < 0.6
+    cand = tared.candidates(biased, episode=e)
+    assert soundness(cand) > 0.99
+    pred = tared.predict(biased, episode=e)
+    has = cand.any(axis=1)
+    assert cand[np.arange(len(y)), [paper.state_order.index(s) for s in pred]][has].all()
+    assert not tared.mask_emissions and plain.mask_emissions
+
+
+def test_the_soft_gate_spans_the_mask_and_the_learner(paper, fitted, tiny_splits):
+    """epsilon 0 is the mask, 1 the learner alone; "auto" takes a weight of the grid, chosen on the
+    validation rows, and a model file keeps it."""
+    from sklearn.frozen import FrozenEstimator
+
+    from contactbench.learned.hybrid import SOFT_EPSILONS
+
+    X, y, _ = tiny_splits["train"]
+    Xv, yv, _ = tiny_splits["val"]
+    T = tiny_splits["test"][0]
+    mlp = fitted["hybrid-mlp"].learned_
+    mask = HybridClassifier(FrozenEstimator(mlp)).fit(X, y)
+    zero = HybridClassifier(FrozenEstimator(mlp), mode="soft", epsilon=0.0).fit(X, y)
+    one = HybridClassifier(FrozenEstimator(mlp), mode="soft", epsilon=1.0).fit(X, y)
+    np.testing.assert_allclose(zero.predict_proba(T), mask.predict_proba(T))
+    np.testing.assert_allclose(one.predict_proba(T), mlp.predict_proba(T))
+    auto = HybridClassifier(FrozenEstimator(mlp), mode="soft").fit(X, y, eval_set=(Xv, yv))
+    assert auto.epsilon_ in SOFT_EPSILONS
+    accuracy = {eps: np.mean(HybridClassifier(FrozenEstimator(mlp), mode="soft", epsilon=eps).fit(X, y).predict(Xv) == yv)
+                for eps in SOFT_EPSILONS}
+    assert accuracy[auto.epsilon_] == max(accuracy.values())
+    with pytest.raises(Exception, match="epsilon"):
+        HybridClassifier(FrozenEstimator(mlp), mode="soft", epsilon=2.0).fit(X, y)

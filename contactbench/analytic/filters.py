@@ -13,7 +13,9 @@ chosen by ``emission``:
   sub-state from its superset (``analytic+bayes``);
 * ``"posterior"``: the classifier's ``predict_proba`` divided by the training label
   frequencies — a scaled likelihood, as in hybrid HMM/ANN speech recognisers — masked by the
-  classifier's analytic candidates when it has them (``hybrid-mlp+hmm``).
+  classifier's analytic candidates when it has them (``hybrid-mlp+hmm``) and does not say
+  otherwise (``mask_emissions = False``: a hybrid whose gate is soft or tares has weighed its
+  probabilities already, ``hybrid-mlp+online-tare+hmm``).
 
 * ``keep``: the previous estimate while it is still a candidate (emission > 0), otherwise
   the classifier's own answer;
@@ -36,6 +38,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.frozen import FrozenEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from contactbench.analytic.classifier import AnalyticClassifier
@@ -147,6 +150,8 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
         if self.classifier_history:
             fit_params = {**fit_params, "episode": episode}
         self.classifier_ = clone(base).fit(X, y, **fit_params)
+        if isinstance(self.classifier_, FrozenEstimator):   # a fitted model given as is: keep the model itself
+            self.classifier_ = self.classifier_.estimator
         self.classes_ = np.asarray(self.classifier_.classes_, dtype=object)
         task = Task.load(self.task if self.task is not None else getattr(self.classifier_, "task", None))
         if tuple(self.classes_) != task.state_order:
@@ -187,7 +192,9 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
 
     def _learned_emissions(self, X: NDArray, own: NDArray) -> NDArray:
         """The emissions of a classifier other than the analytic one, from its probabilities."""
-        cand = self.classifier_.candidates(X) if hasattr(self.classifier_, "candidates") else None
+        # a hybrid whose gate is soft or tares says so (mask_emissions False): its probabilities are gated already
+        masks = getattr(self.classifier_, "mask_emissions", hasattr(self.classifier_, "candidates"))
+        cand = self.classifier_.candidates(X) if masks else None
         if self.emission == "posterior":
             scaled = own / np.maximum(self.initial_, PRIOR_FLOOR)
             return scaled if cand is None else scaled * cand

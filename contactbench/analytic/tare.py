@@ -220,7 +220,8 @@ class TareStream:
         self.tare = OnlineFreeSpaceTare(self.model.samples) if self.model.online else OnlineTare(self.model.samples)
         self.seen = 0
 
-    def update(self, x: ArrayLike) -> tuple[object, NDArray[np.float64]]:
+    def tared(self, x: ArrayLike) -> NDArray[np.float64]:
+        """The next sample of the episode with its wrench tared (the tare brought up to date)."""
         x = np.asarray(x, dtype=float).reshape(-1).copy()
         if self.model.online:
             free = self.seen < self.model.samples or bool(self.model.free(x[None, :])[0])
@@ -228,5 +229,9 @@ class TareStream:
             self.seen += 1
         else:
             x[3:6] = self.tare(x[3:6])
+        return x
+
+    def update(self, x: ArrayLike) -> tuple[object, NDArray[np.float64]]:
+        x = self.tared(x)
         p = self.model.classifier_.predict_proba(x[None, :])[0]
         return most_probable(self.model.classes_, p), p

@@ -238,9 +238,30 @@ def _gru_episode(task, s, learner=None):
                                            lr=5e-3, random_state=s.seed))
 
 
-def _hybrid(inner, mode="mask"):
+def _hybrid(inner, mode="mask", gate=None, name=None):
+    """A hybrid of ``inner`` gated by ``gate(task, s)`` (default the analytic classifier); a soft
+    gate takes ``epsilon`` from ``params[name]`` ("auto": chosen on the validation rows)."""
     def build(task, s, learner=None):
-        return HybridClassifier(_inner(inner, task, s, learner), mode=mode)
+        extra = {"epsilon": s.of(name).get("epsilon", "auto")} if mode == "soft" else {}
+        return HybridClassifier(_inner(inner, task, s, learner), None if gate is None else gate(task, s), mode=mode,
+                                **extra)
+    return build
+
+
+def _filtered(name: str, inner, history: bool = False, params: str | None = None):
+    """An HMM over ``inner(task, s, learner)``'s posterior divided by the training prior, with the
+    filter parameters of ``params`` (default ``name``'s): the ablations and the robust hybrids use
+    their counterpart's (``hybrid-mlp+hmm``'s), so that only the gate differs."""
+    def build(task, s, learner=None):
+        return HistoryFilter(inner(task, s, learner), mode="hmm", task=task, emission="posterior",
+                             classifier_history=history, **s.of(params or name))
+    return build
+
+
+def _learner(inner):
+    """The learner itself (fitted and kept as is when given), under a filter."""
+    def build(task, s, learner=None):
+        return _inner(inner, task, s, learner)
     return build
 
 
@@ -291,12 +312,47 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            _hybrid_hmm("hybrid-mlp+hmm", _mlp), history=True, eval_set=True, learner="mlp", **_TORCH),
     Method("hybrid-gru+hmm", "hybrid", "forward filter over hybrid-gru's posterior / training prior",
            _hybrid_hmm("hybrid-gru+hmm", _gru, history=True), history=True, eval_set=True, learner="gru", **_TORCH),
+    # robust gates (issue 44): the candidates of the wrench tared again in free space, for a sensor
+    # with an offset or a drift, or a soft gate that keeps the learner's answer, down-weighted,
+    # outside the candidates; their filters run hybrid-X+hmm's parameters
+    Method("hybrid-mlp+online-tare", "hybrid", "MLP probabilities masked by analytic+online-tare's candidates",
+           _hybrid(_mlp, gate=_online_tared), history=True, eval_set=True, learner="mlp", **_TORCH),
+    Method("hybrid-gru+online-tare", "hybrid", "GRU probabilities masked by analytic+online-tare's candidates",
+           _hybrid(_gru, gate=_online_tared), history=True, eval_set=True, learner="gru", **_TORCH),
+    Method("hybrid-mlp+online-tare+hmm", "hybrid", "forward filter over hybrid-mlp+online-tare's posterior",
+           _filtered("hybrid-mlp+online-tare+hmm", _hybrid(_mlp, gate=_online_tared), history=True,
+                     params="hybrid-mlp+hmm"), history=True, eval_set=True, learner="mlp", **_TORCH),
+    Method("hybrid-gru+online-tare+hmm", "hybrid", "forward filter over hybrid-gru+online-tare's posterior",
+           _filtered("hybrid-gru+online-tare+hmm", _hybrid(_gru, gate=_online_tared), history=True,
+                     params="hybrid-gru+hmm"), history=True, eval_set=True, learner="gru", **_TORCH),
+    Method("hybrid-mlp-soft", "hybrid", "MLP probabilities down-weighted outside the analytic candidates "
+           "(the weight chosen on the validation rows)", _hybrid(_mlp, "soft", name="hybrid-mlp-soft"),
+           eval_set=True, learner="mlp", **_TORCH),
+    Method("hybrid-gru-soft", "hybrid", "GRU probabilities down-weighted outside the analytic candidates "
+           "(the weight chosen on the validation rows)", _hybrid(_gru, "soft", name="hybrid-gru-soft"),
+           history=True, eval_set=True, learner="gru", **_TORCH),
+    Method("hybrid-mlp-soft+hmm", "hybrid", "forward filter over hybrid-mlp-soft's posterior",
+           _filtered("hybrid-mlp-soft+hmm", _hybrid(_mlp, "soft", name="hybrid-mlp-soft"), params="hybrid-mlp+hmm"),
+           history=True, eval_set=True, learner="mlp", **_TORCH),
+    Method("hybrid-gru-soft+hmm", "hybrid", "forward filter over hybrid-gru-soft's posterior",
+           _filtered("hybrid-gru-soft+hmm", _hybrid(_gru, "soft", name="hybrid-gru-soft"), history=True,
+                     params="hybrid-gru+hmm"), history=True, eval_set=True, learner="gru", **_TORCH),
+    # ablations: the history filter over the learner, without the mask
+    Method("mlp+hmm", "learned", "forward filter over mlp's posterior / training prior (no analytic mask)",
+           _filtered("mlp+hmm", _learner(_mlp), params="hybrid-mlp+hmm"), history=True, eval_set=True,
+           learner="mlp", **_TORCH),
+    Method("gru+hmm", "learned", "forward filter over gru's posterior / training prior (no analytic mask)",
+           _filtered("gru+hmm", _learner(_gru), history=True, params="hybrid-gru+hmm"), history=True,
+           eval_set=True, learner="gru", **_TORCH),
 )}
 
 # not run by default: hybrid-hgb; analytic-gauss (for Gaussian sensor noise; on the model's own
 # box it only widens the test); analytic+online-tare (for a sensor that drifts; without drift it is
-# analytic+tare with a later offset)
-DEFAULT_METHODS = tuple(m for m in METHODS if m not in ("hybrid-hgb", "analytic-gauss", "analytic+online-tare"))
+# analytic+online-tare is analytic+tare with a later offset); the robust gates and the ablations
+# (issue 44) are run by name, in the study that measures them
+ROBUST = ("hybrid-mlp+online-tare", "hybrid-gru+online-tare", "hybrid-mlp+online-tare+hmm", "hybrid-gru+online-tare+hmm",
+          "hybrid-mlp-soft", "hybrid-gru-soft", "hybrid-mlp-soft+hmm", "hybrid-gru-soft+hmm", "mlp+hmm", "gru+hmm")
+DEFAULT_METHODS = tuple(m for m in METHODS if m not in ("hybrid-hgb", "analytic-gauss", "analytic+online-tare", *ROBUST))
 
 
 def method(name: str) -> Method:

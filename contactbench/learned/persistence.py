@@ -82,6 +82,8 @@ def save_model(model, path: str | Path) -> Path:
             parts["analytic_"] = save_model(model.analytic_, path / "analytic").name
             parts["learned_"] = save_model(model.learned_, path / "learned").name
             manifest = {"kind": kind, "mode": model.mode, "parts": parts}
+            if model.mode == "soft":
+                manifest["epsilon"] = float(model.epsilon_)
         else:
             parts["classifier_"] = save_model(model.classifier_, path / "classifier").name
             for name in ("transitions_", "initial_", "adjacency_"):
@@ -248,6 +250,8 @@ def _load_composite(path: Path):
         model = HybridClassifier(parts["learned_"], parts["analytic_"], mode=manifest["mode"])
         model.analytic_, model.learned_ = parts["analytic_"], parts["learned_"]
         model.classes_ = model.analytic_.classes_
+        if manifest["mode"] == "soft":
+            model.epsilon = model.epsilon_ = manifest["epsilon"]
         return model
     if manifest["kind"] == "ParticleFilter":
         task = Task.from_json(manifest["task"])

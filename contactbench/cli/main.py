@@ -15,6 +15,7 @@ __all__ = ["main", "build_parser"]
 def build_parser() -> argparse.ArgumentParser:
     from contactbench import __version__
     from contactbench.cli import analytic as analytic_cmd
+    from contactbench.cli import check as check_cmd
     from contactbench.cli import compare as compare_cmd
     from contactbench.cli import dataset as dataset_cmd
     from contactbench.cli import plan as plan_cmd
@@ -34,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     dataset_cmd.register(sub)
     analytic_cmd.register(sub)
     compare_cmd.register(sub)
+    check_cmd.register(sub)
     study_cmd.register(sub)
     robot_cmd.register(sub)
     plan_cmd.register(sub)

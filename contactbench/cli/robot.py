@@ -74,6 +74,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--model", required=True, metavar="DIR|models:/NAME/V",
                    help="a folder written by contactbench train, or a registered model")
     c.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
+    c.add_argument("--trust", default="", metavar="PKG,...",
+                   help="modules whose types the model file may hold (your own classifier's package)")
     c.add_argument("--log", required=True, metavar="FILE")
     c.add_argument("--out", default=None, metavar="FILE", help="default: LOG with .states before its suffix")
     c.add_argument("--overwrite", action="store_true",
@@ -93,6 +95,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "(rows, rate, latency percentiles) goes to standard error.")
     st.add_argument("--model", required=True, metavar="DIR|models:/NAME/V")
     st.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
+    st.add_argument("--trust", default="", metavar="PKG,...",
+                   help="modules whose types the model file may hold (your own classifier's package)")
     st.add_argument("--udp", default=None, type=_address, metavar="HOST:PORT",
                     help="listen for datagrams instead of reading stdin (HOST may be left out: 127.0.0.1; "
                          "PORT 0: any free port)")
@@ -111,6 +115,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG")
     e.add_argument("--split", default=None, choices=("train", "val", "test"))
     e.set_defaults(run=_export)
+
+
+def _trusted(args) -> tuple[str, ...]:
+    return tuple(m.strip() for m in args.trust.split(",") if m.strip())
 
 
 def _train(args) -> int:
@@ -153,7 +161,7 @@ def _classify(args) -> int:
         claim_file(args.plot, "classify", overwrite=args.overwrite, inputs=inputs, option="--plot")
     frame, dropped = classify_log(model_folder(args.model, tracking_uri=args.tracking_uri), args.log, sensor_pose=args.sensor_pose, bias=args.bias,
                                   angles=args.angles, skip_bad=args.skip_bad, peg_mass=args.peg_mass,
-                                  peg_com=args.peg_com, task=args.task, prefix=args.prefix)
+                                  peg_com=args.peg_com, task=args.task, prefix=args.prefix, trusted=_trusted(args))
     if out.suffix.lower() in (".parquet", ".pq"):
         atomic_write(out, lambda tmp: frame.to_parquet(tmp, index=False))
     else:
@@ -188,7 +196,7 @@ def _stream(args) -> int:
     latencies, bad = [], 0
     print(",".join(OUTPUT_COLUMNS), flush=True)
     for answer in classify_stream(model_folder(args.model, tracking_uri=args.tracking_uri), rows, converter,
-                                  task=args.task):
+                                  task=args.task, trusted=_trusted(args)):
         latencies.append(answer["latency_us"])
         bad += answer["state"] == "bad"
         print(",".join(str(answer[c]) for c in OUTPUT_COLUMNS), flush=True)

@@ -32,6 +32,8 @@ import numpy as np
 from contactbench import __version__
 from contactbench.analytic import AnalyticClassifier
 from contactbench.evaluation.methods import METHODS, Method, Settings, left_out_text, resolve_methods, runnable
+from contactbench.evaluation.methods import method as find_method
+from contactbench.learned.user import is_spec
 from contactbench.evaluation.metrics import (candidate_summary, confusion, hard_ambiguous, label_columns,
                                              per_state_recall, prediction_metrics, prior_defeating, reliability)
 from contactbench.evaluation.report import write_report
@@ -133,7 +135,8 @@ def fit_method(method: Method, task: Task, settings: Settings, train: ScoredRows
         warnings.simplefilter("ignore", category=UserWarning)
         model.fit(train.X, train.y, **fit_kwargs(method, train, val))
     seconds = time.perf_counter() - t0 + learner_seconds
-    if shared is not None and method.learner is None and any(m.learner == method.name for m in METHODS.values()):
+    if shared is not None and method.learner is None and (is_spec(method.name) or
+                                                          any(m.learner == method.name for m in METHODS.values())):
         shared[method.name] = (model, seconds)
     return model, seconds
 
@@ -145,7 +148,7 @@ def shared_learner(method: Method, task: Task, settings: Settings, train: Scored
     if method.learner is None or shared is None:
         return None, 0.0
     if method.learner not in shared:
-        shared[method.learner] = fit_method(METHODS[method.learner], task, settings, train, val)
+        shared[method.learner] = fit_method(find_method(method.learner), task, settings, train, val)
     return shared[method.learner]
 
 

@@ -26,6 +26,8 @@ from contactbench.learned.hybrid import HybridClassifier
 from contactbench.learned.mlp import MLPClassifier
 from contactbench.learned.sequence import SequenceClassifier
 from contactbench.learned.tabular import HGBClassifier, SVMClassifier
+from contactbench.learned.user import (HYBRID_PREFIX, UserClassifier, build_user_estimator, declares_history, is_spec,
+                                       resolve_spec)
 from contactbench.names import unknown
 from contactbench.params import InstanceOf, ParameterError, check_arguments
 from contactbench.task import Task
@@ -355,11 +357,40 @@ ROBUST = ("hybrid-mlp+online-tare", "hybrid-gru+online-tare", "hybrid-mlp+online
 DEFAULT_METHODS = tuple(m for m in METHODS if m not in ("hybrid-hgb", "analytic-gauss", "analytic+online-tare", *ROBUST))
 
 
+def user_method(spec: str) -> Method:
+    """A user's classifier as a method (:mod:`contactbench.learned.user`): ``package.module:Name``
+    or a published name, behind ``hybrid:`` for the analytic mask over it. Its constructor's
+    parameters are ``Settings.params[spec]`` (a hybrid's, its learner's), with ``task=`` and
+    ``random_state=`` (the training seed) where it takes them."""
+    hybrid = spec.startswith(HYBRID_PREFIX)
+    inner = spec.removeprefix(HYBRID_PREFIX)
+    target = resolve_spec(inner)
+    # what the classifier declares, read from its class (a factory's: from what it builds)
+    history = declares_history(target if isinstance(target, type) else build_user_estimator(target, Task.paper(), {}, 0))
+
+    def learner(task: Task, s: Settings, fitted=None):
+        return UserClassifier(build_user_estimator(target, task, s.of(inner), s.seed), task)
+
+    def build(task: Task, s: Settings, learner_fit=None):
+        if not hybrid:
+            return learner(task, s)
+        return HybridClassifier(_inner(learner, task, s, learner_fit))
+
+    what = getattr(target, "__name__", inner)
+    return Method(spec, "hybrid" if hybrid else "learned",
+                  f"{what} ({inner}) " + ("masked by the analytic candidates" if hybrid else "on the shared features"),
+                  lambda task, s, learner=None: build(task, s, learner), history=history,
+                  learner=inner if hybrid else None)
+
+
 def method(name: str) -> Method:
-    """The method of that name; an unknown name is an error with the close match."""
-    if name not in METHODS:
-        raise unknown(name, list(METHODS), "method")
-    return METHODS[name]
+    """The method of that name: a built-in one, or a user's classifier by its import path or
+    published name (:func:`user_method`); an unknown name is an error with the close match."""
+    if name in METHODS:
+        return METHODS[name]
+    if is_spec(name):
+        return user_method(name)
+    raise unknown(name, list(METHODS), "method")
 
 
 def method_names(names) -> list[str]:

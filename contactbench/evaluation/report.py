@@ -38,14 +38,15 @@ def _interval(m: dict, key: str) -> str:
 
 def terminal_table(results: ComparisonResults) -> str:
     """The method × metric table printed at the end of a comparison."""
-    head = f"{'method':<17}{'accuracy [95% CI]':>26}{'hard-ambiguity [95% CI]':>27}{'contact':>9}{'F1':>7}" \
+    w = max([17, *(len(n) + 2 for n in results.methods)])      # a user's classifier's path is long
+    head = f"{'method':<{w}}{'accuracy [95% CI]':>26}{'hard-ambiguity [95% CI]':>27}{'contact':>9}{'F1':>7}" \
            f"{'ECE':>7}{'train s':>9}{'µs/sample':>11}"
     if any("ood_accuracy" in e.metrics for e in results.methods.values()):
         head += f"{'ood acc':>9}{'ood hard':>9}"
     lines = [head, "-" * len(head)]
     for name, e in results.methods.items():
         m = e.metrics
-        row = (f"{name:<17}{_interval(m, 'accuracy'):>26}{_interval(m, 'hard_ambiguity_accuracy'):>27}"
+        row = (f"{name:<{w}}{_interval(m, 'accuracy'):>26}{_interval(m, 'hard_ambiguity_accuracy'):>27}"
                f"{_fmt(m['contact_accuracy']):>9}{_fmt(m['macro_f1']):>7}{_fmt(m['ece']):>7}"
                f"{_fmt(m['train_seconds'], 1):>9}{_fmt(m['latency_us'], 1):>11}")
         if "ood_accuracy" in m:

@@ -28,6 +28,7 @@ from contactbench.evaluation.metrics import state_mix, total_variation
 from contactbench.evaluation.methods import method as registry_method
 from contactbench.execution.policy import ORACLE
 from contactbench.execution.scores import ClosedLoop, closed_loop_scores
+from contactbench.learned.user import trusted_for
 from contactbench.serving.train import load_trained
 
 __all__ = ["identification_scores", "scored_frame"]
@@ -65,7 +66,7 @@ def identification_scores(periods: dict[str, pd.DataFrame], models: dict[str, st
         if name == ORACLE:
             continue
         closed[name] = scored_frame(rows, frame["identified"].to_numpy(object)[rows.kept], setup)
-        model, _ = load_trained(models[name])
+        model, _ = load_trained(models[name], trusted_for(name))
         pred, _, _ = predict_rows(model, registry_method(name), setup.test)
         open_[name] = scored_frame(setup.test, pred, setup, (setup.hard, setup.defeating))
     log(f"execute: identification scored on {sum(len(f) for f in closed.values())} control periods and "

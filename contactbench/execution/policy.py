@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from contactbench.execution.control import Choice, Trace, goal_state, jams, run_control
+from contactbench.learned.user import trusted_for
 from contactbench.serving.train import load_trained
 from contactbench.execution.plan import Plan
 from contactbench.errors import ContactBenchError
@@ -171,7 +172,7 @@ def _identifier(method: str, model_dir: str | Path | None):
         return OracleIdentifier()
     if model_dir is None:
         raise ContactBenchError(f"method {method!r} needs a model folder")
-    model, _ = load_trained(model_dir)
+    model, _ = load_trained(model_dir, trusted_for(method))
     return StreamIdentifier(model)
 
 

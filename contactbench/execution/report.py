@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from contactbench.evaluation.methods import METHODS
+from contactbench.evaluation.methods import METHODS, method as find_method
+from contactbench.learned.user import is_spec
 from contactbench.files import write_text_atomic
 
 from contactbench.execution.figures import plot_execution, plot_g_plan
@@ -32,7 +33,7 @@ LOOP_TEXT = {"accuracy": "accuracy", "hard_ambiguity_accuracy": "hard-ambiguity 
 
 
 def _kind(method: str) -> str:
-    return METHODS[method].kind if method in METHODS else "bound"
+    return METHODS[method].kind if method in METHODS else find_method(method).kind if is_spec(method) else "bound"
 
 
 def family_losses(loop: ClosedLoop, metric: str = "accuracy") -> list[str]:

@@ -9,10 +9,11 @@ task's catalogue. Every method reads the six sensed columns and shares one featu
 from importlib import import_module
 
 __all__ = ["SensedFeatures", "SVMClassifier", "HGBClassifier", "MLPClassifier", "SequenceClassifier",
-           "HybridClassifier", "save_model", "load_model"]
+           "HybridClassifier", "UserClassifier", "save_model", "load_model"]
 
 _WHERE = {"SensedFeatures": "features", "SVMClassifier": "tabular", "HGBClassifier": "tabular",
           "MLPClassifier": "mlp", "SequenceClassifier": "sequence", "HybridClassifier": "hybrid",
+          "UserClassifier": "user",
           "save_model": "persistence", "load_model": "persistence"}
 
 

@@ -35,6 +35,7 @@ from contactbench.learned.features import SensedFeatures
 from contactbench.learned.hybrid import HybridClassifier
 from contactbench.learned.mlp import MLPClassifier, _mlp
 from contactbench.learned.sequence import SequenceClassifier, gru_net
+from contactbench.learned.user import UserClassifier
 from contactbench.task import Task
 from contactbench.extras import require
 
@@ -75,6 +76,17 @@ def save_model(model, path: str | Path) -> Path:
         return path
     if isinstance(model, AnalyticClassifier) or (isinstance(model, TaredClassifier) and model.classifier is None):
         return _save_analytic(model, path)
+    if isinstance(model, UserClassifier):
+        path.mkdir(parents=True, exist_ok=True)
+        parts = {"estimator_": save_model(model.estimator_, path / "estimator").name}
+        if model.inputs_ == "candidates":
+            parts["analytic_"] = save_model(model.analytic_, path / "analytic").name
+        kind_of = type(model.estimator_)
+        write_json(path / "manifest.json", {
+            "kind": kind, "estimator": f"{kind_of.__module__}:{kind_of.__qualname__}",
+            "task": _task_text(Task.load(model.task)), "inputs": model.inputs_, "history": bool(model.history_),
+            "columns": [int(c) for c in model.columns_], "n_features_in": int(model.n_features_in_), "parts": parts})
+        return path
     if isinstance(model, (HybridClassifier, HistoryFilter)):
         path.mkdir(parents=True, exist_ok=True)
         parts = {}
@@ -155,11 +167,14 @@ def _save_neural(model, out: Path) -> Path:
     return out
 
 
-def load_model(path: str | Path):
-    """Load a model saved by :func:`save_model` (a ``.skops`` or ``.pt`` file, or a folder)."""
+def load_model(path: str | Path, trusted: tuple[str, ...] = ()):
+    """Load a model saved by :func:`save_model` (a ``.skops`` or ``.pt`` file, or a folder).
+    ``trusted``: module names whose types a skops file may hold beyond :data:`TRUSTED_PREFIXES`
+    (a user's classifier, ``("mypackage",)``): the user's word, never the file's."""
     path = Path(path)
+    trusted = tuple(trusted)
     if path.is_dir():
-        return _load_composite(path)
+        return _load_composite(path, trusted)
     if not path.exists():
         for suffix in (".skops", ".pt"):
             if path.with_suffix(suffix).exists():
@@ -176,9 +191,12 @@ def load_model(path: str | Path):
             untrusted = sio.get_untrusted_types(file=path)
         except Exception as exc:
             raise UnsafeModelFile(f"{path} is not a skops file: {exc}") from None
-        bad = [t for t in untrusted if not t.startswith(TRUSTED_PREFIXES)]
+        allowed = TRUSTED_PREFIXES + tuple(f"{m.rstrip('.')}." for m in trusted)
+        bad = [t for t in untrusted if not t.startswith(allowed)]
         if bad:
-            raise UnsafeModelFile(f"{path} holds types that are not trusted: {bad[:5]}; refused")
+            modules = sorted({b.split(".")[0] for b in bad})
+            raise UnsafeModelFile(f"{path} holds types that are not trusted: {bad[:5]}; refused (if you trust "
+                                  f"them, name their module: --trust {','.join(modules)})")
         return sio.load(path, trusted=untrusted)
     raise UnsafeModelFile(f"{path}: unknown model format {path.suffix!r} (expected .skops, .pt or a folder); "
                           "pickle files are refused")
@@ -231,9 +249,19 @@ def _fitted_scaler(mean: NDArray, scale: NDArray, n_samples_seen: int) -> Standa
     return scaler
 
 
-def _load_composite(path: Path):
+def _load_composite(path: Path, trusted: tuple[str, ...] = ()):
     manifest = json.loads((path / "manifest.json").read_text())
-    parts = {k: load_model(path / v) for k, v in manifest.get("parts", {}).items()}
+    parts = {k: load_model(path / v, trusted) for k, v in manifest.get("parts", {}).items()}
+    if manifest["kind"] == "UserClassifier":
+        model = UserClassifier(parts["estimator_"], Task.from_json(manifest["task"]), inputs=manifest["inputs"],
+                               history=manifest["history"])
+        model.estimator_, model.inputs_, model.history_ = parts["estimator_"], manifest["inputs"], manifest["history"]
+        model.classes_ = np.asarray(model.task.state_order, dtype=object)
+        model.columns_ = np.asarray(manifest["columns"], dtype=np.int64)
+        model.n_features_in_ = manifest["n_features_in"]
+        if "analytic_" in parts:
+            model.analytic_ = parts["analytic_"]
+        return model
     if manifest["kind"] == "AnalyticClassifier":
         model = AnalyticClassifier(Task.from_json(manifest["task"]), **manifest["params"])
         model.classes_ = np.array(manifest["classes"], dtype=object)

@@ -30,7 +30,8 @@ def output_columns(history: bool, prefix: str = "") -> list[str]:
 
 
 def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
-                 skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0), task=None, prefix: str = ""):
+                 skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0), task=None, prefix: str = "",
+                 trusted: tuple[str, ...] = ()):
     """Answer every row of a robot log with a trained model (see the module docstring).
 
     ``task`` (a task, file or name), when given, is the cell's: a model trained for another
@@ -42,9 +43,10 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     ``state`` is the filtered estimate too), each name preceded by ``prefix``, plus the number
     of rows dropped as bad. An added column never replaces one of the log's: a log that already
     has one (a log exported from a dataset carries the true ``state``) is refused, naming the
-    clash and ``prefix``, before the model runs.
+    clash and ``prefix``, before the model runs. ``trusted``: the modules a user's classifier's
+    model file may hold types of.
     """
-    model, manifest = load_trained(model_dir)
+    model, manifest = load_trained(model_dir, trusted)
     if task is not None:
         cell = Task.load(task)
         if cell.digest != manifest["task_digest"]:

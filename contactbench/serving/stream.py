@@ -41,12 +41,13 @@ OUTPUT_COLUMNS = ("time", "trial", "state", "p", "latency_us")
 
 
 def classify_stream(model_dir: str | Path, rows: Iterable[Mapping], converter: LiveConverter | None = None, *,
-                    task=None) -> Iterator[dict]:
+                    task=None, trusted: tuple[str, ...] = ()) -> Iterator[dict]:
     """Answer each row as it comes: ``{"time", "trial", "state", "p", "latency_us"}`` (``p``
     the state's probability; ``state`` is ``outside`` for a pose outside the task's workspace,
     ``bad`` with ``error`` for a row that cannot be read). ``task``, when given, is the cell's:
-    a model of another task is refused."""
-    model, manifest = load_trained(model_dir)
+    a model of another task is refused; ``trusted``: the modules a user's classifier's model
+    file may hold types of."""
+    model, manifest = load_trained(model_dir, trusted)
     trained = Task.from_json(manifest["task_json"])
     if task is not None and Task.load(task).digest != manifest["task_digest"]:
         raise ContactBenchError(f"the model was trained for task {manifest['task']!r}, not for {Task.load(task).name!r}")

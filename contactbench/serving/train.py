@@ -66,11 +66,12 @@ def train(data: str | Path, method_name: str, out: str | Path, *, settings: Sett
     return out
 
 
-def load_trained(path: str | Path) -> tuple[object, dict]:
-    """A model folder written by :func:`train`: ``(model, manifest)``."""
+def load_trained(path: str | Path, trusted: tuple[str, ...] = ()) -> tuple[object, dict]:
+    """A model folder written by :func:`train`: ``(model, manifest)``; ``trusted``: the modules
+    a user's classifier's file may hold types of (:func:`~contactbench.learned.persistence.load_model`)."""
     path = Path(path)
     if not (path / "manifest.json").exists():
         raise ContactBenchError(f"{path} is not a trained model folder (no manifest.json); make one with "
                                 "`contactbench train`")
     manifest = json.loads((path / "manifest.json").read_text("utf-8"))
-    return load_model(path / manifest["model"]), manifest
+    return load_model(path / manifest["model"], trusted), manifest

@@ -71,16 +71,17 @@ def fit_key(train_hash: str, task_digest: str, method_name: str, settings: Setti
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:24]
 
 
-def load_fit(out: str | Path, key: str) -> tuple[object, float] | None:
+def load_fit(out: str | Path, key: str, trusted: tuple[str, ...] = ()) -> tuple[object, float] | None:
     """The model and training seconds of fit ``key`` of study folder ``out``, or None when it has
-    not been made (or was left incomplete)."""
+    not been made (or was left incomplete); ``trusted``: the modules a user's classifier's fit
+    may hold types of."""
     folder = Path(out) / FITS / key
     record = folder / "fit.json"
     if not record.exists():
         return None
     facts = json.loads(record.read_text("utf-8"))
     try:
-        return load_model(folder / facts["model"]), float(facts["train_seconds"])
+        return load_model(folder / facts["model"], trusted), float(facts["train_seconds"])
     except (ContactBenchError, OSError, KeyError, ValueError):
         return None        # a damaged fit is made again, as a missing one
 

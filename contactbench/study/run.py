@@ -43,6 +43,7 @@ from contactbench.errors import ContactBenchError
 from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
 from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows
 from contactbench.evaluation.methods import METHODS, Settings, method
+from contactbench.learned.user import is_spec, trusted_for
 from contactbench.evaluation.tracking import open_store, point_mlflow
 from contactbench.extras import require
 from contactbench.files import atomic_write, write_json, write_text_atomic
@@ -505,18 +506,18 @@ def _fitted(out: Path, setup: Setup, method_name: str, settings: Settings, share
     # keyed by the rows themselves: a held-out family of the same dataset is another fit
     rows = rows_hash(setup.train, setup.val)
     key = fit_key(rows, setup.task.digest, method_name, settings)
-    loaded = load_fit(out, key)
+    loaded = load_fit(out, key, trusted_for(method_name))
     learner = method(method_name).learner
     if loaded is None and learner is not None and learner not in shared:
         # a hybrid whose learner another unit fitted (a method appended to a finished study): its fit, loaded
-        made = load_fit(out, fit_key(rows, setup.task.digest, learner, settings))
+        made = load_fit(out, fit_key(rows, setup.task.digest, learner, settings), trusted_for(learner))
         if made is not None:
             shared[learner] = made
     if loaded is None:
         model, train_seconds = fit_method(method(method_name), setup.task, settings, setup.train, setup.val, shared)
         save_fit(out, key, model, train_seconds, method_name)
         return model, train_seconds, "fitted"
-    if any(other.learner == method_name for other in METHODS.values()):
+    if is_spec(method_name) or any(other.learner == method_name for other in METHODS.values()):
         shared.setdefault(method_name, loaded)   # the hybrids on it use it, as a fitted one
     return loaded[0], loaded[1], "reused"
 
@@ -530,7 +531,7 @@ def _transferred(out: Path, setup: Setup, source: Task, method_name: str, settin
     m = method(method_name)
     rows = rows_hash(setup.train, setup.val)
     learned = method_name if m.kind == "learned" else m.learner
-    made = load_fit(out, fit_key(rows, source.digest, learned, settings)) if learned else None
+    made = load_fit(out, fit_key(rows, source.digest, learned, settings), trusted_for(learned)) if learned else None
     if made is not None and m.kind == "learned":
         return OnTask(made[0], setup.task).fit(), made[1], "reused"
     if made is not None and learned not in shared:

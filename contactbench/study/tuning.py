@@ -171,7 +171,7 @@ def tune(config: TuningConfig, setup: Setup, settings: Settings, record: Path, l
     results["rows"] = {"train": len(train), "train_episodes": int(len(np.unique(train.episode))),
                        "val": len(val), "val_hard": int(hard.sum())}
     for name in config.grid:
-        m = METHODS[name]
+        m = method(name)
         entry = results["names"].setdefault(name, {"trials": []})
         candidates = config.candidates(name)
         shared: dict = {}        # the learner under a filter, fitted once with its chosen parameters

@@ -86,6 +86,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="put P before the names of the added columns (e.g. pred_); needed when the log already "
                         "has a column of that name, such as an exported log's true state")
     c.add_argument("--plot", default=None, metavar="FILE.png", help="a timeline of the first trial")
+    c.add_argument("--strict", action="store_true",
+                   help="refuse a log that looks wrong (a unit, a frame, gaps, jitter, another rate, pose jumps) "
+                        "instead of warning")
+    c.add_argument("--fallback", action="store_true",
+                   help="where no state is consistent, keep an analytic method's fallback (the training prior's "
+                        "top state) instead of 'none'")
     c.set_defaults(run=_classify)
 
     st = sub.add_parser("stream", help="classify a live stream of log rows (stdin, or UDP) with a trained model",
@@ -161,7 +167,8 @@ def _classify(args) -> int:
         claim_file(args.plot, "classify", overwrite=args.overwrite, inputs=inputs, option="--plot")
     frame, dropped = classify_log(model_folder(args.model, tracking_uri=args.tracking_uri), args.log, sensor_pose=args.sensor_pose, bias=args.bias,
                                   angles=args.angles, skip_bad=args.skip_bad, peg_mass=args.peg_mass,
-                                  peg_com=args.peg_com, task=args.task, prefix=args.prefix, trusted=_trusted(args))
+                                  peg_com=args.peg_com, task=args.task, prefix=args.prefix, trusted=_trusted(args),
+                                  strict=args.strict, fallback=args.fallback)
     if out.suffix.lower() in (".parquet", ".pq"):
         atomic_write(out, lambda tmp: frame.to_parquet(tmp, index=False))
     else:

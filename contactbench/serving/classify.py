@@ -4,34 +4,54 @@
 row: the state, the most probable states with their probabilities, the analytic candidate set,
 and — for a history method — the estimate of the filter run over each trial. The model folder
 comes from :func:`contactbench.serving.train.train`.
+
+**No silent answer.** Where no state is consistent with a row (inside the workspace, the analytic
+candidate set is empty: of the method's own test — a tared method's of its tared samples — for a
+method that answers with a candidate), ``consistent`` is False and such a method's ``state`` is
+:data:`NONE`, not a catalogue state — its fallback, the training prior's top state, is kept only
+when asked (``fallback=True``, ``--fallback``), and ``top1..3`` always hold it. A learned or hybrid
+method answers such rows from what it learned, and ``consistent`` says which they are.
+
+**What the log may have wrong** (:mod:`~contactbench.datasets.logchecks`: units, frames, gaps,
+jitter, another rate, pose jumps) is said as warnings, each naming the likely cause and the option
+that fixes it, or with ``strict=True`` (``--strict``) refused.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import warnings
+
 import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
+from contactbench.datasets.logchecks import log_warnings
 from contactbench.datasets.robotlog import LogError, read_log
+from contactbench.evaluation.methods import METHODS, method
 from contactbench.extras import require
 from contactbench.serving.train import load_trained
 from contactbench.task import Task
 
-__all__ = ["classify_log", "output_columns", "plot_trial", "TOP"]
+__all__ = ["classify_log", "output_columns", "plot_trial", "TOP", "NONE", "LogWarning"]
 
 TOP = 3   # the most probable states written per row
+NONE = "none"   # the state of a row no state is consistent with (not a catalogue state)
+
+
+class LogWarning(UserWarning):
+    """Something a log may have wrong (a unit, a frame, the clock): its likely cause and fix."""
 
 
 def output_columns(history: bool, prefix: str = "") -> list[str]:
     """The columns :func:`classify_log` adds to a log, in order (each with ``prefix``)."""
-    names = ["state", *(f"{c}{k + 1}" for k in range(TOP) for c in ("top", "p")), "candidates"]
+    names = ["state", *(f"{c}{k + 1}" for k in range(TOP) for c in ("top", "p")), "candidates", "consistent"]
     return [prefix + n for n in names + (["filtered"] if history else [])]
 
 
 def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
                  skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0), task=None, prefix: str = "",
-                 trusted: tuple[str, ...] = ()):
+                 trusted: tuple[str, ...] = (), strict: bool = False, fallback: bool = False):
     """Answer every row of a robot log with a trained model (see the module docstring).
 
     ``task`` (a task, file or name), when given, is the cell's: a model trained for another
@@ -44,7 +64,8 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     of rows dropped as bad. An added column never replaces one of the log's: a log that already
     has one (a log exported from a dataset carries the true ``state``) is refused, naming the
     clash and ``prefix``, before the model runs. ``trusted``: the modules a user's classifier's
-    model file may hold types of.
+    model file may hold types of. ``strict``: refuse a log with a warning (see the module
+    docstring); ``fallback``: an analytic method's inconsistent rows keep the prior's state.
     """
     model, manifest = load_trained(model_dir, trusted)
     if task is not None:
@@ -62,6 +83,11 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
         raise LogError(f"the log already has the column(s) {', '.join(repr(c) for c in clash)} that classify "
                        "writes; nothing replaces a column of the log: give the added columns a prefix "
                        "(prefix='pred_' / --prefix pred_)")
+    said = log_warnings(read, task, manifest.get("rate"))
+    if said and strict:
+        raise LogError("the log looks wrong (--strict): " + "; ".join(said))
+    for line in said:
+        warnings.warn(line, LogWarning, stacklevel=2)
     X = read.sensed
     frame = read.frame.copy()
     kw = {"episode": read.trial} if manifest["history"] else {}
@@ -69,13 +95,22 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     classes = np.asarray(model.classes_, dtype=object)
     order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
     state = classes[order[:, 0]]
-    state[~task.workspace.contains(X[:, :3])] = "outside"
+    inside = task.workspace.contains(X[:, :3])
+    cand = AnalyticClassifier(task).candidates(X)   # the candidates need no fit (only the prior does)
+    answered = method(manifest["method"]) if manifest["method"] in METHODS else None
+    if answered is not None and answered.candidates:   # its answer is one of its own candidates, or its fallback
+        own = answered.candidate_sets(model, X, read.trial if answered.history else None)
+        consistent = own.any(axis=1) | ~inside
+        if not fallback:
+            state[~consistent] = NONE
+    else:
+        consistent = cand.any(axis=1) | ~inside
+    state[~inside] = "outside"
     values = [state]
     for k in range(TOP):
         values += [classes[order[:, k]], proba[np.arange(len(proba)), order[:, k]]]
-    cand = AnalyticClassifier(task).candidates(X)   # the candidates need no fit (only the prior does)
     names = np.asarray(task.state_order, dtype=object)
-    values.append(["|".join(names[c]) for c in cand])
+    values += [["|".join(names[c]) for c in cand], consistent]
     if manifest["history"]:
         values.append(state)
     for column, v in zip(added, values):

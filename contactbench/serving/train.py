@@ -60,7 +60,7 @@ def train(data: str | Path, method_name: str, out: str | Path, *, settings: Sett
             "method": m.name, "kind": m.kind, "history": m.history, "task": task.name, "task_digest": task.digest,
             "task_json": task.to_json(), "dataset": recorded_path(ds.path, out), "content_hash": ds.content_hash,
             "version": __version__, "model": saved.name, "train_rows": int(len(y)),
-            "train_accuracy": float(np.mean(pred == y)), "train_seconds": seconds,
+            "train_accuracy": float(np.mean(pred == y)), "train_seconds": seconds, "rate": float(ds.meta["rate"]),
             "settings": (settings or Settings()).as_params()}
         write_json(output.work / "manifest.json", manifest)
     return out

@@ -1,0 +1,94 @@
+"""A robot log that reads but looks wrong is said, with its likely cause and the option that fixes
+it, or refused with --strict; a row no state is consistent with is said too (issue 46 §1-2)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from contactbench.cli.main import main
+from contactbench.datasets.robotlog import LogError, export_log
+from contactbench.serving.classify import NONE, LogWarning, classify_log
+
+
+@pytest.fixture(scope="module")
+def log(tiny_dataset, tmp_path_factory):
+    """The tiny dataset's test split as a robot log, its true state renamed (the log's own column)."""
+    path = tmp_path_factory.mktemp("log") / "log.csv"
+    export_log(tiny_dataset, path, split="test")
+    return pd.read_csv(path).rename(columns={"state": "true_state"})
+
+
+def _said(trained, frame, **kw) -> list[str]:
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        classify_log(trained, frame, **kw)
+    return [str(w.message) for w in seen if issubclass(w.category, LogWarning)]
+
+
+def _first_trial(frame):
+    return frame[frame["trial"] == frame["trial"].iloc[0]].copy()
+
+
+def test_a_clean_log_says_nothing(trained, log):
+    assert _said(trained, log) == []
+
+
+@pytest.mark.parametrize("case, said", [
+    ("millimetres", "look like millimetres; give them in metres"),
+    ("millinewtons", "look like millinewtons"),
+    ("offset", "--bias K"),
+    ("gap", "gap(s) in the time stamps"),
+    ("jitter", "jitters"),
+    ("jump", "jump(s) of the pose"),
+    ("frame", "outside the task's workspace: the positions' unit, the frame"),
+])
+def test_a_log_that_looks_wrong_is_said_and_refused_when_strict(trained, log, case, said, tmp_path):
+    f = log.copy()
+    rng = np.random.default_rng(0)
+    if case == "millimetres":
+        f[["x", "y"]] *= 1000.0
+    elif case == "millinewtons":
+        f[["fx", "fy", "tau"]] *= 1000.0
+    elif case == "offset":
+        f["fx"] += 3.0
+    elif case == "gap":
+        later = f["trial"] == f["trial"].iloc[0]
+        f.loc[later & (f.index >= f.index[later][len(f[later]) // 2]), "time"] += 1.0
+    elif case == "jitter":
+        f["time"] += rng.uniform(-0.006, 0.006, len(f)) * (f.groupby("trial").cumcount() > 0)
+        f = f.sort_values(["trial", "time"], kind="stable")
+    elif case == "jump":
+        first = f.index[f["trial"] == f["trial"].iloc[0]]
+        f.loc[first[len(first) // 2]:first[-1], "x"] += 0.05
+    elif case == "frame":
+        f["y"] += 0.5
+    lines = _said(trained, f)
+    assert any(said in line for line in lines), lines
+    with pytest.raises(LogError, match="--strict"):
+        classify_log(trained, f, strict=True)
+    path = tmp_path / "log.csv"
+    f.to_csv(path, index=False)
+    assert main(["classify", "--model", str(trained), "--log", str(path), "--strict"]) == 2
+    assert not (tmp_path / "log.states.csv").exists()
+
+
+def test_a_row_no_state_is_consistent_with_says_so(trained, log):
+    f = log.copy()
+    f["fx"] += 0.5                          # five sensor boxes of offset: the force test fails in free space
+    frame, _ = classify_log(trained, f)
+    bad = ~frame["consistent"].to_numpy(bool)
+    assert bad.mean() > 0.3
+    assert (frame["state"][bad] == NONE).all() and NONE not in set(frame["state"][~bad])
+    assert set(frame["top1"][bad]) <= set(trained_states(trained))       # the fallback is still there
+    kept, _ = classify_log(trained, f, fallback=True)
+    assert (kept["state"][bad] == frame["top1"][bad]).all()
+
+
+def trained_states(trained):
+    from contactbench.serving.train import load_trained
+
+    return load_trained(trained)[0].classes_

@@ -92,3 +92,33 @@ def trained_states(trained):
     from contactbench.serving.train import load_trained
 
     return load_trained(trained)[0].classes_
+
+
+def test_a_labelled_log_is_a_test_set_and_training_data_for_compare(tiny_dataset, log, tmp_path):
+    """A real cell's labelled log (the schema plus state): scored beside the generated test split
+    (--ood LOG), and trained on, split by trial (--data LOG --task); a state outside the catalogue
+    is refused by name."""
+    import json
+
+    labelled = tmp_path / "labelled.csv"
+    log.rename(columns={"true_state": "state"}).to_csv(labelled, index=False)
+    out = tmp_path / "cmp"
+    assert main(["compare", "--data", str(tiny_dataset.path), "--ood", str(labelled), "--methods", "analytic",
+                 "--out", str(out), "--no-efficiency", "--tracking-uri", f"sqlite:///{tmp_path / 'm.db'}"]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["ood"]["deviations"] == "log" and results["ood"]["rows"] > 0
+    # the log's rows are the test split's own rows: the same accuracy as the generated test split
+    m = results["methods"]["analytic"]["metrics"]
+    assert m["ood_accuracy"] == pytest.approx(m["accuracy"], abs=1e-9)
+    out2 = tmp_path / "cmp2"
+    assert main(["compare", "--data", str(labelled), "--task", "paper", "--methods", "analytic", "--out", str(out2),
+                 "--no-efficiency", "--tracking-uri", f"sqlite:///{tmp_path / 'm.db'}"]) == 0
+    rows = json.loads((out2 / "results.json").read_text())["rows"]
+    assert rows["train"] > 0 and rows["test"] > 0
+    wrong = tmp_path / "wrong.csv"
+    log.rename(columns={"true_state": "state"}).assign(state="E99").to_csv(wrong, index=False)
+    from contactbench.datasets.labelled import labelled_log
+    from contactbench.task import Task
+
+    with pytest.raises(LogError, match="E99"):
+        labelled_log(wrong, Task.paper())

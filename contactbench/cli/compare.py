@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from contactbench.cli.lazy import Help, library
+from contactbench.cli.robot import _triple
 from contactbench.outputs import OVERWRITE_HELP
 
 __all__ = ["register"]
@@ -19,8 +20,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     c = sub.add_parser("compare", help="train and compare the classifiers on a dataset, with MLflow tracking",
                        description="Train on the train split, tune on val, score on test: every method on the same "
                                    "rows. Writes OUT/report.md (+ figures, results.json, models) and logs to MLflow.")
-    c.add_argument("--data", required=True, metavar="DIR", help="a dataset folder (contactbench generate)")
-    c.add_argument("--ood", default=None, metavar="DIR", help="a second dataset scored with the same models (ood_)")
+    c.add_argument("--data", required=True, metavar="DIR|LOG",
+                   help="a dataset folder (contactbench generate), or a labelled robot log (CSV or Parquet with a "
+                        "state column; split by trial) with --task")
+    c.add_argument("--ood", default=None, metavar="DIR|LOG",
+                   help="a second dataset, or a labelled robot log (every trial a test trial), scored with the same "
+                        "models (ood_)")
+    c.add_argument("--task", default=None, metavar="FILE|NAME", help="the task of a labelled log given as --data")
+    c.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
+                   help="a labelled log's sensor frame in the gripper frame (as classify reads a log)")
+    c.add_argument("--bias", type=int, default=0, metavar="K",
+                   help="a labelled log: subtract each trial's mean wrench over its first K samples")
+    c.add_argument("--angles", choices=("rad", "deg"), default="rad", help="a labelled log's unit of phi")
     c.add_argument("--methods", default=None, metavar="A,B,...",
                    help=Help(_methods_help))
     c.add_argument("--out", default="comparison", metavar="DIR",
@@ -57,7 +68,9 @@ def _compare(args) -> int:
 
     resolve_methods(args.methods)  # unknown names fail before any work
     settings = Settings.from_toml(args.settings) if args.settings else None
+    reading = {"sensor_pose": args.sensor_pose, "bias": args.bias, "angles": args.angles}
     c = compare(args.data, ood=args.ood, methods=args.methods, out=args.out, tracking_uri=args.tracking_uri,
+                task=args.task, reading=reading,
                 experiment=args.experiment, efficiency=None if args.no_efficiency else EFFICIENCY_POINTS,
                 settings=settings, overwrite=args.overwrite, log=_log)
     print()

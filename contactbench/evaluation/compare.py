@@ -41,7 +41,7 @@ from contactbench.evaluation.results import ComparisonResults, EfficiencyCurve, 
 from contactbench.evaluation.statistics import MIN_EPISODES, MIN_SUBSET_ROWS, paired_bootstrap
 from contactbench.evaluation.tracking import log_comparison, open_store
 from contactbench.outputs import claim_folder
-from contactbench.datasets import load
+from contactbench.datasets.labelled import load_data
 from contactbench.errors import ContactBenchError
 from contactbench.files import recorded_path
 from contactbench.learned.persistence import save_model
@@ -207,7 +207,7 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
             tracking_uri: str | None = None, experiment: str = "contactbench", settings: Settings | None = None,
             efficiency: tuple[float, ...] | None = EFFICIENCY_POINTS, efficiency_methods=None,
             store_folder: str | Path | None = None, n_boot: int = 1000, note: str = "", overwrite: bool = False,
-            log=print) -> Comparison:
+            task: Task | str | None = None, reading: dict | None = None, log=print) -> Comparison:
     """Train, tune and score ``methods`` on dataset ``data`` (see the module docstring).
 
     ``efficiency``: shares of the training episodes for the data-efficiency curve (None: no
@@ -216,6 +216,9 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     ``store_folder``: where the default sqlite store goes (default: the working folder).
     ``note``: a sentence the report opens with (the demo says that it is a demo).
     ``overwrite``: an earlier comparison in ``out`` may be replaced (its own files only).
+    ``data`` and ``ood`` may be labelled robot logs (:mod:`~contactbench.datasets.labelled`: split
+    by trial, or for ``ood`` every trial a test row), read with ``reading`` (the log reader's
+    options) for ``task`` (a log's; default: the training dataset's).
     """
     settings = settings or Settings()
     names, left_out = runnable(methods)
@@ -226,8 +229,8 @@ def compare(data: str | Path, *, ood: str | Path | None = None, methods=None, ou
     chosen = resolve_methods(names)
     # the output first: a folder it may not write is refused before anything loads
     output = claim_folder(out, "compare", overwrite=overwrite, staged=True, inputs=(("--data", data), ("--ood", ood)))
-    ds = load(data)
-    ood_ds = load(ood) if ood is not None else None
+    ds = load_data(data, None if task is None else Task.load(task), reading=reading)
+    ood_ds = load_data(ood, ds.task, split="test", reading=reading) if ood is not None else None
     # the store first (its sqlite migrations once, before any other work): an unusable one
     # fails here, before anything is trained or written
     store = open_store(experiment, tracking_uri, store_folder)

@@ -122,3 +122,23 @@ def test_a_labelled_log_is_a_test_set_and_training_data_for_compare(tiny_dataset
 
     with pytest.raises(LogError, match="E99"):
         labelled_log(wrong, Task.paper())
+
+
+def test_a_log_at_another_rate_is_classified_at_the_model_s(trained, log):
+    """A log at 200 Hz (the 50 Hz rows with three interpolated rows between each two) answers each
+    logged row with the model's answer at 50 Hz: the rows at the 50 Hz times as the 50 Hz log does,
+    the others as the last 50 Hz sample before them; --bias counts samples at 50 Hz."""
+    f = _first_trial(log).reset_index(drop=True)
+    t = f["time"].to_numpy()
+    fine = np.linspace(t[0], t[-1], 4 * (len(t) - 1) + 1)
+    dense = pd.DataFrame({c: np.interp(fine, t, f[c].to_numpy()) for c in ("time", "x", "y", "phi", "fx", "fy", "tau")})
+    dense["trial"] = f["trial"].iloc[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LogWarning)
+        coarse, _ = classify_log(trained, f, bias=3)
+        answered, _ = classify_log(trained, dense, bias=3)
+        own, _ = classify_log(trained, dense, bias=3, rate=0)
+    assert answered.attrs["resampled"]["to_hz"] == pytest.approx(50.0)
+    expected = np.repeat(coarse["state"].to_numpy(), 4)[:len(dense)]
+    assert (answered["state"].to_numpy() == expected).all()
+    assert "resampled" not in own.attrs and (own["state"].to_numpy() != expected).any()   # the tare's 3 samples at 200 Hz

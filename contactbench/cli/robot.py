@@ -86,6 +86,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="put P before the names of the added columns (e.g. pred_); needed when the log already "
                         "has a column of that name, such as an exported log's true state")
     c.add_argument("--plot", default=None, metavar="FILE.png", help="a timeline of the first trial")
+    c.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="classify the log's rows resampled at this rate, before the tare and the history (default: "
+                        "the model's training rate; 0: the log's own); each row gets the answer of the last "
+                        "resampled sample at or before it")
     c.add_argument("--strict", action="store_true",
                    help="refuse a log that looks wrong (a unit, a frame, gaps, jitter, another rate, pose jumps) "
                         "instead of warning")
@@ -168,7 +172,7 @@ def _classify(args) -> int:
     frame, dropped = classify_log(model_folder(args.model, tracking_uri=args.tracking_uri), args.log, sensor_pose=args.sensor_pose, bias=args.bias,
                                   angles=args.angles, skip_bad=args.skip_bad, peg_mass=args.peg_mass,
                                   peg_com=args.peg_com, task=args.task, prefix=args.prefix, trusted=_trusted(args),
-                                  strict=args.strict, fallback=args.fallback)
+                                  strict=args.strict, fallback=args.fallback, rate=args.rate)
     if out.suffix.lower() in (".parquet", ".pq"):
         atomic_write(out, lambda tmp: frame.to_parquet(tmp, index=False))
     else:
@@ -176,6 +180,9 @@ def _classify(args) -> int:
     record_file(out, "classify")
     if dropped:
         print(f"dropped {dropped} rows with NaN or inf values")
+    if "resampled" in frame.attrs:
+        r = frame.attrs["resampled"]
+        print(f"resampled from {r['from_hz']:.0f} Hz to the model's {r['to_hz']:g} Hz ({r['rows']} rows classified)")
     print(f"classified {len(frame)} rows: {out}")
     if args.plot:
         print(f"wrote {plot_trial(frame, args.plot, column=args.prefix + 'state')}")

@@ -27,10 +27,12 @@ import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.datasets.logchecks import log_warnings
+from contactbench.datasets.resample import RATE_TOLERANCE, resample
 from contactbench.datasets.robotlog import LogError, read_log
 from contactbench.evaluation.methods import METHODS, method
 from contactbench.extras import require
 from contactbench.serving.train import load_trained
+from contactbench.schema import tare
 from contactbench.task import Task
 
 __all__ = ["classify_log", "output_columns", "plot_trial", "TOP", "NONE", "LogWarning"]
@@ -51,7 +53,8 @@ def output_columns(history: bool, prefix: str = "") -> list[str]:
 
 def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
                  skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0), task=None, prefix: str = "",
-                 trusted: tuple[str, ...] = (), strict: bool = False, fallback: bool = False):
+                 trusted: tuple[str, ...] = (), strict: bool = False, fallback: bool = False,
+                 rate: float | None = None):
     """Answer every row of a robot log with a trained model (see the module docstring).
 
     ``task`` (a task, file or name), when given, is the cell's: a model trained for another
@@ -66,6 +69,9 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     clash and ``prefix``, before the model runs. ``trusted``: the modules a user's classifier's
     model file may hold types of. ``strict``: refuse a log with a warning (see the module
     docstring); ``fallback``: an analytic method's inconsistent rows keep the prior's state.
+    ``rate`` [Hz]: the rate the rows are classified at (:mod:`~contactbench.datasets.resample`,
+    before the tare and the history; each logged row gets the answer of the last resampled
+    sample at or before it); default the model's training rate, 0 the log's own.
     """
     model, manifest = load_trained(model_dir, trusted)
     if task is not None:
@@ -75,22 +81,31 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
                            f"not for this cell's task {cell.name!r} (digest {cell.digest[:12]}): train one on a "
                            "dataset of this task")
     task = Task.from_json(manifest["task_json"])
-    read = read_log(log, sensor_pose=sensor_pose, bias=bias, angles=angles, skip_bad=skip_bad, peg_mass=peg_mass,
-                    peg_com=peg_com)
+    read = read_log(log, sensor_pose=sensor_pose, angles=angles, skip_bad=skip_bad, peg_mass=peg_mass,
+                    peg_com=peg_com)        # the tare after resampling: its K samples are the model's
     added = output_columns(manifest["history"], prefix)
     clash = [c for c in added if c in read.frame.columns]
     if clash:
         raise LogError(f"the log already has the column(s) {', '.join(repr(c) for c in clash)} that classify "
                        "writes; nothing replaces a column of the log: give the added columns a prefix "
                        "(prefix='pred_' / --prefix pred_)")
-    said = log_warnings(read, task, manifest.get("rate"))
+    target = manifest.get("rate") if rate is None else (rate or None)
+    time = read.frame["time"].to_numpy(float)
+    steps = np.diff(time)[read.trial[1:] == read.trial[:-1]]
+    own = float(1.0 / np.median(steps)) if len(steps) else None
+    resampled = target is not None and own is not None and abs(own - target) > RATE_TOLERANCE * target
+    said = log_warnings(read, task, None if resampled or rate == 0 else manifest.get("rate"))
     if said and strict:
         raise LogError("the log looks wrong (--strict): " + "; ".join(said))
     for line in said:
         warnings.warn(line, LogWarning, stacklevel=2)
-    X = read.sensed
+    X, trial, index = read.sensed, read.trial, np.arange(len(read.sensed))
+    if resampled:
+        X, trial, index = resample(time, X, trial, target)
+    if bias:   # causal, as the live converter zeroes one row at a time
+        X = np.c_[X[:, :3], tare(X[:, 3:6], trial, int(bias))]
     frame = read.frame.copy()
-    kw = {"episode": read.trial} if manifest["history"] else {}
+    kw = {"episode": trial} if manifest["history"] else {}
     proba = model.predict_proba(X, **kw)
     classes = np.asarray(model.classes_, dtype=object)
     order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
@@ -99,8 +114,8 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     cand = AnalyticClassifier(task).candidates(X)   # the candidates need no fit (only the prior does)
     answered = method(manifest["method"]) if manifest["method"] in METHODS else None
     if answered is not None and answered.candidates:   # its answer is one of its own candidates, or its fallback
-        own = answered.candidate_sets(model, X, read.trial if answered.history else None)
-        consistent = own.any(axis=1) | ~inside
+        mine = answered.candidate_sets(model, X, trial if answered.history else None)
+        consistent = mine.any(axis=1) | ~inside
         if not fallback:
             state[~consistent] = NONE
     else:
@@ -114,7 +129,9 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     if manifest["history"]:
         values.append(state)
     for column, v in zip(added, values):
-        frame[column] = v
+        frame[column] = np.asarray(v)[index]
+    if resampled:
+        frame.attrs["resampled"] = {"from_hz": own, "to_hz": target, "rows": int(len(X))}
     return frame, read.dropped
 
 

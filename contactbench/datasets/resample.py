@@ -1,0 +1,67 @@
+"""A log at its own rate, brought to the model's: a tare of K samples and a history filter count
+samples, so they mean the same time only at the rate the model was trained at.
+
+:func:`resample` takes each trial's sensed rows at uniform times ``t0 + k / rate`` (``t0`` the
+trial's first time stamp, up to its last), each column interpolated linearly between the two
+logged samples around it, and gives, for every logged row, the index of the last resampled sample
+at or before its time: the answer a row gets is the one the model had given by then (causal, as a
+stream at the model's rate would have answered).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["resample", "RATE_TOLERANCE"]
+
+RATE_TOLERANCE = 0.01   # a log within 1 % of the model's rate is used as it is
+
+
+def resample(time: NDArray, sensed: NDArray, trial: NDArray, rate: float
+             ) -> tuple[NDArray[np.float64], NDArray, NDArray[np.int64]]:
+    """The trials' rows at ``rate`` (see the module docstring).
+
+    Parameters
+    ----------
+    time : ndarray of shape (N,)
+        The logged time stamps [s], increasing within a trial; a trial's rows contiguous.
+    sensed : ndarray of shape (N, 6)
+        The sensed columns of each logged row.
+    trial : ndarray of shape (N,)
+        Each row's trial.
+    rate : float
+        The rate to resample to [Hz].
+
+    Returns
+    -------
+    sensed : ndarray of shape (M, 6)
+        The resampled rows, trial by trial.
+    trial : ndarray of shape (M,)
+        Their trials.
+    index : ndarray of int, shape (N,)
+        For each logged row, its resampled row (the last at or before its time).
+
+    Examples
+    --------
+    >>> t = np.array([0.0, 0.01, 0.02, 0.03, 0.04])
+    >>> X = np.c_[t * 100, np.zeros((5, 5))]          # x grows 1 per 10 ms
+    >>> R, trials, index = resample(t, X, np.zeros(5), 50.0)
+    >>> R[:, 0].tolist(), index.tolist()
+    ([0.0, 2.0, 4.0], [0, 0, 1, 1, 2])
+    """
+    if rate <= 0:
+        raise ValueError(f"rate must be > 0 Hz, got {rate}")
+    starts = np.flatnonzero(np.r_[True, trial[1:] != trial[:-1]])
+    ends = np.r_[starts[1:], len(trial)]
+    parts, trials, index = [], [], np.empty(len(trial), dtype=np.int64)
+    offset = 0
+    for a, b in zip(starts, ends):
+        t = time[a:b] - time[a]
+        k = int(np.floor(t[-1] * rate + 1e-9)) + 1
+        grid = np.arange(k) / rate
+        parts.append(np.column_stack([np.interp(grid, t, sensed[a:b, j]) for j in range(sensed.shape[1])]))
+        trials.append(np.full(k, trial[a], dtype=trial.dtype))
+        index[a:b] = offset + np.minimum(np.floor(t * rate + 1e-9).astype(np.int64), k - 1)
+        offset += k
+    return np.vstack(parts), np.concatenate(trials), index

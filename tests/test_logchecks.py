@@ -142,3 +142,33 @@ def test_a_log_at_another_rate_is_classified_at_the_model_s(trained, log):
     expected = np.repeat(coarse["state"].to_numpy(), 4)[:len(dense)]
     assert (answered["state"].to_numpy() == expected).all()
     assert "resampled" not in own.attrs and (own["state"].to_numpy() != expected).any()   # the tare's 3 samples at 200 Hz
+
+
+def _noisy(log, seed=0):
+    """The log with a sensor noisier than the task's box (real-sized: ±0.5 N, ±10 mN·m, ten boxes)
+    and an offset of 0.3 N, as a real F/T sensor in free motion."""
+    f = log.copy()
+    rng = np.random.default_rng(seed)
+    f[["fx", "fy"]] += rng.uniform(-0.5, 0.5, (len(f), 2)) + 0.3
+    f["tau"] += rng.uniform(-0.01, 0.01, len(f))
+    return f
+
+
+def free_contact_agreement(frame) -> float:
+    inside = frame["state"] != "outside"
+    return float(np.mean((frame["state"][inside] == "E0") == (frame["true_state"][inside] == "E0")))
+
+
+def test_calibration_measures_the_sensor_and_restores_the_free_contact_answer(trained, log):
+    f = _noisy(log)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LogWarning)
+        plain, _ = classify_log(trained, f, fallback=True)
+        tared, _ = classify_log(trained, f, bias=5, fallback=True)
+        calibrated, _ = classify_log(trained, f, calibrate=5, fallback=True)
+    c = calibrated.attrs["calibration"]
+    assert c["samples"] == 5 and c["sensor_force"] > 0.3 and c["sensor_torque"] > 0.005   # the noise, measured
+    agree = {name: free_contact_agreement(frame) for name, frame in
+             (("plain", plain), ("tared", tared), ("calibrated", calibrated))}
+    assert agree["calibrated"] > agree["tared"] and agree["calibrated"] > agree["plain"] and agree["calibrated"] > 0.9, agree
+    assert calibrated["consistent"].mean() > plain["consistent"].mean()

@@ -90,6 +90,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="classify the log's rows resampled at this rate, before the tare and the history (default: "
                         "the model's training rate; 0: the log's own); each row gets the answer of the last "
                         "resampled sample at or before it")
+    c.add_argument("--calibrate", type=int, default=0, metavar="K",
+                   help="measure the sensor's error box on each trial's first K samples (free space), tare on them "
+                        "and test against it (the analytic methods); printed, and kept in a Parquet output")
     c.add_argument("--strict", action="store_true",
                    help="refuse a log that looks wrong (a unit, a frame, gaps, jitter, another rate, pose jumps) "
                         "instead of warning")
@@ -172,7 +175,8 @@ def _classify(args) -> int:
     frame, dropped = classify_log(model_folder(args.model, tracking_uri=args.tracking_uri), args.log, sensor_pose=args.sensor_pose, bias=args.bias,
                                   angles=args.angles, skip_bad=args.skip_bad, peg_mass=args.peg_mass,
                                   peg_com=args.peg_com, task=args.task, prefix=args.prefix, trusted=_trusted(args),
-                                  strict=args.strict, fallback=args.fallback, rate=args.rate)
+                                  strict=args.strict, fallback=args.fallback, rate=args.rate,
+                                  calibrate=args.calibrate)
     if out.suffix.lower() in (".parquet", ".pq"):
         atomic_write(out, lambda tmp: frame.to_parquet(tmp, index=False))
     else:
@@ -180,6 +184,11 @@ def _classify(args) -> int:
     record_file(out, "classify")
     if dropped:
         print(f"dropped {dropped} rows with NaN or inf values")
+    if "calibration" in frame.attrs:
+        c = frame.attrs["calibration"]
+        print(f"calibrated on {c['samples']} free samples per trial: sensor box {c['sensor_force']:.3g} N, "
+              f"{c['sensor_torque'] * 1000:.3g} mN·m (the task's {c['task_sensor_force']:g} N, "
+              f"{c['task_sensor_torque'] * 1000:g} mN·m); largest drift {max(c['drift_per_s'][:2]):.3g} N/s")
     if "resampled" in frame.attrs:
         r = frame.attrs["resampled"]
         print(f"resampled from {r['from_hz']:.0f} Hz to the model's {r['to_hz']:g} Hz ({r['rows']} rows classified)")

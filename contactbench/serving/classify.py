@@ -26,6 +26,7 @@ import warnings
 import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
+from contactbench.analytic.calibration import drift_rates, measured_box, with_sensor_box
 from contactbench.datasets.logchecks import log_warnings
 from contactbench.datasets.resample import RATE_TOLERANCE, resample
 from contactbench.datasets.robotlog import LogError, read_log
@@ -54,7 +55,7 @@ def output_columns(history: bool, prefix: str = "") -> list[str]:
 def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "rad",
                  skip_bad: bool = False, peg_mass: float = 0.0, peg_com=(0.0, 0.0), task=None, prefix: str = "",
                  trusted: tuple[str, ...] = (), strict: bool = False, fallback: bool = False,
-                 rate: float | None = None):
+                 rate: float | None = None, calibrate: int = 0):
     """Answer every row of a robot log with a trained model (see the module docstring).
 
     ``task`` (a task, file or name), when given, is the cell's: a model trained for another
@@ -71,7 +72,12 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     docstring); ``fallback``: an analytic method's inconsistent rows keep the prior's state.
     ``rate`` [Hz]: the rate the rows are classified at (:mod:`~contactbench.datasets.resample`,
     before the tare and the history; each logged row gets the answer of the last resampled
-    sample at or before it); default the model's training rate, 0 the log's own.
+    sample at or before it); default the model's training rate, 0 the log's own. ``calibrate=K``:
+    the sensor region measured on each trial's first ``K`` (free) samples
+    (:func:`~contactbench.analytic.calibration.measured_box`), the wrench tared on them (unless
+    ``bias`` says otherwise) and the analytic parts of the model and the ``candidates`` column
+    tested against it; what was measured is in the frame's ``attrs["calibration"]`` (kept in a
+    Parquet output's metadata).
     """
     model, manifest = load_trained(model_dir, trusted)
     if task is not None:
@@ -102,6 +108,16 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     X, trial, index = read.sensed, read.trial, np.arange(len(read.sensed))
     if resampled:
         X, trial, index = resample(time, X, trial, target)
+    gate = AnalyticClassifier(task)
+    calibration = None
+    if calibrate:
+        force, torque = measured_box(X[:, 3:6], trial, int(calibrate), task)
+        calibration = {"samples": int(calibrate), "sensor_force": force, "sensor_torque": torque,
+                       "task_sensor_force": task.bounds.sensor_force, "task_sensor_torque": task.bounds.sensor_torque,
+                       "drift_per_s": drift_rates(X[:, 3:6], trial, int(calibrate), target or own or 1.0).tolist()}
+        model = with_sensor_box(model, force, torque)
+        gate = with_sensor_box(gate.fit(X[:1]), force, torque)
+        bias = bias or int(calibrate)
     if bias:   # causal, as the live converter zeroes one row at a time
         X = np.c_[X[:, :3], tare(X[:, 3:6], trial, int(bias))]
     frame = read.frame.copy()
@@ -111,7 +127,7 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
     state = classes[order[:, 0]]
     inside = task.workspace.contains(X[:, :3])
-    cand = AnalyticClassifier(task).candidates(X)   # the candidates need no fit (only the prior does)
+    cand = gate.candidates(X)   # the candidates need no fit (only the prior does)
     answered = method(manifest["method"]) if manifest["method"] in METHODS else None
     if answered is not None and answered.candidates:   # its answer is one of its own candidates, or its fallback
         mine = answered.candidate_sets(model, X, trial if answered.history else None)
@@ -132,6 +148,8 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
         frame[column] = np.asarray(v)[index]
     if resampled:
         frame.attrs["resampled"] = {"from_hz": own, "to_hz": target, "rows": int(len(X))}
+    if calibration is not None:
+        frame.attrs["calibration"] = calibration
     return frame, read.dropped
 
 

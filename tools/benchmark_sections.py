@@ -298,12 +298,35 @@ def dataset_coverage_section(r: dict | None) -> str:
             f"{a['unique_rate']:.1%}.\n")
 
 
+def log_calibration_section(r: dict | None) -> str:
+    """The analytic classifier's free/contact answer on a noisier sensor, with and without
+    ``classify --calibrate`` (``benchmarks/log_calibration.py``)."""
+    if not r:
+        return "The calibration benchmark (`benchmarks/results/log_calibration.json`) has not been run yet.\n"
+    n = r["noise"]
+    lines = [f"From `benchmarks/results/log_calibration.json` (`{r['command']}`; {r['test_episodes']} test episodes, "
+             f"{r['rows']:,} rows, a sensor error of ±{n['force']:g} N and ±{n['torque'] * 1000:g} mN·m with an offset of "
+             f"{n['offset']:g} N added to the log; 95 % intervals over test episodes):", "",
+             "| log, classified | free/contact agreement | accuracy | rows with a consistent state | measured box |",
+             "|---|---|---|---|---|"]
+
+    def iv(e):
+        return f"{e['value']:.3f} [{e['interval'][0]:.3f}, {e['interval'][1]:.3f}]"
+
+    for name, a in r["arms"].items():
+        c = a.get("calibration")
+        box = f"{c['sensor_force']:.2f} N, {c['sensor_torque'] * 1000:.1f} mN·m" if c else ""
+        lines.append(f"| {name} | {iv(a['free_contact_agreement'])} | {iv(a['accuracy'])} | {iv(a['consistent'])} | {box} |")
+    return "\n".join(lines) + "\n"
+
+
 # (block name, the page it is in, its function, the result files it reads: one name, or a tuple)
 SECTIONS = (("ci-times", "docs/install.md", ci_times_section, "ci_times.json"),
             ("scaling", "docs/ray.md", scaling_section, ("scaling.json",)),
             ("analytic-speed", "docs/analytic.md", analytic_speed_section, "analytic_speed.json"),
             ("particle-counts", "docs/history.md", particle_counts_section, "particle_filter.json"),
             ("stream-rate", "docs/robot-logs.md", stream_rate_section, ("stream_rate.json", "analytic_speed.json")),
+            ("log-calibration", "docs/robot-logs.md", log_calibration_section, "log_calibration.json"),
             ("heavy-cell", "docs/cell.md", heavy_cell_section, "heavy_cell.json"),
             ("dataset-coverage", "docs/cell.md", dataset_coverage_section, "dataset_coverage.json"),
             ("generation-speed", "docs/cell.md", datasets_speed_section, "datasets_speed.json"))

@@ -6,7 +6,8 @@ free-motion noise and drift, a controller's vibration): then the test is unsound
 called free space or the set comes out empty. :func:`measured_box` reads the box off samples that
 are known to be free space — each trial's first ``K``, where the wrench is the sensor's error
 alone, tared on their own mean — as the largest deviation from that mean per axis (force: both
-axes), widened by ``1 + 1/sqrt(K)`` for the mean's own error, and never below the tared samples'
+axes) in the median trial (a trial whose first samples already touch does not set it), widened by
+``1 + 1/sqrt(K)`` for the mean's own error, and never below the tared samples'
 region of the task (:data:`~contactbench.analytic.tare.TARE_BOX` boxes). :func:`with_sensor_box`
 gives a fitted analytic model (plain, filtered or tared) whose analytic parts test against that box,
 its learned prior and transitions kept.
@@ -65,7 +66,10 @@ def measured_box(wrench: ArrayLike, trial: ArrayLike, samples: int, task: Task) 
         raise ValueError(f"calibrating needs at least 2 free samples per trial, got {samples}")
     w = np.asarray(wrench, dtype=float).reshape(-1, 3)
     parts = _first(w, np.asarray(trial), int(samples))
-    deviation = np.max([np.abs(p - p.mean(axis=0)).max(axis=0) for p in parts if len(p) >= 2], axis=0)
+    per_trial = np.array([np.abs(p - p.mean(axis=0)).max(axis=0) for p in parts if len(p) >= 2])
+    # one sensor over every trial: the typical trial's deviation, so that a trial whose first
+    # samples touch already (a contact force, not noise) does not set the box for all
+    deviation = np.median(per_trial, axis=0)
     widen = 1.0 + 1.0 / np.sqrt(samples)
     b = task.bounds
     return (max(float(deviation[:2].max() * widen), TARE_BOX * b.sensor_force),

@@ -6,7 +6,8 @@ free-motion noise and drift, a controller's vibration): then the test is unsound
 called free space or the set comes out empty. :func:`measured_box` reads the box off samples that
 are known to be free space — each trial's first ``K``, where the wrench is the sensor's error
 alone, tared on their own mean — as the largest deviation from that mean per axis (force: both
-axes) in the median trial (a trial whose first samples already touch does not set it), widened by
+axes) over the trials whose deviation is within :data:`OUTLIER` times the median trial's (a trial
+whose first samples already touch does not set it), widened by
 ``1 + 1/sqrt(K)`` for the mean's own error, and never below the tared samples'
 region of the task (:data:`~contactbench.analytic.tare.TARE_BOX` boxes). :func:`with_sensor_box`
 gives a fitted analytic model (plain, filtered or tared) whose analytic parts test against that box,
@@ -26,7 +27,9 @@ from contactbench.analytic.filters import HistoryFilter
 from contactbench.analytic.tare import TARE_BOX, TaredClassifier
 from contactbench.task import Task
 
-__all__ = ["measured_box", "with_sensor_box", "drift_rates"]
+__all__ = ["measured_box", "with_sensor_box", "drift_rates", "OUTLIER"]
+
+OUTLIER = 3.0   # a trial whose free samples deviate this many times the median trial's touched already
 
 
 def _first(wrench: NDArray, trial: NDArray, samples: int) -> list[NDArray]:
@@ -67,9 +70,12 @@ def measured_box(wrench: ArrayLike, trial: ArrayLike, samples: int, task: Task) 
     w = np.asarray(wrench, dtype=float).reshape(-1, 3)
     parts = _first(w, np.asarray(trial), int(samples))
     per_trial = np.array([np.abs(p - p.mean(axis=0)).max(axis=0) for p in parts if len(p) >= 2])
-    # one sensor over every trial: the typical trial's deviation, so that a trial whose first
-    # samples touch already (a contact force, not noise) does not set the box for all
-    deviation = np.median(per_trial, axis=0)
+    # one sensor over every trial: the largest deviation among the trials that look like noise,
+    # so that a trial whose first samples touch already (a contact force of several times the
+    # others' deviation) does not set the box for all
+    typical = np.median(per_trial, axis=0)
+    noise = per_trial[(per_trial <= OUTLIER * np.maximum(typical, 1e-12)).all(axis=1)]
+    deviation = noise.max(axis=0)
     widen = 1.0 + 1.0 / np.sqrt(samples)
     b = task.bounds
     return (max(float(deviation[:2].max() * widen), TARE_BOX * b.sensor_force),

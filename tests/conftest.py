@@ -7,6 +7,8 @@ import tomllib
 from importlib import resources
 from importlib.util import find_spec
 
+from pathlib import Path
+
 import pytest
 
 from contactbench import Task
@@ -99,3 +101,11 @@ def drawn(monkeypatch) -> list:
         if name.startswith("contactbench") and getattr(module, "save_figure", None) is save:
             monkeypatch.setattr(module, "save_figure", keep)
     return figures
+
+
+CANONICAL = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "study"   # the canonical study's output
+# the tests of the committed results wait for them: the canonical study (benchmarks/study.toml) runs for
+# hours, and its output is committed whole once it has finished, never half
+needs_canonical = pytest.mark.skipif(not (CANONICAL / "study.json").exists(),
+                                     reason="the canonical study's results (benchmarks/results/study/) are not "
+                                            "committed yet: its run has not finished")

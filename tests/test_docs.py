@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import CANONICAL, needs_canonical
+
 import contactbench
 import contactbench.analytic
 import contactbench.catalogue
@@ -75,9 +77,10 @@ def _keys(typed) -> set[str]:
     return set(typed.__required_keys__) | set(typed.__optional_keys__)
 
 
-STUDY = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "study"   # the canonical study's output
+STUDY = CANONICAL
 
 
+@needs_canonical
 def test_the_committed_results_hold_the_documented_keys_and_only_those():
     """The canonical study's study.json as the TypedDicts of study.results document it: a key the
     code writes and the schema does not name (or the reverse) fails."""
@@ -93,6 +96,7 @@ def test_the_committed_results_hold_the_documented_keys_and_only_those():
             assert all(set(e) <= _keys(MethodInterval) for e in metric["methods"].values())
 
 
+@needs_canonical
 def test_the_committed_results_page_is_rebuilt_from_the_committed_tables():
     """benchmarks/results/study/RESULTS.md is what `contactbench report` writes from the committed
     tables alone, and every figure it shows is committed beside it."""

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import needs_canonical
+
 from contactbench.cli.main import main
 from contactbench.study import StudyConfig
 from contactbench.study.plan import CostModel, plan_study
@@ -72,6 +74,7 @@ def test_the_estimate_prices_each_distinct_fit_once_and_bounds_the_wall_time_by_
     assert plan.estimate(costs, 10_000).wall_seconds == pytest.approx(e.longest_unit_seconds + e.generation_seconds / 10_000)
 
 
+@needs_canonical
 def test_costs_come_from_a_finished_study_with_a_hybrid_priced_without_its_learner():
     costs = CostModel.from_study(ROOT / "benchmarks" / "results" / "study" / "study.json", generation_seconds=0.2)
     study = json.loads((ROOT / "benchmarks" / "results" / "study" / "study.json").read_text())

@@ -10,6 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import needs_canonical
+
 from contactbench.cli.main import main
 from contactbench.evaluation.metrics import detection_delays, detection_scores, balanced_accuracy
 from contactbench.evaluation.statistics import holm, paired_bootstrap
@@ -839,6 +841,7 @@ def test_a_model_is_trained_with_the_settings_a_study_ran_with(study, tiny_datas
         study_settings(tmp_path / "missing.json")
 
 
+@needs_canonical
 def test_the_committed_study_serves_train_from_any_folder(tmp_path, monkeypatch):
     """`train --study-settings benchmarks/results/study/study.json` once worked only from the repository
     root (the transfer task was recorded relative to the working folder)."""

@@ -129,6 +129,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--split", default=None, choices=("train", "val", "test"))
     e.set_defaults(run=_export)
 
+    pr = sub.add_parser("project-log", help="map a 3-D log (pose and 6-axis wrench) onto the task's plane",
+                        description="Read a 3-D robot log (time, trial, X, Y, Z and roll, pitch, yaw or qw, qx, qy, "
+                                    "qz, and a 6-axis wrench) and write it in the planar log schema (x, y, phi, fx, "
+                                    "fy, tau) that classify and stream read; its other columns pass through.")
+    pr.add_argument("log", metavar="LOG", help="the 3-D log (CSV or Parquet)")
+    pr.add_argument("--out", required=True, metavar="FILE", help="the planar log (CSV or Parquet)")
+    pr.add_argument("--overwrite", action="store_true",
+                    help="replace --out when project-log wrote it earlier (and nobody changed it since)")
+    pr.add_argument("--normal", type=_vector, default=(0.0, 0.0, 1.0), metavar="NX,NY,NZ",
+                    help="the task plane's normal in the log's world frame (default 0,0,1)")
+    pr.add_argument("--axis", type=_vector, default=(1.0, 0.0, 0.0), metavar="AX,AY,AZ",
+                    help="the task's x axis in the log's world frame (default 1,0,0); its y is normal × axis")
+    pr.add_argument("--tool", type=_vector, default=(0.0, 0.0, 1.0), metavar="TX,TY,TZ",
+                    help="the gripper's symmetry axis (toward the part) in the tool frame (default 0,0,1)")
+    pr.add_argument("--orientation", choices=("rpy", "quat"), default="rpy",
+                    help="roll, pitch, yaw [rad] (R = Rz Ry Rx) or a quaternion qw, qx, qy, qz")
+    pr.add_argument("--columns", default="fx=Fx,fy=Fy,tau=Mz", metavar="MAP",
+                    help="the planar wrench from the logged columns, with signs (e.g. fx=-Fz,fy=-Fx,tau=My)")
+    pr.add_argument("--origin", type=_vector, default=(0.0, 0.0, 0.0), metavar="OX,OY,OZ",
+                    help="the plane's origin in the log's world [m] (see --register)")
+    pr.add_argument("--register", default=None, metavar="TRIAL=X,Y,PHI_DEG",
+                    help="measure the origin and the angle's zero instead: the last row of TRIAL is at this planar "
+                         "pose (e.g. the seated pose of a successful trial)")
+    pr.set_defaults(run=_project)
+
 
 def _trusted(args) -> tuple[str, ...]:
     return tuple(m.strip() for m in args.trust.split(",") if m.strip())
@@ -230,6 +255,50 @@ def _stream(args) -> int:
         print(f"stream: {len(lat)} rows ({bad} bad); latency median {np.median(lat):.0f} µs, 99th percentile "
               f"{np.percentile(lat, 99):.0f} µs, max {lat.max():.0f} µs: at most {1e6 / np.percentile(lat, 99):.0f} "
               "rows/s at the 99th percentile", file=sys.stderr)
+    return 0
+
+
+def _vector(text: str) -> tuple[float, float, float]:
+    try:
+        x, y, z = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z, got {text!r}") from None
+    return x, y, z
+
+
+def _project(args) -> int:
+    from pathlib import Path
+
+    import pandas as pd
+
+    from contactbench.datasets.projection import project_log
+    from contactbench.datasets.robotlog import LogError
+    from contactbench.files import atomic_write
+    from contactbench.outputs import claim_file, record_file
+
+    log = Path(args.log)
+    if not log.is_file():
+        raise LogError(f"no log at {log}")
+    out = claim_file(args.out, "project-log", overwrite=args.overwrite, inputs=(("LOG", args.log),))
+    register = None
+    if args.register:
+        trial, _, pose = args.register.partition("=")
+        try:
+            x, y, phi = (float(v) for v in pose.split(","))
+        except ValueError:
+            raise LogError(f"--register {args.register!r}: write TRIAL=X,Y,PHI_DEG") from None
+        register = (trial, (x, y, math.radians(phi)))
+    frame = pd.read_parquet(log) if log.suffix.lower() in (".parquet", ".pq") else pd.read_csv(log)
+    planar = project_log(frame, normal=args.normal, axis=args.axis, tool=args.tool, columns=args.columns,
+                         orientation=args.orientation, origin=args.origin, register=register)
+    p = planar.attrs["projection"]
+    if out.suffix.lower() in (".parquet", ".pq"):
+        atomic_write(out, lambda tmp: planar.to_parquet(tmp, index=False))
+    else:
+        atomic_write(out, lambda tmp: planar.to_csv(tmp, index=False))
+    record_file(out, "project-log")
+    print(f"wrote {out}: {len(planar)} rows; the plane's origin {', '.join(f'{v:.4f}' for v in p['origin'])} m"
+          + (f", the angle's zero moved by {math.degrees(p['angle_offset']):.2f}°" if register else ""))
     return 0
 
 

@@ -320,6 +320,27 @@ def log_calibration_section(r: dict | None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def real_logs_section(r: dict | None) -> str:
+    """A real robot's logs classified plain, tared and calibrated, against its phases
+    (``benchmarks/real_logs.py``)."""
+    if not r:
+        return "The real-log walk-through (`benchmarks/results/real_logs.json`) has not been run yet.\n"
+    rows = ", ".join(f"{p} {n:,}" for p, n in r["phase_rows"].items())
+    lines = [f"From `benchmarks/results/real_logs.json` (`{r['command']}`; {r['source']}; {len(r['trials'])} "
+             f"trials, {r['rows']:,} rows at 200 Hz: {rows}):", "",
+             "| classified | free/contact agreement with the phases | rows with a consistent state | measured box |",
+             "|---|---|---|---|"]
+    for name, a in r["arms"].items():
+        e, c = a["free_contact_agreement"], a["consistent"]
+        cal = a.get("calibration")
+        box = f"{cal['sensor_force']:.2f} N, {cal['sensor_torque'] * 1000:.1f} mN·m" if cal else ""
+        lines.append(f"| {name} | {e['value']:.3f} [{e['interval'][0]:.3f}, {e['interval'][1]:.3f}] | "
+                     f"{c['value']:.3f} [{c['interval'][0]:.3f}, {c['interval'][1]:.3f}] | {box} |")
+    if r.get("warnings"):
+        lines += ["", "What the log checks said: " + " ".join(f"“{w}”" for w in r["warnings"])]
+    return "\n".join(lines) + "\n"
+
+
 # (block name, the page it is in, its function, the result files it reads: one name, or a tuple)
 SECTIONS = (("ci-times", "docs/install.md", ci_times_section, "ci_times.json"),
             ("scaling", "docs/ray.md", scaling_section, ("scaling.json",)),
@@ -327,6 +348,7 @@ SECTIONS = (("ci-times", "docs/install.md", ci_times_section, "ci_times.json"),
             ("particle-counts", "docs/history.md", particle_counts_section, "particle_filter.json"),
             ("stream-rate", "docs/robot-logs.md", stream_rate_section, ("stream_rate.json", "analytic_speed.json")),
             ("log-calibration", "docs/robot-logs.md", log_calibration_section, "log_calibration.json"),
+            ("real-logs", "docs/real-logs.md", real_logs_section, "real_logs.json"),
             ("heavy-cell", "docs/cell.md", heavy_cell_section, "heavy_cell.json"),
             ("dataset-coverage", "docs/cell.md", dataset_coverage_section, "dataset_coverage.json"),
             ("generation-speed", "docs/cell.md", datasets_speed_section, "datasets_speed.json"))

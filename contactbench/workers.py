@@ -17,7 +17,7 @@ import time
 
 from contactbench.threads import limit_worker_threads
 
-__all__ = ["WATCHDOG_SECONDS", "die_with_parent", "init_worker"]
+__all__ = ["default_workers", "WATCHDOG_SECONDS", "die_with_parent", "init_worker"]
 
 WATCHDOG_SECONDS = 0.5   # how often a worker checks that its parent is alive
 
@@ -59,3 +59,14 @@ def init_worker(parent: int) -> None:
     """
     die_with_parent(parent)
     limit_worker_threads()
+
+
+def default_workers() -> int:
+    """The processes a command runs in when the user does not say: two, or fewer on fewer cores
+    (every command's default: generate, plan, execute, the demo).
+
+    Returns
+    -------
+    int
+    """
+    return max(1, min(2, os.cpu_count() or 1))

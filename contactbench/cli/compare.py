@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--task", default=None, metavar="FILE|NAME", help="the task of a labelled log given as --data")
     c.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
                    help="a labelled log's sensor frame in the gripper frame (as classify reads a log)")
-    c.add_argument("--bias", type=int, default=0, metavar="K",
+    c.add_argument("--tare", "--bias", dest="bias", type=int, default=0, metavar="K",
                    help="a labelled log: subtract each trial's mean wrench over its first K samples")
     c.add_argument("--angles", choices=("rad", "deg"), default="rad", help="a labelled log's unit of phi")
     c.add_argument("--methods", default=None, metavar="A,B,...",

@@ -15,13 +15,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     from contactbench.datasets.generate import DEFAULT_RATE, EPISODES_PER_SHARD
 
     g = sub.add_parser("generate", help="simulate and label contact episodes into a Parquet dataset",
-                       description="Simulate contact episodes in the PyBullet cell and write a labelled dataset "
+                       description="Simulate contact episodes in the simulated cell (PyBullet, or MuJoCo with "
+                                   "--engine mujoco) and write a labelled dataset "
                                    "(DIR/dataset.json + DIR/data/shard-*.parquet). Rerunning the same command "
                                    "resumes an interrupted run.")
     g.add_argument("--episodes", type=int, required=True, help="number of episodes")
     g.add_argument("--seed", type=int, default=0, help="master seed (default: 0)")
     g.add_argument("--out", required=True, metavar="DIR", help="the dataset folder (created)")
-    g.add_argument("--workers", type=int, default=1, help="processes (default: 1)")
+    g.add_argument("--workers", type=int, default=None, help="processes (default: 2 or fewer cores)")
     g.add_argument("--task", default=None, metavar="FILE", help="a task file or built-in name (default: the paper's)")
     g.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help=f"samples per second of simulated time (default: {DEFAULT_RATE:g}; with --policy, the "
@@ -51,12 +52,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     dsub = p.add_subparsers(dest="dataset_command", metavar="SUBCOMMAND")
     dsub.required = True
     info = dsub.add_parser("info", help="counts per state and split, transitions")
-    info.add_argument("path", metavar="DIR")
+    info.add_argument("path", metavar="DIR", nargs="?", help="the dataset folder (or --data DIR)")
+    info.add_argument("--data", default=None, metavar="DIR", help="the dataset folder, as the other commands take it")
     info.add_argument("--analytic", action="store_true",
                       help="also check the labels against the analytic classifier at the task's bounds")
     info.set_defaults(run=_info)
     plot = dsub.add_parser("plot", help="one episode: the peg's path over the block, its states and wrench")
-    plot.add_argument("path", metavar="DIR")
+    plot.add_argument("path", metavar="DIR", nargs="?", help="the dataset folder (or --data DIR)")
+    plot.add_argument("--data", default=None, metavar="DIR", help="the dataset folder, as the other commands take it")
     plot.add_argument("--episode", type=int, required=True, metavar="K")
     plot.add_argument("--out", default=None, metavar="FILE.png",
                       help="default: ./NAME-episode-K.png, NAME the dataset folder's name")
@@ -120,6 +123,7 @@ def _generate(args) -> int:
     from contactbench.datasets.generate import DEFAULT_RATE
     from contactbench.errors import ContactBenchError
     from contactbench.outputs import check_inputs
+    from contactbench.workers import default_workers
 
     check_inputs(args.out, (("--task", args.task), ("--policy", args.policy), ("--policy-model", args.policy_model)))
     conditions = conditions_from(args)
@@ -139,7 +143,7 @@ def _generate(args) -> int:
             raise ContactBenchError(f"--rate {rate:g}: the plan controls at {runner.rate:g} Hz, one sample per "
                                     "control period; leave --rate out")
         rate = runner.rate
-    ds = generate(args.out, args.episodes, args.seed, workers=args.workers, task=task,
+    ds = generate(args.out, args.episodes, args.seed, workers=args.workers or default_workers(), task=task,
                   rate=DEFAULT_RATE if rate is None else rate, deviations=args.deviations,
                   episodes_per_shard=args.episodes_per_shard, conditions=conditions, runner=runner,
                   progress=not args.quiet, **backend_from(args))
@@ -209,10 +213,21 @@ def info_text(ds) -> str:
     return "\n".join(lines)
 
 
+def _dataset_path(args) -> str:
+    """The dataset folder, given as DIR or --data DIR (one of them)."""
+    from contactbench.errors import ContactBenchError
+
+    if args.path and args.data and args.path != args.data:
+        raise ContactBenchError(f"two dataset folders given, {args.path} and --data {args.data}: give one")
+    if not (args.path or args.data):
+        raise ContactBenchError("no dataset folder: give DIR or --data DIR")
+    return args.path or args.data
+
+
 def _info(args) -> int:
     from contactbench.datasets import load
 
-    ds = load(args.path)
+    ds = load(_dataset_path(args))
     print(info_text(ds))
     if args.analytic:
         print()
@@ -253,7 +268,7 @@ def _plot(args) -> int:
 
     from contactbench.outputs import output_file
 
-    path = Path(args.path)
+    path = Path(_dataset_path(args))
     out = args.out or f"{path.resolve().name}-episode-{args.episode}.png"
     with output_file(out, "dataset plot", overwrite=args.overwrite, inputs=(("DIR", path),)) as out:
         plot_episode(load(path), args.episode, out)

@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "run as the bounds. Writes OUT/execution.json, OUT/execution.md and figures; one "
                                    "MLflow run with a nested run per method. Rerunning resumes.")
     e.add_argument("--plan", required=True, metavar="PLAN.json")
-    e.add_argument("--method", default="analytic", metavar="A,B,...|all",
+    e.add_argument("--method", "--methods", dest="method", default="analytic", metavar="A,B,...|all",
                    help="methods of the registry (comma-separated, or 'all' for the default methods)")
     e.add_argument("--model", action="append", default=[], metavar="[METHOD=]DIR",
                    help="a trained model folder (contactbench train) instead of training; repeatable")

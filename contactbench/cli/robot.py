@@ -38,7 +38,8 @@ def _reading_options(p: argparse.ArgumentParser, *, bias: str) -> None:
     """How a log's rows are read (classify and stream): frames, bias, units, weight, the cell's task."""
     p.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
                    help="the sensor frame in the gripper frame (default: at P_r, aligned)")
-    p.add_argument("--bias", type=int, default=0, metavar="K", help=bias)
+    p.add_argument("--tare", "--bias", dest="bias", type=int, default=0, metavar="K",
+                   help=bias + " (--bias K is the same option, its earlier name)")
     p.add_argument("--angles", choices=("rad", "deg"), default="rad", help="the unit of phi")
     p.add_argument("--peg-mass", type=float, default=0.0, metavar="KG",
                    help="remove the peg's weight (gravity along the world's -y) from the wrench")

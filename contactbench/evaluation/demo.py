@@ -15,7 +15,6 @@ and the MLflow store ``DIR/mlflow.db`` with artifacts in ``DIR/mlartifacts``.
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from contactbench.evaluation.methods import Settings, left_out_text, runnable
 from contactbench.evaluation.report import terminal_table
 from contactbench.datasets import generate
 from contactbench.outputs import claim_folder
+from contactbench.workers import default_workers
 
 __all__ = ["run_demo", "EPISODES", "OOD_EPISODES", "RATE", "SEED", "SETTINGS", "EFFICIENCY"]
 
@@ -51,7 +51,7 @@ def run_demo(out: str | Path = "contactbench-demo", *, workers: int | None = Non
     folder = claim_folder(out, "demo", resume=True)
     claim_folder(out / "report", "compare", overwrite=overwrite, staged=True)
     with folder:
-        comparison = _run(out, workers or max(1, min(2, os.cpu_count() or 1)), overwrite, log)
+        comparison = _run(out, workers or default_workers(), overwrite, log)
     return comparison
 
 

@@ -37,7 +37,6 @@ the safe operator.
 from __future__ import annotations
 
 import json
-import os
 from collections import Counter, defaultdict
 from pathlib import Path
 
@@ -56,6 +55,7 @@ from contactbench.execution.control import goal_state, run_control
 from contactbench.execution.policy import OracleIdentifier, Policy
 from contactbench.execution.operators import OperatorSet
 from contactbench.execution.plan import Plan
+from contactbench.workers import default_workers
 
 __all__ = ["make_plan", "rollout", "PLAN_SEED"]
 
@@ -103,7 +103,7 @@ def make_plan(task: Task | str | None = None, *, operators: OperatorSet | str | 
     ops = operators if isinstance(operators, OperatorSet) else OperatorSet.load(operators)
     goal = goal_state(task)
     check_backend(backend, address)
-    workers = workers or min(2, os.cpu_count() or 1)
+    workers = workers or default_workers()
     reserved = {ops.safe.operator, ops.test_move.operator}
     candidates = [n for n in ops if n not in reserved]
     ranks = ops.limits.stalls + 1

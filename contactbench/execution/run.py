@@ -25,7 +25,6 @@ figure as artifacts) and a nested run per method (its scores; its episodes as a 
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import time
 from concurrent.futures import as_completed
@@ -50,6 +49,7 @@ from contactbench.progress import Progress
 from contactbench.outputs import claim_file, claim_folder, write_files
 from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
 from contactbench.extras import require
+from contactbench.workers import default_workers
 
 __all__ = ["run_execution", "DEFAULT_TRAIN_EPISODES", "CHUNK"]
 
@@ -104,7 +104,7 @@ def run_execution(plan: str | Path, methods, *, episodes: int, seed: int, out: s
     models = dict(models or {})
     if episodes < 1:
         raise ContactBenchError(f"--episodes must be at least 1, got {episodes}")
-    workers = workers or min(2, os.cpu_count() or 1)
+    workers = workers or default_workers()
     check_backend(backend, address)
     args = {"plan_digest": the_plan.task.digest + ":" + str(hash_file(plan_path)), "episodes": episodes,
             "seed": seed, "test_move": bool(test_move), "data": str(data) if data else None,

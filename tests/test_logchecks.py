@@ -40,7 +40,7 @@ def test_a_clean_log_says_nothing(trained, log):
 @pytest.mark.parametrize("case, said", [
     ("millimetres", "look like millimetres; give them in metres"),
     ("millinewtons", "look like millinewtons"),
-    ("offset", "--bias K"),
+    ("offset", "--tare K"),
     ("gap", "gap(s) in the time stamps"),
     ("jitter", "jitters"),
     ("jump", "jump(s) of the pose"),

@@ -78,7 +78,7 @@ def log_warnings(read: RobotLog, task: Task, rate: float | None = None) -> list[
     elif quiet > QUIET_BOXES * box:
         out.append(f"even the quietest tenth of the rows reads {quiet:.2f} N or more, {quiet / box:.0f} times the "
                    f"sensor's error box ({box:g} N): the forces are in another unit (mN?) or carry an offset; give "
-                   "newtons, and tare an offset on each trial's first free samples (--bias K)")
+                   "newtons, and tare an offset on each trial's first free samples (--tare K)")
     time = read.frame["time"].to_numpy(dtype=float)
     steps = _steps(time, trial)
     if len(steps) >= 3:
@@ -94,7 +94,7 @@ def log_warnings(read: RobotLog, task: Task, rate: float | None = None) -> list[
                        "time stamps are not the sensor's clock, or the logger drops and doubles samples")
         if rate is not None and abs(1.0 / period - rate) > RATE_MISMATCH * rate:
             out.append(f"the log runs at {1.0 / period:.0f} Hz and the model was trained at {rate:g} Hz: a tare of K "
-                       "samples (--bias K) and a history method's memory count samples, so they span another time; "
+                       "samples (--tare K) and a history method's memory count samples, so they span another time; "
                        "resample the log to the model's rate")
     b = task.bounds
     reach = 2 * b.shape + b.block_position + b.grasp_position + b.robot_position

@@ -120,3 +120,24 @@ def test_mlflow_models_serve_answers_a_post(registered, tiny_dataset):
             server.wait(timeout=20)
         except subprocess.TimeoutExpired:
             server.kill()
+
+
+def test_a_user_s_classifier_is_served_with_its_module_trusted_by_whoever_serves_it(tiny_dataset, tmp_path,
+                                                                                   monkeypatch):
+    import mlflow
+
+    from contactbench.evaluation.tracking import point_mlflow
+    from contactbench.learned.persistence import UnsafeModelFile
+    from contactbench.serving.pyfunc import TRUST_VARIABLE
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    assert main(["train", "--data", str(tiny_dataset.path), "--method", "user_classifiers:MajorityOfNeighbours",
+                 "--out", str(tmp_path / "mine"), "--register", "mine", "--tracking-uri", uri]) == 0
+    point_mlflow(uri)
+    monkeypatch.delenv(TRUST_VARIABLE, raising=False)
+    with pytest.raises(UnsafeModelFile, match="user_classifiers"):
+        mlflow.pyfunc.load_model("models:/mine/1")
+    monkeypatch.setenv(TRUST_VARIABLE, "user_classifiers")
+    rows = _rows(tiny_dataset)
+    answer = mlflow.pyfunc.load_model("models:/mine/1").predict(rows[list(SENSED)])
+    assert set(answer["state"]) <= set(tiny_dataset.task.state_order)

@@ -179,7 +179,10 @@ def _train(args) -> int:
     if args.register:
         from contactbench.serving.pyfunc import register
 
-        uri, version = register(out, args.register, tracking_uri=args.tracking_uri)
+        from contactbench.learned.user import trusted_for
+
+        # the method the user named in this command: its module is trusted by that word
+        uri, version = register(out, args.register, tracking_uri=args.tracking_uri, trusted=trusted_for(args.method))
         print(f"registered: models:/{args.register}/{version} ({uri})")
     return 0
 

@@ -18,6 +18,7 @@ model behind ``mlflow models serve`` answers a POST of those columns.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -29,16 +30,20 @@ from contactbench.errors import ContactBenchError
 from contactbench.schema import SENSED, check_sensed
 from contactbench.extras import require
 
-__all__ = ["ContactStateModel", "register", "model_folder", "LOADER_MODULE"]
+__all__ = ["ContactStateModel", "register", "model_folder", "LOADER_MODULE", "TRUST_VARIABLE"]
 
 LOADER_MODULE = __name__
+# the modules a served user's classifier may hold types of (comma-separated): set by whoever serves
+# it (``CONTACTBENCH_TRUST=mypackage mlflow models serve ...``), never read from the model's files
+TRUST_VARIABLE = "CONTACTBENCH_TRUST"
 
 
 class ContactStateModel:
     """A trained model folder answering DataFrames (see the module docstring)."""
 
     def __init__(self, path: str | Path):
-        self.model, self.manifest = load_trained(path)
+        trusted = tuple(m.strip() for m in os.environ.get(TRUST_VARIABLE, "").split(",") if m.strip())
+        self.model, self.manifest = load_trained(path, trusted)
 
     def predict(self, model_input, params=None):
         import pandas as pd
@@ -67,16 +72,18 @@ def _load_pyfunc(data_path: str) -> ContactStateModel:
     return ContactStateModel(data_path)
 
 
-def register(model_dir: str | Path, name: str, *, tracking_uri: str | None = None) -> tuple[str, int]:
+def register(model_dir: str | Path, name: str, *, tracking_uri: str | None = None,
+             trusted: tuple[str, ...] = ()) -> tuple[str, int]:
     """Log the model folder ``model_dir`` as a pyfunc model and register it as ``name``; returns
-    ``(the model's URI, models:/NAME/VERSION)`` — the version MLflow gave it."""
+    ``(the model's URI, models:/NAME/VERSION)`` — the version MLflow gave it. ``trusted``: the
+    modules a user's classifier's file may hold types of (to read its manifest's model)."""
     mlflow = require("mlflow")
     import pandas as pd
 
     from contactbench.evaluation.tracking import open_store, point_mlflow
 
     model_dir = Path(model_dir)
-    _, manifest = load_trained(model_dir)
+    _, manifest = load_trained(model_dir, trusted)
     store = open_store("contactbench-models", tracking_uri, Path.cwd())
     point_mlflow(store.tracking_uri)
     mlflow.set_experiment(experiment_id=store.experiment_id)

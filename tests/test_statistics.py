@@ -144,3 +144,36 @@ def test_one_rule_an_interval_that_excludes_zero_is_significant_and_holm_s_p_agr
             levels.append(e["diff_level"])
             seen[excludes] += 1
     assert seen[True] > 20 and seen[False] > 20          # both kinds of comparison were met
+
+
+def _episodes(rng, p, episodes=40, effect=0.0):
+    """Per-episode sums of right rows of two methods on the same episodes: each episode has its own
+    difficulty (a Beta around p), its rows 20-60, the second method right with the probability
+    moved by ``effect``."""
+    rows = rng.integers(20, 61, episodes).astype(float)
+    difficulty = rng.beta(p * 20, (1 - p) * 20, episodes)
+    a = rng.binomial(rows.astype(int), difficulty).astype(float)
+    b = rng.binomial(rows.astype(int), np.clip(difficulty + effect, 0, 1)).astype(float)
+    return a, b, rows
+
+
+def test_the_95_percent_intervals_cover_the_truth_about_95_percent_of_the_time():
+    """Coverage, measured: 300 simulated comparisons of known accuracy (0.8) and known paired
+    difference (+0.05, and 0: then the difference is called significant in about 5 % of them);
+    the episode bootstrap's intervals cover the truth in 95 % ± the simulation's error (and a
+    percentile bootstrap's small undercoverage on 40 episodes)."""
+    rng = np.random.default_rng(0)
+    covered, covered_diff, false_alarms = 0, 0, 0
+    n = 300
+    for k in range(n):
+        a, b, rows = _episodes(rng, 0.8, effect=0.05)
+        r = ratio_bootstrap({"a": [(a, rows)], "b": [(b, rows)]}, n_boot=500, seed=k, reference="a")["methods"]
+        # the truth is the population's pooled ratio: the mean difficulty's (the rows are independent of it)
+        covered += r["a"]["lo"] <= 0.8 <= r["a"]["hi"]
+        covered_diff += r["b"]["diff_lo"] <= 0.05 <= r["b"]["diff_hi"]
+        a0, b0, rows0 = _episodes(rng, 0.8, effect=0.0)
+        null = ratio_bootstrap({"a": [(a0, rows0)], "b": [(b0, rows0)]}, n_boot=500, seed=k, reference="a")["methods"]
+        false_alarms += bool(null["b"]["significant"])
+    assert 0.90 <= covered / n <= 0.99, covered / n
+    assert 0.90 <= covered_diff / n <= 0.99, covered_diff / n
+    assert false_alarms / n <= 0.09, false_alarms / n

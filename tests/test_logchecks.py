@@ -172,3 +172,31 @@ def test_calibration_measures_the_sensor_and_restores_the_free_contact_answer(tr
              (("plain", plain), ("tared", tared), ("calibrated", calibrated))}
     assert agree["calibrated"] > agree["tared"] and agree["calibrated"] > agree["plain"] and agree["calibrated"] > 0.9, agree
     assert calibrated["consistent"].mean() > plain["consistent"].mean()
+
+
+def test_the_stream_answers_as_classify_at_another_rate_and_calibrated(trained, log):
+    """One row at a time, a 200 Hz trial is resampled online to the model's 50 Hz and tared there,
+    and calibrated on its first samples: the states classify gives the whole log (a trial at the
+    model's own rate goes through as it is)."""
+    from contactbench.datasets.robotlog import LiveConverter
+    from contactbench.serving.stream import classify_stream
+
+    f = _first_trial(log).reset_index(drop=True)
+    t = f["time"].to_numpy()
+    fine = np.linspace(t[0], t[-1], 4 * (len(t) - 1) + 1)
+    dense = pd.DataFrame({c: np.interp(fine, t, f[c].to_numpy()) for c in ("time", "x", "y", "phi", "fx", "fy", "tau")})
+    dense["trial"] = f["trial"].iloc[0]
+    noisy = _noisy(dense)
+
+    def streamed(frame, **kw):
+        rows = ({k: str(v) for k, v in r.items()} for r in frame.to_dict("records"))
+        return [a["state"] for a in classify_stream(trained, rows, LiveConverter(), **kw)]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LogWarning)
+        for frame, kw in ((f, {"tare": 3}), (dense, {"tare": 3}), (noisy, {"calibrate": 5})):
+            batch, _ = classify_log(trained, frame, fallback=True, **({"bias": 3} if "tare" in kw else kw))
+            online = streamed(frame, **kw)
+            agree = np.mean(np.asarray(online) == batch["state"].to_numpy())
+            # calibrated: the rows before the box is measured are answered with the task's box
+            assert agree > (0.9 if "calibrate" in kw else 0.999), (kw, agree)

@@ -118,6 +118,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                     metavar="A,B,...", help="the order of a datagram's values")
     _reading_options(st, bias="subtract each trial's mean wrench over its first K samples (the mean so far "
                               "until K)")
+    st.add_argument("--rate", type=float, default=None, metavar="HZ",
+                    help="classify a trial whose rows come at another rate resampled at this one, before the tare "
+                         "and the history (default: the model's training rate; 0: the stream's own)")
+    st.add_argument("--calibrate", type=int, default=0, metavar="K",
+                    help="measure the sensor's error box on the first trial's first K samples (free space) and "
+                         "test against it from then on; each trial tared on its first K")
     st.set_defaults(run=_stream)
 
     e = sub.add_parser("export", help="write a dataset in the robot-log schema",
@@ -248,7 +254,8 @@ def _stream(args) -> int:
     latencies, bad = [], 0
     print(",".join(OUTPUT_COLUMNS), flush=True)
     for answer in classify_stream(model_folder(args.model, tracking_uri=args.tracking_uri), rows, converter,
-                                  task=args.task, trusted=_trusted(args)):
+                                  task=args.task, trusted=_trusted(args), rate=args.rate,
+                                  calibrate=args.calibrate, tare=args.bias):
         latencies.append(answer["latency_us"])
         bad += answer["state"] == "bad"
         print(",".join(str(answer[c]) for c in OUTPUT_COLUMNS), flush=True)

@@ -41,19 +41,127 @@ OUTPUT_COLUMNS = ("time", "trial", "state", "p", "latency_us")
 
 
 def classify_stream(model_dir: str | Path, rows: Iterable[Mapping], converter: LiveConverter | None = None, *,
-                    task=None, trusted: tuple[str, ...] = ()) -> Iterator[dict]:
+                    task=None, trusted: tuple[str, ...] = (), rate: float | None = None, tare: int = 0,
+                    calibrate: int = 0) -> Iterator[dict]:
     """Answer each row as it comes: ``{"time", "trial", "state", "p", "latency_us"}`` (``p``
     the state's probability; ``state`` is ``outside`` for a pose outside the task's workspace,
     ``bad`` with ``error`` for a row that cannot be read). ``task``, when given, is the cell's:
     a model of another task is refused; ``trusted``: the modules a user's classifier's model
-    file may hold types of."""
+    file may hold types of.
+
+    ``rate`` [Hz] (default the model's training rate; 0 the stream's own): a trial whose rows come
+    at another rate is resampled online (:class:`Resampler`) before the tare and the model, and
+    each row answered with the model's answer at the last resampled sample at or before it, as
+    ``classify`` does a whole log; a trial at the model's rate goes through as it is. ``tare=K``:
+    each trial's wrench tared on its first ``K`` samples at that rate (the converter's own tare is
+    then left off). ``calibrate=K``: the sensor box measured on the first trial's first ``K``
+    samples (:func:`~contactbench.analytic.calibration.measured_box`), the model's analytic parts
+    tested against it from then on (its history replayed over those samples), every trial tared on
+    its first ``K`` unless ``tare`` says otherwise; the rows before are answered with the task's
+    box."""
     model, manifest = load_trained(model_dir, trusted)
     trained = Task.from_json(manifest["task_json"])
     if task is not None and Task.load(task).digest != manifest["task_digest"]:
         raise ContactBenchError(f"the model was trained for task {manifest['task']!r}, not for {Task.load(task).name!r}")
     converter = converter or LiveConverter()
+    target = manifest.get("rate") if rate is None else (rate or None)
     with one_thread():
-        yield from _answers(model, trained, converter, rows)
+        if target is None and not tare and not calibrate:
+            yield from _answers(model, trained, converter, rows)
+        else:
+            yield from _resampled_answers(model, trained, converter, rows, target, int(tare or calibrate),
+                                          int(calibrate))
+
+
+class Resampler:
+    """One trial's rows at ``rate``, online: each row gives the resampled samples at the grid
+    times ``t0 + k / rate`` up to its time (linear interpolation from the row before, as
+    :func:`~contactbench.datasets.resample.resample` does a whole trial)."""
+
+    def __init__(self, rate: float):
+        self.rate = float(rate)
+        self.reset()
+
+    def reset(self) -> None:
+        self.t0, self.prev, self.k = None, None, 0
+
+    def __call__(self, t: float, x: np.ndarray) -> list[np.ndarray]:
+        if self.t0 is None:
+            self.t0, self.prev, self.k = t, (t, x), 1
+            return [x]
+        out = []
+        (ta, xa) = self.prev
+        while self.t0 + self.k / self.rate <= t + 1e-9:
+            g = self.t0 + self.k / self.rate
+            w = (g - ta) / (t - ta)
+            out.append(xa + w * (x - xa))
+            self.k += 1
+        self.prev = (t, x)
+        return out
+
+
+def _resampled_answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapping], target: float | None,
+                       tare_k: int, calibrate: int) -> Iterator[dict]:
+    """:func:`_answers` with the rate, the tare and the calibration of :func:`classify_stream`."""
+    from contactbench.analytic.calibration import measured_box, with_sensor_box
+    from contactbench.datasets.resample import RATE_TOLERANCE
+    from contactbench.schema import OnlineTare
+
+    converter.bias, converter._tare = 0, None          # the tare comes after resampling, at the model's rate
+    online = stream(model)
+    box = tuple(zip(trained.workspace.low.tolist(), trained.workspace.high.tolist()))
+    resampler = Resampler(target) if target else None
+    taring = OnlineTare(tare_k) if tare_k else None
+
+    def tared(s: np.ndarray, tare: OnlineTare | None = taring) -> np.ndarray:
+        return np.r_[s[:3], tare(s[3:6])] if tare is not None else s
+
+    first: list[np.ndarray] = []                       # the first trial's first samples (raw), for the box
+    first_trial, calibrating = None, bool(calibrate)
+    current, last_time, passthrough, answer = object(), None, None, None
+    for row in rows:
+        t0 = time.perf_counter()
+        try:
+            trial, x = converter.convert(row)
+        except LogError as exc:
+            yield {"time": row.get("time"), "trial": row.get("trial", 0), "state": "bad", "p": float("nan"),
+                   "latency_us": (time.perf_counter() - t0) * 1e6, "error": str(exc)}
+            continue
+        t = float(row["time"])
+        if trial != current:
+            online.reset()
+            current, last_time, passthrough, answer = trial, None, None, None
+            first_trial = trial if first_trial is None else first_trial
+            calibrating = calibrating and trial == first_trial   # only the first trial's first samples
+            if resampler is not None:
+                resampler.reset()
+            if taring is not None:
+                taring.reset()
+        if resampler is not None and passthrough is None and last_time is not None:
+            # the trial's own rate, from its first step: at the model's, its rows go through as they are
+            passthrough = abs(1.0 / (t - last_time) - target) <= RATE_TOLERANCE * target
+        last_time = t
+        samples = [x] if resampler is None or passthrough else resampler(t, x)
+        for s in samples:
+            if calibrating:
+                first.append(s.copy())
+                if len(first) == calibrate:         # the box measured: the calibrated model from here on
+                    force, torque = measured_box(np.stack(first)[:, 3:6], np.zeros(calibrate), calibrate, trained)
+                    online = stream(with_sensor_box(model, force, torque))
+                    replay = OnlineTare(tare_k) if tare_k else None
+                    for r in first:                  # its history over the samples seen, tared as they were
+                        answer = online.update(tared(r, replay))
+                    calibrating = False
+                    continue
+            answer = online.update(tared(s))
+        if answer is None:
+            answer = online.update(tared(x))
+        state, p = answer
+        prob = float(np.asarray(p).max())
+        if not all(low <= v <= high for v, (low, high) in zip(x[:3].tolist(), box)):
+            state = "outside"
+        yield {"time": row["time"], "trial": trial, "state": str(state), "p": prob,
+               "latency_us": (time.perf_counter() - t0) * 1e6}
 
 
 def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapping]) -> Iterator[dict]:

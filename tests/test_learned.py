@@ -407,8 +407,8 @@ def test_a_taring_gate_keeps_the_true_state_among_its_candidates_under_a_sensor_
 
 
 def test_the_soft_gate_spans_the_mask_and_the_learner(paper, fitted, tiny_splits):
-    """epsilon 0 is the mask, 1 the learner alone; "auto" takes a weight of the grid, chosen on the
-    validation rows, and a model file keeps it."""
+    """epsilon 0 is the mask, 1 the learner alone; "auto" takes the weight of the grid whose worse
+    accuracy on the validation rows, clean and offset by two sensor boxes, is the best."""
     from sklearn.frozen import FrozenEstimator
 
     from contactbench.learned.hybrid import SOFT_EPSILONS
@@ -424,8 +424,13 @@ def test_the_soft_gate_spans_the_mask_and_the_learner(paper, fitted, tiny_splits
     np.testing.assert_allclose(one.predict_proba(T), mlp.predict_proba(T))
     auto = HybridClassifier(FrozenEstimator(mlp), mode="soft").fit(X, y, eval_set=(Xv, yv))
     assert auto.epsilon_ in SOFT_EPSILONS
-    accuracy = {eps: np.mean(HybridClassifier(FrozenEstimator(mlp), mode="soft", epsilon=eps).fit(X, y).predict(Xv) == yv)
-                for eps in SOFT_EPSILONS}
-    assert accuracy[auto.epsilon_] == max(accuracy.values())
+    from contactbench.learned.hybrid import SOFT_OFFSET_BOXES
+
+    b = paper.bounds
+    shifted = np.c_[Xv[:, :3], Xv[:, 3:6] + SOFT_OFFSET_BOXES * np.array([b.sensor_force, b.sensor_force, b.sensor_torque])]
+    worst = {eps: min(np.mean(m.predict(Xv) == yv), np.mean(m.predict(shifted) == yv))
+             for eps in SOFT_EPSILONS
+             for m in [HybridClassifier(FrozenEstimator(mlp), mode="soft", epsilon=eps).fit(X, y)]}
+    assert worst[auto.epsilon_] == max(worst.values())
     with pytest.raises(Exception, match="epsilon"):
         HybridClassifier(FrozenEstimator(mlp), mode="soft", epsilon=2.0).fit(X, y)

@@ -9,7 +9,10 @@ candidates decides — so a hybrid never answers outside a non-empty candidate s
 drift): the learned probabilities outside the candidates are kept, down-weighted by
 ``epsilon`` (0 is the mask, 1 the learned model alone), so that an unsound candidate set bends
 the answer instead of overruling it; ``epsilon="auto"`` chooses it from :data:`SOFT_EPSILONS` by
-the accuracy on the validation rows (``eval_set``), else the training rows.
+the worse of two accuracies on the validation rows (``eval_set``, else the training rows): as they
+are, and with their wrench offset by :data:`SOFT_OFFSET_BOXES` sensor boxes on every axis (the
+offset a deployed sensor may carry, under which the analytic set is unsound), so that the weight
+is not chosen for clean data alone.
 ``mode="bits"``: the candidate bits (one per catalogue state) are appended to the sensed
 columns as extra features of the learned model (the shared feature transform passes them
 through).
@@ -46,6 +49,7 @@ __all__ = ["HybridClassifier", "HYBRID_MODES", "SOFT_EPSILONS"]
 HYBRID_MODES = ("mask", "bits", "soft")
 # the soft gate's weights outside the candidates that epsilon="auto" chooses among (0 is the mask)
 SOFT_EPSILONS = (0.0, 1e-3, 1e-2, 0.03, 0.1, 0.3, 1.0)
+SOFT_OFFSET_BOXES = 2.0   # the sensor offset, in boxes, the soft gate's weight must also hold under
 
 
 def _takes_episode(function) -> bool:
@@ -125,12 +129,16 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
             X, y = np.asarray(eval_set[0], dtype=float), eval_set[1]
             episode = eval_set[2] if len(eval_set) > 2 else None
         y = np.asarray(y, dtype=object)
-        p = self.learned_.predict_proba(X, **self._learned_kw(self.learned_.predict_proba, episode))
-        Xg, gate = self._gate_inputs(X, episode)
-        cand = gate.candidates(Xg)
-        scores = [float(np.mean(most_probable(self.classes_, self._gate(p, cand, Xg, eps)) == y))
-                  for eps in SOFT_EPSILONS]
-        return SOFT_EPSILONS[int(np.argmax(scores))]
+        b = self.task.bounds
+        offset = SOFT_OFFSET_BOXES * np.array([b.sensor_force, b.sensor_force, b.sensor_torque])
+        worst = np.full(len(SOFT_EPSILONS), np.inf)
+        for rows in (X, np.c_[X[:, :3], X[:, 3:6] + offset, X[:, 6:]]):
+            p = self.learned_.predict_proba(rows, **self._learned_kw(self.learned_.predict_proba, episode))
+            Xg, gate = self._gate_inputs(rows, episode)
+            cand = gate.candidates(Xg)
+            worst = np.minimum(worst, [float(np.mean(most_probable(self.classes_, self._gate(p, cand, Xg, eps)) == y))
+                                       for eps in SOFT_EPSILONS])
+        return SOFT_EPSILONS[int(np.argmax(worst))]
 
     @property
     def task(self):

@@ -73,6 +73,30 @@ def classify_stream(model_dir: str | Path, rows: Iterable[Mapping], converter: L
                                           int(calibrate))
 
 
+def _warm(online, trained: Task) -> None:
+    """Answer one made-up sample before the first row arrives: lazy imports and caches (the
+    likelihood's solid angles, torch's first call) would otherwise land on it (measured: 0.6 s)."""
+    centre = (trained.workspace.low + trained.workspace.high) / 2
+    online.update(np.r_[centre, 0.0, 0.0, 0.0])
+    online.reset()
+
+
+def _bad(row: Mapping, t0: float, exc: Exception) -> dict:
+    """The answer to a row a log reader would refuse."""
+    return {"time": row.get("time"), "trial": row.get("trial", 0), "state": "bad", "p": float("nan"),
+            "latency_us": (time.perf_counter() - t0) * 1e6, "error": str(exc)}
+
+
+def _answered(row: Mapping, trial, x: np.ndarray, answer, box, t0: float) -> dict:
+    """The answer to a row: the stream's most probable state (``outside`` for a pose outside the
+    workspace ``box``, checked per row as ``Workspace.contains`` does), its probability, the latency."""
+    state, p = answer
+    if not all(low <= v <= high for v, (low, high) in zip(x[:3].tolist(), box)):
+        state = "outside"
+    return {"time": row["time"], "trial": trial, "state": str(state), "p": float(np.asarray(p).max()),
+            "latency_us": (time.perf_counter() - t0) * 1e6}
+
+
 class Resampler:
     """One trial's rows at ``rate``, online: each row gives the resampled samples at the grid
     times ``t0 + k / rate`` up to its time (linear interpolation from the row before, as
@@ -109,6 +133,7 @@ def _resampled_answers(model, trained: Task, converter: LiveConverter, rows: Ite
 
     converter.bias, converter._tare = 0, None          # the tare comes after resampling, at the model's rate
     online = stream(model)
+    _warm(online, trained)
     box = tuple(zip(trained.workspace.low.tolist(), trained.workspace.high.tolist()))
     resampler = Resampler(target) if target else None
     taring = OnlineTare(tare_k) if tare_k else None
@@ -124,8 +149,7 @@ def _resampled_answers(model, trained: Task, converter: LiveConverter, rows: Ite
         try:
             trial, x = converter.convert(row)
         except LogError as exc:
-            yield {"time": row.get("time"), "trial": row.get("trial", 0), "state": "bad", "p": float("nan"),
-                   "latency_us": (time.perf_counter() - t0) * 1e6, "error": str(exc)}
+            yield _bad(row, t0, exc)
             continue
         t = float(row["time"])
         if trial != current:
@@ -156,21 +180,12 @@ def _resampled_answers(model, trained: Task, converter: LiveConverter, rows: Ite
             answer = online.update(tared(s))
         if answer is None:
             answer = online.update(tared(x))
-        state, p = answer
-        prob = float(np.asarray(p).max())
-        if not all(low <= v <= high for v, (low, high) in zip(x[:3].tolist(), box)):
-            state = "outside"
-        yield {"time": row["time"], "trial": trial, "state": str(state), "p": prob,
-               "latency_us": (time.perf_counter() - t0) * 1e6}
+        yield _answered(row, trial, x, answer, box, t0)
 
 
 def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapping]) -> Iterator[dict]:
     online = stream(model)
-    # warm up before the first row arrives: lazy imports and caches (the likelihood's solid
-    # angles, torch's first call) would otherwise land on it (measured: 0.6 s)
-    centre = (trained.workspace.low + trained.workspace.high) / 2
-    online.update(np.r_[centre, 0.0, 0.0, 0.0])
-    online.reset()
+    _warm(online, trained)
     current = object()
     box = tuple(zip(trained.workspace.low.tolist(), trained.workspace.high.tolist()))   # Workspace.contains, per row
     for row in rows:
@@ -178,18 +193,12 @@ def _answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapp
         try:
             trial, x = converter.convert(row)
         except LogError as exc:
-            yield {"time": row.get("time"), "trial": row.get("trial", 0), "state": "bad", "p": float("nan"),
-                   "latency_us": (time.perf_counter() - t0) * 1e6, "error": str(exc)}
+            yield _bad(row, t0, exc)
             continue
         if trial != current:
             online.reset()
             current = trial
-        state, p = online.update(x)
-        prob = float(p.max())             # the stream's state is its most probable one
-        if not all(low <= v <= high for v, (low, high) in zip(x[:3].tolist(), box)):
-            state = "outside"
-        yield {"time": row["time"], "trial": trial, "state": str(state), "p": prob,
-               "latency_us": (time.perf_counter() - t0) * 1e6}
+        yield _answered(row, trial, x, online.update(x), box, t0)
 
 
 def check_columns(columns, what: str) -> None:

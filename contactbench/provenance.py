@@ -109,7 +109,8 @@ def _versions() -> dict[str, str]:
     return {name: v for name in LIBRARIES if (v := _version(name)) is not None}
 
 
-def provenance(started: float | None = None, *, wall_seconds: float | None = None) -> dict:
+def provenance(started: float | None = None, *, wall_seconds: float | None = None,
+               source: tuple[str | None, bool | None] | None = None) -> dict:
     """The provenance record of a result (see the module docstring).
 
     Parameters
@@ -118,6 +119,10 @@ def provenance(started: float | None = None, *, wall_seconds: float | None = Non
         When the work started, as ``time.time()`` (default: now).
     wall_seconds : float, optional
         How long it took (default: ``time.time() - started``).
+    source : (str, bool), optional
+        The commit and dirtiness of the code that ran (default: the checkout's now,
+        :func:`source_commit`); a long run gives the ones it started with, since the checkout may
+        move while it runs.
 
     Returns
     -------
@@ -135,7 +140,7 @@ def provenance(started: float | None = None, *, wall_seconds: float | None = Non
     """
     now = time.time()
     started = now if started is None else started
-    commit, dirty = source_commit()
+    commit, dirty = source if source is not None else source_commit()
     return {"commit": commit, "dirty": dirty, "version": _version("contactbench"), "python": platform.python_version(),
             "platform": platform.platform(), "cpu": _cpu(), "cores": os.cpu_count(), "memory_gib": _memory_gib(),
             "versions": _versions(),
@@ -160,6 +165,7 @@ class Measured:
         self.started = time.time()
         self._t0 = time.perf_counter()
         self.seconds: float | None = None
+        self.source = source_commit()    # the code that runs is the code at the start
 
     def __enter__(self) -> "Measured":
         self.started, self._t0 = time.time(), time.perf_counter()
@@ -171,4 +177,4 @@ class Measured:
     def provenance(self) -> dict:
         """The record of the block (of the work so far, while it runs)."""
         seconds = self.seconds if self.seconds is not None else time.perf_counter() - self._t0
-        return provenance(self.started, wall_seconds=seconds)
+        return provenance(self.started, wall_seconds=seconds, source=self.source)

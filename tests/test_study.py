@@ -1027,3 +1027,16 @@ def test_a_hybrid_appended_to_a_finished_study_loads_its_learners_fit(study, tmp
         learner = json.loads((out / "cells" / "paper" / f"s{s}" / "mlp-t0.json").read_text())
         # its time holds its learner's fit, as a hybrid's does
         assert hybrid["metrics"]["train_seconds"] >= learner["metrics"]["train_seconds"]
+
+
+def test_a_long_run_s_record_names_the_code_it_started_with(monkeypatch):
+    """The checkout may move while a study runs for hours (a commit, a branch switched): each
+    invocation's record keeps the commit of the code it started with, not the checkout's later one."""
+    import contactbench.provenance as prov
+
+    monkeypatch.setattr(prov, "source_commit", lambda root=None: ("started-with", False))
+    run = prov.Measured()
+    monkeypatch.setattr(prov, "source_commit", lambda root=None: ("moved-to", True))
+    record = run.provenance()
+    assert (record["commit"], record["dirty"]) == ("started-with", False)
+    assert prov.provenance()["commit"] == "moved-to"          # a record made now: the checkout's now

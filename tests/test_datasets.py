@@ -144,7 +144,7 @@ def test_same_seed_same_hash_whatever_the_workers(tmp_path, small):
 def test_resume_after_sigkill_gives_the_same_hash(tmp_path, small):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "contactbench.cli.main", "generate", "--episodes", "8", "--seed", str(SEED),
-           "--out", str(out), "--episodes-per-shard", "3", "--quiet"]
+           "--out", str(out), "--episodes-per-shard", "3", "--workers", "1", "--quiet"]   # one: shard by shard
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline and not list((out / "data").glob("shard-*.parquet")) and proc.poll() is None:

@@ -141,6 +141,7 @@ def _blocks(text: str, tag: str) -> str:
 
 
 @pytest.mark.slow
+@pytest.mark.requires("torch")          # the example compares with hybrid-gru+hmm
 def test_the_worked_example_runs_as_written(tmp_path, monkeypatch, capsys):
     """docs/your-classifier.md: its commands run as written (the settings file it shows), the
     comparison's table holds the methods it shows, and the check prints what it shows."""

@@ -78,6 +78,9 @@ def test_a_biased_sensor_is_zeroed_on_each_trial_s_free_start(tiny_dataset, trai
     # without the bias, row by row is the batch conversion to the bit
     live = LiveConverter(sensor_pose=POSE)
     assert np.array_equal(np.array([live.convert(r)[1] for r in rows.to_dict("records")]), raw)
+    # and the tared converter's untared twin is that conversion too (the stream tares after resampling)
+    untared = LiveConverter(sensor_pose=POSE, bias=5).untared()
+    assert np.array_equal(np.array([untared.convert(r)[1] for r in rows.to_dict("records")]), raw)
 
 
 def test_bad_logs_are_named_and_nothing_is_written(tmp_path, trained):

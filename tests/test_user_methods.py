@@ -57,6 +57,11 @@ def test_a_classifier_written_for_the_framework_gets_the_task_and_the_episodes(r
                                               trusted=("user_classifiers",)))
 
 
+def test_a_factory_s_history_is_what_it_declares_or_what_it_builds():
+    assert method("user_classifiers:episode_memory").history         # read from the EpisodeMemory it builds
+    assert method("user_classifiers:declared_memory").history        # declared: not built to find out
+
+
 def test_bad_specs_are_one_clear_line(capsys):
     for spec, said in (("sklearn.neighbors:Nope", "has no 'Nope'"), ("nosuchpackage.x:Y", "cannot import"),
                        ("hybrid:sklearn.neighbors:", "package.module:Name"), ("no-such-method", "unknown method")):

@@ -70,3 +70,16 @@ class Forgetful(ClassifierMixin, BaseEstimator):
         ahead = np.roll(X[:, 3], -1)                                       # the next row: not causal
         p = np.abs(np.outer(ahead, np.ones(len(self.classes_)))) + self.noise_ + 1e-3
         return p / p.sum(axis=1, keepdims=True)
+
+
+def episode_memory(task=None):
+    """A factory (not a class) that builds one: what it builds says it takes the episodes."""
+    return EpisodeMemory(task=task)
+
+
+def declared_memory(task=None):
+    """A factory that says so itself: it is not built to find out."""
+    raise AssertionError("built only when the method is")
+
+
+declared_memory.contactbench_history = True

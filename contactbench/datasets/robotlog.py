@@ -226,6 +226,12 @@ class LiveConverter:
         theta = np.asarray(dphi, dtype=float)[..., None]
         self._frame = (dx, dy, float(np.cos(theta)[0]), float(np.sin(theta)[0]))
 
+    def untared(self) -> "LiveConverter":
+        """The same conversion with no per-trial bias: for a stream that tares later, after
+        resampling the trial to the model's rate."""
+        return LiveConverter(sensor_pose=self.sensor_pose, angles=self.angles, peg_mass=self.peg_mass,
+                             peg_com=self.peg_com)
+
     def convert(self, row) -> tuple[object, NDArray[np.float64]]:
         missing = [c for c in LOG_COLUMNS if c not in row]
         if missing:

@@ -365,10 +365,15 @@ def user_method(spec: str) -> Method:
     hybrid = spec.startswith(HYBRID_PREFIX)
     inner = spec.removeprefix(HYBRID_PREFIX)
     target = resolve_spec(inner)
-    # what the classifier declares, read from its class (a factory's: from what it builds)
-    history = declares_history(target if isinstance(target, type) else build_user_estimator(target, Task.paper(), {}, 0))
+    # what the classifier declares, read from its class; a factory may declare it itself, or
+    # else it is read from what the factory builds (a factory's product is known only by building one)
+    declared = getattr(target, "contactbench_history", None)
+    if declared is not None or isinstance(target, type):
+        history = bool(declared) or declares_history(target)
+    else:
+        history = declares_history(build_user_estimator(target, Task.paper(), {}, 0))
 
-    def learner(task: Task, s: Settings, fitted=None):
+    def learner(task: Task, s: Settings):
         return UserClassifier(build_user_estimator(target, task, s.of(inner), s.seed), task)
 
     def build(task: Task, s: Settings, learner_fit=None):

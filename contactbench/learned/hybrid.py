@@ -80,9 +80,12 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
     def _gate_inputs(self, X: NDArray, episode=None) -> tuple[NDArray, AnalyticClassifier]:
         """The samples the gate tests, and the analytic classifier that tests them (a taring
         gate's tared samples and its inner classifier)."""
-        if isinstance(self.analytic_, TaredClassifier):
-            return self.analytic_.tared(X, episode), self.analytic_.classifier_
-        return X, self.analytic_
+        tared = isinstance(self.analytic_, TaredClassifier)
+        return (self.analytic_.tared(X, episode) if tared else X), self._gate_classifier()
+
+    def _gate_classifier(self) -> AnalyticClassifier:
+        """The analytic classifier that tests the gate's samples (a taring gate's inner one)."""
+        return self.analytic_.classifier_ if isinstance(self.analytic_, TaredClassifier) else self.analytic_
 
     def _with_bits(self, X: NDArray, episode=None) -> NDArray:
         Xg, gate = self._gate_inputs(X, episode)
@@ -170,14 +173,11 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
         empty = ~cand.any(axis=1)
         blind = ~empty & (mass <= 0)          # candidates, but none the learned model believes in
         if blind.any():
-            q[blind] = self._gate_inputs_classifier().predict_proba(Xg[blind])
+            q[blind] = self._gate_classifier().predict_proba(Xg[blind])
             mass[blind] = q[blind].sum(axis=1)
         q[empty] = p[empty]
         mass[empty] = p[empty].sum(axis=1)
         return q / mass[:, None]
-
-    def _gate_inputs_classifier(self) -> AnalyticClassifier:
-        return self.analytic_.classifier_ if isinstance(self.analytic_, TaredClassifier) else self.analytic_
 
     def stream(self) -> "HybridStream":
         """An online hybrid: the learned model's stream gated sample by sample."""
@@ -196,7 +196,7 @@ class HybridStream:
         self.model = model
         self.inner = stream(model.learned_)
         self.tare = TareStream(model.analytic_) if isinstance(model.analytic_, TaredClassifier) else None
-        self.gate = model._gate_inputs_classifier()
+        self.gate = model._gate_classifier()
 
     def reset(self) -> None:
         self.inner.reset()

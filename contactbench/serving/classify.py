@@ -27,6 +27,7 @@ import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.calibration import drift_rates, measured_box, with_sensor_box
+from contactbench.analytic.tare import TaredClassifier
 from contactbench.datasets.logchecks import log_warnings
 from contactbench.datasets.resample import RATE_TOLERANCE, resample
 from contactbench.datasets.robotlog import LogError, read_log
@@ -127,14 +128,16 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
     state = classes[order[:, 0]]
     inside = task.workspace.contains(X[:, :3])
-    cand = gate.candidates(X)   # the candidates need no fit (only the prior does)
     answered = method(manifest["method"]) if manifest["method"] in METHODS else None
     if answered is not None and answered.candidates:   # its answer is one of its own candidates, or its fallback
         mine = answered.candidate_sets(model, X, trial if answered.history else None)
         consistent = mine.any(axis=1) | ~inside
         if not fallback:
             state[~consistent] = NONE
+        # the plain candidates are the method's own when it tests the rows as the gate does
+        cand = mine if _tests_as(answered, model, gate) else gate.candidates(X)
     else:
+        cand = gate.candidates(X)   # the candidates need no fit (only the prior does)
         consistent = cand.any(axis=1) | ~inside
     state[~inside] = "outside"
     values = [state]
@@ -151,6 +154,16 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     if calibration is not None:
         frame.attrs["calibration"] = calibration
     return frame, read.dropped
+
+
+def _tests_as(answered, model, gate: AnalyticClassifier) -> bool:
+    """Whether a candidates method's sets are the plain analytic ones of ``gate``: its rows
+    untared and its test the same (task, contact model, block, force domains)."""
+    if isinstance(model, TaredClassifier):
+        return False
+    mine = answered.analytic_model(model)
+    return (Task.load(mine.task).digest == Task.load(gate.task).digest
+            and (mine.contact, mine.block, mine.force) == (gate.contact, gate.block, gate.force))
 
 
 def plot_trial(frame, out: str | Path, trial=None, column: str = "state") -> Path:

@@ -131,7 +131,7 @@ def _resampled_answers(model, trained: Task, converter: LiveConverter, rows: Ite
     from contactbench.datasets.resample import RATE_TOLERANCE
     from contactbench.schema import OnlineTare
 
-    converter.bias, converter._tare = 0, None          # the tare comes after resampling, at the model's rate
+    converter = converter.untared()                    # the tare comes after resampling, at the model's rate
     online = stream(model)
     _warm(online, trained)
     box = tuple(zip(trained.workspace.low.tolist(), trained.workspace.high.tolist()))

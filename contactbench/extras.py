@@ -21,6 +21,8 @@ extra      packages            for
 from __future__ import annotations
 
 import importlib
+from functools import lru_cache
+from importlib.util import find_spec
 from types import ModuleType
 
 from contactbench.errors import ContactBenchError
@@ -67,6 +69,16 @@ def missing_extra(module: str) -> MissingExtra | None:
     extra = EXTRAS[top]
     return MissingExtra(f"this needs {top}, which comes with the extra [{extra}]: pip install 'contactbench[{extra}]' "
                         "(or 'contactbench[all]')")
+
+
+@lru_cache(maxsize=None)
+def installed(module: str) -> bool:
+    """Whether an optional module can be imported, found without importing it (a broken install
+    or an import hook that refuses it: not installed)."""
+    try:
+        return find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
 
 
 def require(module: str) -> ModuleType:

@@ -89,7 +89,7 @@ def test_a_row_no_state_is_consistent_with_says_so(trained, log):
 
 
 def trained_states(trained):
-    from contactbench.serving.train import load_trained
+    from contactbench.serving.models import load_trained
 
     return load_trained(trained)[0].classes_
 

@@ -41,7 +41,7 @@ def _rows(ds, n=40):
 def test_the_registered_model_loads_with_pyfunc_and_answers_a_dataframe(registered, tiny_dataset):
     import mlflow
 
-    from contactbench.serving.train import load_trained
+    from contactbench.serving.models import load_trained
     from contactbench.evaluation.tracking import point_mlflow
 
     base, uri, out = registered

@@ -824,7 +824,7 @@ def test_a_base_only_method_runs_under_the_model_s_conditions_only(study, tmp_pa
 
 
 def test_a_model_is_trained_with_the_settings_a_study_ran_with(study, tiny_dataset, tmp_path):
-    from contactbench.serving.train import load_trained
+    from contactbench.serving.models import load_trained
     from contactbench.study import study_settings
 
     _, out = study

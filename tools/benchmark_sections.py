@@ -320,6 +320,26 @@ def log_calibration_section(r: dict | None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def startup_section(r: dict | None) -> str:
+    """How long ``classify`` and ``stream`` take to answer a 10-row log, per model, and what
+    they import (``benchmarks/startup.py``)."""
+    if not r:
+        return "The start-up benchmark (`benchmarks/results/startup.json`) has not been run yet.\n"
+    load = ", ".join(f"{v:.2f}" for v in r["load_before"])
+    lines = [f"From `benchmarks/results/startup.json` (`{r['command']}`; a new process per run, median [min, max] "
+             f"of {next(iter(r['models'].values()))['classify']['runs']} runs; load average before {load}):", "",
+             "| model | command | wall time | goal | heavy imports |", "|---|---|---|---|---|"]
+    for method, m in r["models"].items():
+        for command in ("classify", "stream"):
+            c = m[command]
+            met = "met" if c["goal_met"] else "**not met**"
+            lines.append(f"| {method} | {command} | {c['median_s']:.2f} s [{c['min_s']:.2f}, {c['max_s']:.2f}] | "
+                         f"{r['goals_s'][method]:g} s: {met} | {', '.join(c['imports'])} |")
+    imports = ", ".join(f"{k} {v:.2f} s" for k, v in r["imports_s"].items())
+    lines += ["", f"Each dependency imported alone, beyond a bare interpreter ({r['interpreter_s']:.2f} s): {imports}."]
+    return "\n".join(lines) + "\n"
+
+
 def real_logs_section(r: dict | None) -> str:
     """A real robot's logs classified plain, tared and calibrated, against its phases
     (``benchmarks/real_logs.py``)."""
@@ -349,6 +369,7 @@ SECTIONS = (("ci-times", "docs/install.md", ci_times_section, "ci_times.json"),
             ("stream-rate", "docs/robot-logs.md", stream_rate_section, ("stream_rate.json", "analytic_speed.json")),
             ("log-calibration", "docs/robot-logs.md", log_calibration_section, "log_calibration.json"),
             ("real-logs", "docs/real-logs.md", real_logs_section, "real_logs.json"),
+            ("startup", "docs/robot-logs.md", startup_section, "startup.json"),
             ("heavy-cell", "docs/cell.md", heavy_cell_section, "heavy_cell.json"),
             ("dataset-coverage", "docs/cell.md", dataset_coverage_section, "dataset_coverage.json"),
             ("generation-speed", "docs/cell.md", datasets_speed_section, "datasets_speed.json"))

@@ -27,7 +27,7 @@ from contactbench.analytic.filters import HistoryFilter
 from contactbench.analytic.tare import TARE_BOX, TaredClassifier
 from contactbench.task import Task
 
-__all__ = ["measured_box", "with_sensor_box", "drift_rates", "OUTLIER"]
+__all__ = ["measured_box", "with_box", "with_sensor_box", "drift_rates", "OUTLIER"]
 
 OUTLIER = 3.0   # a trial whose free samples deviate this many times the median trial's touched already
 
@@ -107,6 +107,12 @@ def drift_rates(wrench: ArrayLike, trial: ArrayLike, samples: int, rate: float) 
     return np.max(np.abs(slopes), axis=0) if slopes else np.zeros(3)
 
 
+def with_box(task: Task, force: float, torque: float) -> Task:
+    """The task with the sensor box ``(force [N], torque [N·m])``, every other bound and rule kept."""
+    return dataclasses.replace(task, bounds=dataclasses.replace(task.bounds, sensor_force=float(force),
+                                                                sensor_torque=float(torque)))
+
+
 def with_sensor_box(model, force: float, torque: float):
     """A copy of a fitted analytic model whose force tests use the sensor box ``(force, torque)``
     (a plain classifier, a history filter over one, a tared one; their learned prior and
@@ -124,10 +130,8 @@ def with_sensor_box(model, force: float, torque: float):
     estimator
     """
     if isinstance(model, AnalyticClassifier):
-        task = Task.load(model.task)
-        boxed = dataclasses.replace(task, bounds=dataclasses.replace(task.bounds, sensor_force=float(force),
-                                                                   sensor_torque=float(torque)))
-        out = AnalyticClassifier(boxed, **{k: v for k, v in model.get_params().items() if k != "task"})
+        out = AnalyticClassifier(with_box(Task.load(model.task), force, torque),
+                                 **{k: v for k, v in model.get_params().items() if k != "task"})
         out.classes_, out.prior_, out.n_features_in_ = model.classes_, model.prior_, model.n_features_in_
         return out
     if isinstance(model, (HistoryFilter, TaredClassifier)) and isinstance(model.classifier_, AnalyticClassifier):

@@ -40,6 +40,18 @@ N_DELTA = 801
 CHUNK = 8192   # samples per pass of contains()
 
 
+def _max_support(w: NDArray, half_angle: float, dirs: NDArray, rows: int = 2) -> NDArray:
+    """``(T,)``: the largest support over the vectors ``w (D, 2)`` of their arcs of half-width
+    ``half_angle`` [rad] in the directions ``dirs (T, 2)``: the same numbers as one ``(D, T)``
+    pass (a maximum is exact in any order), ``rows`` vectors at a time so that each temporary
+    stays below the allocator's mmap threshold (128 kB) and in cache (1.6 times faster, measured;
+    it is most of building a task's domains, which a short log's classification waits on)."""
+    h = np.full(len(dirs), -np.inf)
+    for k in range(0, len(w), rows):
+        np.maximum(h, arc_support(w[k:k + rows, None, :], half_angle, dirs[None]).max(0), out=h)
+    return h
+
+
 class ConfigurationDomains:
     """DC (``robot=True``) or DCr (``robot=False``) of every basic contact of a task.
 
@@ -78,7 +90,7 @@ class ConfigurationDomains:
         self._table = np.empty((len(peg), N_TABLE))
         for i, v in enumerate(peg):
             w = g + rotate(g_angle + delta, v)                                # (D, 2)
-            h = arc_support(w[:, None, :], alpha_c, table_dirs[None]).max(0)
+            h = _max_support(w, alpha_c, table_dirs)
             r = np.linalg.norm(w, axis=-1).max()
             self._table[i] = h + np.linalg.norm(v) * step / 2 + r * (1 - np.cos(np.pi / N_TABLE)) + 1e-12
         self._stride = N_TABLE // N_DIRECTIONS

@@ -30,15 +30,15 @@ configuration (the smaller of the two supports bounds their intersection).
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from contactbench.analytic import kernel
-from contactbench.analytic.kernel import by_size
 from contactbench.analytic.cones import in_cone_plus_box, in_plane_projection
 from contactbench.geometry import arc_support, contact_features, rotate
+from contactbench.extras import installed
 from contactbench.task import Task
 
 __all__ = ["ForceDomains", "CONTACT_MODES", "BLOCK_MODES"]
@@ -74,6 +74,15 @@ def rigid_rotation_bound(vertices: NDArray, displacement: float) -> float:
     if displacement >= 2 * r:
         return math.pi
     return 2 * math.asin(displacement / (2 * r))
+
+
+@lru_cache(maxsize=64)
+def by_size(states: tuple[frozenset, ...]) -> tuple[list[int], list[list[int]]]:
+    """The contact states (not free space) by ascending number of contacts, and for each state
+    the others whose contacts are a proper subset of its own."""
+    order = sorted((j for j, c in enumerate(states) if c), key=lambda j: len(states[j]))
+    subs = [[i for i in order if states[i] < c] if c else [] for c in states]
+    return order, subs
 
 
 class ForceDomains:
@@ -261,7 +270,7 @@ class ForceDomains:
         states = tuple(frozenset(c) for c in states)
         S = len(states)
         mask = np.ones((len(X), S), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
-        if kernel.AVAILABLE if compiled is None else compiled:
+        if installed("numba") if compiled is None else compiled:
             return self.kernel_tables(states).batch(X, mask)
         out = np.zeros((len(X), S), dtype=bool)
         w_all = X[:, 3:6] / np.array([1.0, 1.0, self.length])
@@ -310,6 +319,10 @@ class ForceDomains:
     def kernel_tables(self, states: tuple) -> "kernel.ForceTables":
         """The compiled one-sample test's tables of ``states`` (a tuple of contact-name sets), built once."""
         if states not in self._kernels:
+            # imported on first use, not above: importing numba and loading the compiled code
+            # take longer than numpy's test of a short log (contactbench classify's start-up)
+            from contactbench.analytic import kernel
+
             self._kernels[states] = kernel.ForceTables(self, states)
         return self._kernels[states]
 

@@ -23,18 +23,16 @@ the numpy path runs. Compiled code is cached beside this module, so only the fir
 from __future__ import annotations
 
 import math
-from functools import lru_cache
-from importlib.util import find_spec
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables", "by_size", "residual2", "moved_states"]
+from contactbench.analytic.forces import by_size
+from contactbench.extras import installed
 
-try:
-    AVAILABLE = find_spec("numba") is not None
-except (ImportError, ValueError):     # an import hook that refuses it, a broken install
-    AVAILABLE = False
+__all__ = ["AVAILABLE", "ForceTables", "ConfigTables", "CandidateTables", "residual2", "moved_states"]
+
+AVAILABLE = installed("numba")
 TOL = 1e-12           # in_cone_plus_box's relative tolerance
 FREE_TOL = 1e-12      # the free-space test's absolute slack
 
@@ -43,15 +41,6 @@ if AVAILABLE:
 else:   # the decorator does nothing; _compatible_one is then never called (AVAILABLE is False)
     def njit(*args, **kwargs):
         return args[0] if args and callable(args[0]) else (lambda f: f)
-
-
-@lru_cache(maxsize=64)
-def by_size(states: tuple[frozenset, ...]) -> tuple[list[int], list[list[int]]]:
-    """The contact states (not free space) by ascending number of contacts, and for each state
-    the others whose contacts are a proper subset of its own."""
-    order = sorted((j for j, c in enumerate(states) if c), key=lambda j: len(states[j]))
-    subs = [[i for i in order if states[i] < c] if c else [] for c in states]
-    return order, subs
 
 
 class ForceTables:

@@ -43,7 +43,7 @@ from contactbench.task import Task
 from contactbench.execution.control import Choice, episode_rngs, run_control
 from contactbench.execution.plan import Plan
 from contactbench.execution.policy import ORACLE, OracleIdentifier, Policy, StreamIdentifier
-from contactbench.serving.train import load_trained
+from contactbench.serving.models import load_trained
 
 __all__ = ["PlanEpisodes", "Exploring", "DEFAULT_EXPLORE"]
 

@@ -29,7 +29,7 @@ from contactbench.evaluation.methods import method as registry_method
 from contactbench.execution.policy import ORACLE
 from contactbench.execution.scores import ClosedLoop, closed_loop_scores
 from contactbench.learned.user import trusted_for
-from contactbench.serving.train import load_trained
+from contactbench.serving.models import load_trained
 
 __all__ = ["identification_scores", "scored_frame"]
 

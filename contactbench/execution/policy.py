@@ -34,7 +34,7 @@ import pandas as pd
 
 from contactbench.execution.control import Choice, Trace, goal_state, jams, run_control
 from contactbench.learned.user import trusted_for
-from contactbench.serving.train import load_trained
+from contactbench.serving.models import load_trained
 from contactbench.execution.plan import Plan
 from contactbench.errors import ContactBenchError
 from contactbench.learned.streaming import stream

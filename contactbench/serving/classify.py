@@ -25,15 +25,12 @@ import warnings
 
 import numpy as np
 
-from contactbench.analytic import AnalyticClassifier
-from contactbench.analytic.calibration import drift_rates, measured_box, with_sensor_box
-from contactbench.analytic.tare import TaredClassifier
+from contactbench.analytic.model import AnalyticAnswers, candidate_model
 from contactbench.datasets.logchecks import log_warnings
 from contactbench.datasets.resample import RATE_TOLERANCE, resample
 from contactbench.datasets.robotlog import LogError, read_log
-from contactbench.evaluation.methods import METHODS, method
 from contactbench.extras import require
-from contactbench.serving.train import load_trained
+from contactbench.serving.models import load_served, load_trained
 from contactbench.schema import tare
 from contactbench.task import Task
 
@@ -41,6 +38,9 @@ __all__ = ["classify_log", "output_columns", "plot_trial", "TOP", "NONE", "LogWa
 
 TOP = 3   # the most probable states written per row
 NONE = "none"   # the state of a row no state is consistent with (not a catalogue state)
+# a log this short is tested by numpy rather than the compiled kernel, whose code takes longer to
+# load (0.3-0.6 s) than numpy's test of these rows (25 µs a row, measured): the same answers
+SHORT_LOG = 5000
 
 
 class LogWarning(UserWarning):
@@ -80,7 +80,8 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     tested against it; what was measured is in the frame's ``attrs["calibration"]`` (kept in a
     Parquet output's metadata).
     """
-    model, manifest = load_trained(model_dir, trusted)
+    # a plain analytic model is answered without scikit-learn (start-up), unless calibrated
+    model, manifest = (load_trained if calibrate else load_served)(model_dir, trusted)
     if task is not None:
         cell = Task.load(task)
         if cell.digest != manifest["task_digest"]:
@@ -109,35 +110,31 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     X, trial, index = read.sensed, read.trial, np.arange(len(read.sensed))
     if resampled:
         X, trial, index = resample(time, X, trial, target)
-    gate = AnalyticClassifier(task)
+    gate = task                  # the task the plain candidates are tested against
     calibration = None
     if calibrate:
-        force, torque = measured_box(X[:, 3:6], trial, int(calibrate), task)
-        calibration = {"samples": int(calibrate), "sensor_force": force, "sensor_torque": torque,
-                       "task_sensor_force": task.bounds.sensor_force, "task_sensor_torque": task.bounds.sensor_torque,
-                       "drift_per_s": drift_rates(X[:, 3:6], trial, int(calibrate), target or own or 1.0).tolist()}
-        model = with_sensor_box(model, force, torque)
-        gate = with_sensor_box(gate.fit(X[:1]), force, torque)
+        model, gate, calibration = _calibrated(model, task, X, trial, int(calibrate), target or own or 1.0)
         bias = bias or int(calibrate)
     if bias:   # causal, as the live converter zeroes one row at a time
         X = np.c_[X[:, :3], tare(X[:, 3:6], trial, int(bias))]
     frame = read.frame.copy()
+    compiled = False if len(X) < SHORT_LOG else None
+    if isinstance(model, AnalyticAnswers):
+        model.compiled = compiled
     kw = {"episode": trial} if manifest["history"] else {}
     proba = model.predict_proba(X, **kw)
     classes = np.asarray(model.classes_, dtype=object)
     order = np.argsort(-proba, axis=1, kind="stable")[:, :TOP]
     state = classes[order[:, 0]]
     inside = task.workspace.contains(X[:, :3])
-    answered = method(manifest["method"]) if manifest["method"] in METHODS else None
-    if answered is not None and answered.candidates:   # its answer is one of its own candidates, or its fallback
-        mine = answered.candidate_sets(model, X, trial if answered.history else None)
+    mine, same = _own_candidates(model, manifest["method"], X, trial, gate)
+    # the plain candidates: the method's own where it tests the rows as the plain classifier does
+    cand = mine if same else candidate_model(gate, "conditioned", "per-vertex").candidates(X, compiled)
+    if mine is not None:   # its answer is one of its own candidates, or its fallback
         consistent = mine.any(axis=1) | ~inside
         if not fallback:
             state[~consistent] = NONE
-        # the plain candidates are the method's own when it tests the rows as the gate does
-        cand = mine if _tests_as(answered, model, gate) else gate.candidates(X)
     else:
-        cand = gate.candidates(X)   # the candidates need no fit (only the prior does)
         consistent = cand.any(axis=1) | ~inside
     state[~inside] = "outside"
     values = [state]
@@ -156,14 +153,43 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     return frame, read.dropped
 
 
-def _tests_as(answered, model, gate: AnalyticClassifier) -> bool:
-    """Whether a candidates method's sets are the plain analytic ones of ``gate``: its rows
-    untared and its test the same (task, contact model, block, force domains)."""
-    if isinstance(model, TaredClassifier):
-        return False
-    mine = answered.analytic_model(model)
-    return (Task.load(mine.task).digest == Task.load(gate.task).digest
-            and (mine.contact, mine.block, mine.force) == (gate.contact, gate.block, gate.force))
+def _own_candidates(model, name: str, X, trial, gate: Task):
+    """``(candidates, same)``: the candidate sets ``(n, S)`` the method answers with (None for a
+    method that does not answer with a candidate), and whether they are the plain classifier's
+    of ``gate`` (its rows untared, its test the same: task, contact model, block, force)."""
+    if not isinstance(model, AnalyticAnswers):
+        # imported here: a plain analytic model's start-up does not pay for scikit-learn
+        from contactbench.analytic.tare import TaredClassifier
+        from contactbench.evaluation.methods import METHODS, method
+
+        answered = method(name) if name in METHODS else None
+        if answered is None or not answered.candidates:
+            return None, False
+        mine = answered.candidate_sets(model, X, trial if answered.history else None)
+        if isinstance(model, TaredClassifier):
+            return mine, False
+        model = answered.analytic_model(model)
+        if isinstance(model, TaredClassifier):
+            return mine, False
+    else:
+        mine = model.candidates(X)
+    same = (Task.load(model.task).digest == gate.digest
+            and (model.contact, model.block, model.force) == ("conditioned", "per-vertex", True))
+    return mine, same
+
+
+def _calibrated(model, task: Task, X, trial, samples: int, rate: float):
+    """``(model, task, record)``: the model and the task with the sensor box measured on each
+    trial's first ``samples`` (:func:`~contactbench.analytic.calibration.measured_box`), and what
+    was measured."""
+    # imported here: a plain analytic model's start-up does not pay for scikit-learn
+    from contactbench.analytic.calibration import drift_rates, measured_box, with_box, with_sensor_box
+
+    force, torque = measured_box(X[:, 3:6], trial, samples, task)
+    record = {"samples": samples, "sensor_force": force, "sensor_torque": torque,
+              "task_sensor_force": task.bounds.sensor_force, "task_sensor_torque": task.bounds.sensor_torque,
+              "drift_per_s": drift_rates(X[:, 3:6], trial, samples, rate).tolist()}
+    return with_sensor_box(model, force, torque), with_box(task, force, torque), record
 
 
 def plot_trial(frame, out: str | Path, trial=None, column: str = "state") -> Path:

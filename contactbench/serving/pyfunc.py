@@ -25,7 +25,7 @@ import numpy as np
 
 from contactbench import __version__
 from contactbench.serving.classify import TOP
-from contactbench.serving.train import load_trained
+from contactbench.serving.models import load_trained
 from contactbench.errors import ContactBenchError
 from contactbench.schema import SENSED, check_sensed
 from contactbench.extras import require

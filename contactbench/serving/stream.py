@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from contactbench.serving.train import load_trained
+from contactbench.serving.models import load_served, load_trained
 from contactbench.datasets.robotlog import LOG_COLUMNS, LiveConverter, LogError
 from contactbench.errors import ContactBenchError
 from contactbench.learned.streaming import stream
@@ -59,7 +59,8 @@ def classify_stream(model_dir: str | Path, rows: Iterable[Mapping], converter: L
     tested against it from then on (its history replayed over those samples), every trial tared on
     its first ``K`` unless ``tare`` says otherwise; the rows before are answered with the task's
     box."""
-    model, manifest = load_trained(model_dir, trusted)
+    # a plain analytic model is answered without scikit-learn (start-up), unless calibrated
+    model, manifest = (load_trained if calibrate else load_served)(model_dir, trusted)
     trained = Task.from_json(manifest["task_json"])
     if task is not None and Task.load(task).digest != manifest["task_digest"]:
         raise ContactBenchError(f"the model was trained for task {manifest['task']!r}, not for {Task.load(task).name!r}")
@@ -127,9 +128,11 @@ class Resampler:
 def _resampled_answers(model, trained: Task, converter: LiveConverter, rows: Iterable[Mapping], target: float | None,
                        tare_k: int, calibrate: int) -> Iterator[dict]:
     """:func:`_answers` with the rate, the tare and the calibration of :func:`classify_stream`."""
-    from contactbench.analytic.calibration import measured_box, with_sensor_box
     from contactbench.datasets.resample import RATE_TOLERANCE
     from contactbench.schema import OnlineTare
+
+    if calibrate:   # only then: the calibration's estimators import scikit-learn (start-up)
+        from contactbench.analytic.calibration import measured_box, with_sensor_box
 
     converter = converter.untared()                    # the tare comes after resampling, at the model's rate
     online = stream(model)

@@ -3,13 +3,12 @@
 :func:`train` fits a method of :data:`~contactbench.evaluation.methods.METHODS` on a dataset's
 trainable rows and writes a model folder: the model files of
 :mod:`~contactbench.learned.persistence` and ``manifest.json`` (method, task digest, the
-dataset's ``content_hash``, the package version, training accuracy). :func:`load_trained` reads
-one back, for :mod:`~contactbench.serving.classify`, streams, execution and the pyfunc model.
+dataset's ``content_hash``, the package version, training accuracy). :mod:`~contactbench.serving.models`
+reads one back, for :mod:`~contactbench.serving.classify`, streams, execution and the pyfunc model.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -20,10 +19,10 @@ from contactbench.datasets import load
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import Settings, method
 from contactbench.files import recorded_path, write_json
-from contactbench.learned.persistence import load_model, save_model
+from contactbench.learned.persistence import save_model
 from contactbench.outputs import claim_folder
 
-__all__ = ["train", "load_trained"]
+__all__ = ["train"]
 
 
 def train(data: str | Path, method_name: str, out: str | Path, *, settings: Settings | None = None,
@@ -64,14 +63,3 @@ def train(data: str | Path, method_name: str, out: str | Path, *, settings: Sett
             "settings": (settings or Settings()).as_params()}
         write_json(output.work / "manifest.json", manifest)
     return out
-
-
-def load_trained(path: str | Path, trusted: tuple[str, ...] = ()) -> tuple[object, dict]:
-    """A model folder written by :func:`train`: ``(model, manifest)``; ``trusted``: the modules
-    a user's classifier's file may hold types of (:func:`~contactbench.learned.persistence.load_model`)."""
-    path = Path(path)
-    if not (path / "manifest.json").exists():
-        raise ContactBenchError(f"{path} is not a trained model folder (no manifest.json); make one with "
-                                "`contactbench train`")
-    manifest = json.loads((path / "manifest.json").read_text("utf-8"))
-    return load_model(path / manifest["model"], trusted), manifest

@@ -58,7 +58,9 @@ def imported(command: list[str], stdin: Path | None = None) -> list[str]:
     with open(stdin or os.devnull, "rb") as rows:
         done = subprocess.run([sys.executable, "-X", "importtime", *command[1:]], stdin=rows,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, check=True)
-    tops = {line.rsplit("|", 1)[-1].strip() for line in done.stderr.splitlines() if line.startswith("import time:")}
+    # by their top package: a package whose import another started may be listed by its parts only
+    tops = {line.rsplit("|", 1)[-1].strip().split(".")[0] for line in done.stderr.splitlines()
+            if line.startswith("import time:")}
     return [m for m in HEAVY if m in tops]
 
 

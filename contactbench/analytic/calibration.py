@@ -108,7 +108,18 @@ def drift_rates(wrench: ArrayLike, trial: ArrayLike, samples: int, rate: float) 
 
 
 def with_box(task: Task, force: float, torque: float) -> Task:
-    """The task with the sensor box ``(force [N], torque [N·m])``, every other bound and rule kept."""
+    """The task with the sensor box ``(force [N], torque [N·m])``, every other bound and rule kept.
+
+    Parameters
+    ----------
+    task : Task
+    force, torque : float
+        The box [N], [N·m].
+
+    Returns
+    -------
+    Task
+    """
     return dataclasses.replace(task, bounds=dataclasses.replace(task.bounds, sensor_force=float(force),
                                                                 sensor_torque=float(torque)))
 

@@ -24,7 +24,7 @@ from contactbench.schema import check_sensed, most_probable
 from contactbench.task import Task
 
 __all__ = ["CandidateModel", "candidate_model", "Answering", "AnalyticAnswers", "AnalyticStream", "OUTSIDE",
-           "PARAMETERS", "sample_keys"]
+           "PARAMETERS"]
 
 OUTSIDE = "outside"
 
@@ -35,7 +35,18 @@ PARAMETERS = {"contact": OneOf(CONTACT_MODES), "block": OneOf(BLOCK_MODES), "tie
 
 @dataclass(frozen=True)
 class CandidateModel:
-    """What a classifier needs of its task and options, built once per (task, contact, block)."""
+    """What a classifier needs of its task and options, built once per (task, contact, block):
+    the domains, the states' contacts and the compiled tables.
+
+    Examples
+    --------
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> task = Task.paper()
+    >>> m = candidate_model(task, "conditioned", "per-vertex")
+    >>> x = example_sample(task, "E1")[None]                   # (1, 6) [m, m, rad, N, N, N·m]
+    >>> [task.state_order[j] for j in np.flatnonzero(m.candidates(x, compiled=False)[0])][:2]
+    ['E1', 'E5']
+    """
 
     task: Task
     dc: ConfigurationDomains
@@ -88,7 +99,7 @@ class CandidateModel:
 
 
 _MODELS: dict[tuple, CandidateModel] = {}
-def sample_keys(X: NDArray, n: int, seed: int) -> NDArray[np.float64]:
+def _sample_keys(X: NDArray, n: int, seed: int) -> NDArray[np.float64]:
     """``(N, n)`` numbers in [0, 1) fixed by each sample's six values and ``seed``: a random
     order of the states per sample that is the same in any batch (a hash, not a generator)."""
     bits = np.ascontiguousarray(X[:, :6], dtype=np.float64).view(np.uint64)
@@ -106,7 +117,18 @@ def sample_keys(X: NDArray, n: int, seed: int) -> NDArray[np.float64]:
 
 def candidate_model(task: Task, contact: str, block: str) -> CandidateModel:
     """The candidate model of a task under a contact model and a block mode, built once per
-    process (a Task hashes by its text, bounds and friction)."""
+    process (a Task hashes by its text, bounds and friction).
+
+    Parameters
+    ----------
+    task : Task
+    contact : {"conditioned", "paper"}
+    block : {"per-vertex", "rigid"}
+
+    Returns
+    -------
+    CandidateModel
+    """
     key = (task, contact, block)
     if key not in _MODELS:
         _MODELS[key] = CandidateModel.build(task, contact, block)
@@ -118,7 +140,14 @@ class Answering:
     parameters ``task``, ``contact``, ``block``, ``force``, ``tie_break``, ``random_state`` and
     the learned ``classes_`` and ``prior_``. :meth:`_model` gives the candidate model and
     :meth:`_check_fitted` refuses an unfitted estimator. ``compiled`` is the default of the
-    tests' own ``compiled`` (None: the kernel where numba is installed)."""
+    tests' own ``compiled`` (None: the kernel where numba is installed).
+
+    Examples
+    --------
+    >>> from contactbench.analytic import AnalyticClassifier
+    >>> issubclass(AnalyticClassifier, Answering) and issubclass(AnalyticAnswers, Answering)
+    True
+    """
 
     compiled: bool | None = None
 
@@ -176,7 +205,7 @@ class Answering:
         if self.tie_break == "uniform":
             weight = cand.astype(float)
             if X is not None:   # a per-sample random order of the states, below any real difference
-                weight *= 1.0 + 1e-9 * sample_keys(X, len(self.classes_), self.random_state)
+                weight *= 1.0 + 1e-9 * _sample_keys(X, len(self.classes_), self.random_state)
             weight[~cand.any(1)] = 1.0
             return weight / weight.sum(1, keepdims=True)
         # a tiny floor lets candidates unseen in training share the mass when all priors are zero
@@ -208,7 +237,24 @@ class AnalyticAnswers(Answering):
     model with). ``state`` is the saved folder's manifest (``kind``, ``params``, ``task``,
     ``classes``, ``prior``, ``n_features_in``; :mod:`contactbench.learned.persistence`).
     ``compiled=False``: numpy's tests rather than the kernel's, for a short log (loading the
-    kernel's compiled code takes longer than numpy's test of a few thousand rows; the same answers)."""
+    kernel's compiled code takes longer than numpy's test of a few thousand rows; the same answers).
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from contactbench.analytic import AnalyticClassifier
+    >>> from contactbench.analytic.plotting import example_sample
+    >>> from contactbench.learned.persistence import save_model
+    >>> task = Task.paper()
+    >>> X = np.stack([example_sample(task, "E1"), example_sample(task, "E5")])
+    >>> clf = AnalyticClassifier(task).fit(X, ["E1", "E5"])
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     saved = save_model(clf, Path(tmp) / "model")
+    ...     served = AnalyticAnswers(json.loads((saved / "manifest.json").read_text()))
+    >>> bool(np.array_equal(served.predict_proba(X), clf.predict_proba(X)))
+    True
+    """
 
     def __init__(self, state: dict, *, compiled: bool | None = None):
         if state.get("kind") != "AnalyticClassifier":

@@ -461,6 +461,12 @@ _WORKSPACE = {"x": True, "y": True, "phi_deg": True}
 _INSERTION = {"walls": True, "goal": True}
 
 
+MAX_MU = 10.0             # friction.mu at most (a cone of 84°)
+MAX_ANGLE_DEG = 90.0      # an angular error bound at most [°]
+_POSITION_BOUNDS = ("shape", "block_position", "robot_position", "grasp_position")   # [m], below half the peg's shortest edge
+MAX_SENSOR = {"sensor_force": 1000.0, "sensor_torque": 100.0}                       # the sensor box at most [N], [N·m]
+
+
 class _Reader:
     """Typed access to the parsed TOML with one error shape: ``task SRC: FIELD: REASON``."""
 
@@ -483,13 +489,16 @@ class _Reader:
                 raise self.fail(f"{field}.{k}" if field else k, "is missing")
         return value
 
-    def number(self, value: Any, field: str, *, minimum: float | None = None) -> float:
+    def number(self, value: Any, field: str, *, minimum: float | None = None, maximum: float | None = None,
+               why: str = "") -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(field, f"expected a number, got {type(value).__name__} {value!r}")
         if not math.isfinite(value):
             raise self.fail(field, f"expected a finite number, got {value!r}")
         if minimum is not None and value < minimum:
             raise self.fail(field, f"must be >= {minimum:g}, got {value!r}")
+        if maximum is not None and value > maximum:
+            raise self.fail(field, f"must be <= {maximum:g}{why}, got {value!r}")
         return float(value)
 
     def string(self, value: Any, field: str) -> str:
@@ -586,7 +595,7 @@ def _parse(data: dict, source: str, text: str) -> Task:
 
     g = r.table(data["grasp"], "grasp", _GRASP)
     gx, gy = r.pair(g["position"], "grasp.position")
-    grasp = np.array([gx, gy, math.radians(r.number(g["angle_deg"], "grasp.angle_deg"))])
+    grasp = np.array([gx, gy, math.radians(r.number(g["angle_deg"], "grasp.angle_deg", minimum=-360, maximum=360))])
     # P_r (the fingers' end) must hold the peg: it lies inside the peg, in peg coordinates.
     c, s = math.cos(grasp[2]), math.sin(grasp[2])
     pr = np.array([-(c * gx + s * gy), s * gx - c * gy])
@@ -594,9 +603,17 @@ def _parse(data: dict, source: str, text: str) -> Task:
         raise r.fail("grasp.position", f"the gripper point P_r lies outside the peg (at {pr.round(4).tolist()} "
                                        "in peg coordinates); the grasp must hold the peg")
 
-    mu = r.number(r.table(data["friction"], "friction", _FRICTION)["mu"], "friction.mu", minimum=0)
+    mu = r.number(r.table(data["friction"], "friction", _FRICTION)["mu"], "friction.mu", minimum=0,
+                  maximum=MAX_MU, why=" (a friction cone wider than 84°)")
     u = r.table(data["uncertainty"], "uncertainty", _UNCERTAINTY)
-    val = {k: r.number(u[k], f"uncertainty.{k}", minimum=0) for k in _UNCERTAINTY}
+    # an error bound is small beside the parts (a placement error as large as the peg leaves no
+    # contact state to tell apart) and an angle's below a right angle
+    edges = np.linalg.norm(np.diff(np.vstack([peg.vertices, peg.vertices[:1]]), axis=0), axis=1)
+    largest = {k: (MAX_ANGLE_DEG, " degrees") if k.endswith("_deg") else
+               (float(edges.min()) / 2, " m, half the peg's shortest edge") if k in _POSITION_BOUNDS else
+               (MAX_SENSOR[k], " (more than a 6-axis sensor's whole range)") for k in _UNCERTAINTY}
+    val = {k: r.number(u[k], f"uncertainty.{k}", minimum=0, maximum=largest[k][0], why=largest[k][1])
+           for k in _UNCERTAINTY}
     bounds = Bounds(
         shape=val["shape"], block_position=val["block_position"],
         robot_position=val["robot_position"], robot_angle=math.radians(val["robot_angle_deg"]),
@@ -633,6 +650,8 @@ def _parse(data: dict, source: str, text: str) -> Task:
         if len(walls) != 2 or any(wn not in block.edge_names for wn in walls):
             raise r.fail("insertion.walls", f"expected two edges of the block, got {walls!r}")
         goal = contact_list(ins["goal"], "insertion.goal")
+        if not goal:
+            raise r.fail("insertion.goal", "expected the goal's contacts, got none")
         a, b = (shapely.LineString(block.vertices[[block.edge_index(wn), (block.edge_index(wn) + 1)
                                                    % len(block.vertex_names)]]) for wn in walls)
         hole = float(a.distance(b))

@@ -525,4 +525,6 @@ def holm(p: Sequence[float]) -> list[float]:
     for rank, i in enumerate(order):
         running = max(running, min(1.0, (m - rank) * p[i]))
         adjusted[i] = running
-    return [float(round(a, 12)) for a in adjusted]
+    # not rounded: a rounding down could put an adjusted p below its raw p, and a comparison the
+    # raw test keeps would be rejected (found by tests/test_properties.py)
+    return [float(a) for a in adjusted]

@@ -1,0 +1,238 @@
+"""Properties that must hold for every input, searched by hypothesis: the geometry (transforms
+round-trip, distances, supports, convex pieces), the analytic classifier's soundness (a realization
+inside the uncertainty bounds is always among the candidates), the statistics (Holm), and the
+online forms of the log pipeline against their batch forms (tare, resampling, the live converter);
+and fuzzing of what a user hands in (task files, robot logs, stream rows): a bad input is a
+``ContactBenchError`` with a message, never a traceback."""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from importlib import resources
+
+import numpy as np
+import pandas as pd
+import pytest
+import shapely
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from contactbench import Task
+from contactbench.analytic import AnalyticClassifier
+from contactbench.datasets.resample import resample
+from contactbench.datasets.robotlog import LOG_COLUMNS, LiveConverter, read_log
+from contactbench.errors import ContactBenchError
+from contactbench.evaluation.statistics import holm
+from contactbench.geometry import (arc_support, convex_mask, convex_pieces, gripper_pose, peg_frame,
+                                   point_segment_distance, rotate, segment_distance, signed_area)
+from contactbench.schema import OnlineTare, tare
+from contactbench.serving.stream import Resampler
+from contactbench.testing import catalogued, samples
+
+FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SLOW = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+metres = st.integers(-10**6, 10**6).map(lambda k: k * 1e-6)    # within a metre, at a micrometre (GEOS,
+# the reference of the distances, answers inf for a segment 1e-198 m long)
+angles = st.floats(-2 * math.pi, 2 * math.pi, allow_nan=False)
+points = st.tuples(metres, metres)
+
+
+# ------------------------------------------------------------------------------- geometry
+@FAST
+@given(theta=angles, v=points)
+def test_a_rotation_keeps_lengths_and_its_inverse_undoes_it(theta, v):
+    w = rotate(theta, v)
+    assert np.linalg.norm(w) == pytest.approx(np.linalg.norm(v), abs=1e-12)
+    assert np.allclose(rotate(-theta, w), v, atol=1e-12)
+
+
+@FAST
+@given(q=st.tuples(metres, metres, angles), grasp=st.tuples(metres, metres, angles))
+def test_the_gripper_pose_is_the_inverse_of_the_peg_frame(q, grasp):
+    origin, theta = peg_frame(np.array(q), np.array(grasp))
+    assert np.allclose(gripper_pose(origin, theta, np.array(grasp)), q, atol=1e-12)
+
+
+@FAST
+@given(p=points, a=points, b=points)
+def test_point_segment_distances_are_shapely_s(p, a, b):
+    expected = shapely.distance(shapely.Point(p), shapely.LineString([a, b]) if a != b else shapely.Point(a))
+    assert float(point_segment_distance(p, a, b)) == pytest.approx(expected, abs=1e-12)
+    assert segment_distance(*p, *a, *b) == pytest.approx(expected, abs=1e-12)
+
+
+@FAST
+@given(vec=points, half=st.floats(0.0, math.pi), u=points)
+def test_an_arc_s_support_is_the_largest_projection_over_the_arc(vec, half, u):
+    d = np.linspace(-half, half, 2001)
+    brute = (rotate(d, vec) @ np.asarray(u)).max()
+    exact = float(arc_support(vec, half, u))
+    scale = np.linalg.norm(vec) * np.linalg.norm(u)
+    # the closed form is the maximum: at or above every sampled rotation, and within the sampling's gap
+    assert exact >= brute - 1e-12 * max(scale, 1.0)
+    assert exact <= brute + scale * (1 - math.cos(half / 2000)) + 1e-12
+
+
+@st.composite
+def star_polygons(draw):
+    """A simple counter-clockwise polygon: vertices at increasing angles around the origin."""
+    n = draw(st.integers(3, 12))
+    cuts = sorted(draw(st.lists(st.floats(0.0, 2 * math.pi, exclude_max=True), min_size=n, max_size=n,
+                                unique=True)))
+    assume(min(np.diff(cuts + [cuts[0] + 2 * math.pi])) > 0.05 and max(np.diff(cuts + [cuts[0] + 2 * math.pi])) < 3.0)
+    radii = draw(st.lists(st.floats(0.2, 1.0), min_size=n, max_size=n))
+    return np.array([[r * math.cos(t), r * math.sin(t)] for r, t in zip(radii, cuts)])
+
+
+@FAST
+@given(polygon=star_polygons())
+def test_convex_pieces_are_convex_and_tile_the_polygon(polygon):
+    assume(shapely.Polygon(polygon).is_valid and signed_area(polygon) > 1e-3)
+    pieces = convex_pieces(polygon)
+    assert all(convex_mask(p).all() for p in pieces)
+    union = shapely.union_all([shapely.Polygon(p) for p in pieces])
+    assert union.symmetric_difference(shapely.Polygon(polygon)).area < 1e-9
+    assert sum(shapely.Polygon(p).area for p in pieces) == pytest.approx(signed_area(polygon), rel=1e-9)
+
+
+# ---------------------------------------------------------------------- the domains, sound
+@SLOW
+@given(seed=st.integers(0, 2**31 - 1), task=st.sampled_from(["paper", "chamfered"]), rim=st.booleans(),
+       block=st.sampled_from(["per-vertex", "rigid"]), contact=st.sampled_from(["conditioned", "paper"]))
+def test_a_realization_inside_the_bounds_is_always_a_candidate(seed, task, rim, block, contact):
+    task = Task.builtin(task)
+    X, sets, _ = samples(task, 2, 40, seed=seed, rim=rim, block=block)
+    X, state = catalogued(task, X, sets)
+    assume(len(X))
+    cand = AnalyticClassifier(task, contact=contact, block=block).candidates(X)
+    missed = ~cand[np.arange(len(X)), state]
+    assert not missed.any(), f"{missed.sum()} of {len(X)} true states not among the candidates"
+
+
+# ----------------------------------------------------------------------------- statistics
+@FAST
+@given(p=st.lists(st.floats(0.0, 1.0), min_size=1, max_size=30), alpha=st.floats(0.001, 0.2))
+def test_holm_never_rejects_more_than_the_raw_tests_and_keeps_their_order(p, alpha):
+    adjusted = np.array(holm(p))
+    raw = np.asarray(p)
+    assert (adjusted >= raw - 1e-12).all() and (adjusted <= 1.0).all()
+    assert (adjusted < alpha).sum() <= (raw < alpha).sum()
+    order = np.argsort(raw, kind="stable")
+    assert (np.diff(adjusted[order]) >= -1e-12).all()      # a smaller p is never adjusted above a larger one's
+
+
+# ------------------------------------------------------------- online forms = batch forms
+@st.composite
+def trials(draw, columns: int = 3):
+    """Rows of several trials: their values, and each row's trial (contiguous)."""
+    lengths = draw(st.lists(st.integers(1, 25), min_size=1, max_size=4))
+    trial = np.repeat(np.arange(len(lengths)), lengths)
+    values = draw(st.lists(st.floats(-50, 50), min_size=len(trial) * columns, max_size=len(trial) * columns))
+    return np.array(values).reshape(len(trial), columns), trial
+
+
+@FAST
+@given(data=trials(), k=st.integers(1, 8))
+def test_the_online_tare_is_the_batch_tare(data, k):
+    wrench, trial = data
+    online, t = [], None
+    for w, tr in zip(wrench, trial):
+        if tr != t:
+            taring, t = OnlineTare(k), tr
+        online.append(taring(w))
+    assert np.allclose(np.array(online), tare(wrench, trial, k), atol=1e-9)
+
+
+@FAST
+@given(steps=st.lists(st.floats(0.001, 0.05), min_size=1, max_size=60), rate=st.sampled_from([20.0, 50.0, 200.0]))
+def test_the_online_resampler_is_the_batch_resampling(steps, rate):
+    time = np.cumsum([0.0, *steps])
+    X = np.c_[np.sin(time * 7), np.cos(time * 3), time, time ** 2, -time, np.ones_like(time)]
+    batch, _, index = resample(time, X, np.zeros(len(time), dtype=int), rate)
+    r = Resampler(rate)
+    online = [s for t, x in zip(time, X) for s in r(float(t), x)]
+    assert len(online) == len(batch) and np.allclose(np.array(online), batch, atol=1e-9)
+    assert (index >= 0).all() and (np.diff(index) >= 0).all() and index[-1] == len(batch) - 1
+
+
+@st.composite
+def logs(draw):
+    """A log in the schema: trials of increasing times, any pose and wrench."""
+    values, trial = draw(trials(columns=6))
+    gaps = draw(st.lists(st.floats(0.001, 0.1), min_size=len(trial), max_size=len(trial)))
+    time = np.concatenate([np.cumsum(np.array(gaps)[trial == k]) for k in np.unique(trial)])
+    frame = pd.DataFrame(values, columns=["x", "y", "phi", "fx", "fy", "tau"])
+    frame["phi"] = np.clip(frame["phi"] / 10, -6.0, 6.0)                   # radians
+    return frame.assign(time=time, trial=trial)[["trial", *LOG_COLUMNS]]
+
+
+@FAST
+@given(log=logs(), pose=st.tuples(st.floats(-0.1, 0.1), st.floats(-0.1, 0.1), st.floats(-3.0, 3.0)),
+       bias=st.integers(0, 5))
+def test_the_live_converter_is_the_log_reader_row_by_row(log, pose, bias):
+    batch = read_log(log, sensor_pose=pose, bias=bias).sensed
+    live = LiveConverter(sensor_pose=pose, bias=bias)
+    rows = np.array([live.convert(r)[1] for r in log.to_dict("records")])
+    assert np.allclose(rows, batch, atol=1e-9)
+
+
+# ------------------------------------------------------------------------------- fuzzing
+BAD_VALUES = st.one_of(st.just(float("nan")), st.just(float("inf")), st.just("oops"), st.just(""), st.just(None),
+                       st.floats(1e300, 1e308), st.just(-1e300))
+
+
+@FAST
+@given(log=logs(), row=st.integers(0, 200), column=st.sampled_from(LOG_COLUMNS), value=BAD_VALUES)
+def test_a_broken_log_is_refused_with_a_message(log, row, column, value):
+    log = log.astype(object)
+    log.iloc[row % len(log), log.columns.get_loc(column)] = value
+    try:
+        read_log(log)
+    except ContactBenchError as exc:
+        assert str(exc)
+    live = LiveConverter()
+    for r in log.to_dict("records"):
+        try:
+            live.convert(r)
+        except ContactBenchError as exc:
+            assert str(exc)
+
+
+PAPER_FILE = tomllib.loads(resources.files("contactbench").joinpath("tasks/paper.toml").read_text("utf-8"))
+
+
+def _paths(tree, prefix=()):
+    for key, value in tree.items():
+        yield prefix + (key,), value
+        if isinstance(value, dict):
+            yield from _paths(value, prefix + (key,))
+
+
+NONSENSE = (1e300, 10.0 ** 6, -(10.0 ** 6), float("nan"), float("inf"), "x", [], True)
+
+
+@SLOW
+@given(data=st.data())
+def test_a_mutated_task_file_is_loaded_or_refused_with_a_message(data):
+    """Any one value of the paper's task file replaced: the task loads or is refused with a
+    ContactBenchError naming the key, and a number replaced by nonsense (huge, not finite, of
+    another type) is always refused (before, a 1e300-degree robot angle was accepted)."""
+    task = copy.deepcopy(PAPER_FILE)
+    path, old = data.draw(st.sampled_from([(p, v) for p, v in _paths(task) if not isinstance(v, dict)]))
+    numeric = isinstance(old, (int, float)) and not isinstance(old, bool)
+    new = data.draw(st.sampled_from((-1.0, 0.0, *NONSENSE)) if not isinstance(old, str)
+                    else st.sampled_from(("", "no such", 1.0)))
+    node = task
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = new
+    try:
+        Task.from_dict(task, source="<mutated>")
+    except ContactBenchError as exc:
+        assert path[-1] in str(exc)
+    else:
+        assert not (numeric and any(new is n or new == n for n in NONSENSE if not isinstance(n, float) or n == n)
+                    or numeric and new != new), f"{'.'.join(path)} = {new!r} was accepted"

@@ -1040,3 +1040,56 @@ def test_a_long_run_s_record_names_the_code_it_started_with(monkeypatch):
     record = run.provenance()
     assert (record["commit"], record["dirty"]) == ("started-with", False)
     assert prov.provenance()["commit"] == "moved-to"          # a record made now: the checkout's now
+
+
+KILLABLE = """
+tasks = ["paper"]
+dataset_seeds = [3, 4]
+episodes = 8
+training_seeds = [0]
+methods = ["analytic", "analytic-uniform", "analytic-config", "analytic+hmm", "analytic+keep"]
+n_boot = 100
+workers = 2
+"""
+
+
+def test_a_study_killed_with_sigkill_mid_run_resumes_to_the_tables_of_an_uninterrupted_run(tmp_path):
+    """kill -9 of the whole study (its pool's workers too) while its cells run: rerunning the
+    command finishes it, and every cell's metrics and the aggregate tables are those of a run
+    that was never stopped."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    (tmp_path / "k.toml").write_text(KILLABLE)
+    command = [sys.executable, "-m", "contactbench.cli.main", "study", "--config", str(tmp_path / "k.toml"), "--quiet"]
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    subprocess.run([*command, "--out", str(whole)], check=True, capture_output=True)
+    proc = subprocess.Popen([*command, "--out", str(killed)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not list((killed / "cells").glob("*/s*/*.json")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    cells = {p.relative_to(killed) for p in (killed / "cells").glob("*/s*/*.json")}
+    every = {p.relative_to(whole) for p in (whole / "cells").glob("*/s*/*.json")}
+    assert cells < every, "the kill came after the last cell: nothing was left to resume"
+    subprocess.run([*command, "--out", str(killed)], check=True, capture_output=True)
+    assert {p.relative_to(killed) for p in (killed / "cells").glob("*/s*/*.json")} == every
+    for cell in every:
+        assert _measured(json.loads((killed / cell).read_text())["metrics"]) == \
+            _measured(json.loads((whole / cell).read_text())["metrics"])
+    tables = [_measured(json.loads((out / "study.json").read_text())["tasks"]) for out in (whole, killed)]
+    assert tables[0] == tables[1]
+
+
+def _measured(tree):
+    """A result as text with its clock readings (``*_seconds``, ``*_us``) left out: NaN equals NaN."""
+    def strip(node):
+        if isinstance(node, dict):
+            return {k: strip(v) for k, v in node.items() if not k.endswith(("_seconds", "_us", "_s"))}
+        return [strip(v) for v in node] if isinstance(node, list) else node
+    return json.dumps(strip(tree), sort_keys=True)

@@ -7,7 +7,7 @@ For each peg mass (kg) two datasets of the paper's task are generated (the same 
 
 * ``gravity``: ``--peg-mass M`` with the default spreads (mass within ±10 %, centre of mass within
   ±2 mm per axis of the actual outline's centroid), the sensor otherwise ideal;
-* ``gravity+sensor``: also ``--bias 2 --drift 0.2 --bandwidth 10``: an offset up to twice the
+* ``gravity+sensor``: also ``--offset 2 --drift 0.2 --bandwidth 10``: an offset up to twice the
   sensor box, a drift up to 0.2 boxes per second (0.02 N/s and 0.2 mN·m/s for the paper's box:
   about one box over a 5 s episode, so a tare at the start cannot hold it), and a 10 Hz
   first-order filter (a 16 ms lag, about one sample at 50 Hz).

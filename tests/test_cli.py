@@ -188,9 +188,9 @@ def test_every_help_text_names_only_commands_that_exist():
 def test_one_concept_one_spelling_and_the_earlier_names_still_read():
     """Issue 47's command-line language: a dataset folder is --data DIR everywhere (dataset info and
     plot take it too), a list of methods is --methods (execute reads it as --method did), the number
-    of free samples to tare on is --tare K (classify, stream, compare; --bias K is its earlier name,
-    while generate's --bias K stays a sensor offset), and every command's default --workers is the
-    same (two, or fewer cores)."""
+    of free samples to tare on is --tare K (classify, stream, compare) and generate's sensor offset
+    --offset K (--bias K was each one's earlier name: tests/test_conventions.py), and every command's
+    default --workers is the same (two, or fewer cores)."""
     from contactbench.cli.main import build_parser
     from contactbench.workers import default_workers
 
@@ -199,7 +199,7 @@ def test_one_concept_one_spelling_and_the_earlier_names_still_read():
     assert p.parse_args(["dataset", "info", "d"]).path == "d"
     assert p.parse_args(["execute", "--plan", "x.json", "--methods", "mlp,gru", "--episodes", "1", "--seed", "0"]).method == "mlp,gru"
     for words in (["classify", "--model", "m", "--log", "l.csv"], ["stream", "--model", "m"], ["compare", "--data", "d"]):
-        assert p.parse_args([*words, "--tare", "5"]).bias == 5 == p.parse_args([*words, "--bias", "5"]).bias
+        assert p.parse_args([*words, "--tare", "5"]).bias == 5
     assert p.parse_args(["generate", "--episodes", "1", "--out", "o"]).workers is None   # default_workers() then
     assert 1 <= default_workers() <= 2
     assert "MuJoCo" in next(a for a in p._subparsers._group_actions[0].choices["generate"].description.split("(") if "MuJoCo" in a)

@@ -340,7 +340,7 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
     path = plan.save(tmp_path / "plan.json")
     runs = []
     for out in ("a", "b"):
-        code = main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "3", "--seed", "2",
+        code = main(["execute", "--plan", str(path), "--methods", "analytic", "--episodes", "3", "--seed", "2",
                      "--data", str(tiny_dataset.path), "--out", str(tmp_path / out), "--workers", "1", "--quiet",
                      "--results", str(tmp_path / "results"), *(["--overwrite"] if out == "b" else [])])
         assert code == 0   # b's copies replace a's in results (its own, unchanged), with --overwrite
@@ -376,12 +376,12 @@ def test_execute_end_to_end_is_deterministic_and_tracked(paper, ops, tiny_datase
     parents = [r for r in found if "mlflow.parentRunId" not in r.data.tags]
     assert len(parents) == 1 and len(found) == 4
     # another run's arguments in the same folder are refused
-    assert main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "4", "--seed", "2",
+    assert main(["execute", "--plan", str(path), "--methods", "analytic", "--episodes", "4", "--seed", "2",
                  "--data", str(tiny_dataset.path), "--out", str(tmp_path / "a"), "--quiet"]) == 2
     # so is a heavier cell; in a folder of its own it reaches every worker's executions and is recorded
-    assert main(["execute", "--plan", str(path), "--method", "analytic", "--episodes", "3", "--seed", "2",
+    assert main(["execute", "--plan", str(path), "--methods", "analytic", "--episodes", "3", "--seed", "2",
                  "--data", str(tiny_dataset.path), "--out", str(tmp_path / "a"), "--quiet", "--peg-mass", "0.5"]) == 2
-    assert main(["execute", "--plan", str(path), "--method", "analytic-config", "--episodes", "2", "--seed", "2",
+    assert main(["execute", "--plan", str(path), "--methods", "analytic-config", "--episodes", "2", "--seed", "2",
                  "--data", str(tiny_dataset.path), "--out", str(tmp_path / "heavy"), "--workers", "2", "--quiet",
                  "--peg-mass", "0.5"]) == 0
     heavy = json.loads((tmp_path / "heavy" / "execution.json").read_text())

@@ -213,8 +213,8 @@ def test_negative_offsets_are_taken_as_values_not_options():
     from contactbench.cli.main import _joined_number_lists, build_parser
 
     base = ["classify", "--model", "m", "--log", "l.csv"]
-    for argv in (base + ["--sensor-pose", "-0.012,0.008,15", "--peg-com", "-0.01,-0.02", "--bias", "5"],
-                 base + ["--sensor-pose=-0.012,0.008,15", "--peg-com=-0.01,-0.02", "--bias", "5"]):
+    for argv in (base + ["--sensor-pose", "-0.012,0.008,15", "--peg-com", "-0.01,-0.02", "--tare", "5"],
+                 base + ["--sensor-pose=-0.012,0.008,15", "--peg-com=-0.01,-0.02", "--tare", "5"]):
         args = build_parser().parse_args(_joined_number_lists(argv))
         assert args.sensor_pose == pytest.approx((-0.012, 0.008, math.radians(15.0)))
         assert args.peg_com == pytest.approx((-0.01, -0.02)) and args.bias == 5

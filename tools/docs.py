@@ -1,5 +1,5 @@
-"""Write the generated parts of the documentation: the reference pages of docs/ (the commands, from
-the parsers; the study configuration's keys, from the typed model), the README's headline (from the
+"""Write the generated parts of the documentation: the reference pages of docs/ (the commands and
+their conventions table, from the parsers; the study configuration's keys, from the typed model), the README's headline (from the
 canonical study's committed tables, benchmarks/results/study/) and the docs pages' benchmark blocks
 (from benchmarks/results/, tools/benchmark_sections.py). A test keeps every committed file equal to
 what this writes.
@@ -13,6 +13,7 @@ import json
 import sys
 from pathlib import Path
 
+from contactbench.cli.flags import conventions
 from contactbench.cli.main import build_parser
 from contactbench.cli.reference import command_reference
 from contactbench.files import write_text_atomic
@@ -69,7 +70,8 @@ def benchmark_block(section) -> str:
 
 def blocks() -> list[tuple[Path, str, str, str]]:
     """Every generated block: (file, name, its source as the marker says it, its text)."""
-    out = [(ROOT / "README.md", README_BLOCK, "benchmarks/results/study/", headline_block())]
+    out = [(ROOT / "README.md", README_BLOCK, "benchmarks/results/study/", headline_block()),
+           (DOCS / "command-line.md", "conventions", "the parsers (contactbench/cli/)", conventions(build_parser()))]
     for section in benchmark_sections.SECTIONS:
         name, page, _, files = section
         source = ", ".join(f"benchmarks/results/{n}" for n in (files if isinstance(files, tuple) else (files,)))

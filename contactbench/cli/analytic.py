@@ -7,6 +7,7 @@ import math
 import sys
 
 from contactbench.cli.lazy import Choices, Help, library
+from contactbench.cli.flags import add_task
 
 __all__ = ["register"]
 
@@ -20,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Draw (a) the physical-space uncertainty regions, (b) a C-space slice with the DC of the "
                     "chosen states, (c-f) the dual force plane [fy/tau, -fx/tau] with cc, dc and DGr, the sensed "
                     "wrench and its sensor box.")
-    plot.add_argument("--task", default=None, metavar="FILE", help="a task file or built-in name (default: the paper's)")
+    add_task(plot)
     plot.add_argument("--states", default="E1,E2,E6", help="comma-separated state names (default: E1,E2,E6)")
     plot.add_argument("--sample", default=None, metavar="STATE|x,y,phi,fx,fy,tau",
                       help="the sensed sample: a state (its witness, with 5 N along each contact normal) or six "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from contactbench.cli.flags import add_task
 
 __all__ = ["register"]
 
@@ -18,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "'contactbench.methods'), or either behind hybrid:")
     c.add_argument("--data", default=None, metavar="DIR", help="a dataset folder (default: 12 episodes generated "
                                                                "in a temporary folder)")
-    c.add_argument("--task", default="paper", metavar="FILE|NAME", help="the task of the generated dataset")
+    add_task(c, "the task of the generated dataset")
     c.add_argument("--trust", default="", metavar="PKG,...",
                    help="modules whose types the method's model file may hold (your package)")
     c.set_defaults(run=_check)

@@ -7,6 +7,7 @@ import argparse
 from contactbench.cli.lazy import Help, library
 from contactbench.cli.robot import _triple
 from contactbench.outputs import OVERWRITE_HELP
+from contactbench.cli.flags import add_tare, add_task
 
 __all__ = ["register"]
 
@@ -26,11 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--ood", default=None, metavar="DIR|LOG",
                    help="a second dataset, or a labelled robot log (every trial a test trial), scored with the same "
                         "models (ood_)")
-    c.add_argument("--task", default=None, metavar="FILE|NAME", help="the task of a labelled log given as --data")
+    add_task(c, "the task of a labelled log given as --data")
     c.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
                    help="a labelled log's sensor frame in the gripper frame (as classify reads a log)")
-    c.add_argument("--tare", "--bias", dest="bias", type=int, default=0, metavar="K",
-                   help="a labelled log: subtract each trial's mean wrench over its first K samples")
+    add_tare(c, "a labelled log: subtract each trial's mean wrench over its first K samples")
     c.add_argument("--angles", choices=("rad", "deg"), default="rad", help="a labelled log's unit of phi")
     c.add_argument("--methods", default=None, metavar="A,B,...",
                    help=Help(_methods_help))

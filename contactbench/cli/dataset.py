@@ -7,6 +7,7 @@ import sys
 
 from contactbench.cli.backend import add_backend_arguments, backend_from
 from contactbench.cli.lazy import Choices, library
+from contactbench.cli.flags import add_earlier, add_task, given_once
 
 __all__ = ["register", "info_text", "mix_text", "add_condition_arguments", "conditions_from"]
 
@@ -23,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--seed", type=int, default=0, help="master seed (default: 0)")
     g.add_argument("--out", required=True, metavar="DIR", help="the dataset folder (created)")
     g.add_argument("--workers", type=int, default=None, help="processes (default: 2 or fewer cores)")
-    g.add_argument("--task", default=None, metavar="FILE", help="a task file or built-in name (default: the paper's)")
+    add_task(g)
     g.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help=f"samples per second of simulated time (default: {DEFAULT_RATE:g}; with --policy, the "
                         "plan's control rate)")
@@ -82,8 +83,9 @@ def add_condition_arguments(parser: argparse.ArgumentParser) -> None:
                    help="F/T sensor error: uniform in the sensor box, or gaussian")
     m.add_argument("--noise-sigma", type=float, default=0.5, metavar="SHARE",
                    help="gaussian sigma as a share of the box (0.5: the box is 2 sigma)")
-    m.add_argument("--bias", type=float, default=0.0, metavar="K",
+    m.add_argument("--offset", dest="bias", type=float, default=0.0, metavar="K",
                    help="a constant sensor offset per episode, up to K times the box")
+    add_earlier(m, "--bias", "--offset")
     m.add_argument("--sensed", choices=Choices(library("datasets.conditions", "SENSED_WRENCHES")), default="contact",
                    help="the sensed wrench: the contact wrench, or the wrist reading")
     m.add_argument("--deviation-scale", type=float, default=1.0, metavar="K",
@@ -215,13 +217,7 @@ def info_text(ds) -> str:
 
 def _dataset_path(args) -> str:
     """The dataset folder, given as DIR or --data DIR (one of them)."""
-    from contactbench.errors import ContactBenchError
-
-    if args.path and args.data and args.path != args.data:
-        raise ContactBenchError(f"two dataset folders given, {args.path} and --data {args.data}: give one")
-    if not (args.path or args.data):
-        raise ContactBenchError("no dataset folder: give DIR or --data DIR")
-    return args.path or args.data
+    return given_once(args.path, args.data, "dataset folder", "--data DIR")
 
 
 def _info(args) -> int:

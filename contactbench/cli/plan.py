@@ -8,6 +8,7 @@ import argparse
 from contactbench.cli.backend import add_backend_arguments, backend_from
 from contactbench.cli.dataset import add_condition_arguments, conditions_from
 from contactbench.cli.lazy import Choices, library
+from contactbench.cli.flags import add_earlier, add_task
 
 __all__ = ["register"]
 
@@ -18,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "(the oracle executing, deviations drawn from the task's model) and write the plan "
                                    "(JSON) and its G-Plan figure (PLAN.png). The search is saved after each sweep "
                                    "(PLAN.search.json): rerunning a stopped command resumes it.")
-    p.add_argument("--task", default="paper", help="a built-in task name or a task TOML (default: paper)")
+    add_task(p)
     p.add_argument("--out", required=True, metavar="PLAN.json",
                    help="the plan file to write (and PLAN.png beside it)")
     p.add_argument("--overwrite", action="store_true",
@@ -45,8 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "run as the bounds. Writes OUT/execution.json, OUT/execution.md and figures; one "
                                    "MLflow run with a nested run per method. Rerunning resumes.")
     e.add_argument("--plan", required=True, metavar="PLAN.json")
-    e.add_argument("--method", "--methods", dest="method", default="analytic", metavar="A,B,...|all",
+    e.add_argument("--methods", dest="method", default="analytic", metavar="A,B,...|all",
                    help="methods of the registry (comma-separated, or 'all' for the default methods)")
+    add_earlier(e, "--method", "--methods")
     e.add_argument("--model", action="append", default=[], metavar="[METHOD=]DIR",
                    help="a trained model folder (contactbench train) instead of training; repeatable")
     e.add_argument("--episodes", type=int, default=20, help="episodes per method (default 20)")
@@ -54,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--test-move", action="store_true",
                    help="a short test movement when the two most probable states' operators differ")
     e.add_argument("--out", default="execution", metavar="DIR", help="the run's folder (default: ./execution)")
-    e.add_argument("--data", default=None, metavar="DATASET",
+    e.add_argument("--data", default=None, metavar="DIR",
                    help="the training dataset (default: --train-episodes generated into OUT/dataset)")
     e.add_argument("--train-episodes", type=int, default=200, help="episodes of the generated training dataset")
     e.add_argument("--data-seed", type=int, default=1, help="seed of the generated training dataset (default 1)")

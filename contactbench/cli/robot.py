@@ -6,6 +6,7 @@ import argparse
 import math
 
 from contactbench.outputs import OVERWRITE_HELP
+from contactbench.cli.flags import add_earlier, add_tare, add_task, given_once
 
 __all__ = ["register"]
 
@@ -38,15 +39,13 @@ def _reading_options(p: argparse.ArgumentParser, *, bias: str) -> None:
     """How a log's rows are read (classify and stream): frames, bias, units, weight, the cell's task."""
     p.add_argument("--sensor-pose", type=_triple, default=(0.0, 0.0, 0.0), metavar="DX,DY,DPHI_DEG",
                    help="the sensor frame in the gripper frame (default: at P_r, aligned)")
-    p.add_argument("--tare", "--bias", dest="bias", type=int, default=0, metavar="K",
-                   help=bias + " (--bias K is the same option, its earlier name)")
+    add_tare(p, bias)
     p.add_argument("--angles", choices=("rad", "deg"), default="rad", help="the unit of phi")
     p.add_argument("--peg-mass", type=float, default=0.0, metavar="KG",
                    help="remove the peg's weight (gravity along the world's -y) from the wrench")
     p.add_argument("--peg-com", type=_pair, default=(0.0, 0.0), metavar="DX,DY",
                    help="the peg's centre of mass in the gripper frame [m] (with --peg-mass)")
-    p.add_argument("--task", default=None, metavar="FILE|NAME",
-                   help="the cell's task: refused when the model was trained for another one")
+    add_task(p, "the cell's task, refused when the model was trained for another one")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -77,7 +76,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--tracking-uri", default=None, metavar="URI", help="MLflow store of a models:/ URI")
     c.add_argument("--trust", default="", metavar="PKG,...",
                    help="modules whose types the model file may hold (your own classifier's package)")
-    c.add_argument("--log", required=True, metavar="FILE")
+    c.add_argument("--log", required=True, metavar="LOG", help="the robot log (CSV or Parquet)")
     c.add_argument("--out", default=None, metavar="FILE", help="default: LOG with .states before its suffix")
     c.add_argument("--overwrite", action="store_true",
                    help="replace --out and --plot when classify wrote them earlier (and nobody changed them since)")
@@ -140,7 +139,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         description="Read a 3-D robot log (time, trial, X, Y, Z and roll, pitch, yaw or qw, qx, qy, "
                                     "qz, and a 6-axis wrench) and write it in the planar log schema (x, y, phi, fx, "
                                     "fy, tau) that classify and stream read; its other columns pass through.")
-    pr.add_argument("log", metavar="LOG", help="the 3-D log (CSV or Parquet)")
+    pr.add_argument("path", metavar="LOG", nargs="?", help="the 3-D log (CSV or Parquet), or --log LOG")
+    pr.add_argument("--log", default=None, metavar="LOG", help="the 3-D log, as classify takes one")
     pr.add_argument("--out", required=True, metavar="FILE", help="the planar log (CSV or Parquet)")
     pr.add_argument("--overwrite", action="store_true",
                     help="replace --out when project-log wrote it earlier (and nobody changed it since)")
@@ -155,10 +155,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("--columns", default="fx=Fx,fy=Fy,tau=Mz", metavar="MAP",
                     help="the planar wrench from the logged columns, with signs (e.g. fx=-Fz,fy=-Fx,tau=My)")
     pr.add_argument("--origin", type=_vector, default=(0.0, 0.0, 0.0), metavar="OX,OY,OZ",
-                    help="the plane's origin in the log's world [m] (see --register)")
-    pr.add_argument("--register", default=None, metavar="TRIAL=X,Y,PHI_DEG",
+                    help="the plane's origin in the log's world [m] (see --registration)")
+    pr.add_argument("--registration", dest="register", default=None, metavar="TRIAL=X,Y,PHI_DEG",
                     help="measure the origin and the angle's zero instead: the last row of TRIAL is at this planar "
                          "pose (e.g. the seated pose of a successful trial)")
+    add_earlier(pr, "--register", "--registration")
     pr.set_defaults(run=_project)
 
 
@@ -287,17 +288,18 @@ def _project(args) -> int:
     from contactbench.files import atomic_write
     from contactbench.outputs import claim_file, record_file
 
+    args.log = given_once(args.path, args.log, "log", "--log LOG")
     log = Path(args.log)
     if not log.is_file():
         raise LogError(f"no log at {log}")
-    out = claim_file(args.out, "project-log", overwrite=args.overwrite, inputs=(("LOG", args.log),))
+    out = claim_file(args.out, "project-log", overwrite=args.overwrite, inputs=(("--log", args.log),))
     register = None
     if args.register:
         trial, _, pose = args.register.partition("=")
         try:
             x, y, phi = (float(v) for v in pose.split(","))
         except ValueError:
-            raise LogError(f"--register {args.register!r}: write TRIAL=X,Y,PHI_DEG") from None
+            raise LogError(f"--registration {args.register!r}: write TRIAL=X,Y,PHI_DEG") from None
         register = (trial, (x, y, math.radians(phi)))
     frame = pd.read_parquet(log) if log.suffix.lower() in (".parquet", ".pq") else pd.read_csv(log)
     planar = project_log(frame, normal=args.normal, axis=args.axis, tool=args.tool, columns=args.columns,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from contactbench.cli.flags import add_task
 
 __all__ = ["register", "show_text"]
 
@@ -13,12 +14,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("task", help="show or plot a task and its contact-state catalogue")
     tsub = p.add_subparsers(dest="task_command", metavar="SUBCOMMAND")
     tsub.required = True
-    help_task = "a task file (TOML) or a built-in task name (default: the paper's task)"
     show = tsub.add_parser("show", help="features, basic contacts, states and their neighbours")
-    show.add_argument("--task", default=None, metavar="FILE", help=help_task)
+    add_task(show)
     show.set_defaults(run=_show)
     plot = tsub.add_parser("plot", help="the nominal geometry with feature names, and G-Nom")
-    plot.add_argument("--task", default=None, metavar="FILE", help=help_task)
+    add_task(plot)
     plot.add_argument("--out", required=True, metavar="FILE.png", help="where to write the figure")
     plot.add_argument("--overwrite", action="store_true", help="replace --out when this command wrote it earlier")
     plot.set_defaults(run=_plot)

@@ -205,3 +205,19 @@ def test_the_command_reference_is_generated_from_the_parsers():
     # every command and subcommand is in it, with its usage
     for name in ("generate", "compare", "study", "report", "train", "classify", "stream", "plan", "execute", "ui"):
         assert f"## `contactbench {name}`" in text and f"contactbench {name} [-h]" in text
+
+
+@pytest.mark.requires("mkdocs", "mkdocstrings")
+def test_the_api_reference_builds_with_warnings_as_errors(tmp_path):
+    """docs/ with the API reference rendered from the docstrings (mkdocs.yml, docs/api.md): a
+    docstring that mkdocstrings cannot read, or a page outside the navigation, fails the build."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).parents[1]
+    done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+                          cwd=root, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    page = (tmp_path / "site" / "api" / "index.html").read_text("utf-8")
+    for name in ("AnalyticClassifier", "HistoryFilter", "classify_log", "paired_bootstrap", "read_log"):
+        assert name in page, name

@@ -96,20 +96,30 @@ class HistoryFilter(ClassifierMixin, BaseEstimator):
 
     Parameters
     ----------
-    classifier : estimator, default None (an ``AnalyticClassifier`` of ``task``)
+    classifier : estimator, default None
+        The emissions' classifier (None: an ``AnalyticClassifier`` of ``task``).
     mode : {"keep", "graph", "hmm"}
-    task : Task, path, name or None — used when ``classifier`` is None, and for G-Nom
-    smoothing : float, pseudo-counts on G-Nom arcs and the diagonal (hmm)
-    floor : float, pseudo-counts on every other pair (hmm)
-    emission : {"candidates", "likelihood", "posterior"}, see the module docstring
-    classifier_history : bool, the classifier takes ``episode=`` in ``fit`` and ``predict_proba``
-        (a sequence model inside a hybrid)
-    occam : float in [0, 1], with ``emission="likelihood"``: the exponent of the cones' solid
-        angles in the likelihood (1: the derivation's; see :class:`~contactbench.analytic.likelihood.WrenchLikelihood`)
-    configuration : bool, with ``emission="likelihood"``: weigh each candidate by the density of
-        the sensed configuration over its configuration domain too (``1 / vol(DC_S)``, see
-        :mod:`~contactbench.analytic.likelihood`)
+    task : Task, path, name or None
+        Used when ``classifier`` is None, and for G-Nom.
+    smoothing : float
+        Pseudo-counts on G-Nom arcs and the diagonal (hmm).
+    floor : float
+        Pseudo-counts on every other pair (hmm).
+    emission : {"candidates", "likelihood", "posterior"}
+        See the module docstring.
+    classifier_history : bool
+        The classifier takes ``episode=`` in ``fit`` and ``predict_proba`` (a sequence model
+        inside a hybrid).
+    configuration : bool
+        With ``emission="likelihood"``: weigh each candidate by the density of the sensed
+        configuration over its configuration domain too (``1 / vol(DC_S)``, see
+        :mod:`~contactbench.analytic.likelihood`).
+    occam : float in [0, 1]
+        With ``emission="likelihood"``: the exponent of the cones' solid angles in the likelihood
+        (1: the derivation's; see :class:`~contactbench.analytic.likelihood.WrenchLikelihood`).
 
+    Notes
+    -----
     ``fit(X, y, episode)`` and ``predict(X, episode)`` take the episode of each row (rows of
     an episode contiguous, in time order); the estimate at a row uses that row and the rows
     before it in its episode only.

@@ -1,6 +1,7 @@
 # The two commands of a fresh machine (see README.md):
 #   make demo   set up a virtual environment from constraints.txt and run the main job
 #   make test   set up the same environment and run the test suite
+#   make test-fast  the unit tests alone (tests marked slow left out), for a quick check
 # Python 3.11 runs both engines (pybullet publishes wheels up to 3.11 only); 3.12 and 3.13 run
 # the cell in MuJoCo. Another interpreter: make demo PYTHON=/path/to/python3.12 (after make clean
 # if .venv was made with another). EXTRAS: what to install (without learned or all, no torch:
@@ -10,7 +11,7 @@ VENV ?= .venv
 EXTRAS ?= all,test
 BIN := $(VENV)/bin
 
-.PHONY: demo test venv clean
+.PHONY: demo test test-fast venv clean
 
 venv: $(VENV)/.installed
 
@@ -50,6 +51,11 @@ demo: venv
 # --random-order-seed=N): each test stands alone
 test: venv
 	$(BIN)/python -m pytest --random-order-bucket=module
+
+# the unit tests alone, for a one-line change: every test marked slow (over 2 s on 2 cores, or an
+# integration test: a study, executions, a served model) left out; `make test` and CI run them all
+test-fast: venv
+	$(BIN)/python -m pytest --random-order-bucket=module -m "not slow" -q
 
 # build artefacts only: the virtual environment, the package's build metadata and Python's caches
 # (never an output: contactbench-demo/, figures and datasets are the user's to keep or remove)

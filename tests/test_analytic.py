@@ -29,6 +29,7 @@ def worst_cases(paper):
     return X, np.array(cols)
 
 
+@pytest.mark.slow
 def test_sound_on_random_deviations(paper, random_cases):
     X, y = random_cases
     assert len(X) >= 10_000
@@ -70,6 +71,7 @@ def multi_cases(paper):
             Xf, np.array([paper.state_order.index(n) for n in nf]))
 
 
+@pytest.mark.slow
 def test_sound_on_multi_contact_worst_cases(paper, multi_cases):
     """Every multi-contact state of the catalogue, pushed to its DC's edge (aligned translations)
     and to its friction edges (every side, grasp and box corner): zero misses."""
@@ -289,6 +291,7 @@ def test_the_history_filter_passes_scikit_learn_estimator_checks(paper):
     assert_checks(HistoryFilter(task=paper), {**SIX_COLUMNS, **CATALOGUE_LABELS}, min_passed=20)
 
 
+@pytest.mark.slow
 def test_prefilters_never_reject_a_compatible_wrench(paper, random_cases):
     """The 2-D necessary conditions run before the H-form (the force plane, and the two torque
     planes of multi-contact states): sound on every state, and each prunes."""
@@ -317,6 +320,7 @@ def test_prefilters_never_reject_a_compatible_wrench(paper, random_cases):
     assert min(pruned.values()) > 0.1 * len(X) * (len(paper.states) - 1), pruned
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("contact", ["conditioned", "paper"])
 def test_force_test_equals_an_lp_on_every_path(paper, random_cases, contact):
     """``compatible`` as a whole — the sub-state shortcut, the prefilters and the H-form of a
@@ -349,6 +353,7 @@ def rim_cases(paper):
     return catalogued(paper, X, sets)
 
 
+@pytest.mark.slow
 def test_sound_on_deviations_at_their_bounds(paper, rim_cases):
     """Every deviation on the rim of its bound (random directions), over every state the search
     finds on those geometries — type-2 and multi-contact states included."""
@@ -361,6 +366,7 @@ def test_sound_on_deviations_at_their_bounds(paper, rim_cases):
     assert missed.sum() == 0, [paper.state_order[i] for i in y[missed][:10]]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rim", [False, True])
 def test_rigid_option_is_sound_on_rigid_deviations(paper, rim):
     """``block="rigid"`` on blocks moved by one rigid motion (plus per-vertex shape error),
@@ -390,6 +396,7 @@ def test_generators_of_few_samples_equal_the_batch_ones(paper, random_cases, con
         np.testing.assert_array_equal(a, b[:7])
 
 
+@pytest.mark.slow
 def test_a_tared_classifier_removes_a_sensor_offset_the_plain_one_cannot(paper, tiny_splits):
     """A constant offset per episode, larger than the sensor box, breaks the plain analytic
     force test on every row; tared on each episode's free start, the offset is gone."""
@@ -482,6 +489,7 @@ def test_the_gaussian_region_keeps_the_test_sound_under_gaussian_noise(paper, ti
     assert matched.candidates(X).sum() > plain.candidates(X).sum()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tie_break", ["prior", "uniform"])
 def test_the_analytic_stream_gives_predict_proba_s_numbers(paper, tie_break):
     """One sample at a time (contactbench stream's path): the batch's probabilities to the bit,

@@ -118,6 +118,7 @@ def test_adjacency_of_the_paper_states(paper):
     assert m.sum() == 2 * len(g.edges)
 
 
+@pytest.mark.slow
 def test_catalogue_is_identical_on_every_run(paper):
     fresh = compute_catalogue(paper)
     assert [(s.name, s.contacts) for s in fresh.states] == [(s.name, s.contacts) for s in paper.states]

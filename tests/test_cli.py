@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from contactbench.cli.main import main
 
 
@@ -69,6 +71,7 @@ def test_subpackages_are_not_top_level_modules(tmp_path):
     assert res.stdout.strip() == '{"analytic": false, "learned": false, "datasets": false}'
 
 
+@pytest.mark.slow
 def test_analytic_plot_writes_the_papers_figures(tmp_path, capsys, drawn):
     from contactbench.cli.main import main
 

@@ -29,6 +29,7 @@ def small(tmp_path_factory) -> Dataset:
     return generate(tmp_path_factory.mktemp("ds") / "small", 8, SEED, episodes_per_shard=3, progress=False)
 
 
+@pytest.mark.slow
 def test_dataset_columns_units_and_noise(small, paper):
     f = small.frame
     assert tuple(f.columns) == COLUMNS
@@ -131,6 +132,7 @@ def test_the_block_modes_differ_as_documented(paper):
     assert all(draw_deviations(paper, np.random.default_rng(0), m).mode == m for m in rms)
 
 
+@pytest.mark.slow
 def test_same_seed_same_hash_whatever_the_workers(tmp_path, small):
     two = generate(tmp_path / "w2", 8, SEED, workers=2, episodes_per_shard=3, progress=False)
     assert two.content_hash == small.content_hash
@@ -141,6 +143,7 @@ def test_same_seed_same_hash_whatever_the_workers(tmp_path, small):
         small.content_hash
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_gives_the_same_hash(tmp_path, small):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "contactbench.cli.main", "generate", "--episodes", "8", "--seed", str(SEED),
@@ -163,6 +166,7 @@ def test_resume_after_sigkill_gives_the_same_hash(tmp_path, small):
     assert not list((out / "data").glob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_corrupted_or_truncated_shard_is_named_and_rebuilt(tmp_path, small):
     out = tmp_path / "copy"
     generate(out, 8, SEED, episodes_per_shard=3, progress=False)

@@ -66,6 +66,7 @@ def test_public_classes_have_examples_and_functions_numpydoc(name):
     assert missing == [], missing
 
 
+@pytest.mark.slow
 def test_the_examples_are_counted():
     """A module whose examples stopped being collected would pass the test above silently."""
     attempted = sum(doctest.testmod(importlib.import_module(n), verbose=False, report=False).attempted
@@ -207,6 +208,7 @@ def test_the_command_reference_is_generated_from_the_parsers():
         assert f"## `contactbench {name}`" in text and f"contactbench {name} [-h]" in text
 
 
+@pytest.mark.slow
 @pytest.mark.requires("mkdocs", "mkdocstrings")
 def test_the_api_reference_builds_with_warnings_as_errors(tmp_path):
     """docs/ with the API reference rendered from the docstrings (mkdocs.yml, docs/api.md): a

@@ -49,6 +49,7 @@ def test_a_mujoco_dataset_is_the_same_from_one_or_two_workers(mujoco_dataset, tm
     assert two.content_hash == mujoco_dataset.content_hash
 
 
+@pytest.mark.slow
 @pytest.mark.requires("pybullet")
 def test_the_engines_give_other_contact_physics_from_the_same_draws(mujoco_dataset, tmp_path):
     """The same seed draws the same deviations and scripts in both engines (the conditions draw
@@ -74,6 +75,7 @@ def test_generate_takes_the_engine_option_and_refuses_an_unknown_one(tmp_path, c
     assert ENGINES == ("pybullet", "mujoco")
 
 
+@pytest.mark.slow
 def test_a_mujoco_generation_killed_between_shards_resumes_to_the_same_hash(mujoco_dataset, tmp_path):
     import signal
     import subprocess
@@ -95,6 +97,7 @@ def test_a_mujoco_generation_killed_between_shards_resumes_to_the_same_hash(mujo
     assert resumed.content_hash == mujoco_dataset.content_hash
 
 
+@pytest.mark.slow
 @pytest.mark.requires("pybullet")
 def test_the_planner_rolls_out_in_mujoco_and_records_it(paper):
     from contactbench.execution.planner import make_plan, rollout

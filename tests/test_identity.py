@@ -38,6 +38,7 @@ def _worker_bounds(text: str) -> tuple:
     return t.digest, t.mu, t.bounds.sensor_force
 
 
+@pytest.mark.slow
 def test_replaced_bounds_survive_a_worker_process(replaced):
     ctx = multiprocessing.get_context("spawn")     # a fresh interpreter: nothing shared but the text
     with ctx.Pool(1) as pool:

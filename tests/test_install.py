@@ -8,6 +8,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 BLOCK = textwrap.dedent("""
     import importlib.abc, sys
     BLOCKED = {"torch", "pybullet", "pybullet_utils", "mujoco", "numba", "mlflow", "matplotlib", "skops"}
@@ -26,6 +28,7 @@ def _run(code: str) -> subprocess.CompletedProcess:
                           timeout=300)
 
 
+@pytest.mark.slow
 def test_the_core_works_without_the_extras(tiny_dataset, tmp_path):
     run = _run(f"""
         import numpy as np, pandas as pd
@@ -75,6 +78,7 @@ def test_the_command_line_names_the_missing_extra(tmp_path):
     assert "Traceback" not in run.stderr and not (tmp_path / "d").exists()
 
 
+@pytest.mark.slow
 def test_the_core_trains_saves_and_classifies_with_the_analytic_methods(tiny_dataset, tmp_path):
     """Without skops and torch (and every other extra): `train` writes an analytic model folder
     of JSON, and `classify` reads it back and labels a log."""
@@ -105,6 +109,7 @@ def test_the_core_trains_saves_and_classifies_with_the_analytic_methods(tiny_dat
     assert "Traceback" not in run.stderr and not (tmp_path / "svm").exists()
 
 
+@pytest.mark.slow
 def test_the_demo_without_torch_runs_what_it_can_and_says_what_it_left_out(tmp_path):
     """torch and skops absent (the [learned] extra not installed): the demo leaves out the methods
     that need them, says which and why, and writes its report; compare refuses a named one."""

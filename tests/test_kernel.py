@@ -33,6 +33,7 @@ def _force_worst_cases(task) -> np.ndarray:
     return np.vstack([force_worst_cases(task)[0], multi])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task_name", ["paper", "chamfered"])
 @pytest.mark.parametrize("block", ["per-vertex", "rigid"])
 def test_the_compiled_force_test_answers_as_the_reference(task_name, block, paper, chamfered):
@@ -51,6 +52,7 @@ def test_the_compiled_force_test_answers_as_the_reference(task_name, block, pape
     assert tested > 10_000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task_name", ["paper", "chamfered"])
 def test_the_compiled_configuration_test_answers_as_the_reference(task_name, paper, chamfered):
     """Every state's DC, inside the bounds, on their rim, and at poses drawn over the workspace
@@ -68,6 +70,7 @@ def test_the_compiled_configuration_test_answers_as_the_reference(task_name, pap
     assert fast[:-300].any(1).mean() > 0.9 and (~fast[-300:].any(1)).any()     # both answers occur
 
 
+@pytest.mark.slow
 def test_the_classifier_s_candidates_are_the_same_one_sample_at_a_time_and_in_a_batch(paper):
     """A stream's rows take the compiled path, a batch the numpy one: the same candidates."""
     X, y = catalogued(paper, *samples(paper, 8, 60, seed=11)[:2])
@@ -77,6 +80,7 @@ def test_the_classifier_s_candidates_are_the_same_one_sample_at_a_time_and_in_a_
     assert batch[np.arange(len(y)), y].all() and len(y) > 200    # sound on the ground truth, as the reference is
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task_name", ["paper", "chamfered"])
 @pytest.mark.parametrize("block", ["per-vertex", "rigid"])
 def test_the_compiled_batch_answers_as_the_numpy_batch(task_name, block, paper, chamfered):

@@ -76,6 +76,7 @@ def fitted(learned_extra, paper, tiny_splits):
     return out
 
 
+@pytest.mark.slow
 def test_every_method_fits_and_predicts_over_the_catalogue(paper, fitted, tiny_splits):
     X, y, e = tiny_splits["test"]
     majority = np.mean(y == max(set(y), key=list(y).count))
@@ -291,6 +292,7 @@ def test_history_methods_are_causal(fitted, tiny_splits):
             np.testing.assert_allclose(again, base, rtol=1e-9, atol=1e-12, err_msg=name)
 
 
+@pytest.mark.slow
 def test_models_save_and_load_without_pickle(tmp_path, paper, fitted, tiny_splits):
     X, _, e = tiny_splits["test"]
     for name, model in fitted.items():
@@ -340,6 +342,7 @@ def test_the_hybrid_passes_scikit_learn_estimator_checks(paper):
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.requires("torch") if n in ("mlp", "gru") else ())
                                   for n in NOT_APPLICABLE])
+@pytest.mark.slow
 def test_scikit_learn_estimator_checks(name):
     from sklearn.utils.estimator_checks import check_estimator
 

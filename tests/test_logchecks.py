@@ -94,6 +94,7 @@ def trained_states(trained):
     return load_trained(trained)[0].classes_
 
 
+@pytest.mark.slow
 def test_a_labelled_log_is_a_test_set_and_training_data_for_compare(tiny_dataset, log, tmp_path):
     """A real cell's labelled log (the schema plus state): scored beside the generated test split
     (--ood LOG), and trained on, split by trial (--data LOG --task); a state outside the catalogue

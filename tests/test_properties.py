@@ -102,6 +102,7 @@ def test_convex_pieces_are_convex_and_tile_the_polygon(polygon):
 @SLOW
 @given(seed=st.integers(0, 2**31 - 1), task=st.sampled_from(["paper", "chamfered"]), rim=st.booleans(),
        block=st.sampled_from(["per-vertex", "rigid"]), contact=st.sampled_from(["conditioned", "paper"]))
+@pytest.mark.slow
 def test_a_realization_inside_the_bounds_is_always_a_candidate(seed, task, rim, block, contact):
     task = Task.builtin(task)
     X, sets, _ = samples(task, 2, 40, seed=seed, rim=rim, block=block)

@@ -147,6 +147,7 @@ def test_the_reference_log_converts_back_to_the_simulator_s_wrench():
     assert {"state", "gripper_fx"} <= set(read.frame.columns)                                 # extra columns pass
 
 
+@pytest.mark.slow
 def test_a_stream_gives_classify_s_states_row_by_row(tiny_dataset, tmp_path):
     """stdin: the exported log's rows through the model's online form give the batch states
     (a history method: the filter restarts at each trial); UDP on 127.0.0.1 gives the same."""

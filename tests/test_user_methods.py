@@ -116,6 +116,7 @@ def test_every_built_in_method_passes_the_check(name, rows, learned_extra):
     assert failed == []
 
 
+@pytest.mark.slow
 def test_a_study_runs_a_user_s_classifier_with_its_parameters(tmp_path):
     config = tmp_path / "study.toml"
     config.write_text(f'''

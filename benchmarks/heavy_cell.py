@@ -55,7 +55,7 @@ from contactbench.datasets.robotlog import export_log, read_log
 from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
 from contactbench.files import write_json
 from contactbench.provenance import Measured
-from contactbench.schema import tare
+from contactbench.taring import tare
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "heavy_cell.json"
 SENSOR = {"bias": 2.0, "drift": 0.2, "bandwidth": 10.0}

@@ -445,7 +445,7 @@ def test_the_online_tare_follows_a_drift_through_a_contact_the_first_tare_cannot
 
 
 def test_the_free_space_tare_of_the_first_rows_alone_is_the_tare():
-    from contactbench.schema import free_space_tare, tare
+    from contactbench.taring import free_space_tare, tare
 
     rng = np.random.default_rng(3)
     w = rng.normal(size=(30, 3))

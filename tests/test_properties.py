@@ -27,7 +27,7 @@ from contactbench.errors import ContactBenchError
 from contactbench.evaluation.statistics import holm
 from contactbench.geometry import (arc_support, convex_mask, convex_pieces, gripper_pose, peg_frame,
                                    point_segment_distance, rotate, segment_distance, signed_area)
-from contactbench.schema import OnlineTare, tare
+from contactbench.taring import OnlineTare, tare
 from contactbench.serving.stream import Resampler
 from contactbench.testing import catalogued, samples
 

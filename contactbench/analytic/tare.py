@@ -6,7 +6,7 @@ wrench as it is, with the sensor box of the task's bounds around it, so an offse
 the box breaks it on every row, free space included. :class:`TaredClassifier` does what the
 user does: it subtracts from every row of an episode the mean wrench of that episode's first
 ``samples`` rows (which must be free space: every scripted and executed episode starts above the
-block), causally (:func:`~contactbench.schema.tare`), so that the batch and the stream agree row
+block), causally (:func:`~contactbench.taring.tare`), so that the batch and the stream agree row
 for row, and hands the tared samples to its classifier (an
 :class:`~contactbench.analytic.AnalyticClassifier` of the task by default).
 
@@ -15,7 +15,7 @@ is taken again in every stretch of the episode that the configuration test alone
 space — E0 the only state whose configuration domain holds the sensed pose, so that no contact
 is possible under the task's bounds, whatever the wrench reads (:func:`free_rows`) — as the mean
 of the last ``samples`` rows among those and the episode's first ``samples``
-(:func:`~contactbench.schema.free_space_tare`). An episode that never comes back to confirmed free
+(:func:`~contactbench.taring.free_space_tare`). An episode that never comes back to confirmed free
 space gets exactly the plain tare; one that does gets an offset that lags the drift by its last
 contact stretch only. Confirmation is conservative by design: near the block the configuration
 domains of the contacts cover the pose under the bounds' deviations, so only poses well clear of
@@ -38,8 +38,8 @@ from sklearn.utils.validation import check_is_fitted
 
 from contactbench.analytic.classifier import AnalyticClassifier
 from contactbench.analytic.regions import scaled_sensor
-from contactbench.schema import (OnlineFreeSpaceTare, OnlineTare, check_sensed, episodes_of, free_space_tare,
-                                 most_probable, tare, warn_if_several_episodes)
+from contactbench.schema import check_sensed, episodes_of, most_probable, warn_if_several_episodes
+from contactbench.taring import OnlineFreeSpaceTare, OnlineTare, free_space_tare, tare
 from contactbench.task import Task
 
 __all__ = ["TaredClassifier", "TareStream", "tared_task", "free_rows", "DEFAULT_TARE_SAMPLES", "TARE_BOX"]

@@ -46,7 +46,8 @@ from contactbench.errors import ContactBenchError
 from contactbench.files import atomic_write
 from contactbench.geometry import rotate
 from contactbench.params import OneOf, check_arguments
-from contactbench.schema import SENSED, OnlineTare, tare
+from contactbench.schema import SENSED
+from contactbench.taring import OnlineTare, tare
 
 from contactbench.datasets.payload import weight_wrench
 
@@ -140,7 +141,7 @@ def read_log(log, *, sensor_pose=(0.0, 0.0, 0.0), bias: int = 0, angles: str = "
         The sensor frame in the gripper frame [m, m, rad].
     bias : int
         Subtract each trial's mean wrench over its first ``bias`` samples (0: none), causally
-        (:func:`~contactbench.schema.tare`: a row among them uses the mean up to itself, as the live
+        (:func:`~contactbench.taring.tare`: a row among them uses the mean up to itself, as the live
         converter does).
     angles : {"rad", "deg"}
         The unit of ``phi``.

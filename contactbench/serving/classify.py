@@ -31,7 +31,7 @@ from contactbench.datasets.resample import RATE_TOLERANCE, resample
 from contactbench.datasets.robotlog import LogError, read_log
 from contactbench.extras import require
 from contactbench.serving.models import load_served, load_trained
-from contactbench.schema import tare
+from contactbench.taring import tare
 from contactbench.task import Task
 
 __all__ = ["classify_log", "output_columns", "plot_trial", "TOP", "NONE", "LogWarning"]

@@ -129,7 +129,7 @@ def _resampled_answers(model, trained: Task, converter: LiveConverter, rows: Ite
                        tare_k: int, calibrate: int) -> Iterator[dict]:
     """:func:`_answers` with the rate, the tare and the calibration of :func:`classify_stream`."""
     from contactbench.datasets.resample import RATE_TOLERANCE
-    from contactbench.schema import OnlineTare
+    from contactbench.taring import OnlineTare
 
     if calibrate:   # only then: the calibration's estimators import scikit-learn (start-up)
         from contactbench.analytic.calibration import measured_box, with_sensor_box

@@ -8,15 +8,16 @@ numbers are the logged ones.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from contactbench.evaluation.results import ComparisonResults
-from contactbench.evaluation.statistics import MIN_EPISODES, MIN_SUBSET_ROWS, answer_line, sample_warnings
+from contactbench.evaluation.statistics import MIN_EPISODES, MIN_SUBSET_ROWS
 from contactbench.extras import require
 
-__all__ = ["write_report", "terminal_table", "TABLE_METRICS"]
+__all__ = ["write_report", "terminal_table", "TABLE_METRICS", "sample_warnings", "answer_line"]
 
 TABLE_METRICS = ("accuracy", "hard_ambiguity_accuracy", "contact_accuracy", "macro_f1", "ece",
                  "train_seconds", "latency_us", "latency_single_us")
@@ -24,6 +25,59 @@ ANSWER_METRICS = (("accuracy", "accuracy"), ("hard_ambiguity_accuracy", "hard-am
                   ("prior_defeating_accuracy", "prior-defeating accuracy"))
 HARD_TEXT = ("accuracy on the rows in contact whose default analytic candidate set holds more than one state "
              "(where the analysis alone cannot decide; free space left out), the study's definition")
+
+
+def sample_warnings(test_episodes: int, subset_rows: int, subset_episodes: int, unseen: Sequence[str],
+                    subset: str = "hard-ambiguity") -> list[str]:
+    """The sentences a report opens with when its test split cannot support what it shows:
+    too few test episodes (:data:`MIN_EPISODES`: no difference is then called significant), a
+    subset metric on too few rows or episodes, test states never seen in training. Empty when
+    none applies. Used by the comparison's report and the study's, so both say the same."""
+    out = []
+    if test_episodes < MIN_EPISODES:
+        out.append(f"**Small test split**: {test_episodes} test episodes (fewer than {MIN_EPISODES}). Intervals from "
+                   "so few episodes understate the spread, and no difference is called significant: these numbers "
+                   "show that the methods run, not which is best.")
+    short = ([f"fewer than {MIN_SUBSET_ROWS} rows"] if subset_rows < MIN_SUBSET_ROWS else []) + \
+        ([f"fewer than {MIN_EPISODES} episodes"] if subset_episodes < MIN_EPISODES else [])
+    if short:
+        out.append(f"**The {subset} subset is small**: {subset_rows} rows from {subset_episodes} episodes "
+                   f"({' and '.join(short)}): its figures are not meaningful.")
+    if len(unseen):
+        out.append(f"**States in the test split never seen in training**: {', '.join(unseen)} (a learned model "
+                   "cannot name a state it never saw; the analytic candidates can).")
+    return out
+
+
+def answer_line(label: str, stats: dict) -> str:
+    """One line of a report's first screen from a :func:`~contactbench.evaluation.statistics.paired_bootstrap` result with ``rows``:
+    the best method, its value and interval, P(best), and what the sample allows one to say of
+    the others. The comparison's report and the study's both write it.
+
+    Parameters
+    ----------
+    label : str
+        The metric's name as the report shows it.
+    stats : dict
+        :func:`~contactbench.evaluation.statistics.paired_bootstrap`'s result, with ``rows`` added.
+
+    Returns
+    -------
+    str
+    """
+    best = stats["best"]
+    b = stats["methods"][best]
+    tied = [n for n, e in stats["methods"].items() if n != best and not e.get("significant", False)]
+    n_eps = stats.get("episodes", 0)
+    verdict = (f"nothing is called significant on {n_eps} episode{'s' if n_eps != 1 else ''}"
+               if stats.get("few_episodes") else
+               "no other method is significantly worse" if len(tied) == len(stats["methods"]) - 1 else
+               f"not significantly better than {', '.join(f'`{n}`' for n in tied)}" if tied else
+               "significantly better than every other method")
+    interval = (f"[{b['lo']:.3f}, {b['hi']:.3f}]" if np.isfinite(b["lo"]) else "(no interval: one episode)")
+    episodes = f"{n_eps} episode{'s' if n_eps != 1 else ''}"
+    return (f"- **{label}** ({stats['rows']} rows, {episodes}): best `{best}` {b['value']:.3f} {interval}"
+            f"{' (saturated)' if b['saturated'] else ''}, P(best) {b['p_best']:.2f}; {verdict}.")
 
 
 def _fmt(v, digits=3) -> str:

@@ -39,7 +39,7 @@ from typing import TypedDict
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["paired_bootstrap", "ratio_bootstrap", "hierarchical_bootstrap", "BootstrapResult", "MethodInterval", "episode_draws", "interval", "difference_interval", "two_sided_p", "holm", "episode_sums", "sample_warnings", "answer_line", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
+__all__ = ["paired_bootstrap", "ratio_bootstrap", "hierarchical_bootstrap", "BootstrapResult", "MethodInterval", "episode_draws", "interval", "difference_interval", "two_sided_p", "holm", "episode_sums", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
 
 # Fewer test episodes than this cannot support a finding: a bootstrap over a handful of clusters
 # understates the spread (its draws repeat the same few episodes), so nothing is called significant.
@@ -445,59 +445,6 @@ def hierarchical_bootstrap(sums: dict[str, Sequence[Sequence[tuple[NDArray, NDAr
             own = [float(ratio(num[r].sum(axis=0), den[r].sum(axis=0))) for num, den in stacked[n] for r in range(len(num))]
         out["methods"][n].update(models=len(own), spread=float(np.nanmax(own) - np.nanmin(own)))
     return out
-
-
-def sample_warnings(test_episodes: int, subset_rows: int, subset_episodes: int, unseen: Sequence[str],
-                    subset: str = "hard-ambiguity") -> list[str]:
-    """The sentences a report opens with when its test split cannot support what it shows:
-    too few test episodes (:data:`MIN_EPISODES`: no difference is then called significant), a
-    subset metric on too few rows or episodes, test states never seen in training. Empty when
-    none applies. Used by the comparison's report and the study's, so both say the same."""
-    out = []
-    if test_episodes < MIN_EPISODES:
-        out.append(f"**Small test split**: {test_episodes} test episodes (fewer than {MIN_EPISODES}). Intervals from "
-                   "so few episodes understate the spread, and no difference is called significant: these numbers "
-                   "show that the methods run, not which is best.")
-    short = ([f"fewer than {MIN_SUBSET_ROWS} rows"] if subset_rows < MIN_SUBSET_ROWS else []) + \
-        ([f"fewer than {MIN_EPISODES} episodes"] if subset_episodes < MIN_EPISODES else [])
-    if short:
-        out.append(f"**The {subset} subset is small**: {subset_rows} rows from {subset_episodes} episodes "
-                   f"({' and '.join(short)}): its figures are not meaningful.")
-    if len(unseen):
-        out.append(f"**States in the test split never seen in training**: {', '.join(unseen)} (a learned model "
-                   "cannot name a state it never saw; the analytic candidates can).")
-    return out
-
-
-def answer_line(label: str, stats: dict) -> str:
-    """One line of a report's first screen from a :func:`paired_bootstrap` result with ``rows``:
-    the best method, its value and interval, P(best), and what the sample allows one to say of
-    the others. The comparison's report and the study's both write it.
-
-    Parameters
-    ----------
-    label : str
-        The metric's name as the report shows it.
-    stats : dict
-        :func:`paired_bootstrap`'s result, with ``rows`` added.
-
-    Returns
-    -------
-    str
-    """
-    best = stats["best"]
-    b = stats["methods"][best]
-    tied = [n for n, e in stats["methods"].items() if n != best and not e.get("significant", False)]
-    n_eps = stats.get("episodes", 0)
-    verdict = (f"nothing is called significant on {n_eps} episode{'s' if n_eps != 1 else ''}"
-               if stats.get("few_episodes") else
-               "no other method is significantly worse" if len(tied) == len(stats["methods"]) - 1 else
-               f"not significantly better than {', '.join(f'`{n}`' for n in tied)}" if tied else
-               "significantly better than every other method")
-    interval = (f"[{b['lo']:.3f}, {b['hi']:.3f}]" if np.isfinite(b["lo"]) else "(no interval: one episode)")
-    episodes = f"{n_eps} episode{'s' if n_eps != 1 else ''}"
-    return (f"- **{label}** ({stats['rows']} rows, {episodes}): best `{best}` {b['value']:.3f} {interval}"
-            f"{' (saturated)' if b['saturated'] else ''}, P(best) {b['p_best']:.2f}; {verdict}.")
 
 
 def holm(p: Sequence[float]) -> list[float]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from contactbench.evaluation.statistics import answer_line, sample_warnings
+from contactbench.evaluation.report import answer_line, sample_warnings
 from contactbench.study.aggregate import HEADLINE_METRICS
 from contactbench.study.results import StudyResults, nominal_value
 

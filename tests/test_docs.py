@@ -141,7 +141,7 @@ def test_the_readme_is_short_and_gives_the_headline_after_the_two_commands():
     for line in lines:
         for link in [w.split("](", 1)[1].split(")", 1)[0] for w in line.split("[")[1:] if "](" in w]:
             if not link.startswith("http"):
-                assert (Path(__file__).resolve().parents[1] / link).exists() or link.startswith("benchmarks/results/study"), link
+                assert (Path(__file__).resolve().parents[1] / link).exists(), link
 
 
 CONFIGS = sorted((Path(__file__).resolve().parents[1] / "benchmarks").glob("study*.toml"))

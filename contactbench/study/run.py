@@ -401,7 +401,8 @@ def report_study(out: str | Path) -> dict:
     if not (out / "config.json").exists():
         raise ContactBenchError(f"no study at {out} (no config.json)")
     claim_folder(out, "study", resume=True, legacy=("config.json",))   # a study's folder, not a look-alike
-    return _write_outputs(out, aggregate(out), RunLedger(out, Measured()))
+    ledger = RunLedger(out, Measured())      # before the aggregate: its record times the whole report
+    return _write_outputs(out, aggregate(out), ledger)
 
 
 def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, overwrite: bool = False,

@@ -437,3 +437,6 @@ def test_the_soft_gate_spans_the_mask_and_the_learner(paper, fitted, tiny_splits
     assert worst[auto.epsilon_] == max(worst.values())
     with pytest.raises(Exception, match="epsilon"):
         HybridClassifier(FrozenEstimator(mlp), mode="soft", epsilon=2.0).fit(X, y)
+    # a gate whose task is a name, as the study builds it (its first run failed here: 'str' has no bounds)
+    named = HybridClassifier(FrozenEstimator(mlp), AnalyticClassifier("paper"), mode="soft").fit(X, y, eval_set=(Xv, yv))
+    assert named.epsilon_ == auto.epsilon_

@@ -43,6 +43,7 @@ from contactbench.analytic.tare import TaredClassifier, TareStream
 from contactbench.learned.streaming import stream
 from contactbench.params import Number, OneOf, check_params
 from contactbench.schema import check_sensed, most_probable
+from contactbench.task import Task
 
 __all__ = ["HybridClassifier", "HYBRID_MODES", "SOFT_EPSILONS"]
 
@@ -132,7 +133,7 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
             X, y = np.asarray(eval_set[0], dtype=float), eval_set[1]
             episode = eval_set[2] if len(eval_set) > 2 else None
         y = np.asarray(y, dtype=object)
-        b = self.task.bounds
+        b = Task.load(self.task).bounds          # the task as the analytic model holds it: a name, a file or a Task
         offset = SOFT_OFFSET_BOXES * np.array([b.sensor_force, b.sensor_force, b.sensor_torque])
         worst = np.full(len(SOFT_EPSILONS), np.inf)
         for rows in (X, np.c_[X[:, :3], X[:, 3:6] + offset, X[:, 6:]]):

@@ -99,6 +99,8 @@ class CandidateModel:
 
 
 _MODELS: dict[tuple, CandidateModel] = {}
+
+
 def _sample_keys(X: NDArray, n: int, seed: int) -> NDArray[np.float64]:
     """``(N, n)`` numbers in [0, 1) fixed by each sample's six values and ``seed``: a random
     order of the states per sample that is the same in any batch (a hash, not a generator)."""

@@ -27,6 +27,7 @@ from sklearn.preprocessing import StandardScaler
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.filters import HistoryFilter
 from contactbench.analytic.likelihood import WrenchLikelihood
+from contactbench.analytic.model import AnalyticAnswers
 from contactbench.analytic.particles import ParticleFilter
 from contactbench.analytic.tare import TaredClassifier
 from contactbench.errors import ContactBenchError
@@ -262,11 +263,10 @@ def _load_composite(path: Path, trusted: tuple[str, ...] = ()):
         if "analytic_" in parts:
             model.analytic_ = parts["analytic_"]
         return model
-    if manifest["kind"] == "AnalyticClassifier":
-        model = AnalyticClassifier(Task.from_json(manifest["task"]), **manifest["params"])
-        model.classes_ = np.array(manifest["classes"], dtype=object)
-        model.prior_ = np.asarray(manifest["prior"], dtype=float)
-        model.n_features_in_ = manifest["n_features_in"]
+    if manifest["kind"] == "AnalyticClassifier":   # its saved state read once, as the lean server reads it
+        saved = AnalyticAnswers(manifest)
+        model = AnalyticClassifier(saved.task, **manifest["params"])
+        model.classes_, model.prior_, model.n_features_in_ = saved.classes_, saved.prior_, saved.n_features_in_
         return model
     if manifest["kind"] == "TaredClassifier":
         task = None if manifest["task"] is None else Task.from_json(manifest["task"])

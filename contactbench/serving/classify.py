@@ -41,6 +41,7 @@ NONE = "none"   # the state of a row no state is consistent with (not a catalogu
 # a log this short is tested by numpy rather than the compiled kernel, whose code takes longer to
 # load (0.3-0.6 s) than numpy's test of these rows (25 µs a row, measured): the same answers
 SHORT_LOG = 5000
+PLAIN = ("conditioned", "per-vertex")   # the contact model and block mode of the plain classifier's candidates
 
 
 class LogWarning(UserWarning):
@@ -129,7 +130,7 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
     inside = task.workspace.contains(X[:, :3])
     mine, same = _own_candidates(model, manifest["method"], X, trial, gate)
     # the plain candidates: the method's own where it tests the rows as the plain classifier does
-    cand = mine if same else candidate_model(gate, "conditioned", "per-vertex").candidates(X, compiled)
+    cand = mine if same else candidate_model(gate, *PLAIN).candidates(X, compiled)
     if mine is not None:   # its answer is one of its own candidates, or its fallback
         consistent = mine.any(axis=1) | ~inside
         if not fallback:
@@ -166,15 +167,13 @@ def _own_candidates(model, name: str, X, trial, gate: Task):
         if answered is None or not answered.candidates:
             return None, False
         mine = answered.candidate_sets(model, X, trial if answered.history else None)
-        if isinstance(model, TaredClassifier):
-            return mine, False
-        model = answered.analytic_model(model)
-        if isinstance(model, TaredClassifier):
+        model = model if isinstance(model, TaredClassifier) else answered.analytic_model(model)
+        if isinstance(model, TaredClassifier):   # its own test is of its tared rows
             return mine, False
     else:
         mine = model.candidates(X)
     same = (Task.load(model.task).digest == gate.digest
-            and (model.contact, model.block, model.force) == ("conditioned", "per-vertex", True))
+            and (model.contact, model.block, model.force) == (*PLAIN, True))
     return mine, same
 
 

@@ -45,7 +45,7 @@ from contactbench.params import Number, OneOf, check_params
 from contactbench.schema import check_sensed, most_probable
 from contactbench.task import Task
 
-__all__ = ["HybridClassifier", "HYBRID_MODES", "SOFT_EPSILONS"]
+__all__ = ["HybridClassifier", "HYBRID_MODES", "SOFT_EPSILONS", "takes_episode"]
 
 HYBRID_MODES = ("mask", "bits", "soft")
 # the soft gate's weights outside the candidates that epsilon="auto" chooses among (0 is the mask)
@@ -53,7 +53,8 @@ SOFT_EPSILONS = (0.0, 1e-3, 1e-2, 0.03, 0.1, 0.3, 1.0)
 SOFT_OFFSET_BOXES = 2.0   # the sensor offset, in boxes, the soft gate's weight must also hold under
 
 
-def _takes_episode(function) -> bool:
+def takes_episode(function) -> bool:
+    """Whether a fitted model's method takes each row's ``episode=`` (named, or among its ``**kwargs``)."""
     parameters = inspect.signature(function).parameters
     return "episode" in parameters or any(p.kind is p.VAR_KEYWORD for p in parameters.values())
 
@@ -93,7 +94,7 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
         return np.column_stack([X[:, :6], gate.candidates(Xg).astype(float)])
 
     def _learned_kw(self, function, episode) -> dict:
-        return {"episode": episode} if episode is not None and _takes_episode(function) else {}
+        return {"episode": episode} if episode is not None and takes_episode(function) else {}
 
     def fit(self, X: ArrayLike, y: ArrayLike, **fit_params) -> "HybridClassifier":
         check_params(self)
@@ -111,7 +112,7 @@ class HybridClassifier(ClassifierMixin, BaseEstimator):
             fit_params = {**fit_params, "eval_set": tuple(ev)}
         inputs = self._with_bits(X, episode) if self.mode == "bits" else X
         learned, eval_set = clone(self.learned), fit_params.get("eval_set")
-        if "eval_set" in fit_params and not _takes_episode(learned.fit):   # a learner without history: (X, y)
+        if "eval_set" in fit_params and not takes_episode(learned.fit):   # a learner without history: (X, y)
             fit_params = {**fit_params, "eval_set": tuple(fit_params["eval_set"])[:2]}
         self.learned_ = learned.fit(inputs, y, **fit_params, **self._learned_kw(learned.fit, episode))
         if isinstance(self.learned_, FrozenEstimator):

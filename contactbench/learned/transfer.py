@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
+from contactbench.learned.hybrid import takes_episode
 from contactbench.schema import most_probable
 from contactbench.task import Task
 
@@ -43,6 +44,8 @@ class OnTask(ClassifierMixin, BaseEstimator):
     >>> p = on.predict_proba(np.zeros((1, 6)))
     >>> round(float(p[0, list(on.classes_).index("E0")]), 3), list(on.lost_)
     (0.667, ['gone'])
+    >>> bool((on.predict_proba(np.zeros((1, 6)), episode=[0]) == p).all())   # episodes it cannot take: not passed
+    True
     """
 
     def __init__(self, estimator, task):
@@ -65,6 +68,10 @@ class OnTask(ClassifierMixin, BaseEstimator):
     def predict_proba(self, X: ArrayLike, **predict_params) -> NDArray[np.float64]:
         if not hasattr(self, "columns_"):
             self.fit()
+        # the episodes go on only to an estimator that takes them: a wrapper takes every keyword, so
+        # that a hybrid gives it the episodes its gate was given (a tared gate routes them)
+        if "episode" in predict_params and not takes_episode(self.estimator.predict_proba):
+            predict_params = {k: v for k, v in predict_params.items() if k != "episode"}
         p = np.asarray(self.estimator.predict_proba(X, **predict_params), dtype=np.float64)
         out = np.zeros((len(p), len(self.classes_)))
         kept = self.columns_ >= 0

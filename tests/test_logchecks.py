@@ -145,6 +145,32 @@ def test_a_log_at_another_rate_is_classified_at_the_model_s(trained, log):
     assert "resampled" not in own.attrs and (own["state"].to_numpy() != expected).any()   # the tare's 3 samples at 200 Hz
 
 
+def test_a_labelled_log_at_another_rate_is_read_at_the_study_s(log, tmp_path):
+    """A labelled log at 200 Hz read at 50 Hz gives the 50 Hz log's rows: the sensed rows at the
+    50 Hz times, each labelled with the state logged at or before it, tared over 50 Hz samples."""
+    from contactbench.datasets.labelled import labelled_log
+    from contactbench.task import Task
+
+    f = _first_trial(log).reset_index(drop=True).rename(columns={"true_state": "state"})
+    t = f["time"].to_numpy()
+    fine = np.linspace(t[0], t[-1], 4 * (len(t) - 1) + 1)
+    dense = pd.DataFrame({c: np.interp(fine, t, f[c].to_numpy()) for c in ("time", "x", "y", "phi", "fx", "fy", "tau")})
+    dense["trial"], dense["state"] = f["trial"].iloc[0], np.repeat(f["state"].to_numpy(), 4)[:len(fine)]
+    coarse, fast = tmp_path / "coarse.csv", tmp_path / "fast.csv"
+    f.to_csv(coarse, index=False)
+    dense.to_csv(fast, index=False)
+    task = Task.paper()
+    want = labelled_log(coarse, task, reading={"bias": 3}, rate=50.0)
+    got = labelled_log(fast, task, reading={"bias": 3}, rate=50.0)
+    assert "resampled" not in want.meta and got.meta["resampled"]["to_hz"] == pytest.approx(50.0)
+    assert got.meta["rate"] == pytest.approx(50.0) and got.meta["resampled"]["from_hz"] == pytest.approx(200.0)
+    cols = ["time", "x", "y", "phi", "fx", "fy", "tau"]
+    np.testing.assert_allclose(got.frame[cols].to_numpy(), want.frame[cols].to_numpy(), atol=1e-9)
+    assert (got.frame["state"].to_numpy() == want.frame["state"].to_numpy()).all()
+    own = labelled_log(fast, task, reading={"bias": 3})                  # at its own rate: every logged row
+    assert len(own.frame) == len(dense) and own.meta["rate"] == pytest.approx(200.0)
+
+
 def _noisy(log, seed=0):
     """The log with a sensor noisier than the task's box (real-sized: ±0.5 N, ±10 mN·m, ten boxes)
     and an offset of 0.3 N, as a real F/T sensor in free motion."""

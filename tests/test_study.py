@@ -323,6 +323,58 @@ def test_a_trained_on_condition_trains_on_another_conditions_data_and_scores_on_
             StudyConfig.from_dict({"dataset_seeds": [1, 2], "conditions": [{"name": "x", "bias": 1.0}, bad]})
 
 
+def test_a_labelled_log_is_a_group_trained_on_its_trials_or_scored_whole_by_the_nominal_models(study, tiny_dataset,
+                                                                                                tmp_path):
+    """A real cell's labelled log in a study (issue 46 §6): matched, trained and scored on its
+    trials split by trial with each dataset seed; with field, every trial scored by the nominal
+    models of each seed. Nothing is generated for it, and the plan counts its fits."""
+    import hashlib
+
+    from contactbench.datasets.robotlog import export_log
+    from contactbench.study.plan import plan_study
+
+    base, out = _own_copy(study, tmp_path)
+    export_log(tiny_dataset, base / "robot.csv")
+    digest = hashlib.sha256((base / "robot.csv").read_bytes()).hexdigest()
+    trials = int(tiny_dataset.frame["episode"].nunique())
+    logs = ('\n[[conditions]]\nname = "robot"\nlog = "robot.csv"\nseeds = 2\nmethods = ["analytic", "mlp"]\n'
+            '\n[[conditions]]\nname = "robot-field"\nlog = "robot.csv"\nfield = true\nseeds = 2\n'
+            'methods = ["analytic", "mlp"]\n[conditions.log_reading]\nangles = "rad"\n')
+    (base / "tiny.toml").write_text(TINY + logs)
+    assert main(["study", "--config", str(base / "tiny.toml"), "--out", str(out), "--quiet"]) == 0
+    assert not [p for p in (out / "data").iterdir() if "robot" in p.name]          # read, not generated
+    cells = out / "cells"
+    matched_episodes = []
+    for seed in (3, 4):
+        nominal = json.loads((cells / "paper" / f"s{seed}" / "mlp-t0.json").read_text())
+        matched = json.loads((cells / "paper@robot" / f"s{seed}" / "mlp-t0.json").read_text())
+        field = json.loads((cells / "paper@robot-field" / f"s{seed}" / "mlp-t0.json").read_text())
+        assert matched["content_hash"] == field["content_hash"] == matched["trained_on_dataset"] == digest
+        assert field["trained_on_dataset"] == nominal["content_hash"]
+        assert (matched["fit"], field["fit"]) == ("fitted", "reused")     # the nominal cell's fit, predicting only
+        assert field["episodes"] == trials                                 # every trial a test trial
+        assert 0 < matched["episodes"] < trials                            # its test trials only
+        matched_episodes.append(set(pd.read_parquet(cells / "paper@robot" / f"s{seed}" / "mlp-t0.parquet")["episode"]))
+        rows = pd.read_parquet(cells / "paper@robot-field" / f"s{seed}" / "analytic-t0.parquet")
+        record = json.loads((cells / "paper@robot-field" / f"s{seed}" / "analytic-t0.json").read_text())
+        assert record["metrics"]["accuracy"] == pytest.approx(float((rows["pred"] == rows["true"]).mean()))
+    assert matched_episodes[0] != matched_episodes[1]          # each dataset seed splits the trials anew
+    plan = plan_study(StudyConfig.from_toml(base / "tiny.toml"))
+    records = [json.loads(p.read_text()) for p in cells.glob("*/s*/*.json")]
+    assert len(records) == len(plan.cells) and sum(r["fit"] == "fitted" for r in records) == len(plan.fits)
+    assert not {d for d in plan.generated if "robot" in d[0]}
+    results = json.loads((out / "study.json").read_text())
+    assert results["tasks"]["paper@robot-field"]["conditions"] == {"log": "robot.csv", "field": True, **ENGINE}
+    assert "paper@robot" not in results["shifts"] and "paper@robot-field" not in results["shifts"]
+    assert json.loads((out / "config.json").read_text())["conditions"][-1]["log"] == "../robot.csv"   # recorded relative
+    for bad, why in (({"name": "y", "log": "robot.csv", "bias": 1.0}, "labelled log's group"),
+                     ({"name": "y", "log": "nowhere.csv"}, "not a labelled log file"),
+                     ({"name": "y", "log_reading": {"tare": 3}}, "give the log"),
+                     ({"name": "y", "log": "robot.csv", "log_reading": {"bias": 3}}, "unknown key .*tare")):
+        with pytest.raises(ContactBenchError, match=why):
+            StudyConfig.from_dict({"conditions": [bad]}, root=base)
+
+
 def test_a_motion_family_held_out_is_trained_without_it_and_scored_on_it_alone(study, tmp_path):
     base, out = _own_copy(study, tmp_path)
     (base / "tiny.toml").write_text(TINY + '\n[[conditions]]\nname = "no-tilted"\nholdout = "tilted"\nseeds = 2\n'

@@ -18,9 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.datasets.generate import SPLIT_FRACTIONS
+from contactbench.datasets.resample import RATE_TOLERANCE, held_rows, resample
 from contactbench.datasets.robotlog import LogError, read_log
 from contactbench.datasets.store import SPLITS, Dataset, load
 from contactbench.schema import SENSED
+from contactbench.taring import tare
 from contactbench.task import Task
 
 __all__ = ["labelled_log", "load_data", "LOG_SUFFIXES"]
@@ -29,7 +31,7 @@ LOG_SUFFIXES = (".csv", ".parquet", ".pq")
 
 
 def labelled_log(log: str | Path, task: Task, *, split: str | None = None, seed: int = 0,
-                 reading: dict | None = None) -> Dataset:
+                 reading: dict | None = None, rate: float | None = None) -> Dataset:
     """A labelled log as a :class:`~contactbench.datasets.store.Dataset` (see the module docstring).
 
     Parameters
@@ -44,6 +46,11 @@ def labelled_log(log: str | Path, task: Task, *, split: str | None = None, seed:
         The permutation of the trials into splits.
     reading : dict, optional
         :func:`~contactbench.datasets.robotlog.read_log`'s options.
+    rate : float, optional, [Hz]
+        The rate the rows are brought to when the log's own differs by more than
+        :data:`~contactbench.datasets.resample.RATE_TOLERANCE` (:func:`~contactbench.datasets.resample.resample`,
+        before the tare: its K samples are at this rate), each resampled row labelled with the
+        state of the logged row at or before its time. Default: the log's own rate.
 
     Returns
     -------
@@ -57,7 +64,9 @@ def labelled_log(log: str | Path, task: Task, *, split: str | None = None, seed:
     if split is not None and split not in SPLITS:
         raise LogError(f"unknown split {split!r}; the splits are {', '.join(SPLITS)}")
     path = Path(log)
-    read = read_log(path, **(reading or {}))
+    options = dict(reading or {})
+    bias = int(options.pop("bias", 0))
+    read = read_log(path, **options)      # the tare after resampling (below)
     if "state" not in read.frame.columns:
         raise LogError(f"{path}: a labelled log needs a 'state' column (a catalogue state's name for each row)")
     states = read.frame["state"].astype(str).to_numpy(object)
@@ -65,7 +74,20 @@ def labelled_log(log: str | Path, task: Task, *, split: str | None = None, seed:
     if unknown:
         raise LogError(f"{path}: states outside the task {task.name!r}'s catalogue: {', '.join(unknown[:8])}"
                        f"{' …' if len(unknown) > 8 else ''} (its states: contactbench task show --task {task.name})")
-    episode, trials = pd.factorize(read.trial, sort=False)
+    time, sensed, trial = read.frame["time"].to_numpy(float), read.sensed, read.trial
+    own = _rate(time, trial)
+    resampled = rate is not None and own is not None and abs(own - rate) > RATE_TOLERANCE * rate
+    if resampled:
+        held = held_rows(time, trial, rate)
+        began = time[np.r_[True, trial[1:] != trial[:-1]]]        # each trial's first time stamp
+        sensed, trial, _ = resample(time, sensed, trial, rate)
+        states = states[held]
+        starts = np.r_[True, trial[1:] != trial[:-1]]
+        which = np.cumsum(starts) - 1                                  # each resampled row's trial, 0, 1, ...
+        time = began[which] + (np.arange(len(trial)) - np.flatnonzero(starts)[which]) / rate
+    if bias:       # causal, as the live converter zeroes one row at a time
+        sensed = np.c_[sensed[:, :3], tare(sensed[:, 3:6], trial, bias)]
+    episode, trials = pd.factorize(trial, sort=False)
     n = len(trials)
     step = pd.Series(episode).groupby(episode).cumcount().to_numpy()
     if split is None:
@@ -77,18 +99,22 @@ def labelled_log(log: str | Path, task: Task, *, split: str | None = None, seed:
         splits = of[episode]
     else:
         splits = np.full(len(episode), split, dtype=object)
-    frame = pd.DataFrame({"episode": episode.astype(np.int64), "step": step.astype(np.int64),
-                          "time": read.frame["time"].to_numpy(float),
-                          **{c: read.sensed[:, i] for i, c in enumerate(SENSED)},
+    frame = pd.DataFrame({"episode": episode.astype(np.int64), "step": step.astype(np.int64), "time": time,
+                          **{c: sensed[:, i] for i, c in enumerate(SENSED)},
                           "state": states, "split": splits})
-    time = frame["time"].to_numpy()
-    steps = np.diff(time)[episode[1:] == episode[:-1]]
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     meta = {"source": "log", "log": str(path), "content_hash": digest, "seed": seed, "episodes": int(n),
             "trials": [str(t) for t in trials], "deviations": "log", "split": split or "by trial",
-            "rate": float(1.0 / np.median(steps)) if len(steps) else None, "reading": reading or {},
+            "rate": float(rate) if resampled else own, "reading": reading or {},
+            **({"resampled": {"from_hz": own, "to_hz": float(rate)}} if resampled else {}),
             "task": {"json": task.to_json(), "source": task.source or task.name, "name": task.name}}
     return Dataset(path, meta, frame)
+
+
+def _rate(time: np.ndarray, trial: np.ndarray) -> float | None:
+    """A log's rate [Hz]: one over the median step between the samples of a trial."""
+    steps = np.diff(time)[trial[1:] == trial[:-1]]
+    return float(1.0 / np.median(steps)) if len(steps) else None
 
 
 def load_data(path: str | Path, task: Task | None = None, *, split: str | None = None,

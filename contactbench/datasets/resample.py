@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["resample", "RATE_TOLERANCE"]
+__all__ = ["resample", "held_rows", "RATE_TOLERANCE"]
 
 RATE_TOLERANCE = 0.01   # a log within 1 % of the model's rate is used as it is
 
@@ -50,18 +50,37 @@ def resample(time: NDArray, sensed: NDArray, trial: NDArray, rate: float
     >>> R[:, 0].tolist(), index.tolist()
     ([0.0, 2.0, 4.0], [0, 0, 1, 1, 2])
     """
-    if rate <= 0:
-        raise ValueError(f"rate must be > 0 Hz, got {rate}")
-    starts = np.flatnonzero(np.r_[True, trial[1:] != trial[:-1]])
-    ends = np.r_[starts[1:], len(trial)]
     parts, trials, index = [], [], np.empty(len(trial), dtype=np.int64)
     offset = 0
-    for a, b in zip(starts, ends):
-        t = time[a:b] - time[a]
-        k = int(np.floor(t[-1] * rate + 1e-9)) + 1
-        grid = np.arange(k) / rate
+    for a, b, t, grid in _grids(time, trial, rate):
+        k = len(grid)
         parts.append(np.column_stack([np.interp(grid, t, sensed[a:b, j]) for j in range(sensed.shape[1])]))
         trials.append(np.full(k, trial[a], dtype=trial.dtype))
         index[a:b] = offset + np.minimum(np.floor(t * rate + 1e-9).astype(np.int64), k - 1)
         offset += k
     return np.vstack(parts), np.concatenate(trials), index
+
+
+def held_rows(time: NDArray, trial: NDArray, rate: float) -> NDArray[np.int64]:
+    """For each row :func:`resample` gives, the logged row at or before its time: what holds
+    there (a label, a phase), in the order of the resampled rows.
+
+    Examples
+    --------
+    >>> t = np.array([0.0, 0.03, 0.05])
+    >>> held_rows(t, np.zeros(3), 50.0).tolist()      # resampled at 0, 20 and 40 ms
+    [0, 0, 1]
+    """
+    return np.concatenate([a + np.searchsorted(t, grid + 1e-9, side="right") - 1
+                           for a, _, t, grid in _grids(time, trial, rate)])
+
+
+def _grids(time: NDArray, trial: NDArray, rate: float):
+    """Per trial (its rows contiguous): its first and end row, its times from its start and the
+    uniform times ``k / rate`` up to its last."""
+    if rate <= 0:
+        raise ValueError(f"rate must be > 0 Hz, got {rate}")
+    starts = np.flatnonzero(np.r_[True, trial[1:] != trial[:-1]])
+    for a, b in zip(starts, np.r_[starts[1:], len(trial)]):
+        t = time[a:b] - time[a]
+        yield a, b, t, np.arange(int(np.floor(t[-1] * rate + 1e-9)) + 1) / rate

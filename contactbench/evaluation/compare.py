@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +89,23 @@ def scored_rows(frame, task) -> ScoredRows:
     step = frame["step"].to_numpy() if "step" in frame else np.zeros(len(y), dtype=np.int64)
     return ScoredRows(X[keep], y[keep], e[keep], len(y), int((~labelled).sum()), int((labelled & ~inside).sum()),
                       step[keep], keep)
+
+
+def _test_facts(reference, test: ScoredRows) -> tuple:
+    """What :class:`Setup` knows of its test rows from the reference classifier: the
+    hard-ambiguity and prior-defeating masks, the most frequent hard candidate sets, the test
+    episodes holding hard rows, whether that is enough to score (said when not) and every row's
+    candidates."""
+    ref_cand, hard, defeating = reference_subsets(reference, test.X, test.y)
+    n_eps = len(np.unique(test.episode[hard]))
+    meaningful = hard.sum() >= MIN_SUBSET_ROWS and n_eps >= MIN_EPISODES
+    if not meaningful:
+        short = [f"{int(hard.sum())} hard-ambiguity test rows (fewer than {MIN_SUBSET_ROWS})"] \
+            if hard.sum() < MIN_SUBSET_ROWS else []
+        short += [f"hard-ambiguity rows in {n_eps} test episodes (fewer than {MIN_EPISODES})"] \
+            if n_eps < MIN_EPISODES else []
+        warnings.warn(f"only {' and '.join(short)}: hard-ambiguity accuracy is not meaningful", stacklevel=4)
+    return hard, defeating, _candidate_sets(reference.classes_, ref_cand[hard]), n_eps, bool(meaningful), ref_cand
 
 
 @dataclass
@@ -292,17 +309,8 @@ class Setup:
             warnings.warn(f"states in the test split never seen in training: {', '.join(missing)}", stacklevel=3)
         reference = AnalyticClassifier(task).fit(train.X, train.y)
         t0 = time.perf_counter()
-        ref_cand, hard, defeating = reference_subsets(reference, test.X, test.y)
-        n_eps = len(np.unique(test.episode[hard]))
-        meaningful = hard.sum() >= MIN_SUBSET_ROWS and n_eps >= MIN_EPISODES
-        if not meaningful:
-            short = [f"{int(hard.sum())} hard-ambiguity test rows (fewer than {MIN_SUBSET_ROWS})"] \
-                if hard.sum() < MIN_SUBSET_ROWS else []
-            short += [f"hard-ambiguity rows in {n_eps} test episodes (fewer than {MIN_EPISODES})"] \
-                if n_eps < MIN_EPISODES else []
-            warnings.warn(f"only {' and '.join(short)}: hard-ambiguity accuracy is not meaningful", stacklevel=3)
-        setup = cls(task, train, val, test, hard, defeating, _candidate_sets(reference.classes_, ref_cand[hard]),
-                    n_eps, bool(meaningful), missing, ref_cand, reference)
+        hard, defeating, hard_sets, n_eps, meaningful, ref_cand = _test_facts(reference, test)
+        setup = cls(task, train, val, test, hard, defeating, hard_sets, n_eps, meaningful, missing, ref_cand, reference)
         if ood_ds is not None:
             setup.ood = scored_rows(ood_ds.frame, task)
             if not len(setup.ood):
@@ -313,6 +321,19 @@ class Setup:
             f"{n_eps} episodes){'' if setup.ood is None else f', ood {len(setup.ood)}'} "
             f"[{time.perf_counter() - t0:.1f} s]")
         return setup
+
+    def scored_on(self, ds) -> "Setup":
+        """This setup (its task, training and validation rows, reference classifier) with every
+        row of ``ds`` as the test split: a labelled log scored by models trained on a generated
+        dataset (the study's ``log`` groups with ``field``)."""
+        test = scored_rows(ds.rows(), self.task)
+        if not len(test):
+            raise ContactBenchError(f"dataset {ds.path}: no row to score (none has a state of the task "
+                                    f"{self.task.name!r} and a sensed pose inside its workspace)")
+        hard, defeating, hard_sets, n_eps, meaningful, candidates = _test_facts(self.reference, test)
+        return replace(self, test=test, hard=hard, defeating=defeating, hard_sets=hard_sets, hard_episodes=n_eps,
+                       meaningful=meaningful, unseen=sorted(set(test.y) - set(self.train.y)), candidates=candidates,
+                       ood=None, ood_hard=None, ood_defeating=None)
 
     def results(self, ds, ood_ds, settings: Settings, out: Path) -> ComparisonResults:
         """The run's facts, with no method scored yet; the datasets recorded relative to ``out``,

@@ -208,6 +208,7 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
             "dataset_seeds": dataset_seeds, "condition": cond, "train_episodes": size,
             "conditions": {**config.condition(cond).to_dict(),
                            **({"transfer": task.name} if config.transfer(cond) else {}),
+                           **({"log": Path(config.log(cond)).name} if config.log(cond) else {}),
                            **({"field": True} if config.field(cond) else {}),
                            **({"trained_on": config.trained_on(cond)} if config.trained_on(cond) else {}),
                            **({"holdout": config.holdout(cond)} if config.holdout(cond) else {}),
@@ -273,7 +274,8 @@ def shift_differences(out: Path, config: StudyConfig, results: StudyResults) -> 
     found = results["tasks"]
     shifts: dict = {}
     for label, _, cond, seeds in config.groups():
-        if cond is None or config.transfer(cond) or config.execute(cond) or label not in found:
+        # a labelled log's trials are no shift of the nominal episodes: nothing to pair them with
+        if cond is None or config.transfer(cond) or config.execute(cond) or config.log(cond) or label not in found:
             continue
         base = label.split("@", 1)[0]
         twin = _matched_twin(config, cond) if config.field(cond) else None

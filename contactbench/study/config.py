@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from contactbench.datasets.conditions import Conditions
+from contactbench.datasets.labelled import LOG_SUFFIXES
 from contactbench.datasets.episodes import KIND_WEIGHTS
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import DEFAULT_METHODS, Settings, method
@@ -31,7 +32,7 @@ __all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_fil
 STOCHASTIC_KINDS = ("learned", "hybrid")
 
 _CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods", "holdout", "trained_on", "train_episodes",
-                   "execute", "execute_episodes")   # a condition's keys that are not dataset options
+                   "execute", "execute_episodes", "log", "log_reading")   # a condition's keys that are not dataset options
 # a condition's dataset options that are not simulation Conditions: its episodes are executions of a
 # plan (contactbench.execution.collect.PlanEpisodes), or a share of them (a mixed dataset)
 _POLICY_KEYS = ("policy", "policy_share", "explore")
@@ -121,7 +122,12 @@ class StudyConfig:
         condition, matched, of the same tasks) every method is trained on that condition's dataset of
         the same seed and scored on this one's: the field protocol the other way round (a condition
         with no generation option, ``trained_on = "mujoco"``, scores MuJoCo-trained models on the
-        nominal PyBullet episodes). ``methods = [...]`` runs only those of the
+        nominal PyBullet episodes). With ``log = FILE`` (a real cell's labelled log, the robot-log
+        schema plus ``state``: :mod:`~contactbench.datasets.labelled`, read with ``log_reading``'s
+        options and brought to the study's rate) the group's rows are the log's: every method is
+        trained and scored on its trials, split by trial (a permutation fixed by the dataset seed),
+        or, with ``field = true``, trained on the nominal dataset of each seed and scored on every
+        trial of the log. ``methods = [...]`` runs only those of the
         study's methods under the condition (an expensive one left out; the report shows "–").
         Conditions of the same dataset fields and tasks share their datasets (a field condition
         and its matched twin are scored on the same episodes: their difference is paired row by
@@ -173,6 +179,7 @@ class StudyConfig:
                 c["tasks"] = list(c["tasks"])
             Conditions.from_dict({k: v for k, v in c.items() if k not in (*_CONDITION_KEYS, *_POLICY_KEYS)})   # its fields, checked
             _check_loop(c, d, cls)
+            _check_log(c)
             if "transfer" in c:
                 Task.load(c["transfer"])
             if "holdout" in c and (c["holdout"] not in KIND_WEIGHTS or c.get("field") or "transfer" in c
@@ -194,7 +201,8 @@ class StudyConfig:
                 source = next((o for o in d["conditions"] if o.get("name") == c["trained_on"]), None)
                 first = list(d.get("tasks", cls.tasks))[:1]
                 if (source is None or source is c or c.get("field") or "transfer" in c or "holdout" in c
-                        or any(k in source for k in ("field", "transfer", "holdout", "trained_on", "train_episodes", "execute"))
+                        or any(k in source for k in ("field", "transfer", "holdout", "trained_on", "train_episodes", "execute",
+                                                     "log"))
                         or not set(c.get("tasks", first)) <= set(source.get("tasks", first))
                         or int(c.get("seeds", 1)) > int(source.get("seeds", 1))):
                     raise ContactBenchError(
@@ -312,6 +320,8 @@ class StudyConfig:
         datasets (a condition with no generation option)."""
         if name is None:
             return None
+        if self.log(name) is not None:
+            return name                  # a labelled log's rows are its own (nothing is generated)
 
         def key(c):
             return ({k: v for k, v in _given(c).items() if k not in _CONDITION_KEYS}, list(c.tasks or self.tasks[:1]),
@@ -367,6 +377,20 @@ class StudyConfig:
         c = self._record(name)
         return int(c.execute_episodes or DEFAULT_EXECUTE_EPISODES) if c else DEFAULT_EXECUTE_EPISODES
 
+    def log(self, name: str | None) -> str | None:
+        """The labelled log a condition scores (and, unless ``field``, trains on), else None."""
+        c = self._record(name)
+        return c.log if c else None
+
+    def log_reading(self, name: str | None) -> dict:
+        """A labelled-log condition's reading options, as :func:`~contactbench.datasets.robotlog.read_log`'s
+        keywords (``tare`` is its ``bias``)."""
+        c = self._record(name)
+        given = dict(_given(c).get("log_reading") or {}) if c else {}
+        if "tare" in given:
+            given["bias"] = given.pop("tare")
+        return {k: (tuple(v) if isinstance(v, list) else v) for k, v in given.items()}
+
     def train_episodes(self, name: str | None) -> int | None:
         """The training episodes of a learning-curve condition (``train_episodes``), else None."""
         c = self._record(name)
@@ -420,7 +444,7 @@ def _is_task_file(task: str) -> bool:
 
 
 _FILE_KEYS = ("tuning_from",)   # top-level keys that name a file or a list of files (read and recorded as task files are)
-_CONDITION_FILE_KEYS = ("policy", "execute")   # a condition's keys that name a plan file, likewise
+_CONDITION_FILE_KEYS = ("policy", "execute", "log")   # a condition's keys that name a plan or a log file, likewise
 
 
 def _task_paths(d: dict, convert) -> dict:
@@ -468,6 +492,26 @@ def _check_loop(c: dict, d: dict, cls) -> None:
             raise ContactBenchError(f"study configuration: condition {name!r}: {key} {c[key]} is a plan of task "
                                     f"{plan.task.name!r} at {plan.rate:g} Hz; the condition's tasks are "
                                     f"{', '.join(map(str, tasks))} at the study's {rate:g} Hz")
+
+
+def _check_log(c: dict) -> None:
+    """A labelled-log condition's keys (see :class:`StudyConfig`): a log file that is there, read
+    as it is (no dataset option, transfer, holdout, learning-curve size, trained_on or execution)."""
+    name = c["name"]
+    if "log_reading" in c and "log" not in c:
+        raise ContactBenchError(f"study configuration: condition {name!r}: log_reading says how its labelled log is "
+                                "read: give the log (log = \"FILE\")")
+    if "log" not in c:
+        return
+    path = Path(c["log"])
+    if any(k in c for k in ("transfer", "holdout", "train_episodes", "trained_on", "execute")) \
+            or {k for k in c if k not in _CONDITION_KEYS}:
+        raise ContactBenchError(f"study configuration: condition {name!r}: a labelled log's group (log) scores the "
+                                "log as it was recorded: no dataset option, transfer, holdout, train_episodes, "
+                                "trained_on or execute (field = true: trained on the nominal dataset instead)")
+    if path.suffix.lower() not in LOG_SUFFIXES or not path.is_file():
+        raise ContactBenchError(f"study configuration: condition {name!r}: log {path} is not a labelled log file "
+                                f"({', '.join(LOG_SUFFIXES)}) that is there")
 
 
 def _read_config(path: Path, seen: tuple = ()) -> dict:

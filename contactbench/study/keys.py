@@ -32,7 +32,7 @@ from contactbench.evaluation.methods import DEFAULT_METHODS, Settings
 from contactbench.names import suggestion
 from contactbench.study.tuning import SELECT
 
-__all__ = ["StudyKeys", "ConditionKeys", "SettingsKeys", "TuningKeys", "check_keys", "reference", "FILE_KEYS"]
+__all__ = ["StudyKeys", "ConditionKeys", "SettingsKeys", "TuningKeys", "LogReadingKeys", "check_keys", "reference", "FILE_KEYS"]
 
 _FORBID = ConfigDict(extra="forbid")
 _SETTINGS = Settings()
@@ -108,6 +108,21 @@ def _simulation_fields() -> dict:
     return out
 
 
+class LogReadingKeys(BaseModel):
+    """``log_reading``: how a condition's labelled log is read (the options of ``contactbench
+    classify``, :func:`~contactbench.datasets.robotlog.read_log`)."""
+
+    model_config = _FORBID
+    sensor_pose: list[StrictFloat | StrictInt] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                                       description="the sensor frame in the gripper frame [m, m, rad]")
+    tare: StrictInt = Field(0, ge=0, description="subtract each trial's mean wrench over its first K samples (0: none)")
+    angles: Literal["rad", "deg"] = Field("rad", description="the unit of the log's phi")
+    skip_bad: StrictBool = Field(False, description="drop rows with NaN or inf (and say how many) instead of refusing the log")
+    peg_mass: StrictFloat | StrictInt = Field(0.0, ge=0, description="the peg's mass whose weight is removed from the wrench [kg]")
+    peg_com: list[StrictFloat | StrictInt] = Field([0.0, 0.0], min_length=2, max_length=2,
+                                                   description="the peg's centre of mass in the gripper frame [m]")
+
+
 class _LoopKeys(BaseModel):
     """The keys of a condition that are the study's, not the simulation's."""
 
@@ -126,6 +141,8 @@ class _LoopKeys(BaseModel):
     explore: StrictFloat | None = Field(None, ge=0, le=1, description="with policy: the share of decisions that run a neighbour's operator", json_schema_extra={"shown": 0.2})
     execute: StrictStr | None = Field(None, description="a plan file: an execution group, every model deployed in its executions")
     execute_episodes: StrictInt | None = Field(None, ge=1, description="with execute: executions per dataset seed", json_schema_extra={"shown": 100})
+    log: StrictStr | None = Field(None, description="a labelled robot log (CSV or Parquet): trained and scored on its trials, split by trial; with field, every trial scored")
+    log_reading: LogReadingKeys | None = Field(None, description="with log: how it is read ([conditions.log_reading], below)")
 
 
 ConditionKeys = create_model("ConditionKeys", __base__=_LoopKeys, **_simulation_fields())
@@ -178,6 +195,8 @@ def _known(loc: tuple) -> list[str]:
     """The keys allowed where an unknown one stands: the top level's, or its table's (the tables'
     own values are free-form: a tuning grid, a method's parameters)."""
     tables = {"settings": SettingsKeys, "tuning": TuningKeys, "conditions": ConditionKeys}
+    if loc[:1] == ("conditions",) and "log_reading" in loc[2:-1]:
+        return sorted(LogReadingKeys.model_fields)
     return sorted((tables[loc[0]] if len(loc) > 1 else StudyKeys).model_fields)
 
 
@@ -246,7 +265,8 @@ def reference() -> str:
              "## The top level", "", *_rows(StudyKeys), "",
              "A configuration file may also hold:", ""]
     lines += [f"- `{k}`: {v}" for k, v in FILE_KEYS.items()]
-    for title, model in (("`[settings]`", SettingsKeys), ("`[tuning]`", TuningKeys), ("`[[conditions]]`", ConditionKeys)):
+    for title, model in (("`[settings]`", SettingsKeys), ("`[tuning]`", TuningKeys), ("`[[conditions]]`", ConditionKeys),
+                         ("`[conditions.log_reading]`", LogReadingKeys)):
         lines += ["", f"## {title}", "", _markdown(model.__doc__), "", *_rows(model)]
     return "\n".join(lines) + "\n"
 

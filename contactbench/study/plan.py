@@ -191,6 +191,12 @@ class StudyPlan:
         """The distinct datasets ``(folder label, seed)`` scored or trained on."""
         return {c.data for c in self.cells} | {c.fit[0] for c in self.cells if c.method != ORACLE}
 
+    @property
+    def generated(self) -> set[tuple]:
+        """The datasets the study generates: all but its labelled logs' rows (read, not made)."""
+        logs = {(c.group, c.dataset_seed) for c in self.cells if self.config.log(c.condition) is not None}
+        return self.datasets - logs
+
     def executed_share(self, data: tuple) -> float:
         """The share of a dataset's episodes that are executions of a plan (a policy condition's)."""
         label = data[0]
@@ -234,7 +240,7 @@ class StudyPlan:
             unit_seconds.append(seconds)
         # a policy dataset's executed episodes cost an execution each, the others a script
         generation = sum(episodes * (costs.generation_seconds + self.executed_share(d)
-                                     * (costs.execution_seconds - costs.generation_seconds)) for d in self.datasets)
+                                     * (costs.execution_seconds - costs.generation_seconds)) for d in self.generated)
         return Estimate(int(cpus), sum(unit_seconds), max(unit_seconds, default=0.0), generation)
 
     def text(self, costs: CostModel | None = None, cpus=(2,)) -> str:
@@ -244,7 +250,7 @@ class StudyPlan:
         for c in self.cells:
             by_group[c.group] += 1
         lines = [f"study plan: {len(self.cells)} cells in {len(by_group)} groups, {len(fits)} distinct fits "
-                 f"({len(self.cells) - len(fits)} cells reuse one), {len(self.datasets)} datasets of "
+                 f"({len(self.cells) - len(fits)} cells reuse one), {len(self.generated)} datasets of "
                  f"{self.config.episodes} episodes, {len(units)} units of work"]
         lines += [f"  {group:<32} {n:>5} cells" for group, n in by_group.items()]
         if costs is None:
@@ -275,6 +281,8 @@ def _fit_of(config: StudyConfig, label: str, task: str, cond: str | None, seed: 
         # new task); anything analytic is rebuilt on the new task, so another fit's (its learner the nominal one)
         m = method(name)
         return ((task_label(task), seed), "all" if m.kind == "learned" else "transfer", task, name, ts)
+    if config.log(cond) is not None and not config.field(cond):
+        return ((label, seed), "log", task, name, ts)               # the log's own training trials
     if config.field(cond) or (config.execute(cond) is not None and config.trained_on(cond) is None):
         return ((task_label(task), seed), "all", task, name, ts)     # the study task's nominal rows
     if config.trained_on(cond) is not None:

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.datasets import generate
+from contactbench.datasets.labelled import labelled_log
 from contactbench.datasets.store import held_out
 from contactbench.errors import ContactBenchError
 from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
@@ -181,7 +182,12 @@ def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, ta
     if target is not None or config.field(cond):
         # trained on the study task's nominal rows (its dataset of this seed), scored on this group's
         nominal, trained = _dataset(config, out, task_label(task_name), task_name, None, seed, progress)
-        setup = replace(setup, train=trained.train, val=trained.val)
+        if config.log(cond) is not None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                setup = trained.scored_on(ds)
+        else:
+            setup = replace(setup, train=trained.train, val=trained.val)
         source = trained.task if target is not None else None
         train_hash = nominal.content_hash
     elif config.trained_on(cond) is not None:
@@ -325,6 +331,18 @@ def _dataset(config: StudyConfig, out: Path, label: str, task_name: str, cond: s
     """A group's dataset of one seed (generated, or resumed, in :func:`_data_folder`; ``where``:
     the backend that generates it, local processes by default) and its rows (``rows=False``:
     None, and no held-out part: the dataset is only made)."""
+    if config.log(cond) is not None:
+        # a real cell's labelled log: its rows, at the study's rate (nothing is generated); scored
+        # whole by the nominal models (field), else split by trial with the dataset seed
+        if not rows:
+            return None, None
+        ds = labelled_log(config.log(cond), Task.load(task_name), split="test" if config.field(cond) else None,
+                          seed=seed, reading=config.log_reading(cond), rate=config.rate)
+        if config.field(cond):
+            return ds, None       # its set-up is the nominal one's, scored on it (_run_unit)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return ds, Setup.of(ds, None, lambda *_: None)
     policy = config.policy(config.data_condition(cond))
     runner = (PlanEpisodes(policy["policy"], policy.get("explore", DEFAULT_EXPLORE), None, policy.get("policy_share", 1.0))
               if policy else None)   # executions of a plan (contactbench.execution.collect), not scripts

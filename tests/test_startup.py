@@ -1,5 +1,6 @@
-"""Start-up (issue 46): a saved analytic model answers without scikit-learn, numba or torch
-(benchmarks/startup.py times it), and with the estimator's numbers."""
+"""Start-up (issue 46): a saved analytic model answers without scikit-learn, numba or torch, an MLP
+and an exact SVM from their saved arrays without torch or scikit-learn (benchmarks/startup.py times
+them), each with the estimator's numbers."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import sys
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from contactbench.analytic.model import AnalyticAnswers
 from contactbench.datasets.robotlog import LOG_COLUMNS, export_log
@@ -45,3 +47,65 @@ def test_classifying_a_short_log_imports_only_what_an_analytic_model_needs(tiny_
     assert code == 0 and heavy == []
     out = pd.read_csv(tmp_path / "out.csv")
     assert len(out) == 10 and out["state"].notna().all()
+
+
+@pytest.fixture(scope="module")
+def learners(learned_extra, tiny_dataset, tmp_path_factory):
+    """Model folders of an MLP and an exact SVM trained on the tiny dataset (contactbench train)."""
+    from contactbench.cli.main import main
+
+    base = tmp_path_factory.mktemp("learners")
+    for name in ("mlp", "svm"):
+        assert main(["train", "--data", str(tiny_dataset.path), "--method", name, "--out", str(base / name)]) == 0
+    return base
+
+
+@pytest.mark.parametrize("name, kind, atol", [("mlp", "NetworkAnswers", 1e-5), ("svm", "SVMAnswers", 1e-12)])
+def test_a_saved_learner_answers_from_its_arrays_as_the_estimator(learners, tiny_dataset, name, kind, atol, tmp_path):
+    """An MLP and an exact SVM are served from the arrays saved beside them (no torch, no
+    scikit-learn): the estimator's probabilities (to float32's precision for the network), its
+    states, its stream's numbers and its refusal of a bad row; a folder saved before the arrays
+    were is served by the estimator."""
+    import shutil
+
+    from contactbench.learned.streaming import stream
+
+    served, _ = load_served(learners / name)
+    model, _ = load_trained(learners / name)
+    assert type(served).__name__ == kind and list(served.classes_) == list(model.classes_)
+    X = tiny_dataset.rows("test")[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy(float)
+    np.testing.assert_allclose(served.predict_proba(X), model.predict_proba(X), rtol=0, atol=atol)
+    assert (served.predict(X) == model.predict(X)).mean() > 0.999
+    a, b = stream(served), stream(model)
+    for x in X[:50]:
+        (sa, pa), (sb, pb) = a.update(x), b.update(x)
+        np.testing.assert_allclose(pa, pb, rtol=0, atol=atol)
+    for bad in (np.full((1, 6), np.nan), np.zeros((2, 5))):
+        with pytest.raises(ValueError):
+            served.predict_proba(bad)
+        with pytest.raises(ValueError):
+            a.update(bad[0])
+    old = tmp_path / "old"
+    shutil.copytree(learners / name, old)
+    next(old.glob("*.npz")).unlink()
+    assert type(load_served(old)[0]).__name__ == type(model).__name__
+
+
+@pytest.mark.parametrize("name", ["mlp", "svm"])
+def test_classifying_a_short_log_with_a_learner_imports_neither_torch_nor_scikit_learn(learners, tiny_dataset,
+                                                                                     name, tmp_path):
+    export_log(tiny_dataset, tmp_path / "full.csv", split="test")
+    pd.read_csv(tmp_path / "full.csv")[["trial", *LOG_COLUMNS]].head(10).to_csv(tmp_path / "log.csv", index=False)
+    model = learners / name
+    script = ("import sys, json; from contactbench.cli.main import main; "
+              f"code = main(['classify', '--model', {str(model)!r}, '--log', {str(tmp_path / 'log.csv')!r}, "
+              f"'--out', {str(tmp_path / 'out.csv')!r}]); "
+              f"print(json.dumps([code, [m for m in {list(HEAVY)!r} if m in sys.modules]]))")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    code, heavy = json.loads(done.stdout.strip().splitlines()[-1])
+    assert code == 0 and heavy == []
+    out = pd.read_csv(tmp_path / "out.csv")
+    served, _ = load_trained(model)
+    X = out[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy(float)
+    inside = out["state"] != "outside"
+    assert (out["top1"].to_numpy() == served.predict(X)).all() and inside.any()

@@ -8,12 +8,12 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from contactbench.learned.answers import NetworkStream, RowInputs
 from contactbench.learned.base import CatalogueClassesMixin
-from contactbench.learned.features import SensedFeatures, row_features
+from contactbench.learned.features import SensedFeatures
 from contactbench.learned.training import balanced_weights, holdout, seeded, train
 from contactbench.params import InstanceOf, Number, OneOf, check_params
 from contactbench.extras import require
-from contactbench.schema import most_probable
 
 __all__ = ["MLPClassifier", "MLPStream"]
 
@@ -137,37 +137,16 @@ class MLPClassifier(_Neural):
         return MLPStream(self)
 
 
-class _RowInputs:
-    """One sample's network inputs in numpy: the features and the scaler of a fitted
-    :class:`_Neural`, as :meth:`_Neural._transform` computes them for a batch, and the masked
-    softmax of :meth:`_Neural._proba_from_logits` (a torch call per sample costs more than a small
-    network). For a sample that is not finite, or of another width, it gives ``None``: the caller
-    sends that sample to the model's batch ``predict_proba``, which says what is wrong with it."""
-
-    def __init__(self, model: _Neural):
-        self.model = model
-        self._length = model.features_.length_ if model.features_ is not None else None
-        self._mean, self._scale = model.scaler_.mean_, model.scaler_.scale_
-        self._unseen = ~np.asarray(model.seen_, dtype=bool)
-
-    def __call__(self, x: ArrayLike) -> NDArray[np.float32] | None:
-        """The standardized features ``(d,)`` of the sample ``x`` (6 sensed values), float32 as the
-        network runs; ``None`` for a sample the batch path must judge."""
-        x = np.asarray(x, dtype=np.float64).reshape(1, -1)
-        if not np.isfinite(x).all() or x.shape[1] != self.model.n_features_in_:
-            return None
-        f = row_features(x[0], self._length) if self._length is not None else x[0]
-        return ((f - self._mean) / self._scale).astype(np.float32)
-
-    def proba(self, logits: NDArray) -> NDArray[np.float64]:
-        """``(S,)`` probabilities of one row of logits, unseen states 0, in float64."""
-        z = np.asarray(logits, dtype=np.float64).copy()
-        z[self._unseen] = -np.inf
-        e = np.exp(z - z.max())
-        return e / e.sum()
+def _row_inputs(model: _Neural) -> RowInputs:
+    """One sample's network inputs of a fitted :class:`_Neural` (:class:`~contactbench.learned.answers.RowInputs`:
+    its features and scaler as :meth:`_Neural._transform` computes them for a batch, and the masked
+    softmax of :meth:`_Neural._proba_from_logits`; a torch call per sample costs more than a small
+    network)."""
+    return RowInputs(model.features_.length_ if model.features_ is not None else None, model.scaler_.mean_,
+                     model.scaler_.scale_, model.seen_, model.n_features_in_)
 
 
-class MLPStream:
+class MLPStream(NetworkStream):
     """``update(x) -> (state, probabilities)`` per sample of a fitted :class:`MLPClassifier`:
     the features, the scaler and the layers (float32, as the network runs) in numpy, then the
     masked softmax in float64 as :meth:`MLPClassifier.predict_proba` does; the same
@@ -177,22 +156,6 @@ class MLPStream:
     def __init__(self, model: MLPClassifier):
         torch = require("torch")
 
-        self.model = model
-        self._inputs = _RowInputs(model)
-        self._layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
-                        for m in model.module_ if isinstance(m, torch.nn.Linear)]
-
-    def reset(self) -> None:
-        pass
-
-    def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
-        z = self._inputs(x)
-        if z is None:
-            p = self.model.predict_proba(np.asarray(x, dtype=np.float64).reshape(1, -1))[0]
-            return most_probable(self.model.classes_, p), p
-        for k, (W, b) in enumerate(self._layers):
-            z = z @ W + b
-            if k < len(self._layers) - 1:
-                z = np.maximum(z, 0.0)
-        p = self._inputs.proba(z)
-        return most_probable(self.model.classes_, p), p
+        layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
+                  for m in model.module_ if isinstance(m, torch.nn.Linear)]
+        super().__init__(model, layers, _row_inputs(model), model.predict_proba)

@@ -4,7 +4,9 @@ composite ones (hybrids, history filters) and for the analytic classifiers (plai
 which the core install saves and loads without skops or torch.
 
 * ``save_model(model, path)`` writes ``path.skops``, ``path.pt`` or the folder ``path/``
-  (by the model's kind) and returns what it wrote;
+  (by the model's kind) and returns what it wrote (an MLP's ``path.pt`` and an exact SVM's
+  ``path.skops`` have their answers in plain arrays beside them, ``path.npz``:
+  :mod:`~contactbench.learned.answers`);
 * ``load_model(path)`` reads any of them back and refuses a file that would need
   unpickling: a skops file whose types are not scikit-learn's, numpy's, scipy's or
   contactbench's, or a torch file holding pickled objects.
@@ -32,10 +34,12 @@ from contactbench.analytic.particles import ParticleFilter
 from contactbench.analytic.tare import TaredClassifier
 from contactbench.errors import ContactBenchError
 from contactbench.files import write_json
+from contactbench.learned.answers import network_state
 from contactbench.learned.features import SensedFeatures
 from contactbench.learned.hybrid import HybridClassifier
 from contactbench.learned.mlp import MLPClassifier, _mlp
 from contactbench.learned.sequence import SequenceClassifier, gru_net
+from contactbench.learned.tabular import SVMClassifier, svm_state
 from contactbench.learned.user import UserClassifier
 from contactbench.task import Task
 from contactbench.extras import require
@@ -117,6 +121,10 @@ def save_model(model, path: str | Path) -> Path:
     out = path.with_suffix(".skops")
     out.parent.mkdir(parents=True, exist_ok=True)
     sio.dump(model, out)
+    state = svm_state(model) if isinstance(model, SVMClassifier) else None
+    if state is not None:
+        # its answers in plain arrays beside it: served without scikit-learn (learned.answers)
+        np.savez(out.with_suffix(".npz"), **state)
     return out
 
 
@@ -165,6 +173,9 @@ def _save_neural(model, out: Path) -> Path:
     }
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save(blob, out)
+    if isinstance(model, MLPClassifier):
+        # its answers in plain arrays beside it: served without torch or scikit-learn (learned.answers)
+        np.savez(out.with_suffix(".npz"), **network_state(model))
     return out
 
 

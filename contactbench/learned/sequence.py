@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from contactbench.learned.mlp import _Neural, _RowInputs
+from contactbench.learned.mlp import _Neural, _row_inputs
 from contactbench.learned.training import IGNORE, seeded, train
 from contactbench.params import Number, check_params
 from contactbench.schema import episodes_of, warn_if_several_episodes, most_probable
@@ -216,7 +216,7 @@ class SequenceStream:
 
     def __init__(self, model: SequenceClassifier):
         self.model = model
-        self._inputs = _RowInputs(model)
+        self._inputs = _row_inputs(model)
         gru, head = model.module_.gru, model.module_.head
         self._hidden = int(gru.hidden_size)
 

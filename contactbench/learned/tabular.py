@@ -22,7 +22,8 @@ from contactbench.learned.svc import CalibratedRBF
 from contactbench.params import InstanceOf, Number, OneOf, check_params
 from contactbench.schema import most_probable
 
-__all__ = ["SVMClassifier", "HGBClassifier", "TabularStream", "stratified_subsample", "SVM_MAX_TRAIN", "NYSTROEM_ABOVE"]
+__all__ = ["SVMClassifier", "HGBClassifier", "TabularStream", "stratified_subsample", "svm_state", "SVM_MAX_TRAIN",
+           "NYSTROEM_ABOVE"]
 
 SVM_MAX_TRAIN = 5000      # rows: above this the exact SVC is trained on a stratified subsample
 NYSTROEM_ABOVE = 200_000  # rows: above this, large="auto" switches to Nystroem + a linear model
@@ -140,6 +141,21 @@ class TabularStream:
             p = np.zeros(len(self.model.classes_))
             p[self._seen] = self._fast.predict_proba(f)
         return most_probable(self.model.classes_, p), p
+
+
+def svm_state(model: "SVMClassifier") -> dict[str, NDArray] | None:
+    """A fitted exact :class:`SVMClassifier` as plain arrays (what
+    :class:`~contactbench.learned.answers.SVMAnswers` reads): its classes, feature length, the
+    SVM's classes among them and its :class:`~contactbench.learned.svc.CalibratedRBF`; None for a
+    model with no such form (the Nystroem SVM, a single-class one)."""
+    online = TabularStream(model)
+    if not isinstance(online._fast, CalibratedRBF):
+        return None
+    return {"kind": np.array("SVMClassifier"), "classes": np.array([str(c) for c in model.classes_]),
+            "typed": np.array(model.task is not None), "seen": online._seen,
+            "length": np.array(np.nan if online._length is None else float(online._length)),
+            "n_features_in": np.array(int(model.n_features_in_)),
+            **{f"rbf.{k}": v for k, v in online._fast.state().items()}}
 
 
 class SVMClassifier(_Tabular):

@@ -30,6 +30,7 @@ from contactbench.datasets.logchecks import log_warnings
 from contactbench.datasets.resample import RATE_TOLERANCE, resample
 from contactbench.datasets.robotlog import LogError, read_log
 from contactbench.extras import require
+from contactbench.learned.answers import NetworkAnswers, SVMAnswers
 from contactbench.serving.models import load_served, load_trained
 from contactbench.taring import tare
 from contactbench.task import Task
@@ -158,6 +159,8 @@ def _own_candidates(model, name: str, X, trial, gate: Task):
     """``(candidates, same)``: the candidate sets ``(n, S)`` the method answers with (None for a
     method that does not answer with a candidate), and whether they are the plain classifier's
     of ``gate`` (its rows untared, its test the same: task, contact model, block, force)."""
+    if isinstance(model, (NetworkAnswers, SVMAnswers)):
+        return None, False                     # a learner answers with no candidate set
     if not isinstance(model, AnalyticAnswers):
         # imported here: a plain analytic model's start-up does not pay for scikit-learn
         from contactbench.analytic.tare import TaredClassifier

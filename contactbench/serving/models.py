@@ -3,8 +3,11 @@ folder :func:`contactbench.serving.train.train` writes.
 
 A plain analytic classifier is served as its saved state
 (:class:`~contactbench.analytic.model.AnalyticAnswers`: the same answers, without importing
-scikit-learn), so that ``contactbench classify`` of a short log waits on its work, not on
-imports; every other model is read by :func:`~contactbench.learned.persistence.load_model`.
+scikit-learn), an MLP and an exact SVM as their arrays (:mod:`~contactbench.learned.answers`: the
+same probabilities, to float32's precision for the network and to 1e-12 for the SVM, without torch
+or scikit-learn), so that ``contactbench classify`` of a short log waits on its work, not on
+imports; every other model (and one saved before its arrays were) is read by
+:func:`~contactbench.learned.persistence.load_model`.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from pathlib import Path
 
 from contactbench.analytic.model import AnalyticAnswers
 from contactbench.errors import ContactBenchError
+from contactbench.learned.answers import load_answers
 
 __all__ = ["read_manifest", "load_trained", "load_served"]
 
@@ -42,9 +46,13 @@ def load_trained(path: str | Path, trusted: tuple[str, ...] = ()) -> tuple[objec
 def load_served(path: str | Path, trusted: tuple[str, ...] = ()) -> tuple[object, dict]:
     """A model folder for answering: ``(model, manifest)`` as :func:`load_trained` gives it, but a
     plain analytic classifier as :class:`~contactbench.analytic.model.AnalyticAnswers` (its
-    ``predict_proba``, ``candidates`` and ``stream`` the estimator's, to the bit)."""
+    ``predict_proba``, ``candidates`` and ``stream`` the estimator's, to the bit), an MLP and an
+    exact SVM as their saved arrays (:func:`~contactbench.learned.answers.load_answers`)."""
     manifest = read_manifest(path)
-    saved = Path(path) / manifest["model"] / "manifest.json"
+    model = Path(path) / manifest["model"]
+    if model.suffix in (".pt", ".skops") and model.with_suffix(".npz").is_file():
+        return load_answers(model.with_suffix(".npz")), manifest
+    saved = model / "manifest.json"
     if saved.is_file():
         state = json.loads(saved.read_text("utf-8"))
         if state.get("kind") == "AnalyticClassifier":

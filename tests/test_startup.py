@@ -16,7 +16,7 @@ from contactbench.analytic.model import AnalyticAnswers
 from contactbench.datasets.robotlog import LOG_COLUMNS, export_log
 from contactbench.serving.models import load_served, load_trained
 
-HEAVY = ("sklearn", "numba", "torch", "skops", "mlflow", "scipy.stats")
+HEAVY = ("sklearn", "numba", "torch", "skops", "mlflow", "scipy")
 
 
 def test_a_saved_analytic_model_answers_as_the_estimator(tiny_dataset, trained):

@@ -11,14 +11,13 @@ the normalisation (a test compares them with scikit-learn's to 1e-12).
 It reads the fitted model's ``_dual_coef_``, ``_intercept_``, ``_n_support`` and ``_gamma`` (libsvm's
 own coefficients, private attributes), checked by that test. Its arrays (:meth:`CalibratedRBF.state`)
 are all it needs: read back with :meth:`CalibratedRBF.from_state`, it answers without scikit-learn
-(a served SVM, :mod:`~contactbench.learned.answers`), which this module does not import.
+or scipy (a served SVM, :mod:`~contactbench.learned.answers`), which this module does not import.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.special import expit
 
 __all__ = ["CalibratedRBF"]
 
@@ -152,7 +151,8 @@ class CalibratedRBF:
     def _calibrated(self, predictions: NDArray[np.float64]) -> NDArray[np.float64]:
         """The sigmoid calibrators over decision rows ``(n, K)`` (``(n, 1)`` when binary), normalised."""
         proba = np.zeros((len(predictions), self.n_out))
-        proba[:, self.columns] = expit(-(self.a * predictions + self.b))
+        # scipy's expit, 1 / (1 + exp(-t)), in numpy: scipy's import would be most of a served SVM's start-up
+        proba[:, self.columns] = 1.0 / (1.0 + np.exp(self.a * predictions + self.b))
         if self.n_out == 2:
             proba[:, 0] = 1.0 - proba[:, 1]
         else:

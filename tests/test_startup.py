@@ -15,6 +15,7 @@ import pytest
 from contactbench.analytic.model import AnalyticAnswers
 from contactbench.datasets.robotlog import LOG_COLUMNS, export_log
 from contactbench.serving.models import load_served, load_trained
+from contactbench.task import Task
 
 HEAVY = ("sklearn", "numba", "torch", "skops", "mlflow", "scipy")
 
@@ -109,3 +110,33 @@ def test_classifying_a_short_log_with_a_learner_imports_neither_torch_nor_scikit
     X = out[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy(float)
     inside = out["state"] != "outside"
     assert (out["top1"].to_numpy() == served.predict(X)).all() and inside.any()
+
+
+def test_streaming_a_short_file_with_an_analytic_model_tests_it_by_numpy(tiny_dataset, trained, tmp_path):
+    """A stream read from a file too small to hold SHORT_STREAM rows is answered without the
+    compiled kernel (numba not imported), with the kernel's states; a pipe's rows have no known end."""
+    import os
+
+    from contactbench.serving.stream import rows_in_file
+
+    export_log(tiny_dataset, tmp_path / "full.csv", split="test")
+    rows = pd.read_csv(tmp_path / "full.csv")[["trial", *LOG_COLUMNS]]
+    rows.head(10).to_csv(tmp_path / "log.csv", index=False)
+    script = ("import sys, json; from contactbench.cli.main import main; "
+              f"code = main(['stream', '--model', {str(trained)!r}]); "
+              f"print(json.dumps([code, [m for m in {list(HEAVY)!r} if m in sys.modules]]), file=sys.stderr)")
+    with open(tmp_path / "log.csv", "rb") as log:
+        done = subprocess.run([sys.executable, "-c", script], stdin=log, capture_output=True, text=True, check=True)
+    code, heavy = json.loads(done.stderr.strip().splitlines()[-1])
+    assert code == 0 and heavy == []
+    states = [line.split(",")[2] for line in done.stdout.strip().splitlines()[1:]]
+    model, _ = load_trained(trained)
+    X = rows.head(10)[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy(float)
+    inside = Task.load(model.task).workspace.contains(X[:, :3])
+    expected = np.where(inside, model.predict(X), "outside")
+    assert states == expected.tolist()
+    with open(tmp_path / "log.csv") as f:
+        assert 0 < rows_in_file(f) < 100
+    read, write = os.pipe()
+    with os.fdopen(read) as r, os.fdopen(write, "w"):
+        assert rows_in_file(r) is None

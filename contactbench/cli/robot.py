@@ -241,11 +241,12 @@ def _stream(args) -> int:
     import numpy as np
 
     from contactbench.serving.pyfunc import model_folder
-    from contactbench.serving.stream import OUTPUT_COLUMNS, classify_stream, stdin_rows, udp_rows
+    from contactbench.serving.stream import OUTPUT_COLUMNS, classify_stream, rows_in_file, stdin_rows, udp_rows
     from contactbench.datasets.robotlog import LiveConverter
 
     converter = LiveConverter(sensor_pose=args.sensor_pose, bias=args.bias, angles=args.angles,
                               peg_mass=args.peg_mass, peg_com=args.peg_com)
+    bound = None if args.udp else rows_in_file(sys.stdin)    # a file's rows are known to end
     if args.udp:
         host, port = args.udp
         rows = udp_rows(host, port, tuple(c.strip() for c in args.columns.split(",")),
@@ -256,7 +257,7 @@ def _stream(args) -> int:
     print(",".join(OUTPUT_COLUMNS), flush=True)
     for answer in classify_stream(model_folder(args.model, tracking_uri=args.tracking_uri), rows, converter,
                                   task=args.task, trusted=_trusted(args), rate=args.rate,
-                                  calibrate=args.calibrate, tare=args.bias):
+                                  calibrate=args.calibrate, tare=args.bias, rows_at_most=bound):
         latencies.append(answer["latency_us"])
         bad += answer["state"] == "bad"
         print(",".join(str(answer[c]) for c in OUTPUT_COLUMNS), flush=True)

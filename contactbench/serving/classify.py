@@ -31,7 +31,7 @@ from contactbench.datasets.resample import RATE_TOLERANCE, resample
 from contactbench.datasets.robotlog import LogError, read_log
 from contactbench.extras import require
 from contactbench.learned.answers import NetworkAnswers, SVMAnswers
-from contactbench.serving.models import load_served, load_trained
+from contactbench.serving.models import SHORT_LOG, load_served, load_trained
 from contactbench.taring import tare
 from contactbench.task import Task
 
@@ -39,9 +39,6 @@ __all__ = ["classify_log", "output_columns", "plot_trial", "TOP", "NONE", "LogWa
 
 TOP = 3   # the most probable states written per row
 NONE = "none"   # the state of a row no state is consistent with (not a catalogue state)
-# a log this short is tested by numpy rather than the compiled kernel, whose code takes longer to
-# load (0.3-0.6 s) than numpy's test of these rows (25 µs a row, measured): the same answers
-SHORT_LOG = 5000
 PLAIN = ("conditioned", "per-vertex")   # the contact model and block mode of the plain classifier's candidates
 
 

@@ -19,7 +19,14 @@ from contactbench.analytic.model import AnalyticAnswers
 from contactbench.errors import ContactBenchError
 from contactbench.learned.answers import load_answers
 
-__all__ = ["read_manifest", "load_trained", "load_served"]
+__all__ = ["read_manifest", "load_trained", "load_served", "SHORT_LOG", "SHORT_STREAM"]
+
+# a log this short is tested by numpy rather than the compiled kernel, whose code takes longer to
+# load (0.3-0.6 s) than numpy's test of these rows (25 µs a row, measured): the same answers
+SHORT_LOG = 5000
+# a stream known to be this short (a file's rows at most) likewise: numpy's test of one row at a
+# time costs about 1 ms, twenty times the kernel's, so the load pays from about 500 rows on
+SHORT_STREAM = 400
 
 
 def read_manifest(path: str | Path) -> dict:

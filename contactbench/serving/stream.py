@@ -27,14 +27,16 @@ from pathlib import Path
 
 import numpy as np
 
-from contactbench.serving.models import load_served, load_trained
+from contactbench.analytic.model import AnalyticAnswers
+from contactbench.serving.models import SHORT_STREAM, load_served, load_trained
 from contactbench.datasets.robotlog import LOG_COLUMNS, LiveConverter, LogError
 from contactbench.errors import ContactBenchError
 from contactbench.learned.streaming import stream
 from contactbench.task import Task
 from contactbench.threads import one_thread
 
-__all__ = ["classify_stream", "check_columns", "stdin_rows", "udp_rows", "UDP_COLUMNS", "OUTPUT_COLUMNS"]
+__all__ = ["classify_stream", "check_columns", "stdin_rows", "udp_rows", "rows_in_file", "UDP_COLUMNS",
+           "OUTPUT_COLUMNS"]
 
 UDP_COLUMNS = ("time", "trial", "x", "y", "phi", "fx", "fy", "tau")
 OUTPUT_COLUMNS = ("time", "trial", "state", "p", "latency_us")
@@ -42,7 +44,7 @@ OUTPUT_COLUMNS = ("time", "trial", "state", "p", "latency_us")
 
 def classify_stream(model_dir: str | Path, rows: Iterable[Mapping], converter: LiveConverter | None = None, *,
                     task=None, trusted: tuple[str, ...] = (), rate: float | None = None, tare: int = 0,
-                    calibrate: int = 0) -> Iterator[dict]:
+                    calibrate: int = 0, rows_at_most: int | None = None) -> Iterator[dict]:
     """Answer each row as it comes: ``{"time", "trial", "state", "p", "latency_us"}`` (``p``
     the state's probability; ``state`` is ``outside`` for a pose outside the task's workspace,
     ``bad`` with ``error`` for a row that cannot be read). ``task``, when given, is the cell's:
@@ -58,9 +60,13 @@ def classify_stream(model_dir: str | Path, rows: Iterable[Mapping], converter: L
     samples (:func:`~contactbench.analytic.calibration.measured_box`), the model's analytic parts
     tested against it from then on (its history replayed over those samples), every trial tared on
     its first ``K`` unless ``tare`` says otherwise; the rows before are answered with the task's
-    box."""
+    box. ``rows_at_most``: a bound on the rows to come (a file's, :func:`rows_in_file`); under
+    :data:`~contactbench.serving.models.SHORT_STREAM`, a plain analytic model tests them by numpy
+    rather than loading the compiled kernel (the same answers), as ``classify`` a short log."""
     # a plain analytic model is answered without scikit-learn (start-up), unless calibrated
     model, manifest = (load_trained if calibrate else load_served)(model_dir, trusted)
+    if isinstance(model, AnalyticAnswers) and rows_at_most is not None and rows_at_most < SHORT_STREAM:
+        model.compiled = False
     trained = Task.from_json(manifest["task_json"])
     if task is not None and Task.load(task).digest != manifest["task_digest"]:
         raise ContactBenchError(f"the model was trained for task {manifest['task']!r}, not for {Task.load(task).name!r}")
@@ -210,6 +216,22 @@ def check_columns(columns, what: str) -> None:
     if missing:
         raise LogError(f"{what} has no column {', '.join(repr(c) for c in missing)}; the schema's columns are "
                        f"{', '.join(LOG_COLUMNS)} (and trial, optional); got {', '.join(columns) or 'nothing'}")
+
+
+MIN_ROW_BYTES = 14    # the shortest row a log can have: seven one-digit values, six commas and a newline
+
+
+def rows_in_file(stream) -> int | None:
+    """At most how many rows a text stream holds when it is a regular file (its size over the
+    shortest row's, :data:`MIN_ROW_BYTES`), else None (a pipe, a terminal: rows without end)."""
+    import os
+    import stat
+
+    try:
+        info = os.fstat(stream.fileno())
+    except (AttributeError, OSError, ValueError):
+        return None
+    return info.st_size // MIN_ROW_BYTES if stat.S_ISREG(info.st_mode) else None
 
 
 def stdin_rows(lines: Iterable[str]) -> Iterator[dict]:

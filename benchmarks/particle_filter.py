@@ -27,7 +27,7 @@ import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.particles import ParticleFilter
-from contactbench.evaluation.compare import scored_rows
+from contactbench.evaluation.scoring import scored_rows
 from contactbench.evaluation.statistics import paired_bootstrap
 from contactbench.evaluation.methods import Settings, method
 from contactbench.datasets import generate

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from contactbench.evaluation.compare import scored_rows
+from contactbench.evaluation.scoring import scored_rows
 from contactbench.datasets import generate
 from contactbench.evaluation.demo import SETTINGS
 from contactbench.learned.streaming import stream

@@ -10,7 +10,8 @@ import pytest
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.cli.main import main
-from contactbench.evaluation.compare import ANALYTIC_METRICS, METRIC_NAMES, compare
+from contactbench.evaluation.scoring import ANALYTIC_METRICS, METRIC_NAMES
+from contactbench.evaluation.compare import compare
 from contactbench.datasets import DatasetError, generate
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import DEFAULT_METHODS, METHODS, Settings
@@ -154,7 +155,7 @@ def test_compare_takes_the_settings_from_a_file(tmp_path):
 def test_the_robust_gates_and_the_ablations_run_by_name_on_their_learner_s_fit(tiny_dataset):
     """Every method of issue 44 builds from its name, takes its learner's fit as is (the same
     numbers as fitting it alone) and answers over the catalogue; its stream gives the batch's."""
-    from contactbench.evaluation.compare import fit_method, predict_rows, scored_rows
+    from contactbench.evaluation.scoring import fit_method, predict_rows, scored_rows
     from contactbench.evaluation.methods import ROBUST
     from contactbench.learned.streaming import stream
 

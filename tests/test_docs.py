@@ -18,6 +18,7 @@ from conftest import CANONICAL, needs_canonical
 import contactbench
 import contactbench.analytic
 import contactbench.catalogue
+import contactbench.evaluation
 import contactbench.study
 import contactbench.datasets
 
@@ -36,9 +37,10 @@ def _public(module):
             yield name, obj
 
 
-# the datasets layer's examples run too (its classes are not all required to have one)
+# the datasets, study and evaluation layers' examples run too (their classes are not all required to have one)
 EXAMPLES = (MODULES + [f"contactbench.datasets.{m.name}" for m in pkgutil.iter_modules(contactbench.datasets.__path__)]
-            + [f"contactbench.study.{m.name}" for m in pkgutil.iter_modules(contactbench.study.__path__)])
+            + [f"contactbench.study.{m.name}" for m in pkgutil.iter_modules(contactbench.study.__path__)]
+            + [f"contactbench.evaluation.{m.name}" for m in pkgutil.iter_modules(contactbench.evaluation.__path__)])
 
 
 @pytest.mark.parametrize("name", EXAMPLES)

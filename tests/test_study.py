@@ -719,7 +719,7 @@ def test_a_transfer_condition_trains_on_the_study_task_and_scores_on_the_new_one
 
 @pytest.mark.requires("torch")
 def test_a_transferred_model_answers_over_the_new_catalogue(paper, tiny_splits):
-    from contactbench.evaluation.compare import ScoredRows
+    from contactbench.evaluation.scoring import ScoredRows
     from contactbench.evaluation.methods import Settings, method
     from contactbench.study.transfer import fit_transfer, transferable
 
@@ -925,7 +925,7 @@ def test_the_results_page_is_made_from_the_tables_alone(study, tmp_path):
 
 def test_the_learning_curve_trains_on_fewer_nominal_episodes_and_scores_the_same_rows(study, tmp_path):
     from contactbench.study.curve import first_episodes
-    from contactbench.evaluation.compare import Setup
+    from contactbench.evaluation.scoring import Setup
 
     base, out = _own_copy(study, tmp_path)
     (base / "tiny.toml").write_text(TINY + '\n[[conditions]]\nname = "train-3"\ntrain_episodes = 3\nseeds = 2\n'
@@ -1051,17 +1051,17 @@ def test_the_loop_trains_on_executions_and_deploys_every_fit_in_the_plans_execut
 
 
 def test_a_hybrid_appended_to_a_finished_study_loads_its_learners_fit(study, tmp_path, monkeypatch):
-    import contactbench.evaluation.compare as compare
+    import contactbench.evaluation.scoring as scoring
     from contactbench.study import run_study
 
     base, out = _own_copy(study, tmp_path)
-    fitted, fit = [], compare.fit_method
+    fitted, fit = [], scoring.fit_method
 
     def counted(m, *args, **kwargs):       # every learner fit the hybrids ask for goes through here
         fitted.append(m.name)
         return fit(m, *args, **kwargs)
 
-    monkeypatch.setattr(compare, "fit_method", counted)
+    monkeypatch.setattr(scoring, "fit_method", counted)
 
     def fits_of(name):
         return sorted(p.parent.name for p in (out / "fits").glob("*/fit.json") if json.loads(p.read_text())["method"] == name)

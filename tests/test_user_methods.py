@@ -14,7 +14,7 @@ import pytest
 from contactbench.cli.main import main
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.conformance import CHECK_SETTINGS, check_method
-from contactbench.evaluation.compare import scored_rows
+from contactbench.evaluation.scoring import scored_rows
 from contactbench.evaluation.methods import METHODS, method
 
 ROOT = Path(__file__).resolve().parents[1]

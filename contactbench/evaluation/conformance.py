@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.base import clone
 
-from contactbench.evaluation.compare import ScoredRows, fit_kwargs, scored_rows
+from contactbench.evaluation.scoring import ScoredRows, fit_kwargs, scored_rows
 from contactbench.evaluation.methods import Method, Settings, method
 from contactbench.learned.persistence import load_model, save_model
 from contactbench.learned.streaming import stream

@@ -9,7 +9,7 @@ without rerunning anything.
 Examples
 --------
 >>> m = MethodResult("analytic", "analytic", "the paper's classifier", metrics={"accuracy": 0.9})
->>> MethodResult.from_dict(m.to_dict()) == m
+>>> MethodResult.from_dict(m.to_dict(), "analytic") == m   # the name is the key it is stored under
 True
 """
 
@@ -52,7 +52,7 @@ class MethodResult:
     name, kind, description : str
         The method (``kind``: analytic, learned, hybrid or history).
     metrics : dict of str to float
-        Every metric of :data:`~contactbench.evaluation.compare.METRIC_NAMES` (with
+        Every metric of :data:`~contactbench.evaluation.scoring.METRIC_NAMES` (with
         ``_lo``/``_hi`` bounds of the 95 % episode-bootstrap interval where there is one).
     params : dict
         The estimator's parameters and what fitting chose (``fitted.*``).

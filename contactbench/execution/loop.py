@@ -12,10 +12,10 @@ How far apart the two are is the **state mix** (``state_mix``): the share of eac
 among the contact rows of the scripted test split and of the oracle's executions (the plan as
 intended), their total-variation distance, and each method's own distance.
 
-Both are scored alike (:func:`~contactbench.evaluation.compare.scored_rows`: a catalogue state
+Both are scored alike (:func:`~contactbench.evaluation.scoring.scored_rows`: a catalogue state
 and a sensed pose in the workspace), with the hard-ambiguity and prior-defeating subsets of one
 reference analytic classifier fitted on the training rows
-(:func:`~contactbench.evaluation.compare.reference_subsets`).
+(:func:`~contactbench.evaluation.scoring.reference_subsets`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from contactbench.evaluation.compare import ScoredRows, Setup, predict_rows, reference_subsets, scored_rows
+from contactbench.evaluation.scoring import ScoredRows, Setup, predict_rows, reference_subsets, scored_rows
 from contactbench.evaluation.metrics import state_mix, total_variation
 from contactbench.evaluation.methods import method as registry_method
 from contactbench.execution.policy import ORACLE

@@ -36,7 +36,7 @@ def first_episodes(rows, n: int, seed: int):
     Parameters
     ----------
     rows : ScoredRows
-        A split's rows (:class:`~contactbench.evaluation.compare.ScoredRows`).
+        A split's rows (:class:`~contactbench.evaluation.scoring.ScoredRows`).
     n : int
         Episodes to keep.
     seed : int
@@ -54,7 +54,7 @@ def first_episodes(rows, n: int, seed: int):
 
     Examples
     --------
-    >>> from contactbench.evaluation.compare import ScoredRows
+    >>> from contactbench.evaluation.scoring import ScoredRows
     >>> rows = ScoredRows(np.zeros((6, 1)), np.array(list("aabbcc")), np.array([1, 1, 2, 2, 3, 3]), 6, 0, 0)
     >>> small, large = first_episodes(rows, 1, seed=0), first_episodes(rows, 2, seed=0)
     >>> set(small.episode) <= set(large.episode), len(large)

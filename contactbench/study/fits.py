@@ -33,7 +33,7 @@ FITS = "fits"
 
 def rows_hash(*parts) -> str:
     """SHA-256 of the rows a method is fitted on: each part's (a
-    :class:`~contactbench.evaluation.compare.ScoredRows`: the train split, then the val split)
+    :class:`~contactbench.evaluation.scoring.ScoredRows`: the train split, then the val split)
     features, labels, episodes and steps, in order; 64 hexadecimal digits."""
     h = hashlib.sha256()
     for rows in parts:

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from contactbench.evaluation.compare import Setup, scored_rows
+from contactbench.evaluation.scoring import Setup, scored_rows
 from contactbench.evaluation.methods import method
 from contactbench.evaluation.statistics import episode_sums, hierarchical_bootstrap
 from contactbench.execution.loop import scored_frame

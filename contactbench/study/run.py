@@ -42,7 +42,7 @@ from contactbench.datasets.labelled import labelled_log
 from contactbench.datasets.store import held_out
 from contactbench.errors import ContactBenchError
 from contactbench.backends import DEFAULT_BACKEND, check_backend, pool
-from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows
+from contactbench.evaluation.scoring import Setup, fit_method, fitted_facts, predict_rows
 from contactbench.evaluation.methods import METHODS, Settings, method
 from contactbench.learned.user import is_spec, trusted_for
 from contactbench.evaluation.tracking import open_store, point_mlflow

@@ -17,7 +17,7 @@ import warnings
 
 import numpy as np
 
-from contactbench.evaluation.compare import ScoredRows, fit_kwargs, fit_method, shared_learner
+from contactbench.evaluation.scoring import ScoredRows, fit_kwargs, fit_method, shared_learner
 from contactbench.evaluation.methods import Method, Settings
 from contactbench.errors import ContactBenchError
 from contactbench.learned.transfer import OnTask

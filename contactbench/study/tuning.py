@@ -33,7 +33,7 @@ from sklearn.metrics import balanced_accuracy_score
 from sklearn.model_selection import ParameterGrid, ParameterSampler
 
 from contactbench.analytic import AnalyticClassifier
-from contactbench.evaluation.compare import Setup, fit_method, fitted_facts, predict_rows, subset_episodes
+from contactbench.evaluation.scoring import Setup, fit_method, fitted_facts, predict_rows, subset_episodes
 from contactbench.evaluation.methods import METHODS, Settings, method
 from contactbench.evaluation.metrics import hard_ambiguous
 from contactbench.errors import ContactBenchError

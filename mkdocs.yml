@@ -22,6 +22,7 @@ nav:
   - Execution: execution.md
   - The cell: cell.md
   - Tasks: tasks.md
+  - Task keys: task-keys.md
   - Ray: ray.md
   - Python: python.md
   - Your classifier: your-classifier.md

@@ -2,7 +2,9 @@
 
 A task is one TOML file (the paper's ships as package data, ``Task.paper()``); every number
 of a task lives in its file and nowhere else. Loading validates the whole file and refuses
-a bad one with one :class:`~contactbench.errors.TaskError` that names the field.
+a bad one with one :class:`~contactbench.errors.TaskError` that names the field: its keys, types
+and ranges by the file's typed model (:mod:`contactbench.taskfile`, ``docs/task-keys.md``), then
+the rules a type cannot say (the polygons, the grasp, the bounds beside the peg, the contacts).
 
 File form (see ``contactbench/tasks/paper.toml``)::
 
@@ -448,27 +450,8 @@ def builtin_tasks() -> tuple[str, ...]:
 
 
 # ---------------------------------------------------------------------- parsing
-_TOP = {"name": True, "description": False, "block": True, "peg": True, "grasp": True,
-        "friction": True, "uncertainty": True, "workspace": True, "insertion": False,
-        "states": False}
-_BODY = {"vertices": True, "edges": True, "passive": False}
-_GRASP = {"position": True, "angle_deg": True}
-_FRICTION = {"mu": True}
-_UNCERTAINTY = {k: True for k in ("shape", "block_position", "robot_position", "robot_angle_deg",
-                                  "grasp_position", "grasp_angle_deg", "sensor_force",
-                                  "sensor_torque")}
-_WORKSPACE = {"x": True, "y": True, "phi_deg": True}
-_INSERTION = {"walls": True, "goal": True}
-
-
-MAX_MU = 10.0             # friction.mu at most (a cone of 84°)
-MAX_ANGLE_DEG = 90.0      # an angular error bound at most [°]
-_POSITION_BOUNDS = ("shape", "block_position", "robot_position", "grasp_position")   # [m], below half the peg's shortest edge
-MAX_SENSOR = {"sensor_force": 1000.0, "sensor_torque": 100.0}                       # the sensor box at most [N], [N·m]
-
-
 class _Reader:
-    """Typed access to the parsed TOML with one error shape: ``task SRC: FIELD: REASON``."""
+    """The one error shape of a task file's rules: ``task SRC: FIELD: REASON``."""
 
     def __init__(self, source: str):
         self.source = source
@@ -476,75 +459,23 @@ class _Reader:
     def fail(self, field: str, reason: str) -> TaskError:
         return TaskError(self.source, field, reason)
 
-    def table(self, value: Any, field: str, keys: dict[str, bool]) -> dict:
-        where = field or "(top level)"
-        if not isinstance(value, dict):
-            raise self.fail(where, f"expected a table, got {type(value).__name__} {value!r}")
-        for k in value:
-            if k not in keys:
-                raise self.fail(f"{field}.{k}" if field else k,
-                                f"unknown key; expected one of {sorted(keys)}")
-        for k, required in keys.items():
-            if required and k not in value:
-                raise self.fail(f"{field}.{k}" if field else k, "is missing")
-        return value
 
-    def number(self, value: Any, field: str, *, minimum: float | None = None, maximum: float | None = None,
-               why: str = "") -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(field, f"expected a number, got {type(value).__name__} {value!r}")
-        if not math.isfinite(value):
-            raise self.fail(field, f"expected a finite number, got {value!r}")
-        if minimum is not None and value < minimum:
-            raise self.fail(field, f"must be >= {minimum:g}, got {value!r}")
-        if maximum is not None and value > maximum:
-            raise self.fail(field, f"must be <= {maximum:g}{why}, got {value!r}")
-        return float(value)
-
-    def string(self, value: Any, field: str) -> str:
-        if not isinstance(value, str):
-            raise self.fail(field, f"expected a string, got {type(value).__name__} {value!r}")
-        return value
-
-    def strings(self, value: Any, field: str) -> list[str]:
-        if not isinstance(value, list):
-            raise self.fail(field, f"expected a list of strings, got {type(value).__name__} {value!r}")
-        return [self.string(v, f"{field}[{i}]") for i, v in enumerate(value)]
-
-    def pair(self, value: Any, field: str) -> tuple[float, float]:
-        if not isinstance(value, list) or len(value) != 2:
-            raise self.fail(field, f"expected a list of two numbers, got {value!r}")
-        return self.number(value[0], f"{field}[0]"), self.number(value[1], f"{field}[1]")
-
-    def interval(self, value: Any, field: str) -> tuple[float, float]:
-        lo, hi = self.pair(value, field)
-        if not lo < hi:
-            raise self.fail(field, f"expected [low, high] with low < high, got {value!r}")
-        return lo, hi
-
-
-def _body(r: _Reader, data: Any, field: str, taken: set[str]) -> Body:
-    data = r.table(data, field, _BODY)
-    verts = data["vertices"]
-    if not isinstance(verts, list) or len(verts) < 3:
-        raise r.fail(f"{field}.vertices", f"expected a list of at least 3 vertices, got {verts!r}")
+def _body(r: _Reader, data: dict, field: str, taken: set[str]) -> Body:
+    """A part of a validated file (:class:`~contactbench.taskfile.BodyKeys`): its names unique and
+    usable, its polygon simple and counter-clockwise, every side named once by two consecutive
+    vertices, its passive features its own."""
     names, coords = [], []
-    for i, v in enumerate(verts):
-        v = r.table(v, f"{field}.vertices[{i}]", {"name": True, "at": True})
-        name = _feature_name(r, v["name"], f"{field}.vertices[{i}].name", taken)
-        names.append(name)
-        coords.append(r.pair(v["at"], f"{field}.vertices[{i}].at"))
+    for i, v in enumerate(data["vertices"]):
+        names.append(_feature_name(r, v["name"], f"{field}.vertices[{i}].name", taken))
+        coords.append(tuple(float(c) for c in v["at"]))
     xy = np.array(coords, dtype=float)
     _check_polygon(r, xy, f"{field}.vertices")
     n = len(names)
     sides = {frozenset((names[i], names[(i + 1) % n])): i for i in range(n)}
-    edges = r.table(data["edges"], f"{field}.edges", {k: False for k in data["edges"]}
-                    if isinstance(data["edges"], dict) else {})
     edge_names: list[str | None] = [None] * n
-    for ename, ends in edges.items():
+    for ename, ends in data["edges"].items():
         efield = f"{field}.edges.{ename}"
         ename = _feature_name(r, ename, efield, taken)
-        ends = r.strings(ends, efield)
         key = frozenset(ends)
         if len(ends) != 2 or key not in sides:
             raise r.fail(efield, f"expected two consecutive vertices of {field}, got {ends!r}")
@@ -555,15 +486,14 @@ def _body(r: _Reader, data: Any, field: str, taken: set[str]) -> Body:
         if e is None:
             raise r.fail(f"{field}.edges",
                          f"the side {names[i]}–{names[(i + 1) % n]} has no name")
-    passive = r.strings(data.get("passive", []), f"{field}.passive")
+    passive = list(data.get("passive", []))
     for i, p in enumerate(passive):
         if p not in names and p not in edge_names:
             raise r.fail(f"{field}.passive[{i}]", f"{p!r} is not a feature of {field}")
     return Body(field, tuple(names), xy, tuple(edge_names), frozenset(passive))  # type: ignore[arg-type]
 
 
-def _feature_name(r: _Reader, value: Any, field: str, taken: set[str]) -> str:
-    name = r.string(value, field)
+def _feature_name(r: _Reader, name: str, field: str, taken: set[str]) -> str:
     if not _NAME.match(name):
         raise r.fail(field, f"{name!r} is not a valid feature name (letters, digits, '_'; "
                             "no '-', '+' or ',', which separate contact and state names)")
@@ -585,17 +515,22 @@ def _check_polygon(r: _Reader, xy: NDArray[np.float64], field: str) -> None:
 
 
 def _parse(data: dict, source: str, text: str) -> Task:
+    """The task of a parsed file: its keys typed and in range (:func:`~contactbench.taskfile.read_keys`),
+    then the rules a type cannot say, each refused with the field it is about."""
+    # imported here, not above: pydantic and the schema's models are a fifth of a short log's
+    # start-up, and a served model's task is read from its JSON (Task.from_json), not parsed
+    from contactbench.taskfile import POSITION_BOUNDS, read_keys
+
+    read_keys(data, source)          # every key known, typed and in range: what follows may index it
     r = _Reader(source)
-    r.table(data, "", _TOP)
-    name = r.string(data["name"], "name")
-    description = r.string(data.get("description", ""), "description")
+    name, description = data["name"], data.get("description", "")
     taken: set[str] = set()
     block = _body(r, data["block"], "block", taken)
     peg = _body(r, data["peg"], "peg", taken)
 
-    g = r.table(data["grasp"], "grasp", _GRASP)
-    gx, gy = r.pair(g["position"], "grasp.position")
-    grasp = np.array([gx, gy, math.radians(r.number(g["angle_deg"], "grasp.angle_deg", minimum=-360, maximum=360))])
+    g = data["grasp"]
+    gx, gy = (float(v) for v in g["position"])
+    grasp = np.array([gx, gy, math.radians(float(g["angle_deg"]))])
     # P_r (the fingers' end) must hold the peg: it lies inside the peg, in peg coordinates.
     c, s = math.cos(grasp[2]), math.sin(grasp[2])
     pr = np.array([-(c * gx + s * gy), s * gx - c * gy])
@@ -603,26 +538,27 @@ def _parse(data: dict, source: str, text: str) -> Task:
         raise r.fail("grasp.position", f"the gripper point P_r lies outside the peg (at {pr.round(4).tolist()} "
                                        "in peg coordinates); the grasp must hold the peg")
 
-    mu = r.number(r.table(data["friction"], "friction", _FRICTION)["mu"], "friction.mu", minimum=0,
-                  maximum=MAX_MU, why=" (a friction cone wider than 84°)")
-    u = r.table(data["uncertainty"], "uncertainty", _UNCERTAINTY)
+    mu = float(data["friction"]["mu"])
+    u = {k: float(v) for k, v in data["uncertainty"].items()}
     # an error bound is small beside the parts (a placement error as large as the peg leaves no
-    # contact state to tell apart) and an angle's below a right angle
+    # contact state to tell apart); the angles' and the sensor's limits are the schema's
     edges = np.linalg.norm(np.diff(np.vstack([peg.vertices, peg.vertices[:1]]), axis=0), axis=1)
-    largest = {k: (MAX_ANGLE_DEG, " degrees") if k.endswith("_deg") else
-               (float(edges.min()) / 2, " m, half the peg's shortest edge") if k in _POSITION_BOUNDS else
-               (MAX_SENSOR[k], " (more than a 6-axis sensor's whole range)") for k in _UNCERTAINTY}
-    val = {k: r.number(u[k], f"uncertainty.{k}", minimum=0, maximum=largest[k][0], why=largest[k][1])
-           for k in _UNCERTAINTY}
+    for k in POSITION_BOUNDS:
+        if u[k] > float(edges.min()) / 2:
+            raise r.fail(f"uncertainty.{k}", f"must be <= {float(edges.min()) / 2:g} m, half the peg's shortest "
+                                             f"edge, got {data['uncertainty'][k]!r}")
     bounds = Bounds(
-        shape=val["shape"], block_position=val["block_position"],
-        robot_position=val["robot_position"], robot_angle=math.radians(val["robot_angle_deg"]),
-        grasp_position=val["grasp_position"], grasp_angle=math.radians(val["grasp_angle_deg"]),
-        sensor_force=val["sensor_force"], sensor_torque=val["sensor_torque"],
+        shape=u["shape"], block_position=u["block_position"],
+        robot_position=u["robot_position"], robot_angle=math.radians(u["robot_angle_deg"]),
+        grasp_position=u["grasp_position"], grasp_angle=math.radians(u["grasp_angle_deg"]),
+        sensor_force=u["sensor_force"], sensor_torque=u["sensor_torque"],
     )
-    w = r.table(data["workspace"], "workspace", _WORKSPACE)
-    xs, ys = r.interval(w["x"], "workspace.x"), r.interval(w["y"], "workspace.y")
-    ph = r.interval(w["phi_deg"], "workspace.phi_deg")
+    w = data["workspace"]
+    for key in ("x", "y", "phi_deg"):
+        lo, hi = w[key]
+        if not lo < hi:
+            raise r.fail(f"workspace.{key}", f"expected [low, high] with low < high, got {w[key]!r}")
+    xs, ys, ph = ([float(v) for v in w[key]] for key in ("x", "y", "phi_deg"))
     workspace = Workspace(np.array([xs[0], ys[0], math.radians(ph[0])]),
                           np.array([xs[1], ys[1], math.radians(ph[1])]))
 
@@ -630,8 +566,7 @@ def _parse(data: dict, source: str, text: str) -> Task:
                 source, text)
     known = {c.name: c for c in task.all_contacts}
 
-    def contact_list(value: Any, field: str) -> frozenset[str]:
-        names = r.strings(value, field)
+    def contact_list(names: list[str], field: str) -> frozenset[str]:
         for i, cname in enumerate(names):
             if cname not in known:
                 raise r.fail(f"{field}[{i}]", f"{cname!r} is not a basic contact of this task"
@@ -645,8 +580,8 @@ def _parse(data: dict, source: str, text: str) -> Task:
     walls: tuple[str, ...] = ()
     goal: frozenset[str] = frozenset()
     if "insertion" in data:
-        ins = r.table(data["insertion"], "insertion", _INSERTION)
-        walls = tuple(r.strings(ins["walls"], "insertion.walls"))
+        ins = data["insertion"]
+        walls = tuple(ins["walls"])
         if len(walls) != 2 or any(wn not in block.edge_names for wn in walls):
             raise r.fail("insertion.walls", f"expected two edges of the block, got {walls!r}")
         goal = contact_list(ins["goal"], "insertion.goal")
@@ -663,7 +598,6 @@ def _parse(data: dict, source: str, text: str) -> Task:
     names: dict[str, frozenset[str]] = {}
     if "states" in data:
         st = data["states"]
-        r.table(st, "states", {k: False for k in st} if isinstance(st, dict) else {})
         seen: dict[frozenset[str], str] = {}
         for sname, contacts in st.items():
             field = f"states.{sname}"

@@ -99,6 +99,18 @@ def test_an_ill_typed_or_unknown_key_is_one_line_naming_the_file_and_the_key(tex
     assert f"study configuration {config}: {expected}" in line
 
 
+def test_the_reference_of_a_task_file_s_keys_is_generated_from_its_typed_model(capsys):
+    from pathlib import Path
+
+    from contactbench.cli.main import main
+    from contactbench.taskfile import TaskFile, reference
+
+    assert (Path(__file__).parents[1] / "docs" / "task-keys.md").read_text() == reference(), \
+        "regenerate it: contactbench task keys > docs/task-keys.md"
+    assert main(["task", "keys"]) == 0 and capsys.readouterr().out == reference()
+    assert all(f.description for f in TaskFile.model_fields.values())
+
+
 def test_the_reference_of_keys_is_generated_from_the_typed_model():
     from pathlib import Path
 

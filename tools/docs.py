@@ -18,6 +18,7 @@ from contactbench.cli.main import build_parser
 from contactbench.cli.reference import command_reference
 from contactbench.files import write_text_atomic
 from contactbench.study.keys import reference
+from contactbench.taskfile import reference as task_keys
 from contactbench.study.page import headline
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -90,7 +91,8 @@ def fill(text: str, name: str, source: str, block: str, where: Path) -> str:
 
 
 def main() -> int:
-    for name, text in (("commands.md", command_reference(build_parser())), ("study-keys.md", reference())):
+    for name, text in (("commands.md", command_reference(build_parser())), ("study-keys.md", reference()),
+                       ("task-keys.md", task_keys())):
         write_text_atomic(DOCS / name, text)
         print(f"docs: {DOCS / name}")
     pages: dict[Path, str] = {}

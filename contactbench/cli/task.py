@@ -1,4 +1,5 @@
-"""``contactbench task show|plot``: a task's features, basic contacts, states and G-Nom."""
+"""``contactbench task show|plot|keys``: a task's features, basic contacts, states and G-Nom, and
+the reference of a task file's keys."""
 
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     plot.add_argument("--out", required=True, metavar="FILE.png", help="where to write the figure")
     plot.add_argument("--overwrite", action="store_true", help="replace --out when this command wrote it earlier")
     plot.set_defaults(run=_plot)
+    keys = tsub.add_parser("keys", help="print the reference of a task file's keys (docs/task-keys.md)")
+    keys.set_defaults(run=_keys)
 
 
 def load_task(spec):
@@ -91,6 +94,13 @@ def _nominal(task, state) -> bool:
 
     g = state.witness.geometry
     return bool(np.array_equal(g.block, task.block.vertices) and np.array_equal(g.peg, task.peg.vertices))
+
+
+def _keys(args) -> int:
+    from contactbench.taskfile import reference
+
+    print(reference(), end="")
+    return 0
 
 
 def _show(args) -> int:

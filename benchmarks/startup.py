@@ -11,7 +11,10 @@ log, are classified by each model ``--repeats`` times, each a new process as a u
 standard input); the wall time of each run is reported as min, median and max. Beside them: the
 import time of each heavy dependency alone (a new interpreter importing it, less one importing
 nothing; min over the repeats) and which of them each command imported (``-X importtime``).
-The goals (issue 46): 1 s for an analytic model and 2 s for a learned one on a 2-core machine.
+Training the models builds the task's domains, whose swept-support table the disk cache then holds
+(``contactbench/analytic/domains.py``): every timed run reads it, as a user's every run after the
+first on a machine does. The goals (issue 46): 1 s for an analytic model and 2 s for a learned one
+on a 2-core machine.
 The machine's load average before and after is recorded: a time is this machine's, under it.
 Writes ``benchmarks/results/startup.json``.
 """

@@ -505,3 +505,34 @@ def test_the_analytic_stream_gives_predict_proba_s_numbers(paper, tie_break):
     assert np.array_equal(np.array([p for _, p in answers]), clf.predict_proba(X))
     assert [s for s, _ in answers] == list(clf.predict(X))
     assert len(set(labels)) > 5 and (clf.candidates(X).sum(1) > 1).mean() > 0.3   # priors and ties both matter
+
+
+def test_the_swept_support_table_is_kept_on_disk_and_read_back_to_the_bit(paper, monkeypatch, tmp_path):
+    """A task's domains built twice: the second reads the table the first wrote (nothing is
+    computed: the support loop is not called) and tests every sample alike; a damaged file is
+    computed again and replaced; another bound is another file; the cache off writes nothing."""
+    import dataclasses
+
+    import contactbench.analytic.domains as domains
+
+    monkeypatch.setenv("CONTACTBENCH_CACHE", str(tmp_path))
+    first = ConfigurationDomains(paper)
+    (path,) = tmp_path.glob("domains-*.npy")
+    calls = []
+    original = domains._max_support
+    monkeypatch.setattr(domains, "_max_support", lambda *a, **k: calls.append(1) or original(*a, **k))
+    second = ConfigurationDomains(paper)
+    assert calls == [] and np.array_equal(first._table, second._table)
+    q = samples(paper, 20, 10, 3)[0][:, :3]
+    assert np.array_equal(first.contains(q), second.contains(q))
+    path.write_bytes(b"not an array")
+    again = ConfigurationDomains(paper)
+    assert calls and np.array_equal(again._table, first._table) and np.array_equal(np.load(path), first._table)
+    wider = dataclasses.replace(paper, bounds=dataclasses.replace(paper.bounds, grasp_angle=paper.bounds.grasp_angle * 2))
+    ConfigurationDomains(wider)
+    assert len(list(tmp_path.glob("domains-*.npy"))) == 2
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))      # where it would go by default
+    monkeypatch.setenv("CONTACTBENCH_CACHE", "off")
+    before = len(calls)
+    ConfigurationDomains(paper)
+    assert len(calls) > before and not (tmp_path / "xdg").exists()

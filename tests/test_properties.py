@@ -11,6 +11,7 @@ import copy
 import math
 import tomllib
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -237,3 +238,95 @@ def test_a_mutated_task_file_is_loaded_or_refused_with_a_message(data):
     else:
         assert not (numeric and any(new is n or new == n for n in NONSENSE if not isinstance(n, float) or n == n)
                     or numeric and new != new), f"{'.'.join(path)} = {new!r} was accepted"
+
+
+QUICK_STUDY = tomllib.loads((Path(__file__).parents[1] / "benchmarks" / "study-quick.toml").read_text("utf-8"))
+
+
+@SLOW
+@given(data=st.data())
+def test_a_mutated_study_configuration_is_planned_or_refused_with_a_message_and_nothing_written(data):
+    """Any one value of the quick study's configuration replaced by nonsense (or a key added): it
+    is read and planned (``study plan``'s cells, fits and datasets; not its timing of this machine)
+    or refused with one ContactBenchError, never a traceback, and nothing is written either way."""
+    import tempfile
+
+    from contactbench.study import StudyConfig
+    from contactbench.study.plan import plan_study
+
+    config = copy.deepcopy(QUICK_STUDY)
+    leaves = [(p, v) for p, v in _paths(config) if not isinstance(v, dict)]
+    leaves += [(("conditions", k, key), v) for k, c in enumerate(config["conditions"]) for key, v in c.items()]
+    path, old = data.draw(st.sampled_from(leaves))
+    new = data.draw(st.sampled_from((-1, 0, 1e300, float("nan"), "x", "", [], [0], {"a": 1}, True, None)))
+    node = config
+    for key in path[:-1]:
+        node = node[key]
+    if new is None:
+        node[f"{path[-1]}_typo"] = old      # an unknown key beside the known ones
+    else:
+        node[path[-1]] = new
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        (folder / "results").symlink_to(Path(__file__).parents[1] / "benchmarks" / "results")   # the plan it names
+        (folder / "s.toml").write_text(_toml(config), encoding="utf-8")
+        before = sorted(p.name for p in folder.iterdir())
+        try:
+            plan = plan_study(StudyConfig.from_toml(folder / "s.toml"))
+        except ContactBenchError as exc:
+            assert str(exc).startswith(f"study configuration {folder / 's.toml'}")
+        else:
+            assert plan.cells
+        assert sorted(p.name for p in folder.iterdir()) == before
+
+
+def _toml(d: dict) -> str:
+    """A configuration's TOML text (top-level keys, then its tables, then its [[conditions]])."""
+    import json
+
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, float) and v != v:
+            return "nan"
+        if isinstance(v, float) and v in (float("inf"), -float("inf")):
+            return "inf" if v > 0 else "-inf"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{json.dumps(k)} = {value(x)}" for k, x in v.items()) + " }"
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return json.dumps(v)
+
+    tables = d.get("conditions")
+    tables = tables if isinstance(tables, list) and all(isinstance(c, dict) for c in tables) else None
+    lines = [f"{k} = {value(v)}" for k, v in d.items()
+             if not isinstance(v, dict) and not (k == "conditions" and tables is not None)]
+    for k, v in d.items():
+        if isinstance(v, dict):
+            lines += ["", f"[{k}]"] + [f"{json.dumps(a)} = {value(b)}" for a, b in v.items()]
+    for c in tables or []:
+        lines += ["", "[[conditions]]"] + [f"{json.dumps(a)} = {value(b)}" for a, b in c.items()]
+    return "\n".join(lines) + "\n"
+
+
+@FAST
+@given(log=logs(), row=st.integers(0, 200), column=st.sampled_from(LOG_COLUMNS), value=BAD_VALUES)
+def test_a_broken_stream_row_is_answered_bad_with_its_reason_and_the_stream_goes_on(trained, log, row, column, value):
+    """One value of a streamed row made nonsense (NaN, inf, text, empty, huge): that row is answered
+    ``bad`` with the reason, every other row with a state, and nothing raises — but a huge time
+    stamp that is a number is the trial's clock from then on, so the rows after it, whose times do
+    not increase past it, are bad too, each saying so."""
+    from contactbench.serving.stream import classify_stream
+
+    rows = log.astype(object).to_dict("records")
+    broken = row % len(rows)
+    rows[broken][column] = value
+    answers = list(classify_stream(trained, rows))
+    assert len(answers) == len(rows)
+    clock = column == "time" and isinstance(value, float) and math.isfinite(value)
+    for k, a in enumerate(answers):
+        if a["state"] == "bad":
+            assert a["error"] and (k == broken or clock and k > broken and rows[k]["trial"] == rows[broken]["trial"]
+                                   and "does not increase" in a["error"]), (k, a)
+        else:
+            assert isinstance(a["state"], str) and a["state"]

@@ -22,22 +22,33 @@ set), with the support function of ``K`` tabulated once on ``N_TABLE`` direction
 conservatively. The block's placement enters each single contact the same way whether it is
 per-vertex or rigid (a rigid displacement is at most ``block_position`` at every point of an
 edge), so DC does not depend on the ``block`` option.
+
+The swept-support table is most of building a task's domains (a fifth of classifying a short
+log): it is kept on disk beside the state catalogue (:func:`~contactbench.catalogue.cache.cache_dir`,
+``CONTACTBENCH_CACHE=off`` switches it off), keyed by everything it is computed from — the peg's
+vertices, the grasp, the angular bounds, the table's sizes and :data:`TABLE_VERSION` — and read
+back to the bit; a damaged file is computed again and replaced, an unwritable folder only costs time.
 """
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 from numpy.typing import NDArray
 
+from contactbench.catalogue.cache import cache_dir
+from contactbench.files import atomic_write
 from contactbench.geometry import arc_support, contact_features, point_segment_distance, rotate
 from contactbench.task import Task
 
-__all__ = ["ConfigurationDomains", "N_DIRECTIONS", "N_TABLE"]
+__all__ = ["ConfigurationDomains", "N_DIRECTIONS", "N_TABLE", "TABLE_VERSION"]
 
 N_DIRECTIONS = 128
 N_TABLE = 4096
 N_DELTA = 801
 CHUNK = 8192   # samples per pass of contains()
+TABLE_VERSION = 1   # of the swept-support table's construction: a change to it must bump this (the disk cache's key)
 
 
 def _max_support(w: NDArray, half_angle: float, dirs: NDArray, rows: int = 2) -> NDArray:
@@ -50,6 +61,40 @@ def _max_support(w: NDArray, half_angle: float, dirs: NDArray, rows: int = 2) ->
     for k in range(0, len(w), rows):
         np.maximum(h, arc_support(w[k:k + rows, None, :], half_angle, dirs[None]).max(0), out=h)
     return h
+
+
+def _support_table(peg: NDArray, g: NDArray, g_angle: float, delta: NDArray, step: float, alpha_c: float,
+                   dirs: NDArray) -> NDArray:
+    """``(V, T)``: each peg vertex's swept support ``h_K(v)`` on the table's directions, with its
+    sampling bound (see :class:`ConfigurationDomains`), read from the disk cache when it holds it."""
+    inputs = [np.asarray(a, dtype=np.float64) for a in (peg, g, [g_angle, step, alpha_c], delta)]
+    key = hashlib.sha256(b"".join(a.tobytes() for a in inputs)
+                         + f"{N_TABLE}:{N_DELTA}:{TABLE_VERSION}".encode()).hexdigest()[:24]
+    folder = cache_dir()
+    path = folder / f"domains-{key}.npy" if folder is not None else None
+    if path is not None and path.is_file():
+        try:
+            table = np.load(path, allow_pickle=False)
+            if table.shape == (len(peg), N_TABLE) and table.dtype == np.float64:
+                return table
+        except (OSError, ValueError):
+            pass                      # damaged: computed again and replaced
+    table = np.empty((len(peg), N_TABLE))
+    for i, v in enumerate(peg):
+        w = g + rotate(g_angle + delta, v)                                # (D, 2)
+        h = _max_support(w, alpha_c, dirs)
+        r = np.linalg.norm(w, axis=-1).max()
+        table[i] = h + np.linalg.norm(v) * step / 2 + r * (1 - np.cos(np.pi / N_TABLE)) + 1e-12
+    if path is not None:
+        def write(tmp: str) -> None:
+            with open(tmp, "wb") as f:
+                np.save(f, table, allow_pickle=False)
+
+        try:
+            atomic_write(path, write)
+        except OSError:
+            pass                      # an unwritable cache only costs time
+    return table
 
 
 class ConfigurationDomains:
@@ -87,12 +132,7 @@ class ConfigurationDomains:
         # h_K(v)(u) on the table: exact over ψ (closed form), sampled over δ with its error bound;
         # reading between table entries adds at most r (1 - cos(Δ/2)) (the support is a max of
         # sinusoids of amplitude <= r).
-        self._table = np.empty((len(peg), N_TABLE))
-        for i, v in enumerate(peg):
-            w = g + rotate(g_angle + delta, v)                                # (D, 2)
-            h = _max_support(w, alpha_c, table_dirs)
-            r = np.linalg.norm(w, axis=-1).max()
-            self._table[i] = h + np.linalg.norm(v) * step / 2 + r * (1 - np.cos(np.pi / N_TABLE)) + 1e-12
+        self._table = _support_table(peg, g, g_angle, delta, step, alpha_c, table_dirs)
         self._stride = N_TABLE // N_DIRECTIONS
         j = np.arange(N_DIRECTIONS) * self._stride
         self.directions = table_dirs[j]                                        # (M, 2)

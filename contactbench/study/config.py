@@ -449,16 +449,25 @@ _CONDITION_FILE_KEYS = ("policy", "execute", "log")   # a condition's keys that 
 
 def _task_paths(d: dict, convert) -> dict:
     """``d`` (a configuration's data) with ``convert`` applied to every file it names: the
-    ``tasks`` entries and the conditions' ``transfer`` that end in ``.toml``, and ``tuning_from``."""
+    ``tasks`` entries and the conditions' ``transfer`` that end in ``.toml``, their plan and log
+    files, and ``tuning_from``. A value of another type is left as it is, for the typed check
+    (:func:`~contactbench.study.keys.check_keys`) to refuse by name."""
     d = dict(d)
+
+    def files(v):
+        return convert(v) if isinstance(v, str) else [convert(f) if isinstance(f, str) else f for f in v] \
+            if isinstance(v, (list, tuple)) else v
+
     for k in _FILE_KEYS:
         if d.get(k):
-            d[k] = [convert(f) for f in d[k]] if isinstance(d[k], (list, tuple)) else convert(d[k])
-    if "tasks" in d:
-        d["tasks"] = [convert(t) if _is_task_file(t) else t for t in d["tasks"]]
-    if "conditions" in d:
-        d["conditions"] = [{**c, **({"transfer": convert(c["transfer"])} if _is_task_file(c.get("transfer", "")) else {}),
-                            **{k: convert(c[k]) for k in _CONDITION_FILE_KEYS if c.get(k)}}
+            d[k] = files(d[k])
+    if isinstance(d.get("tasks"), (list, tuple)):
+        d["tasks"] = [convert(t) if isinstance(t, str) and _is_task_file(t) else t for t in d["tasks"]]
+    if isinstance(d.get("conditions"), (list, tuple)):
+        d["conditions"] = [c if not isinstance(c, dict) else
+                           {**c, **({"transfer": convert(c["transfer"])} if isinstance(c.get("transfer"), str)
+                                    and _is_task_file(c["transfer"]) else {}),
+                            **{k: convert(c[k]) for k in _CONDITION_FILE_KEYS if c.get(k) and isinstance(c[k], str)}}
                            for c in d["conditions"]]
     return d
 

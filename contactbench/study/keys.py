@@ -181,7 +181,7 @@ def _where(loc: tuple, data: dict) -> tuple[str, str]:
         k = rest[1]
         found = data.get("conditions")
         c = found[k] if isinstance(found, (list, tuple)) and k < len(found) else None
-        name = c.get("name") if isinstance(c, dict) else None
+        name = c.get("name") if isinstance(c, dict) and isinstance(c.get("name"), str) else None
         table, rest = (f"condition {name!r}: " if name else f"condition {k + 1}: "), rest[2:]
     elif rest[:1] in (["settings"], ["tuning"]) and len(rest) > 1:
         table, rest = f"[{rest[0]}]: ", rest[1:]

@@ -36,17 +36,23 @@ def test_a_saved_analytic_model_answers_as_the_estimator(tiny_dataset, trained):
         assert sa == sb and np.array_equal(pa, pb)
 
 
-def test_classifying_a_short_log_imports_only_what_an_analytic_model_needs(tiny_dataset, trained, tmp_path):
-    export_log(tiny_dataset, tmp_path / "full.csv", split="test")
-    pd.read_csv(tmp_path / "full.csv")[["trial", *LOG_COLUMNS]].head(10).to_csv(tmp_path / "log.csv", index=False)
+def classified_in_a_new_process(model, dataset, folder) -> tuple[int, list[str], "pd.DataFrame"]:
+    """``contactbench classify`` of ten rows of ``dataset``'s test split with ``model``, run as a
+    user starts it (a new interpreter): its exit code, the heavy modules it imported, its output."""
+    export_log(dataset, folder / "full.csv", split="test")
+    pd.read_csv(folder / "full.csv")[["trial", *LOG_COLUMNS]].head(10).to_csv(folder / "log.csv", index=False)
     script = ("import sys, json; from contactbench.cli.main import main; "
-              f"code = main(['classify', '--model', {str(trained)!r}, '--log', {str(tmp_path / 'log.csv')!r}, "
-              f"'--out', {str(tmp_path / 'out.csv')!r}]); "
+              f"code = main(['classify', '--model', {str(model)!r}, '--log', {str(folder / 'log.csv')!r}, "
+              f"'--out', {str(folder / 'out.csv')!r}]); "
               f"print(json.dumps([code, [m for m in {list(HEAVY)!r} if m in sys.modules]]))")
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     code, heavy = json.loads(done.stdout.strip().splitlines()[-1])
+    return code, heavy, pd.read_csv(folder / "out.csv")
+
+
+def test_classifying_a_short_log_imports_only_what_an_analytic_model_needs(tiny_dataset, trained, tmp_path):
+    code, heavy, out = classified_in_a_new_process(trained, tiny_dataset, tmp_path)
     assert code == 0 and heavy == []
-    out = pd.read_csv(tmp_path / "out.csv")
     assert len(out) == 10 and out["state"].notna().all()
 
 
@@ -95,17 +101,9 @@ def test_a_saved_learner_answers_from_its_arrays_as_the_estimator(learners, tiny
 @pytest.mark.parametrize("name", ["mlp", "svm"])
 def test_classifying_a_short_log_with_a_learner_imports_neither_torch_nor_scikit_learn(learners, tiny_dataset,
                                                                                      name, tmp_path):
-    export_log(tiny_dataset, tmp_path / "full.csv", split="test")
-    pd.read_csv(tmp_path / "full.csv")[["trial", *LOG_COLUMNS]].head(10).to_csv(tmp_path / "log.csv", index=False)
     model = learners / name
-    script = ("import sys, json; from contactbench.cli.main import main; "
-              f"code = main(['classify', '--model', {str(model)!r}, '--log', {str(tmp_path / 'log.csv')!r}, "
-              f"'--out', {str(tmp_path / 'out.csv')!r}]); "
-              f"print(json.dumps([code, [m for m in {list(HEAVY)!r} if m in sys.modules]]))")
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    code, heavy = json.loads(done.stdout.strip().splitlines()[-1])
+    code, heavy, out = classified_in_a_new_process(model, tiny_dataset, tmp_path)
     assert code == 0 and heavy == []
-    out = pd.read_csv(tmp_path / "out.csv")
     served, _ = load_trained(model)
     X = out[["x", "y", "phi", "fx", "fy", "tau"]].to_numpy(float)
     inside = out["state"] != "outside"

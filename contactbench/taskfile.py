@@ -167,11 +167,16 @@ def _is_pair(f) -> bool:
         {("MinLen", 2), ("MaxLen", 2)}
 
 
+def _loc(error: dict) -> tuple:
+    """An error's key path, without pydantic's names of the union's branches (``int``, ``float``)."""
+    return tuple(p for p in error["loc"] if not (isinstance(p, str) and ("[" in p or p in ("int", "float"))))
+
+
 def _reason(error: dict) -> str:
     """One pydantic error as the task file's rules say it."""
     kind, value, ctx = error["type"], error.get("input"), error.get("ctx") or {}
     shown = f"{type(value).__name__} {value!r}"
-    loc = tuple(p for p in error["loc"] if not (isinstance(p, str) and ("[" in p or p in ("int", "float"))))
+    loc = _loc(error)
     if kind == "extra_forbidden":
         known = sorted(_model_at(loc).model_fields)
         return f"unknown key; expected one of {known}{suggestion(str(loc[-1]), known)}"
@@ -230,8 +235,7 @@ def read_keys(data: Any, source: str) -> TaskFile:
         return TaskFile.model_validate(data)
     except ValidationError as exc:
         error = exc.errors()[0]
-        loc = tuple(p for p in error["loc"] if not (isinstance(p, str) and ("[" in p or p in ("int", "float"))))
-        raise TaskError(source, _path(loc) or "(top level)", _reason(error)) from None
+        raise TaskError(source, _path(_loc(error)) or "(top level)", _reason(error)) from None
 
 
 def _kind(model: type[BaseModel], f) -> str:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.datasets.generate import SPLIT_FRACTIONS
-from contactbench.datasets.resample import RATE_TOLERANCE, held_rows, resample
+from contactbench.datasets.resample import RATE_TOLERANCE, held_rows, log_rate, resample
 from contactbench.datasets.robotlog import LogError, read_log
 from contactbench.datasets.store import SPLITS, Dataset, load
 from contactbench.schema import SENSED
@@ -75,7 +75,7 @@ def labelled_log(log: str | Path, task: Task, *, split: str | None = None, seed:
         raise LogError(f"{path}: states outside the task {task.name!r}'s catalogue: {', '.join(unknown[:8])}"
                        f"{' …' if len(unknown) > 8 else ''} (its states: contactbench task show --task {task.name})")
     time, sensed, trial = read.frame["time"].to_numpy(float), read.sensed, read.trial
-    own = _rate(time, trial)
+    own = log_rate(time, trial)
     resampled = rate is not None and own is not None and abs(own - rate) > RATE_TOLERANCE * rate
     if resampled:
         held = held_rows(time, trial, rate)
@@ -109,12 +109,6 @@ def labelled_log(log: str | Path, task: Task, *, split: str | None = None, seed:
             **({"resampled": {"from_hz": own, "to_hz": float(rate)}} if resampled else {}),
             "task": {"json": task.to_json(), "source": task.source or task.name, "name": task.name}}
     return Dataset(path, meta, frame)
-
-
-def _rate(time: np.ndarray, trial: np.ndarray) -> float | None:
-    """A log's rate [Hz]: one over the median step between the samples of a trial."""
-    steps = np.diff(time)[trial[1:] == trial[:-1]]
-    return float(1.0 / np.median(steps)) if len(steps) else None
 
 
 def load_data(path: str | Path, task: Task | None = None, *, split: str | None = None,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["resample", "held_rows", "RATE_TOLERANCE"]
+__all__ = ["resample", "held_rows", "log_rate", "RATE_TOLERANCE"]
 
 RATE_TOLERANCE = 0.01   # a log within 1 % of the model's rate is used as it is
 
@@ -59,6 +59,19 @@ def resample(time: NDArray, sensed: NDArray, trial: NDArray, rate: float
         index[a:b] = offset + np.minimum(np.floor(t * rate + 1e-9).astype(np.int64), k - 1)
         offset += k
     return np.vstack(parts), np.concatenate(trials), index
+
+
+def log_rate(time: NDArray, trial: NDArray) -> float | None:
+    """A log's own rate [Hz]: one over the median step between consecutive samples of a trial
+    (None for a log with no such pair).
+
+    Examples
+    --------
+    >>> log_rate(np.array([0.0, 0.02, 0.04, 0.0, 0.02]), np.array([0, 0, 0, 1, 1]))
+    50.0
+    """
+    steps = np.diff(time)[trial[1:] == trial[:-1]]
+    return float(1.0 / np.median(steps)) if len(steps) else None
 
 
 def held_rows(time: NDArray, trial: NDArray, rate: float) -> NDArray[np.int64]:

@@ -27,7 +27,7 @@ import numpy as np
 
 from contactbench.analytic.model import AnalyticAnswers, candidate_model
 from contactbench.datasets.logchecks import log_warnings
-from contactbench.datasets.resample import RATE_TOLERANCE, resample
+from contactbench.datasets.resample import RATE_TOLERANCE, log_rate, resample
 from contactbench.datasets.robotlog import LogError, read_log
 from contactbench.extras import require
 from contactbench.learned.answers import NetworkAnswers, SVMAnswers
@@ -98,8 +98,7 @@ def classify_log(model_dir: str | Path, log, *, sensor_pose=(0.0, 0.0, 0.0), bia
                        "(prefix='pred_' / --prefix pred_)")
     target = manifest.get("rate") if rate is None else (rate or None)
     time = read.frame["time"].to_numpy(float)
-    steps = np.diff(time)[read.trial[1:] == read.trial[:-1]]
-    own = float(1.0 / np.median(steps)) if len(steps) else None
+    own = log_rate(time, read.trial)
     resampled = target is not None and own is not None and abs(own - target) > RATE_TOLERANCE * target
     said = log_warnings(read, task, None if resampled or rate == 0 else manifest.get("rate"))
     if said and strict:

@@ -20,7 +20,9 @@ one CSV row each in the order of ``columns`` (the text ``END`` stops the stream)
 from __future__ import annotations
 
 import csv
+import os
 import socket
+import stat
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
@@ -224,9 +226,6 @@ MIN_ROW_BYTES = 14    # the shortest row a log can have: seven one-digit values,
 def rows_in_file(stream) -> int | None:
     """At most how many rows a text stream holds when it is a regular file (its size over the
     shortest row's, :data:`MIN_ROW_BYTES`), else None (a pipe, a terminal: rows without end)."""
-    import os
-    import stat
-
     try:
         info = os.fstat(stream.fileno())
     except (AttributeError, OSError, ValueError):

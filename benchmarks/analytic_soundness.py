@@ -21,24 +21,16 @@ Prints the counts, the time and the peak memory, and writes them to JSON.
 from __future__ import annotations
 
 import argparse
-import os
-import resource
-import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
 import numpy as np
-
-from contactbench.testing import (CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases,
-                         force_worst_cases, multi_config_worst_cases, multi_force_worst_cases, samples, shrunk)
 
 from contactbench import Task
 from contactbench.analytic import AnalyticClassifier, ConfigurationDomains
-from contactbench.files import write_json
-from contactbench.provenance import Measured
+from contactbench.benchmarking import Benchmark, invocation
+from contactbench.testing import (CONFIG_BOUNDS, FORCE_BOUNDS, catalogued, config_worst_cases, force_worst_cases,
+                                  multi_config_worst_cases, multi_force_worst_cases, samples, shrunk)
 
 
 def _misses(task: Task, cand: np.ndarray, y: np.ndarray) -> dict:
@@ -101,32 +93,29 @@ def main() -> None:
     ap.add_argument("--tasks", default="paper,chamfered")
     ap.add_argument("--out", default=str(Path(__file__).with_name("results") / "analytic_soundness.json"))
     args = ap.parse_args()
-    run = Measured()
-    t0 = time.perf_counter()
-    result = {"command": "python benchmarks/analytic_soundness.py " + " ".join(sys.argv[1:]), "tasks": {}}
-    for name in args.tasks.split(","):
-        task = Task.load(name)
-        task.states  # noqa: B018 - the catalogue, outside the sweep's own time
-        t = time.perf_counter()
-        result["tasks"][name] = sweep(task, args.geometries, args.per_geometry, args.seed)
-        result["tasks"][name]["seconds"] = round(time.perf_counter() - t, 1)
-        res = result["tasks"][name]
-        print(f"{name}: {res['seconds']} s")
-        for key, r in res["random"].items():
-            print(f"  {key:<34} {r['samples']:>7} samples, {r['states']:>3} states, misses {r['misses']}")
-        for key, r in res["worst_cases"].items():
-            print(f"  worst cases, {key:<21} {r['single_contact_cases']:>7} single + {r['multi_contact_cases']} "
-                  f"multi-contact, misses (single, multi) {r['misses']}")
-        for bound, row in res["mutation"].items():
-            print(f"  {bound} shrunk by 5 %: " + "; ".join(f"{k} misses {v}" for k, v in row.items()))
-    result["total_seconds"] = round(time.perf_counter() - t0, 1)
-    result["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
-    result["sound"] = all(r["misses"] == 0 for res in result["tasks"].values() for r in res["random"].values()) \
-        and all(sum(r["misses"]) == 0 for res in result["tasks"].values() for r in res["worst_cases"].values())
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(args.out, result)
-    print(f"sound: {result['sound']}; total {result['total_seconds']} s, peak RSS {result['peak_rss_mb']} MB")
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        bench.result["tasks"] = {name: bench.part(name, lambda: _timed_sweep(name, args)) for name in args.tasks.split(",")}
+        tasks = bench.result["tasks"]
+        bench.result["sound"] = (all(r["misses"] == 0 for res in tasks.values() for r in res["random"].values())
+                                 and all(sum(r["misses"]) == 0 for res in tasks.values() for r in res["worst_cases"].values()))
+    print(f"sound: {bench.result['sound']}; wrote {args.out}")
+
+
+def _timed_sweep(name: str, args: argparse.Namespace) -> dict:
+    task = Task.load(name)
+    task.states  # noqa: B018 - the catalogue, outside the sweep's own time
+    t = time.perf_counter()
+    res = sweep(task, args.geometries, args.per_geometry, args.seed)
+    res["seconds"] = round(time.perf_counter() - t, 1)
+    print(f"{name}: {res['seconds']} s")
+    for key, r in res["random"].items():
+        print(f"  {key:<34} {r['samples']:>7} samples, {r['states']:>3} states, misses {r['misses']}")
+    for key, r in res["worst_cases"].items():
+        print(f"  worst cases, {key:<21} {r['single_contact_cases']:>7} single + {r['multi_contact_cases']} "
+              f"multi-contact, misses (single, multi) {r['misses']}")
+    for bound, row in res["mutation"].items():
+        print(f"  {bound} shrunk by 5 %: " + "; ".join(f"{k} misses {v}" for k, v in row.items()))
+    return res
 
 
 if __name__ == "__main__":

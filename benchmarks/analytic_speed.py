@@ -13,7 +13,7 @@ reference path on the same samples), the single-sample latency (compiled, and th
 reference), the same for the chamfered task (112 states), the first call's cost in a fresh
 process (compiling, and from numba's cache), the paper's figures for comparison, the mean
 candidate-set size and unique rate of both (and of the classifier's variants on the same
-samples), and the peak memory; one core (set OMP/OPENBLAS threads to 1).
+samples), and the peak memory; on one thread (:mod:`contactbench.benchmarking`).
 
 Goals (issue 28): one sample ≤ 50 µs median (paper) and ≤ 100 µs (chamfered), batches ≥ 10 M
 sample·state tests/s, ≥ 5,000× the LP reference. The absolute goals hold where the reference
@@ -25,23 +25,20 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
 import numpy as np
-
-from contactbench.testing import samples
+from scipy.optimize import linprog
 
 from contactbench import Task
 from contactbench.analytic import AnalyticClassifier, ForceDomains, kernel
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.geometry import point_segment_distance, rotate
-from contactbench.files import write_json
-from contactbench.provenance import Measured
+from contactbench.testing import samples
 
 PAPER_US = {"configuration": (70, 400), "force": (50, 300)}  # per state, 1995 workstation
 GOALS = {"candidates_tests_per_s": 10_000_000, "speedup_vs_reference": 5000, "single_sample_latency_us_median": 50,
@@ -92,8 +89,6 @@ def chamfered(n_samples: int) -> dict:
 
 def reference_candidates(task: Task, X: np.ndarray) -> np.ndarray:
     """Disk-bound DC and an LP per (sample, state) on the same cone generators."""
-    from scipy.optimize import linprog
-
     b = task.bounds
     R = 2 * b.shape + b.block_position + b.grasp_position + b.robot_position
     g, ga = task.grasp[:2], task.grasp[2]
@@ -151,9 +146,6 @@ print(time.perf_counter() - t0)
 def cold_start() -> dict:
     """The first one-sample call of a fresh process [s]: compiling the kernel (an empty numba
     cache) and loading it from the cache a first run left."""
-    import subprocess
-    import tempfile
-
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         first, second = (float(subprocess.run([sys.executable, "-c", COLD], env=env, capture_output=True, text=True,
@@ -167,8 +159,14 @@ def main() -> None:
     ap.add_argument("--reference", type=int, default=600, help="samples for the slow reference")
     ap.add_argument("--out", default=str(Path(__file__).with_name("results") / "analytic_speed.json"))
     args = ap.parse_args()
-    run = Measured()
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        bench.result = measure(args)
+    for k, v in bench.result.items():
+        print(f"{k:>34}: {v}")
 
+
+def measure(args: argparse.Namespace) -> dict:
+    """Every rate and latency of the module docstring, in one run."""
     task = Task.paper()
     S = len(task.states)
     t0 = time.perf_counter()
@@ -210,7 +208,6 @@ def main() -> None:
     ours = cand[:n_ref]
 
     result = {
-        "command": "python benchmarks/analytic_speed.py " + " ".join(sys.argv[1:]),
         "samples": len(X), "states": S, "sample_generation_s": round(gen_s, 2),
         "candidates_tests_per_s": round(len(X) * S / t_cand),
         "candidates_tests_per_s_numpy": round(n_numpy * S / t_numpy),
@@ -231,7 +228,6 @@ def main() -> None:
         "reference_mean_candidates": round(float(ref.sum(1).mean()), 3),
         "reference_unique_rate": round(float((ref.sum(1) == 1).mean()), 4),
         "ours_subset_of_reference": bool(np.all(ours <= ref)),
-        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
     }
     result["goals"] = {k: round(v, 1) for k, v in scaled_goals(result["reference_tests_per_s"]).items()}
     measured = {**result, "chamfered_single_sample_latency_us_median":
@@ -245,11 +241,7 @@ def main() -> None:
     for name, kw in variants.items():
         c = AnalyticClassifier(task, **kw).candidates(X[:n_ref])
         result["mean_candidates_by_variant"][name] = round(float(c.sum(1).mean()), 3)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(args.out, result)
-    for k, v in result.items():
-        print(f"{k:>34}: {v}")
+    return result
 
 
 if __name__ == "__main__":

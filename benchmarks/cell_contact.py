@@ -14,15 +14,13 @@ For each engine (``contactbench.datasets.engines``):
   one-sample flickers (a sample whose state differs from both neighbours, which agree), and the
   samples per state beside the other engines' for the same draws.
 
-Writes ``benchmarks/results/cell_contact.json`` with the machine and the seconds each engine took.
+Writes ``benchmarks/results/cell_contact.json`` with the seconds each engine took (each engine a part:
+a stopped run resumes).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import resource
 import time
 from collections import Counter
 from pathlib import Path
@@ -30,13 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from contactbench import Task
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.datasets.calibration import press_and_slide
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.engines import ENGINES, engine_version
 from contactbench.datasets.episodes import run_episode
 from contactbench.datasets.labels import OTHER, TOLERANCE
-from contactbench.files import write_json
-from contactbench.provenance import Measured
 
 OUT = Path(__file__).with_name("results") / "cell_contact.json"
 
@@ -63,31 +60,28 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
-    run = Measured()
     task = Task.paper()
-    result = {"command": f"python benchmarks/cell_contact.py --engines {args.engines} --episodes {args.episodes} "
-                         f"--seed {args.seed}",
-              "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
-              "labelling_tolerance_mm": TOLERANCE * 1e3, "engines": {}}
-    for engine in args.engines.split(","):
-        t0 = time.perf_counter()
-        slides = {}
-        for mu in (task.mu, 0.3):
-            m = press_and_slide(task.nominal_geometry(), mu, engine=engine)
-            slides[str(mu)] = {"friction_ratio": m.friction_ratio, "rest_gap_mm": m.rest_gap * 1e3,
-                               "steps_without_force": m.lost}
-            print(f"{engine}: mu = {mu}: sliding friction/normal = {m.friction_ratio:.5f}, resting gap = "
-                  f"{m.rest_gap * 1e3:+.4f} mm (labelling tolerance {TOLERANCE * 1e3:.2f} mm), "
-                  f"slide steps without force {m.lost:.1%}")
-        labels = episodes(task, engine, args.episodes, args.seed)
-        print(f"{engine}: {labels['episodes']} episodes: 'other' {labels['other_share']:.2%} and one-sample "
-              f"flickers {labels['flicker_share']:.2%} of {labels['contact_samples']} contact samples")
-        result["engines"][engine] = {"version": engine_version(engine), "slide": slides, "episodes": labels,
-                                     "seconds": time.perf_counter() - t0}
-    result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(Path(args.out), result)
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        bench.result = {"labelling_tolerance_mm": TOLERANCE * 1e3,
+                        "engines": {e: bench.part(e, lambda: engine_contact(task, e, args)) for e in args.engines.split(",")}}
     print(f"wrote {args.out}")
+
+
+def engine_contact(task: Task, engine: str, args: argparse.Namespace) -> dict:
+    """One engine's slides and label artefacts."""
+    t0 = time.perf_counter()
+    slides = {}
+    for mu in (task.mu, 0.3):
+        m = press_and_slide(task.nominal_geometry(), mu, engine=engine)
+        slides[str(mu)] = {"friction_ratio": m.friction_ratio, "rest_gap_mm": m.rest_gap * 1e3,
+                           "steps_without_force": m.lost}
+        print(f"{engine}: mu = {mu}: sliding friction/normal = {m.friction_ratio:.5f}, resting gap = "
+              f"{m.rest_gap * 1e3:+.4f} mm (labelling tolerance {TOLERANCE * 1e3:.2f} mm), "
+              f"slide steps without force {m.lost:.1%}")
+    labels = episodes(task, engine, args.episodes, args.seed)
+    print(f"{engine}: {labels['episodes']} episodes: 'other' {labels['other_share']:.2%} and one-sample "
+          f"flickers {labels['flicker_share']:.2%} of {labels['contact_samples']} contact samples")
+    return {"version": engine_version(engine), "slide": slides, "episodes": labels, "seconds": time.perf_counter() - t0}
 
 
 if __name__ == "__main__":

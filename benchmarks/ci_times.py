@@ -3,8 +3,9 @@
     git clone -q . /tmp/ci && (cd /tmp/ci && bash .ci/run > ci.log 2>&1)
     python benchmarks/ci_times.py /tmp/ci/ci.log --commit "$(git -C /tmp/ci rev-parse --short HEAD)"
 
-writes ``benchmarks/results/ci_times.json``: the commit the run checked out, this machine (run it on
-the machine that ran CI, with nothing else running: the times are that run's alone), and each stage's
+writes ``benchmarks/results/ci_times.json``: the commit the run checked out, this machine (in its
+provenance record; run it on the machine that ran CI, with nothing else running: the times are that
+run's alone), and each stage's
 times — set-up (the first ``make test`` before pytest starts: the virtual environment and every
 package), the suite (pytest's own count and time), the demo (its phases and its wall time) and the
 suite on Python 3.12 (its own set-up included), with the whole run's wall time. Each is read from
@@ -14,25 +15,15 @@ the markers ``.ci/run`` prints (``[N s since the start]``) and the lines pytest 
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import sys
 from pathlib import Path
 
-from contactbench.files import write_json
+from contactbench.benchmarking import Benchmark, invocation
 
 HERE = Path(__file__).resolve().parent
 SINCE = re.compile(r"\[(\d+) s since the start\]")
 PYTEST = re.compile(r"=+ (?P<passed>\d+) passed(?:, (?P<skipped>\d+) skipped)?.* in (?P<s>[\d.]+)s")
-
-
-def _machine() -> dict:
-    """This machine: its CPU model, core count and memory."""
-    info = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else ""
-    model = next((line.split(":", 1)[1].strip() for line in info.splitlines() if line.startswith("model name")), "")
-    mem = Path("/proc/meminfo").read_text() if Path("/proc/meminfo").exists() else ""
-    kib = next((int(line.split()[1]) for line in mem.splitlines() if line.startswith("MemTotal")), 0)
-    return {"cpu": model, "cores": os.cpu_count(), "memory_gib": round(kib / 2**20)}
 
 
 def read_log(text: str) -> dict:
@@ -69,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--commit", required=True, help="the commit that run checked out")
     p.add_argument("--out", type=Path, default=HERE / "results" / "ci_times.json")
     args = p.parse_args(argv)
-    write_json(args.out, {"commit": args.commit, "machine": _machine(), **read_log(args.log.read_text())})
+    with Benchmark(args.out, invocation(p, args, placeholders={"log": "ci.log"}), one_thread=False) as bench:
+        bench.result = {"commit": args.commit, **read_log(args.log.read_text())}
     print(f"ci_times: {args.out}")
     return 0
 

@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.datasets import generate
 from contactbench.evaluation.metrics import candidate_summary, label_columns
-from contactbench.files import write_json
-from contactbench.provenance import Measured
+
+RESULTS = Path(__file__).parent / "results"
 
 
 def main() -> None:
@@ -29,8 +30,16 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--deviations", default="rigid")
+    ap.add_argument("--out", help="the result file (default: results/dataset_coverage[-DEVIATIONS].json)")
     args = ap.parse_args()
-    run = Measured()
+    suffix = "" if args.deviations == "rigid" else f"-{args.deviations}"
+    with Benchmark(args.out or RESULTS / f"dataset_coverage{suffix}.json", invocation(ap, args)) as bench:
+        bench.result = coverage(args)
+    print(f"wrote {bench.out}")
+
+
+def coverage(args: argparse.Namespace) -> dict:
+    """What one dataset holds, and its labels against the analytic candidates."""
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=args.workers,
@@ -50,8 +59,6 @@ def main() -> None:
     for s in y[keep][~hit]:
         misses[s] = misses.get(s, 0) + 1
     result = {
-        "command": f"python benchmarks/dataset_coverage.py --episodes {args.episodes} --seed {args.seed} "
-                   f"--workers {args.workers} --deviations {args.deviations}",
         "episodes": args.episodes, "samples": int(len(y)), "seconds": seconds, "content_hash": ds.content_hash,
         "required_states": {s: int(counts["per_state"].get(s, 0)) for s in required},
         "all_required_above_100": all(counts["per_state"].get(s, 0) > 100 for s in required),
@@ -68,12 +75,7 @@ def main() -> None:
     print(f"labels among the analytic candidates (paper bounds): {100 * summary['soundness']:.3f} % "
           f"(misses {misses}); mean candidates {summary['mean_candidates']:.2f}, "
           f"unique {100 * summary['unique_rate']:.1f} %")
-    suffix = "" if args.deviations == "rigid" else f"-{args.deviations}"
-    out = Path(__file__).parent / "results" / f"dataset_coverage{suffix}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(out, result)
-    print(f"wrote {out}")
+    return result
 
 
 if __name__ == "__main__":

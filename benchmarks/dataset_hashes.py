@@ -21,23 +21,19 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import platform
 import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from contactbench.datasets import generate  # noqa: E402
-from contactbench.datasets.conditions import Conditions  # noqa: E402
-from contactbench.datasets.engines import installed_engines  # noqa: E402
-from contactbench.datasets.store import COLUMNS, column_bytes  # noqa: E402
-from contactbench.files import write_json  # noqa: E402
-from contactbench.provenance import Measured  # noqa: E402
+from contactbench.benchmarking import Benchmark, invocation
+from contactbench.datasets import generate
+from contactbench.datasets.conditions import Conditions
+from contactbench.datasets.engines import installed_engines
+from contactbench.datasets.store import COLUMNS, column_bytes
+from contactbench.provenance import provenance
 
 HERE = Path(__file__).resolve().parent
 SPEED = HERE / "results" / "datasets_speed.json"
@@ -45,14 +41,7 @@ SPEED = HERE / "results" / "datasets_speed.json"
 
 def cpu() -> dict:
     """This machine's CPU: its model name and the vector extensions numpy found on it."""
-    model = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    model = provenance()["cpu"]
     try:
         from numpy._core._multiarray_umath import __cpu_features__
         features = sorted(k for k, on in __cpu_features__.items() if on and k.startswith(("AVX", "FMA")))
@@ -85,7 +74,13 @@ def main() -> None:
                     help="comma-separated engines (default: every installed one)")
     ap.add_argument("--out", default=str(HERE / "results" / "dataset_hashes.json"))
     args = ap.parse_args()
-    run = Measured()
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        bench.result = hashes(args)
+    print(f"wrote {bench.out}")
+
+
+def hashes(args: argparse.Namespace) -> dict:
+    """This machine's entry added to (or replacing, on the same CPU) those the result file holds."""
     engines = [e for e in args.engines.split(",") if e]
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
@@ -100,9 +95,8 @@ def main() -> None:
     reference = ({e: r["generation_1_worker"]["content_hash"] for e, r in speed.get("engines", {}).items()}
                  if speed.get("command", "").startswith(f"python benchmarks/datasets_speed.py --episodes {args.episodes} ")
                  and args.seed == 0 else {})
-    result = {"command": f"python benchmarks/dataset_hashes.py --episodes {args.episodes} --seed {args.seed}",
-              "episodes": args.episodes, "seed": args.seed, "machines": machines,
-              "datasets_speed": {"platform": speed.get("machine", {}).get("platform"), "content_hash": reference},
+    result = {"episodes": args.episodes, "seed": args.seed, "machines": machines,
+              "datasets_speed": {"platform": speed.get("provenance", {}).get("platform"), "content_hash": reference},
               "same_everywhere": {e: len({m["engines"][e]["content_hash"] for m in machines if e in m["engines"]}
                                          | ({reference[e]} if e in reference else set())) == 1
                                   for e in engines}}
@@ -111,9 +105,7 @@ def main() -> None:
         print(f"[{e}] {here['model']}: {mine[:16]}…" + (f"; datasets_speed.json's run: {reference[e][:16]}… "
                                                         f"({'the same' if reference[e] == mine else 'another'})"
                                                         if e in reference else ""))
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(out, result)
-    print(f"wrote {out}")
+    return result
 
 
 if __name__ == "__main__":

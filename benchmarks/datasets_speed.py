@@ -21,33 +21,27 @@ Goals (issue 28's, raised from issue 4's 0.5 and 1.7): generation ≥ 0.6 of the
 workers ≥ 1.8× one, which needs two free cores. Each rate is the fastest of its runs (raw: three,
 controlled: three, one worker: two). Raw rates are comparable across engines only within one run.
 Peak memory is the largest resident set of this process and of the worker processes
-(``ru_maxrss``), over the whole run.
+(``ru_maxrss``), over the whole run. The engines are timed in one run, never resumed from parts:
+their ratios are of one run.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import resource
 import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from contactbench import Task  # noqa: E402
-from contactbench.datasets import generate  # noqa: E402
-from contactbench.datasets.cell import TIME_STEP  # noqa: E402
-from contactbench.datasets.conditions import Conditions  # noqa: E402
-from contactbench.datasets.engines import installed_engines, open_cell  # noqa: E402
-from contactbench.datasets.episodes import inner_box  # noqa: E402
-from contactbench.files import write_json  # noqa: E402
-from contactbench.provenance import Measured  # noqa: E402
-from contactbench.geometry import peg_vertices_world  # noqa: E402
+from contactbench import Task
+from contactbench.benchmarking import Benchmark, invocation
+from contactbench.datasets import generate
+from contactbench.datasets.cell import TIME_STEP
+from contactbench.datasets.conditions import Conditions
+from contactbench.datasets.engines import installed_engines, open_cell
+from contactbench.datasets.episodes import inner_box
+from contactbench.geometry import peg_vertices_world
 
 PRESS = (0.0, -8.0, 0.0)        # the constant joint force [N, N, N·m] that keeps the peg pressed
 PRESS_COMMAND = [0.0, -0.02, 0.0]   # the commanded velocity [m/s, m/s, rad/s] that presses it (8 N)
@@ -168,35 +162,20 @@ def main() -> None:
                     help="comma-separated engines (default: every installed one)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "datasets_speed.json"))
     args = ap.parse_args()
-    run = Measured()
     engines = [e for e in args.engines.split(",") if e]
     task = Task.paper()
     task.states  # noqa: B018 - the catalogue is computed (or read from its cache) before timing
-    t0 = time.time()
-    by_engine = {e: measure(task, e, args.episodes, args.raw_steps, args.seed) for e in engines}
-    peak_mb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
-                  resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
-    result = {
-        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count(), "platform": platform.platform(),
-                    "load_average_1min_at_start": os.getloadavg()[0] if hasattr(os, "getloadavg") else None},
-        "command": f"python benchmarks/datasets_speed.py --episodes {args.episodes} --engines {','.join(engines)}",
-        "engines": by_engine,
-        "peak_rss_mb": peak_mb,
-        "wall_s": time.time() - t0,
-        "goals": GOALS,
-    }
-    if len(engines) > 1:
-        base = by_engine[engines[0]]
-        result["relative_to_" + engines[0]] = {
-            e: {"raw": r["raw_steps_per_s_in_contact"] / base["raw_steps_per_s_in_contact"],
-                "generation_1_worker": r["generation_1_worker"]["steps_per_s"] / base["generation_1_worker"]["steps_per_s"]}
-            for e, r in by_engine.items() if e != engines[0]}
-        for e, rel in result["relative_to_" + engines[0]].items():
-            print(f"{e} / {engines[0]}: raw {rel['raw']:.2f}x, generation (1 worker) {rel['generation_1_worker']:.2f}x")
-    print(f"peak RSS: {peak_mb:.0f} MB")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(args.out, result)
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        by_engine = {e: measure(task, e, args.episodes, args.raw_steps, args.seed) for e in engines}
+        bench.result = result = {"engines": by_engine, "goals": GOALS}
+        if len(engines) > 1:
+            base = by_engine[engines[0]]
+            result["relative_to_" + engines[0]] = {
+                e: {"raw": r["raw_steps_per_s_in_contact"] / base["raw_steps_per_s_in_contact"],
+                    "generation_1_worker": r["generation_1_worker"]["steps_per_s"] / base["generation_1_worker"]["steps_per_s"]}
+                for e, r in by_engine.items() if e != engines[0]}
+            for e, rel in result["relative_to_" + engines[0]].items():
+                print(f"{e} / {engines[0]}: raw {rel['raw']:.2f}x, generation (1 worker) {rel['generation_1_worker']:.2f}x")
     print(f"wrote {args.out}")
 
 

@@ -27,30 +27,25 @@ and ``.md``.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import resource
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import numpy as np
+import pandas as pd
 
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from contactbench.datasets import generate  # noqa: E402
-from contactbench.datasets.conditions import Conditions  # noqa: E402
-from contactbench.evaluation.statistics import ratio_bootstrap  # noqa: E402
-from contactbench.execution.plan import Plan  # noqa: E402
-from contactbench.execution.run import run_execution  # noqa: E402
-from contactbench.files import write_json, write_text_atomic  # noqa: E402
-from contactbench.provenance import Measured  # noqa: E402
-from contactbench.study.config import study_settings  # noqa: E402
+from contactbench.benchmarking import Benchmark, invocation
+from contactbench.datasets import generate
+from contactbench.datasets.conditions import Conditions
+from contactbench.evaluation.statistics import ratio_bootstrap
+from contactbench.execution.plan import Plan
+from contactbench.execution.run import run_execution
+from contactbench.files import write_text_atomic
+from contactbench.study.config import study_settings
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 PLAN = RESULTS / "plan-paper.json"
-STUDY = RESULTS / "study.json"
+STUDY = RESULTS / "study" / "study.json"     # the canonical study: its sizes and search choices
 N_BOOT = 2000
 ORACLE = "oracle"
 # (run, the engine it executes in, the engine of its training data)
@@ -77,7 +72,14 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(RESULTS / "execution_engines.json"))
     args = ap.parse_args()
-    run = Measured()
+    with Benchmark(args.out, invocation(ap, args, placeholders={"work": "WORK"})) as bench:
+        bench.result = measure(args)
+    write_text_atomic(Path(args.out).with_suffix(".md"), render(bench.record))
+    print(f"wrote {args.out}")
+
+
+def measure(args: argparse.Namespace) -> dict:
+    """The three runs (each resuming from its folder) and their paired differences."""
     work = Path(args.work)
     names = [m.strip() for m in args.methods.split(",") if m.strip()]
     plan = Plan.load(PLAN)
@@ -113,22 +115,12 @@ def main() -> None:
             m = _interval({"a": [(success[(a, n)], ones)], "b": [(success[(b, n)], ones)]}, reference="b")["a"]
             between[label]["methods"][n] = {"difference": m["diff"], "interval": [m["diff_lo"], m["diff_hi"]],
                                             "significant": bool(m["significant"])}
-    result = {"command": f"python benchmarks/execution_engines.py --work WORK --methods {','.join(names)} "
-                         f"--episodes {args.episodes} --seed {args.seed} --train-episodes {args.train_episodes} "
-                         f"--workers {args.workers}",
-              "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
-              "seconds_this_invocation": time.perf_counter() - t0,
-              "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "n_boot": N_BOOT,
-              "episodes": args.episodes, "seed": args.seed,
-              "training_data": {e: {"content_hash": d.content_hash, "episodes": d.meta["episodes"], "seed": d.meta["seed"],
-                                    # a dataset made before engines were recorded is PyBullet's
-                                    "engine": d.meta.get("engine", {"name": "pybullet"})} for e, d in data.items()},
-              "runs": runs, "between": between}
-    out = Path(args.out)
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(out, result)
-    write_text_atomic(out.with_suffix(".md"), render(result))
-    print(f"wrote {out}")
+    return {"seconds_this_invocation": time.perf_counter() - t0, "n_boot": N_BOOT,
+            "episodes": args.episodes, "seed": args.seed,
+            "training_data": {e: {"content_hash": d.content_hash, "episodes": d.meta["episodes"], "seed": d.meta["seed"],
+                                  # a dataset made before engines were recorded is PyBullet's
+                                  "engine": d.meta.get("engine", {"name": "pybullet"})} for e, d in data.items()},
+            "runs": runs, "between": between}
 
 
 def _iv(d: dict) -> str:
@@ -140,7 +132,7 @@ def render(r: dict) -> str:
     """The Markdown report of a result."""
     names = list(next(iter(r["runs"].values()))["methods"])
     lines = ["# The plan in another engine", "",
-             f"Command: `{r['command']}` ({r['machine']}). The committed plan on the same {r['episodes']} episodes "
+             f"Command: `{r['command']}` ({r['provenance']['cores']} cores, {r['provenance']['cpu']}). The committed plan on the same {r['episodes']} episodes "
              f"(execution seed {r['seed']}) in every run, so each difference is paired by episode; 95 % percentile "
              f"intervals of the episode bootstrap ({r['n_boot']} draws), unadjusted; \"not significant\" beside a "
              "difference to the oracle: not after Holm's correction over the run's methods (its interval may still "

@@ -31,30 +31,28 @@ Soundness (the true state among the candidates) and accuracy, with percentile in
 test episodes (2000 draws); ``residual_p99`` is the 99th percentile of ``|sensed − contact
 wrench|`` per axis after the compensation, the tare included (the sensor box a model would need
 to stay sound).
-Writes ``benchmarks/results/heavy_cell.json``.
+Writes ``benchmarks/results/heavy_cell.json``; each dataset's scores are a part (a stopped run
+resumes).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import resource
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from contactbench import Task
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.tare import DEFAULT_TARE_SAMPLES, TaredClassifier
 from contactbench.datasets import generate
 from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.payload import nominal_payload, weight_wrench
 from contactbench.datasets.robotlog import export_log, read_log
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
-from contactbench.files import write_json
-from contactbench.provenance import Measured
 from contactbench.taring import tare
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "heavy_cell.json"
@@ -127,36 +125,30 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
-    run = Measured()
-    masses = [float(m) for m in args.masses.split(",")]
-    t0 = time.perf_counter()
-    runs: dict = {}
-    timing: dict = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for mass in masses:
+    box = Task.paper().bounds
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        runs: dict = {}
+        for mass in (float(m) for m in args.masses.split(",")):
             for label, extra in (("gravity", {}), ("gravity+sensor", SENSOR)):
-                cond = Conditions(peg_mass=mass, **extra)
-                t1 = time.perf_counter()
-                ds = generate(Path(tmp) / f"{label}-{mass:g}", args.episodes, args.seed, workers=args.workers,
-                              conditions=cond, progress=False)
-                timing[f"{label} {mass:g} kg"] = time.perf_counter() - t1
-                runs.setdefault(f"{mass:g} kg", {})[label] = {"conditions": cond.to_dict(), **_score(ds, mass)}
-                for name, v in runs[f"{mass:g} kg"][label]["compensations"].items():
-                    print(f"{mass:g} kg {label:<15} {name:<26} sound {v['soundness']['value']:.3f} "
-                          f"acc {v['accuracy']['value']:.3f}  residual p99 "
-                          + " ".join(f"{r:.4f}" for r in v["residual_p99"]))
-    box = ds.task.bounds
-    result = {"command": f"python benchmarks/heavy_cell.py --episodes {args.episodes} --seed {args.seed} "
-                         f"--masses {args.masses} --workers {args.workers}",
-              "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
-              "seconds": time.perf_counter() - t0, "generation_seconds": timing,
-              "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-              "sensor_box": [box.sensor_force, box.sensor_force, box.sensor_torque],
-              "robot_angle_bound_rad": box.robot_angle,
-              "spreads": {k: getattr(Conditions(), k) for k in ("mass_spread", "com_spread")}, "sensor": SENSOR,
-              "runs": runs}
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(args.out, result)
+                runs.setdefault(f"{mass:g} kg", {})[label] = bench.part(
+                    f"{label} {mass:g} kg", lambda: _dataset_scores(args, mass, label, Conditions(peg_mass=mass, **extra)))
+        bench.result = {"sensor_box": [box.sensor_force, box.sensor_force, box.sensor_torque],
+                        "robot_angle_bound_rad": box.robot_angle,
+                        "spreads": {k: getattr(Conditions(), k) for k in ("mass_spread", "com_spread")}, "sensor": SENSOR,
+                        "runs": runs}
+
+
+def _dataset_scores(args: argparse.Namespace, mass: float, label: str, cond: Conditions) -> dict:
+    """One dataset generated and scored after each compensation."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=args.workers, conditions=cond, progress=False)
+        seconds = time.perf_counter() - t0
+        scores = {"conditions": cond.to_dict(), "generation_seconds": seconds, **_score(ds, mass)}
+    for name, v in scores["compensations"].items():
+        print(f"{mass:g} kg {label:<15} {name:<26} sound {v['soundness']['value']:.3f} "
+              f"acc {v['accuracy']['value']:.3f}  residual p99 " + " ".join(f"{r:.4f}" for r in v["residual_p99"]))
+    return scores
 
 
 if __name__ == "__main__":

@@ -23,12 +23,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.cli.main import main as cli
 from contactbench.datasets import generate
 from contactbench.datasets.robotlog import export_log
 from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
-from contactbench.files import write_json
-from contactbench.provenance import Measured
 from contactbench.serving.classify import classify_log
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "log_calibration.json"
@@ -63,7 +62,7 @@ def main() -> None:
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
     samples = [int(s) for s in args.samples.split(",")]
-    with Measured() as run, tempfile.TemporaryDirectory() as tmp:
+    with Benchmark(args.out, invocation(ap, args)) as bench, tempfile.TemporaryDirectory() as tmp:
         ds = generate(Path(tmp) / "ds", args.episodes, seed=args.seed, workers=2, progress=False)
         export_log(ds, Path(tmp) / "log.csv", split="test")
         log = pd.read_csv(Path(tmp) / "log.csv").rename(columns={"state": "true_state"})
@@ -72,9 +71,7 @@ def main() -> None:
         episode = pd.factorize(f["trial"])[0]
         arms = {"clean log": ({}, log), "plain": ({}, f), "tared on 5": ({"bias": 5}, f),
                 **{f"calibrated on {k}": ({"calibrate": k}, f) for k in samples}}
-        result = {"command": f"python benchmarks/log_calibration.py --episodes {args.episodes} --seed {args.seed} "
-                             f"--samples {args.samples}",
-                  "noise": NOISE, "test_episodes": int(episode.max() + 1), "rows": int(len(f)), "arms": {}}
+        bench.result = result = {"noise": NOISE, "test_episodes": int(episode.max() + 1), "rows": int(len(f)), "arms": {}}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             for name, (kw, frame) in arms.items():
@@ -83,8 +80,6 @@ def main() -> None:
                                         **({"calibration": answered.attrs["calibration"]}
                                            if "calibration" in answered.attrs else {})}
                 print(name, {k: round(v["value"], 4) for k, v in result["arms"][name].items() if "value" in v})
-    result["provenance"] = run.provenance()
-    write_json(args.out, result)
     print(f"wrote {args.out}")
 
 

@@ -17,17 +17,15 @@ the cell builds, rewritten before it is compiled) and is measured the same way:
   paper task, the same draws for every variant): the share of contact samples labelled ``other``
   (a force that no contact within the labelling tolerance explains) and of one-sample flickers.
 
-Writes ``benchmarks/results/mujoco_contact_model.json`` with the machine and each variant's seconds.
+Writes ``benchmarks/results/mujoco_contact_model.json`` with each variant's seconds (each variant a
+part: a stopped run resumes).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import os
-import platform
 import re
-import resource
 import sys
 import time
 from pathlib import Path
@@ -35,12 +33,11 @@ from pathlib import Path
 import numpy as np
 
 from contactbench import Task
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.datasets.calibration import press_and_slide
 from contactbench.datasets.engines import engine_version, open_cell
 from contactbench.datasets.engines import mujoco as engine
 from contactbench.datasets.labels import TOLERANCE
-from contactbench.files import write_json
-from contactbench.provenance import Measured
 from contactbench.geometry import peg_vertices_world
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -128,28 +125,28 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
-    run = Measured()
     task = Task.paper()
-    result = {"command": f"python benchmarks/mujoco_contact_model.py --episodes {args.episodes} --seed {args.seed}",
-              "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
-              "mujoco": engine_version("mujoco"), "labelling_tolerance_mm": TOLERANCE * 1e3,
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        bench.result = variants(task, args, bench)
+    print(f"wrote {args.out}")
+
+
+def variants(task: Task, args: argparse.Namespace, bench: Benchmark) -> dict:
+    """Every variant measured, each a part of the benchmark."""
+    result = {"mujoco": engine_version("mujoco"), "labelling_tolerance_mm": TOLERANCE * 1e3,
               "chosen": {"solref": list(engine.SOLREF), "solimp": list(engine.SOLIMP), "impratio": engine.IMPRATIO,
                          "solver_tolerance": engine.SOLVER_TOLERANCE},
               "variants": {}}
     print(f"{'variant':16} {'creep um/s':>10} {'ratio mu=0.1':>12} {'gap mm':>8} {'no force 0.1':>12} "
           f"{'no force 0.3':>12} {'other':>7} {'flicker':>7}")
     for name, (what, change) in VARIANTS.items():
-        r = measure(task, change, args.episodes, args.seed)
-        r["changes"], r["what"] = change, what
+        r = bench.part(name, lambda: {**measure(task, change, args.episodes, args.seed), "changes": change, "what": what})
         result["variants"][name] = r
         s, s3, e = r["slide"][str(task.mu)], r["slide"]["0.3"], r["episodes"]
         print(f"{name:16} {r['creep_um_per_s']:10.2f} {s['friction_ratio']:12.5f} {s['rest_gap_mm']:+8.4f} "
               f"{s['steps_without_force']:12.1%} {s3['steps_without_force']:12.1%} {e['other_share']:7.2%} "
               f"{e['flicker_share']:7.2%}  ({r['seconds']:.0f} s)")
-    result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(Path(args.out), result)
-    print(f"wrote {args.out}")
+    return result
 
 
 if __name__ == "__main__":

@@ -18,7 +18,6 @@ one are not identifiable). Peak resident memory of the process. On this machine;
 from __future__ import annotations
 
 import argparse
-import resource
 import tempfile
 import time
 from pathlib import Path
@@ -27,13 +26,12 @@ import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.particles import ParticleFilter
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.evaluation.scoring import scored_rows
 from contactbench.evaluation.statistics import paired_bootstrap
 from contactbench.evaluation.methods import Settings, method
 from contactbench.datasets import generate
 from contactbench.geometry import rotate
-from contactbench.files import write_json
-from contactbench.provenance import Measured
 
 RESULTS = Path(__file__).resolve().parent / "results" / "particle_filter.json"
 COUNTS = (100, 250, 500, 1000, 2000)
@@ -44,15 +42,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=80)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
-    run = Measured()
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        bench.result = measure(args)
+    print(f"wrote {args.out}")
+
+
+def measure(args: argparse.Namespace) -> dict:
+    """The filter's cost and accuracy by particle count, the history methods' accuracy, its calibration."""
     with tempfile.TemporaryDirectory() as tmp:
         ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=2, progress=False)
     task = ds.task
     train, test = scored_rows(ds.rows("train"), task), scored_rows(ds.rows("test"), task)
     hard = (AnalyticClassifier(task).fit(train.X, train.y).candidates(test.X).sum(axis=1) > 1) & (test.y != "E0")
-    out = {"command": f"python benchmarks/particle_filter.py --episodes {args.episodes} --seed {args.seed}",
-           "test_rows": int(len(test)), "hard_rows": int(hard.sum()), "speed": {}, "by_particles": {}, "accuracy": {}}
+    out = {"test_rows": int(len(test)), "hard_rows": int(hard.sum()), "speed": {}, "by_particles": {}, "accuracy": {}}
     right = {}
     for n in COUNTS:
         pf = ParticleFilter(task, n_particles=n).fit(train.X, train.y, episode=train.episode)
@@ -131,11 +135,8 @@ def main() -> None:
                                   "RMS distance of the labelled state's contacts' vertices to their edges over an "
                                   "episode's contact rows, under the filter's final deviations, under none "
                                   "(nominal) and under the recorded ones (block as a rigid shift and turn)"}
-    out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(out["calibration"], flush=True)
-    out["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(RESULTS, out)
-    print(f"wrote {RESULTS}")
+    return out
 
 
 if __name__ == "__main__":

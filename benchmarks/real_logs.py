@@ -37,12 +37,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.cli.main import main as cli
 from contactbench.datasets import generate
 from contactbench.datasets.projection import project_log
 from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
-from contactbench.files import write_json
-from contactbench.provenance import Measured
 from contactbench.serving.classify import classify_log
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "real_logs.json"
@@ -88,14 +87,14 @@ def main() -> None:
     folders = sorted(p for p in Path(args.data).iterdir() if (p / "R_CartPos.dat").exists())[:args.trials]
     if not folders:
         raise SystemExit(f"no trial folder (with R_CartPos.dat) in {args.data}")
-    with Measured() as run, tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings(record=True) as said:
+    with (Benchmark(args.out, invocation(ap, args, placeholders={"data": "DATA"})) as bench,
+          tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings(record=True) as said):
         warnings.simplefilter("always")
         planar = pd.concat([project_log(read_trial(f), **PLANE, register=(f.name, SEATED)) for f in folders],
                            ignore_index=True)
         ds = generate(Path(tmp) / "paper", 40, seed=0, workers=2, progress=False)
         assert cli(["train", "--data", str(ds.path), "--method", "analytic", "--out", str(Path(tmp) / "model")]) == 0
-        result = {"command": f"python benchmarks/real_logs.py --data DATA --trials {args.trials} "
-                             f"--calibrate {args.calibrate}",
+        bench.result = result = {
                   "source": "HongminWu/HIRO_SA_DATA, REAL_HIRO_ONE_SA_SUCCESS (ODbL 1.0)",
                   "trials": [f.name for f in folders], "rows": int(len(planar)), "projection": PLANE,
                   "phase_rows": {p: int((planar["phase"] == p).sum()) for p in PHASES}, "arms": {}}
@@ -109,8 +108,6 @@ def main() -> None:
                          for k, v in result["arms"][name].items() if k not in ("calibration", "resampled")})
         result["warnings"] = sorted({str(w.message) for w in said if "contactbench" in str(w.filename)
                                      or w.category.__name__ == "LogWarning"})
-    result["provenance"] = run.provenance()
-    write_json(args.out, result)
     print(f"wrote {args.out}")
 
 

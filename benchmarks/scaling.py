@@ -36,7 +36,6 @@ import argparse
 import hashlib
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -218,15 +217,21 @@ def main() -> None:
     ap.add_argument("--mode", choices=tuple(MODES), help=argparse.SUPPRESS)
     ap.add_argument("--work", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    from contactbench.provenance import Measured
-
-    run = Measured()
     if args.one:
         print(json.dumps(run_one(args.one, args.tasks, args.mode, args.episodes, args.study_episodes, Path(args.work))))
         return
 
+    from contactbench.benchmarking import Benchmark, invocation
+
+    # the modes are timed in one run, never resumed from parts: their ratios are of one run
+    with Benchmark(args.out, invocation(ap, args, leave_out=("out", "one", "mode", "work")), one_thread=False) as bench:
+        bench.result = scaling(args)
+    print(f"wrote {args.out} [{bench.result['wall_s']:.0f} s]")
+
+
+def scaling(args: argparse.Namespace) -> dict:
+    """Every job of every task in every mode, and their ratios."""
     from contactbench.datasets import generate
-    from contactbench.files import write_json
 
     tasks = [t for t in args.tasks.split(",") if t]
     t0 = time.time()
@@ -264,18 +269,9 @@ def main() -> None:
                     for t in tasks[:2])
             summary[f"{tasks[1]}_over_{tasks[0]}/{job}"] = b["seconds"] / a["seconds"]
             print(f"{job:8s} {tasks[1]} / {tasks[0]} (1 worker): {b['seconds'] / a['seconds']:.2f}x the time")
-    result = {
-        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count(), "platform": platform.platform()},
-        "command": (f"python benchmarks/scaling.py --tasks {','.join(tasks)} --episodes {args.episodes} "
-                    f"--study-episodes {args.study_episodes}"),
-        "runs": runs, "summary": summary, "wall_s": time.time() - t0,
-        "note": ("each job in a fresh process; Ray's start (ray_start_s) is not in a job's seconds; the "
-                 "machine has 2 cores, so 2 workers reach 2x only when both are free"),
-    }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(args.out, result)
-    print(f"wrote {args.out} [{result['wall_s']:.0f} s]")
+    return {"runs": runs, "summary": summary, "wall_s": time.time() - t0,
+            "note": ("each job in a fresh process; Ray's start (ray_start_s) is not in a job's seconds; the "
+                     "machine has 2 cores, so 2 workers reach 2x only when both are free")}
 
 
 if __name__ == "__main__":

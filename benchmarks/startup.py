@@ -15,7 +15,7 @@ Training the models builds the task's domains, whose swept-support table the dis
 (``contactbench/analytic/domains.py``): every timed run reads it, as a user's every run after the
 first on a machine does. The goals (issue 46): 1 s for an analytic model and 2 s for a learned one
 on a 2-core machine.
-The machine's load average before and after is recorded: a time is this machine's, under it.
+The machine's load average at the start and the end is recorded: a time is this machine's, under it.
 Writes ``benchmarks/results/startup.json``.
 """
 
@@ -23,37 +23,28 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pandas as pd
 
+from contactbench.benchmarking import Benchmark, invocation, timings
 from contactbench.cli.main import main as cli
 from contactbench.datasets import generate
 from contactbench.datasets.robotlog import LOG_COLUMNS, export_log
 from contactbench.extras import installed
-from contactbench.files import write_json
-from contactbench.provenance import Measured
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "startup.json"
 HEAVY = ("numpy", "pandas", "pyarrow", "shapely", "numba", "scipy", "sklearn", "skops", "torch", "mlflow")
 GOALS = {"analytic": 1.0, "mlp": 2.0, "svm": 2.0}
 
 
-def wall(command: list[str], stdin: Path | None = None) -> float:
-    """Seconds a new process takes to run ``command`` (its output discarded)."""
-    t0 = time.perf_counter()
+def run(command: list[str], stdin: Path | None = None) -> None:
+    """Run ``command`` in a new process, its output discarded."""
     with open(stdin or os.devnull, "rb") as rows:
         subprocess.run(command, stdin=rows, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
-    return time.perf_counter() - t0
-
-
-def summary(times: list[float]) -> dict:
-    return {"min_s": min(times), "median_s": statistics.median(times), "max_s": max(times), "runs": len(times)}
 
 
 def imported(command: list[str], stdin: Path | None = None) -> list[str]:
@@ -73,17 +64,15 @@ def main() -> None:
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
     python = [sys.executable]
-    result = {"command": f"python benchmarks/startup.py --repeats {args.repeats}", "goals_s": GOALS,
-              "load_before": list(os.getloadavg()), "imports_s": {}, "models": {}}
-    with Measured() as run, tempfile.TemporaryDirectory() as tmp:
+    with Benchmark(args.out, invocation(ap, args)) as bench, tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        base = min(wall([*python, "-c", "pass"]) for _ in range(args.repeats))
+        bench.result = result = {"goals_s": GOALS, "imports_s": {}, "models": {}}
+        base = timings(lambda: run([*python, "-c", "pass"]), args.repeats)["min_s"]
         result["interpreter_s"] = base
         for module in HEAVY:
             if installed(module):
                 name = {"sklearn": "sklearn.base", "skops": "skops.io"}.get(module, module)
-                result["imports_s"][name] = min(wall([*python, "-c", f"import {name}"])
-                                                for _ in range(args.repeats)) - base
+                result["imports_s"][name] = timings(lambda: run([*python, "-c", f"import {name}"]), args.repeats)["min_s"] - base
         ds = generate(tmp / "ds", 12, seed=0, workers=1, progress=False)
         export_log(ds, tmp / "full.csv", split="test")
         log = tmp / "log.csv"
@@ -97,16 +86,13 @@ def main() -> None:
             classify = [*python, "-m", "contactbench.cli.main", "classify", "--model", str(model), "--log", str(log),
                         "--out", str(tmp / f"{method}.csv"), "--overwrite"]
             stream = [*python, "-m", "contactbench.cli.main", "stream", "--model", str(model)]
-            wall(classify), wall(stream, log)          # the first runs write the interpreter's caches
-            c = summary([wall(classify) for _ in range(args.repeats)])
-            s = summary([wall(stream, log) for _ in range(args.repeats)])
+            # the first runs write the interpreter's caches
+            c = timings(lambda: run(classify), args.repeats, warmup=1)
+            s = timings(lambda: run(stream, log), args.repeats, warmup=1)
             result["models"][method] = {
                 "classify": {**c, "imports": imported(classify), "goal_met": c["median_s"] <= GOALS[method]},
                 "stream": {**s, "imports": imported(stream, log), "goal_met": s["median_s"] <= GOALS[method]}}
             print(method, f"classify median {c['median_s']:.2f} s, stream median {s['median_s']:.2f} s")
-    result["load_after"] = list(os.getloadavg())
-    result["provenance"] = run.provenance()
-    write_json(args.out, result)
     print(f"wrote {args.out}")
 
 

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -34,14 +32,13 @@ from pathlib import Path
 import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.evaluation.demo import SETTINGS
 from contactbench.evaluation.methods import DEFAULT_METHODS
 from contactbench.serving.train import train
 from contactbench.serving.stream import classify_stream, stdin_rows
 from contactbench.datasets import generate
 from contactbench.datasets.robotlog import LiveConverter, export_log
-from contactbench.files import write_json
-from contactbench.provenance import Measured
 
 RESULTS = Path(__file__).resolve().parent / "results" / "stream_rate.json"
 NAMES = DEFAULT_METHODS        # every default method of the registry
@@ -96,11 +93,16 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rows", type=int, default=2000, help="streamed rows per method and round")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds over the methods")
+    ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
-    run = Measured()
-    out = {"command": f"python benchmarks/stream_rate.py --episodes {args.episodes} --seed {args.seed} "
-                      f"--rows {args.rows} --rounds {args.rounds}", "sensor_hz": RATE_HZ, "rounds": args.rounds,
-           "methods": {}}
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        bench.result = measure(args)
+    print(f"wrote {args.out}")
+
+
+def measure(args: argparse.Namespace) -> dict:
+    """Every default method's stream, in interleaved rounds, and the command through a pipe."""
+    out = {"sensor_hz": RATE_HZ, "rounds": args.rounds, "methods": {}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         ds = generate(tmp / "ds", args.episodes, args.seed, workers=2, progress=False)
@@ -152,12 +154,7 @@ def main() -> None:
         lines = len(done.stdout.strip().splitlines()) - 1
         out["command_pipe"] = {"method": "analytic+hmm", "rows": lines, "seconds": wall,
                                "rows_per_s_with_startup": lines / wall, "summary": done.stderr.strip().splitlines()[-1]}
-    out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    # the machine's load while measuring: the rates are this process's share of 2 cores
-    out["load_average_1min_at_end"] = os.getloadavg()[0]
-    out["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(RESULTS, out)
-    print(f"wrote {RESULTS}")
+    return out
 
 
 if __name__ == "__main__":

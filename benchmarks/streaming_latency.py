@@ -10,21 +10,20 @@ the batched cost per sample, on this machine. Writes ``benchmarks/results/stream
 from __future__ import annotations
 
 import argparse
-import resource
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from contactbench.evaluation.scoring import scored_rows
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.datasets import generate
 from contactbench.evaluation.demo import SETTINGS
-from contactbench.learned.streaming import stream
 from contactbench.evaluation.methods import method
-from contactbench.files import write_json
-from contactbench.provenance import Measured
+from contactbench.evaluation.scoring import scored_rows
+from contactbench.learned.streaming import stream
 
+RESULTS = Path(__file__).parent / "results" / "streaming_latency.json"
 NAMES = ("analytic", "analytic+graph", "analytic+hmm", "svm", "hgb", "mlp", "gru", "hybrid-mlp", "hybrid-gru")
 
 
@@ -33,14 +32,20 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--samples", type=int, default=400, help="streamed samples per method")
+    ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
-    run = Measured()
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        bench.result = measure(args)
+    print(f"wrote {args.out}")
+
+
+def measure(args: argparse.Namespace) -> dict:
+    """Each method's streamed and batched cost per sample."""
     with tempfile.TemporaryDirectory() as tmp:
         ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=2, progress=False)
     task = ds.task
     train, test = scored_rows(ds.rows("train"), task), scored_rows(ds.rows("test"), task)
-    out = {"command": f"python benchmarks/streaming_latency.py --episodes {args.episodes} --seed {args.seed}",
-           "methods": {}}
+    out = {"methods": {}}
     for name in NAMES:
         m = method(name)
         model = m.build(task, SETTINGS)
@@ -66,12 +71,7 @@ def main() -> None:
                                 "batched_us_per_sample": batched, "streamed_samples": n}
         print(f"{name:<16} update: median {np.median(t):9.1f} µs, p95 {np.percentile(t, 95):9.1f} µs; "
               f"batched {batched:8.1f} µs/sample")
-    out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak RSS {out['peak_rss_mb']:.0f} MB")
-    path = Path(__file__).parent / "results" / "streaming_latency.json"
-    out["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(path, out)
-    print(f"wrote {path}")
+    return out
 
 
 if __name__ == "__main__":

@@ -15,20 +15,16 @@ Intervals: a bootstrap over test episodes (2000 draws). Writes
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.tare import TaredClassifier
+from contactbench.benchmarking import Benchmark, invocation
 from contactbench.datasets import generate
 from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
-from contactbench.files import write_json
-from contactbench.provenance import Measured
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "tare_bias.json"
 
@@ -40,8 +36,15 @@ def main() -> None:
     ap.add_argument("--offset", type=float, default=6.0, help="the offset's bound, in sensor boxes")
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
-    run = Measured()
-    t0 = time.perf_counter()
+    with Benchmark(args.out, invocation(ap, args)) as bench:
+        bench.result = measure(args)
+    for name, v in bench.result["methods"].items():
+        print(f"{name:<26} " + "  ".join(f"{split} sound {v[split]['soundness']['value']:.4f} acc "
+                                         f"{v[split]['accuracy']['value']:.4f}" for split in ("clean", "offset")))
+
+
+def measure(args: argparse.Namespace) -> dict:
+    """Both classifiers' soundness and accuracy on the clean and the offset test split."""
     with tempfile.TemporaryDirectory() as tmp:
         ds = generate(Path(tmp) / "ds", args.episodes, args.seed, workers=2, progress=False)
         task = ds.task
@@ -72,16 +75,8 @@ def main() -> None:
                 scores.setdefault(name, {}).setdefault(split, {})[metric] = {
                     "value": v["value"], "interval": [v["lo"], v["hi"]],
                     **({"to_analytic": [v["diff"], v["diff_lo"], v["diff_hi"], v["significant"]]} if "diff" in v else {})}
-    result = {"command": f"python benchmarks/tare_bias.py --episodes {args.episodes} --seed {args.seed} "
-                         f"--offset {args.offset:g}",
-              "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
-              "seconds": time.perf_counter() - t0, "test_rows": int(len(yt)), "test_episodes": int(len(eps)),
-              "offset_boxes": args.offset, "sensor_box": box.tolist(), "methods": scores}
-    result["provenance"] = run.provenance()   # commit, machine, versions, wall time, peak memory
-    write_json(args.out, result)
-    for name, v in scores.items():
-        print(f"{name:<26} " + "  ".join(f"{split} sound {v[split]['soundness']['value']:.4f} acc "
-                                         f"{v[split]['accuracy']['value']:.4f}" for split in ("clean", "offset")))
+    return {"test_rows": int(len(yt)), "test_episodes": int(len(eps)), "offset_boxes": args.offset,
+            "sensor_box": box.tolist(), "methods": scores}
 
 
 if __name__ == "__main__":

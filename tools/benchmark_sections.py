@@ -97,7 +97,8 @@ def analytic_speed_section(r: dict | None) -> str:
                if compiled else "")
             + f", {r['speedup_vs_reference']:.0f}× the LP reference (which ran at {r['reference_tests_per_s']:,} tests/s "
             f"in the same run), {one}; the chamfered task's {c['states']} states {c['candidates_tests_per_s'] / 1e6:.2f} M "
-            f"tests/s and one sample in {c['single_sample_latency_us_median']:.0f} µs; peak RSS {r['peak_rss_mb']:.0f} MB; "
+            f"tests/s and one sample in {c['single_sample_latency_us_median']:.0f} µs; peak RSS "
+            f"{r['provenance']['peak_rss_mib']:.0f} MiB; "
             f"{r['mean_candidates']:.2f} candidates per "
             f"sample against the reference's {r['reference_mean_candidates']:.2f} (ours "
             f"{'a subset' if r['ours_subset_of_reference'] else 'NOT a subset'} of its; configuration alone "
@@ -115,10 +116,11 @@ def ci_times_section(r: dict | None) -> str:
     """What each of CI's stages took in one fresh-clone run (``benchmarks/ci_times.py``)."""
     if not r:
         return "The CI's times (`benchmarks/results/ci_times.json`) have not been recorded yet.\n"
-    m, t, d, p = r["machine"], r["tests"], r["demo"], r["python_3_12"]
+    # a record made before the benchmarks' harness names the machine under "machine", with the same keys
+    m, t, d, p = r.get("provenance") or r["machine"], r["tests"], r["demo"], r["python_3_12"]
     phases = ", ".join(f"{name} {_minutes(d[key])}" for name, key in (("generation", "generate_s"), ("comparison", "compare_s"))
                        if d.get(key) is not None)
-    return (f"Times as measured here ({m['cores']} cores, {m['memory_gib']} GB, an {m['cpu']}, the cores otherwise idle; "
+    return (f"Times as measured here ({m['cores']} cores, {m['memory_gib']:.0f} GiB, an {m['cpu']}, the cores otherwise idle; "
             f"the fresh-clone CI run of commit `{r['commit']}`, `benchmarks/results/ci_times.json`, made from its output by "
             "`python benchmarks/ci_times.py`):\n"
             f"- **set-up**, the first `make` of either command: {_minutes(r['setup_s'])} (CI's, before its tests: the\n"
@@ -144,9 +146,10 @@ def datasets_speed_section(result: dict | None) -> str:
         return "The generation benchmark (`benchmarks/results/datasets_speed.json`) has not been run on both engines yet.\n"
     e = result["engines"]
     spread = max(max(r["raw_runs_steps_per_s"]) / min(r["raw_runs_steps_per_s"]) for r in e.values())
-    load = result["machine"].get("load_average_1min_at_start")
+    machine = result["provenance"]
+    load = (result["load_average"]["start"] or [None])[0]
     lines = [f"Both engines' speed, in one run (`{result['command']}`, into `datasets_speed.json`; "
-             f"{result['machine']['cpu_count']} cores, Python {result['machine']['python']}, the benchmark alone"
+             f"{machine['cores']} cores, Python {machine['python']}, the benchmark alone"
              + (f", load average {load:.1f} at its start" if load is not None else "")
              + f"; each raw rate is the fastest of three timings, which varied by up to {spread:.1f}×"
              + ("; the one-worker generation the faster of two" if any(
@@ -185,6 +188,11 @@ def datasets_speed_section(result: dict | None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _cores(r: dict) -> int:
+    """The cores of the machine a record was made on (a record older than the harness: its "machine")."""
+    return r["provenance"]["cores"] if "provenance" in r else r["machine"]["cpu_count"]
+
+
 SCALING_JOBS = {"generate": "`generate`", "study": "`study`", "plan": "`plan`", "execute": "`execute`"}
 
 
@@ -195,7 +203,7 @@ def scaling_section(results: dict) -> str:
         return "The scaling benchmark (`benchmarks/results/scaling.json`) has not been run yet.\n"
     tasks = list(dict.fromkeys(x["task"] for x in r["runs"]))
     lines = [f"From `benchmarks/results/scaling.json` (`{r['command']}`; one run on this machine, "
-             f"{r['machine']['cpu_count']} cores, each job in a fresh process; wall seconds, Ray's own start "
+             f"{_cores(r)} cores, each job in a fresh process; wall seconds, Ray's own start "
              "apart; the answer — `content_hash`, the study's cell rows, the plan, the execution's scores — "
              "compared across the three modes; memory: the largest peak resident set of one worker):", "",
              "| task | job | 1 worker | 2 workers | Ray, 2 CPUs | 2 workers / 1 | Ray / 1 | same answer | "
@@ -325,7 +333,7 @@ def startup_section(r: dict | None) -> str:
     they import (``benchmarks/startup.py``)."""
     if not r:
         return "The start-up benchmark (`benchmarks/results/startup.json`) has not been run yet.\n"
-    load = ", ".join(f"{v:.2f}" for v in r["load_before"])
+    load = ", ".join(f"{v:.2f}" for v in r["load_average"]["start"])
     lines = [f"From `benchmarks/results/startup.json` (`{r['command']}`; a new process per run, median [min, max] "
              f"of {next(iter(r['models'].values()))['classify']['runs']} runs; load average before {load}):", "",
              "| model | command | wall time | goal | heavy imports |", "|---|---|---|---|---|"]

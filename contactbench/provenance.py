@@ -7,7 +7,8 @@ contactbench's one way of saying so. :class:`Measured` times a block of work and
 
 ``commit``, ``dirty``
     The git commit of the source tree the package runs from, and whether that tree had
-    uncommitted changes to tracked files (None for both outside a git checkout).
+    uncommitted changes to tracked files (None for both outside a git checkout); the files of
+    ``benchmarks/results/`` apart: a result re-made before another is no change of the code.
 ``version``, ``python``, ``platform``, ``cpu``, ``cores``, ``memory_gib``
     The package, the interpreter, the operating system, the processor's model name, the cores
     and the memory of the machine.
@@ -53,7 +54,8 @@ def peak_rss_mib() -> float:
 
 def source_commit(root: str | Path | None = None) -> tuple[str | None, bool | None]:
     """The git commit of ``root`` (default: the tree this package runs from) and whether its
-    tracked files have uncommitted changes; ``(None, None)`` outside a git checkout.
+    tracked files, ``benchmarks/results/`` apart, have uncommitted changes; ``(None, None)``
+    outside a git checkout.
 
     Parameters
     ----------
@@ -76,7 +78,7 @@ def source_commit(root: str | Path | None = None) -> tuple[str | None, bool | No
     commit = git("rev-parse", "HEAD")
     if commit is None:
         return None, None
-    status = git("status", "--porcelain", "--untracked-files=no")
+    status = git("status", "--porcelain", "--untracked-files=no", "--", ":/", ":(top,exclude)benchmarks/results")
     return commit, (None if status is None else bool(status))
 
 

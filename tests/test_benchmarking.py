@@ -97,3 +97,25 @@ def test_every_benchmark_script_runs_through_the_harness(script):
                 '"peak_rss_mb"', '"machine"', "getloadavg()[0] if"):
         assert own not in text, f"{script.name} does {own!r} itself"
     assert not re.search(r'"command": f?"python benchmarks/', text), f"{script.name} writes its command by hand"
+
+
+def test_a_re_made_result_is_no_change_of_the_code_but_an_edited_script_is(tmp_path):
+    """provenance.source_commit's ``dirty``: the files of benchmarks/results/ apart."""
+    import subprocess
+
+    from contactbench.provenance import source_commit
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+
+    (tmp_path / "benchmarks" / "results").mkdir(parents=True)
+    (tmp_path / "benchmarks" / "speed.py").write_text("print(1)\n")
+    (tmp_path / "benchmarks" / "results" / "speed.json").write_text("{}\n")
+    git("init", "-q")
+    git("add", "-A")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "one")
+    assert source_commit(tmp_path / "benchmarks")[1] is False
+    (tmp_path / "benchmarks" / "results" / "speed.json").write_text('{"rate": 1}\n')
+    assert source_commit(tmp_path / "benchmarks")[1] is False
+    (tmp_path / "benchmarks" / "speed.py").write_text("print(2)\n")
+    assert source_commit(tmp_path / "benchmarks")[1] is True

@@ -4,8 +4,13 @@ run started on one backend finished on the other, and what a reused Ray worker k
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import signal
 import sys
+import threading
+import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -168,6 +173,52 @@ def test_a_study_on_ray_has_the_local_cells_and_one_started_locally_finishes_on_
     for name, rows in _cell_rows(resumed).items():
         pd.testing.assert_frame_equal(rows, runs["local"][name])
     assert results(resumed) == results(tmp_path / "local")
+
+
+def _ray_jobs() -> list[int]:
+    """The processes of Ray's workers running a pool's job now (Ray names them ``ray::_ray_job``)."""
+    found = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and (d / "cmdline").read_bytes().startswith(b"ray::_ray_job"):
+                found.append(int(d.name))
+        except OSError:          # a process that ended while it was read
+            continue
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds Ray's worker processes in /proc (Linux)")
+def test_a_ray_worker_killed_in_the_middle_of_a_study_is_retried_and_the_answers_are_the_same(ray_cpus, learned_extra,
+                                                                                             tmp_path):
+    """kill -9 of the worker running one of a study's jobs (an out-of-memory kill, a lost node): Ray
+    runs the job again elsewhere, the study finishes, and its cells and results are a local run's."""
+    config = tmp_path / "study.toml"
+    config.write_text(STUDY)
+    assert main(["study", "--config", str(config), "--out", str(tmp_path / "local"), "--quiet"]) == 0
+    out, answer = tmp_path / "ray", {}
+    study = threading.Thread(target=lambda: answer.setdefault(
+        "code", main(["study", "--config", str(config), "--out", str(out), "--quiet", "--backend", "ray"])))
+    study.start()
+    killed, deadline = None, time.monotonic() + 600
+    while killed is None and study.is_alive() and time.monotonic() < deadline:
+        running = _ray_jobs()
+        if running and (out / "data").exists():     # the study under way: its datasets begun
+            os.kill(running[0], signal.SIGKILL)
+            killed = running[0]
+        time.sleep(0.02)
+    study.join(900)
+    assert killed is not None, "no job of the study was seen running on a Ray worker"
+    assert not study.is_alive() and answer["code"] == 0
+    local = _cell_rows(tmp_path / "local")
+    assert _cell_rows(out).keys() == local.keys()
+    for name, rows in local.items():
+        pd.testing.assert_frame_equal(_cell_rows(out)[name], rows)
+
+    def results(folder):
+        got = json.loads((folder / "study.json").read_text(), parse_constant=str)
+        return _untimed({k: got[k] for k in ("tasks", "shifts")})
+
+    assert results(out) == results(tmp_path / "local")
 
 
 def test_a_plan_on_ray_is_the_local_plan(ray_cpus, paper):

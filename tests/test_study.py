@@ -181,7 +181,7 @@ def test_a_killed_study_resumes_without_recomputing_finished_cells(study, tmp_pa
                and r["finished"] for r in runs)
     # an invocation stopped before its end keeps its record, written as it goes, not finished
     from contactbench.provenance import Measured
-    from contactbench.study.run import RunLedger
+    from contactbench.study.outputs import RunLedger
 
     ledger = RunLedger(out, Measured())
     ledger.counting(type("Bar", (), {"update": lambda self, n=1: None})()).update()

@@ -10,7 +10,8 @@ resume, workers, MLflow, the outputs), ``aggregate`` (results from the cells' ro
 from contactbench.study.aggregate import HEADLINE_METRICS, aggregate, score_rows
 from contactbench.study.config import StudyConfig, study_settings
 from contactbench.study.report import render_markdown
-from contactbench.study.run import cell_rows, copy_results, report_study, run_study
+from contactbench.study.outputs import copy_results, report_study
+from contactbench.study.run import cell_rows, run_study
 
 __all__ = ["StudyConfig", "study_settings", "run_study", "report_study", "aggregate", "score_rows", "copy_results",
            "cell_rows", "render_markdown", "HEADLINE_METRICS"]

@@ -14,14 +14,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from contactbench.datasets.conditions import Conditions
-from contactbench.datasets.labelled import LOG_SUFFIXES
 from contactbench.datasets.episodes import KIND_WEIGHTS
 from contactbench.errors import ContactBenchError
 from contactbench.evaluation.methods import DEFAULT_METHODS, Settings, method
-from contactbench.execution.plan import Plan
-from contactbench.files import read_toml, recorded_path, resolve_recorded
+from contactbench.files import recorded_path, resolve_recorded
 from contactbench.params import Number, OneOf, check_arguments
 from contactbench.study.keys import check_keys
+from contactbench.study.reading import CONDITION_KEYS, check_log, check_loop, read_config, task_paths
 from contactbench.study.transfer import transferable
 from contactbench.study.tuning import TuningConfig, with_choices
 from contactbench.task import Task
@@ -31,8 +30,6 @@ __all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_fil
 
 STOCHASTIC_KINDS = ("learned", "hybrid")
 
-_CONDITION_KEYS = ("name", "tasks", "transfer", "field", "seeds", "methods", "holdout", "trained_on", "train_episodes",
-                   "execute", "execute_episodes", "log", "log_reading")   # a condition's keys that are not dataset options
 # a condition's dataset options that are not simulation Conditions: its episodes are executions of a
 # plan (contactbench.execution.collect.PlanEpisodes), or a share of them (a mixed dataset)
 _POLICY_KEYS = ("policy", "policy_share", "explore")
@@ -166,7 +163,7 @@ class StudyConfig:
         them (a configuration file, a study's ``config.json`` or ``study.json``) — and held as
         absolute paths; without ``root``, relative to the working folder.
         """
-        d = _task_paths(dict(d), lambda t: str(resolve_recorded(t, root if root is not None else ".")))
+        d = task_paths(dict(d), lambda t: str(resolve_recorded(t, root if root is not None else ".")))
         records = check_keys(d).conditions   # every key known, typed and in range (study.keys)
         s = d.pop("settings", {}) or {}
         s = {k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()}
@@ -177,13 +174,13 @@ class StudyConfig:
                 raise ContactBenchError(f"study configuration: every condition needs a name (no '@' or '/'), got {c}")
             if "tasks" in c:
                 c["tasks"] = list(c["tasks"])
-            Conditions.from_dict({k: v for k, v in c.items() if k not in (*_CONDITION_KEYS, *_POLICY_KEYS)})   # its fields, checked
-            _check_loop(c, d, cls)
-            _check_log(c)
+            Conditions.from_dict({k: v for k, v in c.items() if k not in (*CONDITION_KEYS, *_POLICY_KEYS)})   # its fields, checked
+            check_loop(c, d, cls)
+            check_log(c)
             if "transfer" in c:
                 Task.load(c["transfer"])
             if "holdout" in c and (c["holdout"] not in KIND_WEIGHTS or c.get("field") or "transfer" in c
-                                   or {k for k in c if k not in _CONDITION_KEYS}):
+                                   or {k for k in c if k not in CONDITION_KEYS}):
                 raise ContactBenchError(f"study configuration: condition {c['name']!r}: holdout is a motion kind "
                                         f"({', '.join(KIND_WEIGHTS)}) held out of the nominal training episodes and "
                                         "scored alone, with no generation option, transfer or field")
@@ -192,7 +189,7 @@ class StudyConfig:
                 episodes = int(d.get("episodes", cls.episodes))
                 if (n >= episodes     # an integer >= 1: study.keys
                         or any(k in c for k in ("field", "transfer", "holdout", "trained_on"))
-                        or {k for k in c if k not in _CONDITION_KEYS}):
+                        or {k for k in c if k not in CONDITION_KEYS}):
                     raise ContactBenchError(f"study configuration: condition {c['name']!r}: train_episodes is how many "
                                             f"of the nominal training episodes every method is trained on (1 to fewer "
                                             f"than the {episodes} episodes), with no generation option, field, "
@@ -251,7 +248,7 @@ class StudyConfig:
         the same settings).
         """
         try:
-            return cls.from_dict(_read_config(Path(path)))
+            return cls.from_dict(read_config(Path(path)))
         except ContactBenchError as exc:   # the message names the file it is about
             text = str(exc)
             raise ContactBenchError(text.replace("study configuration:", f"study configuration {path}:", 1)
@@ -264,7 +261,7 @@ class StudyConfig:
         d["settings"] = self.settings.as_params()
         d["conditions"] = [_given(c) for c in self.conditions]
         d["tuning"] = TuningConfig.from_dict(self.tuning).to_dict() if self.tuning else {}
-        d = _task_paths(d, (lambda t: recorded_path(t, relative_to)) if relative_to is not None else str)
+        d = task_paths(d, (lambda t: recorded_path(t, relative_to)) if relative_to is not None else str)
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
     def training_seeds_for(self, method_name: str, dataset_seed: int, condition: str | None = None) -> tuple:
@@ -312,7 +309,7 @@ class StudyConfig:
         # the configuration's words, not a record: a condition naming no engine runs in the
         # install's default, as the nominal cells do
         return Conditions(**{k: v for k, v in _given(self._record(name)).items()
-                             if k not in (*_CONDITION_KEYS, *_POLICY_KEYS)})
+                             if k not in (*CONDITION_KEYS, *_POLICY_KEYS)})
 
     def data_condition(self, name: str | None) -> str | None:
         """The condition whose datasets a condition's are: the first one of the same dataset
@@ -324,7 +321,7 @@ class StudyConfig:
             return name                  # a labelled log's rows are its own (nothing is generated)
 
         def key(c):
-            return ({k: v for k, v in _given(c).items() if k not in _CONDITION_KEYS}, list(c.tasks or self.tasks[:1]),
+            return ({k: v for k, v in _given(c).items() if k not in CONDITION_KEYS}, list(c.tasks or self.tasks[:1]),
                     c.transfer)
 
         mine = key(self._record(name))
@@ -340,7 +337,7 @@ class StudyConfig:
         if cond is None:
             return label
         target = self.transfer(cond)
-        if target is not None and target in self.tasks and not set(_given(self._record(cond))) - set(_CONDITION_KEYS):
+        if target is not None and target in self.tasks and not set(_given(self._record(cond))) - set(CONDITION_KEYS):
             return task_label(target)
         shared = self.data_condition(cond)
         return label.split("@", 1)[0] + (f"@{shared}" if shared else "")
@@ -437,112 +434,6 @@ class StudyConfig:
 def _given(c) -> dict:
     """The keys a condition's record was given, as plain data (what its configuration says)."""
     return c.model_dump(exclude_unset=True)
-
-
-def _is_task_file(task: str) -> bool:
-    return str(task).endswith(".toml")
-
-
-_FILE_KEYS = ("tuning_from",)   # top-level keys that name a file or a list of files (read and recorded as task files are)
-_CONDITION_FILE_KEYS = ("policy", "execute", "log")   # a condition's keys that name a plan or a log file, likewise
-
-
-def _task_paths(d: dict, convert) -> dict:
-    """``d`` (a configuration's data) with ``convert`` applied to every file it names: the
-    ``tasks`` entries and the conditions' ``transfer`` that end in ``.toml``, their plan and log
-    files, and ``tuning_from``. A value of another type is left as it is, for the typed check
-    (:func:`~contactbench.study.keys.check_keys`) to refuse by name."""
-    d = dict(d)
-
-    def files(v):
-        return convert(v) if isinstance(v, str) else [convert(f) if isinstance(f, str) else f for f in v] \
-            if isinstance(v, (list, tuple)) else v
-
-    for k in _FILE_KEYS:
-        if d.get(k):
-            d[k] = files(d[k])
-    if isinstance(d.get("tasks"), (list, tuple)):
-        d["tasks"] = [convert(t) if isinstance(t, str) and _is_task_file(t) else t for t in d["tasks"]]
-    if isinstance(d.get("conditions"), (list, tuple)):
-        d["conditions"] = [c if not isinstance(c, dict) else
-                           {**c, **({"transfer": convert(c["transfer"])} if isinstance(c.get("transfer"), str)
-                                    and _is_task_file(c["transfer"]) else {}),
-                            **{k: convert(c[k]) for k in _CONDITION_FILE_KEYS if c.get(k) and isinstance(c[k], str)}}
-                           for c in d["conditions"]]
-    return d
-
-
-def _check_loop(c: dict, d: dict, cls) -> None:
-    """A condition's policy and execution keys (see :class:`StudyConfig`): shares in range, a plan
-    of the condition's tasks at the study's rate, an execution group with no dataset options of
-    its own, no field, transfer, holdout or learning-curve size."""
-    name = c["name"]     # the types and ranges are study.keys' (checked before): here, what goes with what
-    for key in ("policy_share", "explore"):
-        if key in c and "policy" not in c:
-            raise ContactBenchError(f"study configuration: condition {name!r}: {key} is a share "
-                                    f"({'(0, 1]' if key == 'policy_share' else '[0, 1]'}) of a policy condition's "
-                                    f"{'episodes' if key == 'policy_share' else 'decisions'}, got {c[key]!r}")
-    if "execute_episodes" in c and "execute" not in c:
-        raise ContactBenchError(f"study configuration: condition {name!r}: execute_episodes is a positive number "
-                                f"of an execution group's episodes, got {c['execute_episodes']!r}")
-    if "execute" in c and (any(k in c for k in ("field", "transfer", "holdout", "train_episodes"))
-                           or {k for k in c if k not in _CONDITION_KEYS}):
-        raise ContactBenchError(f"study configuration: condition {name!r}: an execution group (execute) runs the "
-                                "plan in the model's cell with models trained on the nominal rows or on trained_on's: "
-                                "no dataset option, field, transfer, holdout or train_episodes")
-    for key in ("policy", "execute"):
-        if key not in c:
-            continue
-        plan = Plan.load(c[key])
-        tasks = c.get("tasks", list(d.get("tasks", cls.tasks))[:1])
-        wrong = [t for t in tasks if Task.load(t).digest != plan.task.digest]
-        rate = float(d.get("rate", cls.rate))
-        if wrong or plan.rate != rate:
-            raise ContactBenchError(f"study configuration: condition {name!r}: {key} {c[key]} is a plan of task "
-                                    f"{plan.task.name!r} at {plan.rate:g} Hz; the condition's tasks are "
-                                    f"{', '.join(map(str, tasks))} at the study's {rate:g} Hz")
-
-
-def _check_log(c: dict) -> None:
-    """A labelled-log condition's keys (see :class:`StudyConfig`): a log file that is there, read
-    as it is (no dataset option, transfer, holdout, learning-curve size, trained_on or execution)."""
-    name = c["name"]
-    if "log_reading" in c and "log" not in c:
-        raise ContactBenchError(f"study configuration: condition {name!r}: log_reading says how its labelled log is "
-                                "read: give the log (log = \"FILE\")")
-    if "log" not in c:
-        return
-    path = Path(c["log"])
-    if any(k in c for k in ("transfer", "holdout", "train_episodes", "trained_on", "execute")) \
-            or {k for k in c if k not in _CONDITION_KEYS}:
-        raise ContactBenchError(f"study configuration: condition {name!r}: a labelled log's group (log) scores the "
-                                "log as it was recorded: no dataset option, transfer, holdout, train_episodes, "
-                                "trained_on or execute (field = true: trained on the nominal dataset instead)")
-    if path.suffix.lower() not in LOG_SUFFIXES or not path.is_file():
-        raise ContactBenchError(f"study configuration: condition {name!r}: log {path} is not a labelled log file "
-                                f"({', '.join(LOG_SUFFIXES)}) that is there")
-
-
-def _read_config(path: Path, seen: tuple = ()) -> dict:
-    """A configuration file's data, its ``base`` chain merged in (see ``StudyConfig.from_toml``);
-    task files named relative to the file that names them (as ``base`` is), held absolute."""
-    if path.resolve() in seen:
-        raise ContactBenchError(f"study configuration {path}: its 'base' chain returns to itself")
-    data = read_toml(path, "study configuration")
-    data = data.get("study", data) if "study" in data and len(data) == 1 else data
-    data = _task_paths(data, lambda t: str(resolve_recorded(t, path.parent)))
-    if "base" not in data:
-        return data
-    base_conditions = data.pop("base_conditions", True)
-    if not isinstance(base_conditions, bool):
-        raise ContactBenchError(f"study configuration {path}: base_conditions is true or false")
-    base = _read_config(path.parent / str(data.pop("base")), seen + (path.resolve(),))
-    merged = {**base, **data}
-    for table in ("settings", "tuning"):
-        if table in base and table in data:
-            merged[table] = {**base[table], **data[table]}
-    merged["conditions"] = list(base.get("conditions", []) if base_conditions else []) + list(data.get("conditions", []))
-    return merged
 
 
 def study_settings(results: str | Path | dict) -> Settings:

@@ -48,30 +48,27 @@ from contactbench.learned.user import is_spec, trusted_for
 from contactbench.evaluation.tracking import open_store, point_mlflow
 from contactbench.extras import require
 from contactbench.files import atomic_write, write_json, write_text_atomic
-from contactbench.outputs import claim_file, claim_folder, write_files
+from contactbench.outputs import claim_folder
 from contactbench.progress import Progress
 from contactbench.provenance import Measured
 from contactbench.study.aggregate import aggregate, score_rows, tuning_summary
-from contactbench.study.config import ORACLE, StudyConfig, cell_file, cell_name, task_label, tuning_files
+from contactbench.study.config import ORACLE, StudyConfig, cell_file, task_label, tuning_files
 from contactbench.study.curve import first_episodes
 from contactbench.study.loop import execute_cell
 from contactbench.execution.collect import DEFAULT_EXPLORE, PlanEpisodes
 from contactbench.execution.plan import Plan
-from contactbench.study.figures import write_figures
 from contactbench.study.fits import fit_key, load_fit, rows_hash, save_fit
 from contactbench.study.plan import fit_part
-from contactbench.study.tables import INTERVALS, SCORES, VERDICTS, write_tables
-from contactbench.study.report import render_markdown
 from contactbench.learned.transfer import OnTask
 from contactbench.study.transfer import fit_transfer
 from contactbench.study.tuning import TuningConfig, finished_choices, tune, with_choices
 from contactbench.task import Task
-from contactbench.study.results import StudyResults
+from contactbench.study.outputs import RunLedger, write_outputs
+from contactbench.study.tracking import log_cell, log_unlogged
 
-__all__ = ["run_study", "report_study", "copy_results", "cell_rows", "TOP"]
+__all__ = ["run_study", "cell_rows", "TOP"]
 
 TOP = 3   # the most probable states kept per row
-TABLES = (SCORES, INTERVALS, VERDICTS)
 
 
 def cell_rows(setup: Setup, pred: np.ndarray, proba: np.ndarray, classes) -> "object":
@@ -156,7 +153,7 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
         if tune_only:
             ledger.note(finished=True)
             return {"tuning": tuning_summary(out, config)}
-        _log_unlogged(out, config)        # cells finished by a worker of a killed run
+        log_unlogged(out, config)        # cells finished by a worker of a killed run
         units = [(label, task_name, cond, seed, todo) for label, task_name, cond, seeds in config.groups()
                  for seed in seeds
                  if (todo := [(m, ts) for m in config.methods_for(cond) for ts in config.training_seeds_for(m, seed, cond)
@@ -166,10 +163,10 @@ def run_study(config: StudyConfig, out: str | Path, *, tracking_uri: str | None 
         else:
             for unit in units:
                 for record_file in _run_unit(config, settings, out, *unit, progress=progress):
-                    _log_cell(out, record_file)
+                    log_cell(out, record_file)
                     bar.update()
     log(f"study: cells done [{time.perf_counter() - t0:.0f} s]")
-    return _write_outputs(out, aggregate(out, config), ledger)
+    return write_outputs(out, aggregate(out, config), ledger)
 
 
 def _run_unit(config: StudyConfig, settings: Settings, out: Path, label: str, task_name: str, cond: str | None,
@@ -266,45 +263,8 @@ def _run_parallel(config: StudyConfig, settings: Settings, units: list, out: Pat
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
                 for record_file in f.result():
-                    _log_cell(out, Path(record_file))
+                    log_cell(out, Path(record_file))
                     bar.update()
-
-
-def _logged_file(out: Path) -> Path:
-    return out / "mlflow-logged-cells"
-
-
-def _log_cell(out: Path, record_file: Path) -> None:
-    """The MLflow run of a finished cell (nested under the study's run), from its files; the
-    cell is then listed in ``OUT/mlflow-logged-cells``."""
-    mlflow = require("mlflow")
-
-    r = json.loads(record_file.read_text("utf-8"))
-    with mlflow.start_run(run_name=f"{r['group']} s{r['dataset_seed']} {cell_name(r['method'], r['training_seed'])}",
-                          nested=True), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        mlflow.log_params({"task": r["task"], "group": r["group"], "dataset_seed": r["dataset_seed"],
-                           "method": r["method"], "training_seed": r["training_seed"],
-                           "content_hash": r["content_hash"], "conditions": json.dumps(r.get("conditions", {})),
-                           "trained_on": r.get("trained_on", r["task"])})
-        mlflow.log_metrics({k: float(v) for k, v in r["metrics"].items() if np.isfinite(v)})
-        mlflow.log_artifact(str(record_file.with_suffix(".parquet")), artifact_path="predictions")
-    with open(_logged_file(out), "a", encoding="utf-8") as f:
-        f.write(str(record_file.relative_to(out)) + "\n")
-
-
-def _log_unlogged(out: Path, config: StudyConfig) -> None:
-    """Log the finished cells that no MLflow run holds yet (a run killed between a worker's
-    cell and its logging; studies from before the list are taken as logged)."""
-    listed = _logged_file(out)
-    finished = [cell_file(out, *c) for c in config.cells() if cell_file(out, *c).exists()]
-    if not listed.exists():
-        listed.write_text("".join(str(p.relative_to(out)) + "\n" for p in finished), encoding="utf-8")
-        return
-    logged = set(listed.read_text("utf-8").split())
-    for p in finished:
-        if str(p.relative_to(out)) not in logged:
-            _log_cell(out, p)
 
 
 def _training_dataset(config: StudyConfig, out: Path, task_name: str, cond: str, seed: int, progress: bool,
@@ -410,112 +370,6 @@ def _inputs(config: StudyConfig) -> list[tuple[str, str]]:
     """The files a configuration reads (its task files, the search records it takes choices from)."""
     return ([("tasks", str(t)) for t in config.tasks if str(t).endswith(".toml")]
             + [("tuning_from", t) for t in config.tuning_records])
-
-
-def report_study(out: str | Path) -> dict:
-    """Aggregate the finished cells of a study folder (running nothing) and write
-    ``study.json`` and ``study.md``; returns the results."""
-    out = Path(out)
-    if not (out / "config.json").exists():
-        raise ContactBenchError(f"no study at {out} (no config.json)")
-    claim_folder(out, "study", resume=True, legacy=("config.json",))   # a study's folder, not a look-alike
-    ledger = RunLedger(out, Measured())      # before the aggregate: its record times the whole report
-    return _write_outputs(out, aggregate(out), ledger)
-
-
-def copy_results(out: str | Path, dest: str | Path, *, tune_only: bool = False, overwrite: bool = False,
-                 check: bool = False) -> Path:
-    """Copy a study's results to ``dest`` (e.g. ``benchmarks/results``): ``study.json`` (its
-    task files recorded relative to ``dest``), ``study.md``, the figures, the tables, the
-    provenance record and every validation
-    search record (``tuning-TASK.json``; with ``tune_only``, those alone). Returns ``dest``.
-
-    The copies follow the file rule (:func:`contactbench.outputs.write_files`): an earlier copy
-    is replaced only with ``overwrite``, and only when this command wrote it and nobody changed it
-    since. ``check``: claim ``study.json`` and ``study.md`` and write nothing (before a run).
-    """
-    import shutil
-
-    out, dest = Path(out), Path(dest)
-    inputs = (("--out", out),)
-    if check:
-        for name in ([] if tune_only else ["study.json", "study.md"]):
-            claim_file(dest / name, "study", overwrite=overwrite, inputs=inputs, option="--results")
-        return dest
-
-    def copy(source: Path):
-        return lambda path: shutil.copyfile(source, path)
-
-    def results(path: Path) -> None:
-        values = json.loads((out / "study.json").read_text("utf-8"))
-        values["config"] = StudyConfig.from_dict(values["config"], out).to_dict(relative_to=dest)
-        write_json(path, values)
-
-    writers = {}
-    if not tune_only:
-        if (out / "study.json").exists():
-            writers["study.json"] = results
-        writers.update({f.name: copy(f) for f in [out / "study.md", *sorted(out.glob("study-*.png")),
-                                                  *(out / name for name in (*TABLES, "provenance.json"))]
-                        if f.exists()})
-    if not json.loads((out / "config.json").read_text("utf-8")).get("tuning_from"):
-        # a search read from another study's record (tuning_from) is that record: not copied again
-        writers.update({f"tuning-{record.name}": copy(record)   # the validation search, every trial
-                        for record in sorted((out / "tuning").glob("*.json"))})
-    return write_files(dest, writers, "study", overwrite=overwrite, inputs=inputs)
-
-
-class RunLedger:
-    """This invocation's provenance record in ``OUT/provenance.json``, beside the earlier
-    invocations': written when the run starts, brought up to date as its cells finish (its wall
-    seconds and cells so far, at most once a minute) and marked ``finished`` at the end, so that a
-    killed invocation still says what it ran and for how long."""
-
-    EVERY = 60.0     # seconds between two updates of the record while cells finish
-
-    def __init__(self, out: Path, run: Measured):
-        self.path, self.run, self.cells, self._written = out / "provenance.json", run, 0, 0.0
-        # the earlier invocations' records, read once: nothing else writes the file while this one runs
-        self.earlier = json.loads(self.path.read_text("utf-8")) if self.path.exists() else []
-        self.note()
-
-    def note(self, finished: bool = False) -> list:
-        """Rewrite this invocation's record (``finished``: the whole invocation is done); returns
-        every invocation's record, in order."""
-        runs = [*self.earlier, {**self.run.provenance(), "cells_run": self.cells, "finished": finished}]
-        write_json(self.path, runs)
-        self._written = time.perf_counter()
-        return runs
-
-    def counting(self, bar):
-        """``bar`` (a progress bar) whose every update also counts a cell here."""
-        ledger = self
-
-        class Counting:
-            def update(self, n: int = 1) -> None:
-                bar.update(n)
-                ledger.cells += n
-                if time.perf_counter() - ledger._written >= ledger.EVERY:
-                    ledger.note()
-
-        return Counting()
-
-
-def _write_outputs(out: Path, results: StudyResults, ledger: RunLedger) -> StudyResults:
-    """``study.json``, the tables (:mod:`~contactbench.study.tables`), the figures and
-    ``study.md`` (which shows them) from the aggregate; this invocation's provenance record
-    (``ledger``) is marked finished beside the earlier ones' in ``provenance.json``, and
-    ``study.json`` holds them all."""
-    runs = ledger.note(finished=True)
-    results["provenance"] = runs
-    results["tables"] = write_tables(out, results)
-    # study.md and its figures show the open-loop groups; the execution groups are on the results
-    # page (contactbench report), from the tables
-    open_loop = {**results, "tasks": {k: t for k, t in results["tasks"].items() if not t.get("loop")}}
-    results["figures"] = open_loop["figures"] = write_figures(open_loop, out)
-    write_json(out / "study.json", results)
-    write_text_atomic(out / "study.md", render_markdown(open_loop))
-    return results
 
 
 def _fitted(out: Path, setup: Setup, method_name: str, settings: Settings, shared: dict) -> tuple[object, float, str]:

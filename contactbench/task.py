@@ -3,8 +3,8 @@
 A task is one TOML file (the paper's ships as package data, ``Task.paper()``); every number
 of a task lives in its file and nowhere else. Loading validates the whole file and refuses
 a bad one with one :class:`~contactbench.errors.TaskError` that names the field: its keys, types
-and ranges by the file's typed model (:mod:`contactbench.taskfile`, ``docs/task-keys.md``), then
-the rules a type cannot say (the polygons, the grasp, the bounds beside the peg, the contacts).
+and ranges by the file's typed model, then the rules a type cannot say (the polygons, the grasp,
+the bounds beside the peg, the contacts), both in :mod:`contactbench.taskfile` (``docs/task-keys.md``).
 
 File form (see ``contactbench/tasks/paper.toml``)::
 
@@ -37,8 +37,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
-import re
 import tomllib
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -47,16 +45,13 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from contactbench.errors import TaskError
-from contactbench.geometry import Geometry, convex_mask, outward_normals, signed_area
-from contactbench.names import resolve, suggestion, unknown
+from contactbench.geometry import Geometry, convex_mask, outward_normals
+from contactbench.names import resolve, unknown
 
 __all__ = ["Task", "Body", "BasicContact", "Bounds", "Workspace", "builtin_tasks"]
-
-_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 # The catalogue stands above the task model (docs/architecture.md §1): contactbench.catalogue
 # imports this module, never the reverse, and registers here the function that computes a task's
@@ -269,7 +264,7 @@ class Task:
 
         The task's text is the dict's JSON.
         """
-        return _parse(data, source, json.dumps(data, sort_keys=True, default=str))
+        return _parsed(data, source, json.dumps(data, sort_keys=True, default=str))
 
     @classmethod
     def load(cls, task: "str | Path | Task | None") -> "Task":
@@ -429,7 +424,7 @@ def _from_text(text: str, source: str) -> "Task":
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise TaskError(source, "(file)", f"is not valid TOML: {exc}") from None
-    return _parse(data, source, text)
+    return _parsed(data, source, text)
 
 
 def builtin_tasks() -> tuple[str, ...]:
@@ -449,169 +444,10 @@ def builtin_tasks() -> tuple[str, ...]:
     return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
 
 
-# ---------------------------------------------------------------------- parsing
-class _Reader:
-    """The one error shape of a task file's rules: ``task SRC: FIELD: REASON``."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, field: str, reason: str) -> TaskError:
-        return TaskError(self.source, field, reason)
-
-
-def _body(r: _Reader, data: dict, field: str, taken: set[str]) -> Body:
-    """A part of a validated file (:class:`~contactbench.taskfile.BodyKeys`): its names unique and
-    usable, its polygon simple and counter-clockwise, every side named once by two consecutive
-    vertices, its passive features its own."""
-    names, coords = [], []
-    for i, v in enumerate(data["vertices"]):
-        names.append(_feature_name(r, v["name"], f"{field}.vertices[{i}].name", taken))
-        coords.append(tuple(float(c) for c in v["at"]))
-    xy = np.array(coords, dtype=float)
-    _check_polygon(r, xy, f"{field}.vertices")
-    n = len(names)
-    sides = {frozenset((names[i], names[(i + 1) % n])): i for i in range(n)}
-    edge_names: list[str | None] = [None] * n
-    for ename, ends in data["edges"].items():
-        efield = f"{field}.edges.{ename}"
-        ename = _feature_name(r, ename, efield, taken)
-        key = frozenset(ends)
-        if len(ends) != 2 or key not in sides:
-            raise r.fail(efield, f"expected two consecutive vertices of {field}, got {ends!r}")
-        if edge_names[sides[key]] is not None:
-            raise r.fail(efield, f"names the same side as {edge_names[sides[key]]!r}")
-        edge_names[sides[key]] = ename
-    for i, e in enumerate(edge_names):
-        if e is None:
-            raise r.fail(f"{field}.edges",
-                         f"the side {names[i]}–{names[(i + 1) % n]} has no name")
-    passive = list(data.get("passive", []))
-    for i, p in enumerate(passive):
-        if p not in names and p not in edge_names:
-            raise r.fail(f"{field}.passive[{i}]", f"{p!r} is not a feature of {field}")
-    return Body(field, tuple(names), xy, tuple(edge_names), frozenset(passive))  # type: ignore[arg-type]
-
-
-def _feature_name(r: _Reader, name: str, field: str, taken: set[str]) -> str:
-    if not _NAME.match(name):
-        raise r.fail(field, f"{name!r} is not a valid feature name (letters, digits, '_'; "
-                            "no '-', '+' or ',', which separate contact and state names)")
-    if name in taken:
-        raise r.fail(field, f"the name {name!r} is used twice")
-    taken.add(name)
-    return name
-
-
-def _check_polygon(r: _Reader, xy: NDArray[np.float64], field: str) -> None:
-    ring = shapely.LinearRing(xy)
-    if len(np.unique(xy, axis=0)) != len(xy):
-        raise r.fail(field, "two vertices coincide")
-    if not ring.is_simple:
-        raise r.fail(field, "the polygon intersects itself")
-    if signed_area(xy) <= 0:
-        raise r.fail(field, "the vertices are clockwise; list them counter-clockwise "
-                            "(interior on the left)")
-
-
-def _parse(data: dict, source: str, text: str) -> Task:
-    """The task of a parsed file: its keys typed and in range (:func:`~contactbench.taskfile.read_keys`),
-    then the rules a type cannot say, each refused with the field it is about."""
+def _parsed(data: dict, source: str, text: str) -> Task:
     # imported here, not above: pydantic and the schema's models are a fifth of a short log's
-    # start-up, and a served model's task is read from its JSON (Task.from_json), not parsed
-    from contactbench.taskfile import POSITION_BOUNDS, read_keys
+    # start-up, and a served model's task is read from its JSON (Task.from_json), not parsed;
+    # the task file's module builds its Task from this one's classes
+    from contactbench.taskfile import parse
 
-    read_keys(data, source)          # every key known, typed and in range: what follows may index it
-    r = _Reader(source)
-    name, description = data["name"], data.get("description", "")
-    taken: set[str] = set()
-    block = _body(r, data["block"], "block", taken)
-    peg = _body(r, data["peg"], "peg", taken)
-
-    g = data["grasp"]
-    gx, gy = (float(v) for v in g["position"])
-    grasp = np.array([gx, gy, math.radians(float(g["angle_deg"]))])
-    # P_r (the fingers' end) must hold the peg: it lies inside the peg, in peg coordinates.
-    c, s = math.cos(grasp[2]), math.sin(grasp[2])
-    pr = np.array([-(c * gx + s * gy), s * gx - c * gy])
-    if not shapely.Polygon(peg.vertices).buffer(1e-12).contains(shapely.Point(pr)):
-        raise r.fail("grasp.position", f"the gripper point P_r lies outside the peg (at {pr.round(4).tolist()} "
-                                       "in peg coordinates); the grasp must hold the peg")
-
-    mu = float(data["friction"]["mu"])
-    u = {k: float(v) for k, v in data["uncertainty"].items()}
-    # an error bound is small beside the parts (a placement error as large as the peg leaves no
-    # contact state to tell apart); the angles' and the sensor's limits are the schema's
-    edges = np.linalg.norm(np.diff(np.vstack([peg.vertices, peg.vertices[:1]]), axis=0), axis=1)
-    for k in POSITION_BOUNDS:
-        if u[k] > float(edges.min()) / 2:
-            raise r.fail(f"uncertainty.{k}", f"must be <= {float(edges.min()) / 2:g} m, half the peg's shortest "
-                                             f"edge, got {data['uncertainty'][k]!r}")
-    bounds = Bounds(
-        shape=u["shape"], block_position=u["block_position"],
-        robot_position=u["robot_position"], robot_angle=math.radians(u["robot_angle_deg"]),
-        grasp_position=u["grasp_position"], grasp_angle=math.radians(u["grasp_angle_deg"]),
-        sensor_force=u["sensor_force"], sensor_torque=u["sensor_torque"],
-    )
-    w = data["workspace"]
-    for key in ("x", "y", "phi_deg"):
-        lo, hi = w[key]
-        if not lo < hi:
-            raise r.fail(f"workspace.{key}", f"expected [low, high] with low < high, got {w[key]!r}")
-    xs, ys, ph = ([float(v) for v in w[key]] for key in ("x", "y", "phi_deg"))
-    workspace = Workspace(np.array([xs[0], ys[0], math.radians(ph[0])]),
-                          np.array([xs[1], ys[1], math.radians(ph[1])]))
-
-    task = Task(name, description, block, peg, grasp, mu, bounds, workspace, (), frozenset(), {},
-                source, text)
-    known = {c.name: c for c in task.all_contacts}
-
-    def contact_list(names: list[str], field: str) -> frozenset[str]:
-        for i, cname in enumerate(names):
-            if cname not in known:
-                raise r.fail(f"{field}[{i}]", f"{cname!r} is not a basic contact of this task"
-                                              f"{suggestion(cname, known)}")
-            if known[cname].passive:
-                raise r.fail(f"{field}[{i}]", f"{cname!r} touches a passive feature")
-        if len(set(names)) != len(names):
-            raise r.fail(field, "a contact is listed twice")
-        return frozenset(names)
-
-    walls: tuple[str, ...] = ()
-    goal: frozenset[str] = frozenset()
-    if "insertion" in data:
-        ins = data["insertion"]
-        walls = tuple(ins["walls"])
-        if len(walls) != 2 or any(wn not in block.edge_names for wn in walls):
-            raise r.fail("insertion.walls", f"expected two edges of the block, got {walls!r}")
-        goal = contact_list(ins["goal"], "insertion.goal")
-        if not goal:
-            raise r.fail("insertion.goal", "expected the goal's contacts, got none")
-        a, b = (shapely.LineString(block.vertices[[block.edge_index(wn), (block.edge_index(wn) + 1)
-                                                   % len(block.vertex_names)]]) for wn in walls)
-        hole = float(a.distance(b))
-        peg_width = float(np.ptp(peg.vertices[:, 1]))
-        if peg_width >= hole:
-            raise r.fail("insertion.walls", f"the peg ({peg_width * 1e3:.1f} mm wide) is not narrower "
-                                            f"than the hole between {walls[0]} and {walls[1]} "
-                                            f"({hole * 1e3:.1f} mm)")
-    names: dict[str, frozenset[str]] = {}
-    if "states" in data:
-        st = data["states"]
-        seen: dict[frozenset[str], str] = {}
-        for sname, contacts in st.items():
-            field = f"states.{sname}"
-            if not _NAME.match(sname) or sname == "E0":
-                raise r.fail(field, f"{sname!r} is not a usable state name (letters, digits, '_'; "
-                                    "'E0' is free space)")
-            cs = contact_list(contacts, field)
-            if not cs:
-                raise r.fail(field, "lists no contact (free space is E0)")
-            if cs in seen:
-                raise r.fail(field, f"names the same contacts as {seen[cs]!r}")
-            seen[cs] = sname
-            names[sname] = cs
-    object.__setattr__(task, "walls", walls)
-    object.__setattr__(task, "goal", goal)
-    object.__setattr__(task, "state_names", names)
-    return task
+    return parse(data, source, text)

@@ -21,12 +21,14 @@ import contactbench.catalogue
 import contactbench.evaluation
 import contactbench.study
 import contactbench.datasets
+import contactbench.testing
 
 # the foundation's modules and the analytic layer's (the other layers are packages of their own)
 _LAYERED = {"analytic", "catalogue", "cli", "datasets", "learned", "evaluation", "study", "execution", "serving"}
 MODULES = sorted(
     [f"contactbench.{m.name}" for m in pkgutil.iter_modules(contactbench.__path__) if m.name not in _LAYERED]
     + [f"contactbench.catalogue.{m.name}" for m in pkgutil.iter_modules(contactbench.catalogue.__path__)]
+    + [f"contactbench.testing.{m.name}" for m in pkgutil.iter_modules(contactbench.testing.__path__)]
     + [f"contactbench.analytic.{m.name}" for m in pkgutil.iter_modules(contactbench.analytic.__path__)])
 
 

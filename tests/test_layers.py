@@ -24,7 +24,7 @@ def test_every_layer_contract_is_kept(tmp_path):
     ("datasets/labels.py", "from contactbench.learned import features"),                       # datasets -> learned
     ("task.py", "from contactbench.analytic import classifier"),                               # foundation -> analytic
     ("learned/hybrid.py", "from contactbench.evaluation import metrics"),                      # learned -> evaluation
-    ("testing.py", "from contactbench.analytic import domains"),                               # oracle -> classifier
+    ("testing/samples.py", "from contactbench.analytic import domains"),                       # oracle -> classifier
     ("task.py", "from contactbench.catalogue import catalogue"),                               # task -> catalogue
     ("evaluation/compare.py", "from contactbench.serving import stream"),                      # evaluation -> serving
     ("serving/stream.py", "from contactbench.execution import plan"),                          # serving -> execution

@@ -1,175 +1,14 @@
-"""The independent ground truth of the analytic classifier's soundness (public, as
-``sklearn.utils.estimator_checks`` is for scikit-learn's contract): the tests and
-``benchmarks/analytic_soundness.py`` use it, and so can a user checking another model.
-
-It draws deviations inside the task's bounds, places the actual peg *exactly* in contact on
-the deviated geometry (the catalogue's geometric search: exact contacts, no
-interpenetration), applies forces inside the friction cones at the real contact points,
-computes the wrench on the peg in the actual gripper frame about P_r, and adds the robot's
-and the sensor's errors. Nothing here imports :mod:`contactbench.analytic` (or any
-classifier): a contract in ``pyproject.toml`` forbids it, checked by ``tests/test_layers.py``.
+"""Closed-form worst cases: sensed configurations on the outer edge of each contact's and each
+multi-contact state's configuration domain, and wrenches on the edge of its force domain, which a
+sound classifier must still accept (and one with a bound shrunk must miss).
 """
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from contactbench.catalogue import contact_poses, contacts_at
 from contactbench.geometry import Geometry, peg_frame, rotate
-
-# the bounds the configuration domains and the force domains depend on (the mutation tests)
-CONFIG_BOUNDS = ("shape", "block_position", "robot_position", "robot_angle", "grasp_position", "grasp_angle")
-FORCE_BOUNDS = ("mu", "sensor_force", "sensor_torque", "grasp_angle", "shape")
-
-
-def shrunk(task, bound, factor=0.95):
-    """The task with one of its nine bounds (or μ) scaled by ``factor``.
-
-    A shrunk ``shape`` or ``block_position`` bound is a task of its own catalogue (fewer
-    deviated geometries realise fewer states); compare its classifier's answers by state name.
-    """
-    if bound == "mu":
-        return dataclasses.replace(task, mu=task.mu * factor)
-    b = task.bounds
-    return dataclasses.replace(task, bounds=dataclasses.replace(b, **{bound: getattr(b, bound) * factor}))
-
-
-def catalogued(task, X, sets):
-    """The samples whose true contact set is a catalogue state and that lie in the workspace,
-    and each one's state column."""
-    index = {s.contacts: i for i, s in enumerate(task.states)}
-    keep = np.array([s in index for s in sets]) & task.workspace.contains(X[:, :3])
-    return X[keep], np.array([index[s] for s, k in zip(sets, keep) if k], dtype=int)
-
-
-def contact_geometry(geometry, contact, q):
-    """World contact points and unit contact normals ``(N, 2)`` (the direction of the force on
-    the peg) of one basic contact at gripper poses ``q (N, 3)``; up to its sign, the normal is
-    also the direction in which P_r leaves the contact (its C-space normal)."""
-    peg_w = geometry.peg_world(q)
-    nb, npg = len(geometry.block), len(geometry.peg)
-    c = contact
-    if c.kind == 1:
-        a, b = geometry.block[c.edge_index], geometry.block[(c.edge_index + 1) % nb]
-        d = (b - a) / np.linalg.norm(b - a)
-        return peg_w[:, c.vertex_index], np.broadcast_to(np.array([d[1], -d[0]]), (len(q), 2))  # out of the block
-    a, b = peg_w[:, c.edge_index], peg_w[:, (c.edge_index + 1) % npg]
-    d = (b - a) / np.linalg.norm(b - a, axis=-1, keepdims=True)
-    return np.broadcast_to(geometry.block[c.vertex_index], (len(q), 2)), -np.stack([d[:, 1], -d[:, 0]], -1)  # into the peg
-
-
-def _holds_exactly(task, geometry, q, contacts):
-    """Whether exactly ``contacts`` hold at the gripper pose ``q (3,)``, admissibly (no
-    interpenetration, in the workspace)."""
-    holds, ok = contacts_at(task, geometry, np.asarray(q, dtype=float)[None])
-    return bool(ok[0]) and {c.name for c, h in zip(task.all_contacts, holds[0]) if h} == set(contacts)
-
-
-def _disk(rng, n, radius, rim=False):
-    r = radius * (np.ones(n) if rim else np.sqrt(rng.uniform(0, 1, n)))
-    a = rng.uniform(0, 2 * np.pi, n)
-    return np.stack([r * np.cos(a), r * np.sin(a)], -1)
-
-
-def _rigid_motion(vertices, rng, bound, rim=False):
-    """The vertices moved by one random rigid motion that displaces none of them more than
-    ``bound`` [m] (at the bound when ``rim``): a rotation about their centroid and a
-    translation, scaled by the largest factor that keeps the farthest vertex within the bound
-    (bisection between a factor that fits and one that does not; the result always fits)."""
-    c = vertices.mean(0)
-    reach = np.linalg.norm(vertices - c, axis=1).max()
-    alpha = rng.uniform(-1, 1) * 2 * np.arcsin(min(1.0, bound / (2 * reach)))
-    t = _disk(rng, 1, bound)[0]
-
-    def moved(lam):
-        return c + rotate(lam * alpha, vertices - c) + lam * t
-
-    def fits(lam):
-        return np.linalg.norm(moved(lam) - vertices, axis=1).max() <= bound
-
-    lo, hi = 0.0, 1.0
-    if fits(hi) and not rim:
-        return moved(hi)
-    while fits(hi) and hi < 1e3:       # on the rim: grow until the bound is crossed
-        lo, hi = hi, 2 * hi
-    for _ in range(60):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
-    return moved(lo)
-
-
-def deviated(task, rng, *, rim=False, block="per-vertex"):
-    """A geometry with block deviations (each vertex on its own, or one rigid motion of the
-    whole block), per-vertex shape deviations of both parts and a grasp error."""
-    b = task.bounds
-    nb = len(task.block.vertices)
-    shape = _disk(rng, nb, b.shape, rim)
-    if block == "rigid":
-        block = _rigid_motion(task.block.vertices, rng, b.block_position, rim) + shape
-    else:
-        block = task.block.vertices + shape + _disk(rng, nb, b.block_position, rim)
-    peg = task.peg.vertices + _disk(rng, len(task.peg.vertices), b.shape, rim)
-    g = task.grasp.copy()
-    g[:2] += _disk(rng, 1, b.grasp_position, rim)[0]
-    g[2] += b.grasp_angle * (rng.choice([-1, 1]) if rim else rng.uniform(-1, 1))
-    return Geometry(block, peg, g)
-
-
-def wrenches(task, geometry, holds, q, rng):
-    """True contact wrenches ``(N, 3)`` on the peg, actual gripper frame, torque about P_r.
-
-    Each holding contact carries a force of random magnitude inside its friction cone.
-    """
-    mu = task.mu
-    out = np.zeros((len(q), 3))
-    for k, c in enumerate(task.all_contacts):
-        rows = np.flatnonzero(holds[:, k])
-        if not len(rows):
-            continue
-        point, n = contact_geometry(geometry, c, q[rows])
-        t = np.stack([-n[:, 1], n[:, 0]], -1)
-        f = (n + mu * rng.uniform(-1, 1, len(rows))[:, None] * t) * rng.uniform(0.5, 20, len(rows))[:, None]
-        lever = point - q[rows, :2]
-        out[rows, :2] += f
-        out[rows, 2] += lever[:, 0] * f[:, 1] - lever[:, 1] * f[:, 0]
-    # into the actual gripper frame (torque is frame-independent in the plane)
-    out[:, :2] = rotate(-q[:, 2], out[:, :2])
-    return out
-
-
-def samples(task, n_geometries, per_geometry, seed, *, rim=False, block="per-vertex"):
-    """Sensed samples ``X (N, 6)``, true contact sets (tuples of names) and true configurations;
-    ``block`` is how the block's placement deviates (see :func:`deviated`)."""
-    rng = np.random.default_rng(seed)
-    b = task.bounds
-    names = np.array([c.name for c in task.all_contacts])
-    X, sets, truth = [], [], []
-    for _ in range(n_geometries):
-        g = deviated(task, rng, rim=rim, block=block)
-        holds, q = contact_poses(task, g)
-        if not len(q):
-            continue
-        # spread the draw over the contact sets found, so that rare states are represented
-        keys, inv = np.unique(holds, axis=0, return_inverse=True)
-        inv = inv.ravel()
-        pick = []
-        for k in range(len(keys)):
-            members = np.flatnonzero(inv == k)
-            pick.extend(rng.choice(members, min(len(members), max(1, per_geometry // len(keys))), replace=False))
-        pick = np.array(pick)
-        holds, q = holds[pick], q[pick]
-        w = wrenches(task, g, holds, q, rng)
-        sensed_q = q.copy()
-        sensed_q[:, :2] += _disk(rng, len(q), b.robot_position, rim)
-        sensed_q[:, 2] += b.robot_angle * (rng.choice([-1, 1], len(q)) if rim else rng.uniform(-1, 1, len(q)))
-        noise = rng.uniform(-1, 1, (len(q), 3)) * [b.sensor_force, b.sensor_force, b.sensor_torque]
-        X.append(np.concatenate([sensed_q, w + noise], 1))
-        sets.extend(frozenset(names[row]) for row in holds)
-        truth.append(q)
-    return np.concatenate(X), sets, np.concatenate(truth)
-
+from contactbench.testing.samples import holds_exactly, contact_geometry
 
 def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0.75)):
     """Sensed configurations on the outer edge of each basic contact's DC (closed form):
@@ -212,7 +51,7 @@ def config_worst_cases(task, *, inward=1e-5, orientations=9, along=(0.25, 0.5, 0
                 x_e = a + s * (e - a) + rB * n                       # on the moved edge
                 p_a = x_e - rotate(phi_a, grasp[:2]) - rotate(phi_a + grasp[2], peg[c.vertex_index])
                 q_a = np.array([*p_a, phi_a])
-                if not _holds_exactly(task, geom, q_a, {c.name}):
+                if not holds_exactly(task, geom, q_a, {c.name}):
                     continue
                 p_s = p_a + (b.robot_position - inward) * n
                 out.append([*p_s, phi_s])
@@ -276,7 +115,7 @@ def _type2_config_worst_cases(task, *, inward, phis, psi, dl, along):
                 point = p - b.shape * d_p
                 p_a = block[c.vertex_index] - rotate(phi_a, grasp[:2]) - rotate(phi_a + ga_a, point)
                 q_a = np.array([*p_a, phi_a])
-                if not _holds_exactly(task, geom, q_a, {c.name}):
+                if not holds_exactly(task, geom, q_a, {c.name}):
                     continue
                 p_s = p_a + (b.robot_position - inward) * N
                 out.append([*p_s, phi_s])
@@ -323,7 +162,7 @@ def force_worst_cases(task, *, magnitude=10.0):
             block[c.edge_index] = mid + rotate(alpha, a - mid)
             block[(c.edge_index + 1) % nb] = mid + rotate(alpha, e - mid)
             geom = Geometry(block, nominal.peg.copy(), nominal.grasp.copy())
-            if not _holds_exactly(task, geom, q0, {c.name}):
+            if not holds_exactly(task, geom, q0, {c.name}):
                 continue
             d = (block[(c.edge_index + 1) % nb] - block[c.edge_index]) / length
             n = np.array([d[1], -d[0]])                                    # out of the block
@@ -359,7 +198,7 @@ def force_worst_cases(task, *, magnitude=10.0):
                 theta = phi + grasp[2]
                 q = np.r_[w - rotate(phi, grasp[:2]) - rotate(theta, mid), phi]
                 geom = Geometry(nominal.block.copy(), peg, grasp)
-                if not _holds_exactly(task, geom, q, {c.name}):
+                if not holds_exactly(task, geom, q, {c.name}):
                     continue
                 d = rotate(theta, peg[(c.edge_index + 1) % npg] - peg[c.edge_index])
                 d /= np.linalg.norm(d)
@@ -451,7 +290,7 @@ def multi_config_worst_cases(task, *, inward=1e-5):
                 grasp = np.array([*(gw.grasp[:2] + s_g * u_g), ga])
                 p_a = o - rotate(phi_a, grasp[:2])
                 geom = Geometry(block, peg, grasp)
-                if not _holds_exactly(task, geom, [*p_a, phi_a], state.contacts):
+                if not holds_exactly(task, geom, [*p_a, phi_a], state.contacts):
                     continue
                 p_s = p_a + (b.robot_position - inward) * u
                 for psi in (-b.robot_angle, 0.0, b.robot_angle):
@@ -493,7 +332,7 @@ def multi_force_worst_cases(task, *, magnitude=10.0):
             phi_a = theta - ga
             grasp = np.array([*gw.grasp[:2], ga])
             p_a = origin - rotate(phi_a, grasp[:2])
-            if not _holds_exactly(task, Geometry(gw.block, gw.peg, grasp), [*p_a, phi_a], state.contacts):
+            if not holds_exactly(task, Geometry(gw.block, gw.peg, grasp), [*p_a, phi_a], state.contacts):
                 continue
             for sides in product((-1.0, 1.0), repeat=k):
                 f = rotate(np.array(sides) * np.arctan(task.mu), normals)          # (k, 2) unit
@@ -507,7 +346,7 @@ def multi_force_worst_cases(task, *, magnitude=10.0):
                         s_g = _reach((gw.grasp[:2] - nom.grasp[:2])[None], u_g, b.grasp_position)
                         g2 = np.array([*(gw.grasp[:2] + s_g * u_g), ga])
                         p_g = origin - rotate(phi_a, g2[:2])
-                        if not _holds_exactly(task, Geometry(gw.block, gw.peg, g2), [*p_g, phi_a], state.contacts):
+                        if not holds_exactly(task, Geometry(gw.block, gw.peg, g2), [*p_g, phi_a], state.contacts):
                             continue
                         lever = points - p_g
                         tau = magnitude * (wgt @ (lever[:, 0] * f[:, 1] - lever[:, 1] * f[:, 0]))

@@ -173,7 +173,8 @@ def test_catalogue_key_follows_what_the_catalogue_reads(paper):
 def test_contact_features_in_the_world_hold_at_each_witness(paper):
     """At a state's witness (its geometry and pose), each of its contacts' vertex lies on its
     edge's segment and the normal is a unit vector perpendicular to the edge, in the world."""
-    from contactbench.geometry import contact_features, point_segment_distance
+    from contactbench.contacts import contact_features
+    from contactbench.geometry import point_segment_distance
 
     index = {c.name: k for k, c in enumerate(paper.all_contacts)}
     for s in paper.states[1:]:

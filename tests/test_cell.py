@@ -9,7 +9,8 @@ from contactbench.datasets.calibration import press_and_slide
 from contactbench.datasets.cell import wrist_wrench
 from contactbench.datasets.engines import ENGINES, open_cell
 from contactbench.datasets.labels import OTHER, TOLERANCE, Labeller, contact_wrench
-from contactbench.geometry import contact_features, point_segment_distance, rotate, segment_distance
+from contactbench.contacts import contact_features
+from contactbench.geometry import point_segment_distance, rotate, segment_distance
 
 
 def _engine(name):

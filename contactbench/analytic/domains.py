@@ -39,7 +39,8 @@ from numpy.typing import NDArray
 
 from contactbench.catalogue.cache import cache_dir
 from contactbench.files import atomic_write
-from contactbench.geometry import arc_support, contact_features, point_segment_distance, rotate
+from contactbench.contacts import contact_features
+from contactbench.geometry import arc_support, point_segment_distance, rotate
 from contactbench.task import Task
 
 __all__ = ["ConfigurationDomains", "N_DIRECTIONS", "N_TABLE", "TABLE_VERSION"]

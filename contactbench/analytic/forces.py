@@ -37,7 +37,8 @@ import shapely
 from numpy.typing import NDArray
 
 from contactbench.analytic.cones import in_cone_plus_box, in_plane_projection
-from contactbench.geometry import arc_support, contact_features, rotate
+from contactbench.contacts import contact_features
+from contactbench.geometry import arc_support, rotate
 from contactbench.extras import installed
 from contactbench.task import Task
 

@@ -570,7 +570,7 @@ def residual2(x: NDArray[np.float64], dev: NDArray[np.float64], states: NDArray[
         The particles' states, as catalogue indices.
     state_contacts : ndarray of shape (S, width), int
         Each state's contacts as indices into ``features``, padded with -1.
-    features : contactbench.geometry.ContactFeatures
+    features : contactbench.contacts.ContactFeatures
         The task's basic contacts on its nominal geometry.
     centroid : array_like of shape (2,)
         The block's centroid [m], about which its rigid motion turns.

@@ -59,7 +59,8 @@ from contactbench.analytic import kernel
 from contactbench.analytic.classifier import AnalyticClassifier
 from contactbench.analytic.filters import transition_matrix
 from contactbench.analytic.likelihood import WrenchLikelihood
-from contactbench.geometry import contact_features, rotate
+from contactbench.contacts import contact_features
+from contactbench.geometry import rotate
 from contactbench.params import Number, check_params
 from contactbench.schema import check_labels, check_sensed, episodes_of, warn_if_several_episodes, most_probable
 from contactbench.task import Task

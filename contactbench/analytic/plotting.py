@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from contactbench.geometry import contact_features, peg_vertices_world, rotate
+from contactbench.contacts import contact_features
+from contactbench.geometry import peg_vertices_world, rotate
 from contactbench.plotting import save_figure
 from contactbench.task import Task
 

@@ -21,7 +21,8 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from contactbench.geometry import Geometry, contact_features, gripper_pose, peg_frame, point_segment_distance, rotate
+from contactbench.contacts import contact_features
+from contactbench.geometry import Geometry, gripper_pose, peg_frame, point_segment_distance, rotate
 
 if TYPE_CHECKING:  # pragma: no cover
     from contactbench.task import Task

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from contactbench.geometry import Geometry
-from contactbench.geometry import contact_features, point_segment_distance, rotate, segment_distance
+from contactbench.contacts import contact_features
+from contactbench.geometry import Geometry, point_segment_distance, rotate, segment_distance
 from contactbench.task import Task
 
 __all__ = ["TOLERANCE", "FORCE_THRESHOLD", "OTHER", "UNEXPLAINED", "Labeller", "contact_wrench", "faint"]

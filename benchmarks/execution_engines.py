@@ -36,7 +36,7 @@ import pandas as pd
 from contactbench.benchmarking import Benchmark, invocation
 from contactbench.datasets import generate
 from contactbench.datasets.conditions import Conditions
-from contactbench.evaluation.statistics import ratio_bootstrap
+from contactbench.evaluation.statistics import difference, estimate, ratio_bootstrap
 from contactbench.execution.plan import Plan
 from contactbench.execution.run import run_execution
 from contactbench.files import write_text_atomic
@@ -104,17 +104,13 @@ def measure(args: argparse.Namespace) -> dict:
         sums = {n: [(success[(run, n)], ones)] for n in [ORACLE, *names]}
         m = _interval(sums, reference=ORACLE)
         runs[run] = {"engine": engine, "trained_on": trained, "methods": {
-            n: {"success": m[n]["value"], "interval": [m[n]["lo"], m[n]["hi"]],
-                **({} if n == ORACLE else {"to_oracle": {"difference": m[n]["diff"], "interval": [m[n]["diff_lo"], m[n]["diff_hi"]],
-                                                         "significant": bool(m[n]["significant"])}})}
-            for n in [ORACLE, *names]}}
+            n: {**estimate(m[n]), **({} if n == ORACLE else {"to_oracle": difference(m[n])})} for n in [ORACLE, *names]}}
     between: dict = {}
     for label, a, b in BETWEEN:
         between[label] = {"run": a, "less": b, "methods": {}}
         for n in [ORACLE, *names]:
             m = _interval({"a": [(success[(a, n)], ones)], "b": [(success[(b, n)], ones)]}, reference="b")["a"]
-            between[label]["methods"][n] = {"difference": m["diff"], "interval": [m["diff_lo"], m["diff_hi"]],
-                                            "significant": bool(m["significant"])}
+            between[label]["methods"][n] = difference(m)
     return {"seconds_this_invocation": time.perf_counter() - t0, "n_boot": N_BOOT,
             "episodes": args.episodes, "seed": args.seed,
             "training_data": {e: {"content_hash": d.content_hash, "episodes": d.meta["episodes"], "seed": d.meta["seed"],
@@ -140,7 +136,7 @@ def render(r: dict) -> str:
              "them.", "",
              "| run | " + " | ".join(f"`{n}`" for n in names) + " |", "|---|" + "---|" * len(names)]
     for run, e in r["runs"].items():
-        cells = [f"{v['success']:.3f} [{v['interval'][0]:.3f}, {v['interval'][1]:.3f}]"
+        cells = [f"{v['value']:.3f} [{v['interval'][0]:.3f}, {v['interval'][1]:.3f}]"
                  + (f"; to the oracle {_iv(v['to_oracle'])}" if "to_oracle" in v else "") for v in e["methods"].values()]
         lines.append(f"| {run} | " + " | ".join(cells) + " |")
     lines += ["", "Paired differences of the success rate between runs:", "",

@@ -52,7 +52,7 @@ from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.payload import nominal_payload, weight_wrench
 from contactbench.datasets.robotlog import export_log, read_log
 from contactbench.benchmarking import Benchmark, invocation
-from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
+from contactbench.evaluation.statistics import difference, episode_sums, estimate, ratio_bootstrap
 from contactbench.taring import tare
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "heavy_cell.json"
@@ -109,9 +109,7 @@ def _score(ds, mass: float) -> dict:
     for metric, sums in (("soundness", sound), ("accuracy", right)):
         stats = ratio_bootstrap(sums, n_boot=2000, reference="none")
         for name, v in stats["methods"].items():
-            out.setdefault(name, {})[metric] = {
-                "value": v["value"], "interval": [v["lo"], v["hi"]],
-                **({"to_none": [v["diff"], v["diff_lo"], v["diff_hi"], v["significant"]]} if "diff" in v else {})}
+            out.setdefault(name, {})[metric] = {**estimate(v), **({"to_none": difference(v)} if "diff" in v else {})}
     for name in COMPENSATIONS:
         out[name]["residual_p99"] = residual[name]
     return {"test_rows": int(len(yt)), "test_episodes": int(len(eps)), "compensations": out}

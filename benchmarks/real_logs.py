@@ -41,7 +41,7 @@ from contactbench.benchmarking import Benchmark, invocation
 from contactbench.cli.main import main as cli
 from contactbench.datasets import generate
 from contactbench.datasets.projection import project_log
-from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
+from contactbench.evaluation.statistics import episode_sums, estimate, ratio_bootstrap
 from contactbench.serving.classify import classify_log
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "real_logs.json"
@@ -73,7 +73,7 @@ def agreement(frame: pd.DataFrame) -> dict:
     out = {"inside": float(inside.mean())}
     for name, hits in (("free_contact_agreement", free_ok), ("consistent", frame["consistent"].to_numpy(bool))):
         r = ratio_bootstrap({"m": [episode_sums(hits[inside], trial[inside])]}, n_boot=2000, seed=0)["methods"]["m"]
-        out[name] = {"value": r["value"], "interval": [r["lo"], r["hi"]]}
+        out[name] = estimate(r)
     return out
 
 

@@ -24,7 +24,7 @@ from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.tare import TaredClassifier
 from contactbench.benchmarking import Benchmark, invocation
 from contactbench.datasets import generate
-from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
+from contactbench.evaluation.statistics import difference, episode_sums, estimate, ratio_bootstrap
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "tare_bias.json"
 
@@ -73,8 +73,7 @@ def measure(args: argparse.Namespace) -> dict:
             stats = ratio_bootstrap(sums, n_boot=2000, reference="analytic")
             for name, v in stats["methods"].items():
                 scores.setdefault(name, {}).setdefault(split, {})[metric] = {
-                    "value": v["value"], "interval": [v["lo"], v["hi"]],
-                    **({"to_analytic": [v["diff"], v["diff_lo"], v["diff_hi"], v["significant"]]} if "diff" in v else {})}
+                    **estimate(v), **({"to_analytic": difference(v)} if "diff" in v else {})}
     return {"test_rows": int(len(yt)), "test_episodes": int(len(eps)), "offset_boxes": args.offset,
             "sensor_box": box.tolist(), "methods": scores}
 

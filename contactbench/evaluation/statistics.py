@@ -39,7 +39,8 @@ from typing import TypedDict
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["paired_bootstrap", "ratio_bootstrap", "hierarchical_bootstrap", "BootstrapResult", "MethodInterval", "episode_draws", "interval", "difference_interval", "two_sided_p", "holm", "episode_sums", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
+__all__ = ["paired_bootstrap", "ratio_bootstrap", "hierarchical_bootstrap", "BootstrapResult", "MethodInterval",
+           "Estimate", "Difference", "estimate", "difference", "episode_draws", "interval", "difference_interval", "two_sided_p", "holm", "episode_sums", "MIN_EPISODES", "MIN_SUBSET_ROWS"]
 
 # Fewer test episodes than this cannot support a finding: a bootstrap over a handful of clusters
 # understates the spread (its draws repeat the same few episodes), so nothing is called significant.
@@ -79,6 +80,65 @@ class BootstrapResult(TypedDict, total=False):
     seeds: int                    # hierarchical_bootstrap: the dataset seeds resampled
     methods: dict[str, MethodInterval]
     draws: dict[str, NDArray]     # with keep_draws only; never written to a result file
+
+
+class Estimate(TypedDict):
+    """A metric with its interval, as a result file records it (:func:`estimate`)."""
+
+    value: float
+    interval: list[float]         # [lo, hi]
+
+
+class Difference(TypedDict):
+    """A paired difference to the reference, as a result file records it (:func:`difference`)."""
+
+    difference: float             # method − reference
+    interval: list[float]         # [lo, hi], at the Holm step's level
+    p: float                      # two-sided
+    p_holm: float                 # Holm-corrected over the methods compared with the reference
+    significant: bool
+
+
+def estimate(e: MethodInterval) -> Estimate:
+    """A method's value and interval from a bootstrap's entry (the one shape results record).
+
+    Parameters
+    ----------
+    e : MethodInterval
+        One method's entry of a bootstrap's ``methods``.
+
+    Returns
+    -------
+    Estimate
+
+    Examples
+    --------
+    >>> estimate({"value": 0.9, "lo": 0.85, "hi": 0.94})
+    {'value': 0.9, 'interval': [0.85, 0.94]}
+    """
+    return {"value": float(e["value"]), "interval": [float(e["lo"]), float(e["hi"])]}
+
+
+def difference(e: MethodInterval) -> Difference:
+    """A method's paired difference to the bootstrap's reference, from its entry.
+
+    Parameters
+    ----------
+    e : MethodInterval
+        One method's entry, the reference's excepted (it has no difference to itself).
+
+    Returns
+    -------
+    Difference
+
+    Examples
+    --------
+    >>> difference({"diff": -0.02, "diff_lo": -0.05, "diff_hi": 0.01, "p": 0.2, "p_holm": 0.4,
+    ...             "significant": False})["interval"]
+    [-0.05, 0.01]
+    """
+    return {"difference": float(e["diff"]), "interval": [float(e["diff_lo"]), float(e["diff_hi"])],
+            "p": float(e["p"]), "p_holm": float(e["p_holm"]), "significant": bool(e["significant"])}
 
 
 def episode_sums(correct: NDArray[np.bool_], episode: NDArray, groups: NDArray | None = None,

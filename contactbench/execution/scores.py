@@ -38,7 +38,7 @@ from typing import TypedDict
 import numpy as np
 import pandas as pd
 
-from contactbench.evaluation.statistics import interval, ratio_bootstrap
+from contactbench.evaluation.statistics import Difference, difference, interval, ratio_bootstrap
 
 __all__ = ["summarize", "closed_loop_scores", "identification_sums", "MEAN_FIELDS", "LOWER", "UPPER",
            "LOOP_METRICS", "ExecutionScores", "MethodScores", "ToOracle", "ClosedLoop", "LoopScores"]
@@ -52,14 +52,7 @@ LOOP_METRICS = ("accuracy", "hard_ambiguity_accuracy", "prior_defeating_accuracy
 CONFUSIONS = 5      # the most frequent closed-loop confusions kept per method
 
 
-class ToOracle(TypedDict):
-    """A method's success rate against the oracle's, on the same episodes."""
-
-    difference: float             # method − oracle
-    interval: list[float]         # [lo, hi], 95 %
-    p: float                      # two-sided paired bootstrap p-value
-    p_holm: float                 # Holm-corrected over the methods
-    significant: bool
+ToOracle = Difference   # a method's success rate against the oracle's, on the same episodes
 
 
 class MethodScores(TypedDict, total=False):
@@ -160,9 +153,7 @@ def summarize(records: pd.DataFrame, *, n_boot: int = 2000, seed: int = 0) -> Ex
             row[f] = fields[f][m]["value"]
             row[f + "_interval"] = _pair(fields[f][m]["lo"], fields[f][m]["hi"])
         if m != UPPER and UPPER in methods:
-            r = rate[m]
-            row["to_oracle"] = {"difference": r["diff"], "interval": _pair(r["diff_lo"], r["diff_hi"]), "p": r["p"],
-                                "p_holm": r["p_holm"], "significant": r["significant"]}
+            row["to_oracle"] = difference(rate[m])
         out["methods"][m] = row
     if UPPER in methods and LOWER in methods:
         hi, lo = out["methods"][UPPER]["success_rate"], out["methods"][LOWER]["success_rate"]

@@ -32,7 +32,13 @@ from contactbench.names import unknown
 from contactbench.params import InstanceOf, ParameterError, check_arguments
 from contactbench.task import Task
 
-__all__ = ["method_names", "runnable", "left_out_text", "Method", "Settings", "METHODS", "method", "resolve_methods", "DEFAULT_METHODS"]
+__all__ = ["method_names", "runnable", "left_out_text", "Method", "Settings", "METHODS", "method", "resolve_methods",
+           "DEFAULT_METHODS", "FAMILIES", "STOCHASTIC_FAMILIES"]
+
+# every method's kind (its family), in the order reports, figures and family comparisons show them
+FAMILIES = ("analytic", "learned", "hybrid")
+# the families fitted from a seed: a study runs them with every training seed
+STOCHASTIC_FAMILIES = ("learned", "hybrid")
 
 
 _SETTINGS_CONSTRAINTS = {
@@ -108,7 +114,7 @@ class Settings:
 class Method:
     """A method of the comparison: how to build it, and what it can do.
 
-    ``kind`` is ``"analytic"``, ``"learned"`` or ``"hybrid"``. The capabilities say how the
+    ``kind`` is its family, one of :data:`FAMILIES`. The capabilities say how the
     comparison calls the built model, instead of asking the model (``hasattr``):
     ``history`` — ``fit``/``predict_proba`` take ``episode=``; ``candidates`` — the model (or
     the analytic classifier inside it, ``analytic_model(model)``) gives the analytic candidate
@@ -129,9 +135,18 @@ class Method:
     learner: str | None = None
     needs: tuple[str, ...] = ()
 
+    def __post_init__(self):
+        if self.kind not in FAMILIES:
+            raise ContactBenchError(f"method {self.name!r}: kind {self.kind!r} is not a family ({', '.join(FAMILIES)})")
+
     @property
     def analytic(self) -> bool:
         return self.kind == "analytic"
+
+    @property
+    def stochastic(self) -> bool:
+        """Whether the method is fitted from a seed (:data:`STOCHASTIC_FAMILIES`)."""
+        return self.kind in STOCHASTIC_FAMILIES
 
     def missing(self) -> MissingExtra | None:
         """The error naming the extra of the first optional package the method needs (to fit,

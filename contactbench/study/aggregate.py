@@ -9,11 +9,12 @@ seed, the training-seed spread, the reliability bins and the confusions that rem
 from __future__ import annotations
 
 import json
+from itertools import combinations
 from pathlib import Path
 
 import numpy as np
 
-from contactbench.evaluation.methods import method
+from contactbench.evaluation.methods import FAMILIES, method
 from contactbench.evaluation.metrics import (expected_calibration_error, hard_ambiguous, prior_defeating,
                                              reliability_bins, separating_metrics, subset_accuracy)
 from contactbench.evaluation.statistics import episode_sums, hierarchical_bootstrap
@@ -228,7 +229,8 @@ def aggregate(out: str | Path, config: StudyConfig | None = None) -> StudyResult
     return results
 
 
-FAMILY_PAIRS = (("learned", "analytic"), ("hybrid", "analytic"), ("hybrid", "learned"))
+# each family against each before it in FAMILIES: ("learned", "analytic"), ("hybrid", "analytic"), ("hybrid", "learned")
+FAMILY_PAIRS = tuple((b, a) for a, b in combinations(FAMILIES, 2))
 
 
 def _family_differences(sums: dict, stats: dict, balanced: bool, n_boot: int) -> dict:

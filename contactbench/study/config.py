@@ -25,10 +25,7 @@ from contactbench.study.transfer import transferable
 from contactbench.study.tuning import TuningConfig, with_choices
 from contactbench.task import Task
 
-__all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_file", "STOCHASTIC_KINDS", "ORACLE",
-           "EXECUTION_SEED_BASE"]
-
-STOCHASTIC_KINDS = ("learned", "hybrid")
+__all__ = ["StudyConfig", "study_settings", "task_label", "cell_name", "cell_file", "ORACLE", "EXECUTION_SEED_BASE"]
 
 # a condition's dataset options that are not simulation Conditions: its episodes are executions of a
 # plan (contactbench.execution.collect.PlanEpisodes), or a share of them (a mixed dataset)
@@ -268,7 +265,7 @@ class StudyConfig:
         """The training seeds a method runs with on a dataset seed (``training_seeds_on``: every
         one on the first dataset seed under the model's conditions, on each dataset seed there,
         or on each dataset seed of every group; elsewhere the first)."""
-        if method_name != ORACLE and method(method_name).kind in STOCHASTIC_KINDS and (
+        if method_name != ORACLE and method(method_name).stochastic and (
                 self.training_seeds_on == "all" or condition is None and (
                     self.training_seeds_on == "every" or dataset_seed == self.dataset_seeds[0])):
             return tuple(self.training_seeds)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contactbench.evaluation.methods import FAMILIES
 from contactbench.plotting import save_figure
 from contactbench.extras import require
 from contactbench.study.results import MetricResults, StudyResults, TaskResults, nominal_value
@@ -29,7 +30,7 @@ OFF_AXIS = 0.2   # methods further below the best than this are drawn at the axi
 # ... except where the metric's spread is wide by nature: on the prior-defeating rows analytic
 # scores 0 by construction and the methods spread over half the unit interval
 OFF_AXIS_BY_METRIC = {"prior_defeating_accuracy": 0.45}
-FAMILY_COLOURS = {"analytic": "tab:blue", "learned": "tab:orange", "hybrid": "tab:green"}
+FAMILY_COLOURS = dict(zip(FAMILIES, ("tab:blue", "tab:orange", "tab:green")))
 
 
 def _forest(ax, stats: MetricResults, kinds: dict, title: str, off_axis: float = OFF_AXIS) -> None:

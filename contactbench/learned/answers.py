@@ -29,7 +29,7 @@ from contactbench.learned.featuremap import row_features, sensed_features
 from contactbench.learned.svc import CalibratedRBF
 from contactbench.schema import most_probable
 
-__all__ = ["NetworkAnswers", "NetworkStream", "SVMAnswers", "RowInputs", "forward", "network_state", "load_answers"]
+__all__ = ["NetworkAnswers", "NetworkStream", "SVMAnswers", "RowInputs", "forward", "network_state", "load_answers", "row_answer"]
 
 KIND = "MLPClassifier"
 SVM_KIND = "SVMClassifier"
@@ -193,14 +193,42 @@ class SVMStream:
 
     def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
         m = self.model
-        x = np.asarray(x, dtype=np.float64).reshape(1, -1)
-        if not np.isfinite(x).all() or x.shape[1] != m.n_features_in_:
-            p = m.predict_proba(x)[0]
-        else:
-            f = sensed_features(x, m._length)[0] if m._length is not None else x[0]
-            p = np.zeros(len(m.classes_))
-            p[m._seen] = m._rbf.predict_proba(f)
-        return most_probable(m.classes_, p), p
+        return row_answer(m, x, m._rbf, m._length, m._seen)
+
+
+def row_answer(model, x: ArrayLike, fast, length: int | None, seen: NDArray[np.int64]) -> tuple[str, NDArray[np.float64]]:
+    """One sample's state and probabilities over ``model.classes_``: ``fast.predict_proba`` of its
+    features (:func:`~contactbench.learned.featuremap.sensed_features` with ``length``, or the
+    sample itself when None) scattered over the classes ``seen`` in training; ``model.predict_proba``
+    where there is no ``fast`` path, or for a sample that is not finite or of another width (which
+    it refuses with the batch path's message). The row path of every stateless stream
+    (:class:`SVMStream`, :class:`~contactbench.learned.tabular.TabularStream`).
+
+    Parameters
+    ----------
+    model
+        Has ``classes_``, ``n_features_in_`` and ``predict_proba``.
+    x : array-like of shape (n_features,)
+        One sample.
+    fast
+        Has ``predict_proba(features) -> (len(seen),)``, or None.
+    length : int or None
+        The features' length scale [m].
+    seen : ndarray of int
+        The columns of ``model.classes_`` that ``fast`` answers.
+
+    Returns
+    -------
+    (str, ndarray)
+    """
+    x = np.asarray(x, dtype=np.float64).reshape(1, -1)
+    if fast is None or not np.isfinite(x).all() or x.shape[1] != model.n_features_in_:
+        p = model.predict_proba(x)[0]
+    else:
+        f = sensed_features(x, length)[0] if length is not None else x[0]
+        p = np.zeros(len(model.classes_))
+        p[seen] = fast.predict_proba(f)
+    return most_probable(model.classes_, p), p
 
 
 def load_answers(path: str | Path) -> "NetworkAnswers | SVMAnswers":

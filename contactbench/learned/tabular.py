@@ -15,12 +15,12 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from contactbench.learned.answers import row_answer
 from contactbench.learned.base import CatalogueClassesMixin
-from contactbench.learned.features import SensedFeatures, sensed_features
+from contactbench.learned.features import SensedFeatures
 from contactbench.learned.forest import Forest
 from contactbench.learned.svc import CalibratedRBF
 from contactbench.params import InstanceOf, Number, OneOf, check_params
-from contactbench.schema import most_probable
 
 __all__ = ["SVMClassifier", "HGBClassifier", "TabularStream", "stratified_subsample", "svm_state", "SVM_MAX_TRAIN",
            "NYSTROEM_ABOVE"]
@@ -115,7 +115,7 @@ class TabularStream:
         features = [s for s in steps if isinstance(s, SensedFeatures)]
         scalers = [s for s in steps if isinstance(s, StandardScaler)]
         rest = [s for s in steps if not isinstance(s, (SensedFeatures, StandardScaler))]
-        self._fast = self._length = None
+        self._fast = self._length = self._seen = None
         if steps[:len(features)] == features and len(features) <= 1 and len(rest) == 1 and steps[-1] is rest[0]:
             if isinstance(rest[0], HistGradientBoostingClassifier) and not scalers:
                 self._fast = Forest(rest[0])
@@ -133,14 +133,7 @@ class TabularStream:
         pass
 
     def update(self, x: ArrayLike) -> tuple[str, NDArray[np.float64]]:
-        x = np.asarray(x, dtype=np.float64).reshape(1, -1)
-        if self._fast is None or not np.isfinite(x).all() or x.shape[1] != self.model.n_features_in_:
-            p = self.model.predict_proba(x)[0]
-        else:
-            f = sensed_features(x, self._length)[0] if self._length is not None else x[0]
-            p = np.zeros(len(self.model.classes_))
-            p[self._seen] = self._fast.predict_proba(f)
-        return most_probable(self.model.classes_, p), p
+        return row_answer(self.model, x, self._fast, self._length, self._seen)
 
 
 def svm_state(model: "SVMClassifier") -> dict[str, NDArray] | None:

@@ -29,13 +29,23 @@ __all__ = ["ParameterError", "OneOf", "Number", "InstanceOf", "check_params", "c
 
 
 class ParameterError(ContactBenchError):
-    """A parameter or argument outside its declared constraint (a ``ValueError``).
+    """A parameter or argument outside its declared constraint (a ``ValueError``); ``parameter``,
+    ``rule`` and ``value`` say which, so that a caller can name it in its user's words (a command's
+    flag for a field).
 
     Examples
     --------
     >>> issubclass(ParameterError, ValueError)
     True
+    >>> e = ParameterError("The 'mu' parameter of Conditions must be a number >= 0. Got -1 instead.",
+    ...                    parameter="mu", rule="a number >= 0", value=-1)
+    >>> e.parameter, e.rule
+    ('mu', 'a number >= 0')
     """
+
+    def __init__(self, message: str, *, parameter: str | None = None, rule: str | None = None, value: Any = None):
+        super().__init__(message)
+        self.parameter, self.rule, self.value = parameter, rule, value
 
 
 @dataclass(frozen=True)
@@ -120,7 +130,8 @@ def _check(owner: str, constraints: dict, values: dict) -> None:
         value = values[name]
         if not any(value is None if c is None else c.accepts(value) for c in allowed):
             what = " or ".join("None" if c is None else c.describe() for c in allowed)
-            raise ParameterError(f"The {name!r} parameter of {owner} must be {what}. Got {value!r} instead.")
+            raise ParameterError(f"The {name!r} parameter of {owner} must be {what}. Got {value!r} instead.",
+                                 parameter=name, rule=what, value=value)
 
 
 def check_params(estimator: Any) -> None:

@@ -43,6 +43,18 @@ def test_an_option_s_bad_value_is_one_line(argv, expected, capsys):
     assert expected in one_line(argv, capsys)
 
 
+@pytest.mark.parametrize("flags, expected", [
+    (["--sim-mu", "-1"], "--sim-mu must be a number >= 0, got -1.0"),
+    (["--mass-spread", "2"], "--mass-spread must be a number in [0, 0.9], got 2.0"),
+    (["--noise-sigma", "0"], "--noise-sigma must be a number > 0, got 0.0"),
+])
+def test_a_condition_flag_s_bad_value_is_named_by_the_flag(flags, expected, tmp_path, capsys):
+    """The command's words, not the field it sets ('mu' of Conditions), and nothing is written."""
+    line = one_line(["generate", "--out", str(tmp_path / "ds"), "--episodes", "2", *flags], capsys)
+    assert expected in line and "parameter of Conditions" not in line
+    assert not (tmp_path / "ds").exists()
+
+
 def test_settings_are_checked_when_read_by_their_own_names(tmp_path, capsys):
     settings = tmp_path / "s.toml"
     settings.write_text("svm_max_train = -3\n")

@@ -112,12 +112,20 @@ def add_condition_arguments(parser: argparse.ArgumentParser) -> None:
 
 def conditions_from(args):
     """The :class:`~contactbench.datasets.conditions.Conditions` of :func:`add_condition_arguments`' options."""
-    from contactbench.datasets.conditions import Conditions
+    from contactbench.datasets.conditions import OPTIONS, Conditions
+    from contactbench.params import ParameterError
 
-    return Conditions(noise=args.noise, noise_sigma=args.noise_sigma, bias=args.bias, sensed=args.sensed,
-                      deviation_scale=args.deviation_scale, mu=args.sim_mu, peg_mass=args.peg_mass,
-                      mass_spread=args.mass_spread, com_spread=args.com_spread, drift=args.drift,
-                      bandwidth=args.bandwidth, **({} if args.engine is None else {"engine": args.engine}))
+    try:
+        return Conditions(noise=args.noise, noise_sigma=args.noise_sigma, bias=args.bias, sensed=args.sensed,
+                          deviation_scale=args.deviation_scale, mu=args.sim_mu, peg_mass=args.peg_mass,
+                          mass_spread=args.mass_spread, com_spread=args.com_spread, drift=args.drift,
+                          bandwidth=args.bandwidth, **({} if args.engine is None else {"engine": args.engine}))
+    except ParameterError as e:      # in the command's words: the flag, not the field it sets
+        if e.parameter not in OPTIONS:
+            raise
+        rule = e.rule.replace("None or ", "")      # None is the flag left out
+        raise ParameterError(f"{OPTIONS[e.parameter]} must be {rule}, got {e.value!r}", parameter=e.parameter,
+                             rule=e.rule, value=e.value) from None
 
 
 def _generate(args) -> int:

@@ -96,7 +96,7 @@ def timings(call: Callable[[], Any], repeats: int = 5, *, warmup: int = 0) -> di
     Returns
     -------
     dict
-        ``{"min_s", "median_s", "max_s", "runs"}``.
+        The runs' :func:`spread`.
 
     Examples
     --------

@@ -9,8 +9,6 @@ The foundation: the task model (:class:`Task`), its contact-state catalogue and 
 from contactbench.errors import ContactBenchError, TaskError
 from contactbench.task import BasicContact, Body, Bounds, Task, Workspace
 
-import contactbench.catalogue  # noqa: E402,F401 - registers the catalogue that Task.states reads
-
 __version__ = "0.1.0"
 
 __all__ = ["Task", "Body", "BasicContact", "Bounds", "Workspace", "ContactBenchError", "TaskError",

@@ -42,42 +42,17 @@ from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from contactbench.catalogue import Catalogue, StateGraph, catalogue
 from contactbench.errors import TaskError
 from contactbench.geometry import Geometry, convex_mask, outward_normals
 from contactbench.names import resolve, unknown
 
 __all__ = ["Task", "Body", "BasicContact", "Bounds", "Workspace", "builtin_tasks"]
-
-# The catalogue stands above the task model (docs/architecture.md §1): contactbench.catalogue
-# imports this module, never the reverse, and registers here the function that computes a task's
-# catalogue (contactbench/__init__.py imports it, so a Task never meets an empty registry).
-_CATALOGUE: "Callable[[Task], Any] | None" = None
-
-
-def use_catalogue(compute: "Callable[[Task], Any]") -> None:
-    """Register ``compute(task)`` (a :class:`~contactbench.catalogue.Catalogue` of its states and
-    G-Nom) as what :attr:`Task.states` and :attr:`Task.graph` read; the catalogue package calls
-    it when it is imported.
-
-    Parameters
-    ----------
-    compute : callable
-        The catalogue of a task.
-    """
-    global _CATALOGUE
-    _CATALOGUE = compute
-
-
-def _catalogue(task: "Task"):
-    if _CATALOGUE is None:  # pragma: no cover - contactbench/__init__.py registers it
-        raise RuntimeError("no state catalogue registered: import contactbench (its package) first")
-    return _CATALOGUE(task)
-
 
 @dataclass(frozen=True, eq=False)
 class Body:
@@ -350,17 +325,21 @@ class Task:
 
     # ----------------------------------------------------------------- states
     @cached_property
+    def catalogue(self) -> Catalogue:
+        """The task's contact-state catalogue and G-Nom, computed from its geometry once (in memory
+        and on disk: :func:`contactbench.catalogue.catalogue`)."""
+        return catalogue(self)
+
+    @property
     def states(self) -> tuple:
         """The contact-state catalogue (G-Nom's nodes), E0 first: a tuple of
-        :class:`contactbench.catalogue.State` (not imported here: the catalogue is above the task
-        model); see :mod:`contactbench.catalogue`."""
-        return _catalogue(self).states
+        :class:`contactbench.catalogue.State`; see :mod:`contactbench.catalogue`."""
+        return self.catalogue.states
 
-    @cached_property
-    def graph(self) -> Any:
-        """G-Nom: the adjacency of the catalogue's states, computed from the geometry (a
-        :class:`contactbench.catalogue.StateGraph`)."""
-        return _catalogue(self).graph
+    @property
+    def graph(self) -> StateGraph:
+        """G-Nom: the adjacency of the catalogue's states, computed from the geometry."""
+        return self.catalogue.graph
 
     @property
     def state_order(self) -> tuple[str, ...]:

@@ -25,7 +25,7 @@ def test_every_layer_contract_is_kept(tmp_path):
     ("task.py", "from contactbench.analytic import classifier"),                               # foundation -> analytic
     ("learned/hybrid.py", "from contactbench.evaluation import metrics"),                      # learned -> evaluation
     ("testing/samples.py", "from contactbench.analytic import domains"),                       # oracle -> classifier
-    ("task.py", "from contactbench.catalogue import catalogue"),                               # task -> catalogue
+    ("catalogue/cache.py", "from contactbench.task import Task"),                              # catalogue -> task
     ("evaluation/compare.py", "from contactbench.serving import stream"),                      # evaluation -> serving
     ("serving/stream.py", "from contactbench.execution import plan"),                          # serving -> execution
     ("execution/run.py", "from contactbench.study import config"),                             # execution -> study (the study runs executions)
@@ -57,10 +57,12 @@ def test_plain_lint_imports_in_the_repository_root_keeps_every_contract():
 
 
 def test_no_circle_between_the_task_model_and_its_catalogue():
-    """The catalogue stands above the task model: counting type-checking imports too (as tools
-    that read the source do), nothing in contactbench.task leads to contactbench.catalogue."""
+    """The task model imports its catalogue (Task.states calls it: an explicit dependency, no
+    registry), and the catalogue reads a task through its TaskModel protocol: counting
+    type-checking imports too (as tools that read the source do), nothing in
+    contactbench.catalogue leads to contactbench.task."""
     import grimp
 
     graph = grimp.build_graph("contactbench", exclude_type_checking_imports=False)
-    assert not graph.chain_exists("contactbench.task", "contactbench.catalogue", as_packages=True)
-    assert graph.chain_exists("contactbench.catalogue", "contactbench.task", as_packages=True)
+    assert not graph.chain_exists("contactbench.catalogue", "contactbench.task", as_packages=True)
+    assert graph.chain_exists("contactbench.task", "contactbench.catalogue", as_packages=True)

@@ -13,17 +13,14 @@ allow (docs/architecture.md §3). The catalogue is computed from the geometry on
 
 Each state keeps a witness (a geometry and a gripper pose) at which exactly its contacts
 hold. Use :attr:`contactbench.Task.states` and :attr:`contactbench.Task.graph`; this
-package is what they call.
+package is what they call. It stands below the task model: it reads a task's geometry, bounds
+and contacts (its type named for type checkers only) and imports nothing of ``contactbench.task``.
 """
 
 from contactbench.catalogue.build import compute_catalogue
 from contactbench.catalogue.cache import cache_dir, catalogue, catalogue_key, is_cached
 from contactbench.catalogue.search import contact_poses, contact_sets, contacts_at, deviated_geometries
 from contactbench.catalogue.states import Catalogue, State, StateGraph, Witness, state_key
-
-from contactbench.task import use_catalogue
-
-use_catalogue(catalogue)   # what Task.states and Task.graph read (the catalogue is above the task model)
 
 __all__ = ["Witness", "State", "StateGraph", "Catalogue", "catalogue", "catalogue_key", "compute_catalogue",
            "is_cached", "cache_dir", "contact_poses", "contacts_at", "contact_sets", "deviated_geometries",

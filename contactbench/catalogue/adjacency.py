@@ -9,18 +9,14 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
 from contactbench.catalogue.search import SLICE_STEP, Probe, parallel_orientations
-from contactbench.catalogue.states import State
+from contactbench.catalogue.states import State, TaskModel
 from contactbench.geometry import Geometry, peg_frame, rotate
 
-if TYPE_CHECKING:  # pragma: no cover
-    from contactbench.task import Task
 
 __all__ = ["make_or_break_pairs", "vertex_on_vertex_pairs", "RAY_STEP"]
 
@@ -51,7 +47,7 @@ def _gap_gradients(probe: Probe, q: NDArray, which: NDArray) -> NDArray:
     return np.stack(cols, 1)
 
 
-def make_or_break_pairs(task: "Task", geometries: list[Geometry], states: list[State],
+def make_or_break_pairs(task: TaskModel, geometries: list[Geometry], states: list[State],
                         poses: dict[frozenset[str], dict[int, NDArray]]) -> set[frozenset[str]]:
     """Pairs ``{A, B}`` of states with ``A ⊂ B`` whose extra contacts can open together.
 
@@ -106,7 +102,7 @@ def _can_break(grad_keep: NDArray, grad_break: NDArray) -> bool:
     return bool(res.status == 0 and -res.fun > 1e-6)
 
 
-def vertex_on_vertex_pairs(task: "Task", geometries: list[Geometry], index: dict[frozenset, int],
+def vertex_on_vertex_pairs(task: TaskModel, geometries: list[Geometry], index: dict[frozenset, int],
                             names: list[str]) -> set[frozenset[str]]:
     """Pairs of states joined through a convex-vertex-on-convex-vertex configuration.
 

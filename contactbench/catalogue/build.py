@@ -9,19 +9,15 @@ The geometries are the nominal one and ``N_DEVIATED`` deviated ones, fixed by
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numpy.typing import NDArray
 
 from contactbench.catalogue.adjacency import make_or_break_pairs, vertex_on_vertex_pairs
 from contactbench.catalogue.search import Probe, deviated_geometries, search
-from contactbench.catalogue.states import Catalogue, State, StateGraph, Witness, state_key
+from contactbench.catalogue.states import Catalogue, State, StateGraph, TaskModel, Witness, state_key
 from contactbench.errors import TaskError
 from contactbench.geometry import peg_frame
 
-if TYPE_CHECKING:  # pragma: no cover
-    from contactbench.task import Task
 
 __all__ = ["compute_catalogue", "ALGORITHM_VERSION", "WITNESS_CLEARANCE"]
 
@@ -29,7 +25,7 @@ ALGORITHM_VERSION = 2  # 2: adjacency gradients place the peg frame with the gra
 WITNESS_CLEARANCE = 1e-3  # m: clearance beyond which a nominal witness is preferred
 
 
-def compute_catalogue(task: "Task") -> Catalogue:
+def compute_catalogue(task: TaskModel) -> Catalogue:
     """Compute the catalogue and G-Nom from the geometry (no cache).
 
     Parameters
@@ -81,7 +77,7 @@ def compute_catalogue(task: "Task") -> Catalogue:
     return Catalogue(tuple(states), StateGraph(tuple(names), frozenset(edges)))
 
 
-def _free_witness(task: "Task") -> Witness:
+def _free_witness(task: TaskModel) -> Witness:
     """A nominal pose in the workspace with the peg far from the block (E0's witness)."""
     g = task.nominal_geometry()
     probe = Probe(task, g)

@@ -14,17 +14,13 @@ import hashlib
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from contactbench.catalogue.build import ALGORITHM_VERSION, compute_catalogue
-from contactbench.catalogue.states import Catalogue, State, StateGraph, Witness
+from contactbench.catalogue.states import Catalogue, State, StateGraph, TaskModel, Witness
 from contactbench.files import write_text_atomic
 from contactbench.geometry import Geometry
 
-if TYPE_CHECKING:  # pragma: no cover
-    from contactbench.task import Task
 
 __all__ = ["catalogue", "catalogue_key", "is_cached", "cache_dir"]
 
@@ -51,7 +47,7 @@ def cache_dir() -> Path | None:
     return Path(base) / "contactbench"
 
 
-def catalogue_key(task: "Task") -> str:
+def catalogue_key(task: TaskModel) -> str:
     """SHA-256 (hex) of everything the catalogue of ``task`` is computed from.
 
     Parameters
@@ -93,7 +89,7 @@ def _from_json(d: dict) -> Catalogue:
     return Catalogue(states, graph)
 
 
-def is_cached(task: "Task") -> bool:
+def is_cached(task: TaskModel) -> bool:
     """Whether the task's catalogue is in memory or on disk, so that loading it computes nothing.
 
     Parameters
@@ -110,7 +106,7 @@ def is_cached(task: "Task") -> bool:
     return key in _MEMORY or (path is not None and path.exists())
 
 
-def catalogue(task: "Task") -> Catalogue:
+def catalogue(task: TaskModel) -> Catalogue:
     """The task's catalogue and G-Nom (E0 first), cached in memory and on disk.
 
     Parameters

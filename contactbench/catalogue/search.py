@@ -15,17 +15,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
 from contactbench.contacts import contact_features
 from contactbench.geometry import Geometry, gripper_pose, peg_frame, point_segment_distance, rotate
+from contactbench.catalogue.states import TaskModel
 
-if TYPE_CHECKING:  # pragma: no cover
-    from contactbench.task import Task
 
 __all__ = ["Probe", "Found", "search", "deviated_geometries", "parallel_orientations", "contact_poses",
            "contacts_at", "contact_sets", "CATALOGUE_SEED", "N_DEVIATED", "SLICE_STEP", "TOL_CONTACT",
@@ -40,7 +37,7 @@ TOL_VERTEX = 1e-8       # m: a convex vertex this close to a convex vertex is on
 TOL_PENETRATION = 1e-8  # m: deeper overlap than this is interpenetration
 
 
-def deviated_geometries(task: "Task", n: int = N_DEVIATED, seed: int = CATALOGUE_SEED) -> list[Geometry]:
+def deviated_geometries(task: TaskModel, n: int = N_DEVIATED, seed: int = CATALOGUE_SEED) -> list[Geometry]:
     """Geometries with every vertex on the rim of its per-vertex bound (the worst cases).
 
     Parameters
@@ -89,7 +86,7 @@ class Probe:
     (True, [True])
     """
 
-    def __init__(self, task: "Task", geometry: Geometry):
+    def __init__(self, task: TaskModel, geometry: Geometry):
         self.task, self.g = task, geometry
         bv, pv = geometry.block, geometry.peg
         self.block_poly = shapely.Polygon(bv)
@@ -223,7 +220,7 @@ class Found:
     clearance: NDArray
 
 
-def search(task: "Task", gi: int, g: Geometry) -> Found:
+def search(task: TaskModel, gi: int, g: Geometry) -> Found:
     """The accepted contact poses of one geometry.
 
     Parameters
@@ -319,7 +316,7 @@ def search(task: "Task", gi: int, g: Geometry) -> Found:
     return Found(gi, res["holds"][ok], res["q"][ok], res["clearance"][ok])
 
 
-def contact_poses(task: "Task", geometry: Geometry) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+def contact_poses(task: TaskModel, geometry: Geometry) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Poses where the search places the peg in contact on one geometry.
 
     Parameters
@@ -340,7 +337,7 @@ def contact_poses(task: "Task", geometry: Geometry) -> tuple[NDArray[np.bool_], 
     return found.holds, found.q
 
 
-def contacts_at(task: "Task", geometry: Geometry, q: NDArray) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+def contacts_at(task: TaskModel, geometry: Geometry, q: NDArray) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Which basic contacts hold at gripper poses on a geometry, and whether each pose is admissible.
 
     Parameters
@@ -366,7 +363,7 @@ def contacts_at(task: "Task", geometry: Geometry, q: NDArray) -> tuple[NDArray[n
     return res["holds"], res["ok"]
 
 
-def contact_sets(task: "Task", geometry: Geometry) -> set[frozenset[str]]:
+def contact_sets(task: TaskModel, geometry: Geometry) -> set[frozenset[str]]:
     """Every contact set that the search realizes on one geometry.
 
     Parameters

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -11,6 +12,28 @@ from numpy.typing import NDArray
 from contactbench.geometry import Geometry
 
 __all__ = ["Witness", "State", "StateGraph", "Catalogue", "state_key"]
+
+
+class TaskModel(Protocol):
+    """What the catalogue reads of a task: its parts, contacts, bounds, workspace and named states
+    (:class:`contactbench.Task` is one; the catalogue stands below the task model and imports none
+    of it, so that ``Task.states`` calls the catalogue directly)."""
+
+    source: str
+    block: Any
+    peg: Any
+    grasp: NDArray[np.float64]
+    bounds: Any
+    workspace: Any
+    goal: frozenset[str]
+    state_names: dict[str, frozenset[str]]
+
+    @property
+    def all_contacts(self) -> tuple: ...
+
+    def nominal_geometry(self) -> Geometry: ...
+
+    def to_dict(self) -> dict[str, Any]: ...
 
 
 @dataclass(frozen=True, eq=False)

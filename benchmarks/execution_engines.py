@@ -36,7 +36,8 @@ import pandas as pd
 from contactbench.benchmarking import Benchmark, invocation
 from contactbench.datasets import generate
 from contactbench.datasets.conditions import Conditions
-from contactbench.evaluation.statistics import difference, estimate, ratio_bootstrap
+from contactbench.evaluation.intervals import difference, estimate
+from contactbench.evaluation.statistics import ratio_bootstrap
 from contactbench.execution.plan import Plan
 from contactbench.execution.run import run_execution
 from contactbench.files import write_text_atomic

@@ -52,7 +52,8 @@ from contactbench.datasets.conditions import Conditions
 from contactbench.datasets.payload import nominal_payload, weight_wrench
 from contactbench.datasets.robotlog import export_log, read_log
 from contactbench.benchmarking import Benchmark, invocation
-from contactbench.evaluation.statistics import difference, episode_sums, estimate, ratio_bootstrap
+from contactbench.evaluation.intervals import difference, estimate
+from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
 from contactbench.taring import tare
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "heavy_cell.json"

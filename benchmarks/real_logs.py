@@ -41,7 +41,8 @@ from contactbench.benchmarking import Benchmark, invocation
 from contactbench.cli.main import main as cli
 from contactbench.datasets import generate
 from contactbench.datasets.projection import project_log
-from contactbench.evaluation.statistics import episode_sums, estimate, ratio_bootstrap
+from contactbench.evaluation.intervals import estimate
+from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
 from contactbench.serving.classify import classify_log
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "real_logs.json"

@@ -24,7 +24,8 @@ from contactbench.analytic import AnalyticClassifier
 from contactbench.analytic.tare import TaredClassifier
 from contactbench.benchmarking import Benchmark, invocation
 from contactbench.datasets import generate
-from contactbench.evaluation.statistics import difference, episode_sums, estimate, ratio_bootstrap
+from contactbench.evaluation.intervals import difference, estimate
+from contactbench.evaluation.statistics import episode_sums, ratio_bootstrap
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "tare_bias.json"
 

@@ -89,7 +89,7 @@ STUDY = CANONICAL
 def test_the_committed_results_hold_the_documented_keys_and_only_those():
     """The canonical study's study.json as the TypedDicts of study.results document it: a key the
     code writes and the schema does not name (or the reverse) fails."""
-    from contactbench.evaluation.statistics import MethodInterval
+    from contactbench.evaluation.intervals import MethodInterval
     from contactbench.study.results import MetricResults, StudyResults, TaskResults
 
     study = json.loads((STUDY / "study.json").read_text())

@@ -38,7 +38,8 @@ from typing import TypedDict
 import numpy as np
 import pandas as pd
 
-from contactbench.evaluation.statistics import Difference, difference, interval, ratio_bootstrap
+from contactbench.evaluation.intervals import Difference, difference
+from contactbench.evaluation.statistics import interval, ratio_bootstrap
 
 __all__ = ["summarize", "closed_loop_scores", "identification_sums", "MEAN_FIELDS", "LOWER", "UPPER",
            "LOOP_METRICS", "ExecutionScores", "MethodScores", "ToOracle", "ClosedLoop", "LoopScores"]

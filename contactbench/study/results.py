@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import TypedDict
 
-from contactbench.evaluation.statistics import BootstrapResult
+from contactbench.evaluation.intervals import BootstrapResult
 
 __all__ = ["StudyResults", "TaskResults", "MetricResults", "TrainingSpread", "Reliability", "CellCount", "nominal_value"]
 

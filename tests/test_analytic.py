@@ -507,6 +507,7 @@ def test_the_analytic_stream_gives_predict_proba_s_numbers(paper, tie_break):
     assert len(set(labels)) > 5 and (clf.candidates(X).sum(1) > 1).mean() > 0.3   # priors and ties both matter
 
 
+@pytest.mark.slow      # computes the table anew twice (14 s on 2 cores)
 def test_the_swept_support_table_is_kept_on_disk_and_read_back_to_the_bit(paper, monkeypatch, tmp_path):
     """A task's domains built twice: the second reads the table the first wrote (nothing is
     computed: the support loop is not called) and tests every sample alike; a damaged file is

@@ -160,6 +160,18 @@ def test_the_online_resampler_is_the_batch_resampling(steps, rate):
     assert (index >= 0).all() and (np.diff(index) >= 0).all() and index[-1] == len(batch) - 1
 
 
+@pytest.mark.parametrize("jump", [Resampler.MAX_GAP * 1.5, 1e6, 1e300])
+def test_a_pause_or_a_glitched_time_stamp_starts_the_resampling_grid_anew(jump):
+    """Found by the stream fuzzing below (a run that never ended): a row 1e300 s after the one
+    before made the resampler emit a sample per period up to it. A gap over MAX_GAP gives the row
+    itself, as a trial's first row, and the grid goes on from there."""
+    r = Resampler(50.0)
+    assert len(r(0.0, np.zeros(6))) == 1 and len(r(0.1, np.ones(6))) == 5
+    assert [s.tolist() for s in r(0.1 + jump, np.full(6, 2.0))] == [[2.0] * 6]
+    if jump < 1e15:       # (1e300 + 0.1 is 1e300: a time that does not increase, which the stream refuses first)
+        assert len(r(0.1 + jump + 0.1, np.full(6, 3.0))) == 5
+
+
 @st.composite
 def logs(draw):
     """A log in the schema: trials of increasing times, any pose and wrench."""

@@ -109,7 +109,12 @@ def _answered(row: Mapping, trial, x: np.ndarray, answer, box, t0: float) -> dic
 class Resampler:
     """One trial's rows at ``rate``, online: each row gives the resampled samples at the grid
     times ``t0 + k / rate`` up to its time (linear interpolation from the row before, as
-    :func:`~contactbench.datasets.resample.resample` does a whole trial)."""
+    :func:`~contactbench.datasets.resample.resample` does a whole trial). A row more than
+    :attr:`MAX_GAP` seconds after the one before starts the grid anew at its own time, as a
+    trial's first row does: interpolating across a pause would invent its samples, and one row's
+    time stamp (a sensor's glitch, ``1e300``) must not hold the stream in a loop."""
+
+    MAX_GAP = 10.0     # [s]
 
     def __init__(self, rate: float):
         self.rate = float(rate)
@@ -119,7 +124,7 @@ class Resampler:
         self.t0, self.prev, self.k = None, None, 0
 
     def __call__(self, t: float, x: np.ndarray) -> list[np.ndarray]:
-        if self.t0 is None:
+        if self.t0 is None or t - self.prev[0] > self.MAX_GAP:
             self.t0, self.prev, self.k = t, (t, x), 1
             return [x]
         out = []

@@ -379,6 +379,7 @@ def test_rigid_option_is_sound_on_rigid_deviations(paper, rim):
         assert cand[np.arange(len(y)), y].all(), contact
 
 
+@pytest.mark.slow      # its rim samples take 10 s on 2 cores (the slow rim test's fixture)
 def test_rigid_option_relies_on_a_rigid_block(paper, rim_cases):
     """The rigid model is tighter than per-vertex deviations allow: on blocks whose vertices
     move each on its own (at their bounds) it misses some samples, the default none."""

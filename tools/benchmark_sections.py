@@ -116,8 +116,7 @@ def ci_times_section(r: dict | None) -> str:
     """What each of CI's stages took in one fresh-clone run (``benchmarks/ci_times.py``)."""
     if not r:
         return "The CI's times (`benchmarks/results/ci_times.json`) have not been recorded yet.\n"
-    # a record made before the benchmarks' harness names the machine under "machine", with the same keys
-    m, t, d, p = r.get("provenance") or r["machine"], r["tests"], r["demo"], r["python_3_12"]
+    m, t, d, p = r["provenance"], r["tests"], r["demo"], r["python_3_12"]
     phases = ", ".join(f"{name} {_minutes(d[key])}" for name, key in (("generation", "generate_s"), ("comparison", "compare_s"))
                        if d.get(key) is not None)
     return (f"Times as measured here ({m['cores']} cores, {m['memory_gib']:.0f} GiB, an {m['cpu']}, the cores otherwise idle; "
@@ -188,11 +187,6 @@ def datasets_speed_section(result: dict | None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _cores(r: dict) -> int:
-    """The cores of the machine a record was made on (a record older than the harness: its "machine")."""
-    return r["provenance"]["cores"] if "provenance" in r else r["machine"]["cpu_count"]
-
-
 SCALING_JOBS = {"generate": "`generate`", "study": "`study`", "plan": "`plan`", "execute": "`execute`"}
 
 
@@ -203,7 +197,7 @@ def scaling_section(results: dict) -> str:
         return "The scaling benchmark (`benchmarks/results/scaling.json`) has not been run yet.\n"
     tasks = list(dict.fromkeys(x["task"] for x in r["runs"]))
     lines = [f"From `benchmarks/results/scaling.json` (`{r['command']}`; one run on this machine, "
-             f"{_cores(r)} cores, each job in a fresh process; wall seconds, Ray's own start "
+             f"{r['provenance']['cores']} cores, each job in a fresh process; wall seconds, Ray's own start "
              "apart; the answer — `content_hash`, the study's cell rows, the plan, the execution's scores — "
              "compared across the three modes; memory: the largest peak resident set of one worker):", "",
              "| task | job | 1 worker | 2 workers | Ray, 2 CPUs | 2 workers / 1 | Ray / 1 | same answer | "

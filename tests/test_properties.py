@@ -172,6 +172,19 @@ def test_a_pause_or_a_glitched_time_stamp_starts_the_resampling_grid_anew(jump):
         assert len(r(0.1 + jump + 0.1, np.full(6, 3.0))) == 5
 
 
+@pytest.mark.parametrize("jump", [Resampler.MAX_GAP * 1.5, 1e6, 1e300])
+def test_across_a_long_gap_the_batch_resampling_is_the_online_one(jump):
+    """The same gap rule in both paths: a logged row far after the one before starts the grid anew
+    (a log stamped 1e300 s into a trial was a grid numpy could not hold)."""
+    time = np.r_[0.0, 0.013, 0.031, 0.05, 0.05 + jump]
+    X = np.c_[time[:, None] % 7.0, np.ones((5, 5))]
+    batch, trials, index = resample(time, X, np.zeros(5, dtype=int), 50.0)
+    r = Resampler(50.0)
+    online = [s for t, x in zip(time, X) for s in r(float(t), x)]
+    assert len(online) == len(batch) and np.allclose(np.array(online), batch)
+    assert index.tolist() == [0, 0, 1, 2, 3]
+
+
 @st.composite
 def logs(draw):
     """A log in the schema: trials of increasing times, any pose and wrench."""

@@ -2,8 +2,10 @@
 samples, so they mean the same time only at the rate the model was trained at.
 
 :func:`resample` takes each trial's sensed rows at uniform times ``t0 + k / rate`` (``t0`` the
-trial's first time stamp, up to its last), each column interpolated linearly between the two
-logged samples around it, and gives, for every logged row, the index of the last resampled sample
+trial's first time stamp, up to its last; a row more than :data:`MAX_GAP` after the one before
+starts the grid anew at its own time, as a trial's first row does: interpolating across a pause
+would invent its samples, and one glitched time stamp, ``1e300``, no grid could hold), each column
+interpolated linearly between the two logged samples around it, and gives, for every logged row, the index of the last resampled sample
 at or before its time: the answer a row gets is the one the model had given by then (causal, as a
 stream at the model's rate would have answered).
 """
@@ -13,9 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["resample", "held_rows", "log_rate", "RATE_TOLERANCE"]
+__all__ = ["resample", "held_rows", "log_rate", "RATE_TOLERANCE", "MAX_GAP"]
 
 RATE_TOLERANCE = 0.01   # a log within 1 % of the model's rate is used as it is
+MAX_GAP = 10.0          # [s] a longer step between two rows of a trial starts its grid anew
 
 
 def resample(time: NDArray, sensed: NDArray, trial: NDArray, rate: float
@@ -89,11 +92,12 @@ def held_rows(time: NDArray, trial: NDArray, rate: float) -> NDArray[np.int64]:
 
 
 def _grids(time: NDArray, trial: NDArray, rate: float):
-    """Per trial (its rows contiguous): its first and end row, its times from its start and the
-    uniform times ``k / rate`` up to its last."""
+    """Per stretch of a trial (its rows contiguous; a step over :data:`MAX_GAP` starts a new one):
+    its first and end row, its times from its start and the uniform times ``k / rate`` up to its
+    last."""
     if rate <= 0:
         raise ValueError(f"rate must be > 0 Hz, got {rate}")
-    starts = np.flatnonzero(np.r_[True, trial[1:] != trial[:-1]])
+    starts = np.flatnonzero(np.r_[True, (trial[1:] != trial[:-1]) | (np.diff(time) > MAX_GAP)])
     for a, b in zip(starts, np.r_[starts[1:], len(trial)]):
         t = time[a:b] - time[a]
         yield a, b, t, np.arange(int(np.floor(t[-1] * rate + 1e-9)) + 1) / rate

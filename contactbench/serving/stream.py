@@ -31,6 +31,7 @@ import numpy as np
 
 from contactbench.analytic.model import AnalyticAnswers
 from contactbench.serving.models import SHORT_STREAM, load_served, load_trained
+from contactbench.datasets.resample import MAX_GAP
 from contactbench.datasets.robotlog import LOG_COLUMNS, LiveConverter, LogError
 from contactbench.errors import ContactBenchError
 from contactbench.learned.streaming import stream
@@ -109,12 +110,11 @@ def _answered(row: Mapping, trial, x: np.ndarray, answer, box, t0: float) -> dic
 class Resampler:
     """One trial's rows at ``rate``, online: each row gives the resampled samples at the grid
     times ``t0 + k / rate`` up to its time (linear interpolation from the row before, as
-    :func:`~contactbench.datasets.resample.resample` does a whole trial). A row more than
-    :attr:`MAX_GAP` seconds after the one before starts the grid anew at its own time, as a
-    trial's first row does: interpolating across a pause would invent its samples, and one row's
-    time stamp (a sensor's glitch, ``1e300``) must not hold the stream in a loop."""
+    :func:`~contactbench.datasets.resample.resample` does a whole trial, and with its rule: a row
+    more than :data:`~contactbench.datasets.resample.MAX_GAP` after the one before starts the grid
+    anew at its own time, so one glitched time stamp, ``1e300``, cannot hold the stream in a loop)."""
 
-    MAX_GAP = 10.0     # [s]
+    MAX_GAP = MAX_GAP
 
     def __init__(self, rate: float):
         self.rate = float(rate)
